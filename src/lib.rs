@@ -3,6 +3,31 @@
 //! The map:
 //! - [`env`]: Gymnasium-exact CartPole with hidden physical parameters.
 //! - [`nn`]: matrices, layers, losses and Adam with hand-written backprop.
+//! - [`probe`]: the short rollout that starts every episode, and the encoder's input layout.
+//! - [`agent`]: context encoder + context-conditioned policy.
+//! - [`rollout`]: batches of episodes stepped in lockstep.
+//! - [`train`]: joint REINFORCE training.
+//! - [`evaluation`]: zero-shot evaluation and context ablations.
+//! - [`config`]: experiment configuration and validation.
+//! - [`checkpoint`]: run directories, `model.json`, atomic writes.
+//! - [`report`]: tables and CSV; [`figures`]: SVG plots.
+//! - [`cli`]: the `metarl` command line (the binary is a thin wrapper).
+//! - [`rng`]: seeding.
+//! - [`error`]: the error type.
 
+pub mod agent;
+pub mod checkpoint;
+pub mod cli;
+pub mod config;
 pub mod env;
+pub mod error;
+pub mod evaluation;
+pub mod figures;
 pub mod nn;
+pub mod probe;
+pub mod report;
+pub mod rng;
+pub mod rollout;
+pub mod train;
+
+pub use error::{Error, Result};

@@ -304,8 +304,7 @@ impl Linear {
     pub fn forward(&self, x: &View, y: &mut Mat) {
         let n = x.nrows();
         assert_eq!(x.ncols(), self.inputs(), "Linear::forward: input width");
-        assert_eq!(y.cols(), self.outputs(), "Linear::forward: output width");
-        y.set_rows(n);
+        y.set_shape(n, self.outputs());
         for r in 0..n {
             y.row_mut(r).copy_from_slice(&self.b);
         }

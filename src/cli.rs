@@ -1,0 +1,513 @@
+//! The command line: argument definitions (clap) and the three commands. `main.rs` only calls
+//! [`run`] and turns its error into an exit code.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::agent::ActionMode;
+use crate::checkpoint::{self, Checkpoint};
+use crate::config::{Config, ParamOverrides, ResolvedVariant, Split};
+use crate::error::{Error, Result};
+use crate::evaluation::{self, ContextMode, EvalSettings, VariantResult};
+use crate::figures;
+use crate::report::{fixed, num, write_csv, Table};
+use crate::train::{TrainSummary, Trainer, UpdateRecord};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "metarl",
+    version,
+    about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
+    long_about = "Context-based meta-RL on CartPole.\n\n\
+        Each episode starts with a 15-step probe rollout; an MLP encoder turns it into a context \
+        vector z, and an MLP policy acts on concat(state, z). Encoder and policy are trained \
+        jointly with REINFORCE, then evaluated zero-shot on unseen variants.\n\n\
+        Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Meta-train encoder and policy on a config's training variants.
+    Train(TrainArgs),
+    /// Zero-shot evaluation of a trained run (no gradient updates).
+    Eval(EvalArgs),
+    /// Replace the learned context by random, zero and mismatched ones, on the same trials.
+    Ablate(AblateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Config file; a bare name is looked up in configs/ (e.g. light-medium-heavy.json).
+    #[arg(long, short)]
+    pub config: PathBuf,
+    /// Seed of every random draw (default: the config's `seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run directory (default: runs/<config name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace an existing run directory's results.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress bar and no table; errors still go to stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Run directory (default: the latest run, recorded in runs/latest).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Trials per variant (default: the config's eval.trials).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Seed of the evaluation trials (default: the run's seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Sample actions from the policy instead of taking the greedy one.
+    #[arg(long)]
+    pub sample: bool,
+    /// Print the results as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Evaluate the config's unseen variants.
+    #[arg(long)]
+    pub unseen: bool,
+    /// Evaluate the config's training variants.
+    #[arg(long)]
+    pub train: bool,
+    /// An ad-hoc variant, e.g. `masspole=0.15,length=0.55` (repeatable; any CartPole parameter).
+    #[arg(long = "variant", value_name = "KEY=VALUE,...")]
+    pub variants: Vec<String>,
+    /// Also evaluate a pole-mass × half-length grid (CSV + heatmap).
+    #[arg(long)]
+    pub sweep: bool,
+    /// Sweep pole masses as `MIN:MAX:N` (log-spaced).
+    #[arg(long, default_value = "0.01:3.0:12", value_name = "MIN:MAX:N")]
+    pub sweep_masspole: String,
+    /// Sweep half-lengths as `MIN:MAX:N` (log-spaced).
+    #[arg(long, default_value = "0.05:3.0:12", value_name = "MIN:MAX:N")]
+    pub sweep_length: String,
+}
+
+#[derive(Debug, Args)]
+pub struct AblateArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Include the training variants (default: unseen variants only).
+    #[arg(long)]
+    pub train: bool,
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Train(a) => train(a),
+        Command::Eval(a) => eval(a),
+        Command::Ablate(a) => ablate(a),
+    }
+}
+
+/// Write to stdout; a closed pipe (`metarl eval | head`) ends quietly.
+fn print(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => Err(Error::io("<stdout>", e)),
+    }
+}
+
+fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    if quiet || !std::io::stdout().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+fn train(args: TrainArgs) -> Result<()> {
+    let path = Config::resolve_path(&args.config);
+    let config = Config::load(&path)?;
+    let seed = args.seed.unwrap_or(config.seed);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&config.name));
+    if out.join(checkpoint::MODEL_FILE).exists() && !args.force {
+        return Err(Error::Usage(format!(
+            "{} already holds a run; pass --force to replace it or --out DIR for a new one",
+            out.display()
+        )));
+    }
+    if out.exists() && !out.is_dir() {
+        return Err(Error::Usage(format!("--out {}: not a directory", out.display())));
+    }
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+
+    let mut trainer = Trainer::new(config.clone(), seed);
+    let names: Vec<String> = trainer.variants().iter().map(|v| v.name.clone()).collect();
+    let bar = progress_bar(config.train.max_episodes as u64, args.quiet);
+    bar.set_prefix("train");
+    let mut history: Vec<UpdateRecord> = Vec::new();
+    let every = config.train.checkpoint_every;
+    let result = trainer.run(&mut |t: &Trainer, rec: &UpdateRecord| {
+        bar.set_position(rec.episodes as u64);
+        let rets: Vec<String> = names
+            .iter()
+            .zip(&rec.returns)
+            .map(|(n, r)| format!("{n} {r:.0}"))
+            .collect();
+        bar.set_message(format!(
+            "episodes | {:.2}M env steps/s | {}",
+            rec.env_steps as f64 / rec.wall_s.max(1e-9) / 1e6,
+            rets.join("  ")
+        ));
+        history.push(rec.clone());
+        if every > 0 && rec.update % every == 0 {
+            // Periodic checkpoint: a crash loses at most `checkpoint_every` updates.
+            Checkpoint::new(&t.config, seed, &t.agent, None).save(&out)?;
+            write_train_csv(&out, &config, seed, &names, &history)?;
+        }
+        Ok(())
+    });
+    bar.finish_and_clear();
+    let summary = result?;
+    Checkpoint::new(&config, seed, &trainer.agent, Some(summary.clone())).save(&out)?;
+    write_train_csv(&out, &config, seed, &names, &history)?;
+    figures::training_curve(&out.join("training_curve.svg"), &config.name, seed, &names, &history)?;
+    checkpoint::record_latest(&out)?;
+    if !args.quiet {
+        print(&summary_table(&out, seed, &summary))?;
+    }
+    Ok(())
+}
+
+fn summary_table(out: &Path, seed: u64, s: &TrainSummary) -> String {
+    let mut t = Table::new(&["variant", "greedy mean return (fresh trials)"]);
+    for (name, mean) in &s.final_eval {
+        t.row(vec![name.clone(), fixed(*mean, 1)]);
+    }
+    format!(
+        "{} after {} episodes, {} env steps (probes included), {:.2} s wall, {} updates; seed {}\n\
+         run: {}\n\n{}",
+        if s.solved { "solved" } else { "NOT solved" },
+        s.episodes,
+        s.env_steps,
+        s.wall_s,
+        s.updates,
+        seed,
+        out.display(),
+        t.render()
+    )
+}
+
+fn write_train_csv(
+    dir: &Path,
+    config: &Config,
+    seed: u64,
+    names: &[String],
+    history: &[UpdateRecord],
+) -> Result<()> {
+    let mut header: Vec<String> = ["config", "seed", "update", "episodes", "env_steps", "wall_s"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    header.extend(names.iter().map(|n| format!("return_{n}")));
+    header.extend(["loss", "grad_norm", "entropy"].iter().map(|s| s.to_string()));
+    header.extend(names.iter().map(|n| format!("eval_{n}")));
+    let rows: Vec<Vec<String>> = history
+        .iter()
+        .map(|r| {
+            let mut row = vec![
+                config.name.clone(),
+                seed.to_string(),
+                r.update.to_string(),
+                r.episodes.to_string(),
+                r.env_steps.to_string(),
+                format!("{:.6}", r.wall_s),
+            ];
+            row.extend(r.returns.iter().map(|&v| num(v)));
+            row.extend([num(r.loss), num(r.grad_norm), num(r.entropy)]);
+            match &r.eval {
+                Some(e) => row.extend(e.iter().map(|&v| num(v))),
+                None => row.extend(names.iter().map(|_| String::new())),
+            }
+            row
+        })
+        .collect();
+    write_csv(&dir.join("train.csv"), &header, &rows)
+}
+
+/// A loaded run: its directory and checkpoint.
+struct LoadedRun {
+    dir: PathBuf,
+    ck: Checkpoint,
+    agent: crate::agent::Agent,
+}
+
+fn load_run(run: Option<&Path>) -> Result<LoadedRun> {
+    let dir = checkpoint::resolve_run(run)?;
+    let ck = Checkpoint::load(&dir)?;
+    let agent = ck.agent().map_err(|message| Error::Checkpoint {
+        path: dir.join(checkpoint::MODEL_FILE),
+        message,
+    })?;
+    Ok(LoadedRun { dir, ck, agent })
+}
+
+fn settings(args: &RunArgs, run: &LoadedRun) -> Result<EvalSettings> {
+    let trials = args.trials.unwrap_or(run.ck.config.eval.trials);
+    if trials == 0 {
+        return Err(Error::Usage("--trials: must be at least 1".into()));
+    }
+    Ok(EvalSettings {
+        trials,
+        seed: args.seed.unwrap_or(run.ck.seed),
+        mode: if args.sample {
+            ActionMode::Sample
+        } else {
+            ActionMode::Greedy
+        },
+        probe_policy: run.ck.config.agent.probe_policy,
+    })
+}
+
+fn param_error(e: crate::env::ParamError) -> Error {
+    Error::Usage(format!("variant parameters: {e}"))
+}
+
+fn results_json(run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> String {
+    let value = serde_json::json!({
+        "run": run.dir.display().to_string(),
+        "seed": s.seed,
+        "trials": s.trials,
+        "results": results,
+    });
+    format!("{value}\n")
+}
+
+fn results_table(run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> String {
+    let mut t = Table::new(&["variant", "split", "context", "mean ± std", "min", "max"]);
+    for r in results {
+        t.row(vec![
+            r.variant.clone(),
+            r.split.into(),
+            r.context.into(),
+            format!("{:.1} ± {:.1}", r.mean, r.std),
+            fixed(r.min, 0),
+            fixed(r.max, 0),
+        ]);
+    }
+    format!(
+        "run {} · seed {} · {} trials per row · {} actions\n\n{}",
+        run.dir.display(),
+        s.seed,
+        s.trials,
+        if s.mode == ActionMode::Greedy { "greedy" } else { "sampled" },
+        t.render()
+    )
+}
+
+fn write_results_csv(path: &Path, run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> Result<()> {
+    let header: Vec<String> = [
+        "run", "seed", "trials", "variant", "split", "context", "masspole", "length", "masscart",
+        "gravity", "force_mag", "tau", "max_steps", "mean", "std", "min", "max",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let rows: Vec<Vec<String>> = results
+        .iter()
+        .map(|r| {
+            vec![
+                run.dir.display().to_string(),
+                s.seed.to_string(),
+                s.trials.to_string(),
+                r.variant.clone(),
+                r.split.into(),
+                r.context.into(),
+                num(r.params.masspole),
+                num(r.params.length),
+                num(r.params.masscart),
+                num(r.params.gravity),
+                num(r.params.force_mag),
+                num(r.params.tau),
+                r.params.max_steps.to_string(),
+                num(r.mean),
+                num(r.std),
+                num(r.min),
+                num(r.max),
+            ]
+        })
+        .collect();
+    write_csv(path, &header, &rows)
+}
+
+/// `MIN:MAX:N` → N log-spaced values.
+fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
+    let bad = || Error::Usage(format!("{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, N >= 1"));
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let lo: f64 = parts[0].trim().parse().map_err(|_| bad())?;
+    let hi: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+    let n: usize = parts[2].trim().parse().map_err(|_| bad())?;
+    if !(lo > 0.0 && hi >= lo && hi.is_finite() && n >= 1) {
+        return Err(bad());
+    }
+    if n == 1 {
+        return Ok(vec![lo]);
+    }
+    let (a, b) = (lo.ln(), hi.ln());
+    Ok((0..n)
+        .map(|i| (a + (b - a) * i as f64 / (n - 1) as f64).exp())
+        .collect())
+}
+
+fn eval(args: EvalArgs) -> Result<()> {
+    let run = load_run(args.run.run.as_deref())?;
+    let s = settings(&args.run, &run)?;
+    let cfg = &run.ck.config;
+    let base = cfg.base_params();
+    let mut variants = Vec::new();
+    let (want_train, want_unseen) = match (args.train, args.unseen, args.variants.is_empty()) {
+        (false, false, true) => (true, true),
+        (t, u, _) => (t, u),
+    };
+    variants.extend(cfg.variants(want_train, want_unseen));
+    for (i, text) in args.variants.iter().enumerate() {
+        let o = ParamOverrides::parse_assignments(text)
+            .map_err(|e| Error::Usage(format!("--variant {text}: {e}")))?;
+        let params = o.apply(&base);
+        params
+            .validate()
+            .map_err(|e| Error::Usage(format!("--variant {text}: {e}")))?;
+        let name = if text.trim().is_empty() { format!("custom-{i}") } else { text.trim().to_string() };
+        variants.push(ResolvedVariant { name, split: Split::Custom, params });
+    }
+    let sweep_axes = if args.sweep {
+        Some((
+            parse_range("--sweep-masspole", &args.sweep_masspole)?,
+            parse_range("--sweep-length", &args.sweep_length)?,
+        ))
+    } else {
+        None
+    };
+    let results = evaluation::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)
+        .map_err(param_error)?;
+    let train_vs = cfg.variants(true, false);
+    let unseen_vs = cfg.variants(false, true);
+    let quality = evaluation::context_quality(&run.agent, &train_vs, &unseen_vs, &s).map_err(param_error)?;
+    write_results_csv(&run.dir.join("eval.csv"), &run, &s, &results)?;
+    figures::returns_per_variant(&run.dir.join("returns.svg"), &run.dir, s.seed, &results)?;
+    let embed = evaluation::collect_contexts(&run.agent, &[train_vs.clone(), unseen_vs.clone()].concat(), &s)
+        .map_err(param_error)?;
+    let names: Vec<(String, Split)> = train_vs.iter().chain(&unseen_vs).map(|v| (v.name.clone(), v.split)).collect();
+    figures::context_embedding(&run.dir.join("context_pca.svg"), &run.dir, s.seed, &names, &embed)?;
+
+    let mut sweep_text = String::new();
+    if let Some((masses, lengths)) = sweep_axes {
+        let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.json);
+        bar.set_message("sweep cells");
+        let sw = evaluation::sweep(&run.agent, &base, &masses, &lengths, &s, || bar.inc(1))
+            .map_err(param_error)?;
+        bar.finish_and_clear();
+        let header: Vec<String> = ["run", "seed", "trials", "masspole", "length", "mean"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let mut rows = Vec::new();
+        for (i, m) in sw.masspoles.iter().enumerate() {
+            for (j, l) in sw.lengths.iter().enumerate() {
+                rows.push(vec![
+                    run.dir.display().to_string(),
+                    s.seed.to_string(),
+                    s.trials.to_string(),
+                    num(*m),
+                    num(*l),
+                    num(sw.mean[i][j]),
+                ]);
+            }
+        }
+        write_csv(&run.dir.join("sweep.csv"), &header, &rows)?;
+        let marks: Vec<ResolvedVariant> = train_vs.iter().chain(&unseen_vs).cloned().collect();
+        figures::sweep_heatmap(&run.dir.join("sweep.svg"), &run.dir, s.seed, &sw, &marks)?;
+        sweep_text = format!(
+            "\nsweep: {} cells → {}, {}\n",
+            rows.len(),
+            run.dir.join("sweep.csv").display(),
+            run.dir.join("sweep.svg").display()
+        );
+    }
+    if args.run.json {
+        let mut value: serde_json::Value = serde_json::from_str(&results_json(&run, &s, &results))
+            .map_err(|e| Error::Usage(e.to_string()))?;
+        value["context_quality"] = serde_json::to_value(&quality).map_err(|e| Error::Usage(e.to_string()))?;
+        print(&format!("{value}\n"))
+    } else {
+        let q = &quality;
+        print(&format!(
+            "{}\ncontext quality (linear probe z → hidden parameter, fitted on training variants):\n  \
+             R² masspole: train {:.3}, unseen {:.3}\n  R² length:   train {:.3}, unseen {:.3}\n  \
+             between-variant share of z variance: {:.3} (mean |z| {:.3})\n\nwrote {} and figures in {}\n{}",
+            results_table(&run, &s, &results),
+            q.r2_masspole_train,
+            q.r2_masspole_unseen,
+            q.r2_length_train,
+            q.r2_length_unseen,
+            q.between_variant_share,
+            q.mean_z_norm,
+            run.dir.join("eval.csv").display(),
+            run.dir.display(),
+            sweep_text
+        ))
+    }
+}
+
+fn ablate(args: AblateArgs) -> Result<()> {
+    let run = load_run(args.run.run.as_deref())?;
+    let s = settings(&args.run, &run)?;
+    let cfg = &run.ck.config;
+    let variants = cfg.variants(args.train, true);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the run's config has no unseen variants; pass --train to ablate on the training ones".into(),
+        ));
+    }
+    let donors = cfg.variants(true, true);
+    let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)
+        .map_err(param_error)?;
+    write_results_csv(&run.dir.join("ablation.csv"), &run, &s, &results)?;
+    figures::ablation_bars(&run.dir.join("ablation.svg"), &run.dir, s.seed, &results)?;
+    if args.run.json {
+        print(&results_json(&run, &s, &results))
+    } else {
+        print(&format!(
+            "{}\nwrote {} and {}\n",
+            results_table(&run, &s, &results),
+            run.dir.join("ablation.csv").display(),
+            run.dir.join("ablation.svg").display()
+        ))
+    }
+}

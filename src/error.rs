@@ -1,0 +1,50 @@
+//! The library's error type. Every variant says which file or field is at fault and what to do.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A config file that does not parse or does not validate.
+    #[error("config {path}: {message}")]
+    Config { path: PathBuf, message: String },
+
+    /// A checkpoint (`model.json`) that cannot be used.
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint { path: PathBuf, message: String },
+
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// Bad command-line input beyond what the argument parser checks.
+    #[error("{0}")]
+    Usage(String),
+
+    /// Training produced a NaN or infinity.
+    #[error("training diverged: {0}")]
+    Diverged(String),
+}
+
+impl Error {
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Error {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// Process exit code: 1 for a run that failed, 2 for bad input (ripgrep's convention).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Diverged(_) => 1,
+            Error::Io { .. } => 1,
+            _ => 2,
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,429 @@
+//! Zero-shot evaluation: per trial one fresh probe, one encoder pass, one episode. No gradient
+//! is computed and no parameter changes (`agent` is borrowed immutably throughout).
+
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+
+use crate::agent::{ActionMode, Agent, AgentCache};
+use crate::config::{ProbePolicy, ResolvedVariant};
+use crate::env::{CartPoleParams, ParamError};
+use crate::rng::{self, Purpose};
+use crate::rollout::EpisodeBatch;
+
+/// What the policy is given as context.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContextMode {
+    /// The encoder's output for this trial's probe.
+    Learned,
+    /// A fresh `N(0, I)` draw per trial.
+    Random,
+    /// All zeros.
+    Zero,
+    /// The encoder's output for a probe of a different variant (the farthest one).
+    Mismatched,
+}
+
+impl ContextMode {
+    pub const ALL: [ContextMode; 4] = [
+        ContextMode::Learned,
+        ContextMode::Random,
+        ContextMode::Zero,
+        ContextMode::Mismatched,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ContextMode::Learned => "learned",
+            ContextMode::Random => "random",
+            ContextMode::Zero => "zero",
+            ContextMode::Mismatched => "mismatched",
+        }
+    }
+}
+
+/// Reusable buffers for evaluations.
+#[derive(Debug, Clone, Default)]
+pub struct EvalWorkspace {
+    batch: EpisodeBatch,
+    donor: EpisodeBatch,
+    cache: AgentCache,
+}
+
+impl EvalWorkspace {
+    pub fn new(agent: &Agent) -> EvalWorkspace {
+        EvalWorkspace {
+            cache: agent.new_cache(),
+            ..Default::default()
+        }
+    }
+
+    /// Contexts of the last [`EvalWorkspace::run_trials`] call, `(trials, latent_dim)`.
+    pub fn contexts(&self) -> &crate::nn::Mat {
+        &self.batch.z
+    }
+
+    /// Episode lengths of the last call.
+    pub fn lengths(&self) -> &[usize] {
+        &self.batch.lengths
+    }
+}
+
+/// Where a trial set's episodes come from and how they are keyed.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialSpec<'a> {
+    pub params: &'a CartPoleParams,
+    /// Stream key of the variant (see [`rng::name_key`]): the same variant gets the same
+    /// trials whatever else is evaluated, and across context modes (paired comparisons).
+    pub key: u64,
+    pub trials: usize,
+    pub seed: u64,
+    pub purpose: Purpose,
+    pub mode: ActionMode,
+    pub probe_policy: ProbePolicy,
+}
+
+/// Returns of `spec.trials` episodes; `donor` is the variant whose probes feed the encoder in
+/// [`ContextMode::Mismatched`].
+pub fn run_trials(
+    agent: &Agent,
+    spec: &TrialSpec,
+    context: ContextMode,
+    donor: Option<(&CartPoleParams, u64)>,
+    ws: &mut EvalWorkspace,
+) -> Result<Vec<f64>, ParamError> {
+    let trial_rng = |key: u64, i: usize| rng::derive(spec.seed, spec.purpose, key, i as u64);
+    ws.batch
+        .reset((0..spec.trials).map(|i| (*spec.params, trial_rng(spec.key, i))))?;
+    // The probe is always collected, so every mode consumes the same draws before the episode.
+    ws.batch
+        .collect_probes(agent, spec.probe_policy, &mut ws.cache);
+    ws.batch.encode(agent, &mut ws.cache);
+    match context {
+        ContextMode::Learned => {}
+        ContextMode::Zero => ws.batch.z.fill(0.0),
+        ContextMode::Random => {
+            for i in 0..spec.trials {
+                let mut r = rng::derive(spec.seed, Purpose::Ablation, spec.key, i as u64);
+                for v in ws.batch.z.row_mut(i) {
+                    *v = StandardNormal.sample(&mut r);
+                }
+            }
+        }
+        ContextMode::Mismatched => {
+            let (params, key) = donor.unwrap_or((spec.params, spec.key));
+            ws.donor
+                .reset((0..spec.trials).map(|i| (*params, trial_rng(key, i))))?;
+            ws.donor
+                .collect_probes(agent, spec.probe_policy, &mut ws.cache);
+            ws.donor.encode(agent, &mut ws.cache);
+            ws.batch.z.copy_from(&ws.donor.z);
+        }
+    }
+    ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+    Ok(ws.batch.returns.clone())
+}
+
+/// Mean and population standard deviation.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// Mean greedy return of each variant, learned context.
+pub fn greedy_means(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    trials: usize,
+    seed: u64,
+    purpose: Purpose,
+    probe_policy: ProbePolicy,
+    ws: &mut EvalWorkspace,
+) -> Result<Vec<f64>, ParamError> {
+    variants
+        .iter()
+        .map(|v| {
+            let spec = TrialSpec {
+                params: &v.params,
+                key: rng::name_key(&v.name),
+                trials,
+                seed,
+                purpose,
+                mode: ActionMode::Greedy,
+                probe_policy,
+            };
+            run_trials(agent, &spec, ContextMode::Learned, None, ws).map(|r| mean_std(&r).0)
+        })
+        .collect()
+}
+
+/// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantResult {
+    pub variant: String,
+    pub split: &'static str,
+    pub params: CartPoleParams,
+    pub context: &'static str,
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+    pub returns: Vec<f64>,
+}
+
+impl VariantResult {
+    pub fn new(v: &ResolvedVariant, context: ContextMode, returns: Vec<f64>) -> VariantResult {
+        let (mean, std) = mean_std(&returns);
+        VariantResult {
+            variant: v.name.clone(),
+            split: v.split.as_str(),
+            params: v.params,
+            context: context.as_str(),
+            mean,
+            std,
+            min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
+            max: returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            returns,
+        }
+    }
+}
+
+/// Settings shared by every trial set of one `eval`/`ablate` invocation.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalSettings {
+    pub trials: usize,
+    pub seed: u64,
+    pub mode: ActionMode,
+    pub probe_policy: ProbePolicy,
+}
+
+impl EvalSettings {
+    fn spec<'a>(&self, v: &'a ResolvedVariant) -> TrialSpec<'a> {
+        TrialSpec {
+            params: &v.params,
+            key: rng::name_key(&v.name),
+            trials: self.trials,
+            seed: self.seed,
+            purpose: Purpose::Eval,
+            mode: self.mode,
+            probe_policy: self.probe_policy,
+        }
+    }
+}
+
+/// The variant of `pool` farthest from `v` in (log pole mass, log length), for the
+/// mismatched-context ablation; `None` when the pool has no other variant.
+pub fn farthest<'a>(v: &ResolvedVariant, pool: &'a [ResolvedVariant]) -> Option<&'a ResolvedVariant> {
+    let dist = |a: &CartPoleParams, b: &CartPoleParams| {
+        (a.masspole.ln() - b.masspole.ln()).powi(2) + (a.length.ln() - b.length.ln()).powi(2)
+    };
+    pool.iter()
+        .filter(|o| o.name != v.name)
+        .max_by(|a, b| dist(&a.params, &v.params).total_cmp(&dist(&b.params, &v.params)))
+}
+
+/// Every variant under every requested context mode; trials are paired across modes.
+pub fn evaluate(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    donors: &[ResolvedVariant],
+    contexts: &[ContextMode],
+    settings: &EvalSettings,
+) -> Result<Vec<VariantResult>, ParamError> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut out = Vec::new();
+    for v in variants {
+        let spec = settings.spec(v);
+        for &c in contexts {
+            let donor = farthest(v, donors).map(|d| (&d.params, rng::name_key(&d.name)));
+            let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
+            out.push(VariantResult::new(v, c, returns));
+        }
+    }
+    Ok(out)
+}
+
+/// How much of the hidden parameters the context carries.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContextQuality {
+    /// R² of a least-squares linear probe `[z, 1] → masspole`, fitted on training variants.
+    pub r2_masspole_train: f64,
+    pub r2_length_train: f64,
+    /// The same fitted probe applied to unseen variants (out of sample).
+    pub r2_masspole_unseen: f64,
+    pub r2_length_unseen: f64,
+    /// Share of z's total variance that lies between variants (1 = z identifies the variant,
+    /// 0 = z varies only with the probe's randomness), over training and unseen variants.
+    pub between_variant_share: f64,
+    /// Mean norm of z.
+    pub mean_z_norm: f64,
+}
+
+/// Contexts of `trials` probes per variant: rows of `(z, variant index)`.
+pub fn collect_contexts(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    settings: &EvalSettings,
+) -> Result<Vec<(Vec<f64>, usize)>, ParamError> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut out = Vec::new();
+    for (vi, v) in variants.iter().enumerate() {
+        let spec = settings.spec(v);
+        ws.batch
+            .reset((0..spec.trials).map(|i| {
+                (*spec.params, rng::derive(spec.seed, spec.purpose, spec.key, i as u64))
+            }))?;
+        ws.batch
+            .collect_probes(agent, spec.probe_policy, &mut ws.cache);
+        ws.batch.encode(agent, &mut ws.cache);
+        for i in 0..spec.trials {
+            out.push((ws.batch.z.row(i).to_vec(), vi));
+        }
+    }
+    Ok(out)
+}
+
+/// Linear-probe R² and variance decomposition of the contexts (see [`ContextQuality`]).
+pub fn context_quality(
+    agent: &Agent,
+    train: &[ResolvedVariant],
+    unseen: &[ResolvedVariant],
+    settings: &EvalSettings,
+) -> Result<ContextQuality, ParamError> {
+    let zs_train = collect_contexts(agent, train, settings)?;
+    let zs_unseen = collect_contexts(agent, unseen, settings)?;
+    let design = |rows: &[(Vec<f64>, usize)]| {
+        let d = agent.latent_dim() + 1;
+        nalgebra::DMatrix::from_fn(rows.len(), d, |r, c| {
+            if c + 1 == d {
+                1.0
+            } else {
+                rows[r].0[c]
+            }
+        })
+    };
+    let target = |rows: &[(Vec<f64>, usize)], vs: &[ResolvedVariant], f: fn(&CartPoleParams) -> f64| {
+        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|(_, vi)| f(&vs[*vi].params)))
+    };
+    let r2 = |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DVector<f64>, beta: &nalgebra::DVector<f64>| {
+        if y.is_empty() {
+            return f64::NAN;
+        }
+        let mean = y.mean();
+        let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
+        let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
+        if ss_tot > 0.0 {
+            1.0 - ss_res / ss_tot
+        } else {
+            f64::NAN
+        }
+    };
+    let xt = design(&zs_train);
+    let xu = design(&zs_unseen);
+    let fit = |f: fn(&CartPoleParams) -> f64| {
+        let yt = target(&zs_train, train, f);
+        let yu = target(&zs_unseen, unseen, f);
+        // Least squares by SVD (deterministic, rank-deficient safe).
+        let beta = xt
+            .clone()
+            .svd(true, true)
+            .solve(&yt, 1e-10)
+            .unwrap_or_else(|_| nalgebra::DVector::zeros(xt.ncols()));
+        (r2(&xt, &yt, &beta), r2(&xu, &yu, &beta))
+    };
+    let (r2_masspole_train, r2_masspole_unseen) = fit(|p| p.masspole);
+    let (r2_length_train, r2_length_unseen) = fit(|p| p.length);
+
+    // Variance decomposition over all contexts, grouped by variant.
+    let all: Vec<(Vec<f64>, usize)> = zs_train
+        .iter()
+        .cloned()
+        .chain(zs_unseen.iter().map(|(z, vi)| (z.clone(), vi + train.len())))
+        .collect();
+    let l = agent.latent_dim();
+    let groups = train.len() + unseen.len();
+    let n = all.len().max(1) as f64;
+    let mut grand = vec![0.0; l];
+    let mut means = vec![vec![0.0; l]; groups];
+    let mut counts = vec![0.0f64; groups];
+    for (z, g) in &all {
+        counts[*g] += 1.0;
+        for k in 0..l {
+            grand[k] += z[k] / n;
+            means[*g][k] += z[k];
+        }
+    }
+    for (m, c) in means.iter_mut().zip(&counts) {
+        m.iter_mut().for_each(|v| *v /= c.max(1.0f64));
+    }
+    let (mut total, mut between) = (0.0, 0.0);
+    for (z, g) in &all {
+        for k in 0..l {
+            total += (z[k] - grand[k]).powi(2);
+            between += (means[*g][k] - grand[k]).powi(2);
+        }
+    }
+    let mean_z_norm = all
+        .iter()
+        .map(|(z, _)| z.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .sum::<f64>()
+        / n;
+    Ok(ContextQuality {
+        r2_masspole_train,
+        r2_length_train,
+        r2_masspole_unseen,
+        r2_length_unseen,
+        between_variant_share: if total > 0.0 { between / total } else { f64::NAN },
+        mean_z_norm,
+    })
+}
+
+/// A grid of pole masses × half-lengths, evaluated with the learned context.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sweep {
+    pub masspoles: Vec<f64>,
+    pub lengths: Vec<f64>,
+    /// `mean[i][j]`: mean return at `masspoles[i]`, `lengths[j]`.
+    pub mean: Vec<Vec<f64>>,
+}
+
+/// Mean return of `settings.trials` trials in every grid cell, other parameters from `base`.
+pub fn sweep(
+    agent: &Agent,
+    base: &CartPoleParams,
+    masspoles: &[f64],
+    lengths: &[f64],
+    settings: &EvalSettings,
+    mut on_cell: impl FnMut(),
+) -> Result<Sweep, ParamError> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut mean = Vec::with_capacity(masspoles.len());
+    for &m in masspoles {
+        let mut row = Vec::with_capacity(lengths.len());
+        for &l in lengths {
+            let v = ResolvedVariant {
+                name: format!("masspole={m},length={l}"),
+                split: crate::config::Split::Custom,
+                params: CartPoleParams {
+                    masspole: m,
+                    length: l,
+                    ..*base
+                },
+            };
+            let r = run_trials(agent, &settings.spec(&v), ContextMode::Learned, None, &mut ws)?;
+            row.push(mean_std(&r).0);
+            on_cell();
+        }
+        mean.push(row);
+    }
+    Ok(Sweep {
+        masspoles: masspoles.to_vec(),
+        lengths: lengths.to_vec(),
+        mean,
+    })
+}

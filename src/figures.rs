@@ -1,0 +1,472 @@
+//! SVG figures (plotters, SVG backend only). Every title names the run and the seed.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::config::{ResolvedVariant, Split};
+use crate::error::{Error, Result};
+use crate::evaluation::{Sweep, VariantResult};
+use crate::train::UpdateRecord;
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn color(i: usize) -> RGBColor {
+    PALETTE[i % PALETTE.len()]
+}
+
+fn fig_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::io(path, std::io::Error::other(format!("cannot draw figure: {e}")))
+}
+
+/// Render into memory, then write atomically like every other output.
+fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(DrawingArea<SVGBackend, plotters::coord::Shift>) -> std::result::Result<(), String>,
+) -> Result<()> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fig_err(path, e))?;
+        draw(root.clone()).map_err(|e| fig_err(path, e))?;
+        root.present().map_err(|e| fig_err(path, e))?;
+    }
+    crate::checkpoint::write_atomic(path, svg.as_bytes())
+}
+
+fn run_name(dir: &Path) -> String {
+    dir.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| dir.display().to_string())
+}
+
+/// Mean sampled return per training variant vs episodes (left) and vs env steps (right).
+pub fn training_curve(
+    path: &Path,
+    config: &str,
+    seed: u64,
+    names: &[String],
+    history: &[UpdateRecord],
+) -> Result<()> {
+    render(path, (1100, 450), |root| {
+        let panels = root.split_evenly((1, 2));
+        let max_ret = 1.05
+            * history
+                .iter()
+                .flat_map(|r| r.returns.iter().cloned())
+                .fold(200.0, f64::max);
+        for (p, panel) in panels.iter().enumerate() {
+            let x_of = |r: &UpdateRecord| {
+                if p == 0 {
+                    r.episodes as f64
+                } else {
+                    r.env_steps as f64
+                }
+            };
+            let xmax = history.last().map_or(1.0, x_of).max(1.0);
+            let title = format!(
+                "{config} (seed {seed}): training return vs {}",
+                if p == 0 { "episodes" } else { "env steps" }
+            );
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..xmax, 0.0..max_ret)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(if p == 0 {
+                    "training episodes"
+                } else {
+                    "environment steps (probes included)"
+                })
+                .y_desc("mean sampled return per batch")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (v, name) in names.iter().enumerate() {
+                let c = color(v);
+                chart
+                    .draw_series(LineSeries::new(
+                        history.iter().map(|r| (x_of(r), r.returns[v])),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(name.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })
+}
+
+/// Bars of mean ± std with one bar per result row, grouped by variant and coloured by the
+/// context mode (ablation) or by split (evaluation).
+fn bars(
+    path: &Path,
+    title: String,
+    results: &[VariantResult],
+    colour_by_context: bool,
+) -> Result<()> {
+    let mut variants: Vec<&str> = Vec::new();
+    let mut groups: Vec<&str> = Vec::new();
+    for r in results {
+        if !variants.contains(&r.variant.as_str()) {
+            variants.push(&r.variant);
+        }
+        let g = if colour_by_context { r.context } else { r.split };
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    let per = if colour_by_context { groups.len() } else { 1 };
+    let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
+    render(path, (width, 480), |root| {
+        let ymax = results.iter().map(|r| r.mean + r.std).fold(200.0, f64::max) * 1.08;
+        let n = variants.len() as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(60)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.5..n - 0.5, 0.0..ymax)
+            .map_err(|e| e.to_string())?;
+        let labels = variants.clone();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(variants.len().max(2) * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+                    labels[i as usize].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("variant")
+            .y_desc("mean return ± std over trials")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let w = 0.8 / per as f64;
+        for (gi, g) in groups.iter().enumerate() {
+            let c = color(gi);
+            let rows: Vec<&VariantResult> = results
+                .iter()
+                .filter(|r| (if colour_by_context { r.context } else { r.split }) == *g)
+                .collect();
+            let x_of = |r: &VariantResult| {
+                let vi = variants.iter().position(|v| *v == r.variant).unwrap_or(0) as f64;
+                let slot = if colour_by_context { gi as f64 } else { 0.0 };
+                vi - 0.4 + w * slot
+            };
+            chart
+                .draw_series(rows.iter().map(|r| {
+                    let x0 = x_of(r);
+                    Rectangle::new([(x0 + 0.05 * w, 0.0), (x0 + 0.95 * w, r.mean)], c.filled())
+                }))
+                .map_err(|e| e.to_string())?
+                .label(g.to_string())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+            chart
+                .draw_series(rows.iter().map(|r| {
+                    let xm = x_of(r) + 0.5 * w;
+                    PathElement::new(
+                        vec![(xm, (r.mean - r.std).max(0.0)), (xm, r.mean + r.std)],
+                        BLACK.stroke_width(2),
+                    )
+                }))
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// Returns per variant, seen and unseen (the paper's Figure 4).
+pub fn returns_per_variant(path: &Path, run: &Path, seed: u64, results: &[VariantResult]) -> Result<()> {
+    let trials = results.first().map_or(0, |r| r.returns.len());
+    let title = format!(
+        "{}: zero-shot return per variant (seed {seed}, {trials} trials)",
+        run_name(run)
+    );
+    bars(path, title, results, false)
+}
+
+/// Ablation: return per context mode for each variant (the paper's Figure 5).
+pub fn ablation_bars(path: &Path, run: &Path, seed: u64, results: &[VariantResult]) -> Result<()> {
+    let trials = results.first().map_or(0, |r| r.returns.len());
+    let title = format!(
+        "{}: context ablation (seed {seed}, {trials} paired trials)",
+        run_name(run)
+    );
+    bars(path, title, results, true)
+}
+
+/// The first two principal components of `rows` (centred), by nalgebra's SVD; the sign of each
+/// axis is fixed so its largest loading is positive (deterministic output).
+pub fn pca_2d(rows: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let n = rows.len();
+    let d = rows.first().map_or(0, |r| r.len());
+    if n == 0 || d == 0 {
+        return Vec::new();
+    }
+    let mean: Vec<f64> = (0..d)
+        .map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n as f64)
+        .collect();
+    let x = nalgebra::DMatrix::from_fn(n, d, |i, k| rows[i][k] - mean[k]);
+    let svd = x.clone().svd(false, true);
+    let Some(v_t) = svd.v_t else {
+        return vec![(0.0, 0.0); n];
+    };
+    // Singular values are not guaranteed sorted: order the components by them.
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let axis = |c: usize| -> Vec<f64> {
+        let Some(&row) = order.get(c) else {
+            return vec![0.0; d];
+        };
+        let mut v: Vec<f64> = v_t.row(row).iter().cloned().collect();
+        let big = v.iter().cloned().fold(0.0f64, |m, a| if a.abs() > m.abs() { a } else { m });
+        if big < 0.0 {
+            v.iter_mut().for_each(|a| *a = -*a);
+        }
+        v
+    };
+    let (a, b) = (axis(0), axis(1));
+    (0..n)
+        .map(|i| {
+            let r = x.row(i);
+            (
+                r.iter().zip(&a).map(|(x, y)| x * y).sum(),
+                r.iter().zip(&b).map(|(x, y)| x * y).sum(),
+            )
+        })
+        .collect()
+}
+
+/// PCA of context vectors from many probes, coloured by variant (the paper's Figure 3).
+pub fn context_embedding(
+    path: &Path,
+    run: &Path,
+    seed: u64,
+    variants: &[(String, Split)],
+    contexts: &[(Vec<f64>, usize)],
+) -> Result<()> {
+    let zs: Vec<Vec<f64>> = contexts.iter().map(|(z, _)| z.clone()).collect();
+    let pts = pca_2d(&zs);
+    render(path, (760, 620), |root| {
+        let span = |f: fn(&(f64, f64)) -> f64| {
+            let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
+            let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+            let pad = ((hi - lo) * 0.08).max(1e-6);
+            (lo - pad)..(hi + pad)
+        };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "{}: context z, first two principal components (seed {seed})",
+                    run_name(run)
+                ),
+                ("sans-serif", 16),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("PC 1")
+            .y_desc("PC 2")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (vi, (name, split)) in variants.iter().enumerate() {
+            let c = color(vi);
+            let these = pts
+                .iter()
+                .zip(contexts)
+                .filter(|(_, (_, v))| *v == vi)
+                .map(|(p, _)| *p);
+            let label = format!("{name} ({})", split.as_str());
+            if *split == Split::Train {
+                chart
+                    .draw_series(these.map(|p| Circle::new(p, 4, c.filled())))
+                    .map_err(|e| e.to_string())?
+                    .label(label)
+                    .legend(move |(x, y)| Circle::new((x + 6, y), 4, c.filled()));
+            } else {
+                chart
+                    .draw_series(these.map(|p| TriangleMarker::new(p, 6, c.stroke_width(2))))
+                    .map_err(|e| e.to_string())?
+                    .label(label)
+                    .legend(move |(x, y)| TriangleMarker::new((x + 6, y), 6, c.stroke_width(2)));
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// Red (0) → yellow → green (max) for a return in `[0, max]`.
+fn heat(v: f64, max: f64) -> RGBColor {
+    let t = (v / max).clamp(0.0, 1.0);
+    let (r, g) = if t < 0.5 {
+        (1.0, 2.0 * t)
+    } else {
+        (2.0 * (1.0 - t), 1.0)
+    };
+    RGBColor((r * 215.0) as u8 + 20, (g * 180.0) as u8 + 30, 50)
+}
+
+/// Mean return over a pole-mass × half-length grid (log axes), variants marked.
+pub fn sweep_heatmap(
+    path: &Path,
+    run: &Path,
+    seed: u64,
+    sweep: &Sweep,
+    marks: &[ResolvedVariant],
+) -> Result<()> {
+    let max = marks
+        .first()
+        .map_or(200.0, |v| v.params.max_steps as f64);
+    render(path, (820, 700), |root| {
+        let edges = |vals: &[f64]| -> Vec<f64> {
+            let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
+            let step = if logs.len() > 1 { logs[1] - logs[0] } else { 0.2 };
+            let mut e: Vec<f64> = logs.iter().map(|l| l - step / 2.0).collect();
+            e.push(logs.last().copied().unwrap_or(0.0) + step / 2.0);
+            e
+        };
+        let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
+        let (legend, main) = root.split_horizontally(720);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(
+                format!(
+                    "{}: mean return over pole mass × half-length (seed {seed})",
+                    run_name(run)
+                ),
+                ("sans-serif", 16),
+            )
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
+            .y_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
+            .x_desc("pole half-length `length` (m, log scale)")
+            .y_desc("pole mass `masspole` (kg, log scale)")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let mut cells = Vec::new();
+        for i in 0..sweep.masspoles.len() {
+            for j in 0..sweep.lengths.len() {
+                let c = heat(sweep.mean[i][j], max);
+                cells.push(Rectangle::new([(xe[j], ye[i]), (xe[j + 1], ye[i + 1])], c.filled()));
+            }
+        }
+        chart.draw_series(cells).map_err(|e| e.to_string())?;
+        let at = |v: &ResolvedVariant| (v.params.length.log10(), v.params.masspole.log10());
+        chart
+            .draw_series(
+                marks
+                    .iter()
+                    .filter(|v| v.split == Split::Train)
+                    .map(|v| Circle::new(at(v), 6, BLACK.filled())),
+            )
+            .map_err(|e| e.to_string())?
+            .label("training variant")
+            .legend(|(x, y)| Circle::new((x + 6, y), 5, BLACK.filled()));
+        chart
+            .draw_series(
+                marks
+                    .iter()
+                    .filter(|v| v.split == Split::Unseen)
+                    .map(|v| TriangleMarker::new(at(v), 8, BLUE.filled())),
+            )
+            .map_err(|e| e.to_string())?
+            .label("unseen variant")
+            .legend(|(x, y)| TriangleMarker::new((x + 6, y), 6, BLUE.filled()));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        // Colour bar.
+        let bar = legend.margin(60, 60, 10, 40);
+        let mut cb = ChartBuilder::on(&bar)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..1.0, 0.0..max)
+            .map_err(|e| e.to_string())?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("mean return")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let steps = 50;
+        cb.draw_series((0..steps).map(|k| {
+            let lo = max * k as f64 / steps as f64;
+            let hi = max * (k + 1) as f64 / steps as f64;
+            Rectangle::new([(0.0, lo), (1.0, hi)], heat(lo, max).filled())
+        }))
+        .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pca_finds_the_dominant_direction_deterministically() {
+        // Points along (1, 1, 0) with small noise in the third coordinate.
+        let rows: Vec<Vec<f64>> = (0..20)
+            .map(|i| {
+                let t = i as f64 - 10.0;
+                vec![t, t, 0.01 * (i % 3) as f64]
+            })
+            .collect();
+        let p = pca_2d(&rows);
+        let q = pca_2d(&rows);
+        assert_eq!(p, q);
+        // PC1 coordinate is ±sqrt(2)·t; PC2 is tiny.
+        assert!((p[0].0.abs() - 10.0 * 2f64.sqrt()).abs() < 1e-6);
+        assert!(p.iter().all(|(_, b)| b.abs() < 0.05));
+    }
+}

@@ -1,0 +1,174 @@
+//! The probe: a short rollout at the start of every episode whose transitions are the only thing
+//! the context encoder sees of the variant's hidden dynamics.
+//!
+//! Input layout of the encoder, fixed by [`Probe::write_features`] and used by training and
+//! evaluation alike: for each of the `probe_steps` transitions, in order,
+//! `[state / OBS_SCALE (4), action as ±1 (1), (next_state − state) / DELTA_SCALE (4)]`,
+//! so `FEATURES_PER_STEP = 9` numbers per transition (135 for 15 steps). The state change carries
+//! the accelerations `tau·ẍ` and `tau·θ̈` that depend on the pole's mass and length.
+
+use rand::Rng as _;
+
+use crate::env::{Action, CartPole};
+use crate::rng::Rng;
+
+/// Numbers per transition in the encoder input.
+pub const FEATURES_PER_STEP: usize = 9;
+
+/// Observation scale shared by the probe features and the policy input: the termination
+/// thresholds for position and angle, typical magnitudes for the velocities.
+pub const OBS_SCALE: [f64; 4] = [2.4, 3.0, 0.21, 3.0];
+
+/// Typical one-step changes of each state component under Gymnasium's `tau = 0.02`.
+pub const DELTA_SCALE: [f64; 4] = [0.02, 0.2, 0.02, 0.3];
+
+/// One environment transition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    pub state: [f64; 4],
+    pub action: Action,
+    pub next_state: [f64; 4],
+}
+
+/// Exactly `steps` transitions from a variant, collected from a fresh reset. If the probe's
+/// episode terminates or truncates it is reset and continued, so the length is always `steps`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    steps: usize,
+    transitions: Vec<Transition>,
+    resets: usize,
+}
+
+impl Probe {
+    /// An empty probe buffer for `steps` transitions (allocated once, reused by `collect`).
+    pub fn new(steps: usize) -> Probe {
+        Probe {
+            steps,
+            transitions: Vec::with_capacity(steps),
+            resets: 0,
+        }
+    }
+
+    /// Number of encoder inputs for a probe of `steps` transitions.
+    pub fn feature_len(steps: usize) -> usize {
+        steps * FEATURES_PER_STEP
+    }
+
+    /// Transitions per probe.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    pub fn transitions(&self) -> &[Transition] {
+        &self.transitions
+    }
+
+    /// Resets needed after the first (0 when the probe's episode lasted all the steps).
+    pub fn resets(&self) -> usize {
+        self.resets
+    }
+
+    /// Overwrite this probe with `steps` transitions in `env`, actions from `choose`.
+    pub fn collect(
+        &mut self,
+        env: &mut CartPole,
+        rng: &mut Rng,
+        mut choose: impl FnMut(&[f64; 4], &mut Rng) -> Action,
+    ) {
+        self.transitions.clear();
+        self.resets = 0;
+        let mut state = env.reset(rng);
+        while self.transitions.len() < self.steps {
+            let action = choose(&state, rng);
+            let step = env.step(action);
+            self.transitions.push(Transition {
+                state,
+                action,
+                next_state: step.obs,
+            });
+            state = step.obs;
+            if (step.terminated || step.truncated) && self.transitions.len() < self.steps {
+                state = env.reset(rng);
+                self.resets += 1;
+            }
+        }
+    }
+
+    /// Uniformly random actions (the default probe policy).
+    pub fn random_action(_state: &[f64; 4], rng: &mut Rng) -> Action {
+        if rng.random::<bool>() {
+            Action::Right
+        } else {
+            Action::Left
+        }
+    }
+
+    /// Write the encoder input (layout in the module docs) into `row`.
+    pub fn write_features(&self, row: &mut [f64]) {
+        assert_eq!(
+            self.transitions.len(),
+            self.steps,
+            "a probe has exactly probe_steps transitions"
+        );
+        assert_eq!(row.len(), Probe::feature_len(self.steps), "encoder input width");
+        for (t, chunk) in self
+            .transitions
+            .iter()
+            .zip(row.chunks_exact_mut(FEATURES_PER_STEP))
+        {
+            for k in 0..4 {
+                chunk[k] = t.state[k] / OBS_SCALE[k];
+                chunk[5 + k] = (t.next_state[k] - t.state[k]) / DELTA_SCALE[k];
+            }
+            chunk[4] = t.action.sign();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::CartPoleParams;
+    use rand::SeedableRng;
+
+    #[test]
+    fn probe_has_exactly_probe_steps_and_pads_by_reset() {
+        // A very short, light pole under constant push falls in a few steps: resets are needed.
+        let p = CartPoleParams {
+            length: 0.05,
+            masspole: 0.01,
+            ..CartPoleParams::default()
+        };
+        let mut env = CartPole::new(p).unwrap();
+        let mut rng = Rng::seed_from_u64(0);
+        let mut probe = Probe::new(15);
+        probe.collect(&mut env, &mut rng, |_, _| Action::Right);
+        assert_eq!(probe.transitions().len(), 15);
+        assert!(probe.resets() >= 1, "expected resets, got {}", probe.resets());
+        // After a reset the next transition starts from a fresh state in the reset box.
+        let ts = probe.transitions();
+        let restart = (1..15)
+            .find(|&i| ts[i].state != ts[i - 1].next_state)
+            .expect("a reset shows as a discontinuity");
+        assert!(ts[restart].state.iter().all(|v| v.abs() <= 0.05));
+        // A default CartPole survives 15 random steps most of the time: no reset then.
+        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
+        probe.collect(&mut env, &mut rng, |_, _| Action::Left);
+        assert_eq!(probe.transitions().len(), 15);
+    }
+
+    #[test]
+    fn features_follow_the_documented_layout() {
+        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
+        let mut rng = Rng::seed_from_u64(1);
+        let mut probe = Probe::new(3);
+        probe.collect(&mut env, &mut rng, Probe::random_action);
+        let mut row = vec![0.0; Probe::feature_len(3)];
+        probe.write_features(&mut row);
+        let t1 = probe.transitions()[1];
+        let chunk = &row[9..18];
+        assert_eq!(chunk[2], t1.state[2] / OBS_SCALE[2]);
+        assert_eq!(chunk[4], t1.action.sign());
+        assert_eq!(chunk[8], (t1.next_state[3] - t1.state[3]) / DELTA_SCALE[3]);
+    }
+}

@@ -1,0 +1,190 @@
+//! Batches of episodes run in lockstep: every step, the still-running episodes' policy inputs
+//! form one matrix and go through the policy in one forward pass.
+//!
+//! An episode is: a probe (its own reset and `probe_steps` transitions), one encoder pass for
+//! `z`, then a fresh reset and the episode proper with `z` fixed. Each episode has its own
+//! generator, so its draws do not depend on the other episodes in the batch.
+
+use crate::agent::{ActionMode, Agent, AgentCache, OBS_DIM};
+use crate::config::ProbePolicy;
+use crate::env::{Action, CartPole, CartPoleParams, ParamError};
+use crate::nn::Mat;
+use crate::probe::Probe;
+use crate::rng::Rng;
+
+/// One row per environment step of the batch, in lockstep order (episodes interleaved,
+/// each episode's rows in time order).
+#[derive(Debug, Clone, Default)]
+pub struct StepRecord {
+    /// `(N, 4 + latent_dim)` policy inputs.
+    pub inputs: Mat,
+    pub actions: Vec<usize>,
+    /// Episode index of each row.
+    pub episode: Vec<usize>,
+    /// Timestep within its episode of each row.
+    pub timestep: Vec<usize>,
+    pub rewards: Vec<f64>,
+}
+
+impl StepRecord {
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    fn clear(&mut self, cols: usize) {
+        self.inputs.set_shape(0, cols);
+        self.actions.clear();
+        self.episode.clear();
+        self.timestep.clear();
+        self.rewards.clear();
+    }
+}
+
+/// Workspace for a batch of `B` episodes, reused from batch to batch.
+#[derive(Debug, Clone, Default)]
+pub struct EpisodeBatch {
+    pub envs: Vec<CartPole>,
+    pub rngs: Vec<Rng>,
+    probes: Vec<Probe>,
+    /// `(B, probe_steps · 9)` encoder inputs.
+    pub features: Mat,
+    /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
+    pub z: Mat,
+    /// Recorded steps (only when `run` is asked to record).
+    pub steps: StepRecord,
+    /// Undiscounted return of each episode.
+    pub returns: Vec<f64>,
+    /// Steps of each episode (probe excluded).
+    pub lengths: Vec<usize>,
+    obs: Vec<[f64; 4]>,
+    active: Vec<usize>,
+}
+
+impl EpisodeBatch {
+    /// Start a batch: one environment per `(params, rng)`.
+    pub fn reset(
+        &mut self,
+        episodes: impl IntoIterator<Item = (CartPoleParams, Rng)>,
+    ) -> Result<(), ParamError> {
+        self.envs.clear();
+        self.rngs.clear();
+        for (params, rng) in episodes {
+            self.envs.push(CartPole::new(params)?);
+            self.rngs.push(rng);
+        }
+        Ok(())
+    }
+
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// Collect every episode's probe into `features`; returns the environment steps taken.
+    pub fn collect_probes(
+        &mut self,
+        agent: &Agent,
+        probe_policy: ProbePolicy,
+        cache: &mut AgentCache,
+    ) -> usize {
+        let n = self.len();
+        let steps = agent.probe_steps();
+        self.features
+            .set_shape(n, Probe::feature_len(steps));
+        if self.probes.first().is_some_and(|p| p.steps() != steps) {
+            self.probes.clear();
+        }
+        self.probes.resize_with(n, || Probe::new(steps));
+        let zero_z = vec![0.0; agent.latent_dim()];
+        let mut row = Mat::zeros(1, OBS_DIM + agent.latent_dim());
+        for i in 0..n {
+            let probe = &mut self.probes[i];
+            let (env, rng) = (&mut self.envs[i], &mut self.rngs[i]);
+            match probe_policy {
+                ProbePolicy::Random => probe.collect(env, rng, Probe::random_action),
+                ProbePolicy::ZeroContext => probe.collect(env, rng, |obs, rng| {
+                    Agent::write_policy_input(obs, &zero_z, row.row_mut(0));
+                    let logits = agent.policy.forward(&row.view(), &mut cache.policy);
+                    Action::from_index(Agent::choose(logits.row(0), ActionMode::Sample, rng))
+                }),
+            }
+            probe.write_features(self.features.row_mut(i));
+        }
+        n * steps
+    }
+
+    /// `z = encoder(features)` for every episode.
+    pub fn encode(&mut self, agent: &Agent, cache: &mut AgentCache) {
+        let z = agent.encode(&self.features, &mut cache.encoder);
+        self.z.copy_from(z);
+    }
+
+    /// Run every episode to termination or truncation with its `z`; returns environment steps.
+    /// With `record`, every step's policy input, action and reward is kept in `steps`.
+    pub fn run(
+        &mut self,
+        agent: &Agent,
+        cache: &mut AgentCache,
+        mode: ActionMode,
+        record: bool,
+    ) -> usize {
+        let n = self.len();
+        assert_eq!(self.z.rows(), n, "one context per episode");
+        let cols = OBS_DIM + agent.latent_dim();
+        assert_eq!(self.z.cols(), agent.latent_dim(), "context width");
+        self.steps.clear(cols);
+        self.returns.clear();
+        self.returns.resize(n, 0.0);
+        self.lengths.clear();
+        self.lengths.resize(n, 0);
+        self.obs.clear();
+        self.active.clear();
+        for i in 0..n {
+            let obs = self.envs[i].reset(&mut self.rngs[i]);
+            self.obs.push(obs);
+            self.active.push(i);
+        }
+        let mut total = 0;
+        while !self.active.is_empty() {
+            let k = self.active.len();
+            let start = if record { self.steps.inputs.rows() } else { 0 };
+            self.steps.inputs.set_rows(start + k);
+            for (j, &i) in self.active.iter().enumerate() {
+                let row = self.steps.inputs.row_mut(start + j);
+                Agent::write_policy_input(&self.obs[i], self.z.row(i), row);
+            }
+            let logits = agent
+                .policy
+                .forward(&self.steps.inputs.rows_view(start, k), &mut cache.policy);
+            let mut still = 0;
+            for j in 0..k {
+                let i = self.active[j];
+                let a = Agent::choose(logits.row(j), mode, &mut self.rngs[i]);
+                let step = self.envs[i].step(Action::from_index(a));
+                if record {
+                    self.steps.actions.push(a);
+                    self.steps.episode.push(i);
+                    self.steps.timestep.push(self.lengths[i]);
+                    self.steps.rewards.push(step.reward);
+                }
+                self.returns[i] += step.reward;
+                self.lengths[i] += 1;
+                self.obs[i] = step.obs;
+                if !(step.terminated || step.truncated) {
+                    self.active[still] = i;
+                    still += 1;
+                }
+            }
+            self.active.truncate(still);
+            total += k;
+        }
+        total
+    }
+}
