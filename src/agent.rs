@@ -102,7 +102,11 @@ impl Agent {
 
     /// Contexts `(B, latent_dim)` for a batch of probe features `(B, probe_steps · 9)`.
     pub fn encode<'c>(&self, features: &Mat, cache: &'c mut MlpCache) -> &'c Mat {
-        assert_eq!(features.cols(), self.encoder.inputs(), "encoder input width");
+        assert_eq!(
+            features.cols(),
+            self.encoder.inputs(),
+            "encoder input width"
+        );
         self.encoder.forward(&features.view(), cache)
     }
 

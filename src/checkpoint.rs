@@ -66,7 +66,11 @@ impl Checkpoint {
 
     /// The agent, after checking the stored shapes against the stored config.
     pub fn agent(&self) -> std::result::Result<Agent, String> {
-        let agent = Agent::from_flat(&self.config.agent, &self.encoder.params, &self.policy.params)?;
+        let agent = Agent::from_flat(
+            &self.config.agent,
+            &self.encoder.params,
+            &self.policy.params,
+        )?;
         if agent.encoder.sizes() != self.encoder.sizes {
             return Err(format!(
                 "encoder sizes {:?} do not match its config ({:?})",
@@ -145,7 +149,10 @@ impl Checkpoint {
 /// Write `bytes` to `path` via a temporary file in the same directory, fsync, rename: readers
 /// see the old file or the new one, never a partial one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

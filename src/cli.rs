@@ -160,7 +160,10 @@ fn train(args: TrainArgs) -> Result<()> {
         )));
     }
     if out.exists() && !out.is_dir() {
-        return Err(Error::Usage(format!("--out {}: not a directory", out.display())));
+        return Err(Error::Usage(format!(
+            "--out {}: not a directory",
+            out.display()
+        )));
     }
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
 
@@ -183,7 +186,7 @@ fn train(args: TrainArgs) -> Result<()> {
             rets.join("  ")
         ));
         history.push(rec.clone());
-        if every > 0 && rec.update % every == 0 {
+        if every > 0 && rec.update.is_multiple_of(every) {
             // Periodic checkpoint: a crash loses at most `checkpoint_every` updates.
             Checkpoint::new(&t.config, seed, &t.agent, None).save(&out)?;
             write_train_csv(&out, &config, seed, &names, &history)?;
@@ -194,7 +197,13 @@ fn train(args: TrainArgs) -> Result<()> {
     let summary = result?;
     Checkpoint::new(&config, seed, &trainer.agent, Some(summary.clone())).save(&out)?;
     write_train_csv(&out, &config, seed, &names, &history)?;
-    figures::training_curve(&out.join("training_curve.svg"), &config.name, seed, &names, &history)?;
+    figures::training_curve(
+        &out.join("training_curve.svg"),
+        &config.name,
+        seed,
+        &names,
+        &history,
+    )?;
     checkpoint::record_latest(&out)?;
     if !args.quiet {
         print(&summary_table(&out, seed, &summary))?;
@@ -228,12 +237,23 @@ fn write_train_csv(
     names: &[String],
     history: &[UpdateRecord],
 ) -> Result<()> {
-    let mut header: Vec<String> = ["config", "seed", "update", "episodes", "env_steps", "wall_s"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let mut header: Vec<String> = [
+        "config",
+        "seed",
+        "update",
+        "episodes",
+        "env_steps",
+        "wall_s",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     header.extend(names.iter().map(|n| format!("return_{n}")));
-    header.extend(["loss", "grad_norm", "entropy"].iter().map(|s| s.to_string()));
+    header.extend(
+        ["loss", "grad_norm", "entropy"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
     header.extend(names.iter().map(|n| format!("eval_{n}")));
     let rows: Vec<Vec<String>> = history
         .iter()
@@ -323,15 +343,39 @@ fn results_table(run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -
         run.dir.display(),
         s.seed,
         s.trials,
-        if s.mode == ActionMode::Greedy { "greedy" } else { "sampled" },
+        if s.mode == ActionMode::Greedy {
+            "greedy"
+        } else {
+            "sampled"
+        },
         t.render()
     )
 }
 
-fn write_results_csv(path: &Path, run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> Result<()> {
+fn write_results_csv(
+    path: &Path,
+    run: &LoadedRun,
+    s: &EvalSettings,
+    results: &[VariantResult],
+) -> Result<()> {
     let header: Vec<String> = [
-        "run", "seed", "trials", "variant", "split", "context", "masspole", "length", "masscart",
-        "gravity", "force_mag", "tau", "max_steps", "mean", "std", "min", "max",
+        "run",
+        "seed",
+        "trials",
+        "variant",
+        "split",
+        "context",
+        "masspole",
+        "length",
+        "masscart",
+        "gravity",
+        "force_mag",
+        "tau",
+        "max_steps",
+        "mean",
+        "std",
+        "min",
+        "max",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -365,7 +409,11 @@ fn write_results_csv(path: &Path, run: &LoadedRun, s: &EvalSettings, results: &[
 
 /// `MIN:MAX:N` → N log-spaced values.
 fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
-    let bad = || Error::Usage(format!("{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, N >= 1"));
+    let bad = || {
+        Error::Usage(format!(
+            "{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, N >= 1"
+        ))
+    };
     let parts: Vec<&str> = text.split(':').collect();
     if parts.len() != 3 {
         return Err(bad());
@@ -403,8 +451,16 @@ fn eval(args: EvalArgs) -> Result<()> {
         params
             .validate()
             .map_err(|e| Error::Usage(format!("--variant {text}: {e}")))?;
-        let name = if text.trim().is_empty() { format!("custom-{i}") } else { text.trim().to_string() };
-        variants.push(ResolvedVariant { name, split: Split::Custom, params });
+        let name = if text.trim().is_empty() {
+            format!("custom-{i}")
+        } else {
+            text.trim().to_string()
+        };
+        variants.push(ResolvedVariant {
+            name,
+            split: Split::Custom,
+            params,
+        });
     }
     let sweep_axes = if args.sweep {
         Some((
@@ -418,13 +474,28 @@ fn eval(args: EvalArgs) -> Result<()> {
         .map_err(param_error)?;
     let train_vs = cfg.variants(true, false);
     let unseen_vs = cfg.variants(false, true);
-    let quality = evaluation::context_quality(&run.agent, &train_vs, &unseen_vs, &s).map_err(param_error)?;
+    let quality =
+        evaluation::context_quality(&run.agent, &train_vs, &unseen_vs, &s).map_err(param_error)?;
     write_results_csv(&run.dir.join("eval.csv"), &run, &s, &results)?;
     figures::returns_per_variant(&run.dir.join("returns.svg"), &run.dir, s.seed, &results)?;
-    let embed = evaluation::collect_contexts(&run.agent, &[train_vs.clone(), unseen_vs.clone()].concat(), &s)
-        .map_err(param_error)?;
-    let names: Vec<(String, Split)> = train_vs.iter().chain(&unseen_vs).map(|v| (v.name.clone(), v.split)).collect();
-    figures::context_embedding(&run.dir.join("context_pca.svg"), &run.dir, s.seed, &names, &embed)?;
+    let embed = evaluation::collect_contexts(
+        &run.agent,
+        &[train_vs.clone(), unseen_vs.clone()].concat(),
+        &s,
+    )
+    .map_err(param_error)?;
+    let names: Vec<(String, Split)> = train_vs
+        .iter()
+        .chain(&unseen_vs)
+        .map(|v| (v.name.clone(), v.split))
+        .collect();
+    figures::context_embedding(
+        &run.dir.join("context_pca.svg"),
+        &run.dir,
+        s.seed,
+        &names,
+        &embed,
+    )?;
 
     let mut sweep_text = String::new();
     if let Some((masses, lengths)) = sweep_axes {
@@ -463,7 +534,8 @@ fn eval(args: EvalArgs) -> Result<()> {
     if args.run.json {
         let mut value: serde_json::Value = serde_json::from_str(&results_json(&run, &s, &results))
             .map_err(|e| Error::Usage(e.to_string()))?;
-        value["context_quality"] = serde_json::to_value(&quality).map_err(|e| Error::Usage(e.to_string()))?;
+        value["context_quality"] =
+            serde_json::to_value(&quality).map_err(|e| Error::Usage(e.to_string()))?;
         print(&format!("{value}\n"))
     } else {
         let q = &quality;
@@ -492,7 +564,8 @@ fn ablate(args: AblateArgs) -> Result<()> {
     let variants = cfg.variants(args.train, true);
     if variants.is_empty() {
         return Err(Error::Usage(
-            "the run's config has no unseen variants; pass --train to ablate on the training ones".into(),
+            "the run's config has no unseen variants; pass --train to ablate on the training ones"
+                .into(),
         ));
     }
     let donors = cfg.variants(true, true);

@@ -93,9 +93,11 @@ impl ParamOverrides {
                 "x_threshold" => o.x_threshold = Some(number()?),
                 "theta_threshold" => o.theta_threshold = Some(number()?),
                 "max_steps" => {
-                    o.max_steps = Some(value.parse::<u32>().map_err(|_| {
-                        format!("max_steps: `{value}` is not a whole number")
-                    })?)
+                    o.max_steps = Some(
+                        value
+                            .parse::<u32>()
+                            .map_err(|_| format!("max_steps: `{value}` is not a whole number"))?,
+                    )
                 }
                 "integrator" => {
                     o.integrator = Some(match value {
@@ -371,7 +373,8 @@ impl Config {
         }
         let mut de = serde_json::Deserializer::from_str(text);
         let config: Config = serde_path_to_error::deserialize(&mut de).map_err(describe_parse)?;
-        de.end().map_err(|e| format!("trailing characters after the JSON object: {e}"))?;
+        de.end()
+            .map_err(|e| format!("trailing characters after the JSON object: {e}"))?;
         Ok(config)
     }
 
@@ -381,7 +384,9 @@ impl Config {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("{path}: {v} must be a finite number greater than 0"))
+                Err(format!(
+                    "{path}: {v} must be a finite number greater than 0"
+                ))
             }
         }
         fn at_least_one(path: &str, v: usize) -> std::result::Result<(), String> {
@@ -432,7 +437,7 @@ impl Config {
         let t = &self.train;
         at_least_one("train.episodes_per_update", t.episodes_per_update)?;
         let n = self.train_variants.len();
-        if t.episodes_per_update % n != 0 {
+        if !t.episodes_per_update.is_multiple_of(n) {
             return Err(format!(
                 "train.episodes_per_update: {} is not a multiple of the {n} training variants \
                  (batches are balanced across variants); try {}",
@@ -445,18 +450,27 @@ impl Config {
             return Err(format!("train.gamma: {} must be in (0, 1]", t.gamma));
         }
         if !(t.entropy_coef.is_finite() && t.entropy_coef >= 0.0) {
-            return Err(format!("train.entropy_coef: {} must be 0 or more", t.entropy_coef));
+            return Err(format!(
+                "train.entropy_coef: {} must be 0 or more",
+                t.entropy_coef
+            ));
         }
         positive("train.grad_clip", t.grad_clip)?;
         if !(t.aux_weight.is_finite() && t.aux_weight >= 0.0) {
-            return Err(format!("train.aux_weight: {} must be 0 or more", t.aux_weight));
+            return Err(format!(
+                "train.aux_weight: {} must be 0 or more",
+                t.aux_weight
+            ));
         }
         positive("train.policy_head_init", t.policy_head_init)?;
         at_least_one("train.max_episodes", t.max_episodes)?;
         at_least_one("train.eval_every", t.eval_every)?;
         at_least_one("train.solve_streak", t.solve_streak)?;
         if !t.eval_gate.is_finite() {
-            return Err(format!("train.eval_gate: {} must be a finite number", t.eval_gate));
+            return Err(format!(
+                "train.eval_gate: {} must be a finite number",
+                t.eval_gate
+            ));
         }
         at_least_one("eval.trials", self.eval.trials)?;
         let th = self.eval.threshold;
@@ -580,7 +594,10 @@ mod tests {
         let text =
             r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": -1}}]}"#;
         let err = Config::from_json(text).unwrap().validate().unwrap_err();
-        assert!(err.starts_with("train_variants[1].params.masspole"), "{err}");
+        assert!(
+            err.starts_with("train_variants[1].params.masspole"),
+            "{err}"
+        );
     }
 
     #[test]

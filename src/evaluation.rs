@@ -218,7 +218,10 @@ impl EvalSettings {
 
 /// The variant of `pool` farthest from `v` in (log pole mass, log length), for the
 /// mismatched-context ablation; `None` when the pool has no other variant.
-pub fn farthest<'a>(v: &ResolvedVariant, pool: &'a [ResolvedVariant]) -> Option<&'a ResolvedVariant> {
+pub fn farthest<'a>(
+    v: &ResolvedVariant,
+    pool: &'a [ResolvedVariant],
+) -> Option<&'a ResolvedVariant> {
     let dist = |a: &CartPoleParams, b: &CartPoleParams| {
         (a.masspole.ln() - b.masspole.ln()).powi(2) + (a.length.ln() - b.length.ln()).powi(2)
     };
@@ -274,10 +277,12 @@ pub fn collect_contexts(
     let mut out = Vec::new();
     for (vi, v) in variants.iter().enumerate() {
         let spec = settings.spec(v);
-        ws.batch
-            .reset((0..spec.trials).map(|i| {
-                (*spec.params, rng::derive(spec.seed, spec.purpose, spec.key, i as u64))
-            }))?;
+        ws.batch.reset((0..spec.trials).map(|i| {
+            (
+                *spec.params,
+                rng::derive(spec.seed, spec.purpose, spec.key, i as u64),
+            )
+        }))?;
         ws.batch
             .collect_probes(agent, spec.probe_policy, &mut ws.cache);
         ws.batch.encode(agent, &mut ws.cache);
@@ -299,30 +304,37 @@ pub fn context_quality(
     let zs_unseen = collect_contexts(agent, unseen, settings)?;
     let design = |rows: &[(Vec<f64>, usize)]| {
         let d = agent.latent_dim() + 1;
-        nalgebra::DMatrix::from_fn(rows.len(), d, |r, c| {
-            if c + 1 == d {
-                1.0
-            } else {
-                rows[r].0[c]
-            }
-        })
+        nalgebra::DMatrix::from_fn(
+            rows.len(),
+            d,
+            |r, c| {
+                if c + 1 == d {
+                    1.0
+                } else {
+                    rows[r].0[c]
+                }
+            },
+        )
     };
-    let target = |rows: &[(Vec<f64>, usize)], vs: &[ResolvedVariant], f: fn(&CartPoleParams) -> f64| {
+    let target = |rows: &[(Vec<f64>, usize)],
+                  vs: &[ResolvedVariant],
+                  f: fn(&CartPoleParams) -> f64| {
         nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|(_, vi)| f(&vs[*vi].params)))
     };
-    let r2 = |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DVector<f64>, beta: &nalgebra::DVector<f64>| {
-        if y.is_empty() {
-            return f64::NAN;
-        }
-        let mean = y.mean();
-        let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
-        let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
-        if ss_tot > 0.0 {
-            1.0 - ss_res / ss_tot
-        } else {
-            f64::NAN
-        }
-    };
+    let r2 =
+        |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DVector<f64>, beta: &nalgebra::DVector<f64>| {
+            if y.is_empty() {
+                return f64::NAN;
+            }
+            let mean = y.mean();
+            let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
+            let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
+            if ss_tot > 0.0 {
+                1.0 - ss_res / ss_tot
+            } else {
+                f64::NAN
+            }
+        };
     let xt = design(&zs_train);
     let xu = design(&zs_unseen);
     let fit = |f: fn(&CartPoleParams) -> f64| {
@@ -343,7 +355,11 @@ pub fn context_quality(
     let all: Vec<(Vec<f64>, usize)> = zs_train
         .iter()
         .cloned()
-        .chain(zs_unseen.iter().map(|(z, vi)| (z.clone(), vi + train.len())))
+        .chain(
+            zs_unseen
+                .iter()
+                .map(|(z, vi)| (z.clone(), vi + train.len())),
+        )
         .collect();
     let l = agent.latent_dim();
     let groups = train.len() + unseen.len();
@@ -378,7 +394,11 @@ pub fn context_quality(
         r2_length_train,
         r2_masspole_unseen,
         r2_length_unseen,
-        between_variant_share: if total > 0.0 { between / total } else { f64::NAN },
+        between_variant_share: if total > 0.0 {
+            between / total
+        } else {
+            f64::NAN
+        },
         mean_z_norm,
     })
 }
@@ -415,7 +435,13 @@ pub fn sweep(
                     ..*base
                 },
             };
-            let r = run_trials(agent, &settings.spec(&v), ContextMode::Learned, None, &mut ws)?;
+            let r = run_trials(
+                agent,
+                &settings.spec(&v),
+                ContextMode::Learned,
+                None,
+                &mut ws,
+            )?;
             row.push(mean_std(&r).0);
             on_cell();
         }

@@ -25,14 +25,19 @@ fn color(i: usize) -> RGBColor {
 }
 
 fn fig_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::io(path, std::io::Error::other(format!("cannot draw figure: {e}")))
+    Error::io(
+        path,
+        std::io::Error::other(format!("cannot draw figure: {e}")),
+    )
 }
 
 /// Render into memory, then write atomically like every other output.
 fn render(
     path: &Path,
     size: (u32, u32),
-    draw: impl FnOnce(DrawingArea<SVGBackend, plotters::coord::Shift>) -> std::result::Result<(), String>,
+    draw: impl FnOnce(
+        DrawingArea<SVGBackend, plotters::coord::Shift>,
+    ) -> std::result::Result<(), String>,
 ) -> Result<()> {
     let mut svg = String::new();
     {
@@ -132,7 +137,11 @@ fn bars(
         if !variants.contains(&r.variant.as_str()) {
             variants.push(&r.variant);
         }
-        let g = if colour_by_context { r.context } else { r.split };
+        let g = if colour_by_context {
+            r.context
+        } else {
+            r.split
+        };
         if !groups.contains(&g) {
             groups.push(g);
         }
@@ -140,7 +149,8 @@ fn bars(
     let per = if colour_by_context { groups.len() } else { 1 };
     let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
     render(path, (width, 480), |root| {
-        let ymax = results.iter().map(|r| r.mean + r.std).fold(200.0, f64::max) * 1.08;
+        // Headroom above the bars for the legend.
+        let ymax = results.iter().map(|r| r.mean + r.std).fold(200.0, f64::max) * 1.3;
         let n = variants.len() as f64;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 16))
@@ -171,7 +181,13 @@ fn bars(
             let c = color(gi);
             let rows: Vec<&VariantResult> = results
                 .iter()
-                .filter(|r| (if colour_by_context { r.context } else { r.split }) == *g)
+                .filter(|r| {
+                    (if colour_by_context {
+                        r.context
+                    } else {
+                        r.split
+                    }) == *g
+                })
                 .collect();
             let x_of = |r: &VariantResult| {
                 let vi = variants.iter().position(|v| *v == r.variant).unwrap_or(0) as f64;
@@ -198,7 +214,7 @@ fn bars(
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()
@@ -208,7 +224,12 @@ fn bars(
 }
 
 /// Returns per variant, seen and unseen (the paper's Figure 4).
-pub fn returns_per_variant(path: &Path, run: &Path, seed: u64, results: &[VariantResult]) -> Result<()> {
+pub fn returns_per_variant(
+    path: &Path,
+    run: &Path,
+    seed: u64,
+    results: &[VariantResult],
+) -> Result<()> {
     let trials = results.first().map_or(0, |r| r.returns.len());
     let title = format!(
         "{}: zero-shot return per variant (seed {seed}, {trials} trials)",
@@ -251,7 +272,10 @@ pub fn pca_2d(rows: &[Vec<f64>]) -> Vec<(f64, f64)> {
             return vec![0.0; d];
         };
         let mut v: Vec<f64> = v_t.row(row).iter().cloned().collect();
-        let big = v.iter().cloned().fold(0.0f64, |m, a| if a.abs() > m.abs() { a } else { m });
+        let big = v
+            .iter()
+            .cloned()
+            .fold(0.0f64, |m, a| if a.abs() > m.abs() { a } else { m });
         if big < 0.0 {
             v.iter_mut().for_each(|a| *a = -*a);
         }
@@ -356,19 +380,21 @@ pub fn sweep_heatmap(
     sweep: &Sweep,
     marks: &[ResolvedVariant],
 ) -> Result<()> {
-    let max = marks
-        .first()
-        .map_or(200.0, |v| v.params.max_steps as f64);
+    let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
     render(path, (820, 700), |root| {
         let edges = |vals: &[f64]| -> Vec<f64> {
             let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
-            let step = if logs.len() > 1 { logs[1] - logs[0] } else { 0.2 };
+            let step = if logs.len() > 1 {
+                logs[1] - logs[0]
+            } else {
+                0.2
+            };
             let mut e: Vec<f64> = logs.iter().map(|l| l - step / 2.0).collect();
             e.push(logs.last().copied().unwrap_or(0.0) + step / 2.0);
             e
         };
         let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
-        let (legend, main) = root.split_horizontally(720);
+        let (main, legend) = root.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
             .caption(
                 format!(
@@ -395,7 +421,10 @@ pub fn sweep_heatmap(
         for i in 0..sweep.masspoles.len() {
             for j in 0..sweep.lengths.len() {
                 let c = heat(sweep.mean[i][j], max);
-                cells.push(Rectangle::new([(xe[j], ye[i]), (xe[j + 1], ye[i + 1])], c.filled()));
+                cells.push(Rectangle::new(
+                    [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
+                    c.filled(),
+                ));
             }
         }
         chart.draw_series(cells).map_err(|e| e.to_string())?;
@@ -427,7 +456,7 @@ pub fn sweep_heatmap(
             .draw()
             .map_err(|e| e.to_string())?;
         // Colour bar.
-        let bar = legend.margin(60, 60, 10, 40);
+        let bar = legend.margin(50, 60, 10, 30);
         let mut cb = ChartBuilder::on(&bar)
             .y_label_area_size(40)
             .build_cartesian_2d(0.0..1.0, 0.0..max)
@@ -435,6 +464,8 @@ pub fn sweep_heatmap(
         cb.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
+            .y_label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 12))
             .y_desc("mean return")
             .draw()
             .map_err(|e| e.to_string())?;
@@ -465,8 +496,8 @@ mod tests {
         let p = pca_2d(&rows);
         let q = pca_2d(&rows);
         assert_eq!(p, q);
-        // PC1 coordinate is ±sqrt(2)·t; PC2 is tiny.
-        assert!((p[0].0.abs() - 10.0 * 2f64.sqrt()).abs() < 1e-6);
+        // PC1 coordinate is ±sqrt(2)·(t − mean t), mean t = −0.5; PC2 is tiny.
+        assert!((p[0].0.abs() - 9.5 * 2f64.sqrt()).abs() < 1e-3);
         assert!(p.iter().all(|(_, b)| b.abs() < 0.05));
     }
 }

@@ -1,19 +1,19 @@
 //! metarl: context-based meta-reinforcement learning on CartPole variants with hidden dynamics.
 //!
 //! The map:
-//! - [`env`]: Gymnasium-exact CartPole with hidden physical parameters.
-//! - [`nn`]: matrices, layers, losses and Adam with hand-written backprop.
-//! - [`probe`]: the short rollout that starts every episode, and the encoder's input layout.
-//! - [`agent`]: context encoder + context-conditioned policy.
-//! - [`rollout`]: batches of episodes stepped in lockstep.
-//! - [`train`]: joint REINFORCE training.
-//! - [`evaluation`]: zero-shot evaluation and context ablations.
-//! - [`config`]: experiment configuration and validation.
-//! - [`checkpoint`]: run directories, `model.json`, atomic writes.
-//! - [`report`]: tables and CSV; [`figures`]: SVG plots.
-//! - [`cli`]: the `metarl` command line (the binary is a thin wrapper).
-//! - [`rng`]: seeding.
-//! - [`error`]: the error type.
+//! - [`env`] — Gymnasium-exact CartPole with hidden physical parameters.
+//! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
+//! - [`probe`] — the short rollout that starts every episode, and the encoder's input layout.
+//! - [`agent`] — context encoder + context-conditioned policy.
+//! - [`rollout`] — batches of episodes stepped in lockstep.
+//! - [`train`] — joint REINFORCE training.
+//! - [`evaluation`] — zero-shot evaluation and context ablations.
+//! - [`config`] — experiment configuration and validation.
+//! - [`checkpoint`] — run directories, `model.json`, atomic writes.
+//! - [`report`] — tables and CSV; [`figures`] — SVG plots.
+//! - [`cli`] — the `metarl` command line (the binary is a thin wrapper).
+//! - [`rng`] — seeding.
+//! - [`error`] — the error type.
 
 pub mod agent;
 pub mod checkpoint;
@@ -31,3 +31,8 @@ pub mod rollout;
 pub mod train;
 
 pub use error::{Error, Result};
+
+/// The README's code examples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

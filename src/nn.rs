@@ -418,6 +418,10 @@ impl Mlp {
     // x is (n, in); returns the (n, out) output, cached with every hidden activation.
     pub fn forward<'c>(&self, x: &View, cache: &'c mut MlpCache) -> &'c Mat {
         let last = self.layers.len() - 1;
+        if cache.h.len() != self.layers.len() {
+            // A default or foreign cache: size it for this network (once).
+            *cache = self.new_cache();
+        }
         for (k, layer) in self.layers.iter().enumerate() {
             let (before, after) = cache.h.split_at_mut(k);
             let out = &mut after[0];

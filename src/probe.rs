@@ -110,7 +110,11 @@ impl Probe {
             self.steps,
             "a probe has exactly probe_steps transitions"
         );
-        assert_eq!(row.len(), Probe::feature_len(self.steps), "encoder input width");
+        assert_eq!(
+            row.len(),
+            Probe::feature_len(self.steps),
+            "encoder input width"
+        );
         for (t, chunk) in self
             .transitions
             .iter()
@@ -144,7 +148,11 @@ mod tests {
         let mut probe = Probe::new(15);
         probe.collect(&mut env, &mut rng, |_, _| Action::Right);
         assert_eq!(probe.transitions().len(), 15);
-        assert!(probe.resets() >= 1, "expected resets, got {}", probe.resets());
+        assert!(
+            probe.resets() >= 1,
+            "expected resets, got {}",
+            probe.resets()
+        );
         // After a reset the next transition starts from a fresh state in the reset box.
         let ts = probe.transitions();
         let restart = (1..15)

@@ -96,8 +96,7 @@ impl EpisodeBatch {
     ) -> usize {
         let n = self.len();
         let steps = agent.probe_steps();
-        self.features
-            .set_shape(n, Probe::feature_len(steps));
+        self.features.set_shape(n, Probe::feature_len(steps));
         if self.probes.first().is_some_and(|p| p.steps() != steps) {
             self.probes.clear();
         }

@@ -195,7 +195,11 @@ pub fn loss_and_backward(
         loss: pg.loss + aux_loss,
         policy_loss: pg.loss,
         aux_loss,
-        entropy: if n > 0 { pg.entropy_sum / n as f64 } else { 0.0 },
+        entropy: if n > 0 {
+            pg.entropy_sum / n as f64
+        } else {
+            0.0
+        },
     }
 }
 
@@ -344,11 +348,9 @@ impl Trainer {
                     .map(|(i, r)| (variants[i % nv].params, r)),
             )
             .map_err(|e| Error::Usage(format!("variant parameters: {e}")))?;
-        let probe_steps = self.batch.collect_probes(
-            &self.agent,
-            self.config.agent.probe_policy,
-            &mut self.cache,
-        );
+        let probe_steps =
+            self.batch
+                .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
         self.batch.encode(&self.agent, &mut self.cache);
         let steps = self
             .batch
@@ -551,4 +553,230 @@ pub fn normalised_hidden_params(variants: &[ResolvedVariant]) -> Mat {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::tests::{assert_grad_close, numeric_grad};
+
+    fn small_config() -> Config {
+        let mut c = Config::from_json(
+            r#"{"train_variants": [
+                {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+                {"name": "heavy", "params": {"masspole": 0.2, "length": 0.6}}],
+              "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                        "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        c.name = "test".into();
+        c
+    }
+
+    #[test]
+    fn returns_to_go_with_interleaved_episodes() {
+        // Episode 0 has 3 steps, episode 1 has 2, in lockstep order.
+        let episode = [0, 1, 0, 1, 0];
+        let rewards = [1.0, 1.0, 1.0, 1.0, 1.0];
+        let (mut run, mut out) = (Vec::new(), Vec::new());
+        returns_to_go(&rewards, &episode, 2, 0.5, &mut run, &mut out);
+        assert_eq!(out, vec![1.75, 1.5, 1.5, 1.0, 1.0]);
+    }
+
+    #[test]
+    fn timestep_baseline_and_normalisation() {
+        let rtg = [3.0, 1.0, 2.0, 0.0, 1.0];
+        let t = [0, 0, 1, 1, 2];
+        let (mut s, mut c, mut out) = (Vec::new(), Vec::new(), Vec::new());
+        advantages(
+            &rtg,
+            &t,
+            Baseline::TimestepMean,
+            false,
+            &mut s,
+            &mut c,
+            &mut out,
+        );
+        assert_eq!(out, vec![1.0, -1.0, 1.0, -1.0, 0.0]);
+        advantages(&rtg, &t, Baseline::None, true, &mut s, &mut c, &mut out);
+        let mean: f64 = out.iter().sum::<f64>() / 5.0;
+        let var: f64 = out.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / 5.0;
+        assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-6);
+    }
+
+    /// The full loss — policy term, entropy bonus and aux head — against central differences,
+    /// w.r.t. every encoder, policy and aux parameter: the policy gradient reaches the encoder.
+    #[test]
+    fn full_loss_gradcheck_through_policy_into_encoder() {
+        let config = small_config();
+        let mut t = Trainer::new(config, 3);
+        // Collect a real batch.
+        t.update().unwrap();
+        let b = t.config.train.episodes_per_update;
+        let features = t.batch.features.clone();
+        let mut steps = t.batch.steps.clone();
+        let n = steps.len();
+        assert!(n > 10);
+        let weights: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
+            .collect();
+        let mut targets = Mat::zeros(b, 2);
+        for e in 0..b {
+            targets
+                .row_mut(e)
+                .copy_from_slice(t.variant_targets.row(e % 2));
+        }
+        let mut head = Linear::new(
+            3,
+            2,
+            Init::Xavier(1.0),
+            &mut rng::derive(1, Purpose::Init, 1, 1),
+        );
+        let mut ws = LossWorkspace::default();
+        let mut agent = t.agent.clone();
+        agent.zero_grad();
+        head.zero_grad();
+        let aux = AuxTarget {
+            head: &mut head,
+            weight: 0.7,
+            targets: &targets,
+        };
+        loss_and_backward(
+            &mut agent,
+            &features,
+            &mut steps,
+            &weights,
+            0.05,
+            b,
+            Some(aux),
+            &mut ws,
+        );
+        let enc_grad = agent.encoder.flat_grads();
+        let pol_grad = agent.policy.flat_grads();
+        let head_grad = head.flat_grads();
+        assert!(
+            enc_grad.iter().any(|g| g.abs() > 1e-6),
+            "no gradient reached the encoder"
+        );
+
+        let eval_loss = |agent: &mut Agent, head: &mut Linear| {
+            let mut ws = LossWorkspace::default();
+            let aux = AuxTarget {
+                head,
+                weight: 0.7,
+                targets: &targets,
+            };
+            let mut steps = steps.clone();
+            loss_and_backward(
+                agent,
+                &features,
+                &mut steps,
+                &weights,
+                0.05,
+                b,
+                Some(aux),
+                &mut ws,
+            )
+            .loss
+        };
+        let mut p = agent.encoder.flat_params();
+        let mut a2 = agent.clone();
+        let mut h2 = head.clone();
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            a2.encoder.set_flat_params(p).unwrap();
+            eval_loss(&mut a2, &mut h2)
+        });
+        assert_grad_close("encoder params", &enc_grad, &num, 1e-6);
+        let mut a2 = agent.clone();
+        let mut p = agent.policy.flat_params();
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            a2.policy.set_flat_params(p).unwrap();
+            eval_loss(&mut a2, &mut h2)
+        });
+        assert_grad_close("policy params", &pol_grad, &num, 1e-6);
+        let mut a2 = agent.clone();
+        let mut p = head.flat_params();
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            h2.set_flat_params(p).unwrap();
+            eval_loss(&mut a2, &mut h2)
+        });
+        assert_grad_close("aux head params", &head_grad, &num, 1e-6);
+    }
+
+    #[test]
+    fn batches_are_balanced_and_z_is_constant_within_an_episode() {
+        let mut t = Trainer::new(small_config(), 5);
+        for _ in 0..3 {
+            t.update().unwrap();
+            let light = t
+                .batch
+                .envs
+                .iter()
+                .filter(|e| e.params().masspole == 0.05)
+                .count();
+            let heavy = t
+                .batch
+                .envs
+                .iter()
+                .filter(|e| e.params().masspole == 0.2)
+                .count();
+            assert_eq!((light, heavy), (2, 2));
+            let s = &t.batch.steps;
+            for r in 0..s.len() {
+                let z_row = &s.inputs.row(r)[OBS_DIM..];
+                assert_eq!(z_row, t.batch.z.row(s.episode[r]), "row {r}");
+            }
+            // Every episode's timesteps run 0, 1, 2, ... in order.
+            for e in 0..t.batch.len() {
+                let ts: Vec<usize> = (0..s.len())
+                    .filter(|&r| s.episode[r] == e)
+                    .map(|r| s.timestep[r])
+                    .collect();
+                assert_eq!(ts, (0..t.batch.lengths[e]).collect::<Vec<_>>());
+            }
+        }
+        // Env steps count probes: 3 probe steps per episode.
+        let probe_steps = t.episodes * 3;
+        let rollout_steps: usize = t.env_steps - probe_steps;
+        assert!(rollout_steps >= t.episodes);
+    }
+
+    /// The agent's only view of a variant is the probe features: the same features give the
+    /// same context whatever variant the episode runs in.
+    #[test]
+    fn context_depends_only_on_probe_features() {
+        let config = small_config();
+        let t = Trainer::new(config.clone(), 1);
+        let vs = config.variants(true, false);
+        let mut cache = t.agent.new_cache();
+        let mut a = EpisodeBatch::default();
+        let mut b = EpisodeBatch::default();
+        a.reset([(vs[0].params, rng::derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
+        b.reset([(vs[1].params, rng::derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
+        a.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+        b.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+        a.encode(&t.agent, &mut cache);
+        b.encode(&t.agent, &mut cache);
+        assert_ne!(a.z, b.z, "different dynamics, different probes");
+        b.features = a.features.clone();
+        b.encode(&t.agent, &mut cache);
+        assert_eq!(a.z, b.z);
+    }
+
+    #[test]
+    fn same_seed_same_parameters_different_seed_different() {
+        let run = |seed| {
+            let mut t = Trainer::new(small_config(), seed);
+            for _ in 0..4 {
+                t.update().unwrap();
+            }
+            t.agent.flat_params()
+        };
+        assert_eq!(run(11), run(11));
+        assert_ne!(run(11), run(12));
+    }
 }

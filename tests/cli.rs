@@ -1,0 +1,183 @@
+//! The `metarl` binary end to end, in a temporary working directory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn metarl(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_metarl"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run metarl")
+}
+
+fn config_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn train_eval_ablate_write_parseable_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config_path();
+    let o = metarl(
+        tmp.path(),
+        &["train", "--config", cfg.to_str().unwrap(), "--quiet"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = tmp.path().join("runs/light-medium-heavy");
+    for f in ["model.json", "train.csv", "training_curve.svg"] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(run.join("train.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("config,seed,update,episodes,env_steps,wall_s,return_light"));
+    assert!(csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .starts_with("light-medium-heavy,0,1,6,"));
+
+    // A second train into the same directory is refused without --force.
+    let o = metarl(
+        tmp.path(),
+        &["train", "--config", cfg.to_str().unwrap(), "--quiet"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+
+    // eval finds the latest run without flags.
+    let o = metarl(tmp.path(), &["eval", "--unseen", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["seed"], 0);
+    assert_eq!(v["trials"], 20);
+    assert!(v["run"].as_str().unwrap().ends_with("light-medium-heavy"));
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 3);
+    for r in results {
+        assert_eq!(r["split"], "unseen");
+        assert_eq!(r["context"], "learned");
+        for k in ["mean", "std", "min", "max"] {
+            assert!(r[k].is_number(), "{k}");
+        }
+        assert_eq!(r["returns"].as_array().unwrap().len(), 20);
+        assert!(r["params"]["masspole"].is_number());
+        assert!(r["variant"].is_string());
+    }
+    assert!(v["context_quality"]["between_variant_share"].is_number());
+    let eval_csv = std::fs::read_to_string(run.join("eval.csv")).unwrap();
+    assert!(eval_csv.starts_with("run,seed,trials,variant,split,context,masspole,length"));
+    for f in ["returns.svg", "context_pca.svg"] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+
+    // An ad-hoc variant and a small sweep.
+    let o = metarl(
+        tmp.path(),
+        &[
+            "eval",
+            "--variant",
+            "masspole=0.15,length=0.55",
+            "--trials",
+            "3",
+            "--sweep",
+            "--sweep-masspole",
+            "0.05:0.5:2",
+            "--sweep-length",
+            "0.2:1.0:3",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("masspole=0.15,length=0.55"), "{out}");
+    let sweep = std::fs::read_to_string(run.join("sweep.csv")).unwrap();
+    assert_eq!(sweep.lines().count(), 1 + 6);
+    assert!(run.join("sweep.svg").is_file());
+
+    // ablate: four paired context modes per unseen variant.
+    let o = metarl(tmp.path(), &["ablate", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let modes: Vec<&str> = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["context"].as_str().unwrap())
+        .collect();
+    assert_eq!(modes.len(), 12);
+    assert_eq!(&modes[..4], ["learned", "random", "zero", "mismatched"]);
+    assert!(std::fs::read_to_string(run.join("ablation.csv"))
+        .unwrap()
+        .starts_with("run,seed"));
+    assert!(run.join("ablation.svg").is_file());
+}
+
+#[test]
+fn eval_without_a_run_says_to_train_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    for cmd in ["eval", "ablate"] {
+        let o = metarl(tmp.path(), &[cmd]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(stderr(&o).contains("metarl train"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn bad_config_is_a_clear_error_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"train_variants": [{"name": "a", "params": {"masspole": -0.1}}]}"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            bad.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.json") && err.contains("train_variants[0].params.masspole"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let o = metarl(tmp.path(), &["train", "--config", "does-not-exist.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no such file"), "{}", stderr(&o));
+}
+
+#[test]
+fn bare_config_name_resolves_to_configs_dir() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::create_dir(tmp.path().join("configs")).unwrap();
+    std::fs::copy(
+        config_path(),
+        tmp.path().join("configs/light-medium-heavy.json"),
+    )
+    .unwrap();
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            "light-medium-heavy.json",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(tmp.path().join("r/model.json").is_file());
+}
