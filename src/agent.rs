@@ -107,7 +107,7 @@ impl Agent {
             self.encoder.inputs(),
             "encoder input width"
         );
-        self.encoder.forward(&features.view(), cache)
+        self.encoder.forward(features.view(), cache)
     }
 
     /// An action index from one row of logits.

@@ -135,7 +135,9 @@ pub fn mean_std(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Mean greedy return of each variant, learned context.
+/// Mean greedy return of each variant, learned context. All variants' trials run as one
+/// lockstep batch (bigger matrices per step); each trial keeps its own generator, so the
+/// returns equal those of [`run_trials`] per variant.
 pub fn greedy_means(
     agent: &Agent,
     variants: &[ResolvedVariant],
@@ -145,21 +147,21 @@ pub fn greedy_means(
     probe_policy: ProbePolicy,
     ws: &mut EvalWorkspace,
 ) -> Result<Vec<f64>, ParamError> {
-    variants
-        .iter()
-        .map(|v| {
-            let spec = TrialSpec {
-                params: &v.params,
-                key: rng::name_key(&v.name),
-                trials,
-                seed,
-                purpose,
-                mode: ActionMode::Greedy,
-                probe_policy,
-            };
-            run_trials(agent, &spec, ContextMode::Learned, None, ws).map(|r| mean_std(&r).0)
-        })
-        .collect()
+    let episodes = variants.iter().flat_map(|v| {
+        let key = rng::name_key(&v.name);
+        (0..trials).map(move |i| (v.params, rng::derive(seed, purpose, key, i as u64)))
+    });
+    ws.batch.reset(episodes)?;
+    ws.batch.collect_probes(agent, probe_policy, &mut ws.cache);
+    ws.batch.encode(agent, &mut ws.cache);
+    ws.batch
+        .run(agent, &mut ws.cache, ActionMode::Greedy, false);
+    Ok(ws
+        .batch
+        .returns
+        .chunks(trials.max(1))
+        .map(|r| mean_std(r).0)
+        .collect())
 }
 
 /// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
@@ -452,4 +454,83 @@ pub fn sweep(
         lengths: lengths.to_vec(),
         mean,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn batched_greedy_means_equal_per_variant_trials() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.05}},
+                                   {"name": "b", "params": {"length": 0.9}}],
+                "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        );
+        let config = config.unwrap();
+        let mut init = rng::derive(0, Purpose::Init, 0, 0);
+        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let vs = config.variants(true, false);
+        let mut ws = EvalWorkspace::new(&agent);
+        let batched = greedy_means(
+            &agent,
+            &vs,
+            7,
+            3,
+            Purpose::Eval,
+            ProbePolicy::Random,
+            &mut ws,
+        )
+        .unwrap();
+        for (v, m) in vs.iter().zip(&batched) {
+            let spec = TrialSpec {
+                params: &v.params,
+                key: rng::name_key(&v.name),
+                trials: 7,
+                seed: 3,
+                purpose: Purpose::Eval,
+                mode: ActionMode::Greedy,
+                probe_policy: ProbePolicy::Random,
+            };
+            let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
+            assert_eq!(mean_std(&r).0, *m);
+        }
+    }
+
+    #[test]
+    fn ablation_modes_share_trials_and_differ_only_in_context() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}], "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        )
+        .unwrap();
+        let mut init = rng::derive(0, Purpose::Init, 0, 0);
+        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let v = &config.variants(true, false)[0];
+        let spec = TrialSpec {
+            params: &v.params,
+            key: rng::name_key(&v.name),
+            trials: 4,
+            seed: 1,
+            purpose: Purpose::Eval,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+        };
+        let mut ws = EvalWorkspace::new(&agent);
+        run_trials(&agent, &spec, ContextMode::Zero, None, &mut ws).unwrap();
+        assert!(ws.contexts().as_slice().iter().all(|&z| z == 0.0));
+        run_trials(&agent, &spec, ContextMode::Random, None, &mut ws).unwrap();
+        let random = ws.contexts().clone();
+        let norm: f64 = random.as_slice().iter().map(|z| z * z).sum::<f64>() / 4.0;
+        assert!(
+            norm > 1.0,
+            "N(0, I) draws in 8 dims have squared norm ≈ 8, got {norm}"
+        );
+        run_trials(&agent, &spec, ContextMode::Random, None, &mut ws).unwrap();
+        assert_eq!(
+            &random,
+            ws.contexts(),
+            "random contexts are seeded per trial"
+        );
+    }
 }

@@ -27,6 +27,48 @@ pub struct Mat {
     cols: usize,
 }
 
+/// A borrowed matrix with arbitrary strides: a [`Mat`], some of its rows, or its transpose.
+#[derive(Debug, Clone, Copy)]
+pub struct MatRef<'a> {
+    data: &'a [f64],
+    rows: usize,
+    cols: usize,
+    /// Distance between consecutive rows.
+    rs: usize,
+    /// Distance between consecutive columns.
+    cs: usize,
+}
+
+impl<'a> MatRef<'a> {
+    pub fn nrows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn ncols(&self) -> usize {
+        self.cols
+    }
+
+    pub fn get(&self, r: usize, c: usize) -> f64 {
+        self.data[r * self.rs + c * self.cs]
+    }
+
+    /// The transpose (swapped strides, no copy).
+    pub fn t(self) -> MatRef<'a> {
+        MatRef {
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+            ..self
+        }
+    }
+
+    /// The same matrix as a nalgebra view.
+    pub fn nalgebra(&self) -> View<'a> {
+        View::from_slice_with_strides(self.data, self.rows, self.cols, self.rs, self.cs)
+    }
+}
+
 impl Mat {
     pub fn zeros(rows: usize, cols: usize) -> Mat {
         Mat {
@@ -92,51 +134,69 @@ impl Mat {
         self.data.fill(value);
     }
 
-    /// The whole matrix as a view.
-    pub fn view(&self) -> View<'_> {
+    /// The whole matrix.
+    pub fn view(&self) -> MatRef<'_> {
         self.rows_view(0, self.rows)
     }
 
-    /// Rows `start..start + n` as a view.
-    pub fn rows_view(&self, start: usize, n: usize) -> View<'_> {
-        let data = &self.data[start * self.cols..(start + n) * self.cols];
-        View::from_slice_with_strides(data, n, self.cols, self.cols, 1)
+    /// Rows `start..start + n`.
+    pub fn rows_view(&self, start: usize, n: usize) -> MatRef<'_> {
+        MatRef {
+            data: &self.data[start * self.cols..(start + n) * self.cols],
+            rows: n,
+            cols: self.cols,
+            rs: self.cols,
+            cs: 1,
+        }
     }
 
-    /// The transpose as a view (swapped strides, no copy).
-    pub fn t(&self) -> View<'_> {
-        View::from_slice_with_strides(&self.data, self.cols, self.rows, 1, self.cols)
+    /// The transpose (swapped strides, no copy).
+    pub fn t(&self) -> MatRef<'_> {
+        self.view().t()
     }
 
-    pub fn view_mut(&mut self) -> ViewMut<'_> {
+    fn view_mut(&mut self) -> ViewMut<'_> {
         let (rows, cols) = (self.rows, self.cols);
         ViewMut::from_slice_with_strides_mut(&mut self.data, rows, cols, cols, 1)
     }
 }
 
-/// `c = alpha·a·b + beta·c`.
+/// `c = alpha·a·b + beta·c` for a row-major `c`.
 ///
 /// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) go to nalgebra's `gemm`, which
-/// hands strided views to matrixmultiply. Smaller ones use a direct loop: nalgebra 0.35's
-/// small-size fallback loops over the underlying slice's length, which is wrong for views whose
-/// row stride is not 1 — and every row-major view here has one.
-pub fn gemm(c: &mut ViewMut, alpha: f64, a: &View, b: &View, beta: f64) {
-    let (m, n) = c.shape();
+/// hands the strided views to matrixmultiply. Smaller ones (the 2-logit policy head) use a direct
+/// loop: nalgebra 0.35's small-size fallback loops over the underlying slice's length, which is
+/// wrong for views whose row stride is not 1 — and every row-major view here has one.
+pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
+    let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
     assert_eq!(a.nrows(), m, "gemm: rows of a");
-    assert_eq!(b.shape(), (k, n), "gemm: shape of b");
+    assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
     if m > 5 && n > 5 && k > 5 {
-        c.gemm(alpha, a, b, beta);
+        c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
         return;
     }
+    if beta == 0.0 {
+        c.fill(0.0);
+    } else if beta != 1.0 {
+        c.data.iter_mut().for_each(|v| *v *= beta);
+    }
     for i in 0..m {
-        for j in 0..n {
-            let mut sum = 0.0;
-            for l in 0..k {
-                sum += a[(i, l)] * b[(l, j)];
+        let c_row = &mut c.data[i * n..(i + 1) * n];
+        for l in 0..k {
+            let a_il = alpha * a.data[i * a.rs + l * a.cs];
+            if b.cs == 1 {
+                // Contiguous rows of b: a plain axpy the compiler vectorises.
+                let b_row = &b.data[l * b.rs..l * b.rs + n];
+                for (cv, bv) in c_row.iter_mut().zip(b_row) {
+                    *cv += a_il * bv;
+                }
+            } else {
+                let b_row = &b.data[l * b.rs..];
+                for (j, cv) in c_row.iter_mut().enumerate() {
+                    *cv += a_il * b_row[j * b.cs];
+                }
             }
-            let old = if beta == 0.0 { 0.0 } else { beta * c[(i, j)] };
-            c[(i, j)] = alpha * sum + old;
         }
     }
 }
@@ -150,11 +210,68 @@ pub enum Activation {
     Relu,
 }
 
+/// `e^x` for `x ≤ 0`, branch-free so loops over it vectorise: `x = n·ln2 + r` (Cody–Waite,
+/// `|r| ≤ ln2/2` up to rounding), a degree-12 Taylor polynomial for `e^r`, and `2^n` put into the exponent
+/// bits. Arguments below −700 are clamped (the result, ~1e-304, is 0 for every use here).
+#[inline(always)]
+fn exp_nonpositive(x: f64) -> f64 {
+    // fdlibm's split of ln 2: the high part has 20 trailing zero bits, so `n·LN2_HI` is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let x = x.max(-700.0);
+    // Round to nearest by adding and subtracting 1.5·2^52 (exact for |v| < 2^51): unlike
+    // `f64::round`, which is a libm call on baseline x86-64, this inlines and vectorises.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let n = (x * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Horner form of Σ_{k≤12} r^k / k!; the truncation error is below 1e-17 for |r| ≤ 0.35.
+    let mut p = 1.0 / 479_001_600.0;
+    for c in [
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
+        p = p * r + c;
+    }
+    p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+}
+
+/// `tanh` without libm: `(1 − t)/(1 + t)` with `t = e^{−2|x|}`, and near 0, where `1 − t`
+/// would cancel, a Taylor polynomial to `x^9`. Branch-free, so [`Activation::forward`]
+/// vectorises; libm's `tanh` was the top entry of the training profile. Relative error against
+/// libm below 1e-14 (tested).
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    let a = x.abs();
+    let t = exp_nonpositive(-2.0 * a);
+    let far = (1.0 - t) / (1.0 + t);
+    let a2 = a * a;
+    let near = a
+        * (1.0
+            + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * (-17.0 / 315.0 + a2 * (62.0 / 2835.0)))));
+    let y = if a < 0.0625 { near } else { far };
+    // NaN stays NaN (the divergence guard must see it).
+    if x.is_nan() {
+        x
+    } else {
+        y.copysign(x)
+    }
+}
+
 impl Activation {
     // h = f(a), applied in place.
     pub fn forward(self, a: &mut [f64]) {
         match self {
-            Activation::Tanh => a.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Tanh => a.iter_mut().for_each(|v| *v = tanh(*v)),
             Activation::Relu => a.iter_mut().for_each(|v| *v = v.max(0.0)),
         }
     }
@@ -301,20 +418,20 @@ impl Linear {
     }
 
     // x is (n, in), y is (n, out): y = x·W + 1·bᵀ.
-    pub fn forward(&self, x: &View, y: &mut Mat) {
+    pub fn forward(&self, x: MatRef, y: &mut Mat) {
         let n = x.nrows();
         assert_eq!(x.ncols(), self.inputs(), "Linear::forward: input width");
         y.set_shape(n, self.outputs());
         for r in 0..n {
             y.row_mut(r).copy_from_slice(&self.b);
         }
-        gemm(&mut y.view_mut(), 1.0, x, &self.w.view(), 1.0);
+        gemm(y, 1.0, x, self.w.view(), 1.0);
     }
 
     // In the forward pass y = x·W + b, so dW += xᵀ·dy, db += Σ_rows dy, dx = dy·Wᵀ.
     pub fn backward(&mut self, x: &Mat, dy: &Mat, dx: Option<&mut Mat>) {
         assert_eq!(x.rows(), dy.rows(), "Linear::backward: batch size");
-        gemm(&mut self.dw.view_mut(), 1.0, &x.t(), &dy.view(), 1.0);
+        gemm(&mut self.dw, 1.0, x.t(), dy.view(), 1.0);
         for r in 0..dy.rows() {
             for (db, &d) in self.db.iter_mut().zip(dy.row(r)) {
                 *db += d;
@@ -322,7 +439,7 @@ impl Linear {
         }
         if let Some(dx) = dx {
             dx.set_shape(dy.rows(), self.inputs());
-            gemm(&mut dx.view_mut(), 1.0, &dy.view(), &self.w.t(), 0.0);
+            gemm(dx, 1.0, dy.view(), self.w.t(), 0.0);
         }
     }
 }
@@ -416,7 +533,7 @@ impl Mlp {
     }
 
     // x is (n, in); returns the (n, out) output, cached with every hidden activation.
-    pub fn forward<'c>(&self, x: &View, cache: &'c mut MlpCache) -> &'c Mat {
+    pub fn forward<'c>(&self, x: MatRef, cache: &'c mut MlpCache) -> &'c Mat {
         let last = self.layers.len() - 1;
         if cache.h.len() != self.layers.len() {
             // A default or foreign cache: size it for this network (once).
@@ -428,7 +545,7 @@ impl Mlp {
             if k == 0 {
                 layer.forward(x, out);
             } else {
-                layer.forward(&before[k - 1].view(), out);
+                layer.forward(before[k - 1].view(), out);
             }
             if k < last {
                 self.activation.forward(out.as_mut_slice());
@@ -694,10 +811,49 @@ pub(crate) mod tests {
     #[test]
     fn mat_views_and_transpose() {
         let m = Mat::from_rows(2, 3, vec![1., 2., 3., 4., 5., 6.]);
-        assert_eq!(m.view()[(1, 0)], 4.0);
-        assert_eq!(m.t()[(0, 1)], 4.0);
-        assert_eq!(m.t().shape(), (3, 2));
-        assert_eq!(m.rows_view(1, 1)[(0, 2)], 6.0);
+        assert_eq!(m.view().get(1, 0), 4.0);
+        assert_eq!(m.t().get(0, 1), 4.0);
+        assert_eq!((m.t().nrows(), m.t().ncols()), (3, 2));
+        assert_eq!(m.rows_view(1, 1).get(0, 2), 6.0);
+        assert_eq!(m.t().nalgebra()[(2, 1)], 6.0);
+    }
+
+    /// Both gemm paths (direct loop, matrixmultiply) against the definition, with transposes,
+    /// row ranges and every beta case.
+    #[test]
+    fn gemm_matches_definition_on_both_paths() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for &(m, k, n) in &[(3, 4, 2), (9, 2, 7), (8, 9, 10), (1, 1, 1), (17, 64, 2)] {
+            for &(ta, tb) in &[(false, false), (true, false), (false, true), (true, true)] {
+                for &beta in &[0.0, 1.0, 0.5] {
+                    let a = if ta {
+                        random_mat(k, m, &mut rng)
+                    } else {
+                        random_mat(m + 2, k, &mut rng)
+                    };
+                    let b = if tb {
+                        random_mat(n, k, &mut rng)
+                    } else {
+                        random_mat(k, n, &mut rng)
+                    };
+                    let av = if ta { a.t() } else { a.rows_view(1, m) };
+                    let bv = if tb { b.t() } else { b.view() };
+                    let c0 = random_mat(m, n, &mut rng);
+                    let mut c = c0.clone();
+                    gemm(&mut c, 0.7, av, bv, beta);
+                    for i in 0..m {
+                        for j in 0..n {
+                            let dot: f64 = (0..k).map(|l| av.get(i, l) * bv.get(l, j)).sum();
+                            let want = 0.7 * dot + beta * c0.get(i, j);
+                            assert!(
+                                (c.get(i, j) - want).abs() < 1e-12,
+                                "{m}x{k}x{n} {ta} {tb} {beta}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
@@ -707,7 +863,7 @@ pub(crate) mod tests {
         lin.b = (0..7).map(|i| i as f64).collect();
         let x = random_mat(9, 3, &mut rng);
         let mut y = Mat::zeros(0, 7);
-        lin.forward(&x.view(), &mut y);
+        lin.forward(x.view(), &mut y);
         for r in 0..9 {
             for c in 0..7 {
                 let expect: f64 =
@@ -726,7 +882,7 @@ pub(crate) mod tests {
         let mut x = random_mat(n, inputs, &mut rng);
         let c = random_mat(n, outputs, &mut rng);
         let mut y = Mat::zeros(0, outputs);
-        lin.forward(&x.view(), &mut y);
+        lin.forward(x.view(), &mut y);
         let mut dx = Mat::zeros(0, inputs);
         lin.backward(&x, &c, Some(&mut dx));
         // Accumulation: a second backward doubles the parameter gradients.
@@ -740,13 +896,13 @@ pub(crate) mod tests {
         let mut probe = lin.clone();
         let num = numeric_grad(&mut params, 1e-5, |p| {
             probe.set_flat_params(p).unwrap();
-            probe.forward(&x.view(), &mut y);
+            probe.forward(x.view(), &mut y);
             probe_loss(&y, &c)
         });
         assert_grad_close("linear params", &once, &num, 1e-6);
         let num_x = numeric_grad(x.as_mut_slice(), 1e-5, |xs| {
             let xm = Mat::from_rows(n, inputs, xs.to_vec());
-            lin.forward(&xm.view(), &mut y);
+            lin.forward(xm.view(), &mut y);
             probe_loss(&y, &c)
         });
         assert_grad_close("linear input", dx.as_slice(), &num_x, 1e-6);
@@ -785,6 +941,37 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn fast_tanh_matches_libm() {
+        let mut worst: f64 = 0.0;
+        let mut x = -25.0;
+        while x < 25.0 {
+            let want = f64::tanh(x);
+            let got = tanh(x);
+            if want != 0.0 {
+                worst = worst.max(((got - want) / want).abs());
+            }
+            x += 0.000_713;
+        }
+        for x in [
+            0.0,
+            -0.0,
+            1e-300,
+            0.0625,
+            -0.0625,
+            20.0,
+            1e300,
+            f64::INFINITY,
+        ] {
+            assert!(
+                (tanh(x) - f64::tanh(x)).abs() <= 1e-14 * f64::tanh(x).abs(),
+                "{x}"
+            );
+        }
+        assert!(tanh(f64::NAN).is_nan());
+        assert!(worst < 1e-14, "max relative error {worst:e}");
+    }
+
+    #[test]
     fn tanh_and_relu_gradcheck() {
         check_activation(Activation::Tanh);
         check_activation(Activation::Relu);
@@ -800,7 +987,7 @@ pub(crate) mod tests {
         let mut x = random_mat(7, 6, &mut rng);
         let c = random_mat(7, 3, &mut rng);
         let mut cache = mlp.new_cache();
-        mlp.forward(&x.view(), &mut cache);
+        mlp.forward(x.view(), &mut cache);
         let mut dx = Mat::zeros(0, 6);
         mlp.backward(&x, &mut cache, &c, Some(&mut dx));
         let analytic = mlp.flat_grads();
@@ -809,12 +996,12 @@ pub(crate) mod tests {
         let mut pc = probe.new_cache();
         let num = numeric_grad(&mut params, 1e-5, |p| {
             probe.set_flat_params(p).unwrap();
-            probe_loss(probe.forward(&x.view(), &mut pc), &c)
+            probe_loss(probe.forward(x.view(), &mut pc), &c)
         });
         assert_grad_close("mlp params", &analytic, &num, 1e-6);
         let num_x = numeric_grad(x.as_mut_slice(), 1e-5, |xs| {
             let xm = Mat::from_rows(7, 6, xs.to_vec());
-            probe_loss(mlp.forward(&xm.view(), &mut pc), &c)
+            probe_loss(mlp.forward(xm.view(), &mut pc), &c)
         });
         assert_grad_close("mlp input", dx.as_slice(), &num_x, 1e-6);
     }

@@ -110,7 +110,7 @@ impl EpisodeBatch {
                 ProbePolicy::Random => probe.collect(env, rng, Probe::random_action),
                 ProbePolicy::ZeroContext => probe.collect(env, rng, |obs, rng| {
                     Agent::write_policy_input(obs, &zero_z, row.row_mut(0));
-                    let logits = agent.policy.forward(&row.view(), &mut cache.policy);
+                    let logits = agent.policy.forward(row.view(), &mut cache.policy);
                     Action::from_index(Agent::choose(logits.row(0), ActionMode::Sample, rng))
                 }),
             }
@@ -161,7 +161,7 @@ impl EpisodeBatch {
             }
             let logits = agent
                 .policy
-                .forward(&self.steps.inputs.rows_view(start, k), &mut cache.policy);
+                .forward(self.steps.inputs.rows_view(start, k), &mut cache.policy);
             let mut still = 0;
             for j in 0..k {
                 let i = self.active[j];

@@ -141,7 +141,7 @@ pub fn loss_and_backward(
     }
     let logits = agent
         .policy
-        .forward(&steps.inputs.view(), &mut ws.cache.policy);
+        .forward(steps.inputs.view(), &mut ws.cache.policy);
     // The entropy bonus is averaged per episode like the policy term: β/B per step.
     let beta = entropy_coef / num_episodes as f64;
     let pg = policy_gradient_loss(
@@ -172,7 +172,7 @@ pub fn loss_and_backward(
     let mut aux_loss = 0.0;
     if let Some(aux) = aux {
         // aux = w · (1/B) Σ_e ||head(z_e) − target_e||², so dpred = 2w (pred − target) / B.
-        aux.head.forward(&ws.z.view(), &mut ws.aux_pred);
+        aux.head.forward(ws.z.view(), &mut ws.aux_pred);
         let k = aux.head.outputs();
         ws.aux_dpred.set_shape(num_episodes, k);
         for e in 0..num_episodes {
@@ -230,6 +230,10 @@ pub struct TrainSummary {
     pub env_steps: usize,
     pub updates: usize,
     pub wall_s: f64,
+    /// Part of `wall_s` spent in greedy early-stopping evaluations.
+    pub eval_s: f64,
+    /// Early-stopping evaluations run.
+    pub evals: u64,
     /// Best early-stopping score seen: the minimum over variants of the greedy mean.
     pub best_score: f64,
     /// Variant names and final greedy mean returns on fresh trials.
@@ -259,6 +263,7 @@ pub struct Trainer {
     pub env_steps: usize,
     pub updates: usize,
     evals: u64,
+    eval_seconds: f64,
     /// Consecutive early-stopping evaluations above the threshold.
     streak: usize,
     best: Option<Best>,
@@ -308,6 +313,7 @@ impl Trainer {
             env_steps: 0,
             updates: 0,
             evals: 0,
+            eval_seconds: 0.0,
             streak: 0,
             best: None,
             solved: false,
@@ -455,6 +461,7 @@ impl Trainer {
             return Ok(None);
         }
         self.evals += 1;
+        let started = Instant::now();
         let means = greedy_means(
             &self.agent,
             &self.variants,
@@ -465,6 +472,7 @@ impl Trainer {
             &mut self.eval_ws,
         )
         .map_err(|e| Error::Usage(format!("variant parameters: {e}")))?;
+        self.eval_seconds += started.elapsed().as_secs_f64();
         let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
         if self.best.as_ref().is_none_or(|b| score > b.score) {
             self.best = Some(Best {
@@ -524,6 +532,8 @@ impl Trainer {
             env_steps: self.env_steps,
             updates: self.updates,
             wall_s,
+            eval_s: self.eval_seconds,
+            evals: self.evals,
             best_score: self.best.as_ref().map_or(f64::NAN, |b| b.score),
             final_eval: self
                 .variants
