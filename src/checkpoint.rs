@@ -13,7 +13,7 @@ use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::nn::Params;
-use crate::train::TrainSummary;
+use crate::train::{TrainSummary, Trainer, TrainerState};
 
 /// Bumped whenever the checkpoint layout changes.
 pub const FORMAT_VERSION: u32 = 1;
@@ -43,9 +43,18 @@ pub struct Checkpoint {
     pub policy: NetworkParams,
     /// Present once training has finished.
     pub summary: Option<TrainSummary>,
+    /// Optimizer, RNG and counters, for `metarl train --resume`.
+    pub state: Option<TrainerState>,
 }
 
 impl Checkpoint {
+    /// A checkpoint of a trainer: its agent, and its resumable state.
+    pub fn of(trainer: &Trainer, summary: Option<TrainSummary>) -> Self {
+        let mut ck = Checkpoint::new(&trainer.config, trainer.seed, &trainer.agent, summary);
+        ck.state = Some(trainer.state());
+        ck
+    }
+
     pub fn new(config: &Config, seed: u64, agent: &Agent, summary: Option<TrainSummary>) -> Self {
         Checkpoint {
             format_version: FORMAT_VERSION,
@@ -61,6 +70,7 @@ impl Checkpoint {
                 params: agent.policy.flat_params(),
             },
             summary,
+            state: None,
         }
     }
 

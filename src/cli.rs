@@ -45,17 +45,27 @@ pub enum Command {
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// Config file; a bare name is looked up in configs/ (e.g. light-medium-heavy.json).
-    #[arg(long, short)]
-    pub config: PathBuf,
+    #[arg(long, short, required_unless_present = "resume")]
+    pub config: Option<PathBuf>,
     /// Seed of every random draw (default: the config's `seed`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
+    /// Train several seeds in parallel, e.g. `0..10` (end exclusive) or `1,5,9`; each goes to
+    /// OUT/seed-N and a table summarises them.
+    #[arg(long, value_name = "A..B")]
+    pub seeds: Option<String>,
+    /// Worker threads for --seeds (default: the number of cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Run directory (default: runs/<config name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Replace an existing run directory's results.
     #[arg(long)]
     pub force: bool,
+    /// Continue the run in DIR from its last checkpoint (same config and seed).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "seed", "out"])]
+    pub resume: Option<PathBuf>,
     /// No progress bar and no table; errors still go to stderr.
     #[arg(long, short)]
     pub quiet: bool,
@@ -145,33 +155,116 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
-fn train(args: TrainArgs) -> Result<()> {
-    let path = Config::resolve_path(&args.config);
-    let config = Config::load(&path)?;
-    let seed = args.seed.unwrap_or(config.seed);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("runs").join(&config.name));
-    if out.join(checkpoint::MODEL_FILE).exists() && !args.force {
-        return Err(Error::Usage(format!(
-            "{} already holds a run; pass --force to replace it or --out DIR for a new one",
-            out.display()
-        )));
+/// `0..10` (end exclusive) or `1,5,9`.
+fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let bad = || {
+        Error::Usage(format!(
+            "--seeds {text}: expected A..B (end exclusive) or a list like 1,5,9"
+        ))
+    };
+    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
+        let a: u64 = a.trim().parse().map_err(|_| bad())?;
+        let b: u64 = b.trim().parse().map_err(|_| bad())?;
+        (a..b).collect()
+    } else {
+        text.split(',')
+            .map(|p| p.trim().parse::<u64>().map_err(|_| bad()))
+            .collect::<Result<_>>()?
+    };
+    let mut unique = seeds.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    if seeds.is_empty() || unique.len() != seeds.len() {
+        return Err(bad());
     }
+    Ok(seeds)
+}
+
+/// Check that `out` may receive a run; nothing is written here.
+fn check_out(out: &Path, force: bool) -> Result<()> {
     if out.exists() && !out.is_dir() {
         return Err(Error::Usage(format!(
             "--out {}: not a directory",
             out.display()
         )));
     }
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let taken = out.join(checkpoint::MODEL_FILE).exists() || out.join(MULTI_FILE).exists();
+    if taken && !force {
+        return Err(Error::Usage(format!(
+            "{} already holds a run; pass --force to replace it or --out DIR for a new one",
+            out.display()
+        )));
+    }
+    Ok(())
+}
 
-    let mut trainer = Trainer::new(config.clone(), seed);
+/// Marks a directory of per-seed runs (`seed-N/`), with their summary.
+const MULTI_FILE: &str = "seeds.csv";
+
+fn train(args: TrainArgs) -> Result<()> {
+    if let Some(dir) = &args.resume {
+        return resume(dir, args.quiet);
+    }
+    let path = Config::resolve_path(args.config.as_deref().unwrap_or(Path::new("")));
+    let config = Config::load(&path)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(&config.name));
+    if let Some(text) = &args.seeds {
+        let seeds = parse_seeds(text)?;
+        let threads = match args.threads {
+            Some(0) => return Err(Error::Usage("--threads: must be at least 1".into())),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        check_out(&out, args.force)?;
+        return train_seeds(&config, &seeds, threads, &out, args.force, args.quiet);
+    }
+    let seed = args.seed.unwrap_or(config.seed);
+    check_out(&out, args.force)?;
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let trainer = Trainer::new(config, seed);
+    let summary = train_into(trainer, &out, args.quiet)?;
+    checkpoint::record_latest(&out)?;
+    if !args.quiet {
+        print(&summary_table(&out, seed, &summary))?;
+    }
+    Ok(())
+}
+
+fn resume(dir: &Path, quiet: bool) -> Result<()> {
+    let ck = Checkpoint::load(dir)?;
+    let bad = |message: String| Error::Checkpoint {
+        path: dir.join(checkpoint::MODEL_FILE),
+        message,
+    };
+    if ck.summary.is_some() {
+        return Err(Error::Usage(format!(
+            "{}: this run has finished; nothing to resume",
+            dir.display()
+        )));
+    }
+    let state = ck
+        .state
+        .clone()
+        .ok_or_else(|| bad("no training state to resume from".into()))?;
+    let agent = ck.agent().map_err(bad)?;
+    let trainer = Trainer::resume(ck.config.clone(), ck.seed, agent, state).map_err(bad)?;
+    let summary = train_into(trainer, dir, quiet)?;
+    checkpoint::record_latest(dir)?;
+    if !quiet {
+        print(&summary_table(dir, ck.seed, &summary))?;
+    }
+    Ok(())
+}
+
+/// Run `trainer` to the end with periodic checkpoints, then write every output into `out`.
+fn train_into(mut trainer: Trainer, out: &Path, quiet: bool) -> Result<TrainSummary> {
+    let config = trainer.config.clone();
+    let seed = trainer.seed;
     let names: Vec<String> = trainer.variants().iter().map(|v| v.name.clone()).collect();
-    let bar = progress_bar(config.train.max_episodes as u64, args.quiet);
-    bar.set_prefix("train");
-    let mut history: Vec<UpdateRecord> = Vec::new();
+    let bar = progress_bar(config.train.max_episodes as u64, quiet);
     let every = config.train.checkpoint_every;
     let result = trainer.run(&mut |t: &Trainer, rec: &UpdateRecord| {
         bar.set_position(rec.episodes as u64);
@@ -185,28 +278,155 @@ fn train(args: TrainArgs) -> Result<()> {
             rec.env_steps as f64 / rec.wall_s.max(1e-9) / 1e6,
             rets.join("  ")
         ));
-        history.push(rec.clone());
         if every > 0 && rec.update.is_multiple_of(every) {
             // Periodic checkpoint: a crash loses at most `checkpoint_every` updates.
-            Checkpoint::new(&t.config, seed, &t.agent, None).save(&out)?;
-            write_train_csv(&out, &config, seed, &names, &history)?;
+            Checkpoint::of(t, None).save(out)?;
+            write_train_csv(out, &config, seed, &names, t.history())?;
         }
         Ok(())
     });
     bar.finish_and_clear();
     let summary = result?;
-    Checkpoint::new(&config, seed, &trainer.agent, Some(summary.clone())).save(&out)?;
-    write_train_csv(&out, &config, seed, &names, &history)?;
+    Checkpoint::of(&trainer, Some(summary.clone())).save(out)?;
+    write_train_csv(out, &config, seed, &names, trainer.history())?;
     figures::training_curve(
         &out.join("training_curve.svg"),
         &config.name,
         seed,
         &names,
-        &history,
+        trainer.history(),
     )?;
-    checkpoint::record_latest(&out)?;
-    if !args.quiet {
-        print(&summary_table(&out, seed, &summary))?;
+    Ok(summary)
+}
+
+/// Train every seed into `out/seed-N`, `threads` at a time, then tabulate.
+fn train_seeds(
+    config: &Config,
+    seeds: &[u64],
+    threads: usize,
+    out: &Path,
+    force: bool,
+    quiet: bool,
+) -> Result<()> {
+    for &s in seeds {
+        check_out(&out.join(format!("seed-{s}")), force)?;
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let bar = progress_bar(seeds.len() as u64, quiet);
+    bar.set_message("seeds trained");
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Result<TrainSummary>>>> =
+        std::sync::Mutex::new((0..seeds.len()).map(|_| None).collect());
+    let started = std::time::Instant::now();
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(seeds.len()) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&seed) = seeds.get(i) else { break };
+                let dir = out.join(format!("seed-{seed}"));
+                let r = std::fs::create_dir_all(&dir)
+                    .map_err(|e| Error::io(&dir, e))
+                    .and_then(|_| train_into(Trainer::new(config.clone(), seed), &dir, true));
+                if let Ok(mut all) = results.lock() {
+                    all[i] = Some(r);
+                }
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let results = results
+        .into_inner()
+        .map_err(|_| Error::Usage("a training thread panicked".into()))?;
+    let mut summaries = Vec::new();
+    for (seed, r) in seeds.iter().zip(results) {
+        match r {
+            Some(Ok(s)) => summaries.push((*seed, s)),
+            Some(Err(e)) => return Err(e),
+            None => return Err(Error::Usage(format!("seed {seed} did not run"))),
+        }
+    }
+    let names: Vec<String> = config
+        .train_variants
+        .iter()
+        .map(|v| v.name.clone())
+        .collect();
+    let mut header: Vec<String> = [
+        "config",
+        "seed",
+        "solved",
+        "episodes",
+        "env_steps",
+        "wall_s",
+        "eval_s",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    header.extend(names.iter().map(|n| format!("greedy_{n}")));
+    let mut table_header: Vec<String> = ["seed", "solved", "episodes", "env steps", "wall s"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    table_header.extend(names.iter().cloned());
+    let th: Vec<&str> = table_header.iter().map(String::as_str).collect();
+    let mut table = Table::new(&th);
+    let mut rows = Vec::new();
+    for (seed, s) in &summaries {
+        let mut row = vec![
+            config.name.clone(),
+            seed.to_string(),
+            s.solved.to_string(),
+            s.episodes.to_string(),
+            s.env_steps.to_string(),
+            format!("{:.6}", s.wall_s),
+            format!("{:.6}", s.eval_s),
+        ];
+        row.extend(s.final_eval.iter().map(|(_, m)| num(*m)));
+        rows.push(row);
+        let mut trow = vec![
+            seed.to_string(),
+            if s.solved { "yes" } else { "no" }.to_string(),
+            s.episodes.to_string(),
+            s.env_steps.to_string(),
+            fixed(s.wall_s, 3),
+        ];
+        trow.extend(s.final_eval.iter().map(|(_, m)| fixed(*m, 1)));
+        table.row(trow);
+    }
+    write_csv(&out.join(MULTI_FILE), &header, &rows)?;
+    checkpoint::record_latest(out)?;
+    if !quiet {
+        let solved: Vec<&TrainSummary> = summaries
+            .iter()
+            .map(|(_, s)| s)
+            .filter(|s| s.solved)
+            .collect();
+        let mut times: Vec<f64> = solved.iter().map(|s| s.wall_s).collect();
+        times.sort_by(f64::total_cmp);
+        let mut eps: Vec<f64> = solved.iter().map(|s| s.episodes as f64).collect();
+        eps.sort_by(f64::total_cmp);
+        let median = |v: &[f64]| match v.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => v[n / 2],
+            n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+        };
+        print(&format!(
+            "{}
+solved {}/{} seeds · median time to solve {:.3} s · median episodes {} · {} threads, {:.2} s wall in all
+runs: {}/seed-N, summary {}
+",
+            table.render(),
+            solved.len(),
+            summaries.len(),
+            median(&times),
+            median(&eps),
+            threads.min(seeds.len()),
+            wall,
+            out.display(),
+            out.join(MULTI_FILE).display()
+        ))?;
     }
     Ok(())
 }
@@ -434,6 +654,24 @@ fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
+    if let Some(seed_dirs) = multi_seed_dirs(args.run.run.as_deref())? {
+        if args.sweep || !args.variants.is_empty() {
+            return Err(Error::Usage(
+                "--sweep and --variant work on a single-seed run; pass --run DIR/seed-N".into(),
+            ));
+        }
+        let (t, u) = match (args.train, args.unseen) {
+            (false, false) => (true, true),
+            tu => tu,
+        };
+        return eval_seeds(
+            &seed_dirs,
+            &args.run,
+            "eval",
+            &[ContextMode::Learned],
+            &move |c: &Config| (c.variants(t, u), Vec::new()),
+        );
+    }
     let run = load_run(args.run.run.as_deref())?;
     let s = settings(&args.run, &run)?;
     let cfg = &run.ck.config;
@@ -558,6 +796,16 @@ fn eval(args: EvalArgs) -> Result<()> {
 }
 
 fn ablate(args: AblateArgs) -> Result<()> {
+    if let Some(seed_dirs) = multi_seed_dirs(args.run.run.as_deref())? {
+        let train = args.train;
+        return eval_seeds(
+            &seed_dirs,
+            &args.run,
+            "ablation",
+            &ContextMode::ALL,
+            &move |c: &Config| (c.variants(train, true), c.variants(true, true)),
+        );
+    }
     let run = load_run(args.run.run.as_deref())?;
     let s = settings(&args.run, &run)?;
     let cfg = &run.ck.config;
@@ -581,6 +829,163 @@ fn ablate(args: AblateArgs) -> Result<()> {
             results_table(&run, &s, &results),
             run.dir.join("ablation.csv").display(),
             run.dir.join("ablation.svg").display()
+        ))
+    }
+}
+
+/// The `seed-N` run directories of a multi-seed run, or `None` for a single run.
+fn multi_seed_dirs(run: Option<&Path>) -> Result<Option<(PathBuf, Vec<PathBuf>)>> {
+    let dir = checkpoint::resolve_run(run)?;
+    if dir.join(checkpoint::MODEL_FILE).exists() || !dir.join(MULTI_FILE).exists() {
+        return Ok(None);
+    }
+    let entries = std::fs::read_dir(&dir).map_err(|e| Error::io(&dir, e))?;
+    let mut seeds: Vec<(u64, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let seed = name.strip_prefix("seed-")?.parse::<u64>().ok()?;
+            Some((seed, e.path()))
+        })
+        .collect();
+    seeds.sort();
+    if seeds.is_empty() {
+        return Err(Error::Usage(format!(
+            "{}: no seed-N runs inside",
+            dir.display()
+        )));
+    }
+    Ok(Some((dir, seeds.into_iter().map(|(_, p)| p).collect())))
+}
+
+/// Two-sided 95% Student-t quantile for `df` degrees of freedom.
+fn t95(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    if df == 0 {
+        f64::NAN
+    } else {
+        T.get(df - 1).copied().unwrap_or(1.96)
+    }
+}
+
+type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant>);
+
+/// Evaluate every seed's run the same way and report mean ± 95% CI of the per-seed means.
+fn eval_seeds(
+    (base, dirs): &(PathBuf, Vec<PathBuf>),
+    args: &RunArgs,
+    what: &str,
+    contexts: &[ContextMode],
+    pick: &VariantPick,
+) -> Result<()> {
+    let mut per_seed: Vec<(u64, Vec<VariantResult>)> = Vec::new();
+    let mut trials = 0;
+    for dir in dirs {
+        let run = load_run(Some(dir))?;
+        let s = settings(args, &run)?;
+        trials = s.trials;
+        let (variants, donors) = pick(&run.ck.config);
+        let results = evaluation::evaluate(&run.agent, &variants, &donors, contexts, &s)
+            .map_err(param_error)?;
+        per_seed.push((run.ck.seed, results));
+    }
+    let first = &per_seed[0].1;
+    let mut rows = Vec::new();
+    let mut json_rows = Vec::new();
+    let mut table = Table::new(&[
+        "variant",
+        "split",
+        "context",
+        "mean ± 95% CI",
+        "min",
+        "max",
+        "seeds",
+    ]);
+    let mut bars = Vec::new();
+    for (i, r0) in first.iter().enumerate() {
+        let means: Vec<f64> = per_seed
+            .iter()
+            .filter_map(|(_, rs)| rs.get(i).map(|r| r.mean))
+            .collect();
+        let n = means.len();
+        let mean = means.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 {
+            (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        let ci = if n > 1 {
+            t95(n - 1) * sd / (n as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let lo = means.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = means.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        table.row(vec![
+            r0.variant.clone(),
+            r0.split.into(),
+            r0.context.into(),
+            format!("{mean:.1} ± {:.1}", if ci.is_finite() { ci } else { 0.0 }),
+            fixed(lo, 1),
+            fixed(hi, 1),
+            n.to_string(),
+        ]);
+        rows.push(vec![
+            base.display().to_string(),
+            n.to_string(),
+            trials.to_string(),
+            r0.variant.clone(),
+            r0.split.into(),
+            r0.context.into(),
+            num(r0.params.masspole),
+            num(r0.params.length),
+            num(mean),
+            num(sd),
+            num(ci),
+            num(lo),
+            num(hi),
+        ]);
+        json_rows.push(serde_json::json!({
+            "variant": r0.variant, "split": r0.split, "params": r0.params, "context": r0.context,
+            "mean": mean, "std": sd, "ci95": ci, "min": lo, "max": hi, "seed_means": means,
+        }));
+        bars.push(VariantResult {
+            std: if ci.is_finite() { ci } else { 0.0 },
+            mean,
+            ..r0.clone()
+        });
+    }
+    let header: Vec<String> = [
+        "run", "seeds", "trials", "variant", "split", "context", "masspole", "length", "mean",
+        "std", "ci95", "min", "max",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let csv_path = base.join(format!("{what}.csv"));
+    write_csv(&csv_path, &header, &rows)?;
+    let svg_path = base.join(format!("{what}.svg"));
+    figures::seeds_bars(&svg_path, base, per_seed.len(), &bars, contexts.len() > 1)?;
+    let seeds: Vec<u64> = per_seed.iter().map(|(s, _)| *s).collect();
+    if args.json {
+        let v = serde_json::json!({
+            "run": base.display().to_string(), "seeds": seeds, "trials": trials,
+            "results": json_rows,
+        });
+        print(&format!("{v}\n"))
+    } else {
+        print(&format!(
+            "run {} · {} seeds · {} trials per seed and row · mean of per-seed means ± 95% CI (t)\n\n{}\nwrote {} and {}\n",
+            base.display(),
+            seeds.len(),
+            trials,
+            table.render(),
+            csv_path.display(),
+            svg_path.display()
         ))
     }
 }

@@ -130,6 +130,7 @@ fn bars(
     title: String,
     results: &[VariantResult],
     colour_by_context: bool,
+    y_desc: &str,
 ) -> Result<()> {
     let mut variants: Vec<&str> = Vec::new();
     let mut groups: Vec<&str> = Vec::new();
@@ -173,7 +174,7 @@ fn bars(
                 }
             })
             .x_desc("variant")
-            .y_desc("mean return ± std over trials")
+            .y_desc(y_desc)
             .draw()
             .map_err(|e| e.to_string())?;
         let w = 0.8 / per as f64;
@@ -235,7 +236,7 @@ pub fn returns_per_variant(
         "{}: zero-shot return per variant (seed {seed}, {trials} trials)",
         run_name(run)
     );
-    bars(path, title, results, false)
+    bars(path, title, results, false, "mean return ± std over trials")
 }
 
 /// Ablation: return per context mode for each variant (the paper's Figure 5).
@@ -245,7 +246,25 @@ pub fn ablation_bars(path: &Path, run: &Path, seed: u64, results: &[VariantResul
         "{}: context ablation (seed {seed}, {trials} paired trials)",
         run_name(run)
     );
-    bars(path, title, results, true)
+    bars(path, title, results, true, "mean return ± std over trials")
+}
+
+/// Mean over seeds of each seed's mean return, with the 95% CI (carried in `std`).
+pub fn seeds_bars(
+    path: &Path,
+    run: &Path,
+    seeds: usize,
+    results: &[VariantResult],
+    by_context: bool,
+) -> Result<()> {
+    let title = format!("{}: mean return over {seeds} seeds (95% CI)", run_name(run));
+    bars(
+        path,
+        title,
+        results,
+        by_context,
+        "mean of per-seed means ± 95% CI",
+    )
 }
 
 /// The first two principal components of `rows` (centred), by nalgebra's SVD; the sign of each

@@ -241,11 +241,31 @@ pub struct TrainSummary {
 }
 
 /// The best parameters seen by early-stopping evaluations.
-#[derive(Debug, Clone)]
-struct Best {
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Best {
     score: f64,
     encoder: Vec<f64>,
     policy: Vec<f64>,
+}
+
+/// The resumable part of a [`Trainer`], stored in periodic checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainerState {
+    pub adam: Adam,
+    /// The training stream, mid-sequence.
+    pub rng: rng::Rng,
+    pub aux_head: Option<Vec<f64>>,
+    pub episodes: usize,
+    pub env_steps: usize,
+    pub updates: usize,
+    pub evals: u64,
+    pub eval_seconds: f64,
+    pub streak: usize,
+    pub solved: bool,
+    pub best: Option<Best>,
+    pub wall_s: f64,
+    pub history: Vec<UpdateRecord>,
 }
 
 /// Training state: everything a run needs between updates.
@@ -269,6 +289,9 @@ pub struct Trainer {
     best: Option<Best>,
     solved: bool,
     started: Instant,
+    /// Wall seconds of earlier sessions of a resumed run.
+    wall_offset: f64,
+    history: Vec<UpdateRecord>,
     batch: EpisodeBatch,
     cache: AgentCache,
     loss_ws: LossWorkspace,
@@ -318,6 +341,8 @@ impl Trainer {
             best: None,
             solved: false,
             started: Instant::now(),
+            wall_offset: 0.0,
+            history: Vec::new(),
             batch: EpisodeBatch::default(),
             aux_targets: Mat::default(),
             scratch: Default::default(),
@@ -439,17 +464,88 @@ impl Trainer {
             returns[i % nv] += r / (b / nv) as f64;
         }
         let eval = self.maybe_evaluate(&returns)?;
-        Ok(UpdateRecord {
+        let record = UpdateRecord {
             update,
             episodes: self.episodes,
             env_steps: self.env_steps,
-            wall_s: self.started.elapsed().as_secs_f64(),
+            wall_s: self.wall_s(),
             returns,
             loss: stats.loss,
             grad_norm,
             entropy: stats.entropy,
             eval,
-        })
+        };
+        self.history.push(record.clone());
+        Ok(record)
+    }
+
+    /// Wall seconds of training so far, earlier sessions of a resumed run included.
+    pub fn wall_s(&self) -> f64 {
+        self.wall_offset + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Every update so far (the rows of `train.csv`).
+    pub fn history(&self) -> &[UpdateRecord] {
+        &self.history
+    }
+
+    /// Everything beyond the agent's parameters that the next update depends on.
+    pub fn state(&self) -> TrainerState {
+        TrainerState {
+            adam: self.adam.clone(),
+            rng: self.rng.clone(),
+            aux_head: self.aux_head.as_ref().map(|h| h.flat_params()),
+            episodes: self.episodes,
+            env_steps: self.env_steps,
+            updates: self.updates,
+            evals: self.evals,
+            eval_seconds: self.eval_seconds,
+            streak: self.streak,
+            solved: self.solved,
+            best: self.best.clone(),
+            wall_s: self.wall_s(),
+            history: self.history.clone(),
+        }
+    }
+
+    /// Continue a run from its checkpointed agent and state; the remaining updates are
+    /// bit-identical to those of an uninterrupted run.
+    pub fn resume(
+        config: Config,
+        seed: u64,
+        agent: Agent,
+        state: TrainerState,
+    ) -> Result<Trainer, String> {
+        let mut t = Trainer::new(config, seed);
+        if agent.num_params() != t.agent.num_params() {
+            return Err("agent shape does not match the config".into());
+        }
+        t.agent = agent;
+        match (&mut t.aux_head, &state.aux_head) {
+            (Some(h), Some(p)) => h.set_flat_params(p).map_err(|e| format!("aux head: {e}"))?,
+            (None, None) => {}
+            _ => return Err("aux head present in only one of config and state".into()),
+        }
+        if state.adam.m.len() != t.adam.m.len() || state.adam.v.len() != t.adam.m.len() {
+            return Err(format!(
+                "optimizer state has {} entries, the networks {}",
+                state.adam.m.len(),
+                t.adam.m.len()
+            ));
+        }
+        t.adam = state.adam;
+        t.rng = state.rng;
+        t.episodes = state.episodes;
+        t.env_steps = state.env_steps;
+        t.updates = state.updates;
+        t.evals = state.evals;
+        t.eval_seconds = state.eval_seconds;
+        t.streak = state.streak;
+        t.solved = state.solved;
+        t.best = state.best;
+        t.wall_offset = state.wall_s;
+        t.history = state.history;
+        Ok(t)
     }
 
     /// Greedy evaluation on every training variant when due and the batch passes the gate.
@@ -515,7 +611,7 @@ impl Trainer {
                     .map_err(Error::Usage)?;
             }
         }
-        let wall_s = self.started.elapsed().as_secs_f64();
+        let wall_s = self.wall_s();
         let finals = greedy_means(
             &self.agent,
             &self.variants,
