@@ -128,30 +128,49 @@ impl Checkpoint {
             _ => bad(format!("cannot read: {e}")),
         })?;
         let text = std::str::from_utf8(&bytes).map_err(|_| bad("not UTF-8 text".into()))?;
+        Checkpoint::from_json(text).map_err(bad)
+    }
+
+    /// Parse and check a checkpoint's text: version, layout, stored config, shapes.
+    pub fn from_json(text: &str) -> std::result::Result<Checkpoint, String> {
+        if text.trim().is_empty() {
+            return Err("empty file".into());
+        }
         // Check the version before the layout, so an old file gets the useful message.
         let probe: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             if e.is_eof() {
-                bad(format!("truncated JSON ({e})"))
+                format!("truncated JSON ({e})")
             } else {
-                bad(format!("not valid JSON ({e})"))
+                format!("not valid JSON ({e})")
             }
         })?;
         match probe.get("format_version").and_then(|v| v.as_u64()) {
             Some(v) if v == FORMAT_VERSION as u64 => {}
             Some(v) => {
-                return Err(bad(format!(
+                return Err(format!(
                     "format version {v}, this metarl reads version {FORMAT_VERSION}; retrain"
-                )))
+                ))
             }
-            None => return Err(bad("no `format_version`: not a metarl checkpoint".into())),
+            None => return Err("no `format_version`: not a metarl checkpoint".into()),
         }
         let mut de = serde_json::Deserializer::from_str(text);
         let ck: Checkpoint = serde_path_to_error::deserialize(&mut de)
-            .map_err(|e| bad(format!("{}: {}", e.path(), e.inner())))?;
+            .map_err(|e| format!("{}: {}", e.path(), e.inner()))?;
         ck.config
             .validate()
-            .map_err(|e| bad(format!("stored config: {e}")))?;
-        ck.agent().map_err(bad)?;
+            .map_err(|e| format!("stored config: {e}"))?;
+        ck.agent()?;
+        if let Some(state) = &ck.state {
+            let n = ck.encoder.params.len()
+                + ck.policy.params.len()
+                + state.aux_head.as_ref().map_or(0, Vec::len);
+            if state.adam.m.len() != n || state.adam.v.len() != n {
+                return Err(format!(
+                    "state.adam: {} moment entries for {n} parameters",
+                    state.adam.m.len()
+                ));
+            }
+        }
         Ok(ck)
     }
 }

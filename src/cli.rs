@@ -225,7 +225,10 @@ fn train(args: TrainArgs) -> Result<()> {
     check_out(&out, args.force)?;
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let trainer = Trainer::new(config, seed);
-    let summary = train_into(trainer, &out, args.quiet)?;
+    let summary = train_into(trainer, &out, args.quiet).inspect_err(|_| {
+        // A run that failed before its first checkpoint leaves no empty directory behind.
+        let _ = std::fs::remove_dir(&out);
+    })?;
     checkpoint::record_latest(&out)?;
     if !args.quiet {
         print(&summary_table(&out, seed, &summary))?;
@@ -517,8 +520,11 @@ fn load_run(run: Option<&Path>) -> Result<LoadedRun> {
 
 fn settings(args: &RunArgs, run: &LoadedRun) -> Result<EvalSettings> {
     let trials = args.trials.unwrap_or(run.ck.config.eval.trials);
-    if trials == 0 {
-        return Err(Error::Usage("--trials: must be at least 1".into()));
+    if trials == 0 || trials > crate::config::MAX_TRIALS {
+        return Err(Error::Usage(format!(
+            "--trials {trials}: must be between 1 and {}",
+            crate::config::MAX_TRIALS
+        )));
     }
     Ok(EvalSettings {
         trials,
@@ -631,7 +637,7 @@ fn write_results_csv(
 fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
     let bad = || {
         Error::Usage(format!(
-            "{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, N >= 1"
+            "{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, 1 <= N <= 200"
         ))
     };
     let parts: Vec<&str> = text.split(':').collect();
@@ -641,7 +647,7 @@ fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
     let lo: f64 = parts[0].trim().parse().map_err(|_| bad())?;
     let hi: f64 = parts[1].trim().parse().map_err(|_| bad())?;
     let n: usize = parts[2].trim().parse().map_err(|_| bad())?;
-    if !(lo > 0.0 && hi >= lo && hi.is_finite() && n >= 1) {
+    if !(lo > 0.0 && hi >= lo && hi.is_finite() && (1..=200).contains(&n)) {
         return Err(bad());
     }
     if n == 1 {

@@ -289,6 +289,13 @@ pub struct Config {
     pub eval: EvalConfig,
 }
 
+/// Largest network pair (encoder + policy parameters).
+pub const MAX_PARAMS: usize = 20_000_000;
+/// Largest `eval.trials` (and `--trials`).
+pub const MAX_TRIALS: usize = 100_000;
+/// Largest `max_steps`: a batch keeps every step of its episodes in memory.
+pub const MAX_EPISODE_STEPS: usize = 100_000;
+
 /// Which list a variant comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -371,6 +378,14 @@ impl Config {
         if text.trim().is_empty() {
             return Err("the file is empty; expected a JSON object with `train_variants`".into());
         }
+        // serde would read a top-level array positionally; say what is expected instead.
+        let trimmed = text.trim_start();
+        if !trimmed.starts_with('{') {
+            return Err(format!(
+                "expected a JSON object with `train_variants`, found `{}`",
+                trimmed.chars().take(20).collect::<String>()
+            ));
+        }
         let mut de = serde_json::Deserializer::from_str(text);
         let config: Config = serde_path_to_error::deserialize(&mut de).map_err(describe_parse)?;
         de.end()
@@ -394,6 +409,16 @@ impl Config {
                 Ok(())
             } else {
                 Err(format!("{path}: must be at least 1"))
+            }
+        }
+        // Upper bounds keep a typo (an extra zero or six) from exhausting memory.
+        fn at_most(path: &str, v: usize, max: usize) -> std::result::Result<(), String> {
+            if v <= max {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{path}: {v} is larger than the supported maximum {max}"
+                ))
             }
         }
         let base = self.base_params();
@@ -424,18 +449,38 @@ impl Config {
         }
         let a = &self.agent;
         at_least_one("agent.probe_steps", a.probe_steps)?;
+        at_most("agent.probe_steps", a.probe_steps, 1000)?;
         at_least_one("agent.latent_dim", a.latent_dim)?;
+        at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         for (path, widths) in [
             ("agent.encoder_hidden", &a.encoder_hidden),
             ("agent.policy_hidden", &a.policy_hidden),
         ] {
+            at_most(&format!("{path} (number of layers)"), widths.len(), 16)?;
             for (i, &w) in widths.iter().enumerate() {
                 at_least_one(&format!("{path}[{i}]"), w)?;
+                at_most(&format!("{path}[{i}]"), w, 4096)?;
             }
+        }
+        let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
+        let enc = [
+            vec![a.probe_steps * crate::probe::FEATURES_PER_STEP],
+            a.encoder_hidden.clone(),
+            vec![a.latent_dim],
+        ]
+        .concat();
+        let pol = [vec![4 + a.latent_dim], a.policy_hidden.clone(), vec![2]].concat();
+        let params = count(enc) + count(pol);
+        if params > MAX_PARAMS {
+            return Err(format!(
+                "agent: {params} parameters is more than the supported {MAX_PARAMS}; use smaller \
+                 encoder_hidden / policy_hidden"
+            ));
         }
         let t = &self.train;
         at_least_one("train.episodes_per_update", t.episodes_per_update)?;
+        at_most("train.episodes_per_update", t.episodes_per_update, 10_000)?;
         let n = self.train_variants.len();
         if !t.episodes_per_update.is_multiple_of(n) {
             return Err(format!(
@@ -473,6 +518,11 @@ impl Config {
             ));
         }
         at_least_one("eval.trials", self.eval.trials)?;
+        at_most("eval.trials", self.eval.trials, MAX_TRIALS)?;
+        for v in self.variants(true, true) {
+            let path = format!("variant `{}`: max_steps", v.name);
+            at_most(&path, v.params.max_steps as usize, MAX_EPISODE_STEPS)?;
+        }
         let th = self.eval.threshold;
         if !th.is_finite() {
             return Err(format!("eval.threshold: {th} must be a finite number"));

@@ -25,7 +25,10 @@ pub enum Error {
     Usage(String),
 
     /// Training produced a NaN or infinity.
-    #[error("training diverged: {0}")]
+    #[error(
+        "training diverged: {0}; the last periodic checkpoint (if any) is kept. Lower \
+         train.learning_rate or check the variant parameters"
+    )]
     Diverged(String),
 }
 

@@ -873,6 +873,61 @@ mod tests {
         assert_eq!(a.z, b.z);
     }
 
+    /// A run checkpointed after 5 updates (through JSON, RNG and Adam state included) and
+    /// resumed ends bit-identical to an uninterrupted one.
+    #[test]
+    fn resumed_run_is_bit_identical_to_uninterrupted() {
+        let mut config = small_config();
+        config.train.eval_gate = 5.0; // let early-stopping evaluations run too
+        config.train.aux_weight = 0.5;
+        let mut whole = Trainer::new(config.clone(), 21);
+        for _ in 0..12 {
+            whole.update().unwrap();
+        }
+        let mut first = Trainer::new(config.clone(), 21);
+        for _ in 0..5 {
+            first.update().unwrap();
+        }
+        let json = serde_json::to_string(&crate::checkpoint::Checkpoint::of(&first, None)).unwrap();
+        drop(first);
+        let ck = crate::checkpoint::Checkpoint::from_json(&json).unwrap();
+        let agent = ck.agent().unwrap();
+        let mut resumed = Trainer::resume(ck.config, ck.seed, agent, ck.state.unwrap()).unwrap();
+        for _ in 0..7 {
+            resumed.update().unwrap();
+        }
+        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+        assert_eq!(
+            bits(whole.agent.flat_params()),
+            bits(resumed.agent.flat_params())
+        );
+        let (mut a, mut b) = (whole.state(), resumed.state());
+        for s in [&mut a, &mut b] {
+            s.wall_s = 0.0;
+            s.eval_seconds = 0.0;
+            s.history.iter_mut().for_each(|r| r.wall_s = 0.0);
+        }
+        assert_eq!(a, b);
+        assert!(
+            a.evals > 0,
+            "the test should cover early-stopping evaluations"
+        );
+    }
+
+    #[test]
+    fn a_nan_parameter_stops_training_naming_the_update() {
+        let mut t = Trainer::new(small_config(), 2);
+        for _ in 0..3 {
+            t.update().unwrap();
+        }
+        t.agent.policy.layers[0].w.as_mut_slice()[0] = f64::NAN;
+        let err = t.update().unwrap_err().to_string();
+        assert!(
+            err.contains("diverged") && err.contains("update 4"),
+            "{err}"
+        );
+    }
+
     #[test]
     fn same_seed_same_parameters_different_seed_different() {
         let run = |seed| {

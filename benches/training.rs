@@ -1,0 +1,197 @@
+//! Training-side benchmarks, single thread. `cargo bench --bench training`.
+//!
+//! 1. forward passes per step; 2. one REINFORCE update per batch (rollout + learning step);
+//! 3. end-to-end time-to-solve on `configs/light-medium-heavy.json` over 10 seeds;
+//! 4. zero-shot eval + all ablations of a run; 5. update cost vs batch size and hidden width.
+//!
+//! Each timing is the median of repeated measurements.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+use metarl::agent::{ActionMode, Agent};
+use metarl::config::Config;
+use metarl::evaluation::{evaluate, ContextMode, EvalSettings};
+use metarl::nn::Mat;
+use metarl::rng::{derive, Purpose};
+use metarl::rollout::EpisodeBatch;
+use metarl::train::Trainer;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Median seconds per call of `f` over `rounds` rounds of `reps` calls.
+fn time(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let samples = (0..rounds)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            t.elapsed().as_secs_f64() / reps as f64
+        })
+        .collect();
+    median(samples)
+}
+
+fn config() -> Config {
+    Config::load(Path::new("configs/light-medium-heavy.json")).expect("default config")
+}
+
+/// A trainer trained until solved (realistic episode lengths for the cost measurements).
+fn solved(cfg: &Config, seed: u64) -> Trainer {
+    let mut t = Trainer::new(cfg.clone(), seed);
+    let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+    assert!(s.solved, "bench setup did not solve");
+    t
+}
+
+/// Seconds and env steps per update from an already-trained agent, early-stopping off.
+fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
+    let mut c = cfg.clone();
+    c.train.episodes_per_update = batch;
+    c.train.eval_gate = 1e9;
+    c.train.max_episodes = usize::MAX;
+    let mut t = Trainer::new(c, 1);
+    t.agent = agent.clone();
+    let mut samples = Vec::new();
+    let mut steps = 0.0;
+    for _ in 0..30 {
+        let before = t.env_steps;
+        let start = Instant::now();
+        t.update().expect("update");
+        samples.push(start.elapsed().as_secs_f64());
+        steps += (t.env_steps - before) as f64;
+    }
+    (median(samples), steps / 30.0)
+}
+
+fn main() {
+    let cfg = config();
+    println!("# metarl training benchmarks (single thread, release)\n");
+
+    // 1. Forward passes.
+    let trained = solved(&cfg, 0);
+    let agent = trained.agent.clone();
+    let mut cache = agent.new_cache();
+    let mut batch = EpisodeBatch::default();
+    let vs = cfg.variants(true, false);
+    batch
+        .reset((0..6).map(|i| (vs[i % 3].params, derive(0, Purpose::Eval, 0, i as u64))))
+        .expect("params");
+    batch.collect_probes(&agent, cfg.agent.probe_policy, &mut cache);
+    let enc = time(7, 2000, || {
+        black_box(agent.encode(&batch.features, &mut cache.encoder));
+    });
+    let mut one = Mat::zeros(1, 4 + agent.latent_dim());
+    let pol1 = time(7, 20000, || {
+        black_box(agent.policy.forward(one.view(), &mut cache.policy));
+    });
+    one.set_rows(6);
+    let pol6 = time(7, 5000, || {
+        black_box(agent.policy.forward(one.view(), &mut cache.policy));
+    });
+    println!("| forward pass | µs |\n|---|---|");
+    println!("| encoder, 6 probes (135→64→64→8) | {:.2} |", enc * 1e6);
+    println!("| policy, 1 row (12→64→64→2) | {:.2} |", pol1 * 1e6);
+    println!(
+        "| policy, 6 rows in lockstep | {:.2} ({:.2} per row) |\n",
+        pol6 * 1e6,
+        pol6 * 1e6 / 6.0
+    );
+
+    // 2. One update per batch, and the rollout alone.
+    let (upd, steps) = update_cost(&cfg, &agent, 6);
+    let rollout = time(7, 20, || {
+        batch
+            .reset((0..6).map(|i| (vs[i % 3].params, derive(1, Purpose::Train, 0, i as u64))))
+            .expect("params");
+        batch.collect_probes(&agent, cfg.agent.probe_policy, &mut cache);
+        batch.encode(&agent, &mut cache);
+        black_box(batch.run(&agent, &mut cache, ActionMode::Sample, true));
+    });
+    println!("| REINFORCE update, 6 episodes of a solved policy | value |\n|---|---|");
+    println!("| env steps per update (probes included) | {steps:.0} |");
+    println!("| update incl. rollout | {:.2} ms |", upd * 1e3);
+    println!(
+        "| of which rollout (probes, encoder, lockstep episodes) | {:.2} ms |",
+        rollout * 1e3
+    );
+    println!(
+        "| env steps/s in training (no evaluation) | {:.2} M |\n",
+        steps / upd / 1e6
+    );
+
+    // 3. Time to solve, 10 seeds.
+    println!("| seed | solved | episodes | env steps | wall s | of which early-stop eval s | training env steps/s |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut walls = Vec::new();
+    let mut eps = Vec::new();
+    let mut solved_n = 0;
+    for seed in 0..10 {
+        let mut t = Trainer::new(cfg.clone(), seed);
+        let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+        if s.solved {
+            solved_n += 1;
+            walls.push(s.wall_s);
+            eps.push(s.episodes as f64);
+        }
+        println!(
+            "| {seed} | {} | {} | {} | {:.3} | {:.3} | {:.2} M |",
+            s.solved,
+            s.episodes,
+            s.env_steps,
+            s.wall_s,
+            s.eval_s,
+            s.env_steps as f64 / (s.wall_s - s.eval_s) / 1e6
+        );
+    }
+    println!(
+        "\nsolved {solved_n}/10 · median time to solve {:.3} s · median episodes {:.0}\n",
+        median(walls),
+        median(eps)
+    );
+
+    // 4. Eval + all ablations of a run.
+    let settings = EvalSettings {
+        trials: cfg.eval.trials,
+        seed: 0,
+        mode: ActionMode::Greedy,
+        probe_policy: cfg.agent.probe_policy,
+    };
+    let all = cfg.variants(true, true);
+    let unseen = cfg.variants(false, true);
+    let study = time(5, 1, || {
+        black_box(evaluate(&agent, &all, &[], &[ContextMode::Learned], &settings).expect("eval"));
+        black_box(evaluate(&agent, &unseen, &all, &ContextMode::ALL, &settings).expect("ablate"));
+    });
+    println!(
+        "eval (6 variants) + ablation (3 unseen × 4 contexts), 20 trials each: {:.1} ms\n",
+        study * 1e3
+    );
+
+    // 5. Scaling.
+    println!("| batch (episodes) | ms / update | env steps / update | µs / env step |\n|---|---|---|---|");
+    for b in [3, 6, 12, 24, 48] {
+        let (u, st) = update_cost(&cfg, &agent, b);
+        println!("| {b} | {:.2} | {st:.0} | {:.2} |", u * 1e3, u / st * 1e6);
+    }
+    println!("\n| hidden width (both nets, 2 layers) | ms / update (6 episodes) | env steps / update | µs / env step |\n|---|---|---|---|");
+    for w in [16, 32, 64, 128] {
+        let mut c = cfg.clone();
+        c.agent.encoder_hidden = vec![w, w];
+        c.agent.policy_hidden = vec![w, w];
+        let t = solved(&c, 0);
+        let (u, st) = update_cost(&c, &t.agent, 6);
+        println!("| {w} | {:.2} | {st:.0} | {:.2} |", u * 1e3, u / st * 1e6);
+    }
+}

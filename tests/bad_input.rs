@@ -1,0 +1,308 @@
+//! Bad input gets a clear error, exit code 2, and nothing written.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn metarl(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_metarl"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run metarl")
+}
+
+const V: &str = r#"{"name": "a", "params": {"masspole": 0.1}}"#;
+
+/// `(config text, substring stderr must contain)`: the field path, or what is wrong.
+fn cases() -> Vec<(String, &'static str)> {
+    let with = |extra: &str| format!(r#"{{"train_variants": [{V}], {extra}}}"#);
+    let variant = |params: &str| {
+        format!(r#"{{"train_variants": [{{"name": "a", "params": {{{params}}}}}]}}"#)
+    };
+    vec![
+        (String::new(), "empty"),
+        ("   \n".into(), "empty"),
+        (r#"{"train_variants": [{"name": "a""#.into(), "truncated"),
+        ("[1, 2]".into(), "expected a JSON object"),
+        ("42".into(), "expected a JSON object"),
+        ("{}".into(), "missing field `train_variants`"),
+        (
+            r#"{"train_variants": []}"#.into(),
+            "train_variants: needs at least one",
+        ),
+        (with(r#""trian": {}"#), "did you mean `train`"),
+        (
+            variant(r#""lenght": 0.5"#),
+            "train_variants[0].params.lenght: unknown field `lenght`",
+        ),
+        (variant(r#""lenght": 0.5"#), "did you mean `length`"),
+        (
+            variant(r#""masspole": -0.1"#),
+            "train_variants[0].params.masspole",
+        ),
+        (
+            variant(r#""masspole": 0"#),
+            "train_variants[0].params.masspole",
+        ),
+        (variant(r#""length": 0"#), "train_variants[0].params.length"),
+        (
+            variant(r#""masscart": -1"#),
+            "train_variants[0].params.masscart",
+        ),
+        (variant(r#""tau": 0"#), "train_variants[0].params.tau"),
+        (
+            variant(r#""force_mag": -10"#),
+            "train_variants[0].params.force_mag",
+        ),
+        (
+            variant(r#""gravity": -9.8"#),
+            "train_variants[0].params.gravity",
+        ),
+        (
+            variant(r#""max_steps": 0"#),
+            "train_variants[0].params.max_steps",
+        ),
+        (
+            variant(r#""max_steps": -5"#),
+            "train_variants[0].params.max_steps",
+        ),
+        (
+            variant(r#""masspole": "heavy""#),
+            "train_variants[0].params.masspole: invalid type",
+        ),
+        (
+            variant(r#""integrator": "rk4""#),
+            "train_variants[0].params.integrator: unknown variant",
+        ),
+        (
+            variant(r#""masspole": 1e999"#),
+            "train_variants[0].params.masspole",
+        ),
+        (with(r#""env": {"tau": -0.02}"#), "env.tau"),
+        (
+            format!(r#"{{"train_variants": [{V}, {V}]}}"#),
+            "train_variants[1].name: `a` is used by another variant",
+        ),
+        (
+            format!(r#"{{"train_variants": [{V}], "unseen_variants": [{V}]}}"#),
+            "unseen_variants[0].name",
+        ),
+        (
+            r#"{"train_variants": [{"name": ""}]}"#.into(),
+            "train_variants[0].name: must not be empty",
+        ),
+        (
+            r#"{"train_variants": [{"params": {}}]}"#.into(),
+            "train_variants[0]: missing field `name`",
+        ),
+        (with(r#""agent": {"probe_steps": 0}"#), "agent.probe_steps"),
+        (with(r#""agent": {"latent_dim": 0}"#), "agent.latent_dim"),
+        (
+            with(r#""agent": {"policy_hidden": [64, 0]}"#),
+            "agent.policy_hidden[1]",
+        ),
+        (
+            with(r#""agent": {"encoder_hidden": [1000000]}"#),
+            "agent.encoder_hidden[0]",
+        ),
+        (
+            with(r#""agent": {"activation": "sigmoid"}"#),
+            "agent.activation: unknown variant",
+        ),
+        (
+            with(r#""agent": {"probe_policy": "greedy"}"#),
+            "agent.probe_policy",
+        ),
+        (
+            with(r#""train": {"learning_rate": 0}"#),
+            "train.learning_rate",
+        ),
+        (
+            with(r#""train": {"learning_rate": -0.001}"#),
+            "train.learning_rate",
+        ),
+        (with(r#""train": {"gamma": 1.5}"#), "train.gamma"),
+        (with(r#""train": {"gamma": 0}"#), "train.gamma"),
+        (
+            with(r#""train": {"episodes_per_update": 0}"#),
+            "train.episodes_per_update",
+        ),
+        (
+            format!(
+                r#"{{"train_variants": [{V}, {{"name": "b"}}], "train": {{"episodes_per_update": 3}}}}"#
+            ),
+            "train.episodes_per_update: 3 is not a multiple of the 2",
+        ),
+        (with(r#""train": {"grad_clip": 0}"#), "train.grad_clip"),
+        (
+            with(r#""train": {"entropy_coef": -1}"#),
+            "train.entropy_coef",
+        ),
+        (with(r#""train": {"aux_weight": -1}"#), "train.aux_weight"),
+        (
+            with(r#""train": {"max_episodes": 0}"#),
+            "train.max_episodes",
+        ),
+        (with(r#""train": {"eval_every": 0}"#), "train.eval_every"),
+        (
+            with(r#""train": {"baseline": "learned"}"#),
+            "train.baseline: unknown variant",
+        ),
+        (with(r#""eval": {"trials": 0}"#), "eval.trials"),
+        (
+            with(r#""eval": {"threshold": 250}"#),
+            "eval.threshold: 250 can never be reached",
+        ),
+        (with(r#""seed": -1"#), "seed"),
+        (
+            format!(r#"{{"train_variants": [{V}]}} trailing"#),
+            "trailing",
+        ),
+    ]
+}
+
+#[test]
+fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cases = cases();
+    assert!(cases.len() >= 25);
+    for (i, (text, expect)) in cases.iter().enumerate() {
+        let cfg = tmp.path().join(format!("bad-{i}.json"));
+        std::fs::write(&cfg, text).unwrap();
+        let out = tmp.path().join(format!("out-{i}"));
+        let o = metarl(
+            tmp.path(),
+            &[
+                "train",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {i} ({text}): {err}");
+        assert!(
+            err.contains(&format!("bad-{i}.json")),
+            "case {i}: file not named: {err}"
+        );
+        assert!(
+            err.contains(expect),
+            "case {i} ({text}): expected `{expect}` in: {err}"
+        );
+        assert!(!err.contains("panicked"), "case {i}: {err}");
+        assert!(!out.exists(), "case {i}: wrote {out:?}");
+    }
+    assert!(!tmp.path().join("runs").exists());
+}
+
+#[test]
+fn unreadable_config_files_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("binary.json"), [0x7b, 0xff, 0xfe, 0x00]).unwrap();
+    std::fs::create_dir(tmp.path().join("adir.json")).unwrap();
+    for (file, expect) in [
+        ("binary.json", "not UTF-8"),
+        ("adir.json", "is a directory"),
+        ("missing.json", "no such file"),
+    ] {
+        let o = metarl(tmp.path(), &["train", "--config", file]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(file) && err.contains(expect), "{file}: {err}");
+    }
+}
+
+#[test]
+fn bad_command_lines_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        vec!["train"],
+        vec!["frobnicate"],
+        vec!["train", "--config", "x.json", "--seeds", "5..2"],
+        vec!["eval", "--trials", "abc"],
+    ] {
+        let o = metarl(tmp.path(), &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(!o.stderr.is_empty());
+    }
+}
+
+/// Train a tiny run once, then corrupt its checkpoint in every way we can think of.
+#[test]
+fn damaged_checkpoints_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json");
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            "good",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success());
+    let good = std::fs::read_to_string(tmp.path().join("good/model.json")).unwrap();
+    let value: serde_json::Value = serde_json::from_str(&good).unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = value.clone();
+        f(&mut v);
+        v.to_string()
+    };
+    let cases: Vec<(String, &str)> = vec![
+        (good[..good.len() / 2].to_string(), "truncated"),
+        (String::new(), "empty"),
+        ("garbage".into(), "not valid JSON"),
+        (
+            edit(&|v| v["format_version"] = 99.into()),
+            "format version 99",
+        ),
+        (
+            edit(&|v| {
+                v.as_object_mut().unwrap().remove("format_version");
+            }),
+            "not a metarl checkpoint",
+        ),
+        (
+            edit(&|v| {
+                v["policy"]["params"].as_array_mut().unwrap().pop();
+            }),
+            "policy",
+        ),
+        (
+            edit(&|v| v["encoder"]["sizes"] = serde_json::json!([135, 64, 8])),
+            "encoder sizes",
+        ),
+        (
+            edit(&|v| v["config"]["agent"]["latent_dim"] = 4.into()),
+            "encoder",
+        ),
+        (
+            edit(&|v| v["config"]["train"]["gamma"] = 7.into()),
+            "stored config: train.gamma",
+        ),
+        (edit(&|v| v["seed"] = "zero".into()), "seed"),
+        (
+            edit(&|v| {
+                v["state"]["adam"]["m"].as_array_mut().unwrap().pop();
+            }),
+            "state.adam",
+        ),
+    ];
+    for (i, (text, expect)) in cases.iter().enumerate() {
+        let dir = tmp.path().join(format!("bad-{i}"));
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::write(dir.join("model.json"), text).unwrap();
+        let o = metarl(tmp.path(), &["eval", "--run", dir.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
+        assert!(
+            err.contains("model.json") && err.contains(expect),
+            "case {i}: expected `{expect}`: {err}"
+        );
+        assert!(!err.contains("panicked"), "case {i}: {err}");
+    }
+}

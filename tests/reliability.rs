@@ -1,0 +1,205 @@
+//! Never lose a run; same seed, same bytes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_metarl"))
+}
+
+fn metarl(dir: &Path, args: &[&str]) -> Output {
+    bin()
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run metarl")
+}
+
+fn default_config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json")
+}
+
+/// The checkpoint as JSON with every wall-clock field removed.
+fn without_wall_clock(path: &Path) -> serde_json::Value {
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for k in ["wall_s", "eval_s", "eval_seconds"] {
+                    m.remove(k);
+                }
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    strip(&mut v);
+    v
+}
+
+/// `train.csv` without its `wall_s` column.
+fn csv_without_wall(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let wall = header.iter().position(|h| h == "wall_s").unwrap();
+    let mut rows = vec![header];
+    for rec in r.records() {
+        rows.push(rec.unwrap().iter().map(String::from).collect());
+    }
+    rows.iter_mut().for_each(|row| {
+        row.remove(wall);
+    });
+    rows
+}
+
+#[test]
+fn same_seed_same_bytes_across_runs_and_thread_counts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = default_config();
+    let cfg = cfg.to_str().unwrap();
+    for (out, seed) in [("a", "3"), ("b", "3"), ("c", "4")] {
+        let o = metarl(
+            tmp.path(),
+            &[
+                "train", "--config", cfg, "--seed", seed, "--out", out, "--quiet",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let model = |d: &str| without_wall_clock(&tmp.path().join(d).join("model.json"));
+    let csv = |d: &str| csv_without_wall(&tmp.path().join(d).join("train.csv"));
+    assert_eq!(model("a"), model("b"));
+    assert_eq!(csv("a"), csv("b"));
+    assert_ne!(model("a")["encoder"], model("c")["encoder"]);
+    // Parallel seeds: each equals training it alone, whatever the thread count.
+    for (out, threads) in [("p1", "1"), ("p2", "2")] {
+        let o = metarl(
+            tmp.path(),
+            &[
+                "train",
+                "--config",
+                cfg,
+                "--seeds",
+                "2..5",
+                "--threads",
+                threads,
+                "--out",
+                out,
+                "--quiet",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(model("p1/seed-3"), model("a"));
+    assert_eq!(model("p2/seed-3"), model("a"));
+    assert_eq!(csv("p2/seed-3"), csv("a"));
+    assert_eq!(model("p1/seed-2"), model("p2/seed-2"));
+    assert_eq!(model("p1/seed-4"), model("c"));
+    let seeds = std::fs::read_to_string(tmp.path().join("p2/seeds.csv")).unwrap();
+    assert!(seeds.starts_with("config,seed,solved,episodes,env_steps,wall_s"));
+    assert_eq!(seeds.lines().count(), 4);
+    // A multi-seed run evaluates as one: mean ± 95% CI over seeds.
+    let o = metarl(tmp.path(), &["eval", "--run", "p2", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["seeds"], serde_json::json!([2, 3, 4]));
+    assert!(v["results"][0]["ci95"].is_number());
+}
+
+/// A config that keeps training for a while: early stopping is gated off.
+fn long_config(dir: &Path) -> PathBuf {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(default_config()).unwrap()).unwrap();
+    v["train"] = serde_json::json!({"eval_gate": 1e9, "max_episodes": 1500, "checkpoint_every": 3});
+    let p = dir.join("long.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    p
+}
+
+#[test]
+fn sigkill_leaves_a_loadable_checkpoint_and_resume_is_bit_identical() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = long_config(tmp.path());
+    let cfg = cfg.to_str().unwrap();
+    let o = metarl(
+        tmp.path(),
+        &["train", "--config", cfg, "--out", "whole", "--quiet"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut child = bin()
+        .args(["train", "--config", cfg, "--out", "killed", "--quiet"])
+        .current_dir(tmp.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let model = tmp.path().join("killed/model.json");
+    let start = Instant::now();
+    while !model.exists() && start.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(40));
+    child.kill().unwrap(); // SIGKILL on Unix
+    let status = child.wait().unwrap();
+    assert!(model.exists(), "no checkpoint was written before the kill");
+    let ck = without_wall_clock(&model);
+    eprintln!(
+        "killed at update {} (finished: {})",
+        ck["state"]["updates"],
+        !ck["summary"].is_null()
+    );
+    assert!(
+        status.code().is_none() || ck["summary"].is_null(),
+        "killed after it finished?"
+    );
+
+    // What the kill left is a valid checkpoint: eval loads it.
+    let o = metarl(tmp.path(), &["eval", "--run", "killed", "--trials", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    if ck["summary"].is_null() {
+        let o = metarl(tmp.path(), &["train", "--resume", "killed", "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let whole = without_wall_clock(&tmp.path().join("whole/model.json"));
+    let resumed = without_wall_clock(&model);
+    assert_eq!(whole, resumed);
+    assert_eq!(
+        csv_without_wall(&tmp.path().join("whole/train.csv")),
+        csv_without_wall(&tmp.path().join("killed/train.csv"))
+    );
+    // A finished run is not resumed again, and is not overwritten without --force.
+    let o = metarl(tmp.path(), &["train", "--resume", "killed"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = metarl(tmp.path(), &["train", "--config", cfg, "--out", "killed"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+}
+
+#[test]
+fn divergence_stops_with_exit_1_and_a_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("div.json");
+    std::fs::write(
+        &cfg,
+        r#"{"train_variants": [{"name": "a", "params": {"masspole": 1e308}}]}"#,
+    )
+    .unwrap();
+    let o = metarl(
+        tmp.path(),
+        &["train", "--config", cfg.to_str().unwrap(), "--out", "d"],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("diverged") && err.contains("update 1"),
+        "{err}"
+    );
+    assert!(
+        !tmp.path().join("d").exists(),
+        "a failed run leaves nothing behind"
+    );
+}
