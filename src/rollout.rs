@@ -187,3 +187,66 @@ impl EpisodeBatch {
         total
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::AgentConfig;
+    use crate::rng::{derive, Purpose};
+
+    fn agent() -> Agent {
+        let cfg = AgentConfig {
+            encoder_hidden: vec![6],
+            policy_hidden: vec![6],
+            ..AgentConfig::default()
+        };
+        Agent::new(&cfg, 1.0, &mut derive(0, Purpose::Init, 0, 0))
+    }
+
+    #[test]
+    fn zero_context_probe_acts_with_the_policy() {
+        let mut agent = agent();
+        let last = agent.policy.layers.len() - 1;
+        agent.policy.layers[last].b = vec![-50.0, 50.0]; // always push right
+        let mut batch = EpisodeBatch::default();
+        let p = CartPoleParams::default();
+        batch.reset([(p, derive(1, Purpose::Eval, 0, 0))]).unwrap();
+        let mut cache = agent.new_cache();
+        let steps = batch.collect_probes(&agent, ProbePolicy::ZeroContext, &mut cache);
+        assert_eq!(steps, 15);
+        let probe = &batch.probes[0];
+        assert!(probe
+            .transitions()
+            .iter()
+            .all(|t| t.action == Action::Right));
+        // The random probe policy mixes actions.
+        batch.reset([(p, derive(1, Purpose::Eval, 0, 0))]).unwrap();
+        batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
+        let rights = batch.probes[0]
+            .transitions()
+            .iter()
+            .filter(|t| t.action == Action::Right)
+            .count();
+        assert!(rights > 0 && rights < 15);
+    }
+
+    #[test]
+    fn lockstep_episodes_match_their_own_generators() {
+        // An episode's return does not depend on which other episodes share its batch.
+        let agent = agent();
+        let mut cache = agent.new_cache();
+        let p = CartPoleParams::default();
+        let run = |n: usize, cache: &mut AgentCache| {
+            let mut b = EpisodeBatch::default();
+            b.reset((0..n).map(|i| (p, derive(2, Purpose::Eval, 0, i as u64))))
+                .unwrap();
+            b.collect_probes(&agent, ProbePolicy::Random, cache);
+            b.encode(&agent, cache);
+            b.run(&agent, cache, ActionMode::Sample, true);
+            b.returns.clone()
+        };
+        let nine = run(9, &mut cache);
+        let two = run(2, &mut cache);
+        assert_eq!(&nine[..2], &two[..]);
+    }
+}
