@@ -348,7 +348,7 @@ mod tests {
     fn matches_gymnasium_trajectories() {
         let raw = include_str!("../tests/data/gymnasium_cartpole.json");
         let vectors: Vectors = serde_json::from_str(raw).unwrap();
-        assert_eq!(vectors.cases.len(), 24);
+        assert_eq!(vectors.cases.len(), 64);
         let mut worst: f64 = 0.0;
         for (i, case) in vectors.cases.iter().enumerate() {
             let params = CartPoleParams {
@@ -379,6 +379,7 @@ mod tests {
                 assert_eq!(step.reward, expect.reward, "case {i} step {t}");
             }
         }
+        eprintln!("worst relative difference from Gymnasium: {worst:e}");
         assert!(worst < 1e-12);
     }
 
