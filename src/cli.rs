@@ -155,6 +155,9 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
+/// Most seeds one `--seeds` may train.
+const MAX_SEEDS: usize = 10_000;
+
 /// `0..10` (end exclusive) or `1,5,9`.
 fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let bad = || {
@@ -165,6 +168,11 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
         let a: u64 = a.trim().parse().map_err(|_| bad())?;
         let b: u64 = b.trim().parse().map_err(|_| bad())?;
+        if b.saturating_sub(a) > MAX_SEEDS as u64 {
+            return Err(Error::Usage(format!(
+                "--seeds {text}: at most {MAX_SEEDS} seeds"
+            )));
+        }
         (a..b).collect()
     } else {
         text.split(',')
@@ -174,7 +182,7 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let mut unique = seeds.clone();
     unique.sort_unstable();
     unique.dedup();
-    if seeds.is_empty() || unique.len() != seeds.len() {
+    if seeds.is_empty() || unique.len() != seeds.len() || seeds.len() > MAX_SEEDS {
         return Err(bad());
     }
     Ok(seeds)
