@@ -13,7 +13,10 @@ use crate::config::{Config, ParamOverrides, ResolvedVariant, Split};
 use crate::error::{Error, Result};
 use crate::evaluation::{self, ContextMode, EvalSettings, VariantResult};
 use crate::figures;
-use crate::report::{fixed, num, write_csv, Table};
+use crate::report::{
+    fixed, num, results_json, results_table, summary_table, t95, write_csv, write_results_csv,
+    write_train_csv, Table,
+};
 use crate::train::{TrainSummary, Trainer, UpdateRecord};
 
 #[derive(Debug, Parser)]
@@ -442,73 +445,6 @@ runs: {}/seed-N, summary {}
     Ok(())
 }
 
-fn summary_table(out: &Path, seed: u64, s: &TrainSummary) -> String {
-    let mut t = Table::new(&["variant", "greedy mean return (fresh trials)"]);
-    for (name, mean) in &s.final_eval {
-        t.row(vec![name.clone(), fixed(*mean, 1)]);
-    }
-    format!(
-        "{} after {} episodes, {} env steps (probes included), {:.2} s wall, {} updates; seed {}\n\
-         run: {}\n\n{}",
-        if s.solved { "solved" } else { "NOT solved" },
-        s.episodes,
-        s.env_steps,
-        s.wall_s,
-        s.updates,
-        seed,
-        out.display(),
-        t.render()
-    )
-}
-
-fn write_train_csv(
-    dir: &Path,
-    config: &Config,
-    seed: u64,
-    names: &[String],
-    history: &[UpdateRecord],
-) -> Result<()> {
-    let mut header: Vec<String> = [
-        "config",
-        "seed",
-        "update",
-        "episodes",
-        "env_steps",
-        "wall_s",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    header.extend(names.iter().map(|n| format!("return_{n}")));
-    header.extend(
-        ["loss", "grad_norm", "entropy"]
-            .iter()
-            .map(|s| s.to_string()),
-    );
-    header.extend(names.iter().map(|n| format!("eval_{n}")));
-    let rows: Vec<Vec<String>> = history
-        .iter()
-        .map(|r| {
-            let mut row = vec![
-                config.name.clone(),
-                seed.to_string(),
-                r.update.to_string(),
-                r.episodes.to_string(),
-                r.env_steps.to_string(),
-                format!("{:.6}", r.wall_s),
-            ];
-            row.extend(r.returns.iter().map(|&v| num(v)));
-            row.extend([num(r.loss), num(r.grad_norm), num(r.entropy)]);
-            match &r.eval {
-                Some(e) => row.extend(e.iter().map(|&v| num(v))),
-                None => row.extend(names.iter().map(|_| String::new())),
-            }
-            row
-        })
-        .collect();
-    write_csv(&dir.join("train.csv"), &header, &rows)
-}
-
 /// A loaded run: its directory and checkpoint.
 struct LoadedRun {
     dir: PathBuf,
@@ -548,97 +484,6 @@ fn settings(args: &RunArgs, run: &LoadedRun) -> Result<EvalSettings> {
 
 fn param_error(e: crate::env::ParamError) -> Error {
     Error::Usage(format!("variant parameters: {e}"))
-}
-
-fn results_json(run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> String {
-    let value = serde_json::json!({
-        "run": run.dir.display().to_string(),
-        "seed": s.seed,
-        "trials": s.trials,
-        "results": results,
-    });
-    format!("{value}\n")
-}
-
-fn results_table(run: &LoadedRun, s: &EvalSettings, results: &[VariantResult]) -> String {
-    let mut t = Table::new(&["variant", "split", "context", "mean ± std", "min", "max"]);
-    for r in results {
-        t.row(vec![
-            r.variant.clone(),
-            r.split.into(),
-            r.context.into(),
-            format!("{:.1} ± {:.1}", r.mean, r.std),
-            fixed(r.min, 0),
-            fixed(r.max, 0),
-        ]);
-    }
-    format!(
-        "run {} · seed {} · {} trials per row · {} actions\n\n{}",
-        run.dir.display(),
-        s.seed,
-        s.trials,
-        if s.mode == ActionMode::Greedy {
-            "greedy"
-        } else {
-            "sampled"
-        },
-        t.render()
-    )
-}
-
-fn write_results_csv(
-    path: &Path,
-    run: &LoadedRun,
-    s: &EvalSettings,
-    results: &[VariantResult],
-) -> Result<()> {
-    let header: Vec<String> = [
-        "run",
-        "seed",
-        "trials",
-        "variant",
-        "split",
-        "context",
-        "masspole",
-        "length",
-        "masscart",
-        "gravity",
-        "force_mag",
-        "tau",
-        "max_steps",
-        "mean",
-        "std",
-        "min",
-        "max",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let rows: Vec<Vec<String>> = results
-        .iter()
-        .map(|r| {
-            vec![
-                run.dir.display().to_string(),
-                s.seed.to_string(),
-                s.trials.to_string(),
-                r.variant.clone(),
-                r.split.into(),
-                r.context.into(),
-                num(r.params.masspole),
-                num(r.params.length),
-                num(r.params.masscart),
-                num(r.params.gravity),
-                num(r.params.force_mag),
-                num(r.params.tau),
-                r.params.max_steps.to_string(),
-                num(r.mean),
-                num(r.std),
-                num(r.min),
-                num(r.max),
-            ]
-        })
-        .collect();
-    write_csv(path, &header, &rows)
 }
 
 /// `MIN:MAX:N` → N log-spaced values.
@@ -728,7 +573,7 @@ fn eval(args: EvalArgs) -> Result<()> {
     let unseen_vs = cfg.variants(false, true);
     let quality =
         evaluation::context_quality(&run.agent, &train_vs, &unseen_vs, &s).map_err(param_error)?;
-    write_results_csv(&run.dir.join("eval.csv"), &run, &s, &results)?;
+    write_results_csv(&run.dir.join("eval.csv"), &run.dir, &s, &results)?;
     figures::returns_per_variant(&run.dir.join("returns.svg"), &run.dir, s.seed, &results)?;
     let embed = evaluation::collect_contexts(
         &run.agent,
@@ -784,8 +629,9 @@ fn eval(args: EvalArgs) -> Result<()> {
         );
     }
     if args.run.json {
-        let mut value: serde_json::Value = serde_json::from_str(&results_json(&run, &s, &results))
-            .map_err(|e| Error::Usage(e.to_string()))?;
+        let mut value: serde_json::Value =
+            serde_json::from_str(&results_json(&run.dir, &s, &results))
+                .map_err(|e| Error::Usage(e.to_string()))?;
         value["context_quality"] =
             serde_json::to_value(&quality).map_err(|e| Error::Usage(e.to_string()))?;
         print(&format!("{value}\n"))
@@ -795,7 +641,7 @@ fn eval(args: EvalArgs) -> Result<()> {
             "{}\ncontext quality (linear probe z → hidden parameter, fitted on training variants):\n  \
              R² masspole: train {:.3}, unseen {:.3}\n  R² length:   train {:.3}, unseen {:.3}\n  \
              between-variant share of z variance: {:.3} (mean |z| {:.3})\n\nwrote {} and figures in {}\n{}",
-            results_table(&run, &s, &results),
+            results_table(&run.dir, &s, &results),
             q.r2_masspole_train,
             q.r2_masspole_unseen,
             q.r2_length_train,
@@ -833,14 +679,14 @@ fn ablate(args: AblateArgs) -> Result<()> {
     let donors = cfg.variants(true, true);
     let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)
         .map_err(param_error)?;
-    write_results_csv(&run.dir.join("ablation.csv"), &run, &s, &results)?;
+    write_results_csv(&run.dir.join("ablation.csv"), &run.dir, &s, &results)?;
     figures::ablation_bars(&run.dir.join("ablation.svg"), &run.dir, s.seed, &results)?;
     if args.run.json {
-        print(&results_json(&run, &s, &results))
+        print(&results_json(&run.dir, &s, &results))
     } else {
         print(&format!(
             "{}\nwrote {} and {}\n",
-            results_table(&run, &s, &results),
+            results_table(&run.dir, &s, &results),
             run.dir.join("ablation.csv").display(),
             run.dir.join("ablation.svg").display()
         ))
@@ -870,20 +716,6 @@ fn multi_seed_dirs(run: Option<&Path>) -> Result<Option<(PathBuf, Vec<PathBuf>)>
         )));
     }
     Ok(Some((dir, seeds.into_iter().map(|(_, p)| p).collect())))
-}
-
-/// Two-sided 95% Student-t quantile for `df` degrees of freedom.
-fn t95(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    if df == 0 {
-        f64::NAN
-    } else {
-        T.get(df - 1).copied().unwrap_or(1.96)
-    }
 }
 
 type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant>);
