@@ -3,7 +3,7 @@
 //! By construction the agent never sees a variant's parameters: its inputs are probe features
 //! ([`crate::probe`]) and observations, nothing else.
 
-use crate::config::AgentConfig;
+use crate::config::{AgentConfig, ContextKind};
 use crate::nn::{argmax, Activation, Mat, Mlp, MlpCache, Params};
 use crate::probe::{Probe, OBS_SCALE};
 use crate::rng::Rng;
@@ -29,6 +29,8 @@ pub struct Agent {
     /// `4 + latent_dim → policy_hidden… → 2` logits.
     pub policy: Mlp,
     probe_steps: usize,
+    /// A baseline agent whose context is always zero (the encoder is never used).
+    context_free: bool,
 }
 
 /// Forward-pass caches of both networks (one per concurrent use).
@@ -54,7 +56,13 @@ impl Agent {
             encoder,
             policy,
             probe_steps: cfg.probe_steps,
+            context_free: cfg.context == ContextKind::None,
         }
+    }
+
+    /// True for the context-free baseline (`agent.context = "none"`).
+    pub fn context_free(&self) -> bool {
+        self.context_free
     }
 
     /// An agent shaped by `cfg` with the given flat parameters (encoder first, then policy).
@@ -107,7 +115,11 @@ impl Agent {
             self.encoder.inputs(),
             "encoder input width"
         );
-        self.encoder.forward(features.view(), cache)
+        self.encoder.forward(features.view(), cache);
+        if self.context_free {
+            cache.output_mut().fill(0.0);
+        }
+        cache.output()
     }
 
     /// An action index from one row of logits.

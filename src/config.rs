@@ -142,6 +142,17 @@ pub enum ProbePolicy {
     ZeroContext,
 }
 
+/// Whether the policy gets the encoder's context.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContextKind {
+    /// `z = encoder(probe)`, trained jointly (the method).
+    #[default]
+    Learned,
+    /// `z = 0` always: a context-free baseline trained the same way.
+    None,
+}
+
 /// Shape of the encoder and policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -161,6 +172,8 @@ pub struct AgentConfig {
     /// Scale of the encoder's final-layer initial weights (small: `z` starts near 0 and carries
     /// only what training puts into it).
     pub encoder_head_init: f64,
+    /// `"learned"` (the method) or `"none"` (a context-free baseline: `z` is always 0).
+    pub context: ContextKind,
 }
 
 impl Default for AgentConfig {
@@ -173,6 +186,7 @@ impl Default for AgentConfig {
             activation: Activation::Tanh,
             probe_policy: ProbePolicy::Random,
             encoder_head_init: 0.1,
+            context: ContextKind::Learned,
         }
     }
 }

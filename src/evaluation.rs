@@ -179,13 +179,14 @@ pub struct VariantResult {
 }
 
 impl VariantResult {
-    pub fn new(v: &ResolvedVariant, context: ContextMode, returns: Vec<f64>) -> VariantResult {
+    /// `context` is the mode's name, or `"none"` for a context-free baseline's own context.
+    pub fn new(v: &ResolvedVariant, context: &'static str, returns: Vec<f64>) -> VariantResult {
         let (mean, std) = mean_std(&returns);
         VariantResult {
             variant: v.name.clone(),
             split: v.split.as_str(),
             params: v.params,
-            context: context.as_str(),
+            context,
             mean,
             std,
             min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -247,7 +248,12 @@ pub fn evaluate(
         for &c in contexts {
             let donor = farthest(v, donors).map(|d| (&d.params, rng::name_key(&d.name)));
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
-            out.push(VariantResult::new(v, c, returns));
+            let label = if agent.context_free() && c == ContextMode::Learned {
+                "none"
+            } else {
+                c.as_str()
+            };
+            out.push(VariantResult::new(v, label, returns));
         }
     }
     Ok(out)

@@ -478,6 +478,10 @@ impl MlpCache {
     pub fn output(&self) -> &Mat {
         self.h.last().expect("an Mlp has at least one layer")
     }
+
+    pub fn output_mut(&mut self) -> &mut Mat {
+        self.h.last_mut().expect("an Mlp has at least one layer")
+    }
 }
 
 impl Mlp {

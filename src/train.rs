@@ -188,9 +188,12 @@ pub fn loss_and_backward(
             *d += a;
         }
     }
-    agent
-        .encoder
-        .backward(features, &mut ws.cache.encoder, &ws.dz, None);
+    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
+    if !agent.context_free() {
+        agent
+            .encoder
+            .backward(features, &mut ws.cache.encoder, &ws.dz, None);
+    }
     LossStats {
         loss: pg.loss + aux_loss,
         policy_loss: pg.loss,
@@ -912,6 +915,21 @@ mod tests {
             a.evals > 0,
             "the test should cover early-stopping evaluations"
         );
+    }
+
+    #[test]
+    fn context_free_baseline_has_zero_context_and_a_frozen_encoder() {
+        let mut config = small_config();
+        config.agent.context = crate::config::ContextKind::None;
+        let mut t = Trainer::new(config, 4);
+        let encoder_before = t.agent.encoder.flat_params();
+        for _ in 0..3 {
+            t.update().unwrap();
+            assert!(t.batch.z.as_slice().iter().all(|&z| z == 0.0));
+            assert!(t.agent.encoder.flat_grads().iter().all(|&g| g == 0.0));
+        }
+        assert_eq!(t.agent.encoder.flat_params(), encoder_before);
+        assert!(t.batch.steps.inputs.as_slice().iter().any(|&x| x != 0.0));
     }
 
     #[test]
