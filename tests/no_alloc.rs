@@ -1,0 +1,90 @@
+//! The per-step hot path allocates nothing once its buffers have grown: counted with a
+//! global allocator wrapper.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use metarl::agent::ActionMode;
+use metarl::config::{Config, ProbePolicy};
+use metarl::rng::{derive, Purpose};
+use metarl::rollout::EpisodeBatch;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations counted while running three batches of `n` lockstep episodes (after a warm-up
+/// batch), with the number of lockstep steps.
+fn count(n: usize) -> (usize, usize) {
+    let config = Config::load(std::path::Path::new("configs/light-medium-heavy.json")).unwrap();
+    let mut trainer = metarl::train::Trainer::new(config.clone(), 0);
+    for _ in 0..30 {
+        trainer.update().unwrap(); // a policy that balances: 200-step episodes
+    }
+    let agent = trainer.agent.clone();
+    let mut cache = agent.new_cache();
+    let mut batch = EpisodeBatch::default();
+    let params: Vec<_> = config
+        .variants(true, false)
+        .iter()
+        .map(|v| v.params)
+        .collect();
+    let episodes = |round: u64| -> Vec<_> {
+        (0..n)
+            .map(|i| (params[i % 3], derive(round, Purpose::Eval, 0, i as u64)))
+            .collect()
+    };
+    let inputs: Vec<Vec<_>> = (0..4).map(episodes).collect();
+    let mut lockstep = 0;
+    let mut before = 0;
+    for (round, input) in inputs.into_iter().enumerate() {
+        if round == 1 {
+            before = ALLOCATIONS.load(Ordering::Relaxed); // round 0 grew the buffers
+        }
+        batch.reset(input).unwrap();
+        batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
+        batch.encode(&agent, &mut cache);
+        batch.run(&agent, &mut cache, ActionMode::Greedy, true);
+        if round > 0 {
+            lockstep += batch.lengths.iter().max().copied().unwrap_or(0);
+        }
+    }
+    (ALLOCATIONS.load(Ordering::Relaxed) - before, lockstep)
+}
+
+#[test]
+fn the_per_step_hot_path_allocates_nothing_of_its_own() {
+    // Up to 5 rows per step every product takes the direct loop: our code alone. Per batch,
+    // collect_probes allocates two small scratch buffers; per step, nothing.
+    let (allocs, steps) = count(5);
+    assert!(steps >= 300, "episodes too short to mean anything: {steps}");
+    assert!(
+        allocs <= 3 * 2,
+        "{allocs} allocations over {steps} lockstep steps"
+    );
+    // From 6 rows on, products with every dimension above 5 go through matrixmultiply, which
+    // allocates its packing buffer on every call: 2 per lockstep step (the policy's two hidden
+    // layers) and 3 per batch (the encoder's layers), none from metarl.
+    let (allocs, steps) = count(6);
+    assert!(
+        allocs <= 3 * (2 + 3) + 2 * steps,
+        "{allocs} allocations over {steps} lockstep steps"
+    );
+}
