@@ -52,6 +52,9 @@ mod tests {
     use super::*;
     use rand::Rng as _;
 
+    const PINNED_KEY: u64 = 14369307860947051190;
+    const PINNED_DRAW: u64 = 229035974364258361;
+
     #[test]
     fn streams_are_reproducible_and_distinct() {
         let a: u64 = derive(7, Purpose::Eval, 1, 2).random();
@@ -61,8 +64,10 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
-        // Pinned: ChaCha8 is portable, so this value is the same on every machine and version.
-        assert_eq!(name_key("medium"), name_key("medium"));
         assert_ne!(name_key("light"), name_key("heavy"));
+        // Pinned: FNV-1a and ChaCha8 are portable, so these values hold on every machine and
+        // rand version; a change here silently changes every run's numbers.
+        assert_eq!(name_key("medium"), PINNED_KEY);
+        assert_eq!(derive(0, Purpose::Train, 0, 0).random::<u64>(), PINNED_DRAW);
     }
 }
