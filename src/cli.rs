@@ -482,10 +482,6 @@ fn settings(args: &RunArgs, run: &LoadedRun) -> Result<EvalSettings> {
     })
 }
 
-fn param_error(e: crate::env::ParamError) -> Error {
-    Error::Usage(format!("variant parameters: {e}"))
-}
-
 /// `MIN:MAX:N` → N log-spaced values.
 fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
     let bad = || {
@@ -567,20 +563,18 @@ fn eval(args: EvalArgs) -> Result<()> {
     } else {
         None
     };
-    let results = evaluation::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)
-        .map_err(param_error)?;
+    let results = evaluation::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
     let train_vs = cfg.variants(true, false);
     let unseen_vs = cfg.variants(false, true);
-    let quality =
-        evaluation::context_quality(&run.agent, &train_vs, &unseen_vs, &s).map_err(param_error)?;
-    write_results_csv(&run.dir.join("eval.csv"), &run.dir, &s, &results)?;
-    figures::returns_per_variant(&run.dir.join("returns.svg"), &run.dir, s.seed, &results)?;
-    let embed = evaluation::collect_contexts(
+    // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
+    let contexts = evaluation::collect_contexts(
         &run.agent,
         &[train_vs.clone(), unseen_vs.clone()].concat(),
         &s,
-    )
-    .map_err(param_error)?;
+    )?;
+    let quality = evaluation::context_quality(&contexts, &train_vs, &unseen_vs);
+    write_results_csv(&run.dir.join("eval.csv"), &run.dir, &s, &results)?;
+    figures::returns_per_variant(&run.dir.join("returns.svg"), &run.dir, s.seed, &results)?;
     let names: Vec<(String, Split)> = train_vs
         .iter()
         .chain(&unseen_vs)
@@ -591,15 +585,14 @@ fn eval(args: EvalArgs) -> Result<()> {
         &run.dir,
         s.seed,
         &names,
-        &embed,
+        &contexts,
     )?;
 
     let mut sweep_text = String::new();
     if let Some((masses, lengths)) = sweep_axes {
         let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.json);
         bar.set_message("sweep cells");
-        let sw = evaluation::sweep(&run.agent, &base, &masses, &lengths, &s, || bar.inc(1))
-            .map_err(param_error)?;
+        let sw = evaluation::sweep(&run.agent, &base, &masses, &lengths, &s, || bar.inc(1))?;
         bar.finish_and_clear();
         let header: Vec<String> = ["run", "seed", "trials", "masspole", "length", "mean"]
             .iter()
@@ -629,11 +622,8 @@ fn eval(args: EvalArgs) -> Result<()> {
         );
     }
     if args.run.json {
-        let mut value: serde_json::Value =
-            serde_json::from_str(&results_json(&run.dir, &s, &results))
-                .map_err(|e| Error::Usage(e.to_string()))?;
-        value["context_quality"] =
-            serde_json::to_value(&quality).map_err(|e| Error::Usage(e.to_string()))?;
+        let mut value = results_json(&run.dir, &s, &results);
+        value["context_quality"] = serde_json::json!(quality);
         print(&format!("{value}\n"))
     } else {
         let q = &quality;
@@ -677,12 +667,11 @@ fn ablate(args: AblateArgs) -> Result<()> {
         ));
     }
     let donors = cfg.variants(true, true);
-    let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)
-        .map_err(param_error)?;
+    let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)?;
     write_results_csv(&run.dir.join("ablation.csv"), &run.dir, &s, &results)?;
     figures::ablation_bars(&run.dir.join("ablation.svg"), &run.dir, s.seed, &results)?;
     if args.run.json {
-        print(&results_json(&run.dir, &s, &results))
+        print(&format!("{}\n", results_json(&run.dir, &s, &results)))
     } else {
         print(&format!(
             "{}\nwrote {} and {}\n",
@@ -735,8 +724,7 @@ fn eval_seeds(
         let s = settings(args, &run)?;
         trials = s.trials;
         let (variants, donors) = pick(&run.ck.config);
-        let results = evaluation::evaluate(&run.agent, &variants, &donors, contexts, &s)
-            .map_err(param_error)?;
+        let results = evaluation::evaluate(&run.agent, &variants, &donors, contexts, &s)?;
         per_seed.push((run.ck.seed, results));
     }
     let first = &per_seed[0].1;

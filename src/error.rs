@@ -50,4 +50,11 @@ impl Error {
     }
 }
 
+/// Physical parameters that fail validation reach the user as bad input.
+impl From<crate::env::ParamError> for Error {
+    fn from(e: crate::env::ParamError) -> Error {
+        Error::Usage(format!("variant parameters: {e}"))
+    }
+}
+
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -62,11 +62,6 @@ impl EvalWorkspace {
     pub fn contexts(&self) -> &crate::nn::Mat {
         &self.batch.z
     }
-
-    /// Episode lengths of the last call.
-    pub fn lengths(&self) -> &[usize] {
-        &self.batch.lengths
-    }
 }
 
 /// Where a trial set's episodes come from and how they are keyed.
@@ -92,13 +87,15 @@ pub fn run_trials(
     donor: Option<(&CartPoleParams, u64)>,
     ws: &mut EvalWorkspace,
 ) -> Result<Vec<f64>, ParamError> {
-    let trial_rng = |key: u64, i: usize| rng::derive(spec.seed, spec.purpose, key, i as u64);
-    ws.batch
-        .reset((0..spec.trials).map(|i| (*spec.params, trial_rng(spec.key, i))))?;
     // The probe is always collected, so every mode consumes the same draws before the episode.
-    ws.batch
-        .collect_probes(agent, spec.probe_policy, &mut ws.cache);
-    ws.batch.encode(agent, &mut ws.cache);
+    probe_and_encode(
+        agent,
+        spec,
+        spec.params,
+        spec.key,
+        &mut ws.batch,
+        &mut ws.cache,
+    )?;
     match context {
         ContextMode::Learned => {}
         ContextMode::Zero => ws.batch.z.fill(0.0),
@@ -112,16 +109,30 @@ pub fn run_trials(
         }
         ContextMode::Mismatched => {
             let (params, key) = donor.unwrap_or((spec.params, spec.key));
-            ws.donor
-                .reset((0..spec.trials).map(|i| (*params, trial_rng(key, i))))?;
-            ws.donor
-                .collect_probes(agent, spec.probe_policy, &mut ws.cache);
-            ws.donor.encode(agent, &mut ws.cache);
+            probe_and_encode(agent, spec, params, key, &mut ws.donor, &mut ws.cache)?;
             ws.batch.z.copy_from(&ws.donor.z);
         }
     }
     ws.batch.run(agent, &mut ws.cache, spec.mode, false);
     Ok(ws.batch.returns.clone())
+}
+
+/// Start `spec.trials` trials of `params` in `batch`, trial `i` drawing from the stream
+/// `(spec.seed, spec.purpose, key, i)`: reset, probe, and one encoder pass for their contexts.
+fn probe_and_encode(
+    agent: &Agent,
+    spec: &TrialSpec,
+    params: &CartPoleParams,
+    key: u64,
+    batch: &mut EpisodeBatch,
+    cache: &mut AgentCache,
+) -> Result<(), ParamError> {
+    batch.reset(
+        (0..spec.trials).map(|i| (*params, rng::derive(spec.seed, spec.purpose, key, i as u64))),
+    )?;
+    batch.collect_probes(agent, spec.probe_policy, cache);
+    batch.encode(agent, cache);
+    Ok(())
 }
 
 /// Mean and population standard deviation.
@@ -285,15 +296,14 @@ pub fn collect_contexts(
     let mut out = Vec::new();
     for (vi, v) in variants.iter().enumerate() {
         let spec = settings.spec(v);
-        ws.batch.reset((0..spec.trials).map(|i| {
-            (
-                *spec.params,
-                rng::derive(spec.seed, spec.purpose, spec.key, i as u64),
-            )
-        }))?;
-        ws.batch
-            .collect_probes(agent, spec.probe_policy, &mut ws.cache);
-        ws.batch.encode(agent, &mut ws.cache);
+        probe_and_encode(
+            agent,
+            &spec,
+            spec.params,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )?;
         for i in 0..spec.trials {
             out.push((ws.batch.z.row(i).to_vec(), vi));
         }
@@ -301,33 +311,34 @@ pub fn collect_contexts(
     Ok(out)
 }
 
-/// Linear-probe R² and variance decomposition of the contexts (see [`ContextQuality`]).
+/// Linear-probe R² and variance decomposition (see [`ContextQuality`]) of `contexts` from
+/// [`collect_contexts`] over `train` followed by `unseen`: variant index `i < train.len()` is
+/// training variant `i`, the rest are unseen.
 pub fn context_quality(
-    agent: &Agent,
+    contexts: &[(Vec<f64>, usize)],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
-    settings: &EvalSettings,
-) -> Result<ContextQuality, ParamError> {
-    let zs_train = collect_contexts(agent, train, settings)?;
-    let zs_unseen = collect_contexts(agent, unseen, settings)?;
-    let design = |rows: &[(Vec<f64>, usize)]| {
-        let d = agent.latent_dim() + 1;
+) -> ContextQuality {
+    let l = contexts.first().map_or(0, |(z, _)| z.len());
+    let (zs_train, zs_unseen): (Vec<_>, Vec<_>) =
+        contexts.iter().partition(|(_, vi)| *vi < train.len());
+    let params = |vi: usize| {
+        if vi < train.len() {
+            &train[vi].params
+        } else {
+            &unseen[vi - train.len()].params
+        }
+    };
+    // Design matrix [z, 1] and targets for the linear probe.
+    let design = |rows: &[&(Vec<f64>, usize)]| {
         nalgebra::DMatrix::from_fn(
             rows.len(),
-            d,
-            |r, c| {
-                if c + 1 == d {
-                    1.0
-                } else {
-                    rows[r].0[c]
-                }
-            },
+            l + 1,
+            |r, c| if c == l { 1.0 } else { rows[r].0[c] },
         )
     };
-    let target = |rows: &[(Vec<f64>, usize)],
-                  vs: &[ResolvedVariant],
-                  f: fn(&CartPoleParams) -> f64| {
-        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|(_, vi)| f(&vs[*vi].params)))
+    let target = |rows: &[&(Vec<f64>, usize)], f: fn(&CartPoleParams) -> f64| {
+        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|(_, vi)| f(params(*vi))))
     };
     let r2 =
         |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DVector<f64>, beta: &nalgebra::DVector<f64>| {
@@ -345,13 +356,12 @@ pub fn context_quality(
         };
     let xt = design(&zs_train);
     let xu = design(&zs_unseen);
+    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for both targets.
+    let svd = xt.clone().svd(true, true);
     let fit = |f: fn(&CartPoleParams) -> f64| {
-        let yt = target(&zs_train, train, f);
-        let yu = target(&zs_unseen, unseen, f);
-        // Least squares by SVD (deterministic, rank-deficient safe).
-        let beta = xt
-            .clone()
-            .svd(true, true)
+        let yt = target(&zs_train, f);
+        let yu = target(&zs_unseen, f);
+        let beta = svd
             .solve(&yt, 1e-10)
             .unwrap_or_else(|_| nalgebra::DVector::zeros(xt.ncols()));
         (r2(&xt, &yt, &beta), r2(&xu, &yu, &beta))
@@ -360,22 +370,12 @@ pub fn context_quality(
     let (r2_length_train, r2_length_unseen) = fit(|p| p.length);
 
     // Variance decomposition over all contexts, grouped by variant.
-    let all: Vec<(Vec<f64>, usize)> = zs_train
-        .iter()
-        .cloned()
-        .chain(
-            zs_unseen
-                .iter()
-                .map(|(z, vi)| (z.clone(), vi + train.len())),
-        )
-        .collect();
-    let l = agent.latent_dim();
     let groups = train.len() + unseen.len();
-    let n = all.len().max(1) as f64;
+    let n = contexts.len().max(1) as f64;
     let mut grand = vec![0.0; l];
     let mut means = vec![vec![0.0; l]; groups];
     let mut counts = vec![0.0f64; groups];
-    for (z, g) in &all {
+    for (z, g) in contexts {
         counts[*g] += 1.0;
         for k in 0..l {
             grand[k] += z[k] / n;
@@ -386,18 +386,18 @@ pub fn context_quality(
         m.iter_mut().for_each(|v| *v /= c.max(1.0f64));
     }
     let (mut total, mut between) = (0.0, 0.0);
-    for (z, g) in &all {
+    for (z, g) in contexts {
         for k in 0..l {
             total += (z[k] - grand[k]).powi(2);
             between += (means[*g][k] - grand[k]).powi(2);
         }
     }
-    let mean_z_norm = all
+    let mean_z_norm = contexts
         .iter()
         .map(|(z, _)| z.iter().map(|v| v * v).sum::<f64>().sqrt())
         .sum::<f64>()
         / n;
-    Ok(ContextQuality {
+    ContextQuality {
         r2_masspole_train,
         r2_length_train,
         r2_masspole_unseen,
@@ -408,7 +408,7 @@ pub fn context_quality(
             f64::NAN
         },
         mean_z_norm,
-    })
+    }
 }
 
 /// A grid of pole masses × half-lengths, evaluated with the learned context.

@@ -571,13 +571,11 @@ impl Mlp {
                 self.activation
                     .backward(h[k].as_slice(), cur.as_mut_slice());
             }
-            let input = if k == 0 { x } else { &h[k - 1] };
             if k == 0 {
-                self.layers[0].backward(input, cur, dx);
+                self.layers[0].backward(x, cur, dx);
                 break;
             }
-            next.set_shape(dout.rows(), self.layers[k].inputs());
-            self.layers[k].backward(input, cur, Some(next));
+            self.layers[k].backward(&h[k - 1], cur, Some(next));
             std::mem::swap(cur, next);
         }
     }

@@ -160,14 +160,17 @@ pub fn write_train_csv(
 }
 
 /// `eval`/`ablate --json`: `{run, seed, trials, results}`.
-pub fn results_json(run_dir: &Path, s: &EvalSettings, results: &[VariantResult]) -> String {
-    let value = serde_json::json!({
+pub fn results_json(
+    run_dir: &Path,
+    s: &EvalSettings,
+    results: &[VariantResult],
+) -> serde_json::Value {
+    serde_json::json!({
         "run": run_dir.display().to_string(),
         "seed": s.seed,
         "trials": s.trials,
         "results": results,
-    });
-    format!("{value}\n")
+    })
 }
 
 /// `eval`/`ablate` table: variant, split, context, mean ± std, min, max.

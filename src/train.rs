@@ -374,14 +374,12 @@ impl Trainer {
             })
             .collect();
         let variants = &self.variants;
-        self.batch
-            .reset(
-                episode_rngs
-                    .into_iter()
-                    .enumerate()
-                    .map(|(i, r)| (variants[i % nv].params, r)),
-            )
-            .map_err(|e| Error::Usage(format!("variant parameters: {e}")))?;
+        self.batch.reset(
+            episode_rngs
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| (variants[i % nv].params, r)),
+        )?;
         let probe_steps =
             self.batch
                 .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
@@ -569,8 +567,7 @@ impl Trainer {
             Purpose::StopEval,
             self.config.agent.probe_policy,
             &mut self.eval_ws,
-        )
-        .map_err(|e| Error::Usage(format!("variant parameters: {e}")))?;
+        )?;
         self.eval_seconds += started.elapsed().as_secs_f64();
         let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
         if self.best.as_ref().is_none_or(|b| score > b.score) {
@@ -623,8 +620,7 @@ impl Trainer {
             Purpose::FinalEval,
             self.config.agent.probe_policy,
             &mut self.eval_ws,
-        )
-        .map_err(|e| Error::Usage(format!("variant parameters: {e}")))?;
+        )?;
         Ok(TrainSummary {
             solved: self.solved,
             episodes: self.episodes,

@@ -1,15 +1,8 @@
 //! Bad input gets a clear error, exit code 2, and nothing written.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn metarl(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_metarl"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run metarl")
-}
+use common::{default_config, metarl};
 
 const V: &str = r#"{"name": "a", "params": {"masspole": 0.1}}"#;
 
@@ -232,7 +225,7 @@ fn bad_command_lines_exit_2() {
 #[test]
 fn damaged_checkpoints_are_clear_errors() {
     let tmp = tempfile::tempdir().unwrap();
-    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json");
+    let cfg = default_config();
     let o = metarl(
         tmp.path(),
         &[

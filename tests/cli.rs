@@ -1,23 +1,8 @@
 //! The `metarl` binary end to end, in a temporary working directory.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn metarl(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_metarl"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run metarl")
-}
-
-fn config_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{default_config as config_path, metarl, stderr};
 
 #[test]
 fn train_eval_ablate_write_parseable_outputs() {

@@ -1,24 +1,12 @@
 //! Never lose a run; same seed, same bytes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_metarl"))
-}
-
-fn metarl(dir: &Path, args: &[&str]) -> Output {
-    bin()
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run metarl")
-}
-
-fn default_config() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/light-medium-heavy.json")
-}
+use common::{bin, default_config, metarl};
 
 /// The checkpoint as JSON with every wall-clock field removed.
 fn without_wall_clock(path: &Path) -> serde_json::Value {
