@@ -201,6 +201,31 @@ pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
     }
 }
 
+/// The f64 matrix kernel matrixmultiply (behind nalgebra's `gemm`) selects on this CPU, by
+/// the same feature tests in the same order: results are bit-reproducible per kernel.
+pub fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx2")
+        {
+            return "fma-avx2";
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            return "avx";
+        }
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        if std::arch::is_aarch64_feature_detected!("neon") {
+            return "neon";
+        }
+    }
+    "portable"
+}
+
 /// Element-wise nonlinearity between hidden layers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
