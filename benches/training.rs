@@ -140,9 +140,10 @@ fn main() {
     for seed in 0..10 {
         let mut t = Trainer::new(cfg.clone(), seed);
         let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+        let timing = t.timings();
         if s.solved {
             solved_n += 1;
-            walls.push(s.wall_s);
+            walls.push(timing.wall_s);
             eps.push(s.episodes as f64);
         }
         println!(
@@ -150,9 +151,9 @@ fn main() {
             s.solved,
             s.episodes,
             s.env_steps,
-            s.wall_s,
-            s.eval_s,
-            s.env_steps as f64 / (s.wall_s - s.eval_s) / 1e6
+            timing.wall_s,
+            timing.eval_s,
+            s.env_steps as f64 / (timing.wall_s - timing.eval_s) / 1e6
         );
     }
     println!(

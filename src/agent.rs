@@ -122,7 +122,8 @@ impl Agent {
         cache.output()
     }
 
-    /// An action index from one row of logits.
+    /// An action index from one row of logits: the one place actions are drawn. NaN logits
+    /// give action 0 (the divergence guard then stops training on the NaN loss).
     pub fn choose(logits: &[f64], mode: ActionMode, rng: &mut Rng) -> usize {
         match mode {
             ActionMode::Greedy => argmax(logits),
@@ -144,5 +145,53 @@ impl Params for Agent {
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
         self.encoder.visit(f);
         self.policy.visit(f);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// Sampled actions follow softmax(logits): frequencies within 4.5 standard errors of
+    /// P(right) = sigmoid(l1 − l0), extremes without overflow, NaN harmless.
+    #[test]
+    fn sampled_actions_follow_the_softmax() {
+        let mut rng = Rng::seed_from_u64(6);
+        let n = 40_000;
+        for logits in [
+            [0.0f64, 0.0],
+            [0.0, 1.0],
+            [2.0, -1.0],
+            [-3.0, 0.5],
+            [5.0, 5.0],
+        ] {
+            let p = 1.0 / (1.0 + (logits[0] - logits[1]).exp());
+            let rights = (0..n)
+                .filter(|_| Agent::choose(&logits, ActionMode::Sample, &mut rng) == 1)
+                .count();
+            let frac = rights as f64 / n as f64;
+            let se = (p * (1.0 - p) / n as f64).sqrt();
+            assert!(
+                (frac - p).abs() < 4.5 * se + 1e-9,
+                "{logits:?}: {frac} vs {p}"
+            );
+        }
+        for _ in 0..100 {
+            assert_eq!(
+                Agent::choose(&[1000.0, -1000.0], ActionMode::Sample, &mut rng),
+                0
+            );
+            assert_eq!(
+                Agent::choose(&[-1000.0, 1000.0], ActionMode::Sample, &mut rng),
+                1
+            );
+            assert_eq!(
+                Agent::choose(&[f64::NAN, 0.0], ActionMode::Sample, &mut rng),
+                0
+            );
+        }
+        assert_eq!(Agent::choose(&[0.2, 0.1], ActionMode::Greedy, &mut rng), 0);
+        assert_eq!(Agent::choose(&[0.1, 0.2], ActionMode::Greedy, &mut rng), 1);
     }
 }

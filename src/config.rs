@@ -8,117 +8,169 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{CartPoleParams, Integrator};
+use crate::env::{param_names, CartPoleParams, ParamKind, ParamSpec, PARAMS};
 use crate::error::{Error, Result};
 use crate::nn::Activation;
 
-/// Overrides of Gymnasium's CartPole constants; absent fields keep the base value.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Overrides of Gymnasium's CartPole constants, keyed by the names in [`PARAMS`]; absent
+/// fields keep the base value. In JSON an object such as `{"masspole": 0.2, "length": 0.6}`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ParamOverrides {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gravity: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub masscart: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub masspole: Option<f64>,
-    /// Half the pole's length, as in Gymnasium.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub length: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub force_mag: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tau: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub integrator: Option<Integrator>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub x_threshold: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub theta_threshold: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_steps: Option<u32>,
+    /// One slot per row of [`PARAMS`].
+    values: [Option<f64>; PARAMS.len()],
 }
 
-/// Names of the overridable parameters, for `--variant key=value` parsing and suggestions.
-pub const PARAM_KEYS: [&str; 10] = [
-    "gravity",
-    "masscart",
-    "masspole",
-    "length",
-    "force_mag",
-    "tau",
-    "integrator",
-    "x_threshold",
-    "theta_threshold",
-    "max_steps",
-];
-
 impl ParamOverrides {
-    /// `base` with these overrides applied.
-    pub fn apply(&self, base: &CartPoleParams) -> CartPoleParams {
-        CartPoleParams {
-            gravity: self.gravity.unwrap_or(base.gravity),
-            masscart: self.masscart.unwrap_or(base.masscart),
-            masspole: self.masspole.unwrap_or(base.masspole),
-            length: self.length.unwrap_or(base.length),
-            force_mag: self.force_mag.unwrap_or(base.force_mag),
-            tau: self.tau.unwrap_or(base.tau),
-            integrator: self.integrator.unwrap_or(base.integrator),
-            x_threshold: self.x_threshold.unwrap_or(base.x_threshold),
-            theta_threshold: self.theta_threshold.unwrap_or(base.theta_threshold),
-            max_steps: self.max_steps.unwrap_or(base.max_steps),
-        }
+    /// The override of `name`, if set.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        PARAMS
+            .iter()
+            .position(|p| p.name == name)
+            .and_then(|i| self.values[i])
     }
 
-    /// Parse `masspole=0.15,length=0.55` (any keys of [`PARAM_KEYS`]).
+    /// Set the override of `name` (a name of [`PARAMS`]).
+    pub fn set(&mut self, name: &str, value: f64) {
+        let i = PARAMS
+            .iter()
+            .position(|p| p.name == name)
+            .expect("a parameter name from PARAMS");
+        self.values[i] = Some(value);
+    }
+
+    /// `base` with these overrides applied.
+    pub fn apply(&self, base: &CartPoleParams) -> CartPoleParams {
+        let mut p = *base;
+        for (spec, v) in PARAMS.iter().zip(&self.values) {
+            if let Some(v) = v {
+                (spec.set)(&mut p, *v);
+            }
+        }
+        p
+    }
+
+    /// Parse `masspole=0.15,length=0.55` (names of [`PARAMS`], each at most once).
     pub fn parse_assignments(text: &str) -> std::result::Result<ParamOverrides, String> {
         let mut o = ParamOverrides::default();
-        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if text.trim().is_empty() {
+            return Err("empty; expected key=value pairs such as masspole=0.15,length=0.55".into());
+        }
+        for part in text.split(',').map(str::trim) {
+            if part.is_empty() {
+                return Err(format!("`{text}` has an empty item between commas"));
+            }
             let (key, value) = part
                 .split_once('=')
                 .ok_or_else(|| format!("`{part}` is not key=value"))?;
-            let (key, value) = (key.trim(), value.trim());
-            let number = || -> std::result::Result<f64, String> {
-                value
-                    .parse::<f64>()
-                    .map_err(|_| format!("{key}: `{value}` is not a number"))
-            };
-            match key {
-                "gravity" => o.gravity = Some(number()?),
-                "masscart" => o.masscart = Some(number()?),
-                "masspole" => o.masspole = Some(number()?),
-                "length" => o.length = Some(number()?),
-                "force_mag" => o.force_mag = Some(number()?),
-                "tau" => o.tau = Some(number()?),
-                "x_threshold" => o.x_threshold = Some(number()?),
-                "theta_threshold" => o.theta_threshold = Some(number()?),
-                "max_steps" => {
-                    o.max_steps = Some(
-                        value
-                            .parse::<u32>()
-                            .map_err(|_| format!("max_steps: `{value}` is not a whole number"))?,
-                    )
-                }
-                "integrator" => {
-                    o.integrator = Some(match value {
-                        "euler" => Integrator::Euler,
-                        "semi-implicit-euler" => Integrator::SemiImplicitEuler,
-                        _ => {
-                            return Err(format!(
-                                "integrator: `{value}` is not `euler` or `semi-implicit-euler`"
-                            ))
-                        }
-                    })
-                }
-                _ => {
-                    return Err(format!(
-                        "unknown parameter `{key}`{}",
-                        suggestion(key, &PARAM_KEYS)
-                    ))
-                }
+            let key = key.trim();
+            let i = PARAMS.iter().position(|p| p.name == key).ok_or_else(|| {
+                format!(
+                    "unknown parameter `{key}`{}",
+                    suggestion(key, &param_names())
+                )
+            })?;
+            if o.values[i].is_some() {
+                return Err(format!("{key} is given twice"));
             }
+            o.values[i] = Some(PARAMS[i].parse(value).map_err(|e| format!("{key}: {e}"))?);
         }
         Ok(o)
+    }
+}
+
+impl Serialize for ParamOverrides {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let set: Vec<(&ParamSpec, f64)> = PARAMS
+            .iter()
+            .zip(&self.values)
+            .filter_map(|(spec, v)| v.map(|v| (spec, v)))
+            .collect();
+        let mut map = s.serialize_map(Some(set.len()))?;
+        for (spec, v) in set {
+            match spec.kind {
+                ParamKind::Real => map.serialize_entry(spec.name, &v)?,
+                ParamKind::Whole => map.serialize_entry(spec.name, &(v as u64))?,
+                ParamKind::Choice(names) => map.serialize_entry(spec.name, names[v as usize])?,
+            }
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for ParamOverrides {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visit;
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = ParamOverrides;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an object of CartPole parameters")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> std::result::Result<ParamOverrides, A::Error> {
+                use serde::de::Error as _;
+                const NAMES: [&str; PARAMS.len()] = {
+                    let mut n = [""; PARAMS.len()];
+                    let mut i = 0;
+                    while i < PARAMS.len() {
+                        n[i] = PARAMS[i].name;
+                        i += 1;
+                    }
+                    n
+                };
+                let mut o = ParamOverrides::default();
+                while let Some(key) = map.next_key::<String>()? {
+                    // Errors are raised while reading the value, so the path names the field.
+                    let Some(i) = PARAMS.iter().position(|p| p.name == key) else {
+                        return map.next_value_seed(Fail(A::Error::unknown_field(&key, &NAMES)));
+                    };
+                    if o.values[i].is_some() {
+                        let e = A::Error::duplicate_field(PARAMS[i].name);
+                        return map.next_value_seed(Fail(e));
+                    }
+                    o.values[i] = Some(match PARAMS[i].kind {
+                        ParamKind::Real => map.next_value::<f64>()?,
+                        ParamKind::Whole => f64::from(map.next_value::<u32>()?),
+                        ParamKind::Choice(names) => map.next_value_seed(Choice(names))?,
+                    });
+                }
+                Ok(o)
+            }
+        }
+        d.deserialize_map(Visit)
+    }
+}
+
+/// Reads a value only to fail with the given error (inside the value's path).
+struct Fail<E>(E);
+
+impl<'de, E: serde::de::Error> serde::de::DeserializeSeed<'de> for Fail<E> {
+    type Value = ParamOverrides;
+    fn deserialize<D: serde::Deserializer<'de>>(
+        self,
+        d: D,
+    ) -> std::result::Result<Self::Value, D::Error> {
+        use serde::de::Error as _;
+        let _ = serde::de::IgnoredAny::deserialize(d)?;
+        Err(D::Error::custom(self.0))
+    }
+}
+
+/// A choice's name, read as its index.
+struct Choice(&'static [&'static str]);
+
+impl<'de> serde::de::DeserializeSeed<'de> for Choice {
+    type Value = f64;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> std::result::Result<f64, D::Error> {
+        use serde::de::Error as _;
+        let v = String::deserialize(d)?;
+        self.0
+            .iter()
+            .position(|n| *n == v)
+            .map(|i| i as f64)
+            .ok_or_else(|| D::Error::unknown_variant(&v, self.0))
     }
 }
 
@@ -461,6 +513,16 @@ impl Config {
                     .map_err(|e| format!("{list}[{i}].params.{e}"))?;
             }
         }
+        let train = self.variants(true, false);
+        for (i, u) in self.variants(false, true).iter().enumerate() {
+            if let Some(t) = train.iter().find(|t| t.params == u.params) {
+                return Err(format!(
+                    "unseen_variants[{i}]: `{}` has the same parameters as training variant `{}`; \
+                     an unseen variant must differ from every training variant",
+                    u.name, t.name
+                ));
+            }
+        }
         let a = &self.agent;
         at_least_one("agent.probe_steps", a.probe_steps)?;
         at_most("agent.probe_steps", a.probe_steps, 1000)?;
@@ -559,6 +621,19 @@ impl Config {
     /// Gymnasium's constants with the config's `env` overrides.
     pub fn base_params(&self) -> CartPoleParams {
         self.env.apply(&CartPoleParams::default())
+    }
+
+    /// The run's *hidden parameters*: the fields of [`crate::env::PARAMS`] whose values differ
+    /// across the training variants, in table order. They are what the context can carry.
+    pub fn hidden_params(&self) -> Vec<&'static crate::env::ParamSpec> {
+        let train = self.variants(true, false);
+        crate::env::PARAMS
+            .iter()
+            .filter(|spec| {
+                let first = train.first().map(|v| (spec.get)(&v.params));
+                train.iter().any(|v| Some((spec.get)(&v.params)) != first)
+            })
+            .collect()
     }
 
     /// The training and/or unseen variants with parameters resolved.
@@ -665,11 +740,57 @@ mod tests {
     }
 
     #[test]
+    fn hidden_parameters_are_the_fields_that_differ() {
+        let c = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2, "tau": 0.01}},
+                                   {"name": "b", "params": {"masspole": 0.3, "tau": 0.01}}]}"#,
+        )
+        .unwrap();
+        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name).collect();
+        assert_eq!(names, ["masspole"]);
+    }
+
+    #[test]
+    fn an_unseen_copy_of_a_training_variant_is_refused() {
+        let c = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}}],
+                "unseen_variants": [{"name": "b", "params": {"masspole": 0.2}}]}"#,
+        )
+        .unwrap();
+        let err = c.validate().unwrap_err();
+        assert!(
+            err.contains("unseen_variants[0]") && err.contains("`a`"),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn assignments_parse_and_reject() {
         let o = ParamOverrides::parse_assignments("masspole=0.15, length=0.55").unwrap();
-        assert_eq!((o.masspole, o.length), (Some(0.15), Some(0.55)));
+        assert_eq!(
+            (o.get("masspole"), o.get("length")),
+            (Some(0.15), Some(0.55))
+        );
         let err = ParamOverrides::parse_assignments("maspole=1").unwrap_err();
         assert!(err.contains("did you mean `masspole`"), "{err}");
-        assert!(ParamOverrides::parse_assignments("length=abc").is_err());
+        for (text, expect) in [
+            ("length=abc", "not a number"),
+            ("masspole=0.1,masspole=0.2", "masspole is given twice"),
+            ("masspole=0.1,,length=0.5", "empty item"),
+            ("masspole=0.1,", "empty item"),
+            ("", "empty"),
+            ("integrator=rk4", "not one of"),
+        ] {
+            let err = ParamOverrides::parse_assignments(text).unwrap_err();
+            assert!(err.contains(expect), "{text}: {err}");
+        }
+        let o = ParamOverrides::parse_assignments("integrator=semi-implicit-euler,max_steps=500")
+            .unwrap();
+        let json = serde_json::to_string(&o).unwrap();
+        assert_eq!(
+            json,
+            r#"{"integrator":"semi-implicit-euler","max_steps":500}"#
+        );
+        assert_eq!(serde_json::from_str::<ParamOverrides>(&json).unwrap(), o);
     }
 }

@@ -30,6 +30,29 @@ pub enum Error {
          train.learning_rate or check the variant parameters"
     )]
     Diverged(String),
+
+    /// Another process holds the run directory.
+    #[error(
+        "{dir} is being written by {holder}; wait for it to finish or use another --out. If no \
+         such process runs, remove {lock}"
+    )]
+    Locked {
+        dir: PathBuf,
+        holder: String,
+        lock: PathBuf,
+    },
+
+    /// Stopped by SIGINT or SIGTERM after the current checkpoint was written.
+    #[error("interrupted; the run is checkpointed. Continue it with `metarl train --resume {}`", resume.display())]
+    Interrupted { resume: PathBuf },
+
+    /// One seed of a multi-seed run failed.
+    #[error("seed {seed}: {source}")]
+    InSeed {
+        seed: u64,
+        #[source]
+        source: Box<Error>,
+    },
 }
 
 impl Error {
@@ -40,11 +63,16 @@ impl Error {
         }
     }
 
-    /// Process exit code: 1 for a run that failed, 2 for bad input (ripgrep's convention).
+    /// Process exit code: 1 for a run that failed or could not start, 2 for bad input (ripgrep's
+    /// convention), 130 for an interrupted run.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Diverged(_) => 1,
             Error::Io { .. } => 1,
+            Error::Locked { .. } => 1,
+            // The shell's convention for "ended by SIGINT".
+            Error::Interrupted { .. } => 130,
+            Error::InSeed { source, .. } => source.exit_code(),
             _ => 2,
         }
     }

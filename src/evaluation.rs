@@ -6,9 +6,11 @@ use serde::Serialize;
 
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::config::{ProbePolicy, ResolvedVariant};
-use crate::env::{CartPoleParams, ParamError};
+use crate::env::{CartPoleParams, ParamError, ParamSpec};
+use crate::error::{Error, Result};
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
+use crate::stats::mean_std;
 
 /// What the policy is given as context.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -108,6 +110,8 @@ pub fn run_trials(
             }
         }
         ContextMode::Mismatched => {
+            // `evaluate` refuses a mismatched context without a donor; a caller of this
+            // function that passes none gets the variant's own probes, i.e. `Learned`.
             let (params, key) = donor.unwrap_or((spec.params, spec.key));
             probe_and_encode(agent, spec, params, key, &mut ws.donor, &mut ws.cache)?;
             ws.batch.z.copy_from(&ws.donor.z);
@@ -133,17 +137,6 @@ fn probe_and_encode(
     batch.collect_probes(agent, spec.probe_policy, cache);
     batch.encode(agent, cache);
     Ok(())
-}
-
-/// Mean and population standard deviation.
-pub fn mean_std(values: &[f64]) -> (f64, f64) {
-    if values.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    (mean, var.sqrt())
 }
 
 /// Mean greedy return of each variant, learned context. All variants' trials run as one
@@ -182,8 +175,10 @@ pub struct VariantResult {
     pub split: &'static str,
     pub params: CartPoleParams,
     pub context: &'static str,
+    /// Mean return over the trials.
     pub mean: f64,
-    pub std: f64,
+    /// Population standard deviation of the return over the trials.
+    pub std_over_trials: f64,
     pub min: f64,
     pub max: f64,
     pub returns: Vec<f64>,
@@ -199,7 +194,7 @@ impl VariantResult {
             params: v.params,
             context,
             mean,
-            std,
+            std_over_trials: std,
             min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
             max: returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             returns,
@@ -244,20 +239,28 @@ pub fn farthest<'a>(
         .max_by(|a, b| dist(&a.params, &v.params).total_cmp(&dist(&b.params, &v.params)))
 }
 
-/// Every variant under every requested context mode; trials are paired across modes.
+/// Every variant under every requested context mode; trials are paired across modes. A
+/// mismatched context needs a donor among `donors` other than the variant itself.
 pub fn evaluate(
     agent: &Agent,
     variants: &[ResolvedVariant],
     donors: &[ResolvedVariant],
     contexts: &[ContextMode],
     settings: &EvalSettings,
-) -> Result<Vec<VariantResult>, ParamError> {
+) -> Result<Vec<VariantResult>> {
     let mut ws = EvalWorkspace::new(agent);
     let mut out = Vec::new();
     for v in variants {
         let spec = settings.spec(v);
         for &c in contexts {
             let donor = farthest(v, donors).map(|d| (&d.params, rng::name_key(&d.name)));
+            if c == ContextMode::Mismatched && donor.is_none() {
+                return Err(Error::Usage(format!(
+                    "a mismatched context for `{}` needs another variant to take probes from; \
+                     the run's config has none",
+                    v.name
+                )));
+            }
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
             let label = if agent.context_free() && c == ContextMode::Learned {
                 "none"
@@ -270,20 +273,33 @@ pub fn evaluate(
     Ok(out)
 }
 
+/// How well a linear probe from `z` recovers one hidden parameter.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParamFit {
+    pub param: &'static str,
+    /// R² of the least-squares probe `[z, 1] → param` on the training variants' probes it was
+    /// fitted on (in-sample, so optimistic); `None` when there are too few probes.
+    pub r2_train_in_sample: Option<f64>,
+    /// The same probe applied to unseen variants' probes (out of sample); `None` unless the
+    /// unseen variants take at least two distinct values of the parameter.
+    pub r2_unseen: Option<f64>,
+}
+
 /// How much of the hidden parameters the context carries.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ContextQuality {
-    /// R² of a least-squares linear probe `[z, 1] → masspole`, fitted on training variants.
-    pub r2_masspole_train: f64,
-    pub r2_length_train: f64,
-    /// The same fitted probe applied to unseen variants (out of sample).
-    pub r2_masspole_unseen: f64,
-    pub r2_length_unseen: f64,
+    /// Probes per variant the numbers are computed from.
+    pub probes_per_variant: usize,
+    /// One fit per hidden parameter (the fields that differ across training variants).
+    pub fits: Vec<ParamFit>,
     /// Share of z's total variance that lies between variants (1 = z identifies the variant,
-    /// 0 = z varies only with the probe's randomness), over training and unseen variants.
-    pub between_variant_share: f64,
+    /// 0 = z varies only with the probe's randomness), over training and unseen variants;
+    /// `None` with fewer than two variants or two probes each.
+    pub between_variant_share: Option<f64>,
     /// Mean norm of z.
     pub mean_z_norm: f64,
+    /// Why a statistic is missing, for the reader.
+    pub notes: Vec<String>,
 }
 
 /// Contexts of `trials` probes per variant: rows of `(z, variant index)`.
@@ -311,15 +327,29 @@ pub fn collect_contexts(
     Ok(out)
 }
 
-/// Linear-probe R² and variance decomposition (see [`ContextQuality`]) of `contexts` from
-/// [`collect_contexts`] over `train` followed by `unseen`: variant index `i < train.len()` is
-/// training variant `i`, the rest are unseen.
+/// R² of predictions `x·beta` of `y`; `None` when `y` is (numerically) constant.
+fn r_squared(
+    x: &nalgebra::DMatrix<f64>,
+    y: &nalgebra::DVector<f64>,
+    beta: &nalgebra::DVector<f64>,
+) -> Option<f64> {
+    let mean = y.mean();
+    let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
+    let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
+    (ss_tot > 1e-12 * y.len() as f64 * mean.abs().max(1.0).powi(2)).then(|| 1.0 - ss_res / ss_tot)
+}
+
+/// Linear-probe R² per hidden parameter and the variance decomposition (see
+/// [`ContextQuality`]) of `contexts` from [`collect_contexts`] over `train` followed by
+/// `unseen`: variant index `i < train.len()` is training variant `i`, the rest are unseen.
 pub fn context_quality(
     contexts: &[(Vec<f64>, usize)],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
+    hidden: &[&'static ParamSpec],
 ) -> ContextQuality {
     let l = contexts.first().map_or(0, |(z, _)| z.len());
+    let mut notes = Vec::new();
     let (zs_train, zs_unseen): (Vec<_>, Vec<_>) =
         contexts.iter().partition(|(_, vi)| *vi < train.len());
     let params = |vi: usize| {
@@ -329,7 +359,6 @@ pub fn context_quality(
             &unseen[vi - train.len()].params
         }
     };
-    // Design matrix [z, 1] and targets for the linear probe.
     let design = |rows: &[&(Vec<f64>, usize)]| {
         nalgebra::DMatrix::from_fn(
             rows.len(),
@@ -337,37 +366,55 @@ pub fn context_quality(
             |r, c| if c == l { 1.0 } else { rows[r].0[c] },
         )
     };
-    let target = |rows: &[&(Vec<f64>, usize)], f: fn(&CartPoleParams) -> f64| {
-        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|(_, vi)| f(params(*vi))))
+    let target = |rows: &[&(Vec<f64>, usize)], spec: &ParamSpec| {
+        nalgebra::DVector::from_iterator(
+            rows.len(),
+            rows.iter().map(|(_, vi)| (spec.get)(params(*vi))),
+        )
     };
-    let r2 =
-        |x: &nalgebra::DMatrix<f64>, y: &nalgebra::DVector<f64>, beta: &nalgebra::DVector<f64>| {
-            if y.is_empty() {
-                return f64::NAN;
-            }
-            let mean = y.mean();
-            let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
-            let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
-            if ss_tot > 0.0 {
-                1.0 - ss_res / ss_tot
-            } else {
-                f64::NAN
-            }
-        };
+    let distinct = |vs: &[ResolvedVariant], spec: &ParamSpec| {
+        let mut values: Vec<f64> = vs.iter().map(|v| (spec.get)(&v.params)).collect();
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        values.len()
+    };
+    // An in-sample fit of l + 1 coefficients needs well more rows than that to mean anything.
+    let needed = 2 * (l + 1);
+    let enough = zs_train.len() >= needed;
+    if !enough {
+        notes.push(format!(
+            "R² on training variants needs at least {needed} probes (2 × (latent_dim + 1)), got \
+             {}; raise --trials",
+            zs_train.len()
+        ));
+    }
     let xt = design(&zs_train);
     let xu = design(&zs_unseen);
-    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for both targets.
-    let svd = xt.clone().svd(true, true);
-    let fit = |f: fn(&CartPoleParams) -> f64| {
-        let yt = target(&zs_train, f);
-        let yu = target(&zs_unseen, f);
-        let beta = svd
-            .solve(&yt, 1e-10)
-            .unwrap_or_else(|_| nalgebra::DVector::zeros(xt.ncols()));
-        (r2(&xt, &yt, &beta), r2(&xu, &yu, &beta))
-    };
-    let (r2_masspole_train, r2_masspole_unseen) = fit(|p| p.masspole);
-    let (r2_length_train, r2_length_unseen) = fit(|p| p.length);
+    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for all targets.
+    let svd = enough.then(|| xt.clone().svd(true, true));
+    let mut fits = Vec::new();
+    for spec in hidden {
+        let mut fit = ParamFit {
+            param: spec.name,
+            r2_train_in_sample: None,
+            r2_unseen: None,
+        };
+        if let Some(svd) = &svd {
+            let yt = target(&zs_train, spec);
+            if let Ok(beta) = svd.solve(&yt, 1e-10) {
+                fit.r2_train_in_sample = r_squared(&xt, &yt, &beta);
+                if distinct(unseen, spec) >= 2 {
+                    fit.r2_unseen = r_squared(&xu, &target(&zs_unseen, spec), &beta);
+                } else if !unseen.is_empty() {
+                    notes.push(format!(
+                        "R² of {} on unseen variants needs two distinct unseen values",
+                        spec.name
+                    ));
+                }
+            }
+        }
+        fits.push(fit);
+    }
 
     // Variance decomposition over all contexts, grouped by variant.
     let groups = train.len() + unseen.len();
@@ -392,22 +439,26 @@ pub fn context_quality(
             between += (means[*g][k] - grand[k]).powi(2);
         }
     }
+    let per_variant = counts.iter().cloned().fold(f64::INFINITY, f64::min);
+    let share_ok = groups >= 2 && per_variant >= 2.0 && total > 0.0;
+    if !share_ok {
+        notes.push("the between-variant share needs two variants with two probes each".into());
+    }
     let mean_z_norm = contexts
         .iter()
         .map(|(z, _)| z.iter().map(|v| v * v).sum::<f64>().sqrt())
         .sum::<f64>()
         / n;
     ContextQuality {
-        r2_masspole_train,
-        r2_length_train,
-        r2_masspole_unseen,
-        r2_length_unseen,
-        between_variant_share: if total > 0.0 {
-            between / total
+        probes_per_variant: if per_variant.is_finite() {
+            per_variant as usize
         } else {
-            f64::NAN
+            0
         },
+        fits,
+        between_variant_share: share_ok.then(|| between / total),
         mean_z_norm,
+        notes,
     }
 }
 
@@ -428,7 +479,7 @@ pub fn sweep(
     lengths: &[f64],
     settings: &EvalSettings,
     mut on_cell: impl FnMut(),
-) -> Result<Sweep, ParamError> {
+) -> Result<Sweep> {
     let mut ws = EvalWorkspace::new(agent);
     let mut mean = Vec::with_capacity(masspoles.len());
     for &m in masspoles {
@@ -502,6 +553,48 @@ mod tests {
             let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
             assert_eq!(mean_std(&r).0, *m);
         }
+    }
+
+    /// A constructed case with known answers: z = (masspole, ±1 noise) carries masspole
+    /// exactly (R² 1, in and out of sample) and nothing of length (R² 0).
+    #[test]
+    fn context_quality_recovers_known_r_squared() {
+        let config = Config::from_json(
+            r#"{"train_variants": [
+                 {"name": "a", "params": {"masspole": 0.1, "length": 0.4}},
+                 {"name": "b", "params": {"masspole": 0.2, "length": 0.4}},
+                 {"name": "c", "params": {"masspole": 0.1, "length": 0.6}},
+                 {"name": "d", "params": {"masspole": 0.2, "length": 0.6}}],
+               "unseen_variants": [
+                 {"name": "u", "params": {"masspole": 0.15, "length": 0.5}},
+                 {"name": "v", "params": {"masspole": 0.25, "length": 0.5}}]}"#,
+        )
+        .unwrap();
+        let (train, unseen) = (config.variants(true, false), config.variants(false, true));
+        let all: Vec<&ResolvedVariant> = train.iter().chain(&unseen).collect();
+        let mut contexts = Vec::new();
+        for (vi, v) in all.iter().enumerate() {
+            for k in 0..6 {
+                let noise = if k % 2 == 0 { 1.0 } else { -1.0 };
+                contexts.push((vec![v.params.masspole, noise], vi));
+            }
+        }
+        let q = context_quality(&contexts, &train, &unseen, &config.hidden_params());
+        let fit = |name: &str| q.fits.iter().find(|f| f.param == name).unwrap().clone();
+        let m = fit("masspole");
+        assert!((m.r2_train_in_sample.unwrap() - 1.0).abs() < 1e-9, "{m:?}");
+        assert!((m.r2_unseen.unwrap() - 1.0).abs() < 1e-9, "{m:?}");
+        let l = fit("length");
+        assert!(l.r2_train_in_sample.unwrap().abs() < 1e-9, "{l:?}");
+        assert_eq!(l.r2_unseen, None, "one unseen length value: no R²");
+        // Between-variant variance: only z[0] differs between variants.
+        let share = q.between_variant_share.unwrap();
+        assert!(share > 0.0 && share < 0.01, "{share}");
+        // Too few probes for the fit: withheld, with a note.
+        let few: Vec<_> = contexts.iter().step_by(6).cloned().collect();
+        let q = context_quality(&few, &train, &unseen, &config.hidden_params());
+        assert_eq!(q.fits[0].r2_train_in_sample, None);
+        assert!(q.notes[0].contains("raise --trials"));
     }
 
     #[test]

@@ -46,7 +46,7 @@ fn render(
         draw(root.clone()).map_err(|e| fig_err(path, e))?;
         root.present().map_err(|e| fig_err(path, e))?;
     }
-    crate::checkpoint::write_atomic(path, svg.as_bytes())
+    crate::fsio::write_atomic(path, svg.as_bytes())
 }
 
 fn run_name(dir: &Path) -> String {
@@ -123,20 +123,43 @@ pub fn training_curve(
     })
 }
 
-/// Bars of mean ± std with one bar per result row, grouped by variant and coloured by the
-/// context mode (ablation) or by split (evaluation).
+/// One bar: a mean and the half-length of its error bar (what that is, the y label says).
+#[derive(Debug, Clone, Copy)]
+pub struct Bar<'a> {
+    pub variant: &'a str,
+    pub split: &'a str,
+    pub context: &'a str,
+    pub mean: f64,
+    pub err: f64,
+}
+
+impl<'a> Bar<'a> {
+    /// A result's mean ± its standard deviation over trials.
+    pub fn over_trials(r: &'a VariantResult) -> Bar<'a> {
+        Bar {
+            variant: &r.variant,
+            split: r.split,
+            context: r.context,
+            mean: r.mean,
+            err: r.std_over_trials,
+        }
+    }
+}
+
+/// One bar per row, grouped by variant and coloured by the context mode (ablation) or by split
+/// (evaluation).
 fn bars(
     path: &Path,
     title: String,
-    results: &[VariantResult],
+    results: &[Bar],
     colour_by_context: bool,
     y_desc: &str,
 ) -> Result<()> {
     let mut variants: Vec<&str> = Vec::new();
     let mut groups: Vec<&str> = Vec::new();
     for r in results {
-        if !variants.contains(&r.variant.as_str()) {
-            variants.push(&r.variant);
+        if !variants.contains(&r.variant) {
+            variants.push(r.variant);
         }
         let g = if colour_by_context {
             r.context
@@ -151,7 +174,12 @@ fn bars(
     let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
     render(path, (width, 480), |root| {
         // Headroom above the bars for the legend.
-        let ymax = results.iter().map(|r| r.mean + r.std).fold(200.0, f64::max) * 1.3;
+        let ymax = results
+            .iter()
+            .map(|r| r.mean + r.err)
+            .filter(|v| v.is_finite())
+            .fold(200.0, f64::max)
+            * 1.3;
         let n = variants.len() as f64;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 16))
@@ -180,7 +208,7 @@ fn bars(
         let w = 0.8 / per as f64;
         for (gi, g) in groups.iter().enumerate() {
             let c = color(gi);
-            let rows: Vec<&VariantResult> = results
+            let rows: Vec<&Bar> = results
                 .iter()
                 .filter(|r| {
                     (if colour_by_context {
@@ -190,7 +218,7 @@ fn bars(
                     }) == *g
                 })
                 .collect();
-            let x_of = |r: &VariantResult| {
+            let x_of = |r: &Bar| {
                 let vi = variants.iter().position(|v| *v == r.variant).unwrap_or(0) as f64;
                 let slot = if colour_by_context { gi as f64 } else { 0.0 };
                 vi - 0.4 + w * slot
@@ -204,10 +232,10 @@ fn bars(
                 .label(g.to_string())
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
             chart
-                .draw_series(rows.iter().map(|r| {
+                .draw_series(rows.iter().filter(|r| r.err.is_finite()).map(|r| {
                     let xm = x_of(r) + 0.5 * w;
                     PathElement::new(
-                        vec![(xm, (r.mean - r.std).max(0.0)), (xm, r.mean + r.std)],
+                        vec![(xm, (r.mean - r.err).max(0.0)), (xm, r.mean + r.err)],
                         BLACK.stroke_width(2),
                     )
                 }))
@@ -233,37 +261,45 @@ pub fn returns_per_variant(
 ) -> Result<()> {
     let trials = results.first().map_or(0, |r| r.returns.len());
     let title = format!(
-        "{}: zero-shot return per variant (seed {seed}, {trials} trials)",
+        "{}: zero-shot return per variant (eval seed {seed}, {trials} trials)",
         run_name(run)
     );
-    bars(path, title, results, false, "mean return ± std over trials")
+    let bars_: Vec<Bar> = results.iter().map(Bar::over_trials).collect();
+    bars(
+        path,
+        title,
+        &bars_,
+        false,
+        "mean return ± 1 std over trials",
+    )
 }
 
 /// Ablation: return per context mode for each variant (the paper's Figure 5).
 pub fn ablation_bars(path: &Path, run: &Path, seed: u64, results: &[VariantResult]) -> Result<()> {
     let trials = results.first().map_or(0, |r| r.returns.len());
     let title = format!(
-        "{}: context ablation (seed {seed}, {trials} paired trials)",
+        "{}: context ablation (eval seed {seed}, {trials} paired trials)",
         run_name(run)
     );
-    bars(path, title, results, true, "mean return ± std over trials")
+    let bars_: Vec<Bar> = results.iter().map(Bar::over_trials).collect();
+    bars(path, title, &bars_, true, "mean return ± 1 std over trials")
 }
 
-/// Mean over seeds of each seed's mean return, with the 95% CI (carried in `std`).
+/// Mean over seeds of each seed's mean return; `err` of each bar is the 95% CI half-width.
 pub fn seeds_bars(
     path: &Path,
     run: &Path,
     seeds: usize,
-    results: &[VariantResult],
+    results: &[Bar],
     by_context: bool,
 ) -> Result<()> {
-    let title = format!("{}: mean return over {seeds} seeds (95% CI)", run_name(run));
+    let title = format!("{}: mean return over {seeds} seeds", run_name(run));
     bars(
         path,
         title,
         results,
         by_context,
-        "mean of per-seed means ± 95% CI",
+        "mean of per-seed means ± 95% CI over seeds",
     )
 }
 

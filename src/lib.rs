@@ -9,25 +9,29 @@
 //! - [`train`] — joint REINFORCE training.
 //! - [`evaluation`] — zero-shot evaluation and context ablations.
 //! - [`config`] — experiment configuration and validation.
-//! - [`checkpoint`] — run directories, `model.json`, atomic writes.
+//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, resume.
+//! - [`fsio`] — atomic writes, locks, what the tool may delete, `runs/latest`.
+//! - [`stats`] — means, spreads and confidence intervals, named for what they are.
 //! - [`report`] — tables and CSV; [`figures`] — SVG plots.
 //! - [`cli`] — the `metarl` command line (the binary is a thin wrapper).
 //! - [`rng`] — seeding.
 //! - [`error`] — the error type.
 
 pub mod agent;
-pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod env;
 pub mod error;
 pub mod evaluation;
 pub mod figures;
+pub mod fsio;
 pub mod nn;
 pub mod probe;
 pub mod report;
 pub mod rng;
 pub mod rollout;
+pub mod run;
+pub mod stats;
 pub mod train;
 
 pub use error::{Error, Result};

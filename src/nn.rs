@@ -633,19 +633,6 @@ pub fn log_softmax(logits: &Mat, out: &mut Mat) {
     }
 }
 
-/// Index drawn from the categorical distribution with the given log-probabilities.
-pub fn sample_categorical<R: Rng + ?Sized>(log_probs: &[f64], rng: &mut R) -> usize {
-    let u: f64 = rng.random();
-    let mut cumulative = 0.0;
-    for (i, lp) in log_probs.iter().enumerate() {
-        cumulative += lp.exp();
-        if u < cumulative {
-            return i;
-        }
-    }
-    log_probs.len() - 1
-}
-
 /// Index of the largest value (first on ties): the greedy action.
 pub fn argmax(values: &[f64]) -> usize {
     let mut best = 0;
@@ -1074,14 +1061,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn sampling_follows_probabilities() {
-        let mut rng = ChaCha8Rng::seed_from_u64(6);
-        let lp = [0.2f64.ln(), 0.8f64.ln()];
-        let ones = (0..20000)
-            .filter(|_| sample_categorical(&lp, &mut rng) == 1)
-            .count();
-        let frac = ones as f64 / 20000.0;
-        assert!((frac - 0.8).abs() < 0.015, "fraction of action 1: {frac}");
+    fn argmax_takes_the_first_of_ties() {
         assert_eq!(argmax(&[0.1, 0.5, 0.5]), 1);
     }
 
@@ -1100,6 +1080,37 @@ pub(crate) mod tests {
         assert!((lin.w.get(0, 1) + 0.9).abs() < 1e-6);
         assert_eq!(lin.b[0], 0.0);
         assert!((lin.b[1] + 0.1).abs() < 1e-6);
+    }
+
+    /// Five steps against a hand-computed reference (Python, the textbook update): from step 2
+    /// on the moments' decay rates matter, so swapped β1/β2 or a missing bias correction fail.
+    #[test]
+    fn adam_matches_a_multi_step_reference() {
+        let mut lin = Linear {
+            w: Mat::from_rows(1, 1, vec![1.0]),
+            b: vec![0.0],
+            dw: Mat::zeros(1, 1),
+            db: vec![0.0],
+        };
+        let mut adam = Adam::new(0.1, lin.num_params());
+        let expect = [
+            0.900000002,
+            0.8808501989417752,
+            0.846107430790882,
+            0.8176482692772515,
+            0.7580513184580117,
+        ];
+        for (g, want) in [0.5, -0.3, 0.2, 0.0, 1.5].iter().zip(expect) {
+            lin.dw.as_mut_slice()[0] = *g;
+            adam.step(&mut [&mut lin]);
+            let got = lin.w.get(0, 0);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "step {}: {got} vs {want}",
+                adam.t
+            );
+        }
+        assert_eq!(lin.b[0], 0.0, "a zero gradient never moves a parameter");
     }
 
     #[test]

@@ -214,7 +214,6 @@ pub struct UpdateRecord {
     pub episodes: usize,
     /// Environment steps so far, probes included.
     pub env_steps: usize,
-    pub wall_s: f64,
     /// Mean (sampled) return of this batch per training variant, in config order.
     pub returns: Vec<f64>,
     pub loss: f64,
@@ -232,13 +231,11 @@ pub struct TrainSummary {
     pub episodes: usize,
     pub env_steps: usize,
     pub updates: usize,
-    pub wall_s: f64,
-    /// Part of `wall_s` spent in greedy early-stopping evaluations.
-    pub eval_s: f64,
     /// Early-stopping evaluations run.
     pub evals: u64,
-    /// Best early-stopping score seen: the minimum over variants of the greedy mean.
-    pub best_score: f64,
+    /// Best early-stopping score seen: the minimum over variants of the greedy mean; `None`
+    /// when no early-stopping evaluation ran (a short cap, or the gate never passed).
+    pub best_score: Option<f64>,
     /// Variant names and final greedy mean returns on fresh trials.
     pub final_eval: Vec<(String, f64)>,
 }
@@ -263,12 +260,23 @@ pub struct TrainerState {
     pub env_steps: usize,
     pub updates: usize,
     pub evals: u64,
-    pub eval_seconds: f64,
     pub streak: usize,
     pub solved: bool,
     pub best: Option<Best>,
-    pub wall_s: f64,
     pub history: Vec<UpdateRecord>,
+}
+
+/// Wall-clock measurements of a run: kept apart from the checkpoint so that `model.json` is
+/// the same bytes for the same config and seed (they go to `run.json`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timings {
+    /// Seconds of training, every session of a resumed run included.
+    pub wall_s: f64,
+    /// Part of `wall_s` spent in greedy early-stopping evaluations.
+    pub eval_s: f64,
+    /// `wall_s` at the end of each update (the `wall_s` column of `train.csv`).
+    pub update_wall_s: Vec<f64>,
 }
 
 /// Training state: everything a run needs between updates.
@@ -286,14 +294,13 @@ pub struct Trainer {
     pub env_steps: usize,
     pub updates: usize,
     evals: u64,
-    eval_seconds: f64,
     /// Consecutive early-stopping evaluations above the threshold.
     streak: usize,
     best: Option<Best>,
     solved: bool,
     started: Instant,
-    /// Wall seconds of earlier sessions of a resumed run.
-    wall_offset: f64,
+    /// Timings of earlier sessions of a resumed run, then of this one.
+    timings: Timings,
     history: Vec<UpdateRecord>,
     batch: EpisodeBatch,
     cache: AgentCache,
@@ -339,12 +346,11 @@ impl Trainer {
             env_steps: 0,
             updates: 0,
             evals: 0,
-            eval_seconds: 0.0,
             streak: 0,
             best: None,
             solved: false,
             started: Instant::now(),
-            wall_offset: 0.0,
+            timings: Timings::default(),
             history: Vec::new(),
             batch: EpisodeBatch::default(),
             aux_targets: Mat::default(),
@@ -469,7 +475,6 @@ impl Trainer {
             update,
             episodes: self.episodes,
             env_steps: self.env_steps,
-            wall_s: self.wall_s(),
             returns,
             loss: stats.loss,
             grad_norm,
@@ -477,12 +482,32 @@ impl Trainer {
             eval,
         };
         self.history.push(record.clone());
+        let wall = self.wall_s();
+        self.timings.update_wall_s.push(wall);
         Ok(record)
     }
 
     /// Wall seconds of training so far, earlier sessions of a resumed run included.
     pub fn wall_s(&self) -> f64 {
-        self.wall_offset + self.started.elapsed().as_secs_f64()
+        self.timings.wall_s + self.started.elapsed().as_secs_f64()
+    }
+
+    /// The run's timings so far (earlier sessions included).
+    pub fn timings(&self) -> Timings {
+        Timings {
+            wall_s: self.wall_s(),
+            ..self.timings.clone()
+        }
+    }
+
+    /// Continue the timings of earlier sessions (from `run.json`); without them a resumed
+    /// run's clock restarts at 0 and `train.csv` has no wall times for the earlier updates.
+    pub fn continue_timings(&mut self, earlier: Timings) {
+        self.timings = earlier;
+        self.timings
+            .update_wall_s
+            .resize(self.history.len(), f64::NAN);
+        self.started = Instant::now();
     }
 
     /// Every update so far (the rows of `train.csv`).
@@ -500,11 +525,9 @@ impl Trainer {
             env_steps: self.env_steps,
             updates: self.updates,
             evals: self.evals,
-            eval_seconds: self.eval_seconds,
             streak: self.streak,
             solved: self.solved,
             best: self.best.clone(),
-            wall_s: self.wall_s(),
             history: self.history.clone(),
         }
     }
@@ -540,12 +563,11 @@ impl Trainer {
         t.env_steps = state.env_steps;
         t.updates = state.updates;
         t.evals = state.evals;
-        t.eval_seconds = state.eval_seconds;
         t.streak = state.streak;
         t.solved = state.solved;
         t.best = state.best;
-        t.wall_offset = state.wall_s;
         t.history = state.history;
+        t.timings.update_wall_s = vec![f64::NAN; t.history.len()];
         Ok(t)
     }
 
@@ -568,7 +590,7 @@ impl Trainer {
             self.config.agent.probe_policy,
             &mut self.eval_ws,
         )?;
-        self.eval_seconds += started.elapsed().as_secs_f64();
+        self.timings.eval_s += started.elapsed().as_secs_f64();
         let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
         if self.best.as_ref().is_none_or(|b| score > b.score) {
             self.best = Some(Best {
@@ -611,7 +633,6 @@ impl Trainer {
                     .map_err(Error::Usage)?;
             }
         }
-        let wall_s = self.wall_s();
         let finals = greedy_means(
             &self.agent,
             &self.variants,
@@ -626,10 +647,8 @@ impl Trainer {
             episodes: self.episodes,
             env_steps: self.env_steps,
             updates: self.updates,
-            wall_s,
-            eval_s: self.eval_seconds,
             evals: self.evals,
-            best_score: self.best.as_ref().map_or(f64::NAN, |b| b.score),
+            best_score: self.best.as_ref().map(|b| b.score),
             final_eval: self
                 .variants
                 .iter()
@@ -810,6 +829,61 @@ mod tests {
         assert_grad_close("aux head params", &head_grad, &num, 1e-6);
     }
 
+    /// With clipping off, an update's gradient is exactly that of
+    /// `−(1/B) Σ_t A_t log π(a_t|s_t, z)`, the advantages recomputed here from the batch by a
+    /// plain reference (returns-to-go, per-timestep mean baseline, batch normalisation).
+    /// Dropping the 1/B, the baseline or the normalisation changes it.
+    #[test]
+    fn update_gradient_is_the_batch_mean_policy_gradient() {
+        let mut config = small_config();
+        config.train.grad_clip = 1e300;
+        let (b, gamma) = (config.train.episodes_per_update, config.train.gamma);
+        let mut t = Trainer::new(config, 8);
+        t.update().unwrap();
+        let before = t.agent.clone();
+        t.update().unwrap();
+        let grads = t.agent.flat_grads();
+        let mut steps = t.batch.steps.clone();
+        let n = steps.len();
+        let rtg: Vec<f64> = (0..n)
+            .map(|r| {
+                let (e, ts) = (steps.episode[r], steps.timestep[r]);
+                (r..n)
+                    .filter(|&k| steps.episode[k] == e)
+                    .map(|k| gamma.powi((steps.timestep[k] - ts) as i32) * steps.rewards[k])
+                    .sum()
+            })
+            .collect();
+        let mut adv: Vec<f64> = (0..n)
+            .map(|r| {
+                let same: Vec<f64> = (0..n)
+                    .filter(|&k| steps.timestep[k] == steps.timestep[r])
+                    .map(|k| rtg[k])
+                    .collect();
+                rtg[r] - same.iter().sum::<f64>() / same.len() as f64
+            })
+            .collect();
+        let mean = adv.iter().sum::<f64>() / n as f64;
+        let sd = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        adv.iter_mut()
+            .for_each(|a| *a = (*a - mean) / (sd + 1e-8) / b as f64);
+        let mut agent = before;
+        agent.zero_grad();
+        let mut ws = LossWorkspace::default();
+        loss_and_backward(
+            &mut agent,
+            &t.batch.features,
+            &mut steps,
+            &adv,
+            0.0,
+            b,
+            None,
+            &mut ws,
+        );
+        assert_grad_close("update gradient", &grads, &agent.flat_grads(), 1e-9);
+        assert!(grads.iter().map(|g| g * g).sum::<f64>() > 1e-12);
+    }
+
     #[test]
     fn batches_are_balanced_and_z_is_constant_within_an_episode() {
         let mut t = Trainer::new(small_config(), 5);
@@ -887,9 +961,9 @@ mod tests {
         for _ in 0..5 {
             first.update().unwrap();
         }
-        let json = serde_json::to_string(&crate::checkpoint::Checkpoint::of(&first, None)).unwrap();
+        let json = serde_json::to_string(&crate::run::Checkpoint::of(&first, None)).unwrap();
         drop(first);
-        let ck = crate::checkpoint::Checkpoint::from_json(&json).unwrap();
+        let ck = crate::run::Checkpoint::from_json(&json).unwrap();
         let agent = ck.agent().unwrap();
         let mut resumed = Trainer::resume(ck.config, ck.seed, agent, ck.state.unwrap()).unwrap();
         for _ in 0..7 {
@@ -900,12 +974,7 @@ mod tests {
             bits(whole.agent.flat_params()),
             bits(resumed.agent.flat_params())
         );
-        let (mut a, mut b) = (whole.state(), resumed.state());
-        for s in [&mut a, &mut b] {
-            s.wall_s = 0.0;
-            s.eval_seconds = 0.0;
-            s.history.iter_mut().for_each(|r| r.wall_s = 0.0);
-        }
+        let (a, b) = (whole.state(), resumed.state());
         assert_eq!(a, b);
         assert!(
             a.evals > 0,

@@ -14,7 +14,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let run = tmp.path().join("runs/light-medium-heavy");
-    for f in ["model.json", "train.csv", "training_curve.svg"] {
+    for f in ["model.json", "run.json", "train.csv", "training_curve.svg"] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
     let csv = std::fs::read_to_string(run.join("train.csv")).unwrap();
@@ -25,6 +25,11 @@ fn train_eval_ablate_write_parseable_outputs() {
         .nth(1)
         .unwrap()
         .starts_with("light-medium-heavy,0,1,6,"));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["sessions"][0]["status"], "finished");
+    assert!(info["timings"]["wall_s"].as_f64().unwrap() > 0.0);
+    assert!(info["sessions"][0]["host"]["simd"].is_string());
 
     // A second train into the same directory is refused without --force.
     let o = metarl(
@@ -34,31 +39,66 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
 
-    // eval finds the latest run without flags.
+    // eval finds the latest run without flags; --json prints and writes nothing.
     let o = metarl(tmp.path(), &["eval", "--unseen", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!run.join("eval-unseen.csv").exists(), "--json wrote a file");
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["seed"], 0);
+    assert_eq!(v["train_seed"], 0);
+    assert_eq!(v["eval_seed"], 0);
     assert_eq!(v["trials"], 20);
+    assert_eq!(v["actions"], "greedy");
     assert!(v["run"].as_str().unwrap().ends_with("light-medium-heavy"));
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 3);
     for r in results {
         assert_eq!(r["split"], "unseen");
         assert_eq!(r["context"], "learned");
-        for k in ["mean", "std", "min", "max"] {
+        for k in ["mean", "std_over_trials", "min", "max"] {
             assert!(r[k].is_number(), "{k}");
         }
         assert_eq!(r["returns"].as_array().unwrap().len(), 20);
         assert!(r["params"]["masspole"].is_number());
         assert!(r["variant"].is_string());
     }
-    assert!(v["context_quality"]["between_variant_share"].is_number());
-    let eval_csv = std::fs::read_to_string(run.join("eval.csv")).unwrap();
-    assert!(eval_csv.starts_with("run,seed,trials,variant,split,context,masspole,length"));
-    for f in ["returns.svg", "context_pca.svg"] {
+    let q = &v["context_quality"];
+    assert!(q["between_variant_share"].is_number());
+    let fits: Vec<&str> = q["fits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["param"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        fits,
+        ["masspole", "length"],
+        "the config's hidden parameters"
+    );
+
+    // Each evaluation kind writes its own files and records how it was made.
+    let o = metarl(tmp.path(), &["eval", "--unseen"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let eval_csv = std::fs::read_to_string(run.join("eval-unseen.csv")).unwrap();
+    assert!(eval_csv.starts_with(
+        "run,train_seed,eval_seed,trials,actions,variant,split,context,gravity,masscart,masspole,\
+         length,force_mag,tau,integrator,x_threshold,theta_threshold,max_steps,mean,std_over_trials"
+    ));
+    for f in ["eval-unseen.svg", "context_pca.svg"] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
+    let o = metarl(
+        tmp.path(),
+        &["eval", "--sample", "--seed", "9", "--trials", "3"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sampled = std::fs::read_to_string(run.join("eval-train-unseen-sampled.csv")).unwrap();
+    let row = sampled.lines().nth(1).unwrap();
+    assert!(row.contains(",0,9,3,sampled,light,train,learned,"), "{row}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("eval-unseen.csv")).unwrap(),
+        eval_csv,
+        "another evaluation replaced eval-unseen.csv"
+    );
 
     // An ad-hoc variant and a small sweep.
     let o = metarl(
@@ -79,11 +119,13 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("masspole=0.15,length=0.55"), "{out}");
+    assert!(run.join("eval-custom.csv").is_file());
     let sweep = std::fs::read_to_string(run.join("sweep.csv")).unwrap();
     assert_eq!(sweep.lines().count(), 1 + 6);
+    assert!(sweep.starts_with("run,train_seed,eval_seed,trials,actions,masspole,length,mean"));
     assert!(run.join("sweep.svg").is_file());
 
-    // ablate: four paired context modes per unseen variant.
+    // ablate: four paired context modes per variant, training and unseen by default.
     let o = metarl(tmp.path(), &["ablate", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -93,12 +135,15 @@ fn train_eval_ablate_write_parseable_outputs() {
         .iter()
         .map(|r| r["context"].as_str().unwrap())
         .collect();
-    assert_eq!(modes.len(), 12);
+    assert_eq!(modes.len(), 24);
     assert_eq!(&modes[..4], ["learned", "random", "zero", "mismatched"]);
-    assert!(std::fs::read_to_string(run.join("ablation.csv"))
-        .unwrap()
-        .starts_with("run,seed"));
-    assert!(run.join("ablation.svg").is_file());
+    // --train means the training variants for ablate as for eval.
+    let o = metarl(tmp.path(), &["ablate", "--train", "--trials", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ab = std::fs::read_to_string(run.join("ablation-train.csv")).unwrap();
+    assert_eq!(ab.lines().count(), 1 + 3 * 4);
+    assert!(ab.lines().skip(1).all(|l| l.contains(",train,")));
+    assert!(run.join("ablation-train.svg").is_file());
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Property tests: no input makes the config or checkpoint loaders panic.
 
-use metarl::checkpoint::Checkpoint;
 use metarl::config::Config;
+use metarl::run::Checkpoint;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use serde_json::Value;

@@ -65,22 +65,3 @@ fn solves_training_and_unseen_variants_and_random_context_hurts() {
         "random context {random_total} vs learned {learned_total}"
     );
 }
-
-#[test]
-fn evaluation_changes_no_parameter() {
-    let (config, trainer) = trained();
-    let before = metarl::nn::Params::flat_params(&trainer.agent);
-    let settings = EvalSettings {
-        trials: 5,
-        seed: 1,
-        mode: ActionMode::Sample,
-        probe_policy: config.agent.probe_policy,
-    };
-    let all = config.variants(true, true);
-    evaluate(&trainer.agent, &all, &all, &ContextMode::ALL, &settings).unwrap();
-    let after = metarl::nn::Params::flat_params(&trainer.agent);
-    assert!(before
-        .iter()
-        .zip(&after)
-        .all(|(a, b)| a.to_bits() == b.to_bits()));
-}

@@ -8,24 +8,9 @@ use std::time::{Duration, Instant};
 
 use common::{bin, default_config, metarl};
 
-/// The checkpoint as JSON with every wall-clock field removed.
-fn without_wall_clock(path: &Path) -> serde_json::Value {
-    fn strip(v: &mut serde_json::Value) {
-        match v {
-            serde_json::Value::Object(m) => {
-                for k in ["wall_s", "eval_s", "eval_seconds"] {
-                    m.remove(k);
-                }
-                m.values_mut().for_each(strip);
-            }
-            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
-            _ => {}
-        }
-    }
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    strip(&mut v);
-    v
+/// The checkpoint's bytes: the same config and seed must give the same bytes.
+fn model_bytes(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap()
 }
 
 /// `train.csv` without its `wall_s` column.
@@ -57,11 +42,11 @@ fn same_seed_same_bytes_across_runs_and_thread_counts() {
         );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
-    let model = |d: &str| without_wall_clock(&tmp.path().join(d).join("model.json"));
+    let model = |d: &str| model_bytes(&tmp.path().join(d).join("model.json"));
     let csv = |d: &str| csv_without_wall(&tmp.path().join(d).join("train.csv"));
     assert_eq!(model("a"), model("b"));
     assert_eq!(csv("a"), csv("b"));
-    assert_ne!(model("a")["encoder"], model("c")["encoder"]);
+    assert_ne!(model("a"), model("c"));
     // Parallel seeds: each equals training it alone, whatever the thread count.
     for (out, threads) in [("p1", "1"), ("p2", "2")] {
         let o = metarl(
@@ -93,8 +78,8 @@ fn same_seed_same_bytes_across_runs_and_thread_counts() {
     let o = metarl(tmp.path(), &["eval", "--run", "p2", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["seeds"], serde_json::json!([2, 3, 4]));
-    assert!(v["results"][0]["ci95"].is_number());
+    assert!(v["results"][0]["over_seeds"]["ci95"].is_number());
+    assert_eq!(v["train_seeds"], serde_json::json!([2, 3, 4]));
 }
 
 /// A config that keeps training for a while: early stopping is gated off.
@@ -134,7 +119,7 @@ fn sigkill_leaves_a_loadable_checkpoint_and_resume_is_bit_identical() {
     child.kill().unwrap(); // SIGKILL on Unix
     let status = child.wait().unwrap();
     assert!(model.exists(), "no checkpoint was written before the kill");
-    let ck = without_wall_clock(&model);
+    let ck: serde_json::Value = serde_json::from_slice(&model_bytes(&model)).unwrap();
     eprintln!(
         "killed at update {} (finished: {})",
         ck["state"]["updates"],
@@ -152,16 +137,21 @@ fn sigkill_leaves_a_loadable_checkpoint_and_resume_is_bit_identical() {
         let o = metarl(tmp.path(), &["train", "--resume", "killed", "--quiet"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
-    let whole = without_wall_clock(&tmp.path().join("whole/model.json"));
-    let resumed = without_wall_clock(&model);
-    assert_eq!(whole, resumed);
+    let whole = model_bytes(&tmp.path().join("whole/model.json"));
+    let resumed = model_bytes(&model);
+    assert!(
+        whole == resumed,
+        "resumed model.json differs from the uninterrupted one"
+    );
     assert_eq!(
         csv_without_wall(&tmp.path().join("whole/train.csv")),
         csv_without_wall(&tmp.path().join("killed/train.csv"))
     );
-    // A finished run is not resumed again, and is not overwritten without --force.
+    // A finished run is not resumed again (said, exit 0), and not overwritten without --force.
     let o = metarl(tmp.path(), &["train", "--resume", "killed"]);
-    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already finished"));
+    assert!(model_bytes(&model) == resumed);
     let o = metarl(tmp.path(), &["train", "--config", cfg, "--out", "killed"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));

@@ -32,132 +32,12 @@
 //! Both can be true on the same step.
 //!
 //! ## Arguments
-//! See [`CartPoleParams`]. Derived quantities (total mass, pole mass × length) are recomputed from
+//! See [`CartPoleParams`] and the parameter table [`super::params::PARAMS`]. Derived quantities (total mass, pole mass × length) are recomputed from
 //! the parameters on every step, so they can never be stale.
 
 use rand::Rng;
-use serde::{Deserialize, Serialize};
 
-/// Gymnasium's angle threshold: 12 degrees, computed as Gymnasium does.
-pub const THETA_THRESHOLD_RADIANS: f64 = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
-
-/// Gymnasium's cart-position threshold.
-pub const X_THRESHOLD: f64 = 2.4;
-
-/// How the state is advanced by one `tau` step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Integrator {
-    /// Explicit Euler: positions use the old velocities (Gymnasium's default, `"euler"`).
-    #[default]
-    Euler,
-    /// Semi-implicit Euler: velocities first, positions from the new velocities.
-    SemiImplicitEuler,
-}
-
-/// Physical parameters of one CartPole variant. `Default` is Gymnasium's `CartPole`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CartPoleParams {
-    /// Gravitational acceleration, m/s².
-    pub gravity: f64,
-    /// Mass of the cart, kg.
-    pub masscart: f64,
-    /// Mass of the pole, kg.
-    pub masspole: f64,
-    /// Actually *half* the pole's length, m (Gymnasium's convention).
-    pub length: f64,
-    /// Magnitude of the push applied each step, N.
-    pub force_mag: f64,
-    /// Seconds between state updates.
-    pub tau: f64,
-    /// Integration scheme.
-    pub integrator: Integrator,
-    /// Cart position beyond which the episode terminates, m.
-    pub x_threshold: f64,
-    /// Pole angle beyond which the episode terminates, rad.
-    pub theta_threshold: f64,
-    /// Steps after which the episode is truncated.
-    pub max_steps: u32,
-}
-
-impl Default for CartPoleParams {
-    fn default() -> Self {
-        CartPoleParams {
-            gravity: 9.8,
-            masscart: 1.0,
-            masspole: 0.1,
-            length: 0.5,
-            force_mag: 10.0,
-            tau: 0.02,
-            integrator: Integrator::Euler,
-            x_threshold: X_THRESHOLD,
-            theta_threshold: THETA_THRESHOLD_RADIANS,
-            max_steps: 200,
-        }
-    }
-}
-
-/// A parameter that cannot describe a physical CartPole.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field} = {value}: {reason}")]
-pub struct ParamError {
-    /// Name of the offending field, as in [`CartPoleParams`].
-    pub field: &'static str,
-    /// The value given.
-    pub value: f64,
-    /// What a valid value looks like.
-    pub reason: &'static str,
-}
-
-impl CartPoleParams {
-    /// Masses, lengths, `tau`, `force_mag`, thresholds must be finite and positive, gravity
-    /// finite and non-negative, and `max_steps` at least 1.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        let positive = [
-            ("masscart", self.masscart),
-            ("masspole", self.masspole),
-            ("length", self.length),
-            ("force_mag", self.force_mag),
-            ("tau", self.tau),
-            ("x_threshold", self.x_threshold),
-            ("theta_threshold", self.theta_threshold),
-        ];
-        for (field, value) in positive {
-            if !value.is_finite() || value <= 0.0 {
-                return Err(ParamError {
-                    field,
-                    value,
-                    reason: "must be a finite number greater than 0",
-                });
-            }
-        }
-        if !self.gravity.is_finite() || self.gravity < 0.0 {
-            return Err(ParamError {
-                field: "gravity",
-                value: self.gravity,
-                reason: "must be a finite number, 0 or greater",
-            });
-        }
-        if self.max_steps == 0 {
-            return Err(ParamError {
-                field: "max_steps",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        Ok(())
-    }
-
-    /// `masspole + masscart`, as Gymnasium's `total_mass`.
-    pub fn total_mass(&self) -> f64 {
-        self.masspole + self.masscart
-    }
-
-    /// `masspole * length`, as Gymnasium's `polemass_length`.
-    pub fn polemass_length(&self) -> f64 {
-        self.masspole * self.length
-    }
-}
+pub use super::params::{CartPoleParams, Integrator, ParamError};
 
 /// Push direction. `Left` is Gymnasium's action 0, `Right` is 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -308,6 +188,7 @@ impl CartPole {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::THETA_THRESHOLD_RADIANS;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use serde::Deserialize;
@@ -346,7 +227,7 @@ mod tests {
     /// Trajectories recorded from Gymnasium 1.4.0 itself by `tests/data/gen_gymnasium_cartpole.py`.
     #[test]
     fn matches_gymnasium_trajectories() {
-        let raw = include_str!("../tests/data/gymnasium_cartpole.json");
+        let raw = include_str!("../../tests/data/gymnasium_cartpole.json");
         let vectors: Vectors = serde_json::from_str(raw).unwrap();
         assert_eq!(vectors.cases.len(), 64);
         let mut worst: f64 = 0.0;

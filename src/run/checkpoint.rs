@@ -4,23 +4,22 @@
 //! network's parameters, the training summary) and its CSV/SVG outputs. Every file is written
 //! atomically: a temporary file in the same directory, fsync, rename.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::fsio::{names, write_atomic};
 use crate::nn::Params;
 use crate::train::{TrainSummary, Trainer, TrainerState};
 
-/// Bumped whenever the checkpoint layout changes.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped whenever the checkpoint layout changes. Version 1 (wall-clock fields inside) is
+/// read and migrated.
+pub const FORMAT_VERSION: u32 = 2;
 /// The checkpoint's file name inside a run directory.
-pub const MODEL_FILE: &str = "model.json";
-/// Where the latest run's directory is recorded.
-pub const LATEST_FILE: &str = "runs/latest";
+pub const MODEL_FILE: &str = names::MODEL;
 
 /// Layer widths and flat parameters of one network.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,12 +100,28 @@ impl Checkpoint {
         Ok(agent)
     }
 
-    /// Write `model.json` into `dir` atomically.
+    /// Write `model.json` into `dir` atomically, after checking that it reads back: a run
+    /// never leaves a checkpoint that `eval` or `--resume` would reject.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let json = serde_json::to_string(self).map_err(|e| Error::Checkpoint {
+        let bad = |message: String| Error::Checkpoint {
             path: dir.join(MODEL_FILE),
-            message: format!("cannot serialise: {e}"),
-        })?;
+            message,
+        };
+        let json =
+            serde_json::to_string(self).map_err(|e| bad(format!("cannot serialise: {e}")))?;
+        match Checkpoint::from_json(&json) {
+            Ok(back) if back == *self => {}
+            Ok(_) => {
+                return Err(bad(
+                    "internal error: the checkpoint does not read back equal".into(),
+                ))
+            }
+            Err(e) => {
+                return Err(bad(format!(
+                    "internal error: the checkpoint would not read back: {e}"
+                )))
+            }
+        }
         write_atomic(&dir.join(MODEL_FILE), json.as_bytes())
     }
 
@@ -137,24 +152,25 @@ impl Checkpoint {
             return Err("empty file".into());
         }
         // Check the version before the layout, so an old file gets the useful message.
-        let probe: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             if e.is_eof() {
                 format!("truncated JSON ({e})")
             } else {
                 format!("not valid JSON ({e})")
             }
         })?;
-        match probe.get("format_version").and_then(|v| v.as_u64()) {
+        match value.get("format_version").and_then(|v| v.as_u64()) {
             Some(v) if v == FORMAT_VERSION as u64 => {}
+            Some(1) => migrate_v1(&mut value),
             Some(v) => {
                 return Err(format!(
-                    "format version {v}, this metarl reads version {FORMAT_VERSION}; retrain"
+                    "format version {v}, this metarl reads versions 1 to {FORMAT_VERSION}; \
+                     retrain with `metarl train --config FILE`"
                 ))
             }
             None => return Err("no `format_version`: not a metarl checkpoint".into()),
         }
-        let mut de = serde_json::Deserializer::from_str(text);
-        let ck: Checkpoint = serde_path_to_error::deserialize(&mut de)
+        let ck: Checkpoint = serde_path_to_error::deserialize(value)
             .map_err(|e| format!("{}: {}", e.path(), e.inner()))?;
         ck.config
             .validate()
@@ -175,55 +191,21 @@ impl Checkpoint {
     }
 }
 
-/// Write `bytes` to `path` via a temporary file in the same directory, fsync, rename: readers
-/// see the old file or the new one, never a partial one.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
+/// Version 1 kept wall-clock fields in the checkpoint and wrote an absent best score as `null`;
+/// drop the former (timings now live in `run.json`) and read the latter as "none".
+fn migrate_v1(v: &mut serde_json::Value) {
+    v["format_version"] = FORMAT_VERSION.into();
+    if let Some(summary) = v.get_mut("summary").and_then(|s| s.as_object_mut()) {
+        summary.remove("wall_s");
+        summary.remove("eval_s");
+    }
+    if let Some(state) = v.get_mut("state").and_then(|s| s.as_object_mut()) {
+        state.remove("wall_s");
+        state.remove("eval_seconds");
+        if let Some(history) = state.get_mut("history").and_then(|h| h.as_array_mut()) {
+            for record in history.iter_mut().filter_map(|r| r.as_object_mut()) {
+                record.remove("wall_s");
+            }
         }
-        Ok(())
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
-}
-
-/// Record `run` as the latest run (in `runs/latest` under the working directory).
-pub fn record_latest(run: &Path) -> Result<()> {
-    let latest = Path::new(LATEST_FILE);
-    if let Some(parent) = latest.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-    }
-    let abs = std::fs::canonicalize(run).unwrap_or_else(|_| run.to_path_buf());
-    write_atomic(latest, abs.to_string_lossy().as_bytes())
-}
-
-/// `--run DIR` when given, else the latest run; a clear message when there is none.
-pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
-    if let Some(r) = run {
-        return Ok(r.to_path_buf());
-    }
-    match std::fs::read_to_string(LATEST_FILE) {
-        Ok(s) if !s.trim().is_empty() => Ok(PathBuf::from(s.trim())),
-        _ => Err(Error::Usage(
-            "no run yet: train one first with `metarl train --config light-medium-heavy.json`, \
-             or pass `--run DIR`"
-                .into(),
-        )),
     }
 }

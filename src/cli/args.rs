@@ -1,0 +1,132 @@
+//! The command line's definitions (clap). Parsing only: checks that need more than one flag or
+//! a file live in the commands.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "metarl",
+    version,
+    about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
+    long_about = "Context-based meta-RL on CartPole.\n\n\
+        Each episode starts with a 15-step probe rollout; an MLP encoder turns it into a context \
+        vector z, and an MLP policy acts on concat(state, z). Encoder and policy are trained \
+        jointly with REINFORCE, then evaluated zero-shot on unseen variants.\n\n\
+        Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n\n\
+        Exit codes: 0 ok, 1 a run failed (diverged, locked, I/O), 2 bad input, 130 interrupted."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Meta-train encoder and policy on a config's training variants.
+    Train(TrainArgs),
+    /// Zero-shot evaluation of a trained run (no gradient updates).
+    Eval(EvalArgs),
+    /// Replace the learned context by random, zero and mismatched ones, on the same trials.
+    Ablate(AblateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Config file (JSON); a bare name is also looked up in configs/, e.g. light-medium-heavy.json.
+    #[arg(long, short, required_unless_present = "resume", value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Seed of every random draw [default: the config's `seed`].
+    #[arg(long, conflicts_with = "seeds")]
+    pub seed: Option<u64>,
+    /// Train several seeds in parallel: `A..B` (B excluded, e.g. 0..10) or a list `1,5,9`; at
+    /// most 10000. Each goes to OUT/seed-N; OUT/seeds.csv summarises them.
+    #[arg(long, value_name = "A..B|LIST")]
+    pub seeds: Option<String>,
+    /// Worker threads for --seeds or for resuming a multi-seed run, at least 1 [default: the
+    /// number of cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Run directory [default: runs/<config name>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Replace the run already in --out: every file metarl wrote there (and its seed-N/
+    /// directories) is removed first; other files stay.
+    #[arg(long)]
+    pub force: bool,
+    /// Continue the run in DIR from its last checkpoint: a single run, or every unfinished
+    /// seed of a multi-seed run. A finished run is reported and left as it is.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "seed", "out", "force"])]
+    pub resume: Option<PathBuf>,
+    /// No progress bar and no tables; errors and warnings still go to stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Run directory, single- or multi-seed [default: the latest run, recorded in runs/latest].
+    #[arg(long, value_name = "DIR")]
+    pub run: Option<PathBuf>,
+    /// Trials per variant, 1 to 100000 [default: the run's eval.trials].
+    #[arg(long, value_name = "N")]
+    pub trials: Option<usize>,
+    /// Seed of the evaluation trials [default: the run's training seed; per seed for a
+    /// multi-seed run].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Sample actions from the policy instead of taking the greedy one.
+    #[arg(long)]
+    pub sample: bool,
+    /// Print the results as JSON on stdout and write no files (unless --out is given too).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the CSV and SVG outputs into DIR instead of the run directory.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_write")]
+    pub out: Option<PathBuf>,
+    /// Write no files (for a read-only run directory).
+    #[arg(long)]
+    pub no_write: bool,
+    /// No tables and no progress bars; errors and warnings still go to stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Evaluate the config's training variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub train: bool,
+    /// Evaluate the config's unseen variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub unseen: bool,
+    /// An ad-hoc variant, e.g. `masspole=0.15,length=0.55` (repeatable; any CartPole parameter,
+    /// each at most once).
+    #[arg(long = "variant", value_name = "KEY=VALUE,...")]
+    pub variants: Vec<String>,
+    /// Also evaluate a pole-mass × half-length grid (sweep.csv + sweep.svg).
+    #[arg(long)]
+    pub sweep: bool,
+    /// Pole masses of the sweep as `MIN:MAX:N`, log-spaced, 0 < MIN ≤ MAX, 1 ≤ N ≤ 200
+    /// [default: 0.01:3.0:12].
+    #[arg(long, value_name = "MIN:MAX:N", requires = "sweep")]
+    pub sweep_masspole: Option<String>,
+    /// Half-lengths of the sweep as `MIN:MAX:N`, log-spaced [default: 0.05:3.0:12].
+    #[arg(long, value_name = "MIN:MAX:N", requires = "sweep")]
+    pub sweep_length: Option<String>,
+}
+
+#[derive(Debug, Args)]
+pub struct AblateArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Ablate on the config's training variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub train: bool,
+    /// Ablate on the config's unseen variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub unseen: bool,
+}

@@ -1,0 +1,420 @@
+//! `metarl eval` and `metarl ablate` on a single run; a multi-seed run goes to [`super::seeds`].
+//!
+//! Results are printed first, then written: each evaluation kind to its own files
+//! (`eval-train-unseen.csv`, `ablation-unseen.svg`, `sweep.csv`, …) in the run directory, in
+//! `--out DIR`, or nowhere (`--no-write`, or `--json` without `--out`).
+
+use std::path::{Path, PathBuf};
+
+use super::{print, progress_bar, seeds, warn};
+use crate::agent::{ActionMode, Agent};
+use crate::cli::args::{AblateArgs, EvalArgs, RunArgs};
+use crate::config::{ParamOverrides, ResolvedVariant, Split};
+use crate::error::{Error, Result};
+use crate::evaluation::{self, ContextMode, ContextQuality, EvalSettings};
+use crate::figures;
+use crate::fsio::{names, resolve_run, OutDir};
+use crate::report::{num, results_json, results_table, write_csv, write_results_csv, EvalInfo};
+use crate::run::info::RunInfo;
+use crate::run::seeds::load_seeds;
+use crate::run::Checkpoint;
+
+/// A loaded single run.
+pub(super) struct LoadedRun {
+    pub ck: Checkpoint,
+    pub agent: Agent,
+}
+
+fn load_run(dir: &Path) -> Result<LoadedRun> {
+    let ck = Checkpoint::load(dir)?;
+    let agent = ck.agent().map_err(|message| Error::Checkpoint {
+        path: dir.join(names::MODEL),
+        message,
+    })?;
+    if ck.summary.is_none() {
+        let updates = ck.state.as_ref().map_or(0, |s| s.updates);
+        let how = RunInfo::load(dir)
+            .and_then(|i| {
+                i.sessions
+                    .last()
+                    .map(|s| format!("{:?}", s.status).to_lowercase())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        warn(&format!(
+            "{} has not finished training (last session: {how}); evaluating its checkpoint \
+             after update {updates}. `metarl train --resume {}` continues it",
+            dir.display(),
+            dir.display()
+        ));
+    }
+    Ok(LoadedRun { ck, agent })
+}
+
+/// Trials, seed, action mode and probe policy of one evaluation of `ck`.
+pub(super) fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
+    let trials = args.trials.unwrap_or(ck.config.eval.trials);
+    if trials == 0 || trials > crate::config::MAX_TRIALS {
+        return Err(Error::Usage(format!(
+            "--trials {trials}: must be between 1 and {}",
+            crate::config::MAX_TRIALS
+        )));
+    }
+    Ok(EvalSettings {
+        trials,
+        seed: args.seed.unwrap_or(ck.seed),
+        mode: if args.sample {
+            ActionMode::Sample
+        } else {
+            ActionMode::Greedy
+        },
+        probe_policy: ck.config.agent.probe_policy,
+    })
+}
+
+/// `--train`/`--unseen` select; with neither, both.
+pub(super) fn splits(train: bool, unseen: bool) -> (bool, bool) {
+    if train || unseen {
+        (train, unseen)
+    } else {
+        (true, true)
+    }
+}
+
+/// Where outputs go: `--out DIR`, else the run directory; nowhere with `--no-write`, or with
+/// `--json` and no `--out`.
+pub(super) fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<PathBuf>> {
+    if args.no_write {
+        return Ok(None);
+    }
+    match &args.out {
+        Some(out) => {
+            OutDir::prepare(out)?;
+            Ok(Some(out.clone()))
+        }
+        None if args.json => Ok(None),
+        None => Ok(Some(run_dir.to_path_buf())),
+    }
+}
+
+/// A failed write names the way out: another directory or none.
+pub(super) fn write_failed(e: Error) -> Error {
+    match e {
+        Error::Io { path, source } => Error::Io {
+            path,
+            source: std::io::Error::new(
+                source.kind(),
+                format!("{source} (the results above are complete; pass --out DIR to write them elsewhere or --no-write)"),
+            ),
+        },
+        e => e,
+    }
+}
+
+/// `MIN:MAX:N` → N log-spaced values.
+fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
+    let bad = || {
+        Error::Usage(format!(
+            "{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, 1 <= N <= 200"
+        ))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let lo: f64 = parts[0].trim().parse().map_err(|_| bad())?;
+    let hi: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+    let n: usize = parts[2].trim().parse().map_err(|_| bad())?;
+    if !(lo > 0.0 && hi >= lo && hi.is_finite() && (1..=200).contains(&n)) {
+        return Err(bad());
+    }
+    if n == 1 {
+        return Ok(vec![lo]);
+    }
+    let (a, b) = (lo.ln(), hi.ln());
+    Ok((0..n)
+        .map(|i| (a + (b - a) * i as f64 / (n - 1) as f64).exp())
+        .collect())
+}
+
+/// `--variant` texts, parsed before anything is loaded so a typo fails fast.
+fn parse_variants(texts: &[String]) -> Result<Vec<(String, ParamOverrides)>> {
+    texts
+        .iter()
+        .map(|text| {
+            ParamOverrides::parse_assignments(text)
+                .map(|o| (text.trim().to_string(), o))
+                .map_err(|e| Error::Usage(format!("--variant {text}: {e}")))
+        })
+        .collect()
+}
+
+fn custom_variants(
+    parsed: &[(String, ParamOverrides)],
+    base: &crate::env::CartPoleParams,
+) -> Result<Vec<ResolvedVariant>> {
+    parsed
+        .iter()
+        .map(|(name, o)| {
+            let params = o.apply(base);
+            params
+                .validate()
+                .map_err(|e| Error::Usage(format!("--variant {name}: {e}")))?;
+            Ok(ResolvedVariant {
+                name: name.clone(),
+                split: Split::Custom,
+                params,
+            })
+        })
+        .collect()
+}
+
+fn quality_text(q: &ContextQuality) -> String {
+    let r2 = |v: Option<f64>| v.map_or_else(|| "n/a".to_string(), |v| format!("{v:.3}"));
+    let mut out = format!(
+        "context quality ({} probes per variant; linear probe z → hidden parameter, fitted on \
+         training variants):\n",
+        q.probes_per_variant
+    );
+    for f in &q.fits {
+        out.push_str(&format!(
+            "  R² {:<10} train (in-sample) {}, unseen {}\n",
+            f.param,
+            r2(f.r2_train_in_sample),
+            r2(f.r2_unseen)
+        ));
+    }
+    out.push_str(&format!(
+        "  between-variant share of z variance: {} (mean |z| {:.3})\n",
+        r2(q.between_variant_share),
+        q.mean_z_norm
+    ));
+    for n in &q.notes {
+        out.push_str(&format!("  note: {n}\n"));
+    }
+    out
+}
+
+pub fn eval(args: EvalArgs) -> Result<()> {
+    let parsed = parse_variants(&args.variants)?;
+    let dir = resolve_run(args.run.run.as_deref())?;
+    if let Some((config, runs)) = load_seeds(&dir)? {
+        if args.sweep || !args.variants.is_empty() {
+            return Err(Error::Usage(
+                "--sweep and --variant work on a single-seed run; pass --run DIR/seed-N".into(),
+            ));
+        }
+        let (t, u) = splits(args.train, args.unseen);
+        let pick = move |c: &crate::config::Config| (c.variants(t, u), Vec::new());
+        let sel = seeds::Selection {
+            kind: "eval",
+            train: t,
+            unseen: u,
+            contexts: &[ContextMode::Learned],
+            pick: &pick,
+        };
+        return seeds::evaluate_seeds(&dir, &config, &runs, &args.run, &sel);
+    }
+    let run = load_run(&dir)?;
+    let s = settings(&args.run, &run.ck)?;
+    let cfg = &run.ck.config;
+    let custom = custom_variants(&parsed, &cfg.base_params())?;
+    let (want_train, want_unseen) = if custom.is_empty() {
+        splits(args.train, args.unseen)
+    } else {
+        (args.train, args.unseen)
+    };
+    let mut variants = cfg.variants(want_train, want_unseen);
+    variants.extend(custom.iter().cloned());
+    let sweep_axes = if args.sweep {
+        Some((
+            parse_range(
+                "--sweep-masspole",
+                args.sweep_masspole.as_deref().unwrap_or("0.01:3.0:12"),
+            )?,
+            parse_range(
+                "--sweep-length",
+                args.sweep_length.as_deref().unwrap_or("0.05:3.0:12"),
+            )?,
+        ))
+    } else {
+        None
+    };
+    let dest = destination(&args.run, &dir)?;
+    let results = evaluation::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
+    let train_vs = cfg.variants(true, false);
+    let unseen_vs = cfg.variants(false, true);
+    // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
+    let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
+    let contexts = evaluation::collect_contexts(&run.agent, &all_vs, &s)?;
+    let quality =
+        evaluation::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    let sweep = match &sweep_axes {
+        Some((masses, lengths)) => {
+            let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
+            bar.set_message("sweep cells");
+            let sw =
+                evaluation::sweep(&run.agent, &cfg.base_params(), masses, lengths, &s, || {
+                    bar.inc(1)
+                })?;
+            bar.finish_and_clear();
+            Some(sw)
+        }
+        None => None,
+    };
+    let info = EvalInfo {
+        run: &dir,
+        train_seed: run.ck.seed,
+        settings: &s,
+    };
+    if args.run.json {
+        let mut value = results_json(&info, &results);
+        value["context_quality"] = serde_json::json!(quality);
+        if let Some(sw) = &sweep {
+            value["sweep"] = serde_json::json!(sw);
+        }
+        print(&format!("{value}\n"))?;
+    } else if !args.run.quiet {
+        print(&format!(
+            "{}\n{}",
+            results_table(&info, &results),
+            quality_text(&quality)
+        ))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let mut sel: Vec<&str> = Vec::new();
+    for (on, name) in [
+        (want_train, "train"),
+        (want_unseen, "unseen"),
+        (!custom.is_empty(), "custom"),
+    ] {
+        if on {
+            sel.push(name);
+        }
+    }
+    let sampled = s.mode == ActionMode::Sample;
+    let csv = dest.join(names::evaluation("eval", &sel, sampled, "csv"));
+    let svg = dest.join(names::evaluation("eval", &sel, sampled, "svg"));
+    let mut written = vec![csv.clone(), svg.clone()];
+    (|| {
+        write_results_csv(&csv, &info, &results)?;
+        figures::returns_per_variant(&svg, &dir, s.seed, &results)?;
+        let names_splits: Vec<(String, Split)> =
+            all_vs.iter().map(|v| (v.name.clone(), v.split)).collect();
+        let pca = dest.join(names::CONTEXT_PCA);
+        figures::context_embedding(&pca, &dir, s.seed, &names_splits, &contexts)?;
+        written.push(pca);
+        if let Some(sw) = &sweep {
+            write_sweep(&dest, &info, sw)?;
+            let marks: Vec<ResolvedVariant> = all_vs.clone();
+            let path = dest.join(names::SWEEP_SVG);
+            figures::sweep_heatmap(&path, &dir, s.seed, sw, &marks)?;
+            written.push(dest.join(names::SWEEP_CSV));
+            written.push(path);
+        }
+        Ok(())
+    })()
+    .map_err(write_failed)?;
+    report_written(&written, args.run.quiet || args.run.json)
+}
+
+pub(super) fn report_written(paths: &[PathBuf], quiet: bool) -> Result<()> {
+    if quiet {
+        return Ok(());
+    }
+    let list: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    print(&format!("\nwrote {}\n", list.join(", ")))
+}
+
+fn write_sweep(dest: &Path, info: &EvalInfo, sw: &evaluation::Sweep) -> Result<()> {
+    let header: Vec<String> = [
+        "run",
+        "train_seed",
+        "eval_seed",
+        "trials",
+        "actions",
+        "masspole",
+        "length",
+        "mean",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let mut rows = Vec::new();
+    for (i, m) in sw.masspoles.iter().enumerate() {
+        for (j, l) in sw.lengths.iter().enumerate() {
+            rows.push(vec![
+                info.run.display().to_string(),
+                info.train_seed.to_string(),
+                info.settings.seed.to_string(),
+                info.settings.trials.to_string(),
+                if info.settings.mode == ActionMode::Greedy {
+                    "greedy"
+                } else {
+                    "sampled"
+                }
+                .to_string(),
+                num(*m),
+                num(*l),
+                num(sw.mean[i][j]),
+            ]);
+        }
+    }
+    write_csv(&dest.join(names::SWEEP_CSV), &header, &rows)
+}
+
+pub fn ablate(args: AblateArgs) -> Result<()> {
+    let dir = resolve_run(args.run.run.as_deref())?;
+    let (t, u) = splits(args.train, args.unseen);
+    if let Some((config, runs)) = load_seeds(&dir)? {
+        let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
+        let sel = seeds::Selection {
+            kind: "ablation",
+            train: t,
+            unseen: u,
+            contexts: &ContextMode::ALL,
+            pick: &pick,
+        };
+        return seeds::evaluate_seeds(&dir, &config, &runs, &args.run, &sel);
+    }
+    let run = load_run(&dir)?;
+    let s = settings(&args.run, &run.ck)?;
+    let cfg = &run.ck.config;
+    let variants = cfg.variants(t, u);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the run's config has no unseen variants; ablate the training ones with --train".into(),
+        ));
+    }
+    let dest = destination(&args.run, &dir)?;
+    let donors = cfg.variants(true, true);
+    let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)?;
+    let info = EvalInfo {
+        run: &dir,
+        train_seed: run.ck.seed,
+        settings: &s,
+    };
+    if args.run.json {
+        print(&format!("{}\n", results_json(&info, &results)))?;
+    } else if !args.run.quiet {
+        print(&results_table(&info, &results))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let sel: Vec<&str> = [(t, "train"), (u, "unseen")]
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, n)| *n)
+        .collect();
+    let sampled = s.mode == ActionMode::Sample;
+    let csv = dest.join(names::evaluation("ablation", &sel, sampled, "csv"));
+    let svg = dest.join(names::evaluation("ablation", &sel, sampled, "svg"));
+    (|| {
+        write_results_csv(&csv, &info, &results)?;
+        figures::ablation_bars(&svg, &dir, s.seed, &results)
+    })()
+    .map_err(write_failed)?;
+    report_written(&[csv, svg], args.run.quiet || args.run.json)
+}

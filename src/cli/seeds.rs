@@ -1,0 +1,130 @@
+//! `eval` and `ablate` on a multi-seed run: every seed evaluated the same way, then each
+//! (variant, context) cell summarised over seeds — rows paired by name, never by position.
+
+use std::path::Path;
+
+use super::eval::{destination, report_written, settings, write_failed};
+use super::print;
+use crate::agent::ActionMode;
+use crate::cli::args::RunArgs;
+use crate::config::{Config, ResolvedVariant};
+use crate::error::{Error, Result};
+use crate::evaluation::{self, ContextMode, VariantResult};
+use crate::figures::{self, Bar};
+use crate::fsio::names;
+use crate::report::{
+    seeds_results_json, seeds_results_table, write_seeds_results_csv, SeedsCell, SeedsInfo,
+};
+use crate::run::seeds::SeedRun;
+use crate::stats::OverSeeds;
+
+/// Training/unseen variants to evaluate, and donors for the mismatched context.
+type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant>);
+
+/// What a multi-seed evaluation covers.
+pub(super) struct Selection<'a> {
+    /// `eval` or `ablation`: the outputs' names.
+    pub kind: &'static str,
+    pub train: bool,
+    pub unseen: bool,
+    pub contexts: &'a [ContextMode],
+    pub pick: &'a VariantPick,
+}
+
+pub(super) fn evaluate_seeds(
+    dir: &Path,
+    config: &Config,
+    runs: &[SeedRun],
+    args: &RunArgs,
+    sel: &Selection,
+) -> Result<()> {
+    let (variants, donors) = (sel.pick)(config);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the runs' config has no variants of that split".into(),
+        ));
+    }
+    let dest = destination(args, dir)?;
+    let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
+    let mut trials = 0;
+    let mut mode = ActionMode::Greedy;
+    for run in runs {
+        let s = settings(args, &run.ck)?;
+        trials = s.trials;
+        mode = s.mode;
+        let results = evaluation::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
+        per_seed.push((run.seed, s.seed, results));
+    }
+    let mut cells = Vec::new();
+    for v in &variants {
+        for &c in sel.contexts {
+            let mut values = Vec::new();
+            let mut first: Option<&VariantResult> = None;
+            for (train_seed, eval_seed, results) in &per_seed {
+                // The label is "none" for a context-free agent's own context.
+                let r = results
+                    .iter()
+                    .find(|r| {
+                        r.variant == v.name
+                            && (r.context == c.as_str()
+                                || (c == ContextMode::Learned && r.context == "none"))
+                    })
+                    .ok_or_else(|| {
+                        Error::Usage(format!(
+                            "seed {train_seed} has no result for variant `{}`",
+                            v.name
+                        ))
+                    })?;
+                first.get_or_insert(r);
+                values.push((*train_seed, *eval_seed, r.mean));
+            }
+            let r0 = first.expect("at least one seed");
+            let means: Vec<f64> = values.iter().map(|p| p.2).collect();
+            cells.push(SeedsCell {
+                variant: v.name.clone(),
+                split: v.split.as_str(),
+                context: r0.context,
+                params: v.params,
+                per_seed: values,
+                over_seeds: OverSeeds::of(&means).expect("at least one seed"),
+            });
+        }
+    }
+    let info = SeedsInfo {
+        run: dir,
+        trials,
+        mode,
+    };
+    if args.json {
+        print(&format!("{}\n", seeds_results_json(&info, &cells)))?;
+    } else if !args.quiet {
+        print(&seeds_results_table(&info, &cells))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let splits: Vec<&str> = [(sel.train, "train"), (sel.unseen, "unseen")]
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, n)| *n)
+        .collect();
+    let sampled = mode == ActionMode::Sample;
+    let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, "csv"));
+    let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, "svg"));
+    let bars: Vec<Bar> = cells
+        .iter()
+        .map(|c| Bar {
+            variant: &c.variant,
+            split: c.split,
+            context: c.context,
+            mean: c.over_seeds.mean,
+            err: c.over_seeds.ci95.unwrap_or(f64::NAN),
+        })
+        .collect();
+    (|| {
+        write_seeds_results_csv(&csv, &info, &cells)?;
+        figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1)
+    })()
+    .map_err(write_failed)?;
+    report_written(&[csv, svg], args.quiet || args.json)
+}

@@ -1,0 +1,500 @@
+//! Files the tool writes: atomic writes, run directories (created, locked, cleared), and the
+//! latest-run pointer.
+//!
+//! Two rules hold everywhere: a reader sees an old file or a new one, never a partial one
+//! ([`write_atomic`]); and the tool deletes only what it wrote itself — the file names in
+//! [`names`], inside directories it recognises as runs ([`clear_outputs`]).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// Every file name the tool writes into a run directory, in one place.
+pub mod names {
+    /// The checkpoint: byte-reproducible for a given config and seed.
+    pub const MODEL: &str = "model.json";
+    /// Provenance and timings of a run (everything in a run that is not reproducible).
+    pub const RUN_INFO: &str = "run.json";
+    pub const TRAIN_CSV: &str = "train.csv";
+    pub const TRAINING_CURVE: &str = "training_curve.svg";
+    /// The plan of a multi-seed run: config and seeds, written before any seed trains.
+    pub const SEEDS_PLAN: &str = "seeds.json";
+    /// The summary of a finished multi-seed run.
+    pub const SEEDS_CSV: &str = "seeds.csv";
+    pub const CONTEXT_PCA: &str = "context_pca.svg";
+    pub const SWEEP_CSV: &str = "sweep.csv";
+    pub const SWEEP_SVG: &str = "sweep.svg";
+    /// Held while a process writes the directory.
+    pub const LOCK: &str = ".lock";
+    /// Names written by metarl 0.1's first layout, still cleared by `--force`.
+    pub const LEGACY: [&str; 5] = [
+        "eval.csv",
+        "returns.svg",
+        "ablation.csv",
+        "ablation.svg",
+        "eval.svg",
+    ];
+
+    /// The directory of seed `seed` inside a multi-seed run.
+    pub fn seed_dir(seed: u64) -> String {
+        format!("seed-{seed}")
+    }
+
+    /// `seed-N` → `N`.
+    pub fn parse_seed_dir(name: &str) -> Option<u64> {
+        let digits = name.strip_prefix("seed-")?;
+        (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()))
+            .then(|| digits.parse().ok())
+            .flatten()
+    }
+
+    /// Which evaluation an output belongs to: `eval` or `ablation`.
+    pub const KINDS: [&str; 2] = ["eval", "ablation"];
+    /// Variant selections, in the order they appear in a name.
+    pub const SPLITS: [&str; 3] = ["train", "unseen", "custom"];
+
+    /// `eval-train-unseen.csv`, `ablation-unseen-sampled.svg`, …: one file per evaluation kind,
+    /// variant selection and action mode, so one evaluation never replaces another.
+    pub fn evaluation(kind: &str, splits: &[&str], sampled: bool, ext: &str) -> String {
+        let mut name = kind.to_string();
+        for s in SPLITS.iter().filter(|s| splits.contains(s)) {
+            name.push('-');
+            name.push_str(s);
+        }
+        if sampled {
+            name.push_str("-sampled");
+        }
+        format!("{name}.{ext}")
+    }
+
+    /// Whether `name` is a file this tool writes into a run directory.
+    pub fn is_output(name: &str) -> bool {
+        let fixed = [
+            MODEL,
+            RUN_INFO,
+            TRAIN_CSV,
+            TRAINING_CURVE,
+            SEEDS_PLAN,
+            SEEDS_CSV,
+            CONTEXT_PCA,
+            SWEEP_CSV,
+            SWEEP_SVG,
+        ];
+        if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) {
+            return true;
+        }
+        // Every evaluation name: 2 kinds × 7 non-empty selections × 2 modes × 2 extensions.
+        (1u8..8).any(|mask| {
+            let splits: Vec<&str> = (0..3)
+                .filter(|b| mask & (1 << b) != 0)
+                .map(|b| SPLITS[b])
+                .collect();
+            KINDS.iter().any(|k| {
+                [false, true].iter().any(|&s| {
+                    ["csv", "svg"]
+                        .iter()
+                        .any(|e| evaluation(k, &splits, s, e) == name)
+                })
+            })
+        })
+    }
+
+    /// A temporary file of [`super::write_atomic`]: `.NAME.tmp-PID`.
+    pub fn is_temp(name: &str) -> bool {
+        name.starts_with('.')
+            && name
+                .rsplit_once(".tmp-")
+                .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+    }
+}
+
+/// Write `bytes` to `path` via a temporary file in the same directory, fsync, rename: readers
+/// see the old file or the new one, never a partial one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = parent_dir(path);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+fn parent_dir(path: &Path) -> &Path {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// Remove the temporary files an interrupted [`write_atomic`] left in `dir`; returns how many.
+pub fn remove_stray_temps(dir: &Path) -> Result<usize> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if names::is_temp(&name) && entry.path().is_file() {
+            std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Whether `dir` holds a run (single- or multi-seed) written by this tool.
+pub fn holds_run(dir: &Path) -> bool {
+    [names::MODEL, names::SEEDS_PLAN, names::SEEDS_CSV]
+        .iter()
+        .any(|n| dir.join(n).exists())
+}
+
+/// Delete every output this tool wrote in `dir`: the files named in [`names`] and, in
+/// `seed-N/` subdirectories, theirs (a seed directory goes too once nothing else is left in
+/// it). Anything else — a user's notes, an unknown file — stays. Returns what was removed.
+pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(Error::io(dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        let kind = entry.file_type().map_err(|e| Error::io(&path, e))?;
+        if kind.is_dir() && names::parse_seed_dir(&name).is_some() {
+            removed.extend(clear_outputs(&path)?);
+            if std::fs::remove_dir(&path).is_ok() {
+                removed.push(path);
+            }
+        } else if kind.is_file() && names::is_output(&name) {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            removed.push(path);
+        }
+    }
+    Ok(removed)
+}
+
+/// A directory that receives a run. Remembers whether this process created it, so a run that
+/// fails before writing anything can remove the directory — and never one that existed.
+#[derive(Debug)]
+pub struct OutDir {
+    pub path: PathBuf,
+    created: bool,
+}
+
+impl OutDir {
+    /// Create `path` (and missing parents) unless it exists; an existing non-directory is an
+    /// error.
+    pub fn prepare(path: &Path) -> Result<OutDir> {
+        if path.exists() {
+            if !path.is_dir() {
+                return Err(Error::Usage(format!(
+                    "--out {}: exists and is not a directory",
+                    path.display()
+                )));
+            }
+            return Ok(OutDir {
+                path: path.to_path_buf(),
+                created: false,
+            });
+        }
+        std::fs::create_dir_all(path).map_err(|e| Error::io(path, e))?;
+        Ok(OutDir {
+            path: path.to_path_buf(),
+            created: true,
+        })
+    }
+
+    /// After a failed run that wrote nothing worth keeping: remove the directory if this
+    /// process created it and it is empty.
+    pub fn discard_if_created(&self) {
+        if self.created {
+            let _ = std::fs::remove_dir(&self.path);
+        }
+    }
+}
+
+/// An exclusive claim on a run directory: the file `DIR/.lock`, created atomically (create-new)
+/// and removed on drop. A lock left by a process that no longer runs is taken over.
+#[derive(Debug)]
+pub struct DirLock {
+    path: PathBuf,
+}
+
+impl DirLock {
+    /// Claim `dir` (which must exist) for this process, or say who holds it.
+    pub fn acquire(dir: &Path) -> Result<DirLock> {
+        let path = dir.join(names::LOCK);
+        for attempt in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    let info = format!(
+                        "pid {}\nhost {}\ncommand {}\n",
+                        std::process::id(),
+                        hostname(),
+                        std::env::args().collect::<Vec<_>>().join(" ")
+                    );
+                    f.write_all(info.as_bytes())
+                        .map_err(|e| Error::io(&path, e))?;
+                    return Ok(DirLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    let holder = LockHolder::parse(&text);
+                    if attempt == 0 && holder.is_stale() {
+                        // Move the stale lock aside first: of two processes taking it over at
+                        // once, only one rename succeeds; the other then finds the new lock.
+                        let aside = dir.join(format!(".lock.stale-{}", std::process::id()));
+                        if std::fs::rename(&path, &aside).is_ok() {
+                            let _ = std::fs::remove_file(&aside);
+                        }
+                        continue;
+                    }
+                    return Err(Error::Locked {
+                        dir: dir.to_path_buf(),
+                        holder: holder.describe(),
+                        lock: path,
+                    });
+                }
+                Err(e) => return Err(Error::io(&path, e)),
+            }
+        }
+        Err(Error::Locked {
+            dir: dir.to_path_buf(),
+            holder: "another process".into(),
+            lock: path,
+        })
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// What a lock file says about the process holding it.
+struct LockHolder {
+    pid: Option<u32>,
+    host: String,
+    command: String,
+}
+
+impl LockHolder {
+    fn parse(text: &str) -> LockHolder {
+        let field = |key: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(key).map(|v| v.trim().to_string()))
+                .unwrap_or_default()
+        };
+        LockHolder {
+            pid: field("pid ").parse().ok(),
+            host: field("host "),
+            command: field("command "),
+        }
+    }
+
+    /// Held by a process of this host that is gone. Without `/proc` (or for a lock from another
+    /// host) liveness cannot be checked, so the lock counts as held.
+    fn is_stale(&self) -> bool {
+        let Some(pid) = self.pid else {
+            return false;
+        };
+        if self.host != hostname() || !Path::new("/proc/self").exists() {
+            return false;
+        }
+        // A live pid that is not metarl (the number was reused) does not hold the lock either.
+        match std::fs::read(format!("/proc/{pid}/cmdline")) {
+            Ok(cmd) => !String::from_utf8_lossy(&cmd).contains("metarl"),
+            Err(_) => true,
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self.pid {
+            Some(pid) => format!(
+                "metarl process {pid} on {} (`{}`)",
+                if self.host.is_empty() {
+                    "an unknown host"
+                } else {
+                    &self.host
+                },
+                self.command
+            ),
+            None => "another process".into(),
+        }
+    }
+}
+
+/// This machine's host name, or `unknown`.
+pub fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
+        .map(|s| s.trim().to_string())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Where the latest run's directory is recorded, under the working directory.
+pub const LATEST_FILE: &str = "runs/latest";
+
+/// Record `run` as the latest run. Failing to do so (a read-only working directory) does not
+/// fail the run that just finished: the warning is returned for the caller to print.
+pub fn record_latest(run: &Path) -> Option<String> {
+    let latest = Path::new(LATEST_FILE);
+    let result = (|| {
+        if let Some(parent) = latest.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        let abs = std::fs::canonicalize(run).unwrap_or_else(|_| run.to_path_buf());
+        write_atomic(latest, abs.to_string_lossy().as_bytes())
+    })();
+    result.err().map(|e| {
+        format!(
+            "could not record the latest run ({e}); pass `--run {}` to eval and ablate",
+            run.display()
+        )
+    })
+}
+
+/// `--run DIR` when given, else the latest run; a clear message when there is none.
+pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
+    if let Some(r) = run {
+        return Ok(r.to_path_buf());
+    }
+    match std::fs::read_to_string(LATEST_FILE) {
+        Ok(s) if !s.trim().is_empty() => Ok(PathBuf::from(s.trim())),
+        _ => Err(Error::Usage(
+            "no run yet: train one first with `metarl train --config light-medium-heavy.json`, \
+             or pass `--run DIR`"
+                .into(),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_names_are_recognised_and_others_are_not() {
+        for n in [
+            "model.json",
+            "eval-train-unseen.csv",
+            "ablation-unseen-sampled.svg",
+            "eval-custom.csv",
+            ".model.json.tmp-123",
+            "eval.csv",
+        ] {
+            assert!(names::is_output(n), "{n}");
+        }
+        for n in [
+            "notes.txt",
+            "eval-notes.csv",
+            "eval-unseen-train.csv",
+            ".model.json.tmp-",
+            "model.json.bak",
+        ] {
+            assert!(!names::is_output(n), "{n}");
+        }
+        assert_eq!(
+            names::evaluation("eval", &["unseen", "train"], false, "csv"),
+            "eval-train-unseen.csv"
+        );
+        assert_eq!(names::parse_seed_dir("seed-12"), Some(12));
+        assert_eq!(names::parse_seed_dir("seed-"), None);
+        assert_eq!(names::parse_seed_dir("seed-1x"), None);
+    }
+
+    #[test]
+    fn clearing_removes_only_what_the_tool_wrote() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path();
+        for f in ["model.json", "seeds.csv", "notes.txt", "eval-unseen.csv"] {
+            std::fs::write(d.join(f), "x").unwrap();
+        }
+        std::fs::create_dir(d.join("seed-3")).unwrap();
+        std::fs::write(d.join("seed-3/model.json"), "x").unwrap();
+        std::fs::create_dir(d.join("seed-4")).unwrap();
+        std::fs::write(d.join("seed-4/mine.txt"), "x").unwrap();
+        std::fs::create_dir(d.join("other")).unwrap();
+        std::fs::write(d.join("other/model.json"), "x").unwrap();
+        clear_outputs(d).unwrap();
+        let mut left: Vec<String> = walk(d);
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "notes.txt",
+                "other",
+                "other/model.json",
+                "seed-4",
+                "seed-4/mine.txt"
+            ]
+        );
+    }
+
+    fn walk(d: &Path) -> Vec<String> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(d).unwrap() {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.path().is_dir() {
+                for inner in walk(&e.path()) {
+                    out.push(format!("{name}/{inner}"));
+                }
+            }
+            out.push(name);
+        }
+        out
+    }
+
+    #[test]
+    fn a_lock_is_exclusive_and_a_dead_holders_lock_is_taken_over() {
+        let tmp = tempfile::tempdir().unwrap();
+        let lock = DirLock::acquire(tmp.path()).unwrap();
+        let err = DirLock::acquire(tmp.path()).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("process {}", std::process::id())),
+            "{err}"
+        );
+        drop(lock);
+        assert!(!tmp.path().join(names::LOCK).exists());
+        // A lock whose process is gone (pid far above any live one) is stale.
+        std::fs::write(
+            tmp.path().join(names::LOCK),
+            format!("pid 4294967\nhost {}\ncommand metarl train\n", hostname()),
+        )
+        .unwrap();
+        let _taken = DirLock::acquire(tmp.path()).unwrap();
+    }
+
+    #[test]
+    fn stray_temps_are_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join(".model.json.tmp-77"), "x").unwrap();
+        std::fs::write(tmp.path().join("keep.tmp-77"), "x").unwrap();
+        assert_eq!(remove_stray_temps(tmp.path()).unwrap(), 1);
+        assert!(tmp.path().join("keep.tmp-77").exists());
+    }
+}

@@ -1,0 +1,169 @@
+//! `run.json`: what a run directory records beyond its reproducible results — the program and
+//! host that produced it, each session (command line, start, end, how it ended) and the
+//! wall-clock timings. Nothing here feeds back into training.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::fsio::{hostname, names, write_atomic};
+use crate::train::Timings;
+
+/// How a session of a run ended (or that it is still going).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Running,
+    Finished,
+    /// Stopped by SIGINT/SIGTERM after a checkpoint; `train --resume` continues it.
+    Interrupted,
+    /// A NaN or infinity stopped training.
+    Diverged,
+    Failed,
+}
+
+/// The machine a session ran on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Host {
+    pub hostname: String,
+    pub cpu: String,
+    pub cores: usize,
+    /// The matrix kernel chosen at run time: results are bit-reproducible per kernel.
+    pub simd: String,
+    pub os: String,
+}
+
+impl Host {
+    pub fn this() -> Host {
+        let cpu = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|t| {
+                t.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        Host {
+            hostname: hostname(),
+            cpu,
+            cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            simd: crate::nn::simd_level().into(),
+            os: format!("{}-{}", std::env::consts::OS, std::env::consts::ARCH),
+        }
+    }
+}
+
+/// One process's work on a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Session {
+    pub command: Vec<String>,
+    pub pid: u32,
+    pub host: Host,
+    /// UTC, RFC 3339.
+    pub started: String,
+    pub ended: Option<String>,
+    pub status: Status,
+    /// Why it ended, when not finished.
+    pub message: Option<String>,
+}
+
+/// The contents of `run.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// `metarl <version>`.
+    pub written_by: String,
+    pub sessions: Vec<Session>,
+    /// Training timings over every session.
+    pub timings: Timings,
+}
+
+impl Default for RunInfo {
+    fn default() -> Self {
+        RunInfo {
+            written_by: format!("metarl {}", env!("CARGO_PKG_VERSION")),
+            sessions: Vec::new(),
+            timings: Timings::default(),
+        }
+    }
+}
+
+impl RunInfo {
+    /// `DIR/run.json`, or `None` when absent or unreadable (timings are not results: a run
+    /// without them is still a run).
+    pub fn load(dir: &Path) -> Option<RunInfo> {
+        let text = std::fs::read_to_string(dir.join(names::RUN_INFO)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(names::RUN_INFO);
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+        write_atomic(&path, json.as_bytes())
+    }
+
+    /// Open a session for this process.
+    pub fn begin(&mut self) {
+        self.sessions.push(Session {
+            command: std::env::args().collect(),
+            pid: std::process::id(),
+            host: Host::this(),
+            started: utc_now(),
+            ended: None,
+            status: Status::Running,
+            message: None,
+        });
+    }
+
+    /// Close this process's session.
+    pub fn end(&mut self, status: Status, message: Option<String>) {
+        if let Some(s) = self.sessions.last_mut() {
+            s.ended = Some(utc_now());
+            s.status = status;
+            s.message = message;
+        }
+    }
+}
+
+/// The current time, UTC, as `2026-12-14T03:04:05Z`.
+pub fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    rfc3339(secs)
+}
+
+/// Seconds since the Unix epoch as RFC 3339 UTC (Howard Hinnant's days-to-civil algorithm).
+fn rfc3339(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timestamps_are_rfc3339_utc() {
+        assert_eq!(rfc3339(0), "1970-01-01T00:00:00Z");
+        assert_eq!(rfc3339(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(rfc3339(1_797_217_445), "2026-12-14T03:04:05Z");
+    }
+}

@@ -1,0 +1,13 @@
+//! Runs on disk. A run is a directory: `model.json` ([`checkpoint`], byte-reproducible),
+//! `run.json` ([`info`], provenance and timings), `train.csv` and figures; [`single`] trains
+//! one into its directory and resumes it. A multi-seed run ([`seeds`]) is a directory of
+//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`).
+
+pub mod checkpoint;
+pub mod info;
+pub mod seeds;
+pub mod single;
+
+pub use checkpoint::Checkpoint;
+pub use info::{RunInfo, Status};
+pub use single::{Control, Outcome};

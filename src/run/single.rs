@@ -1,0 +1,164 @@
+//! Train one run into its directory: periodic checkpoints, a checkpoint on SIGINT/SIGTERM,
+//! every output at the end; and resume one from its checkpoint.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::error::{Error, Result};
+use crate::fsio::{names, remove_stray_temps};
+use crate::report::write_train_csv;
+use crate::run::{Checkpoint, RunInfo, Status};
+use crate::train::{Timings, TrainSummary, Trainer, UpdateRecord};
+
+/// How a caller steers a run in progress.
+pub struct Control<'a> {
+    /// Set (by a signal handler) to checkpoint after the current update and stop.
+    pub stop: &'a AtomicBool,
+    /// Called after every update, e.g. to draw progress.
+    pub progress: &'a mut dyn FnMut(&Trainer, &UpdateRecord),
+}
+
+/// A run that has finished training.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub summary: TrainSummary,
+    /// `NaN`s where `run.json` was missing (timings are not results).
+    pub timings: Timings,
+    /// True when the run had already finished before this call.
+    pub already_finished: bool,
+}
+
+/// Train `trainer` to the end in `dir` (prepared and locked by the caller). Checkpoints every
+/// `train.checkpoint_every` updates and when `control.stop` is set (then it returns
+/// [`Error::Interrupted`]); at the end writes `model.json` with the summary, `train.csv`,
+/// the training curve and `run.json`. A run that fails before its first checkpoint leaves
+/// nothing in `dir`.
+pub fn train_in(
+    mut trainer: Trainer,
+    dir: &Path,
+    mut info: RunInfo,
+    control: &mut Control,
+) -> Result<Outcome> {
+    info.begin();
+    info.timings = trainer.timings();
+    info.save(dir)?;
+    let every = trainer.config.train.checkpoint_every;
+    let result = trainer.run(&mut |t: &Trainer, rec: &UpdateRecord| {
+        (control.progress)(t, rec);
+        let stop = control.stop.load(Ordering::SeqCst);
+        if stop || (every > 0 && rec.update.is_multiple_of(every)) {
+            // A crash loses at most `checkpoint_every` updates; a signal loses none.
+            save(t, dir, &mut info, None)?;
+        }
+        if stop {
+            return Err(Error::Interrupted {
+                resume: dir.to_path_buf(),
+            });
+        }
+        Ok(())
+    });
+    match result {
+        Ok(summary) => {
+            save(&trainer, dir, &mut info, Some(summary.clone()))?;
+            crate::figures::training_curve(
+                &dir.join(names::TRAINING_CURVE),
+                &trainer.config.name,
+                trainer.seed,
+                &variant_names(&trainer),
+                trainer.history(),
+            )?;
+            info.end(Status::Finished, None);
+            info.save(dir)?;
+            Ok(Outcome {
+                summary,
+                timings: info.timings,
+                already_finished: false,
+            })
+        }
+        Err(e) => {
+            if dir.join(names::MODEL).exists() {
+                let status = match e {
+                    Error::Interrupted { .. } => Status::Interrupted,
+                    Error::Diverged(_) => Status::Diverged,
+                    _ => Status::Failed,
+                };
+                info.end(status, Some(e.to_string()));
+                let _ = info.save(dir);
+            } else {
+                let _ = std::fs::remove_file(dir.join(names::RUN_INFO));
+            }
+            Err(e)
+        }
+    }
+}
+
+fn variant_names(t: &Trainer) -> Vec<String> {
+    t.variants().iter().map(|v| v.name.clone()).collect()
+}
+
+/// Checkpoint, `train.csv` and `run.json`, consistent with each other.
+fn save(t: &Trainer, dir: &Path, info: &mut RunInfo, summary: Option<TrainSummary>) -> Result<()> {
+    Checkpoint::of(t, summary).save(dir)?;
+    info.timings = t.timings();
+    write_train_csv(
+        dir,
+        &t.config,
+        t.seed,
+        &variant_names(t),
+        t.history(),
+        &info.timings.update_wall_s,
+    )?;
+    info.save(dir)
+}
+
+/// Continue the run in `dir` (locked by the caller) from its last checkpoint; a finished run
+/// is returned as it is. Stray temporary files of an interrupted write are removed first.
+pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
+    remove_stray_temps(dir)?;
+    let ck = Checkpoint::load(dir)?;
+    let info = RunInfo::load(dir).unwrap_or_default();
+    if let Some(summary) = ck.summary {
+        return Ok(Outcome {
+            summary,
+            timings: info.timings,
+            already_finished: true,
+        });
+    }
+    let bad = |message: String| Error::Checkpoint {
+        path: dir.join(names::MODEL),
+        message,
+    };
+    let state = ck
+        .state
+        .clone()
+        .ok_or_else(|| bad("no training state to resume from".into()))?;
+    let agent = ck.agent().map_err(bad)?;
+    let mut trainer = Trainer::resume(ck.config.clone(), ck.seed, agent, state).map_err(bad)?;
+    trainer.continue_timings(info.timings.clone());
+    train_in(trainer, dir, info, control)
+}
+
+/// What a seed's directory holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    Finished,
+    /// A periodic or interrupt checkpoint: resumable.
+    Checkpointed,
+    NotStarted,
+}
+
+/// The state of the run in `dir`; a checkpoint that exists but cannot be read is an error,
+/// never silently restarted.
+pub fn run_state(dir: &Path) -> Result<RunState> {
+    if !dir.join(names::MODEL).exists() {
+        return Ok(RunState::NotStarted);
+    }
+    let ck = Checkpoint::load(dir)?;
+    Ok(if ck.summary.is_some() {
+        RunState::Finished
+    } else if ck.state.is_some() {
+        RunState::Checkpointed
+    } else {
+        RunState::NotStarted
+    })
+}

@@ -1,0 +1,100 @@
+//! Summary statistics, each named for what it is: over trials (population), over seeds
+//! (sample standard deviation and a Student-t 95% confidence interval of the mean).
+
+use serde::Serialize;
+
+/// Mean and *population* standard deviation (over the trials of one evaluation); `NaN`s for
+/// no values.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// The median, or `None` for no values.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(v[n / 2]),
+        n => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    }
+}
+
+/// Two-sided 95% Student-t quantile for `df ≥ 1` degrees of freedom.
+pub fn t95(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::NAN,
+        d if d <= 30 => T[d - 1],
+        d if d <= 40 => 2.021,
+        d if d <= 60 => 2.000,
+        d if d <= 120 => 1.980,
+        _ => 1.960,
+    }
+}
+
+/// A quantity measured once per seed, summarised over the seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OverSeeds {
+    pub n_seeds: usize,
+    pub mean: f64,
+    /// Sample standard deviation of the per-seed values (`n − 1`); `None` for one seed.
+    pub sd: Option<f64>,
+    /// Half-width of the 95% confidence interval of the mean, `t₀.₉₇₅(n−1) · sd / √n`;
+    /// `None` for one seed.
+    pub ci95: Option<f64>,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl OverSeeds {
+    /// `None` for no values.
+    pub fn of(values: &[f64]) -> Option<OverSeeds> {
+        let n = values.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let sd = (n > 1).then(|| {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        });
+        Some(OverSeeds {
+            n_seeds: n,
+            mean,
+            sd,
+            ci95: sd.map(|s| t95(n - 1) * s / (n as f64).sqrt()),
+            min: values.iter().cloned().fold(f64::INFINITY, f64::min),
+            max: values.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics_match_hand_computed_values() {
+        assert_eq!(mean_std(&[1.0, 3.0]), (2.0, 1.0));
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
+        // Values 1, 2, 3: sd 1, CI half-width 4.303 / √3.
+        let s = OverSeeds::of(&[1.0, 2.0, 3.0]).unwrap();
+        assert_eq!((s.mean, s.sd), (2.0, Some(1.0)));
+        assert!((s.ci95.unwrap() - 4.303 / 3f64.sqrt()).abs() < 1e-12);
+        let one = OverSeeds::of(&[5.0]).unwrap();
+        assert_eq!((one.sd, one.ci95), (None, None));
+        assert!(t95(0).is_nan() && t95(200) == 1.96);
+    }
+}
