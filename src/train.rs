@@ -682,7 +682,7 @@ pub fn normalised_hidden_params(variants: &[ResolvedVariant]) -> Mat {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::tests::{assert_grad_close, numeric_grad};
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
 
     fn small_config() -> Config {
         let mut c = Config::from_json(

@@ -1,0 +1,272 @@
+//! Row-major matrices, strided views and the one matrix product, [`gemm`].
+
+use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
+
+/// A read-only strided matrix view (nalgebra), as used by `gemm`.
+pub type View<'a> = DMatrixView<'a, f64, Dyn, Dyn>;
+/// A mutable strided matrix view.
+pub type ViewMut<'a> = DMatrixViewMut<'a, f64, Dyn, Dyn>;
+
+/// Row-major dynamic matrix. Shrinking the row count keeps the storage, so a buffer sized once
+/// for the largest batch is reused without allocating.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Mat {
+    data: Vec<f64>,
+    rows: usize,
+    cols: usize,
+}
+
+/// A borrowed matrix with arbitrary strides: a [`Mat`], some of its rows, or its transpose.
+#[derive(Debug, Clone, Copy)]
+pub struct MatRef<'a> {
+    data: &'a [f64],
+    rows: usize,
+    cols: usize,
+    /// Distance between consecutive rows.
+    rs: usize,
+    /// Distance between consecutive columns.
+    cs: usize,
+}
+
+impl<'a> MatRef<'a> {
+    pub fn nrows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn ncols(&self) -> usize {
+        self.cols
+    }
+
+    pub fn get(&self, r: usize, c: usize) -> f64 {
+        self.data[r * self.rs + c * self.cs]
+    }
+
+    /// The transpose (swapped strides, no copy).
+    pub fn t(self) -> MatRef<'a> {
+        MatRef {
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+            ..self
+        }
+    }
+
+    /// The same matrix as a nalgebra view.
+    pub fn nalgebra(&self) -> View<'a> {
+        View::from_slice_with_strides(self.data, self.rows, self.cols, self.rs, self.cs)
+    }
+}
+
+impl Mat {
+    pub fn zeros(rows: usize, cols: usize) -> Mat {
+        Mat {
+            data: vec![0.0; rows * cols],
+            rows,
+            cols,
+        }
+    }
+
+    /// A `rows × cols` matrix from row-major values.
+    pub fn from_rows(rows: usize, cols: usize, data: Vec<f64>) -> Mat {
+        assert_eq!(data.len(), rows * cols, "Mat::from_rows: wrong length");
+        Mat { data, rows, cols }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Use `rows` rows (new ones are zero); allocates only when growing past any earlier size.
+    pub fn set_rows(&mut self, rows: usize) {
+        self.data.resize(rows * self.cols, 0.0);
+        self.rows = rows;
+    }
+
+    /// Reuse the storage for a `rows × cols` matrix (contents unspecified until written).
+    pub fn set_shape(&mut self, rows: usize, cols: usize) {
+        self.cols = cols;
+        self.set_rows(rows);
+    }
+
+    /// Become a copy of `other` without allocating when the storage is large enough.
+    pub fn copy_from(&mut self, other: &Mat) {
+        self.set_shape(other.rows, other.cols);
+        self.data.copy_from_slice(&other.data);
+    }
+
+    pub fn as_slice(&self) -> &[f64] {
+        &self.data
+    }
+
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        &mut self.data
+    }
+
+    pub fn row(&self, r: usize) -> &[f64] {
+        &self.data[r * self.cols..(r + 1) * self.cols]
+    }
+
+    pub fn row_mut(&mut self, r: usize) -> &mut [f64] {
+        &mut self.data[r * self.cols..(r + 1) * self.cols]
+    }
+
+    pub fn get(&self, r: usize, c: usize) -> f64 {
+        self.data[r * self.cols + c]
+    }
+
+    pub fn fill(&mut self, value: f64) {
+        self.data.fill(value);
+    }
+
+    /// The whole matrix.
+    pub fn view(&self) -> MatRef<'_> {
+        self.rows_view(0, self.rows)
+    }
+
+    /// Rows `start..start + n`.
+    pub fn rows_view(&self, start: usize, n: usize) -> MatRef<'_> {
+        MatRef {
+            data: &self.data[start * self.cols..(start + n) * self.cols],
+            rows: n,
+            cols: self.cols,
+            rs: self.cols,
+            cs: 1,
+        }
+    }
+
+    /// The transpose (swapped strides, no copy).
+    pub fn t(&self) -> MatRef<'_> {
+        self.view().t()
+    }
+
+    fn view_mut(&mut self) -> ViewMut<'_> {
+        let (rows, cols) = (self.rows, self.cols);
+        ViewMut::from_slice_with_strides_mut(&mut self.data, rows, cols, cols, 1)
+    }
+}
+
+/// `c = alpha·a·b + beta·c` for a row-major `c`.
+///
+/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) go to nalgebra's `gemm`, which
+/// hands the strided views to matrixmultiply. Smaller ones (the 2-logit policy head) use a direct
+/// loop: nalgebra 0.35's small-size fallback loops over the underlying slice's length, which is
+/// wrong for views whose row stride is not 1 — and every row-major view here has one.
+pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
+    let (m, n) = (c.rows(), c.cols());
+    let k = a.ncols();
+    assert_eq!(a.nrows(), m, "gemm: rows of a");
+    assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
+    if m > 5 && n > 5 && k > 5 {
+        c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
+        return;
+    }
+    if beta == 0.0 {
+        c.fill(0.0);
+    } else if beta != 1.0 {
+        c.data.iter_mut().for_each(|v| *v *= beta);
+    }
+    for i in 0..m {
+        let c_row = &mut c.data[i * n..(i + 1) * n];
+        for l in 0..k {
+            let a_il = alpha * a.data[i * a.rs + l * a.cs];
+            if b.cs == 1 {
+                // Contiguous rows of b: a plain axpy the compiler vectorises.
+                let b_row = &b.data[l * b.rs..l * b.rs + n];
+                for (cv, bv) in c_row.iter_mut().zip(b_row) {
+                    *cv += a_il * bv;
+                }
+            } else {
+                let b_row = &b.data[l * b.rs..];
+                for (j, cv) in c_row.iter_mut().enumerate() {
+                    *cv += a_il * b_row[j * b.cs];
+                }
+            }
+        }
+    }
+}
+
+/// The f64 matrix kernel matrixmultiply (behind nalgebra's `gemm`) selects on this CPU, by
+/// the same feature tests in the same order: results are bit-reproducible per kernel.
+pub fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx2")
+        {
+            return "fma-avx2";
+        }
+        if std::arch::is_x86_feature_detected!("avx") {
+            return "avx";
+        }
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        if std::arch::is_aarch64_feature_detected!("neon") {
+            return "neon";
+        }
+    }
+    "portable"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::random_mat;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn mat_views_and_transpose() {
+        let m = Mat::from_rows(2, 3, vec![1., 2., 3., 4., 5., 6.]);
+        assert_eq!(m.view().get(1, 0), 4.0);
+        assert_eq!(m.t().get(0, 1), 4.0);
+        assert_eq!((m.t().nrows(), m.t().ncols()), (3, 2));
+        assert_eq!(m.rows_view(1, 1).get(0, 2), 6.0);
+        assert_eq!(m.t().nalgebra()[(2, 1)], 6.0);
+    }
+
+    /// Both gemm paths (direct loop, matrixmultiply) against the definition, with transposes,
+    /// row ranges and every beta case.
+    #[test]
+    fn gemm_matches_definition_on_both_paths() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for &(m, k, n) in &[(3, 4, 2), (9, 2, 7), (8, 9, 10), (1, 1, 1), (17, 64, 2)] {
+            for &(ta, tb) in &[(false, false), (true, false), (false, true), (true, true)] {
+                for &beta in &[0.0, 1.0, 0.5] {
+                    let a = if ta {
+                        random_mat(k, m, &mut rng)
+                    } else {
+                        random_mat(m + 2, k, &mut rng)
+                    };
+                    let b = if tb {
+                        random_mat(n, k, &mut rng)
+                    } else {
+                        random_mat(k, n, &mut rng)
+                    };
+                    let av = if ta { a.t() } else { a.rows_view(1, m) };
+                    let bv = if tb { b.t() } else { b.view() };
+                    let c0 = random_mat(m, n, &mut rng);
+                    let mut c = c0.clone();
+                    gemm(&mut c, 0.7, av, bv, beta);
+                    for i in 0..m {
+                        for j in 0..n {
+                            let dot: f64 = (0..k).map(|l| av.get(i, l) * bv.get(l, j)).sum();
+                            let want = 0.7 * dot + beta * c0.get(i, j);
+                            assert!(
+                                (c.get(i, j) - want).abs() < 1e-12,
+                                "{m}x{k}x{n} {ta} {tb} {beta}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,203 @@
+//! Multi-layer perceptrons with their forward-pass caches.
+
+use rand::Rng;
+
+use super::{Activation, Init, Linear, Mat, MatRef, Params};
+
+/// Multi-layer perceptron: `Linear → act → … → Linear` (the last layer is linear).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    pub layers: Vec<Linear>,
+    pub activation: Activation,
+}
+
+/// Activations an [`Mlp`] forward pass keeps for its backward pass, plus gradient scratch.
+/// One per concurrent use (training, evaluation), so evaluating never disturbs training.
+#[derive(Debug, Clone, Default)]
+pub struct MlpCache {
+    /// `h[k]` is layer `k`'s output (after the activation for hidden layers).
+    h: Vec<Mat>,
+    /// Scratch for `dL/dh[k]`, two buffers used alternately.
+    dh: [Mat; 2],
+}
+
+impl MlpCache {
+    /// The last forward pass's output.
+    pub fn output(&self) -> &Mat {
+        self.h.last().expect("an Mlp has at least one layer")
+    }
+
+    pub fn output_mut(&mut self) -> &mut Mat {
+        self.h.last_mut().expect("an Mlp has at least one layer")
+    }
+}
+
+impl Mlp {
+    /// Layers of `sizes[0] → sizes[1] → … → sizes[last]`. The final layer's initial weights are
+    /// multiplied by `final_scale` (small for a policy head: start near uniform).
+    pub fn new<R: Rng + ?Sized>(
+        sizes: &[usize],
+        activation: Activation,
+        final_scale: f64,
+        rng: &mut R,
+    ) -> Mlp {
+        assert!(sizes.len() >= 2, "an Mlp needs an input and an output size");
+        let last = sizes.len() - 2;
+        let layers = sizes
+            .windows(2)
+            .enumerate()
+            .map(|(k, io)| {
+                let scale = if k == last { final_scale } else { 1.0 };
+                let init = match activation {
+                    Activation::Tanh => Init::Xavier(scale),
+                    Activation::Relu => Init::He(scale),
+                };
+                Linear::new(io[0], io[1], init, rng)
+            })
+            .collect();
+        Mlp { layers, activation }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.layers[0].inputs()
+    }
+
+    pub fn outputs(&self) -> usize {
+        self.layers[self.layers.len() - 1].outputs()
+    }
+
+    /// Layer widths, input first.
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut s = vec![self.inputs()];
+        s.extend(self.layers.iter().map(Linear::outputs));
+        s
+    }
+
+    pub fn new_cache(&self) -> MlpCache {
+        MlpCache {
+            h: self
+                .layers
+                .iter()
+                .map(|l| Mat::zeros(0, l.outputs()))
+                .collect(),
+            dh: [Mat::zeros(0, 1), Mat::zeros(0, 1)],
+        }
+    }
+
+    // x is (n, in); returns the (n, out) output, cached with every hidden activation.
+    pub fn forward<'c>(&self, x: MatRef, cache: &'c mut MlpCache) -> &'c Mat {
+        let last = self.layers.len() - 1;
+        if cache.h.len() != self.layers.len() {
+            // A default or foreign cache: size it for this network (once).
+            *cache = self.new_cache();
+        }
+        for (k, layer) in self.layers.iter().enumerate() {
+            let (before, after) = cache.h.split_at_mut(k);
+            let out = &mut after[0];
+            if k == 0 {
+                layer.forward(x, out);
+            } else {
+                layer.forward(before[k - 1].view(), out);
+            }
+            if k < last {
+                self.activation.forward(out.as_mut_slice());
+            }
+        }
+        cache.output()
+    }
+
+    // Backward through every layer from dL/d(output) (n, out); accumulates parameter gradients.
+    // If `dx` is given it receives dL/dx (n, in). `x` must be the forward pass's input.
+    pub fn backward(&mut self, x: &Mat, cache: &mut MlpCache, dout: &Mat, dx: Option<&mut Mat>) {
+        let last = self.layers.len() - 1;
+        let MlpCache { h, dh } = cache;
+        let [cur, next] = dh;
+        cur.copy_from(dout);
+        for k in (0..=last).rev() {
+            if k < last {
+                // In the forward pass h[k] = f(a[k]), so dA = dH ⊙ f'(h[k]).
+                self.activation
+                    .backward(h[k].as_slice(), cur.as_mut_slice());
+            }
+            if k == 0 {
+                self.layers[0].backward(x, cur, dx);
+                break;
+            }
+            self.layers[k].backward(&h[k - 1], cur, Some(next));
+            std::mem::swap(cur, next);
+        }
+    }
+}
+
+impl Params for Mlp {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
+        for l in &mut self.layers {
+            l.visit_mut(f);
+        }
+    }
+
+    fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
+        for l in &self.layers {
+            l.visit(f);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad, probe_loss, random_mat};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn check_mlp(act: Activation) {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut mlp = Mlp::new(&[6, 10, 8, 3], act, 1.0, &mut rng);
+        for l in &mut mlp.layers {
+            l.b.iter_mut()
+                .for_each(|b| *b = rng.random_range(-0.5..0.5));
+        }
+        let mut x = random_mat(7, 6, &mut rng);
+        let c = random_mat(7, 3, &mut rng);
+        let mut cache = mlp.new_cache();
+        mlp.forward(x.view(), &mut cache);
+        let mut dx = Mat::zeros(0, 6);
+        mlp.backward(&x, &mut cache, &c, Some(&mut dx));
+        let analytic = mlp.flat_grads();
+        let mut params = mlp.flat_params();
+        let mut probe = mlp.clone();
+        let mut pc = probe.new_cache();
+        let num = numeric_grad(&mut params, 1e-5, |p| {
+            probe.set_flat_params(p).unwrap();
+            probe_loss(probe.forward(x.view(), &mut pc), &c)
+        });
+        assert_grad_close("mlp params", &analytic, &num, 1e-6);
+        let num_x = numeric_grad(x.as_mut_slice(), 1e-5, |xs| {
+            let xm = Mat::from_rows(7, 6, xs.to_vec());
+            probe_loss(mlp.forward(xm.view(), &mut pc), &c)
+        });
+        assert_grad_close("mlp input", dx.as_slice(), &num_x, 1e-6);
+    }
+
+    #[test]
+    fn mlp_gradcheck_tanh() {
+        check_mlp(Activation::Tanh);
+    }
+
+    #[test]
+    fn mlp_gradcheck_relu() {
+        check_mlp(Activation::Relu);
+    }
+
+    #[test]
+    fn flat_params_round_trip_and_length_error() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut mlp = Mlp::new(&[3, 4, 2], Activation::Tanh, 0.1, &mut rng);
+        let p = mlp.flat_params();
+        assert_eq!(p.len(), 3 * 4 + 4 + 4 * 2 + 2);
+        let shifted: Vec<f64> = p.iter().map(|v| v + 1.0).collect();
+        mlp.set_flat_params(&shifted).unwrap();
+        assert_eq!(mlp.flat_params(), shifted);
+        assert!(mlp.set_flat_params(&p[1..]).is_err());
+    }
+}

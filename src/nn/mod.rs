@@ -1,0 +1,29 @@
+//! Network layers with hand-written backprop on nalgebra, in `f64`. Knows nothing of agents or
+//! training.
+//!
+//! Conventions (llm.c style):
+//! - Batches are row-major: row `i` of an `(n, d)` [`Mat`] is sample `i`.
+//! - Every `forward` sits directly above its `backward`. Forward stores what backward needs
+//!   (a layer's input or output); backward *accumulates* (`+=`) into gradient buffers and never
+//!   touches the weights. [`Params::zero_grad`] clears them; the optimizer applies them.
+//! - Matrix products go through [`gemm`] on strided views, so transposes are free and nothing
+//!   is allocated once the buffers have reached their working size.
+//! - Every backward is checked against central differences ([`gradcheck`], tests only).
+
+pub mod activation;
+#[cfg(test)]
+pub(crate) mod gradcheck;
+pub mod linear;
+pub mod loss;
+pub mod mat;
+pub mod mlp;
+pub mod optim;
+pub mod params;
+
+pub use activation::{tanh, Activation};
+pub use linear::{Init, Linear};
+pub use loss::{argmax, log_softmax, policy_gradient_loss, PolicyLoss};
+pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};
+pub use mlp::{Mlp, MlpCache};
+pub use optim::{clip_grad_norm, Adam};
+pub use params::Params;

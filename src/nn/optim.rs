@@ -1,0 +1,139 @@
+//! Adam and global-norm gradient clipping.
+
+use serde::{Deserialize, Serialize};
+
+use super::Params;
+
+/// Adam with bias correction and per-parameter moment estimates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Adam {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    /// Steps taken so far.
+    pub t: u64,
+    pub m: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+impl Adam {
+    pub fn new(lr: f64, num_params: usize) -> Adam {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: vec![0.0; num_params],
+            v: vec![0.0; num_params],
+        }
+    }
+
+    /// One update of every parameter of `nets` (visited in order) from its gradient.
+    pub fn step(&mut self, nets: &mut [&mut dyn Params]) {
+        self.t += 1;
+        let t = self.t as i32;
+        let bias1 = 1.0 - self.beta1.powi(t);
+        let bias2 = 1.0 - self.beta2.powi(t);
+        let (lr, b1, b2, eps) = (self.lr, self.beta1, self.beta2, self.eps);
+        let (m, v) = (&mut self.m, &mut self.v);
+        let mut offset = 0;
+        for net in nets.iter_mut() {
+            net.visit_mut(&mut |p, g| {
+                let m = &mut m[offset..offset + p.len()];
+                let v = &mut v[offset..offset + p.len()];
+                for i in 0..p.len() {
+                    m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                    v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                    let m_hat = m[i] / bias1;
+                    let v_hat = v[i] / bias2;
+                    p[i] -= lr * m_hat / (v_hat.sqrt() + eps);
+                }
+                offset += p.len();
+            });
+        }
+        assert_eq!(offset, self.m.len(), "Adam: parameter count changed");
+    }
+}
+
+/// Scale all gradients of `nets` so their global L2 norm is at most `max_norm`; returns the
+/// norm before clipping.
+pub fn clip_grad_norm(nets: &mut [&mut dyn Params], max_norm: f64) -> f64 {
+    let norm = nets.iter().map(|n| n.grad_sq_norm()).sum::<f64>().sqrt();
+    if norm > max_norm {
+        let factor = max_norm / (norm + 1e-12);
+        for net in nets.iter_mut() {
+            net.scale_grads(factor);
+        }
+    }
+    norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Init, Linear, Mat};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn adam_first_step_moves_by_lr_against_gradient() {
+        let mut lin = Linear {
+            w: Mat::from_rows(1, 2, vec![1.0, -1.0]),
+            b: vec![0.0, 0.0],
+            dw: Mat::from_rows(1, 2, vec![0.5, -3.0]),
+            db: vec![0.0, 2.0],
+        };
+        let mut adam = Adam::new(0.1, lin.num_params());
+        adam.step(&mut [&mut lin]);
+        // Bias-corrected first step: Δ = −lr · g / (|g| + eps) = −lr · sign(g).
+        assert!((lin.w.get(0, 0) - 0.9).abs() < 1e-6);
+        assert!((lin.w.get(0, 1) + 0.9).abs() < 1e-6);
+        assert_eq!(lin.b[0], 0.0);
+        assert!((lin.b[1] + 0.1).abs() < 1e-6);
+    }
+
+    /// Five steps against a hand-computed reference (Python, the textbook update): from step 2
+    /// on the moments' decay rates matter, so swapped β1/β2 or a missing bias correction fail.
+    #[test]
+    fn adam_matches_a_multi_step_reference() {
+        let mut lin = Linear {
+            w: Mat::from_rows(1, 1, vec![1.0]),
+            b: vec![0.0],
+            dw: Mat::zeros(1, 1),
+            db: vec![0.0],
+        };
+        let mut adam = Adam::new(0.1, lin.num_params());
+        let expect = [
+            0.900000002,
+            0.8808501989417752,
+            0.846107430790882,
+            0.8176482692772515,
+            0.7580513184580117,
+        ];
+        for (g, want) in [0.5, -0.3, 0.2, 0.0, 1.5].iter().zip(expect) {
+            lin.dw.as_mut_slice()[0] = *g;
+            adam.step(&mut [&mut lin]);
+            let got = lin.w.get(0, 0);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "step {}: {got} vs {want}",
+                adam.t
+            );
+        }
+        assert_eq!(lin.b[0], 0.0, "a zero gradient never moves a parameter");
+    }
+
+    #[test]
+    fn clipping_bounds_the_global_norm() {
+        let mut a = Linear::new(2, 2, Init::Xavier(1.0), &mut ChaCha8Rng::seed_from_u64(7));
+        let mut b = a.clone();
+        a.dw.fill(3.0);
+        b.db.fill(4.0);
+        let norm = clip_grad_norm(&mut [&mut a, &mut b], 1.0);
+        assert!((norm - (4.0 * 9.0 + 2.0 * 16.0f64).sqrt()).abs() < 1e-12);
+        let after = (a.grad_sq_norm() + b.grad_sq_norm()).sqrt();
+        assert!((after - 1.0).abs() < 1e-9);
+    }
+}
