@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::data::returns::Baseline;
 use crate::env::{param_names, CartPoleParams, ParamKind, ParamSpec, PARAMS};
 use crate::error::{Error, Result};
 use crate::nn::Activation;
@@ -241,17 +242,6 @@ impl Default for AgentConfig {
             context: ContextKind::Learned,
         }
     }
-}
-
-/// What the REINFORCE advantage subtracts from the return-to-go.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Baseline {
-    /// Mean return-to-go at the same timestep over the batch's episodes still running then.
-    #[default]
-    TimestepMean,
-    /// No baseline (the advantage is the return-to-go).
-    None,
 }
 
 /// REINFORCE settings.
@@ -541,7 +531,7 @@ impl Config {
         }
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         let enc = [
-            vec![a.probe_steps * crate::probe::FEATURES_PER_STEP],
+            vec![a.probe_steps * crate::data::FEATURES_PER_STEP],
             a.encoder_hidden.clone(),
             vec![a.latent_dim],
         ]

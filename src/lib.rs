@@ -18,15 +18,17 @@
 //! - [`error`] — the error type.
 
 pub mod agent;
+pub mod algo;
 pub mod cli;
 pub mod config;
+pub mod data;
 pub mod env;
 pub mod error;
 pub mod evaluation;
 pub mod figures;
 pub mod fsio;
 pub mod nn;
-pub mod probe;
+pub mod objectives;
 pub mod report;
 pub mod rng;
 pub mod rollout;

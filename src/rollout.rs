@@ -5,44 +5,12 @@
 //! `z`, then a fresh reset and the episode proper with `z` fixed. Each episode has its own
 //! generator, so its draws do not depend on the other episodes in the batch.
 
-use crate::agent::{ActionMode, Agent, AgentCache, OBS_DIM};
+use crate::agent::{choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, OBS_DIM};
 use crate::config::ProbePolicy;
+use crate::data::{Buffer, Probe};
 use crate::env::{Action, CartPole, CartPoleParams, ParamError};
 use crate::nn::Mat;
-use crate::probe::Probe;
 use crate::rng::Rng;
-
-/// One row per environment step of the batch, in lockstep order (episodes interleaved,
-/// each episode's rows in time order).
-#[derive(Debug, Clone, Default)]
-pub struct StepRecord {
-    /// `(N, 4 + latent_dim)` policy inputs.
-    pub inputs: Mat,
-    pub actions: Vec<usize>,
-    /// Episode index of each row.
-    pub episode: Vec<usize>,
-    /// Timestep within its episode of each row.
-    pub timestep: Vec<usize>,
-    pub rewards: Vec<f64>,
-}
-
-impl StepRecord {
-    pub fn len(&self) -> usize {
-        self.actions.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
-    }
-
-    fn clear(&mut self, cols: usize) {
-        self.inputs.set_shape(0, cols);
-        self.actions.clear();
-        self.episode.clear();
-        self.timestep.clear();
-        self.rewards.clear();
-    }
-}
 
 /// Workspace for a batch of `B` episodes, reused from batch to batch.
 #[derive(Debug, Clone, Default)]
@@ -55,7 +23,7 @@ pub struct EpisodeBatch {
     /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
     pub z: Mat,
     /// Recorded steps (only when `run` is asked to record).
-    pub steps: StepRecord,
+    pub buffer: Buffer,
     /// Undiscounted return of each episode.
     pub returns: Vec<f64>,
     /// Steps of each episode (probe excluded).
@@ -109,9 +77,9 @@ impl EpisodeBatch {
             match probe_policy {
                 ProbePolicy::Random => probe.collect(env, rng, Probe::random_action),
                 ProbePolicy::ZeroContext => probe.collect(env, rng, |obs, rng| {
-                    Agent::write_policy_input(obs, &zero_z, row.row_mut(0));
+                    Policy::write_input(obs, &zero_z, row.row_mut(0));
                     let logits = agent.policy.forward(row.view(), &mut cache.policy);
-                    Action::from_index(Agent::choose(logits.row(0), ActionMode::Sample, rng))
+                    Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
                 }),
             }
             probe.write_features(self.features.row_mut(i));
@@ -126,7 +94,8 @@ impl EpisodeBatch {
     }
 
     /// Run every episode to termination or truncation with its `z`; returns environment steps.
-    /// With `record`, every step's policy input, action and reward is kept in `steps`.
+    /// With `record`, every step's policy input, action, log-probability, reward and end flags
+    /// are kept in `buffer`.
     pub fn run(
         &mut self,
         agent: &Agent,
@@ -138,7 +107,7 @@ impl EpisodeBatch {
         assert_eq!(self.z.rows(), n, "one context per episode");
         let cols = OBS_DIM + agent.latent_dim();
         assert_eq!(self.z.cols(), agent.latent_dim(), "context width");
-        self.steps.clear(cols);
+        self.buffer.clear(cols);
         self.returns.clear();
         self.returns.resize(n, 0.0);
         self.lengths.clear();
@@ -153,25 +122,25 @@ impl EpisodeBatch {
         let mut total = 0;
         while !self.active.is_empty() {
             let k = self.active.len();
-            let start = if record { self.steps.inputs.rows() } else { 0 };
-            self.steps.inputs.set_rows(start + k);
+            let start = if record { self.buffer.inputs.rows() } else { 0 };
+            self.buffer.inputs.set_rows(start + k);
             for (j, &i) in self.active.iter().enumerate() {
-                let row = self.steps.inputs.row_mut(start + j);
-                Agent::write_policy_input(&self.obs[i], self.z.row(i), row);
+                let row = self.buffer.inputs.row_mut(start + j);
+                Policy::write_input(&self.obs[i], self.z.row(i), row);
             }
             let logits = agent
                 .policy
-                .forward(self.steps.inputs.rows_view(start, k), &mut cache.policy);
+                .forward(self.buffer.inputs.rows_view(start, k), &mut cache.policy);
             let mut still = 0;
             for j in 0..k {
                 let i = self.active[j];
-                let a = Agent::choose(logits.row(j), mode, &mut self.rngs[i]);
+                let a = choose(logits.row(j), mode, &mut self.rngs[i]);
                 let step = self.envs[i].step(Action::from_index(a));
                 if record {
-                    self.steps.actions.push(a);
-                    self.steps.episode.push(i);
-                    self.steps.timestep.push(self.lengths[i]);
-                    self.steps.rewards.push(step.reward);
+                    let lp = log_prob(logits.row(j), a);
+                    let (t, r) = (self.lengths[i], step.reward);
+                    self.buffer
+                        .push(i, t, a, lp, r, step.terminated, step.truncated);
                 }
                 self.returns[i] += step.reward;
                 self.lengths[i] += 1;
@@ -206,8 +175,8 @@ mod tests {
     #[test]
     fn zero_context_probe_acts_with_the_policy() {
         let mut agent = agent();
-        let last = agent.policy.layers.len() - 1;
-        agent.policy.layers[last].b = vec![-50.0, 50.0]; // always push right
+        let last = agent.policy.net.layers.len() - 1;
+        agent.policy.net.layers[last].b = vec![-50.0, 50.0]; // always push right
         let mut batch = EpisodeBatch::default();
         let p = CartPoleParams::default();
         batch.reset([(p, derive(1, Purpose::Eval, 0, 0))]).unwrap();

@@ -261,17 +261,17 @@ fn damaged_checkpoints_are_clear_errors() {
         ),
         (
             edit(&|v| {
-                v["policy"]["params"].as_array_mut().unwrap().pop();
+                v["networks"][1]["params"].as_array_mut().unwrap().pop();
             }),
             "policy",
         ),
         (
-            edit(&|v| v["encoder"]["sizes"] = serde_json::json!([135, 64, 8])),
+            edit(&|v| v["networks"][0]["sizes"] = serde_json::json!([135, 64, 8])),
             "encoder sizes",
         ),
         (
             edit(&|v| v["config"]["agent"]["latent_dim"] = 4.into()),
-            "encoder",
+            "encoder sizes",
         ),
         (
             edit(&|v| v["config"]["train"]["gamma"] = 7.into()),
@@ -283,6 +283,10 @@ fn damaged_checkpoints_are_clear_errors() {
                 v["state"]["adam"]["m"].as_array_mut().unwrap().pop();
             }),
             "state.adam",
+        ),
+        (
+            edit(&|v| v["networks"][1]["name"] = "policy2".into()),
+            "no `policy` network",
         ),
     ];
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -1,8 +1,6 @@
-//! Run directories and checkpoints (`model.json`).
-//!
-//! A run is a directory holding `model.json` (format version, resolved config, seed, every
-//! network's parameters, the training summary) and its CSV/SVG outputs. Every file is written
-//! atomically: a temporary file in the same directory, fsync, rename.
+//! Checkpoints (`model.json`): format version, resolved config, seed, every network's
+//! parameters by name, the trainer's state (for `--resume`) and, once finished, the summary.
+//! The same config and seed give the same bytes; timings live in `run.json`.
 
 use std::path::Path;
 
@@ -12,21 +10,33 @@ use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsio::{names, write_atomic};
-use crate::nn::Params;
+use crate::nn::{Mlp, Params};
+use crate::train::trainer::load_network;
 use crate::train::{TrainSummary, Trainer, TrainerState};
 
-/// Bumped whenever the checkpoint layout changes. Version 1 (wall-clock fields inside) is
+/// Bumped whenever the checkpoint layout changes. Version 1 (metarl 0.1's first layout) is
 /// read and migrated.
 pub const FORMAT_VERSION: u32 = 2;
 /// The checkpoint's file name inside a run directory.
 pub const MODEL_FILE: &str = names::MODEL;
 
-/// Layer widths and flat parameters of one network.
+/// One network: its name, layer widths and flat parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NetworkParams {
+    pub name: String,
     pub sizes: Vec<usize>,
     pub params: Vec<f64>,
+}
+
+impl NetworkParams {
+    fn of(name: &str, net: &Mlp) -> NetworkParams {
+        NetworkParams {
+            name: name.into(),
+            sizes: net.sizes(),
+            params: net.flat_params(),
+        }
+    }
 }
 
 /// The contents of `model.json`.
@@ -38,8 +48,8 @@ pub struct Checkpoint {
     pub written_by: String,
     pub seed: u64,
     pub config: Config,
-    pub encoder: NetworkParams,
-    pub policy: NetworkParams,
+    /// The agent's networks, then the training objectives' heads.
+    pub networks: Vec<NetworkParams>,
     /// Present once training has finished.
     pub summary: Option<TrainSummary>,
     /// Optimizer, RNG and counters, for `metarl train --resume`.
@@ -47,57 +57,52 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// A checkpoint of a trainer: its agent, and its resumable state.
+    /// A checkpoint of a trainer: every network it learns, and its resumable state.
     pub fn of(trainer: &Trainer, summary: Option<TrainSummary>) -> Self {
-        let mut ck = Checkpoint::new(&trainer.config, trainer.seed, &trainer.agent, summary);
-        ck.state = Some(trainer.state());
-        ck
-    }
-
-    pub fn new(config: &Config, seed: u64, agent: &Agent, summary: Option<TrainSummary>) -> Self {
         Checkpoint {
             format_version: FORMAT_VERSION,
             written_by: format!("metarl {}", env!("CARGO_PKG_VERSION")),
-            seed,
-            config: config.clone(),
-            encoder: NetworkParams {
-                sizes: agent.encoder.sizes(),
-                params: agent.encoder.flat_params(),
-            },
-            policy: NetworkParams {
-                sizes: agent.policy.sizes(),
-                params: agent.policy.flat_params(),
-            },
+            seed: trainer.seed,
+            config: trainer.config.clone(),
+            networks: trainer
+                .networks()
+                .into_iter()
+                .map(|(n, net)| NetworkParams::of(n, net))
+                .collect(),
             summary,
-            state: None,
+            state: Some(trainer.state().clone()),
         }
+    }
+
+    /// `(name, sizes, params)` of every stored network.
+    pub fn network_table(&self) -> Vec<(String, Vec<usize>, Vec<f64>)> {
+        self.networks
+            .iter()
+            .map(|n| (n.name.clone(), n.sizes.clone(), n.params.clone()))
+            .collect()
     }
 
     /// The agent, after checking the stored shapes against the stored config.
     pub fn agent(&self) -> std::result::Result<Agent, String> {
-        let agent = Agent::from_flat(
-            &self.config.agent,
-            &self.encoder.params,
-            &self.policy.params,
-        )?;
-        if agent.encoder.sizes() != self.encoder.sizes {
-            return Err(format!(
-                "encoder sizes {:?} do not match its config ({:?})",
-                self.encoder.sizes,
-                agent.encoder.sizes()
-            ));
-        }
-        if agent.policy.sizes() != self.policy.sizes {
-            return Err(format!(
-                "policy sizes {:?} do not match its config ({:?})",
-                self.policy.sizes,
-                agent.policy.sizes()
-            ));
+        let mut rng = crate::rng::derive(0, crate::rng::Purpose::Init, 0, 0);
+        let mut agent = Agent::new(&self.config.agent, 1.0, &mut rng);
+        let table = self.network_table();
+        for (name, net) in agent.networks_mut() {
+            load_network(name, net, &table)?;
         }
         if !agent.all_finite() {
             return Err("a parameter is NaN or infinite".into());
         }
         Ok(agent)
+    }
+
+    /// A trainer that continues this checkpoint's run.
+    pub fn trainer(&self) -> std::result::Result<Trainer, String> {
+        let state = self
+            .state
+            .clone()
+            .ok_or("no training state to resume from")?;
+        Trainer::resume(self.config.clone(), self.seed, &self.network_table(), state)
     }
 
     /// Write `model.json` into `dir` atomically, after checking that it reads back: a run
@@ -177,9 +182,7 @@ impl Checkpoint {
             .map_err(|e| format!("stored config: {e}"))?;
         ck.agent()?;
         if let Some(state) = &ck.state {
-            let n = ck.encoder.params.len()
-                + ck.policy.params.len()
-                + state.aux_head.as_ref().map_or(0, Vec::len);
+            let n: usize = ck.networks.iter().map(|n| n.params.len()).sum();
             if state.adam.m.len() != n || state.adam.v.len() != n {
                 return Err(format!(
                     "state.adam: {} moment entries for {n} parameters",
@@ -191,21 +194,54 @@ impl Checkpoint {
     }
 }
 
-/// Version 1 kept wall-clock fields in the checkpoint and wrote an absent best score as `null`;
-/// drop the former (timings now live in `run.json`) and read the latter as "none".
+/// Version 1 stored the encoder and policy as two fields and the aux head inside the state,
+/// kept wall-clock fields in the checkpoint, and wrote an absent best score as `null`. Move
+/// the networks into the named list, drop the clocks (timings now live in `run.json`), and
+/// join the best parameters into one vector.
 fn migrate_v1(v: &mut serde_json::Value) {
+    use serde_json::{json, Value};
     v["format_version"] = FORMAT_VERSION.into();
-    if let Some(summary) = v.get_mut("summary").and_then(|s| s.as_object_mut()) {
+    let Some(obj) = v.as_object_mut() else {
+        return;
+    };
+    let mut networks = Vec::new();
+    for name in ["encoder", "policy"] {
+        if let Some(Value::Object(mut net)) = obj.remove(name) {
+            net.insert("name".into(), name.into());
+            networks.push(Value::Object(net));
+        }
+    }
+    let latent = obj
+        .get("config")
+        .and_then(|c| c.pointer("/agent/latent_dim"))
+        .and_then(Value::as_u64)
+        .unwrap_or(8) as usize;
+    if let Some(summary) = obj.get_mut("summary").and_then(|s| s.as_object_mut()) {
         summary.remove("wall_s");
         summary.remove("eval_s");
     }
-    if let Some(state) = v.get_mut("state").and_then(|s| s.as_object_mut()) {
+    if let Some(state) = obj.get_mut("state").and_then(|s| s.as_object_mut()) {
         state.remove("wall_s");
         state.remove("eval_seconds");
+        if let Some(Value::Array(head)) = state.remove("aux_head") {
+            let k = head.len() / (latent + 1);
+            networks
+                .push(json!({"name": "param-regression", "sizes": [latent, k], "params": head}));
+        }
         if let Some(history) = state.get_mut("history").and_then(|h| h.as_array_mut()) {
             for record in history.iter_mut().filter_map(|r| r.as_object_mut()) {
                 record.remove("wall_s");
             }
         }
+        if let Some(best) = state.get_mut("best").and_then(|b| b.as_object_mut()) {
+            let mut agent = Vec::new();
+            for part in ["encoder", "policy"] {
+                if let Some(Value::Array(p)) = best.remove(part) {
+                    agent.extend(p);
+                }
+            }
+            best.insert("agent".into(), Value::Array(agent));
+        }
     }
+    obj.insert("networks".into(), Value::Array(networks));
 }

@@ -124,16 +124,10 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
             already_finished: true,
         });
     }
-    let bad = |message: String| Error::Checkpoint {
+    let mut trainer = ck.trainer().map_err(|message| Error::Checkpoint {
         path: dir.join(names::MODEL),
         message,
-    };
-    let state = ck
-        .state
-        .clone()
-        .ok_or_else(|| bad("no training state to resume from".into()))?;
-    let agent = ck.agent().map_err(bad)?;
-    let mut trainer = Trainer::resume(ck.config.clone(), ck.seed, agent, state).map_err(bad)?;
+    })?;
     trainer.continue_timings(info.timings.clone());
     train_in(trainer, dir, info, control)
 }

@@ -1,0 +1,90 @@
+//! Learning algorithms: given a batch of episodes collected by the trainer, compute the loss,
+//! its gradients and take optimizer steps. One enum, one variant per algorithm
+//! ([`reinforce`] today), chosen by the config; the trainer only calls [`Algorithm::update`].
+
+pub mod reinforce;
+
+use crate::agent::Agent;
+use crate::error::{Error, Result};
+use crate::nn::{clip_grad_norm, Adam, Params};
+use crate::objectives::ContextObjective;
+
+pub use reinforce::{loss_and_backward, LossStats, LossWorkspace, PgBatch, Reinforce};
+
+/// Everything an optimizer step changes.
+pub struct Learner<'a> {
+    pub agent: &'a mut Agent,
+    pub objectives: &'a mut [Box<dyn ContextObjective>],
+    pub adam: &'a mut Adam,
+}
+
+impl Learner<'_> {
+    pub fn zero_grad(&mut self) {
+        self.agent.zero_grad();
+        self.objectives.iter_mut().for_each(|o| o.zero_grad());
+    }
+
+    /// Clip the global gradient norm to `max_norm` and take one Adam step over the agent and
+    /// then every objective's head; returns the norm before clipping. A NaN or infinity in the
+    /// gradients or the new parameters stops training, naming `update`.
+    pub fn step(&mut self, max_norm: f64, update: usize) -> Result<f64> {
+        let mut nets: Vec<&mut dyn Params> = vec![&mut *self.agent];
+        nets.extend(self.objectives.iter_mut().map(|o| o as &mut dyn Params));
+        let grad_norm = clip_grad_norm(&mut nets, max_norm);
+        if !grad_norm.is_finite() {
+            return Err(Error::Diverged(format!(
+                "update {update}: the gradient norm is {grad_norm}"
+            )));
+        }
+        self.adam.step(&mut nets);
+        if !nets.iter().all(|n| n.all_finite()) {
+            return Err(Error::Diverged(format!(
+                "update {update}: a parameter became NaN or infinite"
+            )));
+        }
+        Ok(grad_norm)
+    }
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateStats {
+    pub loss: LossStats,
+    pub grad_norm: f64,
+}
+
+/// The learning algorithm of a run, with its scratch buffers.
+#[derive(Debug, Clone)]
+pub enum Algorithm {
+    Reinforce(Reinforce),
+}
+
+impl Algorithm {
+    /// The algorithm a config asks for (the one registration point).
+    pub fn new(_cfg: &crate::config::TrainConfig) -> Algorithm {
+        Algorithm::Reinforce(Reinforce::default())
+    }
+
+    /// Learn from one collected batch: gradients, clipping, optimizer step(s).
+    pub fn update(
+        &mut self,
+        learner: &mut Learner,
+        batch: &mut crate::rollout::EpisodeBatch,
+        episodes: &EpisodeInfo,
+        cfg: &crate::config::TrainConfig,
+        update: usize,
+    ) -> Result<UpdateStats> {
+        match self {
+            Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update),
+        }
+    }
+}
+
+/// Per-episode facts the trainer knows and the agent does not (used only by losses).
+#[derive(Debug, Clone, Copy)]
+pub struct EpisodeInfo<'a> {
+    /// Training-variant index of each episode of the batch.
+    pub variant: &'a [usize],
+    /// Standardised hidden parameters of each training variant, `(variants, k)`.
+    pub hidden: &'a crate::nn::Mat,
+}

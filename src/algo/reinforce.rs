@@ -1,0 +1,335 @@
+//! REINFORCE on encoder and policy jointly, top to bottom (CleanRL style):
+//! 1. **Returns.** Discounted returns-to-go `G_t`, minus a baseline (per-timestep batch mean by
+//!    default), normalised over the batch: advantages `A_t`; weights `A_t / B`.
+//! 2. **Loss.** `L = −(1/B) Σ_episodes Σ_t A_t log π(a_t|s_t, z) − β·(1/B) Σ H + Σ objectives`.
+//!    `z` is recomputed from the probes *inside* the loss, so its gradient flows into the
+//!    encoder; [`loss_and_backward`] is the one gradient-checked loss path.
+//! 3. **Update.** Global-norm clipping, Adam.
+
+use super::{EpisodeInfo, Learner, UpdateStats};
+use crate::agent::{Agent, AgentCache, OBS_DIM};
+use crate::config::TrainConfig;
+use crate::data::returns::{advantages, returns_to_go, Scratch};
+use crate::data::Buffer;
+use crate::error::{Error, Result};
+use crate::nn::{policy_gradient_loss, Mat};
+use crate::objectives::{ContextBatch, ContextObjective};
+use crate::rollout::EpisodeBatch;
+
+/// Scratch buffers of one REINFORCE learner.
+#[derive(Debug, Clone, Default)]
+pub struct Reinforce {
+    running: Vec<f64>,
+    rtg: Vec<f64>,
+    weights: Vec<f64>,
+    scratch: Scratch,
+    ws: LossWorkspace,
+}
+
+impl Reinforce {
+    /// One update from a collected batch (see the module docs).
+    pub fn update(
+        &mut self,
+        learner: &mut Learner,
+        batch: &mut EpisodeBatch,
+        episodes: &EpisodeInfo,
+        cfg: &TrainConfig,
+        update: usize,
+    ) -> Result<UpdateStats> {
+        let b = batch.len();
+        // 1. Returns-to-go and advantages; the weights carry the 1/B of the batch mean.
+        let buf = &batch.buffer;
+        returns_to_go(
+            &buf.rewards,
+            &buf.episode,
+            b,
+            cfg.gamma,
+            &mut self.running,
+            &mut self.rtg,
+        );
+        advantages(
+            &self.rtg,
+            &buf.timestep,
+            cfg.baseline,
+            cfg.normalize_advantages,
+            &mut self.scratch,
+            &mut self.weights,
+        );
+        self.weights.iter_mut().for_each(|a| *a /= b as f64);
+
+        // 2. Loss and gradients through policy and encoder.
+        learner.zero_grad();
+        let pg = PgBatch {
+            features: &batch.features,
+            weights: &self.weights,
+            entropy_coef: cfg.entropy_coef,
+            episodes,
+        };
+        let loss = loss_and_backward(
+            learner.agent,
+            &mut batch.buffer,
+            &pg,
+            learner.objectives,
+            &mut self.ws,
+        );
+        if !loss.loss.is_finite() {
+            return Err(Error::Diverged(format!(
+                "update {update}: the loss is {}",
+                loss.loss
+            )));
+        }
+
+        // 3. Clip and step.
+        let grad_norm = learner.step(cfg.grad_clip, update)?;
+        Ok(UpdateStats { loss, grad_norm })
+    }
+}
+
+/// Buffers for [`loss_and_backward`].
+#[derive(Debug, Clone, Default)]
+pub struct LossWorkspace {
+    pub cache: AgentCache,
+    z: Mat,
+    log_probs: Mat,
+    dlogits: Mat,
+    dinputs: Mat,
+    dz: Mat,
+}
+
+/// The fixed inputs of the loss: probes, per-row weights and the episodes' facts.
+#[derive(Debug, Clone, Copy)]
+pub struct PgBatch<'a> {
+    /// `(B, probe_steps · 9)` encoder inputs.
+    pub features: &'a Mat,
+    /// `A_t / B` per row of the buffer.
+    pub weights: &'a [f64],
+    pub entropy_coef: f64,
+    pub episodes: &'a EpisodeInfo<'a>,
+}
+
+/// What one loss evaluation measured.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossStats {
+    pub loss: f64,
+    pub policy_loss: f64,
+    /// Sum of the context objectives' losses.
+    pub objective_loss: f64,
+    /// Mean policy entropy per step.
+    pub entropy: f64,
+}
+
+/// The full training loss of one batch, with gradients *accumulated* into `agent` and the
+/// objectives. The loss is a function of the parameters alone: probes, states, actions and
+/// weights are fixed; `z` is recomputed from the probes here.
+pub fn loss_and_backward(
+    agent: &mut Agent,
+    buffer: &mut Buffer,
+    batch: &PgBatch,
+    objectives: &mut [Box<dyn ContextObjective>],
+    ws: &mut LossWorkspace,
+) -> LossStats {
+    let num_episodes = batch.features.rows();
+    let latent = agent.latent_dim();
+    let n = buffer.len();
+    // Forward: z = encoder(probe features), then policy on concat(state, z[episode]).
+    let z = agent.encode(batch.features, &mut ws.cache.encoder);
+    ws.z.copy_from(z);
+    for r in 0..n {
+        let ep = buffer.episode[r];
+        buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(ws.z.row(ep));
+    }
+    let logits = agent
+        .policy
+        .forward(buffer.inputs.view(), &mut ws.cache.policy);
+    // The entropy bonus is averaged per episode like the policy term: β/B per step.
+    let beta = batch.entropy_coef / num_episodes as f64;
+    let pg = policy_gradient_loss(
+        logits,
+        &buffer.actions,
+        batch.weights,
+        beta,
+        &mut ws.log_probs,
+        &mut ws.dlogits,
+    );
+    // Backward through the policy, into its inputs.
+    agent.policy.backward(
+        &buffer.inputs,
+        &mut ws.cache.policy,
+        &ws.dlogits,
+        &mut ws.dinputs,
+    );
+    // z[e] feeds every step of episode e: dL/dz[e] = Σ_{rows of e} dL/dinput[row, 4..].
+    ws.dz.set_shape(num_episodes, latent);
+    ws.dz.fill(0.0);
+    for r in 0..n {
+        let ep = buffer.episode[r];
+        let src = &ws.dinputs.row(r)[OBS_DIM..];
+        for (d, s) in ws.dz.row_mut(ep).iter_mut().zip(src) {
+            *d += s;
+        }
+    }
+    let context = ContextBatch {
+        z: &ws.z,
+        variant: batch.episodes.variant,
+        hidden: batch.episodes.hidden,
+        features: batch.features,
+    };
+    let mut objective_loss = 0.0;
+    for o in objectives.iter_mut() {
+        objective_loss += o.loss_and_backward(&context, &mut ws.dz);
+    }
+    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
+    if !agent.context_free() {
+        agent
+            .encoder
+            .backward(batch.features, &mut ws.cache.encoder, &ws.dz);
+    }
+    LossStats {
+        loss: pg.loss + objective_loss,
+        policy_loss: pg.loss,
+        objective_loss,
+        entropy: if n > 0 {
+            pg.entropy_sum / n as f64
+        } else {
+            0.0
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+    use crate::nn::Params;
+    use crate::train::trainer::tests::small_config;
+    use crate::train::Trainer;
+
+    /// The loss of `agent` and `objectives` on a fixed batch, gradients discarded.
+    fn loss_of(
+        agent: &mut Agent,
+        objectives: &mut [Box<dyn ContextObjective>],
+        buffer: &Buffer,
+        batch: &PgBatch,
+    ) -> f64 {
+        let mut ws = LossWorkspace::default();
+        loss_and_backward(agent, &mut buffer.clone(), batch, objectives, &mut ws).loss
+    }
+
+    /// The full loss of `config` — policy term, entropy bonus, every context objective —
+    /// against central differences, w.r.t. every parameter of the agent and the objectives.
+    fn check_full_loss(config: Config, entropy_coef: f64) {
+        let mut t = Trainer::new(config, 3);
+        t.update().unwrap(); // a real batch
+        let features = t.batch.features.clone();
+        let buffer = t.batch.buffer.clone();
+        let n = buffer.len();
+        assert!(n > 10);
+        let weights: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
+            .collect();
+        let info = t.episode_info();
+        let batch = PgBatch {
+            features: &features,
+            weights: &weights,
+            entropy_coef,
+            episodes: &info,
+        };
+        let mut agent = t.agent.clone();
+        let mut objectives: Vec<Box<dyn ContextObjective>> = t.objectives().to_vec();
+        agent.zero_grad();
+        objectives.iter_mut().for_each(|o| o.zero_grad());
+        let mut ws = LossWorkspace::default();
+        loss_and_backward(
+            &mut agent,
+            &mut buffer.clone(),
+            &batch,
+            &mut objectives,
+            &mut ws,
+        );
+        let enc_grad = agent.encoder.flat_grads();
+        assert!(
+            enc_grad.iter().any(|g| g.abs() > 1e-6),
+            "no gradient reached the encoder"
+        );
+        let mut p = agent.flat_params();
+        let (mut a2, mut o2) = (agent.clone(), objectives.clone());
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            a2.set_flat_params(p).unwrap();
+            loss_of(&mut a2, &mut o2, &buffer, &batch)
+        });
+        assert_grad_close("agent params", &agent.flat_grads(), &num, 1e-6);
+        for i in 0..objectives.len() {
+            let mut p = objectives[i].flat_params();
+            let (mut a2, mut o2) = (agent.clone(), objectives.clone());
+            let num = numeric_grad(&mut p, 1e-5, |p| {
+                o2[i].set_flat_params(p).unwrap();
+                loss_of(&mut a2, &mut o2, &buffer, &batch)
+            });
+            let name = objectives[i].name();
+            assert_grad_close(name, &objectives[i].flat_grads(), &num, 1e-6);
+        }
+    }
+
+    /// The policy gradient reaches the encoder, with the entropy bonus and the hidden-parameter
+    /// regression head in the loss.
+    #[test]
+    fn full_loss_gradcheck_through_policy_into_encoder() {
+        let mut config = small_config();
+        config.train.aux_weight = 0.7;
+        check_full_loss(config, 0.05);
+    }
+
+    /// With clipping off, an update's gradient is exactly that of
+    /// `−(1/B) Σ_t A_t log π(a_t|s_t, z)`, the advantages recomputed here from the batch by a
+    /// plain reference (returns-to-go, per-timestep mean baseline, batch normalisation).
+    /// Dropping the 1/B, the baseline or the normalisation changes it.
+    #[test]
+    fn update_gradient_is_the_batch_mean_policy_gradient() {
+        let mut config = small_config();
+        config.train.grad_clip = 1e300;
+        let (b, gamma) = (config.train.episodes_per_update, config.train.gamma);
+        let mut t = Trainer::new(config, 8);
+        t.update().unwrap();
+        let before = t.agent.clone();
+        t.update().unwrap();
+        let grads = t.agent.flat_grads();
+        let steps = t.batch.buffer.clone();
+        let n = steps.len();
+        let rtg: Vec<f64> = (0..n)
+            .map(|r| {
+                let (e, ts) = (steps.episode[r], steps.timestep[r]);
+                (r..n)
+                    .filter(|&k| steps.episode[k] == e)
+                    .map(|k| gamma.powi((steps.timestep[k] - ts) as i32) * steps.rewards[k])
+                    .sum()
+            })
+            .collect();
+        let mut adv: Vec<f64> = (0..n)
+            .map(|r| {
+                let same: Vec<f64> = (0..n)
+                    .filter(|&k| steps.timestep[k] == steps.timestep[r])
+                    .map(|k| rtg[k])
+                    .collect();
+                rtg[r] - same.iter().sum::<f64>() / same.len() as f64
+            })
+            .collect();
+        let mean = adv.iter().sum::<f64>() / n as f64;
+        let sd = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        adv.iter_mut()
+            .for_each(|a| *a = (*a - mean) / (sd + 1e-8) / b as f64);
+        let info = t.episode_info();
+        let batch = PgBatch {
+            features: &t.batch.features,
+            weights: &adv,
+            entropy_coef: 0.0,
+            episodes: &info,
+        };
+        let mut agent = before;
+        agent.zero_grad();
+        let mut ws = LossWorkspace::default();
+        loss_and_backward(&mut agent, &mut steps.clone(), &batch, &mut [], &mut ws);
+        assert_grad_close("update gradient", &grads, &agent.flat_grads(), 1e-9);
+        assert!(grads.iter().map(|g| g * g).sum::<f64>() > 1e-12);
+    }
+}

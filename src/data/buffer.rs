@@ -1,0 +1,75 @@
+//! The steps of one batch of episodes, as the lockstep rollout produced them.
+//!
+//! Rows are *time-major*: all episodes still running at step `t` form one contiguous block,
+//! episodes in batch order within it. That is the layout a batched recurrent pass steps
+//! through (one block per time step), and the order every sum over rows takes, so results are
+//! bit-reproducible. [`Buffer::episode_rows`] gives one episode's rows in time order.
+
+use crate::nn::Mat;
+
+/// One row per environment step of the batch.
+#[derive(Debug, Clone, Default)]
+pub struct Buffer {
+    /// `(N, 4 + latent_dim)` policy inputs: the scaled observation, then the episode's `z`.
+    pub inputs: Mat,
+    pub actions: Vec<usize>,
+    /// `log π(a_t | s_t, z)` of the taken action under the policy that acted.
+    pub log_probs: Vec<f64>,
+    /// Episode index of each row.
+    pub episode: Vec<usize>,
+    /// Timestep within its episode of each row.
+    pub timestep: Vec<usize>,
+    pub rewards: Vec<f64>,
+    /// The step ended its episode by termination (the pole fell or the cart left): no future.
+    pub terminated: Vec<bool>,
+    /// The step ended its episode by the time limit: the state still has a future (bootstrap).
+    pub truncated: Vec<bool>,
+}
+
+impl Buffer {
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// Empty the buffer for rows of `cols` policy inputs (storage is kept).
+    pub fn clear(&mut self, cols: usize) {
+        self.inputs.set_shape(0, cols);
+        self.actions.clear();
+        self.log_probs.clear();
+        self.episode.clear();
+        self.timestep.clear();
+        self.rewards.clear();
+        self.terminated.clear();
+        self.truncated.clear();
+    }
+
+    /// Append the bookkeeping of one row (its policy input is written by the rollout).
+    #[allow(clippy::too_many_arguments)] // one value per column of a row
+    pub fn push(
+        &mut self,
+        episode: usize,
+        timestep: usize,
+        action: usize,
+        log_prob: f64,
+        reward: f64,
+        terminated: bool,
+        truncated: bool,
+    ) {
+        self.episode.push(episode);
+        self.timestep.push(timestep);
+        self.actions.push(action);
+        self.log_probs.push(log_prob);
+        self.rewards.push(reward);
+        self.terminated.push(terminated);
+        self.truncated.push(truncated);
+    }
+
+    /// The rows of episode `e`, in time order.
+    pub fn episode_rows(&self, e: usize) -> Vec<usize> {
+        (0..self.len()).filter(|&r| self.episode[r] == e).collect()
+    }
+}

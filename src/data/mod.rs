@@ -1,0 +1,12 @@
+//! What experience looks like: the probe and the encoder's input layout ([`probe`]), the
+//! steps of a batch of episodes ([`buffer`]), returns and advantages ([`returns`]), and the
+//! run's hidden parameters as normalised targets ([`hidden`]). Knows nothing of networks.
+
+pub mod buffer;
+pub mod hidden;
+pub mod probe;
+pub mod returns;
+
+pub use buffer::Buffer;
+pub use hidden::HiddenParams;
+pub use probe::{Probe, Transition, DELTA_SCALE, FEATURES_PER_STEP, OBS_SCALE};

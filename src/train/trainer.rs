@@ -1,0 +1,540 @@
+//! The training loop. One update: roll out `episodes_per_update` episodes (variants
+//! round-robin, every episode a probe, `z = encoder(probe)`, an episode sampled from
+//! `π(a | state, z)`, all in lockstep), let the algorithm learn from them, then book-keep.
+//! Every `eval_every` updates (when the batch looks good enough) a greedy evaluation on each
+//! training variant decides whether to stop; the best parameters seen are kept.
+
+use std::time::Instant;
+
+use rand::RngCore;
+
+use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
+use crate::agent::{ActionMode, Agent, AgentCache};
+use crate::algo::{Algorithm, EpisodeInfo, Learner};
+use crate::config::{Config, ResolvedVariant};
+use crate::data::HiddenParams;
+use crate::error::{Error, Result};
+use crate::evaluation::{greedy_means, EvalWorkspace};
+use crate::nn::{Adam, Mat, Mlp, Params};
+use crate::objectives::{self, ContextObjective};
+use crate::rng::{self, Purpose};
+use crate::rollout::EpisodeBatch;
+
+/// A run in progress: its agent, objectives, algorithm and [`TrainerState`].
+pub struct Trainer {
+    pub config: Config,
+    pub seed: u64,
+    pub agent: Agent,
+    objectives: Vec<Box<dyn ContextObjective>>,
+    algorithm: Algorithm,
+    /// Everything else that changes between updates.
+    state: TrainerState,
+    variants: Vec<ResolvedVariant>,
+    /// Standardised hidden parameters per training variant, `(variants, k)`.
+    hidden: Mat,
+    /// Training-variant index of each episode of a batch (round-robin).
+    episode_variant: Vec<usize>,
+    pub(crate) batch: EpisodeBatch,
+    cache: AgentCache,
+    eval_ws: EvalWorkspace,
+    started: Instant,
+    /// Timings of earlier sessions of a resumed run, then of this one.
+    timings: Timings,
+}
+
+impl Trainer {
+    /// A fresh run of `config` with `seed` (the config must be validated). The init stream
+    /// draws the agent first, then the objectives' heads.
+    pub fn new(config: Config, seed: u64) -> Trainer {
+        let mut init = rng::derive(seed, Purpose::Init, 0, 0);
+        let agent = Agent::new(&config.agent, config.train.policy_head_init, &mut init);
+        let variants = config.variants(true, false);
+        let params: Vec<_> = variants.iter().map(|v| v.params).collect();
+        let hidden = HiddenParams::new(config.hidden_params(), &params).table(&params);
+        let objectives = objectives::build(&config, hidden.cols(), &mut init);
+        let num_params =
+            agent.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
+        let b = config.train.episodes_per_update;
+        Trainer {
+            eval_ws: EvalWorkspace::new(&agent),
+            cache: agent.new_cache(),
+            algorithm: Algorithm::new(&config.train),
+            state: TrainerState {
+                adam: Adam::new(config.train.learning_rate, num_params),
+                rng: rng::derive(seed, Purpose::Train, 0, 0),
+                episodes: 0,
+                env_steps: 0,
+                updates: 0,
+                evals: 0,
+                streak: 0,
+                solved: false,
+                best: None,
+                history: Vec::new(),
+            },
+            episode_variant: (0..b).map(|e| e % variants.len()).collect(),
+            config,
+            seed,
+            agent,
+            objectives,
+            variants,
+            hidden,
+            batch: EpisodeBatch::default(),
+            started: Instant::now(),
+            timings: Timings::default(),
+        }
+    }
+
+    pub fn variants(&self) -> &[ResolvedVariant] {
+        &self.variants
+    }
+
+    /// The resumable state (what a checkpoint stores besides the networks).
+    pub fn state(&self) -> &TrainerState {
+        &self.state
+    }
+
+    /// Whether an early-stopping evaluation has found every variant above the threshold.
+    pub fn solved(&self) -> bool {
+        self.state.solved
+    }
+
+    pub fn episodes(&self) -> usize {
+        self.state.episodes
+    }
+
+    pub fn env_steps(&self) -> usize {
+        self.state.env_steps
+    }
+
+    /// The per-episode facts of a batch (variant of each episode, hidden-parameter table).
+    pub fn episode_info(&self) -> EpisodeInfo<'_> {
+        EpisodeInfo {
+            variant: &self.episode_variant,
+            hidden: &self.hidden,
+        }
+    }
+
+    /// The context objectives (with their heads).
+    pub fn objectives(&self) -> &[Box<dyn ContextObjective>] {
+        &self.objectives
+    }
+
+    /// Every network the run learns, by name: the agent's, then the objectives' heads.
+    pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
+        let mut nets = self.agent.networks();
+        for o in &self.objectives {
+            nets.extend(o.networks());
+        }
+        nets
+    }
+
+    /// One update: rollout, learning, book-keeping (see the module docs).
+    pub fn update(&mut self) -> Result<UpdateRecord> {
+        let b = self.config.train.episodes_per_update;
+        let nv = self.variants.len();
+        // 1. Rollout, variants round-robin: exactly b / nv episodes of each, each episode with
+        //    its own generator drawn from the training stream.
+        let episode_rngs: Vec<rng::Rng> = (0..b)
+            .map(|_| rng::derive(self.state.rng.next_u64(), Purpose::Train, 0, 0))
+            .collect();
+        let variants = &self.variants;
+        self.batch.reset(
+            episode_rngs
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| (variants[i % nv].params, r)),
+        )?;
+        let probe_steps =
+            self.batch
+                .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
+        self.batch.encode(&self.agent, &mut self.cache);
+        let steps = self
+            .batch
+            .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
+
+        // 2. Learn from the batch.
+        let update = self.state.updates + 1;
+        let mut learner = Learner {
+            agent: &mut self.agent,
+            objectives: &mut self.objectives,
+            adam: &mut self.state.adam,
+        };
+        let episodes = EpisodeInfo {
+            variant: &self.episode_variant,
+            hidden: &self.hidden,
+        };
+        let stats = self.algorithm.update(
+            &mut learner,
+            &mut self.batch,
+            &episodes,
+            &self.config.train,
+            update,
+        )?;
+
+        // 3. Book-keeping and, when due, an early-stopping evaluation.
+        self.state.updates = update;
+        self.state.episodes += b;
+        self.state.env_steps += probe_steps + steps;
+        let mut returns = vec![0.0; nv];
+        for (i, r) in self.batch.returns.iter().enumerate() {
+            returns[i % nv] += r / (b / nv) as f64;
+        }
+        let eval = self.maybe_evaluate(&returns)?;
+        let record = UpdateRecord {
+            update,
+            episodes: self.state.episodes,
+            env_steps: self.state.env_steps,
+            returns,
+            loss: stats.loss.loss,
+            grad_norm: stats.grad_norm,
+            entropy: stats.loss.entropy,
+            eval,
+        };
+        self.state.history.push(record.clone());
+        let wall = self.wall_s();
+        self.timings.update_wall_s.push(wall);
+        Ok(record)
+    }
+
+    /// Wall seconds of training so far, earlier sessions of a resumed run included.
+    pub fn wall_s(&self) -> f64 {
+        self.timings.wall_s + self.started.elapsed().as_secs_f64()
+    }
+
+    /// The run's timings so far (earlier sessions included).
+    pub fn timings(&self) -> Timings {
+        Timings {
+            wall_s: self.wall_s(),
+            ..self.timings.clone()
+        }
+    }
+
+    /// Continue the timings of earlier sessions (from `run.json`); without them a resumed
+    /// run's clock restarts at 0 and `train.csv` has no wall times for the earlier updates.
+    pub fn continue_timings(&mut self, earlier: Timings) {
+        self.timings = earlier;
+        self.timings
+            .update_wall_s
+            .resize(self.state.history.len(), f64::NAN);
+        self.started = Instant::now();
+    }
+
+    /// Every update so far (the rows of `train.csv`).
+    pub fn history(&self) -> &[UpdateRecord] {
+        &self.state.history
+    }
+
+    /// Continue a run from its checkpointed networks (by name) and state; the remaining
+    /// updates are bit-identical to those of an uninterrupted run.
+    pub fn resume(
+        config: Config,
+        seed: u64,
+        networks: &[(String, Vec<usize>, Vec<f64>)],
+        state: TrainerState,
+    ) -> Result<Trainer, String> {
+        let mut t = Trainer::new(config, seed);
+        load_networks(&mut t, networks)?;
+        if state.adam.m.len() != t.state.adam.m.len() || state.adam.v.len() != t.state.adam.m.len()
+        {
+            return Err(format!(
+                "optimizer state has {} entries, the networks {}",
+                state.adam.m.len(),
+                t.state.adam.m.len()
+            ));
+        }
+        if let Some(best) = &state.best {
+            if best.agent.len() != t.agent.num_params() {
+                return Err(format!(
+                    "best parameters: {} values for an agent of {}",
+                    best.agent.len(),
+                    t.agent.num_params()
+                ));
+            }
+        }
+        t.timings.update_wall_s = vec![f64::NAN; state.history.len()];
+        t.state = state;
+        Ok(t)
+    }
+
+    /// Greedy evaluation on every training variant when due and the batch passes the gate.
+    fn maybe_evaluate(&mut self, batch_returns: &[f64]) -> Result<Option<Vec<f64>>> {
+        let t = &self.config.train;
+        let due = self.state.updates.is_multiple_of(t.eval_every);
+        let gated = batch_returns.iter().all(|&r| r >= t.eval_gate);
+        if !(due && gated) {
+            return Ok(None);
+        }
+        self.state.evals += 1;
+        let started = Instant::now();
+        let means = greedy_means(
+            &self.agent,
+            &self.variants,
+            self.config.eval.trials,
+            self.seed ^ self.state.evals.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            Purpose::StopEval,
+            self.config.agent.probe_policy,
+            &mut self.eval_ws,
+        )?;
+        self.timings.eval_s += started.elapsed().as_secs_f64();
+        let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
+        if self.state.best.as_ref().is_none_or(|b| score > b.score) {
+            self.state.best = Some(Best {
+                score,
+                agent: self.agent.flat_params(),
+            });
+        }
+        // Solved after `solve_streak` consecutive passing evaluations: one pass on 20 trials is
+        // a noisy estimate, selected for being high.
+        if score > self.config.eval.threshold {
+            self.state.streak += 1;
+        } else {
+            self.state.streak = 0;
+        }
+        self.state.solved = self.state.streak >= t.solve_streak;
+        Ok(Some(means))
+    }
+
+    /// Train until solved or `max_episodes`. `on_update` sees the trainer and every update
+    /// (progress, CSV, periodic checkpoints); an error from it stops training.
+    pub fn run(
+        &mut self,
+        on_update: &mut dyn FnMut(&Trainer, &UpdateRecord) -> Result<()>,
+    ) -> Result<TrainSummary> {
+        while !self.state.solved && self.state.episodes < self.config.train.max_episodes {
+            let record = self.update()?;
+            on_update(self, &record)?;
+        }
+        // Keep the best parameters seen (the solving ones when solved).
+        if let Some(best) = &self.state.best {
+            if !self.state.solved {
+                self.agent
+                    .set_flat_params(&best.agent)
+                    .map_err(Error::Usage)?;
+            }
+        }
+        let finals = greedy_means(
+            &self.agent,
+            &self.variants,
+            self.config.eval.trials,
+            self.seed,
+            Purpose::FinalEval,
+            self.config.agent.probe_policy,
+            &mut self.eval_ws,
+        )?;
+        let s = &self.state;
+        Ok(TrainSummary {
+            solved: s.solved,
+            episodes: s.episodes,
+            env_steps: s.env_steps,
+            updates: s.updates,
+            evals: s.evals,
+            best_score: s.best.as_ref().map(|b| b.score),
+            final_eval: self
+                .variants
+                .iter()
+                .map(|v| v.name.clone())
+                .zip(finals)
+                .collect(),
+        })
+    }
+}
+
+/// Set every network of `t` from `(name, sizes, params)`; each must be present with the shape
+/// the config gives it, and nothing else may be.
+fn load_networks(t: &mut Trainer, stored: &[(String, Vec<usize>, Vec<f64>)]) -> Result<(), String> {
+    let mut nets: Vec<(&'static str, &mut Mlp)> = t.agent.networks_mut();
+    for o in &mut t.objectives {
+        nets.extend(o.networks_mut());
+    }
+    if nets.len() != stored.len() {
+        let want: Vec<&str> = nets.iter().map(|(n, _)| *n).collect();
+        let have: Vec<&str> = stored.iter().map(|(n, _, _)| n.as_str()).collect();
+        return Err(format!(
+            "networks {have:?} do not match the config's {want:?}"
+        ));
+    }
+    for (name, net) in nets {
+        load_network(name, net, stored)?;
+    }
+    Ok(())
+}
+
+/// Set `net` from the entry named `name` of `stored`, checking its layer sizes.
+pub fn load_network(
+    name: &str,
+    net: &mut Mlp,
+    stored: &[(String, Vec<usize>, Vec<f64>)],
+) -> Result<(), String> {
+    let (_, sizes, params) = stored
+        .iter()
+        .find(|(n, _, _)| n == name)
+        .ok_or_else(|| format!("no `{name}` network"))?;
+    if *sizes != net.sizes() {
+        return Err(format!(
+            "{name} sizes {sizes:?} do not match its config ({:?})",
+            net.sizes()
+        ));
+    }
+    net.set_flat_params(params)
+        .map_err(|e| format!("{name}: {e} for sizes {sizes:?}"))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::run::Checkpoint;
+
+    /// Two variants, tiny networks, probes of 3 steps.
+    pub(crate) fn small_config() -> Config {
+        let mut c = Config::from_json(
+            r#"{"train_variants": [
+                {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+                {"name": "heavy", "params": {"masspole": 0.2, "length": 0.6}}],
+              "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                        "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        c.name = "test".into();
+        c
+    }
+
+    #[test]
+    fn batches_are_balanced_and_z_is_constant_within_an_episode() {
+        let mut t = Trainer::new(small_config(), 5);
+        for _ in 0..3 {
+            t.update().unwrap();
+            let light = t
+                .batch
+                .envs
+                .iter()
+                .filter(|e| e.params().masspole == 0.05)
+                .count();
+            assert_eq!((light, t.batch.len() - light), (2, 2));
+            let s = &t.batch.buffer;
+            for r in 0..s.len() {
+                let z_row = &s.inputs.row(r)[crate::agent::OBS_DIM..];
+                assert_eq!(z_row, t.batch.z.row(s.episode[r]), "row {r}");
+            }
+            // Every episode's timesteps run 0, 1, 2, ... in order, and only its last row ends it.
+            for e in 0..t.batch.len() {
+                let rows = s.episode_rows(e);
+                let ts: Vec<usize> = rows.iter().map(|&r| s.timestep[r]).collect();
+                assert_eq!(ts, (0..t.batch.lengths[e]).collect::<Vec<_>>());
+                let (last, rest) = rows.split_last().unwrap();
+                assert!(s.terminated[*last] || s.truncated[*last]);
+                assert!(rest.iter().all(|&r| !s.terminated[r] && !s.truncated[r]));
+                assert!(rows.iter().all(|&r| s.log_probs[r] < 0.0));
+            }
+        }
+        // Env steps count probes: 3 probe steps per episode.
+        let probe_steps = t.episodes() * 3;
+        let rollout_steps: usize = t.env_steps() - probe_steps;
+        assert!(rollout_steps >= t.episodes());
+    }
+
+    /// The agent's only view of a variant is the probe features: the same features give the
+    /// same context whatever variant the episode runs in.
+    #[test]
+    fn context_depends_only_on_probe_features() {
+        let config = small_config();
+        let t = Trainer::new(config.clone(), 1);
+        let vs = config.variants(true, false);
+        let mut cache = t.agent.new_cache();
+        let mut a = EpisodeBatch::default();
+        let mut b = EpisodeBatch::default();
+        a.reset([(vs[0].params, rng::derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
+        b.reset([(vs[1].params, rng::derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
+        a.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+        b.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+        a.encode(&t.agent, &mut cache);
+        b.encode(&t.agent, &mut cache);
+        assert_ne!(a.z, b.z, "different dynamics, different probes");
+        b.features = a.features.clone();
+        b.encode(&t.agent, &mut cache);
+        assert_eq!(a.z, b.z);
+    }
+
+    /// A run checkpointed after 5 updates (through JSON: networks, RNG and Adam state) and
+    /// resumed ends bit-identical to an uninterrupted one.
+    #[test]
+    fn resumed_run_is_bit_identical_to_uninterrupted() {
+        let mut config = small_config();
+        config.train.eval_gate = 5.0; // let early-stopping evaluations run too
+        config.train.aux_weight = 0.5;
+        let mut whole = Trainer::new(config.clone(), 21);
+        for _ in 0..12 {
+            whole.update().unwrap();
+        }
+        let mut first = Trainer::new(config.clone(), 21);
+        for _ in 0..5 {
+            first.update().unwrap();
+        }
+        let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+        drop(first);
+        let ck = Checkpoint::from_json(&json).unwrap();
+        let mut resumed = ck.trainer().unwrap();
+        for _ in 0..7 {
+            resumed.update().unwrap();
+        }
+        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+        assert_eq!(
+            bits(whole.agent.flat_params()),
+            bits(resumed.agent.flat_params())
+        );
+        assert_eq!(
+            Checkpoint::of(&whole, None),
+            Checkpoint::of(&resumed, None),
+            "networks (aux head included) and state"
+        );
+        assert!(
+            whole.state().evals > 0,
+            "the test should cover early-stopping evaluations"
+        );
+    }
+
+    #[test]
+    fn context_free_baseline_has_zero_context_and_a_frozen_encoder() {
+        let mut config = small_config();
+        config.agent.context = crate::config::ContextKind::None;
+        let mut t = Trainer::new(config, 4);
+        let encoder_before = t.agent.encoder.flat_params();
+        for _ in 0..3 {
+            t.update().unwrap();
+            assert!(t.batch.z.as_slice().iter().all(|&z| z == 0.0));
+            assert!(t.agent.encoder.flat_grads().iter().all(|&g| g == 0.0));
+        }
+        assert_eq!(t.agent.encoder.flat_params(), encoder_before);
+        assert!(t.batch.buffer.inputs.as_slice().iter().any(|&x| x != 0.0));
+    }
+
+    #[test]
+    fn a_nan_parameter_stops_training_naming_the_update() {
+        let mut t = Trainer::new(small_config(), 2);
+        for _ in 0..3 {
+            t.update().unwrap();
+        }
+        t.agent.policy.net.layers[0].w.as_mut_slice()[0] = f64::NAN;
+        let err = t.update().unwrap_err().to_string();
+        assert!(
+            err.contains("diverged") && err.contains("update 4"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn same_seed_same_parameters_different_seed_different() {
+        let run = |seed| {
+            let mut t = Trainer::new(small_config(), seed);
+            for _ in 0..4 {
+                t.update().unwrap();
+            }
+            t.agent.flat_params()
+        };
+        assert_eq!(run(11), run(11));
+        assert_ne!(run(11), run(12));
+    }
+}
