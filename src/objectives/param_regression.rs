@@ -47,8 +47,8 @@ impl ContextObjective for ParamRegression {
         let mut loss = 0.0;
         for e in 0..b {
             let target = batch.hidden.row(batch.variant[e]);
-            for j in 0..k {
-                let diff = self.pred.get(e, j) - target[j];
+            for (j, t) in target.iter().enumerate() {
+                let diff = self.pred.get(e, j) - t;
                 loss += self.weight * diff * diff / b as f64;
                 self.dpred.row_mut(e)[j] = 2.0 * self.weight * diff / b as f64;
             }
