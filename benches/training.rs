@@ -66,11 +66,11 @@ fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     let mut samples = Vec::new();
     let mut steps = 0.0;
     for _ in 0..30 {
-        let before = t.env_steps;
+        let before = t.env_steps();
         let start = Instant::now();
         t.update().expect("update");
         samples.push(start.elapsed().as_secs_f64());
-        steps += (t.env_steps - before) as f64;
+        steps += (t.env_steps() - before) as f64;
     }
     (median(samples), steps / 30.0)
 }
