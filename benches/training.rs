@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use metarl::agent::{ActionMode, Agent};
 use metarl::config::Config;
-use metarl::evaluation::{evaluate, ContextMode, EvalSettings};
+use metarl::eval::{evaluate, ContextMode, EvalSettings};
 use metarl::nn::Mat;
 use metarl::rng::{derive, Purpose};
 use metarl::rollout::EpisodeBatch;

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use metarl::agent::ActionMode;
 use metarl::config::Config;
-use metarl::evaluation::{evaluate, ContextMode, EvalSettings};
+use metarl::eval::{evaluate, ContextMode, EvalSettings};
 use metarl::train::Trainer;
 
 const SEED: u64 = 0;

@@ -11,9 +11,9 @@ use crate::agent::{ActionMode, Agent};
 use crate::cli::args::{AblateArgs, EvalArgs, RunArgs};
 use crate::config::{ParamOverrides, ResolvedVariant, Split};
 use crate::error::{Error, Result};
-use crate::evaluation::{self, ContextMode, ContextQuality, EvalSettings};
-use crate::figures;
+use crate::eval::{self, ContextMode, ContextQuality, EvalSettings};
 use crate::fsio::{names, resolve_run, OutDir};
+use crate::report::figures;
 use crate::report::{num, results_json, results_table, write_csv, write_results_csv, EvalInfo};
 use crate::run::info::RunInfo;
 use crate::run::seeds::load_seeds;
@@ -240,22 +240,20 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         None
     };
     let dest = destination(&args.run, &dir)?;
-    let results = evaluation::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
+    let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
     let train_vs = cfg.variants(true, false);
     let unseen_vs = cfg.variants(false, true);
     // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
     let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
-    let contexts = evaluation::collect_contexts(&run.agent, &all_vs, &s)?;
-    let quality =
-        evaluation::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
+    let quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
     let sweep = match &sweep_axes {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
             bar.set_message("sweep cells");
-            let sw =
-                evaluation::sweep(&run.agent, &cfg.base_params(), masses, lengths, &s, || {
-                    bar.inc(1)
-                })?;
+            let sw = eval::sweep(&run.agent, &cfg.base_params(), masses, lengths, &s, || {
+                bar.inc(1)
+            })?;
             bar.finish_and_clear();
             Some(sw)
         }
@@ -327,7 +325,7 @@ pub(super) fn report_written(paths: &[PathBuf], quiet: bool) -> Result<()> {
     print(&format!("\nwrote {}\n", list.join(", ")))
 }
 
-fn write_sweep(dest: &Path, info: &EvalInfo, sw: &evaluation::Sweep) -> Result<()> {
+fn write_sweep(dest: &Path, info: &EvalInfo, sw: &eval::Sweep) -> Result<()> {
     let header: Vec<String> = [
         "run",
         "train_seed",
@@ -389,7 +387,7 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     }
     let dest = destination(&args.run, &dir)?;
     let donors = cfg.variants(true, true);
-    let results = evaluation::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)?;
+    let results = eval::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)?;
     let info = EvalInfo {
         run: &dir,
         train_seed: run.ck.seed,

@@ -9,9 +9,9 @@ use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
 use crate::config::{Config, ResolvedVariant};
 use crate::error::{Error, Result};
-use crate::evaluation::{self, ContextMode, VariantResult};
-use crate::figures::{self, Bar};
+use crate::eval::{self, ContextMode, VariantResult};
 use crate::fsio::names;
+use crate::report::figures::{self, Bar};
 use crate::report::{
     seeds_results_json, seeds_results_table, write_seeds_results_csv, SeedsCell, SeedsInfo,
 };
@@ -52,7 +52,7 @@ pub(super) fn evaluate_seeds(
         let s = settings(args, &run.ck)?;
         trials = s.trials;
         mode = s.mode;
-        let results = evaluation::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
+        let results = eval::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
         per_seed.push((run.seed, s.seed, results));
     }
     let mut cells = Vec::new();

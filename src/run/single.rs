@@ -60,7 +60,7 @@ pub fn train_in(
     match result {
         Ok(summary) => {
             save(&trainer, dir, &mut info, Some(summary.clone()))?;
-            crate::figures::training_curve(
+            crate::report::figures::training_curve(
                 &dir.join(names::TRAINING_CURVE),
                 &trainer.config.name,
                 trainer.seed,

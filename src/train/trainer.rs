@@ -14,7 +14,7 @@ use crate::algo::{Algorithm, EpisodeInfo, Learner};
 use crate::config::{Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
-use crate::evaluation::{greedy_means, EvalWorkspace};
+use crate::eval::{greedy_means, EvalWorkspace};
 use crate::nn::{Adam, Mat, Mlp, Params};
 use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};

@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use crate::config::{ResolvedVariant, Split};
 use crate::error::{Error, Result};
-use crate::evaluation::{Sweep, VariantResult};
+use crate::eval::{Sweep, VariantResult};
 use crate::train::UpdateRecord;
 
 const PALETTE: [RGBColor; 8] = [

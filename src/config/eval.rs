@@ -1,0 +1,58 @@
+//! `eval`: greedy evaluation settings, also the training stop rule.
+
+use serde::{Deserialize, Serialize};
+
+use super::check::{at_least_one, at_most};
+use super::{ResolvedVariant, MAX_EPISODE_STEPS, MAX_TRIALS};
+use crate::env::CartPoleParams;
+
+/// Greedy evaluation settings, also the training stop rule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Episodes per variant in an evaluation.
+    pub trials: usize,
+    /// A variant is solved when its mean greedy return is above this.
+    pub threshold: f64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            trials: 20,
+            threshold: 195.0,
+        }
+    }
+}
+
+impl EvalConfig {
+    /// Trials in range; a threshold every variant (of `variants`) can reach.
+    pub fn validate(
+        &self,
+        variants: &[ResolvedVariant],
+        base: &CartPoleParams,
+    ) -> std::result::Result<(), String> {
+        at_least_one("eval.trials", self.trials)?;
+        at_most("eval.trials", self.trials, MAX_TRIALS)?;
+        for v in variants {
+            let path = format!("variant `{}`: max_steps", v.name);
+            at_most(&path, v.params.max_steps as usize, MAX_EPISODE_STEPS)?;
+        }
+        let th = self.threshold;
+        if !th.is_finite() {
+            return Err(format!("eval.threshold: {th} must be a finite number"));
+        }
+        let shortest = variants
+            .iter()
+            .map(|v| v.params.max_steps)
+            .min()
+            .unwrap_or(base.max_steps);
+        if th > shortest as f64 {
+            return Err(format!(
+                "eval.threshold: {th} can never be reached: episodes end after {shortest} steps \
+                 (env.max_steps)"
+            ));
+        }
+        Ok(())
+    }
+}

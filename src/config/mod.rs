@@ -1,0 +1,323 @@
+//! Experiment configuration: variants, agent shape, training and evaluation settings.
+//!
+//! A config is JSON. Every field but `train_variants` has a default; unknown fields are errors.
+//! [`Config::load`] parses, then [`Config::validate`] checks every value section by section
+//! ([`variants`], [`agent`], [`train`], [`eval`]), and both report the file and the field path
+//! (`train_variants[1].params.masspole`) of the first problem.
+
+pub mod agent;
+mod check;
+pub mod eval;
+pub mod train;
+pub mod variants;
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+pub use agent::{AgentConfig, ContextKind, ProbePolicy};
+pub use eval::EvalConfig;
+pub use train::{Baseline, TrainConfig};
+pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
+
+use crate::env::CartPoleParams;
+use crate::error::{Error, Result};
+
+/// A whole experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Experiment name; the run directory defaults to `runs/<name>`.
+    #[serde(default)]
+    pub name: String,
+    /// Seed of every random draw (overridden by `--seed`).
+    #[serde(default)]
+    pub seed: u64,
+    /// Base CartPole parameters shared by every variant (Gymnasium's when absent).
+    #[serde(default)]
+    pub env: ParamOverrides,
+    /// Variants the agent trains on.
+    pub train_variants: Vec<Variant>,
+    /// Held-out variants for zero-shot evaluation.
+    #[serde(default)]
+    pub unseen_variants: Vec<Variant>,
+    #[serde(default)]
+    pub agent: AgentConfig,
+    #[serde(default)]
+    pub train: TrainConfig,
+    #[serde(default)]
+    pub eval: EvalConfig,
+}
+
+/// Largest network pair (encoder + policy parameters).
+pub const MAX_PARAMS: usize = 20_000_000;
+/// Largest `eval.trials` (and `--trials`).
+pub const MAX_TRIALS: usize = 100_000;
+/// Largest `max_steps`: a batch keeps every step of its episodes in memory.
+pub const MAX_EPISODE_STEPS: usize = 100_000;
+
+impl Config {
+    /// Resolve a bare name to `configs/NAME` when no such file exists here; adds `.json`
+    /// when the name has no extension and the file without one does not exist.
+    pub fn resolve_path(name: &Path) -> PathBuf {
+        let mut candidates = vec![name.to_path_buf()];
+        if name.extension().is_none() {
+            candidates.push(name.with_extension("json"));
+        }
+        if name.components().count() == 1 {
+            candidates.push(Path::new("configs").join(name));
+            if name.extension().is_none() {
+                candidates.push(Path::new("configs").join(name).with_extension("json"));
+            }
+        }
+        candidates
+            .iter()
+            .find(|p| p.is_file())
+            .cloned()
+            .unwrap_or_else(|| name.to_path_buf())
+    }
+
+    /// Read, parse and validate a config file.
+    pub fn load(path: &Path) -> Result<Config> {
+        let bad = |message: String| Error::Config {
+            path: path.to_path_buf(),
+            message,
+        };
+        if path.is_dir() {
+            return Err(bad("is a directory, expected a JSON file".into()));
+        }
+        let bytes = std::fs::read(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => bad(
+                "no such file (a bare name is also looked up in configs/, e.g. `light-medium-heavy.json`)"
+                    .into(),
+            ),
+            _ => bad(format!("cannot read: {e}")),
+        })?;
+        let text = std::str::from_utf8(&bytes)
+            .map_err(|e| bad(format!("not UTF-8 text (byte {})", e.valid_up_to())))?;
+        let mut config = Config::from_json(text).map_err(bad)?;
+        if config.name.is_empty() {
+            config.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into());
+        }
+        config.validate().map_err(bad)?;
+        Ok(config)
+    }
+
+    /// Parse JSON text; the message names the field path and suggests a near key on typos.
+    pub fn from_json(text: &str) -> std::result::Result<Config, String> {
+        if text.trim().is_empty() {
+            return Err("the file is empty; expected a JSON object with `train_variants`".into());
+        }
+        // serde would read a top-level array positionally; say what is expected instead.
+        let trimmed = text.trim_start();
+        if !trimmed.starts_with('{') {
+            return Err(format!(
+                "expected a JSON object with `train_variants`, found `{}`",
+                trimmed.chars().take(20).collect::<String>()
+            ));
+        }
+        let mut de = serde_json::Deserializer::from_str(text);
+        let config: Config = serde_path_to_error::deserialize(&mut de).map_err(describe_parse)?;
+        de.end()
+            .map_err(|e| format!("trailing characters after the JSON object: {e}"))?;
+        Ok(config)
+    }
+
+    /// Every semantic check, section by section; `Err` is `"field.path: what is wrong"`.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let base = self.base_params();
+        base.validate().map_err(|e| format!("env.{e}"))?;
+        self.validate_variants(&base)?;
+        self.agent.validate()?;
+        self.train.validate(self.train_variants.len())?;
+        self.eval.validate(&self.variants(true, true), &base)
+    }
+
+    /// Names unique and non-empty, parameters physical, unseen variants unlike training ones.
+    fn validate_variants(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
+        if self.train_variants.is_empty() {
+            return Err("train_variants: needs at least one variant".into());
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (list, variants) in [
+            ("train_variants", &self.train_variants),
+            ("unseen_variants", &self.unseen_variants),
+        ] {
+            for (i, v) in variants.iter().enumerate() {
+                if v.name.trim().is_empty() {
+                    return Err(format!("{list}[{i}].name: must not be empty"));
+                }
+                if !names.insert(v.name.clone()) {
+                    return Err(format!(
+                        "{list}[{i}].name: `{}` is used by another variant; names must be unique",
+                        v.name
+                    ));
+                }
+                v.params
+                    .apply(base)
+                    .validate()
+                    .map_err(|e| format!("{list}[{i}].params.{e}"))?;
+            }
+        }
+        let train = self.variants(true, false);
+        for (i, u) in self.variants(false, true).iter().enumerate() {
+            if let Some(t) = train.iter().find(|t| t.params == u.params) {
+                return Err(format!(
+                    "unseen_variants[{i}]: `{}` has the same parameters as training variant `{}`; \
+                     an unseen variant must differ from every training variant",
+                    u.name, t.name
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Gymnasium's constants with the config's `env` overrides.
+    pub fn base_params(&self) -> CartPoleParams {
+        self.env.apply(&CartPoleParams::default())
+    }
+
+    /// The run's *hidden parameters*: the fields of [`crate::env::PARAMS`] whose values differ
+    /// across the training variants, in table order. They are what the context can carry.
+    pub fn hidden_params(&self) -> Vec<&'static crate::env::ParamSpec> {
+        let train = self.variants(true, false);
+        crate::env::PARAMS
+            .iter()
+            .filter(|spec| {
+                let first = train.first().map(|v| (spec.get)(&v.params));
+                train.iter().any(|v| Some((spec.get)(&v.params)) != first)
+            })
+            .collect()
+    }
+
+    /// The training and/or unseen variants with parameters resolved.
+    pub fn variants(&self, train: bool, unseen: bool) -> Vec<ResolvedVariant> {
+        let base = self.base_params();
+        let mut out = Vec::new();
+        let lists = [
+            (train, Split::Train, &self.train_variants),
+            (unseen, Split::Unseen, &self.unseen_variants),
+        ];
+        for (wanted, split, list) in lists {
+            if wanted {
+                out.extend(list.iter().map(|v| ResolvedVariant {
+                    name: v.name.clone(),
+                    split,
+                    params: v.params.apply(&base),
+                }));
+            }
+        }
+        out
+    }
+}
+
+fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
+    let path = e.path().to_string();
+    let inner = e.inner();
+    let mut message = inner.to_string();
+    // serde says "unknown field `lenght`, expected one of `a`, `b`": add the nearest one.
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        if let Some((unknown, expected)) = rest.split_once('`') {
+            let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+            let hint = suggestion(unknown, &keys);
+            message = format!("{message}{hint}");
+        }
+    }
+    if inner.is_eof() {
+        message = format!("the JSON ends early (truncated file?): {message}");
+    }
+    if path.is_empty() || path == "." {
+        message
+    } else {
+        format!("{path}: {message}")
+    }
+}
+
+/// `"; did you mean `x`?"` for the closest key within edit distance 3, or nothing.
+pub fn suggestion(unknown: &str, keys: &[&str]) -> String {
+    keys.iter()
+        .map(|k| (edit_distance(unknown, k), *k))
+        .filter(|(d, _)| *d <= 3)
+        .min()
+        .map(|(_, k)| format!("; did you mean `{k}`?"))
+        .unwrap_or_default()
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            let cost = usize::from(ca != cb);
+            cur.push((prev[j] + cost).min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}}]}"#;
+
+    #[test]
+    fn minimal_config_gets_defaults() {
+        let c = Config::from_json(MINIMAL).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.agent.probe_steps, 15);
+        assert_eq!(c.eval.trials, 20);
+        let v = &c.variants(true, true)[0];
+        assert_eq!(v.params.masspole, 0.2);
+        assert_eq!(v.params.length, 0.5);
+    }
+
+    #[test]
+    fn typo_names_path_and_suggests() {
+        let text = r#"{"train_variants": [{"name": "a", "params": {"lenght": 0.2}}]}"#;
+        let err = Config::from_json(text).unwrap_err();
+        assert!(err.contains("train_variants[0].params"), "{err}");
+        assert!(err.contains("did you mean `length`"), "{err}");
+    }
+
+    #[test]
+    fn semantic_errors_name_the_field() {
+        let text =
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": -1}}]}"#;
+        let err = Config::from_json(text).unwrap().validate().unwrap_err();
+        assert!(
+            err.starts_with("train_variants[1].params.masspole"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn hidden_parameters_are_the_fields_that_differ() {
+        let c = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2, "tau": 0.01}},
+                                   {"name": "b", "params": {"masspole": 0.3, "tau": 0.01}}]}"#,
+        )
+        .unwrap();
+        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name).collect();
+        assert_eq!(names, ["masspole"]);
+    }
+
+    #[test]
+    fn an_unseen_copy_of_a_training_variant_is_refused() {
+        let c = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}}],
+                "unseen_variants": [{"name": "b", "params": {"masspole": 0.2}}]}"#,
+        )
+        .unwrap();
+        let err = c.validate().unwrap_err();
+        assert!(
+            err.contains("unseen_variants[0]") && err.contains("`a`"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,98 @@
+//! `train`: the learning algorithm's settings and the stop rule's cadence.
+
+use serde::{Deserialize, Serialize};
+
+use super::check::{at_least_one, at_most, non_negative, positive};
+pub use crate::data::returns::Baseline;
+
+/// REINFORCE settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Episodes per gradient update; a multiple of the number of training variants.
+    pub episodes_per_update: usize,
+    /// Adam step size.
+    pub learning_rate: f64,
+    /// Discount of the returns-to-go, in (0, 1].
+    pub gamma: f64,
+    /// Baseline subtracted from the returns-to-go.
+    pub baseline: Baseline,
+    /// Scale advantages to zero mean and unit variance over the batch.
+    pub normalize_advantages: bool,
+    /// Weight of the policy-entropy bonus (0 disables it).
+    pub entropy_coef: f64,
+    /// Largest global gradient norm before clipping.
+    pub grad_clip: f64,
+    /// Weight of the supervised hidden-parameter loss on `z` (0 = pure REINFORCE encoder).
+    pub aux_weight: f64,
+    /// Scale of the policy's final-layer initial weights (small: start near uniform).
+    pub policy_head_init: f64,
+    /// Stop after this many training episodes if not solved.
+    pub max_episodes: usize,
+    /// Updates between greedy early-stopping evaluations.
+    pub eval_every: usize,
+    /// Skip an early-stopping evaluation unless every variant's batch mean return is at least
+    /// this (a cheap gate: greedy evaluations cost more than the training they check).
+    pub eval_gate: f64,
+    /// Consecutive passing early-stopping evaluations needed to stop.
+    pub solve_streak: usize,
+    /// Updates between periodic checkpoints (0 disables them).
+    pub checkpoint_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            episodes_per_update: 6,
+            learning_rate: 0.003,
+            gamma: 0.99,
+            baseline: Baseline::TimestepMean,
+            normalize_advantages: true,
+            entropy_coef: 0.0,
+            grad_clip: 1.0,
+            aux_weight: 0.0,
+            policy_head_init: 0.01,
+            max_episodes: 10_000,
+            eval_every: 2,
+            eval_gate: 100.0,
+            solve_streak: 2,
+            checkpoint_every: 50,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Every setting in range; batches balanced over the `variants` training variants.
+    pub fn validate(&self, variants: usize) -> std::result::Result<(), String> {
+        let t = self;
+        at_least_one("train.episodes_per_update", t.episodes_per_update)?;
+        at_most("train.episodes_per_update", t.episodes_per_update, 10_000)?;
+        let n = variants;
+        if !t.episodes_per_update.is_multiple_of(n) {
+            return Err(format!(
+                "train.episodes_per_update: {} is not a multiple of the {n} training variants \
+                 (batches are balanced across variants); try {}",
+                t.episodes_per_update,
+                t.episodes_per_update.div_ceil(n) * n
+            ));
+        }
+        positive("train.learning_rate", t.learning_rate)?;
+        if !(t.gamma > 0.0 && t.gamma <= 1.0) {
+            return Err(format!("train.gamma: {} must be in (0, 1]", t.gamma));
+        }
+        non_negative("train.entropy_coef", t.entropy_coef)?;
+        positive("train.grad_clip", t.grad_clip)?;
+        non_negative("train.aux_weight", t.aux_weight)?;
+        positive("train.policy_head_init", t.policy_head_init)?;
+        at_least_one("train.max_episodes", t.max_episodes)?;
+        at_least_one("train.eval_every", t.eval_every)?;
+        at_least_one("train.solve_streak", t.solve_streak)?;
+        if !t.eval_gate.is_finite() {
+            return Err(format!(
+                "train.eval_gate: {} must be a finite number",
+                t.eval_gate
+            ));
+        }
+        Ok(())
+    }
+}

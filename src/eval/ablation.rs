@@ -1,0 +1,126 @@
+//! Evaluation under context modes: the learned context and its ablations (random, zero,
+//! mismatched), on the same trials.
+
+use serde::Serialize;
+
+use super::trials::{run_trials, EvalSettings, EvalWorkspace};
+use crate::agent::Agent;
+use crate::config::ResolvedVariant;
+use crate::env::CartPoleParams;
+use crate::error::{Error, Result};
+use crate::rng;
+use crate::stats::mean_std;
+
+/// What the policy is given as context.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContextMode {
+    /// The encoder's output for this trial's probe.
+    Learned,
+    /// A fresh `N(0, I)` draw per trial.
+    Random,
+    /// All zeros.
+    Zero,
+    /// The encoder's output for a probe of a different variant (the farthest one).
+    Mismatched,
+}
+
+impl ContextMode {
+    pub const ALL: [ContextMode; 4] = [
+        ContextMode::Learned,
+        ContextMode::Random,
+        ContextMode::Zero,
+        ContextMode::Mismatched,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ContextMode::Learned => "learned",
+            ContextMode::Random => "random",
+            ContextMode::Zero => "zero",
+            ContextMode::Mismatched => "mismatched",
+        }
+    }
+}
+
+/// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantResult {
+    pub variant: String,
+    pub split: &'static str,
+    pub params: CartPoleParams,
+    pub context: &'static str,
+    /// Mean return over the trials.
+    pub mean: f64,
+    /// Population standard deviation of the return over the trials.
+    pub std_over_trials: f64,
+    pub min: f64,
+    pub max: f64,
+    pub returns: Vec<f64>,
+}
+
+impl VariantResult {
+    /// `context` is the mode's name, or `"none"` for a context-free baseline's own context.
+    pub fn new(v: &ResolvedVariant, context: &'static str, returns: Vec<f64>) -> VariantResult {
+        let (mean, std) = mean_std(&returns);
+        VariantResult {
+            variant: v.name.clone(),
+            split: v.split.as_str(),
+            params: v.params,
+            context,
+            mean,
+            std_over_trials: std,
+            min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
+            max: returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            returns,
+        }
+    }
+}
+
+/// The variant of `pool` farthest from `v` in (log pole mass, log length), for the
+/// mismatched-context ablation; `None` when the pool has no other variant.
+pub fn farthest<'a>(
+    v: &ResolvedVariant,
+    pool: &'a [ResolvedVariant],
+) -> Option<&'a ResolvedVariant> {
+    let dist = |a: &CartPoleParams, b: &CartPoleParams| {
+        (a.masspole.ln() - b.masspole.ln()).powi(2) + (a.length.ln() - b.length.ln()).powi(2)
+    };
+    pool.iter()
+        .filter(|o| o.name != v.name)
+        .max_by(|a, b| dist(&a.params, &v.params).total_cmp(&dist(&b.params, &v.params)))
+}
+
+/// Every variant under every requested context mode; trials are paired across modes. A
+/// mismatched context needs a donor among `donors` other than the variant itself.
+pub fn evaluate(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    donors: &[ResolvedVariant],
+    contexts: &[ContextMode],
+    settings: &EvalSettings,
+) -> Result<Vec<VariantResult>> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut out = Vec::new();
+    for v in variants {
+        let spec = settings.spec(v);
+        for &c in contexts {
+            let donor = farthest(v, donors).map(|d| (&d.params, rng::name_key(&d.name)));
+            if c == ContextMode::Mismatched && donor.is_none() {
+                return Err(Error::Usage(format!(
+                    "a mismatched context for `{}` needs another variant to take probes from; \
+                     the run's config has none",
+                    v.name
+                )));
+            }
+            let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
+            let label = if agent.context_free() && c == ContextMode::Learned {
+                "none"
+            } else {
+                c.as_str()
+            };
+            out.push(VariantResult::new(v, label, returns));
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,265 @@
+//! What the context carries: contexts of many probes, linear-probe R² per hidden parameter,
+//! and the between-variant share of z's variance.
+
+use serde::Serialize;
+
+use super::trials::{probe_and_encode, EvalSettings, EvalWorkspace};
+use crate::agent::Agent;
+use crate::config::ResolvedVariant;
+use crate::env::{ParamError, ParamSpec};
+
+/// How well a linear probe from `z` recovers one hidden parameter.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParamFit {
+    pub param: &'static str,
+    /// R² of the least-squares probe `[z, 1] → param` on the training variants' probes it was
+    /// fitted on (in-sample, so optimistic); `None` when there are too few probes.
+    pub r2_train_in_sample: Option<f64>,
+    /// The same probe applied to unseen variants' probes (out of sample); `None` unless the
+    /// unseen variants take at least two distinct values of the parameter.
+    pub r2_unseen: Option<f64>,
+}
+
+/// How much of the hidden parameters the context carries.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContextQuality {
+    /// Probes per variant the numbers are computed from.
+    pub probes_per_variant: usize,
+    /// One fit per hidden parameter (the fields that differ across training variants).
+    pub fits: Vec<ParamFit>,
+    /// Share of z's total variance that lies between variants (1 = z identifies the variant,
+    /// 0 = z varies only with the probe's randomness), over training and unseen variants;
+    /// `None` with fewer than two variants or two probes each.
+    pub between_variant_share: Option<f64>,
+    /// Mean norm of z.
+    pub mean_z_norm: f64,
+    /// Why a statistic is missing, for the reader.
+    pub notes: Vec<String>,
+}
+
+/// Contexts of `trials` probes per variant: rows of `(z, variant index)`.
+pub fn collect_contexts(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    settings: &EvalSettings,
+) -> Result<Vec<(Vec<f64>, usize)>, ParamError> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut out = Vec::new();
+    for (vi, v) in variants.iter().enumerate() {
+        let spec = settings.spec(v);
+        probe_and_encode(
+            agent,
+            &spec,
+            spec.params,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )?;
+        for i in 0..spec.trials {
+            out.push((ws.batch.z.row(i).to_vec(), vi));
+        }
+    }
+    Ok(out)
+}
+
+/// R² of predictions `x·beta` of `y`; `None` when `y` is (numerically) constant.
+fn r_squared(
+    x: &nalgebra::DMatrix<f64>,
+    y: &nalgebra::DVector<f64>,
+    beta: &nalgebra::DVector<f64>,
+) -> Option<f64> {
+    let mean = y.mean();
+    let ss_tot: f64 = y.iter().map(|v| (v - mean).powi(2)).sum();
+    let ss_res: f64 = (y - x * beta).iter().map(|v| v * v).sum();
+    (ss_tot > 1e-12 * y.len() as f64 * mean.abs().max(1.0).powi(2)).then(|| 1.0 - ss_res / ss_tot)
+}
+
+/// Linear-probe R² per hidden parameter and the variance decomposition (see
+/// [`ContextQuality`]) of `contexts` from [`collect_contexts`] over `train` followed by
+/// `unseen`: variant index `i < train.len()` is training variant `i`, the rest are unseen.
+pub fn context_quality(
+    contexts: &[(Vec<f64>, usize)],
+    train: &[ResolvedVariant],
+    unseen: &[ResolvedVariant],
+    hidden: &[&'static ParamSpec],
+) -> ContextQuality {
+    let mut notes = Vec::new();
+    let fits = linear_probes(contexts, train, unseen, hidden, &mut notes);
+    let groups = train.len() + unseen.len();
+    let (share, per_variant) = between_variant_share(contexts, groups);
+    if share.is_none() {
+        notes.push("the between-variant share needs two variants with two probes each".into());
+    }
+    let n = contexts.len().max(1) as f64;
+    let mean_z_norm = contexts
+        .iter()
+        .map(|(z, _)| z.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .sum::<f64>()
+        / n;
+    ContextQuality {
+        probes_per_variant: per_variant,
+        fits,
+        between_variant_share: share,
+        mean_z_norm,
+        notes,
+    }
+}
+
+/// One least-squares probe `[z, 1] → param` per hidden parameter, fitted on the training
+/// variants' contexts and applied to the unseen ones; why a number is missing goes to `notes`.
+fn linear_probes(
+    contexts: &[(Vec<f64>, usize)],
+    train: &[ResolvedVariant],
+    unseen: &[ResolvedVariant],
+    hidden: &[&'static ParamSpec],
+    notes: &mut Vec<String>,
+) -> Vec<ParamFit> {
+    let l = contexts.first().map_or(0, |(z, _)| z.len());
+    let (zs_train, zs_unseen): (Vec<_>, Vec<_>) =
+        contexts.iter().partition(|(_, vi)| *vi < train.len());
+    let params = |vi: usize| {
+        if vi < train.len() {
+            &train[vi].params
+        } else {
+            &unseen[vi - train.len()].params
+        }
+    };
+    let design = |rows: &[&(Vec<f64>, usize)]| {
+        nalgebra::DMatrix::from_fn(
+            rows.len(),
+            l + 1,
+            |r, c| if c == l { 1.0 } else { rows[r].0[c] },
+        )
+    };
+    let target = |rows: &[&(Vec<f64>, usize)], spec: &ParamSpec| {
+        nalgebra::DVector::from_iterator(
+            rows.len(),
+            rows.iter().map(|(_, vi)| (spec.get)(params(*vi))),
+        )
+    };
+    let distinct = |vs: &[ResolvedVariant], spec: &ParamSpec| {
+        let mut values: Vec<f64> = vs.iter().map(|v| (spec.get)(&v.params)).collect();
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        values.len()
+    };
+    // An in-sample fit of l + 1 coefficients needs well more rows than that to mean anything.
+    let needed = 2 * (l + 1);
+    let enough = zs_train.len() >= needed;
+    if !enough {
+        notes.push(format!(
+            "R² on training variants needs at least {needed} probes (2 × (latent_dim + 1)), got \
+             {}; raise --trials",
+            zs_train.len()
+        ));
+    }
+    let xt = design(&zs_train);
+    let xu = design(&zs_unseen);
+    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for all targets.
+    let svd = enough.then(|| xt.clone().svd(true, true));
+    let mut fits = Vec::new();
+    for spec in hidden {
+        let mut fit = ParamFit {
+            param: spec.name,
+            r2_train_in_sample: None,
+            r2_unseen: None,
+        };
+        if let Some(svd) = &svd {
+            let yt = target(&zs_train, spec);
+            if let Ok(beta) = svd.solve(&yt, 1e-10) {
+                fit.r2_train_in_sample = r_squared(&xt, &yt, &beta);
+                if distinct(unseen, spec) >= 2 {
+                    fit.r2_unseen = r_squared(&xu, &target(&zs_unseen, spec), &beta);
+                } else if !unseen.is_empty() {
+                    notes.push(format!(
+                        "R² of {} on unseen variants needs two distinct unseen values",
+                        spec.name
+                    ));
+                }
+            }
+        }
+        fits.push(fit);
+    }
+    fits
+}
+
+/// Share of the contexts' total variance between the `groups` variants' means, and the
+/// fewest probes any variant has; `None` with fewer than two variants or two probes each.
+fn between_variant_share(contexts: &[(Vec<f64>, usize)], groups: usize) -> (Option<f64>, usize) {
+    let l = contexts.first().map_or(0, |(z, _)| z.len());
+    let n = contexts.len().max(1) as f64;
+    let mut grand = vec![0.0; l];
+    let mut means = vec![vec![0.0; l]; groups];
+    let mut counts = vec![0.0f64; groups];
+    for (z, g) in contexts {
+        counts[*g] += 1.0;
+        for k in 0..l {
+            grand[k] += z[k] / n;
+            means[*g][k] += z[k];
+        }
+    }
+    for (m, c) in means.iter_mut().zip(&counts) {
+        m.iter_mut().for_each(|v| *v /= c.max(1.0f64));
+    }
+    let (mut total, mut between) = (0.0, 0.0);
+    for (z, g) in contexts {
+        for k in 0..l {
+            total += (z[k] - grand[k]).powi(2);
+            between += (means[*g][k] - grand[k]).powi(2);
+        }
+    }
+    let per_variant = counts.iter().cloned().fold(f64::INFINITY, f64::min);
+    let per_variant = if per_variant.is_finite() {
+        per_variant as usize
+    } else {
+        0
+    };
+    let ok = groups >= 2 && per_variant >= 2 && total > 0.0;
+    (ok.then(|| between / total), per_variant)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    #[test]
+    fn context_quality_recovers_known_r_squared() {
+        let config = Config::from_json(
+            r#"{"train_variants": [
+                 {"name": "a", "params": {"masspole": 0.1, "length": 0.4}},
+                 {"name": "b", "params": {"masspole": 0.2, "length": 0.4}},
+                 {"name": "c", "params": {"masspole": 0.1, "length": 0.6}},
+                 {"name": "d", "params": {"masspole": 0.2, "length": 0.6}}],
+               "unseen_variants": [
+                 {"name": "u", "params": {"masspole": 0.15, "length": 0.5}},
+                 {"name": "v", "params": {"masspole": 0.25, "length": 0.5}}]}"#,
+        )
+        .unwrap();
+        let (train, unseen) = (config.variants(true, false), config.variants(false, true));
+        let all: Vec<&ResolvedVariant> = train.iter().chain(&unseen).collect();
+        let mut contexts = Vec::new();
+        for (vi, v) in all.iter().enumerate() {
+            for k in 0..6 {
+                let noise = if k % 2 == 0 { 1.0 } else { -1.0 };
+                contexts.push((vec![v.params.masspole, noise], vi));
+            }
+        }
+        let q = context_quality(&contexts, &train, &unseen, &config.hidden_params());
+        let fit = |name: &str| q.fits.iter().find(|f| f.param == name).unwrap().clone();
+        let m = fit("masspole");
+        assert!((m.r2_train_in_sample.unwrap() - 1.0).abs() < 1e-9, "{m:?}");
+        assert!((m.r2_unseen.unwrap() - 1.0).abs() < 1e-9, "{m:?}");
+        let l = fit("length");
+        assert!(l.r2_train_in_sample.unwrap().abs() < 1e-9, "{l:?}");
+        assert_eq!(l.r2_unseen, None, "one unseen length value: no R²");
+        // Between-variant variance: only z[0] differs between variants.
+        let share = q.between_variant_share.unwrap();
+        assert!(share > 0.0 && share < 0.01, "{share}");
+        // Too few probes for the fit: withheld, with a note.
+        let few: Vec<_> = contexts.iter().step_by(6).cloned().collect();
+        let q = context_quality(&few, &train, &unseen, &config.hidden_params());
+        assert_eq!(q.fits[0].r2_train_in_sample, None);
+        assert!(q.notes[0].contains("raise --trials"));
+    }
+}

@@ -1,0 +1,13 @@
+//! Zero-shot evaluation: [`trials`] (paired, seeded trials of fresh probes), [`ablation`]
+//! (context modes), [`analysis`] (what z carries) and [`sweep`] (a parameter grid). Nothing
+//! here changes a parameter.
+
+pub mod ablation;
+pub mod analysis;
+pub mod sweep;
+pub mod trials;
+
+pub use ablation::{evaluate, farthest, ContextMode, VariantResult};
+pub use analysis::{collect_contexts, context_quality, ContextQuality, ParamFit};
+pub use sweep::{sweep, Sweep};
+pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};

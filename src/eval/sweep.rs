@@ -1,0 +1,62 @@
+//! A grid of pole masses × half-lengths, evaluated with the learned context.
+
+use serde::Serialize;
+
+use super::trials::{run_trials, EvalSettings, EvalWorkspace};
+use super::ContextMode;
+use crate::agent::Agent;
+use crate::config::ResolvedVariant;
+use crate::env::CartPoleParams;
+use crate::error::Result;
+use crate::stats::mean_std;
+
+/// A grid of pole masses × half-lengths, evaluated with the learned context.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sweep {
+    pub masspoles: Vec<f64>,
+    pub lengths: Vec<f64>,
+    /// `mean[i][j]`: mean return at `masspoles[i]`, `lengths[j]`.
+    pub mean: Vec<Vec<f64>>,
+}
+
+/// Mean return of `settings.trials` trials in every grid cell, other parameters from `base`.
+pub fn sweep(
+    agent: &Agent,
+    base: &CartPoleParams,
+    masspoles: &[f64],
+    lengths: &[f64],
+    settings: &EvalSettings,
+    mut on_cell: impl FnMut(),
+) -> Result<Sweep> {
+    let mut ws = EvalWorkspace::new(agent);
+    let mut mean = Vec::with_capacity(masspoles.len());
+    for &m in masspoles {
+        let mut row = Vec::with_capacity(lengths.len());
+        for &l in lengths {
+            let v = ResolvedVariant {
+                name: format!("masspole={m},length={l}"),
+                split: crate::config::Split::Custom,
+                params: CartPoleParams {
+                    masspole: m,
+                    length: l,
+                    ..*base
+                },
+            };
+            let r = run_trials(
+                agent,
+                &settings.spec(&v),
+                ContextMode::Learned,
+                None,
+                &mut ws,
+            )?;
+            row.push(mean_std(&r).0);
+            on_cell();
+        }
+        mean.push(row);
+    }
+    Ok(Sweep {
+        masspoles: masspoles.to_vec(),
+        lengths: lengths.to_vec(),
+        mean,
+    })
+}

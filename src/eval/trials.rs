@@ -1,0 +1,243 @@
+//! Trials: per trial one fresh probe, one encoder pass, one episode, each trial with its own
+//! generator keyed by (seed, purpose, variant, trial) so comparisons are paired. No gradient is
+//! computed and no parameter changes (`agent` is borrowed immutably throughout).
+
+use crate::agent::{ActionMode, Agent, AgentCache};
+use crate::config::{ProbePolicy, ResolvedVariant};
+use crate::env::{CartPoleParams, ParamError};
+use crate::rng::{self, Purpose};
+use crate::rollout::EpisodeBatch;
+use crate::stats::mean_std;
+
+use super::ContextMode;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Reusable buffers for evaluations.
+#[derive(Debug, Clone, Default)]
+pub struct EvalWorkspace {
+    pub(super) batch: EpisodeBatch,
+    donor: EpisodeBatch,
+    pub(super) cache: AgentCache,
+}
+
+impl EvalWorkspace {
+    pub fn new(agent: &Agent) -> EvalWorkspace {
+        EvalWorkspace {
+            cache: agent.new_cache(),
+            ..Default::default()
+        }
+    }
+
+    /// Contexts of the last [`EvalWorkspace::run_trials`] call, `(trials, latent_dim)`.
+    pub fn contexts(&self) -> &crate::nn::Mat {
+        &self.batch.z
+    }
+}
+
+/// Where a trial set's episodes come from and how they are keyed.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialSpec<'a> {
+    pub params: &'a CartPoleParams,
+    /// Stream key of the variant (see [`rng::name_key`]): the same variant gets the same
+    /// trials whatever else is evaluated, and across context modes (paired comparisons).
+    pub key: u64,
+    pub trials: usize,
+    pub seed: u64,
+    pub purpose: Purpose,
+    pub mode: ActionMode,
+    pub probe_policy: ProbePolicy,
+}
+
+/// Returns of `spec.trials` episodes; `donor` is the variant whose probes feed the encoder in
+/// [`ContextMode::Mismatched`].
+pub fn run_trials(
+    agent: &Agent,
+    spec: &TrialSpec,
+    context: ContextMode,
+    donor: Option<(&CartPoleParams, u64)>,
+    ws: &mut EvalWorkspace,
+) -> Result<Vec<f64>, ParamError> {
+    // The probe is always collected, so every mode consumes the same draws before the episode.
+    probe_and_encode(
+        agent,
+        spec,
+        spec.params,
+        spec.key,
+        &mut ws.batch,
+        &mut ws.cache,
+    )?;
+    match context {
+        ContextMode::Learned => {}
+        ContextMode::Zero => ws.batch.z.fill(0.0),
+        ContextMode::Random => {
+            for i in 0..spec.trials {
+                let mut r = rng::derive(spec.seed, Purpose::Ablation, spec.key, i as u64);
+                for v in ws.batch.z.row_mut(i) {
+                    *v = StandardNormal.sample(&mut r);
+                }
+            }
+        }
+        ContextMode::Mismatched => {
+            // `evaluate` refuses a mismatched context without a donor; a caller of this
+            // function that passes none gets the variant's own probes, i.e. `Learned`.
+            let (params, key) = donor.unwrap_or((spec.params, spec.key));
+            probe_and_encode(agent, spec, params, key, &mut ws.donor, &mut ws.cache)?;
+            ws.batch.z.copy_from(&ws.donor.z);
+        }
+    }
+    ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+    Ok(ws.batch.returns.clone())
+}
+
+/// Start `spec.trials` trials of `params` in `batch`, trial `i` drawing from the stream
+/// `(spec.seed, spec.purpose, key, i)`: reset, probe, and one encoder pass for their contexts.
+pub(super) fn probe_and_encode(
+    agent: &Agent,
+    spec: &TrialSpec,
+    params: &CartPoleParams,
+    key: u64,
+    batch: &mut EpisodeBatch,
+    cache: &mut AgentCache,
+) -> Result<(), ParamError> {
+    batch.reset(
+        (0..spec.trials).map(|i| (*params, rng::derive(spec.seed, spec.purpose, key, i as u64))),
+    )?;
+    batch.collect_probes(agent, spec.probe_policy, cache);
+    batch.encode(agent, cache);
+    Ok(())
+}
+
+/// Mean greedy return of each variant, learned context. All variants' trials run as one
+/// lockstep batch (bigger matrices per step); each trial keeps its own generator, so the
+/// returns equal those of [`run_trials`] per variant.
+pub fn greedy_means(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    trials: usize,
+    seed: u64,
+    purpose: Purpose,
+    probe_policy: ProbePolicy,
+    ws: &mut EvalWorkspace,
+) -> Result<Vec<f64>, ParamError> {
+    let episodes = variants.iter().flat_map(|v| {
+        let key = rng::name_key(&v.name);
+        (0..trials).map(move |i| (v.params, rng::derive(seed, purpose, key, i as u64)))
+    });
+    ws.batch.reset(episodes)?;
+    ws.batch.collect_probes(agent, probe_policy, &mut ws.cache);
+    ws.batch.encode(agent, &mut ws.cache);
+    ws.batch
+        .run(agent, &mut ws.cache, ActionMode::Greedy, false);
+    Ok(ws
+        .batch
+        .returns
+        .chunks(trials.max(1))
+        .map(|r| mean_std(r).0)
+        .collect())
+}
+
+/// Settings shared by every trial set of one `eval`/`ablate` invocation.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalSettings {
+    pub trials: usize,
+    pub seed: u64,
+    pub mode: ActionMode,
+    pub probe_policy: ProbePolicy,
+}
+
+impl EvalSettings {
+    pub fn spec<'a>(&self, v: &'a ResolvedVariant) -> TrialSpec<'a> {
+        TrialSpec {
+            params: &v.params,
+            key: rng::name_key(&v.name),
+            trials: self.trials,
+            seed: self.seed,
+            purpose: Purpose::Eval,
+            mode: self.mode,
+            probe_policy: self.probe_policy,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::Agent;
+    use crate::config::Config;
+    use crate::rng::{self, Purpose};
+
+    #[test]
+    fn batched_greedy_means_equal_per_variant_trials() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.05}},
+                                   {"name": "b", "params": {"length": 0.9}}],
+                "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        );
+        let config = config.unwrap();
+        let mut init = rng::derive(0, Purpose::Init, 0, 0);
+        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let vs = config.variants(true, false);
+        let mut ws = EvalWorkspace::new(&agent);
+        let batched = greedy_means(
+            &agent,
+            &vs,
+            7,
+            3,
+            Purpose::Eval,
+            ProbePolicy::Random,
+            &mut ws,
+        )
+        .unwrap();
+        for (v, m) in vs.iter().zip(&batched) {
+            let spec = TrialSpec {
+                params: &v.params,
+                key: rng::name_key(&v.name),
+                trials: 7,
+                seed: 3,
+                purpose: Purpose::Eval,
+                mode: ActionMode::Greedy,
+                probe_policy: ProbePolicy::Random,
+            };
+            let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
+            assert_eq!(mean_std(&r).0, *m);
+        }
+    }
+
+    /// A constructed case with known answers: z = (masspole, ±1 noise) carries masspole
+    /// exactly (R² 1, in and out of sample) and nothing of length (R² 0).
+    #[test]
+    fn ablation_modes_share_trials_and_differ_only_in_context() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}], "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        )
+        .unwrap();
+        let mut init = rng::derive(0, Purpose::Init, 0, 0);
+        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let v = &config.variants(true, false)[0];
+        let spec = TrialSpec {
+            params: &v.params,
+            key: rng::name_key(&v.name),
+            trials: 4,
+            seed: 1,
+            purpose: Purpose::Eval,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+        };
+        let mut ws = EvalWorkspace::new(&agent);
+        run_trials(&agent, &spec, ContextMode::Zero, None, &mut ws).unwrap();
+        assert!(ws.contexts().as_slice().iter().all(|&z| z == 0.0));
+        run_trials(&agent, &spec, ContextMode::Random, None, &mut ws).unwrap();
+        let random = ws.contexts().clone();
+        let norm: f64 = random.as_slice().iter().map(|z| z * z).sum::<f64>() / 4.0;
+        assert!(
+            norm > 1.0,
+            "N(0, I) draws in 8 dims have squared norm ≈ 8, got {norm}"
+        );
+        run_trials(&agent, &spec, ContextMode::Random, None, &mut ws).unwrap();
+        assert_eq!(
+            &random,
+            ws.contexts(),
+            "random contexts are seeded per trial"
+        );
+    }
+}

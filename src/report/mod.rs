@@ -1,0 +1,16 @@
+//! Reports: [`table`] (aligned text tables, CSV cells), [`training`] (summary, `train.csv`,
+//! `seeds.csv`), [`results`] (evaluation tables, CSV and JSON) and [`figures`] (SVG plots).
+//! Statistics are named for what they are; parameters come from the one table
+//! [`crate::env::PARAMS`].
+
+pub mod figures;
+pub mod results;
+pub mod table;
+pub mod training;
+
+pub use results::{
+    results_json, results_table, seeds_results_json, seeds_results_table, write_results_csv,
+    write_seeds_results_csv, EvalInfo, SeedsCell, SeedsInfo,
+};
+pub use table::{fixed, num, opt, write_csv, Table};
+pub use training::{seeds_table, summary_table, write_seeds_csv, write_train_csv, SeedRow};

@@ -1,0 +1,154 @@
+//! What training reports: the summary table, `train.csv`, and a multi-seed run's `seeds.csv`.
+
+use std::path::Path;
+
+use super::table::{fixed, num, strings, write_csv, Table};
+use crate::config::Config;
+use crate::error::Result;
+use crate::fsio::names;
+use crate::stats::median;
+use crate::train::{Timings, TrainSummary, UpdateRecord};
+
+/// The table `metarl train` prints at the end.
+pub fn summary_table(out: &Path, seed: u64, s: &TrainSummary, t: &Timings) -> String {
+    let mut table = Table::new(&["variant", "greedy mean return (fresh trials)"]);
+    for (name, mean) in &s.final_eval {
+        table.row(vec![name.clone(), fixed(*mean, 1)]);
+    }
+    format!(
+        "{} after {} episodes, {} env steps (probes included), {:.2} s wall, {} updates; seed {}\n\
+         run: {}\n\n{}",
+        if s.solved { "solved" } else { "NOT solved" },
+        s.episodes,
+        s.env_steps,
+        t.wall_s,
+        s.updates,
+        seed,
+        out.display(),
+        table.render()
+    )
+}
+
+/// `train.csv`: one row per update; `wall_s` from the run's timings (empty where unknown).
+pub fn write_train_csv(
+    dir: &Path,
+    config: &Config,
+    seed: u64,
+    variants: &[String],
+    history: &[UpdateRecord],
+    update_wall_s: &[f64],
+) -> Result<()> {
+    let mut header = strings(&[
+        "config",
+        "seed",
+        "update",
+        "episodes",
+        "env_steps",
+        "wall_s",
+    ]);
+    header.extend(variants.iter().map(|n| format!("return_{n}")));
+    header.extend(strings(&["loss", "grad_norm", "entropy"]));
+    header.extend(variants.iter().map(|n| format!("eval_{n}")));
+    let rows: Vec<Vec<String>> = history
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let mut row = vec![
+                config.name.clone(),
+                seed.to_string(),
+                r.update.to_string(),
+                r.episodes.to_string(),
+                r.env_steps.to_string(),
+                update_wall_s
+                    .get(i)
+                    .filter(|w| w.is_finite())
+                    .map_or_else(String::new, |w| format!("{w:.6}")),
+            ];
+            row.extend(r.returns.iter().map(|&v| num(v)));
+            row.extend([num(r.loss), num(r.grad_norm), num(r.entropy)]);
+            match &r.eval {
+                Some(e) => row.extend(e.iter().map(|&v| num(v))),
+                None => row.extend(variants.iter().map(|_| String::new())),
+            }
+            row
+        })
+        .collect();
+    write_csv(&dir.join(names::TRAIN_CSV), &header, &rows)
+}
+
+/// One finished seed of a multi-seed run, for `seeds.csv` and its table.
+pub struct SeedRow<'a> {
+    pub seed: u64,
+    pub summary: &'a TrainSummary,
+    pub timings: &'a Timings,
+}
+
+/// `seeds.csv`: one row per seed.
+pub fn write_seeds_csv(dir: &Path, config: &Config, rows: &[SeedRow]) -> Result<()> {
+    let mut header = strings(&[
+        "config",
+        "seed",
+        "solved",
+        "episodes",
+        "env_steps",
+        "wall_s",
+        "eval_s",
+    ]);
+    header.extend(
+        config
+            .train_variants
+            .iter()
+            .map(|v| format!("greedy_{}", v.name)),
+    );
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut row = vec![
+                config.name.clone(),
+                r.seed.to_string(),
+                r.summary.solved.to_string(),
+                r.summary.episodes.to_string(),
+                r.summary.env_steps.to_string(),
+                num(r.timings.wall_s),
+                num(r.timings.eval_s),
+            ];
+            row.extend(r.summary.final_eval.iter().map(|(_, m)| num(*m)));
+            row
+        })
+        .collect();
+    write_csv(&dir.join(names::SEEDS_CSV), &header, &body)
+}
+
+/// The table `metarl train --seeds` prints, with the median time and episodes to solve.
+pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
+    let mut header = strings(&["seed", "solved", "episodes", "env steps", "wall s"]);
+    header.extend(config.train_variants.iter().map(|v| v.name.clone()));
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut table = Table::new(&h);
+    for r in rows {
+        let mut row = vec![
+            r.seed.to_string(),
+            if r.summary.solved { "yes" } else { "no" }.to_string(),
+            r.summary.episodes.to_string(),
+            r.summary.env_steps.to_string(),
+            fixed(r.timings.wall_s, 3),
+        ];
+        row.extend(r.summary.final_eval.iter().map(|(_, m)| fixed(*m, 1)));
+        table.row(row);
+    }
+    let solved: Vec<&SeedRow> = rows.iter().filter(|r| r.summary.solved).collect();
+    let times: Vec<f64> = solved.iter().map(|r| r.timings.wall_s).collect();
+    let episodes: Vec<f64> = solved.iter().map(|r| r.summary.episodes as f64).collect();
+    let medians = match (median(&times), median(&episodes)) {
+        (Some(t), Some(e)) => {
+            format!(" · median over solved seeds: {t:.3} s, {e} episodes to solve")
+        }
+        _ => " · no seed solved, so no time to solve".into(),
+    };
+    format!(
+        "{}\nsolved {}/{} seeds{medians}\n",
+        table.render(),
+        solved.len(),
+        rows.len()
+    )
+}
