@@ -11,7 +11,7 @@ use crate::agent::{ActionMode, Agent};
 use crate::cli::args::{AblateArgs, EvalArgs, RunArgs};
 use crate::config::{ParamOverrides, ResolvedVariant, Split};
 use crate::error::{Error, Result};
-use crate::eval::{self, ContextMode, ContextQuality, EvalSettings};
+use crate::eval::{self, ContextMode, ContextQuality, EvalSettings, VariantResult};
 use crate::fsio::{names, resolve_run, OutDir};
 use crate::report::figures;
 use crate::report::{num, results_json, results_table, write_csv, write_results_csv, EvalInfo};
@@ -198,22 +198,9 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     let parsed = parse_variants(&args.variants)?;
     let dir = resolve_run(args.run.run.as_deref())?;
     if let Some((config, runs)) = load_seeds(&dir)? {
-        if args.sweep || !args.variants.is_empty() {
-            return Err(Error::Usage(
-                "--sweep and --variant work on a single-seed run; pass --run DIR/seed-N".into(),
-            ));
-        }
-        let (t, u) = splits(args.train, args.unseen);
-        let pick = move |c: &crate::config::Config| (c.variants(t, u), Vec::new());
-        let sel = seeds::Selection {
-            kind: "eval",
-            train: t,
-            unseen: u,
-            contexts: &[ContextMode::Learned],
-            pick: &pick,
-        };
-        return seeds::evaluate_seeds(&dir, &config, &runs, &args.run, &sel);
+        return eval_seeds(&args, &dir, &config, &runs);
     }
+    let sweep_axes = sweep_axes(&args)?;
     let run = load_run(&dir)?;
     let s = settings(&args.run, &run.ck)?;
     let cfg = &run.ck.config;
@@ -225,24 +212,9 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     };
     let mut variants = cfg.variants(want_train, want_unseen);
     variants.extend(custom.iter().cloned());
-    let sweep_axes = if args.sweep {
-        Some((
-            parse_range(
-                "--sweep-masspole",
-                args.sweep_masspole.as_deref().unwrap_or("0.01:3.0:12"),
-            )?,
-            parse_range(
-                "--sweep-length",
-                args.sweep_length.as_deref().unwrap_or("0.05:3.0:12"),
-            )?,
-        ))
-    } else {
-        None
-    };
     let dest = destination(&args.run, &dir)?;
     let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
-    let train_vs = cfg.variants(true, false);
-    let unseen_vs = cfg.variants(false, true);
+    let (train_vs, unseen_vs) = (cfg.variants(true, false), cfg.variants(false, true));
     // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
     let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
     let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
@@ -251,9 +223,8 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
             bar.set_message("sweep cells");
-            let sw = eval::sweep(&run.agent, &cfg.base_params(), masses, lengths, &s, || {
-                bar.inc(1)
-            })?;
+            let base = cfg.base_params();
+            let sw = eval::sweep(&run.agent, &base, masses, lengths, &s, || bar.inc(1))?;
             bar.finish_and_clear();
             Some(sw)
         }
@@ -272,49 +243,114 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         }
         print(&format!("{value}\n"))?;
     } else if !args.run.quiet {
-        print(&format!(
-            "{}\n{}",
-            results_table(&info, &results),
-            quality_text(&quality)
-        ))?;
+        let table = results_table(&info, &results);
+        print(&format!("{table}\n{}", quality_text(&quality)))?;
     }
     let Some(dest) = dest else {
         return Ok(());
     };
-    let mut sel: Vec<&str> = Vec::new();
-    for (on, name) in [
+    let splits: Vec<&str> = [
         (want_train, "train"),
         (want_unseen, "unseen"),
         (!custom.is_empty(), "custom"),
-    ] {
-        if on {
-            sel.push(name);
-        }
+    ]
+    .iter()
+    .filter(|(on, _)| *on)
+    .map(|(_, n)| *n)
+    .collect();
+    let outputs = EvalOutputs {
+        dest: &dest,
+        info: &info,
+        splits: &splits,
+        results: &results,
+        variants: &all_vs,
+        contexts: &contexts,
+        sweep: sweep.as_ref(),
+    };
+    let written = outputs.write().map_err(write_failed)?;
+    report_written(&written, args.run.quiet || args.run.json)
+}
+
+/// `eval` of a multi-seed run: the learned context, summarised over seeds.
+fn eval_seeds(
+    args: &EvalArgs,
+    dir: &Path,
+    config: &crate::config::Config,
+    runs: &[crate::run::seeds::SeedRun],
+) -> Result<()> {
+    if args.sweep || !args.variants.is_empty() {
+        return Err(Error::Usage(
+            "--sweep and --variant work on a single-seed run; pass --run DIR/seed-N".into(),
+        ));
     }
-    let sampled = s.mode == ActionMode::Sample;
-    let csv = dest.join(names::evaluation("eval", &sel, sampled, "csv"));
-    let svg = dest.join(names::evaluation("eval", &sel, sampled, "svg"));
-    let mut written = vec![csv.clone(), svg.clone()];
-    (|| {
-        write_results_csv(&csv, &info, &results)?;
-        figures::returns_per_variant(&svg, &dir, s.seed, &results)?;
-        let names_splits: Vec<(String, Split)> =
-            all_vs.iter().map(|v| (v.name.clone(), v.split)).collect();
-        let pca = dest.join(names::CONTEXT_PCA);
-        figures::context_embedding(&pca, &dir, s.seed, &names_splits, &contexts)?;
-        written.push(pca);
-        if let Some(sw) = &sweep {
-            write_sweep(&dest, &info, sw)?;
-            let marks: Vec<ResolvedVariant> = all_vs.clone();
-            let path = dest.join(names::SWEEP_SVG);
-            figures::sweep_heatmap(&path, &dir, s.seed, sw, &marks)?;
-            written.push(dest.join(names::SWEEP_CSV));
+    let (t, u) = splits(args.train, args.unseen);
+    let pick = move |c: &crate::config::Config| (c.variants(t, u), Vec::new());
+    let sel = seeds::Selection {
+        kind: "eval",
+        train: t,
+        unseen: u,
+        contexts: &[ContextMode::Learned],
+        pick: &pick,
+    };
+    seeds::evaluate_seeds(dir, config, runs, &args.run, &sel)
+}
+
+/// The sweep's grid from `--sweep-masspole` / `--sweep-length`, when `--sweep` is given.
+fn sweep_axes(args: &EvalArgs) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
+    if !args.sweep {
+        return Ok(None);
+    }
+    let masses = args.sweep_masspole.as_deref().unwrap_or("0.01:3.0:12");
+    let lengths = args.sweep_length.as_deref().unwrap_or("0.05:3.0:12");
+    Ok(Some((
+        parse_range("--sweep-masspole", masses)?,
+        parse_range("--sweep-length", lengths)?,
+    )))
+}
+
+/// Everything `eval` writes, and where.
+struct EvalOutputs<'a> {
+    dest: &'a Path,
+    info: &'a EvalInfo<'a>,
+    splits: &'a [&'a str],
+    results: &'a [VariantResult],
+    /// The config's training and unseen variants (PCA and sweep marks).
+    variants: &'a [ResolvedVariant],
+    contexts: &'a [(Vec<f64>, usize)],
+    sweep: Option<&'a eval::Sweep>,
+}
+
+impl EvalOutputs<'_> {
+    /// Write every file; returns their paths.
+    fn write(&self) -> Result<Vec<PathBuf>> {
+        let s = self.info.settings;
+        let run = self.info.run;
+        let sampled = s.mode == ActionMode::Sample;
+        let csv = self
+            .dest
+            .join(names::evaluation("eval", self.splits, sampled, "csv"));
+        let svg = self
+            .dest
+            .join(names::evaluation("eval", self.splits, sampled, "svg"));
+        write_results_csv(&csv, self.info, self.results)?;
+        figures::returns_per_variant(&svg, run, s.seed, self.results)?;
+        let names_splits: Vec<(String, Split)> = self
+            .variants
+            .iter()
+            .map(|v| (v.name.clone(), v.split))
+            .collect();
+        let pca = self.dest.join(names::CONTEXT_PCA);
+        figures::context_embedding(&pca, run, s.seed, &names_splits, self.contexts)?;
+        let mut written = vec![csv, svg, pca];
+        if let Some(sw) = self.sweep {
+            write_sweep(self.dest, self.info, sw)?;
+            let path = self.dest.join(names::SWEEP_SVG);
+            figures::sweep_heatmap(&path, run, s.seed, sw, self.variants)?;
+            written.push(self.dest.join(names::SWEEP_CSV));
             written.push(path);
         }
-        Ok(())
-    })()
-    .map_err(write_failed)?;
-    report_written(&written, args.run.quiet || args.run.json)
+        Ok(written)
+    }
 }
 
 pub(super) fn report_written(paths: &[PathBuf], quiet: bool) -> Result<()> {

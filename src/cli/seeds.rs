@@ -55,41 +55,7 @@ pub(super) fn evaluate_seeds(
         let results = eval::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
         per_seed.push((run.seed, s.seed, results));
     }
-    let mut cells = Vec::new();
-    for v in &variants {
-        for &c in sel.contexts {
-            let mut values = Vec::new();
-            let mut first: Option<&VariantResult> = None;
-            for (train_seed, eval_seed, results) in &per_seed {
-                // The label is "none" for a context-free agent's own context.
-                let r = results
-                    .iter()
-                    .find(|r| {
-                        r.variant == v.name
-                            && (r.context == c.as_str()
-                                || (c == ContextMode::Learned && r.context == "none"))
-                    })
-                    .ok_or_else(|| {
-                        Error::Usage(format!(
-                            "seed {train_seed} has no result for variant `{}`",
-                            v.name
-                        ))
-                    })?;
-                first.get_or_insert(r);
-                values.push((*train_seed, *eval_seed, r.mean));
-            }
-            let r0 = first.expect("at least one seed");
-            let means: Vec<f64> = values.iter().map(|p| p.2).collect();
-            cells.push(SeedsCell {
-                variant: v.name.clone(),
-                split: v.split.as_str(),
-                context: r0.context,
-                params: v.params,
-                per_seed: values,
-                over_seeds: OverSeeds::of(&means).expect("at least one seed"),
-            });
-        }
-    }
+    let cells = summarise(&per_seed, &variants, sel.contexts)?;
     let info = SeedsInfo {
         run: dir,
         trials,
@@ -127,4 +93,49 @@ pub(super) fn evaluate_seeds(
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.quiet || args.json)
+}
+
+/// One cell per (variant, context), pairing each seed's result by name — never by position.
+fn summarise(
+    per_seed: &[(u64, u64, Vec<VariantResult>)],
+    variants: &[ResolvedVariant],
+    contexts: &[ContextMode],
+) -> Result<Vec<SeedsCell>> {
+    let mut cells = Vec::new();
+    for v in variants {
+        for &c in contexts {
+            let mut values = Vec::new();
+            let mut label = c.as_str();
+            for (train_seed, eval_seed, results) in per_seed {
+                // The label is "none" for a context-free agent's own context.
+                let r = results
+                    .iter()
+                    .find(|r| {
+                        r.variant == v.name
+                            && (r.context == c.as_str()
+                                || (c == ContextMode::Learned && r.context == "none"))
+                    })
+                    .ok_or_else(|| {
+                        Error::Usage(format!(
+                            "seed {train_seed} has no result for variant `{}`",
+                            v.name
+                        ))
+                    })?;
+                label = r.context;
+                values.push((*train_seed, *eval_seed, r.mean));
+            }
+            let means: Vec<f64> = values.iter().map(|p| p.2).collect();
+            let over_seeds =
+                OverSeeds::of(&means).ok_or_else(|| Error::Usage("no seed to summarise".into()))?;
+            cells.push(SeedsCell {
+                variant: v.name.clone(),
+                split: v.split.as_str(),
+                context: label,
+                params: v.params,
+                per_seed: values,
+                over_seeds,
+            });
+        }
+    }
+    Ok(cells)
 }

@@ -147,7 +147,8 @@ impl<'a> Bar<'a> {
 }
 
 /// One bar per row, grouped by variant and coloured by the context mode (ablation) or by split
-/// (evaluation).
+/// (evaluation). Long because it is one chart drawn top to bottom through plotters' builder
+/// chain; pieces of it would not mean anything alone.
 fn bars(
     path: &Path,
     title: String,
@@ -427,7 +428,8 @@ fn heat(v: f64, max: f64) -> RGBColor {
     RGBColor((r * 215.0) as u8 + 20, (g * 180.0) as u8 + 30, 50)
 }
 
-/// Mean return over a pole-mass × half-length grid (log axes), variants marked.
+/// Mean return over a pole-mass × half-length grid (log axes), variants marked. One chart
+/// drawn top to bottom (cells, marks, colour scale), hence its length.
 pub fn sweep_heatmap(
     path: &Path,
     run: &Path,
