@@ -6,13 +6,15 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{print, progress_bar, seeds, warn};
+use super::{
+    destination, print, progress_bar, report_written, seeds, settings, splits, warn, write_failed,
+};
 use crate::agent::{ActionMode, Agent};
-use crate::cli::args::{AblateArgs, EvalArgs, RunArgs};
+use crate::cli::args::{AblateArgs, EvalArgs};
 use crate::config::{ParamOverrides, ResolvedVariant, Split};
 use crate::error::{Error, Result};
-use crate::eval::{self, ContextMode, ContextQuality, EvalSettings, VariantResult};
-use crate::fsio::{names, resolve_run, OutDir};
+use crate::eval::{self, ContextMode, ContextQuality, VariantResult};
+use crate::fsio::{names, resolve_run};
 use crate::report::figures;
 use crate::report::{num, results_json, results_table, write_csv, write_results_csv, EvalInfo};
 use crate::run::info::RunInfo;
@@ -48,66 +50,6 @@ fn load_run(dir: &Path) -> Result<LoadedRun> {
         ));
     }
     Ok(LoadedRun { ck, agent })
-}
-
-/// Trials, seed, action mode and probe policy of one evaluation of `ck`.
-pub(super) fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
-    let trials = args.trials.unwrap_or(ck.config.eval.trials);
-    if trials == 0 || trials > crate::config::MAX_TRIALS {
-        return Err(Error::Usage(format!(
-            "--trials {trials}: must be between 1 and {}",
-            crate::config::MAX_TRIALS
-        )));
-    }
-    Ok(EvalSettings {
-        trials,
-        seed: args.seed.unwrap_or(ck.seed),
-        mode: if args.sample {
-            ActionMode::Sample
-        } else {
-            ActionMode::Greedy
-        },
-        probe_policy: ck.config.agent.probe_policy,
-    })
-}
-
-/// `--train`/`--unseen` select; with neither, both.
-pub(super) fn splits(train: bool, unseen: bool) -> (bool, bool) {
-    if train || unseen {
-        (train, unseen)
-    } else {
-        (true, true)
-    }
-}
-
-/// Where outputs go: `--out DIR`, else the run directory; nowhere with `--no-write`, or with
-/// `--json` and no `--out`.
-pub(super) fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<PathBuf>> {
-    if args.no_write {
-        return Ok(None);
-    }
-    match &args.out {
-        Some(out) => {
-            OutDir::prepare(out)?;
-            Ok(Some(out.clone()))
-        }
-        None if args.json => Ok(None),
-        None => Ok(Some(run_dir.to_path_buf())),
-    }
-}
-
-/// A failed write names the way out: another directory or none.
-pub(super) fn write_failed(e: Error) -> Error {
-    match e {
-        Error::Io { path, source } => Error::Io {
-            path,
-            source: std::io::Error::new(
-                source.kind(),
-                format!("{source} (the results above are complete; pass --out DIR to write them elsewhere or --no-write)"),
-            ),
-        },
-        e => e,
-    }
 }
 
 /// `MIN:MAX:N` → N log-spaced values.
@@ -351,14 +293,6 @@ impl EvalOutputs<'_> {
         }
         Ok(written)
     }
-}
-
-pub(super) fn report_written(paths: &[PathBuf], quiet: bool) -> Result<()> {
-    if quiet {
-        return Ok(());
-    }
-    let list: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
-    print(&format!("\nwrote {}\n", list.join(", ")))
 }
 
 fn write_sweep(dest: &Path, info: &EvalInfo, sw: &eval::Sweep) -> Result<()> {

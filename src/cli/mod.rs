@@ -8,13 +8,19 @@ mod seeds;
 mod train;
 
 use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 pub use args::{Cli, Command};
 
+use crate::agent::ActionMode;
+use crate::cli::args::RunArgs;
 use crate::error::{Error, Result};
+use crate::eval::EvalSettings;
+use crate::fsio::OutDir;
+use crate::run::Checkpoint;
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
@@ -69,4 +75,72 @@ fn stop_flag() -> &'static AtomicBool {
         });
     });
     &STOP
+}
+
+/// Trials, seed, action mode and probe policy of one evaluation of `ck`.
+fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
+    let trials = args.trials.unwrap_or(ck.config.eval.trials);
+    if trials == 0 || trials > crate::config::MAX_TRIALS {
+        return Err(Error::Usage(format!(
+            "--trials {trials}: must be between 1 and {}",
+            crate::config::MAX_TRIALS
+        )));
+    }
+    Ok(EvalSettings {
+        trials,
+        seed: args.seed.unwrap_or(ck.seed),
+        mode: if args.sample {
+            ActionMode::Sample
+        } else {
+            ActionMode::Greedy
+        },
+        probe_policy: ck.config.agent.probe_policy,
+    })
+}
+
+/// `--train`/`--unseen` select; with neither, both.
+fn splits(train: bool, unseen: bool) -> (bool, bool) {
+    if train || unseen {
+        (train, unseen)
+    } else {
+        (true, true)
+    }
+}
+
+/// Where outputs go: `--out DIR`, else the run directory; nowhere with `--no-write`, or with
+/// `--json` and no `--out`.
+fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<PathBuf>> {
+    if args.no_write {
+        return Ok(None);
+    }
+    match &args.out {
+        Some(out) => {
+            OutDir::prepare(out)?;
+            Ok(Some(out.clone()))
+        }
+        None if args.json => Ok(None),
+        None => Ok(Some(run_dir.to_path_buf())),
+    }
+}
+
+/// A failed write names the way out: another directory or none.
+fn write_failed(e: Error) -> Error {
+    match e {
+        Error::Io { path, source } => Error::Io {
+            path,
+            source: std::io::Error::new(
+                source.kind(),
+                format!("{source} (the results above are complete; pass --out DIR to write them elsewhere or --no-write)"),
+            ),
+        },
+        e => e,
+    }
+}
+
+fn report_written(paths: &[PathBuf], quiet: bool) -> Result<()> {
+    if quiet {
+        return Ok(());
+    }
+    let list: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    print(&format!("\nwrote {}\n", list.join(", ")))
 }

@@ -3,8 +3,7 @@
 
 use std::path::Path;
 
-use super::eval::{destination, report_written, settings, write_failed};
-use super::print;
+use super::{destination, print, report_written, settings, write_failed};
 use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
 use crate::config::{Config, ResolvedVariant};
