@@ -181,3 +181,28 @@ fn divergence_stops_with_exit_1_and_a_message() {
         "a failed run leaves nothing behind"
     );
 }
+
+/// Checkpoints of metarl 0.1's first layout (format 1, written by the binary of commit
+/// dbae652) still load; an unfinished one resumes to exactly the bytes a fresh run of the
+/// new code writes (`v1_unfinished.json` is that run after 10 updates, its cap raised to 40
+/// episodes).
+#[test]
+fn first_layout_checkpoints_load_and_resume_bit_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for (dir, file) in [("old", "v1_unfinished.json"), ("done", "v1_finished.json")] {
+        std::fs::create_dir(d.join(dir)).unwrap();
+        std::fs::copy(data.join(file), d.join(dir).join("model.json")).unwrap();
+    }
+    let o = metarl(d, &["eval", "--run", "done", "--trials", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = metarl(d, &["train", "--resume", "old", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg = data.join("v1_tiny_config.json");
+    let o = metarl(d, &["train", "--config", cfg.to_str().unwrap(), "--out", "fresh", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let resumed = model_bytes(&d.join("old/model.json"));
+    let fresh = model_bytes(&d.join("fresh/model.json"));
+    assert!(resumed == fresh, "a resumed first-layout run differs from a fresh one");
+}
