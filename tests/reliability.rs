@@ -200,9 +200,22 @@ fn first_layout_checkpoints_load_and_resume_bit_identically() {
     let o = metarl(d, &["train", "--resume", "old", "-q"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let cfg = data.join("v1_tiny_config.json");
-    let o = metarl(d, &["train", "--config", cfg.to_str().unwrap(), "--out", "fresh", "-q"]);
+    let o = metarl(
+        d,
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            "fresh",
+            "-q",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let resumed = model_bytes(&d.join("old/model.json"));
     let fresh = model_bytes(&d.join("fresh/model.json"));
-    assert!(resumed == fresh, "a resumed first-layout run differs from a fresh one");
+    assert!(
+        resumed == fresh,
+        "a resumed first-layout run differs from a fresh one"
+    );
 }

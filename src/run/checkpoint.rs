@@ -156,17 +156,34 @@ impl Checkpoint {
         if text.trim().is_empty() {
             return Err("empty file".into());
         }
-        // Check the version before the layout, so an old file gets the useful message.
-        let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        // Check the version before the layout, so an old file gets the useful message. Only the
+        // version is read here (everything else is skipped), then the current layout is read
+        // straight into its types; an old one goes through a JSON value to be migrated.
+        #[derive(Deserialize)]
+        struct Version {
+            format_version: Option<serde_json::Value>,
+        }
+        let version: Version = serde_json::from_str(text).map_err(|e| {
             if e.is_eof() {
                 format!("truncated JSON ({e})")
             } else {
                 format!("not valid JSON ({e})")
             }
         })?;
-        match value.get("format_version").and_then(|v| v.as_u64()) {
-            Some(v) if v == FORMAT_VERSION as u64 => {}
-            Some(1) => migrate_v1(&mut value),
+        let path_err = |e: serde_path_to_error::Error<serde_json::Error>| {
+            format!("{}: {}", e.path(), e.inner())
+        };
+        let ck: Checkpoint = match version.format_version.as_ref().and_then(|v| v.as_u64()) {
+            Some(v) if v == FORMAT_VERSION as u64 => {
+                let mut de = serde_json::Deserializer::from_str(text);
+                serde_path_to_error::deserialize(&mut de).map_err(path_err)?
+            }
+            Some(1) => {
+                let mut value: serde_json::Value =
+                    serde_json::from_str(text).map_err(|e| format!("not valid JSON ({e})"))?;
+                migrate_v1(&mut value);
+                serde_path_to_error::deserialize(value).map_err(path_err)?
+            }
             Some(v) => {
                 return Err(format!(
                     "format version {v}, this metarl reads versions 1 to {FORMAT_VERSION}; \
@@ -174,9 +191,7 @@ impl Checkpoint {
                 ))
             }
             None => return Err("no `format_version`: not a metarl checkpoint".into()),
-        }
-        let ck: Checkpoint = serde_path_to_error::deserialize(value)
-            .map_err(|e| format!("{}: {}", e.path(), e.inner()))?;
+        };
         ck.config
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
