@@ -7,7 +7,7 @@
 
 use crate::agent::{choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, OBS_DIM};
 use crate::config::ProbePolicy;
-use crate::data::{Buffer, Probe};
+use crate::data::{Buffer, Probe, ProbeLayout};
 use crate::env::{Action, CartPole, CartPoleParams, ParamError};
 use crate::nn::Mat;
 use crate::rng::Rng;
@@ -18,8 +18,10 @@ pub struct EpisodeBatch {
     pub envs: Vec<CartPole>,
     pub rngs: Vec<Rng>,
     probes: Vec<Probe>,
-    /// `(B, probe_steps · 9)` encoder inputs.
+    /// `(B, input_width)` encoder inputs: the probes' features (or the oracle's parameters).
     pub features: Mat,
+    /// `(B, probe_steps · 9)` the probes' transitions in the plain layout (for decoders).
+    pub probe_features: Mat,
     /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
     pub z: Mat,
     /// Recorded steps (only when `run` is asked to record).
@@ -64,7 +66,9 @@ impl EpisodeBatch {
     ) -> usize {
         let n = self.len();
         let steps = agent.probe_steps();
-        self.features.set_shape(n, Probe::feature_len(steps));
+        self.features.set_shape(n, agent.input_width());
+        self.probe_features
+            .set_shape(n, Probe::feature_len(steps, ProbeLayout::Plain));
         if self.probes.first().is_some_and(|p| p.steps() != steps) {
             self.probes.clear();
         }
@@ -82,7 +86,8 @@ impl EpisodeBatch {
                     Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
                 }),
             }
-            probe.write_features(self.features.row_mut(i));
+            agent.write_input(probe, env.params(), self.features.row_mut(i));
+            probe.write_features(ProbeLayout::Plain, self.probe_features.row_mut(i));
         }
         n * steps
     }
@@ -160,16 +165,16 @@ impl EpisodeBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::AgentConfig;
     use crate::rng::{derive, Purpose};
 
     fn agent() -> Agent {
-        let cfg = AgentConfig {
-            encoder_hidden: vec![6],
-            policy_hidden: vec![6],
-            ..AgentConfig::default()
-        };
-        Agent::new(&cfg, 1.0, &mut derive(0, Purpose::Init, 0, 0))
+        let mut cfg = crate::config::Config::from_json(
+            r#"{"train_variants": [{"name": "a"}],
+                "agent": {"encoder_hidden": [6], "policy_hidden": [6]}}"#,
+        )
+        .unwrap();
+        cfg.train.policy_head_init = 1.0;
+        Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0))
     }
 
     #[test]

@@ -44,7 +44,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (variant(r#""tau": 0"#), "train_variants[0].params.tau"),
         (
-            variant(r#""force_mag": -10"#),
+            variant(r#""force_mag": 0"#),
             "train_variants[0].params.force_mag",
         ),
         (

@@ -1,109 +1,260 @@
-//! Context encoders: a batch of probes → one context `z` per probe. One enum, one variant per
-//! encoder; each variant's forward sits above its backward.
+//! Context encoders: a batch of encoder inputs (probe features, or an oracle's parameters) →
+//! one context `z` per row. One enum of networks, each forward above its backward, and an
+//! optional squashing of `z`.
 
-use crate::data::probe::Probe;
-use crate::nn::{Activation, Mat, MatRef, Mlp, MlpCache, Params};
+use crate::config::{EncoderKind, Squash};
+use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
 
-/// How the probe becomes `z`.
+/// The network of an encoder.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Encoder {
-    /// The paper's: one MLP over the probe's transitions flattened in order,
-    /// `probe_steps · 9 → encoder_hidden… → latent_dim`, linear output.
+pub enum EncoderNet {
+    /// The paper's: one MLP over the whole input row (for a probe, its transitions flattened in
+    /// order): `width → encoder_hidden… → latent_dim`, linear output.
     Flat(Mlp),
+    /// Deep sets: `φ` on every transition's features (`per_step → encoder_hidden…`, linear
+    /// last), averaged over the `steps` transitions, the activation, then a linear `ρ` to
+    /// `latent_dim`. Order-free; one set of weights for every transition.
+    Set { phi: Mlp, rho: Mlp, steps: usize },
+}
+
+/// An encoder: its network, then an optional squashing of `z`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Encoder {
+    pub net: EncoderNet,
+    pub squash: Squash,
 }
 
 /// What an encoder's forward pass keeps for its backward pass.
 #[derive(Debug, Clone, Default)]
 pub struct EncoderCache {
+    /// The flat MLP's, or `φ`'s.
     mlp: MlpCache,
-}
-
-impl EncoderCache {
-    /// The contexts of the last forward pass, `(B, latent_dim)`.
-    pub fn output(&self) -> &Mat {
-        self.mlp.output()
-    }
-
-    pub fn output_mut(&mut self) -> &mut Mat {
-        self.mlp.output_mut()
-    }
+    rho: MlpCache,
+    /// The set encoder's pooled, activated features `(B, width)`.
+    pooled: Mat,
+    dpooled: Mat,
+    dphi: Mat,
+    du: Mat,
 }
 
 impl Encoder {
-    /// A flat MLP encoder; the last layer's initial weights are scaled by `head_init`.
-    pub fn flat(
-        probe_steps: usize,
+    /// An encoder of `width`-number rows (a set encoder: `steps` transitions of
+    /// `width / steps`); the last layer's initial weights are scaled by `head_init`.
+    #[allow(clippy::too_many_arguments)] // one value per field of the agent config it reads
+    pub fn new(
+        kind: EncoderKind,
+        width: usize,
+        steps: usize,
         hidden: &[usize],
         latent_dim: usize,
         activation: Activation,
         head_init: f64,
+        squash: Squash,
         rng: &mut Rng,
     ) -> Encoder {
-        let mut sizes = vec![Probe::feature_len(probe_steps)];
-        sizes.extend(hidden);
-        sizes.push(latent_dim);
-        Encoder::Flat(Mlp::new(&sizes, activation, head_init, rng))
+        let net = match kind {
+            EncoderKind::Flat => {
+                let mut sizes = vec![width];
+                sizes.extend(hidden);
+                sizes.push(latent_dim);
+                EncoderNet::Flat(Mlp::new(&sizes, activation, head_init, rng))
+            }
+            EncoderKind::Set => {
+                let mut sizes = vec![width / steps];
+                sizes.extend(hidden);
+                let phi = Mlp::new(&sizes, activation, 1.0, rng);
+                let pooled = *hidden.last().expect("validated: a set encoder has a width");
+                let rho = Mlp::new(&[pooled, latent_dim], activation, head_init, rng);
+                EncoderNet::Set { phi, rho, steps }
+            }
+        };
+        Encoder { net, squash }
     }
 
     pub fn latent_dim(&self) -> usize {
-        match self {
-            Encoder::Flat(m) => m.outputs(),
+        match &self.net {
+            EncoderNet::Flat(m) => m.outputs(),
+            EncoderNet::Set { rho, .. } => rho.outputs(),
         }
     }
 
-    /// Width of one probe's features.
+    /// Width of one input row.
     pub fn input_width(&self) -> usize {
-        match self {
-            Encoder::Flat(m) => m.inputs(),
+        match &self.net {
+            EncoderNet::Flat(m) => m.inputs(),
+            EncoderNet::Set { phi, steps, .. } => phi.inputs() * steps,
         }
     }
 
-    pub fn new_cache(&self) -> EncoderCache {
-        match self {
-            Encoder::Flat(m) => EncoderCache { mlp: m.new_cache() },
+    // inputs is (B, input_width), one probe (or oracle row) per row; returns z (B, latent_dim).
+    pub fn forward<'c>(&self, inputs: &Mat, cache: &'c mut EncoderCache) -> &'c mut Mat {
+        let z = match &self.net {
+            EncoderNet::Flat(m) => {
+                m.forward(inputs.view(), &mut cache.mlp);
+                cache.mlp.output_mut()
+            }
+            EncoderNet::Set { phi, rho, steps } => {
+                // p_b = (1/T) Σ_t φ(x_{b,t}), h = f(p), z = ρ(h).
+                let (b, t) = (inputs.rows(), *steps);
+                let per = phi.inputs();
+                let feats = phi.forward(inputs.reshaped(b * t, per), &mut cache.mlp);
+                let width = feats.cols();
+                cache.pooled.set_shape(b, width);
+                cache.pooled.fill(0.0);
+                for r in 0..b * t {
+                    let src = feats.row(r);
+                    for (p, v) in cache.pooled.row_mut(r / t).iter_mut().zip(src) {
+                        *p += v / t as f64;
+                    }
+                }
+                phi.activation.forward(cache.pooled.as_mut_slice());
+                rho.forward(cache.pooled.view(), &mut cache.rho);
+                cache.rho.output_mut()
+            }
+        };
+        if self.squash == Squash::Tanh {
+            Activation::Tanh.forward(z.as_mut_slice());
+        }
+        z
+    }
+
+    // From dL/dz (B, latent_dim): accumulate the encoder's parameter gradients. The squash
+    // z = tanh(u) is undone first: du = dz ⊙ (1 − z²).
+    pub fn backward(&mut self, inputs: &Mat, cache: &mut EncoderCache, dz: &Mat) {
+        cache.du.copy_from(dz);
+        if self.squash == Squash::Tanh {
+            let z = match &self.net {
+                EncoderNet::Flat(_) => cache.mlp.output(),
+                EncoderNet::Set { .. } => cache.rho.output(),
+            };
+            Activation::Tanh.backward(z.as_slice(), cache.du.as_mut_slice());
+        }
+        match &mut self.net {
+            EncoderNet::Flat(m) => m.backward(inputs.view(), &mut cache.mlp, &cache.du, None),
+            EncoderNet::Set { phi, rho, steps } => {
+                // dh = ρ'ᵀ du; dp = dh ⊙ f'(h); each φ(x_{b,t}) receives dp_b / T.
+                let (b, t) = (inputs.rows(), *steps);
+                rho.backward(
+                    cache.pooled.view(),
+                    &mut cache.rho,
+                    &cache.du,
+                    Some(&mut cache.dpooled),
+                );
+                phi.activation
+                    .backward(cache.pooled.as_slice(), cache.dpooled.as_mut_slice());
+                cache.dphi.set_shape(b * t, cache.pooled.cols());
+                for r in 0..b * t {
+                    let src = cache.dpooled.row(r / t);
+                    for (d, s) in cache.dphi.row_mut(r).iter_mut().zip(src) {
+                        *d = s / t as f64;
+                    }
+                }
+                let per = phi.inputs();
+                phi.backward(
+                    inputs.reshaped(b * t, per),
+                    &mut cache.mlp,
+                    &cache.dphi,
+                    None,
+                );
+            }
         }
     }
 
-    // features is (B, probe_steps · 9), one probe per row (layout: [`Probe::write_features`]);
-    // returns z (B, latent_dim).
-    pub fn forward<'c>(&self, features: MatRef, cache: &'c mut EncoderCache) -> &'c Mat {
-        match self {
-            Encoder::Flat(m) => m.forward(features, &mut cache.mlp),
-        }
-    }
-
-    // From dL/dz (B, latent_dim): accumulate the encoder's parameter gradients.
-    pub fn backward(&mut self, features: &Mat, cache: &mut EncoderCache, dz: &Mat) {
-        match self {
-            Encoder::Flat(m) => m.backward(features, &mut cache.mlp, dz, None),
-        }
-    }
-
-    /// The networks to store in a checkpoint, by name.
+    /// The networks to store in a checkpoint, by name, in parameter order.
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
-        match self {
-            Encoder::Flat(m) => vec![("encoder", m)],
+        match &self.net {
+            EncoderNet::Flat(m) => vec![("encoder", m)],
+            EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
         }
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
-        match self {
-            Encoder::Flat(m) => vec![("encoder", m)],
+        match &mut self.net {
+            EncoderNet::Flat(m) => vec![("encoder", m)],
+            EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
         }
     }
 }
 
 impl Params for Encoder {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
-        match self {
-            Encoder::Flat(m) => m.visit_mut(f),
+        for (_, net) in self.networks_mut() {
+            net.visit_mut(f);
         }
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
-        match self {
-            Encoder::Flat(m) => m.visit(f),
+        for (_, net) in self.networks() {
+            net.visit(f);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad, probe_loss, random_mat};
+    use rand::SeedableRng;
+
+    /// Both networks, both squashes: parameters against central differences.
+    #[test]
+    fn encoder_gradcheck() {
+        for kind in [EncoderKind::Flat, EncoderKind::Set] {
+            for squash in [Squash::None, Squash::Tanh] {
+                let mut rng = Rng::seed_from_u64(4);
+                let mut enc = Encoder::new(
+                    kind,
+                    12,
+                    3,
+                    &[5, 6],
+                    3,
+                    Activation::Relu,
+                    1.0,
+                    squash,
+                    &mut rng,
+                );
+                let x = random_mat(4, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+                let c = random_mat(4, 3, &mut rand_chacha::ChaCha8Rng::seed_from_u64(6));
+                let mut cache = EncoderCache::default();
+                enc.forward(&x, &mut cache);
+                enc.backward(&x, &mut cache, &c);
+                let mut p = enc.flat_params();
+                let mut e2 = enc.clone();
+                let num = numeric_grad(&mut p, 1e-5, |p| {
+                    e2.set_flat_params(p).unwrap();
+                    let mut cache = EncoderCache::default();
+                    probe_loss(e2.forward(&x, &mut cache), &c)
+                });
+                let what = format!("{kind:?} {squash:?}");
+                assert_grad_close(&what, &enc.flat_grads(), &num, 1e-6);
+            }
+        }
+    }
+
+    /// A set encoder does not care about the order of the transitions.
+    #[test]
+    fn set_encoder_is_order_free() {
+        let mut rng = Rng::seed_from_u64(4);
+        let enc = Encoder::new(
+            EncoderKind::Set,
+            12,
+            3,
+            &[5, 6],
+            3,
+            Activation::Tanh,
+            1.0,
+            Squash::None,
+            &mut rng,
+        );
+        let x = random_mat(1, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let mut swapped = x.clone();
+        swapped.as_mut_slice().rotate_left(4); // transitions 1, 2, 0
+        let mut cache = EncoderCache::default();
+        let a = enc.forward(&x, &mut cache).clone();
+        let b = enc.forward(&swapped, &mut cache).clone();
+        for (u, v) in a.as_slice().iter().zip(b.as_slice()) {
+            assert!((u - v).abs() < 1e-12);
         }
     }
 }

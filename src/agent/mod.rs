@@ -8,19 +8,45 @@ pub mod encoder;
 pub mod policy;
 pub mod sampler;
 
-pub use encoder::{Encoder, EncoderCache};
-pub use policy::{Policy, NUM_ACTIONS, OBS_DIM};
+pub use encoder::{Encoder, EncoderCache, EncoderNet};
+pub use policy::{Policy, PolicyCache, NUM_ACTIONS, OBS_DIM};
 pub use sampler::{choose, ActionMode};
 
-use crate::config::{AgentConfig, ContextKind};
-use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
+use crate::config::{Config, ContextKind, EncoderKind};
+use crate::data::{HiddenParams, Probe, ProbeLayout};
+use crate::env::CartPoleParams;
+use crate::nn::{Activation, Mat, Mlp, Params};
 use crate::rng::Rng;
+
+/// What the encoder reads of an episode.
+#[derive(Debug, Clone)]
+pub enum EncoderInput {
+    /// The probe's transitions (the method).
+    Probe(ProbeLayout),
+    /// The variant's hidden parameters, standardised over the training variants (the oracle:
+    /// only for an upper bound, never a deployable agent).
+    Oracle(HiddenParams),
+}
+
+impl PartialEq for EncoderInput {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (EncoderInput::Probe(a), EncoderInput::Probe(b)) => a == b,
+            (EncoderInput::Oracle(a), EncoderInput::Oracle(b)) => {
+                let names = |h: &HiddenParams| h.specs.iter().map(|s| s.name).collect::<Vec<_>>();
+                names(a) == names(b) && a.mean == b.mean && a.std == b.std
+            }
+            _ => false,
+        }
+    }
+}
 
 /// Encoder and policy, trained jointly.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agent {
     pub encoder: Encoder,
     pub policy: Policy,
+    input: EncoderInput,
     probe_steps: usize,
     context: ContextKind,
 }
@@ -29,39 +55,71 @@ pub struct Agent {
 #[derive(Debug, Clone, Default)]
 pub struct AgentCache {
     pub encoder: EncoderCache,
-    pub policy: MlpCache,
+    pub policy: PolicyCache,
 }
 
 impl Agent {
-    /// Fresh networks, encoder first then policy from the same generator; the last layers start
-    /// scaled by `cfg.encoder_head_init` and `policy_head_init`.
-    pub fn new(cfg: &AgentConfig, policy_head_init: f64, rng: &mut Rng) -> Agent {
-        let encoder = Encoder::flat(
-            cfg.probe_steps,
-            &cfg.encoder_hidden,
-            cfg.latent_dim,
-            cfg.activation,
-            cfg.encoder_head_init,
+    /// Fresh networks for `config` (validated), encoder first then policy from the same
+    /// generator; the last layers start scaled by `agent.encoder_head_init` and
+    /// `train.policy_head_init`.
+    pub fn new(config: &Config, rng: &mut Rng) -> Agent {
+        let a = &config.agent;
+        let input = match a.context {
+            ContextKind::Oracle => {
+                let train: Vec<CartPoleParams> = config
+                    .variants(true, false)
+                    .iter()
+                    .map(|v| v.params)
+                    .collect();
+                EncoderInput::Oracle(HiddenParams::new(config.hidden_params(), &train))
+            }
+            _ => EncoderInput::Probe(a.probe_features),
+        };
+        let (width, steps, kind) = match &input {
+            EncoderInput::Probe(layout) => (
+                Probe::feature_len(a.probe_steps, *layout),
+                a.probe_steps,
+                a.encoder,
+            ),
+            // The oracle's few numbers go through a flat MLP, whatever `agent.encoder` says.
+            EncoderInput::Oracle(h) => (h.len(), 1, EncoderKind::Flat),
+        };
+        let encoder = Encoder::new(
+            kind,
+            width,
+            steps,
+            &a.encoder_hidden,
+            a.latent_dim,
+            a.encoder_activation.unwrap_or(a.activation),
+            a.encoder_head_init,
+            a.z_squash,
             rng,
         );
         let policy = Policy::new(
-            cfg.latent_dim,
-            &cfg.policy_hidden,
-            cfg.activation,
-            policy_head_init,
+            a.latent_dim,
+            &a.policy_hidden,
+            a.activation,
+            config.train.policy_head_init,
+            a.conditioning,
+            a.film_gain,
             rng,
         );
         Agent {
             encoder,
             policy,
-            probe_steps: cfg.probe_steps,
-            context: cfg.context,
+            input,
+            probe_steps: a.probe_steps,
+            context: a.context,
         }
     }
 
     /// True for the context-free baseline (`agent.context = "none"`).
     pub fn context_free(&self) -> bool {
         self.context == ContextKind::None
+    }
+
+    pub fn context(&self) -> ContextKind {
+        self.context
     }
 
     pub fn probe_steps(&self) -> usize {
@@ -77,37 +135,44 @@ impl Agent {
     }
 
     pub fn new_cache(&self) -> AgentCache {
-        AgentCache {
-            encoder: self.encoder.new_cache(),
-            policy: self.policy.new_cache(),
+        AgentCache::default()
+    }
+
+    /// Width of the encoder's input row.
+    pub fn input_width(&self) -> usize {
+        self.encoder.input_width()
+    }
+
+    /// The encoder's input row for an episode with `probe` in a variant of `params`: the probe's
+    /// features, or for the oracle the standardised hidden parameters.
+    pub fn write_input(&self, probe: &Probe, params: &CartPoleParams, row: &mut [f64]) {
+        match &self.input {
+            EncoderInput::Probe(layout) => probe.write_features(*layout, row),
+            EncoderInput::Oracle(h) => h.write(params, row),
         }
     }
 
-    /// Contexts `(B, latent_dim)` for a batch of probe features `(B, probe_steps · 9)`; all
-    /// zero for the context-free baseline.
-    pub fn encode<'c>(&self, features: &Mat, cache: &'c mut EncoderCache) -> &'c Mat {
-        assert_eq!(
-            features.cols(),
-            self.encoder.input_width(),
-            "encoder input width"
-        );
-        self.encoder.forward(features.view(), cache);
+    /// Contexts `(B, latent_dim)` for a batch of encoder inputs `(B, input_width)`; all zero
+    /// for the context-free baseline.
+    pub fn encode<'c>(&self, inputs: &Mat, cache: &'c mut EncoderCache) -> &'c Mat {
+        assert_eq!(inputs.cols(), self.input_width(), "encoder input width");
+        let z = self.encoder.forward(inputs, cache);
         if self.context_free() {
-            cache.output_mut().fill(0.0);
+            z.fill(0.0);
         }
-        cache.output()
+        z
     }
 
     /// Every network, by name, in parameter order (what a checkpoint stores).
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
         let mut nets = self.encoder.networks();
-        nets.push(("policy", &self.policy.net));
+        nets.extend(self.policy.networks());
         nets
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
         let mut nets = self.encoder.networks_mut();
-        nets.push(("policy", &mut self.policy.net));
+        nets.extend(self.policy.networks_mut());
         nets
     }
 }

@@ -3,6 +3,7 @@
 //! ([`reinforce`] today), chosen by the config; the trainer only calls [`Algorithm::update`].
 
 pub mod reinforce;
+pub mod warmup;
 
 use crate::agent::Agent;
 use crate::error::{Error, Result};
@@ -10,6 +11,7 @@ use crate::nn::{clip_grad_norm, Adam, Params};
 use crate::objectives::ContextObjective;
 
 pub use reinforce::{loss_and_backward, LossStats, LossWorkspace, PgBatch, Reinforce};
+pub use warmup::Warmup;
 
 /// Everything an optimizer step changes.
 pub struct Learner<'a> {

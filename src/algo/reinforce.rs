@@ -9,7 +9,7 @@
 use super::{EpisodeInfo, Learner, UpdateStats};
 use crate::agent::{Agent, AgentCache, OBS_DIM};
 use crate::config::TrainConfig;
-use crate::data::returns::{advantages, returns_to_go, Scratch};
+use crate::data::returns::{advantages, returns_to_go, AdvantageOptions, Scratch};
 use crate::data::Buffer;
 use crate::error::{Error, Result};
 use crate::nn::{policy_gradient_loss, Mat};
@@ -22,6 +22,8 @@ pub struct Reinforce {
     running: Vec<f64>,
     rtg: Vec<f64>,
     weights: Vec<f64>,
+    /// Training variant of each row.
+    groups: Vec<usize>,
     scratch: Scratch,
     ws: LossWorkspace,
 }
@@ -47,11 +49,16 @@ impl Reinforce {
             &mut self.running,
             &mut self.rtg,
         );
+        self.groups.clear();
+        self.groups
+            .extend(buf.episode.iter().map(|&e| episodes.variant[e]));
+        let groups = episodes.hidden.rows().max(1);
         advantages(
             &self.rtg,
             &buf.timestep,
-            cfg.baseline,
-            cfg.normalize_advantages,
+            &self.groups,
+            groups,
+            advantage_options(cfg),
             &mut self.scratch,
             &mut self.weights,
         );
@@ -61,8 +68,10 @@ impl Reinforce {
         learner.zero_grad();
         let pg = PgBatch {
             features: &batch.features,
+            probes: &batch.probe_features,
             weights: &self.weights,
             entropy_coef: cfg.entropy_coef,
+            pg_to_encoder: cfg.policy_gradient_to_encoder,
             episodes,
         };
         let loss = loss_and_backward(
@@ -85,6 +94,18 @@ impl Reinforce {
     }
 }
 
+/// The advantage settings of a config.
+pub fn advantage_options(cfg: &TrainConfig) -> AdvantageOptions {
+    AdvantageOptions {
+        baseline: cfg.baseline,
+        baseline_per_variant: cfg.baseline_per_variant,
+        baseline_loo: cfg.baseline_loo,
+        normalize: cfg.normalize_advantages,
+        normalize_per_variant: cfg.normalize_per_variant,
+        equal_variant_weight: cfg.equal_variant_weight,
+    }
+}
+
 /// Buffers for [`loss_and_backward`].
 #[derive(Debug, Clone, Default)]
 pub struct LossWorkspace {
@@ -99,11 +120,15 @@ pub struct LossWorkspace {
 /// The fixed inputs of the loss: probes, per-row weights and the episodes' facts.
 #[derive(Debug, Clone, Copy)]
 pub struct PgBatch<'a> {
-    /// `(B, probe_steps · 9)` encoder inputs.
+    /// `(B, input_width)` encoder inputs.
     pub features: &'a Mat,
+    /// `(B, probe_steps · 9)` the probes in the plain layout (for context objectives).
+    pub probes: &'a Mat,
     /// `A_t / B` per row of the buffer.
     pub weights: &'a [f64],
     pub entropy_coef: f64,
+    /// Whether the policy term's gradient reaches the encoder through `z`.
+    pub pg_to_encoder: bool,
     pub episodes: &'a EpisodeInfo<'a>,
 }
 
@@ -168,11 +193,15 @@ pub fn loss_and_backward(
             *d += s;
         }
     }
+    if !batch.pg_to_encoder {
+        // Stop the policy gradient at z: only the context objectives train the encoder.
+        ws.dz.fill(0.0);
+    }
     let context = ContextBatch {
         z: &ws.z,
         variant: batch.episodes.variant,
         hidden: batch.episodes.hidden,
-        features: batch.features,
+        probes: batch.probes,
     };
     let mut objective_loss = 0.0;
     for o in objectives.iter_mut() {
@@ -229,10 +258,13 @@ mod tests {
             .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
             .collect();
         let info = t.episode_info();
+        let probes = t.batch.probe_features.clone();
         let batch = PgBatch {
             features: &features,
+            probes: &probes,
             weights: &weights,
             entropy_coef,
+            pg_to_encoder: true,
             episodes: &info,
         };
         let mut agent = t.agent.clone();
@@ -280,6 +312,57 @@ mod tests {
         check_full_loss(config, 0.05);
     }
 
+    /// The same through every encoder, squash, probe layout, conditioning and context
+    /// objective (and the oracle's encoder): FiLM's generator, the decoder's and the
+    /// regression head's gradients included, and with the policy gradient stopped at z.
+    #[test]
+    fn full_loss_gradcheck_every_encoder_conditioning_and_objective() {
+        use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
+        use crate::data::ProbeLayout;
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 7] = [
+            ("film", |c| c.agent.conditioning = Conditioning::Film),
+            ("film-output, gain 7", |c| {
+                c.agent.conditioning = Conditioning::FilmOutput;
+                c.agent.film_gain = 7.0;
+            }),
+            ("set encoder, tanh z, signed probe", |c| {
+                c.agent.encoder = EncoderKind::Set;
+                c.agent.z_squash = Squash::Tanh;
+                c.agent.probe_features = ProbeLayout::Signed;
+            }),
+            ("decoder and regression", |c| {
+                c.train.decoder_weight = 0.8;
+                c.train.aux_weight = 0.3;
+                c.train.decoder_hidden = vec![5];
+            }),
+            ("policy gradient stopped at z", |c| {
+                c.train.decoder_weight = 0.8;
+                c.train.policy_gradient_to_encoder = false;
+            }),
+            ("oracle, film", |c| {
+                c.agent.context = ContextKind::Oracle;
+                c.agent.conditioning = Conditioning::Film;
+            }),
+            ("everything", |c| {
+                c.agent.encoder = EncoderKind::Set;
+                c.agent.z_squash = Squash::Tanh;
+                c.agent.probe_features = ProbeLayout::Signed;
+                c.agent.conditioning = Conditioning::FilmOutput;
+                c.agent.film_gain = 3.0;
+                c.train.decoder_weight = 0.5;
+                c.train.aux_weight = 0.5;
+            }),
+        ];
+        for (name, edit) in cases {
+            let mut config = small_config();
+            edit(&mut config);
+            config.validate().unwrap();
+            eprintln!("case: {name}");
+            check_full_loss(config, 0.05);
+        }
+    }
+
     /// With clipping off, an update's gradient is exactly that of
     /// `−(1/B) Σ_t A_t log π(a_t|s_t, z)`, the advantages recomputed here from the batch by a
     /// plain reference (returns-to-go, per-timestep mean baseline, batch normalisation).
@@ -321,8 +404,10 @@ mod tests {
         let info = t.episode_info();
         let batch = PgBatch {
             features: &t.batch.features,
+            probes: &t.batch.probe_features,
             weights: &adv,
             entropy_coef: 0.0,
+            pg_to_encoder: true,
             episodes: &info,
         };
         let mut agent = before;

@@ -17,15 +17,55 @@ pub enum ProbePolicy {
     ZeroContext,
 }
 
-/// Whether the policy gets the encoder's context.
+/// Where the policy's context comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ContextKind {
     /// `z = encoder(probe)`, trained jointly (the method).
     #[default]
     Learned,
-    /// `z = 0` always: a context-free baseline trained the same way.
+    /// `z = 0` always: a context-free baseline trained the same way (the lower bound).
     None,
+    /// `z = MLP(the variant's true hidden parameters, standardised over the training
+    /// variants)`: RMA's environment-factor encoder, the upper bound. The probe still runs.
+    Oracle,
+}
+
+/// How the probe's transitions become `z`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EncoderKind {
+    /// One MLP over the transitions concatenated in order (the paper's).
+    #[default]
+    Flat,
+    /// A per-transition MLP, averaged over the transitions, then a linear head (deep sets):
+    /// order-free and shared across transitions.
+    Set,
+}
+
+/// How `z` enters the policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Conditioning {
+    /// The policy's input is `concat(state, z)` (the paper's).
+    #[default]
+    Concat,
+    /// The policy sees the state; `z` sets a scale and shift of every hidden pre-activation
+    /// (FiLM, residual: `a ⊙ (1 + γ(z)) + β(z)`).
+    Film,
+    /// The policy sees the state; `z` sets a gain of each output logit, `l ⊙ (1 + γ(z))`
+    /// (FiLM of the output layer, scale only).
+    FilmOutput,
+}
+
+/// A squashing of `z`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Squash {
+    #[default]
+    None,
+    /// `z = tanh(u)`: a bounded context.
+    Tanh,
 }
 
 /// Shape of the encoder and policy.
@@ -47,8 +87,21 @@ pub struct AgentConfig {
     /// Scale of the encoder's final-layer initial weights (small: `z` starts near 0 and carries
     /// only what training puts into it).
     pub encoder_head_init: f64,
-    /// `"learned"` (the method) or `"none"` (a context-free baseline: `z` is always 0).
+    /// `"learned"` (the method), `"none"` (`z` ≡ 0) or `"oracle"` (`z` from the true hidden
+    /// parameters).
     pub context: ContextKind,
+    /// The probe's encoder input layout.
+    pub probe_features: crate::data::ProbeLayout,
+    /// `"flat"` or `"set"`.
+    pub encoder: EncoderKind,
+    /// The encoder's nonlinearity (default: `activation`).
+    pub encoder_activation: Option<Activation>,
+    /// `"none"` or `"tanh"` on `z`.
+    pub z_squash: Squash,
+    /// `"concat"`, `"film"` or `"film-output"`.
+    pub conditioning: Conditioning,
+    /// Multiplier of FiLM's coefficients (a learning-rate multiplier of its generator).
+    pub film_gain: f64,
 }
 
 impl Default for AgentConfig {
@@ -62,6 +115,12 @@ impl Default for AgentConfig {
             probe_policy: ProbePolicy::Random,
             encoder_head_init: 0.1,
             context: ContextKind::Learned,
+            probe_features: crate::data::ProbeLayout::Plain,
+            encoder: EncoderKind::Flat,
+            encoder_activation: None,
+            z_squash: Squash::None,
+            conditioning: Conditioning::Concat,
+            film_gain: 1.0,
         }
     }
 }
@@ -75,6 +134,13 @@ impl AgentConfig {
         at_least_one("agent.latent_dim", a.latent_dim)?;
         at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
+        positive("agent.film_gain", a.film_gain)?;
+        if a.encoder == EncoderKind::Set && a.encoder_hidden.is_empty() {
+            return Err(
+                "agent.encoder_hidden: a set encoder needs at least one width (the pooled one)"
+                    .into(),
+            );
+        }
         for (path, widths) in [
             ("agent.encoder_hidden", &a.encoder_hidden),
             ("agent.policy_hidden", &a.policy_hidden),
@@ -87,13 +153,19 @@ impl AgentConfig {
         }
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         let enc = [
-            vec![a.probe_steps * crate::data::FEATURES_PER_STEP],
+            vec![a.probe_steps * a.probe_features.per_step()],
             a.encoder_hidden.clone(),
             vec![a.latent_dim],
         ]
         .concat();
         let pol = [vec![4 + a.latent_dim], a.policy_hidden.clone(), vec![2]].concat();
-        let params = count(enc) + count(pol);
+        // (An upper bound for every encoder and conditioning: FiLM's generator is checked with
+        // the policy below.)
+        let film = match a.conditioning {
+            Conditioning::Concat => 0,
+            _ => (a.latent_dim + 1) * (2 * a.policy_hidden.iter().sum::<usize>() + 2),
+        };
+        let params = count(enc) + count(pol) + film;
         if params > MAX_PARAMS {
             return Err(format!(
                 "agent: {params} parameters is more than the supported {MAX_PARAMS}; use smaller \

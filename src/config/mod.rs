@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use agent::{AgentConfig, ContextKind, ProbePolicy};
+pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, ProbePolicy, Squash};
 pub use eval::EvalConfig;
 pub use train::{Baseline, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
@@ -132,6 +132,13 @@ impl Config {
         base.validate().map_err(|e| format!("env.{e}"))?;
         self.validate_variants(&base)?;
         self.agent.validate()?;
+        if self.agent.context == ContextKind::Oracle && self.hidden_params().is_empty() {
+            return Err(
+                "agent.context: an oracle reads the hidden parameters, but the training \
+                        variants do not differ in any parameter"
+                    .into(),
+            );
+        }
         self.train.validate(self.train_variants.len())?;
         self.eval.validate(&self.variants(true, true), &base)
     }

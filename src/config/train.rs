@@ -17,14 +17,35 @@ pub struct TrainConfig {
     pub gamma: f64,
     /// Baseline subtracted from the returns-to-go.
     pub baseline: Baseline,
+    /// The baseline is computed per training variant (over its episodes only).
+    pub baseline_per_variant: bool,
+    /// The baseline leaves the episode itself out (0 for an episode alone at a timestep).
+    pub baseline_loo: bool,
     /// Scale advantages to zero mean and unit variance over the batch.
     pub normalize_advantages: bool,
+    /// Normalise each training variant's advantages over its own rows.
+    pub normalize_per_variant: bool,
+    /// Give every training variant the same total weight in the loss, however many steps its
+    /// episodes lasted (otherwise a failing variant's short episodes are outnumbered).
+    pub equal_variant_weight: bool,
+    /// Let the policy gradient flow into the encoder (off: only context objectives train it).
+    pub policy_gradient_to_encoder: bool,
     /// Weight of the policy-entropy bonus (0 disables it).
     pub entropy_coef: f64,
     /// Largest global gradient norm before clipping.
     pub grad_clip: f64,
     /// Weight of the supervised hidden-parameter loss on `z` (0 = pure REINFORCE encoder).
     pub aux_weight: f64,
+    /// Weight of the dynamics decoder, which predicts each probe transition's state change
+    /// from the state, the action and `z` (0 = off).
+    pub decoder_weight: f64,
+    /// Hidden widths of the dynamics decoder.
+    pub decoder_hidden: Vec<usize>,
+    /// For the first this many updates, extra steps on the context objectives alone (encoder
+    /// and heads, their own optimizer) after each update.
+    pub context_warmup_updates: usize,
+    /// Extra context-objective steps per warm-up update.
+    pub context_warmup_steps: usize,
     /// Scale of the policy's final-layer initial weights (small: start near uniform).
     pub policy_head_init: f64,
     /// Stop after this many training episodes if not solved.
@@ -47,10 +68,19 @@ impl Default for TrainConfig {
             learning_rate: 0.003,
             gamma: 0.99,
             baseline: Baseline::TimestepMean,
+            baseline_per_variant: false,
+            baseline_loo: false,
             normalize_advantages: true,
+            normalize_per_variant: false,
+            equal_variant_weight: false,
+            policy_gradient_to_encoder: true,
             entropy_coef: 0.0,
             grad_clip: 1.0,
             aux_weight: 0.0,
+            decoder_weight: 0.0,
+            decoder_hidden: vec![64],
+            context_warmup_updates: 0,
+            context_warmup_steps: 0,
             policy_head_init: 0.01,
             max_episodes: 10_000,
             eval_every: 2,
@@ -83,6 +113,25 @@ impl TrainConfig {
         non_negative("train.entropy_coef", t.entropy_coef)?;
         positive("train.grad_clip", t.grad_clip)?;
         non_negative("train.aux_weight", t.aux_weight)?;
+        non_negative("train.decoder_weight", t.decoder_weight)?;
+        at_most(
+            "train.decoder_hidden (number of layers)",
+            t.decoder_hidden.len(),
+            16,
+        )?;
+        for (i, &w) in t.decoder_hidden.iter().enumerate() {
+            at_least_one(&format!("train.decoder_hidden[{i}]"), w)?;
+            at_most(&format!("train.decoder_hidden[{i}]"), w, 4096)?;
+        }
+        at_most("train.context_warmup_steps", t.context_warmup_steps, 1000)?;
+        let warmup = t.context_warmup_updates > 0 && t.context_warmup_steps > 0;
+        if warmup && t.aux_weight == 0.0 && t.decoder_weight == 0.0 {
+            return Err(
+                "train.context_warmup_steps: the warm-up trains the context objectives, \
+                        but aux_weight and decoder_weight are both 0"
+                    .into(),
+            );
+        }
         positive("train.policy_head_init", t.policy_head_init)?;
         at_least_one("train.max_episodes", t.max_episodes)?;
         at_least_one("train.eval_every", t.eval_every)?;

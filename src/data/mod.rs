@@ -9,4 +9,4 @@ pub mod returns;
 
 pub use buffer::Buffer;
 pub use hidden::HiddenParams;
-pub use probe::{Probe, Transition, DELTA_SCALE, FEATURES_PER_STEP, OBS_SCALE};
+pub use probe::{Probe, ProbeLayout, Transition, DELTA_SCALE, FEATURES_PER_STEP, OBS_SCALE};

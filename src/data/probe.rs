@@ -6,14 +6,40 @@
 //! `[state / OBS_SCALE (4), action as ±1 (1), (next_state − state) / DELTA_SCALE (4)]`,
 //! so `FEATURES_PER_STEP = 9` numbers per transition (135 for 15 steps). The state change carries
 //! the accelerations `tau·ẍ` and `tau·θ̈` that depend on the pole's mass and length.
+//!
+//! [`ProbeLayout::Signed`] appends `action · (next_state − state) / DELTA_SCALE (4)`, 13 numbers
+//! per transition. CartPole's step is affine in the force, `Δ = f(s) + a·g(s, params)`, so `a·Δ`
+//! carries `g` — the motor's sign and gain, and through them mass and length — linearly, where
+//! the plain layout makes an encoder learn a product of two of its inputs.
 
 use rand::Rng as _;
 
 use crate::env::{Action, CartPole};
 use crate::rng::Rng;
 
-/// Numbers per transition in the encoder input.
+/// Numbers per transition in the plain layout (the first 9 of every layout).
 pub const FEATURES_PER_STEP: usize = 9;
+
+/// How a probe's transitions become encoder inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProbeLayout {
+    /// `[s, a, Δ]`, 9 per transition (the paper's).
+    #[default]
+    Plain,
+    /// `[s, a, Δ, a·Δ]`, 13 per transition.
+    Signed,
+}
+
+impl ProbeLayout {
+    /// Numbers per transition.
+    pub fn per_step(self) -> usize {
+        match self {
+            ProbeLayout::Plain => FEATURES_PER_STEP,
+            ProbeLayout::Signed => FEATURES_PER_STEP + 4,
+        }
+    }
+}
 
 /// Observation scale shared by the probe features and the policy input: the termination
 /// thresholds for position and angle, typical magnitudes for the velocities.
@@ -50,8 +76,8 @@ impl Probe {
     }
 
     /// Number of encoder inputs for a probe of `steps` transitions.
-    pub fn feature_len(steps: usize) -> usize {
-        steps * FEATURES_PER_STEP
+    pub fn feature_len(steps: usize, layout: ProbeLayout) -> usize {
+        steps * layout.per_step()
     }
 
     /// Transitions per probe.
@@ -104,7 +130,7 @@ impl Probe {
     }
 
     /// Write the encoder input (layout in the module docs) into `row`.
-    pub fn write_features(&self, row: &mut [f64]) {
+    pub fn write_features(&self, layout: ProbeLayout, row: &mut [f64]) {
         assert_eq!(
             self.transitions.len(),
             self.steps,
@@ -112,19 +138,25 @@ impl Probe {
         );
         assert_eq!(
             row.len(),
-            Probe::feature_len(self.steps),
+            Probe::feature_len(self.steps, layout),
             "encoder input width"
         );
         for (t, chunk) in self
             .transitions
             .iter()
-            .zip(row.chunks_exact_mut(FEATURES_PER_STEP))
+            .zip(row.chunks_exact_mut(layout.per_step()))
         {
+            let a = t.action.sign();
             for k in 0..4 {
                 chunk[k] = t.state[k] / OBS_SCALE[k];
                 chunk[5 + k] = (t.next_state[k] - t.state[k]) / DELTA_SCALE[k];
             }
-            chunk[4] = t.action.sign();
+            chunk[4] = a;
+            if layout == ProbeLayout::Signed {
+                for k in 0..4 {
+                    chunk[9 + k] = a * chunk[5 + k];
+                }
+            }
         }
     }
 }
@@ -171,12 +203,21 @@ mod tests {
         let mut rng = Rng::seed_from_u64(1);
         let mut probe = Probe::new(3);
         probe.collect(&mut env, &mut rng, Probe::random_action);
-        let mut row = vec![0.0; Probe::feature_len(3)];
-        probe.write_features(&mut row);
+        let mut row = vec![0.0; Probe::feature_len(3, ProbeLayout::Plain)];
+        probe.write_features(ProbeLayout::Plain, &mut row);
         let t1 = probe.transitions()[1];
         let chunk = &row[9..18];
         assert_eq!(chunk[2], t1.state[2] / OBS_SCALE[2]);
         assert_eq!(chunk[4], t1.action.sign());
         assert_eq!(chunk[8], (t1.next_state[3] - t1.state[3]) / DELTA_SCALE[3]);
+        let mut signed = vec![0.0; Probe::feature_len(3, ProbeLayout::Signed)];
+        probe.write_features(ProbeLayout::Signed, &mut signed);
+        let chunk = &signed[13..26];
+        assert_eq!(
+            &chunk[..9],
+            &row[9..18],
+            "the signed layout extends the plain one"
+        );
+        assert_eq!(chunk[12], t1.action.sign() * chunk[8]);
     }
 }

@@ -34,46 +34,119 @@ pub fn returns_to_go(
     }
 }
 
+/// How REINFORCE turns returns-to-go into advantages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct AdvantageOptions {
+    pub baseline: Baseline,
+    /// The baseline averages over the row's own variant only.
+    pub baseline_per_variant: bool,
+    /// The baseline leaves the row's own episode out (0 when it is alone at its timestep).
+    pub baseline_loo: bool,
+    /// Zero mean, unit variance.
+    pub normalize: bool,
+    /// ...over each variant's rows separately.
+    pub normalize_per_variant: bool,
+    /// Scale each variant's rows so every variant has the same total weight.
+    pub equal_variant_weight: bool,
+}
+
 /// Scratch buffers of [`advantages`].
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
     sums: Vec<f64>,
     counts: Vec<f64>,
+    moments: Vec<f64>,
 }
 
-/// Advantages from returns-to-go: subtract the baseline, then optionally normalise to zero mean
-/// and unit variance over all rows.
+/// Advantages from returns-to-go, in place of `out`; `group[r]` is row `r`'s training variant
+/// (of `groups`). With the default options: `A = G − mean_t(G)` over the batch's rows at the
+/// same timestep, then normalised over all rows — the per-variant, leave-one-out and
+/// equal-weight options change only the sets the statistics run over.
 pub fn advantages(
     rtg: &[f64],
     timestep: &[usize],
-    baseline: Baseline,
-    normalize: bool,
+    group: &[usize],
+    groups: usize,
+    opts: AdvantageOptions,
     scratch: &mut Scratch,
     out: &mut Vec<f64>,
 ) {
     out.clear();
     out.extend_from_slice(rtg);
-    if baseline == Baseline::TimestepMean {
-        let Scratch { sums, counts } = scratch;
+    let Scratch {
+        sums,
+        counts,
+        moments,
+    } = scratch;
+    if opts.baseline == Baseline::TimestepMean {
         let horizon = timestep.iter().max().map_or(0, |t| t + 1);
+        let g_of = |r: usize| {
+            if opts.baseline_per_variant {
+                group[r]
+            } else {
+                0
+            }
+        };
+        let slot = |r: usize| g_of(r) * horizon + timestep[r];
         sums.clear();
-        sums.resize(horizon, 0.0);
+        sums.resize(groups.max(1) * horizon, 0.0);
         counts.clear();
-        counts.resize(horizon, 0.0);
-        for (&g, &t) in rtg.iter().zip(timestep) {
-            sums[t] += g;
-            counts[t] += 1.0;
+        counts.resize(groups.max(1) * horizon, 0.0);
+        for (r, &g) in rtg.iter().enumerate() {
+            sums[slot(r)] += g;
+            counts[slot(r)] += 1.0;
         }
-        for (a, &t) in out.iter_mut().zip(timestep) {
-            *a -= sums[t] / counts[t];
+        for (r, a) in out.iter_mut().enumerate() {
+            let (s, c) = (sums[slot(r)], counts[slot(r)]);
+            *a -= if !opts.baseline_loo {
+                s / c
+            } else if c > 1.0 {
+                (s - rtg[r]) / (c - 1.0)
+            } else {
+                0.0
+            };
         }
     }
-    if normalize && !out.is_empty() {
-        let n = out.len() as f64;
-        let mean = out.iter().sum::<f64>() / n;
-        let std = (out.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n).sqrt();
-        for a in out.iter_mut() {
-            *a = (*a - mean) / (std + 1e-8);
+    if opts.normalize && !out.is_empty() {
+        let g_of = |r: usize| {
+            if opts.normalize_per_variant {
+                group[r]
+            } else {
+                0
+            }
+        };
+        let k = groups.max(1);
+        // Per group: count, mean, then standard deviation, each summed in row order.
+        moments.clear();
+        moments.resize(3 * k, 0.0);
+        for (r, a) in out.iter().enumerate() {
+            moments[3 * g_of(r)] += 1.0;
+            moments[3 * g_of(r) + 1] += a;
+        }
+        for g in 0..k {
+            moments[3 * g + 1] /= moments[3 * g].max(1.0);
+        }
+        for (r, a) in out.iter().enumerate() {
+            moments[3 * g_of(r) + 2] += (a - moments[3 * g_of(r) + 1]).powi(2);
+        }
+        for g in 0..k {
+            moments[3 * g + 2] = (moments[3 * g + 2] / moments[3 * g].max(1.0)).sqrt();
+        }
+        for (r, a) in out.iter_mut().enumerate() {
+            let m = &moments[3 * g_of(r)..3 * g_of(r) + 3];
+            *a = (*a - m[1]) / (m[2] + 1e-8);
+        }
+    }
+    if opts.equal_variant_weight && groups > 1 {
+        // w_r = A_r · R / (n_v · R_v): each variant's rows carry 1/n_v of the total weight.
+        counts.clear();
+        counts.resize(groups, 0.0);
+        for &g in group.iter().take(out.len()) {
+            counts[g] += 1.0;
+        }
+        let rows = out.len() as f64;
+        for (r, a) in out.iter_mut().enumerate() {
+            *a *= rows / (groups as f64 * counts[group[r]]);
         }
     }
 }
@@ -97,11 +170,102 @@ mod tests {
         let rtg = [3.0, 1.0, 2.0, 0.0, 1.0];
         let t = [0, 0, 1, 1, 2];
         let (mut s, mut out) = (Scratch::default(), Vec::new());
-        advantages(&rtg, &t, Baseline::TimestepMean, false, &mut s, &mut out);
+        let group = [0; 5];
+        let base = AdvantageOptions::default();
+        let plain = AdvantageOptions {
+            normalize: false,
+            ..base
+        };
+        advantages(&rtg, &t, &group, 1, plain, &mut s, &mut out);
         assert_eq!(out, vec![1.0, -1.0, 1.0, -1.0, 0.0]);
-        advantages(&rtg, &t, Baseline::None, true, &mut s, &mut out);
+        let raw = AdvantageOptions {
+            baseline: Baseline::None,
+            normalize: true,
+            ..base
+        };
+        advantages(&rtg, &t, &group, 1, raw, &mut s, &mut out);
         let mean: f64 = out.iter().sum::<f64>() / 5.0;
         let var: f64 = out.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / 5.0;
         assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-6);
+    }
+
+    /// Per-variant and leave-one-out baselines, per-variant normalisation and equal variant
+    /// weight, against hand-computed values.
+    #[test]
+    fn per_variant_options() {
+        // Rows: (timestep, variant, G): two episodes of variant 0, one of variant 1.
+        let t = [0, 0, 0, 1, 1];
+        let group = [0, 0, 1, 0, 1];
+        let rtg = [4.0, 2.0, 9.0, 3.0, 7.0];
+        let (mut s, mut out) = (Scratch::default(), Vec::new());
+        let opts = |f: fn(&mut AdvantageOptions)| {
+            let mut o = AdvantageOptions {
+                normalize: false,
+                ..Default::default()
+            };
+            f(&mut o);
+            o
+        };
+        let run = |o, s: &mut Scratch, out: &mut Vec<f64>| {
+            advantages(&rtg, &t, &group, 2, o, s, out);
+            out.clone()
+        };
+        // Per variant at t = 0: variant 0's mean is 3, variant 1's 9.
+        let pv = run(opts(|o| o.baseline_per_variant = true), &mut s, &mut out);
+        assert_eq!(pv, vec![1.0, -1.0, 0.0, 0.0, 0.0]);
+        // Leave one out over the batch at t = 0: row 0 sees (2 + 9) / 2.
+        let loo = run(opts(|o| o.baseline_loo = true), &mut s, &mut out);
+        assert_eq!(
+            loo,
+            vec![4.0 - 5.5, 2.0 - 6.5, 9.0 - 3.0, 3.0 - 7.0, 7.0 - 3.0]
+        );
+        // Leave one out per variant: alone at its timestep, the baseline is 0.
+        let both = run(
+            opts(|o| {
+                o.baseline_per_variant = true;
+                o.baseline_loo = true
+            }),
+            &mut s,
+            &mut out,
+        );
+        assert_eq!(both, vec![2.0, -2.0, 9.0, 3.0, 7.0]);
+        // Equal weight: variant 0 has 3 rows of 5, variant 1 has 2: factors 5/6 and 5/4.
+        let eq = run(
+            opts(|o| {
+                o.baseline = Baseline::None;
+                o.equal_variant_weight = true
+            }),
+            &mut s,
+            &mut out,
+        );
+        let want = [
+            4.0 * 5.0 / 6.0,
+            2.0 * 5.0 / 6.0,
+            9.0 * 1.25,
+            3.0 * 5.0 / 6.0,
+            7.0 * 1.25,
+        ];
+        for (g, w) in eq.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{eq:?}");
+        }
+        // Per-variant normalisation: each variant's rows have mean 0 and variance 1.
+        let norm = run(
+            opts(|o| {
+                o.baseline = Baseline::None;
+                o.normalize = true;
+                o.normalize_per_variant = true
+            }),
+            &mut s,
+            &mut out,
+        );
+        for v in 0..2 {
+            let rows: Vec<f64> = (0..5).filter(|&r| group[r] == v).map(|r| norm[r]).collect();
+            let m = rows.iter().sum::<f64>() / rows.len() as f64;
+            let var = rows.iter().map(|a| (a - m).powi(2)).sum::<f64>() / rows.len() as f64;
+            assert!(
+                m.abs() < 1e-12 && (var - 1.0).abs() < 1e-6,
+                "variant {v}: {rows:?}"
+            );
+        }
     }
 }

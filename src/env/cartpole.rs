@@ -9,7 +9,8 @@
 //!
 //! ## Action space
 //! [`Action::Left`] (Gymnasium's `0`) pushes the cart with `-force_mag`,
-//! [`Action::Right`] (`1`) with `+force_mag`.
+//! [`Action::Right`] (`1`) with `+force_mag`. A negative `force_mag` is a motor wired
+//! backwards: Right then pushes left.
 //!
 //! ## Observation space
 //! | index | observation           | min                  | max                 |
@@ -293,6 +294,37 @@ mod tests {
         for (got, want) in step.obs.iter().zip(expect) {
             assert!((got - want).abs() < 1e-15);
         }
+    }
+
+    /// A reversed motor mirrors the actions: Right with −10 N is Left with +10 N, bit for bit.
+    #[test]
+    fn a_reversed_motor_mirrors_the_actions() {
+        let reversed = CartPoleParams {
+            force_mag: -10.0,
+            ..CartPoleParams::default()
+        };
+        let mut a = CartPole::new(reversed).unwrap();
+        let mut b = CartPole::new(CartPoleParams::default()).unwrap();
+        a.set_state([0.01, -0.02, 0.03, 0.04]);
+        b.set_state([0.01, -0.02, 0.03, 0.04]);
+        for i in 0..30 {
+            let act = if i % 3 == 0 {
+                Action::Left
+            } else {
+                Action::Right
+            };
+            let mirror = if act == Action::Left {
+                Action::Right
+            } else {
+                Action::Left
+            };
+            assert_eq!(a.step(act), b.step(mirror), "step {i}");
+        }
+        let zero = CartPoleParams {
+            force_mag: 0.0,
+            ..CartPoleParams::default()
+        };
+        assert_eq!(CartPole::new(zero).unwrap_err().field, "force_mag");
     }
 
     #[test]

@@ -52,7 +52,7 @@ pub struct CartPoleParams {
     pub masspole: f64,
     /// Actually *half* the pole's length, m (Gymnasium's convention).
     pub length: f64,
-    /// Magnitude of the push applied each step, N.
+    /// Force of the push applied each step, N; negative when the motor is wired backwards.
     pub force_mag: f64,
     /// Seconds between state updates.
     pub tau: f64,
@@ -136,6 +136,16 @@ fn non_negative(v: f64) -> Result<(), &'static str> {
     }
 }
 
+/// A motor's force: any finite non-zero number; negative is a motor wired backwards (Gymnasium
+/// computes `force = ±force_mag` the same way).
+fn nonzero(v: f64) -> Result<(), &'static str> {
+    if v.is_finite() && v != 0.0 {
+        Ok(())
+    } else {
+        Err("must be a finite number other than 0 (negative: the motor is reversed)")
+    }
+}
+
 fn step_count(v: f64) -> Result<(), &'static str> {
     if v >= 1.0 && v <= u32::MAX as f64 && v.fract() == 0.0 {
         Ok(())
@@ -189,11 +199,11 @@ pub const PARAMS: [ParamSpec; 10] = [
     ParamSpec {
         name: "force_mag",
         unit: "N",
-        about: "force of one push",
+        about: "force of one push; negative: the motor is wired backwards",
         kind: ParamKind::Real,
         get: |p| p.force_mag,
         set: |p, v| p.force_mag = v,
-        check: positive,
+        check: nonzero,
     },
     ParamSpec {
         name: "tau",
@@ -287,8 +297,9 @@ impl ParamSpec {
 }
 
 impl CartPoleParams {
-    /// Every field must pass its check in [`PARAMS`]: masses, lengths, `tau`, `force_mag` and
-    /// thresholds finite and positive, gravity finite and non-negative, `max_steps` at least 1.
+    /// Every field must pass its check in [`PARAMS`]: masses, lengths, `tau` and thresholds
+    /// finite and positive, `force_mag` finite and non-zero (negative reverses the motor),
+    /// gravity finite and non-negative, `max_steps` at least 1.
     pub fn validate(&self) -> Result<(), ParamError> {
         for spec in &PARAMS {
             let value = (spec.get)(self);

@@ -6,7 +6,8 @@ use serde::Serialize;
 use super::trials::{run_trials, EvalSettings, EvalWorkspace};
 use crate::agent::Agent;
 use crate::config::ResolvedVariant;
-use crate::env::CartPoleParams;
+use crate::data::HiddenParams;
+use crate::env::{CartPoleParams, PARAMS};
 use crate::error::{Error, Result};
 use crate::rng;
 use crate::stats::mean_std;
@@ -77,18 +78,37 @@ impl VariantResult {
     }
 }
 
-/// The variant of `pool` farthest from `v` in (log pole mass, log length), for the
-/// mismatched-context ablation; `None` when the pool has no other variant.
+/// The variant of `pool` farthest from `v`, for the mismatched-context ablation: Euclidean
+/// distance over the parameters that differ within the pool, each standardised over the pool
+/// (so a reversed motor is as far as a heavy pole); `None` when the pool has no other variant.
 pub fn farthest<'a>(
     v: &ResolvedVariant,
     pool: &'a [ResolvedVariant],
 ) -> Option<&'a ResolvedVariant> {
-    let dist = |a: &CartPoleParams, b: &CartPoleParams| {
-        (a.masspole.ln() - b.masspole.ln()).powi(2) + (a.length.ln() - b.length.ln()).powi(2)
+    let params: Vec<CartPoleParams> = pool.iter().map(|p| p.params).collect();
+    let specs: Vec<&'static crate::env::ParamSpec> = PARAMS
+        .iter()
+        .filter(|spec| {
+            params
+                .iter()
+                .any(|p| (spec.get)(p) != (spec.get)(&params[0]))
+        })
+        .collect();
+    let h = HiddenParams::new(specs, &params);
+    let (mut x, mut y) = (vec![0.0; h.len()], vec![0.0; h.len()]);
+    let mut dist = |a: &CartPoleParams| {
+        h.write(a, &mut x);
+        h.write(&v.params, &mut y);
+        x.iter().zip(&y).map(|(p, q)| (p - q).powi(2)).sum::<f64>()
     };
-    pool.iter()
-        .filter(|o| o.name != v.name)
-        .max_by(|a, b| dist(&a.params, &v.params).total_cmp(&dist(&b.params, &v.params)))
+    let mut best: Option<(&ResolvedVariant, f64)> = None;
+    for o in pool.iter().filter(|o| o.name != v.name) {
+        let d = dist(&o.params);
+        if best.is_none_or(|(_, bd)| d > bd) {
+            best = Some((o, d));
+        }
+    }
+    best.map(|(o, _)| o)
 }
 
 /// Every variant under every requested context mode; trials are paired across modes. A

@@ -173,9 +173,10 @@ mod tests {
                                    {"name": "b", "params": {"length": 0.9}}],
                 "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
         );
-        let config = config.unwrap();
+        let mut config = config.unwrap();
+        config.train.policy_head_init = 1.0;
         let mut init = rng::derive(0, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let agent = Agent::new(&config, &mut init);
         let vs = config.variants(true, false);
         let mut ws = EvalWorkspace::new(&agent);
         let batched = greedy_means(
@@ -211,8 +212,10 @@ mod tests {
             r#"{"train_variants": [{"name": "a"}], "agent": {"encoder_hidden": [8], "policy_hidden": [8]}}"#,
         )
         .unwrap();
+        let mut config = config;
+        config.train.policy_head_init = 1.0;
         let mut init = rng::derive(0, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config.agent, 1.0, &mut init);
+        let agent = Agent::new(&config, &mut init);
         let v = &config.variants(true, false)[0];
         let spec = TrialSpec {
             params: &v.params,

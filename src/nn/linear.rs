@@ -71,8 +71,8 @@ impl Linear {
     }
 
     // In the forward pass y = x·W + b, so dW += xᵀ·dy, db += Σ_rows dy, dx = dy·Wᵀ.
-    pub fn backward(&mut self, x: &Mat, dy: &Mat, dx: Option<&mut Mat>) {
-        assert_eq!(x.rows(), dy.rows(), "Linear::backward: batch size");
+    pub fn backward(&mut self, x: MatRef, dy: &Mat, dx: Option<&mut Mat>) {
+        assert_eq!(x.nrows(), dy.rows(), "Linear::backward: batch size");
         gemm(&mut self.dw, 1.0, x.t(), dy.view(), 1.0);
         for r in 0..dy.rows() {
             for (db, &d) in self.db.iter_mut().zip(dy.row(r)) {
@@ -133,10 +133,10 @@ mod tests {
         let mut y = Mat::zeros(0, outputs);
         lin.forward(x.view(), &mut y);
         let mut dx = Mat::zeros(0, inputs);
-        lin.backward(&x, &c, Some(&mut dx));
+        lin.backward(x.view(), &c, Some(&mut dx));
         // Accumulation: a second backward doubles the parameter gradients.
         let once = lin.flat_grads();
-        lin.backward(&x, &c, None);
+        lin.backward(x.view(), &c, None);
         let twice = lin.flat_grads();
         for (a, b) in once.iter().zip(&twice) {
             assert!((2.0 * a - b).abs() < 1e-12);

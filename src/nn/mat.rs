@@ -41,6 +41,16 @@ impl<'a> MatRef<'a> {
         self.data[r * self.rs + c * self.cs]
     }
 
+    /// Columns `start..start + n` (a strided view, no copy).
+    pub fn cols(self, start: usize, n: usize) -> MatRef<'a> {
+        assert!(start + n <= self.cols, "MatRef::cols: columns out of range");
+        MatRef {
+            data: &self.data[(start * self.cs).min(self.data.len())..],
+            cols: n,
+            ..self
+        }
+    }
+
     /// The transpose (swapped strides, no copy).
     pub fn t(self) -> MatRef<'a> {
         MatRef {
@@ -139,6 +149,33 @@ impl Mat {
         }
     }
 
+    /// Columns `start..start + n` of every row (a strided view, no copy).
+    pub fn cols_view(&self, start: usize, n: usize) -> MatRef<'_> {
+        assert!(
+            start + n <= self.cols,
+            "Mat::cols_view: columns out of range"
+        );
+        MatRef {
+            data: &self.data[start.min(self.data.len())..],
+            rows: self.rows,
+            cols: n,
+            rs: self.cols,
+            cs: 1,
+        }
+    }
+
+    /// The same values as `rows × cols` (row-major reshape, no copy).
+    pub fn reshaped(&self, rows: usize, cols: usize) -> MatRef<'_> {
+        assert_eq!(rows * cols, self.rows * self.cols, "Mat::reshaped: size");
+        MatRef {
+            data: &self.data[..rows * cols],
+            rows,
+            cols,
+            rs: cols,
+            cs: 1,
+        }
+    }
+
     /// The transpose (swapped strides, no copy).
     pub fn t(&self) -> MatRef<'_> {
         self.view().t()
@@ -225,6 +262,13 @@ mod tests {
     #[test]
     fn mat_views_and_transpose() {
         let m = Mat::from_rows(2, 3, vec![1., 2., 3., 4., 5., 6.]);
+        let c = m.cols_view(1, 2);
+        assert_eq!(
+            (c.get(0, 0), c.get(1, 1), c.nrows(), c.ncols()),
+            (2.0, 6.0, 2, 2)
+        );
+        assert_eq!(c.t().get(1, 0), 3.0);
+        assert_eq!(m.reshaped(3, 2).get(2, 0), 5.0);
         assert_eq!(m.view().get(1, 0), 4.0);
         assert_eq!(m.t().get(0, 1), 4.0);
         assert_eq!((m.t().nrows(), m.t().ncols()), (3, 2));

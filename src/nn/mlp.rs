@@ -108,7 +108,7 @@ impl Mlp {
 
     // Backward through every layer from dL/d(output) (n, out); accumulates parameter gradients.
     // If `dx` is given it receives dL/dx (n, in). `x` must be the forward pass's input.
-    pub fn backward(&mut self, x: &Mat, cache: &mut MlpCache, dout: &Mat, dx: Option<&mut Mat>) {
+    pub fn backward(&mut self, x: MatRef, cache: &mut MlpCache, dout: &Mat, dx: Option<&mut Mat>) {
         let last = self.layers.len() - 1;
         let MlpCache { h, dh } = cache;
         let [cur, next] = dh;
@@ -123,7 +123,7 @@ impl Mlp {
                 self.layers[0].backward(x, cur, dx);
                 break;
             }
-            self.layers[k].backward(&h[k - 1], cur, Some(next));
+            self.layers[k].backward(h[k - 1].view(), cur, Some(next));
             std::mem::swap(cur, next);
         }
     }
@@ -162,7 +162,7 @@ mod tests {
         let mut cache = mlp.new_cache();
         mlp.forward(x.view(), &mut cache);
         let mut dx = Mat::zeros(0, 6);
-        mlp.backward(&x, &mut cache, &c, Some(&mut dx));
+        mlp.backward(x.view(), &mut cache, &c, Some(&mut dx));
         let analytic = mlp.flat_grads();
         let mut params = mlp.flat_params();
         let mut probe = mlp.clone();

@@ -11,6 +11,7 @@
 //! - Every backward is checked against central differences ([`gradcheck`], tests only).
 
 pub mod activation;
+pub mod film;
 #[cfg(test)]
 pub(crate) mod gradcheck;
 pub mod linear;
@@ -21,6 +22,7 @@ pub mod optim;
 pub mod params;
 
 pub use activation::{tanh, Activation};
+pub use film::{FilmCache, FilmMode};
 pub use linear::{Init, Linear};
 pub use loss::{argmax, log_softmax, policy_gradient_loss, PolicyLoss};
 pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};

@@ -3,6 +3,7 @@
 //! config. Each adds `weight · L(z)` to the loss, accumulates `dL/dz` (which then flows into
 //! the encoder) and its own parameter gradients.
 
+pub mod dynamics_decoder;
 pub mod param_regression;
 
 use crate::config::Config;
@@ -18,8 +19,9 @@ pub struct ContextBatch<'a> {
     pub variant: &'a [usize],
     /// The standardised hidden parameters of each training variant, `(variants, k)`.
     pub hidden: &'a Mat,
-    /// The probes' encoder inputs, `(B, probe_steps · 9)`.
-    pub features: &'a Mat,
+    /// The probes in the plain layout, `(B, probe_steps · 9)`: per transition
+    /// `[state / OBS_SCALE, action ±1, (next − state) / DELTA_SCALE]`.
+    pub probes: &'a Mat,
 }
 
 /// A loss on the contexts with its own learnable head.
@@ -57,6 +59,15 @@ pub fn build(
             config.agent.latent_dim,
             hidden_params,
             t.aux_weight,
+            rng,
+        )));
+    }
+    if t.decoder_weight > 0.0 {
+        out.push(Box::new(dynamics_decoder::DynamicsDecoder::new(
+            config.agent.latent_dim,
+            &t.decoder_hidden,
+            config.agent.activation,
+            t.decoder_weight,
             rng,
         )));
     }

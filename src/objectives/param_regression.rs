@@ -53,7 +53,7 @@ impl ContextObjective for ParamRegression {
                 self.dpred.row_mut(e)[j] = 2.0 * self.weight * diff / b as f64;
             }
         }
-        layer.backward(batch.z, &self.dpred, Some(&mut self.dz));
+        layer.backward(batch.z.view(), &self.dpred, Some(&mut self.dz));
         for (d, a) in dz.as_mut_slice().iter_mut().zip(self.dz.as_slice()) {
             *d += a;
         }

@@ -85,7 +85,7 @@ impl Checkpoint {
     /// The agent, after checking the stored shapes against the stored config.
     pub fn agent(&self) -> std::result::Result<Agent, String> {
         let mut rng = crate::rng::derive(0, crate::rng::Purpose::Init, 0, 0);
-        let mut agent = Agent::new(&self.config.agent, 1.0, &mut rng);
+        let mut agent = Agent::new(&self.config, &mut rng);
         let table = self.network_table();
         for (name, net) in agent.networks_mut() {
             load_network(name, net, &table)?;

@@ -55,6 +55,9 @@ pub struct Best {
 #[serde(deny_unknown_fields)]
 pub struct TrainerState {
     pub adam: Adam,
+    /// The context warm-up's optimizer (encoder and objectives), when it is on.
+    #[serde(default)]
+    pub warmup_adam: Option<Adam>,
     /// The training stream, mid-sequence.
     pub rng: rng::Rng,
     pub episodes: usize,

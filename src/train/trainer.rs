@@ -10,7 +10,7 @@ use rand::RngCore;
 
 use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
 use crate::agent::{ActionMode, Agent, AgentCache};
-use crate::algo::{Algorithm, EpisodeInfo, Learner};
+use crate::algo::{Algorithm, EpisodeInfo, Learner, Warmup};
 use crate::config::{Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
@@ -27,6 +27,7 @@ pub struct Trainer {
     pub agent: Agent,
     objectives: Vec<Box<dyn ContextObjective>>,
     algorithm: Algorithm,
+    warmup: Warmup,
     /// Everything else that changes between updates.
     state: TrainerState,
     variants: Vec<ResolvedVariant>,
@@ -47,7 +48,7 @@ impl Trainer {
     /// draws the agent first, then the objectives' heads.
     pub fn new(config: Config, seed: u64) -> Trainer {
         let mut init = rng::derive(seed, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config.agent, config.train.policy_head_init, &mut init);
+        let agent = Agent::new(&config, &mut init);
         let variants = config.variants(true, false);
         let params: Vec<_> = variants.iter().map(|v| v.params).collect();
         let hidden = HiddenParams::new(config.hidden_params(), &params).table(&params);
@@ -59,8 +60,10 @@ impl Trainer {
             eval_ws: EvalWorkspace::new(&agent),
             cache: agent.new_cache(),
             algorithm: Algorithm::new(&config.train),
+            warmup: Warmup::default(),
             state: TrainerState {
                 adam: Adam::new(config.train.learning_rate, num_params),
+                warmup_adam: Warmup::adam(&config.train, &agent, &objectives),
                 rng: rng::derive(seed, Purpose::Train, 0, 0),
                 episodes: 0,
                 env_steps: 0,
@@ -170,6 +173,23 @@ impl Trainer {
             &self.config.train,
             update,
         )?;
+
+        if Warmup::due(&self.config.train, update) {
+            if let Some(adam) = self.state.warmup_adam.as_mut() {
+                let mut learner = Learner {
+                    agent: &mut self.agent,
+                    objectives: &mut self.objectives,
+                    adam,
+                };
+                self.warmup.run(
+                    &mut learner,
+                    &self.batch,
+                    &episodes,
+                    &self.config.train,
+                    update,
+                )?;
+            }
+        }
 
         // 3. Book-keeping and, when due, an early-stopping evaluation.
         self.state.updates = update;

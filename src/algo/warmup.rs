@@ -1,0 +1,90 @@
+//! Context warm-up: for the first `train.context_warmup_updates` updates, extra optimizer steps
+//! on the context objectives alone (decoder, parameter regression) — encoder and heads, with
+//! an Adam of their own — on the batch just collected. The policy is untouched; the encoder
+//! starts carrying the dynamics before the policy gradient has anything to say about them.
+
+use super::{EpisodeInfo, Learner};
+use crate::agent::{Agent, EncoderCache};
+use crate::config::TrainConfig;
+use crate::error::{Error, Result};
+use crate::nn::{clip_grad_norm, Adam, Mat, Params};
+use crate::objectives::{ContextBatch, ContextObjective};
+use crate::rollout::EpisodeBatch;
+
+/// Buffers of the warm-up steps.
+#[derive(Debug, Clone, Default)]
+pub struct Warmup {
+    cache: EncoderCache,
+    z: Mat,
+    dz: Mat,
+}
+
+impl Warmup {
+    /// Whether update number `update` (1-based) warms up.
+    pub fn due(cfg: &TrainConfig, update: usize) -> bool {
+        cfg.context_warmup_steps > 0 && update <= cfg.context_warmup_updates
+    }
+
+    /// `context_warmup_steps` steps of the objectives' loss on `batch`; returns the last loss.
+    /// `learner.adam` is the warm-up's own optimizer; the policy is not touched.
+    pub fn run(
+        &mut self,
+        learner: &mut Learner,
+        batch: &EpisodeBatch,
+        episodes: &EpisodeInfo,
+        cfg: &TrainConfig,
+        update: usize,
+    ) -> Result<f64> {
+        let Learner {
+            agent,
+            objectives,
+            adam,
+        } = learner;
+        let mut loss = 0.0;
+        for _ in 0..cfg.context_warmup_steps {
+            agent.encoder.zero_grad();
+            objectives.iter_mut().for_each(|o| o.zero_grad());
+            let z = agent.encode(&batch.features, &mut self.cache);
+            self.z.copy_from(z);
+            self.dz.set_shape(self.z.rows(), self.z.cols());
+            self.dz.fill(0.0);
+            let context = ContextBatch {
+                z: &self.z,
+                variant: episodes.variant,
+                hidden: episodes.hidden,
+                probes: &batch.probe_features,
+            };
+            loss = objectives
+                .iter_mut()
+                .map(|o| o.loss_and_backward(&context, &mut self.dz))
+                .sum();
+            if !agent.context_free() {
+                agent
+                    .encoder
+                    .backward(&batch.features, &mut self.cache, &self.dz);
+            }
+            let mut nets: Vec<&mut dyn Params> = vec![&mut agent.encoder];
+            nets.extend(objectives.iter_mut().map(|o| o as &mut dyn Params));
+            let norm = clip_grad_norm(&mut nets, cfg.grad_clip);
+            if !(loss.is_finite() && norm.is_finite()) {
+                return Err(Error::Diverged(format!(
+                    "update {update}: the context warm-up loss is {loss}"
+                )));
+            }
+            adam.step(&mut nets);
+        }
+        Ok(loss)
+    }
+
+    /// The warm-up optimizer for `agent` and `objectives` (their parameter count).
+    pub fn adam(
+        cfg: &TrainConfig,
+        agent: &Agent,
+        objectives: &[Box<dyn ContextObjective>],
+    ) -> Option<Adam> {
+        let n =
+            agent.encoder.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
+        (cfg.context_warmup_steps > 0 && cfg.context_warmup_updates > 0)
+            .then(|| Adam::new(cfg.learning_rate, n))
+    }
+}

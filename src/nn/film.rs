@@ -1,0 +1,281 @@
+//! FiLM (feature-wise linear modulation): an MLP *trunk* on `x` whose layers are modulated by a
+//! conditioning input `c` through a linear *generator*, `g = gain · (c·W + b)`:
+//! - [`FilmMode::Hidden`]: every hidden pre-activation `a_k` becomes `a_k ⊙ (1 + γ_k) + β_k`
+//!   before the nonlinearity (residual: `g = 0` is the plain trunk);
+//! - [`FilmMode::Output`]: the output `y` becomes `y ⊙ (1 + γ)` (a per-output gain, no shift).
+//!
+//! `gain` multiplies the generator's output; with Adam, whose steps ignore gradient scale, it
+//! acts as a learning-rate multiplier for the generator alone.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Linear, Mat, MatRef, Mlp};
+
+/// Where the generator's coefficients act.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilmMode {
+    /// Scale and shift of every hidden pre-activation.
+    Hidden,
+    /// Scale of every output.
+    Output,
+}
+
+/// Width of the generator's output for `trunk`: `Σ_k 2·w_k` over hidden layers, or the output
+/// width.
+pub fn generator_width(trunk: &Mlp, mode: FilmMode) -> usize {
+    match mode {
+        FilmMode::Hidden => trunk.layers[..trunk.layers.len() - 1]
+            .iter()
+            .map(|l| 2 * l.outputs())
+            .sum(),
+        FilmMode::Output => trunk.outputs(),
+    }
+}
+
+/// What a FiLM forward pass keeps for its backward pass.
+#[derive(Debug, Clone, Default)]
+pub struct FilmCache {
+    /// The generator's coefficients `g`, `(n, generator_width)`.
+    g: Mat,
+    /// Per layer: the unmodulated pre-activation (hidden layers) or output (last layer).
+    a: Vec<Mat>,
+    /// Per layer: the layer's final value (after modulation and nonlinearity).
+    h: Vec<Mat>,
+    dg: Mat,
+    dh: [Mat; 2],
+}
+
+impl FilmCache {
+    /// The last forward pass's output.
+    pub fn output(&self) -> &Mat {
+        self.h.last().expect("a FiLM trunk has at least one layer")
+    }
+}
+
+// x is (n, in), c is (n, c_dim); returns the trunk's output (n, out) with the modulation
+// described in the module docs.
+pub fn forward<'c>(
+    trunk: &Mlp,
+    generator: &Linear,
+    mode: FilmMode,
+    gain: f64,
+    x: MatRef,
+    c: MatRef,
+    cache: &'c mut FilmCache,
+) -> &'c Mat {
+    let last = trunk.layers.len() - 1;
+    cache.a.resize_with(last + 1, Mat::default);
+    cache.h.resize_with(last + 1, Mat::default);
+    generator.forward(c, &mut cache.g);
+    cache.g.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
+    let mut offset = 0;
+    for (k, layer) in trunk.layers.iter().enumerate() {
+        let (before, after) = cache.h.split_at_mut(k);
+        let input = if k == 0 { x } else { before[k - 1].view() };
+        layer.forward(input, &mut cache.a[k]);
+        let out = &mut after[0];
+        out.copy_from(&cache.a[k]);
+        let w = out.cols();
+        if k < last {
+            if mode == FilmMode::Hidden {
+                // h = a ⊙ (1 + γ) + β, then the nonlinearity.
+                for r in 0..out.rows() {
+                    let g = &cache.g.row(r)[offset..offset + 2 * w];
+                    for (j, v) in out.row_mut(r).iter_mut().enumerate() {
+                        *v = *v * (1.0 + g[j]) + g[w + j];
+                    }
+                }
+                offset += 2 * w;
+            }
+            trunk.activation.forward(out.as_mut_slice());
+        } else if mode == FilmMode::Output {
+            // y' = y ⊙ (1 + γ).
+            for r in 0..out.rows() {
+                let g = cache.g.row(r);
+                for (v, gj) in out.row_mut(r).iter_mut().zip(g) {
+                    *v *= 1.0 + gj;
+                }
+            }
+        }
+    }
+    cache.output()
+}
+
+// Backward from dL/d(output) (n, out): accumulates the trunk's and the generator's gradients and
+// writes dL/dc (n, c_dim) into `dc`; `x` and `c` must be the forward pass's inputs.
+#[allow(clippy::too_many_arguments)] // the forward's inputs, plus the two gradients out
+pub fn backward(
+    trunk: &mut Mlp,
+    generator: &mut Linear,
+    mode: FilmMode,
+    gain: f64,
+    x: MatRef,
+    c: MatRef,
+    cache: &mut FilmCache,
+    dout: &Mat,
+    dc: &mut Mat,
+) {
+    let last = trunk.layers.len() - 1;
+    let FilmCache { g, a, h, dg, dh } = cache;
+    dg.set_shape(g.rows(), g.cols());
+    dg.fill(0.0);
+    let [cur, next] = dh;
+    cur.copy_from(dout);
+    if mode == FilmMode::Output {
+        // y' = y ⊙ (1 + γ): dγ = dy' ⊙ y, dy = dy' ⊙ (1 + γ).
+        for r in 0..cur.rows() {
+            for j in 0..cur.cols() {
+                let d = cur.row(r)[j];
+                dg.row_mut(r)[j] = d * a[last].get(r, j);
+                cur.row_mut(r)[j] = d * (1.0 + g.get(r, j));
+            }
+        }
+    }
+    let mut offset = dg.cols();
+    for k in (0..=last).rev() {
+        if k < last {
+            // h = f(a ⊙ (1 + γ) + β): dã = dh ⊙ f'(h), dγ = dã ⊙ a, dβ = dã, da = dã ⊙ (1 + γ).
+            trunk
+                .activation
+                .backward(h[k].as_slice(), cur.as_mut_slice());
+            if mode == FilmMode::Hidden {
+                let w = cur.cols();
+                offset -= 2 * w;
+                for r in 0..cur.rows() {
+                    for j in 0..w {
+                        let d = cur.row(r)[j];
+                        dg.row_mut(r)[offset + j] = d * a[k].get(r, j);
+                        dg.row_mut(r)[offset + w + j] = d;
+                        cur.row_mut(r)[j] = d * (1.0 + g.get(r, offset + j));
+                    }
+                }
+            }
+        }
+        if k == 0 {
+            trunk.layers[0].backward(x, cur, None);
+            break;
+        }
+        trunk.layers[k].backward(h[k - 1].view(), cur, Some(next));
+        std::mem::swap(cur, next);
+    }
+    // g = gain · (c·W + b): the generator sees gain · dg.
+    dg.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
+    generator.backward(c, dg, Some(dc));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad, probe_loss, random_mat};
+    use crate::nn::{Activation, Init, Params};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Trunk, generator and conditioning input against central differences, both modes, both
+    /// nonlinearities, with a gain.
+    #[test]
+    fn film_gradcheck() {
+        for mode in [FilmMode::Hidden, FilmMode::Output] {
+            for act in [Activation::Tanh, Activation::Relu] {
+                let mut rng = ChaCha8Rng::seed_from_u64(11);
+                let mut trunk = Mlp::new(&[4, 6, 5, 2], act, 1.0, &mut rng);
+                for l in &mut trunk.layers {
+                    l.b.iter_mut()
+                        .for_each(|b| *b = rng.random_range(-0.5..0.5));
+                }
+                let gw = generator_width(&trunk, mode);
+                let mut generator = Linear::new(3, gw, Init::Xavier(1.0), &mut rng);
+                let gain = 2.5;
+                let x = random_mat(7, 4, &mut rng);
+                let mut c = random_mat(7, 3, &mut rng);
+                let probe = random_mat(7, 2, &mut rng);
+                let mut cache = FilmCache::default();
+                forward(
+                    &trunk,
+                    &generator,
+                    mode,
+                    gain,
+                    x.view(),
+                    c.view(),
+                    &mut cache,
+                );
+                let mut dc = Mat::default();
+                backward(
+                    &mut trunk,
+                    &mut generator,
+                    mode,
+                    gain,
+                    x.view(),
+                    c.view(),
+                    &mut cache,
+                    &probe,
+                    &mut dc,
+                );
+                let loss = |t: &Mlp, g: &Linear, c: &Mat| {
+                    let mut cache = FilmCache::default();
+                    probe_loss(
+                        forward(t, g, mode, gain, x.view(), c.view(), &mut cache),
+                        &probe,
+                    )
+                };
+                let what = format!("{mode:?} {act:?}");
+                let mut p = trunk.flat_params();
+                let mut t2 = trunk.clone();
+                let num = numeric_grad(&mut p, 1e-5, |p| {
+                    t2.set_flat_params(p).unwrap();
+                    loss(&t2, &generator, &c)
+                });
+                assert_grad_close(&format!("{what} trunk"), &trunk.flat_grads(), &num, 1e-6);
+                let mut p = generator.flat_params();
+                let mut g2 = generator.clone();
+                let num = numeric_grad(&mut p, 1e-5, |p| {
+                    g2.set_flat_params(p).unwrap();
+                    loss(&trunk, &g2, &c)
+                });
+                assert_grad_close(
+                    &format!("{what} generator"),
+                    &generator.flat_grads(),
+                    &num,
+                    1e-6,
+                );
+                let c0 = c.clone();
+                let num = numeric_grad(c.as_mut_slice(), 1e-5, |v| {
+                    loss(&trunk, &generator, &Mat::from_rows(7, 3, v.to_vec()))
+                });
+                assert_grad_close(&format!("{what} conditioning"), dc.as_slice(), &num, 1e-6);
+                assert_eq!(c, c0);
+            }
+        }
+    }
+
+    /// A zero generator leaves the trunk as it is.
+    #[test]
+    fn zero_generator_is_the_plain_trunk() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let trunk = Mlp::new(&[4, 6, 2], Activation::Tanh, 1.0, &mut rng);
+        let x = random_mat(5, 4, &mut rng);
+        let c = random_mat(5, 3, &mut rng);
+        for mode in [FilmMode::Hidden, FilmMode::Output] {
+            let mut generator = Linear::new(
+                3,
+                generator_width(&trunk, mode),
+                Init::Xavier(1.0),
+                &mut rng,
+            );
+            generator.w.fill(0.0);
+            let mut cache = FilmCache::default();
+            let y = forward(
+                &trunk,
+                &generator,
+                mode,
+                7.0,
+                x.view(),
+                c.view(),
+                &mut cache,
+            );
+            let mut mc = trunk.new_cache();
+            assert_eq!(y, trunk.forward(x.view(), &mut mc), "{mode:?}");
+        }
+    }
+}

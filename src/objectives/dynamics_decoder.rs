@@ -1,0 +1,127 @@
+//! A dynamics decoder (the CaDM / VariBAD signal): from the state, the action and `z`, predict
+//! each probe transition's state change (`train.decoder_weight`). Its error can only fall if `z`
+//! carries the dynamics, so it trains the encoder with what the probe plainly shows.
+//!
+//! Control-affine, as CartPole's step is: an MLP on `[state, z]` outputs `f` and `g` (4 each)
+//! and the prediction is `Δ̂ = f + a·g` — the action enters as it does in the physics, so the
+//! decoder need not learn a product of its inputs.
+
+use super::{ContextBatch, ContextObjective};
+use crate::data::FEATURES_PER_STEP;
+use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
+use crate::rng::Rng;
+
+const STATE: usize = 4;
+
+#[derive(Debug, Clone)]
+pub struct DynamicsDecoder {
+    /// `4 + latent_dim → hidden… → 8` (`f`, then `g`).
+    net: Mlp,
+    weight: f64,
+    input: Mat,
+    cache: MlpCache,
+    dout: Mat,
+    dinput: Mat,
+}
+
+impl DynamicsDecoder {
+    pub fn new(
+        latent_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        weight: f64,
+        rng: &mut Rng,
+    ) -> DynamicsDecoder {
+        let mut sizes = vec![STATE + latent_dim];
+        sizes.extend(hidden);
+        sizes.push(2 * STATE);
+        DynamicsDecoder {
+            net: Mlp::new(&sizes, activation, 1.0, rng),
+            weight,
+            input: Mat::default(),
+            cache: MlpCache::default(),
+            dout: Mat::default(),
+            dinput: Mat::default(),
+        }
+    }
+}
+
+impl ContextObjective for DynamicsDecoder {
+    fn name(&self) -> &'static str {
+        "dynamics-decoder"
+    }
+
+    // Rows r = (e, t) over the B·T probe transitions: Δ̂ = f + a·g from [s_t, z_e];
+    // L = w/R Σ_r Σ_j (Δ̂_j − Δ_j)², so dΔ̂ = 2w(Δ̂ − Δ)/R, df = dΔ̂, dg = a·dΔ̂, and
+    // dz_e += Σ_t dL/dinput[r, 4..].
+    fn loss_and_backward(&mut self, batch: &ContextBatch, dz: &mut Mat) -> f64 {
+        let (b, latent) = (batch.z.rows(), batch.z.cols());
+        let steps = batch.probes.cols() / FEATURES_PER_STEP;
+        let rows = b * steps;
+        self.input.set_shape(rows, STATE + latent);
+        for e in 0..b {
+            let probe = batch.probes.row(e);
+            for t in 0..steps {
+                let row = self.input.row_mut(e * steps + t);
+                let at = t * FEATURES_PER_STEP;
+                row[..STATE].copy_from_slice(&probe[at..at + STATE]);
+                row[STATE..].copy_from_slice(batch.z.row(e));
+            }
+        }
+        let out = self.net.forward(self.input.view(), &mut self.cache);
+        self.dout.set_shape(rows, 2 * STATE);
+        let scale = self.weight / rows as f64;
+        let mut loss = 0.0;
+        for e in 0..b {
+            let probe = batch.probes.row(e);
+            for t in 0..steps {
+                let r = e * steps + t;
+                let at = t * FEATURES_PER_STEP;
+                let a = probe[at + STATE];
+                for j in 0..STATE {
+                    let pred = out.get(r, j) + a * out.get(r, STATE + j);
+                    let diff = pred - probe[at + STATE + 1 + j];
+                    loss += scale * diff * diff;
+                    let d = 2.0 * scale * diff;
+                    self.dout.row_mut(r)[j] = d;
+                    self.dout.row_mut(r)[STATE + j] = d * a;
+                }
+            }
+        }
+        self.net.backward(
+            self.input.view(),
+            &mut self.cache,
+            &self.dout,
+            Some(&mut self.dinput),
+        );
+        for r in 0..rows {
+            let src = &self.dinput.row(r)[STATE..];
+            for (d, s) in dz.row_mut(r / steps).iter_mut().zip(src) {
+                *d += s;
+            }
+        }
+        loss
+    }
+
+    fn networks(&self) -> Vec<(&'static str, &Mlp)> {
+        vec![("dynamics-decoder", &self.net)]
+    }
+
+    fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
+        vec![("dynamics-decoder", &mut self.net)]
+    }
+
+    fn clone_box(&self) -> Box<dyn ContextObjective> {
+        Box::new(self.clone())
+    }
+}
+
+impl Params for DynamicsDecoder {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
+        self.net.visit_mut(f);
+    }
+
+    fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
+        self.net.visit(f);
+    }
+}
