@@ -37,6 +37,11 @@ pub struct TrainArgs {
     /// Config file (JSON); a bare name is also looked up in configs/, e.g. light-medium-heavy.json.
     #[arg(long, short, required_unless_present = "resume", value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Override a config field, e.g. `--set train.learning_rate=0.01 --set agent.conditioning=film`
+    /// (repeatable; the value is JSON, or a string). Checked like the file; recorded in the run's
+    /// resolved config.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub overrides: Vec<String>,
     /// Seed of every random draw [default: the config's `seed`].
     #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
@@ -57,7 +62,7 @@ pub struct TrainArgs {
     pub force: bool,
     /// Continue the run in DIR from its last checkpoint: a single run, or every unfinished
     /// seed of a multi-seed run. A finished run is reported and left as it is.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "seed", "out", "force"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "seed", "out", "force", "overrides"])]
     pub resume: Option<PathBuf>,
     /// No progress bar and no tables; errors and warnings still go to stderr.
     #[arg(long, short)]

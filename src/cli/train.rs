@@ -22,7 +22,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         return resume(dir, args.threads, args.quiet);
     }
     let path = Config::resolve_path(args.config.as_deref().unwrap_or(Path::new("")));
-    let config = Config::load(&path)?;
+    let config = Config::load_with(&path, &args.overrides)?;
     let out = args
         .out
         .clone()

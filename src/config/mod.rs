@@ -79,6 +79,13 @@ impl Config {
 
     /// Read, parse and validate a config file.
     pub fn load(path: &Path) -> Result<Config> {
+        Config::load_with(path, &[])
+    }
+
+    /// [`Config::load`] with `--set` overrides (`train.learning_rate=0.01`,
+    /// `agent.conditioning=film`) applied to the file's JSON before it is parsed and validated,
+    /// so an override is checked exactly like the file.
+    pub fn load_with(path: &Path, overrides: &[String]) -> Result<Config> {
         let bad = |message: String| Error::Config {
             path: path.to_path_buf(),
             message,
@@ -95,7 +102,18 @@ impl Config {
         })?;
         let text = std::str::from_utf8(&bytes)
             .map_err(|e| bad(format!("not UTF-8 text (byte {})", e.valid_up_to())))?;
-        let mut config = Config::from_json(text).map_err(bad)?;
+        let text = if overrides.is_empty() {
+            text.to_string()
+        } else {
+            let mut value: serde_json::Value = serde_json::from_str(text)
+                .map_err(|e| bad(format!("not valid JSON ({e}); --set needs a valid file")))?;
+            for o in overrides {
+                apply_override(&mut value, o)
+                    .map_err(|e| Error::Usage(format!("--set {o}: {e}")))?;
+            }
+            value.to_string()
+        };
+        let mut config = Config::from_json(&text).map_err(bad)?;
         if config.name.is_empty() {
             config.name = path
                 .file_stem()
@@ -221,6 +239,45 @@ impl Config {
     }
 }
 
+/// Set `a.b.c=value` in a config's JSON: the value is read as JSON (numbers, `true`, `[64, 64]`)
+/// or else taken as a string (`film`); missing objects on the way are created.
+fn apply_override(root: &mut serde_json::Value, text: &str) -> std::result::Result<(), String> {
+    let (path, raw) = text
+        .split_once('=')
+        .ok_or("expected PATH=VALUE, e.g. train.learning_rate=0.01")?;
+    let value = serde_json::from_str(raw.trim())
+        .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(format!("`{path}` is not a dotted field path"));
+    }
+    let mut at = root;
+    for (i, key) in keys.iter().enumerate() {
+        let here = if i == 0 {
+            "the config".to_string()
+        } else {
+            keys[..i].join(".")
+        };
+        at = match at {
+            serde_json::Value::Object(map) => map
+                .entry(key.to_string())
+                .or_insert_with(|| serde_json::Value::Object(Default::default())),
+            serde_json::Value::Array(items) => {
+                let index: usize = key
+                    .parse()
+                    .map_err(|_| format!("{here} is a list: `{key}` is not an index"))?;
+                let len = items.len();
+                items
+                    .get_mut(index)
+                    .ok_or_else(|| format!("{here} has {len} items, no [{index}]"))?
+            }
+            _ => return Err(format!("{here} is not an object")),
+        };
+    }
+    *at = value;
+    Ok(())
+}
+
 fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     let path = e.path().to_string();
     let inner = e.inner();
@@ -282,6 +339,26 @@ mod tests {
         let v = &c.variants(true, true)[0];
         assert_eq!(v.params.masspole, 0.2);
         assert_eq!(v.params.length, 0.5);
+    }
+
+    #[test]
+    fn overrides_set_fields_and_are_validated_like_the_file() {
+        let mut v: serde_json::Value = serde_json::from_str(MINIMAL).unwrap();
+        apply_override(&mut v, "train.learning_rate=0.01").unwrap();
+        apply_override(&mut v, "agent.conditioning=film").unwrap();
+        apply_override(&mut v, "agent.policy_hidden=[8, 8]").unwrap();
+        apply_override(&mut v, "train_variants.0.params.force_mag=-10").unwrap();
+        let c = Config::from_json(&v.to_string()).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.train.learning_rate, 0.01);
+        assert_eq!(c.agent.conditioning, Conditioning::Film);
+        assert_eq!(c.agent.policy_hidden, [8, 8]);
+        assert_eq!(c.variants(true, false)[0].params.force_mag, -10.0);
+        assert!(apply_override(&mut v, "nonsense").is_err());
+        assert!(apply_override(&mut v, "train_variants.5.name=x").is_err());
+        apply_override(&mut v, "train.lerning_rate=1").unwrap();
+        let err = Config::from_json(&v.to_string()).unwrap_err();
+        assert!(err.contains("did you mean `learning_rate`"), "{err}");
     }
 
     #[test]

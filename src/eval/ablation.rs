@@ -78,9 +78,10 @@ impl VariantResult {
     }
 }
 
-/// The variant of `pool` farthest from `v`, for the mismatched-context ablation: Euclidean
-/// distance over the parameters that differ within the pool, each standardised over the pool
-/// (so a reversed motor is as far as a heavy pole); `None` when the pool has no other variant.
+/// The variant of `pool` most unlike `v`, for the mismatched-context ablation: the one that
+/// differs from it in the most of the parameters varying within the pool, and among those the
+/// farthest by Euclidean distance over those parameters, each standardised over the pool (so a
+/// reversed motor counts like a heavier pole); `None` when the pool has no other variant.
 pub fn farthest<'a>(
     v: &ResolvedVariant,
     pool: &'a [ResolvedVariant],
@@ -96,15 +97,17 @@ pub fn farthest<'a>(
         .collect();
     let h = HiddenParams::new(specs, &params);
     let (mut x, mut y) = (vec![0.0; h.len()], vec![0.0; h.len()]);
-    let mut dist = |a: &CartPoleParams| {
+    let mut unlike = |a: &CartPoleParams| {
         h.write(a, &mut x);
         h.write(&v.params, &mut y);
-        x.iter().zip(&y).map(|(p, q)| (p - q).powi(2)).sum::<f64>()
+        let differ = x.iter().zip(&y).filter(|(p, q)| p != q).count();
+        let dist = x.iter().zip(&y).map(|(p, q)| (p - q).powi(2)).sum::<f64>();
+        (differ, dist)
     };
-    let mut best: Option<(&ResolvedVariant, f64)> = None;
+    let mut best: Option<(&ResolvedVariant, (usize, f64))> = None;
     for o in pool.iter().filter(|o| o.name != v.name) {
-        let d = dist(&o.params);
-        if best.is_none_or(|(_, bd)| d > bd) {
+        let d = unlike(&o.params);
+        if best.is_none_or(|(_, bd)| d.0 > bd.0 || (d.0 == bd.0 && d.1 > bd.1)) {
             best = Some((o, d));
         }
     }
