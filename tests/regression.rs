@@ -11,6 +11,55 @@ use metarl::train::Trainer;
 const SEED: u64 = 0;
 const EVAL_SEED: u64 = 2026;
 
+/// The reversed family's seed. Without a context, 1 of 10 seeds (seed 0, after 5,184 episodes)
+/// finds one state-feedback policy that balances both motor signs; the other 9 fail on at least
+/// one variant (README, "Context that matters"), as seed 1 does.
+const REVERSED_SEED: u64 = 1;
+
+fn train_seed(config: &Config, seed: u64) -> Trainer {
+    let mut trainer = Trainer::new(config.clone(), seed);
+    trainer.run(&mut |_, _| Ok(())).unwrap();
+    trainer
+}
+
+/// Greedy mean return of every training and unseen variant on 20 fresh trials.
+fn fresh_means(config: &Config, trainer: &Trainer) -> Vec<(String, f64)> {
+    let settings = EvalSettings {
+        trials: 20,
+        seed: EVAL_SEED,
+        mode: ActionMode::Greedy,
+        probe_policy: config.agent.probe_policy,
+    };
+    let all = config.variants(true, true);
+    evaluate(&trainer.agent, &all, &all, &[ContextMode::Learned], &settings)
+        .unwrap()
+        .into_iter()
+        .map(|r| (r.variant, r.mean))
+        .collect()
+}
+
+/// The family where the context is necessary (half the motors reversed): the learned context
+/// balances every training and unseen variant; the same agent without a context cannot.
+#[test]
+fn reversed_motors_need_the_context_and_the_agent_learns_it() {
+    let config = Config::load(Path::new("configs/reversed.json")).unwrap();
+    let learned = train_seed(&config, REVERSED_SEED);
+    assert!(learned.solved(), "learned context: not solved");
+    for (variant, mean) in fresh_means(&config, &learned) {
+        eprintln!("learned {variant:>16}: {mean:.1}");
+        assert!(mean > 195.0, "learned context, {variant}: {mean}");
+    }
+    let mut none = config.clone();
+    none.agent.context = metarl::config::ContextKind::None;
+    let blind = train_seed(&none, REVERSED_SEED);
+    let means = fresh_means(&none, &blind);
+    for (variant, mean) in &means {
+        eprintln!("none    {variant:>16}: {mean:.1}");
+    }
+    let worst = means.iter().map(|m| m.1).fold(f64::INFINITY, f64::min);
+    assert!(worst < 150.0, "without a context some variant should fail: worst {worst}");
+}
+
 fn trained() -> (Config, Trainer) {
     let config = Config::load(Path::new("configs/light-medium-heavy.json")).unwrap();
     let mut trainer = Trainer::new(config.clone(), SEED);
