@@ -31,11 +31,17 @@ fn fresh_means(config: &Config, trainer: &Trainer) -> Vec<(String, f64)> {
         probe_policy: config.agent.probe_policy,
     };
     let all = config.variants(true, true);
-    evaluate(&trainer.agent, &all, &all, &[ContextMode::Learned], &settings)
-        .unwrap()
-        .into_iter()
-        .map(|r| (r.variant, r.mean))
-        .collect()
+    evaluate(
+        &trainer.agent,
+        &all,
+        &all,
+        &[ContextMode::Learned],
+        &settings,
+    )
+    .unwrap()
+    .into_iter()
+    .map(|r| (r.variant, r.mean))
+    .collect()
 }
 
 /// The family where the context is necessary (half the motors reversed): the learned context
@@ -57,7 +63,10 @@ fn reversed_motors_need_the_context_and_the_agent_learns_it() {
         eprintln!("none    {variant:>16}: {mean:.1}");
     }
     let worst = means.iter().map(|m| m.1).fold(f64::INFINITY, f64::min);
-    assert!(worst < 150.0, "without a context some variant should fail: worst {worst}");
+    assert!(
+        worst < 150.0,
+        "without a context some variant should fail: worst {worst}"
+    );
 }
 
 fn trained() -> (Config, Trainer) {

@@ -88,7 +88,10 @@ pub fn context_quality(
     let groups = train.len() + unseen.len();
     let (share, per_variant) = between_variant_share(contexts, groups);
     if share.is_none() {
-        notes.push("the between-variant share needs two variants with two probes each".into());
+        notes.push(
+            "no between-variant share: it needs two variants with two probes each and a finite z"
+                .into(),
+        );
     }
     let n = contexts.len().max(1) as f64;
     let mean_z_norm = contexts
@@ -155,8 +158,15 @@ fn linear_probes(
     }
     let xt = design(&zs_train);
     let xu = design(&zs_unseen);
-    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for all targets.
-    let svd = enough.then(|| xt.clone().svd(true, true));
+    let finite = xt.iter().chain(xu.iter()).all(|v| v.is_finite());
+    if !finite {
+        notes.push("z is not finite (a diverged agent?): no R²".into());
+    }
+    // Least squares by SVD (deterministic, rank-deficient safe), factorised once for all
+    // targets; bounded iterations, as an SVD that cannot converge must not hang evaluation.
+    let svd = (enough && finite)
+        .then(|| xt.clone().try_svd(true, true, f64::EPSILON, 10_000))
+        .flatten();
     let mut fits = Vec::new();
     for spec in hidden {
         let mut fit = ParamFit {
@@ -214,7 +224,7 @@ fn between_variant_share(contexts: &[(Vec<f64>, usize)], groups: usize) -> (Opti
     } else {
         0
     };
-    let ok = groups >= 2 && per_variant >= 2 && total > 0.0;
+    let ok = groups >= 2 && per_variant >= 2 && total > 0.0 && (between / total).is_finite();
     (ok.then(|| between / total), per_variant)
 }
 
@@ -261,5 +271,20 @@ mod tests {
         let q = context_quality(&few, &train, &unseen, &config.hidden_params());
         assert_eq!(q.fits[0].r2_train_in_sample, None);
         assert!(q.notes[0].contains("raise --trials"));
+        // A diverged agent's infinite contexts: no statistic, a note, and no endless SVD.
+        let mut inf = contexts.clone();
+        inf[0].0[0] = f64::INFINITY;
+        let q = context_quality(&inf, &train, &unseen, &config.hidden_params());
+        assert!(q.fits.iter().all(|f| f.r2_train_in_sample.is_none()));
+        assert_eq!(q.between_variant_share, None);
+        assert!(
+            q.notes.iter().any(|n| n.contains("not finite")),
+            "{:?}",
+            q.notes
+        );
+        let rows: Vec<Vec<f64>> = inf.iter().map(|(z, _)| z.clone()).collect();
+        assert!(crate::report::figures::pca_2d(&rows)
+            .iter()
+            .all(|p| *p == (0.0, 0.0)));
     }
 }

@@ -316,7 +316,14 @@ pub fn pca_2d(rows: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n as f64)
         .collect();
     let x = nalgebra::DMatrix::from_fn(n, d, |i, k| rows[i][k] - mean[k]);
-    let svd = x.clone().svd(false, true);
+    // Bounded iterations: an SVD of non-finite values never converges.
+    let svd = x
+        .iter()
+        .all(|v| v.is_finite())
+        .then(|| x.clone().try_svd(false, true, f64::EPSILON, 10_000));
+    let Some(svd) = svd.flatten() else {
+        return vec![(0.0, 0.0); n];
+    };
     let Some(v_t) = svd.v_t else {
         return vec![(0.0, 0.0); n];
     };

@@ -38,7 +38,9 @@ pub struct Trainer {
     pub(crate) batch: EpisodeBatch,
     cache: AgentCache,
     eval_ws: EvalWorkspace,
-    started: Instant,
+    /// When the clock of this session started; `None` once training has stopped (what
+    /// follows — the final evaluation, writing files — is not training time).
+    started: Option<Instant>,
     /// Timings of earlier sessions of a resumed run, then of this one.
     timings: Timings,
 }
@@ -82,7 +84,7 @@ impl Trainer {
             variants,
             hidden,
             batch: EpisodeBatch::default(),
-            started: Instant::now(),
+            started: Some(Instant::now()),
             timings: Timings::default(),
         }
     }
@@ -218,7 +220,7 @@ impl Trainer {
 
     /// Wall seconds of training so far, earlier sessions of a resumed run included.
     pub fn wall_s(&self) -> f64 {
-        self.timings.wall_s + self.started.elapsed().as_secs_f64()
+        self.timings.wall_s + self.started.map_or(0.0, |t| t.elapsed().as_secs_f64())
     }
 
     /// The run's timings so far (earlier sessions included).
@@ -236,7 +238,7 @@ impl Trainer {
         self.timings
             .update_wall_s
             .resize(self.state.history.len(), f64::NAN);
-        self.started = Instant::now();
+        self.started = Some(Instant::now());
     }
 
     /// Every update so far (the rows of `train.csv`).
@@ -320,10 +322,15 @@ impl Trainer {
         &mut self,
         on_update: &mut dyn FnMut(&Trainer, &UpdateRecord) -> Result<()>,
     ) -> Result<TrainSummary> {
+        // The clock runs from here: what the caller did since construction (writing run.json,
+        // say) is not training time.
+        self.started = Some(Instant::now());
         while !self.state.solved && self.state.episodes < self.config.train.max_episodes {
             let record = self.update()?;
             on_update(self, &record)?;
         }
+        self.timings.wall_s = self.wall_s();
+        self.started = None;
         // Keep the best parameters seen (the solving ones when solved).
         if let Some(best) = &self.state.best {
             if !self.state.solved {
