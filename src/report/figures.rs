@@ -9,7 +9,9 @@ use crate::error::{Error, Result};
 use crate::eval::{Sweep, VariantResult};
 use crate::train::UpdateRecord;
 
-const PALETTE: [RGBColor; 8] = [
+/// Twelve distinguishable colours (Tableau 10, then two more): a family of up to 12 variants
+/// gets one colour each.
+const PALETTE: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -18,6 +20,10 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(0, 0, 128),
+    RGBColor(230, 171, 2),
 ];
 
 fn color(i: usize) -> RGBColor {
@@ -366,7 +372,9 @@ pub fn context_embedding(
 ) -> Result<()> {
     let zs: Vec<Vec<f64>> = contexts.iter().map(|(z, _)| z.clone()).collect();
     let pts = pca_2d(&zs);
-    render(path, (760, 620), |root| {
+    render(path, (980, 620), |root| {
+        // The plot on the left, the legend beside it (never over the points).
+        let (root, legend) = root.split_horizontally(760);
         let span = |f: fn(&(f64, f64)) -> f64| {
             let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
             let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
@@ -399,27 +407,27 @@ pub fn context_embedding(
                 .zip(contexts)
                 .filter(|(_, (_, v))| *v == vi)
                 .map(|(p, _)| *p);
-            let label = format!("{name} ({})", split.as_str());
+            let y = 60 + 22 * vi as i32;
+            let text = format!("{name} ({})", split.as_str());
+            legend
+                .draw(&Text::new(text, (28, y - 7), ("sans-serif", 13)))
+                .map_err(|e| e.to_string())?;
             if *split == Split::Train {
                 chart
                     .draw_series(these.map(|p| Circle::new(p, 4, c.filled())))
-                    .map_err(|e| e.to_string())?
-                    .label(label)
-                    .legend(move |(x, y)| Circle::new((x + 6, y), 4, c.filled()));
+                    .map_err(|e| e.to_string())?;
+                legend
+                    .draw(&Circle::new((14, y), 4, c.filled()))
+                    .map_err(|e| e.to_string())?;
             } else {
                 chart
                     .draw_series(these.map(|p| TriangleMarker::new(p, 6, c.stroke_width(2))))
-                    .map_err(|e| e.to_string())?
-                    .label(label)
-                    .legend(move |(x, y)| TriangleMarker::new((x + 6, y), 6, c.stroke_width(2)));
+                    .map_err(|e| e.to_string())?;
+                legend
+                    .draw(&TriangleMarker::new((14, y), 6, c.stroke_width(2)))
+                    .map_err(|e| e.to_string())?;
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
         Ok(())
     })
 }
