@@ -237,52 +237,53 @@ pub struct DirLock {
 }
 
 impl DirLock {
-    /// Claim `dir` (which must exist) for this process, or say who holds it.
+    /// Claim `dir` (which must exist) for this process, or say who holds it. The lock file
+    /// appears with its contents in one step (written aside, then hard-linked into place, which
+    /// fails if it exists), so another process never reads a half-written one.
     pub fn acquire(dir: &Path) -> Result<DirLock> {
         let path = dir.join(names::LOCK);
-        for attempt in 0..2 {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(mut f) => {
-                    let info = format!(
-                        "pid {}\nhost {}\ncommand {}\n",
-                        std::process::id(),
-                        hostname(),
-                        std::env::args().collect::<Vec<_>>().join(" ")
-                    );
-                    f.write_all(info.as_bytes())
-                        .map_err(|e| Error::io(&path, e))?;
-                    return Ok(DirLock { path });
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let text = std::fs::read_to_string(&path).unwrap_or_default();
-                    let holder = LockHolder::parse(&text);
-                    if attempt == 0 && holder.is_stale() {
-                        // Move the stale lock aside first: of two processes taking it over at
-                        // once, only one rename succeeds; the other then finds the new lock.
-                        let aside = dir.join(format!(".lock.stale-{}", std::process::id()));
-                        if std::fs::rename(&path, &aside).is_ok() {
-                            let _ = std::fs::remove_file(&aside);
+        let info = format!(
+            "pid {}\nhost {}\ncommand {}\n",
+            std::process::id(),
+            hostname(),
+            std::env::args().collect::<Vec<_>>().join(" ")
+        );
+        let staged = dir.join(format!(".lock.tmp-{}", std::process::id()));
+        std::fs::write(&staged, &info).map_err(|e| Error::io(&staged, e))?;
+        let result = (|| {
+            for attempt in 0..2 {
+                match std::fs::hard_link(&staged, &path) {
+                    Ok(()) => return Ok(DirLock { path: path.clone() }),
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                        let text = std::fs::read_to_string(&path).unwrap_or_default();
+                        let holder = LockHolder::parse(&text);
+                        if attempt == 0 && holder.is_stale() {
+                            // Move the stale lock aside first: of two processes taking it over
+                            // at once, only one rename succeeds; the other then finds the new
+                            // lock.
+                            let aside = dir.join(format!(".lock.stale-{}", std::process::id()));
+                            if std::fs::rename(&path, &aside).is_ok() {
+                                let _ = std::fs::remove_file(&aside);
+                            }
+                            continue;
                         }
-                        continue;
+                        return Err(Error::Locked {
+                            dir: dir.to_path_buf(),
+                            holder: holder.describe(),
+                            lock: path.clone(),
+                        });
                     }
-                    return Err(Error::Locked {
-                        dir: dir.to_path_buf(),
-                        holder: holder.describe(),
-                        lock: path,
-                    });
+                    Err(e) => return Err(Error::io(&path, e)),
                 }
-                Err(e) => return Err(Error::io(&path, e)),
             }
-        }
-        Err(Error::Locked {
-            dir: dir.to_path_buf(),
-            holder: "another process".into(),
-            lock: path,
-        })
+            Err(Error::Locked {
+                dir: dir.to_path_buf(),
+                holder: "another process".into(),
+                lock: path.clone(),
+            })
+        })();
+        let _ = std::fs::remove_file(&staged);
+        result
     }
 }
 
