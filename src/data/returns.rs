@@ -73,72 +73,15 @@ pub fn advantages(
 ) {
     out.clear();
     out.extend_from_slice(rtg);
-    let Scratch {
-        sums,
-        counts,
-        moments,
-    } = scratch;
     if opts.baseline == Baseline::TimestepMean {
-        let horizon = timestep.iter().max().map_or(0, |t| t + 1);
-        let g_of = |r: usize| {
-            if opts.baseline_per_variant {
-                group[r]
-            } else {
-                0
-            }
-        };
-        let slot = |r: usize| g_of(r) * horizon + timestep[r];
-        sums.clear();
-        sums.resize(groups.max(1) * horizon, 0.0);
-        counts.clear();
-        counts.resize(groups.max(1) * horizon, 0.0);
-        for (r, &g) in rtg.iter().enumerate() {
-            sums[slot(r)] += g;
-            counts[slot(r)] += 1.0;
-        }
-        for (r, a) in out.iter_mut().enumerate() {
-            let (s, c) = (sums[slot(r)], counts[slot(r)]);
-            *a -= if !opts.baseline_loo {
-                s / c
-            } else if c > 1.0 {
-                (s - rtg[r]) / (c - 1.0)
-            } else {
-                0.0
-            };
-        }
+        subtract_baseline(rtg, timestep, group, groups, opts, scratch, out);
     }
     if opts.normalize && !out.is_empty() {
-        let g_of = |r: usize| {
-            if opts.normalize_per_variant {
-                group[r]
-            } else {
-                0
-            }
-        };
-        let k = groups.max(1);
-        // Per group: count, mean, then standard deviation, each summed in row order.
-        moments.clear();
-        moments.resize(3 * k, 0.0);
-        for (r, a) in out.iter().enumerate() {
-            moments[3 * g_of(r)] += 1.0;
-            moments[3 * g_of(r) + 1] += a;
-        }
-        for g in 0..k {
-            moments[3 * g + 1] /= moments[3 * g].max(1.0);
-        }
-        for (r, a) in out.iter().enumerate() {
-            moments[3 * g_of(r) + 2] += (a - moments[3 * g_of(r) + 1]).powi(2);
-        }
-        for g in 0..k {
-            moments[3 * g + 2] = (moments[3 * g + 2] / moments[3 * g].max(1.0)).sqrt();
-        }
-        for (r, a) in out.iter_mut().enumerate() {
-            let m = &moments[3 * g_of(r)..3 * g_of(r) + 3];
-            *a = (*a - m[1]) / (m[2] + 1e-8);
-        }
+        normalise(group, groups, opts.normalize_per_variant, scratch, out);
     }
     if opts.equal_variant_weight && groups > 1 {
         // w_r = A_r · R / (n_v · R_v): each variant's rows carry 1/n_v of the total weight.
+        let counts = &mut scratch.counts;
         counts.clear();
         counts.resize(groups, 0.0);
         for &g in group.iter().take(out.len()) {
@@ -148,6 +91,81 @@ pub fn advantages(
         for (r, a) in out.iter_mut().enumerate() {
             *a *= rows / (groups as f64 * counts[group[r]]);
         }
+    }
+}
+
+/// `A −= mean of G over the rows at the same timestep` (of the same variant, leaving the
+/// row's own episode out, as the options say).
+fn subtract_baseline(
+    rtg: &[f64],
+    timestep: &[usize],
+    group: &[usize],
+    groups: usize,
+    opts: AdvantageOptions,
+    scratch: &mut Scratch,
+    out: &mut [f64],
+) {
+    let Scratch { sums, counts, .. } = scratch;
+    let horizon = timestep.iter().max().map_or(0, |t| t + 1);
+    let slot = |r: usize| {
+        let g = if opts.baseline_per_variant {
+            group[r]
+        } else {
+            0
+        };
+        g * horizon + timestep[r]
+    };
+    sums.clear();
+    sums.resize(groups.max(1) * horizon, 0.0);
+    counts.clear();
+    counts.resize(groups.max(1) * horizon, 0.0);
+    for (r, &g) in rtg.iter().enumerate() {
+        sums[slot(r)] += g;
+        counts[slot(r)] += 1.0;
+    }
+    for (r, a) in out.iter_mut().enumerate() {
+        let (s, c) = (sums[slot(r)], counts[slot(r)]);
+        *a -= if !opts.baseline_loo {
+            s / c
+        } else if c > 1.0 {
+            (s - rtg[r]) / (c - 1.0)
+        } else {
+            0.0
+        };
+    }
+}
+
+/// Zero mean and unit variance over all rows, or over each variant's rows (population
+/// statistics, each sum taken in row order).
+fn normalise(
+    group: &[usize],
+    groups: usize,
+    per_variant: bool,
+    scratch: &mut Scratch,
+    out: &mut [f64],
+) {
+    let g_of = |r: usize| if per_variant { group[r] } else { 0 };
+    let moments = &mut scratch.moments;
+    let k = groups.max(1);
+    // Per group: count, mean, standard deviation.
+    moments.clear();
+    moments.resize(3 * k, 0.0);
+    for (r, a) in out.iter().enumerate() {
+        moments[3 * g_of(r)] += 1.0;
+        moments[3 * g_of(r) + 1] += a;
+    }
+    for g in 0..k {
+        moments[3 * g + 1] /= moments[3 * g].max(1.0);
+    }
+    for (r, a) in out.iter().enumerate() {
+        moments[3 * g_of(r) + 2] += (a - moments[3 * g_of(r) + 1]).powi(2);
+    }
+    for g in 0..k {
+        moments[3 * g + 2] = (moments[3 * g + 2] / moments[3 * g].max(1.0)).sqrt();
+    }
+    for (r, a) in out.iter_mut().enumerate() {
+        let m = &moments[3 * g_of(r)..3 * g_of(r) + 3];
+        *a = (*a - m[1]) / (m[2] + 1e-8);
     }
 }
 

@@ -137,25 +137,8 @@ impl Trainer {
     pub fn update(&mut self) -> Result<UpdateRecord> {
         let b = self.config.train.episodes_per_update;
         let nv = self.variants.len();
-        // 1. Rollout, variants round-robin: exactly b / nv episodes of each, each episode with
-        //    its own generator drawn from the training stream.
-        let episode_rngs: Vec<rng::Rng> = (0..b)
-            .map(|_| rng::derive(self.state.rng.next_u64(), Purpose::Train, 0, 0))
-            .collect();
-        let variants = &self.variants;
-        self.batch.reset(
-            episode_rngs
-                .into_iter()
-                .enumerate()
-                .map(|(i, r)| (variants[i % nv].params, r)),
-        )?;
-        let probe_steps =
-            self.batch
-                .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
-        self.batch.encode(&self.agent, &mut self.cache);
-        let steps = self
-            .batch
-            .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
+        // 1. Rollout.
+        let env_steps = self.rollout()?;
 
         // 2. Learn from the batch.
         let update = self.state.updates + 1;
@@ -196,7 +179,7 @@ impl Trainer {
         // 3. Book-keeping and, when due, an early-stopping evaluation.
         self.state.updates = update;
         self.state.episodes += b;
-        self.state.env_steps += probe_steps + steps;
+        self.state.env_steps += env_steps;
         let mut returns = vec![0.0; nv];
         for (i, r) in self.batch.returns.iter().enumerate() {
             returns[i % nv] += r / (b / nv) as f64;
@@ -216,6 +199,32 @@ impl Trainer {
         let wall = self.wall_s();
         self.timings.update_wall_s.push(wall);
         Ok(record)
+    }
+
+    /// A batch of `episodes_per_update` episodes, variants round-robin (exactly b / nv of each),
+    /// each episode with its own generator drawn from the training stream; returns the
+    /// environment steps taken, probes included.
+    fn rollout(&mut self) -> Result<usize> {
+        let b = self.config.train.episodes_per_update;
+        let nv = self.variants.len();
+        let episode_rngs: Vec<rng::Rng> = (0..b)
+            .map(|_| rng::derive(self.state.rng.next_u64(), Purpose::Train, 0, 0))
+            .collect();
+        let variants = &self.variants;
+        self.batch.reset(
+            episode_rngs
+                .into_iter()
+                .enumerate()
+                .map(|(i, r)| (variants[i % nv].params, r)),
+        )?;
+        let probe_steps =
+            self.batch
+                .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
+        self.batch.encode(&self.agent, &mut self.cache);
+        let steps = self
+            .batch
+            .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
+        Ok(probe_steps + steps)
     }
 
     /// Wall seconds of training so far, earlier sessions of a resumed run included.
