@@ -46,6 +46,14 @@ pub enum Error {
     #[error("interrupted; the run is checkpointed. Continue it with `metarl train --resume {}`", resume.display())]
     Interrupted { resume: PathBuf },
 
+    /// Standard output was closed by its reader (`metarl eval | head`): not a failure.
+    #[error("standard output closed")]
+    BrokenPipe,
+
+    /// A state the program itself should never reach (a bug to report).
+    #[error("internal error: {0}")]
+    Internal(String),
+
     /// One seed of a multi-seed run failed.
     #[error("seed {seed}: {source}")]
     InSeed {
@@ -70,6 +78,8 @@ impl Error {
             Error::Diverged(_) => 1,
             Error::Io { .. } => 1,
             Error::Locked { .. } => 1,
+            Error::BrokenPipe => 0,
+            Error::Internal(_) => 1,
             // The shell's convention for "ended by SIGINT".
             Error::Interrupted { .. } => 130,
             Error::InSeed { source, .. } => source.exit_code(),

@@ -140,18 +140,29 @@ fn parent_dir(path: &Path) -> &Path {
         .unwrap_or(Path::new("."))
 }
 
-/// Remove the temporary files an interrupted [`write_atomic`] left in `dir`; returns how many.
+/// Remove the temporary files an interrupted [`write_atomic`] left in `dir` — those of processes
+/// that are gone (a live one may be mid-write: an `eval` writing into the run, say); returns how
+/// many.
 pub fn remove_stray_temps(dir: &Path) -> Result<usize> {
     let mut removed = 0;
     for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
         let entry = entry.map_err(|e| Error::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
-        if names::is_temp(&name) && entry.path().is_file() {
+        let pid = name
+            .rsplit_once(".tmp-")
+            .and_then(|(_, p)| p.parse::<u32>().ok());
+        let alive = pid.is_some_and(|p| p != std::process::id() && process_alive(p));
+        if names::is_temp(&name) && entry.path().is_file() && !alive {
             std::fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
             removed += 1;
         }
     }
     Ok(removed)
+}
+
+/// Whether process `pid` runs on this machine; without `/proc`, unknown, taken as gone.
+fn process_alive(pid: u32) -> bool {
+    Path::new("/proc/self").exists() && Path::new(&format!("/proc/{pid}")).exists()
 }
 
 /// Whether `dir` holds a run (single- or multi-seed) written by this tool.
@@ -229,67 +240,87 @@ impl OutDir {
     }
 }
 
-/// An exclusive claim on a run directory: the file `DIR/.lock`, created atomically (create-new)
-/// and removed on drop. A lock left by a process that no longer runs is taken over.
+/// An exclusive claim on a run directory: an OS advisory lock (`flock`) on `DIR/.lock`, held
+/// for the process's life and released by the kernel if it dies, so a crashed run never blocks
+/// the next one. The file's text (pid, host, command) only serves the message another process
+/// gets.
 #[derive(Debug)]
 pub struct DirLock {
     path: PathBuf,
+    file: std::fs::File,
 }
 
 impl DirLock {
-    /// Claim `dir` (which must exist) for this process, or say who holds it. The lock file
-    /// appears with its contents in one step (written aside, then hard-linked into place, which
-    /// fails if it exists), so another process never reads a half-written one.
+    /// Claim `dir` (which must exist) for this process, or say who holds it.
     pub fn acquire(dir: &Path) -> Result<DirLock> {
         let path = dir.join(names::LOCK);
-        let info = format!(
-            "pid {}\nhost {}\ncommand {}\n",
-            std::process::id(),
-            hostname(),
-            std::env::args().collect::<Vec<_>>().join(" ")
-        );
-        let staged = dir.join(format!(".lock.tmp-{}", std::process::id()));
-        std::fs::write(&staged, &info).map_err(|e| Error::io(&staged, e))?;
-        let result = (|| {
-            for attempt in 0..2 {
-                match std::fs::hard_link(&staged, &path) {
-                    Ok(()) => return Ok(DirLock { path: path.clone() }),
-                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                        let text = std::fs::read_to_string(&path).unwrap_or_default();
-                        let holder = LockHolder::parse(&text);
-                        if attempt == 0 && holder.is_stale() {
-                            // Move the stale lock aside first: of two processes taking it over
-                            // at once, only one rename succeeds; the other then finds the new
-                            // lock.
-                            let aside = dir.join(format!(".lock.stale-{}", std::process::id()));
-                            if std::fs::rename(&path, &aside).is_ok() {
-                                let _ = std::fs::remove_file(&aside);
-                            }
-                            continue;
-                        }
-                        return Err(Error::Locked {
-                            dir: dir.to_path_buf(),
-                            holder: holder.describe(),
-                            lock: path.clone(),
-                        });
-                    }
-                    Err(e) => return Err(Error::io(&path, e)),
+        for _ in 0..100 {
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(|e| Error::io(&path, e))?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    return Err(Error::Locked {
+                        dir: dir.to_path_buf(),
+                        holder: LockHolder::read(&path).describe(),
+                        lock: path,
+                    })
                 }
+                Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
             }
-            Err(Error::Locked {
-                dir: dir.to_path_buf(),
-                holder: "another process".into(),
-                lock: path.clone(),
-            })
-        })();
-        let _ = std::fs::remove_file(&staged);
-        result
+            // The holder before us may have removed the file between our open and our lock:
+            // then we hold a lock on a file nobody else will ever open again. Try anew.
+            if !same_file(&file, &path) {
+                continue;
+            }
+            let info = format!(
+                "pid {}\nhost {}\ncommand {}\n",
+                std::process::id(),
+                hostname(),
+                std::env::args().collect::<Vec<_>>().join(" ")
+            );
+            (|| {
+                file.set_len(0)?;
+                (&file).write_all(info.as_bytes())
+            })()
+            .map_err(|e| Error::io(&path, e))?;
+            return Ok(DirLock { path, file });
+        }
+        Err(Error::Locked {
+            dir: dir.to_path_buf(),
+            holder: "another process (the lock file keeps changing)".into(),
+            lock: path,
+        })
+    }
+}
+
+/// Whether `file` is still the file at `path`.
+fn same_file(file: &std::fs::File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        path.exists()
     }
 }
 
 impl Drop for DirLock {
     fn drop(&mut self) {
+        // Remove the file while still holding the lock (see `acquire`), then release it.
         let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
     }
 }
 
@@ -301,6 +332,18 @@ struct LockHolder {
 }
 
 impl LockHolder {
+    /// The holder writes its text just after it takes the lock: wait a moment for it.
+    fn read(path: &Path) -> LockHolder {
+        for _ in 0..20 {
+            let text = std::fs::read_to_string(path).unwrap_or_default();
+            if text.contains("command ") {
+                return LockHolder::parse(&text);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        LockHolder::parse("")
+    }
+
     fn parse(text: &str) -> LockHolder {
         let field = |key: &str| {
             text.lines()
@@ -311,22 +354,6 @@ impl LockHolder {
             pid: field("pid ").parse().ok(),
             host: field("host "),
             command: field("command "),
-        }
-    }
-
-    /// Held by a process of this host that is gone. Without `/proc` (or for a lock from another
-    /// host) liveness cannot be checked, so the lock counts as held.
-    fn is_stale(&self) -> bool {
-        let Some(pid) = self.pid else {
-            return false;
-        };
-        if self.host != hostname() || !Path::new("/proc/self").exists() {
-            return false;
-        }
-        // A live pid that is not metarl (the number was reused) does not hold the lock either.
-        match std::fs::read(format!("/proc/{pid}/cmdline")) {
-            Ok(cmd) => !String::from_utf8_lossy(&cmd).contains("metarl"),
-            Err(_) => true,
         }
     }
 
@@ -471,7 +498,7 @@ mod tests {
     }
 
     #[test]
-    fn a_lock_is_exclusive_and_a_dead_holders_lock_is_taken_over() {
+    fn a_lock_is_exclusive_and_a_dead_holders_file_does_not_block() {
         let tmp = tempfile::tempdir().unwrap();
         let lock = DirLock::acquire(tmp.path()).unwrap();
         let err = DirLock::acquire(tmp.path()).unwrap_err().to_string();
@@ -481,21 +508,33 @@ mod tests {
         );
         drop(lock);
         assert!(!tmp.path().join(names::LOCK).exists());
-        // A lock whose process is gone (pid far above any live one) is stale.
+        // A lock file left by a process that died (nobody holds the OS lock) does not block.
         std::fs::write(
             tmp.path().join(names::LOCK),
             format!("pid 4294967\nhost {}\ncommand metarl train\n", hostname()),
         )
         .unwrap();
-        let _taken = DirLock::acquire(tmp.path()).unwrap();
+        let taken = DirLock::acquire(tmp.path()).unwrap();
+        let text = std::fs::read_to_string(tmp.path().join(names::LOCK)).unwrap();
+        assert!(
+            text.starts_with(&format!("pid {}\n", std::process::id())),
+            "{text}"
+        );
+        drop(taken);
     }
 
     #[test]
     fn stray_temps_are_removed() {
         let tmp = tempfile::tempdir().unwrap();
-        std::fs::write(tmp.path().join(".model.json.tmp-77"), "x").unwrap();
-        std::fs::write(tmp.path().join("keep.tmp-77"), "x").unwrap();
+        // pid 4294967 cannot run (above the kernel's limit); pid 1 always does.
+        std::fs::write(tmp.path().join(".model.json.tmp-4294967"), "x").unwrap();
+        std::fs::write(tmp.path().join(".eval.csv.tmp-1"), "x").unwrap();
+        std::fs::write(tmp.path().join("keep.tmp-4294967"), "x").unwrap();
         assert_eq!(remove_stray_temps(tmp.path()).unwrap(), 1);
-        assert!(tmp.path().join("keep.tmp-77").exists());
+        assert!(tmp.path().join("keep.tmp-4294967").exists());
+        assert!(
+            tmp.path().join(".eval.csv.tmp-1").exists(),
+            "a live process's temp file"
+        );
     }
 }

@@ -107,6 +107,18 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.probe_policy",
         ),
         (
+            with(r#""agent": {"conditioning": "film", "policy_hidden": []}"#),
+            "agent.conditioning",
+        ),
+        (
+            with(r#""agent": {"context": "oracle"}"#),
+            "agent.context: an oracle",
+        ),
+        (
+            with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),
+            "train.context_warmup_steps",
+        ),
+        (
             with(r#""train": {"learning_rate": 0}"#),
             "train.learning_rate",
         ),
@@ -287,6 +299,10 @@ fn damaged_checkpoints_are_clear_errors() {
         (
             edit(&|v| v["networks"][1]["name"] = "policy2".into()),
             "no `policy` network",
+        ),
+        (
+            edit(&|v| v["state"]["warmup_adam"] = v["state"]["adam"].clone()),
+            "state.warmup_adam: present",
         ),
     ];
     for (i, (text, expect)) in cases.iter().enumerate() {

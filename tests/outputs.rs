@@ -70,15 +70,19 @@ fn every_way_a_run_ends_can_be_read_back() {
     );
     eval_works(d, "capped-seeds");
 
-    // Resumed from a mid-run checkpoint, then ending unsolved at the cap.
+    // Resumed mid-run (a 30-episode run whose cap is then raised to 60, as a checkpoint after
+    // update 5 of a 60-episode run would be), then ending unsolved at the cap.
     ok(d, &["train", "--config", &cap, "--out", "resumed", "-q"]);
     let mut ck = json(&d.join("resumed/model.json"));
-    ck["summary"] = serde_json::Value::Null; // as a kill before the end would leave it
+    ck["summary"] = serde_json::Value::Null;
+    ck["config"]["train"]["max_episodes"] = 60.into();
     std::fs::write(d.join("resumed/model.json"), ck.to_string()).unwrap();
     ok(d, &["train", "--resume", "resumed", "-q"]);
+    let done = json(&d.join("resumed/model.json"));
+    assert_eq!(done["summary"]["solved"], false);
     assert_eq!(
-        json(&d.join("resumed/model.json"))["summary"]["solved"],
-        false
+        done["summary"]["episodes"], 60,
+        "the resumed run trained on"
     );
     eval_works(d, "resumed");
 
@@ -120,7 +124,7 @@ fn force_leaves_no_stale_seed_and_aggregates_refuse_mixtures() {
     );
     ok(d, &["eval", "--run", "D", "--trials", "2", "-q"]);
     std::fs::write(d.join("D/notes.txt"), "mine").unwrap();
-    // Another config (variants in another order, one more) into the same directory.
+    // Another config (the variants in another order) into the same directory.
     let other = config_with(d, "other.json", |v| {
         let tv = v["train_variants"].as_array_mut().unwrap();
         tv.reverse();
@@ -555,4 +559,45 @@ fn command_line_mistakes_are_named() {
         assert!(help.contains("--quiet"), "{cmd}");
         assert!(help.contains("default"), "{cmd} help states defaults");
     }
+}
+
+/// A seed that diverged after a checkpoint is reported as diverged — `--resume` does not
+/// repeat the divergence forever and `eval` does not send the user back to `--resume`.
+#[test]
+fn a_diverged_seed_is_reported_not_resumed_forever() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = default_config();
+    let cfg = cfg.to_str().unwrap();
+    let div = [
+        "train",
+        "--config",
+        cfg,
+        "--seeds",
+        "0..2",
+        "--out",
+        "ds",
+        "-q",
+        "--set",
+        "train.learning_rate=1.7e308",
+        "--set",
+        "train.checkpoint_every=1",
+    ];
+    let o = metarl(d, &div);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("diverged"), "{}", stderr(&o));
+    let o = metarl(d, &["train", "--resume", "ds", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("resuming would repeat it"),
+        "{}",
+        stderr(&o)
+    );
+    let o = metarl(d, &["eval", "--run", "ds", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("diverged") && !stderr(&o).contains("--resume"),
+        "{}",
+        stderr(&o)
+    );
 }

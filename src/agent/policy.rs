@@ -34,8 +34,8 @@ pub struct PolicyCache {
 
 impl Policy {
     /// The last layer's initial weights are scaled by `head_init` (start near uniform). FiLM's
-    /// generator starts Xavier-uniform for hidden layers and at zero for the output gain (the
-    /// policy then starts as the unconditioned trunk).
+    /// generator starts Xavier-uniform for hidden layers and at zero for the output gain (so a
+    /// `film-output` policy starts as its unconditioned trunk).
     pub fn new(
         latent_dim: usize,
         hidden: &[usize],

@@ -32,20 +32,32 @@ impl Learner<'_> {
     pub fn step(&mut self, max_norm: f64, update: usize) -> Result<f64> {
         let mut nets: Vec<&mut dyn Params> = vec![&mut *self.agent];
         nets.extend(self.objectives.iter_mut().map(|o| o as &mut dyn Params));
-        let grad_norm = clip_grad_norm(&mut nets, max_norm);
-        if !grad_norm.is_finite() {
-            return Err(Error::Diverged(format!(
-                "update {update}: the gradient norm is {grad_norm}"
-            )));
-        }
-        self.adam.step(&mut nets);
-        if !nets.iter().all(|n| n.all_finite()) {
-            return Err(Error::Diverged(format!(
-                "update {update}: a parameter became NaN or infinite"
-            )));
-        }
-        Ok(grad_norm)
+        clip_and_step(&mut nets, self.adam, max_norm, update)
     }
+}
+
+/// Clip the global gradient norm of `nets` to `max_norm` and take one Adam step; returns the
+/// norm before clipping. A NaN or infinity in the gradients or the new parameters is
+/// [`Error::Diverged`], naming `update`.
+pub fn clip_and_step(
+    nets: &mut [&mut dyn Params],
+    adam: &mut Adam,
+    max_norm: f64,
+    update: usize,
+) -> Result<f64> {
+    let grad_norm = clip_grad_norm(nets, max_norm);
+    if !grad_norm.is_finite() {
+        return Err(Error::Diverged(format!(
+            "update {update}: the gradient norm is {grad_norm}"
+        )));
+    }
+    adam.step(nets);
+    if !nets.iter().all(|n| n.all_finite()) {
+        return Err(Error::Diverged(format!(
+            "update {update}: a parameter became NaN or infinite"
+        )));
+    }
+    Ok(grad_norm)
 }
 
 /// What one update measured.

@@ -320,7 +320,7 @@ mod tests {
         use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
         use crate::data::ProbeLayout;
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 7] = [
+        let cases: [(&str, Edit); 6] = [
             ("film", |c| c.agent.conditioning = Conditioning::Film),
             ("film-output, gain 7", |c| {
                 c.agent.conditioning = Conditioning::FilmOutput;
@@ -335,10 +335,6 @@ mod tests {
                 c.train.decoder_weight = 0.8;
                 c.train.aux_weight = 0.3;
                 c.train.decoder_hidden = vec![5];
-            }),
-            ("policy gradient stopped at z", |c| {
-                c.train.decoder_weight = 0.8;
-                c.train.policy_gradient_to_encoder = false;
             }),
             ("oracle, film", |c| {
                 c.agent.context = ContextKind::Oracle;
@@ -361,6 +357,49 @@ mod tests {
             eprintln!("case: {name}");
             check_full_loss(config, 0.05);
         }
+    }
+
+    /// With the policy gradient stopped at z, the encoder learns from the context objectives
+    /// alone — its gradient is the one a zero-weight policy term gives — and the policy's
+    /// gradient is what it is without the stop.
+    #[test]
+    fn a_stopped_policy_gradient_leaves_the_encoder_to_the_objectives() {
+        let mut config = small_config();
+        config.train.decoder_weight = 0.8;
+        let mut t = Trainer::new(config, 3);
+        t.update().unwrap();
+        let n = t.batch.buffer.len();
+        let weights: Vec<f64> = (0..n).map(|i| (i % 5) as f64 / 5.0 - 0.4).collect();
+        let zeros = vec![0.0; n];
+        let info = t.episode_info();
+        let grads = |w: &[f64], pg_to_encoder: bool| {
+            let batch = PgBatch {
+                features: &t.batch.features,
+                probes: &t.batch.probe_features,
+                weights: w,
+                entropy_coef: 0.0,
+                pg_to_encoder,
+                episodes: &info,
+            };
+            let mut agent = t.agent.clone();
+            let mut objectives: Vec<Box<dyn ContextObjective>> = t.objectives().to_vec();
+            agent.zero_grad();
+            objectives.iter_mut().for_each(|o| o.zero_grad());
+            let mut ws = LossWorkspace::default();
+            let mut buffer = t.batch.buffer.clone();
+            loss_and_backward(&mut agent, &mut buffer, &batch, &mut objectives, &mut ws);
+            (agent.encoder.flat_grads(), agent.policy.flat_grads())
+        };
+        let (enc_stopped, pol_stopped) = grads(&weights, false);
+        let (enc_objectives_only, _) = grads(&zeros, true);
+        let (enc_joint, pol_joint) = grads(&weights, true);
+        assert_eq!(enc_stopped, enc_objectives_only);
+        assert_ne!(
+            enc_stopped, enc_joint,
+            "the policy term must matter when not stopped"
+        );
+        assert_eq!(pol_stopped, pol_joint);
+        assert!(enc_stopped.iter().any(|g| *g != 0.0));
     }
 
     /// With clipping off, an update's gradient is exactly that of

@@ -3,11 +3,11 @@
 //! an Adam of their own — on the batch just collected. The policy is untouched; the encoder
 //! starts carrying the dynamics before the policy gradient has anything to say about them.
 
-use super::{EpisodeInfo, Learner};
+use super::{clip_and_step, EpisodeInfo, Learner};
 use crate::agent::{Agent, EncoderCache};
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::nn::{clip_grad_norm, Adam, Mat, Params};
+use crate::nn::{Adam, Mat, Params};
 use crate::objectives::{ContextBatch, ContextObjective};
 use crate::rollout::EpisodeBatch;
 
@@ -25,7 +25,7 @@ impl Warmup {
         cfg.context_warmup_steps > 0 && update <= cfg.context_warmup_updates
     }
 
-    /// `context_warmup_steps` steps of the objectives' loss on `batch`; returns the last loss.
+    /// `context_warmup_steps` steps of the objectives' loss on `batch`.
     /// `learner.adam` is the warm-up's own optimizer; the policy is not touched.
     pub fn run(
         &mut self,
@@ -34,13 +34,12 @@ impl Warmup {
         episodes: &EpisodeInfo,
         cfg: &TrainConfig,
         update: usize,
-    ) -> Result<f64> {
+    ) -> Result<()> {
         let Learner {
             agent,
             objectives,
             adam,
         } = learner;
-        let mut loss = 0.0;
         for _ in 0..cfg.context_warmup_steps {
             agent.encoder.zero_grad();
             objectives.iter_mut().for_each(|o| o.zero_grad());
@@ -54,7 +53,7 @@ impl Warmup {
                 hidden: episodes.hidden,
                 probes: &batch.probe_features,
             };
-            loss = objectives
+            let loss: f64 = objectives
                 .iter_mut()
                 .map(|o| o.loss_and_backward(&context, &mut self.dz))
                 .sum();
@@ -63,17 +62,16 @@ impl Warmup {
                     .encoder
                     .backward(&batch.features, &mut self.cache, &self.dz);
             }
-            let mut nets: Vec<&mut dyn Params> = vec![&mut agent.encoder];
-            nets.extend(objectives.iter_mut().map(|o| o as &mut dyn Params));
-            let norm = clip_grad_norm(&mut nets, cfg.grad_clip);
-            if !(loss.is_finite() && norm.is_finite()) {
+            if !loss.is_finite() {
                 return Err(Error::Diverged(format!(
                     "update {update}: the context warm-up loss is {loss}"
                 )));
             }
-            adam.step(&mut nets);
+            let mut nets: Vec<&mut dyn Params> = vec![&mut agent.encoder];
+            nets.extend(objectives.iter_mut().map(|o| o as &mut dyn Params));
+            clip_and_step(&mut nets, adam, cfg.grad_clip, update)?;
         }
-        Ok(loss)
+        Ok(())
     }
 
     /// The warm-up optimizer for `agent` and `objectives` (their parameter count).

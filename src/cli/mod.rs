@@ -31,12 +31,13 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Write to stdout; a closed pipe (`metarl eval | head`) ends quietly.
+/// Write to stdout; a closed pipe (`metarl eval | head`) ends the command quietly (the binary
+/// exits 0 on [`Error::BrokenPipe`]), with destructors run (locks released).
 fn print(text: &str) -> Result<()> {
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
         Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(Error::BrokenPipe),
         Err(e) => Err(Error::io("<stdout>", e)),
     }
 }
@@ -59,22 +60,23 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Set by SIGINT/SIGTERM: training checkpoints after its current update and stops.
-static STOP: AtomicBool = AtomicBool::new(false);
+/// Set (by the binary's SIGINT/SIGTERM handler) to make training checkpoint after its current
+/// update and stop.
+pub static STOP: AtomicBool = AtomicBool::new(false);
 
-/// Install the handler once: the first signal asks training to stop cleanly, a second one
-/// exits at once (the next `--resume` removes any half-written temporary file).
 fn stop_flag() -> &'static AtomicBool {
-    static INSTALLED: std::sync::Once = std::sync::Once::new();
-    INSTALLED.call_once(|| {
-        let _ = ctrlc::set_handler(|| {
-            if STOP.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\nmetarl: stopping after the current update (again to quit at once)");
-        });
-    });
     &STOP
+}
+
+/// For the binary's signal handler: the first signal asks training to stop cleanly (returns
+/// `false`), a second one asks to quit at once (returns `true`; the next `--resume` removes any
+/// half-written temporary file).
+pub fn request_stop() -> bool {
+    let again = STOP.swap(true, Ordering::SeqCst);
+    if !again {
+        eprintln!("\nmetarl: stopping after the current update (again to quit at once)");
+    }
+    again
 }
 
 /// Trials, seed, action mode and probe policy of one evaluation of `ck`.

@@ -100,7 +100,8 @@ pub struct AgentConfig {
     pub z_squash: Squash,
     /// `"concat"`, `"film"` or `"film-output"`.
     pub conditioning: Conditioning,
-    /// Multiplier of FiLM's coefficients (a learning-rate multiplier of its generator).
+    /// Multiplier of FiLM's coefficients: it scales the generator's initial output and, Adam
+    /// being scale-free, acts as a learning-rate multiplier of the generator.
     pub film_gain: f64,
 }
 
@@ -135,6 +136,11 @@ impl AgentConfig {
         at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         positive("agent.film_gain", a.film_gain)?;
+        if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {
+            return Err("agent.conditioning: \"film\" modulates hidden layers, and \
+                        agent.policy_hidden has none; add one or use \"film-output\""
+                .into());
+        }
         if a.encoder == EncoderKind::Set && a.encoder_hidden.is_empty() {
             return Err(
                 "agent.encoder_hidden: a set encoder needs at least one width (the pooled one)"

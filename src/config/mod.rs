@@ -113,14 +113,31 @@ impl Config {
             }
             value.to_string()
         };
-        let mut config = Config::from_json(&text).map_err(bad)?;
+        let mut config = Config::from_json(&text).map_err(|e| {
+            if overrides.is_empty() {
+                bad(e)
+            } else {
+                // Positions point into the rewritten JSON, not the file: drop them.
+                let e = match e.rfind(" at line ") {
+                    Some(i) => e[..i].to_string(),
+                    None => e,
+                };
+                bad(format!("{e} (after --set {})", overrides.join(" --set ")))
+            }
+        })?;
         if config.name.is_empty() {
             config.name = path
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "run".into());
         }
-        config.validate().map_err(bad)?;
+        config.validate().map_err(|e| {
+            if overrides.is_empty() {
+                bad(e)
+            } else {
+                bad(format!("{e} (after --set {})", overrides.join(" --set ")))
+            }
+        })?;
         Ok(config)
     }
 

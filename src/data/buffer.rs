@@ -13,7 +13,8 @@ pub struct Buffer {
     /// `(N, 4 + latent_dim)` policy inputs: the scaled observation, then the episode's `z`.
     pub inputs: Mat,
     pub actions: Vec<usize>,
-    /// `log π(a_t | s_t, z)` of the taken action under the policy that acted.
+    /// `log π(a_t | s_t, z)` of the taken action under the policy that acted (for importance
+    /// ratios; REINFORCE recomputes it inside its loss).
     pub log_probs: Vec<f64>,
     /// Episode index of each row.
     pub episode: Vec<usize>,
@@ -22,7 +23,8 @@ pub struct Buffer {
     pub rewards: Vec<f64>,
     /// The step ended its episode by termination (the pole fell or the cart left): no future.
     pub terminated: Vec<bool>,
-    /// The step ended its episode by the time limit: the state still has a future (bootstrap).
+    /// The step ended its episode by the time limit: the state still has a future (a method with
+    /// a value function bootstraps there; REINFORCE does not).
     pub truncated: Vec<bool>,
 }
 

@@ -204,8 +204,7 @@ mod tests {
         }
     }
 
-    /// A constructed case with known answers: z = (masspole, ±1 noise) carries masspole
-    /// exactly (R² 1, in and out of sample) and nothing of length (R² 0).
+    /// Zero and random contexts replace z, random ones seeded per trial.
     #[test]
     fn ablation_modes_share_trials_and_differ_only_in_context() {
         let config = Config::from_json(

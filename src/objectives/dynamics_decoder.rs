@@ -1,6 +1,7 @@
 //! A dynamics decoder (the CaDM / VariBAD signal): from the state, the action and `z`, predict
-//! each probe transition's state change (`train.decoder_weight`). Its error can only fall if `z`
-//! carries the dynamics, so it trains the encoder with what the probe plainly shows.
+//! each probe transition's state change (`train.decoder_weight`). Without `z` it can at best
+//! learn the dynamics averaged over the variants; doing better needs `z` to carry the
+//! variant's, so it trains the encoder with what the probe plainly shows.
 //!
 //! Control-affine, as CartPole's step is: an MLP on `[state, z]` outputs `f` and `g` (4 each)
 //! and the prediction is `Δ̂ = f + a·g` — the action enters as it does in the physics, so the

@@ -74,14 +74,6 @@ pub fn build(
     out
 }
 
-/// A batch's objectives as one [`Params`] (for clipping and the optimizer).
-pub fn as_params(objectives: &mut [Box<dyn ContextObjective>]) -> Vec<&mut dyn Params> {
-    objectives
-        .iter_mut()
-        .map(|o| o.as_mut() as &mut dyn Params)
-        .collect()
-}
-
 /// A boxed objective is its parameters.
 impl Params for Box<dyn ContextObjective> {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {

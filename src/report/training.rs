@@ -76,6 +76,15 @@ pub fn write_train_csv(
     write_csv(&dir.join(names::TRAIN_CSV), &header, &rows)
 }
 
+/// A summary's final greedy mean of the variant named `name` (by name, never by position).
+fn greedy_of(summary: &TrainSummary, name: &str) -> Option<f64> {
+    summary
+        .final_eval
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, m)| *m)
+}
+
 /// One finished seed of a multi-seed run, for `seeds.csv` and its table.
 pub struct SeedRow<'a> {
     pub seed: u64,
@@ -112,7 +121,12 @@ pub fn write_seeds_csv(dir: &Path, config: &Config, rows: &[SeedRow]) -> Result<
                 num(r.timings.wall_s),
                 num(r.timings.eval_s),
             ];
-            row.extend(r.summary.final_eval.iter().map(|(_, m)| num(*m)));
+            row.extend(
+                config
+                    .train_variants
+                    .iter()
+                    .map(|v| greedy_of(r.summary, &v.name).map_or_else(String::new, num)),
+            );
             row
         })
         .collect();
@@ -133,7 +147,12 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
             r.summary.env_steps.to_string(),
             fixed(r.timings.wall_s, 3),
         ];
-        row.extend(r.summary.final_eval.iter().map(|(_, m)| fixed(*m, 1)));
+        row.extend(
+            config
+                .train_variants
+                .iter()
+                .map(|v| greedy_of(r.summary, &v.name).map_or_else(|| "–".into(), |m| fixed(m, 1))),
+        );
         table.row(row);
     }
     let solved: Vec<&SeedRow> = rows.iter().filter(|r| r.summary.solved).collect();

@@ -196,14 +196,9 @@ impl Checkpoint {
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
         ck.agent()?;
-        if let Some(state) = &ck.state {
-            let n: usize = ck.networks.iter().map(|n| n.params.len()).sum();
-            if state.adam.m.len() != n || state.adam.v.len() != n {
-                return Err(format!(
-                    "state.adam: {} moment entries for {n} parameters",
-                    state.adam.m.len()
-                ));
-            }
+        if ck.state.is_some() {
+            // Everything a resume would check: networks, optimizers, best parameters.
+            ck.trainer()?;
         }
         Ok(ck)
     }

@@ -87,12 +87,14 @@ pub fn train_seeds(
     on_seed: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<(u64, Outcome)>> {
     let next = AtomicUsize::new(0);
+    // After a seed fails (not an interrupt) no new seed starts: its error is what to fix.
+    let failed = AtomicBool::new(false);
     let results: Mutex<Vec<Option<Result<Outcome>>>> =
         Mutex::new((0..plan.seeds.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..threads.clamp(1, plan.seeds.len().max(1)) {
             scope.spawn(|| loop {
-                if stop.load(Ordering::SeqCst) {
+                if stop.load(Ordering::SeqCst) || failed.load(Ordering::SeqCst) {
                     break;
                 }
                 let i = next.fetch_add(1, Ordering::SeqCst);
@@ -100,6 +102,9 @@ pub fn train_seeds(
                     break;
                 };
                 let r = bring_to_end(plan, &plan.seed_dir(dir, seed), seed, stop);
+                if matches!(&r, Err(e) if !matches!(e, Error::Interrupted { .. })) {
+                    failed.store(true, Ordering::SeqCst);
+                }
                 if let Ok(mut all) = results.lock() {
                     all[i] = Some(r);
                 }
@@ -107,22 +112,29 @@ pub fn train_seeds(
             });
         }
     });
-    let results = results
-        .into_inner()
-        .map_err(|_| Error::Usage("a training thread panicked".into()))?;
+    // A panicking seed re-panics out of the scope above, so the lock cannot be poisoned here.
+    let results = results.into_inner().unwrap_or_else(|p| p.into_inner());
     let mut done = Vec::new();
     let mut interrupted = false;
+    let mut first_error = None;
     for (&seed, r) in plan.seeds.iter().zip(results) {
         match r {
             Some(Ok(o)) => done.push((seed, o)),
-            Some(Err(Error::Interrupted { .. })) | None => interrupted = true,
+            Some(Err(Error::Interrupted { .. })) => interrupted = true,
+            None => {}
             Some(Err(e)) => {
-                return Err(Error::InSeed {
+                first_error.get_or_insert(Error::InSeed {
                     seed,
                     source: Box::new(e),
-                })
+                });
             }
         }
+    }
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    if done.len() < plan.seeds.len() {
+        interrupted = true;
     }
     if interrupted {
         return Err(Error::Interrupted {
@@ -237,6 +249,7 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
     };
     let mut runs = Vec::new();
     let mut unfinished = Vec::new();
+    let mut diverged = Vec::new();
     for &seed in &plan.seeds {
         let sdir = plan.seed_dir(dir, seed);
         match run_state(&sdir)? {
@@ -253,8 +266,18 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
                     agent,
                 });
             }
+            RunState::Diverged => diverged.push(seed.to_string()),
             _ => unfinished.push(seed.to_string()),
         }
+    }
+    if !diverged.is_empty() {
+        return Err(Error::Usage(format!(
+            "{}: seed(s) {} diverged (their run.json says how); retrain this run with other \
+             settings (--force), or evaluate a finished seed alone with --run {}/seed-N",
+            dir.display(),
+            diverged.join(", "),
+            dir.display()
+        )));
     }
     if !unfinished.is_empty() {
         return Err(Error::Usage(format!(

@@ -117,6 +117,14 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
     remove_stray_temps(dir)?;
     let ck = Checkpoint::load(dir)?;
     let info = RunInfo::load(dir).unwrap_or_default();
+    if ck.summary.is_none() && diverged(&info) {
+        // Training is deterministic: resuming would diverge again at the same update.
+        return Err(Error::Diverged(format!(
+            "{} diverged in its last session; resuming would repeat it. Retrain it with other \
+             settings (--force)",
+            dir.display()
+        )));
+    }
     if let Some(summary) = ck.summary {
         return Ok(Outcome {
             summary,
@@ -132,12 +140,21 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
     train_in(trainer, dir, info, control)
 }
 
+/// Whether the last session recorded in `run.json` ended in divergence.
+fn diverged(info: &RunInfo) -> bool {
+    info.sessions
+        .last()
+        .is_some_and(|s| s.status == Status::Diverged)
+}
+
 /// What a seed's directory holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunState {
     Finished,
     /// A periodic or interrupt checkpoint: resumable.
     Checkpointed,
+    /// Its last session diverged after a checkpoint: resuming would repeat that.
+    Diverged,
     NotStarted,
 }
 
@@ -148,8 +165,11 @@ pub fn run_state(dir: &Path) -> Result<RunState> {
         return Ok(RunState::NotStarted);
     }
     let ck = Checkpoint::load(dir)?;
+    let info = RunInfo::load(dir).unwrap_or_default();
     Ok(if ck.summary.is_some() {
         RunState::Finished
+    } else if diverged(&info) {
+        RunState::Diverged
     } else if ck.state.is_some() {
         RunState::Checkpointed
     } else {

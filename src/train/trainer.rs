@@ -265,13 +265,34 @@ impl Trainer {
     ) -> Result<Trainer, String> {
         let mut t = Trainer::new(config, seed);
         load_networks(&mut t, networks)?;
-        if state.adam.m.len() != t.state.adam.m.len() || state.adam.v.len() != t.state.adam.m.len()
-        {
+        let n = t.state.adam.m.len();
+        if state.adam.m.len() != n || state.adam.v.len() != n {
             return Err(format!(
-                "optimizer state has {} entries, the networks {}",
-                state.adam.m.len(),
-                t.state.adam.m.len()
+                "state.adam: {} moment entries for {n} parameters",
+                state.adam.m.len()
             ));
+        }
+        match (&t.state.warmup_adam, &state.warmup_adam) {
+            (None, None) => {}
+            (Some(want), Some(have))
+                if have.m.len() == want.m.len() && have.v.len() == want.m.len() => {}
+            (Some(want), Some(have)) => {
+                return Err(format!(
+                    "state.warmup_adam: {} moment entries for {} parameters",
+                    have.m.len(),
+                    want.m.len()
+                ))
+            }
+            (Some(_), None) => {
+                return Err(
+                    "state.warmup_adam: missing, but the config asks for a context warm-up".into(),
+                )
+            }
+            (None, Some(_)) => {
+                return Err(
+                    "state.warmup_adam: present, but the config has no context warm-up".into(),
+                )
+            }
         }
         if let Some(best) = &state.best {
             if best.agent.len() != t.agent.num_params() {
@@ -345,7 +366,7 @@ impl Trainer {
             if !self.state.solved {
                 self.agent
                     .set_flat_params(&best.agent)
-                    .map_err(Error::Usage)?;
+                    .map_err(|e| Error::Internal(format!("restoring the best parameters: {e}")))?;
             }
         }
         let finals = greedy_means(
@@ -530,6 +551,43 @@ pub(crate) mod tests {
             whole.state().evals > 0,
             "the test should cover early-stopping evaluations"
         );
+    }
+
+    /// The same with everything `reversed.json` uses: set encoder, signed probe, tanh z, FiLM of
+    /// the output, per-variant advantages, decoder, regression, and the context warm-up (its
+    /// own Adam) spanning the checkpoint.
+    #[test]
+    fn resume_is_bit_identical_with_the_reversed_settings() {
+        use crate::config::{Conditioning, EncoderKind, Squash};
+        let mut config = small_config();
+        config.train.eval_gate = 5.0;
+        config.agent.encoder = EncoderKind::Set;
+        config.agent.probe_features = crate::data::ProbeLayout::Signed;
+        config.agent.z_squash = Squash::Tanh;
+        config.agent.conditioning = Conditioning::FilmOutput;
+        config.agent.film_gain = 7.0;
+        config.train.normalize_per_variant = true;
+        config.train.equal_variant_weight = true;
+        config.train.decoder_weight = 1.0;
+        config.train.aux_weight = 0.3;
+        config.train.context_warmup_updates = 8;
+        config.train.context_warmup_steps = 3;
+        config.validate().unwrap();
+        let mut whole = Trainer::new(config.clone(), 9);
+        for _ in 0..12 {
+            whole.update().unwrap();
+        }
+        let mut first = Trainer::new(config, 9);
+        for _ in 0..5 {
+            first.update().unwrap();
+        }
+        let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+        let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
+        for _ in 0..7 {
+            resumed.update().unwrap();
+        }
+        assert!(whole.state().warmup_adam.is_some());
+        assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
     }
 
     #[test]
