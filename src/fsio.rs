@@ -165,18 +165,71 @@ fn process_alive(pid: u32) -> bool {
     Path::new("/proc/self").exists() && Path::new(&format!("/proc/{pid}")).exists()
 }
 
-/// Whether `dir` holds a run (single- or multi-seed) written by this tool.
+/// Whether `dir` holds a run (single- or multi-seed) written by this tool: a `model.json` that
+/// says metarl wrote it, a multi-seed plan, or a first-layout `seeds.csv`.
 pub fn holds_run(dir: &Path) -> bool {
-    [names::MODEL, names::SEEDS_PLAN, names::SEEDS_CSV]
-        .iter()
-        .any(|n| dir.join(n).exists())
+    #[derive(serde::Deserialize)]
+    struct Stamp {
+        format_version: u32,
+        written_by: Option<String>,
+        seeds: Option<Vec<u64>>,
+    }
+    let stamp = |name: &str| -> Option<Stamp> {
+        let text = std::fs::read_to_string(dir.join(name)).ok()?;
+        serde_json::from_str(&text).ok()
+    };
+    let model = stamp(names::MODEL).is_some_and(|s| {
+        s.format_version > 0 && s.written_by.is_some_and(|w| w.starts_with("metarl"))
+    });
+    let plan = stamp(names::SEEDS_PLAN).is_some_and(|s| s.format_version > 0 && s.seeds.is_some());
+    let legacy = std::fs::read_to_string(dir.join(names::SEEDS_CSV))
+        .is_ok_and(|t| t.starts_with("config,seed,solved"));
+    model || plan || legacy
+}
+
+/// Files in `dir` named like this tool's outputs although `dir` holds no run of its own (a
+/// user's `train.csv`, say): writing a run there would replace them, so callers refuse.
+pub fn foreign_outputs(dir: &Path) -> Vec<String> {
+    if holds_run(dir) {
+        return Vec::new();
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut found: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| names::is_output(n) && !names::is_temp(n))
+        .collect();
+    found.sort();
+    found
+}
+
+/// Refuse to write a run into `dir` when that would replace files metarl did not write.
+pub fn check_no_foreign_outputs(dir: &Path) -> Result<()> {
+    let foreign = foreign_outputs(dir);
+    if foreign.is_empty() {
+        return Ok(());
+    }
+    let list: Vec<String> = foreign.iter().map(|f| format!("`{f}`")).collect();
+    Err(Error::Usage(format!(
+        "{} has {} named like metarl's outputs but holds no metarl run; a run there would \
+         replace them. Move them or use another --out",
+        dir.display(),
+        list.join(", ")
+    )))
 }
 
 /// Delete every output this tool wrote in `dir`: the files named in [`names`] and, in
 /// `seed-N/` subdirectories, theirs (a seed directory goes too once nothing else is left in
-/// it). Anything else — a user's notes, an unknown file — stays. Returns what was removed.
+/// it) — only in directories that hold a metarl run ([`holds_run`]). Anything else — a user's
+/// notes, an unknown file, a `model.json` metarl did not write — stays. Returns what was
+/// removed.
 pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut removed = Vec::new();
+    if !holds_run(dir) {
+        return Ok(removed);
+    }
     let entries = match std::fs::read_dir(dir) {
         Ok(e) => e,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
@@ -408,6 +461,14 @@ pub fn record_latest(run: &Path) -> Option<String> {
 /// `--run DIR` when given, else the latest run; a clear message when there is none.
 pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
     if let Some(r) = run {
+        if r.is_file() {
+            let parent = r.parent().filter(|p| !p.as_os_str().is_empty());
+            return Err(Error::Usage(format!(
+                "--run {}: a file; pass the run's directory{}",
+                r.display(),
+                parent.map_or_else(String::new, |p| format!(" (`{}`)", p.display()))
+            )));
+        }
         return Ok(r.to_path_buf());
     }
     match std::fs::read_to_string(LATEST_FILE) {
@@ -458,28 +519,43 @@ mod tests {
     fn clearing_removes_only_what_the_tool_wrote() {
         let tmp = tempfile::tempdir().unwrap();
         let d = tmp.path();
-        for f in ["model.json", "seeds.csv", "notes.txt", "eval-unseen.csv"] {
+        let ours = r#"{"format_version": 2, "written_by": "metarl 0.1.0"}"#;
+        std::fs::write(
+            d.join("seeds.json"),
+            r#"{"format_version": 1, "seeds": [3]}"#,
+        )
+        .unwrap();
+        for f in ["seeds.csv", "notes.txt", "eval-unseen.csv"] {
             std::fs::write(d.join(f), "x").unwrap();
         }
         std::fs::create_dir(d.join("seed-3")).unwrap();
-        std::fs::write(d.join("seed-3/model.json"), "x").unwrap();
+        std::fs::write(d.join("seed-3/model.json"), ours).unwrap();
         std::fs::create_dir(d.join("seed-4")).unwrap();
         std::fs::write(d.join("seed-4/mine.txt"), "x").unwrap();
+        std::fs::create_dir(d.join("seed-5")).unwrap();
+        std::fs::write(d.join("seed-5/model.json"), r#"{"my": "weights"}"#).unwrap();
         std::fs::create_dir(d.join("other")).unwrap();
-        std::fs::write(d.join("other/model.json"), "x").unwrap();
+        std::fs::write(d.join("other/model.json"), ours).unwrap();
         clear_outputs(d).unwrap();
         let mut left: Vec<String> = walk(d);
         left.sort();
-        assert_eq!(
-            left,
-            [
-                "notes.txt",
-                "other",
-                "other/model.json",
-                "seed-4",
-                "seed-4/mine.txt"
-            ]
-        );
+        let want = [
+            "notes.txt",
+            "other",
+            "other/model.json",
+            "seed-4",
+            "seed-4/mine.txt",
+            "seed-5",
+            "seed-5/model.json",
+        ];
+        assert_eq!(left, want);
+        // A directory without a metarl run keeps even its output-named files.
+        let u = tmp.path().join("user");
+        std::fs::create_dir(&u).unwrap();
+        std::fs::write(u.join("train.csv"), "mine").unwrap();
+        assert!(clear_outputs(&u).unwrap().is_empty());
+        assert_eq!(foreign_outputs(&u), ["train.csv"]);
+        assert!(check_no_foreign_outputs(&u).is_err());
     }
 
     fn walk(d: &Path) -> Vec<String> {

@@ -134,7 +134,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             format!(
-                r#"{{"train_variants": [{V}, {{"name": "b"}}], "train": {{"episodes_per_update": 3}}}}"#
+                r#"{{"train_variants": [{V}, {{"name": "b", "params": {{"masspole": 0.2}}}}], "train": {{"episodes_per_update": 3}}}}"#
             ),
             "train.episodes_per_update: 3 is not a multiple of the 2",
         ),
@@ -159,6 +159,11 @@ fn cases() -> Vec<(String, &'static str)> {
             "eval.threshold: 250 can never be reached",
         ),
         (with(r#""seed": -1"#), "seed"),
+        (with(r#""name": "../../etc""#), "name: `../../etc` must be a plain directory name"),
+        (
+            format!(r#"{{"train_variants": [{V}, {{"name": "b", "params": {{"masspole": 0.1}}}}]}}"#),
+            "train_variants[1]: `b` has the same parameters as `a`",
+        ),
         (
             format!(r#"{{"train_variants": [{V}]}} trailing"#),
             "trailing",

@@ -122,7 +122,8 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(run.join("eval-custom.csv").is_file());
     let sweep = std::fs::read_to_string(run.join("sweep.csv")).unwrap();
     assert_eq!(sweep.lines().count(), 1 + 6);
-    assert!(sweep.starts_with("run,train_seed,eval_seed,trials,actions,masspole,length,mean"));
+    assert!(sweep.starts_with("run,train_seed,eval_seed,trials,actions,gravity,masscart,masspole"));
+    assert!(sweep.lines().next().unwrap().ends_with(",max_steps,mean"));
     assert!(run.join("sweep.svg").is_file());
 
     // ablate: four paired context modes per variant, training and unseen by default.

@@ -601,3 +601,48 @@ fn a_diverged_seed_is_reported_not_resumed_forever() {
         stderr(&o)
     );
 }
+
+/// A directory of the user's: files named like outputs are never replaced, a `model.json`
+/// metarl did not write is never deleted, `--run FILE` is bad input, an `eval` does not write
+/// into a directory another process holds, and an oracle's context is labelled as such.
+#[test]
+fn the_users_files_and_other_writers_are_respected() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = default_config();
+    let cfg = cfg.to_str().unwrap();
+    std::fs::create_dir(d.join("mine")).unwrap();
+    std::fs::write(d.join("mine/train.csv"), "my data").unwrap();
+    for force in [false, true] {
+        let mut args = vec!["train", "--config", cfg, "--out", "mine", "-q"];
+        if force {
+            args.push("--force");
+        }
+        let o = metarl(d, &args);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("`train.csv`"), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_to_string(d.join("mine/train.csv")).unwrap(), "my data");
+    std::fs::create_dir(d.join("weights")).unwrap();
+    std::fs::write(d.join("weights/model.json"), r#"{"my": "weights"}"#).unwrap();
+    let o = metarl(d, &["train", "--config", cfg, "--out", "weights", "--force", "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(d.join("weights/model.json").is_file(), "deleted a model.json metarl did not write");
+
+    let oracle = [
+        "train", "--config", cfg, "--out", "o", "-q", "--set", "agent.context=oracle",
+    ];
+    ok(d, &oracle);
+    let o = ok(d, &["eval", "--run", "o", "--trials", "2", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["results"][0]["context"], "oracle");
+    let o = metarl(d, &["eval", "--run", "o/model.json"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("pass the run's directory"), "{}", stderr(&o));
+    let held = metarl::fsio::DirLock::acquire(&d.join("o")).unwrap();
+    let o = metarl(d, &["eval", "--run", "o", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--no-write"), "{}", stderr(&o));
+    ok(d, &["eval", "--run", "o", "--trials", "2", "--no-write"]);
+    drop(held);
+}

@@ -78,7 +78,8 @@ fn same_seed_same_bytes_across_runs_and_thread_counts() {
     let o = metarl(tmp.path(), &["eval", "--run", "p2", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(v["results"][0]["over_seeds"]["ci95"].is_number());
+    assert!(v["results"][0]["ci95_half_width"].is_number());
+    assert!(v["results"][0]["mean_of_seed_means"].is_number());
     assert_eq!(v["train_seeds"], serde_json::json!([2, 3, 4]));
 }
 

@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use super::{
-    destination, print, progress_bar, report_written, seeds, settings, splits, warn, write_failed,
+    destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, warn,
+    write_failed,
 };
 use crate::agent::{ActionMode, Agent};
 use crate::cli::args::{AblateArgs, EvalArgs};
@@ -16,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode, ContextQuality, VariantResult};
 use crate::fsio::{names, resolve_run};
 use crate::report::figures;
-use crate::report::{num, results_json, results_table, write_csv, write_results_csv, EvalInfo};
+use crate::report::{results_json, results_table, write_results_csv, write_sweep_csv, EvalInfo};
 use crate::run::info::RunInfo;
 use crate::run::seeds::load_seeds;
 use crate::run::Checkpoint;
@@ -154,6 +155,11 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     };
     let mut variants = cfg.variants(want_train, want_unseen);
     variants.extend(custom.iter().cloned());
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "nothing to evaluate: the run's config has no variants of that split".into(),
+        ));
+    }
     let dest = destination(&args.run, &dir)?;
     let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
     let (train_vs, unseen_vs) = (cfg.variants(true, false), cfg.variants(false, true));
@@ -191,15 +197,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     let Some(dest) = dest else {
         return Ok(());
     };
-    let splits: Vec<&str> = [
-        (want_train, "train"),
-        (want_unseen, "unseen"),
-        (!custom.is_empty(), "custom"),
-    ]
-    .iter()
-    .filter(|(on, _)| *on)
-    .map(|(_, n)| *n)
-    .collect();
+    let splits = splits_of(&variants);
     let outputs = EvalOutputs {
         dest: &dest,
         info: &info,
@@ -208,6 +206,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         variants: &all_vs,
         contexts: &contexts,
         sweep: sweep.as_ref(),
+        base: cfg.base_params(),
     };
     let written = outputs.write().map_err(write_failed)?;
     report_written(&written, args.run.quiet || args.run.json)
@@ -229,8 +228,6 @@ fn eval_seeds(
     let pick = move |c: &crate::config::Config| (c.variants(t, u), Vec::new());
     let sel = seeds::Selection {
         kind: "eval",
-        train: t,
-        unseen: u,
         contexts: &[ContextMode::Learned],
         pick: &pick,
     };
@@ -260,6 +257,8 @@ struct EvalOutputs<'a> {
     variants: &'a [ResolvedVariant],
     contexts: &'a [(Vec<f64>, usize)],
     sweep: Option<&'a eval::Sweep>,
+    /// The parameters a sweep cell does not set.
+    base: crate::env::CartPoleParams,
 }
 
 impl EvalOutputs<'_> {
@@ -285,7 +284,8 @@ impl EvalOutputs<'_> {
         figures::context_embedding(&pca, run, s.seed, &names_splits, self.contexts)?;
         let mut written = vec![csv, svg, pca];
         if let Some(sw) = self.sweep {
-            write_sweep(self.dest, self.info, sw)?;
+            let csv = self.dest.join(names::SWEEP_CSV);
+            write_sweep_csv(&csv, self.info, sw, &self.base)?;
             let path = self.dest.join(names::SWEEP_SVG);
             figures::sweep_heatmap(&path, run, s.seed, sw, self.variants)?;
             written.push(self.dest.join(names::SWEEP_CSV));
@@ -295,43 +295,6 @@ impl EvalOutputs<'_> {
     }
 }
 
-fn write_sweep(dest: &Path, info: &EvalInfo, sw: &eval::Sweep) -> Result<()> {
-    let header: Vec<String> = [
-        "run",
-        "train_seed",
-        "eval_seed",
-        "trials",
-        "actions",
-        "masspole",
-        "length",
-        "mean",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let mut rows = Vec::new();
-    for (i, m) in sw.masspoles.iter().enumerate() {
-        for (j, l) in sw.lengths.iter().enumerate() {
-            rows.push(vec![
-                info.run.display().to_string(),
-                info.train_seed.to_string(),
-                info.settings.seed.to_string(),
-                info.settings.trials.to_string(),
-                if info.settings.mode == ActionMode::Greedy {
-                    "greedy"
-                } else {
-                    "sampled"
-                }
-                .to_string(),
-                num(*m),
-                num(*l),
-                num(sw.mean[i][j]),
-            ]);
-        }
-    }
-    write_csv(&dest.join(names::SWEEP_CSV), &header, &rows)
-}
-
 pub fn ablate(args: AblateArgs) -> Result<()> {
     let dir = resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
@@ -339,8 +302,6 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
         let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
         let sel = seeds::Selection {
             kind: "ablation",
-            train: t,
-            unseen: u,
             contexts: &ContextMode::ALL,
             pick: &pick,
         };
@@ -371,11 +332,7 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     let Some(dest) = dest else {
         return Ok(());
     };
-    let sel: Vec<&str> = [(t, "train"), (u, "unseen")]
-        .iter()
-        .filter(|(on, _)| *on)
-        .map(|(_, n)| *n)
-        .collect();
+    let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
     let csv = dest.join(names::evaluation("ablation", &sel, sampled, "csv"));
     let svg = dest.join(names::evaluation("ablation", &sel, sampled, "svg"));

@@ -19,7 +19,7 @@ use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
 use crate::error::{Error, Result};
 use crate::eval::EvalSettings;
-use crate::fsio::OutDir;
+use crate::fsio::{DirLock, OutDir};
 use crate::run::Checkpoint;
 
 /// Run a parsed command line.
@@ -100,6 +100,15 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
     })
 }
 
+/// The splits `variants` come from, for output names: what was evaluated, not what was asked.
+fn splits_of(variants: &[crate::config::ResolvedVariant]) -> Vec<&'static str> {
+    crate::fsio::names::SPLITS
+        .iter()
+        .copied()
+        .filter(|s| variants.iter().any(|v| v.split.as_str() == *s))
+        .collect()
+}
+
 /// `--train`/`--unseen` select; with neither, both.
 fn splits(train: bool, unseen: bool) -> (bool, bool) {
     if train || unseen {
@@ -111,17 +120,39 @@ fn splits(train: bool, unseen: bool) -> (bool, bool) {
 
 /// Where outputs go: `--out DIR`, else the run directory; nowhere with `--no-write`, or with
 /// `--json` and no `--out`.
-fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<PathBuf>> {
+fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<Destination>> {
     if args.no_write {
         return Ok(None);
     }
-    match &args.out {
+    let dir = match &args.out {
         Some(out) => {
             OutDir::prepare(out)?;
-            Ok(Some(out.clone()))
+            out.clone()
         }
-        None if args.json => Ok(None),
-        None => Ok(Some(run_dir.to_path_buf())),
+        None if args.json => return Ok(None),
+        None => run_dir.to_path_buf(),
+    };
+    // Not while another process writes there (a run still training, say).
+    let lock = DirLock::acquire(&dir).map_err(|e| match e {
+        Error::Locked { dir, holder, .. } => Error::Usage(format!(
+            "{} is being written by {holder}; evaluate it meanwhile with --out DIR or --no-write",
+            dir.display()
+        )),
+        e => e,
+    })?;
+    Ok(Some(Destination { dir, _lock: lock }))
+}
+
+/// Where an evaluation writes, held for the writing.
+struct Destination {
+    dir: PathBuf,
+    _lock: DirLock,
+}
+
+impl std::ops::Deref for Destination {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.dir
     }
 }
 

@@ -24,8 +24,6 @@ type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant
 pub(super) struct Selection<'a> {
     /// `eval` or `ablation`: the outputs' names.
     pub kind: &'static str,
-    pub train: bool,
-    pub unseen: bool,
     pub contexts: &'a [ContextMode],
     pub pick: &'a VariantPick,
 }
@@ -68,11 +66,7 @@ pub(super) fn evaluate_seeds(
     let Some(dest) = dest else {
         return Ok(());
     };
-    let splits: Vec<&str> = [(sel.train, "train"), (sel.unseen, "unseen")]
-        .iter()
-        .filter(|(on, _)| *on)
-        .map(|(_, n)| *n)
-        .collect();
+    let splits = super::splits_of(&variants);
     let sampled = mode == ActionMode::Sample;
     let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, "csv"));
     let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, "svg"));
@@ -106,13 +100,14 @@ fn summarise(
             let mut values = Vec::new();
             let mut label = c.as_str();
             for (train_seed, eval_seed, results) in per_seed {
-                // The label is "none" for a context-free agent's own context.
+                // The agent's own context is labelled "none" or "oracle" for those agents.
                 let r = results
                     .iter()
                     .find(|r| {
                         r.variant == v.name
                             && (r.context == c.as_str()
-                                || (c == ContextMode::Learned && r.context == "none"))
+                                || (c == ContextMode::Learned
+                                    && matches!(r.context, "none" | "oracle")))
                     })
                     .ok_or_else(|| {
                         Error::Usage(format!(

@@ -40,6 +40,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         }
     };
     let result = (|| {
+        fsio::check_no_foreign_outputs(&out)?;
         if holds_run(&out) {
             if !args.force {
                 return Err(Error::Usage(format!(
@@ -135,6 +136,7 @@ fn finish_one(out: &Path, seed: u64, o: &Outcome, quiet: bool) -> Result<()> {
 /// Bring every seed of `plan` to the end, then write and print the summary.
 fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     let mut info = RunInfo::load(out).unwrap_or_default();
+    info.close_lost_sessions();
     info.begin();
     info.save(out)?;
     let bar = progress_bar(plan.seeds.len() as u64, quiet);
@@ -191,6 +193,13 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
             dir.display()
         )));
     }
+    if already_finished(dir)? {
+        eprintln!(
+            "metarl: {} has already finished training; nothing to resume",
+            dir.display()
+        );
+        return Ok(());
+    }
     let _lock = DirLock::acquire(dir)?;
     if dir.join(names::MODEL).exists() {
         threads(threads_arg, false)?;
@@ -199,12 +208,6 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
             progress: &mut |_, _| {},
         };
         let outcome = resume_in(dir, &mut control)?;
-        if outcome.already_finished {
-            eprintln!(
-                "metarl: {} has already finished training; nothing to resume",
-                dir.display()
-            );
-        }
         let seed = crate::run::Checkpoint::load(dir)?.seed;
         return finish_one(dir, seed, &outcome, quiet);
     }
@@ -233,6 +236,26 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
             names::SEEDS_PLAN
         )
     }))
+}
+
+/// A finished single run, or a multi-seed run whose seeds all finished and whose `seeds.csv`
+/// was written: `--resume` leaves these as they are (and needs no write access to say so).
+fn already_finished(dir: &Path) -> Result<bool> {
+    use crate::run::single::{run_state, RunState};
+    if dir.join(names::MODEL).exists() {
+        return Ok(run_state(dir)? == RunState::Finished);
+    }
+    match SeedsPlan::load(dir)? {
+        Some(plan) if dir.join(names::SEEDS_CSV).exists() => {
+            for &seed in &plan.seeds {
+                if run_state(&plan.seed_dir(dir, seed))? != RunState::Finished {
+                    return Ok(false);
+                }
+            }
+            Ok(true)
+        }
+        _ => Ok(false),
+    }
 }
 
 /// `0..10` (end excluded) or `1,5,9`.

@@ -163,6 +163,18 @@ impl Config {
 
     /// Every semantic check, section by section; `Err` is `"field.path: what is wrong"`.
     pub fn validate(&self) -> std::result::Result<(), String> {
+        // Empty is allowed here: `load` names a config after its file.
+        let name = self.name.as_str();
+        if name.starts_with('.')
+            || name.contains(['/', '\\'])
+            || name.chars().any(char::is_control)
+            || (name.trim().is_empty() && !name.is_empty())
+        {
+            return Err(format!(
+                "name: `{}` must be a plain directory name (runs/<name>): no `/`, `\\` or leading `.`",
+                self.name
+            ));
+        }
         let base = self.base_params();
         base.validate().map_err(|e| format!("env.{e}"))?;
         self.validate_variants(&base)?;
@@ -205,6 +217,15 @@ impl Config {
             }
         }
         let train = self.variants(true, false);
+        for (i, v) in train.iter().enumerate() {
+            if let Some(t) = train[..i].iter().find(|t| t.params == v.params) {
+                return Err(format!(
+                    "train_variants[{i}]: `{}` has the same parameters as `{}`; training variants \
+                     must differ",
+                    v.name, t.name
+                ));
+            }
+        }
         for (i, u) in self.variants(false, true).iter().enumerate() {
             if let Some(t) = train.iter().find(|t| t.params == u.params) {
                 return Err(format!(

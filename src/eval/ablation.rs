@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use super::trials::{run_trials, EvalSettings, EvalWorkspace};
 use crate::agent::Agent;
-use crate::config::ResolvedVariant;
+use crate::config::{ContextKind, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::env::{CartPoleParams, PARAMS};
 use crate::error::{Error, Result};
@@ -137,10 +137,11 @@ pub fn evaluate(
                 )));
             }
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
-            let label = if agent.context_free() && c == ContextMode::Learned {
-                "none"
-            } else {
-                c.as_str()
+            // The agent's own context is named for where it comes from.
+            let label = match (agent.context(), c) {
+                (ContextKind::None, ContextMode::Learned) => "none",
+                (ContextKind::Oracle, ContextMode::Learned) => "oracle",
+                _ => c.as_str(),
             };
             out.push(VariantResult::new(v, label, returns));
         }

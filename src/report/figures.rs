@@ -119,7 +119,8 @@ pub fn training_curve(
             }
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
+                // Returns rise from the lower left: the upper left stays clear longest.
+                .position(SeriesLabelPosition::UpperLeft)
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
@@ -485,8 +486,8 @@ pub fn sweep_heatmap(
             .disable_mesh()
             .x_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
             .y_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
-            .x_desc("pole half-length `length` (m, log scale)")
-            .y_desc("pole mass `masspole` (kg, log scale)")
+            .x_desc("pole half-length, length (m, log scale)")
+            .y_desc("pole mass, masspole (kg, log scale)")
             .draw()
             .map_err(|e| e.to_string())?;
         let mut cells = Vec::new();

@@ -10,7 +10,7 @@ pub mod training;
 
 pub use results::{
     results_json, results_table, seeds_results_json, seeds_results_table, write_results_csv,
-    write_seeds_results_csv, EvalInfo, SeedsCell, SeedsInfo,
+    write_seeds_results_csv, write_sweep_csv, EvalInfo, SeedsCell, SeedsInfo,
 };
 pub use table::{fixed, num, opt, write_csv, Table};
 pub use training::{seeds_table, summary_table, write_seeds_csv, write_train_csv, SeedRow};

@@ -103,6 +103,40 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
     write_csv(path, &header, &rows)
 }
 
+/// `sweep.csv`: one row per grid cell, every parameter of the cell (the grid's two, the rest
+/// from `base`) and its mean return.
+pub fn write_sweep_csv(
+    path: &Path,
+    info: &EvalInfo,
+    sweep: &crate::eval::Sweep,
+    base: &CartPoleParams,
+) -> Result<()> {
+    let mut header = strings(&["run", "train_seed", "eval_seed", "trials", "actions"]);
+    header.extend(param_header());
+    header.push("mean".into());
+    let mut rows = Vec::new();
+    for (i, &m) in sweep.masspoles.iter().enumerate() {
+        for (j, &l) in sweep.lengths.iter().enumerate() {
+            let cell = CartPoleParams {
+                masspole: m,
+                length: l,
+                ..*base
+            };
+            let mut row = vec![
+                info.run.display().to_string(),
+                info.train_seed.to_string(),
+                info.settings.seed.to_string(),
+                info.settings.trials.to_string(),
+                actions(info.settings.mode).to_string(),
+            ];
+            row.extend(param_cells(&cell));
+            row.push(num(sweep.mean[i][j]));
+            rows.push(row);
+        }
+    }
+    write_csv(path, &header, &rows)
+}
+
 /// One (variant, context) cell of a multi-seed evaluation: the per-seed means, summarised.
 #[derive(Debug, Clone)]
 pub struct SeedsCell {
@@ -188,9 +222,15 @@ pub fn seeds_results_json(info: &SeedsInfo, cells: &[SeedsCell]) -> serde_json::
     let results: Vec<serde_json::Value> = cells
         .iter()
         .map(|c| {
+            let s = &c.over_seeds;
             serde_json::json!({
                 "variant": c.variant, "split": c.split, "context": c.context, "params": c.params,
-                "over_seeds": c.over_seeds,
+                "n_seeds": s.n_seeds,
+                "mean_of_seed_means": s.mean,
+                "sd_of_seed_means": s.sd,
+                "ci95_half_width": s.ci95,
+                "min_seed_mean": s.min,
+                "max_seed_mean": s.max,
                 "seed_means": c.per_seed.iter().map(|p| p.2).collect::<Vec<_>>(),
                 "eval_seeds": c.per_seed.iter().map(|p| p.1).collect::<Vec<_>>(),
             })
@@ -212,8 +252,8 @@ pub fn seeds_results_table(info: &SeedsInfo, cells: &[SeedsCell]) -> String {
         "split",
         "context",
         "mean ± 95% CI (seeds)",
-        "min seed",
-        "max seed",
+        "min seed mean",
+        "max seed mean",
         "seeds",
     ]);
     for c in cells {

@@ -15,9 +15,16 @@ pub fn summary_table(out: &Path, seed: u64, s: &TrainSummary, t: &Timings) -> St
     for (name, mean) in &s.final_eval {
         table.row(vec![name.clone(), fixed(*mean, 1)]);
     }
+    let why = if s.solved {
+        ""
+    } else {
+        " (solving needs train.solve_streak consecutive early-stopping evaluations above \
+         eval.threshold on every training variant before train.max_episodes; the table is one more \
+         evaluation on fresh trials)"
+    };
     format!(
-        "{} after {} episodes, {} env steps (probes included), {:.2} s wall, {} updates; seed {}\n\
-         run: {}\n\n{}",
+        "{}{why} after {} episodes, {} env steps (probes included), {:.2} s wall, {} updates; \
+         seed {}\nrun: {}\n\n{}",
         if s.solved { "solved" } else { "NOT solved" },
         s.episodes,
         s.env_steps,

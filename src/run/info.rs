@@ -21,6 +21,9 @@ pub enum Status {
     /// A NaN or infinity stopped training.
     Diverged,
     Failed,
+    /// Ended without a word (SIGKILL, a crash, a second Ctrl-C): found still "running" by the
+    /// next session.
+    Killed,
 }
 
 /// The machine a session ran on.
@@ -115,6 +118,15 @@ impl RunInfo {
             status: Status::Running,
             message: None,
         });
+    }
+
+    /// Mark sessions that never closed — their process is gone, as this one resumes — killed.
+    pub fn close_lost_sessions(&mut self) {
+        for s in &mut self.sessions {
+            if s.status == Status::Running {
+                s.status = Status::Killed;
+            }
+        }
     }
 
     /// Close this process's session.

@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::fsio::{clear_outputs, names, remove_stray_temps, write_atomic, DirLock};
+use crate::fsio::{
+    check_no_foreign_outputs, clear_outputs, names, remove_stray_temps, write_atomic, DirLock,
+};
 use crate::run::single::{resume_in, run_state, train_in, RunState};
 use crate::run::{Checkpoint, Control, Outcome, RunInfo};
 use crate::train::Trainer;
@@ -154,7 +156,8 @@ fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> R
     };
     match run_state(dir)? {
         RunState::NotStarted => {
-            // Whatever a failed start left (nothing but its own files) goes.
+            check_no_foreign_outputs(dir)?;
+            // Whatever a failed start of ours left goes.
             clear_outputs(dir)?;
             let trainer = Trainer::new(plan.config.clone(), seed);
             train_in(trainer, dir, RunInfo::default(), &mut control)

@@ -97,9 +97,12 @@ fn variant_names(t: &Trainer) -> Vec<String> {
 }
 
 /// Checkpoint, `train.csv` and `run.json`, consistent with each other.
+/// `run.json` goes first: if the process dies between the writes, its timings cover at least
+/// the checkpoint's updates (a resume truncates any surplus), so no wall time goes missing.
 fn save(t: &Trainer, dir: &Path, info: &mut RunInfo, summary: Option<TrainSummary>) -> Result<()> {
-    Checkpoint::of(t, summary).save(dir)?;
     info.timings = t.timings();
+    info.save(dir)?;
+    Checkpoint::of(t, summary).save(dir)?;
     write_train_csv(
         dir,
         &t.config,
@@ -107,8 +110,7 @@ fn save(t: &Trainer, dir: &Path, info: &mut RunInfo, summary: Option<TrainSummar
         &variant_names(t),
         t.history(),
         &info.timings.update_wall_s,
-    )?;
-    info.save(dir)
+    )
 }
 
 /// Continue the run in `dir` (locked by the caller) from its last checkpoint; a finished run
@@ -116,7 +118,8 @@ fn save(t: &Trainer, dir: &Path, info: &mut RunInfo, summary: Option<TrainSummar
 pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
     remove_stray_temps(dir)?;
     let ck = Checkpoint::load(dir)?;
-    let info = RunInfo::load(dir).unwrap_or_default();
+    let mut info = RunInfo::load(dir).unwrap_or_default();
+    info.close_lost_sessions();
     if ck.summary.is_none() && diverged(&info) {
         // Training is deterministic: resuming would diverge again at the same update.
         return Err(Error::Diverged(format!(
