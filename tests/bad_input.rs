@@ -159,9 +159,14 @@ fn cases() -> Vec<(String, &'static str)> {
             "eval.threshold: 250 can never be reached",
         ),
         (with(r#""seed": -1"#), "seed"),
-        (with(r#""name": "../../etc""#), "name: `../../etc` must be a plain directory name"),
         (
-            format!(r#"{{"train_variants": [{V}, {{"name": "b", "params": {{"masspole": 0.1}}}}]}}"#),
+            with(r#""name": "../../etc""#),
+            "name: `../../etc` must be a plain directory name",
+        ),
+        (
+            format!(
+                r#"{{"train_variants": [{V}, {{"name": "b", "params": {{"masspole": 0.1}}}}]}}"#
+            ),
             "train_variants[1]: `b` has the same parameters as `a`",
         ),
         (

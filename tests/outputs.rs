@@ -622,15 +622,33 @@ fn the_users_files_and_other_writers_are_respected() {
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains("`train.csv`"), "{}", stderr(&o));
     }
-    assert_eq!(std::fs::read_to_string(d.join("mine/train.csv")).unwrap(), "my data");
+    assert_eq!(
+        std::fs::read_to_string(d.join("mine/train.csv")).unwrap(),
+        "my data"
+    );
     std::fs::create_dir(d.join("weights")).unwrap();
     std::fs::write(d.join("weights/model.json"), r#"{"my": "weights"}"#).unwrap();
-    let o = metarl(d, &["train", "--config", cfg, "--out", "weights", "--force", "-q"]);
+    let o = metarl(
+        d,
+        &[
+            "train", "--config", cfg, "--out", "weights", "--force", "-q",
+        ],
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(d.join("weights/model.json").is_file(), "deleted a model.json metarl did not write");
+    assert!(
+        d.join("weights/model.json").is_file(),
+        "deleted a model.json metarl did not write"
+    );
 
     let oracle = [
-        "train", "--config", cfg, "--out", "o", "-q", "--set", "agent.context=oracle",
+        "train",
+        "--config",
+        cfg,
+        "--out",
+        "o",
+        "-q",
+        "--set",
+        "agent.context=oracle",
     ];
     ok(d, &oracle);
     let o = ok(d, &["eval", "--run", "o", "--trials", "2", "--json"]);
@@ -638,7 +656,11 @@ fn the_users_files_and_other_writers_are_respected() {
     assert_eq!(v["results"][0]["context"], "oracle");
     let o = metarl(d, &["eval", "--run", "o/model.json"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("pass the run's directory"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("pass the run's directory"),
+        "{}",
+        stderr(&o)
+    );
     let held = metarl::fsio::DirLock::acquire(&d.join("o")).unwrap();
     let o = metarl(d, &["eval", "--run", "o", "--trials", "2"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
