@@ -23,6 +23,8 @@ pub enum Purpose {
     Eval = 5,
     /// Random contexts in the ablation.
     Ablation = 6,
+    /// Domain randomisation: the ranged parameters of an episode.
+    Domain = 7,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

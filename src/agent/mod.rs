@@ -65,14 +65,10 @@ impl Agent {
     pub fn new(config: &Config, rng: &mut Rng) -> Agent {
         let a = &config.agent;
         let input = match a.context {
-            ContextKind::Oracle => {
-                let train: Vec<CartPoleParams> = config
-                    .variants(true, false)
-                    .iter()
-                    .map(|v| v.params)
-                    .collect();
-                EncoderInput::Oracle(HiddenParams::new(config.hidden_params(), &train))
-            }
+            ContextKind::Oracle => EncoderInput::Oracle(HiddenParams::new(
+                config.hidden_params(),
+                &config.training_points(),
+            )),
             _ => EncoderInput::Probe(a.probe_features),
         };
         let (width, steps, kind) = match &input {

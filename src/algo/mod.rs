@@ -99,6 +99,9 @@ impl Algorithm {
 pub struct EpisodeInfo<'a> {
     /// Training-variant index of each episode of the batch.
     pub variant: &'a [usize],
-    /// Standardised hidden parameters of each training variant, `(variants, k)`.
+    /// Number of training variants.
+    pub variants: usize,
+    /// Standardised hidden parameters of each episode (as drawn, under domain randomisation),
+    /// `(B, k)`.
     pub hidden: &'a crate::nn::Mat,
 }

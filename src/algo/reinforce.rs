@@ -52,7 +52,7 @@ impl Reinforce {
         self.groups.clear();
         self.groups
             .extend(buf.episode.iter().map(|&e| episodes.variant[e]));
-        let groups = episodes.hidden.rows().max(1);
+        let groups = episodes.variants.max(1);
         advantages(
             &self.rtg,
             &buf.timestep,

@@ -123,6 +123,9 @@ pub struct EvalArgs {
     /// Half-lengths of the sweep as `MIN:MAX:N`, log-spaced [default: 0.05:3.0:12].
     #[arg(long, value_name = "MIN:MAX:N", requires = "sweep")]
     pub sweep_length: Option<String>,
+    /// The sweep cells' other parameters, e.g. `force_mag=-10` [default: the config's `env`].
+    #[arg(long, value_name = "KEY=VALUE,...", requires = "sweep")]
+    pub sweep_fixed: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -102,11 +102,7 @@ fn custom_variants(
             params
                 .validate()
                 .map_err(|e| Error::Usage(format!("--variant {name}: {e}")))?;
-            Ok(ResolvedVariant {
-                name: name.clone(),
-                split: Split::Custom,
-                params,
-            })
+            Ok(ResolvedVariant::fixed(name.clone(), Split::Custom, params))
         })
         .collect()
 }
@@ -167,11 +163,22 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
     let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
     let quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    let sweep_base = match &args.sweep_fixed {
+        Some(text) => {
+            let o = ParamOverrides::parse_assignments(text)
+                .map_err(|e| Error::Usage(format!("--sweep-fixed {text}: {e}")))?;
+            let p = o.apply(&cfg.base_params());
+            p.validate()
+                .map_err(|e| Error::Usage(format!("--sweep-fixed {text}: {e}")))?;
+            p
+        }
+        None => cfg.base_params(),
+    };
     let sweep = match &sweep_axes {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
             bar.set_message("sweep cells");
-            let base = cfg.base_params();
+            let base = sweep_base;
             let sw = eval::sweep(&run.agent, &base, masses, lengths, &s, || bar.inc(1))?;
             bar.finish_and_clear();
             Some(sw)
@@ -206,7 +213,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         variants: &all_vs,
         contexts: &contexts,
         sweep: sweep.as_ref(),
-        base: cfg.base_params(),
+        base: sweep_base,
     };
     let written = outputs.write().map_err(write_failed)?;
     report_written(&written, args.run.quiet || args.run.json)
@@ -255,7 +262,7 @@ struct EvalOutputs<'a> {
     results: &'a [VariantResult],
     /// The config's training and unseen variants (PCA and sweep marks).
     variants: &'a [ResolvedVariant],
-    contexts: &'a [(Vec<f64>, usize)],
+    contexts: &'a [eval::Context],
     sweep: Option<&'a eval::Sweep>,
     /// The parameters a sweep cell does not set.
     base: crate::env::CartPoleParams,
@@ -287,7 +294,11 @@ impl EvalOutputs<'_> {
             let csv = self.dest.join(names::SWEEP_CSV);
             write_sweep_csv(&csv, self.info, sw, &self.base)?;
             let path = self.dest.join(names::SWEEP_SVG);
-            figures::sweep_heatmap(&path, run, s.seed, sw, self.variants)?;
+            let fixed = match self.base.force_mag {
+                f if f < 0.0 => format!("force_mag {f}, reversed"),
+                f => format!("force_mag {f}"),
+            };
+            figures::sweep_heatmap(&path, run, s.seed, sw, self.variants, &fixed)?;
             written.push(self.dest.join(names::SWEEP_CSV));
             written.push(path);
         }

@@ -211,6 +211,9 @@ impl Config {
                     ));
                 }
                 v.params
+                    .check_ranges(base)
+                    .map_err(|e| format!("{list}[{i}].params.{e}"))?;
+                v.params
                     .apply(base)
                     .validate()
                     .map_err(|e| format!("{list}[{i}].params.{e}"))?;
@@ -218,7 +221,10 @@ impl Config {
         }
         let train = self.variants(true, false);
         for (i, v) in train.iter().enumerate() {
-            if let Some(t) = train[..i].iter().find(|t| t.params == v.params) {
+            if let Some(t) = train[..i]
+                .iter()
+                .find(|t| t.params == v.params && t.ranges == v.ranges)
+            {
                 return Err(format!(
                     "train_variants[{i}]: `{}` has the same parameters as `{}`; training variants \
                      must differ",
@@ -227,7 +233,10 @@ impl Config {
             }
         }
         for (i, u) in self.variants(false, true).iter().enumerate() {
-            if let Some(t) = train.iter().find(|t| t.params == u.params) {
+            if let Some(t) = train
+                .iter()
+                .find(|t| t.params == u.params && t.ranges == u.ranges)
+            {
                 return Err(format!(
                     "unseen_variants[{i}]: `{}` has the same parameters as training variant `{}`; \
                      an unseen variant must differ from every training variant",
@@ -246,13 +255,22 @@ impl Config {
     /// The run's *hidden parameters*: the fields of [`crate::env::PARAMS`] whose values differ
     /// across the training variants, in table order. They are what the context can carry.
     pub fn hidden_params(&self) -> Vec<&'static crate::env::ParamSpec> {
-        let train = self.variants(true, false);
+        let points = self.training_points();
         crate::env::PARAMS
             .iter()
             .filter(|spec| {
-                let first = train.first().map(|v| (spec.get)(&v.params));
-                train.iter().any(|v| Some((spec.get)(&v.params)) != first)
+                let first = points.first().map(|p| (spec.get)(p));
+                points.iter().any(|p| Some((spec.get)(p)) != first)
             })
+            .collect()
+    }
+
+    /// Parameters standing for the training variants in statistics over them (a ranged
+    /// variant by both ends of its ranges): what hidden parameters are standardised over.
+    pub fn training_points(&self) -> Vec<CartPoleParams> {
+        self.variants(true, false)
+            .iter()
+            .flat_map(|v| v.representatives())
             .collect()
     }
 
@@ -270,6 +288,7 @@ impl Config {
                     name: v.name.clone(),
                     split,
                     params: v.params.apply(&base),
+                    ranges: v.params.ranges(),
                 }));
             }
         }

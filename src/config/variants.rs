@@ -6,12 +6,64 @@ use serde::{Deserialize, Serialize};
 use super::suggestion;
 use crate::env::{param_names, CartPoleParams, ParamKind, ParamSpec, PARAMS};
 
+/// Domain randomisation: a real parameter drawn afresh for every episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Range {
+    /// Uniform on `[a, b]`.
+    Uniform([f64; 2]),
+    /// Log-uniform on `[a, b]` (both of one sign, neither 0): `sign · exp(U(ln|a|, ln|b|))`.
+    LogUniform([f64; 2]),
+}
+
+impl Range {
+    pub fn bounds(self) -> [f64; 2] {
+        match self {
+            Range::Uniform(b) | Range::LogUniform(b) => b,
+        }
+    }
+
+    /// The range's centre (arithmetic, or geometric for log-uniform): the variant's nominal
+    /// value where one value is needed (reports, the mismatched donor).
+    pub fn nominal(self) -> f64 {
+        match self {
+            Range::Uniform([a, b]) => 0.5 * (a + b),
+            Range::LogUniform([a, b]) => a.signum() * (a.abs() * b.abs()).sqrt(),
+        }
+    }
+
+    /// The value at `u ∈ [0, 1)`.
+    pub fn at(self, u: f64) -> f64 {
+        match self {
+            Range::Uniform([a, b]) => a + (b - a) * u,
+            Range::LogUniform([a, b]) => {
+                let (la, lb) = (a.abs().ln(), b.abs().ln());
+                a.signum() * (la + (lb - la) * u).exp()
+            }
+        }
+    }
+
+    /// `Err(reason)` for a range that is empty, unordered or (log-uniform) crosses 0.
+    fn check(self) -> std::result::Result<(), &'static str> {
+        let [a, b] = self.bounds();
+        if !(a.is_finite() && b.is_finite() && a <= b) {
+            return Err("needs finite bounds [a, b] with a <= b");
+        }
+        if matches!(self, Range::LogUniform(_)) && a * b <= 0.0 {
+            return Err("log_uniform needs bounds of one sign, neither 0");
+        }
+        Ok(())
+    }
+}
+
 /// Overrides of Gymnasium's CartPole constants, keyed by the names in [`PARAMS`]; absent
-/// fields keep the base value. In JSON an object such as `{"masspole": 0.2, "length": 0.6}`.
+/// fields keep the base value. In JSON an object such as `{"masspole": 0.2, "length": 0.6}`;
+/// a real parameter may be a [`Range`] instead, `{"masspole": {"uniform": [0.05, 0.3]}}`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ParamOverrides {
-    /// One slot per row of [`PARAMS`].
+    /// One slot per row of [`PARAMS`]; a range's slot holds its nominal value.
     values: [Option<f64>; PARAMS.len()],
+    ranges: [Option<Range>; PARAMS.len()],
 }
 
 impl ParamOverrides {
@@ -32,7 +84,36 @@ impl ParamOverrides {
         self.values[i] = Some(value);
     }
 
-    /// `base` with these overrides applied.
+    /// The ranged parameters, as (row of [`PARAMS`], range).
+    pub fn ranges(&self) -> Vec<(usize, Range)> {
+        self.ranges
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| r.map(|r| (i, r)))
+            .collect()
+    }
+
+    /// Every range well-formed, and a CartPole at both ends (and, for a parameter that may not
+    /// be 0, not across 0): `Err("field: reason")`.
+    pub fn check_ranges(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
+        for (i, r) in self.ranges() {
+            let spec = &PARAMS[i];
+            r.check().map_err(|e| format!("{}: {e}", spec.name))?;
+            let [a, b] = r.bounds();
+            if a < 0.0 && b > 0.0 && (spec.check)(0.0).is_err() {
+                return Err(format!("{}: the range [{a}, {b}] includes 0", spec.name));
+            }
+            for end in [a, b] {
+                let mut p = self.apply(base);
+                (spec.set)(&mut p, end);
+                p.validate()
+                    .map_err(|e| format!("{e} (an end of its range)"))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// `base` with these overrides applied (ranges at their nominal values).
     pub fn apply(&self, base: &CartPoleParams) -> CartPoleParams {
         let mut p = *base;
         for (spec, v) in PARAMS.iter().zip(&self.values) {
@@ -82,6 +163,11 @@ impl Serialize for ParamOverrides {
             .collect();
         let mut map = s.serialize_map(Some(set.len()))?;
         for (spec, v) in set {
+            let i = PARAMS.iter().position(|p| p.name == spec.name).unwrap_or(0);
+            if let Some(r) = self.ranges[i] {
+                map.serialize_entry(spec.name, &r)?;
+                continue;
+            }
             match spec.kind {
                 ParamKind::Real => map.serialize_entry(spec.name, &v)?,
                 ParamKind::Whole => map.serialize_entry(spec.name, &(v as u64))?,
@@ -125,7 +211,13 @@ impl<'de> Deserialize<'de> for ParamOverrides {
                         return map.next_value_seed(Fail(e));
                     }
                     o.values[i] = Some(match PARAMS[i].kind {
-                        ParamKind::Real => map.next_value::<f64>()?,
+                        ParamKind::Real => match map.next_value_seed(RealOrRange)? {
+                            RealSetting::Value(v) => v,
+                            RealSetting::Range(r) => {
+                                o.ranges[i] = Some(r);
+                                r.nominal()
+                            }
+                        },
                         ParamKind::Whole => f64::from(map.next_value::<u32>()?),
                         ParamKind::Choice(names) => map.next_value_seed(Choice(names))?,
                     });
@@ -149,6 +241,47 @@ impl<'de, E: serde::de::Error> serde::de::DeserializeSeed<'de> for Fail<E> {
         use serde::de::Error as _;
         let _ = serde::de::IgnoredAny::deserialize(d)?;
         Err(D::Error::custom(self.0))
+    }
+}
+
+/// A real parameter's setting: a number, or a range.
+enum RealSetting {
+    Value(f64),
+    Range(Range),
+}
+
+struct RealOrRange;
+
+impl<'de> serde::de::DeserializeSeed<'de> for RealOrRange {
+    type Value = RealSetting;
+    fn deserialize<D: serde::Deserializer<'de>>(
+        self,
+        d: D,
+    ) -> std::result::Result<RealSetting, D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for RealOrRange {
+    type Value = RealSetting;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(r#"a number, or {"uniform": [a, b]} or {"log_uniform": [a, b]}"#)
+    }
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<RealSetting, E> {
+        Ok(RealSetting::Value(v))
+    }
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<RealSetting, E> {
+        Ok(RealSetting::Value(v as f64))
+    }
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<RealSetting, E> {
+        Ok(RealSetting::Value(v as f64))
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(
+        self,
+        map: A,
+    ) -> std::result::Result<RealSetting, A::Error> {
+        Range::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+            .map(RealSetting::Range)
     }
 }
 
@@ -201,7 +334,50 @@ impl Split {
 pub struct ResolvedVariant {
     pub name: String,
     pub split: Split,
+    /// The parameters (ranged ones at their nominal values).
     pub params: CartPoleParams,
+    /// Parameters drawn afresh for every episode, as (row of [`PARAMS`], range).
+    pub ranges: Vec<(usize, Range)>,
+}
+
+impl ResolvedVariant {
+    /// A variant with fixed parameters.
+    pub fn fixed(name: String, split: Split, params: CartPoleParams) -> ResolvedVariant {
+        ResolvedVariant {
+            name,
+            split,
+            params,
+            ranges: Vec::new(),
+        }
+    }
+
+    /// One episode's parameters: the ranges drawn from `rng` (nothing is drawn for a fixed
+    /// variant, so fixed configs keep their streams).
+    pub fn sample(&self, rng: &mut crate::rng::Rng) -> CartPoleParams {
+        use rand::Rng as _;
+        let mut p = self.params;
+        for (i, r) in &self.ranges {
+            (PARAMS[*i].set)(&mut p, r.at(rng.random::<f64>()));
+        }
+        p
+    }
+
+    /// Parameters that stand for the variant in statistics over variants: itself, or for a
+    /// ranged one every range at its lower and at its upper end.
+    pub fn representatives(&self) -> Vec<CartPoleParams> {
+        if self.ranges.is_empty() {
+            return vec![self.params];
+        }
+        (0..2)
+            .map(|end| {
+                let mut p = self.params;
+                for (i, r) in &self.ranges {
+                    (PARAMS[*i].set)(&mut p, r.bounds()[end]);
+                }
+                p
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -236,5 +412,86 @@ mod tests {
             r#"{"integrator":"semi-implicit-euler","max_steps":500}"#
         );
         assert_eq!(serde_json::from_str::<ParamOverrides>(&json).unwrap(), o);
+    }
+}
+
+#[cfg(test)]
+mod range_tests {
+    use super::*;
+    use crate::config::Config;
+    use rand::SeedableRng;
+
+    fn config(params: &str) -> std::result::Result<Config, String> {
+        let text = format!(
+            r#"{{"train_variants": [{{"name": "a", "params": {params}}}, {{"name": "b"}}]}}"#
+        );
+        let c = Config::from_json(&text)?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    #[test]
+    fn ranges_parse_sample_and_round_trip() {
+        let c = config(
+            r#"{"masspole": {"log_uniform": [0.05, 0.3]}, "force_mag": {"uniform": [-12, -8]}}"#,
+        )
+        .unwrap();
+        let v = &c.variants(true, false)[0];
+        assert_eq!(v.ranges.len(), 2);
+        assert!(
+            (v.params.masspole - (0.05f64 * 0.3).sqrt()).abs() < 1e-15,
+            "nominal"
+        );
+        assert_eq!(v.params.force_mag, -10.0);
+        let mut rng = crate::rng::Rng::seed_from_u64(3);
+        for _ in 0..200 {
+            let p = v.sample(&mut rng);
+            assert!((0.05..=0.3).contains(&p.masspole) && (-12.0..=-8.0).contains(&p.force_mag));
+        }
+        // A fixed variant draws nothing: its episodes' streams are untouched.
+        let fixed = &c.variants(true, false)[1];
+        let before = rng.clone();
+        assert_eq!(fixed.sample(&mut rng), fixed.params);
+        assert_eq!(rng, before);
+        // Ranged fields are hidden parameters; the JSON round-trips.
+        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name).collect();
+        assert_eq!(names, ["masspole", "force_mag"]);
+        let json = serde_json::to_string(&c.train_variants[0].params).unwrap();
+        assert_eq!(
+            json,
+            r#"{"masspole":{"log_uniform":[0.05,0.3]},"force_mag":{"uniform":[-12.0,-8.0]}}"#
+        );
+        let back: ParamOverrides = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, c.train_variants[0].params);
+    }
+
+    #[test]
+    fn bad_ranges_are_named() {
+        for (params, expect) in [
+            (
+                r#"{"masspole": {"uniform": [0.3, 0.05]}}"#,
+                "masspole: needs finite bounds",
+            ),
+            (
+                r#"{"force_mag": {"uniform": [-10, 10]}}"#,
+                "force_mag: the range [-10, 10] includes 0",
+            ),
+            (
+                r#"{"length": {"log_uniform": [-1, 2]}}"#,
+                "log_uniform needs bounds of one sign",
+            ),
+            (
+                r#"{"masspole": {"uniform": [0, 0.3]}}"#,
+                "an end of its range",
+            ),
+            (
+                r#"{"masspole": {"normal": [0.1, 0.3]}}"#,
+                "unknown variant `normal`",
+            ),
+            (r#"{"max_steps": {"uniform": [100, 200]}}"#, "max_steps"),
+        ] {
+            let err = config(params).unwrap_err();
+            assert!(err.contains(expect), "{params}: {err}");
+        }
     }
 }

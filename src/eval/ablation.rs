@@ -128,7 +128,7 @@ pub fn evaluate(
     for v in variants {
         let spec = settings.spec(v);
         for &c in contexts {
-            let donor = farthest(v, donors).map(|d| (&d.params, rng::name_key(&d.name)));
+            let donor = farthest(v, donors).map(|d| (d, rng::name_key(&d.name)));
             if c == ContextMode::Mismatched && donor.is_none() {
                 return Err(Error::Usage(format!(
                     "a mismatched context for `{}` needs another variant to take probes from; \

@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::trials::{probe_and_encode, EvalSettings, EvalWorkspace};
 use crate::agent::Agent;
 use crate::config::ResolvedVariant;
-use crate::env::{ParamError, ParamSpec};
+use crate::env::{CartPoleParams, ParamError, ParamSpec};
 
 /// How well a linear probe from `z` recovers one hidden parameter.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -37,12 +37,22 @@ pub struct ContextQuality {
     pub notes: Vec<String>,
 }
 
-/// Contexts of `trials` probes per variant: rows of `(z, variant index)`.
+/// One probe's context, with where it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Context {
+    pub z: Vec<f64>,
+    /// Index of its variant in the list it was collected from.
+    pub variant: usize,
+    /// The parameters it ran with (as drawn, for a ranged variant).
+    pub params: CartPoleParams,
+}
+
+/// Contexts of `trials` probes per variant.
 pub fn collect_contexts(
     agent: &Agent,
     variants: &[ResolvedVariant],
     settings: &EvalSettings,
-) -> Result<Vec<(Vec<f64>, usize)>, ParamError> {
+) -> Result<Vec<Context>, ParamError> {
     let mut ws = EvalWorkspace::new(agent);
     let mut out = Vec::new();
     for (vi, v) in variants.iter().enumerate() {
@@ -50,13 +60,17 @@ pub fn collect_contexts(
         probe_and_encode(
             agent,
             &spec,
-            spec.params,
+            spec.variant,
             spec.key,
             &mut ws.batch,
             &mut ws.cache,
         )?;
         for i in 0..spec.trials {
-            out.push((ws.batch.z.row(i).to_vec(), vi));
+            out.push(Context {
+                z: ws.batch.z.row(i).to_vec(),
+                variant: vi,
+                params: *ws.batch.envs[i].params(),
+            });
         }
     }
     Ok(out)
@@ -78,7 +92,7 @@ fn r_squared(
 /// [`ContextQuality`]) of `contexts` from [`collect_contexts`] over `train` followed by
 /// `unseen`: variant index `i < train.len()` is training variant `i`, the rest are unseen.
 pub fn context_quality(
-    contexts: &[(Vec<f64>, usize)],
+    contexts: &[Context],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
     hidden: &[&'static ParamSpec],
@@ -96,7 +110,7 @@ pub fn context_quality(
     let n = contexts.len().max(1) as f64;
     let mean_z_norm = contexts
         .iter()
-        .map(|(z, _)| z.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .map(|c| c.z.iter().map(|v| v * v).sum::<f64>().sqrt())
         .sum::<f64>()
         / n;
     ContextQuality {
@@ -111,37 +125,27 @@ pub fn context_quality(
 /// One least-squares probe `[z, 1] → param` per hidden parameter, fitted on the training
 /// variants' contexts and applied to the unseen ones; why a number is missing goes to `notes`.
 fn linear_probes(
-    contexts: &[(Vec<f64>, usize)],
+    contexts: &[Context],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
     hidden: &[&'static ParamSpec],
     notes: &mut Vec<String>,
 ) -> Vec<ParamFit> {
-    let l = contexts.first().map_or(0, |(z, _)| z.len());
+    let l = contexts.first().map_or(0, |c| c.z.len());
     let (zs_train, zs_unseen): (Vec<_>, Vec<_>) =
-        contexts.iter().partition(|(_, vi)| *vi < train.len());
-    let params = |vi: usize| {
-        if vi < train.len() {
-            &train[vi].params
-        } else {
-            &unseen[vi - train.len()].params
-        }
-    };
-    let design = |rows: &[&(Vec<f64>, usize)]| {
+        contexts.iter().partition(|c| c.variant < train.len());
+    let design = |rows: &[&Context]| {
         nalgebra::DMatrix::from_fn(
             rows.len(),
             l + 1,
-            |r, c| if c == l { 1.0 } else { rows[r].0[c] },
+            |r, c| if c == l { 1.0 } else { rows[r].z[c] },
         )
     };
-    let target = |rows: &[&(Vec<f64>, usize)], spec: &ParamSpec| {
-        nalgebra::DVector::from_iterator(
-            rows.len(),
-            rows.iter().map(|(_, vi)| (spec.get)(params(*vi))),
-        )
+    let target = |rows: &[&Context], spec: &ParamSpec| {
+        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|c| (spec.get)(&c.params)))
     };
-    let distinct = |vs: &[ResolvedVariant], spec: &ParamSpec| {
-        let mut values: Vec<f64> = vs.iter().map(|v| (spec.get)(&v.params)).collect();
+    let distinct = |rows: &[&Context], spec: &ParamSpec| {
+        let mut values: Vec<f64> = rows.iter().map(|c| (spec.get)(&c.params)).collect();
         values.sort_by(f64::total_cmp);
         values.dedup();
         values.len()
@@ -178,7 +182,7 @@ fn linear_probes(
             let yt = target(&zs_train, spec);
             if let Ok(beta) = svd.solve(&yt, 1e-10) {
                 fit.r2_train_in_sample = r_squared(&xt, &yt, &beta);
-                if distinct(unseen, spec) >= 2 {
+                if distinct(&zs_unseen, spec) >= 2 {
                     fit.r2_unseen = r_squared(&xu, &target(&zs_unseen, spec), &beta);
                 } else if !unseen.is_empty() {
                     notes.push(format!(
@@ -195,13 +199,13 @@ fn linear_probes(
 
 /// Share of the contexts' total variance between the `groups` variants' means, and the
 /// fewest probes any variant has; `None` with fewer than two variants or two probes each.
-fn between_variant_share(contexts: &[(Vec<f64>, usize)], groups: usize) -> (Option<f64>, usize) {
-    let l = contexts.first().map_or(0, |(z, _)| z.len());
+fn between_variant_share(contexts: &[Context], groups: usize) -> (Option<f64>, usize) {
+    let l = contexts.first().map_or(0, |c| c.z.len());
     let n = contexts.len().max(1) as f64;
     let mut grand = vec![0.0; l];
     let mut means = vec![vec![0.0; l]; groups];
     let mut counts = vec![0.0f64; groups];
-    for (z, g) in contexts {
+    for Context { z, variant: g, .. } in contexts {
         counts[*g] += 1.0;
         for k in 0..l {
             grand[k] += z[k] / n;
@@ -212,7 +216,7 @@ fn between_variant_share(contexts: &[(Vec<f64>, usize)], groups: usize) -> (Opti
         m.iter_mut().for_each(|v| *v /= c.max(1.0f64));
     }
     let (mut total, mut between) = (0.0, 0.0);
-    for (z, g) in contexts {
+    for Context { z, variant: g, .. } in contexts {
         for k in 0..l {
             total += (z[k] - grand[k]).powi(2);
             between += (means[*g][k] - grand[k]).powi(2);
@@ -252,7 +256,11 @@ mod tests {
         for (vi, v) in all.iter().enumerate() {
             for k in 0..6 {
                 let noise = if k % 2 == 0 { 1.0 } else { -1.0 };
-                contexts.push((vec![v.params.masspole, noise], vi));
+                contexts.push(Context {
+                    z: vec![v.params.masspole, noise],
+                    variant: vi,
+                    params: v.params,
+                });
             }
         }
         let q = context_quality(&contexts, &train, &unseen, &config.hidden_params());
@@ -273,7 +281,7 @@ mod tests {
         assert!(q.notes[0].contains("raise --trials"));
         // A diverged agent's infinite contexts: no statistic, a note, and no endless SVD.
         let mut inf = contexts.clone();
-        inf[0].0[0] = f64::INFINITY;
+        inf[0].z[0] = f64::INFINITY;
         let q = context_quality(&inf, &train, &unseen, &config.hidden_params());
         assert!(q.fits.iter().all(|f| f.r2_train_in_sample.is_none()));
         assert_eq!(q.between_variant_share, None);
@@ -282,7 +290,7 @@ mod tests {
             "{:?}",
             q.notes
         );
-        let rows: Vec<Vec<f64>> = inf.iter().map(|(z, _)| z.clone()).collect();
+        let rows: Vec<Vec<f64>> = inf.iter().map(|c| c.z.clone()).collect();
         assert!(crate::report::figures::pca_2d(&rows)
             .iter()
             .all(|p| *p == (0.0, 0.0)));

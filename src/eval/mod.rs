@@ -8,6 +8,6 @@ pub mod sweep;
 pub mod trials;
 
 pub use ablation::{evaluate, farthest, ContextMode, VariantResult};
-pub use analysis::{collect_contexts, context_quality, ContextQuality, ParamFit};
+pub use analysis::{collect_contexts, context_quality, Context, ContextQuality, ParamFit};
 pub use sweep::{sweep, Sweep};
 pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};

@@ -33,15 +33,15 @@ pub fn sweep(
     for &m in masspoles {
         let mut row = Vec::with_capacity(lengths.len());
         for &l in lengths {
-            let v = ResolvedVariant {
-                name: format!("masspole={m},length={l}"),
-                split: crate::config::Split::Custom,
-                params: CartPoleParams {
+            let v = ResolvedVariant::fixed(
+                format!("masspole={m},length={l}"),
+                crate::config::Split::Custom,
+                CartPoleParams {
                     masspole: m,
                     length: l,
                     ..*base
                 },
-            };
+            );
             let r = run_trials(
                 agent,
                 &settings.spec(&v),

@@ -37,7 +37,7 @@ impl EvalWorkspace {
 /// Where a trial set's episodes come from and how they are keyed.
 #[derive(Debug, Clone, Copy)]
 pub struct TrialSpec<'a> {
-    pub params: &'a CartPoleParams,
+    pub variant: &'a ResolvedVariant,
     /// Stream key of the variant (see [`rng::name_key`]): the same variant gets the same
     /// trials whatever else is evaluated, and across context modes (paired comparisons).
     pub key: u64,
@@ -54,14 +54,14 @@ pub fn run_trials(
     agent: &Agent,
     spec: &TrialSpec,
     context: ContextMode,
-    donor: Option<(&CartPoleParams, u64)>,
+    donor: Option<(&ResolvedVariant, u64)>,
     ws: &mut EvalWorkspace,
 ) -> Result<Vec<f64>, ParamError> {
     // The probe is always collected, so every mode consumes the same draws before the episode.
     probe_and_encode(
         agent,
         spec,
-        spec.params,
+        spec.variant,
         spec.key,
         &mut ws.batch,
         &mut ws.cache,
@@ -80,8 +80,8 @@ pub fn run_trials(
         ContextMode::Mismatched => {
             // `evaluate` refuses a mismatched context without a donor; a caller of this
             // function that passes none gets the variant's own probes, i.e. `Learned`.
-            let (params, key) = donor.unwrap_or((spec.params, spec.key));
-            probe_and_encode(agent, spec, params, key, &mut ws.donor, &mut ws.cache)?;
+            let (variant, key) = donor.unwrap_or((spec.variant, spec.key));
+            probe_and_encode(agent, spec, variant, key, &mut ws.donor, &mut ws.cache)?;
             ws.batch.z.copy_from(&ws.donor.z);
         }
     }
@@ -89,19 +89,31 @@ pub fn run_trials(
     Ok(ws.batch.returns.clone())
 }
 
+/// Trial `i` of `variant`: its parameters (drawn from a stream of their own when the variant is
+/// ranged) and its generator, both keyed by `(seed, purpose, key, i)`.
+fn trial(
+    variant: &ResolvedVariant,
+    seed: u64,
+    purpose: Purpose,
+    key: u64,
+    i: usize,
+) -> (CartPoleParams, crate::rng::Rng) {
+    let domain = ((purpose as u64) << 32) | i as u64;
+    let params = variant.sample(&mut rng::derive(seed, Purpose::Domain, key, domain));
+    (params, rng::derive(seed, purpose, key, i as u64))
+}
+
 /// Start `spec.trials` trials of `params` in `batch`, trial `i` drawing from the stream
 /// `(spec.seed, spec.purpose, key, i)`: reset, probe, and one encoder pass for their contexts.
 pub(super) fn probe_and_encode(
     agent: &Agent,
     spec: &TrialSpec,
-    params: &CartPoleParams,
+    variant: &ResolvedVariant,
     key: u64,
     batch: &mut EpisodeBatch,
     cache: &mut AgentCache,
 ) -> Result<(), ParamError> {
-    batch.reset(
-        (0..spec.trials).map(|i| (*params, rng::derive(spec.seed, spec.purpose, key, i as u64))),
-    )?;
+    batch.reset((0..spec.trials).map(|i| trial(variant, spec.seed, spec.purpose, key, i)))?;
     batch.collect_probes(agent, spec.probe_policy, cache);
     batch.encode(agent, cache);
     Ok(())
@@ -121,7 +133,7 @@ pub fn greedy_means(
 ) -> Result<Vec<f64>, ParamError> {
     let episodes = variants.iter().flat_map(|v| {
         let key = rng::name_key(&v.name);
-        (0..trials).map(move |i| (v.params, rng::derive(seed, purpose, key, i as u64)))
+        (0..trials).map(move |i| trial(v, seed, purpose, key, i))
     });
     ws.batch.reset(episodes)?;
     ws.batch.collect_probes(agent, probe_policy, &mut ws.cache);
@@ -148,7 +160,7 @@ pub struct EvalSettings {
 impl EvalSettings {
     pub fn spec<'a>(&self, v: &'a ResolvedVariant) -> TrialSpec<'a> {
         TrialSpec {
-            params: &v.params,
+            variant: v,
             key: rng::name_key(&v.name),
             trials: self.trials,
             seed: self.seed,
@@ -191,7 +203,7 @@ mod tests {
         .unwrap();
         for (v, m) in vs.iter().zip(&batched) {
             let spec = TrialSpec {
-                params: &v.params,
+                variant: v,
                 key: rng::name_key(&v.name),
                 trials: 7,
                 seed: 3,
@@ -217,7 +229,7 @@ mod tests {
         let agent = Agent::new(&config, &mut init);
         let v = &config.variants(true, false)[0];
         let spec = TrialSpec {
-            params: &v.params,
+            variant: v,
             key: rng::name_key(&v.name),
             trials: 4,
             seed: 1,

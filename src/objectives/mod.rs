@@ -17,7 +17,7 @@ pub struct ContextBatch<'a> {
     pub z: &'a Mat,
     /// Training-variant index of each episode.
     pub variant: &'a [usize],
-    /// The standardised hidden parameters of each training variant, `(variants, k)`.
+    /// The standardised hidden parameters of each episode, `(B, k)`.
     pub hidden: &'a Mat,
     /// The probes in the plain layout, `(B, probe_steps · 9)`: per transition
     /// `[state / OBS_SCALE, action ±1, (next − state) / DELTA_SCALE]`.

@@ -46,7 +46,7 @@ impl ContextObjective for ParamRegression {
         self.dpred.set_shape(b, k);
         let mut loss = 0.0;
         for e in 0..b {
-            let target = batch.hidden.row(batch.variant[e]);
+            let target = batch.hidden.row(e);
             for (j, t) in target.iter().enumerate() {
                 let diff = self.pred.get(e, j) - t;
                 loss += self.weight * diff * diff / b as f64;

@@ -369,9 +369,9 @@ pub fn context_embedding(
     run: &Path,
     seed: u64,
     variants: &[(String, Split)],
-    contexts: &[(Vec<f64>, usize)],
+    contexts: &[crate::eval::Context],
 ) -> Result<()> {
-    let zs: Vec<Vec<f64>> = contexts.iter().map(|(z, _)| z.clone()).collect();
+    let zs: Vec<Vec<f64>> = contexts.iter().map(|c| c.z.clone()).collect();
     let pts = pca_2d(&zs);
     render(path, (980, 620), |root| {
         // The plot on the left, the legend beside it (never over the points).
@@ -406,7 +406,7 @@ pub fn context_embedding(
             let these = pts
                 .iter()
                 .zip(contexts)
-                .filter(|(_, (_, v))| *v == vi)
+                .filter(|(_, c)| c.variant == vi)
                 .map(|(p, _)| *p);
             let y = 60 + 22 * vi as i32;
             let text = format!("{name} ({})", split.as_str());
@@ -452,6 +452,7 @@ pub fn sweep_heatmap(
     seed: u64,
     sweep: &Sweep,
     marks: &[ResolvedVariant],
+    fixed: &str,
 ) -> Result<()> {
     let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
     render(path, (820, 700), |root| {
@@ -471,7 +472,7 @@ pub fn sweep_heatmap(
         let mut chart = ChartBuilder::on(&main)
             .caption(
                 format!(
-                    "{}: mean return over pole mass × half-length (seed {seed})",
+                    "{}: mean return over pole mass × half-length (eval seed {seed}; {fixed})",
                     run_name(run)
                 ),
                 ("sans-serif", 16),

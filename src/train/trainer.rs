@@ -31,7 +31,9 @@ pub struct Trainer {
     /// Everything else that changes between updates.
     state: TrainerState,
     variants: Vec<ResolvedVariant>,
-    /// Standardised hidden parameters per training variant, `(variants, k)`.
+    /// How hidden parameters are standardised.
+    hidden_params: HiddenParams,
+    /// Standardised hidden parameters of each episode of the batch, `(B, k)`.
     hidden: Mat,
     /// Training-variant index of each episode of a batch (round-robin).
     episode_variant: Vec<usize>,
@@ -52,9 +54,8 @@ impl Trainer {
         let mut init = rng::derive(seed, Purpose::Init, 0, 0);
         let agent = Agent::new(&config, &mut init);
         let variants = config.variants(true, false);
-        let params: Vec<_> = variants.iter().map(|v| v.params).collect();
-        let hidden = HiddenParams::new(config.hidden_params(), &params).table(&params);
-        let objectives = objectives::build(&config, hidden.cols(), &mut init);
+        let hidden_params = HiddenParams::new(config.hidden_params(), &config.training_points());
+        let objectives = objectives::build(&config, hidden_params.len(), &mut init);
         let num_params =
             agent.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
         let b = config.train.episodes_per_update;
@@ -82,7 +83,8 @@ impl Trainer {
             agent,
             objectives,
             variants,
-            hidden,
+            hidden_params,
+            hidden: Mat::default(),
             batch: EpisodeBatch::default(),
             started: Some(Instant::now()),
             timings: Timings::default(),
@@ -115,6 +117,7 @@ impl Trainer {
     pub fn episode_info(&self) -> EpisodeInfo<'_> {
         EpisodeInfo {
             variant: &self.episode_variant,
+            variants: self.variants.len(),
             hidden: &self.hidden,
         }
     }
@@ -149,6 +152,7 @@ impl Trainer {
         };
         let episodes = EpisodeInfo {
             variant: &self.episode_variant,
+            variants: self.variants.len(),
             hidden: &self.hidden,
         };
         let stats = self.algorithm.update(
@@ -207,16 +211,19 @@ impl Trainer {
     fn rollout(&mut self) -> Result<usize> {
         let b = self.config.train.episodes_per_update;
         let nv = self.variants.len();
-        let episode_rngs: Vec<rng::Rng> = (0..b)
-            .map(|_| rng::derive(self.state.rng.next_u64(), Purpose::Train, 0, 0))
-            .collect();
+        // A ranged variant draws its parameters from a stream of its own (fixed ones draw
+        // nothing), so the episodes' own streams are those of a fixed config.
+        let seeds: Vec<u64> = (0..b).map(|_| self.state.rng.next_u64()).collect();
         let variants = &self.variants;
-        self.batch.reset(
-            episode_rngs
-                .into_iter()
-                .enumerate()
-                .map(|(i, r)| (variants[i % nv].params, r)),
-        )?;
+        self.batch.reset(seeds.iter().enumerate().map(|(i, &s)| {
+            let params = variants[i % nv].sample(&mut rng::derive(s, Purpose::Domain, 0, 0));
+            (params, rng::derive(s, Purpose::Train, 0, 0))
+        }))?;
+        self.hidden.set_shape(b, self.hidden_params.len());
+        for (e, env) in self.batch.envs.iter().enumerate() {
+            self.hidden_params
+                .write(env.params(), self.hidden.row_mut(e));
+        }
         let probe_steps =
             self.batch
                 .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
@@ -588,6 +595,51 @@ pub(crate) mod tests {
         }
         assert!(whole.state().warmup_adam.is_some());
         assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+    }
+
+    /// Domain randomisation: every episode of a ranged variant draws its own parameters, and
+    /// the hidden-parameter targets are the drawn values, standardised.
+    #[test]
+    fn ranged_variants_draw_per_episode_and_targets_follow() {
+        let mut config = Config::from_json(
+            r#"{"train_variants": [
+                {"name": "n", "params": {"masspole": {"log_uniform": [0.05, 0.3]}}},
+                {"name": "r", "params": {"masspole": {"log_uniform": [0.05, 0.3]},
+                                         "force_mag": {"uniform": [-12, -8]}}}],
+              "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                        "policy_hidden": [6]},
+              "train": {"episodes_per_update": 4, "aux_weight": 0.5}}"#,
+        )
+        .unwrap();
+        config.validate().unwrap();
+        config.name = "ranged".into();
+        let mut t = Trainer::new(config, 6);
+        t.update().unwrap();
+        let masses: Vec<f64> = t.batch.envs.iter().map(|e| e.params().masspole).collect();
+        assert!(masses.iter().all(|m| (0.05..=0.3).contains(m)));
+        assert_ne!(
+            masses[0], masses[2],
+            "two episodes of one variant draw apart"
+        );
+        assert!(t.batch.envs[1].params().force_mag < 0.0);
+        let specs = t
+            .hidden_params
+            .specs
+            .iter()
+            .map(|s| s.name)
+            .collect::<Vec<_>>();
+        assert_eq!(specs, ["masspole", "force_mag"]);
+        for (e, env) in t.batch.envs.iter().enumerate() {
+            let mut want = vec![0.0; 2];
+            t.hidden_params.write(env.params(), &mut want);
+            assert_eq!(t.hidden.row(e), &want[..], "episode {e}");
+        }
+        t.update().unwrap();
+        assert_ne!(
+            t.batch.envs[0].params().masspole,
+            masses[0],
+            "fresh draws each batch"
+        );
     }
 
     #[test]
