@@ -90,7 +90,7 @@ fn main() {
         .expect("params");
     batch.collect_probes(&agent, cfg.agent.probe_policy, &mut cache);
     let enc = time(7, 2000, || {
-        black_box(agent.encode(&batch.features, &mut cache.encoder));
+        black_box(agent.encode(&batch.features, None, &mut cache.encoder));
     });
     let mut one = Mat::zeros(1, 4 + agent.latent_dim());
     let pol1 = time(7, 20000, || {

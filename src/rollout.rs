@@ -3,7 +3,9 @@
 //!
 //! An episode is: a probe (its own reset and `probe_steps` transitions), one encoder pass for
 //! `z`, then a fresh reset and the episode proper with `z` fixed. Each episode has its own
-//! generator, so its draws do not depend on the other episodes in the batch.
+//! generator, so its draws do not depend on the other episodes in the batch. In training a
+//! probabilistic encoder's `z` is a sample: the episode draws its noise `ε` from its generator
+//! between the probe and the episode proper (deterministic encoders draw nothing).
 
 use crate::agent::{choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, OBS_DIM};
 use crate::config::ProbePolicy;
@@ -11,6 +13,7 @@ use crate::data::{Buffer, Probe, ProbeLayout};
 use crate::env::{Action, CartPole, CartPoleParams, ParamError};
 use crate::nn::Mat;
 use crate::rng::Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 /// Workspace for a batch of `B` episodes, reused from batch to batch.
 #[derive(Debug, Clone, Default)]
@@ -24,6 +27,9 @@ pub struct EpisodeBatch {
     pub probe_features: Mat,
     /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
     pub z: Mat,
+    /// `(B, latent_dim)` the noise `ε ~ N(0, I)` of a probabilistic encoder's sampled `z`
+    /// ([`EpisodeBatch::encode_sampled`]); no rows when `z` was not sampled.
+    pub noise: Mat,
     /// Recorded steps (only when `run` is asked to record).
     pub buffer: Buffer,
     /// Undiscounted return of each episode.
@@ -92,10 +98,35 @@ impl EpisodeBatch {
         n * steps
     }
 
-    /// `z = encoder(features)` for every episode.
+    /// `z = encoder(features)` for every episode: a probabilistic encoder's posterior mean
+    /// (evaluation).
     pub fn encode(&mut self, agent: &Agent, cache: &mut AgentCache) {
-        let z = agent.encode(&self.features, &mut cache.encoder);
+        self.noise.set_shape(0, agent.latent_dim());
+        let z = agent.encode(&self.features, None, &mut cache.encoder);
         self.z.copy_from(z);
+    }
+
+    /// `z` for training: a probabilistic encoder's sample `μ + σ ⊙ ε`, each episode drawing
+    /// its `ε` (`latent_dim` standard normals) from its own generator, kept in `noise` for the
+    /// loss; for a deterministic encoder no draw, the same as [`EpisodeBatch::encode`].
+    pub fn encode_sampled(&mut self, agent: &Agent, cache: &mut AgentCache) {
+        if !agent.encoder.is_probabilistic() {
+            return self.encode(agent, cache);
+        }
+        let (n, l) = (self.len(), agent.latent_dim());
+        self.noise.set_shape(n, l);
+        for (i, rng) in self.rngs.iter_mut().enumerate() {
+            for v in self.noise.row_mut(i) {
+                *v = StandardNormal.sample(rng);
+            }
+        }
+        let z = agent.encode(&self.features, Some(&self.noise), &mut cache.encoder);
+        self.z.copy_from(z);
+    }
+
+    /// The noise of the last [`EpisodeBatch::encode_sampled`], if `z` was sampled.
+    pub fn noise(&self) -> Option<&Mat> {
+        (self.noise.rows() > 0).then_some(&self.noise)
     }
 
     /// Run every episode to termination or truncation with its `z`; returns environment steps.

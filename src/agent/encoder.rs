@@ -1,7 +1,9 @@
 //! Context encoders: a batch of encoder inputs (probe features, or an oracle's parameters) →
 //! one context `z` per row. One enum of networks, each forward above its backward, and an
-//! optional squashing of `z`.
+//! optional squashing of `z`. The PEARL encoder is probabilistic: its `z` is a sample of a
+//! Gaussian posterior ([`super::posterior`]) for a given noise, or the posterior mean.
 
+use super::posterior::GaussianPosterior;
 use crate::config::{EncoderKind, Squash};
 use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
@@ -16,6 +18,11 @@ pub enum EncoderNet {
     /// last), averaged over the `steps` transitions, the activation, then a linear `ρ` to
     /// `latent_dim`. Order-free; one set of weights for every transition.
     Set { phi: Mlp, rho: Mlp, steps: usize },
+    /// PEARL: `φ` on every transition (`per_step → encoder_hidden… → 2·latent_dim`, linear
+    /// last) gives a Gaussian factor `N(m_t, σ²_t)`, `σ²_t = 1e-7 + softplus(s_t)`; the
+    /// posterior is their product and `z = μ + σ ⊙ ε` (training) or `μ` (evaluation). Any
+    /// number of transitions (`steps` is only the input width's), in any order.
+    Pearl { phi: Mlp, steps: usize },
 }
 
 /// An encoder: its network, then an optional squashing of `z`.
@@ -36,6 +43,9 @@ pub struct EncoderCache {
     dpooled: Mat,
     dphi: Mat,
     du: Mat,
+    /// The PEARL encoder's posterior and its `z`.
+    posterior: GaussianPosterior,
+    z: Mat,
 }
 
 impl Encoder {
@@ -68,6 +78,13 @@ impl Encoder {
                 let rho = Mlp::new(&[pooled, latent_dim], activation, head_init, rng);
                 EncoderNet::Set { phi, rho, steps }
             }
+            EncoderKind::Pearl => {
+                let mut sizes = vec![width / steps];
+                sizes.extend(hidden);
+                sizes.push(2 * latent_dim);
+                let phi = Mlp::new(&sizes, activation, head_init, rng);
+                EncoderNet::Pearl { phi, steps }
+            }
         };
         Encoder { net, squash }
     }
@@ -76,19 +93,42 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => m.outputs(),
             EncoderNet::Set { rho, .. } => rho.outputs(),
+            EncoderNet::Pearl { phi, .. } => phi.outputs() / 2,
         }
+    }
+
+    /// Whether `z` is a sample of a posterior (the noise passed to [`Encoder::forward`]
+    /// matters).
+    pub fn is_probabilistic(&self) -> bool {
+        matches!(self.net, EncoderNet::Pearl { .. })
+    }
+
+    /// The posterior `(μ, σ)`, each `(B, latent_dim)`, of the last forward pass of a
+    /// probabilistic encoder (before any squash of `z`).
+    pub fn posterior<'c>(&self, cache: &'c EncoderCache) -> Option<(&'c Mat, &'c Mat)> {
+        self.is_probabilistic()
+            .then_some((&cache.posterior.mu, &cache.posterior.sigma))
     }
 
     /// Width of one input row.
     pub fn input_width(&self) -> usize {
         match &self.net {
             EncoderNet::Flat(m) => m.inputs(),
-            EncoderNet::Set { phi, steps, .. } => phi.inputs() * steps,
+            EncoderNet::Set { phi, steps, .. } | EncoderNet::Pearl { phi, steps } => {
+                phi.inputs() * steps
+            }
         }
     }
 
     // inputs is (B, input_width), one probe (or oracle row) per row; returns z (B, latent_dim).
-    pub fn forward<'c>(&self, inputs: &Mat, cache: &'c mut EncoderCache) -> &'c mut Mat {
+    // `noise` (B, latent_dim) is the ε of a probabilistic encoder's sample (None: the mean);
+    // deterministic encoders ignore it. PEARL takes any whole number of transitions per row.
+    pub fn forward<'c>(
+        &self,
+        inputs: &Mat,
+        noise: Option<&Mat>,
+        cache: &'c mut EncoderCache,
+    ) -> &'c mut Mat {
         let z = match &self.net {
             EncoderNet::Flat(m) => {
                 m.forward(inputs.view(), &mut cache.mlp);
@@ -112,6 +152,15 @@ impl Encoder {
                 rho.forward(cache.pooled.view(), &mut cache.rho);
                 cache.rho.output_mut()
             }
+            EncoderNet::Pearl { phi, .. } => {
+                // Factors [m_t, s_t] = φ(x_{b,t}); z = μ + σ ⊙ ε of their product.
+                let (b, per) = (inputs.rows(), phi.inputs());
+                let t = inputs.cols() / per;
+                assert_eq!(t * per, inputs.cols(), "whole transitions");
+                let factors = phi.forward(inputs.reshaped(b * t, per), &mut cache.mlp);
+                cache.posterior.forward(factors, t, noise, &mut cache.z);
+                &mut cache.z
+            }
         };
         if self.squash == Squash::Tanh {
             Activation::Tanh.forward(z.as_mut_slice());
@@ -119,14 +168,22 @@ impl Encoder {
         z
     }
 
-    // From dL/dz (B, latent_dim): accumulate the encoder's parameter gradients. The squash
-    // z = tanh(u) is undone first: du = dz ⊙ (1 − z²).
-    pub fn backward(&mut self, inputs: &Mat, cache: &mut EncoderCache, dz: &Mat) {
+    // From dL/dz (B, latent_dim), and for PEARL optionally dL/dμ, dL/dσ of a loss on the
+    // posterior itself: accumulate the encoder's parameter gradients. The squash z = tanh(u)
+    // is undone first: du = dz ⊙ (1 − z²).
+    pub fn backward(
+        &mut self,
+        inputs: &Mat,
+        cache: &mut EncoderCache,
+        dz: &Mat,
+        dposterior: Option<(&Mat, &Mat)>,
+    ) {
         cache.du.copy_from(dz);
         if self.squash == Squash::Tanh {
             let z = match &self.net {
                 EncoderNet::Flat(_) => cache.mlp.output(),
                 EncoderNet::Set { .. } => cache.rho.output(),
+                EncoderNet::Pearl { .. } => &cache.z,
             };
             Activation::Tanh.backward(z.as_slice(), cache.du.as_mut_slice());
         }
@@ -158,6 +215,22 @@ impl Encoder {
                     None,
                 );
             }
+            EncoderNet::Pearl { phi, .. } => {
+                // Through the sample and the product into the factors, then φ.
+                let (b, per) = (inputs.rows(), phi.inputs());
+                let t = inputs.cols() / per;
+                let factors = cache.mlp.output();
+                let (du, dfactors) = (&cache.du, &mut cache.dphi);
+                cache
+                    .posterior
+                    .backward(factors, t, du, dposterior, dfactors);
+                phi.backward(
+                    inputs.reshaped(b * t, per),
+                    &mut cache.mlp,
+                    &cache.dphi,
+                    None,
+                );
+            }
         }
     }
 
@@ -166,6 +239,7 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
+            EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
         }
     }
 
@@ -173,6 +247,7 @@ impl Encoder {
         match &mut self.net {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
+            EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
         }
     }
 }
@@ -197,34 +272,42 @@ mod tests {
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad, probe_loss, random_mat};
     use rand::SeedableRng;
 
-    /// Both networks, both squashes: parameters against central differences.
+    fn encoder(kind: EncoderKind, squash: Squash, activation: Activation) -> Encoder {
+        let mut rng = Rng::seed_from_u64(4);
+        Encoder::new(kind, 12, 3, &[5, 6], 3, activation, 1.0, squash, &mut rng)
+    }
+
+    /// Every network, both squashes: parameters against central differences. For PEARL with a
+    /// fixed ε, and a loss on the posterior's μ and σ as well as on z.
     #[test]
     fn encoder_gradcheck() {
-        for kind in [EncoderKind::Flat, EncoderKind::Set] {
+        let seeded = |s: u64| rand_chacha::ChaCha8Rng::seed_from_u64(s);
+        let eps = random_mat(4, 3, &mut seeded(7));
+        let (cmu, csig) = (
+            random_mat(4, 3, &mut seeded(8)),
+            random_mat(4, 3, &mut seeded(9)),
+        );
+        for kind in [EncoderKind::Flat, EncoderKind::Set, EncoderKind::Pearl] {
             for squash in [Squash::None, Squash::Tanh] {
-                let mut rng = Rng::seed_from_u64(4);
-                let mut enc = Encoder::new(
-                    kind,
-                    12,
-                    3,
-                    &[5, 6],
-                    3,
-                    Activation::Relu,
-                    1.0,
-                    squash,
-                    &mut rng,
-                );
-                let x = random_mat(4, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
-                let c = random_mat(4, 3, &mut rand_chacha::ChaCha8Rng::seed_from_u64(6));
+                let mut enc = encoder(kind, squash, Activation::Relu);
+                let pearl = enc.is_probabilistic();
+                let noise = pearl.then_some(&eps);
+                let dpost = pearl.then_some((&cmu, &csig));
+                let x = random_mat(4, 12, &mut seeded(5));
+                let c = random_mat(4, 3, &mut seeded(6));
                 let mut cache = EncoderCache::default();
-                enc.forward(&x, &mut cache);
-                enc.backward(&x, &mut cache, &c);
+                enc.forward(&x, noise, &mut cache);
+                enc.backward(&x, &mut cache, &c, dpost);
                 let mut p = enc.flat_params();
                 let mut e2 = enc.clone();
                 let num = numeric_grad(&mut p, 1e-5, |p| {
                     e2.set_flat_params(p).unwrap();
                     let mut cache = EncoderCache::default();
-                    probe_loss(e2.forward(&x, &mut cache), &c)
+                    let loss = probe_loss(e2.forward(&x, noise, &mut cache), &c);
+                    match e2.posterior(&cache) {
+                        Some((mu, sigma)) => loss + probe_loss(mu, &cmu) + probe_loss(sigma, &csig),
+                        None => loss,
+                    }
                 });
                 let what = format!("{kind:?} {squash:?}");
                 assert_grad_close(&what, &enc.flat_grads(), &num, 1e-6);
@@ -232,29 +315,50 @@ mod tests {
         }
     }
 
-    /// A set encoder does not care about the order of the transitions.
+    /// Set and PEARL encoders do not care about the order of the transitions (PEARL's sample
+    /// neither, for a fixed ε).
     #[test]
-    fn set_encoder_is_order_free() {
-        let mut rng = Rng::seed_from_u64(4);
-        let enc = Encoder::new(
-            EncoderKind::Set,
-            12,
-            3,
-            &[5, 6],
-            3,
-            Activation::Tanh,
-            1.0,
-            Squash::None,
-            &mut rng,
-        );
-        let x = random_mat(1, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
-        let mut swapped = x.clone();
-        swapped.as_mut_slice().rotate_left(4); // transitions 1, 2, 0
-        let mut cache = EncoderCache::default();
-        let a = enc.forward(&x, &mut cache).clone();
-        let b = enc.forward(&swapped, &mut cache).clone();
-        for (u, v) in a.as_slice().iter().zip(b.as_slice()) {
-            assert!((u - v).abs() < 1e-12);
+    fn set_and_pearl_encoders_are_order_free() {
+        let eps = random_mat(1, 3, &mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+        for kind in [EncoderKind::Set, EncoderKind::Pearl] {
+            let enc = encoder(kind, Squash::None, Activation::Tanh);
+            let x = random_mat(1, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+            let mut swapped = x.clone();
+            swapped.as_mut_slice().rotate_left(4); // transitions 1, 2, 0
+            let noise = enc.is_probabilistic().then_some(&eps);
+            let mut cache = EncoderCache::default();
+            let a = enc.forward(&x, noise, &mut cache).clone();
+            let b = enc.forward(&swapped, noise, &mut cache).clone();
+            for (u, v) in a.as_slice().iter().zip(b.as_slice()) {
+                assert!((u - v).abs() < 1e-12, "{kind:?}");
+            }
         }
+    }
+
+    /// PEARL reads any number of transitions; every one more narrows the posterior in every
+    /// dimension, and without noise z is the posterior mean.
+    #[test]
+    fn pearl_posterior_narrows_with_every_transition() {
+        let enc = encoder(EncoderKind::Pearl, Squash::None, Activation::Tanh);
+        let x = random_mat(2, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let mut cache = EncoderCache::default();
+        let mut last: Option<Mat> = None;
+        for k in 1..=3 {
+            let prefix: Vec<f64> = (0..2).flat_map(|r| x.row(r)[..4 * k].to_vec()).collect();
+            let z = enc
+                .forward(&Mat::from_rows(2, 4 * k, prefix), None, &mut cache)
+                .clone();
+            let (mu, sigma) = enc.posterior(&cache).unwrap();
+            assert_eq!(&z, mu);
+            if let Some(prev) = &last {
+                for (a, b) in sigma.as_slice().iter().zip(prev.as_slice()) {
+                    assert!(a < b, "σ must shrink: {a} vs {b}");
+                }
+            }
+            last = Some(sigma.clone());
+        }
+        assert!(encoder(EncoderKind::Set, Squash::None, Activation::Tanh)
+            .posterior(&cache)
+            .is_none());
     }
 }

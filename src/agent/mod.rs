@@ -6,6 +6,7 @@
 
 pub mod encoder;
 pub mod policy;
+pub mod posterior;
 pub mod sampler;
 
 pub use encoder::{Encoder, EncoderCache, EncoderNet};
@@ -153,14 +154,29 @@ impl Agent {
     }
 
     /// Contexts `(B, latent_dim)` for a batch of encoder inputs `(B, input_width)`; all zero
-    /// for the context-free baseline.
-    pub fn encode<'c>(&self, inputs: &Mat, cache: &'c mut EncoderCache) -> &'c Mat {
+    /// for the context-free baseline. `noise` is a probabilistic encoder's ε (`None`: the
+    /// posterior mean; deterministic encoders ignore it).
+    pub fn encode<'c>(
+        &self,
+        inputs: &Mat,
+        noise: Option<&Mat>,
+        cache: &'c mut EncoderCache,
+    ) -> &'c Mat {
         assert_eq!(inputs.cols(), self.input_width(), "encoder input width");
-        let z = self.encoder.forward(inputs, cache);
+        let z = self.encoder.forward(inputs, noise, cache);
         if self.context_free() {
             z.fill(0.0);
         }
         z
+    }
+
+    /// The posterior `(μ, σ)` behind the last [`Agent::encode`] of a probabilistic encoder;
+    /// `None` for a deterministic one and for the context-free baseline (its z is 0).
+    pub fn posterior<'c>(&self, cache: &'c EncoderCache) -> Option<(&'c Mat, &'c Mat)> {
+        if self.context_free() {
+            return None;
+        }
+        self.encoder.posterior(cache)
     }
 
     /// Every network, by name, in parameter order (what a checkpoint stores).

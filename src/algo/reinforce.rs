@@ -13,7 +13,7 @@ use crate::data::returns::{advantages, returns_to_go, AdvantageOptions, Scratch}
 use crate::data::Buffer;
 use crate::error::{Error, Result};
 use crate::nn::{policy_gradient_loss, Mat};
-use crate::objectives::{ContextBatch, ContextObjective};
+use crate::objectives::{ContextBatch, ContextGrad, ContextObjective, Posterior};
 use crate::rollout::EpisodeBatch;
 
 /// Scratch buffers of one REINFORCE learner.
@@ -69,6 +69,8 @@ impl Reinforce {
         let pg = PgBatch {
             features: &batch.features,
             probes: &batch.probe_features,
+            // (The field, not `batch.noise()`: the buffer is borrowed mutably below.)
+            noise: (batch.noise.rows() > 0).then_some(&batch.noise),
             weights: &self.weights,
             entropy_coef: cfg.entropy_coef,
             pg_to_encoder: cfg.policy_gradient_to_encoder,
@@ -114,7 +116,7 @@ pub struct LossWorkspace {
     log_probs: Mat,
     dlogits: Mat,
     dinputs: Mat,
-    dz: Mat,
+    grad: ContextGrad,
 }
 
 /// The fixed inputs of the loss: probes, per-row weights and the episodes' facts.
@@ -124,6 +126,8 @@ pub struct PgBatch<'a> {
     pub features: &'a Mat,
     /// `(B, probe_steps · 9)` the probes in the plain layout (for context objectives).
     pub probes: &'a Mat,
+    /// `(B, latent_dim)` a probabilistic encoder's ε, the rollout's (`None`: deterministic).
+    pub noise: Option<&'a Mat>,
     /// `A_t / B` per row of the buffer.
     pub weights: &'a [f64],
     pub entropy_coef: f64,
@@ -145,7 +149,8 @@ pub struct LossStats {
 
 /// The full training loss of one batch, with gradients *accumulated* into `agent` and the
 /// objectives. The loss is a function of the parameters alone: probes, states, actions and
-/// weights are fixed; `z` is recomputed from the probes here.
+/// weights are fixed; `z` is recomputed from the probes here (a probabilistic encoder's with
+/// the rollout's noise, so the loss is the same deterministic function of the parameters).
 pub fn loss_and_backward(
     agent: &mut Agent,
     buffer: &mut Buffer,
@@ -156,8 +161,8 @@ pub fn loss_and_backward(
     let num_episodes = batch.features.rows();
     let latent = agent.latent_dim();
     let n = buffer.len();
-    // Forward: z = encoder(probe features), then policy on concat(state, z[episode]).
-    let z = agent.encode(batch.features, &mut ws.cache.encoder);
+    // Forward: z = encoder(probe features, ε), then policy on concat(state, z[episode]).
+    let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
     for r in 0..n {
         let ep = buffer.episode[r];
@@ -184,34 +189,41 @@ pub fn loss_and_backward(
         &mut ws.dinputs,
     );
     // z[e] feeds every step of episode e: dL/dz[e] = Σ_{rows of e} dL/dinput[row, 4..].
-    ws.dz.set_shape(num_episodes, latent);
-    ws.dz.fill(0.0);
+    let dz = &mut ws.grad.dz;
+    dz.set_shape(num_episodes, latent);
+    dz.fill(0.0);
     for r in 0..n {
         let ep = buffer.episode[r];
         let src = &ws.dinputs.row(r)[OBS_DIM..];
-        for (d, s) in ws.dz.row_mut(ep).iter_mut().zip(src) {
+        for (d, s) in dz.row_mut(ep).iter_mut().zip(src) {
             *d += s;
         }
     }
     if !batch.pg_to_encoder {
         // Stop the policy gradient at z: only the context objectives train the encoder.
-        ws.dz.fill(0.0);
+        dz.fill(0.0);
     }
+    let posterior = agent.posterior(&ws.cache.encoder);
     let context = ContextBatch {
         z: &ws.z,
         variant: batch.episodes.variant,
         hidden: batch.episodes.hidden,
         probes: batch.probes,
+        posterior: posterior.map(|(mu, sigma)| Posterior { mu, sigma }),
     };
+    ws.grad.clear_posterior(&context);
     let mut objective_loss = 0.0;
     for o in objectives.iter_mut() {
-        objective_loss += o.loss_and_backward(&context, &mut ws.dz);
+        objective_loss += o.loss_and_backward(&context, &mut ws.grad);
     }
     // A context-free baseline's z is constant 0: nothing flows back into its encoder.
     if !agent.context_free() {
-        agent
-            .encoder
-            .backward(batch.features, &mut ws.cache.encoder, &ws.dz);
+        agent.encoder.backward(
+            batch.features,
+            &mut ws.cache.encoder,
+            &ws.grad.dz,
+            ws.grad.posterior(),
+        );
     }
     LossStats {
         loss: pg.loss + objective_loss,
@@ -259,9 +271,15 @@ mod tests {
             .collect();
         let info = t.episode_info();
         let probes = t.batch.probe_features.clone();
+        assert_eq!(
+            t.batch.noise().is_some(),
+            t.agent.encoder.is_probabilistic(),
+            "a sampled z exactly for a probabilistic encoder"
+        );
         let batch = PgBatch {
             features: &features,
             probes: &probes,
+            noise: t.batch.noise(),
             weights: &weights,
             entropy_coef,
             pg_to_encoder: true,
@@ -269,6 +287,9 @@ mod tests {
         };
         let mut agent = t.agent.clone();
         let mut objectives: Vec<Box<dyn ContextObjective>> = t.objectives().to_vec();
+        if agent.encoder.is_probabilistic() {
+            assert!(objectives.iter().any(|o| o.name() == "posterior-kl"));
+        }
         agent.zero_grad();
         objectives.iter_mut().for_each(|o| o.zero_grad());
         let mut ws = LossWorkspace::default();
@@ -314,13 +335,13 @@ mod tests {
 
     /// The same through every encoder, squash, probe layout, conditioning and context
     /// objective (and the oracle's encoder): FiLM's generator, the decoder's and the
-    /// regression head's gradients included, and with the policy gradient stopped at z.
+    /// regression head's gradients included; PEARL with the rollout's ε and its KL.
     #[test]
     fn full_loss_gradcheck_every_encoder_conditioning_and_objective() {
         use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
         use crate::data::ProbeLayout;
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 6] = [
+        let cases: [(&str, Edit); 8] = [
             ("film", |c| c.agent.conditioning = Conditioning::Film),
             ("film-output, gain 7", |c| {
                 c.agent.conditioning = Conditioning::FilmOutput;
@@ -339,6 +360,20 @@ mod tests {
             ("oracle, film", |c| {
                 c.agent.context = ContextKind::Oracle;
                 c.agent.conditioning = Conditioning::Film;
+            }),
+            ("pearl encoder (sampled z, KL), tanh z", |c| {
+                c.agent.encoder = EncoderKind::Pearl;
+                c.agent.z_squash = Squash::Tanh;
+                c.train.kl_weight = 0.5;
+            }),
+            ("pearl with film-output, decoder and regression", |c| {
+                c.agent.encoder = EncoderKind::Pearl;
+                c.agent.probe_features = ProbeLayout::Signed;
+                c.agent.conditioning = Conditioning::FilmOutput;
+                c.agent.film_gain = 3.0;
+                c.train.decoder_weight = 0.5;
+                c.train.aux_weight = 0.5;
+                c.train.kl_weight = 0.2;
             }),
             ("everything", |c| {
                 c.agent.encoder = EncoderKind::Set;
@@ -376,6 +411,7 @@ mod tests {
             let batch = PgBatch {
                 features: &t.batch.features,
                 probes: &t.batch.probe_features,
+                noise: t.batch.noise(),
                 weights: w,
                 entropy_coef: 0.0,
                 pg_to_encoder,
@@ -444,6 +480,7 @@ mod tests {
         let batch = PgBatch {
             features: &t.batch.features,
             probes: &t.batch.probe_features,
+            noise: t.batch.noise(),
             weights: &adv,
             entropy_coef: 0.0,
             pg_to_encoder: true,

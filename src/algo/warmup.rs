@@ -8,7 +8,7 @@ use crate::agent::{Agent, EncoderCache};
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::nn::{Adam, Mat, Params};
-use crate::objectives::{ContextBatch, ContextObjective};
+use crate::objectives::{ContextBatch, ContextGrad, ContextObjective, Posterior};
 use crate::rollout::EpisodeBatch;
 
 /// Buffers of the warm-up steps.
@@ -16,7 +16,7 @@ use crate::rollout::EpisodeBatch;
 pub struct Warmup {
     cache: EncoderCache,
     z: Mat,
-    dz: Mat,
+    grad: ContextGrad,
 }
 
 impl Warmup {
@@ -43,24 +43,31 @@ impl Warmup {
         for _ in 0..cfg.context_warmup_steps {
             agent.encoder.zero_grad();
             objectives.iter_mut().for_each(|o| o.zero_grad());
-            let z = agent.encode(&batch.features, &mut self.cache);
+            // The same ε as the rollout's (and the loss's) for a probabilistic encoder.
+            let z = agent.encode(&batch.features, batch.noise(), &mut self.cache);
             self.z.copy_from(z);
-            self.dz.set_shape(self.z.rows(), self.z.cols());
-            self.dz.fill(0.0);
+            self.grad.dz.set_shape(self.z.rows(), self.z.cols());
+            self.grad.dz.fill(0.0);
+            let posterior = agent.posterior(&self.cache);
             let context = ContextBatch {
                 z: &self.z,
                 variant: episodes.variant,
                 hidden: episodes.hidden,
                 probes: &batch.probe_features,
+                posterior: posterior.map(|(mu, sigma)| Posterior { mu, sigma }),
             };
+            self.grad.clear_posterior(&context);
             let loss: f64 = objectives
                 .iter_mut()
-                .map(|o| o.loss_and_backward(&context, &mut self.dz))
+                .map(|o| o.loss_and_backward(&context, &mut self.grad))
                 .sum();
             if !agent.context_free() {
-                agent
-                    .encoder
-                    .backward(&batch.features, &mut self.cache, &self.dz);
+                agent.encoder.backward(
+                    &batch.features,
+                    &mut self.cache,
+                    &self.grad.dz,
+                    self.grad.posterior(),
+                );
             }
             if !loss.is_finite() {
                 return Err(Error::Diverged(format!(

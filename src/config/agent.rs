@@ -41,6 +41,10 @@ pub enum EncoderKind {
     /// A per-transition MLP, averaged over the transitions, then a linear head (deep sets):
     /// order-free and shared across transitions.
     Set,
+    /// PEARL's probabilistic encoder: a per-transition MLP gives a Gaussian factor per
+    /// transition, their product is the posterior over `z`; training samples `z` from it
+    /// (reparameterised), evaluation uses its mean. Order-free, any number of transitions.
+    Pearl,
 }
 
 /// How `z` enters the policy.
@@ -92,7 +96,7 @@ pub struct AgentConfig {
     pub context: ContextKind,
     /// The probe's encoder input layout.
     pub probe_features: crate::data::ProbeLayout,
-    /// `"flat"` or `"set"`.
+    /// `"flat"`, `"set"` or `"pearl"`.
     pub encoder: EncoderKind,
     /// The encoder's nonlinearity (default: `activation`).
     pub encoder_activation: Option<Activation>,
@@ -158,10 +162,15 @@ impl AgentConfig {
             }
         }
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
+        // (PEARL's per-transition network outputs a mean and a variance per dimension.)
+        let enc_out = match a.encoder {
+            EncoderKind::Pearl => 2 * a.latent_dim,
+            _ => a.latent_dim,
+        };
         let enc = [
             vec![a.probe_steps * a.probe_features.per_step()],
             a.encoder_hidden.clone(),
-            vec![a.latent_dim],
+            vec![enc_out],
         ]
         .concat();
         let pol = [vec![4 + a.latent_dim], a.policy_hidden.clone(), vec![2]].concat();

@@ -41,6 +41,9 @@ pub struct TrainConfig {
     pub decoder_weight: f64,
     /// Hidden widths of the dynamics decoder.
     pub decoder_hidden: Vec<usize>,
+    /// Weight of the KL of a PEARL encoder's posterior from `N(0, I)`, per episode, averaged
+    /// over the batch (0 = off; ignored by the other encoders).
+    pub kl_weight: f64,
     /// For the first this many updates, extra steps on the context objectives alone (encoder
     /// and heads, their own optimizer) after each update.
     pub context_warmup_updates: usize,
@@ -79,6 +82,7 @@ impl Default for TrainConfig {
             aux_weight: 0.0,
             decoder_weight: 0.0,
             decoder_hidden: vec![64],
+            kl_weight: 0.1,
             context_warmup_updates: 0,
             context_warmup_steps: 0,
             policy_head_init: 0.01,
@@ -114,6 +118,7 @@ impl TrainConfig {
         positive("train.grad_clip", t.grad_clip)?;
         non_negative("train.aux_weight", t.aux_weight)?;
         non_negative("train.decoder_weight", t.decoder_weight)?;
+        non_negative("train.kl_weight", t.kl_weight)?;
         at_most(
             "train.decoder_hidden (number of layers)",
             t.decoder_hidden.len(),

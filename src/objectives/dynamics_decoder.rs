@@ -7,7 +7,7 @@
 //! and the prediction is `Δ̂ = f + a·g` — the action enters as it does in the physics, so the
 //! decoder need not learn a product of its inputs.
 
-use super::{ContextBatch, ContextObjective};
+use super::{ContextBatch, ContextGrad, ContextObjective};
 use crate::data::FEATURES_PER_STEP;
 use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
@@ -55,7 +55,8 @@ impl ContextObjective for DynamicsDecoder {
     // Rows r = (e, t) over the B·T probe transitions: Δ̂ = f + a·g from [s_t, z_e];
     // L = w/R Σ_r Σ_j (Δ̂_j − Δ_j)², so dΔ̂ = 2w(Δ̂ − Δ)/R, df = dΔ̂, dg = a·dΔ̂, and
     // dz_e += Σ_t dL/dinput[r, 4..].
-    fn loss_and_backward(&mut self, batch: &ContextBatch, dz: &mut Mat) -> f64 {
+    fn loss_and_backward(&mut self, batch: &ContextBatch, grad: &mut ContextGrad) -> f64 {
+        let dz = &mut grad.dz;
         let (b, latent) = (batch.z.rows(), batch.z.cols());
         let steps = batch.probes.cols() / FEATURES_PER_STEP;
         let rows = b * steps;

@@ -1,12 +1,14 @@
 //! Context objectives: losses on the contexts `z` of a batch beyond the policy gradient, each
 //! with its own head. One trait; [`build`] is the one place they are registered from the
 //! config. Each adds `weight · L(z)` to the loss, accumulates `dL/dz` (which then flows into
-//! the encoder) and its own parameter gradients.
+//! the encoder) and its own parameter gradients. A loss on a probabilistic encoder's posterior
+//! itself (its KL to the prior) reads `μ, σ` and accumulates `dL/dμ, dL/dσ` instead.
 
 pub mod dynamics_decoder;
 pub mod param_regression;
+pub mod posterior_kl;
 
-use crate::config::Config;
+use crate::config::{Config, ContextKind, EncoderKind};
 use crate::nn::{Mat, Mlp, Params};
 use crate::rng::Rng;
 
@@ -22,6 +24,44 @@ pub struct ContextBatch<'a> {
     /// The probes in the plain layout, `(B, probe_steps · 9)`: per transition
     /// `[state / OBS_SCALE, action ±1, (next − state) / DELTA_SCALE]`.
     pub probes: &'a Mat,
+    /// A probabilistic encoder's posterior (`None` for a deterministic one).
+    pub posterior: Option<Posterior<'a>>,
+}
+
+/// The Gaussian posterior `N(μ, diag σ²)` over each episode's `z` (before any squash).
+#[derive(Debug, Clone, Copy)]
+pub struct Posterior<'a> {
+    /// `(B, latent_dim)`.
+    pub mu: &'a Mat,
+    /// `(B, latent_dim)`, positive.
+    pub sigma: &'a Mat,
+}
+
+/// Where the objectives' gradients w.r.t. their inputs accumulate: `dL/dz`, and `dL/dμ`,
+/// `dL/dσ` when the batch has a posterior (otherwise those stay empty).
+#[derive(Debug, Clone, Default)]
+pub struct ContextGrad {
+    /// `(B, latent_dim)`.
+    pub dz: Mat,
+    pub dmu: Mat,
+    pub dsigma: Mat,
+}
+
+impl ContextGrad {
+    /// Zero `dL/dμ` and `dL/dσ` for `batch`'s posterior (`(B, latent)`), or empty them.
+    pub fn clear_posterior(&mut self, batch: &ContextBatch) {
+        let (b, l) = (batch.z.rows(), batch.z.cols());
+        let rows = if batch.posterior.is_some() { b } else { 0 };
+        for m in [&mut self.dmu, &mut self.dsigma] {
+            m.set_shape(rows, l);
+            m.fill(0.0);
+        }
+    }
+
+    /// `(dL/dμ, dL/dσ)` for the encoder's backward pass, when there is a posterior.
+    pub fn posterior(&self) -> Option<(&Mat, &Mat)> {
+        (self.dmu.rows() > 0).then_some((&self.dmu, &self.dsigma))
+    }
 }
 
 /// A loss on the contexts with its own learnable head.
@@ -29,9 +69,9 @@ pub trait ContextObjective: Params + std::fmt::Debug + Send + Sync {
     /// The name it is logged and checkpointed under.
     fn name(&self) -> &'static str;
 
-    /// `weight · L` over the batch; accumulates the head's gradients and adds `dL/dz` into
-    /// `dz` (`(B, latent_dim)`).
-    fn loss_and_backward(&mut self, batch: &ContextBatch, dz: &mut Mat) -> f64;
+    /// `weight · L` over the batch; accumulates the head's gradients and adds `dL/dz` (and for
+    /// a loss on the posterior `dL/dμ`, `dL/dσ`) into `grad`.
+    fn loss_and_backward(&mut self, batch: &ContextBatch, grad: &mut ContextGrad) -> f64;
 
     /// Its networks, by name (stored in checkpoints, restored on resume).
     fn networks(&self) -> Vec<(&'static str, &Mlp)>;
@@ -70,6 +110,12 @@ pub fn build(
             t.decoder_weight,
             rng,
         )));
+    }
+    // The KL to the prior: only a learned PEARL encoder has a posterior (the oracle's encoder is
+    // flat, the context-free baseline's z is 0).
+    let pearl = config.agent.encoder == EncoderKind::Pearl;
+    if t.kl_weight > 0.0 && pearl && config.agent.context == ContextKind::Learned {
+        out.push(Box::new(posterior_kl::PosteriorKl::new(t.kl_weight)));
     }
     out
 }

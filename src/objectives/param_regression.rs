@@ -2,7 +2,7 @@
 //! parameters from `z` (`train.aux_weight`). Supervised by the true parameters, so it trains
 //! the encoder to carry them.
 
-use super::{ContextBatch, ContextObjective};
+use super::{ContextBatch, ContextGrad, ContextObjective};
 use crate::nn::{Init, Linear, Mat, Mlp, Params};
 use crate::rng::Rng;
 
@@ -38,7 +38,8 @@ impl ContextObjective for ParamRegression {
     }
 
     // L = w · (1/B) Σ_e ||head(z_e) − target_e||², so dpred = 2w (pred − target) / B.
-    fn loss_and_backward(&mut self, batch: &ContextBatch, dz: &mut Mat) -> f64 {
+    fn loss_and_backward(&mut self, batch: &ContextBatch, grad: &mut ContextGrad) -> f64 {
+        let dz = &mut grad.dz;
         let b = batch.z.rows();
         let layer = &mut self.head.layers[0];
         layer.forward(batch.z.view(), &mut self.pred);

@@ -220,7 +220,7 @@ impl Trainer {
         let probe_steps =
             self.batch
                 .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
-        self.batch.encode(&self.agent, &mut self.cache);
+        self.batch.encode_sampled(&self.agent, &mut self.cache);
         let steps = self
             .batch
             .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
