@@ -131,6 +131,18 @@ fn quality_text(q: &ContextQuality) -> String {
         r2(q.between_variant_share),
         q.mean_z_norm
     ));
+    if !q.posterior_sigma.is_empty() {
+        let (ks, sigmas): (Vec<String>, Vec<String>) = q
+            .posterior_sigma
+            .iter()
+            .map(|w| (w.transitions.to_string(), format!("{:.3}", w.mean_sigma)))
+            .unzip();
+        out.push_str(&format!(
+            "  posterior σ (mean over probes and dims) after {} transitions: {}\n",
+            ks.join(" / "),
+            sigmas.join(" / ")
+        ));
+    }
     for n in &q.notes {
         out.push_str(&format!("  note: {n}\n"));
     }
@@ -166,7 +178,8 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
     let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
     let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
-    let quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    let mut quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    quality.posterior_sigma = eval::posterior_widths(&run.agent, &all_vs, &s)?;
     let sweep = match &sweep_axes {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);

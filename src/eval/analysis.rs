@@ -1,12 +1,14 @@
 //! What the context carries: contexts of many probes, linear-probe R² per hidden parameter,
-//! and the between-variant share of z's variance.
+//! the between-variant share of z's variance, and a probabilistic encoder's posterior width
+//! as transitions accumulate.
 
 use serde::Serialize;
 
 use super::trials::{probe_and_encode, EvalSettings, EvalWorkspace};
-use crate::agent::Agent;
+use crate::agent::{Agent, EncoderCache};
 use crate::config::ResolvedVariant;
 use crate::env::{ParamError, ParamSpec};
+use crate::nn::Mat;
 
 /// How well a linear probe from `z` recovers one hidden parameter.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -33,6 +35,10 @@ pub struct ContextQuality {
     pub between_variant_share: Option<f64>,
     /// Mean norm of z.
     pub mean_z_norm: f64,
+    /// A probabilistic encoder's posterior σ by transitions seen ([`posterior_widths`]);
+    /// empty (and not serialised) for a deterministic one.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub posterior_sigma: Vec<PosteriorWidth>,
     /// Why a statistic is missing, for the reader.
     pub notes: Vec<String>,
 }
@@ -104,8 +110,76 @@ pub fn context_quality(
         fits,
         between_variant_share: share,
         mean_z_norm,
+        posterior_sigma: Vec::new(),
         notes,
     }
+}
+
+/// The transition counts at which a posterior's width is reported (up to the probe's length).
+pub const POSTERIOR_TRANSITIONS: [usize; 5] = [1, 2, 4, 8, 15];
+
+/// A probabilistic encoder's posterior width after the first `transitions` of each probe.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PosteriorWidth {
+    pub transitions: usize,
+    /// Posterior σ averaged over the probes of every variant and the latent dimensions.
+    pub mean_sigma: f64,
+}
+
+/// For a probabilistic encoder, the mean posterior σ from the first `k` transitions of each
+/// probe — the probes [`collect_contexts`] sees for `variants` — for every `k` of
+/// [`POSTERIOR_TRANSITIONS`] below the probe's length and the whole probe; empty for a
+/// deterministic encoder (and the context-free baseline).
+pub fn posterior_widths(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    settings: &EvalSettings,
+) -> Result<Vec<PosteriorWidth>, ParamError> {
+    if !agent.encoder.is_probabilistic() || agent.context_free() {
+        return Ok(Vec::new());
+    }
+    let steps = agent.probe_steps();
+    let per = agent.input_width() / steps;
+    let mut ks: Vec<usize> = POSTERIOR_TRANSITIONS
+        .into_iter()
+        .filter(|&k| k < steps)
+        .collect();
+    ks.push(steps);
+    let (mut sums, mut count) = (vec![0.0; ks.len()], 0);
+    let mut ws = EvalWorkspace::new(agent);
+    let mut cache = EncoderCache::default();
+    for v in variants {
+        let spec = settings.spec(v);
+        probe_and_encode(
+            agent,
+            &spec,
+            spec.params,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )?;
+        let features = &ws.batch.features;
+        for (&k, sum) in ks.iter().zip(&mut sums) {
+            let rows = features.rows();
+            let prefix = (0..rows).flat_map(|r| features.row(r)[..k * per].iter().copied());
+            let prefix = Mat::from_rows(rows, k * per, prefix.collect());
+            agent.encoder.forward(&prefix, None, &mut cache);
+            let (_, sigma) = agent
+                .encoder
+                .posterior(&cache)
+                .expect("a probabilistic encoder");
+            *sum += sigma.as_slice().iter().sum::<f64>();
+        }
+        count += features.rows() * agent.latent_dim();
+    }
+    Ok(ks
+        .into_iter()
+        .zip(sums)
+        .map(|(transitions, sum)| PosteriorWidth {
+            transitions,
+            mean_sigma: sum / count.max(1) as f64,
+        })
+        .collect())
 }
 
 /// One least-squares probe `[z, 1] → param` per hidden parameter, fitted on the training
@@ -286,5 +360,43 @@ mod tests {
         assert!(crate::report::figures::pca_2d(&rows)
             .iter()
             .all(|p| *p == (0.0, 0.0)));
+    }
+
+    /// A PEARL agent's posterior narrows with every transition it reads; the reported counts
+    /// stop at the probe's length; deterministic encoders report nothing.
+    #[test]
+    fn posterior_widths_shrink_with_transitions() {
+        use crate::agent::ActionMode;
+        use crate::config::ProbePolicy;
+        use crate::rng::{derive, Purpose};
+        let json = |encoder: &str| {
+            let c = Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"length": 0.8}}}}],
+                    "agent": {{"encoder": "{encoder}", "probe_steps": 5, "latent_dim": 2,
+                              "encoder_hidden": [6], "encoder_head_init": 1.0}}}}"#
+            ))
+            .unwrap();
+            c.validate().unwrap();
+            c
+        };
+        let settings = EvalSettings {
+            trials: 4,
+            seed: 1,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+        };
+        let config = json("pearl");
+        let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));
+        let vs = config.variants(true, false);
+        let w = posterior_widths(&agent, &vs, &settings).unwrap();
+        let ks: Vec<usize> = w.iter().map(|w| w.transitions).collect();
+        assert_eq!(ks, [1, 2, 4, 5]);
+        assert!(
+            w.windows(2).all(|p| p[1].mean_sigma < p[0].mean_sigma),
+            "{w:?}"
+        );
+        let config = json("set");
+        let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));
+        assert!(posterior_widths(&agent, &vs, &settings).unwrap().is_empty());
     }
 }

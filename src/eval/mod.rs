@@ -8,6 +8,8 @@ pub mod sweep;
 pub mod trials;
 
 pub use ablation::{evaluate, farthest, ContextMode, VariantResult};
-pub use analysis::{collect_contexts, context_quality, ContextQuality, ParamFit};
+pub use analysis::{
+    collect_contexts, context_quality, posterior_widths, ContextQuality, ParamFit, PosteriorWidth,
+};
 pub use sweep::{sweep, Sweep};
 pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};
