@@ -144,6 +144,8 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.entropy_coef",
         ),
         (with(r#""train": {"aux_weight": -1}"#), "train.aux_weight"),
+        (with(r#""train": {"kl_weight": -0.1}"#), "train.kl_weight"),
+        (with(r#""agent": {"encoder": "pearls"}"#), "agent.encoder"),
         (
             with(r#""train": {"max_episodes": 0}"#),
             "train.max_episodes",
