@@ -14,6 +14,7 @@ pub mod activation;
 pub mod film;
 #[cfg(test)]
 pub(crate) mod gradcheck;
+pub mod gru;
 pub mod linear;
 pub mod loss;
 pub mod mat;
@@ -23,6 +24,7 @@ pub mod params;
 
 pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};
+pub use gru::{Gru, GruCache};
 pub use linear::{Init, Linear};
 pub use loss::{argmax, log_softmax, policy_gradient_loss, PolicyLoss};
 pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};
