@@ -99,6 +99,14 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.encoder_hidden[0]",
         ),
         (
+            with(r#""agent": {"encoder": "gru", "encoder_hidden": []}"#),
+            "agent.encoder_hidden: a gru encoder",
+        ),
+        (
+            with(r#""agent": {"encoder": "gru", "encoder_hidden": [4096]}"#),
+            "parameters is more than the supported",
+        ),
+        (
             with(r#""agent": {"activation": "sigmoid"}"#),
             "agent.activation: unknown variant",
         ),

@@ -1,9 +1,9 @@
 //! Context encoders: a batch of encoder inputs (probe features, or an oracle's parameters) →
-//! one context `z` per row. One enum of networks, each forward above its backward, and an
+//! one context `z` per row. One enum of networks (flat MLP, deep sets, GRU), each forward above its backward, and an
 //! optional squashing of `z`.
 
 use crate::config::{EncoderKind, Squash};
-use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
+use crate::nn::{Activation, Gru, GruCache, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
 
 /// The network of an encoder.
@@ -16,6 +16,10 @@ pub enum EncoderNet {
     /// last), averaged over the `steps` transitions, the activation, then a linear `ρ` to
     /// `latent_dim`. Order-free; one set of weights for every transition.
     Set { phi: Mlp, rho: Mlp, steps: usize },
+    /// A GRU ([`crate::nn::gru`], `h_0 = 0`) over the `steps` transitions in order, each
+    /// transition's features its input (`per_step → encoder_hidden`'s last width), then a
+    /// linear `head` on the last state `h_T` to `latent_dim`.
+    Gru { gru: Gru, head: Mlp, steps: usize },
 }
 
 /// An encoder: its network, then an optional squashing of `z`.
@@ -30,16 +34,19 @@ pub struct Encoder {
 pub struct EncoderCache {
     /// The flat MLP's, or `φ`'s.
     mlp: MlpCache,
+    /// `ρ`'s, or the GRU's head's.
     rho: MlpCache,
+    gru: GruCache,
     /// The set encoder's pooled, activated features `(B, width)`.
     pooled: Mat,
+    /// `dL/d(pooled)`, or `dL/dh_T` for the GRU.
     dpooled: Mat,
     dphi: Mat,
     du: Mat,
 }
 
 impl Encoder {
-    /// An encoder of `width`-number rows (a set encoder: `steps` transitions of
+    /// An encoder of `width`-number rows (a set or GRU encoder: `steps` transitions of
     /// `width / steps`); the last layer's initial weights are scaled by `head_init`.
     #[allow(clippy::too_many_arguments)] // one value per field of the agent config it reads
     pub fn new(
@@ -68,6 +75,12 @@ impl Encoder {
                 let rho = Mlp::new(&[pooled, latent_dim], activation, head_init, rng);
                 EncoderNet::Set { phi, rho, steps }
             }
+            EncoderKind::Gru => {
+                let h = *hidden.last().expect("validated: a gru encoder has a width");
+                let gru = Gru::new(width / steps, h, rng);
+                let head = Mlp::new(&[h, latent_dim], activation, head_init, rng);
+                EncoderNet::Gru { gru, head, steps }
+            }
         };
         Encoder { net, squash }
     }
@@ -76,6 +89,7 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => m.outputs(),
             EncoderNet::Set { rho, .. } => rho.outputs(),
+            EncoderNet::Gru { head, .. } => head.outputs(),
         }
     }
 
@@ -84,6 +98,7 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => m.inputs(),
             EncoderNet::Set { phi, steps, .. } => phi.inputs() * steps,
+            EncoderNet::Gru { gru, steps, .. } => gru.inputs() * steps,
         }
     }
 
@@ -112,6 +127,12 @@ impl Encoder {
                 rho.forward(cache.pooled.view(), &mut cache.rho);
                 cache.rho.output_mut()
             }
+            EncoderNet::Gru { gru, head, steps } => {
+                // h_T = GRU(x_1 … x_T), z = head(h_T).
+                let h = gru.forward(inputs, *steps, &mut cache.gru);
+                head.forward(h.view(), &mut cache.rho);
+                cache.rho.output_mut()
+            }
         };
         if self.squash == Squash::Tanh {
             Activation::Tanh.forward(z.as_mut_slice());
@@ -126,7 +147,7 @@ impl Encoder {
         if self.squash == Squash::Tanh {
             let z = match &self.net {
                 EncoderNet::Flat(_) => cache.mlp.output(),
-                EncoderNet::Set { .. } => cache.rho.output(),
+                EncoderNet::Set { .. } | EncoderNet::Gru { .. } => cache.rho.output(),
             };
             Activation::Tanh.backward(z.as_slice(), cache.du.as_mut_slice());
         }
@@ -158,6 +179,17 @@ impl Encoder {
                     None,
                 );
             }
+            EncoderNet::Gru { gru, head, .. } => {
+                // dh_T = headᵀ du, then backprop through time (nn::gru).
+                let h = cache.gru.output();
+                head.backward(
+                    h.view(),
+                    &mut cache.rho,
+                    &cache.du,
+                    Some(&mut cache.dpooled),
+                );
+                gru.backward(&mut cache.gru, &cache.dpooled, None);
+            }
         }
     }
 
@@ -166,6 +198,12 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
+            EncoderNet::Gru { gru, head, .. } => vec![
+                ("encoder-gru-z", &gru.update),
+                ("encoder-gru-r", &gru.reset),
+                ("encoder-gru-n", &gru.candidate),
+                ("encoder-head", head),
+            ],
         }
     }
 
@@ -173,6 +211,12 @@ impl Encoder {
         match &mut self.net {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
+            EncoderNet::Gru { gru, head, .. } => vec![
+                ("encoder-gru-z", &mut gru.update),
+                ("encoder-gru-r", &mut gru.reset),
+                ("encoder-gru-n", &mut gru.candidate),
+                ("encoder-head", head),
+            ],
         }
     }
 }
@@ -197,10 +241,10 @@ mod tests {
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad, probe_loss, random_mat};
     use rand::SeedableRng;
 
-    /// Both networks, both squashes: parameters against central differences.
+    /// Every network, both squashes: parameters against central differences.
     #[test]
     fn encoder_gradcheck() {
-        for kind in [EncoderKind::Flat, EncoderKind::Set] {
+        for kind in [EncoderKind::Flat, EncoderKind::Set, EncoderKind::Gru] {
             for squash in [Squash::None, Squash::Tanh] {
                 let mut rng = Rng::seed_from_u64(4);
                 let mut enc = Encoder::new(
@@ -256,5 +300,48 @@ mod tests {
         for (u, v) in a.as_slice().iter().zip(b.as_slice()) {
             assert!((u - v).abs() < 1e-12);
         }
+    }
+
+    /// A GRU encoder reads the transitions in order; its checkpoint names are its gates'.
+    #[test]
+    fn gru_encoder_depends_on_the_order() {
+        let mut rng = Rng::seed_from_u64(4);
+        let enc = Encoder::new(
+            EncoderKind::Gru,
+            12,
+            3,
+            &[5, 6],
+            3,
+            Activation::Tanh,
+            1.0,
+            Squash::None,
+            &mut rng,
+        );
+        let names: Vec<_> = enc
+            .networks()
+            .iter()
+            .map(|(n, m)| (*n, m.sizes()))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                ("encoder-gru-z", vec![10, 6]),
+                ("encoder-gru-r", vec![10, 6]),
+                ("encoder-gru-n", vec![10, 6]),
+                ("encoder-head", vec![6, 3]),
+            ]
+        );
+        assert_eq!(enc.input_width(), 12);
+        let x = random_mat(1, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let mut swapped = x.clone();
+        swapped.as_mut_slice().rotate_left(4);
+        let mut cache = EncoderCache::default();
+        let a = enc.forward(&x, &mut cache).clone();
+        let b = enc.forward(&swapped, &mut cache).clone();
+        assert!(a
+            .as_slice()
+            .iter()
+            .zip(b.as_slice())
+            .any(|(u, v)| (u - v).abs() > 1e-6));
     }
 }

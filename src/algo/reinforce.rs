@@ -320,7 +320,7 @@ mod tests {
         use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
         use crate::data::ProbeLayout;
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 6] = [
+        let cases: [(&str, Edit); 7] = [
             ("film", |c| c.agent.conditioning = Conditioning::Film),
             ("film-output, gain 7", |c| {
                 c.agent.conditioning = Conditioning::FilmOutput;
@@ -330,6 +330,13 @@ mod tests {
                 c.agent.encoder = EncoderKind::Set;
                 c.agent.z_squash = Squash::Tanh;
                 c.agent.probe_features = ProbeLayout::Signed;
+            }),
+            ("gru encoder, tanh z, signed probe, film-output", |c| {
+                c.agent.encoder = EncoderKind::Gru;
+                c.agent.z_squash = Squash::Tanh;
+                c.agent.probe_features = ProbeLayout::Signed;
+                c.agent.conditioning = Conditioning::FilmOutput;
+                c.train.decoder_weight = 0.5;
             }),
             ("decoder and regression", |c| {
                 c.train.decoder_weight = 0.8;

@@ -41,6 +41,9 @@ pub enum EncoderKind {
     /// A per-transition MLP, averaged over the transitions, then a linear head (deep sets):
     /// order-free and shared across transitions.
     Set,
+    /// A GRU over the transitions in order (hidden width: the last `encoder_hidden` entry),
+    /// then a linear head on its last state.
+    Gru,
 }
 
 /// How `z` enters the policy.
@@ -92,7 +95,7 @@ pub struct AgentConfig {
     pub context: ContextKind,
     /// The probe's encoder input layout.
     pub probe_features: crate::data::ProbeLayout,
-    /// `"flat"` or `"set"`.
+    /// `"flat"`, `"set"` or `"gru"`.
     pub encoder: EncoderKind,
     /// The encoder's nonlinearity (default: `activation`).
     pub encoder_activation: Option<Activation>,
@@ -147,6 +150,12 @@ impl AgentConfig {
                     .into(),
             );
         }
+        if a.encoder == EncoderKind::Gru && a.encoder_hidden.is_empty() {
+            return Err(
+                "agent.encoder_hidden: a gru encoder needs at least one width (its hidden one)"
+                    .into(),
+            );
+        }
         for (path, widths) in [
             ("agent.encoder_hidden", &a.encoder_hidden),
             ("agent.policy_hidden", &a.policy_hidden),
@@ -171,7 +180,15 @@ impl AgentConfig {
             Conditioning::Concat => 0,
             _ => (a.latent_dim + 1) * (2 * a.policy_hidden.iter().sum::<usize>() + 2),
         };
-        let params = count(enc) + count(pol) + film;
+        // The flat MLP's count bounds the set encoder's; a GRU has three gates on
+        // [transition, h], then the head.
+        let enc = match (a.encoder, a.encoder_hidden.last()) {
+            (EncoderKind::Gru, Some(&h)) => {
+                3 * (a.probe_features.per_step() + h + 1) * h + (h + 1) * a.latent_dim
+            }
+            _ => count(enc),
+        };
+        let params = enc + count(pol) + film;
         if params > MAX_PARAMS {
             return Err(format!(
                 "agent: {params} parameters is more than the supported {MAX_PARAMS}; use smaller \

@@ -65,6 +65,13 @@ pub struct GruCache {
     dx_t: Mat,
 }
 
+impl GruCache {
+    /// The last forward pass's output, `h_T`.
+    pub fn output(&self) -> &Mat {
+        &self.steps[self.len - 1].h
+    }
+}
+
 impl Gru {
     /// Gates of `inputs → hidden`, Xavier-uniform weights, zero biases; drawn update, reset,
     /// candidate.
@@ -152,7 +159,7 @@ impl Gru {
                 }
             }
         }
-        &cache.steps[steps - 1].h
+        cache.output()
     }
 
     // Backprop through time from dL/dh_T (B, hidden): accumulates every gate's gradients and,

@@ -555,13 +555,20 @@ pub(crate) mod tests {
 
     /// The same with everything `reversed.json` uses: set encoder, signed probe, tanh z, FiLM of
     /// the output, per-variant advantages, decoder, regression, and the context warm-up (its
-    /// own Adam) spanning the checkpoint.
+    /// own Adam) spanning the checkpoint; and with the GRU encoder instead.
     #[test]
     fn resume_is_bit_identical_with_the_reversed_settings() {
-        use crate::config::{Conditioning, EncoderKind, Squash};
+        use crate::config::EncoderKind;
+        for encoder in [EncoderKind::Set, EncoderKind::Gru] {
+            resume_with_the_reversed_settings(encoder);
+        }
+    }
+
+    fn resume_with_the_reversed_settings(encoder: crate::config::EncoderKind) {
+        use crate::config::{Conditioning, Squash};
         let mut config = small_config();
         config.train.eval_gate = 5.0;
-        config.agent.encoder = EncoderKind::Set;
+        config.agent.encoder = encoder;
         config.agent.probe_features = crate::data::ProbeLayout::Signed;
         config.agent.z_squash = Squash::Tanh;
         config.agent.conditioning = Conditioning::FilmOutput;
