@@ -2,7 +2,9 @@
 //!
 //! 1. forward passes per step; 2. one REINFORCE update per batch (rollout + learning step);
 //! 3. end-to-end time-to-solve on `configs/light-medium-heavy.json` over 10 seeds;
-//! 4. zero-shot eval + all ablations of a run; 5. update cost vs batch size and hidden width.
+//! 4. zero-shot eval + all ablations of a run; 5. update cost vs batch size and hidden width;
+//! 6. update cost of the flat, set and GRU encoders on `configs/reversed.json`'s settings
+//!    (alone: `cargo bench --bench training -- encoders`).
 //!
 //! Each timing is the median of repeated measurements.
 
@@ -11,7 +13,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use metarl::agent::{ActionMode, Agent};
-use metarl::config::Config;
+use metarl::config::{Config, EncoderKind};
 use metarl::eval::{evaluate, ContextMode, EvalSettings};
 use metarl::nn::Mat;
 use metarl::rng::{derive, Purpose};
@@ -78,6 +80,10 @@ fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
 fn main() {
     let cfg = config();
     println!("# metarl training benchmarks (single thread, release)\n");
+    if std::env::args().any(|a| a == "encoders") {
+        encoders();
+        return;
+    }
 
     // 1. Forward passes.
     let trained = solved(&cfg, 0);
@@ -194,5 +200,52 @@ fn main() {
         let t = solved(&c, 0);
         let (u, st) = update_cost(&c, &t.agent, 6);
         println!("| {w} | {:.2} | {st:.0} | {:.2} |", u * 1e3, u / st * 1e6);
+    }
+    encoders();
+}
+
+/// Section 6, each encoder on `reversed.json`'s settings: an agent trained with it (seed 0),
+/// then the cost of an update (12 episodes, warm-up and early stopping off) and of the
+/// encoder's forward and backward pass on the 12 probes alone.
+fn encoders() {
+    let rev = Config::load(Path::new("configs/reversed.json")).expect("reversed config");
+    println!("| encoder (reversed.json) | seed 0 solved (episodes) | ms / update (12 episodes) | env steps / update | µs / env step | encoder forward + backward, 12 probes, µs |");
+    println!("|---|---|---|---|---|---|");
+    for kind in [EncoderKind::Flat, EncoderKind::Set, EncoderKind::Gru] {
+        let mut c = rev.clone();
+        c.agent.encoder = kind;
+        let mut t = Trainer::new(c.clone(), 0);
+        let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+        c.train.context_warmup_updates = 0;
+        c.train.context_warmup_steps = 0;
+        let (u, st) = update_cost(&c, &t.agent, 12);
+        let mut agent = t.agent.clone();
+        let mut cache = agent.new_cache();
+        let mut batch = EpisodeBatch::default();
+        let vs = c.variants(true, false);
+        batch
+            .reset((0..12).map(|i| {
+                (
+                    vs[i % vs.len()].params,
+                    derive(0, Purpose::Eval, 0, i as u64),
+                )
+            }))
+            .expect("params");
+        batch.collect_probes(&agent, c.agent.probe_policy, &mut cache);
+        let dz = Mat::from_rows(12, agent.latent_dim(), vec![1.0; 12 * agent.latent_dim()]);
+        let enc = time(7, 500, || {
+            black_box(agent.encoder.forward(&batch.features, &mut cache.encoder));
+            agent
+                .encoder
+                .backward(&batch.features, &mut cache.encoder, &dz);
+        });
+        println!(
+            "| {kind:?} | {} ({}) | {:.2} | {st:.0} | {:.2} | {:.1} |",
+            s.solved,
+            s.episodes,
+            u * 1e3,
+            u / st * 1e6,
+            enc * 1e6
+        );
     }
 }
