@@ -16,7 +16,7 @@
 
 use rand::Rng;
 
-use super::{gemm, tanh, Activation, Linear, Mat, Mlp, Params};
+use super::{gemm, tanh, Activation, Mat, Mlp, Params};
 
 /// `σ(x) = 1 / (1 + e^−x) = (1 + tanh(x/2)) / 2` (the fast, branch-free `tanh`).
 fn sigmoid_in_place(a: &mut [f64]) {
@@ -37,10 +37,6 @@ pub struct Gru {
 /// What one time step's forward pass keeps for backprop through time.
 #[derive(Debug, Clone, Default)]
 struct Step {
-    /// `[x_t, h_{t−1}]`, `(B, in + hidden)`.
-    xh: Mat,
-    /// `[x_t, r_t ⊙ h_{t−1}]`.
-    xrh: Mat,
     z: Mat,
     r: Mat,
     n: Mat,
@@ -48,17 +44,23 @@ struct Step {
     h: Mat,
 }
 
-/// A GRU forward pass's per-step values, plus backward scratch. Buffers only grow.
+/// A GRU forward pass's per-step values, plus backward scratch. Buffers only grow. The gates'
+/// inputs and pre-activation gradients are stacked over time (step `t` in rows `t·B..(t+1)·B`)
+/// so each gate's weight gradient is one product over every step.
 #[derive(Debug, Clone, Default)]
 pub struct GruCache {
     steps: Vec<Step>,
     /// Time steps of the last forward pass.
     len: usize,
+    /// `[x_t, h_{t−1}]` of every step, `(T·B, in + hidden)`.
+    xh: Mat,
+    /// `[x_t, r_t ⊙ h_{t−1}]` of every step.
+    xrh: Mat,
     /// `dL/dh_t` and `dL/dh_{t−1}` during backprop through time.
     dh: Mat,
     dh_prev: Mat,
-    /// A gate's pre-activation gradient.
-    da: Mat,
+    /// The gates' pre-activation gradients of every step, `(T·B, hidden)`: z, r, n.
+    da: [Mat; 3],
     /// `dL/d(r_t ⊙ h_{t−1})`.
     drh: Mat,
     /// `dL/dx_t`.
@@ -122,37 +124,43 @@ impl Gru {
             cache.steps.resize_with(steps, Step::default);
         }
         cache.len = steps;
+        let GruCache {
+            steps: cached,
+            xh,
+            xrh,
+            ..
+        } = cache;
+        xh.set_shape(steps * b, inp + hid);
+        xrh.set_shape(steps * b, inp + hid);
         for t in 0..steps {
-            let (before, after) = cache.steps.split_at_mut(t);
+            let (before, after) = cached.split_at_mut(t);
             let prev = before.last().map(|s| &s.h);
             let s = &mut after[0];
-            s.xh.set_shape(b, inp + hid);
-            s.xrh.set_shape(b, inp + hid);
             for r in 0..b {
-                let xt = &x.row(r)[t * inp..(t + 1) * inp];
-                let row = s.xh.row_mut(r);
-                row[..inp].copy_from_slice(xt);
+                let row = xh.row_mut(t * b + r);
+                row[..inp].copy_from_slice(&x.row(r)[t * inp..(t + 1) * inp]);
                 match prev {
                     Some(h) => row[inp..].copy_from_slice(h.row(r)),
                     None => row[inp..].fill(0.0),
                 }
             }
-            self.update.layers[0].forward(s.xh.view(), &mut s.z);
+            let xh_t = xh.rows_view(t * b, b);
+            self.update.layers[0].forward(xh_t, &mut s.z);
             sigmoid_in_place(s.z.as_mut_slice());
-            self.reset.layers[0].forward(s.xh.view(), &mut s.r);
+            self.reset.layers[0].forward(xh_t, &mut s.r);
             sigmoid_in_place(s.r.as_mut_slice());
             for r in 0..b {
-                let (src, dst) = (s.xh.row(r), s.xrh.row_mut(r));
+                let (src, dst) = (xh.row(t * b + r), xrh.row_mut(t * b + r));
                 dst[..inp].copy_from_slice(&src[..inp]);
                 for ((d, h), g) in dst[inp..].iter_mut().zip(&src[inp..]).zip(s.r.row(r)) {
                     *d = g * h;
                 }
             }
-            self.candidate.layers[0].forward(s.xrh.view(), &mut s.n);
+            self.candidate.layers[0].forward(xrh.rows_view(t * b, b), &mut s.n);
             Activation::Tanh.forward(s.n.as_mut_slice());
             s.h.set_shape(b, hid);
             for r in 0..b {
-                let hp = &s.xh.row(r)[inp..];
+                let hp = &xh.row(t * b + r)[inp..];
                 let (z, n) = (s.z.row(r), s.n.row(r));
                 for (j, h) in s.h.row_mut(r).iter_mut().enumerate() {
                     *h = (1.0 - z[j]) * n[j] + z[j] * hp[j];
@@ -166,13 +174,15 @@ impl Gru {
     // if `dx` is given, writes dL/dx (B, T·in). Per step, from dh = dL/dh_t:
     //   dn = dh ⊙ (1 − z), dz = dh ⊙ (h_{t−1} − n), dh_{t−1} = dh ⊙ z + (through the gates);
     //   da_n = dn ⊙ (1 − n²); d[x, r⊙h] = da_n·W_nᵀ, so dr = d(r⊙h) ⊙ h_{t−1}, dh_{t−1} += d(r⊙h) ⊙ r;
-    //   da_r = dr ⊙ r(1 − r), da_z = dz ⊙ z(1 − z); d[x, h_{t−1}] += da_r·W_rᵀ + da_z·W_zᵀ;
-    //   each gate: dW += [inputs]ᵀ·da, db += Σ da (Linear::backward).
+    //   da_r = dr ⊙ r(1 − r), da_z = dz ⊙ z(1 − z); d[x, h_{t−1}] += da_r·W_rᵀ + da_z·W_zᵀ.
+    // Then each gate over all steps at once: dW += [inputs]ᵀ·da, db += Σ da (Linear::backward).
     pub fn backward(&mut self, cache: &mut GruCache, dh_last: &Mat, mut dx: Option<&mut Mat>) {
         let (inp, hid, steps) = (self.inputs(), self.hidden(), cache.len);
         let b = dh_last.rows();
         let GruCache {
             steps: cached,
+            xh,
+            xrh,
             dh,
             dh_prev,
             da,
@@ -180,47 +190,58 @@ impl Gru {
             dx_t,
             ..
         } = cache;
+        let [da_z, da_r, da_n] = da;
         dh.copy_from(dh_last);
         if let Some(dx) = dx.as_deref_mut() {
             dx.set_shape(b, steps * inp);
         }
-        da.set_shape(b, hid);
+        for m in [&mut *da_z, &mut *da_r, &mut *da_n] {
+            m.set_shape(steps * b, hid);
+        }
         dh_prev.set_shape(b, hid);
         drh.set_shape(b, hid);
         dx_t.set_shape(b, inp);
+        let want_dx = dx.is_some();
+        let (wz, wr, wn) = (
+            &self.update.layers[0].w,
+            &self.reset.layers[0].w,
+            &self.candidate.layers[0].w,
+        );
         for t in (0..steps).rev() {
             let s = &cached[t];
             // Candidate: da_n = dh ⊙ (1 − z) ⊙ (1 − n²); and the direct path dh_{t−1} = dh ⊙ z.
             for r in 0..b {
                 let (d, z, n) = (dh.row(r), s.z.row(r), s.n.row(r));
                 let dp = dh_prev.row_mut(r);
-                for (j, a) in da.row_mut(r).iter_mut().enumerate() {
+                for (j, a) in da_n.row_mut(t * b + r).iter_mut().enumerate() {
                     *a = d[j] * (1.0 - z[j]) * (1.0 - n[j] * n[j]);
                     dp[j] = d[j] * z[j];
                 }
             }
-            self.candidate.layers[0].backward(s.xrh.view(), da, None);
-            let wn = &self.candidate.layers[0].w;
-            gemm(drh, 1.0, da.view(), wn.rows_view(inp, hid).t(), 0.0);
-            gemm(dx_t, 1.0, da.view(), wn.rows_view(0, inp).t(), 0.0);
+            let dan = da_n.rows_view(t * b, b);
+            gemm(drh, 1.0, dan, wn.rows_view(inp, hid).t(), 0.0);
+            if want_dx {
+                gemm(dx_t, 1.0, dan, wn.rows_view(0, inp).t(), 0.0);
+            }
             // Reset gate: dr = d(r⊙h) ⊙ h_{t−1}, da_r = dr ⊙ r(1 − r); dh_{t−1} += d(r⊙h) ⊙ r.
             for r in 0..b {
-                let (g, hp, drow) = (s.r.row(r), &s.xh.row(r)[inp..], drh.row(r));
+                let (g, hp, drow) = (s.r.row(r), &xh.row(t * b + r)[inp..], drh.row(r));
                 let dp = dh_prev.row_mut(r);
-                for (j, a) in da.row_mut(r).iter_mut().enumerate() {
+                for (j, a) in da_r.row_mut(t * b + r).iter_mut().enumerate() {
                     *a = drow[j] * hp[j] * g[j] * (1.0 - g[j]);
                     dp[j] += drow[j] * g[j];
                 }
             }
-            Self::gate_backward(&mut self.reset.layers[0], &s.xh, da, dh_prev, dx_t, inp);
+            Self::into_inputs(wr, da_r, t * b, dh_prev, want_dx.then_some(&mut *dx_t));
             // Update gate: da_z = dh ⊙ (h_{t−1} − n) ⊙ z(1 − z).
             for r in 0..b {
-                let (d, z, n, hp) = (dh.row(r), s.z.row(r), s.n.row(r), &s.xh.row(r)[inp..]);
-                for (j, a) in da.row_mut(r).iter_mut().enumerate() {
+                let (d, z, n) = (dh.row(r), s.z.row(r), s.n.row(r));
+                let hp = &xh.row(t * b + r)[inp..];
+                for (j, a) in da_z.row_mut(t * b + r).iter_mut().enumerate() {
                     *a = d[j] * (hp[j] - n[j]) * z[j] * (1.0 - z[j]);
                 }
             }
-            Self::gate_backward(&mut self.update.layers[0], &s.xh, da, dh_prev, dx_t, inp);
+            Self::into_inputs(wz, da_z, t * b, dh_prev, want_dx.then_some(&mut *dx_t));
             if let Some(dx) = dx.as_deref_mut() {
                 for r in 0..b {
                     dx.row_mut(r)[t * inp..(t + 1) * inp].copy_from_slice(dx_t.row(r));
@@ -228,22 +249,21 @@ impl Gru {
             }
             std::mem::swap(dh, dh_prev);
         }
+        self.update.layers[0].backward(xh.view(), da_z, None);
+        self.reset.layers[0].backward(xh.view(), da_r, None);
+        self.candidate.layers[0].backward(xrh.view(), da_n, None);
     }
 
-    // A gate a = [x, h]·W + b read [x_t, h_{t−1}]: dW += [x, h]ᵀ·da, db += Σ da (Linear), and
-    // d[x, h] = da·Wᵀ split by rows of W: dh_{t−1} += da·W_hᵀ, dx_t += da·W_xᵀ.
-    fn gate_backward(
-        gate: &mut Linear,
-        xh: &Mat,
-        da: &Mat,
-        dh: &mut Mat,
-        dx: &mut Mat,
-        inp: usize,
-    ) {
-        gate.backward(xh.view(), da, None);
-        let hid = gate.outputs();
-        gemm(dh, 1.0, da.view(), gate.w.rows_view(inp, hid).t(), 1.0);
-        gemm(dx, 1.0, da.view(), gate.w.rows_view(0, inp).t(), 1.0);
+    // A gate a = [x, h]·W + b read [x_t, h_{t−1}], so d[x, h] = da·Wᵀ split by rows of W:
+    // dh_{t−1} += da·W_hᵀ, dx_t += da·W_xᵀ (if wanted); da is rows `row..row + B` of `da`.
+    fn into_inputs(w: &Mat, da: &Mat, row: usize, dh: &mut Mat, dx: Option<&mut Mat>) {
+        let (b, hid) = (dh.rows(), w.cols());
+        let inp = w.rows() - hid;
+        let da = da.rows_view(row, b);
+        gemm(dh, 1.0, da, w.rows_view(inp, hid).t(), 1.0);
+        if let Some(dx) = dx {
+            gemm(dx, 1.0, da, w.rows_view(0, inp).t(), 1.0);
+        }
     }
 }
 
