@@ -1,11 +1,12 @@
 //! Context encoders: a batch of encoder inputs (probe features, or an oracle's parameters) →
-//! one context `z` per row. One enum of networks, each forward above its backward, and an
-//! optional squashing of `z`. The PEARL encoder is probabilistic: its `z` is a sample of a
-//! Gaussian posterior ([`super::posterior`]) for a given noise, or the posterior mean.
+//! one context `z` per row. One enum of networks (flat MLP, deep sets, PEARL, GRU), each
+//! forward above its backward, and an optional squashing of `z`. The PEARL encoder is
+//! probabilistic: its `z` is a sample of a Gaussian posterior ([`super::posterior`]) for a
+//! given noise, or the posterior mean.
 
 use super::posterior::GaussianPosterior;
 use crate::config::{EncoderKind, Squash};
-use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
+use crate::nn::{Activation, Gru, GruCache, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
 
 /// The network of an encoder.
@@ -23,6 +24,10 @@ pub enum EncoderNet {
     /// posterior is their product and `z = μ + σ ⊙ ε` (training) or `μ` (evaluation). Any
     /// number of transitions (`steps` is only the input width's), in any order.
     Pearl { phi: Mlp, steps: usize },
+    /// A GRU ([`crate::nn::gru`], `h_0 = 0`) over the `steps` transitions in order, each
+    /// transition's features its input (`per_step → encoder_hidden`'s last width), then a
+    /// linear `head` on the last state `h_T` to `latent_dim`.
+    Gru { gru: Gru, head: Mlp, steps: usize },
 }
 
 /// An encoder: its network, then an optional squashing of `z`.
@@ -37,9 +42,12 @@ pub struct Encoder {
 pub struct EncoderCache {
     /// The flat MLP's, or `φ`'s.
     mlp: MlpCache,
+    /// `ρ`'s, or the GRU's head's.
     rho: MlpCache,
+    gru: GruCache,
     /// The set encoder's pooled, activated features `(B, width)`.
     pooled: Mat,
+    /// `dL/d(pooled)`, or `dL/dh_T` for the GRU.
     dpooled: Mat,
     dphi: Mat,
     du: Mat,
@@ -49,7 +57,7 @@ pub struct EncoderCache {
 }
 
 impl Encoder {
-    /// An encoder of `width`-number rows (a set encoder: `steps` transitions of
+    /// An encoder of `width`-number rows (a set or GRU encoder: `steps` transitions of
     /// `width / steps`); the last layer's initial weights are scaled by `head_init`.
     #[allow(clippy::too_many_arguments)] // one value per field of the agent config it reads
     pub fn new(
@@ -85,6 +93,12 @@ impl Encoder {
                 let phi = Mlp::new(&sizes, activation, head_init, rng);
                 EncoderNet::Pearl { phi, steps }
             }
+            EncoderKind::Gru => {
+                let h = *hidden.last().expect("validated: a gru encoder has a width");
+                let gru = Gru::new(width / steps, h, rng);
+                let head = Mlp::new(&[h, latent_dim], activation, head_init, rng);
+                EncoderNet::Gru { gru, head, steps }
+            }
         };
         Encoder { net, squash }
     }
@@ -94,6 +108,7 @@ impl Encoder {
             EncoderNet::Flat(m) => m.outputs(),
             EncoderNet::Set { rho, .. } => rho.outputs(),
             EncoderNet::Pearl { phi, .. } => phi.outputs() / 2,
+            EncoderNet::Gru { head, .. } => head.outputs(),
         }
     }
 
@@ -117,6 +132,7 @@ impl Encoder {
             EncoderNet::Set { phi, steps, .. } | EncoderNet::Pearl { phi, steps } => {
                 phi.inputs() * steps
             }
+            EncoderNet::Gru { gru, steps, .. } => gru.inputs() * steps,
         }
     }
 
@@ -161,6 +177,12 @@ impl Encoder {
                 cache.posterior.forward(factors, t, noise, &mut cache.z);
                 &mut cache.z
             }
+            EncoderNet::Gru { gru, head, steps } => {
+                // h_T = GRU(x_1 … x_T), z = head(h_T).
+                let h = gru.forward(inputs, *steps, &mut cache.gru);
+                head.forward(h.view(), &mut cache.rho);
+                cache.rho.output_mut()
+            }
         };
         if self.squash == Squash::Tanh {
             Activation::Tanh.forward(z.as_mut_slice());
@@ -182,7 +204,7 @@ impl Encoder {
         if self.squash == Squash::Tanh {
             let z = match &self.net {
                 EncoderNet::Flat(_) => cache.mlp.output(),
-                EncoderNet::Set { .. } => cache.rho.output(),
+                EncoderNet::Set { .. } | EncoderNet::Gru { .. } => cache.rho.output(),
                 EncoderNet::Pearl { .. } => &cache.z,
             };
             Activation::Tanh.backward(z.as_slice(), cache.du.as_mut_slice());
@@ -231,6 +253,17 @@ impl Encoder {
                     None,
                 );
             }
+            EncoderNet::Gru { gru, head, .. } => {
+                // dh_T = headᵀ du, then backprop through time (nn::gru).
+                let h = cache.gru.output();
+                head.backward(
+                    h.view(),
+                    &mut cache.rho,
+                    &cache.du,
+                    Some(&mut cache.dpooled),
+                );
+                gru.backward(&mut cache.gru, &cache.dpooled, None);
+            }
         }
     }
 
@@ -240,6 +273,12 @@ impl Encoder {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
             EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
+            EncoderNet::Gru { gru, head, .. } => vec![
+                ("encoder-gru-z", &gru.update),
+                ("encoder-gru-r", &gru.reset),
+                ("encoder-gru-n", &gru.candidate),
+                ("encoder-head", head),
+            ],
         }
     }
 
@@ -248,6 +287,12 @@ impl Encoder {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
             EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
+            EncoderNet::Gru { gru, head, .. } => vec![
+                ("encoder-gru-z", &mut gru.update),
+                ("encoder-gru-r", &mut gru.reset),
+                ("encoder-gru-n", &mut gru.candidate),
+                ("encoder-head", head),
+            ],
         }
     }
 }
@@ -287,7 +332,12 @@ mod tests {
             random_mat(4, 3, &mut seeded(8)),
             random_mat(4, 3, &mut seeded(9)),
         );
-        for kind in [EncoderKind::Flat, EncoderKind::Set, EncoderKind::Pearl] {
+        for kind in [
+            EncoderKind::Flat,
+            EncoderKind::Set,
+            EncoderKind::Pearl,
+            EncoderKind::Gru,
+        ] {
             for squash in [Squash::None, Squash::Tanh] {
                 let mut enc = encoder(kind, squash, Activation::Relu);
                 let pearl = enc.is_probabilistic();
@@ -360,5 +410,48 @@ mod tests {
         assert!(encoder(EncoderKind::Set, Squash::None, Activation::Tanh)
             .posterior(&cache)
             .is_none());
+    }
+
+    /// A GRU encoder reads the transitions in order; its checkpoint names are its gates'.
+    #[test]
+    fn gru_encoder_depends_on_the_order() {
+        let mut rng = Rng::seed_from_u64(4);
+        let enc = Encoder::new(
+            EncoderKind::Gru,
+            12,
+            3,
+            &[5, 6],
+            3,
+            Activation::Tanh,
+            1.0,
+            Squash::None,
+            &mut rng,
+        );
+        let names: Vec<_> = enc
+            .networks()
+            .iter()
+            .map(|(n, m)| (*n, m.sizes()))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                ("encoder-gru-z", vec![10, 6]),
+                ("encoder-gru-r", vec![10, 6]),
+                ("encoder-gru-n", vec![10, 6]),
+                ("encoder-head", vec![6, 3]),
+            ]
+        );
+        assert_eq!(enc.input_width(), 12);
+        let x = random_mat(1, 12, &mut rand_chacha::ChaCha8Rng::seed_from_u64(5));
+        let mut swapped = x.clone();
+        swapped.as_mut_slice().rotate_left(4);
+        let mut cache = EncoderCache::default();
+        let a = enc.forward(&x, None, &mut cache).clone();
+        let b = enc.forward(&swapped, None, &mut cache).clone();
+        assert!(a
+            .as_slice()
+            .iter()
+            .zip(b.as_slice())
+            .any(|(u, v)| (u - v).abs() > 1e-6));
     }
 }
