@@ -1,0 +1,132 @@
+//! Tests of `fsio.rs`.
+
+use super::*;
+
+#[test]
+fn output_names_are_recognised_and_others_are_not() {
+    for n in [
+        "model.json",
+        "eval-train-unseen.csv",
+        "ablation-unseen-sampled.svg",
+        "eval-custom.csv",
+        ".model.json.tmp-123",
+        "eval.csv",
+    ] {
+        assert!(names::is_output(n), "{n}");
+    }
+    for n in [
+        "notes.txt",
+        "eval-notes.csv",
+        "eval-unseen-train.csv",
+        ".model.json.tmp-",
+        "model.json.bak",
+    ] {
+        assert!(!names::is_output(n), "{n}");
+    }
+    assert_eq!(
+        names::evaluation("eval", &["unseen", "train"], false, "csv"),
+        "eval-train-unseen.csv"
+    );
+    assert_eq!(names::parse_seed_dir("seed-12"), Some(12));
+    assert_eq!(names::parse_seed_dir("seed-"), None);
+    assert_eq!(names::parse_seed_dir("seed-1x"), None);
+}
+
+#[test]
+fn clearing_removes_only_what_the_tool_wrote() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let ours = r#"{"format_version": 2, "written_by": "metarl 0.1.0"}"#;
+    std::fs::write(
+        d.join("seeds.json"),
+        r#"{"format_version": 1, "seeds": [3]}"#,
+    )
+    .unwrap();
+    for f in ["seeds.csv", "notes.txt", "eval-unseen.csv"] {
+        std::fs::write(d.join(f), "x").unwrap();
+    }
+    std::fs::create_dir(d.join("seed-3")).unwrap();
+    std::fs::write(d.join("seed-3/model.json"), ours).unwrap();
+    std::fs::create_dir(d.join("seed-4")).unwrap();
+    std::fs::write(d.join("seed-4/mine.txt"), "x").unwrap();
+    std::fs::create_dir(d.join("seed-5")).unwrap();
+    std::fs::write(d.join("seed-5/model.json"), r#"{"my": "weights"}"#).unwrap();
+    std::fs::create_dir(d.join("other")).unwrap();
+    std::fs::write(d.join("other/model.json"), ours).unwrap();
+    clear_outputs(d).unwrap();
+    let mut left: Vec<String> = walk(d);
+    left.sort();
+    let want = [
+        "notes.txt",
+        "other",
+        "other/model.json",
+        "seed-4",
+        "seed-4/mine.txt",
+        "seed-5",
+        "seed-5/model.json",
+    ];
+    assert_eq!(left, want);
+    // A directory without a metarl run keeps even its output-named files.
+    let u = tmp.path().join("user");
+    std::fs::create_dir(&u).unwrap();
+    std::fs::write(u.join("train.csv"), "mine").unwrap();
+    assert!(clear_outputs(&u).unwrap().is_empty());
+    assert_eq!(foreign_outputs(&u), ["train.csv"]);
+    assert!(check_no_foreign_outputs(&u).is_err());
+}
+
+fn walk(d: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() {
+            for inner in walk(&e.path()) {
+                out.push(format!("{name}/{inner}"));
+            }
+        }
+        out.push(name);
+    }
+    out
+}
+
+#[test]
+fn a_lock_is_exclusive_and_a_dead_holders_file_does_not_block() {
+    let tmp = tempfile::tempdir().unwrap();
+    let lock = DirLock::acquire(tmp.path()).unwrap();
+    let err = DirLock::acquire(tmp.path()).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!("process {}", std::process::id())),
+        "{err}"
+    );
+    drop(lock);
+    assert!(!tmp.path().join(names::LOCK).exists());
+    // A lock file left by a process that died (nobody holds the OS lock) does not block.
+    std::fs::write(
+        tmp.path().join(names::LOCK),
+        format!("pid 4294967\nhost {}\ncommand metarl train\n", hostname()),
+    )
+    .unwrap();
+    let taken = DirLock::acquire(tmp.path()).unwrap();
+    let text = std::fs::read_to_string(tmp.path().join(names::LOCK)).unwrap();
+    assert!(
+        text.starts_with(&format!("pid {}\n", std::process::id())),
+        "{text}"
+    );
+    drop(taken);
+}
+
+#[test]
+fn stray_temps_are_removed() {
+    let tmp = tempfile::tempdir().unwrap();
+    // pid 4294967 cannot run (above the kernel's limit); pid 1 always does.
+    std::fs::write(tmp.path().join(".model.json.tmp-4294967"), "x").unwrap();
+    std::fs::write(tmp.path().join(".eval.csv.tmp-1"), "x").unwrap();
+    std::fs::write(tmp.path().join("keep.tmp-4294967"), "x").unwrap();
+    assert_eq!(remove_stray_temps(tmp.path()).unwrap(), 1);
+    assert!(tmp.path().join("keep.tmp-4294967").exists());
+    assert!(
+        tmp.path().join(".eval.csv.tmp-1").exists(),
+        "a live process's temp file"
+    );
+}

@@ -1,0 +1,247 @@
+//! Tests of `trainer.rs` (a child module: they see its private state).
+
+use super::*;
+use crate::run::Checkpoint;
+
+/// Two variants, tiny networks, probes of 3 steps.
+pub(crate) fn small_config() -> Config {
+    let mut c = Config::from_json(
+        r#"{"train_variants": [
+            {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+            {"name": "heavy", "params": {"masspole": 0.2, "length": 0.6}}],
+          "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                    "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+          "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
+    )
+    .unwrap();
+    c.validate().unwrap();
+    c.name = "test".into();
+    c
+}
+
+#[test]
+fn batches_are_balanced_and_z_is_constant_within_an_episode() {
+    let mut t = Trainer::new(small_config(), 5);
+    for _ in 0..3 {
+        t.update().unwrap();
+        let light = t
+            .batch
+            .envs
+            .iter()
+            .filter(|e| e.params().masspole == 0.05)
+            .count();
+        assert_eq!((light, t.batch.len() - light), (2, 2));
+        let s = &t.batch.buffer;
+        for r in 0..s.len() {
+            let z_row = &s.inputs.row(r)[crate::agent::OBS_DIM..];
+            assert_eq!(z_row, t.batch.z.row(s.episode[r]), "row {r}");
+        }
+        // Every episode's timesteps run 0, 1, 2, ... in order, and only its last row ends it.
+        for e in 0..t.batch.len() {
+            let rows = s.episode_rows(e);
+            let ts: Vec<usize> = rows.iter().map(|&r| s.timestep[r]).collect();
+            assert_eq!(ts, (0..t.batch.lengths[e]).collect::<Vec<_>>());
+            let (last, rest) = rows.split_last().unwrap();
+            assert!(s.terminated[*last] || s.truncated[*last]);
+            assert!(rest.iter().all(|&r| !s.terminated[r] && !s.truncated[r]));
+            assert!(rows.iter().all(|&r| s.log_probs[r] < 0.0));
+        }
+    }
+    // Env steps count probes: 3 probe steps per episode.
+    let probe_steps = t.episodes() * 3;
+    let rollout_steps: usize = t.env_steps() - probe_steps;
+    assert!(rollout_steps >= t.episodes());
+}
+
+/// The agent's only view of a variant is the probe features: the same features give the
+/// same context whatever variant the episode runs in.
+#[test]
+fn context_depends_only_on_probe_features() {
+    let config = small_config();
+    let t = Trainer::new(config.clone(), 1);
+    let vs = config.variants(true, false);
+    let mut cache = t.agent.new_cache();
+    let mut a = EpisodeBatch::default();
+    let mut b = EpisodeBatch::default();
+    a.reset([(vs[0].params, rng::derive(1, Purpose::Eval, 0, 0))])
+        .unwrap();
+    b.reset([(vs[1].params, rng::derive(1, Purpose::Eval, 0, 0))])
+        .unwrap();
+    a.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+    b.collect_probes(&t.agent, config.agent.probe_policy, &mut cache);
+    a.encode(&t.agent, &mut cache);
+    b.encode(&t.agent, &mut cache);
+    assert_ne!(a.z, b.z, "different dynamics, different probes");
+    b.features = a.features.clone();
+    b.encode(&t.agent, &mut cache);
+    assert_eq!(a.z, b.z);
+}
+
+/// A run checkpointed after 5 updates (through JSON: networks, RNG and Adam state) and
+/// resumed ends bit-identical to an uninterrupted one.
+#[test]
+fn resumed_run_is_bit_identical_to_uninterrupted() {
+    let mut config = small_config();
+    config.train.eval_gate = 5.0; // let early-stopping evaluations run too
+    config.train.aux_weight = 0.5;
+    let mut whole = Trainer::new(config.clone(), 21);
+    for _ in 0..12 {
+        whole.update().unwrap();
+    }
+    let mut first = Trainer::new(config.clone(), 21);
+    for _ in 0..5 {
+        first.update().unwrap();
+    }
+    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+    drop(first);
+    let ck = Checkpoint::from_json(&json).unwrap();
+    let mut resumed = ck.trainer().unwrap();
+    for _ in 0..7 {
+        resumed.update().unwrap();
+    }
+    let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(
+        bits(whole.agent.flat_params()),
+        bits(resumed.agent.flat_params())
+    );
+    assert_eq!(
+        Checkpoint::of(&whole, None),
+        Checkpoint::of(&resumed, None),
+        "networks (aux head included) and state"
+    );
+    assert!(
+        whole.state().evals > 0,
+        "the test should cover early-stopping evaluations"
+    );
+}
+
+/// The same with everything `reversed.json` uses: set encoder, signed probe, tanh z, FiLM of
+/// the output, per-variant advantages, decoder, regression, and the context warm-up (its
+/// own Adam) spanning the checkpoint; and with the GRU encoder instead.
+#[test]
+fn resume_is_bit_identical_with_the_reversed_settings() {
+    use crate::config::EncoderKind;
+    for encoder in [EncoderKind::Set, EncoderKind::Gru] {
+        resume_with_the_reversed_settings(encoder);
+    }
+}
+
+fn resume_with_the_reversed_settings(encoder: crate::config::EncoderKind) {
+    use crate::config::{Conditioning, Squash};
+    let mut config = small_config();
+    config.train.eval_gate = 5.0;
+    config.agent.encoder = encoder;
+    config.agent.probe_features = crate::data::ProbeLayout::Signed;
+    config.agent.z_squash = Squash::Tanh;
+    config.agent.conditioning = Conditioning::FilmOutput;
+    config.agent.film_gain = 7.0;
+    config.train.normalize_per_variant = true;
+    config.train.equal_variant_weight = true;
+    config.train.decoder_weight = 1.0;
+    config.train.aux_weight = 0.3;
+    config.train.context_warmup_updates = 8;
+    config.train.context_warmup_steps = 3;
+    config.validate().unwrap();
+    let mut whole = Trainer::new(config.clone(), 9);
+    for _ in 0..12 {
+        whole.update().unwrap();
+    }
+    let mut first = Trainer::new(config, 9);
+    for _ in 0..5 {
+        first.update().unwrap();
+    }
+    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+    let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
+    for _ in 0..7 {
+        resumed.update().unwrap();
+    }
+    assert!(whole.state().warmup_adam.is_some());
+    assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+}
+
+/// Domain randomisation: every episode of a ranged variant draws its own parameters, and
+/// the hidden-parameter targets are the drawn values, standardised.
+#[test]
+fn ranged_variants_draw_per_episode_and_targets_follow() {
+    let mut config = Config::from_json(
+        r#"{"train_variants": [
+            {"name": "n", "params": {"masspole": {"log_uniform": [0.05, 0.3]}}},
+            {"name": "r", "params": {"masspole": {"log_uniform": [0.05, 0.3]},
+                                     "force_mag": {"uniform": [-12, -8]}}}],
+          "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                    "policy_hidden": [6]},
+          "train": {"episodes_per_update": 4, "aux_weight": 0.5}}"#,
+    )
+    .unwrap();
+    config.validate().unwrap();
+    config.name = "ranged".into();
+    let mut t = Trainer::new(config, 6);
+    t.update().unwrap();
+    let masses: Vec<f64> = t.batch.envs.iter().map(|e| e.params().masspole).collect();
+    assert!(masses.iter().all(|m| (0.05..=0.3).contains(m)));
+    assert_ne!(
+        masses[0], masses[2],
+        "two episodes of one variant draw apart"
+    );
+    assert!(t.batch.envs[1].params().force_mag < 0.0);
+    let specs = t
+        .hidden_params
+        .specs
+        .iter()
+        .map(|s| s.name)
+        .collect::<Vec<_>>();
+    assert_eq!(specs, ["masspole", "force_mag"]);
+    for (e, env) in t.batch.envs.iter().enumerate() {
+        let mut want = vec![0.0; 2];
+        t.hidden_params.write(env.params(), &mut want);
+        assert_eq!(t.hidden.row(e), &want[..], "episode {e}");
+    }
+    t.update().unwrap();
+    assert_ne!(
+        t.batch.envs[0].params().masspole,
+        masses[0],
+        "fresh draws each batch"
+    );
+}
+
+#[test]
+fn context_free_baseline_has_zero_context_and_a_frozen_encoder() {
+    let mut config = small_config();
+    config.agent.context = crate::config::ContextKind::None;
+    let mut t = Trainer::new(config, 4);
+    let encoder_before = t.agent.encoder.flat_params();
+    for _ in 0..3 {
+        t.update().unwrap();
+        assert!(t.batch.z.as_slice().iter().all(|&z| z == 0.0));
+        assert!(t.agent.encoder.flat_grads().iter().all(|&g| g == 0.0));
+    }
+    assert_eq!(t.agent.encoder.flat_params(), encoder_before);
+    assert!(t.batch.buffer.inputs.as_slice().iter().any(|&x| x != 0.0));
+}
+
+#[test]
+fn a_nan_parameter_stops_training_naming_the_update() {
+    let mut t = Trainer::new(small_config(), 2);
+    for _ in 0..3 {
+        t.update().unwrap();
+    }
+    t.agent.policy.net.layers[0].w.as_mut_slice()[0] = f64::NAN;
+    let err = t.update().unwrap_err().to_string();
+    assert!(
+        err.contains("diverged") && err.contains("update 4"),
+        "{err}"
+    );
+}
+
+#[test]
+fn same_seed_same_parameters_different_seed_different() {
+    let run = |seed| {
+        let mut t = Trainer::new(small_config(), seed);
+        for _ in 0..4 {
+            t.update().unwrap();
+        }
+        t.agent.flat_params()
+    };
+    assert_eq!(run(11), run(11));
+    assert_ne!(run(11), run(12));
+}
