@@ -174,6 +174,7 @@ fn main() {
         seed: 0,
         mode: ActionMode::Greedy,
         probe_policy: cfg.agent.probe_policy,
+        shots: 1,
     };
     let all = cfg.variants(true, true);
     let unseen = cfg.variants(false, true);

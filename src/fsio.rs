@@ -56,7 +56,14 @@ pub mod names {
 
     /// `eval-train-unseen.csv`, `ablation-unseen-sampled.svg`, …: one file per evaluation kind,
     /// variant selection and action mode, so one evaluation never replaces another.
-    pub fn evaluation(kind: &str, splits: &[&str], sampled: bool, ext: &str) -> String {
+    /// With `shots` above 1, `-shotsN` follows (an N-shot evaluation is another evaluation).
+    pub fn evaluation(
+        kind: &str,
+        splits: &[&str],
+        sampled: bool,
+        shots: usize,
+        ext: &str,
+    ) -> String {
         let mut name = kind.to_string();
         for s in SPLITS.iter().filter(|s| splits.contains(s)) {
             name.push('-');
@@ -65,11 +72,36 @@ pub mod names {
         if sampled {
             name.push_str("-sampled");
         }
+        if shots > 1 {
+            name.push_str(&format!("-shots{shots}"));
+        }
         format!("{name}.{ext}")
+    }
+
+    /// `name` (a fixed output name) with `-shotsN` before its extension when `shots` is above 1.
+    pub fn with_shots(name: &str, shots: usize) -> String {
+        match name.rsplit_once('.') {
+            Some((stem, ext)) if shots > 1 => format!("{stem}-shots{shots}.{ext}"),
+            _ => name.to_string(),
+        }
+    }
+
+    /// `name` without an `-shotsN` before its extension.
+    fn without_shots(name: &str) -> std::borrow::Cow<'_, str> {
+        let Some((stem, ext)) = name.rsplit_once('.') else {
+            return name.into();
+        };
+        match stem.rsplit_once("-shots") {
+            Some((base, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => {
+                format!("{base}.{ext}").into()
+            }
+            _ => name.into(),
+        }
     }
 
     /// Whether `name` is a file this tool writes into a run directory.
     pub fn is_output(name: &str) -> bool {
+        let name: &str = &without_shots(name);
         let fixed = [
             MODEL,
             RUN_INFO,
@@ -94,7 +126,7 @@ pub mod names {
                 [false, true].iter().any(|&s| {
                     ["csv", "svg"]
                         .iter()
-                        .any(|e| evaluation(k, &splits, s, e) == name)
+                        .any(|e| evaluation(k, &splits, s, 1, e) == name)
                 })
             })
         })

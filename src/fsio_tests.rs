@@ -11,6 +11,9 @@ fn output_names_are_recognised_and_others_are_not() {
         "eval-custom.csv",
         ".model.json.tmp-123",
         "eval.csv",
+        "eval-unseen-shots4.csv",
+        "context_pca-shots8.svg",
+        "sweep-shots2.csv",
     ] {
         assert!(names::is_output(n), "{n}");
     }
@@ -20,13 +23,21 @@ fn output_names_are_recognised_and_others_are_not() {
         "eval-unseen-train.csv",
         ".model.json.tmp-",
         "model.json.bak",
+        "eval-unseen-shots.csv",
+        "notes-shots4.txt",
     ] {
         assert!(!names::is_output(n), "{n}");
     }
     assert_eq!(
-        names::evaluation("eval", &["unseen", "train"], false, "csv"),
+        names::evaluation("eval", &["unseen", "train"], false, 1, "csv"),
         "eval-train-unseen.csv"
     );
+    assert_eq!(
+        names::evaluation("ablation", &["unseen"], true, 4, "svg"),
+        "ablation-unseen-sampled-shots4.svg"
+    );
+    assert_eq!(names::with_shots(names::SWEEP_CSV, 2), "sweep-shots2.csv");
+    assert_eq!(names::with_shots(names::SWEEP_CSV, 1), "sweep.csv");
     assert_eq!(names::parse_seed_dir("seed-12"), Some(12));
     assert_eq!(names::parse_seed_dir("seed-"), None);
     assert_eq!(names::parse_seed_dir("seed-1x"), None);

@@ -80,7 +80,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(o.status.success(), "{}", stderr(&o));
     let eval_csv = std::fs::read_to_string(run.join("eval-unseen.csv")).unwrap();
     assert!(eval_csv.starts_with(
-        "run,train_seed,eval_seed,trials,actions,variant,split,context,gravity,masscart,masspole,\
+        "run,train_seed,eval_seed,trials,shots,actions,variant,split,context,gravity,masscart,masspole,\
          length,force_mag,tau,integrator,x_threshold,theta_threshold,max_steps,mean,std_over_trials"
     ));
     for f in ["eval-unseen.svg", "context_pca.svg"] {
@@ -93,7 +93,10 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(o.status.success(), "{}", stderr(&o));
     let sampled = std::fs::read_to_string(run.join("eval-train-unseen-sampled.csv")).unwrap();
     let row = sampled.lines().nth(1).unwrap();
-    assert!(row.contains(",0,9,3,sampled,light,train,learned,"), "{row}");
+    assert!(
+        row.contains(",0,9,3,1,sampled,light,train,learned,"),
+        "{row}"
+    );
     assert_eq!(
         std::fs::read_to_string(run.join("eval-unseen.csv")).unwrap(),
         eval_csv,

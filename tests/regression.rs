@@ -29,6 +29,7 @@ fn fresh_means(config: &Config, trainer: &Trainer) -> Vec<(String, f64)> {
         seed: EVAL_SEED,
         mode: ActionMode::Greedy,
         probe_policy: config.agent.probe_policy,
+        shots: 1,
     };
     let all = config.variants(true, true);
     evaluate(
@@ -86,6 +87,7 @@ fn solves_training_and_unseen_variants_and_random_context_hurts() {
         seed: EVAL_SEED,
         mode: ActionMode::Greedy,
         probe_policy: config.agent.probe_policy,
+        shots: 1,
     };
     let all = config.variants(true, true);
     let results = evaluate(

@@ -125,6 +125,21 @@ impl Encoder {
             .then_some((&cache.posterior.mu, &cache.posterior.sigma))
     }
 
+    /// Whether the encoder reads any whole number of transitions (set, PEARL, GRU), so several
+    /// probes can be joined into one input row; the flat MLP reads exactly one probe.
+    pub fn any_length(&self) -> bool {
+        !matches!(self.net, EncoderNet::Flat(_))
+    }
+
+    /// Numbers per transition of a variable-length encoder's input.
+    pub fn per_step(&self) -> usize {
+        match &self.net {
+            EncoderNet::Flat(m) => m.inputs(),
+            EncoderNet::Set { phi, .. } | EncoderNet::Pearl { phi, .. } => phi.inputs(),
+            EncoderNet::Gru { gru, .. } => gru.inputs(),
+        }
+    }
+
     /// Width of one input row.
     pub fn input_width(&self) -> usize {
         match &self.net {
@@ -150,9 +165,10 @@ impl Encoder {
                 m.forward(inputs.view(), &mut cache.mlp);
                 cache.mlp.output_mut()
             }
-            EncoderNet::Set { phi, rho, steps } => {
-                // p_b = (1/T) Σ_t φ(x_{b,t}), h = f(p), z = ρ(h).
-                let (b, t) = (inputs.rows(), *steps);
+            EncoderNet::Set { phi, rho, .. } => {
+                // p_b = (1/T) Σ_t φ(x_{b,t}), h = f(p), z = ρ(h); any whole number T of
+                // transitions (several probes' are pooled the same way).
+                let (b, t) = (inputs.rows(), inputs.cols() / phi.inputs());
                 let per = phi.inputs();
                 let feats = phi.forward(inputs.reshaped(b * t, per), &mut cache.mlp);
                 let width = feats.cols();
@@ -177,9 +193,9 @@ impl Encoder {
                 cache.posterior.forward(factors, t, noise, &mut cache.z);
                 &mut cache.z
             }
-            EncoderNet::Gru { gru, head, steps } => {
-                // h_T = GRU(x_1 … x_T), z = head(h_T).
-                let h = gru.forward(inputs, *steps, &mut cache.gru);
+            EncoderNet::Gru { gru, head, .. } => {
+                // h_T = GRU(x_1 … x_T), z = head(h_T); any whole number T of transitions.
+                let h = gru.forward(inputs, inputs.cols() / gru.inputs(), &mut cache.gru);
                 head.forward(h.view(), &mut cache.rho);
                 cache.rho.output_mut()
             }
@@ -211,9 +227,9 @@ impl Encoder {
         }
         match &mut self.net {
             EncoderNet::Flat(m) => m.backward(inputs.view(), &mut cache.mlp, &cache.du, None),
-            EncoderNet::Set { phi, rho, steps } => {
+            EncoderNet::Set { phi, rho, .. } => {
                 // dh = ρ'ᵀ du; dp = dh ⊙ f'(h); each φ(x_{b,t}) receives dp_b / T.
-                let (b, t) = (inputs.rows(), *steps);
+                let (b, t) = (inputs.rows(), inputs.cols() / phi.inputs());
                 rho.backward(
                     cache.pooled.view(),
                     &mut cache.rho,
@@ -383,6 +399,37 @@ mod tests {
                 assert!((u - v).abs() < 1e-12, "{kind:?}");
             }
         }
+    }
+
+    /// N-shot: the set encoder reads two probes joined as one set, so a probe joined with
+    /// itself gives the same z and the order of the probes does not matter; the GRU reads
+    /// the longer sequence.
+    #[test]
+    fn set_and_gru_encoders_read_joined_probes() {
+        let seeded = |s: u64| rand_chacha::ChaCha8Rng::seed_from_u64(s);
+        let (a, b) = (
+            random_mat(1, 12, &mut seeded(5)),
+            random_mat(1, 12, &mut seeded(6)),
+        );
+        let join = |x: &Mat, y: &Mat| Mat::from_rows(1, 24, [x.row(0), y.row(0)].concat());
+        let mut cache = EncoderCache::default();
+        let set = encoder(EncoderKind::Set, Squash::None, Activation::Tanh);
+        let one = set.forward(&a, None, &mut cache).clone();
+        let twice = set.forward(&join(&a, &a), None, &mut cache).clone();
+        let ab = set.forward(&join(&a, &b), None, &mut cache).clone();
+        let ba = set.forward(&join(&b, &a), None, &mut cache).clone();
+        for (u, v) in one.as_slice().iter().zip(twice.as_slice()) {
+            assert!((u - v).abs() < 1e-12);
+        }
+        for (u, v) in ab.as_slice().iter().zip(ba.as_slice()) {
+            assert!((u - v).abs() < 1e-12);
+        }
+        assert_ne!(ab, one);
+        let gru = encoder(EncoderKind::Gru, Squash::None, Activation::Tanh);
+        let one = gru.forward(&a, None, &mut cache).clone();
+        let ab = gru.forward(&join(&a, &b), None, &mut cache).clone();
+        assert_eq!(ab.cols(), one.cols());
+        assert_ne!(ab, one);
     }
 
     /// PEARL reads any number of transitions; every one more narrows the posterior in every

@@ -158,7 +158,15 @@ impl Agent {
         noise: Option<&Mat>,
         cache: &'c mut EncoderCache,
     ) -> &'c Mat {
-        assert_eq!(inputs.cols(), self.input_width(), "encoder input width");
+        if self.encoder.any_length() {
+            assert_eq!(
+                inputs.cols() % self.encoder.per_step(),
+                0,
+                "whole transitions"
+            );
+        } else {
+            assert_eq!(inputs.cols(), self.input_width(), "encoder input width");
+        }
         let z = self.encoder.forward(inputs, noise, cache);
         if self.context_free() {
             z.fill(0.0);

@@ -85,6 +85,10 @@ pub struct RunArgs {
     /// Sample actions from the policy instead of taking the greedy one.
     #[arg(long)]
     pub sample: bool,
+    /// Build each trial's context from N probes, 1 to 64: joined into one set (set, PEARL) or
+    /// sequence (GRU) of transitions, averaged over the N contexts for the flat MLP.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub shots: usize,
     /// Print the results as JSON on stdout and write no files (unless --out is given too).
     #[arg(long)]
     pub json: bool,

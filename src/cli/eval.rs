@@ -287,12 +287,20 @@ impl EvalOutputs<'_> {
         let s = self.info.settings;
         let run = self.info.run;
         let sampled = s.mode == ActionMode::Sample;
-        let csv = self
-            .dest
-            .join(names::evaluation("eval", self.splits, sampled, "csv"));
-        let svg = self
-            .dest
-            .join(names::evaluation("eval", self.splits, sampled, "svg"));
+        let csv = self.dest.join(names::evaluation(
+            "eval",
+            self.splits,
+            sampled,
+            s.shots,
+            "csv",
+        ));
+        let svg = self.dest.join(names::evaluation(
+            "eval",
+            self.splits,
+            sampled,
+            s.shots,
+            "svg",
+        ));
         write_results_csv(&csv, self.info, self.results)?;
         figures::returns_per_variant(&svg, run, s.seed, self.results)?;
         let names_splits: Vec<(String, Split)> = self
@@ -300,19 +308,21 @@ impl EvalOutputs<'_> {
             .iter()
             .map(|v| (v.name.clone(), v.split))
             .collect();
-        let pca = self.dest.join(names::CONTEXT_PCA);
+        let pca = self
+            .dest
+            .join(names::with_shots(names::CONTEXT_PCA, s.shots));
         figures::context_embedding(&pca, run, s.seed, &names_splits, self.contexts)?;
         let mut written = vec![csv, svg, pca];
         if let Some(sw) = self.sweep {
-            let csv = self.dest.join(names::SWEEP_CSV);
+            let csv = self.dest.join(names::with_shots(names::SWEEP_CSV, s.shots));
             write_sweep_csv(&csv, self.info, sw, &self.base)?;
-            let path = self.dest.join(names::SWEEP_SVG);
+            let path = self.dest.join(names::with_shots(names::SWEEP_SVG, s.shots));
             let fixed = match self.base.force_mag {
                 f if f < 0.0 => format!("force_mag {f}, reversed"),
                 f => format!("force_mag {f}"),
             };
             figures::sweep_heatmap(&path, run, s.seed, sw, self.variants, &fixed)?;
-            written.push(self.dest.join(names::SWEEP_CSV));
+            written.push(csv);
             written.push(path);
         }
         Ok(written)
@@ -358,8 +368,8 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     };
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
-    let csv = dest.join(names::evaluation("ablation", &sel, sampled, "csv"));
-    let svg = dest.join(names::evaluation("ablation", &sel, sampled, "svg"));
+    let csv = dest.join(names::evaluation("ablation", &sel, sampled, s.shots, "csv"));
+    let svg = dest.join(names::evaluation("ablation", &sel, sampled, s.shots, "svg"));
     (|| {
         write_results_csv(&csv, &info, &results)?;
         figures::ablation_bars(&svg, &dir, s.seed, &results)

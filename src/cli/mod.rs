@@ -88,7 +88,14 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
             crate::config::MAX_TRIALS
         )));
     }
+    if !(1..=64).contains(&args.shots) {
+        return Err(Error::Usage(format!(
+            "--shots {}: must be between 1 and 64",
+            args.shots
+        )));
+    }
     Ok(EvalSettings {
+        shots: args.shots,
         trials,
         seed: args.seed.unwrap_or(ck.seed),
         mode: if args.sample {

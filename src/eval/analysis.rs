@@ -392,6 +392,7 @@ mod tests {
             seed: 1,
             mode: ActionMode::Greedy,
             probe_policy: ProbePolicy::Random,
+            shots: 1,
         };
         let config = json("pearl");
         let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));

@@ -5,6 +5,7 @@
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::config::{ProbePolicy, ResolvedVariant};
 use crate::env::{CartPoleParams, ParamError};
+use crate::nn::Mat;
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
 use crate::stats::mean_std;
@@ -46,6 +47,8 @@ pub struct TrialSpec<'a> {
     pub purpose: Purpose,
     pub mode: ActionMode,
     pub probe_policy: ProbePolicy,
+    /// Probes per trial ([`EvalSettings::shots`]).
+    pub shots: usize,
 }
 
 /// Returns of `spec.trials` episodes; `donor` is the variant whose probes feed the encoder in
@@ -115,7 +118,37 @@ pub(super) fn probe_and_encode(
 ) -> Result<(), ParamError> {
     batch.reset((0..spec.trials).map(|i| trial(variant, spec.seed, spec.purpose, key, i)))?;
     batch.collect_probes(agent, spec.probe_policy, cache);
-    batch.encode(agent, cache);
+    if spec.shots <= 1 {
+        batch.encode(agent, cache);
+        return Ok(());
+    }
+    // Further probes continue each trial's own generator: every shot is a fresh probe.
+    let (n, w) = (batch.features.rows(), batch.features.cols());
+    if agent.encoder.any_length() {
+        let mut joined = Mat::zeros(n, w * spec.shots);
+        for k in 0..spec.shots {
+            if k > 0 {
+                batch.collect_probes(agent, spec.probe_policy, cache);
+            }
+            for r in 0..n {
+                joined.row_mut(r)[k * w..(k + 1) * w].copy_from_slice(batch.features.row(r));
+            }
+        }
+        batch.features = joined;
+        batch.encode(agent, cache);
+    } else {
+        let mut sum = Mat::zeros(n, agent.latent_dim());
+        for k in 0..spec.shots {
+            if k > 0 {
+                batch.collect_probes(agent, spec.probe_policy, cache);
+            }
+            batch.encode(agent, cache);
+            for (s, z) in sum.as_mut_slice().iter_mut().zip(batch.z.as_slice()) {
+                *s += z / spec.shots as f64;
+            }
+        }
+        batch.z.copy_from(&sum);
+    }
     Ok(())
 }
 
@@ -155,6 +188,9 @@ pub struct EvalSettings {
     pub seed: u64,
     pub mode: ActionMode,
     pub probe_policy: ProbePolicy,
+    /// Probes per trial the context is built from (N-shot): joined into one set or sequence
+    /// for the set, PEARL and GRU encoders, the mean of the per-probe contexts for the flat MLP.
+    pub shots: usize,
 }
 
 impl EvalSettings {
@@ -167,6 +203,7 @@ impl EvalSettings {
             purpose: Purpose::Eval,
             mode: self.mode,
             probe_policy: self.probe_policy,
+            shots: self.shots,
         }
     }
 }
@@ -210,6 +247,7 @@ mod tests {
                 purpose: Purpose::Eval,
                 mode: ActionMode::Greedy,
                 probe_policy: ProbePolicy::Random,
+                shots: 1,
             };
             let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
             assert_eq!(mean_std(&r).0, *m);
@@ -236,6 +274,7 @@ mod tests {
             purpose: Purpose::Eval,
             mode: ActionMode::Greedy,
             probe_policy: ProbePolicy::Random,
+            shots: 1,
         };
         let mut ws = EvalWorkspace::new(&agent);
         run_trials(&agent, &spec, ContextMode::Zero, None, &mut ws).unwrap();
@@ -253,5 +292,73 @@ mod tests {
             ws.contexts(),
             "random contexts are seeded per trial"
         );
+    }
+
+    /// N-shot with the flat MLP: the context is the mean of the N probes' contexts, the
+    /// probes drawn one after another from the trial's own generator; with a set encoder the
+    /// N probes are one input row.
+    #[test]
+    fn shots_average_flat_contexts_and_join_set_probes() {
+        for encoder in ["flat", "set"] {
+            let mut config = Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a"}}],
+                    "agent": {{"encoder": "{encoder}", "encoder_hidden": [8], "policy_hidden": [8]}}}}"#
+            ))
+            .unwrap();
+            config.train.policy_head_init = 1.0;
+            let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+            let v = &config.variants(true, false)[0];
+            let spec = |shots| TrialSpec {
+                variant: v,
+                key: rng::name_key(&v.name),
+                trials: 3,
+                seed: 1,
+                purpose: Purpose::Eval,
+                mode: ActionMode::Greedy,
+                probe_policy: ProbePolicy::Random,
+                shots,
+            };
+            let mut ws = EvalWorkspace::new(&agent);
+            probe_and_encode(
+                &agent,
+                &spec(3),
+                v,
+                spec(3).key,
+                &mut ws.batch,
+                &mut ws.cache,
+            )
+            .unwrap();
+            let three = ws.batch.z.clone();
+            // By hand: three probes in a row from the same generators.
+            let b = &mut ws.batch;
+            b.reset((0..3).map(|i| trial(v, 1, Purpose::Eval, spec(1).key, i)))
+                .unwrap();
+            let mut rows = vec![Vec::new(); 3];
+            let mut zs = Vec::new();
+            for _ in 0..3 {
+                b.collect_probes(&agent, ProbePolicy::Random, &mut ws.cache);
+                for (r, row) in rows.iter_mut().enumerate() {
+                    row.extend_from_slice(b.features.row(r));
+                }
+                b.encode(&agent, &mut ws.cache);
+                zs.push(b.z.clone());
+            }
+            let want = if encoder == "flat" {
+                let mut m = zs[0].clone();
+                for (k, x) in m.as_mut_slice().iter_mut().enumerate() {
+                    *x = (zs[0].as_slice()[k] + zs[1].as_slice()[k] + zs[2].as_slice()[k]) / 3.0;
+                }
+                m
+            } else {
+                let w = rows[0].len();
+                b.features = Mat::from_rows(3, w, rows.concat());
+                b.encode(&agent, &mut ws.cache);
+                b.z.clone()
+            };
+            for (a, w) in three.as_slice().iter().zip(want.as_slice()) {
+                assert!((a - w).abs() < 1e-12, "{encoder}: {a} vs {w}");
+            }
+            assert_ne!(three, zs[0], "{encoder}: three shots differ from one");
+        }
     }
 }

@@ -32,6 +32,7 @@ pub fn results_json(info: &EvalInfo, results: &[VariantResult]) -> serde_json::V
         "train_seed": info.train_seed,
         "eval_seed": info.settings.seed,
         "trials": info.settings.trials,
+        "shots": info.settings.shots,
         "actions": actions(info.settings.mode),
         "results": results,
     })
@@ -75,6 +76,7 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
         "train_seed",
         "eval_seed",
         "trials",
+        "shots",
         "actions",
         "variant",
         "split",
@@ -90,6 +92,7 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
                 info.train_seed.to_string(),
                 info.settings.seed.to_string(),
                 info.settings.trials.to_string(),
+                info.settings.shots.to_string(),
                 actions(info.settings.mode).to_string(),
                 r.variant.clone(),
                 r.split.into(),
@@ -154,6 +157,7 @@ pub struct SeedsCell {
 pub struct SeedsInfo<'a> {
     pub run: &'a Path,
     pub trials: usize,
+    pub shots: usize,
     pub mode: ActionMode,
 }
 
@@ -169,6 +173,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
         "train_seeds",
         "eval_seeds",
         "trials",
+        "shots",
         "actions",
         "variant",
         "split",
@@ -193,6 +198,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
                 joined(c.per_seed.iter().map(|p| p.0.to_string())),
                 joined(c.per_seed.iter().map(|p| p.1.to_string())),
                 info.trials.to_string(),
+                info.shots.to_string(),
                 actions(info.mode).to_string(),
                 c.variant.clone(),
                 c.split.into(),
@@ -240,6 +246,7 @@ pub fn seeds_results_json(info: &SeedsInfo, cells: &[SeedsCell]) -> serde_json::
         "run": info.run.display().to_string(),
         "train_seeds": seeds,
         "trials": info.trials,
+        "shots": info.shots,
         "actions": actions(info.mode),
         "results": results,
     })
