@@ -49,8 +49,9 @@ pub mod names {
             .flatten()
     }
 
-    /// Which evaluation an output belongs to: `eval` or `ablation`.
-    pub const KINDS: [&str; 2] = ["eval", "ablation"];
+    /// Which evaluation an output belongs to: `eval`, `ablation`, or an adaptation curve
+    /// (`metarl adapt shots|probe-steps`).
+    pub const KINDS: [&str; 4] = ["eval", "ablation", "adapt-shots", "adapt-probe-steps"];
     /// Variant selections, in the order they appear in a name.
     pub const SPLITS: [&str; 3] = ["train", "unseen", "custom"];
 
@@ -116,7 +117,7 @@ pub mod names {
         if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) {
             return true;
         }
-        // Every evaluation name: 2 kinds × 7 non-empty selections × 2 modes × 2 extensions.
+        // Every evaluation name: 4 kinds × 7 non-empty selections × 2 modes × 2 extensions.
         (1u8..8).any(|mask| {
             let splits: Vec<&str> = (0..3)
                 .filter(|b| mask & (1 << b) != 0)

@@ -14,6 +14,8 @@ fn output_names_are_recognised_and_others_are_not() {
         "eval-unseen-shots4.csv",
         "context_pca-shots8.svg",
         "sweep-shots2.csv",
+        "adapt-shots-unseen.svg",
+        "adapt-probe-steps-train-unseen-shots4.csv",
     ] {
         assert!(names::is_output(n), "{n}");
     }

@@ -72,7 +72,7 @@ impl EpisodeBatch {
     ) -> usize {
         let n = self.len();
         let steps = agent.probe_steps();
-        self.features.set_shape(n, agent.input_width());
+        self.features.set_shape(n, agent.feature_width());
         self.probe_features
             .set_shape(n, Probe::feature_len(steps, ProbeLayout::Plain));
         if self.probes.first().is_some_and(|p| p.steps() != steps) {

@@ -148,6 +148,36 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(ab.lines().count(), 1 + 3 * 4);
     assert!(ab.lines().skip(1).all(|l| l.contains(",train,")));
     assert!(run.join("ablation-train.svg").is_file());
+
+    // adapt: a shots curve, one row per (value, variant); the flat MLP has no probe-length one.
+    let o = metarl(
+        tmp.path(),
+        &[
+            "adapt", "shots", "--values", "1,3", "--unseen", "--trials", "2",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let curve = std::fs::read_to_string(run.join("adapt-shots-unseen.csv")).unwrap();
+    assert!(curve.starts_with(
+        "run,train_seed,eval_seed,trials,actions,axis,value,shots,variant,split,gravity"
+    ));
+    assert_eq!(curve.lines().count(), 1 + 2 * 3);
+    assert!(curve
+        .lines()
+        .nth(4)
+        .unwrap()
+        .contains(",2,greedy,shots,3,3,"));
+    assert!(run.join("adapt-shots-unseen.svg").is_file());
+    let o = metarl(tmp.path(), &["adapt", "probe-steps", "--no-write"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("set, pearl or gru"), "{}", stderr(&o));
+    let o = metarl(tmp.path(), &["adapt", "shots", "--values", "1,65"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("65 is not between 1 and 64"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -127,6 +127,25 @@ impl Agent {
         self.encoder.latent_dim()
     }
 
+    /// The same agent reading `steps`-transition probes, for an encoder that reads any number
+    /// of transitions (set, PEARL, GRU); `None` for the flat MLP and the oracle, whose input
+    /// width is fixed.
+    pub fn with_probe_steps(&self, steps: usize) -> Option<Agent> {
+        let probe = matches!(self.input, EncoderInput::Probe(_));
+        (probe && self.encoder.any_length() && steps > 0).then(|| Agent {
+            probe_steps: steps,
+            ..self.clone()
+        })
+    }
+
+    /// Width of one episode's encoder input as [`Agent::write_input`] writes it.
+    pub fn feature_width(&self) -> usize {
+        match &self.input {
+            EncoderInput::Probe(layout) => Probe::feature_len(self.probe_steps, *layout),
+            EncoderInput::Oracle(h) => h.len(),
+        }
+    }
+
     pub fn activation(&self) -> Activation {
         self.policy.net.activation
     }

@@ -31,6 +31,9 @@ pub enum Command {
     Eval(EvalArgs),
     /// Replace the learned context by random, zero and mismatched ones, on the same trials.
     Ablate(AblateArgs),
+    /// Adaptation curves: zero-shot return as the context is built from more probes (`shots`)
+    /// or longer ones (`probe-steps`), no gradient update.
+    Adapt(AdaptArgs),
 }
 
 #[derive(Debug, Args)]
@@ -140,6 +143,35 @@ pub struct AblateArgs {
     #[arg(long)]
     pub train: bool,
     /// Ablate on the config's unseen variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub unseen: bool,
+}
+
+/// What `metarl adapt` varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AdaptAxis {
+    /// Probes per trial the context is built from (as `eval --shots N`).
+    Shots,
+    /// Transitions per probe, for encoders that read any number (set, pearl, gru); the flat
+    /// MLP reads exactly its training length.
+    ProbeSteps,
+}
+
+#[derive(Debug, Args)]
+pub struct AdaptArgs {
+    /// What to vary.
+    #[arg(value_enum)]
+    pub axis: AdaptAxis,
+    /// The values, comma-separated, each at least 1 (at most 64 shots, 200 probe steps)
+    /// [default: 1,2,4,8 shots; 1,3,5,15 probe steps].
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub values: Vec<usize>,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// On the config's training variants (with neither --train nor --unseen: both).
+    #[arg(long)]
+    pub train: bool,
+    /// On the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
 }

@@ -28,7 +28,7 @@ pub(super) struct LoadedRun {
     pub agent: Agent,
 }
 
-fn load_run(dir: &Path) -> Result<LoadedRun> {
+pub(super) fn load_run(dir: &Path) -> Result<LoadedRun> {
     let ck = Checkpoint::load(dir)?;
     let agent = ck.agent().map_err(|message| Error::Checkpoint {
         path: dir.join(names::MODEL),

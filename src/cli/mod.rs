@@ -2,6 +2,7 @@
 //! calls [`run`] and turns its error into an exit code. Everything a command computes comes
 //! from the library; this layer parses, prints and draws progress.
 
+mod adapt;
 pub mod args;
 mod eval;
 mod seeds;
@@ -28,6 +29,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(a) => train::train(a),
         Command::Eval(a) => eval::eval(a),
         Command::Ablate(a) => eval::ablate(a),
+        Command::Adapt(a) => adapt::adapt(a),
     }
 }
 

@@ -152,8 +152,9 @@ pub fn posterior_widths(
     if !agent.encoder.is_probabilistic() || agent.context_free() {
         return Ok(Vec::new());
     }
-    let steps = agent.probe_steps();
-    let per = agent.input_width() / steps;
+    // With N shots the probes are joined: up to N · probe_steps transitions.
+    let steps = agent.probe_steps() * settings.shots.max(1);
+    let per = agent.encoder.per_step();
     let mut ks: Vec<usize> = POSTERIOR_TRANSITIONS
         .into_iter()
         .filter(|&k| k < steps)

@@ -1,9 +1,10 @@
 //! Zero-shot evaluation: [`trials`] (paired, seeded trials of fresh probes), [`ablation`]
-//! (context modes), [`analysis`] (what z carries) and [`sweep`] (a parameter grid). Nothing
+//! (context modes), [`analysis`] (what z carries), [`curve`] (returns as the probes grow) and [`sweep`] (a parameter grid). Nothing
 //! here changes a parameter.
 
 pub mod ablation;
 pub mod analysis;
+pub mod curve;
 pub mod sweep;
 pub mod trials;
 
@@ -12,5 +13,6 @@ pub use analysis::{
     collect_contexts, context_quality, posterior_widths, Context, ContextQuality, ParamFit,
     PosteriorWidth,
 };
+pub use curve::{curve, CurveAxis, CurvePoint};
 pub use sweep::{sweep, Sweep};
 pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};

@@ -575,3 +575,111 @@ mod tests {
         assert!(p.iter().all(|(_, b)| b.abs() < 0.05));
     }
 }
+
+/// One line of an adaptation curve: `(x, mean, 95% CI half-width or NaN)` per point.
+#[derive(Debug, Clone)]
+pub struct CurveLine {
+    pub name: String,
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// Return vs shots or probe length, one line per variant and the worst variant in black; x on
+/// a log scale (1, 2, 4, 8 evenly spaced); error bars are 95% CIs over seeds.
+pub fn adaptation_curve(
+    path: &Path,
+    run: &Path,
+    seeds: usize,
+    x_desc: &str,
+    lines: &[CurveLine],
+    worst: &CurveLine,
+) -> Result<()> {
+    let xs = || {
+        lines
+            .iter()
+            .chain([worst])
+            .flat_map(|l| l.points.iter().map(|p| p.0))
+    };
+    let (lo, hi) = (xs().fold(f64::INFINITY, f64::min), xs().fold(0.0, f64::max));
+    let (lo, hi) = (lo * 0.8, hi * 1.25);
+    let ymax = 1.05
+        * lines
+            .iter()
+            .flat_map(|l| l.points.iter().map(|p| p.1 + p.2.max(0.0)))
+            .fold(200.0, f64::max);
+    let title = format!(
+        "{}: zero-shot return vs {x_desc} ({seeds} seed{})",
+        run_name(run),
+        if seeds == 1 { "" } else { "s" }
+    );
+    render(path, (900, 520), |root| {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(14)
+            .x_label_area_size(42)
+            .y_label_area_size(56)
+            .build_cartesian_2d((lo..hi).log_scale(), 0.0..ymax)
+            .map_err(|e| e.to_string())?;
+        let ticks: Vec<f64> = worst.points.iter().map(|p| p.0).collect();
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(if seeds > 1 {
+                "mean return over seeds ± 95% CI"
+            } else {
+                "mean return over trials"
+            })
+            .x_label_formatter(&|x| {
+                if ticks.iter().any(|t| (t / x - 1.0).abs() < 1e-9) {
+                    format!("{x:.0}")
+                } else {
+                    String::new()
+                }
+            })
+            .x_labels(40)
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .disable_x_mesh()
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let mut draw = |line: &CurveLine,
+                        c: RGBColor,
+                        width: u32|
+         -> std::result::Result<(), String> {
+            chart
+                .draw_series(LineSeries::new(
+                    line.points.iter().map(|p| (p.0, p.1)),
+                    c.stroke_width(width),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(line.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
+                });
+            chart
+                .draw_series(
+                    line.points
+                        .iter()
+                        .map(|p| Circle::new((p.0, p.1), 3, c.filled())),
+                )
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
+                    PathElement::new(vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)], c.stroke_width(1))
+                }))
+                .map_err(|e| e.to_string())?;
+            Ok(())
+        };
+        for (i, l) in lines.iter().enumerate() {
+            draw(l, color(i), 2)?;
+        }
+        draw(worst, BLACK, 3)?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}

@@ -1,8 +1,9 @@
 //! Reports: [`table`] (aligned text tables, CSV cells), [`training`] (summary, `train.csv`,
-//! `seeds.csv`), [`results`] (evaluation tables, CSV and JSON) and [`figures`] (SVG plots).
+//! `seeds.csv`), [`results`] (evaluation tables, CSV and JSON), [`curve`] (adaptation curves) and [`figures`] (SVG plots).
 //! Statistics are named for what they are; parameters come from the one table
 //! [`crate::env::PARAMS`].
 
+pub mod curve;
 pub mod figures;
 pub mod results;
 pub mod table;

@@ -1,0 +1,131 @@
+//! `metarl adapt shots|probe-steps`: adaptation curves of a single or multi-seed run — every
+//! seed evaluated at every value on the same trial seeds, summarised over seeds.
+
+use super::eval::load_run;
+use super::{destination, print, progress_bar, report_written, settings, splits, splits_of};
+use crate::agent::ActionMode;
+use crate::cli::args::{AdaptArgs, AdaptAxis};
+use crate::error::{Error, Result};
+use crate::eval::{self, CurveAxis};
+use crate::fsio::{names, resolve_run};
+use crate::report::curve::{
+    curve_json, curve_table, summarise, write_curve_csv, CurveInfo, SeedCurve, WORST,
+};
+use crate::report::figures::{self, CurveLine};
+use crate::run::seeds::load_seeds;
+
+pub fn adapt(args: AdaptArgs) -> Result<()> {
+    let axis = match args.axis {
+        AdaptAxis::Shots => CurveAxis::Shots,
+        AdaptAxis::ProbeSteps => CurveAxis::ProbeSteps,
+    };
+    let values = if args.values.is_empty() {
+        axis.default_values().to_vec()
+    } else {
+        args.values.clone()
+    };
+    if let Some(&bad) = values.iter().find(|&&v| v == 0 || v > axis.max_value()) {
+        return Err(Error::Usage(format!(
+            "--values: {bad} is not between 1 and {} {}",
+            axis.max_value(),
+            axis.as_str()
+        )));
+    }
+    if axis == CurveAxis::Shots && args.run.shots > 1 {
+        return Err(Error::Usage(
+            "--shots fixes the shots of a probe-steps curve; a shots curve takes --values".into(),
+        ));
+    }
+    let dir = resolve_run(args.run.run.as_deref())?;
+    // (training seed, checkpoint, agent) of every seed: one for a single run.
+    let single;
+    let seeds_run;
+    let runs: Vec<(u64, &crate::run::Checkpoint, &crate::agent::Agent)> = match load_seeds(&dir)? {
+        Some((_, runs)) => {
+            seeds_run = runs;
+            seeds_run
+                .iter()
+                .map(|r| (r.seed, &r.ck, &r.agent))
+                .collect()
+        }
+        None => {
+            single = load_run(&dir)?;
+            vec![(single.ck.seed, &single.ck, &single.agent)]
+        }
+    };
+    let (t, u) = splits(args.train, args.unseen);
+    let variants = runs[0].1.config.variants(t, u);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the run's config has no variants of that split".into(),
+        ));
+    }
+    let dest = destination(&args.run, &dir)?;
+    let bar = progress_bar((runs.len() * values.len()) as u64, args.run.quiet);
+    bar.set_message(format!("{} points", axis.as_str()));
+    let mut curves = Vec::new();
+    let mut first_settings = None;
+    for (train_seed, ck, agent) in &runs {
+        let s = settings(&args.run, ck)?;
+        let points = eval::curve(agent, &variants, axis, &values, &s, || bar.inc(1))?;
+        first_settings.get_or_insert(s);
+        curves.push(SeedCurve {
+            train_seed: *train_seed,
+            eval_seed: s.seed,
+            points,
+        });
+    }
+    bar.finish_and_clear();
+    let s = first_settings.expect("at least one seed");
+    let info = CurveInfo {
+        run: &dir,
+        axis,
+        trials: s.trials,
+        mode: s.mode,
+        shots: s.shots,
+    };
+    let cells = summarise(&curves);
+    if args.run.json {
+        print(&format!("{}\n", curve_json(&info, &curves, &cells)))?;
+    } else if !args.run.quiet {
+        print(&curve_table(&info, curves.len(), &cells))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let kind = format!("adapt-{}", axis.as_str());
+    let sel = splits_of(&variants);
+    let sampled = s.mode == ActionMode::Sample;
+    let fixed_shots = if axis == CurveAxis::ProbeSteps {
+        s.shots
+    } else {
+        1
+    };
+    let csv = dest.join(names::evaluation(&kind, &sel, sampled, fixed_shots, "csv"));
+    let svg = dest.join(names::evaluation(&kind, &sel, sampled, fixed_shots, "svg"));
+    let line = |name: &str| CurveLine {
+        name: name.to_string(),
+        points: cells
+            .iter()
+            .filter(|c| c.variant == name)
+            .map(|c| {
+                let o = &c.over_seeds;
+                (c.value as f64, o.mean, o.ci95.unwrap_or(f64::NAN))
+            })
+            .collect(),
+    };
+    let lines: Vec<CurveLine> = variants.iter().map(|v| line(&v.name)).collect();
+    let x_desc = match axis {
+        CurveAxis::Shots => "probes per context (shots)".to_string(),
+        CurveAxis::ProbeSteps if s.shots > 1 => {
+            format!("transitions per probe ({} shots)", s.shots)
+        }
+        CurveAxis::ProbeSteps => "transitions per probe".to_string(),
+    };
+    (|| {
+        write_curve_csv(&csv, &info, &curves)?;
+        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &line(WORST))
+    })()
+    .map_err(super::write_failed)?;
+    report_written(&[csv, svg], args.run.quiet || args.run.json)
+}

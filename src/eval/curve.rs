@@ -1,0 +1,148 @@
+//! Adaptation curves: the learned context's returns as the evidence it is built from grows —
+//! more probes (N-shot) or longer ones — with no gradient update.
+
+use super::ablation::{evaluate, ContextMode, VariantResult};
+use super::trials::EvalSettings;
+use crate::agent::Agent;
+use crate::config::ResolvedVariant;
+use crate::error::{Error, Result};
+
+/// What a curve varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CurveAxis {
+    /// Probes the context is built from ([`EvalSettings::shots`]).
+    Shots,
+    /// Transitions per probe: the trained encoder reads probes of another length (set, PEARL
+    /// and GRU encoders only; the flat MLP's input width is fixed).
+    ProbeSteps,
+}
+
+impl CurveAxis {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CurveAxis::Shots => "shots",
+            CurveAxis::ProbeSteps => "probe-steps",
+        }
+    }
+
+    /// The axis's values when none are given: the issue's 1, 2, 4, 8 shots and 1, 3, 5, 15
+    /// probe steps.
+    pub fn default_values(self) -> &'static [usize] {
+        match self {
+            CurveAxis::Shots => &[1, 2, 4, 8],
+            CurveAxis::ProbeSteps => &[1, 3, 5, 15],
+        }
+    }
+
+    /// Largest value accepted.
+    pub fn max_value(self) -> usize {
+        match self {
+            CurveAxis::Shots => 64,
+            CurveAxis::ProbeSteps => 200,
+        }
+    }
+}
+
+/// One point of a curve: every variant's result at one value of the axis.
+#[derive(Debug, Clone)]
+pub struct CurvePoint {
+    pub value: usize,
+    pub results: Vec<VariantResult>,
+}
+
+/// The learned context's results on `variants` at each of `values` of `axis`, every point on
+/// the same trials' seeds (`settings.seed`), so points differ only in the axis.
+pub fn curve(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    axis: CurveAxis,
+    values: &[usize],
+    settings: &EvalSettings,
+    mut on_point: impl FnMut(),
+) -> Result<Vec<CurvePoint>> {
+    let mut points = Vec::with_capacity(values.len());
+    for &value in values {
+        let results = match axis {
+            CurveAxis::Shots => {
+                let s = EvalSettings {
+                    shots: value,
+                    ..*settings
+                };
+                evaluate(agent, variants, &[], &[ContextMode::Learned], &s)?
+            }
+            CurveAxis::ProbeSteps => {
+                let a = agent.with_probe_steps(value).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "a probe-length curve needs an encoder that reads any number of \
+                         transitions (set, pearl or gru); this run's encoder reads exactly {} \
+                         (train one run per probe length instead, `--set agent.probe_steps=N`)",
+                        agent.probe_steps()
+                    ))
+                })?;
+                evaluate(&a, variants, &[], &[ContextMode::Learned], settings)?
+            }
+        };
+        points.push(CurvePoint { value, results });
+        on_point();
+    }
+    Ok(points)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::ActionMode;
+    use crate::config::{Config, ProbePolicy};
+    use crate::rng::{self, Purpose};
+
+    fn agent(encoder: &str) -> (Config, Agent) {
+        let mut config = Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"masspole": 0.5}}}}],
+                "agent": {{"encoder": "{encoder}", "encoder_hidden": [8], "policy_hidden": [8]}}}}"#
+        ))
+        .unwrap();
+        config.train.policy_head_init = 1.0;
+        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        (config, agent)
+    }
+
+    fn settings() -> EvalSettings {
+        EvalSettings {
+            trials: 4,
+            seed: 2,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+            shots: 1,
+        }
+    }
+
+    /// A point of the shots curve is exactly `eval --shots N`; a point of the probe-length curve
+    /// at the trained length is exactly the plain evaluation.
+    #[test]
+    fn curve_points_are_the_evaluations_they_name() {
+        let (config, agent) = agent("set");
+        let vs = config.variants(true, false);
+        let s = settings();
+        let shots = curve(&agent, &vs, CurveAxis::Shots, &[1, 3], &s, || {}).unwrap();
+        let three = EvalSettings { shots: 3, ..s };
+        let want = evaluate(&agent, &vs, &[], &[ContextMode::Learned], &three).unwrap();
+        assert_eq!(shots[1].value, 3);
+        assert_eq!(shots[1].results, want);
+        let plain = evaluate(&agent, &vs, &[], &[ContextMode::Learned], &s).unwrap();
+        assert_eq!(shots[0].results, plain);
+        let steps = curve(&agent, &vs, CurveAxis::ProbeSteps, &[2, 15], &s, || {}).unwrap();
+        assert_eq!(steps[1].results, plain);
+        assert_ne!(
+            steps[0].results, plain,
+            "a 2-step probe gives other contexts"
+        );
+    }
+
+    #[test]
+    fn a_flat_encoder_has_no_probe_length_curve() {
+        let (config, agent) = agent("flat");
+        let vs = config.variants(true, false);
+        let err = curve(&agent, &vs, CurveAxis::ProbeSteps, &[3], &settings(), || {}).unwrap_err();
+        assert!(err.to_string().contains("reads exactly 15"), "{err}");
+    }
+}
