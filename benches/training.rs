@@ -3,7 +3,7 @@
 //! 1. forward passes per step; 2. one REINFORCE update per batch (rollout + learning step);
 //! 3. end-to-end time-to-solve on `configs/light-medium-heavy.json` over 10 seeds;
 //! 4. zero-shot eval + all ablations of a run; 5. update cost vs batch size and hidden width;
-//! 6. update cost of the flat, set and GRU encoders on `configs/reversed.json`'s settings
+//! 6. update cost of the flat, set, PEARL and GRU encoders on `configs/reversed.json`'s settings
 //!    (alone: `cargo bench --bench training -- encoders`).
 //!
 //! Each timing is the median of repeated measurements.
@@ -212,7 +212,12 @@ fn encoders() {
     let rev = Config::load(Path::new("configs/reversed.json")).expect("reversed config");
     println!("| encoder (reversed.json) | seed 0 solved (episodes) | ms / update (12 episodes) | env steps / update | µs / env step | encoder forward + backward, 12 probes, µs |");
     println!("|---|---|---|---|---|---|");
-    for kind in [EncoderKind::Flat, EncoderKind::Set, EncoderKind::Gru] {
+    for kind in [
+        EncoderKind::Flat,
+        EncoderKind::Set,
+        EncoderKind::Pearl,
+        EncoderKind::Gru,
+    ] {
         let mut c = rev.clone();
         c.agent.encoder = kind;
         let mut t = Trainer::new(c.clone(), 0);

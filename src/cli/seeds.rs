@@ -12,7 +12,8 @@ use crate::eval::{self, ContextMode, VariantResult};
 use crate::fsio::names;
 use crate::report::figures::{self, Bar};
 use crate::report::{
-    seeds_results_json, seeds_results_table, write_seeds_results_csv, SeedsCell, SeedsInfo,
+    seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
+    write_seeds_results_csv, R2OverSeeds, SeedsCell, SeedsInfo, SeedsSummary,
 };
 use crate::run::seeds::SeedRun;
 use crate::stats::OverSeeds;
@@ -46,6 +47,7 @@ pub(super) fn evaluate_seeds(
     let mut trials = 0;
     let mut shots = 1;
     let mut mode = ActionMode::Greedy;
+    let mut qualities = Vec::new();
     for run in runs {
         let s = settings(args, &run.ck)?;
         trials = s.trials;
@@ -53,8 +55,22 @@ pub(super) fn evaluate_seeds(
         mode = s.mode;
         let results = eval::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
         per_seed.push((run.seed, s.seed, results));
+        if sel.kind == "eval" {
+            let (train_vs, unseen_vs) =
+                (config.variants(true, false), config.variants(false, true));
+            let all = [train_vs.clone(), unseen_vs.clone()].concat();
+            let contexts = eval::collect_contexts(&run.agent, &all, &s)?;
+            let hidden = config.hidden_params();
+            qualities.push(eval::context_quality(
+                &contexts, &train_vs, &unseen_vs, &hidden,
+            ));
+        }
     }
     let cells = summarise(&per_seed, &variants, sel.contexts)?;
+    let summary = SeedsSummary {
+        worst: worst_over_seeds(&cells, cells.first().map_or("learned", |c| c.context)),
+        context_r2: r2_over_seeds(&qualities),
+    };
     let info = SeedsInfo {
         run: dir,
         trials,
@@ -62,9 +78,13 @@ pub(super) fn evaluate_seeds(
         mode,
     };
     if args.json {
-        print(&format!("{}\n", seeds_results_json(&info, &cells)))?;
+        print(&format!(
+            "{}\n",
+            seeds_results_json(&info, &cells, &summary)
+        ))?;
     } else if !args.quiet {
-        print(&seeds_results_table(&info, &cells))?;
+        let table = seeds_results_table(&info, &cells);
+        print(&format!("{table}\n{}", seeds_summary_text(&summary)))?;
     }
     let Some(dest) = dest else {
         return Ok(());
@@ -89,6 +109,29 @@ pub(super) fn evaluate_seeds(
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.quiet || args.json)
+}
+
+/// Each hidden parameter's R² over the seeds where it exists.
+fn r2_over_seeds(qualities: &[eval::ContextQuality]) -> Vec<R2OverSeeds> {
+    let Some(first) = qualities.first() else {
+        return Vec::new();
+    };
+    first
+        .fits
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let over = |pick: fn(&eval::ParamFit) -> Option<f64>| {
+                let v: Vec<f64> = qualities.iter().filter_map(|q| pick(&q.fits[i])).collect();
+                OverSeeds::of(&v)
+            };
+            R2OverSeeds {
+                param: f.param,
+                train_in_sample: over(|f| f.r2_train_in_sample),
+                unseen: over(|f| f.r2_unseen),
+            }
+        })
+        .collect()
 }
 
 /// One cell per (variant, context), pairing each seed's result by name — never by position.

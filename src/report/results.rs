@@ -220,7 +220,11 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
 }
 
 /// Multi-seed `--json`.
-pub fn seeds_results_json(info: &SeedsInfo, cells: &[SeedsCell]) -> serde_json::Value {
+pub fn seeds_results_json(
+    info: &SeedsInfo,
+    cells: &[SeedsCell],
+    summary: &SeedsSummary,
+) -> serde_json::Value {
     let seeds: Vec<u64> = cells
         .first()
         .map(|c| c.per_seed.iter().map(|p| p.0).collect())
@@ -249,7 +253,90 @@ pub fn seeds_results_json(info: &SeedsInfo, cells: &[SeedsCell]) -> serde_json::
         "shots": info.shots,
         "actions": actions(info.mode),
         "results": results,
+        "over_seeds": summary,
     })
+}
+
+/// Over seeds, for one context: each seed's lowest variant mean per split, and each hidden
+/// parameter's R² of the linear probe z → parameter.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SeedsSummary {
+    pub worst: Vec<WorstOverSeeds>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub context_r2: Vec<R2OverSeeds>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WorstOverSeeds {
+    pub split: &'static str,
+    /// Over seeds of each seed's lowest mean return among the split's variants.
+    pub worst_variant_mean: OverSeeds,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct R2OverSeeds {
+    pub param: &'static str,
+    /// Over the seeds where the statistic exists (see `ContextQuality`).
+    pub train_in_sample: Option<OverSeeds>,
+    pub unseen: Option<OverSeeds>,
+}
+
+/// Each seed's worst variant of each split, over seeds, from `context`'s cells.
+pub fn worst_over_seeds(cells: &[SeedsCell], context: &str) -> Vec<WorstOverSeeds> {
+    let mut out = Vec::new();
+    for split in ["train", "unseen", "custom"] {
+        let mine: Vec<&SeedsCell> = cells
+            .iter()
+            .filter(|c| c.split == split && c.context == context)
+            .collect();
+        let Some(first) = mine.first() else { continue };
+        let worst: Vec<f64> = (0..first.per_seed.len())
+            .map(|i| {
+                mine.iter()
+                    .map(|c| c.per_seed[i].2)
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        if let Some(o) = OverSeeds::of(&worst) {
+            out.push(WorstOverSeeds {
+                split,
+                worst_variant_mean: o,
+            });
+        }
+    }
+    out
+}
+
+/// The summary's lines under a multi-seed table.
+pub fn seeds_summary_text(summary: &SeedsSummary) -> String {
+    let show = |o: &OverSeeds, digits: usize| match o.ci95 {
+        Some(ci) => format!(
+            "{:.digits$} ± {ci:.digits$} ({:.digits$}–{:.digits$}, {} seeds)",
+            o.mean, o.min, o.max, o.n_seeds
+        ),
+        None => format!("{:.digits$} (1 seed)", o.mean),
+    };
+    let mut out = String::new();
+    for w in &summary.worst {
+        out.push_str(&format!(
+            "worst {} variant per seed, mean ± 95% CI: {}\n",
+            w.split,
+            show(&w.worst_variant_mean, 1)
+        ));
+    }
+    if !summary.context_r2.is_empty() {
+        out.push_str("context quality over seeds (R² of a linear probe z → parameter):\n");
+        for r in &summary.context_r2 {
+            let o = |v: &Option<OverSeeds>| v.as_ref().map_or_else(|| "n/a".into(), |o| show(o, 3));
+            out.push_str(&format!(
+                "  {:<10} train (in-sample) {}, unseen {}\n",
+                r.param,
+                o(&r.train_in_sample),
+                o(&r.unseen)
+            ));
+        }
+    }
+    out
 }
 
 /// Multi-seed table: mean of per-seed means ± 95% CI over seeds.
@@ -287,4 +374,43 @@ pub fn seeds_results_table(info: &SeedsInfo, cells: &[SeedsCell]) -> String {
         actions(info.mode),
         t.render()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(variant: &str, split: &'static str, means: &[f64]) -> SeedsCell {
+        SeedsCell {
+            variant: variant.into(),
+            split,
+            context: "learned",
+            params: CartPoleParams::default(),
+            per_seed: means
+                .iter()
+                .enumerate()
+                .map(|(i, &m)| (i as u64, i as u64, m))
+                .collect(),
+            over_seeds: OverSeeds::of(means).unwrap(),
+        }
+    }
+
+    /// The worst variant is taken within each seed (mean of the per-seed minima: 100), not as
+    /// the lowest mean over seeds (150), and per split.
+    #[test]
+    fn worst_variant_is_taken_per_seed_and_split() {
+        let cells = [
+            cell("a", "unseen", &[100.0, 200.0]),
+            cell("b", "unseen", &[200.0, 100.0]),
+            cell("c", "train", &[10.0, 20.0]),
+        ];
+        let w = worst_over_seeds(&cells, "learned");
+        assert_eq!(w.len(), 2);
+        assert_eq!((w[0].split, w[0].worst_variant_mean.mean), ("train", 15.0));
+        assert_eq!(
+            (w[1].split, w[1].worst_variant_mean.mean),
+            ("unseen", 100.0)
+        );
+        assert!(worst_over_seeds(&cells, "zero").is_empty());
+    }
 }

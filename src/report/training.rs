@@ -167,7 +167,22 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
     let episodes: Vec<f64> = solved.iter().map(|r| r.summary.episodes as f64).collect();
     let medians = match (median(&times), median(&episodes)) {
         (Some(t), Some(e)) => {
-            format!(" · median over solved seeds: {t:.3} s, {e} episodes to solve")
+            let spread = |v: &[f64], digits: usize| {
+                let o = crate::stats::OverSeeds::of(v).expect("solved seeds");
+                match o.ci95 {
+                    Some(ci) => format!(
+                        "mean {:.digits$} ± {ci:.digits$} (95% CI), {:.digits$}–{:.digits$}",
+                        o.mean, o.min, o.max
+                    ),
+                    None => "one seed".into(),
+                }
+            };
+            format!(
+                " · median over solved seeds: {t:.3} s, {e} episodes to solve\n  episodes: {}\n  \
+                 seconds: {}",
+                spread(&episodes, 0),
+                spread(&times, 3)
+            )
         }
         _ => " · no seed solved, so no time to solve".into(),
     };
