@@ -7,7 +7,10 @@
 //! probabilistic encoder's `z` is a sample: the episode draws its noise `ε` from its generator
 //! between the probe and the episode proper (deterministic encoders draw nothing).
 
-use crate::agent::{choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, OBS_DIM};
+use crate::agent::probe_policy::PROBE_INPUT;
+use crate::agent::{
+    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, ProbeNet, OBS_DIM,
+};
 use crate::config::ProbePolicy;
 use crate::data::{Buffer, Probe, ProbeLayout};
 use crate::env::{Action, CartPole, CartPoleParams, ParamError};
@@ -81,6 +84,10 @@ impl EpisodeBatch {
         self.probes.resize_with(n, || Probe::new(steps));
         let zero_z = vec![0.0; agent.latent_dim()];
         let mut row = Mat::zeros(1, OBS_DIM + agent.latent_dim());
+        let mut probe_row = Mat::zeros(
+            usize::from(probe_policy == ProbePolicy::Learned),
+            PROBE_INPUT,
+        );
         for i in 0..n {
             let probe = &mut self.probes[i];
             let (env, rng) = (&mut self.envs[i], &mut self.rngs[i]);
@@ -91,6 +98,21 @@ impl EpisodeBatch {
                     let logits = agent.policy.forward(row.view(), &mut cache.policy);
                     Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
                 }),
+                // Sampled from the probe network with the episode's (or trial's) own generator,
+                // in training and evaluation alike: trials stay reproducible and paired.
+                ProbePolicy::Learned => {
+                    let net = agent
+                        .probe
+                        .as_ref()
+                        .expect("a learned probe policy has a network");
+                    let mut t = 0;
+                    probe.collect(env, rng, |obs, rng| {
+                        ProbeNet::write_input(obs, t, steps, probe_row.row_mut(0));
+                        t += 1;
+                        let logits = net.forward(&probe_row, &mut cache.probe.mlp);
+                        Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
+                    })
+                }
             }
             agent.write_input(probe, env.params(), self.features.row_mut(i));
             probe.write_features(ProbeLayout::Plain, self.probe_features.row_mut(i));
@@ -233,6 +255,37 @@ mod tests {
             .filter(|t| t.action == Action::Right)
             .count();
         assert!(rights > 0 && rights < 15);
+    }
+
+    /// A learned probe acts with its network, sampling with each episode's own generator:
+    /// the same generators give the same probes (trials stay reproducible).
+    #[test]
+    fn learned_probe_acts_with_its_network_and_own_generator() {
+        let cfg = crate::config::Config::from_json(
+            r#"{"train_variants": [{"name": "a"}],
+                "agent": {"encoder_hidden": [6], "policy_hidden": [6],
+                          "probe_policy": "learned", "probe_hidden": [3]}}"#,
+        )
+        .unwrap();
+        cfg.validate().unwrap();
+        let mut agent = Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0));
+        let p = CartPoleParams::default();
+        let mut cache = agent.new_cache();
+        let probes = |agent: &Agent, cache: &mut AgentCache| {
+            let mut batch = EpisodeBatch::default();
+            batch
+                .reset((0..3).map(|i| (p, derive(1, Purpose::Eval, 0, i))))
+                .unwrap();
+            assert_eq!(batch.collect_probes(agent, ProbePolicy::Learned, cache), 45);
+            batch.probe_features.clone()
+        };
+        let first = probes(&agent, &mut cache);
+        assert_eq!(first, probes(&agent, &mut cache));
+        let net = &mut agent.probe.as_mut().unwrap().net;
+        let last = net.layers.len() - 1;
+        net.layers[last].b = vec![-50.0, 50.0]; // always push right
+        let pushed = probes(&agent, &mut cache);
+        assert!((0..3).all(|e| pushed.row(e).chunks(9).all(|c| c[4] == 1.0)));
     }
 
     #[test]

@@ -115,6 +115,26 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.probe_policy",
         ),
         (
+            with(r#""agent": {"probe_policy": "learned", "probe_hidden": []}"#),
+            "agent.probe_hidden: needs at least one width",
+        ),
+        (
+            with(r#""agent": {"probe_policy": "learned", "probe_hidden": [16, 0]}"#),
+            "agent.probe_hidden[1]: must be at least 1",
+        ),
+        (
+            with(r#""agent": {"probe_hidden": [16]}"#),
+            "agent.probe_hidden: only the learned probe policy has a network",
+        ),
+        (
+            with(r#""train": {"probe_weight": -1}"#),
+            "train.probe_weight",
+        ),
+        (
+            with(r#""train": {"probe_entropy": -0.5}"#),
+            "train.probe_entropy",
+        ),
+        (
             with(r#""agent": {"conditioning": "film", "policy_hidden": []}"#),
             "agent.conditioning",
         ),

@@ -1,5 +1,6 @@
 //! The agent: a context encoder ([`encoder`], probe → `z`), a policy on the state and `z`
-//! ([`policy`]) and the action sampler ([`sampler`]).
+//! ([`policy`]), the action sampler ([`sampler`]) and, with `agent.probe_policy = "learned"`,
+//! a probe network of its own ([`probe_policy`]).
 //!
 //! By construction the agent never sees a variant's parameters: its inputs are probe features
 //! ([`crate::data::probe`]) and observations, nothing else.
@@ -7,10 +8,12 @@
 pub mod encoder;
 pub mod policy;
 pub mod posterior;
+pub mod probe_policy;
 pub mod sampler;
 
 pub use encoder::{Encoder, EncoderCache, EncoderNet};
 pub use policy::{Policy, PolicyCache, NUM_ACTIONS, OBS_DIM};
+pub use probe_policy::{ProbeCache, ProbeNet};
 pub use sampler::{choose, ActionMode};
 
 use crate::config::{Config, ContextKind, EncoderKind};
@@ -42,27 +45,31 @@ impl PartialEq for EncoderInput {
     }
 }
 
-/// Encoder and policy, trained jointly.
+/// Encoder and policy, trained jointly (and the learned probe network, when there is one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agent {
     pub encoder: Encoder,
     pub policy: Policy,
+    /// The learned probe policy's network (`agent.probe_policy = "learned"` only).
+    pub probe: Option<ProbeNet>,
     input: EncoderInput,
     probe_steps: usize,
     context: ContextKind,
 }
 
-/// Forward-pass caches of both networks (one per concurrent use).
+/// Forward-pass caches of every network (one per concurrent use).
 #[derive(Debug, Clone, Default)]
 pub struct AgentCache {
     pub encoder: EncoderCache,
     pub policy: PolicyCache,
+    pub probe: ProbeCache,
 }
 
 impl Agent {
-    /// Fresh networks for `config` (validated), encoder first then policy from the same
-    /// generator; the last layers start scaled by `agent.encoder_head_init` and
-    /// `train.policy_head_init`.
+    /// Fresh networks for `config` (validated), encoder first, then policy, then (only for a
+    /// learned probe policy, so no other config draws differently) the probe network, from the
+    /// same generator; the last layers start scaled by `agent.encoder_head_init` and
+    /// `train.policy_head_init` (the probe's too: it starts near the uniform random probe).
     pub fn new(config: &Config, rng: &mut Rng) -> Agent {
         let a = &config.agent;
         let input = match a.context {
@@ -101,9 +108,19 @@ impl Agent {
             a.film_gain,
             rng,
         );
+        let probe = a.probe_widths().map(|hidden| {
+            ProbeNet::new(
+                a.probe_steps,
+                hidden,
+                a.activation,
+                config.train.policy_head_init,
+                rng,
+            )
+        });
         Agent {
             encoder,
             policy,
+            probe,
             input,
             probe_steps: a.probe_steps,
             context: a.context,
@@ -187,12 +204,14 @@ impl Agent {
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
         let mut nets = self.encoder.networks();
         nets.extend(self.policy.networks());
+        nets.extend(self.probe.iter().map(|p| ("probe-policy", &p.net)));
         nets
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
         let mut nets = self.encoder.networks_mut();
         nets.extend(self.policy.networks_mut());
+        nets.extend(self.probe.iter_mut().map(|p| ("probe-policy", &mut p.net)));
         nets
     }
 }
@@ -201,10 +220,16 @@ impl Params for Agent {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
         self.encoder.visit_mut(f);
         self.policy.visit_mut(f);
+        if let Some(p) = &mut self.probe {
+            p.visit_mut(f);
+        }
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
         self.encoder.visit(f);
         self.policy.visit(f);
+        if let Some(p) = &self.probe {
+            p.visit(f);
+        }
     }
 }

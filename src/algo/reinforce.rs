@@ -1,7 +1,8 @@
 //! REINFORCE on encoder and policy jointly, top to bottom (CleanRL style):
 //! 1. **Returns.** Discounted returns-to-go `G_t`, minus a baseline (per-timestep batch mean by
 //!    default), normalised over the batch: advantages `A_t`; weights `A_t / B`.
-//! 2. **Loss.** `L = −(1/B) Σ_episodes Σ_t A_t log π(a_t|s_t, z) − β·(1/B) Σ H + Σ objectives`.
+//! 2. **Loss.** `L = −(1/B) Σ_episodes Σ_t A_t log π(a_t|s_t, z) − β·(1/B) Σ H + Σ objectives`,
+//!    plus for a learned probe policy `−(λ/B) Σ_e A_{e,0} Σ_k log π_probe(a_k|x_k) − β_p·(1/B) Σ H`.
 //!    `z` is recomputed from the probes *inside* the loss, so its gradient flows into the
 //!    encoder; [`loss_and_backward`] is the one gradient-checked loss path.
 //! 3. **Update.** Global-norm clipping, Adam.
@@ -74,6 +75,8 @@ impl Reinforce {
             weights: &self.weights,
             entropy_coef: cfg.entropy_coef,
             pg_to_encoder: cfg.policy_gradient_to_encoder,
+            probe_weight: cfg.probe_weight,
+            probe_entropy: cfg.probe_entropy,
             episodes,
         };
         let loss = loss_and_backward(
@@ -117,6 +120,7 @@ pub struct LossWorkspace {
     dlogits: Mat,
     dinputs: Mat,
     grad: ContextGrad,
+    probe_weights: Vec<f64>,
 }
 
 /// The fixed inputs of the loss: probes, per-row weights and the episodes' facts.
@@ -133,6 +137,10 @@ pub struct PgBatch<'a> {
     pub entropy_coef: f64,
     /// Whether the policy term's gradient reaches the encoder through `z`.
     pub pg_to_encoder: bool,
+    /// Weight `λ` of a learned probe policy's REINFORCE term (`train.probe_weight`).
+    pub probe_weight: f64,
+    /// Its entropy bonus `β_p` (`train.probe_entropy`).
+    pub probe_entropy: f64,
     pub episodes: &'a EpisodeInfo<'a>,
 }
 
@@ -145,6 +153,8 @@ pub struct LossStats {
     pub objective_loss: f64,
     /// Mean policy entropy per step.
     pub entropy: f64,
+    /// The learned probe policy's term (0 without one).
+    pub probe_loss: f64,
 }
 
 /// The full training loss of one batch, with gradients *accumulated* into `agent` and the
@@ -225,10 +235,30 @@ pub fn loss_and_backward(
             ws.grad.posterior(),
         );
     }
+    // The learned probe policy. Its actions come before the episode, so their return-to-go is
+    // the episode's whole return G_0: each probe action is weighted by the advantage of the
+    // episode's first step (`weights` = A_{e,0}/B, the same baseline, normalisation and
+    // variant weighting as the policy's), which puts the probe on the policy's scale —
+    // probe_weight 1 counts the probe like one more step of its episode.
+    let mut probe_loss = 0.0;
+    if let Some(probe) = agent.probe.as_mut() {
+        ws.probe_weights.clear();
+        ws.probe_weights.resize(num_episodes, 0.0);
+        for r in (0..n).filter(|&r| buffer.timestep[r] == 0) {
+            ws.probe_weights[buffer.episode[r]] = batch.probe_weight * batch.weights[r];
+        }
+        probe_loss = probe.loss_and_backward(
+            batch.probes,
+            &ws.probe_weights,
+            batch.probe_entropy,
+            &mut ws.cache.probe,
+        );
+    }
     LossStats {
-        loss: pg.loss + objective_loss,
+        loss: pg.loss + objective_loss + probe_loss,
         policy_loss: pg.loss,
         objective_loss,
+        probe_loss,
         entropy: if n > 0 {
             pg.entropy_sum / n as f64
         } else {
@@ -283,6 +313,8 @@ mod tests {
             weights: &weights,
             entropy_coef,
             pg_to_encoder: true,
+            probe_weight: 0.8,
+            probe_entropy: 0.1,
             episodes: &info,
         };
         let mut agent = t.agent.clone();
@@ -305,6 +337,12 @@ mod tests {
             enc_grad.iter().any(|g| g.abs() > 1e-6),
             "no gradient reached the encoder"
         );
+        if let Some(probe) = &agent.probe {
+            assert!(
+                probe.flat_grads().iter().any(|g| g.abs() > 1e-6),
+                "no gradient reached the probe network"
+            );
+        }
         let mut p = agent.flat_params();
         let (mut a2, mut o2) = (agent.clone(), objectives.clone());
         let num = numeric_grad(&mut p, 1e-5, |p| {
@@ -341,7 +379,23 @@ mod tests {
         use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
         use crate::data::ProbeLayout;
         type Edit = fn(&mut Config);
-        let cases: [(&str, Edit); 9] = [
+        let cases: [(&str, Edit); 11] = [
+            (
+                "learned probe policy (its REINFORCE term and entropy)",
+                |c| {
+                    c.agent.probe_policy = crate::config::ProbePolicy::Learned;
+                    c.agent.probe_hidden = Some(vec![4, 3]);
+                },
+            ),
+            (
+                "learned probe policy, set encoder, film-output, decoder",
+                |c| {
+                    c.agent.probe_policy = crate::config::ProbePolicy::Learned;
+                    c.agent.encoder = EncoderKind::Set;
+                    c.agent.conditioning = Conditioning::FilmOutput;
+                    c.train.decoder_weight = 0.5;
+                },
+            ),
             ("film", |c| c.agent.conditioning = Conditioning::Film),
             ("film-output, gain 7", |c| {
                 c.agent.conditioning = Conditioning::FilmOutput;
@@ -422,6 +476,8 @@ mod tests {
                 weights: w,
                 entropy_coef: 0.0,
                 pg_to_encoder,
+                probe_weight: 1.0,
+                probe_entropy: 0.0,
                 episodes: &info,
             };
             let mut agent = t.agent.clone();
@@ -491,6 +547,8 @@ mod tests {
             weights: &adv,
             entropy_coef: 0.0,
             pg_to_encoder: true,
+            probe_weight: 0.8,
+            probe_entropy: 0.1,
             episodes: &info,
         };
         let mut agent = before;
@@ -499,5 +557,48 @@ mod tests {
         loss_and_backward(&mut agent, &mut steps.clone(), &batch, &mut [], &mut ws);
         assert_grad_close("update gradient", &grads, &agent.flat_grads(), 1e-9);
         assert!(grads.iter().map(|g| g * g).sum::<f64>() > 1e-12);
+    }
+
+    /// The probe network's gradient in the full loss is exactly that of its own REINFORCE
+    /// loss with each episode weighted by `probe_weight ×` the weight of the episode's first
+    /// step (`A_{e,0}/B`): the weights of later steps do not reach it, and the sign is kept.
+    #[test]
+    fn the_probe_term_weights_each_episode_by_its_first_steps_advantage() {
+        use crate::agent::ProbeCache;
+        let mut config = small_config();
+        config.agent.probe_policy = crate::config::ProbePolicy::Learned;
+        let mut t = Trainer::new(config, 6);
+        t.update().unwrap();
+        let (buffer, b) = (t.batch.buffer.clone(), t.batch.len());
+        let weights: Vec<f64> = (0..buffer.len())
+            .map(|r| match buffer.timestep[r] {
+                0 => (buffer.episode[r] as f64 - 1.5) * 0.4,
+                _ => 9.0, // must not matter
+            })
+            .collect();
+        let first: Vec<f64> = (0..b).map(|e| 0.7 * (e as f64 - 1.5) * 0.4).collect();
+        let info = t.episode_info();
+        let batch = PgBatch {
+            features: &t.batch.features,
+            probes: &t.batch.probe_features,
+            noise: t.batch.noise(),
+            weights: &weights,
+            entropy_coef: 0.0,
+            pg_to_encoder: true,
+            probe_weight: 0.7,
+            probe_entropy: 0.2,
+            episodes: &info,
+        };
+        let mut agent = t.agent.clone();
+        agent.zero_grad();
+        let mut ws = LossWorkspace::default();
+        loss_and_backward(&mut agent, &mut buffer.clone(), &batch, &mut [], &mut ws);
+        let got = agent.probe.as_ref().unwrap().flat_grads();
+        let mut reference = t.agent.probe.clone().unwrap();
+        reference.zero_grad();
+        let probes = &t.batch.probe_features;
+        reference.loss_and_backward(probes, &first, 0.2, &mut ProbeCache::default());
+        assert_grad_close("probe-policy gradient", &got, &reference.flat_grads(), 1e-9);
+        assert!(got.iter().any(|g| g.abs() > 1e-6));
     }
 }

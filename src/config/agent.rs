@@ -15,7 +15,13 @@ pub enum ProbePolicy {
     Random,
     /// The current policy, given an all-zero context.
     ZeroContext,
+    /// A probe network of its own (`agent.probe_hidden`), trained by REINFORCE on the return of
+    /// the episode that follows (`train.probe_weight`, `train.probe_entropy`).
+    Learned,
 }
+
+/// The learned probe network's hidden widths when `agent.probe_hidden` is not given.
+pub const DEFAULT_PROBE_HIDDEN: [usize; 1] = [16];
 
 /// Where the policy's context comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -91,6 +97,11 @@ pub struct AgentConfig {
     pub activation: Activation,
     /// How probe actions are chosen.
     pub probe_policy: ProbePolicy,
+    /// Hidden widths of the learned probe network (only with `probe_policy = "learned"`;
+    /// default [`DEFAULT_PROBE_HIDDEN`]). Not written when absent, so configs without a
+    /// learned probe serialise as before.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probe_hidden: Option<Vec<usize>>,
     /// Scale of the encoder's final-layer initial weights (small: `z` starts near 0 and carries
     /// only what training puts into it).
     pub encoder_head_init: f64,
@@ -121,6 +132,7 @@ impl Default for AgentConfig {
             policy_hidden: vec![64, 64],
             activation: Activation::Tanh,
             probe_policy: ProbePolicy::Random,
+            probe_hidden: None,
             encoder_head_init: 0.1,
             context: ContextKind::Learned,
             probe_features: crate::data::ProbeLayout::Plain,
@@ -134,6 +146,15 @@ impl Default for AgentConfig {
 }
 
 impl AgentConfig {
+    /// The learned probe network's hidden widths (`None` unless `probe_policy = "learned"`).
+    pub fn probe_widths(&self) -> Option<&[usize]> {
+        (self.probe_policy == ProbePolicy::Learned).then(|| {
+            self.probe_hidden
+                .as_deref()
+                .unwrap_or(&DEFAULT_PROBE_HIDDEN)
+        })
+    }
+
     /// Sizes in range and the networks within [`MAX_PARAMS`].
     pub fn validate(&self) -> std::result::Result<(), String> {
         let a = self;
@@ -160,9 +181,27 @@ impl AgentConfig {
                     .into(),
             );
         }
+        if let Some(widths) = &a.probe_hidden {
+            if a.probe_policy != ProbePolicy::Learned {
+                return Err(format!(
+                    "agent.probe_hidden: only the learned probe policy has a network, and \
+                     agent.probe_policy is \"{}\"; set agent.probe_policy = \"learned\" or \
+                     remove probe_hidden",
+                    match a.probe_policy {
+                        ProbePolicy::ZeroContext => "zero-context",
+                        _ => "random",
+                    }
+                ));
+            }
+            if widths.is_empty() {
+                return Err("agent.probe_hidden: needs at least one width (e.g. [16])".into());
+            }
+        }
+        let probe_hidden = a.probe_hidden.clone().unwrap_or_default();
         for (path, widths) in [
             ("agent.encoder_hidden", &a.encoder_hidden),
             ("agent.policy_hidden", &a.policy_hidden),
+            ("agent.probe_hidden", &probe_hidden),
         ] {
             at_most(&format!("{path} (number of layers)"), widths.len(), 16)?;
             for (i, &w) in widths.iter().enumerate() {
@@ -197,11 +236,14 @@ impl AgentConfig {
             }
             _ => count(enc),
         };
-        let params = enc + count(pol) + film;
+        let probe = a
+            .probe_widths()
+            .map_or(0, |h| count([&[5][..], h, &[2]].concat()));
+        let params = enc + count(pol) + film + probe;
         if params > MAX_PARAMS {
             return Err(format!(
                 "agent: {params} parameters is more than the supported {MAX_PARAMS}; use smaller \
-                 encoder_hidden / policy_hidden"
+                 encoder_hidden / policy_hidden / probe_hidden"
             ));
         }
         Ok(())

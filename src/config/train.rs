@@ -32,6 +32,11 @@ pub struct TrainConfig {
     pub policy_gradient_to_encoder: bool,
     /// Weight of the policy-entropy bonus (0 disables it).
     pub entropy_coef: f64,
+    /// Weight of the learned probe policy's REINFORCE term (`agent.probe_policy = "learned"`;
+    /// ignored otherwise).
+    pub probe_weight: f64,
+    /// Weight of the learned probe policy's entropy bonus (0 disables it).
+    pub probe_entropy: f64,
     /// Largest global gradient norm before clipping.
     pub grad_clip: f64,
     /// Weight of the supervised hidden-parameter loss on `z` (0 = pure REINFORCE encoder).
@@ -78,6 +83,8 @@ impl Default for TrainConfig {
             equal_variant_weight: false,
             policy_gradient_to_encoder: true,
             entropy_coef: 0.0,
+            probe_weight: 1.0,
+            probe_entropy: 0.0,
             grad_clip: 1.0,
             aux_weight: 0.0,
             decoder_weight: 0.0,
@@ -115,6 +122,8 @@ impl TrainConfig {
             return Err(format!("train.gamma: {} must be in (0, 1]", t.gamma));
         }
         non_negative("train.entropy_coef", t.entropy_coef)?;
+        non_negative("train.probe_weight", t.probe_weight)?;
+        non_negative("train.probe_entropy", t.probe_entropy)?;
         positive("train.grad_clip", t.grad_clip)?;
         non_negative("train.aux_weight", t.aux_weight)?;
         non_negative("train.decoder_weight", t.decoder_weight)?;

@@ -245,3 +245,67 @@ fn same_seed_same_parameters_different_seed_different() {
     assert_eq!(run(11), run(11));
     assert_ne!(run(11), run(12));
 }
+
+/// A learned probe policy: its network is trained (its parameters move under the probe's
+/// REINFORCE term and stay put with `probe_weight` 0), it is a named network of the
+/// checkpoint, and a resumed run ends bit-identical to an uninterrupted one (its Adam moments
+/// are in the optimizer's state).
+#[test]
+fn learned_probe_policy_trains_checkpoints_and_resumes_bit_identically() {
+    use crate::config::ProbePolicy;
+    let mut config = small_config();
+    config.train.eval_gate = 5.0;
+    config.agent.probe_policy = ProbePolicy::Learned;
+    config.agent.probe_hidden = Some(vec![4]);
+    config.train.probe_entropy = 0.01;
+    config.validate().unwrap();
+    let probe_params = |t: &Trainer| t.agent.probe.as_ref().unwrap().flat_params();
+    let mut whole = Trainer::new(config.clone(), 4);
+    let start = probe_params(&whole);
+    for _ in 0..12 {
+        whole.update().unwrap();
+    }
+    assert_ne!(
+        probe_params(&whole),
+        start,
+        "the probe network did not learn"
+    );
+    assert!(whole.networks().iter().any(|(n, _)| *n == "probe-policy"));
+    let mut first = Trainer::new(config.clone(), 4);
+    for _ in 0..5 {
+        first.update().unwrap();
+    }
+    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+    let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
+    for _ in 0..7 {
+        resumed.update().unwrap();
+    }
+    assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+
+    // With no weight on its term (and no entropy bonus) the probe network gets no gradient.
+    config.train.probe_weight = 0.0;
+    config.train.probe_entropy = 0.0;
+    let mut frozen = Trainer::new(config, 4);
+    for _ in 0..5 {
+        frozen.update().unwrap();
+    }
+    assert_eq!(probe_params(&frozen), start);
+}
+
+/// A checkpoint of a learned probe policy without its `probe-policy` network is refused,
+/// naming it; other probe policies have no such network (their checkpoints are unchanged).
+#[test]
+fn a_learned_probe_checkpoint_needs_its_network() {
+    use crate::config::ProbePolicy;
+    let mut config = small_config();
+    let plain = Trainer::new(config.clone(), 2);
+    assert!(plain.networks().iter().all(|(n, _)| *n != "probe-policy"));
+    assert!(plain.agent.probe.is_none());
+    config.agent.probe_policy = ProbePolicy::Learned;
+    let t = Trainer::new(config, 2);
+    let mut ck = Checkpoint::of(&t, None);
+    ck.networks.retain(|n| n.name != "probe-policy");
+    ck.state = None;
+    let err = Checkpoint::from_json(&serde_json::to_string(&ck).unwrap()).unwrap_err();
+    assert!(err.contains("probe-policy"), "{err}");
+}
