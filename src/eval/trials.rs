@@ -1,6 +1,8 @@
 //! Trials: per trial one fresh probe, one encoder pass, one episode, each trial with its own
 //! generator keyed by (seed, purpose, variant, trial) so comparisons are paired. No gradient is
-//! computed and no parameter changes (`agent` is borrowed immutably throughout).
+//! computed and no parameter changes (`agent` is borrowed immutably throughout). A learned
+//! probe policy samples its probe actions with the trial's own generator, so its trials are
+//! as reproducible and as paired as the random probe's.
 
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::config::{ProbePolicy, ResolvedVariant};
