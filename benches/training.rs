@@ -175,6 +175,7 @@ fn main() {
         mode: ActionMode::Greedy,
         probe_policy: cfg.agent.probe_policy,
         shots: 1,
+        reencode_every: 0,
     };
     let all = cfg.variants(true, true);
     let unseen = cfg.variants(false, true);

@@ -54,16 +54,39 @@ pub mod names {
     /// Variant selections, in the order they appear in a name.
     pub const SPLITS: [&str; 3] = ["train", "unseen", "custom"];
 
+    /// What makes an evaluation of the same variants and action mode another evaluation, named
+    /// apart: N-shot contexts and online re-encoding.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct Tag {
+        /// Probes per trial; above 1, `-shotsN`.
+        pub shots: usize,
+        /// Steps between re-encodings; above 0, `-reencodeK`.
+        pub reencode_every: usize,
+    }
+
+    impl Tag {
+        /// One probe, no re-encoding: the names without a suffix.
+        pub const PLAIN: Tag = Tag {
+            shots: 1,
+            reencode_every: 0,
+        };
+
+        fn suffix(self) -> String {
+            let mut s = String::new();
+            if self.shots > 1 {
+                s.push_str(&format!("-shots{}", self.shots));
+            }
+            if self.reencode_every > 0 {
+                s.push_str(&format!("-reencode{}", self.reencode_every));
+            }
+            s
+        }
+    }
+
     /// `eval-train-unseen.csv`, `ablation-unseen-sampled.svg`, …: one file per evaluation kind,
     /// variant selection and action mode, so one evaluation never replaces another.
-    /// With `shots` above 1, `-shotsN` follows (an N-shot evaluation is another evaluation).
-    pub fn evaluation(
-        kind: &str,
-        splits: &[&str],
-        sampled: bool,
-        shots: usize,
-        ext: &str,
-    ) -> String {
+    /// `tag`'s suffix follows (`-shotsN`, `-reencodeK`: another evaluation).
+    pub fn evaluation(kind: &str, splits: &[&str], sampled: bool, tag: Tag, ext: &str) -> String {
         let mut name = kind.to_string();
         for s in SPLITS.iter().filter(|s| splits.contains(s)) {
             name.push('-');
@@ -72,36 +95,43 @@ pub mod names {
         if sampled {
             name.push_str("-sampled");
         }
-        if shots > 1 {
-            name.push_str(&format!("-shots{shots}"));
-        }
-        format!("{name}.{ext}")
+        format!("{name}{}.{ext}", tag.suffix())
     }
 
-    /// `name` (a fixed output name) with `-shotsN` before its extension when `shots` is above 1.
-    pub fn with_shots(name: &str, shots: usize) -> String {
+    /// `name` (a fixed output name) with `tag`'s suffix before its extension.
+    pub fn tagged(name: &str, tag: Tag) -> String {
         match name.rsplit_once('.') {
-            Some((stem, ext)) if shots > 1 => format!("{stem}-shots{shots}.{ext}"),
-            _ => name.to_string(),
+            Some((stem, ext)) => format!("{stem}{}.{ext}", tag.suffix()),
+            None => name.to_string(),
         }
     }
 
-    /// `name` without an `-shotsN` before its extension.
-    fn without_shots(name: &str) -> std::borrow::Cow<'_, str> {
+    /// `name` without a tag's suffix (`-shotsN`, then `-reencodeK`) before its extension.
+    fn untagged(name: &str) -> std::borrow::Cow<'_, str> {
         let Some((stem, ext)) = name.rsplit_once('.') else {
             return name.into();
         };
-        match stem.rsplit_once("-shots") {
-            Some((base, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => {
-                format!("{base}.{ext}").into()
-            }
-            _ => name.into(),
+        let strip = |stem: &'_ str, marker: &str| -> Option<usize> {
+            let (base, n) = stem.rsplit_once(marker)?;
+            (!n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())).then_some(base.len())
+        };
+        let mut base = stem;
+        if let Some(len) = strip(base, "-reencode") {
+            base = &base[..len];
+        }
+        if let Some(len) = strip(base, "-shots") {
+            base = &base[..len];
+        }
+        if base.len() == stem.len() {
+            name.into()
+        } else {
+            format!("{base}.{ext}").into()
         }
     }
 
     /// Whether `name` is a file this tool writes into a run directory.
     pub fn is_output(name: &str) -> bool {
-        let name: &str = &without_shots(name);
+        let name: &str = &untagged(name);
         let fixed = [
             MODEL,
             RUN_INFO,
@@ -126,7 +156,7 @@ pub mod names {
                 [false, true].iter().any(|&s| {
                     ["csv", "svg"]
                         .iter()
-                        .any(|e| evaluation(k, &splits, s, 1, e) == name)
+                        .any(|e| evaluation(k, &splits, s, Tag::PLAIN, e) == name)
                 })
             })
         })

@@ -4,6 +4,10 @@ use super::*;
 
 #[test]
 fn output_names_are_recognised_and_others_are_not() {
+    let shots = |n| names::Tag {
+        shots: n,
+        reencode_every: 0,
+    };
     for n in [
         "model.json",
         "eval-train-unseen.csv",
@@ -14,6 +18,9 @@ fn output_names_are_recognised_and_others_are_not() {
         "eval-unseen-shots4.csv",
         "context_pca-shots8.svg",
         "sweep-shots2.csv",
+        "eval-unseen-reencode10.csv",
+        "ablation-train-unseen-shots4-reencode1.svg",
+        "sweep-reencode50.svg",
     ] {
         assert!(names::is_output(n), "{n}");
     }
@@ -25,19 +32,51 @@ fn output_names_are_recognised_and_others_are_not() {
         "model.json.bak",
         "eval-unseen-shots.csv",
         "notes-shots4.txt",
+        "eval-unseen-reencode.csv",
+        "eval-unseen-reencode10-shots4.csv",
+        "notes-reencode5.txt",
     ] {
         assert!(!names::is_output(n), "{n}");
     }
     assert_eq!(
-        names::evaluation("eval", &["unseen", "train"], false, 1, "csv"),
+        names::evaluation(
+            "eval",
+            &["unseen", "train"],
+            false,
+            names::Tag::PLAIN,
+            "csv"
+        ),
         "eval-train-unseen.csv"
     );
     assert_eq!(
-        names::evaluation("ablation", &["unseen"], true, 4, "svg"),
+        names::evaluation("ablation", &["unseen"], true, shots(4), "svg"),
         "ablation-unseen-sampled-shots4.svg"
     );
-    assert_eq!(names::with_shots(names::SWEEP_CSV, 2), "sweep-shots2.csv");
-    assert_eq!(names::with_shots(names::SWEEP_CSV, 1), "sweep.csv");
+    let reencode = |k| names::Tag {
+        shots: 1,
+        reencode_every: k,
+    };
+    assert_eq!(
+        names::evaluation("eval", &["unseen"], false, reencode(10), "csv"),
+        "eval-unseen-reencode10.csv"
+    );
+    let both = names::Tag {
+        shots: 2,
+        reencode_every: 5,
+    };
+    assert_eq!(
+        names::evaluation("eval", &["train"], true, both, "svg"),
+        "eval-train-sampled-shots2-reencode5.svg"
+    );
+    assert_eq!(
+        names::tagged(names::SWEEP_CSV, shots(2)),
+        "sweep-shots2.csv"
+    );
+    assert_eq!(names::tagged(names::SWEEP_CSV, shots(1)), "sweep.csv");
+    assert_eq!(
+        names::tagged(names::SWEEP_SVG, reencode(1)),
+        "sweep-reencode1.svg"
+    );
     assert_eq!(names::parse_seed_dir("seed-12"), Some(12));
     assert_eq!(names::parse_seed_dir("seed-"), None);
     assert_eq!(names::parse_seed_dir("seed-1x"), None);

@@ -6,10 +6,18 @@
 //! generator, so its draws do not depend on the other episodes in the batch. In training a
 //! probabilistic encoder's `z` is a sample: the episode draws its noise `ε` from its generator
 //! between the probe and the episode proper (deterministic encoders draw nothing).
+//!
+//! In evaluation an episode may re-encode online ([`EpisodeBatch::run_reencoding`],
+//! `agent.reencode_every K`): after every `K` steps of the episode proper, `z` becomes the
+//! encoder's output (a PEARL posterior's mean) for the episode's *window*, its most recent
+//! `probe_steps` transitions in the probe's layout — the tail of the probe followed by the
+//! episode's own transitions until the episode has `probe_steps` of them. Training never
+//! re-encodes.
 
 use crate::agent::{choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, OBS_DIM};
+use crate::config::ContextKind;
 use crate::config::ProbePolicy;
-use crate::data::{Buffer, Probe, ProbeLayout};
+use crate::data::{Buffer, Probe, ProbeLayout, Transition};
 use crate::env::{Action, CartPole, CartPoleParams, ParamError};
 use crate::nn::Mat;
 use crate::rng::Rng;
@@ -38,6 +46,12 @@ pub struct EpisodeBatch {
     pub lengths: Vec<usize>,
     obs: Vec<[f64; 4]>,
     active: Vec<usize>,
+    /// Re-encoding windows, `probe_steps` transitions per episode (episode `i`'s at
+    /// `i · probe_steps ..`), each a ring whose oldest transition is at `window_start[i]`.
+    windows: Vec<Transition>,
+    window_start: Vec<usize>,
+    /// `(due episodes, input_width)` the windows as one encoder input.
+    window_features: Mat,
 }
 
 impl EpisodeBatch {
@@ -139,6 +153,24 @@ impl EpisodeBatch {
         mode: ActionMode,
         record: bool,
     ) -> usize {
+        self.run_reencoding(agent, cache, mode, record, 0)
+    }
+
+    /// [`EpisodeBatch::run`], re-encoding every `every` steps (0: never, the same as `run`):
+    /// before step `t` of the episode proper, for `t` a positive multiple of `every`, every
+    /// episode still running (all of them are at step `t`: they step in lockstep) gets
+    /// `z = encoder(window)` in one batched encoder pass, the window being its last
+    /// `probe_steps` transitions of probe and episode together (oldest first, the probe's
+    /// layout). Needs [`EpisodeBatch::collect_probes`] first (the windows start as the probes)
+    /// and a learned context. `buffer`'s policy inputs show the `z` each step acted on.
+    pub fn run_reencoding(
+        &mut self,
+        agent: &Agent,
+        cache: &mut AgentCache,
+        mode: ActionMode,
+        record: bool,
+        every: usize,
+    ) -> usize {
         let n = self.len();
         assert_eq!(self.z.rows(), n, "one context per episode");
         let cols = OBS_DIM + agent.latent_dim();
@@ -155,8 +187,27 @@ impl EpisodeBatch {
             self.obs.push(obs);
             self.active.push(i);
         }
+        let steps = agent.probe_steps();
+        if every > 0 {
+            assert_eq!(
+                agent.context(),
+                ContextKind::Learned,
+                "only a learned context is re-encoded"
+            );
+            assert_eq!(self.probes.len(), n, "re-encoding starts from the probes");
+            self.windows.clear();
+            for probe in &self.probes[..n] {
+                self.windows.extend_from_slice(probe.transitions());
+            }
+            self.window_start.clear();
+            self.window_start.resize(n, 0);
+        }
         let mut total = 0;
+        let mut t = 0; // steps taken by every active episode (lockstep)
         while !self.active.is_empty() {
+            if every > 0 && t > 0 && t % every == 0 {
+                self.reencode(agent, cache);
+            }
             let k = self.active.len();
             let start = if record { self.buffer.inputs.rows() } else { 0 };
             self.buffer.inputs.set_rows(start + k);
@@ -178,6 +229,16 @@ impl EpisodeBatch {
                     self.buffer
                         .push(i, t, a, lp, r, step.terminated, step.truncated);
                 }
+                if every > 0 {
+                    // Overwrite the oldest transition of the window: it becomes the newest.
+                    let start = &mut self.window_start[i];
+                    self.windows[i * steps + *start] = Transition {
+                        state: self.obs[i],
+                        action: Action::from_index(a),
+                        next_state: step.obs,
+                    };
+                    *start = (*start + 1) % steps;
+                }
                 self.returns[i] += step.reward;
                 self.lengths[i] += 1;
                 self.obs[i] = step.obs;
@@ -188,8 +249,32 @@ impl EpisodeBatch {
             }
             self.active.truncate(still);
             total += k;
+            t += 1;
         }
         total
+    }
+
+    /// `z = encoder(window)` (a posterior's mean) for every active episode, in one pass; the
+    /// window oldest transition first, each in the probe's layout.
+    fn reencode(&mut self, agent: &Agent, cache: &mut AgentCache) {
+        let layout = agent
+            .probe_layout()
+            .expect("a learned context reads probe features");
+        let (steps, per) = (agent.probe_steps(), layout.per_step());
+        self.window_features
+            .set_shape(self.active.len(), Probe::feature_len(steps, layout));
+        for (j, &i) in self.active.iter().enumerate() {
+            let ring = &self.windows[i * steps..(i + 1) * steps];
+            let start = self.window_start[i];
+            let row = self.window_features.row_mut(j);
+            for (s, chunk) in row.chunks_exact_mut(per).enumerate() {
+                ring[(start + s) % steps].write_features(layout, chunk);
+            }
+        }
+        let z = agent.encode(&self.window_features, None, &mut cache.encoder);
+        for (j, &i) in self.active.iter().enumerate() {
+            self.z.row_mut(i).copy_from_slice(z.row(j));
+        }
     }
 }
 
@@ -233,6 +318,134 @@ mod tests {
             .filter(|t| t.action == Action::Right)
             .count();
         assert!(rights > 0 && rights < 15);
+    }
+
+    fn agent_with(encoder: &str, layout: &str) -> Agent {
+        let mut cfg = crate::config::Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a"}}],
+                "agent": {{"encoder": "{encoder}", "probe_features": "{layout}",
+                          "probe_steps": 5, "z_squash": "tanh",
+                          "encoder_hidden": [6], "policy_hidden": [6]}}}}"#
+        ))
+        .unwrap();
+        cfg.train.policy_head_init = 1.0;
+        cfg.agent.encoder_head_init = 1.0;
+        Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0))
+    }
+
+    /// A batch of `n` episodes of the default CartPole with their probes collected and
+    /// encoded, and a copy of their environments and generators as they were before `run`.
+    fn probed(
+        agent: &Agent,
+        n: usize,
+        cache: &mut AgentCache,
+    ) -> (EpisodeBatch, Vec<(CartPole, Rng)>) {
+        let mut b = EpisodeBatch::default();
+        let p = CartPoleParams::default();
+        b.reset((0..n).map(|i| (p, derive(3, Purpose::Eval, 0, i as u64))))
+            .unwrap();
+        b.collect_probes(agent, ProbePolicy::Random, cache);
+        b.encode(agent, cache);
+        let before = b.envs.iter().cloned().zip(b.rngs.iter().cloned()).collect();
+        (b, before)
+    }
+
+    /// The `z` every recorded step of episode `e` acted on, in time order.
+    fn contexts_used(b: &EpisodeBatch, e: usize) -> Vec<Vec<f64>> {
+        b.buffer
+            .episode_rows(e)
+            .into_iter()
+            .map(|r| b.buffer.inputs.row(r)[OBS_DIM..].to_vec())
+            .collect()
+    }
+
+    /// With `reencode_every` K, the z acting at step t is the probe's for t < K and, from every
+    /// positive multiple of K on, the encoder's output for the last `probe_steps` transitions
+    /// of probe and episode — rebuilt here by replaying the recorded actions in a copy of the
+    /// environment: every encoder, both layouts (a PEARL encoder: its posterior mean).
+    #[test]
+    fn reencoding_uses_the_episodes_most_recent_transitions() {
+        let every = 3;
+        for (encoder, layout) in [
+            ("flat", "plain"),
+            ("set", "signed"),
+            ("pearl", "plain"),
+            ("gru", "signed"),
+        ] {
+            let agent = agent_with(encoder, layout);
+            let layout = agent.probe_layout().unwrap();
+            let steps = agent.probe_steps();
+            let mut cache = agent.new_cache();
+            let (mut b, before) = probed(&agent, 4, &mut cache);
+            let z0 = b.z.clone();
+            b.run_reencoding(&agent, &mut cache, ActionMode::Sample, true, every);
+            let longest = b.lengths.iter().max().copied().unwrap();
+            assert!(
+                longest > 3 * every,
+                "{encoder}: episodes too short ({longest})"
+            );
+            let mut changed = false;
+            for (e, (env, rng)) in before.into_iter().enumerate() {
+                // Replay: the episode's transitions from its own reset and recorded actions.
+                let (mut env, mut rng) = (env, rng);
+                let mut state = env.reset(&mut rng);
+                let mut transitions = b.probes[e].transitions().to_vec();
+                for r in b.buffer.episode_rows(e) {
+                    let action = Action::from_index(b.buffer.actions[r]);
+                    let next = env.step(action).obs;
+                    transitions.push(Transition {
+                        state,
+                        action,
+                        next_state: next,
+                    });
+                    state = next;
+                }
+                let used = contexts_used(&b, e);
+                let mut want = z0.row(e).to_vec();
+                for (t, z) in used.iter().enumerate() {
+                    if t > 0 && t % every == 0 {
+                        let end = steps + t; // the probe's transitions, then the episode's
+                        let window = &transitions[end - steps..end];
+                        let mut x = Mat::zeros(1, Probe::feature_len(steps, layout));
+                        for (tr, chunk) in window
+                            .iter()
+                            .zip(x.row_mut(0).chunks_exact_mut(layout.per_step()))
+                        {
+                            tr.write_features(layout, chunk);
+                        }
+                        want = agent.encode(&x, None, &mut cache.encoder).row(0).to_vec();
+                        changed |= want.as_slice() != z0.row(e);
+                    }
+                    for (u, w) in z.iter().zip(&want) {
+                        assert!(
+                            (u - w).abs() < 1e-12,
+                            "{encoder}: episode {e}, step {t}: {u} vs {w}"
+                        );
+                    }
+                }
+            }
+            assert!(changed, "{encoder}: re-encoding never changed z");
+        }
+    }
+
+    /// K = 0 runs exactly as `run` does, with z fixed for the whole episode; a K no episode
+    /// reaches re-encodes nothing.
+    #[test]
+    fn no_reencoding_leaves_z_fixed() {
+        let agent = agent_with("set", "signed");
+        let mut cache = agent.new_cache();
+        let (mut plain, _) = probed(&agent, 4, &mut cache);
+        plain.run(&agent, &mut cache, ActionMode::Sample, true);
+        for e in 0..4 {
+            assert!(contexts_used(&plain, e).iter().all(|z| z == plain.z.row(e)));
+        }
+        for every in [0, 10_000] {
+            let (mut b, _) = probed(&agent, 4, &mut cache);
+            b.run_reencoding(&agent, &mut cache, ActionMode::Sample, true, every);
+            assert_eq!(b.returns, plain.returns, "K = {every}");
+            assert_eq!(b.buffer.inputs, plain.buffer.inputs, "K = {every}");
+            assert_eq!(b.buffer.actions, plain.buffer.actions, "K = {every}");
+        }
     }
 
     #[test]

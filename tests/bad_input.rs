@@ -123,6 +123,14 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.context: an oracle",
         ),
         (
+            with(r#""agent": {"context": "none", "reencode_every": 5}"#),
+            "agent.reencode_every",
+        ),
+        (
+            with(r#""agent": {"reencode_every": -1}"#),
+            "agent.reencode_every",
+        ),
+        (
             with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),
             "train.context_warmup_steps",
         ),

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{default_config as config_path, metarl, stderr};
+use common::{default_config as config_path, json, metarl, ok, stderr};
 
 #[test]
 fn train_eval_ablate_write_parseable_outputs() {
@@ -48,6 +48,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(v["eval_seed"], 0);
     assert_eq!(v["trials"], 20);
     assert_eq!(v["actions"], "greedy");
+    assert_eq!(v["reencode_every"], 0);
     assert!(v["run"].as_str().unwrap().ends_with("light-medium-heavy"));
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 3);
@@ -80,7 +81,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(o.status.success(), "{}", stderr(&o));
     let eval_csv = std::fs::read_to_string(run.join("eval-unseen.csv")).unwrap();
     assert!(eval_csv.starts_with(
-        "run,train_seed,eval_seed,trials,shots,actions,variant,split,context,gravity,masscart,masspole,\
+        "run,train_seed,eval_seed,trials,shots,reencode_every,actions,variant,split,context,gravity,masscart,masspole,\
          length,force_mag,tau,integrator,x_threshold,theta_threshold,max_steps,mean,std_over_trials"
     ));
     for f in ["eval-unseen.svg", "context_pca.svg"] {
@@ -94,7 +95,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     let sampled = std::fs::read_to_string(run.join("eval-train-unseen-sampled.csv")).unwrap();
     let row = sampled.lines().nth(1).unwrap();
     assert!(
-        row.contains(",0,9,3,1,sampled,light,train,learned,"),
+        row.contains(",0,9,3,1,0,sampled,light,train,learned,"),
         "{row}"
     );
     assert_eq!(
@@ -214,4 +215,73 @@ fn bare_config_name_resolves_to_configs_dir() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tmp.path().join("r/model.json").is_file());
+}
+
+/// `agent.reencode_every` is evaluation only: training with it gives the same networks; eval
+/// takes it from the run or from `--reencode-every`, names its outputs `-reencodeK` and records
+/// K; a context-free run refuses it, naming the flag.
+#[test]
+fn reencode_every_is_evaluation_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config_path();
+    let cfg = cfg.to_str().unwrap();
+    let train = |out: &str, set: &[&str]| {
+        let mut args = vec!["train", "--config", cfg, "--out", out, "--quiet"];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        ok(tmp.path(), &args);
+        json(&tmp.path().join(out).join("model.json"))
+    };
+    let plain = train("plain", &[]);
+    let with = train("with", &["agent.reencode_every=7"]);
+    assert_eq!(with["config"]["agent"]["reencode_every"], 7);
+    assert!(plain["config"]["agent"].get("reencode_every").is_none());
+    assert_eq!(plain["networks"], with["networks"], "training changed");
+
+    let eval = |run: &str, extra: &[&str]| {
+        let mut args = vec!["eval", "--run", run, "--unseen", "--trials", "3", "-q"];
+        args.extend(extra);
+        metarl(tmp.path(), &args)
+    };
+    let csv =
+        |run: &str, name: &str| std::fs::read_to_string(tmp.path().join(run).join(name)).unwrap();
+    assert!(eval("with", &[]).status.success());
+    let row = csv("with", "eval-unseen-reencode7.csv");
+    assert!(
+        row.lines().nth(1).unwrap().contains(",3,1,7,greedy,"),
+        "{row}"
+    );
+    assert!(eval("with", &["--reencode-every", "0"]).status.success());
+    assert!(eval("plain", &[]).status.success());
+    assert_eq!(
+        csv("with", "eval-unseen.csv"),
+        csv("plain", "eval-unseen.csv").replace("plain", "with"),
+        "--reencode-every 0 is the run without it"
+    );
+    let o = eval("plain", &["--reencode-every", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["reencode_every"], 2);
+
+    ok(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            cfg,
+            "--out",
+            "none",
+            "--quiet",
+            "--set",
+            "agent.context=none",
+        ],
+    );
+    let o = eval("none", &["--reencode-every", "5"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--reencode-every 5") && stderr(&o).contains("agent.context"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -31,8 +31,9 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// Allocations counted while running three batches of `n` lockstep episodes (after a warm-up
-/// batch), with the number of lockstep steps.
-fn count(n: usize) -> (usize, usize) {
+/// batch), re-encoding every `reencode_every` steps (0: never), with the number of lockstep
+/// steps.
+fn count(n: usize, reencode_every: usize) -> (usize, usize) {
     let config = Config::load(std::path::Path::new("configs/light-medium-heavy.json")).unwrap();
     let mut trainer = metarl::train::Trainer::new(config.clone(), 0);
     for _ in 0..30 {
@@ -61,7 +62,7 @@ fn count(n: usize) -> (usize, usize) {
         batch.reset(input).unwrap();
         batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
         batch.encode(&agent, &mut cache);
-        batch.run(&agent, &mut cache, ActionMode::Greedy, true);
+        batch.run_reencoding(&agent, &mut cache, ActionMode::Greedy, true, reencode_every);
         if round > 0 {
             lockstep += batch.lengths.iter().max().copied().unwrap_or(0);
         }
@@ -73,16 +74,20 @@ fn count(n: usize) -> (usize, usize) {
 fn the_per_step_hot_path_allocates_nothing_of_its_own() {
     // Up to 5 rows per step every product takes the direct loop: our code alone. Per batch,
     // collect_probes allocates two small scratch buffers; per step, nothing.
-    let (allocs, steps) = count(5);
-    assert!(steps >= 300, "episodes too short to mean anything: {steps}");
-    assert!(
-        allocs <= 3 * 2,
-        "{allocs} allocations over {steps} lockstep steps"
-    );
+    // Re-encoding at every step (the windows, their features and the encoder's pass) adds
+    // nothing either.
+    for every in [0, 1] {
+        let (allocs, steps) = count(5, every);
+        assert!(steps >= 300, "episodes too short to mean anything: {steps}");
+        assert!(
+            allocs <= 3 * 2,
+            "re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
+        );
+    }
     // From 6 rows on, products with every dimension above 5 go through matrixmultiply, which
     // allocates its packing buffer on every call: 2 per lockstep step (the policy's two hidden
     // layers) and 3 per batch (the encoder's layers), none from metarl.
-    let (allocs, steps) = count(6);
+    let (allocs, steps) = count(6, 0);
     assert!(
         allocs <= 3 * (2 + 3) + 2 * steps,
         "{allocs} allocations over {steps} lockstep steps"

@@ -30,6 +30,7 @@ fn fresh_means(config: &Config, trainer: &Trainer) -> Vec<(String, f64)> {
         mode: ActionMode::Greedy,
         probe_policy: config.agent.probe_policy,
         shots: 1,
+        reencode_every: 0,
     };
     let all = config.variants(true, true);
     evaluate(
@@ -88,6 +89,7 @@ fn solves_training_and_unseen_variants_and_random_context_hurts() {
         mode: ActionMode::Greedy,
         probe_policy: config.agent.probe_policy,
         shots: 1,
+        reencode_every: 0,
     };
     let all = config.variants(true, true);
     let results = evaluate(

@@ -135,6 +135,15 @@ impl Agent {
         AgentCache::default()
     }
 
+    /// The probe's encoder input layout (`agent.probe_features`); `None` for the oracle, whose
+    /// encoder reads parameters.
+    pub fn probe_layout(&self) -> Option<ProbeLayout> {
+        match &self.input {
+            EncoderInput::Probe(layout) => Some(*layout),
+            EncoderInput::Oracle(_) => None,
+        }
+    }
+
     /// Width of the encoder's input row.
     pub fn input_width(&self) -> usize {
         self.encoder.input_width()

@@ -89,6 +89,11 @@ pub struct RunArgs {
     /// sequence (GRU) of transitions, averaged over the N contexts for the flat MLP.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub shots: usize,
+    /// Re-encode the learned context every K steps of each episode from the episode's own
+    /// most recent probe_steps transitions (0: never; outputs named -reencodeK). Evaluation
+    /// only; the ablated contexts stay fixed [default: the run's agent.reencode_every, 0].
+    #[arg(long, value_name = "K")]
+    pub reencode_every: Option<usize>,
     /// Print the results as JSON on stdout and write no files (unless --out is given too).
     #[arg(long)]
     pub json: bool,

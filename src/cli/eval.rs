@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use super::{
-    destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, warn,
-    write_failed,
+    destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, tag,
+    warn, write_failed,
 };
 use crate::agent::{ActionMode, Agent};
 use crate::cli::args::{AblateArgs, EvalArgs};
@@ -287,20 +287,13 @@ impl EvalOutputs<'_> {
         let s = self.info.settings;
         let run = self.info.run;
         let sampled = s.mode == ActionMode::Sample;
-        let csv = self.dest.join(names::evaluation(
-            "eval",
-            self.splits,
-            sampled,
-            s.shots,
-            "csv",
-        ));
-        let svg = self.dest.join(names::evaluation(
-            "eval",
-            self.splits,
-            sampled,
-            s.shots,
-            "svg",
-        ));
+        let tag = tag(s);
+        let csv = self
+            .dest
+            .join(names::evaluation("eval", self.splits, sampled, tag, "csv"));
+        let svg = self
+            .dest
+            .join(names::evaluation("eval", self.splits, sampled, tag, "svg"));
         write_results_csv(&csv, self.info, self.results)?;
         figures::returns_per_variant(&svg, run, s.seed, self.results)?;
         let names_splits: Vec<(String, Split)> = self
@@ -308,15 +301,20 @@ impl EvalOutputs<'_> {
             .iter()
             .map(|v| (v.name.clone(), v.split))
             .collect();
+        // The PCA is of the probes' contexts: re-encoding does not change it.
+        let probes_only = names::Tag {
+            reencode_every: 0,
+            ..tag
+        };
         let pca = self
             .dest
-            .join(names::with_shots(names::CONTEXT_PCA, s.shots));
+            .join(names::tagged(names::CONTEXT_PCA, probes_only));
         figures::context_embedding(&pca, run, s.seed, &names_splits, self.contexts)?;
         let mut written = vec![csv, svg, pca];
         if let Some(sw) = self.sweep {
-            let csv = self.dest.join(names::with_shots(names::SWEEP_CSV, s.shots));
+            let csv = self.dest.join(names::tagged(names::SWEEP_CSV, tag));
             write_sweep_csv(&csv, self.info, sw, &self.base)?;
-            let path = self.dest.join(names::with_shots(names::SWEEP_SVG, s.shots));
+            let path = self.dest.join(names::tagged(names::SWEEP_SVG, tag));
             let fixed = match self.base.force_mag {
                 f if f < 0.0 => format!("force_mag {f}, reversed"),
                 f => format!("force_mag {f}"),
@@ -368,8 +366,8 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     };
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
-    let csv = dest.join(names::evaluation("ablation", &sel, sampled, s.shots, "csv"));
-    let svg = dest.join(names::evaluation("ablation", &sel, sampled, s.shots, "svg"));
+    let csv = dest.join(names::evaluation("ablation", &sel, sampled, tag(&s), "csv"));
+    let svg = dest.join(names::evaluation("ablation", &sel, sampled, tag(&s), "svg"));
     (|| {
         write_results_csv(&csv, &info, &results)?;
         figures::ablation_bars(&svg, &dir, s.seed, &results)

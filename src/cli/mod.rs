@@ -17,6 +17,7 @@ pub use args::{Cli, Command};
 
 use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
+use crate::config::ContextKind;
 use crate::error::{Error, Result};
 use crate::eval::EvalSettings;
 use crate::fsio::{DirLock, OutDir};
@@ -79,7 +80,7 @@ pub fn request_stop() -> bool {
     again
 }
 
-/// Trials, seed, action mode and probe policy of one evaluation of `ck`.
+/// Trials, seed, action mode, probe policy, shots and re-encoding of one evaluation of `ck`.
 fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
     let trials = args.trials.unwrap_or(ck.config.eval.trials);
     if trials == 0 || trials > crate::config::MAX_TRIALS {
@@ -94,8 +95,24 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
             args.shots
         )));
     }
+    let reencode_every = args
+        .reencode_every
+        .unwrap_or(ck.config.agent.reencode_every);
+    let context = ck.config.agent.context;
+    if reencode_every > 0 && context != ContextKind::Learned {
+        let name = if context == ContextKind::None {
+            "none"
+        } else {
+            "oracle"
+        };
+        return Err(Error::Usage(format!(
+            "--reencode-every {reencode_every}: only a learned context is re-encoded, and the \
+             run's agent.context is \"{name}\"; pass --reencode-every 0"
+        )));
+    }
     Ok(EvalSettings {
         shots: args.shots,
+        reencode_every,
         trials,
         seed: args.seed.unwrap_or(ck.seed),
         mode: if args.sample {
@@ -105,6 +122,14 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
         },
         probe_policy: ck.config.agent.probe_policy,
     })
+}
+
+/// How an evaluation's output names tell it apart: its shots and re-encoding.
+fn tag(s: &EvalSettings) -> crate::fsio::names::Tag {
+    crate::fsio::names::Tag {
+        shots: s.shots,
+        reencode_every: s.reencode_every,
+    }
 }
 
 /// The splits `variants` come from, for output names: what was evaluated, not what was asked.

@@ -44,12 +44,12 @@ pub(super) fn evaluate_seeds(
     let dest = destination(args, dir)?;
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
-    let mut shots = 1;
+    let mut tag = names::Tag::PLAIN;
     let mut mode = ActionMode::Greedy;
     for run in runs {
         let s = settings(args, &run.ck)?;
         trials = s.trials;
-        shots = s.shots;
+        tag = super::tag(&s);
         mode = s.mode;
         let results = eval::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
         per_seed.push((run.seed, s.seed, results));
@@ -58,7 +58,8 @@ pub(super) fn evaluate_seeds(
     let info = SeedsInfo {
         run: dir,
         trials,
-        shots,
+        shots: tag.shots,
+        reencode_every: tag.reencode_every,
         mode,
     };
     if args.json {
@@ -71,8 +72,8 @@ pub(super) fn evaluate_seeds(
     };
     let splits = super::splits_of(&variants);
     let sampled = mode == ActionMode::Sample;
-    let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, shots, "csv"));
-    let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, shots, "svg"));
+    let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "csv"));
+    let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "svg"));
     let bars: Vec<Bar> = cells
         .iter()
         .map(|c| Bar {

@@ -110,6 +110,15 @@ pub struct AgentConfig {
     /// Multiplier of FiLM's coefficients: it scales the generator's initial output and, Adam
     /// being scale-free, acts as a learning-rate multiplier of the generator.
     pub film_gain: f64,
+    /// Evaluation only: re-encode `z` from the episode's own most recent `probe_steps`
+    /// transitions every this many steps (0: never, `z` from the probe for the whole episode).
+    /// Omitted from a checkpoint's config when 0, so runs without it keep their bytes.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub reencode_every: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl Default for AgentConfig {
@@ -129,6 +138,7 @@ impl Default for AgentConfig {
             z_squash: Squash::None,
             conditioning: Conditioning::Concat,
             film_gain: 1.0,
+            reencode_every: 0,
         }
     }
 }
@@ -143,6 +153,17 @@ impl AgentConfig {
         at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         positive("agent.film_gain", a.film_gain)?;
+        if a.reencode_every > 0 && a.context != ContextKind::Learned {
+            let kind = if a.context == ContextKind::None {
+                "none"
+            } else {
+                "oracle"
+            };
+            return Err(format!(
+                "agent.reencode_every: {} re-encodes a learned context from the episode's own                  transitions, and agent.context is \"{kind}\"; set it to 0 or use \"learned\"",
+                a.reencode_every
+            ));
+        }
         if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {
             return Err("agent.conditioning: \"film\" modulates hidden layers, and \
                         agent.policy_hidden has none; add one or use \"film-output\""

@@ -146,16 +146,26 @@ impl Probe {
             .iter()
             .zip(row.chunks_exact_mut(layout.per_step()))
         {
-            let a = t.action.sign();
+            t.write_features(layout, chunk);
+        }
+    }
+}
+
+impl Transition {
+    /// One transition's encoder input (`layout.per_step()` numbers, the layout in the module
+    /// docs): the one place a transition becomes features, for probes and for the windows an
+    /// episode re-encodes ([`crate::rollout`]).
+    pub fn write_features(&self, layout: ProbeLayout, chunk: &mut [f64]) {
+        assert_eq!(chunk.len(), layout.per_step(), "features per transition");
+        let a = self.action.sign();
+        for k in 0..4 {
+            chunk[k] = self.state[k] / OBS_SCALE[k];
+            chunk[5 + k] = (self.next_state[k] - self.state[k]) / DELTA_SCALE[k];
+        }
+        chunk[4] = a;
+        if layout == ProbeLayout::Signed {
             for k in 0..4 {
-                chunk[k] = t.state[k] / OBS_SCALE[k];
-                chunk[5 + k] = (t.next_state[k] - t.state[k]) / DELTA_SCALE[k];
-            }
-            chunk[4] = a;
-            if layout == ProbeLayout::Signed {
-                for k in 0..4 {
-                    chunk[9 + k] = a * chunk[5 + k];
-                }
+                chunk[9 + k] = a * chunk[5 + k];
             }
         }
     }

@@ -393,6 +393,7 @@ mod tests {
             mode: ActionMode::Greedy,
             probe_policy: ProbePolicy::Random,
             shots: 1,
+            reencode_every: 0,
         };
         let config = json("pearl");
         let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));

@@ -49,6 +49,8 @@ pub struct TrialSpec<'a> {
     pub probe_policy: ProbePolicy,
     /// Probes per trial ([`EvalSettings::shots`]).
     pub shots: usize,
+    /// Steps between online re-encodings of a learned context ([`EvalSettings::reencode_every`]).
+    pub reencode_every: usize,
 }
 
 /// Returns of `spec.trials` episodes; `donor` is the variant whose probes feed the encoder in
@@ -88,7 +90,13 @@ pub fn run_trials(
             ws.batch.z.copy_from(&ws.donor.z);
         }
     }
-    ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+    // Only the learned context is re-encoded: an ablated one stays what the ablation made it.
+    let every = match context {
+        ContextMode::Learned => spec.reencode_every,
+        _ => 0,
+    };
+    ws.batch
+        .run_reencoding(agent, &mut ws.cache, spec.mode, false, every);
     Ok(ws.batch.returns.clone())
 }
 
@@ -191,6 +199,10 @@ pub struct EvalSettings {
     /// Probes per trial the context is built from (N-shot): joined into one set or sequence
     /// for the set, PEARL and GRU encoders, the mean of the per-probe contexts for the flat MLP.
     pub shots: usize,
+    /// Re-encode the learned context every this many steps of an episode from the episode's
+    /// own most recent `probe_steps` transitions (0: never; `agent.reencode_every`, or
+    /// `--reencode-every`). The ablated contexts (random, zero, mismatched) stay fixed.
+    pub reencode_every: usize,
 }
 
 impl EvalSettings {
@@ -204,6 +216,7 @@ impl EvalSettings {
             mode: self.mode,
             probe_policy: self.probe_policy,
             shots: self.shots,
+            reencode_every: self.reencode_every,
         }
     }
 }
@@ -248,6 +261,7 @@ mod tests {
                 mode: ActionMode::Greedy,
                 probe_policy: ProbePolicy::Random,
                 shots: 1,
+                reencode_every: 0,
             };
             let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
             assert_eq!(mean_std(&r).0, *m);
@@ -275,6 +289,7 @@ mod tests {
             mode: ActionMode::Greedy,
             probe_policy: ProbePolicy::Random,
             shots: 1,
+            reencode_every: 0,
         };
         let mut ws = EvalWorkspace::new(&agent);
         run_trials(&agent, &spec, ContextMode::Zero, None, &mut ws).unwrap();
@@ -317,6 +332,7 @@ mod tests {
                 mode: ActionMode::Greedy,
                 probe_policy: ProbePolicy::Random,
                 shots,
+                reencode_every: 0,
             };
             let mut ws = EvalWorkspace::new(&agent);
             probe_and_encode(

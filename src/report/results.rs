@@ -25,6 +25,14 @@ fn actions(mode: ActionMode) -> &'static str {
     }
 }
 
+/// The tables' note of online re-encoding (nothing when off).
+fn reencoding(every: usize) -> String {
+    match every {
+        0 => String::new(),
+        k => format!(" · learned z re-encoded every {k} steps"),
+    }
+}
+
 /// `eval`/`ablate --json`: `{run, train_seed, eval_seed, trials, actions, results}`.
 pub fn results_json(info: &EvalInfo, results: &[VariantResult]) -> serde_json::Value {
     serde_json::json!({
@@ -33,6 +41,7 @@ pub fn results_json(info: &EvalInfo, results: &[VariantResult]) -> serde_json::V
         "eval_seed": info.settings.seed,
         "trials": info.settings.trials,
         "shots": info.settings.shots,
+        "reencode_every": info.settings.reencode_every,
         "actions": actions(info.settings.mode),
         "results": results,
     })
@@ -59,12 +68,13 @@ pub fn results_table(info: &EvalInfo, results: &[VariantResult]) -> String {
         ]);
     }
     format!(
-        "run {} · training seed {} · eval seed {} · {} trials per row · {} actions\n\n{}",
+        "run {} · training seed {} · eval seed {} · {} trials per row · {} actions{}\n\n{}",
         info.run.display(),
         info.train_seed,
         info.settings.seed,
         info.settings.trials,
         actions(info.settings.mode),
+        reencoding(info.settings.reencode_every),
         t.render()
     )
 }
@@ -77,6 +87,7 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
         "eval_seed",
         "trials",
         "shots",
+        "reencode_every",
         "actions",
         "variant",
         "split",
@@ -93,6 +104,7 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
                 info.settings.seed.to_string(),
                 info.settings.trials.to_string(),
                 info.settings.shots.to_string(),
+                info.settings.reencode_every.to_string(),
                 actions(info.settings.mode).to_string(),
                 r.variant.clone(),
                 r.split.into(),
@@ -158,6 +170,7 @@ pub struct SeedsInfo<'a> {
     pub run: &'a Path,
     pub trials: usize,
     pub shots: usize,
+    pub reencode_every: usize,
     pub mode: ActionMode,
 }
 
@@ -174,6 +187,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
         "eval_seeds",
         "trials",
         "shots",
+        "reencode_every",
         "actions",
         "variant",
         "split",
@@ -199,6 +213,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
                 joined(c.per_seed.iter().map(|p| p.1.to_string())),
                 info.trials.to_string(),
                 info.shots.to_string(),
+                info.reencode_every.to_string(),
                 actions(info.mode).to_string(),
                 c.variant.clone(),
                 c.split.into(),
@@ -247,6 +262,7 @@ pub fn seeds_results_json(info: &SeedsInfo, cells: &[SeedsCell]) -> serde_json::
         "train_seeds": seeds,
         "trials": info.trials,
         "shots": info.shots,
+        "reencode_every": info.reencode_every,
         "actions": actions(info.mode),
         "results": results,
     })
@@ -280,11 +296,12 @@ pub fn seeds_results_table(info: &SeedsInfo, cells: &[SeedsCell]) -> String {
     }
     let n = cells.first().map_or(0, |c| c.over_seeds.n_seeds);
     format!(
-        "run {} · {n} seeds · {} trials per seed and row · {} actions · mean of per-seed means ± \
-         95% CI (Student t)\n\n{}",
+        "run {} · {n} seeds · {} trials per seed and row · {} actions{} · mean of per-seed means \
+         ± 95% CI (Student t)\n\n{}",
         info.run.display(),
         info.trials,
         actions(info.mode),
+        reencoding(info.reencode_every),
         t.render()
     )
 }
