@@ -29,7 +29,8 @@ impl EvalWorkspace {
         }
     }
 
-    /// Contexts of the last [`EvalWorkspace::run_trials`] call, `(trials, latent_dim)`.
+    /// Contexts of the last [`run_trials`] call, `(trials, latent_dim)`: the ones each
+    /// episode ended with (with re-encoding, its last re-encoded `z`).
     pub fn contexts(&self) -> &crate::nn::Mat {
         &self.batch.z
     }
