@@ -83,6 +83,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         trials: s.trials,
         mode: s.mode,
         shots: s.shots,
+        reencode_every: s.reencode_every,
     };
     let cells = summarise(&curves);
     if args.run.json {
@@ -96,13 +97,16 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     let kind = format!("adapt-{}", axis.as_str());
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
-    let fixed_shots = if axis == CurveAxis::ProbeSteps {
-        s.shots
-    } else {
-        1
+    let tag = names::Tag {
+        shots: if axis == CurveAxis::ProbeSteps {
+            s.shots
+        } else {
+            1
+        },
+        reencode_every: s.reencode_every,
     };
-    let csv = dest.join(names::evaluation(&kind, &sel, sampled, fixed_shots, "csv"));
-    let svg = dest.join(names::evaluation(&kind, &sel, sampled, fixed_shots, "svg"));
+    let csv = dest.join(names::evaluation(&kind, &sel, sampled, tag, "csv"));
+    let svg = dest.join(names::evaluation(&kind, &sel, sampled, tag, "svg"));
     let line = |name: &str| CurveLine {
         name: name.to_string(),
         points: cells

@@ -113,6 +113,7 @@ mod tests {
             mode: ActionMode::Greedy,
             probe_policy: ProbePolicy::Random,
             shots: 1,
+            reencode_every: 0,
         }
     }
 

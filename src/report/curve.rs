@@ -27,6 +27,8 @@ pub struct CurveInfo<'a> {
     pub mode: ActionMode,
     /// Probes per trial on the probe-length axis (`--shots`); 1 on the shots axis's own.
     pub shots: usize,
+    /// Steps between online re-encodings (0: never).
+    pub reencode_every: usize,
 }
 
 /// One (axis value, variant) cell over seeds; the variant `"worst"` is each seed's lowest
@@ -158,6 +160,7 @@ pub fn curve_json(
         "axis": info.axis.as_str(),
         "trials": info.trials,
         "shots": info.shots,
+        "reencode_every": info.reencode_every,
         "actions": actions(info.mode),
         "summary": cells,
         "per_seed": per_seed,
@@ -175,6 +178,7 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
         "axis",
         "value",
         "shots",
+        "reencode_every",
         "variant",
         "split",
     ]);
@@ -197,6 +201,7 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
                     info.axis.as_str().to_string(),
                     p.value.to_string(),
                     shots.to_string(),
+                    info.reencode_every.to_string(),
                     r.variant.clone(),
                     r.split.into(),
                 ];
