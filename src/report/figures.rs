@@ -583,8 +583,9 @@ pub struct CurveLine {
     pub points: Vec<(f64, f64, f64)>,
 }
 
-/// Return vs shots or probe length, one line per variant and the worst variant in black; x on
-/// a log scale (1, 2, 4, 8 evenly spaced); error bars are 95% CIs over seeds.
+/// Return vs shots or probe length, one line per variant and the worst variant in black; the
+/// values evenly spaced in their order (1, 2, 4, 8 as on a log scale), each labelled; error bars
+/// are 95% CIs over seeds.
 pub fn adaptation_curve(
     path: &Path,
     run: &Path,
@@ -593,14 +594,11 @@ pub fn adaptation_curve(
     lines: &[CurveLine],
     worst: &CurveLine,
 ) -> Result<()> {
-    let xs = || {
-        lines
-            .iter()
-            .chain([worst])
-            .flat_map(|l| l.points.iter().map(|p| p.0))
-    };
-    let (lo, hi) = (xs().fold(f64::INFINITY, f64::min), xs().fold(0.0, f64::max));
-    let (lo, hi) = (lo * 0.8, hi * 1.25);
+    let mut values: Vec<f64> = worst.points.iter().map(|p| p.0).collect();
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    let slot = |x: f64| values.iter().position(|&v| v == x).unwrap_or(0) as f64;
+    let n = values.len();
     let ymax = 1.05
         * lines
             .iter()
@@ -617,9 +615,8 @@ pub fn adaptation_curve(
             .margin(14)
             .x_label_area_size(42)
             .y_label_area_size(56)
-            .build_cartesian_2d((lo..hi).log_scale(), 0.0..ymax)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..ymax)
             .map_err(|e| e.to_string())?;
-        let ticks: Vec<f64> = worst.points.iter().map(|p| p.0).collect();
         chart
             .configure_mesh()
             .x_desc(x_desc)
@@ -629,46 +626,46 @@ pub fn adaptation_curve(
                 "mean return over trials"
             })
             .x_label_formatter(&|x| {
-                if ticks.iter().any(|t| (t / x - 1.0).abs() < 1e-9) {
-                    format!("{x:.0}")
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < n {
+                    format!("{}", values[i as usize])
                 } else {
                     String::new()
                 }
             })
-            .x_labels(40)
+            .x_labels(2 * n + 1)
             .y_label_formatter(&|y| format!("{y:.0}"))
             .disable_x_mesh()
             .light_line_style(WHITE)
             .draw()
             .map_err(|e| e.to_string())?;
-        let mut draw = |line: &CurveLine,
-                        c: RGBColor,
-                        width: u32|
-         -> std::result::Result<(), String> {
-            chart
-                .draw_series(LineSeries::new(
-                    line.points.iter().map(|p| (p.0, p.1)),
-                    c.stroke_width(width),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(line.name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
-                });
-            chart
-                .draw_series(
-                    line.points
-                        .iter()
-                        .map(|p| Circle::new((p.0, p.1), 3, c.filled())),
-                )
-                .map_err(|e| e.to_string())?;
-            chart
-                .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
-                    PathElement::new(vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)], c.stroke_width(1))
-                }))
-                .map_err(|e| e.to_string())?;
-            Ok(())
-        };
+        let mut draw =
+            |line: &CurveLine, c: RGBColor, width: u32| -> std::result::Result<(), String> {
+                chart
+                    .draw_series(LineSeries::new(
+                        line.points.iter().map(|p| (slot(p.0), p.1)),
+                        c.stroke_width(width),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(line.name.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width))
+                    });
+                chart
+                    .draw_series(
+                        line.points
+                            .iter()
+                            .map(|p| Circle::new((slot(p.0), p.1), 3, c.filled())),
+                    )
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
+                        let x = slot(p.0);
+                        PathElement::new(vec![(x, p.1 - p.2), (x, p.1 + p.2)], c.stroke_width(1))
+                    }))
+                    .map_err(|e| e.to_string())?;
+                Ok(())
+            };
         for (i, l) in lines.iter().enumerate() {
             draw(l, color(i), 2)?;
         }
