@@ -71,6 +71,13 @@ pub fn curve(
                 evaluate(agent, variants, &[], &[ContextMode::Learned], &s)?
             }
             CurveAxis::ProbeSteps => {
+                if agent.context() == crate::config::ContextKind::Oracle {
+                    return Err(Error::Usage(
+                        "an oracle agent's context is the true parameters, not a probe: it has \
+                         no probe-length curve"
+                            .into(),
+                    ));
+                }
                 let a = agent.with_probe_steps(value).ok_or_else(|| {
                     Error::Usage(format!(
                         "a probe-length curve needs an encoder that reads any number of \
