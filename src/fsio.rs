@@ -132,7 +132,6 @@ pub mod names {
 
     /// Whether `name` is a file this tool writes into a run directory.
     pub fn is_output(name: &str) -> bool {
-        let name: &str = &untagged(name);
         let fixed = [
             MODEL,
             RUN_INFO,
@@ -140,11 +139,14 @@ pub mod names {
             TRAINING_CURVE,
             SEEDS_PLAN,
             SEEDS_CSV,
-            CONTEXT_PCA,
-            SWEEP_CSV,
-            SWEEP_SVG,
         ];
         if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) {
+            return true;
+        }
+        // Only evaluation outputs carry a tag (`-shotsN`, `-reencodeK`): a user's
+        // `train-shots2.csv` is not ours.
+        let name: &str = &untagged(name);
+        if [CONTEXT_PCA, SWEEP_CSV, SWEEP_SVG].contains(&name) {
             return true;
         }
         // Every evaluation name: 4 kinds × 7 non-empty selections × 2 modes × 2 extensions.

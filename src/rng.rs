@@ -25,6 +25,9 @@ pub enum Purpose {
     Ablation = 6,
     /// Domain randomisation: the ranged parameters of an episode.
     Domain = 7,
+    /// The probes after the first of an N-shot evaluation (so the episode's own draws do not
+    /// depend on N).
+    Shot = 8,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

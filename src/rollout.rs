@@ -366,6 +366,13 @@ mod tests {
         };
         let first = probes(&agent, &mut cache);
         assert_eq!(first, probes(&agent, &mut cache));
+        // The network, not the random probe, chose those actions (same generators).
+        let mut random = EpisodeBatch::default();
+        random
+            .reset((0..3).map(|i| (p, derive(1, Purpose::Eval, 0, i))))
+            .unwrap();
+        random.collect_probes(&agent, ProbePolicy::Random, &mut cache);
+        assert_ne!(first, random.probe_features);
         let net = &mut agent.probe.as_mut().unwrap().net;
         let last = net.layers.len() - 1;
         net.layers[last].b = vec![-50.0, 50.0]; // always push right

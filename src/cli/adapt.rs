@@ -2,14 +2,16 @@
 //! seed evaluated at every value on the same trial seeds, summarised over seeds.
 
 use super::eval::load_run;
-use super::{destination, print, progress_bar, report_written, settings, splits, splits_of};
+use super::{
+    destination, print, probe_budget, progress_bar, report_written, settings, splits, splits_of,
+};
 use crate::agent::ActionMode;
 use crate::cli::args::{AdaptArgs, AdaptAxis};
 use crate::error::{Error, Result};
 use crate::eval::{self, CurveAxis};
 use crate::fsio::{names, resolve_run};
 use crate::report::curve::{
-    curve_json, curve_table, summarise, write_curve_csv, CurveInfo, SeedCurve, WORST,
+    curve_json, curve_table, summarise, worst_name, write_curve_csv, CurveInfo, SeedCurve,
 };
 use crate::report::figures::{self, CurveLine};
 use crate::run::seeds::load_seeds;
@@ -19,11 +21,14 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         AdaptAxis::Shots => CurveAxis::Shots,
         AdaptAxis::ProbeSteps => CurveAxis::ProbeSteps,
     };
-    let values = if args.values.is_empty() {
+    let mut values = if args.values.is_empty() {
         axis.default_values().to_vec()
     } else {
         args.values.clone()
     };
+    // A curve runs left to right, each value once.
+    values.sort_unstable();
+    values.dedup();
     if let Some(&bad) = values.iter().find(|&&v| v == 0 || v > axis.max_value()) {
         return Err(Error::Usage(format!(
             "--values: {bad} is not between 1 and {} {}",
@@ -60,15 +65,29 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
             "the run's config has no variants of that split".into(),
         ));
     }
+    // Every check before the output directory is made: bad input writes nothing.
+    let mut per_run = Vec::with_capacity(runs.len());
+    for (_, ck, agent) in &runs {
+        let s = settings(&args.run, ck)?;
+        if let Some(why) = axis.unsupported(agent) {
+            return Err(Error::Usage(format!(
+                "{why} (train one run per probe length instead, `--set agent.probe_steps=N`)"
+            )));
+        }
+        for &v in &values {
+            match axis {
+                CurveAxis::Shots => probe_budget(s.trials, v, agent.probe_steps())?,
+                CurveAxis::ProbeSteps => probe_budget(s.trials, s.shots, v)?,
+            }
+        }
+        per_run.push(s);
+    }
     let dest = destination(&args.run, &dir)?;
     let bar = progress_bar((runs.len() * values.len()) as u64, args.run.quiet);
     bar.set_message(format!("{} points", axis.as_str()));
     let mut curves = Vec::new();
-    let mut first_settings = None;
-    for (train_seed, ck, agent) in &runs {
-        let s = settings(&args.run, ck)?;
-        let points = eval::curve(agent, &variants, axis, &values, &s, || bar.inc(1))?;
-        first_settings.get_or_insert(s);
+    for ((train_seed, _, agent), s) in runs.iter().zip(&per_run) {
+        let points = eval::curve(agent, &variants, axis, &values, s, || bar.inc(1))?;
         curves.push(SeedCurve {
             train_seed: *train_seed,
             eval_seed: s.seed,
@@ -76,7 +95,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         });
     }
     bar.finish_and_clear();
-    let s = first_settings.expect("at least one seed");
+    let s = per_run[0];
     let info = CurveInfo {
         run: &dir,
         axis,
@@ -119,6 +138,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
             .collect(),
     };
     let lines: Vec<CurveLine> = variants.iter().map(|v| line(&v.name)).collect();
+    let worst: Vec<CurveLine> = sel.iter().map(|split| line(&worst_name(split))).collect();
     let x_desc = match axis {
         CurveAxis::Shots => "probes per context (shots)".to_string(),
         CurveAxis::ProbeSteps if s.shots > 1 => {
@@ -128,7 +148,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     };
     (|| {
         write_curve_csv(&csv, &info, &curves)?;
-        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &line(WORST))
+        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &worst)
     })()
     .map_err(super::write_failed)?;
     report_written(&[csv, svg], args.run.quiet || args.run.json)

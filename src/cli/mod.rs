@@ -102,16 +102,13 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
         .unwrap_or(ck.config.agent.reencode_every);
     let context = ck.config.agent.context;
     if reencode_every > 0 && context != ContextKind::Learned {
-        let name = if context == ContextKind::None {
-            "none"
-        } else {
-            "oracle"
-        };
         return Err(Error::Usage(format!(
             "--reencode-every {reencode_every}: only a learned context is re-encoded, and the \
-             run's agent.context is \"{name}\"; pass --reencode-every 0"
+             run's agent.context is \"{}\"; pass --reencode-every 0",
+            context.as_str()
         )));
     }
+    probe_budget(trials, args.shots, ck.config.agent.probe_steps)?;
     Ok(EvalSettings {
         shots: args.shots,
         reencode_every,
@@ -124,6 +121,23 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
         },
         probe_policy: ck.config.agent.probe_policy,
     })
+}
+
+/// Most probe transitions one variant's trials may hold at once (trials × shots × probe
+/// steps): the joined probes and the encoder's per-transition caches grow with it (≈ 1.3 kB a
+/// transition for a set encoder of width 64), so the cap keeps an evaluation within ~1.5 GB.
+pub(super) const MAX_PROBE_TRANSITIONS: usize = 1_000_000;
+
+/// Refuse an evaluation whose probes would not fit in memory.
+pub(super) fn probe_budget(trials: usize, shots: usize, probe_steps: usize) -> Result<()> {
+    let n = trials.saturating_mul(shots).saturating_mul(probe_steps);
+    if n > MAX_PROBE_TRANSITIONS {
+        return Err(Error::Usage(format!(
+            "{trials} trials × {shots} shots × {probe_steps} probe steps = {n} probe transitions \
+             per variant, more than {MAX_PROBE_TRANSITIONS}: lower --trials or --shots"
+        )));
+    }
+    Ok(())
 }
 
 /// How an evaluation's output names tell it apart: its shots and re-encoding.

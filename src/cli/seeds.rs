@@ -12,8 +12,8 @@ use crate::eval::{self, ContextMode, VariantResult};
 use crate::fsio::names;
 use crate::report::figures::{self, Bar};
 use crate::report::{
-    seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
-    write_seeds_results_csv, R2OverSeeds, SeedsCell, SeedsInfo, SeedsSummary,
+    r2_over_seeds, seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
+    write_seeds_results_csv, SeedsCell, SeedsInfo, SeedsSummary,
 };
 use crate::run::seeds::SeedRun;
 use crate::stats::OverSeeds;
@@ -42,14 +42,18 @@ pub(super) fn evaluate_seeds(
             "the runs' config has no variants of that split".into(),
         ));
     }
+    // Every seed's settings are checked before the output directory is made.
+    let all_settings = runs
+        .iter()
+        .map(|run| settings(args, &run.ck))
+        .collect::<Result<Vec<_>>>()?;
     let dest = destination(args, dir)?;
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
     let mut tag = names::Tag::PLAIN;
     let mut mode = ActionMode::Greedy;
     let mut qualities = Vec::new();
-    for run in runs {
-        let s = settings(args, &run.ck)?;
+    for (run, &s) in runs.iter().zip(&all_settings) {
         trials = s.trials;
         tag = super::tag(&s);
         mode = s.mode;
@@ -110,29 +114,6 @@ pub(super) fn evaluate_seeds(
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.quiet || args.json)
-}
-
-/// Each hidden parameter's R² over the seeds where it exists.
-fn r2_over_seeds(qualities: &[eval::ContextQuality]) -> Vec<R2OverSeeds> {
-    let Some(first) = qualities.first() else {
-        return Vec::new();
-    };
-    first
-        .fits
-        .iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let over = |pick: fn(&eval::ParamFit) -> Option<f64>| {
-                let v: Vec<f64> = qualities.iter().filter_map(|q| pick(&q.fits[i])).collect();
-                OverSeeds::of(&v)
-            };
-            R2OverSeeds {
-                param: f.param,
-                train_in_sample: over(|f| f.r2_train_in_sample),
-                unseen: over(|f| f.r2_unseen),
-            }
-        })
-        .collect()
 }
 
 /// One cell per (variant, context), pairing each seed's result by name — never by position.

@@ -37,6 +37,17 @@ pub enum ContextKind {
     Oracle,
 }
 
+impl ContextKind {
+    /// The config's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ContextKind::Learned => "learned",
+            ContextKind::None => "none",
+            ContextKind::Oracle => "oracle",
+        }
+    }
+}
+
 /// How the probe's transitions become `z`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -175,14 +186,11 @@ impl AgentConfig {
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         positive("agent.film_gain", a.film_gain)?;
         if a.reencode_every > 0 && a.context != ContextKind::Learned {
-            let kind = if a.context == ContextKind::None {
-                "none"
-            } else {
-                "oracle"
-            };
             return Err(format!(
-                "agent.reencode_every: {} re-encodes a learned context from the episode's own                  transitions, and agent.context is \"{kind}\"; set it to 0 or use \"learned\"",
-                a.reencode_every
+                "agent.reencode_every: {} re-encodes a learned context from the episode's own \
+                 transitions, and agent.context is \"{}\"; set it to 0 or use \"learned\"",
+                a.reencode_every,
+                a.context.as_str()
             ));
         }
         if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {

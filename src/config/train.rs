@@ -33,9 +33,12 @@ pub struct TrainConfig {
     /// Weight of the policy-entropy bonus (0 disables it).
     pub entropy_coef: f64,
     /// Weight of the learned probe policy's REINFORCE term (`agent.probe_policy = "learned"`;
-    /// ignored otherwise).
+    /// ignored otherwise). Left out of `model.json` at its default, so runs without a learned
+    /// probe serialise as before it existed.
+    #[serde(skip_serializing_if = "is_one")]
     pub probe_weight: f64,
-    /// Weight of the learned probe policy's entropy bonus (0 disables it).
+    /// Weight of the learned probe policy's entropy bonus (0 disables it; not written at 0).
+    #[serde(skip_serializing_if = "is_zero")]
     pub probe_entropy: f64,
     /// Largest global gradient norm before clipping.
     pub grad_clip: f64,
@@ -158,4 +161,12 @@ impl TrainConfig {
         }
         Ok(())
     }
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

@@ -4,7 +4,7 @@
 use super::ablation::{evaluate, ContextMode, VariantResult};
 use super::trials::EvalSettings;
 use crate::agent::Agent;
-use crate::config::ResolvedVariant;
+use crate::config::{ContextKind, ResolvedVariant};
 use crate::error::{Error, Result};
 
 /// What a curve varies.
@@ -32,6 +32,37 @@ impl CurveAxis {
             CurveAxis::Shots => &[1, 2, 4, 8],
             CurveAxis::ProbeSteps => &[1, 3, 5, 15],
         }
+    }
+
+    /// Why `agent` has no curve along this axis, if it has none: a probe-length curve needs an
+    /// encoder that reads any number of transitions, a probe, and a probe policy that does
+    /// not depend on the probe's length.
+    pub fn unsupported(self, agent: &Agent) -> Option<String> {
+        if self == CurveAxis::Shots {
+            return None;
+        }
+        if agent.context() == ContextKind::Oracle {
+            return Some(
+                "an oracle agent's context is the true parameters, not a probe: it has no \
+                 probe-length curve"
+                    .into(),
+            );
+        }
+        if agent.probe.is_some() {
+            return Some(
+                "a learned probe network reads t / probe_steps of the length it was trained \
+                 with: it has no probe-length curve"
+                    .into(),
+            );
+        }
+        if agent.with_probe_steps(1).is_none() {
+            return Some(format!(
+                "a probe-length curve needs an encoder that reads any number of transitions \
+                 (set, pearl or gru); this run's reads exactly {}",
+                agent.probe_steps()
+            ));
+        }
+        None
     }
 
     /// Largest value accepted.
@@ -71,21 +102,12 @@ pub fn curve(
                 evaluate(agent, variants, &[], &[ContextMode::Learned], &s)?
             }
             CurveAxis::ProbeSteps => {
-                if agent.context() == crate::config::ContextKind::Oracle {
-                    return Err(Error::Usage(
-                        "an oracle agent's context is the true parameters, not a probe: it has \
-                         no probe-length curve"
-                            .into(),
-                    ));
+                if let Some(why) = axis.unsupported(agent) {
+                    return Err(Error::Usage(why));
                 }
-                let a = agent.with_probe_steps(value).ok_or_else(|| {
-                    Error::Usage(format!(
-                        "a probe-length curve needs an encoder that reads any number of \
-                         transitions (set, pearl or gru); this run's encoder reads exactly {} \
-                         (train one run per probe length instead, `--set agent.probe_steps=N`)",
-                        agent.probe_steps()
-                    ))
-                })?;
+                let a = agent
+                    .with_probe_steps(value)
+                    .expect("checked: reads any length");
                 evaluate(&a, variants, &[], &[ContextMode::Learned], settings)?
             }
         };

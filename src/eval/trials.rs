@@ -133,34 +133,50 @@ pub(super) fn probe_and_encode(
         batch.encode(agent, cache);
         return Ok(());
     }
-    // Further probes continue each trial's own generator: every shot is a fresh probe.
+    // The first probe draws from the trial's generator, shot k > 0 from a stream of its own:
+    // the episode's draws are the same whatever N is, so the points of a shots curve are
+    // paired and differ only in the context.
     let (n, w) = (batch.features.rows(), batch.features.cols());
-    if agent.encoder.any_length() {
-        let mut joined = Mat::zeros(n, w * spec.shots);
-        for k in 0..spec.shots {
-            if k > 0 {
-                batch.collect_probes(agent, spec.probe_policy, cache);
+    let join = agent.encoder.any_length();
+    let mut joined = Mat::zeros(n, if join { w * spec.shots } else { 0 });
+    let mut mean_z = Mat::zeros(n, agent.latent_dim());
+    let trial_rngs = batch.rngs.clone();
+    for k in 0..spec.shots {
+        if k > 0 {
+            for (i, r) in batch.rngs.iter_mut().enumerate() {
+                *r = shot_stream(spec.seed, spec.purpose, key, i, k);
             }
+            batch.collect_probes(agent, spec.probe_policy, cache);
+        }
+        if join {
             for r in 0..n {
                 joined.row_mut(r)[k * w..(k + 1) * w].copy_from_slice(batch.features.row(r));
             }
+        } else {
+            batch.encode(agent, cache);
+            for (m, z) in mean_z.as_mut_slice().iter_mut().zip(batch.z.as_slice()) {
+                *m += z / spec.shots as f64;
+            }
         }
+    }
+    batch.rngs = trial_rngs;
+    if join {
         batch.features = joined;
         batch.encode(agent, cache);
     } else {
-        let mut sum = Mat::zeros(n, agent.latent_dim());
-        for k in 0..spec.shots {
-            if k > 0 {
-                batch.collect_probes(agent, spec.probe_policy, cache);
-            }
-            batch.encode(agent, cache);
-            for (s, z) in sum.as_mut_slice().iter_mut().zip(batch.z.as_slice()) {
-                *s += z / spec.shots as f64;
-            }
-        }
-        batch.z.copy_from(&sum);
+        batch.z.copy_from(&mean_z);
     }
     Ok(())
+}
+
+/// The generator of probe `k > 0` of trial `i` in an N-shot evaluation.
+fn shot_stream(seed: u64, purpose: Purpose, key: u64, i: usize, k: usize) -> crate::rng::Rng {
+    rng::derive(
+        seed,
+        Purpose::Shot,
+        key,
+        ((purpose as u64) << 40) | ((i as u64) << 8) | k as u64,
+    )
 }
 
 /// Mean greedy return of each variant, learned context. All variants' trials run as one
@@ -348,13 +364,19 @@ mod tests {
             )
             .unwrap();
             let three = ws.batch.z.clone();
-            // By hand: three probes in a row from the same generators.
+            // By hand: the first probe from the trials' generators, the others from the shots'.
             let b = &mut ws.batch;
-            b.reset((0..3).map(|i| trial(v, 1, Purpose::Eval, spec(1).key, i)))
+            let key = spec(1).key;
+            b.reset((0..3).map(|i| trial(v, 1, Purpose::Eval, key, i)))
                 .unwrap();
             let mut rows = vec![Vec::new(); 3];
             let mut zs = Vec::new();
-            for _ in 0..3 {
+            for k in 0..3 {
+                if k > 0 {
+                    for (i, r) in b.rngs.iter_mut().enumerate() {
+                        *r = shot_stream(1, Purpose::Eval, key, i, k);
+                    }
+                }
                 b.collect_probes(&agent, ProbePolicy::Random, &mut ws.cache);
                 for (r, row) in rows.iter_mut().enumerate() {
                     row.extend_from_slice(b.features.row(r));
@@ -379,5 +401,34 @@ mod tests {
             }
             assert_ne!(three, zs[0], "{encoder}: three shots differ from one");
         }
+    }
+
+    /// Shots are paired: with the context taken away (zero), 1 and 4 shots give the same
+    /// episodes, because only the first probe draws from the trial's generator.
+    #[test]
+    fn more_shots_leave_the_episodes_draws_alone() {
+        let mut config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}],
+                "agent": {"encoder": "set", "encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        )
+        .unwrap();
+        config.train.policy_head_init = 1.0;
+        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let v = &config.variants(true, false)[0];
+        let spec = |shots| TrialSpec {
+            variant: v,
+            key: rng::name_key(&v.name),
+            trials: 6,
+            seed: 4,
+            purpose: Purpose::Eval,
+            mode: ActionMode::Sample,
+            probe_policy: ProbePolicy::Random,
+            shots,
+            reencode_every: 0,
+        };
+        let mut ws = EvalWorkspace::new(&agent);
+        let one = run_trials(&agent, &spec(1), ContextMode::Zero, None, &mut ws).unwrap();
+        let four = run_trials(&agent, &spec(4), ContextMode::Zero, None, &mut ws).unwrap();
+        assert_eq!(one, four);
     }
 }

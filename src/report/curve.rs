@@ -31,8 +31,8 @@ pub struct CurveInfo<'a> {
     pub reencode_every: usize,
 }
 
-/// One (axis value, variant) cell over seeds; the variant `"worst"` is each seed's lowest
-/// variant mean at that value.
+/// One (axis value, variant) cell over seeds; the variant `"worst <split>"` is each seed's
+/// lowest mean over that split's variants at that value.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CurveCell {
     pub value: usize,
@@ -41,10 +41,12 @@ pub struct CurveCell {
     pub over_seeds: OverSeeds,
 }
 
-/// Name of the per-value worst-variant cell.
-pub const WORST: &str = "worst";
+/// Name of the per-value worst-variant cell of `split`.
+pub fn worst_name(split: &str) -> String {
+    format!("worst {split}")
+}
 
-/// Cells by value, then variant in the curves' order, then the worst variant.
+/// Cells by value, then variant in the curves' order, then the worst variant of each split.
 pub fn summarise(curves: &[SeedCurve]) -> Vec<CurveCell> {
     let Some(first) = curves.first() else {
         return Vec::new();
@@ -71,17 +73,23 @@ pub fn summarise(curves: &[SeedCurve]) -> Vec<CurveCell> {
                 over_seeds,
             });
         }
-        cells.push(CurveCell {
-            value: point.value,
-            variant: WORST.into(),
-            split: "",
-            over_seeds: per_seed(&|pt| {
-                pt.results
-                    .iter()
-                    .map(|x| x.mean)
-                    .fold(f64::INFINITY, f64::min)
-            }),
-        });
+        for split in ["train", "unseen", "custom"] {
+            if !point.results.iter().any(|r| r.split == split) {
+                continue;
+            }
+            cells.push(CurveCell {
+                value: point.value,
+                variant: worst_name(split),
+                split,
+                over_seeds: per_seed(&|pt| {
+                    pt.results
+                        .iter()
+                        .filter(|x| x.split == split)
+                        .map(|x| x.mean)
+                        .fold(f64::INFINITY, f64::min)
+                }),
+            });
+        }
     }
     cells
 }
@@ -262,6 +270,7 @@ mod tests {
         };
         assert_eq!(get("a"), 150.0);
         assert_eq!(get("b"), 125.0);
-        assert_eq!(get(WORST), 75.0);
+        assert_eq!(get(&worst_name("unseen")), 75.0);
+        assert!(cells.iter().all(|c| c.variant != worst_name("train")));
     }
 }

@@ -583,7 +583,8 @@ pub struct CurveLine {
     pub points: Vec<(f64, f64, f64)>,
 }
 
-/// Return vs shots or probe length, one line per variant and the worst variant in black; the
+/// Return vs shots or probe length, one line per variant and each split's worst variant in
+/// black (unseen) or grey (train, custom); the
 /// values evenly spaced in their order (1, 2, 4, 8 as on a log scale), each labelled; error bars
 /// are 95% CIs over seeds.
 pub fn adaptation_curve(
@@ -592,9 +593,13 @@ pub fn adaptation_curve(
     seeds: usize,
     x_desc: &str,
     lines: &[CurveLine],
-    worst: &CurveLine,
+    worst: &[CurveLine],
 ) -> Result<()> {
-    let mut values: Vec<f64> = worst.points.iter().map(|p| p.0).collect();
+    let mut values: Vec<f64> = lines
+        .iter()
+        .chain(worst)
+        .flat_map(|l| l.points.iter().map(|p| p.0))
+        .collect();
     values.sort_by(f64::total_cmp);
     values.dedup();
     let slot = |x: f64| values.iter().position(|&v| v == x).unwrap_or(0) as f64;
@@ -669,7 +674,14 @@ pub fn adaptation_curve(
         for (i, l) in lines.iter().enumerate() {
             draw(l, color(i), 2)?;
         }
-        draw(worst, BLACK, 3)?;
+        for w in worst {
+            let c = if w.name.ends_with("unseen") {
+                BLACK
+            } else {
+                RGBColor(110, 110, 110)
+            };
+            draw(w, c, 3)?;
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)

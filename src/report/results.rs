@@ -323,6 +323,29 @@ pub fn worst_over_seeds(cells: &[SeedsCell], context: &str) -> Vec<WorstOverSeed
     out
 }
 
+/// Each hidden parameter's R² over the seeds where it exists.
+pub fn r2_over_seeds(qualities: &[crate::eval::ContextQuality]) -> Vec<R2OverSeeds> {
+    let Some(first) = qualities.first() else {
+        return Vec::new();
+    };
+    first
+        .fits
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let over = |pick: fn(&crate::eval::ParamFit) -> Option<f64>| {
+                let v: Vec<f64> = qualities.iter().filter_map(|q| pick(&q.fits[i])).collect();
+                OverSeeds::of(&v)
+            };
+            R2OverSeeds {
+                param: f.param,
+                train_in_sample: over(|f| f.r2_train_in_sample),
+                unseen: over(|f| f.r2_unseen),
+            }
+        })
+        .collect()
+}
+
 /// The summary's lines under a multi-seed table.
 pub fn seeds_summary_text(summary: &SeedsSummary) -> String {
     let show = |o: &OverSeeds, digits: usize| match o.ci95 {
@@ -429,5 +452,35 @@ mod tests {
             ("unseen", 100.0)
         );
         assert!(worst_over_seeds(&cells, "zero").is_empty());
+    }
+
+    /// R² pairs seeds by parameter and summarises only the seeds where a value exists.
+    #[test]
+    fn r2_over_seeds_skips_missing_values() {
+        use crate::eval::{ContextQuality, ParamFit};
+        let q = |train: f64, unseen: Option<f64>| ContextQuality {
+            probes_per_variant: 20,
+            fits: vec![ParamFit {
+                param: "masspole",
+                r2_train_in_sample: Some(train),
+                r2_unseen: unseen,
+            }],
+            between_variant_share: None,
+            mean_z_norm: 0.0,
+            posterior_sigma: Vec::new(),
+            notes: Vec::new(),
+        };
+        let r = r2_over_seeds(&[q(0.5, Some(0.2)), q(0.7, None), q(0.9, Some(0.4))]);
+        assert_eq!(r.len(), 1);
+        let t = r[0].train_in_sample.as_ref().unwrap();
+        assert_eq!((t.n_seeds, (t.mean * 1e12).round() / 1e12), (3, 0.7));
+        let u = r[0].unseen.as_ref().unwrap();
+        assert_eq!((u.n_seeds, (u.mean * 1e12).round() / 1e12), (2, 0.3));
+        assert!(r2_over_seeds(&[]).is_empty());
+        assert!(seeds_summary_text(&SeedsSummary {
+            worst: vec![],
+            context_r2: r
+        })
+        .contains("masspole   train (in-sample) 0.700 ± "));
     }
 }
