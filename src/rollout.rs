@@ -160,6 +160,12 @@ impl EpisodeBatch {
         self.z.copy_from(z);
     }
 
+    /// Each episode's last observation after [`EpisodeBatch::run`]: the next-state `s_T` of its
+    /// last step (where a value method bootstraps when the episode was truncated).
+    pub fn final_obs(&self) -> &[[f64; 4]] {
+        &self.obs
+    }
+
     /// The noise of the last [`EpisodeBatch::encode_sampled`], if `z` was sampled.
     pub fn noise(&self) -> Option<&Mat> {
         (self.noise.rows() > 0).then_some(&self.noise)

@@ -1,15 +1,20 @@
 //! Learning algorithms: given a batch of episodes collected by the trainer, compute the loss,
 //! its gradients and take optimizer steps. One enum, one variant per algorithm
-//! ([`reinforce`] today), chosen by the config; the trainer only calls [`Algorithm::update`].
+//! ([`reinforce`], [`ppo`]), chosen by `train.algorithm`; the trainer only calls
+//! [`Algorithm::update`].
 
+pub mod ppo;
 pub mod reinforce;
 pub mod warmup;
 
 use crate::agent::Agent;
+use crate::config::AlgorithmKind;
 use crate::error::{Error, Result};
-use crate::nn::{clip_grad_norm, Adam, Params};
+use crate::nn::{clip_grad_norm, Adam, Mlp, Params};
 use crate::objectives::ContextObjective;
+use crate::rng::Rng;
 
+pub use ppo::{ppo_loss_and_backward, Ppo, PpoBatch, PpoWorkspace};
 pub use reinforce::{loss_and_backward, LossStats, LossWorkspace, PgBatch, Reinforce};
 pub use warmup::Warmup;
 
@@ -18,12 +23,24 @@ pub struct Learner<'a> {
     pub agent: &'a mut Agent,
     pub objectives: &'a mut [Box<dyn ContextObjective>],
     pub adam: &'a mut Adam,
+    /// PPO's value head with its own optimizer (`None` for REINFORCE and the warm-up).
+    pub critic: Option<Critic<'a>>,
+}
+
+/// A value head and its optimizer: clipped and stepped apart from the agent, so the value
+/// loss's scale (returns of up to ~90) never shrinks the policy's clipped step.
+pub struct Critic<'a> {
+    pub net: &'a mut Mlp,
+    pub adam: &'a mut Adam,
 }
 
 impl Learner<'_> {
     pub fn zero_grad(&mut self) {
         self.agent.zero_grad();
         self.objectives.iter_mut().for_each(|o| o.zero_grad());
+        if let Some(c) = self.critic.as_mut() {
+            c.net.zero_grad();
+        }
     }
 
     /// Clip the global gradient norm to `max_norm` and take one Adam step over the agent and
@@ -32,7 +49,11 @@ impl Learner<'_> {
     pub fn step(&mut self, max_norm: f64, update: usize) -> Result<f64> {
         let mut nets: Vec<&mut dyn Params> = vec![&mut *self.agent];
         nets.extend(self.objectives.iter_mut().map(|o| o as &mut dyn Params));
-        clip_and_step(&mut nets, self.adam, max_norm, update)
+        let norm = clip_and_step(&mut nets, self.adam, max_norm, update)?;
+        if let Some(c) = self.critic.as_mut() {
+            clip_and_step(&mut [&mut *c.net], c.adam, max_norm, update)?;
+        }
+        Ok(norm)
     }
 }
 
@@ -71,15 +92,20 @@ pub struct UpdateStats {
 #[derive(Debug, Clone)]
 pub enum Algorithm {
     Reinforce(Reinforce),
+    Ppo(Box<Ppo>),
 }
 
 impl Algorithm {
     /// The algorithm a config asks for (the one registration point).
-    pub fn new(_cfg: &crate::config::TrainConfig) -> Algorithm {
-        Algorithm::Reinforce(Reinforce::default())
+    pub fn new(cfg: &crate::config::TrainConfig) -> Algorithm {
+        match cfg.algorithm {
+            AlgorithmKind::Reinforce => Algorithm::Reinforce(Reinforce::default()),
+            AlgorithmKind::Ppo => Algorithm::Ppo(Box::default()),
+        }
     }
 
-    /// Learn from one collected batch: gradients, clipping, optimizer step(s).
+    /// Learn from one collected batch: gradients, clipping, optimizer step(s). `rng` is the
+    /// training stream (PPO draws its minibatch shuffles from it; REINFORCE draws nothing).
     pub fn update(
         &mut self,
         learner: &mut Learner,
@@ -87,9 +113,11 @@ impl Algorithm {
         episodes: &EpisodeInfo,
         cfg: &crate::config::TrainConfig,
         update: usize,
+        rng: &mut Rng,
     ) -> Result<UpdateStats> {
         match self {
             Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update),
+            Algorithm::Ppo(p) => p.update(learner, batch, episodes, cfg, update, rng),
         }
     }
 }

@@ -155,6 +155,8 @@ pub struct LossStats {
     pub entropy: f64,
     /// The learned probe policy's term (0 without one).
     pub probe_loss: f64,
+    /// PPO's weighted value loss `c_v · ½ mean (V − R)²` (0 for REINFORCE).
+    pub value_loss: f64,
 }
 
 /// The full training loss of one batch, with gradients *accumulated* into `agent` and the
@@ -259,6 +261,7 @@ pub fn loss_and_backward(
         policy_loss: pg.loss,
         objective_loss,
         probe_loss,
+        value_loss: 0.0,
         entropy: if n > 0 {
             pg.entropy_sum / n as f64
         } else {

@@ -39,6 +39,7 @@ impl Warmup {
             agent,
             objectives,
             adam,
+            ..
         } = learner;
         for _ in 0..cfg.context_warmup_steps {
             agent.encoder.zero_grad();

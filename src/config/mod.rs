@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, ProbePolicy, Squash};
 pub use eval::EvalConfig;
-pub use train::{Baseline, TrainConfig};
+pub use train::{AlgorithmKind, Baseline, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 
 use crate::env::CartPoleParams;
@@ -187,6 +187,16 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        if self.train.algorithm == AlgorithmKind::Ppo
+            && self.agent.probe_policy == ProbePolicy::Learned
+        {
+            return Err(
+                "train.algorithm: \"ppo\" does not train a learned probe policy yet; use \
+                 agent.probe_policy \"random\" or \"zero-context\", or train.algorithm \
+                 \"reinforce\""
+                    .into(),
+            );
+        }
         self.eval.validate(&self.variants(true, true), &base)
     }
 

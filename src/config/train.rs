@@ -5,10 +5,69 @@ use serde::{Deserialize, Serialize};
 use super::check::{at_least_one, at_most, non_negative, positive};
 pub use crate::data::returns::Baseline;
 
-/// REINFORCE settings.
+/// The learning algorithm (`train.algorithm`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlgorithmKind {
+    /// REINFORCE with a per-timestep baseline (the paper's method).
+    #[default]
+    Reinforce,
+    /// PPO: clipped surrogate, a value head on `(s, z)`, GAE(λ).
+    Ppo,
+}
+
+impl AlgorithmKind {
+    fn is_reinforce(&self) -> bool {
+        *self == AlgorithmKind::Reinforce
+    }
+}
+
+/// The PPO settings are omitted from a checkpoint's config when they hold their defaults, so
+/// REINFORCE runs keep their `model.json` bytes (as `agent.reencode_every` does).
+macro_rules! default_is {
+    ($name:ident, $ty:ty, $value:expr) => {
+        fn $name(v: &$ty) -> bool {
+            *v == $value
+        }
+    };
+}
+default_is!(is_default_value_hidden, Vec<usize>, vec![64]);
+default_is!(is_default_gae_lambda, f64, 0.95);
+default_is!(is_default_ppo_epochs, usize, 4);
+default_is!(is_default_minibatches, usize, 4);
+default_is!(is_default_clip, f64, 0.2);
+default_is!(is_default_value_coef, f64, 0.5);
+default_is!(is_false, bool, false);
+
+/// Training settings (REINFORCE's, and PPO's where `algorithm = "ppo"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
+    /// `"reinforce"` or `"ppo"`.
+    #[serde(skip_serializing_if = "AlgorithmKind::is_reinforce")]
+    pub algorithm: AlgorithmKind,
+    /// PPO: hidden widths of the value head `[s, z] → value_hidden… → 1`.
+    #[serde(skip_serializing_if = "is_default_value_hidden")]
+    pub value_hidden: Vec<usize>,
+    /// PPO: λ of GAE(λ), in [0, 1] (0: one-step TD, 1: Monte-Carlo returns minus V).
+    #[serde(skip_serializing_if = "is_default_gae_lambda")]
+    pub gae_lambda: f64,
+    /// PPO: passes over each batch.
+    #[serde(skip_serializing_if = "is_default_ppo_epochs")]
+    pub ppo_epochs: usize,
+    /// PPO: minibatches (of whole episodes) per pass; at most `episodes_per_update`.
+    #[serde(skip_serializing_if = "is_default_minibatches")]
+    pub minibatches: usize,
+    /// PPO: the ratio is clipped to `[1 − clip, 1 + clip]`, `clip` in (0, 1).
+    #[serde(skip_serializing_if = "is_default_clip")]
+    pub clip: f64,
+    /// PPO: weight of the value loss `½ mean (V − R)²`.
+    #[serde(skip_serializing_if = "is_default_value_coef")]
+    pub value_coef: f64,
+    /// PPO: let the value loss's gradient reach the encoder through `z` (PEARL's signal);
+    /// off: `z` is a constant input of the value head.
+    #[serde(skip_serializing_if = "is_false")]
+    pub value_trains_encoder: bool,
     /// Episodes per gradient update; a multiple of the number of training variants.
     pub episodes_per_update: usize,
     /// Adam step size.
@@ -72,6 +131,14 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
+            algorithm: AlgorithmKind::Reinforce,
+            value_hidden: vec![64],
+            gae_lambda: 0.95,
+            ppo_epochs: 4,
+            minibatches: 4,
+            clip: 0.2,
+            value_coef: 0.5,
+            value_trains_encoder: false,
             episodes_per_update: 6,
             learning_rate: 0.003,
             gamma: 0.99,
@@ -150,10 +217,50 @@ impl TrainConfig {
         at_least_one("train.max_episodes", t.max_episodes)?;
         at_least_one("train.eval_every", t.eval_every)?;
         at_least_one("train.solve_streak", t.solve_streak)?;
+        t.validate_ppo()?;
         if !t.eval_gate.is_finite() {
             return Err(format!(
                 "train.eval_gate: {} must be a finite number",
                 t.eval_gate
+            ));
+        }
+        Ok(())
+    }
+
+    /// PPO's settings, range-checked whatever the algorithm (a typo is caught early); their
+    /// relations to the batch and the other settings only under PPO.
+    fn validate_ppo(&self) -> std::result::Result<(), String> {
+        let t = self;
+        if !(t.clip > 0.0 && t.clip < 1.0) {
+            return Err(format!(
+                "train.clip: {} must be in (0, 1) (the ratio is clipped to [1 − clip, 1 + clip])",
+                t.clip
+            ));
+        }
+        if !(0.0..=1.0).contains(&t.gae_lambda) {
+            return Err(format!(
+                "train.gae_lambda: {} must be in [0, 1]",
+                t.gae_lambda
+            ));
+        }
+        at_least_one("train.ppo_epochs", t.ppo_epochs)?;
+        at_most("train.ppo_epochs", t.ppo_epochs, 1000)?;
+        at_least_one("train.minibatches", t.minibatches)?;
+        non_negative("train.value_coef", t.value_coef)?;
+        at_most(
+            "train.value_hidden (number of layers)",
+            t.value_hidden.len(),
+            16,
+        )?;
+        for (i, &w) in t.value_hidden.iter().enumerate() {
+            at_least_one(&format!("train.value_hidden[{i}]"), w)?;
+            at_most(&format!("train.value_hidden[{i}]"), w, 4096)?;
+        }
+        if t.algorithm == AlgorithmKind::Ppo && t.minibatches > t.episodes_per_update {
+            return Err(format!(
+                "train.minibatches: {} minibatches of whole episodes need at least as many \
+                 episodes, but train.episodes_per_update is {}",
+                t.minibatches, t.episodes_per_update
             ));
         }
         Ok(())

@@ -1,4 +1,5 @@
-//! Discounted returns-to-go and REINFORCE's advantages, on a time-major [`super::Buffer`].
+//! Discounted returns-to-go and REINFORCE's advantages, and PPO's GAE(λ), on a time-major
+//! [`super::Buffer`].
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +32,72 @@ pub fn returns_to_go(
         let g = &mut running[episode[r]];
         *g = rewards[r] + gamma * *g;
         out[r] = *g;
+    }
+}
+
+/// The end of an episode as GAE sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct Ends<'a> {
+    /// Row `r` ended its episode by termination: the next state has value 0.
+    pub terminated: &'a [bool],
+    /// Row `r` ended its episode by the time limit: the next state `s_T` still has a future,
+    /// worth `bootstrap[episode]`.
+    pub truncated: &'a [bool],
+    /// `V(s_T)` of each episode's last next-state (read only where it was truncated).
+    pub bootstrap: &'a [f64],
+}
+
+/// Generalised advantage estimation over rows in lockstep order (each episode's rows in time
+/// order), computed backwards with one running sum per episode:
+/// `δ_t = r_t + γ V(s_{t+1}) − V(s_t)` and `A_t = δ_t + γλ A_{t+1}`, where at an episode's last
+/// row `V(s_{t+1})` is 0 after termination and `bootstrap[e] = V(s_T)` after truncation (the
+/// time limit is not a terminal state), and `A_{t+1} = 0`. Writes the advantages into `adv`
+/// and the value targets `R_t = A_t + V(s_t)` into `targets`. `next` holds, per episode, the
+/// value of the row after the current one.
+#[allow(clippy::too_many_arguments)] // the columns of a buffer, each a slice
+pub fn gae(
+    rewards: &[f64],
+    episode: &[usize],
+    values: &[f64],
+    ends: Ends,
+    num_episodes: usize,
+    gamma: f64,
+    lambda: f64,
+    next: &mut Vec<f64>,
+    running: &mut Vec<f64>,
+    adv: &mut Vec<f64>,
+    targets: &mut Vec<f64>,
+) {
+    let n = rewards.len();
+    assert!(
+        episode.len() == n && values.len() == n,
+        "gae: one value per row"
+    );
+    running.clear();
+    running.resize(num_episodes, 0.0);
+    next.clear();
+    next.resize(num_episodes, 0.0);
+    adv.clear();
+    adv.resize(n, 0.0);
+    targets.clear();
+    targets.resize(n, 0.0);
+    for r in (0..n).rev() {
+        let e = episode[r];
+        let next_value = if ends.terminated[r] {
+            0.0
+        } else if ends.truncated[r] {
+            ends.bootstrap[e]
+        } else {
+            next[e]
+        };
+        let last = ends.terminated[r] || ends.truncated[r];
+        let later = if last { 0.0 } else { running[e] };
+        let delta = rewards[r] + gamma * next_value - values[r];
+        let a = delta + gamma * lambda * later;
+        running[e] = a;
+        next[e] = values[r];
+        adv[r] = a;
+        targets[r] = a + values[r];
     }
 }
 
@@ -172,6 +239,88 @@ fn normalise(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 3-step episode by hand, once ending by termination and once by truncation, with a
+    /// second episode interleaved (lockstep order) that must not leak into it.
+    /// γ = 0.9, λ = 0.5, rewards 1, V(s_0..s_2) = 2, 3, 4, V(s_3) = 10 (the bootstrap).
+    ///   terminated: δ_2 = 1 + 0 − 4 = −3;         A_2 = −3
+    ///               δ_1 = 1 + 0.9·4 − 3 = 1.6;    A_1 = 1.6 + 0.45·(−3) = 0.25
+    ///               δ_0 = 1 + 0.9·3 − 2 = 1.7;    A_0 = 1.7 + 0.45·0.25 = 1.8125
+    ///   truncated:  δ_2 = 1 + 0.9·10 − 4 = 6;     A_2 = 6
+    ///               A_1 = 1.6 + 0.45·6 = 4.3;     A_0 = 1.7 + 0.45·4.3 = 3.635
+    #[test]
+    fn gae_by_hand_terminated_and_truncated() {
+        // Rows: e0 t0, e1 t0, e0 t1, e1 t1 (e1 ends: terminated), e0 t2 (e0 ends).
+        let episode = [0, 1, 0, 1, 0];
+        let rewards = [1.0; 5];
+        let values = [2.0, 7.0, 3.0, 7.0, 4.0];
+        let bootstrap = [10.0, 99.0];
+        let run = |truncated_end: bool| {
+            let terminated = [false, false, false, true, !truncated_end];
+            let truncated = [false, false, false, false, truncated_end];
+            let ends = Ends {
+                terminated: &terminated,
+                truncated: &truncated,
+                bootstrap: &bootstrap,
+            };
+            let (mut next, mut running, mut adv, mut targets) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            gae(
+                &rewards,
+                &episode,
+                &values,
+                ends,
+                2,
+                0.9,
+                0.5,
+                &mut next,
+                &mut running,
+                &mut adv,
+                &mut targets,
+            );
+            (adv, targets)
+        };
+        let close = |got: &[f64], want: &[f64]| {
+            assert!(
+                got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-12),
+                "{got:?} vs {want:?}"
+            )
+        };
+        // Episode 1: δ_1 = 1 − 7 = −6 (terminated, 99 ignored); A_0 = 1 + 6.3 − 7 + 0.45·(−6).
+        let e1 = [1.0 + 0.9 * 7.0 - 7.0 + 0.45 * -6.0, -6.0];
+        let (adv, targets) = run(false);
+        close(&[adv[0], adv[2], adv[4]], &[1.8125, 0.25, -3.0]);
+        close(&[adv[1], adv[3]], &e1);
+        close(&targets, &[3.8125, e1[0] + 7.0, 3.25, 1.0, 1.0]);
+        let (adv, targets) = run(true);
+        close(&[adv[0], adv[2], adv[4]], &[3.635, 4.3, 6.0]);
+        close(&[adv[1], adv[3]], &e1);
+        close(&[targets[4]], &[10.0]);
+        // λ = 1 and V = 0 are the discounted returns-to-go (terminated episodes).
+        let terminated = [false, false, false, true, true];
+        let ends = Ends {
+            terminated: &terminated,
+            truncated: &[false; 5],
+            bootstrap: &bootstrap,
+        };
+        let (mut a, mut b, mut adv, mut targets) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        gae(
+            &rewards,
+            &episode,
+            &[0.0; 5],
+            ends,
+            2,
+            0.5,
+            1.0,
+            &mut a,
+            &mut b,
+            &mut adv,
+            &mut targets,
+        );
+        let mut rtg = Vec::new();
+        returns_to_go(&rewards, &episode, 2, 0.5, &mut a, &mut rtg);
+        close(&adv, &rtg);
+    }
 
     #[test]
     fn returns_to_go_with_interleaved_episodes() {

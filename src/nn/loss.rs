@@ -1,4 +1,5 @@
-//! Log-softmax and the policy-gradient loss with its entropy bonus, one backward for both.
+//! Log-softmax, the policy-gradient loss and PPO's clipped surrogate, each with its entropy
+//! bonus and one backward for both.
 
 use super::Mat;
 
@@ -68,6 +69,83 @@ pub fn policy_gradient_loss(
     PolicyLoss { loss, entropy_sum }
 }
 
+/// What [`clipped_surrogate_loss`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurrogateLoss {
+    /// `−Σ_t min(ρ_t w_t, clip(ρ_t, 1 − ε, 1 + ε) w_t) − β Σ_t H_t`.
+    pub loss: f64,
+    /// `Σ_t H_t`.
+    pub entropy_sum: f64,
+    /// Rows whose clipped term was the smaller one (no gradient from the surrogate).
+    pub clipped: usize,
+}
+
+// PPO's clipped surrogate over the rows of `logits` (n, k), with ρ_t = π(a_t|x_t) / π_old(a_t|x_t)
+// = exp(log π(a_t|x_t) − old_log_probs[t]):
+//   loss = −Σ_t min(ρ_t w_t, clip(ρ_t, 1 − ε, 1 + ε) w_t) − β Σ_t H(π(·|x_t)).
+// Where the unclipped term is the minimum, d(ρ w)/d log π(a) = ρ w and d log π(a)/dl_j =
+// onehot_j − π_j, so dloss/dl_j = ρ w (π_j − onehot_j); where the clipped term is strictly
+// smaller, ρ lies outside [1 − ε, 1 + ε] on the side the advantage's sign makes profitable and
+// the term is constant: no gradient. The entropy term is `policy_gradient_loss`'s.
+#[allow(clippy::too_many_arguments)] // the loss's inputs, each a column of the batch
+pub fn clipped_surrogate_loss(
+    logits: &Mat,
+    actions: &[usize],
+    old_log_probs: &[f64],
+    weights: &[f64],
+    clip: f64,
+    entropy_coef: f64,
+    log_probs: &mut Mat,
+    dlogits: &mut Mat,
+) -> SurrogateLoss {
+    let n = logits.rows();
+    assert_eq!(
+        actions.len(),
+        n,
+        "clipped_surrogate_loss: one action per row"
+    );
+    assert_eq!(
+        weights.len(),
+        n,
+        "clipped_surrogate_loss: one weight per row"
+    );
+    assert_eq!(
+        old_log_probs.len(),
+        n,
+        "clipped_surrogate_loss: one log-prob per row"
+    );
+    log_softmax(logits, log_probs);
+    dlogits.set_shape(n, logits.cols());
+    let (mut loss, mut entropy_sum, mut clipped) = (0.0, 0.0, 0);
+    for r in 0..n {
+        let lp = log_probs.row(r);
+        let entropy: f64 = -lp.iter().map(|&l| l.exp() * l).sum::<f64>();
+        let ratio = (lp[actions[r]] - old_log_probs[r]).exp();
+        let unclipped = ratio * weights[r];
+        let clipped_term = ratio.clamp(1.0 - clip, 1.0 + clip) * weights[r];
+        // g = d(objective)/d log π(a_t): ρ w on the unclipped side, 0 on the clipped one.
+        let g = if unclipped <= clipped_term {
+            unclipped
+        } else {
+            clipped += 1;
+            0.0
+        };
+        loss -= unclipped.min(clipped_term) + entropy_coef * entropy;
+        entropy_sum += entropy;
+        let d = dlogits.row_mut(r);
+        for (j, dj) in d.iter_mut().enumerate() {
+            let p = lp[j].exp();
+            let onehot = if j == actions[r] { 1.0 } else { 0.0 };
+            *dj = g * (p - onehot) + entropy_coef * p * (lp[j] + entropy);
+        }
+    }
+    SurrogateLoss {
+        loss,
+        entropy_sum,
+        clipped,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,6 +169,63 @@ mod tests {
             });
             assert_grad_close("policy loss logits", dl.as_slice(), &num, 1e-6);
         }
+    }
+
+    /// The surrogate's gradient against central differences, with old log-probs that put
+    /// some rows' ratios inside the clip range and others well outside it on either side
+    /// (away from the kinks at 1 ± ε, where the loss is not differentiable).
+    #[test]
+    fn clipped_surrogate_gradcheck_on_both_sides_of_the_clip() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let n = 40;
+        let (clip, beta) = (0.2, 0.05);
+        let mut logits = random_mat(n, 2, &mut rng);
+        let actions: Vec<usize> = (0..n).map(|_| rng.random_range(0..2)).collect();
+        let weights: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let (mut lp, mut dl) = (Mat::zeros(0, 2), Mat::zeros(0, 2));
+        log_softmax(&logits, &mut lp);
+        // ρ = exp(offset): offsets in ±0.1 (inside), ±0.5 (outside, one side or the other).
+        let offsets = [0.0, 0.1, -0.1, 0.5, -0.5];
+        let old: Vec<f64> = (0..n)
+            .map(|r| lp.get(r, actions[r]) - offsets[r % offsets.len()])
+            .collect();
+        let stats = clipped_surrogate_loss(
+            &logits, &actions, &old, &weights, clip, beta, &mut lp, &mut dl,
+        );
+        assert!(stats.clipped > 5 && stats.clipped < n - 5, "{stats:?}");
+        let num = numeric_grad(logits.as_mut_slice(), 1e-6, |l| {
+            let lm = Mat::from_rows(n, 2, l.to_vec());
+            let (mut a, mut b) = (Mat::zeros(0, 2), Mat::zeros(0, 2));
+            clipped_surrogate_loss(&lm, &actions, &old, &weights, clip, beta, &mut a, &mut b).loss
+        });
+        assert_grad_close("surrogate logits", dl.as_slice(), &num, 1e-6);
+        // At ρ = 1 (the first epoch) the surrogate's gradient is the policy gradient's.
+        let at_one: Vec<f64> = (0..n).map(|r| lp.get(r, actions[r])).collect();
+        let (mut a, mut pg) = (Mat::zeros(0, 2), Mat::zeros(0, 2));
+        clipped_surrogate_loss(
+            &logits, &actions, &at_one, &weights, clip, beta, &mut a, &mut dl,
+        );
+        policy_gradient_loss(&logits, &actions, &weights, beta, &mut a, &mut pg);
+        assert_grad_close("ρ = 1", dl.as_slice(), pg.as_slice(), 1e-9);
+    }
+
+    /// Which side is clipped: a positive advantage stops pushing once ρ > 1 + ε, a negative
+    /// one once ρ < 1 − ε; the other side keeps its gradient.
+    #[test]
+    fn the_clip_stops_only_the_profitable_side() {
+        let logits = Mat::from_rows(1, 2, vec![0.3, -0.2]);
+        let mut lp = Mat::zeros(0, 2);
+        log_softmax(&logits, &mut lp);
+        let grad = |offset: f64, w: f64| {
+            let old = [lp.get(0, 0) - offset];
+            let (mut a, mut d) = (Mat::zeros(0, 2), Mat::zeros(0, 2));
+            clipped_surrogate_loss(&logits, &[0], &old, &[w], 0.2, 0.0, &mut a, &mut d);
+            d.get(0, 0)
+        };
+        assert_eq!(grad(0.5, 1.0), 0.0, "A > 0, ρ > 1 + ε: clipped");
+        assert!(grad(-0.5, 1.0) != 0.0, "A > 0, ρ < 1 − ε: not clipped");
+        assert_eq!(grad(-0.5, -1.0), 0.0, "A < 0, ρ < 1 − ε: clipped");
+        assert!(grad(0.5, -1.0) != 0.0, "A < 0, ρ > 1 + ε: not clipped");
     }
 
     #[test]

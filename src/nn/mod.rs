@@ -26,7 +26,9 @@ pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};
 pub use gru::{Gru, GruCache};
 pub use linear::{Init, Linear};
-pub use loss::{argmax, log_softmax, policy_gradient_loss, PolicyLoss};
+pub use loss::{
+    argmax, clipped_surrogate_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
+};
 pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};
 pub use mlp::{Mlp, MlpCache};
 pub use optim::{clip_grad_norm, Adam};

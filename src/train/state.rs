@@ -58,6 +58,9 @@ pub struct TrainerState {
     /// The context warm-up's optimizer (encoder and objectives), when it is on.
     #[serde(default)]
     pub warmup_adam: Option<Adam>,
+    /// PPO's value-head optimizer (absent for REINFORCE, and then not written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value_adam: Option<Adam>,
     /// The training stream, mid-sequence.
     pub rng: rng::Rng,
     pub episodes: usize,

@@ -9,9 +9,10 @@ use std::time::Instant;
 use rand::RngCore;
 
 use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
+use crate::agent::OBS_DIM;
 use crate::agent::{ActionMode, Agent, AgentCache};
-use crate::algo::{Algorithm, EpisodeInfo, Learner, Warmup};
-use crate::config::{Config, ResolvedVariant};
+use crate::algo::{Algorithm, Critic, EpisodeInfo, Learner, Warmup};
+use crate::config::{AlgorithmKind, Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
 use crate::eval::{greedy_means, EvalWorkspace};
@@ -26,6 +27,8 @@ pub struct Trainer {
     pub seed: u64,
     pub agent: Agent,
     objectives: Vec<Box<dyn ContextObjective>>,
+    /// PPO's value head `[state / OBS_SCALE, z] → value_hidden… → 1` (none for REINFORCE).
+    pub value: Option<Mlp>,
     algorithm: Algorithm,
     warmup: Warmup,
     /// Everything else that changes between updates.
@@ -49,13 +52,22 @@ pub struct Trainer {
 
 impl Trainer {
     /// A fresh run of `config` with `seed` (the config must be validated). The init stream
-    /// draws the agent first, then the objectives' heads.
+    /// draws the agent first, then the objectives' heads, then (PPO only) the value head.
     pub fn new(config: Config, seed: u64) -> Trainer {
         let mut init = rng::derive(seed, Purpose::Init, 0, 0);
         let agent = Agent::new(&config, &mut init);
         let variants = config.variants(true, false);
         let hidden_params = HiddenParams::new(config.hidden_params(), &config.training_points());
         let objectives = objectives::build(&config, hidden_params.len(), &mut init);
+        let value = (config.train.algorithm == AlgorithmKind::Ppo).then(|| {
+            let mut sizes = vec![OBS_DIM + config.agent.latent_dim];
+            sizes.extend(&config.train.value_hidden);
+            sizes.push(1);
+            Mlp::new(&sizes, config.agent.activation, 1.0, &mut init)
+        });
+        let value_adam = value
+            .as_ref()
+            .map(|v| Adam::new(config.train.learning_rate, v.num_params()));
         let num_params =
             agent.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
         let b = config.train.episodes_per_update;
@@ -67,6 +79,7 @@ impl Trainer {
             state: TrainerState {
                 adam: Adam::new(config.train.learning_rate, num_params),
                 warmup_adam: Warmup::adam(&config.train, &agent, &objectives),
+                value_adam,
                 rng: rng::derive(seed, Purpose::Train, 0, 0),
                 episodes: 0,
                 env_steps: 0,
@@ -82,6 +95,7 @@ impl Trainer {
             seed,
             agent,
             objectives,
+            value,
             variants,
             hidden_params,
             hidden: Mat::default(),
@@ -127,12 +141,14 @@ impl Trainer {
         &self.objectives
     }
 
-    /// Every network the run learns, by name: the agent's, then the objectives' heads.
+    /// Every network the run learns, by name: the agent's, the objectives' heads, then PPO's
+    /// value head (`value`).
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
         let mut nets = self.agent.networks();
         for o in &self.objectives {
             nets.extend(o.networks());
         }
+        nets.extend(self.value.iter().map(|v| ("value", v)));
         nets
     }
 
@@ -145,10 +161,15 @@ impl Trainer {
 
         // 2. Learn from the batch.
         let update = self.state.updates + 1;
+        let critic = match (self.value.as_mut(), self.state.value_adam.as_mut()) {
+            (Some(net), Some(adam)) => Some(Critic { net, adam }),
+            _ => None,
+        };
         let mut learner = Learner {
             agent: &mut self.agent,
             objectives: &mut self.objectives,
             adam: &mut self.state.adam,
+            critic,
         };
         let episodes = EpisodeInfo {
             variant: &self.episode_variant,
@@ -161,6 +182,7 @@ impl Trainer {
             &episodes,
             &self.config.train,
             update,
+            &mut self.state.rng,
         )?;
 
         if Warmup::due(&self.config.train, update) {
@@ -169,6 +191,7 @@ impl Trainer {
                     agent: &mut self.agent,
                     objectives: &mut self.objectives,
                     adam,
+                    critic: None,
                 };
                 self.warmup.run(
                     &mut learner,
@@ -301,6 +324,24 @@ impl Trainer {
                 )
             }
         }
+        match (&t.state.value_adam, &state.value_adam) {
+            (None, None) => {}
+            (Some(want), Some(have))
+                if have.m.len() == want.m.len() && have.v.len() == want.m.len() => {}
+            (Some(want), Some(have)) => {
+                return Err(format!(
+                    "state.value_adam: {} moment entries for {} parameters",
+                    have.m.len(),
+                    want.m.len()
+                ))
+            }
+            (Some(_), None) => {
+                return Err("state.value_adam: missing, but the config trains with PPO".into())
+            }
+            (None, Some(_)) => {
+                return Err("state.value_adam: present, but the config does not use PPO".into())
+            }
+        }
         if let Some(best) = &state.best {
             if best.agent.len() != t.agent.num_params() {
                 return Err(format!(
@@ -410,6 +451,7 @@ fn load_networks(t: &mut Trainer, stored: &[(String, Vec<usize>, Vec<f64>)]) -> 
     for o in &mut t.objectives {
         nets.extend(o.networks_mut());
     }
+    nets.extend(t.value.iter_mut().map(|v| ("value", v)));
     if nets.len() != stored.len() {
         let want: Vec<&str> = nets.iter().map(|(n, _)| *n).collect();
         let have: Vec<&str> = stored.iter().map(|(n, _, _)| n.as_str()).collect();
