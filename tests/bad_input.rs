@@ -188,6 +188,50 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (with(r#""train": {"eval_every": 0}"#), "train.eval_every"),
         (
+            with(r#""train": {"algorithm": "sac"}"#),
+            "train.algorithm: unknown variant",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "clip": 0}"#),
+            "train.clip: 0 must be in (0, 1)",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "clip": 1.0}"#),
+            "train.clip: 1 must be in (0, 1)",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "gae_lambda": 1.5}"#),
+            "train.gae_lambda: 1.5 must be in [0, 1]",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "gae_lambda": -0.1}"#),
+            "train.gae_lambda",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "ppo_epochs": 0}"#),
+            "train.ppo_epochs: must be at least 1",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "minibatches": 0}"#),
+            "train.minibatches: must be at least 1",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "episodes_per_update": 3, "minibatches": 4}"#),
+            "train.minibatches: 4 minibatches of whole episodes need at least as many",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "value_coef": -1}"#),
+            "train.value_coef",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo", "value_hidden": [64, 0]}"#),
+            "train.value_hidden[1]: must be at least 1",
+        ),
+        (
+            with(r#""train": {"algorithm": "ppo"}, "agent": {"probe_policy": "learned"}"#),
+            "train.algorithm: \"ppo\" does not train a learned probe policy",
+        ),
+        (
             with(r#""train": {"baseline": "learned"}"#),
             "train.baseline: unknown variant",
         ),
@@ -218,7 +262,8 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert!(cases.len() >= 25);
+    eprintln!("{} malformed configs", cases.len());
+    assert_eq!(cases.len(), 76, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -127,3 +127,19 @@ fn solves_training_and_unseen_variants_and_random_context_hurts() {
         "random context {random_total} vs learned {learned_total}"
     );
 }
+
+/// PPO (`train.algorithm = "ppo"` at its defaults) trains the case study from scratch: greedy
+/// returns above 195 on every training and unseen variant, on fresh trials.
+#[test]
+fn ppo_solves_the_case_study_from_scratch() {
+    let mut config = Config::load(Path::new("configs/light-medium-heavy.json")).unwrap();
+    config.train.algorithm = metarl::config::AlgorithmKind::Ppo;
+    config.validate().unwrap();
+    let trainer = train_seed(&config, SEED);
+    assert!(trainer.solved(), "PPO: not solved");
+    assert!(trainer.value.is_some(), "PPO trains a value head");
+    for (variant, mean) in fresh_means(&config, &trainer) {
+        eprintln!("ppo {variant:>13}: {mean:.1}");
+        assert!(mean > 195.0, "PPO, {variant}: {mean}");
+    }
+}
