@@ -248,6 +248,7 @@ mod tests {
     ///               δ_0 = 1 + 0.9·3 − 2 = 1.7;    A_0 = 1.7 + 0.45·0.25 = 1.8125
     ///   truncated:  δ_2 = 1 + 0.9·10 − 4 = 6;     A_2 = 6
     ///               A_1 = 1.6 + 0.45·6 = 4.3;     A_0 = 1.7 + 0.45·4.3 = 3.635
+    /// (Bootstrapping a truncated state with 0 instead of `V(s_T)` fails here: tried by hand.)
     #[test]
     fn gae_by_hand_terminated_and_truncated() {
         // Rows: e0 t0, e1 t0, e0 t1, e1 t1 (e1 ends: terminated), e0 t2 (e0 ends).

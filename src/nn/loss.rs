@@ -210,7 +210,8 @@ mod tests {
     }
 
     /// Which side is clipped: a positive advantage stops pushing once ρ > 1 + ε, a negative
-    /// one once ρ < 1 − ε; the other side keeps its gradient.
+    /// one once ρ < 1 − ε; the other side keeps its gradient. (Flipping the side — `max` for
+    /// `min` in loss and gradient alike — passes the gradient check but fails here: tried.)
     #[test]
     fn the_clip_stops_only_the_profitable_side() {
         let logits = Mat::from_rows(1, 2, vec![0.3, -0.2]);
