@@ -91,7 +91,7 @@ pub struct UpdateStats {
 /// The learning algorithm of a run, with its scratch buffers.
 #[derive(Debug, Clone)]
 pub enum Algorithm {
-    Reinforce(Reinforce),
+    Reinforce(Box<Reinforce>),
     Ppo(Box<Ppo>),
 }
 
@@ -99,7 +99,7 @@ impl Algorithm {
     /// The algorithm a config asks for (the one registration point).
     pub fn new(cfg: &crate::config::TrainConfig) -> Algorithm {
         match cfg.algorithm {
-            AlgorithmKind::Reinforce => Algorithm::Reinforce(Reinforce::default()),
+            AlgorithmKind::Reinforce => Algorithm::Reinforce(Box::default()),
             AlgorithmKind::Ppo => Algorithm::Ppo(Box::default()),
         }
     }
