@@ -13,10 +13,16 @@
 //! `probe_steps` transitions in the probe's layout — the tail of the probe followed by the
 //! episode's own transitions until the episode has `probe_steps` of them. Training never
 //! re-encodes.
+//!
+//! RL² (`agent.method = "rl2"`, [`crate::agent::rl2`]): `z` is the GRU state after the probe,
+//! and the episode proper steps the same GRU from it ([`EpisodeBatch::run`]), one lockstep
+//! GRU step per environment step; `buffer`'s inputs are then the GRU's step inputs.
 
 use crate::agent::probe_policy::PROBE_INPUT;
+use crate::agent::rl2::{self, RL2_INPUT};
 use crate::agent::{
-    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, ProbeNet, OBS_DIM,
+    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, ProbeNet, Rl2Cache, Rl2Net,
+    OBS_DIM,
 };
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
@@ -55,6 +61,11 @@ pub struct EpisodeBatch {
     window_start: Vec<usize>,
     /// `(due episodes, input_width)` the windows as one encoder input.
     window_features: Mat,
+    /// RL²: the running episodes' GRU states (row `j` is `active[j]`'s), and each episode's
+    /// previous action and reward.
+    h: Mat,
+    prev_action: Vec<usize>,
+    prev_reward: Vec<f64>,
 }
 
 impl EpisodeBatch {
@@ -193,6 +204,10 @@ impl EpisodeBatch {
         record: bool,
         every: usize,
     ) -> usize {
+        if let Some(net) = &agent.rl2 {
+            assert_eq!(every, 0, "RL² is never re-encoded");
+            return self.run_rl2(net, &mut cache.rl2, mode, record);
+        }
         let n = self.len();
         assert_eq!(self.z.rows(), n, "one context per episode");
         let cols = OBS_DIM + agent.latent_dim();
@@ -265,6 +280,89 @@ impl EpisodeBatch {
                 self.lengths[i] += 1;
                 self.obs[i] = step.obs;
                 if !(step.terminated || step.truncated) {
+                    self.active[still] = i;
+                    still += 1;
+                }
+            }
+            self.active.truncate(still);
+            total += k;
+            t += 1;
+        }
+        total
+    }
+
+    /// RL²'s episodes proper: each from a fresh reset, its GRU state carried over from the
+    /// probe (`z`, whatever an ablation made it), one GRU step per environment step on
+    /// `[s_t, onehot(a_{t−1}), r_{t−1}, reset_t]` (at `t = 0`: the probe's last action and
+    /// reward, reset 1), actions from the head's logits. Needs
+    /// [`EpisodeBatch::collect_probes`] and [`EpisodeBatch::encode`] first.
+    fn run_rl2(
+        &mut self,
+        net: &Rl2Net,
+        cache: &mut Rl2Cache,
+        mode: ActionMode,
+        record: bool,
+    ) -> usize {
+        let n = self.len();
+        assert_eq!(self.z.rows(), n, "one context per episode");
+        assert_eq!(
+            self.z.cols(),
+            net.hidden(),
+            "RL²'s context is its GRU state"
+        );
+        assert!(self.probes.len() >= n, "RL² starts from the probes");
+        self.buffer.clear(RL2_INPUT);
+        self.returns.clear();
+        self.returns.resize(n, 0.0);
+        self.lengths.clear();
+        self.lengths.resize(n, 0);
+        self.obs.clear();
+        self.active.clear();
+        self.prev_action.clear();
+        self.prev_reward.clear();
+        for i in 0..n {
+            let obs = self.envs[i].reset(&mut self.rngs[i]);
+            self.obs.push(obs);
+            self.active.push(i);
+            self.prev_action
+                .push(rl2::last_probe_action(&self.probes[i]));
+            self.prev_reward.push(rl2::PROBE_REWARD);
+        }
+        // The state after the probe is carried across the probe → episode reset.
+        self.h.copy_from(&self.z);
+        let mut total = 0;
+        let mut t = 0;
+        while !self.active.is_empty() {
+            let k = self.active.len();
+            let start = if record { self.buffer.inputs.rows() } else { 0 };
+            self.buffer.inputs.set_rows(start + k);
+            for (j, &i) in self.active.iter().enumerate() {
+                let prev = Some((self.prev_action[i], self.prev_reward[i]));
+                let row = self.buffer.inputs.row_mut(start + j);
+                rl2::write_step_input(&self.obs[i], prev, t == 0, row);
+            }
+            let x = self.buffer.inputs.rows_view(start, k);
+            net.step(x, self.h.rows_view(0, k), cache);
+            let logits = cache.logits();
+            let mut still = 0;
+            for j in 0..k {
+                let i = self.active[j];
+                let a = choose(logits.row(j), mode, &mut self.rngs[i]);
+                let step = self.envs[i].step(Action::from_index(a));
+                if record {
+                    let lp = log_prob(logits.row(j), a);
+                    let (ts, r) = (self.lengths[i], step.reward);
+                    self.buffer
+                        .push(i, ts, a, lp, r, step.terminated, step.truncated);
+                }
+                self.prev_action[i] = a;
+                self.prev_reward[i] = step.reward;
+                self.returns[i] += step.reward;
+                self.lengths[i] += 1;
+                self.obs[i] = step.obs;
+                if !(step.terminated || step.truncated) {
+                    // Compact the states with the active list (row `still` ≤ `j`).
+                    self.h.row_mut(still).copy_from_slice(cache.step.h.row(j));
                     self.active[still] = i;
                     still += 1;
                 }

@@ -56,6 +56,13 @@ pub struct EncoderCache {
     z: Mat,
 }
 
+impl EncoderCache {
+    /// The GRU's cache (also RL²'s probe pass: [`crate::agent::Agent::encode`]).
+    pub(crate) fn gru_mut(&mut self) -> &mut GruCache {
+        &mut self.gru
+    }
+}
+
 impl Encoder {
     /// An encoder of `width`-number rows (a set or GRU encoder: `steps` transitions of
     /// `width / steps`); the last layer's initial weights are scaled by `head_init`.

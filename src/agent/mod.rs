@@ -1,6 +1,7 @@
 //! The agent: a context encoder ([`encoder`], probe → `z`), a policy on the state and `z`
 //! ([`policy`]), the action sampler ([`sampler`]) and, with `agent.probe_policy = "learned"`,
-//! a probe network of its own ([`probe_policy`]).
+//! a probe network of its own ([`probe_policy`]). With `agent.method = "rl2"` the agent is
+//! instead one recurrent network over probe and episode ([`rl2`]).
 //!
 //! By construction the agent never sees a variant's parameters: its inputs are probe features
 //! ([`crate::data::probe`]) and observations, nothing else.
@@ -9,14 +10,16 @@ pub mod encoder;
 pub mod policy;
 pub mod posterior;
 pub mod probe_policy;
+pub mod rl2;
 pub mod sampler;
 
 pub use encoder::{Encoder, EncoderCache, EncoderNet};
 pub use policy::{Policy, PolicyCache, NUM_ACTIONS, OBS_DIM};
 pub use probe_policy::{ProbeCache, ProbeNet};
+pub use rl2::{Rl2Cache, Rl2Net};
 pub use sampler::{choose, ActionMode};
 
-use crate::config::{Config, ContextKind, EncoderKind};
+use crate::config::{Conditioning, Config, ContextKind, EncoderKind, Squash};
 use crate::data::{HiddenParams, Probe, ProbeLayout};
 use crate::env::CartPoleParams;
 use crate::nn::{Activation, Mat, Mlp, Params};
@@ -45,11 +48,17 @@ impl PartialEq for EncoderInput {
     }
 }
 
-/// Encoder and policy, trained jointly (and the learned probe network, when there is one).
+/// Encoder and policy, trained jointly (and the learned probe network, when there is one);
+/// or, for RL², its recurrent network alone.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agent {
+    /// For RL²: a one-number placeholder that is never run, stored or trained (its shapes
+    /// make any use of it fail loudly).
     pub encoder: Encoder,
+    /// For RL²: a placeholder like `encoder`.
     pub policy: Policy,
+    /// RL²'s GRU and head (`agent.method = "rl2"` only); then the agent's only parameters.
+    pub rl2: Option<Rl2Net>,
     /// The learned probe policy's network (`agent.probe_policy = "learned"` only).
     pub probe: Option<ProbeNet>,
     input: EncoderInput,
@@ -63,6 +72,7 @@ pub struct AgentCache {
     pub encoder: EncoderCache,
     pub policy: PolicyCache,
     pub probe: ProbeCache,
+    pub rl2: Rl2Cache,
 }
 
 impl Agent {
@@ -72,6 +82,9 @@ impl Agent {
     /// `train.policy_head_init` (the probe's too: it starts near the uniform random probe).
     pub fn new(config: &Config, rng: &mut Rng) -> Agent {
         let a = &config.agent;
+        if let Some(hidden) = a.rl2_width() {
+            return Agent::new_rl2(config, hidden, rng);
+        }
         let input = match a.context {
             ContextKind::Oracle => EncoderInput::Oracle(HiddenParams::new(
                 config.hidden_params(),
@@ -120,11 +133,65 @@ impl Agent {
         Agent {
             encoder,
             policy,
+            rl2: None,
             probe,
             input,
             probe_steps: a.probe_steps,
             context: a.context,
         }
+    }
+
+    /// RL²: the GRU and head from `rng`; encoder and policy are one-number placeholders drawn
+    /// from a generator of their own, so they change nothing of RL²'s draws.
+    fn new_rl2(config: &Config, hidden: usize, rng: &mut Rng) -> Agent {
+        let a = &config.agent;
+        let net = Rl2Net::new(
+            hidden,
+            &a.policy_hidden,
+            a.activation,
+            config.train.policy_head_init,
+            rng,
+        );
+        let mut unused = crate::rng::derive(0, crate::rng::Purpose::Init, 0, 0);
+        let encoder = Encoder::new(
+            EncoderKind::Flat,
+            1,
+            1,
+            &[],
+            1,
+            a.activation,
+            1.0,
+            Squash::None,
+            &mut unused,
+        );
+        let policy = Policy::new(
+            1,
+            &[],
+            a.activation,
+            1.0,
+            Conditioning::Concat,
+            1.0,
+            &mut unused,
+        );
+        Agent {
+            encoder,
+            policy,
+            rl2: Some(net),
+            probe: None,
+            input: EncoderInput::Probe(a.probe_features),
+            probe_steps: a.probe_steps,
+            context: ContextKind::Learned,
+        }
+    }
+
+    /// Whether this is RL² (`agent.method = "rl2"`).
+    pub fn is_rl2(&self) -> bool {
+        self.rl2.is_some()
+    }
+
+    /// Whether the encoder reads any number of transitions (set, PEARL, GRU, and RL²'s GRU).
+    pub fn any_length(&self) -> bool {
+        self.is_rl2() || self.encoder.any_length()
     }
 
     /// True for the context-free baseline (`agent.context = "none"`).
@@ -140,8 +207,12 @@ impl Agent {
         self.probe_steps
     }
 
+    /// Size of the context: `z`, or RL²'s GRU state.
     pub fn latent_dim(&self) -> usize {
-        self.encoder.latent_dim()
+        match &self.rl2 {
+            Some(net) => net.hidden(),
+            None => self.encoder.latent_dim(),
+        }
     }
 
     /// The same agent reading `steps`-transition probes, for an encoder that reads any number
@@ -149,7 +220,7 @@ impl Agent {
     /// width is fixed.
     pub fn with_probe_steps(&self, steps: usize) -> Option<Agent> {
         let probe = matches!(self.input, EncoderInput::Probe(_));
-        (probe && self.encoder.any_length() && steps > 0).then(|| Agent {
+        (probe && self.any_length() && steps > 0).then(|| Agent {
             probe_steps: steps,
             ..self.clone()
         })
@@ -157,6 +228,9 @@ impl Agent {
 
     /// Width of one episode's encoder input as [`Agent::write_input`] writes it.
     pub fn feature_width(&self) -> usize {
+        if self.is_rl2() {
+            return self.probe_steps * rl2::RL2_INPUT;
+        }
         match &self.input {
             EncoderInput::Probe(layout) => Probe::feature_len(self.probe_steps, *layout),
             EncoderInput::Oracle(h) => h.len(),
@@ -164,7 +238,10 @@ impl Agent {
     }
 
     pub fn activation(&self) -> Activation {
-        self.policy.net.activation
+        match &self.rl2 {
+            Some(net) => net.head.activation,
+            None => self.policy.net.activation,
+        }
     }
 
     pub fn new_cache(&self) -> AgentCache {
@@ -182,12 +259,18 @@ impl Agent {
 
     /// Width of the encoder's input row.
     pub fn input_width(&self) -> usize {
-        self.encoder.input_width()
+        match &self.rl2 {
+            Some(_) => self.feature_width(),
+            None => self.encoder.input_width(),
+        }
     }
 
     /// The encoder's input row for an episode with `probe` in a variant of `params`: the probe's
     /// features, or for the oracle the standardised hidden parameters.
     pub fn write_input(&self, probe: &Probe, params: &CartPoleParams, row: &mut [f64]) {
+        if self.is_rl2() {
+            return rl2::write_probe_inputs(probe, row);
+        }
         match &self.input {
             EncoderInput::Probe(layout) => probe.write_features(*layout, row),
             EncoderInput::Oracle(h) => h.write(params, row),
@@ -203,6 +286,10 @@ impl Agent {
         noise: Option<&Mat>,
         cache: &'c mut EncoderCache,
     ) -> &'c Mat {
+        if let Some(net) = &self.rl2 {
+            // RL²'s context: the GRU state after the probe (no noise, never context-free).
+            return net.encode(inputs, cache.gru_mut());
+        }
         if self.encoder.any_length() {
             assert_eq!(
                 inputs.cols() % self.encoder.per_step(),
@@ -230,6 +317,9 @@ impl Agent {
 
     /// Every network, by name, in parameter order (what a checkpoint stores).
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
+        if let Some(net) = &self.rl2 {
+            return net.networks();
+        }
         let mut nets = self.encoder.networks();
         nets.extend(self.policy.networks());
         nets.extend(self.probe.iter().map(|p| ("probe-policy", &p.net)));
@@ -237,6 +327,9 @@ impl Agent {
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
+        if let Some(net) = &mut self.rl2 {
+            return net.networks_mut();
+        }
         let mut nets = self.encoder.networks_mut();
         nets.extend(self.policy.networks_mut());
         nets.extend(self.probe.iter_mut().map(|p| ("probe-policy", &mut p.net)));
@@ -246,6 +339,9 @@ impl Agent {
 
 impl Params for Agent {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
+        if let Some(net) = &mut self.rl2 {
+            return net.visit_mut(f);
+        }
         self.encoder.visit_mut(f);
         self.policy.visit_mut(f);
         if let Some(p) = &mut self.probe {
@@ -254,6 +350,9 @@ impl Params for Agent {
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
+        if let Some(net) = &self.rl2 {
+            return net.visit(f);
+        }
         self.encoder.visit(f);
         self.policy.visit(f);
         if let Some(p) = &self.probe {

@@ -169,6 +169,24 @@ pub fn loss_and_backward(
     ws: &mut LossWorkspace,
 ) -> LossStats {
     let num_episodes = batch.features.rows();
+    if let Some(net) = agent.rl2.as_mut() {
+        // RL²: the same loss through its GRU, over probe and episode (agent/rl2.rs).
+        let beta = batch.entropy_coef / num_episodes as f64;
+        let pg = net.loss_and_backward(
+            batch.features,
+            buffer,
+            batch.weights,
+            beta,
+            &mut ws.cache.rl2,
+        );
+        let n = buffer.len().max(1) as f64;
+        return LossStats {
+            loss: pg.loss,
+            policy_loss: pg.loss,
+            entropy: pg.entropy_sum / n,
+            ..LossStats::default()
+        };
+    }
     let latent = agent.latent_dim();
     let n = buffer.len();
     // Forward: z = encoder(probe features, ε), then policy on concat(state, z[episode]).

@@ -101,6 +101,12 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
         .reencode_every
         .unwrap_or(ck.config.agent.reencode_every);
     let context = ck.config.agent.context;
+    if reencode_every > 0 && ck.config.agent.method == crate::config::Method::Rl2 {
+        return Err(Error::Usage(format!(
+            "--reencode-every {reencode_every}: RL² has no encoder to re-encode with (its GRU \
+             state already reads every step); pass --reencode-every 0"
+        )));
+    }
     if reencode_every > 0 && context != ContextKind::Learned {
         let name = if context == ContextKind::None {
             "none"

@@ -81,10 +81,33 @@ pub enum Squash {
     Tanh,
 }
 
+/// Which kind of meta-learner the agent is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A context encoder on the probe and a policy on `[state, z]` (this system).
+    #[default]
+    Context,
+    /// RL² (Duan et al. 2016): one GRU over `[s_t, a_{t−1}, r_{t−1}, reset_t]` from the probe
+    /// through the episode, a head on its state gives the logits; its "context" is the state
+    /// after the probe ([`crate::agent::rl2`]).
+    Rl2,
+}
+
+/// RL²'s GRU width when `agent.rl2_hidden` is not given.
+pub const DEFAULT_RL2_HIDDEN: usize = 32;
+
 /// Shape of the encoder and policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AgentConfig {
+    /// `"context"` (the method) or `"rl2"` (the recurrent baseline). Omitted from a
+    /// checkpoint's config when `"context"`, so runs without it keep their bytes.
+    #[serde(skip_serializing_if = "is_context")]
+    pub method: Method,
+    /// RL²'s GRU hidden width (only with `method = "rl2"`; default [`DEFAULT_RL2_HIDDEN`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rl2_hidden: Option<usize>,
     /// Transitions in the probe rollout that starts every episode.
     pub probe_steps: usize,
     /// Size of the context vector `z`.
@@ -128,6 +151,10 @@ pub struct AgentConfig {
     pub reencode_every: usize,
 }
 
+fn is_context(m: &Method) -> bool {
+    *m == Method::Context
+}
+
 fn is_zero(v: &usize) -> bool {
     *v == 0
 }
@@ -135,6 +162,8 @@ fn is_zero(v: &usize) -> bool {
 impl Default for AgentConfig {
     fn default() -> Self {
         AgentConfig {
+            method: Method::Context,
+            rl2_hidden: None,
             probe_steps: 15,
             latent_dim: 8,
             encoder_hidden: vec![64, 64],
@@ -165,9 +194,61 @@ impl AgentConfig {
         })
     }
 
+    /// RL²'s GRU width (`None` unless `method = "rl2"`).
+    pub fn rl2_width(&self) -> Option<usize> {
+        (self.method == Method::Rl2).then(|| self.rl2_hidden.unwrap_or(DEFAULT_RL2_HIDDEN))
+    }
+
+    /// RL² has no encoder, `z`, conditioning or probe network: every field that shapes them
+    /// must keep its default (the value is refused, naming the field, rather than ignored).
+    /// `policy_hidden` and `activation` shape RL²'s head; `probe_steps` its probe.
+    fn validate_rl2(&self) -> std::result::Result<(), String> {
+        let d = AgentConfig::default();
+        let h = self.rl2_hidden.unwrap_or(DEFAULT_RL2_HIDDEN);
+        at_least_one("agent.rl2_hidden", h)?;
+        at_most("agent.rl2_hidden", h, 4096)?;
+        let unused = [
+            ("encoder", self.encoder != d.encoder),
+            ("encoder_hidden", self.encoder_hidden != d.encoder_hidden),
+            (
+                "encoder_activation",
+                self.encoder_activation != d.encoder_activation,
+            ),
+            (
+                "encoder_head_init",
+                self.encoder_head_init != d.encoder_head_init,
+            ),
+            ("latent_dim", self.latent_dim != d.latent_dim),
+            ("z_squash", self.z_squash != d.z_squash),
+            ("conditioning", self.conditioning != d.conditioning),
+            ("film_gain", self.film_gain != d.film_gain),
+            ("context", self.context != d.context),
+            ("probe_policy", self.probe_policy != d.probe_policy),
+            ("probe_hidden", self.probe_hidden.is_some()),
+            ("probe_features", self.probe_features != d.probe_features),
+            ("reencode_every", self.reencode_every != d.reencode_every),
+        ];
+        if let Some((field, _)) = unused.iter().find(|(_, set)| *set) {
+            return Err(format!(
+                "agent.{field}: does not apply to agent.method = \"rl2\" (a GRU over the probe \
+                 and the episode, no encoder, z or conditioning); remove it, or start the agent \
+                 section afresh with --set 'agent={{\"method\": \"rl2\"}}'"
+            ));
+        }
+        Ok(())
+    }
+
     /// Sizes in range and the networks within [`MAX_PARAMS`].
     pub fn validate(&self) -> std::result::Result<(), String> {
         let a = self;
+        if a.method == Method::Rl2 {
+            a.validate_rl2()?;
+        } else if let Some(h) = a.rl2_hidden {
+            return Err(format!(
+                "agent.rl2_hidden: {h} is RL²'s GRU width, and agent.method is \"context\"; \
+                 set agent.method = \"rl2\" or remove rl2_hidden"
+            ));
+        }
         at_least_one("agent.probe_steps", a.probe_steps)?;
         at_most("agent.probe_steps", a.probe_steps, 1000)?;
         at_least_one("agent.latent_dim", a.latent_dim)?;
@@ -260,7 +341,14 @@ impl AgentConfig {
         let probe = a
             .probe_widths()
             .map_or(0, |h| count([&[5][..], h, &[2]].concat()));
-        let params = enc + count(pol) + film + probe;
+        let params = match a.rl2_width() {
+            // Three gates on [input, h], then the head on h.
+            Some(h) => {
+                3 * (crate::agent::rl2::RL2_INPUT + h + 1) * h
+                    + count([&[h][..], &a.policy_hidden, &[2]].concat())
+            }
+            None => enc + count(pol) + film + probe,
+        };
         if params > MAX_PARAMS {
             return Err(format!(
                 "agent: {params} parameters is more than the supported {MAX_PARAMS}; use smaller \

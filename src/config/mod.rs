@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, ProbePolicy, Squash};
+pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, ProbePolicy, Squash};
 pub use eval::EvalConfig;
 pub use train::{Baseline, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
@@ -187,7 +187,37 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        if self.agent.method == Method::Rl2 {
+            self.validate_rl2_train()?;
+        }
         self.eval.validate(&self.variants(true, true), &base)
+    }
+
+    /// RL² trains by the policy gradient alone: the context objectives, their warm-up and the
+    /// stop at `z` act on an encoder it does not have, so they are refused. (`kl_weight`,
+    /// `probe_weight` and `probe_entropy` are ignored, as with every non-PEARL encoder and
+    /// non-learned probe.)
+    fn validate_rl2_train(&self) -> std::result::Result<(), String> {
+        let t = &self.train;
+        let unused = [
+            ("aux_weight", t.aux_weight != 0.0),
+            ("decoder_weight", t.decoder_weight != 0.0),
+            ("context_warmup_updates", t.context_warmup_updates != 0),
+            ("context_warmup_steps", t.context_warmup_steps != 0),
+            ("policy_gradient_to_encoder", !t.policy_gradient_to_encoder),
+        ];
+        match unused.iter().find(|(_, set)| *set) {
+            Some((field, _)) => Err(format!(
+                "train.{field}: does not apply to agent.method = \"rl2\" (it has no encoder or \
+                 z; RL² learns by the policy gradient alone); set it to its default \
+                 (--set train.{field}={})",
+                match *field {
+                    "policy_gradient_to_encoder" => "true",
+                    _ => "0",
+                }
+            )),
+            None => Ok(()),
+        }
     }
 
     /// Names unique and non-empty, parameters physical, unseen variants unlike training ones.

@@ -62,6 +62,8 @@ pub struct Transition {
 pub struct Probe {
     steps: usize,
     transitions: Vec<Transition>,
+    /// Whether transition `k`'s state came from a reset (the first one's always does).
+    fresh: Vec<bool>,
     resets: usize,
 }
 
@@ -71,6 +73,7 @@ impl Probe {
         Probe {
             steps,
             transitions: Vec::with_capacity(steps),
+            fresh: Vec::with_capacity(steps),
             resets: 0,
         }
     }
@@ -89,6 +92,12 @@ impl Probe {
         &self.transitions
     }
 
+    /// Whether transition `k` starts from a reset: the first, and any after the probe's
+    /// episode ended (its predecessor's `next_state` is then not its `state`).
+    pub fn starts_episode(&self, k: usize) -> bool {
+        self.fresh[k]
+    }
+
     /// Resets needed after the first (0 when the probe's episode lasted all the steps).
     pub fn resets(&self) -> usize {
         self.resets
@@ -102,8 +111,10 @@ impl Probe {
         mut choose: impl FnMut(&[f64; 4], &mut Rng) -> Action,
     ) {
         self.transitions.clear();
+        self.fresh.clear();
         self.resets = 0;
         let mut state = env.reset(rng);
+        let mut fresh = true;
         while self.transitions.len() < self.steps {
             let action = choose(&state, rng);
             let step = env.step(action);
@@ -112,10 +123,13 @@ impl Probe {
                 action,
                 next_state: step.obs,
             });
+            self.fresh.push(fresh);
             state = step.obs;
+            fresh = false;
             if (step.terminated || step.truncated) && self.transitions.len() < self.steps {
                 state = env.reset(rng);
                 self.resets += 1;
+                fresh = true;
             }
         }
     }

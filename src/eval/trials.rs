@@ -135,7 +135,7 @@ pub(super) fn probe_and_encode(
     }
     // Further probes continue each trial's own generator: every shot is a fresh probe.
     let (n, w) = (batch.features.rows(), batch.features.cols());
-    if agent.encoder.any_length() {
+    if agent.any_length() {
         let mut joined = Mat::zeros(n, w * spec.shots);
         for k in 0..spec.shots {
             if k > 0 {

@@ -16,7 +16,7 @@
 
 use rand::Rng;
 
-use super::{gemm, tanh, Activation, Mat, Mlp, Params};
+use super::{gemm, tanh, Activation, Mat, MatRef, Mlp, Params};
 
 /// `σ(x) = 1 / (1 + e^−x) = (1 + tanh(x/2)) / 2` (the fast, branch-free `tanh`).
 fn sigmoid_in_place(a: &mut [f64]) {
@@ -72,6 +72,24 @@ impl GruCache {
     pub fn output(&self) -> &Mat {
         &self.steps[self.len - 1].h
     }
+
+    /// The state after step `t` of the last forward pass (`t = 0` is `h_1`), `(B, hidden)`.
+    pub fn state(&self, t: usize) -> &Mat {
+        assert!(t < self.len, "GruCache::state: step {t} of {}", self.len);
+        &self.steps[t].h
+    }
+}
+
+/// Scratch of [`Gru::step`] (one step, no history kept: for rollouts). Buffers only grow.
+#[derive(Debug, Clone, Default)]
+pub struct GruStep {
+    xh: Mat,
+    xrh: Mat,
+    z: Mat,
+    r: Mat,
+    n: Mat,
+    /// The new state `h_t`.
+    pub h: Mat,
 }
 
 impl Gru {
@@ -170,15 +188,82 @@ impl Gru {
         cache.output()
     }
 
+    // One step from a given state, nothing cached: x (k, in), h_prev (k, hidden) → h_t in
+    // `s.h` (k, hidden), the same equations as `forward` (for a rollout's lockstep steps).
+    pub fn step<'s>(&self, x: MatRef, h_prev: MatRef, s: &'s mut GruStep) -> &'s Mat {
+        let (k, inp, hid) = (x.nrows(), self.inputs(), self.hidden());
+        assert_eq!(x.ncols(), inp, "Gru::step: input width");
+        assert_eq!(
+            (h_prev.nrows(), h_prev.ncols()),
+            (k, hid),
+            "Gru::step: state shape"
+        );
+        s.xh.set_shape(k, inp + hid);
+        s.xrh.set_shape(k, inp + hid);
+        for r in 0..k {
+            let row = s.xh.row_mut(r);
+            for c in 0..inp {
+                row[c] = x.get(r, c);
+            }
+            for c in 0..hid {
+                row[inp + c] = h_prev.get(r, c);
+            }
+        }
+        self.update.layers[0].forward(s.xh.view(), &mut s.z);
+        sigmoid_in_place(s.z.as_mut_slice());
+        self.reset.layers[0].forward(s.xh.view(), &mut s.r);
+        sigmoid_in_place(s.r.as_mut_slice());
+        for r in 0..k {
+            let (src, dst) = (s.xh.row(r), s.xrh.row_mut(r));
+            dst[..inp].copy_from_slice(&src[..inp]);
+            for ((d, h), g) in dst[inp..].iter_mut().zip(&src[inp..]).zip(s.r.row(r)) {
+                *d = g * h;
+            }
+        }
+        self.candidate.layers[0].forward(s.xrh.view(), &mut s.n);
+        Activation::Tanh.forward(s.n.as_mut_slice());
+        s.h.set_shape(k, hid);
+        for r in 0..k {
+            let hp = &s.xh.row(r)[inp..];
+            let (z, n) = (s.z.row(r), s.n.row(r));
+            for (j, h) in s.h.row_mut(r).iter_mut().enumerate() {
+                *h = (1.0 - z[j]) * n[j] + z[j] * hp[j];
+            }
+        }
+        &s.h
+    }
+
     // Backprop through time from dL/dh_T (B, hidden): accumulates every gate's gradients and,
     // if `dx` is given, writes dL/dx (B, T·in). Per step, from dh = dL/dh_t:
     //   dn = dh ⊙ (1 − z), dz = dh ⊙ (h_{t−1} − n), dh_{t−1} = dh ⊙ z + (through the gates);
     //   da_n = dn ⊙ (1 − n²); d[x, r⊙h] = da_n·W_nᵀ, so dr = d(r⊙h) ⊙ h_{t−1}, dh_{t−1} += d(r⊙h) ⊙ r;
     //   da_r = dr ⊙ r(1 − r), da_z = dz ⊙ z(1 − z); d[x, h_{t−1}] += da_r·W_rᵀ + da_z·W_zᵀ.
     // Then each gate over all steps at once: dW += [inputs]ᵀ·da, db += Σ da (Linear::backward).
-    pub fn backward(&mut self, cache: &mut GruCache, dh_last: &Mat, mut dx: Option<&mut Mat>) {
+    pub fn backward(&mut self, cache: &mut GruCache, dh_last: &Mat, dx: Option<&mut Mat>) {
+        self.bptt(cache, dh_last.rows(), Some(dh_last), None, dx);
+    }
+
+    // Backprop through time when every state h_t feeds the loss: `dh_steps` (T·B, hidden) holds
+    // the direct gradient dL/dh_t of step t in rows t·B..(t+1)·B (time-major, like the cache);
+    // through time, dL/dh_t = dh_steps[t] + (what flows back from h_{t+1}).
+    pub fn backward_steps(&mut self, cache: &mut GruCache, dh_steps: &Mat, dx: Option<&mut Mat>) {
+        assert_eq!(
+            dh_steps.rows() % cache.len,
+            0,
+            "Gru::backward_steps: T·B rows"
+        );
+        self.bptt(cache, dh_steps.rows() / cache.len, None, Some(dh_steps), dx);
+    }
+
+    fn bptt(
+        &mut self,
+        cache: &mut GruCache,
+        b: usize,
+        dh_last: Option<&Mat>,
+        dh_steps: Option<&Mat>,
+        mut dx: Option<&mut Mat>,
+    ) {
         let (inp, hid, steps) = (self.inputs(), self.hidden(), cache.len);
-        let b = dh_last.rows();
         let GruCache {
             steps: cached,
             xh,
@@ -191,7 +276,13 @@ impl Gru {
             ..
         } = cache;
         let [da_z, da_r, da_n] = da;
-        dh.copy_from(dh_last);
+        match dh_last {
+            Some(d) => dh.copy_from(d),
+            None => {
+                dh.set_shape(b, hid);
+                dh.fill(0.0);
+            }
+        }
         if let Some(dx) = dx.as_deref_mut() {
             dx.set_shape(b, steps * inp);
         }
@@ -209,6 +300,12 @@ impl Gru {
         );
         for t in (0..steps).rev() {
             let s = &cached[t];
+            if let Some(ds) = dh_steps {
+                for r in 0..b {
+                    let src = ds.row(t * b + r);
+                    dh.row_mut(r).iter_mut().zip(src).for_each(|(d, g)| *d += g);
+                }
+            }
             // Candidate: da_n = dh ⊙ (1 − z) ⊙ (1 − n²); and the direct path dh_{t−1} = dh ⊙ z.
             for r in 0..b {
                 let (d, z, n) = (dh.row(r), s.z.row(r), s.n.row(r));

@@ -24,7 +24,7 @@ pub mod params;
 
 pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};
-pub use gru::{Gru, GruCache};
+pub use gru::{Gru, GruCache, GruStep};
 pub use linear::{Init, Linear};
 pub use loss::{argmax, log_softmax, policy_gradient_loss, PolicyLoss};
 pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};
