@@ -87,6 +87,11 @@ impl EpisodeBatch {
         self.envs.len()
     }
 
+    /// The probes of the last [`EpisodeBatch::collect_probes`].
+    pub fn probes(&self) -> &[Probe] {
+        &self.probes
+    }
+
     pub fn is_empty(&self) -> bool {
         self.envs.is_empty()
     }

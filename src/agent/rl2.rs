@@ -246,3 +246,143 @@ impl Params for Rl2Net {
         self.head.visit(f);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algo::{loss_and_backward, LossWorkspace, PgBatch};
+    use crate::config::Config;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+    use crate::train::Trainer;
+
+    fn rl2_config() -> Config {
+        let c = Config::from_json(
+            r#"{"train_variants": [
+                {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+                {"name": "heavy-rev", "params": {"masspole": 0.2, "length": 0.6, "force_mag": -10}}],
+              "agent": {"method": "rl2", "rl2_hidden": 5, "probe_steps": 4, "policy_hidden": [6]},
+              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        c
+    }
+
+    /// A trainer after one real update (a batch in `t.batch`).
+    fn trained_once() -> Trainer {
+        trained_once_with_before().0
+    }
+
+    /// The same, with the agent as it was when it collected the batch.
+    fn trained_once_with_before() -> (Trainer, crate::agent::Agent) {
+        let mut t = Trainer::new(rl2_config(), 3);
+        t.update().unwrap();
+        let before = t.agent.clone();
+        t.update().unwrap();
+        (t, before)
+    }
+
+    /// The whole loss (policy term and entropy bonus, through the head and the GRU over probe
+    /// and episode) against central differences w.r.t. every RL² parameter; the probe's inputs
+    /// reach the loss (through the state carried into the episode).
+    #[test]
+    fn rl2_full_loss_gradcheck_through_time() {
+        let t = trained_once();
+        let (features, buffer) = (t.batch.features.clone(), t.batch.buffer.clone());
+        let n = buffer.len();
+        assert!(n > 10);
+        let weights: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
+            .collect();
+        let info = t.episode_info();
+        let probes = t.batch.probe_features.clone();
+        let loss = |agent: &mut crate::agent::Agent, features: &Mat| {
+            let batch = PgBatch {
+                features,
+                probes: &probes,
+                noise: None,
+                weights: &weights,
+                entropy_coef: 0.05,
+                pg_to_encoder: true,
+                probe_weight: 1.0,
+                probe_entropy: 0.0,
+                episodes: &info,
+            };
+            let mut ws = LossWorkspace::default();
+            loss_and_backward(agent, &mut buffer.clone(), &batch, &mut [], &mut ws).loss
+        };
+        let mut agent = t.agent.clone();
+        agent.zero_grad();
+        loss(&mut agent, &features);
+        let grads = agent.flat_grads();
+        assert_eq!(grads.len(), agent.rl2.as_ref().unwrap().num_params());
+        let mut p = agent.flat_params();
+        let mut a2 = agent.clone();
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            a2.set_flat_params(p).unwrap();
+            loss(&mut a2, &features)
+        });
+        assert_grad_close("rl2 params", &grads, &num, 1e-6);
+        // The probe matters: change one probe state and the loss changes.
+        let mut other = features.clone();
+        other.row_mut(0)[2] += 0.5;
+        assert_ne!(loss(&mut agent, &features), loss(&mut agent, &other));
+    }
+
+    /// The rollout's per-step log-probabilities (GRU stepped in lockstep from the post-probe
+    /// state) are those of the loss's whole-sequence pass from h_0 = 0 over probe + episode:
+    /// the state is carried across the probe → episode reset in both.
+    #[test]
+    fn rollout_and_loss_see_the_same_sequence() {
+        let (t, before) = trained_once_with_before();
+        let mut net = before.rl2.clone().unwrap();
+        let buffer = &t.batch.buffer;
+        let mut cache = Rl2Cache::default();
+        let zero = vec![0.0; buffer.len()];
+        net.loss_and_backward(&t.batch.features, buffer, &zero, 0.0, &mut cache);
+        for r in 0..buffer.len() {
+            let recomputed = cache.log_probs.row(r)[buffer.actions[r]];
+            assert!(
+                (recomputed - buffer.log_probs[r]).abs() < 1e-9,
+                "row {r}: rollout {} vs loss {recomputed}",
+                buffer.log_probs[r]
+            );
+        }
+    }
+
+    /// Every recorded step input follows the layout: the previous action is the episode's
+    /// previous one (the probe's last at t = 0), the previous reward 1, reset only at t = 0.
+    #[test]
+    fn step_inputs_carry_the_previous_action_and_the_reset_flag() {
+        let t = trained_once();
+        let (b, buf) = (&t.batch, &t.batch.buffer);
+        for e in 0..b.len() {
+            let rows = buf.episode_rows(e);
+            for (k, &r) in rows.iter().enumerate() {
+                let x = buf.inputs.row(r);
+                let prev = match k {
+                    0 => last_probe_action(&b.probes()[e]),
+                    _ => buf.actions[rows[k - 1]],
+                };
+                let mut want = [0.0; NUM_ACTIONS];
+                want[prev] = 1.0;
+                assert_eq!(
+                    &x[OBS_DIM..OBS_DIM + NUM_ACTIONS],
+                    &want,
+                    "episode {e} step {k}"
+                );
+                assert_eq!(x[OBS_DIM + NUM_ACTIONS], 1.0);
+                assert_eq!(x[RL2_INPUT - 1], f64::from(u8::from(k == 0)));
+            }
+        }
+        // The probe's inputs: no previous action at its start, reset flags where it reset.
+        let f = b.features.row(0);
+        assert_eq!(&f[OBS_DIM..RL2_INPUT], &[0.0, 0.0, 0.0, 1.0]);
+        let probe = &b.probes()[0];
+        for k in 1..probe.steps() {
+            let x = &f[k * RL2_INPUT..(k + 1) * RL2_INPUT];
+            assert_eq!(x[OBS_DIM + probe.transitions()[k - 1].action.index()], 1.0);
+            assert_eq!(x[RL2_INPUT - 1] == 1.0, probe.starts_episode(k));
+        }
+    }
+}
