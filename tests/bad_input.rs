@@ -151,6 +151,38 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.reencode_every",
         ),
         (
+            with(r#""agent": {"method": "rnn"}"#),
+            "agent.method: unknown variant `rnn`",
+        ),
+        (
+            with(r#""agent": {"method": "rl2", "rl2_hidden": 0}"#),
+            "agent.rl2_hidden: must be at least 1",
+        ),
+        (
+            with(r#""agent": {"method": "rl2", "rl2_hidden": 5000}"#),
+            "agent.rl2_hidden",
+        ),
+        (
+            with(r#""agent": {"rl2_hidden": 16}"#),
+            "agent.rl2_hidden: 16 is RL²'s GRU width, and agent.method is \"context\"",
+        ),
+        (
+            with(r#""agent": {"method": "rl2", "encoder": "set"}"#),
+            "agent.encoder: does not apply to agent.method = \"rl2\"",
+        ),
+        (
+            with(r#""agent": {"method": "rl2", "conditioning": "film-output"}"#),
+            "agent.conditioning: does not apply",
+        ),
+        (
+            with(r#""agent": {"method": "rl2", "probe_policy": "learned"}"#),
+            "agent.probe_policy: does not apply",
+        ),
+        (
+            with(r#""agent": {"method": "rl2"}, "train": {"decoder_weight": 1.0}"#),
+            "train.decoder_weight: does not apply to agent.method = \"rl2\"",
+        ),
+        (
             with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),
             "train.context_warmup_steps",
         ),

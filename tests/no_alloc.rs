@@ -34,7 +34,15 @@ static GLOBAL: Counting = Counting;
 /// batch), re-encoding every `reencode_every` steps (0: never), with the number of lockstep
 /// steps.
 fn count(n: usize, reencode_every: usize) -> (usize, usize) {
-    let config = Config::load(std::path::Path::new("configs/light-medium-heavy.json")).unwrap();
+    count_with(n, reencode_every, false)
+}
+
+/// [`count`] for the case study's agent, or with `rl2` the RL² agent on it.
+fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
+    let mut config = Config::load(std::path::Path::new("configs/light-medium-heavy.json")).unwrap();
+    if rl2 {
+        config.agent.method = metarl::config::Method::Rl2;
+    }
     let mut trainer = metarl::train::Trainer::new(config.clone(), 0);
     for _ in 0..30 {
         trainer.update().unwrap(); // a policy that balances: 200-step episodes
@@ -84,6 +92,16 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
             "re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
         );
     }
+    // RL²: one GRU step and the head per lockstep step, nothing allocated either.
+    let (allocs, steps) = count_with(5, 0, true);
+    assert!(
+        steps >= 300,
+        "RL²: episodes too short to mean anything: {steps}"
+    );
+    assert!(
+        allocs <= 3 * 2,
+        "RL²: {allocs} allocations over {steps} lockstep steps"
+    );
     // From 6 rows on, products with every dimension above 5 go through matrixmultiply, which
     // allocates its packing buffer on every call: 2 per lockstep step (the policy's two hidden
     // layers) and 3 per batch (the encoder's layers), none from metarl.
