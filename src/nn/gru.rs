@@ -202,11 +202,11 @@ impl Gru {
         s.xrh.set_shape(k, inp + hid);
         for r in 0..k {
             let row = s.xh.row_mut(r);
-            for c in 0..inp {
-                row[c] = x.get(r, c);
+            for (c, v) in row[..inp].iter_mut().enumerate() {
+                *v = x.get(r, c);
             }
-            for c in 0..hid {
-                row[inp + c] = h_prev.get(r, c);
+            for (c, v) in row[inp..].iter_mut().enumerate() {
+                *v = h_prev.get(r, c);
             }
         }
         self.update.layers[0].forward(s.xh.view(), &mut s.z);
