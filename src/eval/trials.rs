@@ -137,7 +137,7 @@ pub(super) fn probe_and_encode(
     // the episode's draws are the same whatever N is, so the points of a shots curve are
     // paired and differ only in the context.
     let (n, w) = (batch.features.rows(), batch.features.cols());
-    let join = agent.encoder.any_length();
+    let join = agent.any_length();
     let mut joined = Mat::zeros(n, if join { w * spec.shots } else { 0 });
     let mut mean_z = Mat::zeros(n, agent.latent_dim());
     let trial_rngs = batch.rngs.clone();

@@ -24,7 +24,7 @@ pub mod params;
 
 pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};
-pub use gru::{Gru, GruCache};
+pub use gru::{Gru, GruCache, GruStep};
 pub use linear::{Init, Linear};
 pub use loss::{
     argmax, clipped_surrogate_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,

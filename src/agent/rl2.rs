@@ -1,0 +1,388 @@
+//! RL² (Duan et al. 2016), the recurrent baseline (`agent.method = "rl2"`): one GRU reads the
+//! whole sequence — the probe's transitions first, then the episode proper — and a head on
+//! its state gives the action logits. Its "context" is the GRU state after the probe.
+//!
+//! Input layout (one function, [`write_step_input`], used by the rollout and the loss alike),
+//! `RL2_INPUT = 8` numbers per step:
+//!
+//! ```text
+//! x_k = [s_k / OBS_SCALE (4), onehot(a_{k−1}) (2), r_{k−1} (1), reset_k (1)]
+//! ```
+//!
+//! `a_{k−1}, r_{k−1}` are the previous step's action and reward in the sequence (zeros at its
+//! start, `k = 0`), `reset_k` is 1 when `s_k` comes from a reset. The sequence is: the
+//! `probe_steps` probe transitions (`s_k` their states, actions the random probe's, reward 1
+//! — every CartPole step before termination pays 1; a reset inside the probe sets the flag),
+//! then the episode proper from its own reset (flag 1, previous action the probe's last).
+//! As in RL²'s auto-reset interface the state a step ends in is seen only as the next input,
+//! so the outcome of the probe's *last* transition (and of a terminating one) is never seen:
+//! the GRU sees `probe_steps − 1` of the probe's dynamics.
+//!
+//! ```text
+//! h_0 = 0,  h_{k+1} = GRU(x_k, h_k)            probe: k = 0 … P−1, no loss (random actions)
+//! z = h_P                                       the context (what `ablate` replaces)
+//! h_{P+t+1} = GRU(x_{P+t}, h_{P+t}),  logits_t = head(h_{P+t+1})   episode: t = 0 … T−1
+//! ```
+//!
+//! The hidden state is carried across the probe → episode reset. The loss is REINFORCE's,
+//! `−Σ_t w_t log π(a_t | h_{P+t+1}) − β Σ H`, backpropagated through the *whole* sequence
+//! (probe and episode, up to `probe_steps + max_steps` steps; no truncation).
+
+use rand::Rng;
+
+use super::policy::{NUM_ACTIONS, OBS_DIM};
+use crate::data::{Buffer, Probe, OBS_SCALE};
+use crate::nn::{
+    policy_gradient_loss, Activation, Gru, GruCache, GruStep, Mat, MatRef, Mlp, MlpCache, Params,
+    PolicyLoss,
+};
+
+/// Numbers per step of RL²'s input: state, one-hot previous action, previous reward, reset.
+pub const RL2_INPUT: usize = OBS_DIM + NUM_ACTIONS + 2;
+
+/// Every probe step's reward: CartPole pays 1 per step until it has terminated, and the probe
+/// resets as soon as its episode ends.
+pub const PROBE_REWARD: f64 = 1.0;
+
+/// Step `k`'s input row: `[s / OBS_SCALE, onehot(prev action), prev reward, reset]`; `prev`
+/// is `None` at the sequence's start.
+pub fn write_step_input(obs: &[f64; 4], prev: Option<(usize, f64)>, reset: bool, row: &mut [f64]) {
+    assert_eq!(row.len(), RL2_INPUT, "an RL² input row");
+    for (k, v) in row[..OBS_DIM].iter_mut().enumerate() {
+        *v = obs[k] / OBS_SCALE[k];
+    }
+    row[OBS_DIM..].fill(0.0);
+    if let Some((a, r)) = prev {
+        row[OBS_DIM + a] = 1.0;
+        row[OBS_DIM + NUM_ACTIONS] = r;
+    }
+    row[OBS_DIM + NUM_ACTIONS + 1] = if reset { 1.0 } else { 0.0 };
+}
+
+/// The probe's `P` inputs in order, `(P · RL2_INPUT)` numbers.
+pub fn write_probe_inputs(probe: &Probe, row: &mut [f64]) {
+    let ts = probe.transitions();
+    assert_eq!(row.len(), ts.len() * RL2_INPUT, "RL² probe inputs");
+    for (k, chunk) in row.chunks_exact_mut(RL2_INPUT).enumerate() {
+        let prev = (k > 0).then(|| (ts[k - 1].action.index(), PROBE_REWARD));
+        write_step_input(&ts[k].state, prev, probe.starts_episode(k), chunk);
+    }
+}
+
+/// The action index of the probe's last transition (the episode's first "previous action").
+pub fn last_probe_action(probe: &Probe) -> usize {
+    probe
+        .transitions()
+        .last()
+        .map(|t| t.action.index())
+        .expect("a probe has at least one transition")
+}
+
+/// The GRU and its head `hidden → policy_hidden… → 2`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rl2Net {
+    pub gru: Gru,
+    pub head: Mlp,
+}
+
+/// Forward caches and scratch of one use of an [`Rl2Net`].
+#[derive(Debug, Clone, Default)]
+pub struct Rl2Cache {
+    /// The whole-sequence pass of the loss (or the probe's, for `z`).
+    pub seq: GruCache,
+    /// The rollout's one-step pass; `step.h` is the new state.
+    pub step: GruStep,
+    head: MlpCache,
+    /// `(B, steps · RL2_INPUT)` the padded sequences of the loss.
+    x: Mat,
+    /// `(N, hidden)` the state each buffer row acted on, and its gradient.
+    hs: Mat,
+    dhs: Mat,
+    /// `(steps · B, hidden)` dL/dh_t of every step, time-major.
+    dsteps: Mat,
+    log_probs: Mat,
+    dlogits: Mat,
+}
+
+impl Rl2Cache {
+    /// The logits of the last [`Rl2Net::step`].
+    pub fn logits(&self) -> &Mat {
+        self.head.output()
+    }
+}
+
+impl Rl2Net {
+    /// The GRU (`RL2_INPUT → hidden`) first, then the head, its last layer scaled by
+    /// `head_init` (start near uniform).
+    pub fn new<R: Rng + ?Sized>(
+        hidden: usize,
+        head_hidden: &[usize],
+        activation: Activation,
+        head_init: f64,
+        rng: &mut R,
+    ) -> Rl2Net {
+        let gru = Gru::new(RL2_INPUT, hidden, rng);
+        let sizes = [&[hidden][..], head_hidden, &[NUM_ACTIONS]].concat();
+        let head = Mlp::new(&sizes, activation, head_init, rng);
+        Rl2Net { gru, head }
+    }
+
+    pub fn hidden(&self) -> usize {
+        self.gru.hidden()
+    }
+
+    // features (B, P·RL2_INPUT): the probes' inputs → z = h_P (B, hidden), from h_0 = 0.
+    pub fn encode<'c>(&self, features: &Mat, cache: &'c mut GruCache) -> &'c Mat {
+        assert_eq!(features.cols() % RL2_INPUT, 0, "whole RL² steps");
+        self.gru
+            .forward(features, features.cols() / RL2_INPUT, cache)
+    }
+
+    // One lockstep step: x (k, RL2_INPUT), h (k, hidden) → the new state in `cache.step.h`
+    // and the logits (k, 2) in `cache.logits()`.
+    pub fn step(&self, x: MatRef, h: MatRef, cache: &mut Rl2Cache) {
+        let h_next = self.gru.step(x, h, &mut cache.step);
+        self.head.forward(h_next.view(), &mut cache.head);
+    }
+
+    /// REINFORCE's loss of a batch, gradients *accumulated* into the GRU and head (see the
+    /// module docs). `features` `(B, P·RL2_INPUT)` are the probes' inputs, `buffer.inputs`
+    /// `(N, RL2_INPUT)` the episode steps' (as the rollout wrote them), `weights` `A_t / B` per
+    /// row, `beta` the per-step entropy weight. Episodes shorter than the longest are padded
+    /// with zero inputs after their end: a padded step only feeds later padded steps, which
+    /// carry no loss, so the gradient is exact.
+    pub fn loss_and_backward(
+        &mut self,
+        features: &Mat,
+        buffer: &Buffer,
+        weights: &[f64],
+        beta: f64,
+        cache: &mut Rl2Cache,
+    ) -> PolicyLoss {
+        let (b, n, hid) = (features.rows(), buffer.len(), self.hidden());
+        let p = features.cols() / RL2_INPUT;
+        assert_eq!(features.cols(), p * RL2_INPUT, "whole RL² probe steps");
+        assert_eq!(buffer.inputs.cols(), RL2_INPUT, "RL² step inputs");
+        let longest = buffer.timestep.iter().map(|&t| t + 1).max().unwrap_or(0);
+        let steps = p + longest;
+        // The sequences: probe, then episode step t at position P + t.
+        let x = &mut cache.x;
+        x.set_shape(b, steps * RL2_INPUT);
+        x.fill(0.0);
+        for e in 0..b {
+            x.row_mut(e)[..p * RL2_INPUT].copy_from_slice(features.row(e));
+        }
+        for r in 0..n {
+            let at = (p + buffer.timestep[r]) * RL2_INPUT;
+            x.row_mut(buffer.episode[r])[at..at + RL2_INPUT].copy_from_slice(buffer.inputs.row(r));
+        }
+        self.gru.forward(x, steps, &mut cache.seq);
+        // Row r of episode e at step t acts on h after input P + t.
+        cache.hs.set_shape(n, hid);
+        for r in 0..n {
+            let h = cache.seq.state(p + buffer.timestep[r]);
+            cache
+                .hs
+                .row_mut(r)
+                .copy_from_slice(h.row(buffer.episode[r]));
+        }
+        let logits = self.head.forward(cache.hs.view(), &mut cache.head);
+        let pg = policy_gradient_loss(
+            logits,
+            &buffer.actions,
+            weights,
+            beta,
+            &mut cache.log_probs,
+            &mut cache.dlogits,
+        );
+        self.head.backward(
+            cache.hs.view(),
+            &mut cache.head,
+            &cache.dlogits,
+            Some(&mut cache.dhs),
+        );
+        // Each row's dL/dh into its step's block; then through time over the whole sequence.
+        cache.dsteps.set_shape(steps * b, hid);
+        cache.dsteps.fill(0.0);
+        for r in 0..n {
+            let row = (p + buffer.timestep[r]) * b + buffer.episode[r];
+            let dst = cache.dsteps.row_mut(row);
+            dst.iter_mut()
+                .zip(cache.dhs.row(r))
+                .for_each(|(d, g)| *d += g);
+        }
+        self.gru.backward_steps(&mut cache.seq, &cache.dsteps, None);
+        pg
+    }
+
+    /// The networks to store in a checkpoint, by name, in parameter order.
+    pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
+        vec![
+            ("rl2-gru-z", &self.gru.update),
+            ("rl2-gru-r", &self.gru.reset),
+            ("rl2-gru-n", &self.gru.candidate),
+            ("rl2-head", &self.head),
+        ]
+    }
+
+    pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
+        vec![
+            ("rl2-gru-z", &mut self.gru.update),
+            ("rl2-gru-r", &mut self.gru.reset),
+            ("rl2-gru-n", &mut self.gru.candidate),
+            ("rl2-head", &mut self.head),
+        ]
+    }
+}
+
+impl Params for Rl2Net {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
+        self.gru.visit_mut(f);
+        self.head.visit_mut(f);
+    }
+
+    fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
+        self.gru.visit(f);
+        self.head.visit(f);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algo::{loss_and_backward, LossWorkspace, PgBatch};
+    use crate::config::Config;
+    use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+    use crate::train::Trainer;
+
+    fn rl2_config() -> Config {
+        let c = Config::from_json(
+            r#"{"train_variants": [
+                {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+                {"name": "heavy-rev", "params": {"masspole": 0.2, "length": 0.6, "force_mag": -10}}],
+              "agent": {"method": "rl2", "rl2_hidden": 5, "probe_steps": 4, "policy_hidden": [6]},
+              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        c
+    }
+
+    /// A trainer after one real update (a batch in `t.batch`).
+    fn trained_once() -> Trainer {
+        trained_once_with_before().0
+    }
+
+    /// The same, with the agent as it was when it collected the batch.
+    fn trained_once_with_before() -> (Trainer, crate::agent::Agent) {
+        let mut t = Trainer::new(rl2_config(), 3);
+        t.update().unwrap();
+        let before = t.agent.clone();
+        t.update().unwrap();
+        (t, before)
+    }
+
+    /// The whole loss (policy term and entropy bonus, through the head and the GRU over probe
+    /// and episode) against central differences w.r.t. every RL² parameter; the probe's inputs
+    /// reach the loss (through the state carried into the episode).
+    #[test]
+    fn rl2_full_loss_gradcheck_through_time() {
+        let t = trained_once();
+        let (features, buffer) = (t.batch.features.clone(), t.batch.buffer.clone());
+        let n = buffer.len();
+        assert!(n > 10);
+        let weights: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
+            .collect();
+        let info = t.episode_info();
+        let probes = t.batch.probe_features.clone();
+        let loss = |agent: &mut crate::agent::Agent, features: &Mat| {
+            let batch = PgBatch {
+                features,
+                probes: &probes,
+                noise: None,
+                weights: &weights,
+                entropy_coef: 0.05,
+                pg_to_encoder: true,
+                probe_weight: 1.0,
+                probe_entropy: 0.0,
+                episodes: &info,
+            };
+            let mut ws = LossWorkspace::default();
+            loss_and_backward(agent, &mut buffer.clone(), &batch, &mut [], &mut ws).loss
+        };
+        let mut agent = t.agent.clone();
+        agent.zero_grad();
+        loss(&mut agent, &features);
+        let grads = agent.flat_grads();
+        assert_eq!(grads.len(), agent.rl2.as_ref().unwrap().num_params());
+        let mut p = agent.flat_params();
+        let mut a2 = agent.clone();
+        let num = numeric_grad(&mut p, 1e-5, |p| {
+            a2.set_flat_params(p).unwrap();
+            loss(&mut a2, &features)
+        });
+        assert_grad_close("rl2 params", &grads, &num, 1e-6);
+        // The probe matters: change one probe state and the loss changes.
+        let mut other = features.clone();
+        other.row_mut(0)[2] += 0.5;
+        assert_ne!(loss(&mut agent, &features), loss(&mut agent, &other));
+    }
+
+    /// The rollout's per-step log-probabilities (GRU stepped in lockstep from the post-probe
+    /// state) are those of the loss's whole-sequence pass from h_0 = 0 over probe + episode:
+    /// the state is carried across the probe → episode reset in both.
+    #[test]
+    fn rollout_and_loss_see_the_same_sequence() {
+        let (t, before) = trained_once_with_before();
+        let mut net = before.rl2.clone().unwrap();
+        let buffer = &t.batch.buffer;
+        let mut cache = Rl2Cache::default();
+        let zero = vec![0.0; buffer.len()];
+        net.loss_and_backward(&t.batch.features, buffer, &zero, 0.0, &mut cache);
+        for r in 0..buffer.len() {
+            let recomputed = cache.log_probs.row(r)[buffer.actions[r]];
+            assert!(
+                (recomputed - buffer.log_probs[r]).abs() < 1e-9,
+                "row {r}: rollout {} vs loss {recomputed}",
+                buffer.log_probs[r]
+            );
+        }
+    }
+
+    /// Every recorded step input follows the layout: the previous action is the episode's
+    /// previous one (the probe's last at t = 0), the previous reward 1, reset only at t = 0.
+    #[test]
+    fn step_inputs_carry_the_previous_action_and_the_reset_flag() {
+        let t = trained_once();
+        let (b, buf) = (&t.batch, &t.batch.buffer);
+        for e in 0..b.len() {
+            let rows = buf.episode_rows(e);
+            for (k, &r) in rows.iter().enumerate() {
+                let x = buf.inputs.row(r);
+                let prev = match k {
+                    0 => last_probe_action(&b.probes()[e]),
+                    _ => buf.actions[rows[k - 1]],
+                };
+                let mut want = [0.0; NUM_ACTIONS];
+                want[prev] = 1.0;
+                assert_eq!(
+                    &x[OBS_DIM..OBS_DIM + NUM_ACTIONS],
+                    &want,
+                    "episode {e} step {k}"
+                );
+                assert_eq!(x[OBS_DIM + NUM_ACTIONS], 1.0);
+                assert_eq!(x[RL2_INPUT - 1], f64::from(u8::from(k == 0)));
+            }
+        }
+        // The probe's inputs: no previous action at its start, reset flags where it reset.
+        let f = b.features.row(0);
+        assert_eq!(&f[OBS_DIM..RL2_INPUT], &[0.0, 0.0, 0.0, 1.0]);
+        let probe = &b.probes()[0];
+        for k in 1..probe.steps() {
+            let x = &f[k * RL2_INPUT..(k + 1) * RL2_INPUT];
+            assert_eq!(x[OBS_DIM + probe.transitions()[k - 1].action.index()], 1.0);
+            assert_eq!(x[RL2_INPUT - 1] == 1.0, probe.starts_episode(k));
+        }
+    }
+}
