@@ -25,6 +25,9 @@ pub enum Purpose {
     Ablation = 6,
     /// Domain randomisation: the ranged parameters of an episode.
     Domain = 7,
+    /// MAML's adaptation episodes before an evaluation's trials (keyed by variant). Numbered
+    /// apart from the others so that streams added in parallel branches cannot collide.
+    Adapt = 21,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

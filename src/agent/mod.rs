@@ -16,7 +16,7 @@ pub use policy::{Policy, PolicyCache, NUM_ACTIONS, OBS_DIM};
 pub use probe_policy::{ProbeCache, ProbeNet};
 pub use sampler::{choose, ActionMode};
 
-use crate::config::{Config, ContextKind, EncoderKind};
+use crate::config::{Config, ContextKind, EncoderKind, InnerLoop, Method};
 use crate::data::{HiddenParams, Probe, ProbeLayout};
 use crate::env::CartPoleParams;
 use crate::nn::{Activation, Mat, Mlp, Params};
@@ -55,6 +55,9 @@ pub struct Agent {
     input: EncoderInput,
     probe_steps: usize,
     context: ContextKind,
+    /// `agent.method = "maml"`: the inner loop evaluation runs before scoring (`None`: the
+    /// context method, no gradient step at evaluation).
+    pub adaptation: Option<InnerLoop>,
 }
 
 /// Forward-pass caches of every network (one per concurrent use).
@@ -123,7 +126,12 @@ impl Agent {
             probe,
             input,
             probe_steps: a.probe_steps,
-            context: a.context,
+            // MAML adapts a context-free policy: z ≡ 0 whatever agent.context says.
+            context: match a.method {
+                Method::Maml => ContextKind::None,
+                Method::Context => a.context,
+            },
+            adaptation: (a.method == Method::Maml).then(|| config.train.inner_loop()),
         }
     }
 

@@ -2,6 +2,7 @@
 //! its gradients and take optimizer steps. One enum, one variant per algorithm
 //! ([`reinforce`] today), chosen by the config; the trainer only calls [`Algorithm::update`].
 
+pub mod maml;
 pub mod reinforce;
 pub mod warmup;
 

@@ -154,7 +154,7 @@ fn summarise(
                         r.variant == v.name
                             && (r.context == c.as_str()
                                 || (c == ContextMode::Learned
-                                    && matches!(r.context, "none" | "oracle")))
+                                    && matches!(r.context, "none" | "oracle" | "adapted")))
                     })
                     .ok_or_else(|| {
                         Error::Usage(format!(

@@ -6,6 +6,23 @@ use super::check::{at_least_one, at_most, positive};
 use super::MAX_PARAMS;
 use crate::nn::Activation;
 
+/// How the agent meets a new variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A probe, one encoder pass for `z`, no gradient step (the method).
+    #[default]
+    Context,
+    /// First-order MAML: a context-free policy (`z` ≡ 0, no probe) meta-trained so that
+    /// `train.inner_steps` SGD steps of REINFORCE on `train.inner_episodes` episodes of a
+    /// variant adapt it ([`crate::algo::maml`]); evaluation adapts before scoring.
+    Maml,
+}
+
+fn is_context(m: &Method) -> bool {
+    *m == Method::Context
+}
+
 /// How the 15 probe actions are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -126,6 +143,10 @@ pub struct AgentConfig {
     /// Omitted from a checkpoint's config when 0, so runs without it keep their bytes.
     #[serde(skip_serializing_if = "is_zero")]
     pub reencode_every: usize,
+    /// `"context"` (the method) or `"maml"` (a context-free policy adapted by gradient steps).
+    /// Omitted from a checkpoint's config when `"context"`, so runs without it keep their bytes.
+    #[serde(skip_serializing_if = "is_context")]
+    pub method: Method,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -151,6 +172,7 @@ impl Default for AgentConfig {
             conditioning: Conditioning::Concat,
             film_gain: 1.0,
             reencode_every: 0,
+            method: Method::Context,
         }
     }
 }
@@ -184,6 +206,39 @@ impl AgentConfig {
                 "agent.reencode_every: {} re-encodes a learned context from the episode's own                  transitions, and agent.context is \"{kind}\"; set it to 0 or use \"learned\"",
                 a.reencode_every
             ));
+        }
+        if a.method == Method::Maml {
+            // MAML's policy is context-free: z ≡ 0 and no probe. A context or probe setting
+            // that would change what is learned is refused; the encoder's shape is ignored.
+            if a.context == ContextKind::Oracle {
+                return Err(
+                    "agent.context: \"oracle\" gives the policy the true parameters, and \
+                            agent.method \"maml\" adapts a context-free policy; use \"none\" \
+                            (or leave it out)"
+                        .into(),
+                );
+            }
+            if a.probe_policy != ProbePolicy::Random {
+                return Err(
+                    "agent.probe_policy: agent.method \"maml\" runs no probe; leave \
+                            probe_policy out"
+                        .into(),
+                );
+            }
+            if a.reencode_every > 0 {
+                return Err(format!(
+                    "agent.reencode_every: {} re-encodes a context, and agent.method \"maml\" \
+                     has none; set it to 0",
+                    a.reencode_every
+                ));
+            }
+            if a.conditioning != Conditioning::Concat {
+                return Err(
+                    "agent.conditioning: FiLM is conditioning on z, and agent.method \
+                            \"maml\" has z ≡ 0; leave conditioning out"
+                        .into(),
+                );
+            }
         }
         if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {
             return Err("agent.conditioning: \"film\" modulates hidden layers, and \

@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, ProbePolicy, Squash};
+pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, ProbePolicy, Squash};
 pub use eval::EvalConfig;
-pub use train::{Baseline, TrainConfig};
+pub use train::{Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 
 use crate::env::CartPoleParams;
@@ -187,6 +187,14 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        if self.agent.method == Method::Maml {
+            self.train.validate_maml()?;
+        } else if let Some(path) = self.train.maml_fields_set() {
+            return Err(format!(
+                "{path}: only agent.method \"maml\" has an inner loop; set agent.method = \"maml\" \
+                 or remove {path}"
+            ));
+        }
         self.eval.validate(&self.variants(true, true), &base)
     }
 

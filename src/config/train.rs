@@ -67,6 +67,71 @@ pub struct TrainConfig {
     pub solve_streak: usize,
     /// Updates between periodic checkpoints (0 disables them).
     pub checkpoint_every: usize,
+    /// `agent.method = "maml"`: SGD steps of the inner loop (adaptation), each on
+    /// `inner_episodes` fresh episodes. The three `inner_*` fields are omitted from a
+    /// checkpoint's config at their defaults, so runs without MAML keep their bytes.
+    #[serde(skip_serializing_if = "is_default_inner_steps")]
+    pub inner_steps: usize,
+    /// `agent.method = "maml"`: the inner loop's SGD step size.
+    #[serde(skip_serializing_if = "is_default_inner_lr")]
+    pub inner_lr: f64,
+    /// `agent.method = "maml"`: episodes per inner step.
+    #[serde(skip_serializing_if = "is_default_inner_episodes")]
+    pub inner_episodes: usize,
+}
+
+/// What MAML's inner loop (adaptation) needs, fixed at training: K SGD steps of step size
+/// `lr`, each on `episodes` fresh episodes, the REINFORCE loss with the run's returns and
+/// advantages. Carried by the agent, so evaluation adapts exactly as training did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InnerLoop {
+    pub steps: usize,
+    pub lr: f64,
+    /// The inner gradient's global-norm clip (`train.grad_clip`, as for the outer step).
+    pub clip: f64,
+    pub episodes: usize,
+    pub gamma: f64,
+    pub entropy_coef: f64,
+    pub advantages: crate::data::returns::AdvantageOptions,
+}
+
+impl TrainConfig {
+    /// The inner loop of these settings.
+    pub fn inner_loop(&self) -> InnerLoop {
+        InnerLoop {
+            steps: self.inner_steps,
+            lr: self.inner_lr,
+            clip: self.grad_clip,
+            episodes: self.inner_episodes,
+            gamma: self.gamma,
+            entropy_coef: self.entropy_coef,
+            advantages: crate::data::returns::AdvantageOptions {
+                baseline: self.baseline,
+                baseline_per_variant: self.baseline_per_variant,
+                baseline_loo: self.baseline_loo,
+                normalize: self.normalize_advantages,
+                normalize_per_variant: self.normalize_per_variant,
+                equal_variant_weight: self.equal_variant_weight,
+            },
+        }
+    }
+}
+
+/// Defaults of the MAML inner loop.
+pub const DEFAULT_INNER_STEPS: usize = 1;
+pub const DEFAULT_INNER_LR: f64 = 0.1;
+pub const DEFAULT_INNER_EPISODES: usize = 4;
+
+fn is_default_inner_steps(v: &usize) -> bool {
+    *v == DEFAULT_INNER_STEPS
+}
+
+fn is_default_inner_lr(v: &f64) -> bool {
+    *v == DEFAULT_INNER_LR
+}
+
+fn is_default_inner_episodes(v: &usize) -> bool {
+    *v == DEFAULT_INNER_EPISODES
 }
 
 impl Default for TrainConfig {
@@ -98,11 +163,62 @@ impl Default for TrainConfig {
             eval_gate: 100.0,
             solve_streak: 2,
             checkpoint_every: 50,
+            inner_steps: DEFAULT_INNER_STEPS,
+            inner_lr: DEFAULT_INNER_LR,
+            inner_episodes: DEFAULT_INNER_EPISODES,
         }
     }
 }
 
 impl TrainConfig {
+    /// The first MAML-only field set away from its default, if any.
+    pub fn maml_fields_set(&self) -> Option<&'static str> {
+        if !is_default_inner_steps(&self.inner_steps) {
+            Some("train.inner_steps")
+        } else if !is_default_inner_lr(&self.inner_lr) {
+            Some("train.inner_lr")
+        } else if !is_default_inner_episodes(&self.inner_episodes) {
+            Some("train.inner_episodes")
+        } else {
+            None
+        }
+    }
+
+    /// The MAML settings (`agent.method = "maml"`): the inner loop in range, and no setting
+    /// that trains a context (MAML has none).
+    pub fn validate_maml(&self) -> std::result::Result<(), String> {
+        let t = self;
+        if t.inner_steps == 0 {
+            return Err(
+                "train.inner_steps: 0 with agent.method \"maml\" is a policy that never \
+                        adapts (the context-free baseline: agent.context \"none\"); use 1 or more"
+                    .into(),
+            );
+        }
+        at_most("train.inner_steps", t.inner_steps, 100)?;
+        positive("train.inner_lr", t.inner_lr)?;
+        at_least_one("train.inner_episodes", t.inner_episodes)?;
+        at_most("train.inner_episodes", t.inner_episodes, 1000)?;
+        for (path, w) in [
+            ("train.aux_weight", t.aux_weight),
+            ("train.decoder_weight", t.decoder_weight),
+        ] {
+            if w != 0.0 {
+                return Err(format!(
+                    "{path}: {w} trains the context, and agent.method \"maml\" has none; set it to 0"
+                ));
+            }
+        }
+        if t.context_warmup_updates > 0 && t.context_warmup_steps > 0 {
+            return Err(
+                "train.context_warmup_steps: agent.method \"maml\" has no context to warm \
+                        up; set it to 0"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
+
     /// Every setting in range; batches balanced over the `variants` training variants.
     pub fn validate(&self, variants: usize) -> std::result::Result<(), String> {
         let t = self;

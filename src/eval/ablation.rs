@@ -58,6 +58,10 @@ pub struct VariantResult {
     pub min: f64,
     pub max: f64,
     pub returns: Vec<f64>,
+    /// A MAML run's adaptation to this variant before its trials (episodes, env steps,
+    /// gradient steps); absent for the context method, whose adaptation is the trial's probe.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<crate::algo::maml::Budget>,
 }
 
 impl VariantResult {
@@ -74,6 +78,7 @@ impl VariantResult {
             min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
             max: returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             returns,
+            adaptation: None,
         }
     }
 }
@@ -127,6 +132,12 @@ pub fn evaluate(
     let mut out = Vec::new();
     for v in variants {
         let spec = settings.spec(v);
+        // A MAML agent adapts to the variant first (a copy; `agent` stays the meta-parameters).
+        let adapted = super::adaptation::adapt(agent, v, settings.seed, spec.purpose)?;
+        let (agent, budget) = match &adapted {
+            Some((a, b)) => (a, Some(*b)),
+            None => (agent, None),
+        };
         for &c in contexts {
             let donor = farthest(v, donors).map(|d| (d, rng::name_key(&d.name)));
             if c == ContextMode::Mismatched && donor.is_none() {
@@ -139,11 +150,15 @@ pub fn evaluate(
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
             // The agent's own context is named for where it comes from.
             let label = match (agent.context(), c) {
+                _ if budget.is_some() && c == ContextMode::Learned => "adapted",
                 (ContextKind::None, ContextMode::Learned) => "none",
                 (ContextKind::Oracle, ContextMode::Learned) => "oracle",
                 _ => c.as_str(),
             };
-            out.push(VariantResult::new(v, label, returns));
+            out.push(VariantResult {
+                adaptation: budget,
+                ..VariantResult::new(v, label, returns)
+            });
         }
     }
     Ok(out)

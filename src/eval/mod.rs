@@ -3,12 +3,14 @@
 //! here changes a parameter.
 
 pub mod ablation;
+pub mod adaptation;
 pub mod analysis;
 pub mod curve;
 pub mod sweep;
 pub mod trials;
 
 pub use ablation::{evaluate, farthest, ContextMode, VariantResult};
+pub use adaptation::greedy_means_adapted;
 pub use analysis::{
     collect_contexts, context_quality, posterior_widths, Context, ContextQuality, ParamFit,
     PosteriorWidth,

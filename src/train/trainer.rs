@@ -14,7 +14,7 @@ use crate::algo::{Algorithm, EpisodeInfo, Learner, Warmup};
 use crate::config::{Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
-use crate::eval::{greedy_means, EvalWorkspace};
+use crate::eval::{greedy_means_adapted, EvalWorkspace};
 use crate::nn::{Adam, Mat, Mlp, Params};
 use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};
@@ -45,6 +45,8 @@ pub struct Trainer {
     started: Option<Instant>,
     /// Timings of earlier sessions of a resumed run, then of this one.
     timings: Timings,
+    /// `agent.method = "maml"`: the inner and outer loops' buffers ([`Trainer::meta_update`]).
+    maml: crate::algo::maml::Maml,
 }
 
 impl Trainer {
@@ -88,6 +90,7 @@ impl Trainer {
             batch: EpisodeBatch::default(),
             started: Some(Instant::now()),
             timings: Timings::default(),
+            maml: Default::default(),
         }
     }
 
@@ -138,6 +141,9 @@ impl Trainer {
 
     /// One update: rollout, learning, book-keeping (see the module docs).
     pub fn update(&mut self) -> Result<UpdateRecord> {
+        if self.agent.adaptation.is_some() {
+            return self.meta_update();
+        }
         let b = self.config.train.episodes_per_update;
         let nv = self.variants.len();
         // 1. Rollout.
@@ -325,7 +331,7 @@ impl Trainer {
         }
         self.state.evals += 1;
         let started = Instant::now();
-        let means = greedy_means(
+        let means = greedy_means_adapted(
             &self.agent,
             &self.variants,
             self.config.eval.trials,
@@ -376,7 +382,7 @@ impl Trainer {
                     .map_err(|e| Error::Internal(format!("restoring the best parameters: {e}")))?;
             }
         }
-        let finals = greedy_means(
+        let finals = greedy_means_adapted(
             &self.agent,
             &self.variants,
             self.config.eval.trials,
@@ -442,6 +448,9 @@ pub fn load_network(
     net.set_flat_params(params)
         .map_err(|e| format!("{name}: {e} for sizes {sizes:?}"))
 }
+
+#[path = "trainer_maml.rs"]
+mod maml;
 
 #[cfg(test)]
 #[path = "trainer_tests.rs"]
