@@ -212,7 +212,11 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         print(&format!("{value}\n"))?;
     } else if !args.run.quiet {
         let table = results_table(&info, &results);
-        print(&format!("{table}\n{}", quality_text(&quality)))?;
+        let budget = eval::adaptation::budget_note(
+            &results.iter().collect::<Vec<_>>(),
+            run.agent.probe_steps(),
+        );
+        print(&format!("{table}\n{budget}{}", quality_text(&quality)))?;
     }
     let Some(dest) = dest else {
         return Ok(());
@@ -332,9 +336,13 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     let (t, u) = splits(args.train, args.unseen);
     if let Some((config, runs)) = load_seeds(&dir)? {
         let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
+        let contexts = match config.agent.method {
+            crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
+            crate::config::Method::Context => &ContextMode::ALL[..],
+        };
         let sel = seeds::Selection {
             kind: "ablation",
-            contexts: &ContextMode::ALL,
+            contexts,
             pick: &pick,
         };
         return seeds::evaluate_seeds(&dir, &config, &runs, &args.run, &sel);
@@ -350,7 +358,8 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     }
     let dest = destination(&args.run, &dir)?;
     let donors = cfg.variants(true, true);
-    let results = eval::evaluate(&run.agent, &variants, &donors, &ContextMode::ALL, &s)?;
+    let modes = eval::ablation_modes(&run.agent);
+    let results = eval::evaluate(&run.agent, &variants, &donors, modes, &s)?;
     let info = EvalInfo {
         run: &dir,
         train_seed: run.ck.seed,

@@ -85,7 +85,15 @@ pub(super) fn evaluate_seeds(
         ))?;
     } else if !args.quiet {
         let table = seeds_results_table(&info, &cells);
-        print(&format!("{table}\n{}", seeds_summary_text(&summary)))?;
+        let all: Vec<&VariantResult> = per_seed.iter().flat_map(|(_, _, r)| r).collect();
+        let budget = match sel.kind {
+            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps),
+            _ => String::new(),
+        };
+        print(&format!(
+            "{table}\n{budget}{}",
+            seeds_summary_text(&summary)
+        ))?;
     }
     let Some(dest) = dest else {
         return Ok(());
@@ -154,7 +162,8 @@ fn summarise(
                         r.variant == v.name
                             && (r.context == c.as_str()
                                 || (c == ContextMode::Learned
-                                    && matches!(r.context, "none" | "oracle" | "adapted")))
+                                    && matches!(r.context, "none" | "oracle" | "adapted"))
+                                || (c == ContextMode::Zero && r.context == eval::NO_ADAPTATION))
                     })
                     .ok_or_else(|| {
                         Error::Usage(format!(

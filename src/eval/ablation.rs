@@ -44,6 +44,20 @@ impl ContextMode {
     }
 }
 
+/// The label of a MAML run's unadapted (K = 0) rows, which `ablate` asks for with
+/// [`ContextMode::Zero`].
+pub const NO_ADAPTATION: &str = "no-adaptation";
+
+/// The context modes `ablate` evaluates for `agent`: all four, or for a MAML agent the
+/// adapted policy and its no-adaptation ablation.
+pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
+    if agent.adaptation.is_some() {
+        &[ContextMode::Learned, ContextMode::Zero]
+    } else {
+        &ContextMode::ALL
+    }
+}
+
 /// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VariantResult {
@@ -134,11 +148,26 @@ pub fn evaluate(
         let spec = settings.spec(v);
         // A MAML agent adapts to the variant first (a copy; `agent` stays the meta-parameters).
         let adapted = super::adaptation::adapt(agent, v, settings.seed, spec.purpose)?;
+        let meta = agent;
         let (agent, budget) = match &adapted {
             Some((a, b)) => (a, Some(*b)),
             None => (agent, None),
         };
         for &c in contexts {
+            if budget.is_some() && c != ContextMode::Learned {
+                // MAML's one ablation: no adaptation (K = 0), the meta-parameters as trained,
+                // on the same trials; its z is 0 in both, so the context modes do not apply.
+                if c != ContextMode::Zero {
+                    return Err(Error::Usage(format!(
+                        "a MAML run has no context to make {}; its ablation is no adaptation \
+                         (`metarl ablate` compares adapted with unadapted)",
+                        c.as_str()
+                    )));
+                }
+                let returns = run_trials(meta, &spec, ContextMode::Learned, None, &mut ws)?;
+                out.push(VariantResult::new(v, NO_ADAPTATION, returns));
+                continue;
+            }
             let donor = farthest(v, donors).map(|d| (d, rng::name_key(&d.name)));
             if c == ContextMode::Mismatched && donor.is_none() {
                 return Err(Error::Usage(format!(

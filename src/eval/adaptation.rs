@@ -69,3 +69,35 @@ pub fn greedy_means_adapted(
     }
     Ok(means)
 }
+
+/// The adaptation budget under an `eval` table: for a MAML run, per variant the episodes, the
+/// environment steps (mean over the seeds given) and the gradient steps spent before scoring;
+/// for the context method, its probe (`probe_steps` env steps per trial, no gradient step).
+pub fn budget_note(results: &[&super::VariantResult], probe_steps: usize) -> String {
+    let mut rows: Vec<(&str, Vec<Budget>)> = Vec::new();
+    for r in results {
+        let Some(b) = r.adaptation else { continue };
+        match rows.iter_mut().find(|(v, _)| *v == r.variant) {
+            Some((_, bs)) => bs.push(b),
+            None => rows.push((&r.variant, vec![b])),
+        }
+    }
+    if rows.is_empty() {
+        return format!(
+            "adaptation budget: one probe per trial, {probe_steps} env steps, 0 episodes, \
+             0 gradient steps (the context method)\n"
+        );
+    }
+    let mut out = String::from(
+        "adaptation budget before scoring (MAML inner loop, per variant; env steps: mean over \
+         seeds):\n",
+    );
+    for (v, bs) in rows {
+        let env = bs.iter().map(|b| b.env_steps as f64).sum::<f64>() / bs.len() as f64;
+        out.push_str(&format!(
+            "  {v}: {} episodes, {env:.0} env steps, {} gradient steps\n",
+            bs[0].episodes, bs[0].gradient_steps
+        ));
+    }
+    out
+}

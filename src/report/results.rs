@@ -95,6 +95,15 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
     ]);
     header.extend(param_header());
     header.extend(strings(&["mean", "std_over_trials", "min", "max"]));
+    // A MAML run's adaptation budget per row (absent for the context method).
+    let adapted = results.iter().any(|r| r.adaptation.is_some());
+    if adapted {
+        header.extend(strings(&[
+            "adapt_episodes",
+            "adapt_env_steps",
+            "adapt_gradient_steps",
+        ]));
+    }
     let rows: Vec<Vec<String>> = results
         .iter()
         .map(|r| {
@@ -112,6 +121,10 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
             ];
             row.extend(param_cells(&r.params));
             row.extend([num(r.mean), num(r.std_over_trials), num(r.min), num(r.max)]);
+            if adapted {
+                let b = r.adaptation.unwrap_or_default();
+                row.extend([b.episodes, b.env_steps, b.gradient_steps].map(|v| v.to_string()));
+            }
             row
         })
         .collect();
