@@ -151,6 +151,42 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.reencode_every",
         ),
         (
+            with(r#""agent": {"method": "reptile"}"#),
+            "agent.method: unknown variant",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_steps": 0}"#),
+            "train.inner_steps: 0 with agent.method \"maml\"",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_lr": 0}"#),
+            "train.inner_lr",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_lr": -0.1}"#),
+            "train.inner_lr",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_episodes": 0}"#),
+            "train.inner_episodes",
+        ),
+        (
+            with(r#""agent": {"method": "maml", "context": "oracle"}"#),
+            "agent.context: \"oracle\"",
+        ),
+        (
+            with(r#""agent": {"method": "maml", "conditioning": "film-output"}"#),
+            "agent.conditioning",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"decoder_weight": 1}"#),
+            "train.decoder_weight",
+        ),
+        (
+            with(r#""train": {"inner_steps": 3}"#),
+            "train.inner_steps: only agent.method \"maml\"",
+        ),
+        (
             with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),
             "train.context_warmup_steps",
         ),
