@@ -28,6 +28,9 @@ pub enum Purpose {
     /// The probes after the first of an N-shot evaluation (so the episode's own draws do not
     /// depend on N).
     Shot = 8,
+    /// MAML's adaptation episodes before an evaluation's trials (keyed by variant). Numbered
+    /// apart from the others so that streams added in parallel branches cannot collide.
+    Adapt = 21,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

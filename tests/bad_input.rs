@@ -167,6 +167,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.algorithm: RL² (agent.method \"rl2\") trains with \"reinforce\" only",
         ),
         (
+            with(r#""agent": {"method": "maml"}, "train": {"algorithm": "ppo"}"#),
+            "train.algorithm: MAML (agent.method \"maml\") adapts and meta-trains with",
+        ),
+        (
             with(r#""agent": {"rl2_hidden": 16}"#),
             "agent.rl2_hidden: 16 is RL²'s GRU width, and agent.method is \"context\"",
         ),
@@ -185,6 +189,42 @@ fn cases() -> Vec<(String, &'static str)> {
         (
             with(r#""agent": {"method": "rl2"}, "train": {"decoder_weight": 1.0}"#),
             "train.decoder_weight: does not apply to agent.method = \"rl2\"",
+        ),
+        (
+            with(r#""agent": {"method": "reptile"}"#),
+            "agent.method: unknown variant",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_steps": 0}"#),
+            "train.inner_steps: 0 with agent.method \"maml\"",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_lr": 0}"#),
+            "train.inner_lr",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_lr": -0.1}"#),
+            "train.inner_lr",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"inner_episodes": 0}"#),
+            "train.inner_episodes",
+        ),
+        (
+            with(r#""agent": {"method": "maml", "context": "oracle"}"#),
+            "agent.context: \"oracle\"",
+        ),
+        (
+            with(r#""agent": {"method": "maml", "conditioning": "film-output"}"#),
+            "agent.conditioning",
+        ),
+        (
+            with(r#""agent": {"method": "maml"}, "train": {"decoder_weight": 1}"#),
+            "train.decoder_weight",
+        ),
+        (
+            with(r#""train": {"inner_steps": 3}"#),
+            "train.inner_steps: only agent.method \"maml\"",
         ),
         (
             with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),
@@ -298,7 +338,7 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 85, "the README states the count");
+    assert_eq!(cases.len(), 95, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -19,7 +19,7 @@ pub use probe_policy::{ProbeCache, ProbeNet};
 pub use rl2::{Rl2Cache, Rl2Net};
 pub use sampler::{choose, ActionMode};
 
-use crate::config::{Conditioning, Config, ContextKind, EncoderKind, Squash};
+use crate::config::{Conditioning, Config, ContextKind, EncoderKind, InnerLoop, Method, Squash};
 use crate::data::{HiddenParams, Probe, ProbeLayout};
 use crate::env::CartPoleParams;
 use crate::nn::{Activation, Mat, Mlp, Params};
@@ -64,6 +64,9 @@ pub struct Agent {
     input: EncoderInput,
     probe_steps: usize,
     context: ContextKind,
+    /// `agent.method = "maml"`: the inner loop evaluation runs before scoring (`None`: the
+    /// context method, no gradient step at evaluation).
+    pub adaptation: Option<InnerLoop>,
 }
 
 /// Forward-pass caches of every network (one per concurrent use).
@@ -137,7 +140,12 @@ impl Agent {
             probe,
             input,
             probe_steps: a.probe_steps,
-            context: a.context,
+            // MAML adapts a context-free policy: z ≡ 0 whatever agent.context says.
+            context: match a.method {
+                Method::Maml => ContextKind::None,
+                Method::Context | Method::Rl2 => a.context,
+            },
+            adaptation: (a.method == Method::Maml).then(|| config.train.inner_loop()),
         }
     }
 
@@ -181,6 +189,7 @@ impl Agent {
             input: EncoderInput::Probe(a.probe_features),
             probe_steps: a.probe_steps,
             context: ContextKind::Learned,
+            adaptation: None,
         }
     }
 

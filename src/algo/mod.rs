@@ -3,6 +3,7 @@
 //! ([`reinforce`], [`ppo`]), chosen by `train.algorithm`; the trainer only calls
 //! [`Algorithm::update`].
 
+pub mod maml;
 pub mod ppo;
 pub mod reinforce;
 pub mod warmup;

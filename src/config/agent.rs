@@ -6,6 +6,27 @@ use super::check::{at_least_one, at_most, positive};
 use super::MAX_PARAMS;
 use crate::nn::Activation;
 
+/// How the agent meets a new variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A probe, one encoder pass for `z`, no gradient step (the method).
+    #[default]
+    Context,
+    /// First-order MAML: a context-free policy (`z` ≡ 0, no probe) meta-trained so that
+    /// `train.inner_steps` SGD steps of REINFORCE on `train.inner_episodes` episodes of a
+    /// variant adapt it ([`crate::algo::maml`]); evaluation adapts before scoring.
+    Maml,
+    /// RL² (Duan et al. 2016): one GRU over `[s_t, a_{t−1}, r_{t−1}, reset_t]` from the probe
+    /// through the episode, a head on its state gives the logits; its "context" is the state
+    /// after the probe ([`crate::agent::rl2`]).
+    Rl2,
+}
+
+fn is_context(m: &Method) -> bool {
+    *m == Method::Context
+}
+
 /// How the 15 probe actions are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -92,19 +113,6 @@ pub enum Squash {
     Tanh,
 }
 
-/// Which kind of meta-learner the agent is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// A context encoder on the probe and a policy on `[state, z]` (this system).
-    #[default]
-    Context,
-    /// RL² (Duan et al. 2016): one GRU over `[s_t, a_{t−1}, r_{t−1}, reset_t]` from the probe
-    /// through the episode, a head on its state gives the logits; its "context" is the state
-    /// after the probe ([`crate::agent::rl2`]).
-    Rl2,
-}
-
 /// RL²'s GRU width when `agent.rl2_hidden` is not given.
 pub const DEFAULT_RL2_HIDDEN: usize = 32;
 
@@ -112,8 +120,9 @@ pub const DEFAULT_RL2_HIDDEN: usize = 32;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AgentConfig {
-    /// `"context"` (the method) or `"rl2"` (the recurrent baseline). Omitted from a
-    /// checkpoint's config when `"context"`, so runs without it keep their bytes.
+    /// `"context"` (the method), `"rl2"` (the recurrent baseline) or `"maml"` (a context-free
+    /// policy adapted by gradient steps). Omitted from a checkpoint's config when `"context"`,
+    /// so runs without it keep their bytes.
     #[serde(skip_serializing_if = "is_context")]
     pub method: Method,
     /// RL²'s GRU hidden width (only with `method = "rl2"`; default [`DEFAULT_RL2_HIDDEN`]).
@@ -160,10 +169,6 @@ pub struct AgentConfig {
     /// Omitted from a checkpoint's config when 0, so runs without it keep their bytes.
     #[serde(skip_serializing_if = "is_zero")]
     pub reencode_every: usize,
-}
-
-fn is_context(m: &Method) -> bool {
-    *m == Method::Context
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -273,6 +278,39 @@ impl AgentConfig {
                 a.reencode_every,
                 a.context.as_str()
             ));
+        }
+        if a.method == Method::Maml {
+            // MAML's policy is context-free: z ≡ 0 and no probe. A context or probe setting
+            // that would change what is learned is refused; the encoder's shape is ignored.
+            if a.context == ContextKind::Oracle {
+                return Err(
+                    "agent.context: \"oracle\" gives the policy the true parameters, and \
+                            agent.method \"maml\" adapts a context-free policy; use \"none\" \
+                            (or leave it out)"
+                        .into(),
+                );
+            }
+            if a.probe_policy != ProbePolicy::Random {
+                return Err(
+                    "agent.probe_policy: agent.method \"maml\" runs no probe; leave \
+                            probe_policy out"
+                        .into(),
+                );
+            }
+            if a.reencode_every > 0 {
+                return Err(format!(
+                    "agent.reencode_every: {} re-encodes a context, and agent.method \"maml\" \
+                     has none; set it to 0",
+                    a.reencode_every
+                ));
+            }
+            if a.conditioning != Conditioning::Concat {
+                return Err(
+                    "agent.conditioning: FiLM is conditioning on z, and agent.method \
+                            \"maml\" has z ≡ 0; leave conditioning out"
+                        .into(),
+                );
+            }
         }
         if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {
             return Err("agent.conditioning: \"film\" modulates hidden layers, and \

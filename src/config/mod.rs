@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, ProbePolicy, Squash};
 pub use eval::EvalConfig;
-pub use train::{AlgorithmKind, Baseline, TrainConfig};
+pub use train::{AlgorithmKind, Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 
 use crate::env::CartPoleParams;
@@ -204,6 +204,19 @@ impl Config {
                     .into());
             }
             self.validate_rl2_train()?;
+        }
+        if self.agent.method == Method::Maml {
+            if self.train.algorithm == AlgorithmKind::Ppo {
+                return Err("train.algorithm: MAML (agent.method \"maml\") adapts and \
+                            meta-trains with \"reinforce\" only"
+                    .into());
+            }
+            self.train.validate_maml()?;
+        } else if let Some(path) = self.train.maml_fields_set() {
+            return Err(format!(
+                "{path}: only agent.method \"maml\" has an inner loop; set agent.method = \"maml\" \
+                 or remove {path}"
+            ));
         }
         self.eval.validate(&self.variants(true, true), &base)
     }

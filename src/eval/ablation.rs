@@ -44,6 +44,20 @@ impl ContextMode {
     }
 }
 
+/// The label of a MAML run's unadapted (K = 0) rows, which `ablate` asks for with
+/// [`ContextMode::Zero`].
+pub const NO_ADAPTATION: &str = "no-adaptation";
+
+/// The context modes `ablate` evaluates for `agent`: all four, or for a MAML agent the
+/// adapted policy and its no-adaptation ablation.
+pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
+    if agent.adaptation.is_some() {
+        &[ContextMode::Learned, ContextMode::Zero]
+    } else {
+        &ContextMode::ALL
+    }
+}
+
 /// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VariantResult {
@@ -58,6 +72,10 @@ pub struct VariantResult {
     pub min: f64,
     pub max: f64,
     pub returns: Vec<f64>,
+    /// A MAML run's adaptation to this variant before its trials (episodes, env steps,
+    /// gradient steps); absent for the context method, whose adaptation is the trial's probe.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<crate::algo::maml::Budget>,
 }
 
 impl VariantResult {
@@ -74,6 +92,7 @@ impl VariantResult {
             min: returns.iter().cloned().fold(f64::INFINITY, f64::min),
             max: returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             returns,
+            adaptation: None,
         }
     }
 }
@@ -127,7 +146,28 @@ pub fn evaluate(
     let mut out = Vec::new();
     for v in variants {
         let spec = settings.spec(v);
+        // A MAML agent adapts to the variant first (a copy; `agent` stays the meta-parameters).
+        let adapted = super::adaptation::adapt(agent, v, settings.seed, spec.purpose)?;
+        let meta = agent;
+        let (agent, budget) = match &adapted {
+            Some((a, b)) => (a, Some(*b)),
+            None => (agent, None),
+        };
         for &c in contexts {
+            if budget.is_some() && c != ContextMode::Learned {
+                // MAML's one ablation: no adaptation (K = 0), the meta-parameters as trained,
+                // on the same trials; its z is 0 in both, so the context modes do not apply.
+                if c != ContextMode::Zero {
+                    return Err(Error::Usage(format!(
+                        "a MAML run has no context to make {}; its ablation is no adaptation \
+                         (`metarl ablate` compares adapted with unadapted)",
+                        c.as_str()
+                    )));
+                }
+                let returns = run_trials(meta, &spec, ContextMode::Learned, None, &mut ws)?;
+                out.push(VariantResult::new(v, NO_ADAPTATION, returns));
+                continue;
+            }
             let donor = farthest(v, donors).map(|d| (d, rng::name_key(&d.name)));
             if c == ContextMode::Mismatched && donor.is_none() {
                 return Err(Error::Usage(format!(
@@ -139,11 +179,15 @@ pub fn evaluate(
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
             // The agent's own context is named for where it comes from.
             let label = match (agent.context(), c) {
+                _ if budget.is_some() && c == ContextMode::Learned => "adapted",
                 (ContextKind::None, ContextMode::Learned) => "none",
                 (ContextKind::Oracle, ContextMode::Learned) => "oracle",
                 _ => c.as_str(),
             };
-            out.push(VariantResult::new(v, label, returns));
+            out.push(VariantResult {
+                adaptation: budget,
+                ..VariantResult::new(v, label, returns)
+            });
         }
     }
     Ok(out)

@@ -15,7 +15,7 @@ use crate::algo::{Algorithm, Critic, EpisodeInfo, Learner, Warmup};
 use crate::config::{AlgorithmKind, Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
-use crate::eval::{greedy_means, EvalWorkspace};
+use crate::eval::{greedy_means_adapted, EvalWorkspace};
 use crate::nn::{Adam, Mat, Mlp, Params};
 use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};
@@ -48,6 +48,8 @@ pub struct Trainer {
     started: Option<Instant>,
     /// Timings of earlier sessions of a resumed run, then of this one.
     timings: Timings,
+    /// `agent.method = "maml"`: the inner and outer loops' buffers ([`Trainer::meta_update`]).
+    maml: crate::algo::maml::Maml,
 }
 
 impl Trainer {
@@ -102,6 +104,7 @@ impl Trainer {
             batch: EpisodeBatch::default(),
             started: Some(Instant::now()),
             timings: Timings::default(),
+            maml: Default::default(),
         }
     }
 
@@ -154,6 +157,9 @@ impl Trainer {
 
     /// One update: rollout, learning, book-keeping (see the module docs).
     pub fn update(&mut self) -> Result<UpdateRecord> {
+        if self.agent.adaptation.is_some() {
+            return self.meta_update();
+        }
         let b = self.config.train.episodes_per_update;
         let nv = self.variants.len();
         // 1. Rollout.
@@ -366,7 +372,7 @@ impl Trainer {
         }
         self.state.evals += 1;
         let started = Instant::now();
-        let means = greedy_means(
+        let means = greedy_means_adapted(
             &self.agent,
             &self.variants,
             self.config.eval.trials,
@@ -417,7 +423,7 @@ impl Trainer {
                     .map_err(|e| Error::Internal(format!("restoring the best parameters: {e}")))?;
             }
         }
-        let finals = greedy_means(
+        let finals = greedy_means_adapted(
             &self.agent,
             &self.variants,
             self.config.eval.trials,
@@ -484,6 +490,9 @@ pub fn load_network(
     net.set_flat_params(params)
         .map_err(|e| format!("{name}: {e} for sizes {sizes:?}"))
 }
+
+#[path = "trainer_maml.rs"]
+mod maml;
 
 #[cfg(test)]
 #[path = "trainer_tests.rs"]

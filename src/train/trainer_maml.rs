@@ -1,0 +1,180 @@
+//! The meta-update of `agent.method = "maml"` ([`crate::algo::maml`]): per update every
+//! training variant is one task; for each, the inner loop from the meta-parameters `θ`, then
+//! fresh episodes at the adapted `θ'` and their REINFORCE gradient; the mean of those
+//! gradients (first-order MAML) takes one clipped Adam step on `θ`. The batch returns
+//! reported per variant are those of the post-adaptation episodes.
+
+use rand::RngCore;
+
+use super::{Trainer, UpdateRecord};
+use crate::algo::clip_and_step;
+use crate::algo::maml::{set_flat_grads, Budget};
+use crate::error::{Error, Result};
+use crate::nn::Params;
+use crate::rng::{self, Purpose};
+
+impl Trainer {
+    /// One meta-update (module docs), then the same book-keeping as [`Trainer::update`].
+    pub(super) fn meta_update(&mut self) -> Result<UpdateRecord> {
+        let inner = self
+            .agent
+            .adaptation
+            .ok_or_else(|| Error::Internal("a MAML update of an agent without one".into()))?;
+        let nv = self.variants.len();
+        let outer = self.config.train.episodes_per_update / nv;
+        let update = self.state.updates + 1;
+        let theta = self.agent.flat_params();
+        let mut meta_grad = vec![0.0; theta.len()];
+        let mut returns = vec![0.0; nv];
+        let mut spent = Budget::default();
+        let (mut loss, mut entropy) = (0.0, 0.0);
+        for (v, variant) in self.variants.iter().enumerate() {
+            // A task's draws come from a stream of its own, seeded from the training stream.
+            let mut task = rng::derive(self.state.rng.next_u64(), Purpose::Train, 0, 0);
+            self.agent
+                .set_flat_params(&theta)
+                .map_err(Error::Internal)?;
+            spent.add(
+                self.maml
+                    .adapt(&mut self.agent, variant, &mut task, &inner, update)?,
+            );
+            spent.env_steps += self.maml.rollout(&self.agent, variant, &mut task, outer)?;
+            spent.episodes += outer;
+            let stats = self.maml.gradient(&mut self.agent, &inner);
+            if !stats.loss.is_finite() {
+                return Err(Error::Diverged(format!(
+                    "update {update}: the loss is {}",
+                    stats.loss
+                )));
+            }
+            loss += stats.loss / nv as f64;
+            entropy += stats.entropy / nv as f64;
+            for (m, g) in meta_grad.iter_mut().zip(self.agent.flat_grads()) {
+                *m += g / nv as f64;
+            }
+            returns[v] = self.maml.batch.returns.iter().sum::<f64>() / outer as f64;
+        }
+        self.agent
+            .set_flat_params(&theta)
+            .map_err(Error::Internal)?;
+        set_flat_grads(&mut self.agent, &meta_grad);
+        let grad_norm = clip_and_step(
+            &mut [&mut self.agent],
+            &mut self.state.adam,
+            self.config.train.grad_clip,
+            update,
+        )?;
+
+        self.state.updates = update;
+        self.state.episodes += spent.episodes;
+        self.state.env_steps += spent.env_steps;
+        let eval = self.maybe_evaluate(&returns)?;
+        let record = UpdateRecord {
+            update,
+            episodes: self.state.episodes,
+            env_steps: self.state.env_steps,
+            returns,
+            loss,
+            grad_norm,
+            entropy,
+            eval,
+        };
+        self.state.history.push(record.clone());
+        let wall = self.wall_s();
+        self.timings.update_wall_s.push(wall);
+        Ok(record)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::agent::ActionMode;
+    use crate::config::{Config, ProbePolicy};
+    use crate::eval::{evaluate, ContextMode, EvalSettings};
+    use crate::nn::Params;
+    use crate::run::Checkpoint;
+    use crate::train::Trainer;
+
+    /// The case study's variants, MAML with a small policy and a strong inner loop.
+    fn maml_config(max_episodes: usize) -> Config {
+        Config::load_with(
+            std::path::Path::new("configs/light-medium-heavy.json"),
+            &[
+                "agent.method=maml".into(),
+                "agent.policy_hidden=[16]".into(),
+                "train.inner_steps=3".into(),
+                "train.inner_lr=0.3".into(),
+                format!("train.max_episodes={max_episodes}"),
+            ],
+        )
+        .unwrap()
+    }
+
+    fn settings() -> EvalSettings {
+        EvalSettings {
+            trials: 20,
+            seed: 0,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+            shots: 1,
+            reencode_every: 0,
+        }
+    }
+
+    /// Meta-parameters, Adam and the training stream checkpoint and resume bit-identically
+    /// (early-stopping evaluations, which adapt copies, included).
+    #[test]
+    fn maml_resumes_bit_identically() {
+        let mut config = maml_config(10_000);
+        config.train.eval_gate = 5.0; // let early-stopping evaluations (with adaptation) run
+        let mut whole = Trainer::new(config.clone(), 3);
+        for _ in 0..6 {
+            whole.update().unwrap();
+        }
+        let mut first = Trainer::new(config, 3);
+        for _ in 0..2 {
+            first.update().unwrap();
+        }
+        let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+        let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
+        for _ in 0..4 {
+            resumed.update().unwrap();
+        }
+        assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+        assert!(whole.state().evals > 0, "early-stopping evaluations ran");
+        // Per update: 3 tasks × (3 inner steps × 4 episodes + 2 outer episodes).
+        assert_eq!(whole.episodes(), 6 * 3 * (3 * 4 + 2));
+    }
+
+    /// End to end with a fixed seed: 36 episodes of meta-training, then on every training
+    /// variant the adapted policy (3 SGD steps on 4 episodes each) scores far above the same
+    /// meta-parameters unadapted (K = 0), on the same trials; evaluating leaves the
+    /// meta-parameters as they were and gives the same numbers twice. (An inner step with the
+    /// wrong sign drops the adapted returns below the unadapted ones.)
+    #[test]
+    fn adaptation_improves_on_no_adaptation_and_does_not_leak() {
+        let mut t = Trainer::new(maml_config(36), 0);
+        t.run(&mut |_, _| Ok(())).unwrap();
+        let before = t.agent.flat_params();
+        let vs = t.variants().to_vec();
+        let modes = [ContextMode::Learned, ContextMode::Zero];
+        let results = evaluate(&t.agent, &vs, &[], &modes, &settings()).unwrap();
+        assert_eq!(t.agent.flat_params(), before, "evaluation leaves θ alone");
+        let again = evaluate(&t.agent, &vs, &[], &modes, &settings()).unwrap();
+        assert_eq!(results, again, "no adaptation carries over");
+        for pair in results.chunks(2) {
+            let (adapted, unadapted) = (&pair[0], &pair[1]);
+            assert_eq!(adapted.context, "adapted");
+            assert_eq!(unadapted.context, crate::eval::NO_ADAPTATION);
+            let b = adapted.adaptation.unwrap();
+            assert_eq!((b.episodes, b.gradient_steps), (12, 3));
+            assert!(
+                adapted.mean > unadapted.mean + 10.0,
+                "{}: adapted {} vs unadapted {}",
+                adapted.variant,
+                adapted.mean,
+                unadapted.mean
+            );
+        }
+    }
+}
