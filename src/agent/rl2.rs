@@ -37,8 +37,10 @@ use crate::nn::{
     PolicyLoss,
 };
 
-/// Numbers per step of RL²'s input: state, one-hot previous action, previous reward, reset.
-pub const RL2_INPUT: usize = OBS_DIM + NUM_ACTIONS + 2;
+/// Numbers per step of RL²'s input: state, one-hot previous action, previous reward, reset
+/// (the config's count, which sizes the parameter check).
+pub const RL2_INPUT: usize = crate::config::agent::RL2_INPUT;
+const _: () = assert!(RL2_INPUT == OBS_DIM + NUM_ACTIONS + 2);
 
 /// Every probe step's reward: CartPole pays 1 per step until it has terminated, and the probe
 /// resets as soon as its episode ends.
