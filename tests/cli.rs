@@ -315,3 +315,50 @@ fn reencode_every_is_evaluation_only() {
         stderr(&o)
     );
 }
+
+/// A MAML run end to end on the command line: `eval` adapts and reports its budget; what
+/// builds a context from probes (`--shots`, `--reencode-every`, `adapt`) and `--sweep` (which
+/// would score the unadapted policy) are refused with exit 2 and write nothing.
+#[test]
+fn a_maml_run_evaluates_and_refuses_what_needs_a_context() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config_path();
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--set",
+            "agent.method=maml",
+            "--set",
+            "train.max_episodes=48",
+            "--out",
+            "m",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = metarl(
+        tmp.path(),
+        &["eval", "--run", "m", "--unseen", "--trials", "3"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("gradient steps"), "{out}");
+    for args in [
+        &["eval", "--run", "m", "--shots", "2", "--out", "x1"][..],
+        &["eval", "--run", "m", "--reencode-every", "5", "--out", "x2"],
+        &["eval", "--run", "m", "--sweep", "--out", "x3"],
+        &["adapt", "shots", "--run", "m", "--out", "x4"],
+        &["adapt", "probe-steps", "--run", "m", "--out", "x5"],
+    ] {
+        let o = metarl(tmp.path(), args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("MAML"), "{args:?}: {}", stderr(&o));
+        assert!(
+            !tmp.path().join(args[args.len() - 1]).exists(),
+            "{args:?} wrote"
+        );
+    }
+}

@@ -70,9 +70,16 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     for (_, ck, agent) in &runs {
         let s = settings(&args.run, ck)?;
         if let Some(why) = axis.unsupported(agent) {
-            return Err(Error::Usage(format!(
-                "{why} (train one run per probe length instead, `--set agent.probe_steps=N`)"
-            )));
+            let flat = agent.adaptation.is_none()
+                && agent.probe.is_none()
+                && agent.context() != crate::config::ContextKind::Oracle
+                && agent.with_probe_steps(1).is_none();
+            let hint = if flat {
+                " (train one run per probe length instead, `--set agent.probe_steps=N`)"
+            } else {
+                ""
+            };
+            return Err(Error::Usage(format!("{why}{hint}")));
         }
         for &v in &values {
             match axis {

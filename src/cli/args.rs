@@ -13,8 +13,9 @@ use clap::{Args, Parser, Subcommand};
     long_about = "Context-based meta-RL on CartPole.\n\n\
         Each episode starts with a 15-step probe rollout; an encoder turns it into a context \
         vector z, and an MLP policy acts on the state and z (concatenated, or through FiLM). \
-        Encoder and policy are trained jointly with REINFORCE, then evaluated zero-shot on \
-        unseen variants.\n\n\
+        Encoder and policy are trained jointly with REINFORCE (or PPO: train.algorithm), then \
+        evaluated zero-shot on unseen variants. Baselines: RL² and first-order MAML \
+        (agent.method).\n\n\
         Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n\n\
         Exit codes: 0 ok, 1 a run failed (diverged, locked, I/O), 2 bad input, 130 interrupted."
 )]

@@ -154,6 +154,13 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     let sweep_axes = sweep_axes(&args)?;
     let run = load_run(&dir)?;
     let s = settings(&args.run, &run.ck)?;
+    if sweep_axes.is_some() && run.agent.adaptation.is_some() {
+        return Err(Error::Usage(
+            "--sweep scores the policy as it is, and a MAML run's is scored after adapting to \
+             each variant: sweep it by --variant instead"
+                .into(),
+        ));
+    }
     let cfg = &run.ck.config;
     let custom = custom_variants(&parsed, &cfg.base_params())?;
     let (want_train, want_unseen) = if custom.is_empty() {
@@ -215,6 +222,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         let budget = eval::adaptation::budget_note(
             &results.iter().collect::<Vec<_>>(),
             run.agent.probe_steps(),
+            s.shots,
         );
         print(&format!("{table}\n{budget}{}", quality_text(&quality)))?;
     }

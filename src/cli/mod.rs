@@ -114,6 +114,15 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
             context.as_str()
         )));
     }
+    if ck.config.agent.method == crate::config::Method::Maml
+        && (args.shots > 1 || reencode_every > 0)
+    {
+        return Err(Error::Usage(
+            "--shots and --reencode-every build a context from probes, and a MAML run \
+             (agent.method \"maml\") has neither: it adapts by gradient steps"
+                .into(),
+        ));
+    }
     probe_budget(trials, args.shots, ck.config.agent.probe_steps)?;
     Ok(EvalSettings {
         shots: args.shots,

@@ -91,7 +91,7 @@ pub(super) fn evaluate_seeds(
         let table = seeds_results_table(&info, &cells);
         let all: Vec<&VariantResult> = per_seed.iter().flat_map(|(_, _, r)| r).collect();
         let budget = match sel.kind {
-            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps),
+            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, tag.shots),
             _ => String::new(),
         };
         print(&format!(

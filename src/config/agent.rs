@@ -23,6 +23,17 @@ pub enum Method {
     Rl2,
 }
 
+impl Method {
+    /// The config's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Context => "context",
+            Method::Maml => "maml",
+            Method::Rl2 => "rl2",
+        }
+    }
+}
+
 fn is_context(m: &Method) -> bool {
     *m == Method::Context
 }
@@ -265,8 +276,9 @@ impl AgentConfig {
             a.validate_rl2()?;
         } else if let Some(h) = a.rl2_hidden {
             return Err(format!(
-                "agent.rl2_hidden: {h} is RL²'s GRU width, and agent.method is \"context\"; \
-                 set agent.method = \"rl2\" or remove rl2_hidden"
+                "agent.rl2_hidden: {h} is RL²'s GRU width, and agent.method is \"{}\"; \
+                 set agent.method = \"rl2\" or remove rl2_hidden",
+                a.method.as_str()
             ));
         }
         at_least_one("agent.probe_steps", a.probe_steps)?;
@@ -275,6 +287,11 @@ impl AgentConfig {
         at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         positive("agent.film_gain", a.film_gain)?;
+        if a.reencode_every > 0 && a.method == Method::Maml {
+            return Err(
+                "agent.reencode_every: a MAML run has no context to re-encode; set it to 0".into(),
+            );
+        }
         if a.reencode_every > 0 && a.context != ContextKind::Learned {
             return Err(format!(
                 "agent.reencode_every: {} re-encodes a learned context from the episode's own \

@@ -72,8 +72,9 @@ pub fn greedy_means_adapted(
 
 /// The adaptation budget under an `eval` table: for a MAML run, per variant the episodes, the
 /// environment steps (mean over the seeds given) and the gradient steps spent before scoring;
-/// for the context method, its probe (`probe_steps` env steps per trial, no gradient step).
-pub fn budget_note(results: &[&super::VariantResult], probe_steps: usize) -> String {
+/// for the context method, its `shots` probes (`shots · probe_steps` env steps per trial, no
+/// gradient step).
+pub fn budget_note(results: &[&super::VariantResult], probe_steps: usize, shots: usize) -> String {
     let mut rows: Vec<(&str, Vec<Budget>)> = Vec::new();
     for r in results {
         let Some(b) = r.adaptation else { continue };
@@ -83,9 +84,13 @@ pub fn budget_note(results: &[&super::VariantResult], probe_steps: usize) -> Str
         }
     }
     if rows.is_empty() {
+        let probes = match shots {
+            1 => "one probe".to_string(),
+            n => format!("{n} probes"),
+        };
         return format!(
-            "adaptation budget: one probe per trial, {probe_steps} env steps, 0 episodes, \
-             0 gradient steps (the context method)\n"
+            "adaptation budget: {probes} per trial, {} env steps, 0 episodes, 0 gradient steps\n",
+            shots * probe_steps
         );
     }
     let mut out = String::from(

@@ -38,6 +38,13 @@ impl CurveAxis {
     /// encoder that reads any number of transitions, a probe, and a probe policy that does
     /// not depend on the probe's length.
     pub fn unsupported(self, agent: &Agent) -> Option<String> {
+        if agent.adaptation.is_some() {
+            return Some(
+                "a MAML run (agent.method \"maml\") reads no probe: it adapts by gradient \
+                 steps, so it has no curve over probes"
+                    .into(),
+            );
+        }
         if self == CurveAxis::Shots {
             return None;
         }

@@ -121,6 +121,20 @@ mod tests {
         }
     }
 
+    /// The outer step is applied to θ, not to the last task's adapted θ′: with a zero outer
+    /// learning rate a meta-update leaves the meta-parameters exactly as they were, although
+    /// every task's inner loop moved them.
+    #[test]
+    fn the_meta_step_starts_from_the_meta_parameters() {
+        let mut config = maml_config(10_000);
+        config.train.learning_rate = 0.0;
+        let mut t = Trainer::new(config, 1);
+        let before = t.agent.flat_params();
+        t.update().unwrap();
+        assert_eq!(t.agent.flat_params(), before);
+        assert!(t.episodes() > 0);
+    }
+
     /// Meta-parameters, Adam and the training stream checkpoint and resume bit-identically
     /// (early-stopping evaluations, which adapt copies, included).
     #[test]
