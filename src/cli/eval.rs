@@ -175,15 +175,20 @@ pub fn eval(args: EvalArgs) -> Result<()> {
             "nothing to evaluate: the run's config has no variants of that split".into(),
         ));
     }
-    let dest = destination(&args.run, &dir)?;
-    let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
-    let (train_vs, unseen_vs) = (cfg.variants(true, false), cfg.variants(false, true));
-    // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
-    let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
-    let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
-    let mut quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
-    quality.posterior_sigma = eval::posterior_widths(&run.agent, &all_vs, &s)?;
     let sweep_base = match &args.sweep_fixed {
+        Some(text)
+            if text.split(',').any(|kv| {
+                matches!(
+                    kv.split('=').next().map(str::trim),
+                    Some("masspole" | "length")
+                )
+            }) =>
+        {
+            return Err(Error::Usage(format!(
+                "--sweep-fixed {text}: masspole and length are the sweep's own axes \
+                 (--sweep-masspole, --sweep-length); fix the other parameters here"
+            )));
+        }
         Some(text) => {
             let o = ParamOverrides::parse_assignments(text)
                 .map_err(|e| Error::Usage(format!("--sweep-fixed {text}: {e}")))?;
@@ -194,6 +199,14 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         }
         None => cfg.base_params(),
     };
+    let dest = destination(&args.run, &dir)?;
+    let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
+    let (train_vs, unseen_vs) = (cfg.variants(true, false), cfg.variants(false, true));
+    // One set of probes per variant feeds both the context-quality numbers and the PCA figure.
+    let all_vs = [train_vs.clone(), unseen_vs.clone()].concat();
+    let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
+    let mut quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
+    quality.posterior_sigma = eval::posterior_widths(&run.agent, &all_vs, &s)?;
     let sweep = match &sweep_axes {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);

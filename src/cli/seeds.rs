@@ -118,7 +118,14 @@ pub(super) fn evaluate_seeds(
         .collect();
     (|| {
         write_seeds_results_csv(&csv, &info, &cells)?;
-        figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1)
+        let mut what = format!("{} {}", sel.kind, splits.join("+"));
+        if tag.shots > 1 {
+            what.push_str(&format!(", {} shots", tag.shots));
+        }
+        if tag.reencode_every > 0 {
+            what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
+        }
+        figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1, &what)
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.quiet || args.json)

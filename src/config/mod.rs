@@ -95,7 +95,8 @@ impl Config {
         }
         let bytes = std::fs::read(path).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => bad(
-                "no such file (a bare name is also looked up in configs/, e.g. `light-medium-heavy.json`)"
+                "no such file (a bare name like `light-medium-heavy.json` is also looked up in \
+                 ./configs/, relative to the current directory)"
                     .into(),
             ),
             _ => bad(format!("cannot read: {e}")),
@@ -402,7 +403,12 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
         if let Some((unknown, expected)) = rest.split_once('`') {
             let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
             let hint = suggestion(unknown, &keys);
-            message = format!("{message}{hint}");
+            // With a likely key, the list of all ~40 would bury it.
+            message = if hint.is_empty() {
+                message
+            } else {
+                format!("unknown field `{unknown}`{hint}")
+            };
         }
     }
     if inner.is_eof() {

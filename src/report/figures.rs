@@ -98,6 +98,8 @@ pub fn training_curve(
                 .map_err(|e| e.to_string())?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .y_label_formatter(&|y| format!("{y:.0}"))
                 .x_desc(if p == 0 {
                     "training episodes"
                 } else {
@@ -211,6 +213,7 @@ fn bars(
             })
             .x_desc("variant")
             .y_desc(y_desc)
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| e.to_string())?;
         let w = 0.8 / per as f64;
@@ -300,8 +303,9 @@ pub fn seeds_bars(
     seeds: usize,
     results: &[Bar],
     by_context: bool,
+    what: &str,
 ) -> Result<()> {
-    let title = format!("{}: mean return over {seeds} seeds", run_name(run));
+    let title = format!("{}: {what}, mean return over {seeds} seeds", run_name(run));
     bars(
         path,
         title,
