@@ -207,6 +207,13 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     let contexts = eval::collect_contexts(&run.agent, &all_vs, &s)?;
     let mut quality = eval::context_quality(&contexts, &train_vs, &unseen_vs, &cfg.hidden_params());
     quality.posterior_sigma = eval::posterior_widths(&run.agent, &all_vs, &s)?;
+    if run.agent.context_free() {
+        quality.notes.push(
+            "this agent's z is 0 by construction (agent.context \"none\" or MAML): the numbers \
+             above describe a constant, not a context"
+                .into(),
+        );
+    }
     let sweep = match &sweep_axes {
         Some((masses, lengths)) => {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
