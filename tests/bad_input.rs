@@ -175,6 +175,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.reencode_every: a MAML run has no context to re-encode",
         ),
         (
+            with(r#""train": {"algorithm": "ppo", "baseline_loo": true}"#),
+            "train.baseline_loo: REINFORCE's baseline, and train.algorithm is \"ppo\"",
+        ),
+        (
             with(r#""agent": {"rl2_hidden": 16}"#),
             "agent.rl2_hidden: 16 is RL²'s GRU width, and agent.method is \"context\"",
         ),
@@ -342,7 +346,7 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 96, "the README states the count");
+    assert_eq!(cases.len(), 97, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

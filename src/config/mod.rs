@@ -188,6 +188,20 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        let t = &self.train;
+        if t.algorithm == AlgorithmKind::Ppo {
+            let set = [
+                ("baseline", t.baseline != TrainConfig::default().baseline),
+                ("baseline_per_variant", t.baseline_per_variant),
+                ("baseline_loo", t.baseline_loo),
+            ];
+            if let Some((name, _)) = set.iter().find(|(_, on)| *on) {
+                return Err(format!(
+                    "train.{name}: REINFORCE's baseline, and train.algorithm is \"ppo\", whose \
+                     value head is the baseline; remove train.{name}"
+                ));
+            }
+        }
         if self.train.algorithm == AlgorithmKind::Ppo
             && self.agent.probe_policy == ProbePolicy::Learned
         {
