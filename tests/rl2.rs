@@ -8,7 +8,7 @@ use std::path::Path;
 use common::{config_with, json, metarl, ok, stderr};
 use metarl::agent::ActionMode;
 use metarl::config::Config;
-use metarl::eval::{evaluate, ContextMode, EvalSettings};
+use metarl::eval::{evaluate, run_trials, ContextMode, EvalSettings, EvalWorkspace};
 use metarl::nn::Params;
 use metarl::run::checkpoint::Checkpoint;
 use metarl::train::Trainer;
@@ -111,6 +111,31 @@ fn rl2_ablations_replace_the_post_probe_state() {
     assert_ne!(
         a[0].returns, a[1].returns,
         "a random state changes the episodes"
+    );
+    // The states the episodes start from: 0 for zero, the donor's own post-probe state for
+    // mismatched.
+    let s = settings(8);
+    let key = |v: &metarl::config::ResolvedVariant| metarl::rng::name_key(&v.name);
+    let mut ws = EvalWorkspace::new(&agent);
+    run_trials(&agent, &s.spec(&vs[0]), ContextMode::Zero, None, &mut ws).unwrap();
+    assert!(ws.contexts().as_slice().iter().all(|&h| h == 0.0));
+    let donor = (&vs[2], key(&vs[2]));
+    run_trials(
+        &agent,
+        &s.spec(&vs[0]),
+        ContextMode::Mismatched,
+        Some(donor),
+        &mut ws,
+    )
+    .unwrap();
+    let mismatched = ws.contexts().clone();
+    run_trials(&agent, &s.spec(&vs[2]), ContextMode::Learned, None, &mut ws).unwrap();
+    assert_eq!(&mismatched, ws.contexts());
+    run_trials(&agent, &s.spec(&vs[0]), ContextMode::Learned, None, &mut ws).unwrap();
+    assert_ne!(
+        &mismatched,
+        ws.contexts(),
+        "another variant's probe gives another state"
     );
 }
 
