@@ -12,7 +12,7 @@ use crate::agent::Agent;
 use crate::config::AlgorithmKind;
 use crate::error::{Error, Result};
 use crate::nn::{clip_grad_norm, Adam, Mlp, Params};
-use crate::objectives::ContextObjective;
+use crate::objectives::{ContextBatch, ContextGrad, ContextObjective, Posterior};
 use crate::rng::Rng;
 
 pub use ppo::{ppo_loss_and_backward, Ppo, PpoBatch, PpoWorkspace};
@@ -133,4 +133,40 @@ pub struct EpisodeInfo<'a> {
     /// Standardised hidden parameters of each episode (as drawn, under domain randomisation),
     /// `(B, k)`.
     pub hidden: &'a crate::nn::Mat,
+}
+
+/// The context objectives on the batch's contexts (and a posterior's `μ, σ`), then the
+/// encoder's backward from everything that reached `grad.dz` — the policy's share, if any, and
+/// the objectives'; returns the objectives' loss. REINFORCE and PPO differ only before this.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn objectives_and_encoder_backward(
+    agent: &mut Agent,
+    objectives: &mut [Box<dyn ContextObjective>],
+    cache: &mut crate::agent::EncoderCache,
+    grad: &mut ContextGrad,
+    z: &crate::nn::Mat,
+    features: &crate::nn::Mat,
+    probes: &crate::nn::Mat,
+    episodes: &EpisodeInfo,
+) -> f64 {
+    let posterior = agent.posterior(cache);
+    let context = ContextBatch {
+        z,
+        variant: episodes.variant,
+        hidden: episodes.hidden,
+        probes,
+        posterior: posterior.map(|(mu, sigma)| Posterior { mu, sigma }),
+    };
+    grad.clear_posterior(&context);
+    let mut loss = 0.0;
+    for o in objectives.iter_mut() {
+        loss += o.loss_and_backward(&context, grad);
+    }
+    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
+    if !agent.context_free() {
+        agent
+            .encoder
+            .backward(features, cache, &grad.dz, grad.posterior());
+    }
+    loss
 }

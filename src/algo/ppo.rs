@@ -27,7 +27,7 @@ use crate::data::returns::{advantages, gae, Baseline, Ends, Scratch};
 use crate::data::Buffer;
 use crate::error::{Error, Result};
 use crate::nn::{clipped_surrogate_loss, Mat, Mlp, MlpCache};
-use crate::objectives::{ContextBatch, ContextGrad, ContextObjective, Posterior};
+use crate::objectives::{ContextGrad, ContextObjective};
 use crate::rng::Rng;
 use crate::rollout::EpisodeBatch;
 
@@ -408,28 +408,16 @@ pub fn ppo_loss_and_backward(
     } else {
         value.backward(buffer.inputs.view(), &mut ws.value_cache, &ws.dvalues, None);
     }
-    let posterior = agent.posterior(&ws.cache.encoder);
-    let context = ContextBatch {
-        z: &ws.z,
-        variant: batch.episodes.variant,
-        hidden: batch.episodes.hidden,
-        probes: batch.probes,
-        posterior: posterior.map(|(mu, sigma)| Posterior { mu, sigma }),
-    };
-    ws.grad.clear_posterior(&context);
-    let mut objective_loss = 0.0;
-    for o in objectives.iter_mut() {
-        objective_loss += o.loss_and_backward(&context, &mut ws.grad);
-    }
-    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
-    if !agent.context_free() {
-        agent.encoder.backward(
-            batch.features,
-            &mut ws.cache.encoder,
-            &ws.grad.dz,
-            ws.grad.posterior(),
-        );
-    }
+    let objective_loss = super::objectives_and_encoder_backward(
+        agent,
+        objectives,
+        &mut ws.cache.encoder,
+        &mut ws.grad,
+        &ws.z,
+        batch.features,
+        batch.probes,
+        batch.episodes,
+    );
     LossStats {
         loss: surrogate.loss + value_loss + objective_loss,
         policy_loss: surrogate.loss,

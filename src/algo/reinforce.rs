@@ -14,7 +14,7 @@ use crate::data::returns::{advantages, returns_to_go, AdvantageOptions, Scratch}
 use crate::data::Buffer;
 use crate::error::{Error, Result};
 use crate::nn::{policy_gradient_loss, Mat};
-use crate::objectives::{ContextBatch, ContextGrad, ContextObjective, Posterior};
+use crate::objectives::{ContextGrad, ContextObjective};
 use crate::rollout::EpisodeBatch;
 
 /// Scratch buffers of one REINFORCE learner.
@@ -233,28 +233,16 @@ pub fn loss_and_backward(
         // Stop the policy gradient at z: only the context objectives train the encoder.
         dz.fill(0.0);
     }
-    let posterior = agent.posterior(&ws.cache.encoder);
-    let context = ContextBatch {
-        z: &ws.z,
-        variant: batch.episodes.variant,
-        hidden: batch.episodes.hidden,
-        probes: batch.probes,
-        posterior: posterior.map(|(mu, sigma)| Posterior { mu, sigma }),
-    };
-    ws.grad.clear_posterior(&context);
-    let mut objective_loss = 0.0;
-    for o in objectives.iter_mut() {
-        objective_loss += o.loss_and_backward(&context, &mut ws.grad);
-    }
-    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
-    if !agent.context_free() {
-        agent.encoder.backward(
-            batch.features,
-            &mut ws.cache.encoder,
-            &ws.grad.dz,
-            ws.grad.posterior(),
-        );
-    }
+    let objective_loss = super::objectives_and_encoder_backward(
+        agent,
+        objectives,
+        &mut ws.cache.encoder,
+        &mut ws.grad,
+        &ws.z,
+        batch.features,
+        batch.probes,
+        batch.episodes,
+    );
     // The learned probe policy. Its actions come before the episode, so their return-to-go is
     // the episode's whole return G_0: each probe action is weighted by the advantage of the
     // episode's first step (`weights` = A_{e,0}/B, the same baseline, normalisation and
