@@ -200,6 +200,24 @@ impl EpisodeBatch {
         self.run_reencoding(agent, cache, mode, record, 0)
     }
 
+    /// Reset every episode's environment from its generator and clear the returns, lengths
+    /// and the buffer (rows of `cols` numbers): the start of `run_reencoding` and `run_rl2`.
+    fn start_episodes(&mut self, cols: usize) {
+        let n = self.len();
+        self.buffer.clear(cols);
+        self.returns.clear();
+        self.returns.resize(n, 0.0);
+        self.lengths.clear();
+        self.lengths.resize(n, 0);
+        self.obs.clear();
+        self.active.clear();
+        for i in 0..n {
+            let obs = self.envs[i].reset(&mut self.rngs[i]);
+            self.obs.push(obs);
+            self.active.push(i);
+        }
+    }
+
     /// [`EpisodeBatch::run`], re-encoding every `every` steps (0: never, the same as `run`):
     /// before step `t` of the episode proper, for `t` a positive multiple of `every`, every
     /// episode still running (all of them are at step `t`: they step in lockstep) gets
@@ -223,18 +241,7 @@ impl EpisodeBatch {
         assert_eq!(self.z.rows(), n, "one context per episode");
         let cols = OBS_DIM + agent.latent_dim();
         assert_eq!(self.z.cols(), agent.latent_dim(), "context width");
-        self.buffer.clear(cols);
-        self.returns.clear();
-        self.returns.resize(n, 0.0);
-        self.lengths.clear();
-        self.lengths.resize(n, 0);
-        self.obs.clear();
-        self.active.clear();
-        for i in 0..n {
-            let obs = self.envs[i].reset(&mut self.rngs[i]);
-            self.obs.push(obs);
-            self.active.push(i);
-        }
+        self.start_episodes(cols);
         let steps = agent.probe_steps();
         if every > 0 {
             assert_eq!(
@@ -322,19 +329,10 @@ impl EpisodeBatch {
             "RL²'s context is its GRU state"
         );
         assert!(self.probes.len() >= n, "RL² starts from the probes");
-        self.buffer.clear(RL2_INPUT);
-        self.returns.clear();
-        self.returns.resize(n, 0.0);
-        self.lengths.clear();
-        self.lengths.resize(n, 0);
-        self.obs.clear();
-        self.active.clear();
+        self.start_episodes(RL2_INPUT);
         self.prev_action.clear();
         self.prev_reward.clear();
         for i in 0..n {
-            let obs = self.envs[i].reset(&mut self.rngs[i]);
-            self.obs.push(obs);
-            self.active.push(i);
             self.prev_action
                 .push(rl2::last_probe_action(&self.probes[i]));
             self.prev_reward.push(rl2::PROBE_REWARD);

@@ -112,9 +112,9 @@ pub fn curve(
                 if let Some(why) = axis.unsupported(agent) {
                     return Err(Error::Usage(why));
                 }
-                let a = agent
-                    .with_probe_steps(value)
-                    .expect("checked: reads any length");
+                let a = agent.with_probe_steps(value).ok_or_else(|| {
+                    Error::Usage(format!("{value} probe steps: a probe has at least one"))
+                })?;
                 evaluate(&a, variants, &[], &[ContextMode::Learned], settings)?
             }
         };
