@@ -172,6 +172,36 @@ fn train_eval_ablate_write_parseable_outputs() {
     let o = metarl(tmp.path(), &["adapt", "probe-steps", "--no-write"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("set, pearl or gru"), "{}", stderr(&o));
+    // Values run left to right, each once; an evaluation too big for memory is refused.
+    let o = metarl(
+        tmp.path(),
+        &[
+            "adapt",
+            "shots",
+            "--values",
+            "3,1,3",
+            "--unseen",
+            "--trials",
+            "2",
+            "--no-write",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pts: Vec<u64> = v["per_seed"][0]["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["value"].as_u64().unwrap())
+        .collect();
+    assert_eq!(pts, [1, 3]);
+    let o = metarl(
+        tmp.path(),
+        &["eval", "--shots", "64", "--trials", "100000", "--no-write"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("probe transitions"), "{}", stderr(&o));
     let o = metarl(tmp.path(), &["adapt", "shots", "--values", "1,65"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
