@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(
     name = "metarl",
-    version,
+    version = crate::run::info::LONG_VERSION,
     about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
     long_about = "Context-based meta-RL on CartPole.\n\n\
         Each episode starts with a 15-step probe rollout; an encoder turns it into a context \

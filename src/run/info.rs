@@ -61,6 +61,16 @@ impl Host {
 /// One process's work on a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Session {
+    /// `metarl <version>` of this session (a resume may run a newer binary). Absent in
+    /// `run.json` files of older metarl versions, as are `commit` and `dirty`.
+    #[serde(default)]
+    pub version: Option<String>,
+    /// The git commit the binary was built from; `None` when unknown (built without git).
+    #[serde(default)]
+    pub commit: Option<String>,
+    /// Whether src/, Cargo.toml or Cargo.lock differed from `commit` at build time.
+    #[serde(default)]
+    pub dirty: Option<bool>,
     pub command: Vec<String>,
     pub pid: u32,
     pub host: Host,
@@ -110,6 +120,9 @@ impl RunInfo {
     /// Open a session for this process.
     pub fn begin(&mut self) {
         self.sessions.push(Session {
+            version: Some(format!("metarl {}", env!("CARGO_PKG_VERSION"))),
+            commit: build_commit().map(String::from),
+            dirty: build_dirty(),
             command: std::env::args().collect(),
             pid: std::process::id(),
             host: Host::this(),
@@ -138,6 +151,26 @@ impl RunInfo {
         }
     }
 }
+
+/// The git commit this binary was built from (set by `src/build.rs`), when known.
+pub fn build_commit() -> Option<&'static str> {
+    option_env!("METARL_GIT_COMMIT").filter(|c| !c.is_empty())
+}
+
+/// Whether the build's sources differed from [`build_commit`], when known.
+pub fn build_dirty() -> Option<bool> {
+    match option_env!("METARL_GIT_DIRTY") {
+        Some("true") => Some(true),
+        Some("false") => Some(false),
+        _ => None,
+    }
+}
+
+/// `0.1.0 (abc1234)`, `0.1.0 (abc1234-dirty)`, or `0.1.0` when the commit is unknown.
+pub const LONG_VERSION: &str = match option_env!("METARL_LONG_VERSION") {
+    Some(v) => v,
+    None => env!("CARGO_PKG_VERSION"),
+};
 
 /// The current time, UTC, as `2026-12-14T03:04:05Z`.
 pub fn utc_now() -> String {
