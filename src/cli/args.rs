@@ -35,6 +35,13 @@ pub enum Command {
     /// Adaptation curves: zero-shot return as the context is built from more probes (`shots`)
     /// or longer ones (`probe-steps`), no gradient update.
     Adapt(AdaptArgs),
+    /// List the runs under a directory: config, seeds, mode, solved, episodes, worst unseen
+    /// mean, status, age. Reads only; trains and evaluates nothing.
+    Runs(RunsArgs),
+    /// Print a shell completion script to stdout, e.g. `metarl completions bash`.
+    Completions(CompletionsArgs),
+    /// Print the man page (roff) to stdout, or write one page per command with --out.
+    Man(ManArgs),
 }
 
 #[derive(Debug, Args)]
@@ -180,4 +187,47 @@ pub struct AdaptArgs {
     /// On the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
+}
+
+/// What `metarl runs --sort` orders by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RunsSort {
+    /// The run directory's path.
+    Path,
+    /// Most recently active first.
+    Age,
+    /// Config name.
+    Config,
+    /// Fewest episodes to solve first (median over solved seeds); unsolved last.
+    Episodes,
+    /// Highest worst-unseen mean first; never evaluated last.
+    Worst,
+}
+
+#[derive(Debug, Args)]
+pub struct RunsArgs {
+    /// Directory to search for runs (a run directory itself lists one row).
+    #[arg(value_name = "DIR", default_value = "runs")]
+    pub dir: PathBuf,
+    /// Order of the rows (ties by path).
+    #[arg(long, value_enum, default_value_t = RunsSort::Path)]
+    pub sort: RunsSort,
+    /// Print a JSON array (ages in seconds, times RFC 3339, null where unknown) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell to complete for.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
+}
+
+#[derive(Debug, Args)]
+pub struct ManArgs {
+    /// Write metarl.1 and one page per command (metarl-train.1, ...) into DIR instead of
+    /// printing metarl.1.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }

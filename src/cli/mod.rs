@@ -4,7 +4,9 @@
 
 mod adapt;
 pub mod args;
+mod completions;
 mod eval;
+mod runs;
 mod seeds;
 mod train;
 
@@ -31,6 +33,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(a) => eval::eval(a),
         Command::Ablate(a) => eval::ablate(a),
         Command::Adapt(a) => adapt::adapt(a),
+        Command::Runs(a) => runs::runs(a),
+        Command::Completions(a) => completions::completions(a),
+        Command::Man(a) => completions::man(a),
     }
 }
 

@@ -1,10 +1,12 @@
 //! Runs on disk. A run is a directory: `model.json` ([`checkpoint`], byte-reproducible),
 //! `run.json` ([`info`], provenance and timings), `train.csv` and figures; [`single`] trains
 //! one into its directory and resumes it. A multi-seed run ([`seeds`]) is a directory of
-//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`).
+//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`). [`listing`] finds
+//! and summarises the runs under a directory (`metarl runs`).
 
 pub mod checkpoint;
 pub mod info;
+pub mod listing;
 pub mod seeds;
 pub mod single;
 
