@@ -20,10 +20,8 @@ pub fn runs(args: RunsArgs) -> Result<()> {
             RunsSort::Worst => SortKey::Worst,
         },
     );
-    for r in &rows {
-        for p in &r.problems {
-            warn(&format!("{}: {p}", r.path.display()));
-        }
+    for p in rows.iter().flat_map(|r| &r.problems) {
+        warn(p);
     }
     if args.json {
         let v: Vec<serde_json::Value> = rows.iter().map(json).collect();

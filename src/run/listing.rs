@@ -41,7 +41,7 @@ pub struct RunRow {
     pub ended: Option<String>,
     /// Seconds since the last session ended (since it started, while it runs).
     pub age_s: Option<u64>,
-    /// What could not be read.
+    /// What could not be read, each naming its file.
     pub problems: Vec<String>,
 }
 
@@ -116,7 +116,8 @@ fn walk(dir: &Path, now: u64, rows: &mut Vec<RunRow>) {
         Err(e) => {
             let mut row = RunRow::empty(dir);
             row.status = "unreadable".into();
-            row.problems.push(format!("cannot read the directory: {e}"));
+            row.problems
+                .push(format!("{}: cannot read the directory: {e}", dir.display()));
             rows.push(row);
             return;
         }
@@ -366,9 +367,11 @@ fn multi(dir: &Path, now: u64) -> RunRow {
         "running"
     } else if diverged {
         "diverged"
-    } else if let Some(t) = top {
+    } else if let Some(t) = top.filter(|t| *t != Status::Finished) {
+        // Interrupted, failed or killed: how the last session over all seeds ended.
         status_word(t)
     } else {
+        // Seeds missing or unfinished with no session to say why (deleted, sharded).
         "incomplete"
     }
     .into();
