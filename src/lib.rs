@@ -9,7 +9,7 @@
 //! - [`train`] — joint REINFORCE training.
 //! - [`evaluation`] — zero-shot evaluation and context ablations.
 //! - [`config`] — experiment configuration and validation.
-//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, resume.
+//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, resume, listing.
 //! - [`fsio`] — atomic writes, locks, what the tool may delete, `runs/latest`.
 //! - [`stats`] — means, spreads and confidence intervals, named for what they are.
 //! - [`report`] — tables and CSV; [`figures`] — SVG plots.
