@@ -18,11 +18,15 @@ pub mod names {
     pub const RUN_INFO: &str = "run.json";
     pub const TRAIN_CSV: &str = "train.csv";
     pub const TRAINING_CURVE: &str = "training_curve.svg";
+    /// A multi-seed run's training curve data (a single run's is `train.csv`).
+    pub const TRAINING_CURVE_CSV: &str = "training_curve.csv";
     /// The plan of a multi-seed run: config and seeds, written before any seed trains.
     pub const SEEDS_PLAN: &str = "seeds.json";
     /// The summary of a finished multi-seed run.
     pub const SEEDS_CSV: &str = "seeds.csv";
     pub const CONTEXT_PCA: &str = "context_pca.svg";
+    /// The PCA figure's data: one row per probe.
+    pub const CONTEXT_PCA_CSV: &str = "context_pca.csv";
     pub const SWEEP_CSV: &str = "sweep.csv";
     pub const SWEEP_SVG: &str = "sweep.svg";
     /// Held while a process writes the directory.
@@ -137,6 +141,7 @@ pub mod names {
             RUN_INFO,
             TRAIN_CSV,
             TRAINING_CURVE,
+            TRAINING_CURVE_CSV,
             SEEDS_PLAN,
             SEEDS_CSV,
         ];
@@ -146,7 +151,7 @@ pub mod names {
         // Only evaluation outputs carry a tag (`-shotsN`, `-reencodeK`): a user's
         // `train-shots2.csv` is not ours.
         let name: &str = &untagged(name);
-        if [CONTEXT_PCA, SWEEP_CSV, SWEEP_SVG].contains(&name) {
+        if [CONTEXT_PCA, CONTEXT_PCA_CSV, SWEEP_CSV, SWEEP_SVG].contains(&name) {
             return true;
         }
         // Every evaluation name: 4 kinds × 7 non-empty selections × 2 modes × 2 extensions.

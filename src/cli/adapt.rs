@@ -60,6 +60,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     };
     let (t, u) = splits(args.train, args.unseen);
     let variants = runs[0].1.config.variants(t, u);
+    let threshold = runs[0].1.config.eval.threshold;
     if variants.is_empty() {
         return Err(Error::Usage(
             "the run's config has no variants of that split".into(),
@@ -155,7 +156,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     };
     (|| {
         write_curve_csv(&csv, &info, &curves)?;
-        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &worst)
+        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &worst, threshold)
     })()
     .map_err(super::write_failed)?;
     report_written(&[csv, svg], args.run.quiet || args.run.json)

@@ -17,7 +17,9 @@ use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode, ContextQuality, VariantResult};
 use crate::fsio::{names, resolve_run};
 use crate::report::figures;
-use crate::report::{results_json, results_table, write_results_csv, write_sweep_csv, EvalInfo};
+use crate::report::{
+    results_json, results_table, write_context_csv, write_results_csv, write_sweep_csv, EvalInfo,
+};
 use crate::run::info::RunInfo;
 use crate::run::seeds::load_seeds;
 use crate::run::Checkpoint;
@@ -259,6 +261,8 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         contexts: &contexts,
         sweep: sweep.as_ref(),
         base: sweep_base,
+        hidden: cfg.hidden_params(),
+        threshold: cfg.eval.threshold,
     };
     let written = outputs.write().map_err(write_failed)?;
     report_written(&written, args.run.quiet || args.run.json)
@@ -311,6 +315,9 @@ struct EvalOutputs<'a> {
     sweep: Option<&'a eval::Sweep>,
     /// The parameters a sweep cell does not set.
     base: crate::env::CartPoleParams,
+    /// The config's hidden parameters (a PCA panel each) and its solved threshold.
+    hidden: Vec<&'static crate::env::ParamSpec>,
+    threshold: f64,
 }
 
 impl EvalOutputs<'_> {
@@ -327,7 +334,7 @@ impl EvalOutputs<'_> {
             .dest
             .join(names::evaluation("eval", self.splits, sampled, tag, "svg"));
         write_results_csv(&csv, self.info, self.results)?;
-        figures::returns_per_variant(&svg, run, s.seed, self.results)?;
+        figures::returns_per_variant(&svg, run, s.seed, self.results, self.threshold)?;
         let names_splits: Vec<(String, Split)> = self
             .variants
             .iter()
@@ -341,8 +348,23 @@ impl EvalOutputs<'_> {
         let pca = self
             .dest
             .join(names::tagged(names::CONTEXT_PCA, probes_only));
-        figures::context_embedding(&pca, run, s.seed, &names_splits, self.contexts)?;
-        let mut written = vec![csv, svg, pca];
+        let pca_csv = self
+            .dest
+            .join(names::tagged(names::CONTEXT_PCA_CSV, probes_only));
+        let zs: Vec<Vec<f64>> = self.contexts.iter().map(|c| c.z.clone()).collect();
+        let pts = figures::pca_2d(&zs);
+        write_context_csv(&pca_csv, self.info, &names_splits, self.contexts, &pts)?;
+        let hidden = figures::varying_params(&self.hidden, self.contexts);
+        figures::context_embedding(
+            &pca,
+            run,
+            s.seed,
+            &names_splits,
+            self.contexts,
+            &pts,
+            &hidden,
+        )?;
+        let mut written = vec![csv, svg, pca_csv, pca];
         if let Some(sw) = self.sweep {
             let csv = self.dest.join(names::tagged(names::SWEEP_CSV, tag));
             write_sweep_csv(&csv, self.info, sw, &self.base)?;
@@ -351,7 +373,16 @@ impl EvalOutputs<'_> {
                 f if f < 0.0 => format!("force_mag {f}, reversed"),
                 f => format!("force_mag {f}"),
             };
-            figures::sweep_heatmap(&path, run, s.seed, sw, self.variants, &fixed)?;
+            figures::sweep_heatmap(
+                &path,
+                run,
+                s.seed,
+                sw,
+                self.variants,
+                &self.base,
+                &fixed,
+                self.threshold,
+            )?;
             written.push(csv);
             written.push(path);
         }
@@ -407,7 +438,7 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     let svg = dest.join(names::evaluation("ablation", &sel, sampled, tag(&s), "svg"));
     (|| {
         write_results_csv(&csv, &info, &results)?;
-        figures::ablation_bars(&svg, &dir, s.seed, &results)
+        figures::ablation_bars(&svg, &dir, s.seed, &results, cfg.eval.threshold)
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.run.quiet || args.run.json)

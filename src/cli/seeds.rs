@@ -125,7 +125,15 @@ pub(super) fn evaluate_seeds(
         if tag.reencode_every > 0 {
             what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
         }
-        figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1, &what)
+        figures::seeds_bars(
+            &svg,
+            dir,
+            runs.len(),
+            &bars,
+            sel.contexts.len() > 1,
+            &what,
+            config.eval.threshold,
+        )
     })()
     .map_err(write_failed)?;
     report_written(&[csv, svg], args.quiet || args.json)

@@ -7,7 +7,9 @@ use crate::cli::args::TrainArgs;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsio::{self, clear_outputs, holds_run, names, DirLock, OutDir};
-use crate::report::{seeds_table, summary_table, write_seeds_csv, SeedRow};
+use crate::report::{
+    seeds_curve, seeds_table, summary_table, write_seeds_csv, write_seeds_curve_csv, SeedRow,
+};
 use crate::run::info::RunInfo;
 use crate::run::seeds::{train_seeds, SeedsPlan};
 use crate::run::single::{resume_in, train_in};
@@ -166,6 +168,7 @@ fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Resul
         })
         .collect();
     write_seeds_csv(out, &plan.config, &rows)?;
+    write_seeds_curve(plan, out)?;
     info.end(crate::run::Status::Finished, None);
     info.save(out)?;
     if let Some(w) = fsio::record_latest(out) {
@@ -182,6 +185,36 @@ fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Resul
         ))?;
     }
     Ok(())
+}
+
+/// `DIR/training_curve.csv` and `.svg`: the seeds' training curves summarised over seeds,
+/// from each seed's history in its checkpoint (what its `train.csv` holds).
+fn write_seeds_curve(plan: &SeedsPlan, out: &Path) -> Result<()> {
+    let cks = plan
+        .seeds
+        .iter()
+        .map(|&s| crate::run::Checkpoint::load(&plan.seed_dir(out, s)))
+        .collect::<Result<Vec<_>>>()?;
+    let histories: Vec<&[UpdateRecord]> = cks
+        .iter()
+        .map(|c| c.state.as_ref().map_or(&[][..], |s| &s.history[..]))
+        .collect();
+    let curve = seeds_curve(&histories);
+    let variants: Vec<String> = plan
+        .config
+        .variants(true, false)
+        .into_iter()
+        .map(|v| v.name)
+        .collect();
+    let csv = out.join(names::TRAINING_CURVE_CSV);
+    write_seeds_curve_csv(&csv, &plan.config, &variants, &curve)?;
+    crate::report::figures::seeds_training_curve(
+        &out.join(names::TRAINING_CURVE),
+        out,
+        &variants,
+        &curve,
+        plan.config.eval.threshold,
+    )
 }
 
 /// `--resume DIR`: a single run continues from its checkpoint; a multi-seed run finishes its

@@ -4,10 +4,162 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use plotters::coord::types::RangedCoordf64;
+
 use crate::config::{ResolvedVariant, Split};
+use crate::env::{CartPoleParams, ParamSpec};
 use crate::error::{Error, Result};
 use crate::eval::{Sweep, VariantResult};
+use crate::report::training::SeedsCurve;
 use crate::train::UpdateRecord;
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+type Area<'b> = DrawingArea<SVGBackend<'b>, plotters::coord::Shift>;
+type DrawResult = std::result::Result<(), String>;
+
+/// The legend's text for the "solved" line (tests look for it).
+pub fn solved_label(threshold: f64) -> String {
+    format!("solved: return {threshold} (eval.threshold)")
+}
+
+const THRESHOLD_GREY: RGBColor = RGBColor(70, 70, 70);
+
+/// The "solved" threshold, dashed across the chart and named in its legend: every return
+/// plot shows how far each line is from solving.
+fn solved_line<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    x: std::ops::Range<f64>,
+    threshold: f64,
+) -> DrawResult {
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(x.start, threshold), (x.end, threshold)],
+            7,
+            5,
+            THRESHOLD_GREY.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(solved_label(threshold))
+        .legend(|(x, y)| {
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (8, 0)], THRESHOLD_GREY.stroke_width(2))
+                + PathElement::new(vec![(12, 0), (20, 0)], THRESHOLD_GREY.stroke_width(2))
+        });
+    Ok(())
+}
+
+/// What an error bar's half-length is; the figure names it in its legend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorBars {
+    /// One standard deviation of the returns over a single run's trials.
+    StdOverTrials,
+    /// The Student-t 95% confidence interval of the mean over seeds.
+    Ci95OverSeeds { seeds: usize },
+}
+
+impl ErrorBars {
+    pub fn label(self) -> String {
+        match self {
+            ErrorBars::StdOverTrials => "error bars: ± 1 std over trials".into(),
+            ErrorBars::Ci95OverSeeds { seeds } => {
+                format!("error bars: 95% CI over seeds (n = {seeds})")
+            }
+        }
+    }
+}
+
+/// A legend entry for the error bars: a series with no points, a vertical bar as its glyph.
+fn error_bar_key<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, errors: ErrorBars) -> DrawResult {
+    chart
+        .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+        .map_err(|e| e.to_string())?
+        .label(errors.label())
+        .legend(|(x, y)| {
+            PathElement::new(vec![(x + 6, y - 6), (x + 6, y + 6)], BLACK.stroke_width(2))
+        });
+    Ok(())
+}
+
+/// Viridis (five anchors, linear between them) for `t` in `[0, 1]`: ordered, readable in
+/// grey and by most colour-blind readers.
+fn viridis(t: f64) -> RGBColor {
+    const A: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * 4.0;
+    let i = (x.floor() as usize).min(3);
+    let f = x - i as f64;
+    let mix = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
+    RGBColor(
+        mix(A[i].0, A[i + 1].0),
+        mix(A[i].1, A[i + 1].1),
+        mix(A[i].2, A[i + 1].2),
+    )
+}
+
+/// A vertical colour bar for values in `lo..hi` with its axis named `desc`, and optionally a
+/// dashed mark at one value (the solved threshold on a return scale).
+fn colour_bar(
+    area: &Area,
+    lo: f64,
+    hi: f64,
+    desc: &str,
+    colour: &dyn Fn(f64) -> RGBColor,
+    label: &dyn Fn(f64) -> String,
+    mark: Option<(f64, String)>,
+) -> DrawResult {
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 0.5, lo + 0.5)
+    };
+    let mut cb = ChartBuilder::on(area)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(|e| e.to_string())?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_labels(6)
+        .y_label_formatter(&|v| label(*v))
+        .y_label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .y_desc(desc)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let steps = 64;
+    cb.draw_series((0..steps).map(|k| {
+        let a = lo + (hi - lo) * k as f64 / steps as f64;
+        let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], colour(0.5 * (a + b)).filled())
+    }))
+    .map_err(|e| e.to_string())?;
+    if let Some((v, text)) = mark {
+        cb.draw_series(DashedLineSeries::new(
+            vec![(-0.15, v), (1.15, v)],
+            5,
+            3,
+            BLACK.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?;
+        cb.draw_series(std::iter::once(Text::new(
+            text,
+            (1.2, v),
+            ("sans-serif", 12).into_font().color(&BLACK),
+        )))
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
 
 /// Twelve distinguishable colours (Tableau 10, then two more): a family of up to 12 variants
 /// gets one colour each.
@@ -61,21 +213,29 @@ fn run_name(dir: &Path) -> String {
         .unwrap_or_else(|| dir.display().to_string())
 }
 
-/// Mean sampled return per training variant vs episodes (left) and vs env steps (right).
+/// The top of a return axis: room above the highest value and the threshold.
+fn return_top(values: impl Iterator<Item = f64>, threshold: f64) -> f64 {
+    1.08 * values
+        .filter(|v| v.is_finite())
+        .fold(threshold.max(200.0), f64::max)
+}
+
+/// Mean sampled return per training variant vs episodes (left) and vs env steps (right),
+/// with the solved threshold. Its data is `train.csv`, beside it.
 pub fn training_curve(
     path: &Path,
     config: &str,
     seed: u64,
     names: &[String],
     history: &[UpdateRecord],
+    threshold: f64,
 ) -> Result<()> {
     render(path, (1100, 450), |root| {
         let panels = root.split_evenly((1, 2));
-        let max_ret = 1.05
-            * history
-                .iter()
-                .flat_map(|r| r.returns.iter().cloned())
-                .fold(200.0, f64::max);
+        let max_ret = return_top(
+            history.iter().flat_map(|r| r.returns.iter().cloned()),
+            threshold,
+        );
         for (p, panel) in panels.iter().enumerate() {
             let x_of = |r: &UpdateRecord| {
                 if p == 0 {
@@ -119,6 +279,7 @@ pub fn training_curve(
                     .label(name.clone())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
             }
+            solved_line(&mut chart, 0.0..xmax, threshold)?;
             chart
                 .configure_series_labels()
                 // Returns rise from the lower left: the upper left stays clear longest.
@@ -128,6 +289,109 @@ pub fn training_curve(
                 .draw()
                 .map_err(|e| e.to_string())?;
         }
+        Ok(())
+    })
+}
+
+/// A multi-seed run's training curves: per variant the mean over seeds of the sampled return
+/// vs episodes, in a 95% CI band where at least two seeds count; `training_curve.csv` holds
+/// every point drawn.
+pub fn seeds_training_curve(
+    path: &Path,
+    run: &Path,
+    names: &[String],
+    curve: &SeedsCurve,
+    threshold: f64,
+) -> Result<()> {
+    render(path, (1000, 540), |root| {
+        let xmax = curve
+            .points
+            .last()
+            .map_or(1.0, |p| p.episodes as f64)
+            .max(1.0);
+        let ymax = return_top(
+            curve
+                .points
+                .iter()
+                .flat_map(|p| p.per_variant.iter().map(|o| o.mean + o.ci95.unwrap_or(0.0))),
+            threshold,
+        );
+        let title = format!(
+            "{}: training return, mean over {} seeds with 95% CI band",
+            run_name(run),
+            curve.seeds
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(14)
+            .x_label_area_size(42)
+            .y_label_area_size(54)
+            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .x_desc("training episodes")
+            .y_desc("mean sampled return per batch, over seeds")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (v, name) in names.iter().enumerate() {
+            let c = color(v);
+            // The band only where a CI exists (two or more seeds), one polygon per stretch.
+            let mut stretch: Vec<(f64, f64, f64)> = Vec::new();
+            let mut stretches = Vec::new();
+            for p in &curve.points {
+                let o = &p.per_variant[v];
+                match o.ci95 {
+                    Some(h) => stretch.push((p.episodes as f64, o.mean - h, o.mean + h)),
+                    None if !stretch.is_empty() => stretches.push(std::mem::take(&mut stretch)),
+                    None => {}
+                }
+            }
+            stretches.push(stretch);
+            for s in stretches.iter().filter(|s| s.len() > 1) {
+                let outline: Vec<(f64, f64)> = s
+                    .iter()
+                    .map(|p| (p.0, p.2))
+                    .chain(s.iter().rev().map(|p| (p.0, p.1)))
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+            chart
+                .draw_series(LineSeries::new(
+                    curve
+                        .points
+                        .iter()
+                        .map(|p| (p.episodes as f64, p.per_variant[v].mean)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        solved_line(&mut chart, 0.0..xmax, threshold)?;
+        chart
+            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+            .map_err(|e| e.to_string())?
+            .label(format!(
+                "band: 95% CI over seeds (n = {}); a seed that stopped keeps its last value",
+                curve.seeds
+            ))
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], PALETTE[0].mix(0.25).filled())
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
         Ok(())
     })
 }
@@ -163,7 +427,8 @@ fn bars(
     title: String,
     results: &[Bar],
     colour_by_context: bool,
-    y_desc: &str,
+    errors: ErrorBars,
+    threshold: f64,
 ) -> Result<()> {
     let mut variants: Vec<&str> = Vec::new();
     let mut groups: Vec<&str> = Vec::new();
@@ -183,13 +448,13 @@ fn bars(
     let per = if colour_by_context { groups.len() } else { 1 };
     let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
     render(path, (width, 480), |root| {
-        // Headroom above the bars for the legend.
+        // Headroom above the bars for the legend (groups, threshold, error bars).
         let ymax = results
             .iter()
             .map(|r| r.mean + r.err)
             .filter(|v| v.is_finite())
-            .fold(200.0, f64::max)
-            * 1.3;
+            .fold(threshold.max(200.0), f64::max)
+            * (1.25 + 0.05 * groups.len() as f64);
         let n = variants.len() as f64;
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 16))
@@ -212,7 +477,10 @@ fn bars(
                 }
             })
             .x_desc("variant")
-            .y_desc(y_desc)
+            .y_desc(match errors {
+                ErrorBars::StdOverTrials => "mean return ± 1 std over trials",
+                ErrorBars::Ci95OverSeeds { .. } => "mean of per-seed means ± 95% CI over seeds",
+            })
             .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| e.to_string())?;
@@ -252,6 +520,8 @@ fn bars(
                 }))
                 .map_err(|e| e.to_string())?;
         }
+        solved_line(&mut chart, -0.5..n - 0.5, threshold)?;
+        error_bar_key(&mut chart, errors)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
@@ -269,6 +539,7 @@ pub fn returns_per_variant(
     run: &Path,
     seed: u64,
     results: &[VariantResult],
+    threshold: f64,
 ) -> Result<()> {
     let trials = results.first().map_or(0, |r| r.returns.len());
     let title = format!(
@@ -281,19 +552,33 @@ pub fn returns_per_variant(
         title,
         &bars_,
         false,
-        "mean return ± 1 std over trials",
+        ErrorBars::StdOverTrials,
+        threshold,
     )
 }
 
 /// Ablation: return per context mode for each variant (the paper's Figure 5).
-pub fn ablation_bars(path: &Path, run: &Path, seed: u64, results: &[VariantResult]) -> Result<()> {
+pub fn ablation_bars(
+    path: &Path,
+    run: &Path,
+    seed: u64,
+    results: &[VariantResult],
+    threshold: f64,
+) -> Result<()> {
     let trials = results.first().map_or(0, |r| r.returns.len());
     let title = format!(
         "{}: context ablation (eval seed {seed}, {trials} paired trials)",
         run_name(run)
     );
     let bars_: Vec<Bar> = results.iter().map(Bar::over_trials).collect();
-    bars(path, title, &bars_, true, "mean return ± 1 std over trials")
+    bars(
+        path,
+        title,
+        &bars_,
+        true,
+        ErrorBars::StdOverTrials,
+        threshold,
+    )
 }
 
 /// Mean over seeds of each seed's mean return; `err` of each bar is the 95% CI half-width.
@@ -304,6 +589,7 @@ pub fn seeds_bars(
     results: &[Bar],
     by_context: bool,
     what: &str,
+    threshold: f64,
 ) -> Result<()> {
     let title = format!("{}: {what}, mean return over {seeds} seeds", run_name(run));
     bars(
@@ -311,7 +597,8 @@ pub fn seeds_bars(
         title,
         results,
         by_context,
-        "mean of per-seed means ± 95% CI over seeds",
+        ErrorBars::Ci95OverSeeds { seeds },
+        threshold,
     )
 }
 
@@ -367,44 +654,99 @@ pub fn pca_2d(rows: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// PCA of context vectors from many probes, coloured by variant (the paper's Figure 3).
+/// One PCA panel's axes.
+fn pca_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    caption: String,
+    xs: std::ops::Range<f64>,
+    ys: std::ops::Range<f64>,
+) -> std::result::Result<Chart<'a, 'b>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 15))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xs, ys)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("PC 1")
+        .y_desc("PC 2")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
+/// The hidden parameters whose value differs between `contexts`' probes: one PCA panel each.
+pub fn varying_params<'a>(
+    hidden: &[&'a ParamSpec],
+    contexts: &[crate::eval::Context],
+) -> Vec<&'a ParamSpec> {
+    hidden
+        .iter()
+        .filter(|spec| {
+            let first = contexts.first().map(|c| (spec.get)(&c.params));
+            contexts
+                .iter()
+                .any(|c| Some((spec.get)(&c.params)) != first)
+        })
+        .copied()
+        .collect()
+}
+
+/// A colour bar's axis name: the parameter and its unit.
+pub fn param_desc(spec: &ParamSpec) -> String {
+    if spec.unit.is_empty() {
+        spec.name.to_string()
+    } else {
+        format!("{} ({})", spec.name, spec.unit)
+    }
+}
+
+/// PCA of context vectors from many probes (`pts`, one per context, from [`pca_2d`]): the
+/// first panel coloured by variant (the paper's Figure 3), then one panel per hidden
+/// parameter in `hidden`, coloured by the value the probe ran with, with a colour bar.
+/// Training probes are circles, unseen ones triangles, in every panel.
 pub fn context_embedding(
     path: &Path,
     run: &Path,
     seed: u64,
     variants: &[(String, Split)],
     contexts: &[crate::eval::Context],
+    pts: &[(f64, f64)],
+    hidden: &[&ParamSpec],
 ) -> Result<()> {
-    let zs: Vec<Vec<f64>> = contexts.iter().map(|c| c.z.clone()).collect();
-    let pts = pca_2d(&zs);
-    render(path, (980, 620), |root| {
-        // The plot on the left, the legend beside it (never over the points).
-        let (root, legend) = root.split_horizontally(760);
-        let span = |f: fn(&(f64, f64)) -> f64| {
-            let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
-            let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
-            let pad = ((hi - lo) * 0.08).max(1e-6);
-            (lo - pad)..(hi + pad)
-        };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "{}: context z, first two principal components (seed {seed})",
+    let panels = 1 + hidden.len();
+    let cols = if panels <= 3 { panels } else { 2 };
+    let rows = panels.div_ceil(cols);
+    let (pw, ph) = (640u32, 560u32);
+    let span = |f: fn(&(f64, f64)) -> f64| {
+        let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
+        let pad = ((hi - lo) * 0.08).max(1e-6);
+        (lo - pad)..(hi + pad)
+    };
+    let (xs, ys) = (span(|p| p.0), span(|p| p.1));
+    let unseen = |c: &crate::eval::Context| {
+        variants
+            .get(c.variant)
+            .is_some_and(|(_, split)| *split != Split::Train)
+    };
+    render(path, (pw * cols as u32, ph * rows as u32 + 30), |root| {
+        let root = root
+            .titled(
+                &format!(
+                    "{}: context z, first two principal components (seed {seed}; ● training, ▲ unseen)",
                     run_name(run)
                 ),
-                ("sans-serif", 16),
+                ("sans-serif", 18),
             )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
             .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("PC 1")
-            .y_desc("PC 2")
-            .draw()
-            .map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((rows, cols));
+        // Panel 1: by variant, the legend beside the plot (never over the points).
+        let (plot, legend) = areas[0].split_horizontally(pw - 190);
+        let mut chart = pca_chart(&plot, "coloured by variant".into(), xs.clone(), ys.clone())?;
         for (vi, (name, split)) in variants.iter().enumerate() {
             let c = color(vi);
             let these = pts
@@ -433,6 +775,58 @@ pub fn context_embedding(
                     .map_err(|e| e.to_string())?;
             }
         }
+        // One panel per hidden parameter, coloured by its value.
+        for (k, spec) in hidden.iter().enumerate() {
+            let values: Vec<f64> = contexts.iter().map(|c| (spec.get)(&c.params)).collect();
+            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let t = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+            let (plot, bar) = areas[k + 1].split_horizontally(pw - 130);
+            let mut chart = pca_chart(
+                &plot,
+                format!("coloured by {}", spec.name),
+                xs.clone(),
+                ys.clone(),
+            )?;
+            for train in [true, false] {
+                let these = pts
+                    .iter()
+                    .zip(contexts)
+                    .zip(&values)
+                    .filter(|((_, c), _)| unseen(c) != train);
+                if train {
+                    chart
+                        .draw_series(
+                            these.map(|((p, _), &v)| Circle::new(*p, 4, viridis(t(v)).filled())),
+                        )
+                        .map_err(|e| e.to_string())?;
+                } else {
+                    chart
+                        .draw_series(these.map(|((p, _), &v)| {
+                            // A black rim: the triangle is drawn over a larger black one.
+                            EmptyElement::at(*p)
+                                + TriangleMarker::new((0, 0), 9, BLACK.filled())
+                                + TriangleMarker::new((0, -1), 6, viridis(t(v)).filled())
+                        }))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+            // Enough decimals to tell the colour bar's ticks apart (0.05 steps need two).
+            let digits = if hi > lo {
+                (1.0 - (hi - lo).log10().floor()).max(0.0) as usize
+            } else {
+                3
+            };
+            colour_bar(
+                &bar.margin(50, 50, 4, 30),
+                lo,
+                hi,
+                &param_desc(spec),
+                &|v| viridis(t(v)),
+                &|v| format!("{v:.digits$}"),
+                None,
+            )?;
+        }
         Ok(())
     })
 }
@@ -448,18 +842,38 @@ fn heat(v: f64, max: f64) -> RGBColor {
     RGBColor((r * 215.0) as u8 + 20, (g * 180.0) as u8 + 30, 50)
 }
 
-/// Mean return over a pole-mass × half-length grid (log axes), variants marked. One chart
-/// drawn top to bottom (cells, marks, colour scale), hence its length.
+/// A variant's mark on the sweep: its name, and any hidden parameter in which it differs
+/// from the sweep's fixed ones (`force_mag -10`: its return is not the cell's).
+fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
+    let differs: Vec<String> = crate::env::PARAMS
+        .iter()
+        .filter(|spec| !matches!(spec.name, "masspole" | "length"))
+        .filter(|spec| (spec.get)(&v.params) != (spec.get)(base))
+        .map(|spec| format!("{} {}", spec.name, spec.format(&v.params)))
+        .collect();
+    if differs.is_empty() {
+        v.name.clone()
+    } else {
+        format!("{} ({})", v.name, differs.join(", "))
+    }
+}
+
+/// Mean return over a pole-mass × half-length grid (log axes), the training variants (black
+/// circles) and unseen ones (white triangles) marked and named, a colour bar of the return
+/// with the solved threshold on it. One chart drawn top to bottom, hence its length.
+#[allow(clippy::too_many_arguments)]
 pub fn sweep_heatmap(
     path: &Path,
     run: &Path,
     seed: u64,
     sweep: &Sweep,
     marks: &[ResolvedVariant],
+    base: &CartPoleParams,
     fixed: &str,
+    threshold: f64,
 ) -> Result<()> {
     let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
-    render(path, (820, 700), |root| {
+    render(path, (900, 700), |root| {
         let edges = |vals: &[f64]| -> Vec<f64> {
             let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
             let step = if logs.len() > 1 {
@@ -472,14 +886,14 @@ pub fn sweep_heatmap(
             e
         };
         let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
-        let (main, legend) = root.split_horizontally(700);
+        let (main, side) = root.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
             .caption(
                 format!(
                     "{}: mean return over pole mass × half-length (eval seed {seed}; {fixed})",
                     run_name(run)
                 ),
-                ("sans-serif", 16),
+                ("sans-serif", 15),
             )
             .margin(12)
             .x_label_area_size(45)
@@ -507,53 +921,55 @@ pub fn sweep_heatmap(
         }
         chart.draw_series(cells).map_err(|e| e.to_string())?;
         let at = |v: &ResolvedVariant| (v.params.length.log10(), v.params.masspole.log10());
+        // Variants at one point of the map (`heavy` and `heavy-rev`) share one mark and label.
+        let mut groups: Vec<((f64, f64), bool, Vec<String>)> = Vec::new();
+        for v in marks {
+            let (p, train) = (at(v), v.split == Split::Train);
+            let label = mark_label(v, base);
+            match groups.iter_mut().find(|g| g.0 == p && g.1 == train) {
+                Some(g) => g.2.push(label),
+                None => groups.push((p, train, vec![label])),
+            }
+        }
+        let font = ("sans-serif", 12).into_font().color(&BLACK);
         chart
-            .draw_series(
-                marks
-                    .iter()
-                    .filter(|v| v.split == Split::Train)
-                    .map(|v| Circle::new(at(v), 6, BLACK.filled())),
-            )
-            .map_err(|e| e.to_string())?
-            .label("training variant")
-            .legend(|(x, y)| Circle::new((x + 6, y), 5, BLACK.filled()));
+            .draw_series(groups.iter().filter(|g| g.1).map(|(p, _, labels)| {
+                EmptyElement::at(*p)
+                    + Circle::new((0, 0), 6, BLACK.filled())
+                    + Text::new(labels.join(", "), (9, -14), font.clone())
+            }))
+            .map_err(|e| e.to_string())?;
         chart
-            .draw_series(
-                marks
-                    .iter()
-                    .filter(|v| v.split == Split::Unseen)
-                    .map(|v| TriangleMarker::new(at(v), 8, BLUE.filled())),
-            )
-            .map_err(|e| e.to_string())?
-            .label("unseen variant")
-            .legend(|(x, y)| TriangleMarker::new((x + 6, y), 6, BLUE.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
+            .draw_series(groups.iter().filter(|g| !g.1).map(|(p, _, labels)| {
+                EmptyElement::at(*p)
+                    + TriangleMarker::new((0, 0), 10, BLACK.filled())
+                    + TriangleMarker::new((0, -1), 6, WHITE.filled())
+                    + Text::new(labels.join(", "), (9, 2), font.clone())
+            }))
             .map_err(|e| e.to_string())?;
-        // Colour bar.
-        let bar = legend.margin(50, 60, 10, 30);
-        let mut cb = ChartBuilder::on(&bar)
-            .y_label_area_size(40)
-            .build_cartesian_2d(0.0..1.0, 0.0..max)
+        // Beside the map: the colour bar (return, solved threshold marked), then the marks' key.
+        let (bar, key) = side.split_vertically(520);
+        colour_bar(
+            &bar.margin(50, 10, 8, 70),
+            0.0,
+            max,
+            "mean return (colour)",
+            &|v| heat(v, max),
+            &|v| format!("{v:.0}"),
+            Some((threshold, format!("solved {threshold}"))),
+        )?;
+        key.draw(&(EmptyElement::at((20, 30)) + Circle::new((0, 0), 6, BLACK.filled())))
             .map_err(|e| e.to_string())?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_label_style(("sans-serif", 12))
-            .axis_desc_style(("sans-serif", 12))
-            .y_desc("mean return")
-            .draw()
+        key.draw(&Text::new("training variant", (34, 24), ("sans-serif", 12)))
             .map_err(|e| e.to_string())?;
-        let steps = 50;
-        cb.draw_series((0..steps).map(|k| {
-            let lo = max * k as f64 / steps as f64;
-            let hi = max * (k + 1) as f64 / steps as f64;
-            Rectangle::new([(0.0, lo), (1.0, hi)], heat(lo, max).filled())
-        }))
+        key.draw(
+            &(EmptyElement::at((20, 56))
+                + TriangleMarker::new((0, 0), 10, BLACK.filled())
+                + TriangleMarker::new((0, -1), 6, WHITE.filled())),
+        )
         .map_err(|e| e.to_string())?;
+        key.draw(&Text::new("unseen variant", (34, 50), ("sans-serif", 12)))
+            .map_err(|e| e.to_string())?;
         Ok(())
     })
 }
@@ -598,6 +1014,7 @@ pub fn adaptation_curve(
     x_desc: &str,
     lines: &[CurveLine],
     worst: &[CurveLine],
+    threshold: f64,
 ) -> Result<()> {
     let mut values: Vec<f64> = lines
         .iter()
@@ -608,11 +1025,12 @@ pub fn adaptation_curve(
     values.dedup();
     let slot = |x: f64| values.iter().position(|&v| v == x).unwrap_or(0) as f64;
     let n = values.len();
-    let ymax = 1.05
-        * lines
+    let ymax = return_top(
+        lines
             .iter()
-            .flat_map(|l| l.points.iter().map(|p| p.1 + p.2.max(0.0)))
-            .fold(200.0, f64::max);
+            .flat_map(|l| l.points.iter().map(|p| p.1 + p.2.max(0.0))),
+        threshold,
+    );
     let title = format!(
         "{}: zero-shot return vs {x_desc} ({seeds} seed{})",
         run_name(run),
@@ -685,6 +1103,11 @@ pub fn adaptation_curve(
                 RGBColor(110, 110, 110)
             };
             draw(w, c, 3)?;
+        }
+        solved_line(&mut chart, -0.5..n as f64 - 0.5, threshold)?;
+        // One seed has no CI: no error bars, and the legend does not claim any.
+        if seeds > 1 {
+            error_bar_key(&mut chart, ErrorBars::Ci95OverSeeds { seeds })?;
         }
         chart
             .configure_series_labels()

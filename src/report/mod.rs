@@ -11,8 +11,12 @@ pub mod training;
 
 pub use results::{
     r2_over_seeds, results_json, results_table, seeds_results_json, seeds_results_table,
-    seeds_summary_text, worst_over_seeds, write_results_csv, write_seeds_results_csv,
-    write_sweep_csv, EvalInfo, R2OverSeeds, SeedsCell, SeedsInfo, SeedsSummary,
+    seeds_summary_text, worst_over_seeds, write_context_csv, write_results_csv,
+    write_seeds_results_csv, write_sweep_csv, EvalInfo, R2OverSeeds, SeedsCell, SeedsInfo,
+    SeedsSummary,
 };
 pub use table::{fixed, num, opt, write_csv, Table};
-pub use training::{seeds_table, summary_table, write_seeds_csv, write_train_csv, SeedRow};
+pub use training::{
+    seeds_curve, seeds_table, summary_table, write_seeds_csv, write_seeds_curve_csv,
+    write_train_csv, SeedRow, SeedsCurve, SeedsCurvePoint,
+};

@@ -131,6 +131,57 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
     write_csv(path, &header, &rows)
 }
 
+/// `context_pca.csv`: the PCA figure's data, one row per probe — its variant and split,
+/// its coordinates on the first two principal components (`pts`, as drawn), every parameter
+/// it ran with (as drawn, for a ranged variant) and its context `z`.
+pub fn write_context_csv(
+    path: &Path,
+    info: &EvalInfo,
+    variants: &[(String, crate::config::Split)],
+    contexts: &[crate::eval::Context],
+    pts: &[(f64, f64)],
+) -> Result<()> {
+    let dims = contexts.first().map_or(0, |c| c.z.len());
+    let mut header = strings(&[
+        "run",
+        "train_seed",
+        "eval_seed",
+        "shots",
+        "probe",
+        "variant",
+        "split",
+        "pc1",
+        "pc2",
+    ]);
+    header.extend(param_header());
+    header.extend((0..dims).map(|k| format!("z{k}")));
+    let mut seen = vec![0usize; variants.len()];
+    let rows: Vec<Vec<String>> = contexts
+        .iter()
+        .zip(pts)
+        .map(|(c, p)| {
+            let (name, split) = &variants[c.variant];
+            let probe = seen[c.variant];
+            seen[c.variant] += 1;
+            let mut row = vec![
+                info.run.display().to_string(),
+                info.train_seed.to_string(),
+                info.settings.seed.to_string(),
+                info.settings.shots.to_string(),
+                probe.to_string(),
+                name.clone(),
+                split.as_str().to_string(),
+                num(p.0),
+                num(p.1),
+            ];
+            row.extend(param_cells(&c.params));
+            row.extend(c.z.iter().map(|&v| num(v)));
+            row
+        })
+        .collect();
+    write_csv(path, &header, &rows)
+}
+
 /// `sweep.csv`: one row per grid cell, every parameter of the cell (the grid's two, the rest
 /// from `base`) and its mean return.
 pub fn write_sweep_csv(

@@ -6,7 +6,7 @@ use super::table::{fixed, num, strings, write_csv, Table};
 use crate::config::Config;
 use crate::error::Result;
 use crate::fsio::names;
-use crate::stats::median;
+use crate::stats::{median, OverSeeds};
 use crate::train::{Timings, TrainSummary, UpdateRecord};
 
 /// The table `metarl train` prints at the end.
@@ -192,4 +192,156 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
         solved.len(),
         rows.len()
     )
+}
+
+/// One episode count of a multi-seed training curve.
+#[derive(Debug, Clone)]
+pub struct SeedsCurvePoint {
+    pub episodes: usize,
+    /// Seeds whose training reached this episode count (the others had stopped).
+    pub training: usize,
+    /// Per training variant, the sampled return over the seeds that count here.
+    pub per_variant: Vec<OverSeeds>,
+}
+
+/// A multi-seed run's training curve. At every episode count any seed logged, each seed
+/// counts with its last batch at or before it: a seed that stopped (solved early) keeps its
+/// last value from then on. A seed counts from its own first batch.
+#[derive(Debug, Clone)]
+pub struct SeedsCurve {
+    pub seeds: usize,
+    pub points: Vec<SeedsCurvePoint>,
+}
+
+/// The curve of `histories` (one per seed, each in training order).
+pub fn seeds_curve(histories: &[&[UpdateRecord]]) -> SeedsCurve {
+    let mut grid: Vec<usize> = histories
+        .iter()
+        .flat_map(|h| h.iter().map(|r| r.episodes))
+        .collect();
+    grid.sort_unstable();
+    grid.dedup();
+    let variants = histories
+        .iter()
+        .find_map(|h| h.first())
+        .map_or(0, |r| r.returns.len());
+    let points = grid
+        .into_iter()
+        .map(|x| {
+            let at: Vec<&UpdateRecord> = histories
+                .iter()
+                .filter_map(|h| h.iter().rev().find(|r| r.episodes <= x))
+                .collect();
+            let training = histories
+                .iter()
+                .filter(|h| h.last().is_some_and(|r| r.episodes >= x))
+                .count();
+            let per_variant = (0..variants)
+                .filter_map(|v| {
+                    let values: Vec<f64> = at.iter().map(|r| r.returns[v]).collect();
+                    OverSeeds::of(&values)
+                })
+                .collect();
+            SeedsCurvePoint {
+                episodes: x,
+                training,
+                per_variant,
+            }
+        })
+        .filter(|p| p.per_variant.len() == variants)
+        .collect();
+    SeedsCurve {
+        seeds: histories.len(),
+        points,
+    }
+}
+
+/// `training_curve.csv` of a multi-seed run: one row per (episode count, variant), exactly
+/// what its `training_curve.svg` draws.
+pub fn write_seeds_curve_csv(
+    path: &Path,
+    config: &Config,
+    variants: &[String],
+    curve: &SeedsCurve,
+) -> Result<()> {
+    let header = strings(&[
+        "config",
+        "episodes",
+        "variant",
+        "n_seeds",
+        "seeds_training",
+        "mean_return",
+        "sd",
+        "ci95_half_width",
+        "min",
+        "max",
+    ]);
+    let rows: Vec<Vec<String>> = curve
+        .points
+        .iter()
+        .flat_map(|p| {
+            variants.iter().zip(&p.per_variant).map(|(name, o)| {
+                vec![
+                    config.name.clone(),
+                    p.episodes.to_string(),
+                    name.clone(),
+                    o.n_seeds.to_string(),
+                    p.training.to_string(),
+                    num(o.mean),
+                    o.sd.map_or_else(String::new, num),
+                    o.ci95.map_or_else(String::new, num),
+                    num(o.min),
+                    num(o.max),
+                ]
+            })
+        })
+        .collect();
+    write_csv(path, &header, &rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(episodes: usize, r: f64) -> UpdateRecord {
+        UpdateRecord {
+            update: episodes / 10,
+            episodes,
+            env_steps: 0,
+            returns: vec![r],
+            loss: 0.0,
+            grad_norm: 0.0,
+            entropy: 0.0,
+            eval: None,
+        }
+    }
+
+    #[test]
+    fn a_stopped_seed_keeps_its_last_value_and_a_late_one_counts_from_its_start() {
+        let a = [rec(10, 1.0), rec(20, 3.0)];
+        let b = [rec(10, 5.0), rec(20, 7.0), rec(30, 9.0)];
+        let c = [rec(20, 2.0)];
+        let curve = seeds_curve(&[&a, &b, &c]);
+        let at: Vec<(usize, usize, usize, f64)> = curve
+            .points
+            .iter()
+            .map(|p| {
+                (
+                    p.episodes,
+                    p.training,
+                    p.per_variant[0].n_seeds,
+                    p.per_variant[0].mean,
+                )
+            })
+            .collect();
+        assert_eq!(
+            at,
+            vec![
+                (10, 3, 2, 3.0),
+                (20, 3, 3, 4.0),
+                (30, 1, 3, (3.0 + 9.0 + 2.0) / 3.0)
+            ]
+        );
+        assert!(curve.points[0].per_variant[0].ci95.is_some());
+    }
 }

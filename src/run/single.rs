@@ -66,6 +66,7 @@ pub fn train_in(
                 trainer.seed,
                 &variant_names(&trainer),
                 trainer.history(),
+                trainer.config.eval.threshold,
             )?;
             info.end(Status::Finished, None);
             info.save(dir)?;
