@@ -1105,9 +1105,15 @@ pub fn adaptation_curve(
             draw(w, c, 3)?;
         }
         solved_line(&mut chart, -0.5..n as f64 - 0.5, threshold)?;
-        // One seed has no CI: no error bars, and the legend does not claim any.
+        // One seed has no CI: no error bars, and the legend says so.
         if seeds > 1 {
             error_bar_key(&mut chart, ErrorBars::Ci95OverSeeds { seeds })?;
+        } else {
+            chart
+                .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                .map_err(|e| e.to_string())?
+                .label("no error bars: one seed has no CI over seeds")
+                .legend(|(x, y)| EmptyElement::at((x, y)));
         }
         chart
             .configure_series_labels()
