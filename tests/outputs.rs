@@ -152,7 +152,9 @@ fn force_leaves_no_stale_seed_and_aggregates_refuse_mixtures() {
             "seed-0",
             "seed-1",
             "seeds.csv",
-            "seeds.json"
+            "seeds.json",
+            "training_curve.csv",
+            "training_curve.svg"
         ],
         "stale seeds or outputs left behind"
     );
@@ -209,7 +211,9 @@ fn force_leaves_no_stale_seed_and_aggregates_refuse_mixtures() {
             "seed-3",
             "seed-4",
             "seeds.csv",
-            "seeds.json"
+            "seeds.json",
+            "training_curve.csv",
+            "training_curve.svg"
         ]
     );
     assert_eq!(
