@@ -226,7 +226,7 @@ pub fn remove_stray_temps(dir: &Path) -> Result<usize> {
 }
 
 /// Whether process `pid` runs on this machine; without `/proc`, unknown, taken as gone.
-fn process_alive(pid: u32) -> bool {
+pub fn process_alive(pid: u32) -> bool {
     Path::new("/proc/self").exists() && Path::new(&format!("/proc/{pid}")).exists()
 }
 
@@ -414,6 +414,43 @@ impl DirLock {
             holder: "another process (the lock file keeps changing)".into(),
             lock: path,
         })
+    }
+}
+
+impl DirLock {
+    /// [`DirLock::acquire`], retrying for up to `wait` while another process holds the lock:
+    /// for locks held only briefly (a shard updating a shared run's metadata, a seed being
+    /// looked at).
+    pub fn acquire_within(dir: &Path, wait: std::time::Duration) -> Result<DirLock> {
+        let start = std::time::Instant::now();
+        loop {
+            match DirLock::acquire(dir) {
+                Err(Error::Locked { .. }) if start.elapsed() < wait => {
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+                r => return r,
+            }
+        }
+    }
+
+    /// Who holds `dir`'s lock, or `None` when nobody does. Only looks: opens the lock file
+    /// read-only (creating nothing, so a read-only run can be asked) and takes a shared lock
+    /// for an instant, which a writer's [`DirLock::acquire_within`] waits out.
+    pub fn holder(dir: &Path) -> Result<Option<String>> {
+        let path = dir.join(names::LOCK);
+        let file = match std::fs::File::open(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(Error::io(&path, e)),
+        };
+        match file.try_lock_shared() {
+            Ok(()) => {
+                let _ = file.unlock();
+                Ok(None)
+            }
+            Err(std::fs::TryLockError::WouldBlock) => Ok(Some(LockHolder::read(&path).describe())),
+            Err(std::fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
+        }
     }
 }
 

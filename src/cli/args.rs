@@ -54,6 +54,13 @@ pub struct TrainArgs {
     /// most 10000. Each goes to OUT/seed-N; OUT/seeds.csv summarises them.
     #[arg(long, value_name = "A..B|LIST")]
     pub seeds: Option<String>,
+    /// Train only the K-th of N slices of the seeds (K from 0: `0/10` … `9/10`), round-robin
+    /// over the list: positions K, K+N, K+2N, … For job arrays (Slurm:
+    /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`) or several processes: all
+    /// shards of one --seeds write into the same --out safely. With --resume DIR, resumes only
+    /// that slice.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
     /// Worker threads for --seeds or for resuming a multi-seed run, at least 1 [default: the
     /// number of cores].
     #[arg(long, value_name = "N")]
@@ -139,6 +146,11 @@ pub struct EvalArgs {
     /// The sweep cells' other parameters, e.g. `force_mag=-10` [default: the config's `env`].
     #[arg(long, value_name = "KEY=VALUE,...", requires = "sweep")]
     pub sweep_fixed: Option<String>,
+    /// For a multi-seed run still training (shards, say): evaluate the seeds that have
+    /// finished and name the others (not started, running, interrupted, diverged) in the
+    /// output, the CSV and --json.
+    #[arg(long)]
+    pub aggregate: bool,
 }
 
 #[derive(Debug, Args)]
@@ -151,6 +163,11 @@ pub struct AblateArgs {
     /// Ablate on the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
+    /// For a multi-seed run still training (shards, say): ablate the seeds that have finished
+    /// and name the others (not started, running, interrupted, diverged) in the output, the
+    /// CSV and --json.
+    #[arg(long)]
+    pub aggregate: bool,
 }
 
 /// What `metarl adapt` varies.

@@ -148,8 +148,13 @@ fn quality_text(q: &ContextQuality) -> String {
 pub fn eval(args: EvalArgs) -> Result<()> {
     let parsed = parse_variants(&args.variants)?;
     let dir = resolve_run(args.run.run.as_deref())?;
+    if args.aggregate {
+        let agg = seeds::load_aggregate(&dir)?;
+        let coverage = seeds::Coverage::of(&agg);
+        return eval_seeds(&args, &dir, &agg.config, &agg.runs, Some(coverage));
+    }
     if let Some((config, runs)) = load_seeds(&dir)? {
-        return eval_seeds(&args, &dir, &config, &runs);
+        return eval_seeds(&args, &dir, &config, &runs, None);
     }
     let sweep_axes = sweep_axes(&args)?;
     let run = load_run(&dir)?;
@@ -270,6 +275,7 @@ fn eval_seeds(
     dir: &Path,
     config: &crate::config::Config,
     runs: &[crate::run::seeds::SeedRun],
+    coverage: Option<seeds::Coverage>,
 ) -> Result<()> {
     if args.sweep || !args.variants.is_empty() {
         return Err(Error::Usage(
@@ -283,7 +289,7 @@ fn eval_seeds(
         contexts: &[ContextMode::Learned],
         pick: &pick,
     };
-    seeds::evaluate_seeds(dir, config, runs, &args.run, &sel)
+    seeds::evaluate_seeds(dir, config, runs, &args.run, &sel, coverage)
 }
 
 /// The sweep's grid from `--sweep-masspole` / `--sweep-length`, when `--sweep` is given.
@@ -362,7 +368,8 @@ impl EvalOutputs<'_> {
 pub fn ablate(args: AblateArgs) -> Result<()> {
     let dir = resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
-    if let Some((config, runs)) = load_seeds(&dir)? {
+    // A multi-seed run: every seed's contexts ablated the same way.
+    let ablate_seeds = |config: &crate::config::Config, runs: &[_], coverage| {
         let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
         let contexts = match config.agent.method {
             crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
@@ -373,7 +380,14 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
             contexts,
             pick: &pick,
         };
-        return seeds::evaluate_seeds(&dir, &config, &runs, &args.run, &sel);
+        seeds::evaluate_seeds(&dir, config, runs, &args.run, &sel, coverage)
+    };
+    if args.aggregate {
+        let agg = seeds::load_aggregate(&dir)?;
+        return ablate_seeds(&agg.config, &agg.runs, Some(seeds::Coverage::of(&agg)));
+    }
+    if let Some((config, runs)) = load_seeds(&dir)? {
+        return ablate_seeds(&config, &runs, None);
     }
     let run = load_run(&dir)?;
     let s = settings(&args.run, &run.ck)?;

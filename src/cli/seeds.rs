@@ -1,9 +1,10 @@
 //! `eval` and `ablate` on a multi-seed run: every seed evaluated the same way, then each
 //! (variant, context) cell summarised over seeds — rows paired by name, never by position.
+//! With `--aggregate`, the seeds that have finished, and the others named.
 
 use std::path::Path;
 
-use super::{destination, print, report_written, settings, write_failed};
+use super::{destination, print, report_written, settings, warn, write_failed};
 use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
 use crate::config::{Config, ResolvedVariant};
@@ -11,12 +12,81 @@ use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode, VariantResult};
 use crate::fsio::names;
 use crate::report::figures::{self, Bar};
+use crate::report::results::write_seeds_results_csv_with;
 use crate::report::{
     r2_over_seeds, seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
-    write_seeds_results_csv, SeedsCell, SeedsInfo, SeedsSummary,
+    SeedsCell, SeedsInfo, SeedsSummary,
 };
-use crate::run::seeds::SeedRun;
+use crate::run::seeds::{aggregate, Aggregate, SeedRun, SeedStatus};
 use crate::stats::OverSeeds;
+
+/// `--aggregate DIR`: the multi-seed run as it stands, with at least one finished seed.
+pub(super) fn load_aggregate(dir: &Path) -> Result<Aggregate> {
+    let agg = aggregate(dir)?.ok_or_else(|| {
+        Error::Usage(format!(
+            "--aggregate: {} is not a multi-seed run (no {}); evaluate a single run without \
+             --aggregate",
+            dir.display(),
+            names::SEEDS_PLAN
+        ))
+    })?;
+    if agg.runs.is_empty() {
+        return Err(Error::Usage(format!(
+            "--aggregate: no seed of {} has finished yet: {}",
+            dir.display(),
+            describe_missing(&agg.missing)
+        )));
+    }
+    Ok(agg)
+}
+
+fn describe_missing(missing: &[SeedStatus]) -> String {
+    let all: Vec<String> = missing.iter().map(SeedStatus::describe).collect();
+    all.join(", ")
+}
+
+/// What an `--aggregate` evaluation covers: the plan's seeds and those left out.
+#[derive(Clone, Copy)]
+pub(super) struct Coverage<'a> {
+    pub planned: &'a [u64],
+    pub missing: &'a [SeedStatus],
+}
+
+impl<'a> Coverage<'a> {
+    pub fn of(agg: &'a Aggregate) -> Coverage<'a> {
+        Coverage {
+            planned: &agg.planned,
+            missing: &agg.missing,
+        }
+    }
+
+    /// The first line of the printed table.
+    fn headline(&self, complete: usize) -> String {
+        if self.missing.is_empty() {
+            format!("aggregate: all {} planned seeds finished\n", self.planned.len())
+        } else {
+            format!(
+                "aggregate: {complete} of {} planned seeds; missing {}\n",
+                self.planned.len(),
+                describe_missing(self.missing)
+            )
+        }
+    }
+
+    /// The CSV's extra columns: `planned_seeds` (`0;1;2`), `missing_seeds` (`2:running`).
+    fn columns(&self) -> Vec<(&'static str, String)> {
+        let planned: Vec<String> = self.planned.iter().map(u64::to_string).collect();
+        let missing: Vec<String> = self
+            .missing
+            .iter()
+            .map(|m| format!("{}:{}", m.seed, m.state.as_str()))
+            .collect();
+        vec![
+            ("planned_seeds", planned.join(";")),
+            ("missing_seeds", missing.join(";")),
+        ]
+    }
+}
 
 /// Training/unseen variants to evaluate, and donors for the mismatched context.
 type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant>);
@@ -35,6 +105,7 @@ pub(super) fn evaluate_seeds(
     runs: &[SeedRun],
     args: &RunArgs,
     sel: &Selection,
+    coverage: Option<Coverage>,
 ) -> Result<()> {
     let (variants, donors) = (sel.pick)(config);
     if variants.is_empty() {
@@ -47,6 +118,18 @@ pub(super) fn evaluate_seeds(
         .iter()
         .map(|run| settings(args, &run.ck))
         .collect::<Result<Vec<_>>>()?;
+    if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
+        // The table's first line says it too; JSON and --quiet have no table.
+        if args.json || args.quiet {
+            warn(&format!(
+                "{}: aggregating {} of {} planned seeds; missing {}",
+                dir.display(),
+                runs.len(),
+                c.planned.len(),
+                describe_missing(c.missing)
+            ));
+        }
+    }
     let dest = destination(args, dir)?;
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
@@ -83,12 +166,20 @@ pub(super) fn evaluate_seeds(
         mode,
     };
     if args.json {
-        print(&format!(
-            "{}\n",
-            seeds_results_json(&info, &cells, &summary)
-        ))?;
+        let mut value = seeds_results_json(&info, &cells, &summary);
+        if let Some(c) = coverage {
+            value["aggregate"] = serde_json::json!({
+                "planned_seeds": c.planned,
+                "complete_seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+                "missing_seeds": c.missing,
+            });
+        }
+        print(&format!("{value}\n"))?;
     } else if !args.quiet {
-        let table = seeds_results_table(&info, &cells);
+        let mut table = seeds_results_table(&info, &cells);
+        if let Some(c) = coverage {
+            table = format!("{}{table}", c.headline(runs.len()));
+        }
         let all: Vec<&VariantResult> = per_seed.iter().flat_map(|(_, _, r)| r).collect();
         let budget = match sel.kind {
             "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, tag.shots),
@@ -116,14 +207,18 @@ pub(super) fn evaluate_seeds(
             err: c.over_seeds.ci95.unwrap_or(f64::NAN),
         })
         .collect();
+    let extra = coverage.map(|c| c.columns()).unwrap_or_default();
     (|| {
-        write_seeds_results_csv(&csv, &info, &cells)?;
+        write_seeds_results_csv_with(&csv, &info, &cells, &extra)?;
         let mut what = format!("{} {}", sel.kind, splits.join("+"));
         if tag.shots > 1 {
             what.push_str(&format!(", {} shots", tag.shots));
         }
         if tag.reencode_every > 0 {
             what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
+        }
+        if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
+            what.push_str(&format!(", {} of {} planned seeds", runs.len(), c.planned.len()));
         }
         figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1, &what)
     })()

@@ -1,4 +1,5 @@
-//! `metarl train`: one seed, several seeds in parallel, or `--resume` of either.
+//! `metarl train`: one seed, several seeds in parallel, one shard of several seeds, or
+//! `--resume` of any.
 
 use std::path::Path;
 
@@ -9,7 +10,10 @@ use crate::error::{Error, Result};
 use crate::fsio::{self, clear_outputs, holds_run, names, DirLock, OutDir};
 use crate::report::{seeds_table, summary_table, write_seeds_csv, SeedRow};
 use crate::run::info::RunInfo;
-use crate::run::seeds::{train_seeds, SeedsPlan};
+use crate::run::seeds::{
+    join_shard, leave_shard, train_seeds, train_some_seeds, SeedState, SeedsPlan, Shard,
+    ShardSession,
+};
 use crate::run::single::{resume_in, train_in};
 use crate::run::{Control, Outcome};
 use crate::train::{Trainer, UpdateRecord};
@@ -18,8 +22,9 @@ use crate::train::{Trainer, UpdateRecord};
 const MAX_SEEDS: usize = 10_000;
 
 pub fn train(args: TrainArgs) -> Result<()> {
+    let shard = shard_arg(&args)?;
     if let Some(dir) = &args.resume {
-        return resume(dir, args.threads, args.quiet);
+        return resume(dir, args.threads, args.quiet, shard);
     }
     let path = Config::resolve_path(args.config.as_deref().unwrap_or(Path::new("")));
     let config = Config::load_with(&path, &args.overrides)?;
@@ -29,6 +34,9 @@ pub fn train(args: TrainArgs) -> Result<()> {
         .unwrap_or_else(|| Path::new("runs").join(&config.name));
     let seeds = args.seeds.as_deref().map(parse_seeds).transpose()?;
     let threads = threads(args.threads, seeds.is_some())?;
+    if let (Some(shard), Some(seeds)) = (shard, seeds.clone()) {
+        return train_shard(SeedsPlan::new(config, seeds), &out, shard, threads, args.quiet);
+    }
     // Claim the directory before looking at what it holds: two processes started together
     // cannot both decide it is free.
     let dir = OutDir::prepare(&out)?;
@@ -80,6 +88,168 @@ pub fn train(args: TrainArgs) -> Result<()> {
         dir.discard_if_created();
     }
     result
+}
+
+/// `--shard K/N`, checked against the other flags before anything is written.
+fn shard_arg(args: &TrainArgs) -> Result<Option<Shard>> {
+    let Some(text) = args.shard.as_deref() else {
+        return Ok(None);
+    };
+    let shard = parse_shard(text)?;
+    if args.resume.is_none() && args.seeds.is_none() {
+        return Err(Error::Usage(if args.seed.is_some() {
+            format!(
+                "--shard {text} slices a list of seeds, and --seed is a single one: pass \
+                 --seeds A..B instead (e.g. --seeds 0..100 --shard {text})"
+            )
+        } else {
+            format!(
+                "--shard {text} slices the seeds of --seeds A..B (e.g. --seeds 0..100 --shard \
+                 {text}) or of a multi-seed run's --resume DIR; there is no seed list to slice"
+            )
+        }));
+    }
+    if args.force {
+        return Err(Error::Usage(
+            "--force cannot be combined with --shard: each shard would remove the others' \
+             work. Clear the directory once (remove it, or train it once without --shard \
+             using --force) before starting the shards"
+                .into(),
+        ));
+    }
+    Ok(Some(shard))
+}
+
+/// `K/N`, `K` from 0.
+pub fn parse_shard(text: &str) -> Result<Shard> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.trim().parse().ok()?, n.trim().parse().ok()?)));
+    let Some((k, n)) = parsed else {
+        return Err(Error::Usage(format!(
+            "--shard {text}: expected K/N, shard K of N with K from 0 to N-1 (e.g. 0/10 … \
+             9/10; Slurm: --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT)"
+        )));
+    };
+    Shard::new(k, n)
+}
+
+/// A fresh shard: join (or start) the plan in `out`, then train its slice.
+fn train_shard(
+    plan: SeedsPlan,
+    out: &Path,
+    shard: Shard,
+    threads: usize,
+    quiet: bool,
+) -> Result<()> {
+    let mine = shard.pick(&plan.seeds);
+    if mine.is_empty() {
+        return no_seeds(&plan, shard);
+    }
+    let dir = OutDir::prepare(out)?;
+    let session = match join_shard(&plan, out, shard) {
+        Ok(s) => s,
+        Err(e) => {
+            if !out.join(names::SEEDS_PLAN).exists() {
+                dir.discard_if_created();
+            }
+            return Err(e);
+        }
+    };
+    run_shard(&plan, out, shard, &mine, &session, threads, quiet)
+}
+
+/// More shards than seeds leaves some empty: said, and not an error.
+fn no_seeds(plan: &SeedsPlan, shard: Shard) -> Result<()> {
+    eprintln!(
+        "metarl: shard {shard} has no seeds: the plan has {} seed(s), and shard K of N trains \
+         the seeds at positions K, K+N, …; nothing to do",
+        plan.seeds.len()
+    );
+    Ok(())
+}
+
+/// Train this shard's seeds, then close its session (and write `seeds.csv` if it is the last
+/// to end) and print its table with the state of the whole plan.
+fn run_shard(
+    plan: &SeedsPlan,
+    out: &Path,
+    shard: Shard,
+    mine: &[u64],
+    session: &ShardSession,
+    threads: usize,
+    quiet: bool,
+) -> Result<()> {
+    let bar = progress_bar(mine.len() as u64, quiet);
+    bar.set_message(format!("seeds of shard {shard} trained"));
+    let started = std::time::Instant::now();
+    let result = train_some_seeds(plan, mine, out, threads, stop_flag(), &|_| bar.inc(1));
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let (status, message) = match &result {
+        Ok(_) => (crate::run::Status::Finished, None),
+        Err(e @ Error::Interrupted { .. }) => (crate::run::Status::Interrupted, Some(e.to_string())),
+        Err(e) => (crate::run::Status::Failed, Some(e.to_string())),
+    };
+    let left = leave_shard(session, plan, out, status, message, wall_s);
+    let outcomes = match result {
+        Ok(o) => o,
+        Err(e) => {
+            if let Err(le) = left {
+                warn(&format!("this shard's session could not be closed: {le}"));
+            }
+            if matches!(e, Error::Interrupted { .. }) {
+                eprintln!(
+                    "metarl: shard {shard}: `metarl train --resume {} --shard {shard}` continues \
+                     this slice alone",
+                    out.display()
+                );
+            }
+            return Err(e);
+        }
+    };
+    let statuses = left?;
+    if let Some(w) = fsio::record_latest(out) {
+        warn(&w);
+    }
+    if quiet {
+        return Ok(());
+    }
+    let rows: Vec<SeedRow> = outcomes
+        .iter()
+        .map(|(seed, o)| SeedRow {
+            seed: *seed,
+            summary: &o.summary,
+            timings: &o.timings,
+        })
+        .collect();
+    let missing: Vec<String> = statuses
+        .iter()
+        .filter(|s| s.state != SeedState::Finished)
+        .map(|s| s.describe())
+        .collect();
+    let plan_line = if missing.is_empty() {
+        format!(
+            "the plan: all {} seeds finished; summary {}\n",
+            plan.seeds.len(),
+            out.join(names::SEEDS_CSV).display()
+        )
+    } else {
+        format!(
+            "the plan: {} of {} seeds finished; missing {}\n  when every shard has ended: \
+             `metarl eval --run {}`; meanwhile `--aggregate` evaluates the finished seeds\n",
+            plan.seeds.len() - missing.len(),
+            plan.seeds.len(),
+            missing.join(", "),
+            out.display()
+        )
+    };
+    print(&format!(
+        "{}shard {shard}: {} seed(s), {} threads, {wall_s:.2} s wall in this session\n{plan_line}",
+        seeds_table(&plan.config, &rows),
+        mine.len(),
+        threads.min(mine.len()),
+    ))
 }
 
 /// `--threads` only means something for several seeds.
@@ -186,7 +356,12 @@ fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Resul
 
 /// `--resume DIR`: a single run continues from its checkpoint; a multi-seed run finishes its
 /// unfinished seeds. A finished run is reported (exit 0) and left as it is.
-fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
+fn resume(
+    dir: &Path,
+    threads_arg: Option<usize>,
+    quiet: bool,
+    shard: Option<Shard>,
+) -> Result<()> {
     if !dir.is_dir() {
         return Err(Error::Usage(format!(
             "--resume {}: no such run directory",
@@ -199,6 +374,26 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
             dir.display()
         );
         return Ok(());
+    }
+    if let Some(shard) = shard {
+        let plan = match SeedsPlan::load(dir)? {
+            Some(p) if !dir.join(names::MODEL).exists() => p,
+            _ => {
+                return Err(Error::Usage(format!(
+                    "--resume {} --shard {shard}: not a multi-seed run (no {}); --shard \
+                     resumes a slice of one",
+                    dir.display(),
+                    names::SEEDS_PLAN
+                )))
+            }
+        };
+        let threads = threads(threads_arg, true)?;
+        let mine = shard.pick(&plan.seeds);
+        if mine.is_empty() {
+            return no_seeds(&plan, shard);
+        }
+        let session = join_shard(&plan, dir, shard)?;
+        return run_shard(&plan, dir, shard, &mine, &session, threads, quiet);
     }
     let _lock = DirLock::acquire(dir)?;
     if dir.join(names::MODEL).exists() {

@@ -193,6 +193,17 @@ fn joined(values: impl Iterator<Item = String>) -> String {
 
 /// Multi-seed `eval-*.csv` / `ablation-*.csv`: one row per (variant, context).
 pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell]) -> Result<()> {
+    write_seeds_results_csv_with(path, info, cells, &[])
+}
+
+/// [`write_seeds_results_csv`] with `extra` `(column, value)` pairs, the same on every row,
+/// after the others (an aggregate's planned and missing seeds).
+pub fn write_seeds_results_csv_with(
+    path: &Path,
+    info: &SeedsInfo,
+    cells: &[SeedsCell],
+    extra: &[(&str, String)],
+) -> Result<()> {
     let mut header = strings(&[
         "run",
         "n_seeds",
@@ -215,6 +226,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
         "max_seed_mean",
         "seed_means",
     ]));
+    header.extend(extra.iter().map(|(k, _)| k.to_string()));
     let rows: Vec<Vec<String>> = cells
         .iter()
         .map(|c| {
@@ -241,6 +253,7 @@ pub fn write_seeds_results_csv(path: &Path, info: &SeedsInfo, cells: &[SeedsCell
                 num(s.max),
                 joined(c.per_seed.iter().map(|p| num(p.2))),
             ]);
+            row.extend(extra.iter().map(|(_, v)| v.clone()));
             row
         })
         .collect();

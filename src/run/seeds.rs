@@ -2,10 +2,18 @@
 //! trains), one run per seed in `DIR/seed-N/`, and `DIR/seeds.csv` once all have finished.
 //! The same function starts and resumes one: each seed is finished, resumed from its
 //! checkpoint or started, so an interrupted run continues where it stopped.
+//!
+//! A run can also be trained in [`Shard`]s — separate processes, on one machine or several
+//! sharing a filesystem, each training its slice of the plan into the same directory
+//! ([`join_shard`], [`train_some_seeds`], [`leave_shard`]): each seed is guarded by its own
+//! lock (`seed-N/.lock`), the directory's lock is held only while its shared files (`seeds.json`,
+//! `run.json`, `seeds.csv`) are updated. [`aggregate`] says which planned seeds are complete
+//! and why the others are missing.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
@@ -13,11 +21,18 @@ use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsio::{
-    check_no_foreign_outputs, clear_outputs, names, remove_stray_temps, write_atomic, DirLock,
+    check_no_foreign_outputs, clear_outputs, holds_run, hostname, names, process_alive,
+    remove_stray_temps, write_atomic, DirLock,
 };
+use crate::report::{write_seeds_csv, SeedRow};
+use crate::run::info::utc_now;
 use crate::run::single::{resume_in, run_state, train_in, RunState};
-use crate::run::{Checkpoint, Control, Outcome, RunInfo};
+use crate::run::{Checkpoint, Control, Outcome, RunInfo, Status};
 use crate::train::Trainer;
+
+/// How long a shard waits for the directory's lock, which other shards hold only while they
+/// update the shared files (an unsharded `train` holds it for its whole run).
+pub const SHARED_FILES_WAIT: Duration = Duration::from_secs(60);
 
 /// Bumped when the plan's layout changes.
 pub const PLAN_VERSION: u32 = 1;
@@ -88,19 +103,32 @@ pub fn train_seeds(
     stop: &AtomicBool,
     on_seed: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<(u64, Outcome)>> {
+    train_some_seeds(plan, &plan.seeds, dir, threads, stop, on_seed)
+}
+
+/// [`train_seeds`] for `seeds`, some of `plan`'s (a [`Shard`]'s slice); each seed's own lock
+/// keeps two processes off one seed, so `dir` itself need not be locked.
+pub fn train_some_seeds(
+    plan: &SeedsPlan,
+    seeds: &[u64],
+    dir: &Path,
+    threads: usize,
+    stop: &AtomicBool,
+    on_seed: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<(u64, Outcome)>> {
     let next = AtomicUsize::new(0);
     // After a seed fails (not an interrupt) no new seed starts: its error is what to fix.
     let failed = AtomicBool::new(false);
     let results: Mutex<Vec<Option<Result<Outcome>>>> =
-        Mutex::new((0..plan.seeds.len()).map(|_| None).collect());
+        Mutex::new((0..seeds.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
-        for _ in 0..threads.clamp(1, plan.seeds.len().max(1)) {
+        for _ in 0..threads.clamp(1, seeds.len().max(1)) {
             scope.spawn(|| loop {
                 if stop.load(Ordering::SeqCst) || failed.load(Ordering::SeqCst) {
                     break;
                 }
                 let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&seed) = plan.seeds.get(i) else {
+                let Some(&seed) = seeds.get(i) else {
                     break;
                 };
                 let r = bring_to_end(plan, &plan.seed_dir(dir, seed), seed, stop);
@@ -119,7 +147,7 @@ pub fn train_seeds(
     let mut done = Vec::new();
     let mut interrupted = false;
     let mut first_error = None;
-    for (&seed, r) in plan.seeds.iter().zip(results) {
+    for (&seed, r) in seeds.iter().zip(results) {
         match r {
             Some(Ok(o)) => done.push((seed, o)),
             Some(Err(Error::Interrupted { .. })) => interrupted = true,
@@ -135,7 +163,7 @@ pub fn train_seeds(
     if let Some(e) = first_error {
         return Err(e);
     }
-    if done.len() < plan.seeds.len() {
+    if done.len() < seeds.len() {
         interrupted = true;
     }
     if interrupted {
@@ -149,7 +177,9 @@ pub fn train_seeds(
 /// Finish, resume or start one seed.
 fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> Result<Outcome> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let _lock = DirLock::acquire(dir)?;
+    // A moment's wait: an `aggregate` may be looking at the seed; a process training it holds
+    // the lock far longer and is reported.
+    let _lock = DirLock::acquire_within(dir, Duration::from_secs(2))?;
     let mut control = Control {
         stop,
         progress: &mut |_, _| {},
@@ -242,6 +272,155 @@ pub struct SeedRun {
 /// finished with the plan's config; otherwise the error names the seeds and what to run.
 /// Runs of metarl's first layout (a `seeds.csv` and no plan) are read from `seeds.csv`.
 pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
+    let Some(agg) = aggregate(dir)? else {
+        return Ok(None);
+    };
+    let list = |pick: &dyn Fn(SeedState) -> bool| {
+        let seeds: Vec<String> = agg
+            .missing
+            .iter()
+            .filter(|m| pick(m.state))
+            .map(|m| m.seed.to_string())
+            .collect();
+        seeds.join(", ")
+    };
+    let diverged = list(&|s| s == SeedState::Diverged);
+    if !diverged.is_empty() {
+        return Err(Error::Usage(format!(
+            "{}: seed(s) {diverged} diverged (their run.json says how); retrain this run with other \
+             settings (--force), or evaluate a finished seed alone with --run {}/seed-N",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    if !agg.missing.is_empty() {
+        let running = list(&|s| s == SeedState::Running);
+        let what = if running.is_empty() {
+            format!("run `metarl train --resume {}`", dir.display())
+        } else {
+            format!(
+                "seed(s) {running} are training now; the others continue with `metarl train \
+                 --resume {}`",
+                dir.display()
+            )
+        };
+        return Err(Error::Usage(format!(
+            "{}: seed(s) {} of this multi-seed run have not finished; {what}. --aggregate \
+             evaluates the finished ones and names the others",
+            dir.display(),
+            list(&|_| true),
+        )));
+    }
+    Ok(Some((agg.config, agg.runs)))
+}
+
+/// Where one planned seed of a multi-seed run stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeedState {
+    Finished,
+    /// No checkpoint, and no process on it.
+    NotStarted,
+    /// A process holds the seed's lock (`seed-N/.lock`).
+    Running,
+    /// A checkpoint and no process on it: stopped by a signal, killed or failed;
+    /// `train --resume` continues it.
+    Interrupted,
+    /// Its last session diverged: resuming would repeat it.
+    Diverged,
+}
+
+impl SeedState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SeedState::Finished => "finished",
+            SeedState::NotStarted => "not_started",
+            SeedState::Running => "running",
+            SeedState::Interrupted => "interrupted",
+            SeedState::Diverged => "diverged",
+        }
+    }
+}
+
+/// One planned seed's state, with what tells it apart.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SeedStatus {
+    pub seed: u64,
+    pub state: SeedState,
+    /// Updates in its checkpoint, when it has one and has not finished.
+    pub updates: Option<usize>,
+    /// Who trains it, when running (pid, host, command).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub holder: Option<String>,
+}
+
+impl SeedStatus {
+    /// `seed 3 (interrupted after update 12)`, `seed 4 (running: metarl process …)`.
+    pub fn describe(&self) -> String {
+        let detail = match (self.state, &self.holder, self.updates) {
+            // The holder's command line is in its lock file; the process and host suffice.
+            (SeedState::Running, Some(h), _) => {
+                format!("running: {}", h.split(" (`").next().unwrap_or(h))
+            }
+            (SeedState::NotStarted, ..) => "not started".into(),
+            (state, _, Some(u)) => format!("{} after update {u}", state.as_str()),
+            (state, ..) => state.as_str().into(),
+        };
+        format!("seed {} ({detail})", self.seed)
+    }
+}
+
+/// The state of every seed of `plan` in `dir`, in the plan's order. Reads only (a seed's lock
+/// is looked at, never taken), so it works on a read-only run and beside running shards.
+pub fn seed_statuses(plan: &SeedsPlan, dir: &Path) -> Result<Vec<SeedStatus>> {
+    plan.seeds
+        .iter()
+        .map(|&seed| seed_status(&plan.seed_dir(dir, seed), seed))
+        .collect()
+}
+
+fn seed_status(dir: &Path, seed: u64) -> Result<SeedStatus> {
+    let run = run_state(dir)?;
+    let holder = match run {
+        RunState::Finished => None,
+        _ => DirLock::holder(dir)?,
+    };
+    let updates = match run {
+        RunState::Checkpointed | RunState::Diverged => {
+            Checkpoint::load(dir)?.state.map(|s| s.updates)
+        }
+        _ => None,
+    };
+    let state = match (run, &holder) {
+        (RunState::Finished, _) => SeedState::Finished,
+        (_, Some(_)) => SeedState::Running,
+        (RunState::Diverged, None) => SeedState::Diverged,
+        (RunState::Checkpointed, None) => SeedState::Interrupted,
+        (RunState::NotStarted, None) => SeedState::NotStarted,
+    };
+    Ok(SeedStatus {
+        seed,
+        state,
+        updates,
+        holder,
+    })
+}
+
+/// What a multi-seed run holds now: its finished seeds, loaded, and the others with why.
+pub struct Aggregate {
+    pub config: Config,
+    /// Every seed of the plan, in its order.
+    pub planned: Vec<u64>,
+    /// The finished seeds, in the plan's order.
+    pub runs: Vec<SeedRun>,
+    /// The seeds that have not finished, in the plan's order.
+    pub missing: Vec<SeedStatus>,
+}
+
+/// The multi-seed run in `dir` as it stands — which planned seeds are complete (loaded for
+/// evaluation, each checked against the plan) and which are missing and why — or `None` when
+/// `dir` is a single run or no run. Works while shards still train.
+pub fn aggregate(dir: &Path) -> Result<Option<Aggregate>> {
     if dir.join(names::MODEL).exists() {
         return Ok(None);
     }
@@ -251,46 +430,237 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
         None => return Ok(None),
     };
     let mut runs = Vec::new();
-    let mut unfinished = Vec::new();
-    let mut diverged = Vec::new();
-    for &seed in &plan.seeds {
+    let mut missing = Vec::new();
+    for status in seed_statuses(&plan, dir)? {
+        if status.state != SeedState::Finished {
+            missing.push(status);
+            continue;
+        }
+        let seed = status.seed;
         let sdir = plan.seed_dir(dir, seed);
-        match run_state(&sdir)? {
-            RunState::Finished => {
-                let ck = check_matches_plan(&plan, &sdir, seed)?;
-                let agent = ck.agent().map_err(|message| Error::Checkpoint {
-                    path: sdir.join(names::MODEL),
-                    message,
-                })?;
-                runs.push(SeedRun {
-                    seed,
-                    dir: sdir,
-                    ck,
-                    agent,
-                });
+        let ck = check_matches_plan(&plan, &sdir, seed)?;
+        let agent = ck.agent().map_err(|message| Error::Checkpoint {
+            path: sdir.join(names::MODEL),
+            message,
+        })?;
+        runs.push(SeedRun {
+            seed,
+            dir: sdir,
+            ck,
+            agent,
+        });
+    }
+    Ok(Some(Aggregate {
+        config: plan.config,
+        planned: plan.seeds,
+        runs,
+        missing,
+    }))
+}
+
+/// The K-th of N slices of a plan's seeds, K from 0 (as Slurm's `$SLURM_ARRAY_TASK_ID` under
+/// `--array=0-(N-1)`). Round-robin over the plan's order: shard K trains the seeds at
+/// positions K, K+N, K+2N, … Slices are disjoint, together are the plan, and differ in size by
+/// at most one; a shard's slice does not depend on which other shards run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub fn new(index: usize, count: usize) -> Result<Shard> {
+        if count == 0 {
+            return Err(Error::Usage(
+                "--shard K/0: N, the number of shards, must be at least 1".into(),
+            ));
+        }
+        if index >= count {
+            return Err(Error::Usage(format!(
+                "--shard {index}/{count}: K is 0-based, from 0 to {} for {count} shards (Slurm: \
+                 `--array=0-{}` with `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`)",
+                count - 1,
+                count - 1
+            )));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// This shard's seeds of `seeds`, in their order.
+    pub fn pick(&self, seeds: &[u64]) -> Vec<u64> {
+        seeds
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.count == self.index)
+            .map(|(_, &s)| s)
+            .collect()
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// A shard's session in its run's `run.json`, found again by process, host and start.
+#[derive(Debug, Clone)]
+pub struct ShardSession {
+    pid: u32,
+    host: String,
+    started: String,
+}
+
+/// Start or join the sharded multi-seed run `plan` in `dir` (which exists). Under the
+/// directory's lock, held for this alone: the plan is written if there is none (the first
+/// shard wins), otherwise it must equal `plan` (the error names the difference); stray
+/// temporary files of dead processes go; and this process's session opens in `run.json`
+/// (earlier ones of this shard, and this host's whose process is gone, are closed as killed).
+pub fn join_shard(plan: &SeedsPlan, dir: &Path, shard: Shard) -> Result<ShardSession> {
+    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+    check_no_foreign_outputs(dir)?;
+    match SeedsPlan::load(dir)? {
+        Some(existing) => {
+            if let Some(why) = plan_difference(&existing, plan) {
+                return Err(Error::Usage(format!(
+                    "{}: its plan ({}) {why}; every shard of a run must be given the same \
+                     config, --set and --seeds (or use another --out)",
+                    dir.display(),
+                    names::SEEDS_PLAN
+                )));
             }
-            RunState::Diverged => diverged.push(seed.to_string()),
-            _ => unfinished.push(seed.to_string()),
+        }
+        None if holds_run(dir) => {
+            return Err(Error::Usage(format!(
+                "{} already holds a run that is not a multi-seed plan; shards join only a \
+                 multi-seed run of the same plan. Use another --out",
+                dir.display()
+            )))
+        }
+        None => plan.save(dir)?,
+    }
+    remove_stray_temps(dir)?;
+    let mut info = RunInfo::load(dir).unwrap_or_default();
+    let me = hostname();
+    for s in &mut info.sessions {
+        let gone = s.host.hostname == me && !process_alive(s.pid);
+        if s.status == Status::Running && (gone || shard_of(&s.command) == Some(shard)) {
+            s.status = Status::Killed;
         }
     }
-    if !diverged.is_empty() {
-        return Err(Error::Usage(format!(
-            "{}: seed(s) {} diverged (their run.json says how); retrain this run with other \
-             settings (--force), or evaluate a finished seed alone with --run {}/seed-N",
-            dir.display(),
-            diverged.join(", "),
-            dir.display()
-        )));
+    info.begin();
+    let started = info
+        .sessions
+        .last()
+        .map(|s| s.started.clone())
+        .unwrap_or_default();
+    info.save(dir)?;
+    Ok(ShardSession {
+        pid: std::process::id(),
+        host: me,
+        started,
+    })
+}
+
+/// The `--shard K/N` of a recorded command line.
+fn shard_of(command: &[String]) -> Option<Shard> {
+    let value = command.iter().enumerate().find_map(|(i, a)| match a.as_str() {
+        "--shard" => command.get(i + 1).map(String::as_str),
+        _ => a.strip_prefix("--shard="),
+    })?;
+    let (k, n) = value.split_once('/')?;
+    Shard::new(k.trim().parse().ok()?, n.trim().parse().ok()?).ok()
+}
+
+/// How `ours` differs from the plan `existing` already in the directory, or `None`.
+fn plan_difference(existing: &SeedsPlan, ours: &SeedsPlan) -> Option<String> {
+    if let Some(field) = first_difference(&existing.config, &ours.config) {
+        return Some(format!("has another config: `{field}` differs"));
     }
-    if !unfinished.is_empty() {
-        return Err(Error::Usage(format!(
-            "{}: seed(s) {} of this multi-seed run have not finished; run `metarl train --resume {}`",
-            dir.display(),
-            unfinished.join(", "),
-            dir.display()
-        )));
+    if existing.seeds != ours.seeds {
+        return Some(format!(
+            "lists seeds {}, this command {}",
+            describe_seeds(&existing.seeds),
+            describe_seeds(&ours.seeds)
+        ));
     }
-    Ok(Some((plan.config, runs)))
+    None
+}
+
+/// `0..10` for a run of consecutive seeds, else the list (long ones shortened).
+fn describe_seeds(seeds: &[u64]) -> String {
+    let consecutive = seeds.windows(2).all(|w| w[1] == w[0] + 1);
+    match (seeds.first(), seeds.last()) {
+        (Some(a), Some(b)) if consecutive && seeds.len() > 1 => format!("{a}..{}", b + 1),
+        _ if seeds.len() <= 12 => {
+            let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+            list.join(",")
+        }
+        _ => {
+            let head: Vec<String> = seeds[..10].iter().map(u64::to_string).collect();
+            format!("{},… ({} seeds)", head.join(","), seeds.len())
+        }
+    }
+}
+
+/// After a shard's seeds, under the directory's lock: close its session (`status`, `message`,
+/// and its wall time added to the run's), and once every planned seed has finished write
+/// `seeds.csv` — whichever shard ends last does. Returns every planned seed's state.
+pub fn leave_shard(
+    session: &ShardSession,
+    plan: &SeedsPlan,
+    dir: &Path,
+    status: Status,
+    message: Option<String>,
+    wall_s: f64,
+) -> Result<Vec<SeedStatus>> {
+    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+    let mut info = RunInfo::load(dir).unwrap_or_default();
+    let mine = info.sessions.iter_mut().rev().find(|s| {
+        s.pid == session.pid && s.host.hostname == session.host && s.started == session.started
+    });
+    if let Some(s) = mine {
+        s.ended = Some(utc_now());
+        s.status = status;
+        s.message = message;
+    }
+    info.timings.wall_s += wall_s;
+    info.save(dir)?;
+    let statuses = seed_statuses(plan, dir)?;
+    if statuses.iter().all(|s| s.state == SeedState::Finished) {
+        let outcomes = plan
+            .seeds
+            .iter()
+            .map(|&seed| finished_outcome(plan, dir, seed))
+            .collect::<Result<Vec<_>>>()?;
+        let rows: Vec<SeedRow> = plan
+            .seeds
+            .iter()
+            .zip(&outcomes)
+            .map(|(&seed, o)| SeedRow {
+                seed,
+                summary: &o.summary,
+                timings: &o.timings,
+            })
+            .collect();
+        write_seeds_csv(dir, &plan.config, &rows)?;
+    }
+    Ok(statuses)
+}
+
+/// A finished seed as [`train_seeds`] reports it: its summary and its `run.json` timings.
+pub fn finished_outcome(plan: &SeedsPlan, dir: &Path, seed: u64) -> Result<Outcome> {
+    let sdir = plan.seed_dir(dir, seed);
+    let ck = check_matches_plan(plan, &sdir, seed)?;
+    let summary = ck.summary.ok_or_else(|| Error::Checkpoint {
+        path: sdir.join(names::MODEL),
+        message: "has not finished training".into(),
+    })?;
+    Ok(Outcome {
+        summary,
+        timings: RunInfo::load(&sdir).unwrap_or_default().timings,
+        already_finished: true,
+    })
 }
 
 /// The plan of a first-layout multi-seed run: seeds from `seeds.csv`, config from the first.
