@@ -184,6 +184,15 @@ fn splits(train: bool, unseen: bool) -> (bool, bool) {
 /// Where outputs go: `--out DIR`, else the run directory; nowhere with `--no-write`, or with
 /// `--json` and no `--out`.
 fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<Destination>> {
+    destination_within(args, run_dir, std::time::Duration::ZERO)
+}
+
+/// [`destination`], waiting up to `wait` for the directory's lock (shards hold it briefly).
+fn destination_within(
+    args: &RunArgs,
+    run_dir: &Path,
+    wait: std::time::Duration,
+) -> Result<Option<Destination>> {
     if args.no_write {
         return Ok(None);
     }
@@ -196,7 +205,7 @@ fn destination(args: &RunArgs, run_dir: &Path) -> Result<Option<Destination>> {
         None => run_dir.to_path_buf(),
     };
     // Not while another process writes there (a run still training, say).
-    let lock = DirLock::acquire(&dir).map_err(|e| match e {
+    let lock = DirLock::acquire_within(&dir, wait).map_err(|e| match e {
         Error::Locked { dir, holder, .. } => Error::Usage(format!(
             "{} is being written by {holder}; evaluate it meanwhile with --out DIR or --no-write",
             dir.display()

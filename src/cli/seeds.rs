@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::{destination, print, report_written, settings, warn, write_failed};
+use super::{destination_within, print, report_written, settings, warn, write_failed};
 use crate::agent::ActionMode;
 use crate::cli::args::RunArgs;
 use crate::config::{Config, ResolvedVariant};
@@ -63,7 +63,10 @@ impl<'a> Coverage<'a> {
     /// The first line of the printed table.
     fn headline(&self, complete: usize) -> String {
         if self.missing.is_empty() {
-            format!("aggregate: all {} planned seeds finished\n", self.planned.len())
+            format!(
+                "aggregate: all {} planned seeds finished\n",
+                self.planned.len()
+            )
         } else {
             format!(
                 "aggregate: {complete} of {} planned seeds; missing {}\n",
@@ -130,7 +133,12 @@ pub(super) fn evaluate_seeds(
             ));
         }
     }
-    let dest = destination(args, dir)?;
+    // Shards hold the run's lock for moments while they update its shared files.
+    let wait = match coverage {
+        Some(_) => std::time::Duration::from_secs(10),
+        None => std::time::Duration::ZERO,
+    };
+    let dest = destination_within(args, dir, wait)?;
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
     let mut tag = names::Tag::PLAIN;
@@ -218,7 +226,11 @@ pub(super) fn evaluate_seeds(
             what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
         }
         if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
-            what.push_str(&format!(", {} of {} planned seeds", runs.len(), c.planned.len()));
+            what.push_str(&format!(
+                ", {} of {} planned seeds",
+                runs.len(),
+                c.planned.len()
+            ));
         }
         figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1, &what)
     })()

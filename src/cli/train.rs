@@ -34,9 +34,14 @@ pub fn train(args: TrainArgs) -> Result<()> {
         .unwrap_or_else(|| Path::new("runs").join(&config.name));
     let seeds = args.seeds.as_deref().map(parse_seeds).transpose()?;
     let threads = threads(args.threads, seeds.is_some())?;
-    if let (Some(shard), Some(seeds)) = (shard, seeds.clone()) {
-        return train_shard(SeedsPlan::new(config, seeds), &out, shard, threads, args.quiet);
-    }
+    let seeds = match (shard, seeds) {
+        // `shard_arg` made sure a shard has seeds.
+        (Some(shard), Some(seeds)) => {
+            let plan = SeedsPlan::new(config, seeds);
+            return train_shard(plan, &out, shard, threads, args.quiet);
+        }
+        (_, seeds) => seeds,
+    };
     // Claim the directory before looking at what it holds: two processes started together
     // cannot both decide it is free.
     let dir = OutDir::prepare(&out)?;
@@ -188,7 +193,9 @@ fn run_shard(
     let wall_s = started.elapsed().as_secs_f64();
     let (status, message) = match &result {
         Ok(_) => (crate::run::Status::Finished, None),
-        Err(e @ Error::Interrupted { .. }) => (crate::run::Status::Interrupted, Some(e.to_string())),
+        Err(e @ Error::Interrupted { .. }) => {
+            (crate::run::Status::Interrupted, Some(e.to_string()))
+        }
         Err(e) => (crate::run::Status::Failed, Some(e.to_string())),
     };
     let left = leave_shard(session, plan, out, status, message, wall_s);
@@ -356,28 +363,17 @@ fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Resul
 
 /// `--resume DIR`: a single run continues from its checkpoint; a multi-seed run finishes its
 /// unfinished seeds. A finished run is reported (exit 0) and left as it is.
-fn resume(
-    dir: &Path,
-    threads_arg: Option<usize>,
-    quiet: bool,
-    shard: Option<Shard>,
-) -> Result<()> {
+fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool, shard: Option<Shard>) -> Result<()> {
     if !dir.is_dir() {
         return Err(Error::Usage(format!(
             "--resume {}: no such run directory",
             dir.display()
         )));
     }
-    if already_finished(dir)? {
-        eprintln!(
-            "metarl: {} has already finished training; nothing to resume",
-            dir.display()
-        );
-        return Ok(());
-    }
-    if let Some(shard) = shard {
-        let plan = match SeedsPlan::load(dir)? {
-            Some(p) if !dir.join(names::MODEL).exists() => p,
+    // A shard of a single run is bad input, finished or not.
+    let plan = match shard {
+        Some(shard) => match SeedsPlan::load(dir)? {
+            Some(p) if !dir.join(names::MODEL).exists() => Some((shard, p)),
             _ => {
                 return Err(Error::Usage(format!(
                     "--resume {} --shard {shard}: not a multi-seed run (no {}); --shard \
@@ -386,7 +382,17 @@ fn resume(
                     names::SEEDS_PLAN
                 )))
             }
-        };
+        },
+        None => None,
+    };
+    if already_finished(dir)? {
+        eprintln!(
+            "metarl: {} has already finished training; nothing to resume",
+            dir.display()
+        );
+        return Ok(());
+    }
+    if let Some((shard, plan)) = plan {
         let threads = threads(threads_arg, true)?;
         let mine = shard.pick(&plan.seeds);
         if mine.is_empty() {

@@ -288,7 +288,8 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
     if !diverged.is_empty() {
         return Err(Error::Usage(format!(
             "{}: seed(s) {diverged} diverged (their run.json says how); retrain this run with other \
-             settings (--force), or evaluate a finished seed alone with --run {}/seed-N",
+             settings (--force), evaluate the finished seeds with --aggregate, or one alone with \
+             --run {}/seed-N",
             dir.display(),
             dir.display()
         )));
@@ -564,10 +565,13 @@ pub fn join_shard(plan: &SeedsPlan, dir: &Path, shard: Shard) -> Result<ShardSes
 
 /// The `--shard K/N` of a recorded command line.
 fn shard_of(command: &[String]) -> Option<Shard> {
-    let value = command.iter().enumerate().find_map(|(i, a)| match a.as_str() {
-        "--shard" => command.get(i + 1).map(String::as_str),
-        _ => a.strip_prefix("--shard="),
-    })?;
+    let value = command
+        .iter()
+        .enumerate()
+        .find_map(|(i, a)| match a.as_str() {
+            "--shard" => command.get(i + 1).map(String::as_str),
+            _ => a.strip_prefix("--shard="),
+        })?;
     let (k, n) = value.split_once('/')?;
     Shard::new(k.trim().parse().ok()?, n.trim().parse().ok()?).ok()
 }
@@ -603,9 +607,11 @@ fn describe_seeds(seeds: &[u64]) -> String {
     }
 }
 
-/// After a shard's seeds, under the directory's lock: close its session (`status`, `message`,
-/// and its wall time added to the run's), and once every planned seed has finished write
-/// `seeds.csv` — whichever shard ends last does. Returns every planned seed's state.
+/// After a shard's seeds: close its session in `run.json` (`status`, `message`, and its wall
+/// time added to the run's), and once every planned seed has finished write `seeds.csv`.
+/// Each shard looks after its own seeds are done, so the last to end sees them all finished
+/// (two that end together both write the same bytes). The directory's lock is held only for
+/// each write. Returns every planned seed's state.
 pub fn leave_shard(
     session: &ShardSession,
     plan: &SeedsPlan,
@@ -614,20 +620,23 @@ pub fn leave_shard(
     message: Option<String>,
     wall_s: f64,
 ) -> Result<Vec<SeedStatus>> {
-    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
-    let mut info = RunInfo::load(dir).unwrap_or_default();
-    let mine = info.sessions.iter_mut().rev().find(|s| {
-        s.pid == session.pid && s.host.hostname == session.host && s.started == session.started
-    });
-    if let Some(s) = mine {
-        s.ended = Some(utc_now());
-        s.status = status;
-        s.message = message;
+    {
+        let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+        let mut info = RunInfo::load(dir).unwrap_or_default();
+        let mine = info.sessions.iter_mut().rev().find(|s| {
+            s.pid == session.pid && s.host.hostname == session.host && s.started == session.started
+        });
+        if let Some(s) = mine {
+            s.ended = Some(utc_now());
+            s.status = status;
+            s.message = message;
+        }
+        info.timings.wall_s += wall_s;
+        info.save(dir)?;
     }
-    info.timings.wall_s += wall_s;
-    info.save(dir)?;
     let statuses = seed_statuses(plan, dir)?;
     if statuses.iter().all(|s| s.state == SeedState::Finished) {
+        // A finished seed no longer changes: read without the lock, write with it.
         let outcomes = plan
             .seeds
             .iter()
@@ -643,6 +652,7 @@ pub fn leave_shard(
                 timings: &o.timings,
             })
             .collect();
+        let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
         write_seeds_csv(dir, &plan.config, &rows)?;
     }
     Ok(statuses)
@@ -689,4 +699,53 @@ fn legacy_plan(dir: &Path) -> Result<SeedsPlan> {
     let first = seeds.first().ok_or_else(|| bad("lists no seeds".into()))?;
     let ck = Checkpoint::load(&dir.join(names::seed_dir(*first)))?;
     Ok(SeedsPlan::new(ck.config, seeds))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_are_disjoint_cover_the_plan_and_balance() {
+        let seeds: Vec<u64> = vec![7, 3, 11, 0, 5, 9, 2];
+        for count in 1..=9 {
+            let slices: Vec<Vec<u64>> = (0..count)
+                .map(|k| Shard::new(k, count).unwrap().pick(&seeds))
+                .collect();
+            let mut all: Vec<u64> = slices.concat();
+            all.sort_unstable();
+            let mut want = seeds.clone();
+            want.sort_unstable();
+            assert_eq!(all, want, "{count} shards: each seed exactly once");
+            let sizes: Vec<usize> = slices.iter().map(Vec::len).collect();
+            let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+            assert!(hi - lo <= 1, "{count} shards: sizes {sizes:?}");
+        }
+        // Round-robin over the plan's order.
+        assert_eq!(Shard::new(1, 3).unwrap().pick(&seeds), vec![3, 5]);
+        assert!(Shard::new(3, 3).is_err() && Shard::new(0, 0).is_err());
+    }
+
+    #[test]
+    fn recorded_shards_and_seed_lists_read_back() {
+        let cmd = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let two_of_five = Some(Shard { index: 2, count: 5 });
+        assert_eq!(
+            shard_of(&cmd(&["metarl", "train", "--shard", "2/5"])),
+            two_of_five
+        );
+        assert_eq!(shard_of(&cmd(&["metarl", "--shard=2/5"])), two_of_five);
+        assert_eq!(
+            shard_of(&cmd(&["metarl", "train", "--seeds", "0..5"])),
+            None
+        );
+        assert_eq!(describe_seeds(&[0, 1, 2]), "0..3");
+        assert_eq!(describe_seeds(&[4]), "4");
+        assert_eq!(describe_seeds(&[1, 5, 9]), "1,5,9");
+        let long: Vec<u64> = (0..40).map(|i| i * 2).collect();
+        assert_eq!(
+            describe_seeds(&long),
+            "0,2,4,6,8,10,12,14,16,18,… (40 seeds)"
+        );
+    }
 }
