@@ -178,6 +178,9 @@ fn aggregate_names_the_missing_seeds_and_locks_are_respected() {
     let part = d.join("part");
     std::fs::create_dir_all(part.join("seed-1")).unwrap();
     let held = metarl::fsio::DirLock::acquire(&part.join("seed-1")).unwrap();
+    // Seed 4: a start killed before its first checkpoint leaves only its run.json.
+    std::fs::create_dir_all(part.join("seed-4")).unwrap();
+    std::fs::copy(part.join("seed-0/run.json"), part.join("seed-4/run.json")).unwrap();
     interrupted_seed(&part, 2);
     interrupted_seed(&part, 5);
     let mut info = metarl::run::RunInfo::load(&part.join("seed-5")).unwrap();

@@ -186,6 +186,12 @@ fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> R
     };
     match run_state(dir)? {
         RunState::NotStarted => {
+            // A start killed before its first checkpoint (SIGKILL, a node lost) leaves only
+            // its run.json: ours, in our seed directory, and it would block the seed forever.
+            let run_json = dir.join(names::RUN_INFO);
+            if RunInfo::load(dir).is_some_and(|i| i.written_by.starts_with("metarl")) {
+                std::fs::remove_file(&run_json).map_err(|e| Error::io(&run_json, e))?;
+            }
             check_no_foreign_outputs(dir)?;
             // Whatever a failed start of ours left goes.
             clear_outputs(dir)?;
