@@ -117,8 +117,8 @@ fn shard_arg(args: &TrainArgs) -> Result<Option<Shard>> {
     if args.force {
         return Err(Error::Usage(
             "--force cannot be combined with --shard: each shard would remove the others' \
-             work. Clear the directory once (remove it, or train it once without --shard \
-             using --force) before starting the shards"
+             work. Remove the old run's directory (or pick a new --out) before starting the \
+             shards"
                 .into(),
         ));
     }

@@ -1,7 +1,8 @@
 //! Runs on disk. A run is a directory: `model.json` ([`checkpoint`], byte-reproducible),
 //! `run.json` ([`info`], provenance and timings), `train.csv` and figures; [`single`] trains
 //! one into its directory and resumes it. A multi-seed run ([`seeds`]) is a directory of
-//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`).
+//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`), trained by one
+//! process or by several shards, and aggregated as it stands.
 
 pub mod checkpoint;
 pub mod info;
