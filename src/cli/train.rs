@@ -218,6 +218,11 @@ fn run_shard(
         }
     };
     let statuses = left?;
+    if statuses.iter().all(|s| s.state == SeedState::Finished) {
+        // Like seeds.csv, the curve over seeds is drawn by the shard that ends last.
+        let _lock = DirLock::acquire_within(out, crate::run::seeds::SHARED_FILES_WAIT)?;
+        write_seeds_curve(plan, out)?;
+    }
     if let Some(w) = fsio::record_latest(out) {
         warn(&w);
     }
