@@ -27,6 +27,17 @@ pub mod names {
     pub const SWEEP_SVG: &str = "sweep.svg";
     /// Held while a process writes the directory.
     pub const LOCK: &str = ".lock";
+    /// A study (`metarl study`): its plan, written before any training.
+    pub const STUDY_PLAN: &str = "study-plan.json";
+    /// Every number of a study's report.
+    pub const STUDY_JSON: &str = "study.json";
+    /// A study's report, rendered from `study.json`'s data.
+    pub const STUDY_REPORT: &str = "REPORT.md";
+    /// The files a study writes at its top level (each context mode's multi-seed run goes in
+    /// a directory named after the mode, [`STUDY_MODES`]).
+    pub const STUDY_FILES: [&str; 3] = [STUDY_PLAN, STUDY_JSON, STUDY_REPORT];
+    /// The directories of a study's context modes (`agent.context` values).
+    pub const STUDY_MODES: [&str; 3] = ["learned", "none", "oracle"];
     /// Names written by metarl 0.1's first layout, still cleared by `--force`.
     pub const LEGACY: [&str; 5] = [
         "eval.csv",
@@ -315,6 +326,55 @@ pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
             removed.push(path);
         }
     }
+    Ok(removed)
+}
+
+/// Whether `dir` holds a study written by this tool (a `study-plan.json` of ours).
+pub fn holds_study(dir: &Path) -> bool {
+    #[derive(serde::Deserialize)]
+    struct Stamp {
+        format_version: u32,
+        seeds: Vec<u64>,
+        contexts: Vec<String>,
+    }
+    std::fs::read_to_string(dir.join(names::STUDY_PLAN))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Stamp>(&t).ok())
+        .is_some_and(|s| s.format_version > 0 && !s.seeds.is_empty() && !s.contexts.is_empty())
+}
+
+/// Delete every output a study wrote in `dir` — its top-level files ([`names::STUDY_FILES`],
+/// temporaries) and, in each mode directory ([`names::STUDY_MODES`]) that holds a metarl run,
+/// that run's outputs ([`clear_outputs`]; the directory goes once empty) — only when `dir`
+/// holds a study ([`holds_study`]). Anything else stays. Returns what was removed.
+pub fn clear_study(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    if !holds_study(dir) {
+        return Ok(removed);
+    }
+    for mode in names::STUDY_MODES {
+        let sub = dir.join(mode);
+        if sub.is_dir() && !sub.is_symlink() {
+            removed.extend(clear_outputs(&sub)?);
+            if std::fs::remove_dir(&sub).is_ok() {
+                removed.push(sub);
+            }
+        }
+    }
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        let is_file = entry.file_type().map_err(|e| Error::io(&path, e))?.is_file();
+        // The plan goes last: until then the directory is still recognised as a study.
+        if is_file && name != names::STUDY_PLAN && (names::STUDY_FILES.contains(&name.as_str()) || names::is_temp(&name)) {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            removed.push(path);
+        }
+    }
+    let plan = dir.join(names::STUDY_PLAN);
+    std::fs::remove_file(&plan).map_err(|e| Error::io(&plan, e))?;
+    removed.push(plan);
     Ok(removed)
 }
 

@@ -79,6 +79,59 @@ impl OverSeeds {
     }
 }
 
+/// A difference of two means with its 95% confidence interval.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Difference {
+    /// `mean(a) − mean(b)`.
+    pub difference: f64,
+    /// Half-width of the 95% CI of the difference; `None` with fewer than two values a side.
+    pub ci95: Option<f64>,
+}
+
+impl Difference {
+    /// Whether the CI excludes 0 (`None` without a CI).
+    pub fn detectable(&self) -> Option<bool> {
+        self.ci95.map(|ci| self.difference.abs() > ci)
+    }
+}
+
+/// Two independent samples (e.g. per-seed means of two separately trained agents): Welch's
+/// t interval, `t₀.₉₇₅(⌊ν⌋) · √(s²_a/n_a + s²_b/n_b)` with the Welch–Satterthwaite `ν`
+/// (rounded down: the wider interval). `None` for an empty side.
+pub fn welch_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
+    let (sa, sb) = (OverSeeds::of(a)?, OverSeeds::of(b)?);
+    let difference = sa.mean - sb.mean;
+    let ci95 = match (sa.sd, sb.sd) {
+        (Some(da), Some(db)) => {
+            let (va, vb) = (da * da / a.len() as f64, db * db / b.len() as f64);
+            let se = (va + vb).sqrt();
+            if se == 0.0 {
+                Some(0.0)
+            } else {
+                let df = (va + vb).powi(2)
+                    / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
+                Some(t95((df.floor() as usize).max(1)) * se)
+            }
+        }
+        _ => None,
+    };
+    Some(Difference { difference, ci95 })
+}
+
+/// Paired samples (the same seeds and trials under two conditions): the Student t interval
+/// of the mean of `a_i − b_i`. `None` for no pairs or unequal lengths.
+pub fn paired_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
+    if a.len() != b.len() {
+        return None;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let o = OverSeeds::of(&d)?;
+    Some(Difference {
+        difference: o.mean,
+        ci95: o.ci95,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +149,19 @@ mod tests {
         let one = OverSeeds::of(&[5.0]).unwrap();
         assert_eq!((one.sd, one.ci95), (None, None));
         assert!(t95(0).is_nan() && t95(200) == 1.96);
+        // Welch: a = 1, 2, 3 and b = 0, 0, 0: se = √(1/3), ν = 2, so t95(2) · √(1/3).
+        let w = welch_difference(&[1.0, 2.0, 3.0], &[0.0, 0.0, 0.0]).unwrap();
+        assert_eq!(w.difference, 2.0);
+        assert!((w.ci95.unwrap() - 4.303 / 3f64.sqrt()).abs() < 1e-12);
+        assert_eq!(w.detectable(), Some(false));
+        // Equal sizes and variances: ν = 2n − 2 = 4.
+        let w = welch_difference(&[1.0, 2.0, 3.0], &[11.0, 12.0, 13.0]).unwrap();
+        assert!((w.ci95.unwrap() - 2.776 * (2.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!((w.difference, w.detectable()), (-10.0, Some(true)));
+        assert_eq!(welch_difference(&[1.0], &[2.0, 3.0]).unwrap().ci95, None);
+        // Paired: differences 1, 1, 1 have no spread.
+        let p = paired_difference(&[2.0, 3.0, 4.0], &[1.0, 2.0, 3.0]).unwrap();
+        assert_eq!((p.difference, p.ci95, p.detectable()), (1.0, Some(0.0), Some(true)));
+        assert!(paired_difference(&[1.0], &[1.0, 2.0]).is_none());
     }
 }

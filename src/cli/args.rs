@@ -35,6 +35,44 @@ pub enum Command {
     /// Adaptation curves: zero-shot return as the context is built from more probes (`shots`)
     /// or longer ones (`probe-steps`), no gradient update.
     Adapt(AdaptArgs),
+    /// The whole study: train every context mode over the seeds, evaluate, ablate and sweep
+    /// each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
+    Study(StudyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct StudyArgs {
+    /// Config file (JSON); a bare name is also looked up in configs/, e.g. reversed.json.
+    #[arg(long, short, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Training seeds of every mode: `A..B` (B excluded) or a list `1,5,9`.
+    #[arg(long, value_name = "A..B|LIST")]
+    pub seeds: String,
+    /// Study directory [default: runs/study-<config name>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Context modes to train and compare (values of agent.context), comma-separated.
+    #[arg(long, value_name = "MODE,...", default_value = "learned,none,oracle")]
+    pub contexts: String,
+    /// Worker threads for training the seeds, at least 1 [default: the number of cores].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Trials per variant and seed in every evaluation, 1 to 100000 [default: eval.trials].
+    #[arg(long, value_name = "N")]
+    pub trials: Option<usize>,
+    /// Override a config field for every mode (repeatable), as for `train --set`.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub overrides: Vec<String>,
+    /// Replace the study in --out (also one with a different plan): every file metarl wrote
+    /// there is removed first; other files stay.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress bars and no report on stdout; errors and warnings still go to stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Print study.json on stdout instead of the report (the files are written either way).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

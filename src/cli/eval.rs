@@ -54,7 +54,7 @@ pub(super) fn load_run(dir: &Path) -> Result<LoadedRun> {
 }
 
 /// `MIN:MAX:N` → N log-spaced values.
-fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
+pub(super) fn parse_range(flag: &str, text: &str) -> Result<Vec<f64>> {
     let bad = || {
         Error::Usage(format!(
             "{flag}: `{text}` is not MIN:MAX:N with 0 < MIN <= MAX, 1 <= N <= 200"

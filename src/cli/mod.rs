@@ -6,6 +6,7 @@ mod adapt;
 pub mod args;
 mod eval;
 mod seeds;
+mod study;
 mod train;
 
 use std::io::{IsTerminal, Write};
@@ -31,6 +32,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Eval(a) => eval::eval(a),
         Command::Ablate(a) => eval::ablate(a),
         Command::Adapt(a) => adapt::adapt(a),
+        Command::Study(a) => study::study(a),
     }
 }
 

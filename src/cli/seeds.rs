@@ -1,7 +1,7 @@
 //! `eval` and `ablate` on a multi-seed run: every seed evaluated the same way, then each
 //! (variant, context) cell summarised over seeds — rows paired by name, never by position.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::{destination, print, report_written, settings, write_failed};
 use crate::agent::ActionMode;
@@ -36,7 +36,7 @@ pub(super) fn evaluate_seeds(
     args: &RunArgs,
     sel: &Selection,
 ) -> Result<()> {
-    let (variants, donors) = (sel.pick)(config);
+    let (variants, _) = (sel.pick)(config);
     if variants.is_empty() {
         return Err(Error::Usage(
             "the runs' config has no variants of that split".into(),
@@ -48,12 +48,76 @@ pub(super) fn evaluate_seeds(
         .map(|run| settings(args, &run.ck))
         .collect::<Result<Vec<_>>>()?;
     let dest = destination(args, dir)?;
+    let e = compute(config, runs, &all_settings, sel)?;
+    let info = e.info(dir);
+    if args.json {
+        print(&format!(
+            "{}\n",
+            seeds_results_json(&info, &e.cells, &e.summary)
+        ))?;
+    } else if !args.quiet {
+        let table = seeds_results_table(&info, &e.cells);
+        let all: Vec<&VariantResult> = e.per_seed.iter().flat_map(|(_, _, r)| r).collect();
+        let budget = match sel.kind {
+            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, e.tag.shots),
+            _ => String::new(),
+        };
+        print(&format!(
+            "{table}\n{budget}{}",
+            seeds_summary_text(&e.summary)
+        ))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let written = write_outputs(&dest, dir, runs.len(), sel, &e).map_err(write_failed)?;
+    report_written(&written, args.quiet || args.json)
+}
+
+/// A multi-seed evaluation's results: per seed, and summarised per (variant, context).
+pub(super) struct SeedsEvaluation {
+    /// `(training seed, eval seed, results)` per seed.
+    pub per_seed: Vec<(u64, u64, Vec<VariantResult>)>,
+    pub cells: Vec<SeedsCell>,
+    pub summary: SeedsSummary,
+    pub variants: Vec<ResolvedVariant>,
+    pub trials: usize,
+    pub tag: names::Tag,
+    pub mode: ActionMode,
+}
+
+impl SeedsEvaluation {
+    pub fn info<'a>(&self, dir: &'a Path) -> SeedsInfo<'a> {
+        SeedsInfo {
+            run: dir,
+            trials: self.trials,
+            shots: self.tag.shots,
+            reencode_every: self.tag.reencode_every,
+            mode: self.mode,
+        }
+    }
+}
+
+/// Evaluate every seed of `runs` with its settings (`eval` also measures context quality),
+/// then summarise over seeds.
+pub(super) fn compute(
+    config: &Config,
+    runs: &[SeedRun],
+    all_settings: &[eval::EvalSettings],
+    sel: &Selection,
+) -> Result<SeedsEvaluation> {
+    let (variants, donors) = (sel.pick)(config);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the runs' config has no variants of that split".into(),
+        ));
+    }
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
     let mut tag = names::Tag::PLAIN;
     let mut mode = ActionMode::Greedy;
     let mut qualities = Vec::new();
-    for (run, &s) in runs.iter().zip(&all_settings) {
+    for (run, &s) in runs.iter().zip(all_settings) {
         trials = s.trials;
         tag = super::tag(&s);
         mode = s.mode;
@@ -75,38 +139,33 @@ pub(super) fn evaluate_seeds(
         worst: worst_over_seeds(&cells, cells.first().map_or("learned", |c| c.context)),
         context_r2: r2_over_seeds(&qualities),
     };
-    let info = SeedsInfo {
-        run: dir,
+    Ok(SeedsEvaluation {
+        per_seed,
+        cells,
+        summary,
+        variants,
         trials,
-        shots: tag.shots,
-        reencode_every: tag.reencode_every,
+        tag,
         mode,
-    };
-    if args.json {
-        print(&format!(
-            "{}\n",
-            seeds_results_json(&info, &cells, &summary)
-        ))?;
-    } else if !args.quiet {
-        let table = seeds_results_table(&info, &cells);
-        let all: Vec<&VariantResult> = per_seed.iter().flat_map(|(_, _, r)| r).collect();
-        let budget = match sel.kind {
-            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, tag.shots),
-            _ => String::new(),
-        };
-        print(&format!(
-            "{table}\n{budget}{}",
-            seeds_summary_text(&summary)
-        ))?;
-    }
-    let Some(dest) = dest else {
-        return Ok(());
-    };
-    let splits = super::splits_of(&variants);
-    let sampled = mode == ActionMode::Sample;
+    })
+}
+
+/// The evaluation's CSV and figure in `dest`; returns their paths.
+pub(super) fn write_outputs(
+    dest: &Path,
+    dir: &Path,
+    n_seeds: usize,
+    sel: &Selection,
+    e: &SeedsEvaluation,
+) -> Result<Vec<PathBuf>> {
+    let info = e.info(dir);
+    let splits = super::splits_of(&e.variants);
+    let sampled = e.mode == ActionMode::Sample;
+    let tag = e.tag;
     let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "csv"));
     let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "svg"));
-    let bars: Vec<Bar> = cells
+    let bars: Vec<Bar> = e
+        .cells
         .iter()
         .map(|c| Bar {
             variant: &c.variant,
@@ -116,19 +175,16 @@ pub(super) fn evaluate_seeds(
             err: c.over_seeds.ci95.unwrap_or(f64::NAN),
         })
         .collect();
-    (|| {
-        write_seeds_results_csv(&csv, &info, &cells)?;
-        let mut what = format!("{} {}", sel.kind, splits.join("+"));
-        if tag.shots > 1 {
-            what.push_str(&format!(", {} shots", tag.shots));
-        }
-        if tag.reencode_every > 0 {
-            what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
-        }
-        figures::seeds_bars(&svg, dir, runs.len(), &bars, sel.contexts.len() > 1, &what)
-    })()
-    .map_err(write_failed)?;
-    report_written(&[csv, svg], args.quiet || args.json)
+    write_seeds_results_csv(&csv, &info, &e.cells)?;
+    let mut what = format!("{} {}", sel.kind, splits.join("+"));
+    if tag.shots > 1 {
+        what.push_str(&format!(", {} shots", tag.shots));
+    }
+    if tag.reencode_every > 0 {
+        what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
+    }
+    figures::seeds_bars(&svg, dir, n_seeds, &bars, sel.contexts.len() > 1, &what)?;
+    Ok(vec![csv, svg])
 }
 
 /// One cell per (variant, context), pairing each seed's result by name — never by position.

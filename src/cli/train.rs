@@ -83,7 +83,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
 }
 
 /// `--threads` only means something for several seeds.
-fn threads(requested: Option<usize>, multi: bool) -> Result<usize> {
+pub(super) fn threads(requested: Option<usize>, multi: bool) -> Result<usize> {
     match requested {
         Some(_) if !multi => Err(Error::Usage(
             "--threads applies to --seeds (or --resume of a multi-seed run); a single seed \
@@ -134,7 +134,7 @@ fn finish_one(out: &Path, seed: u64, o: &Outcome, quiet: bool) -> Result<()> {
 }
 
 /// Bring every seed of `plan` to the end, then write and print the summary.
-fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     let mut info = RunInfo::load(out).unwrap_or_default();
     info.close_lost_sessions();
     info.begin();
@@ -240,7 +240,7 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool) -> Result<()> {
 
 /// A finished single run, or a multi-seed run whose seeds all finished and whose `seeds.csv`
 /// was written: `--resume` leaves these as they are (and needs no write access to say so).
-fn already_finished(dir: &Path) -> Result<bool> {
+pub(super) fn already_finished(dir: &Path) -> Result<bool> {
     use crate::run::single::{run_state, RunState};
     if dir.join(names::MODEL).exists() {
         return Ok(run_state(dir)? == RunState::Finished);

@@ -6,6 +6,7 @@
 pub mod curve;
 pub mod figures;
 pub mod results;
+pub mod study;
 pub mod table;
 pub mod training;
 

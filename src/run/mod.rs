@@ -1,12 +1,14 @@
 //! Runs on disk. A run is a directory: `model.json` ([`checkpoint`], byte-reproducible),
 //! `run.json` ([`info`], provenance and timings), `train.csv` and figures; [`single`] trains
 //! one into its directory and resumes it. A multi-seed run ([`seeds`]) is a directory of
-//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`).
+//! `seed-N/` runs with its plan (`seeds.json`) and summary (`seeds.csv`); a [`study`] is one
+//! multi-seed run per context mode under one plan (`study-plan.json`).
 
 pub mod checkpoint;
 pub mod info;
 pub mod seeds;
 pub mod single;
+pub mod study;
 
 pub use checkpoint::Checkpoint;
 pub use info::{RunInfo, Status};

@@ -196,6 +196,16 @@ fn check_matches_plan(plan: &SeedsPlan, dir: &Path, seed: u64) -> Result<Checkpo
 
 /// The first field path where two configs differ, or `None` when they are equal.
 pub fn first_difference(a: &Config, b: &Config) -> Option<String> {
+    let (a, b) = (serde_json::to_value(a).ok()?, serde_json::to_value(b).ok()?);
+    first_value_difference(&a, &b, "")
+}
+
+/// The first field path (below `path`) where two JSON values differ, or `None`.
+pub fn first_value_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: &str,
+) -> Option<String> {
     fn walk(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Option<String> {
         use serde_json::Value::{Array, Object};
         match (a, b) {
@@ -226,8 +236,7 @@ pub fn first_difference(a: &Config, b: &Config) -> Option<String> {
             }),
         }
     }
-    let (a, b) = (serde_json::to_value(a).ok()?, serde_json::to_value(b).ok()?);
-    walk(&a, &b, "")
+    walk(a, b, path)
 }
 
 /// One finished seed of a multi-seed run, loaded for evaluation.

@@ -1,0 +1,379 @@
+//! `metarl study`: every context mode of one config trained over the same seeds (the
+//! multi-seed run `train --seeds` writes, in `DIR/<mode>/`), then evaluated, ablated and swept
+//! with the functions `eval` and `ablate` use, and summarised in `DIR/study.json` and
+//! `DIR/REPORT.md`. Rerunning the same command continues the study.
+
+use std::path::{Path, PathBuf};
+
+use super::args::{RunArgs, StudyArgs};
+use super::seeds::{compute, write_outputs, Selection};
+use super::{print, progress_bar, settings, warn};
+use crate::config::{Config, ContextKind, Method};
+use crate::error::{Error, Result};
+use crate::eval::{self, ContextMode};
+use crate::fsio::{self, names, write_atomic, DirLock, OutDir};
+use crate::report::study::{
+    Figure, ModeInput, Study, StudyHeader, SweepStats,
+};
+use crate::report::{figures, write_sweep_csv, EvalInfo};
+use crate::run::seeds::{first_difference, load_seeds, SeedsPlan};
+use crate::run::study::{parse_contexts, StudyPlan, STUDY_VERSION};
+use crate::run::RunInfo;
+
+/// The sweep's grid: `eval --sweep`'s default.
+const SWEEP_MASSPOLE: &str = "0.01:3.0:12";
+const SWEEP_LENGTH: &str = "0.05:3.0:12";
+
+pub fn study(args: StudyArgs) -> Result<()> {
+    // Everything is checked before --out is made.
+    let contexts = parse_contexts(&args.contexts)?;
+    let seeds = super::train::parse_seeds(&args.seeds)?;
+    let threads = super::train::threads(args.threads, true)?;
+    let path = Config::resolve_path(&args.config);
+    let config = Config::load_with(&path, &args.overrides)?;
+    let plan = StudyPlan {
+        format_version: STUDY_VERSION,
+        config_path: path.display().to_string(),
+        config,
+        seeds,
+        contexts,
+        overrides: args.overrides.clone(),
+        trials: args.trials,
+    };
+    let mode_plans = plan
+        .contexts
+        .iter()
+        .map(|&m| plan.seeds_plan(m))
+        .collect::<Result<Vec<_>>>()?;
+    let trials = args.trials.unwrap_or(plan.config.eval.trials);
+    if trials == 0 || trials > crate::config::MAX_TRIALS {
+        return Err(Error::Usage(format!(
+            "--trials {trials}: must be between 1 and {}",
+            crate::config::MAX_TRIALS
+        )));
+    }
+    super::probe_budget(trials, 1, plan.config.agent.probe_steps)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
+    let quiet = args.quiet || args.json;
+
+    let dir = OutDir::prepare(&out)?;
+    let lock = match DirLock::acquire(&out) {
+        Ok(l) => l,
+        Err(e) => {
+            dir.discard_if_created();
+            return Err(e);
+        }
+    };
+    let result = (|| {
+        claim(&out, &plan, args.force, quiet)?;
+        plan.save(&out)?;
+        for (&mode, sp) in plan.contexts.iter().zip(&mode_plans) {
+            train_mode(&out, mode, sp, threads, quiet)?;
+        }
+        let study = evaluate(&out, &plan, trials, quiet)?;
+        let json = serde_json::to_string_pretty(&study)
+            .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
+        let report = crate::report::study::render(&study);
+        write_atomic(&out.join(names::STUDY_JSON), json.as_bytes())?;
+        write_atomic(&out.join(names::STUDY_REPORT), report.as_bytes())?;
+        if args.json {
+            print(&format!("{json}\n"))?;
+        } else if !args.quiet {
+            print(&format!(
+                "{report}\nwrote {}, {}\n",
+                out.join(names::STUDY_REPORT).display(),
+                out.join(names::STUDY_JSON).display()
+            ))?;
+        }
+        Ok(())
+    })();
+    drop(lock);
+    if let Err(Error::Interrupted { .. }) = &result {
+        eprintln!(
+            "metarl: the study is checkpointed; run the same `metarl study` command again to \
+             continue it"
+        );
+    }
+    if result.is_err() && !out.join(names::STUDY_PLAN).exists() {
+        dir.discard_if_created();
+    }
+    result
+}
+
+/// Make `out` this plan's: a study with the same plan continues; one with another plan is
+/// refused (naming the field) unless `force`, which clears it; a directory holding something
+/// else named like a study's outputs is refused.
+fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
+    match StudyPlan::load(out)? {
+        Some(old) => {
+            let differs = old.first_difference(plan);
+            if let (Some(field), false) = (&differs, force) {
+                return Err(Error::Usage(format!(
+                    "{} holds a study with another plan (`{field}` differs); rerun it with \
+                     the same arguments to continue it, pass --force to replace it, or use \
+                     another --out",
+                    out.display()
+                )));
+            }
+            if force {
+                let removed = fsio::clear_study(out)?;
+                if !quiet {
+                    eprintln!(
+                        "metarl: --force: removed {} file(s) and directories of the earlier study in {}",
+                        removed.len(),
+                        out.display()
+                    );
+                }
+            }
+            Ok(())
+        }
+        None => {
+            let mut found: Vec<String> = names::STUDY_FILES
+                .iter()
+                .filter(|f| out.join(f).exists())
+                .map(|f| format!("`{f}`"))
+                .collect();
+            found.extend(
+                names::STUDY_MODES
+                    .iter()
+                    .filter(|m| out.join(m).exists())
+                    .map(|m| format!("`{m}/`")),
+            );
+            if found.is_empty() {
+                Ok(())
+            } else {
+                Err(Error::Usage(format!(
+                    "{} has {} but no {} of metarl's; a study there would write over them. \
+                     Move them or use another --out",
+                    out.display(),
+                    found.join(", "),
+                    names::STUDY_PLAN
+                )))
+            }
+        }
+    }
+}
+
+/// Train (or continue) mode `mode`'s multi-seed run, exactly as `train --seeds` does; a
+/// finished one is left as it is.
+fn train_mode(
+    out: &Path,
+    mode: ContextKind,
+    plan: &SeedsPlan,
+    threads: usize,
+    quiet: bool,
+) -> Result<()> {
+    let dir = StudyPlan::mode_dir(out, mode);
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let _lock = DirLock::acquire(&dir)?;
+    fsio::check_no_foreign_outputs(&dir)?;
+    match SeedsPlan::load(&dir)? {
+        Some(existing) if existing == *plan => {}
+        Some(existing) => {
+            let field = first_difference(&existing.config, &plan.config)
+                .unwrap_or_else(|| "seeds".into());
+            return Err(Error::Usage(format!(
+                "{}: its multi-seed plan differs from this study's (`{field}`); pass --force \
+                 to retrain the study",
+                dir.display()
+            )));
+        }
+        None if dir.join(names::MODEL).exists() => {
+            return Err(Error::Usage(format!(
+                "{} holds a single-seed run, not this study's multi-seed run; pass --force to \
+                 retrain the study",
+                dir.display()
+            )));
+        }
+        None => plan.save(&dir)?,
+    }
+    if super::train::already_finished(&dir)? {
+        return Ok(());
+    }
+    fsio::remove_stray_temps(&dir)?;
+    if !quiet {
+        eprintln!("metarl: training agent.context={} over {} seeds", mode.as_str(), plan.seeds.len());
+    }
+    super::train::run_seeds(plan, &dir, threads, quiet)
+}
+
+/// Evaluate, ablate and sweep every mode, each into its directory; the study's numbers.
+fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<Study> {
+    let run_args = RunArgs {
+        run: None,
+        trials: Some(trials),
+        seed: None,
+        sample: false,
+        shots: 1,
+        reencode_every: None,
+        json: false,
+        out: None,
+        no_write: false,
+        quiet,
+    };
+    let masses = super::eval::parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
+    let lengths = super::eval::parse_range("--sweep-length", SWEEP_LENGTH)?;
+    let bar = progress_bar(plan.contexts.len() as u64 * 3, quiet);
+    let mut evaluated = Vec::new();
+    for &mode in &plan.contexts {
+        let dir = StudyPlan::mode_dir(out, mode);
+        let _lock = DirLock::acquire(&dir)?;
+        let (config, runs) = load_seeds(&dir)?.ok_or_else(|| {
+            Error::Internal(format!("{} holds no multi-seed run", dir.display()))
+        })?;
+        let all_settings = runs
+            .iter()
+            .map(|run| settings(&run_args, &run.ck))
+            .collect::<Result<Vec<_>>>()?;
+        let rel = |name: &str| format!("{}/{name}", mode.as_str());
+        let mut figures_out = Vec::new();
+
+        bar.set_message(format!("{}: eval", mode.as_str()));
+        let pick = |c: &Config| (c.variants(true, true), Vec::new());
+        let sel = Selection {
+            kind: "eval",
+            contexts: &[ContextMode::Learned],
+            pick: &pick,
+        };
+        let e = compute(&config, &runs, &all_settings, &sel)?;
+        let written = write_outputs(&dir, &dir, runs.len(), &sel, &e)?;
+        push_figure(&mut figures_out, "eval", &written, &rel);
+        bar.inc(1);
+
+        bar.set_message(format!("{}: ablation", mode.as_str()));
+        let a = if mode == ContextKind::None {
+            None
+        } else {
+            let pick = |c: &Config| (c.variants(true, true), c.variants(true, true));
+            let contexts = match config.agent.method {
+                Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
+                Method::Context | Method::Rl2 => &ContextMode::ALL[..],
+            };
+            let sel = Selection {
+                kind: "ablation",
+                contexts,
+                pick: &pick,
+            };
+            let a = compute(&config, &runs, &all_settings, &sel)?;
+            let written = write_outputs(&dir, &dir, runs.len(), &sel, &a)?;
+            push_figure(&mut figures_out, "ablation", &written, &rel);
+            Some(a)
+        };
+        bar.inc(1);
+
+        bar.set_message(format!("{}: sweep of seed {}", mode.as_str(), runs[0].seed));
+        let first = &runs[0];
+        let sweep = if first.agent.adaptation.is_some() {
+            warn(&format!(
+                "{}: a MAML run is scored after adapting to each variant; not swept",
+                dir.display()
+            ));
+            None
+        } else {
+            let s = &all_settings[0];
+            let base = config.base_params();
+            let sw = eval::sweep(&first.agent, &base, &masses, &lengths, s, || {})?;
+            let info = EvalInfo {
+                run: &first.dir,
+                train_seed: first.seed,
+                settings: s,
+            };
+            write_sweep_csv(&dir.join(names::SWEEP_CSV), &info, &sw, &base)?;
+            let fixed = match base.force_mag {
+                f if f < 0.0 => format!("force_mag {f}, reversed"),
+                f => format!("force_mag {f}"),
+            };
+            figures::sweep_heatmap(
+                &dir.join(names::SWEEP_SVG),
+                &first.dir,
+                first.seed,
+                &sw,
+                &config.variants(true, true),
+                &fixed,
+            )?;
+            figures_out.push(Figure {
+                label: format!("sweep, seed {}", first.seed),
+                path: rel(names::SWEEP_SVG),
+            });
+            Some(SweepStats::of(
+                first.seed,
+                &sw,
+                config.eval.threshold,
+                base.force_mag,
+            ))
+        };
+        bar.inc(1);
+        figures_out.push(Figure {
+            label: format!("training curve, seed {}", first.seed),
+            path: rel(&format!(
+                "{}/{}",
+                names::seed_dir(first.seed),
+                names::TRAINING_CURVE
+            )),
+        });
+        let training = runs
+            .iter()
+            .map(|r| {
+                let s = r.ck.summary.as_ref();
+                let wall = RunInfo::load(&r.dir).map_or(f64::NAN, |i| i.timings.wall_s);
+                (
+                    r.seed,
+                    s.is_some_and(|s| s.solved),
+                    s.map_or(0, |s| s.episodes),
+                    wall,
+                )
+            })
+            .collect::<Vec<_>>();
+        evaluated.push((mode, e, a, sweep, figures_out, training));
+    }
+    bar.finish_and_clear();
+    let inputs: Vec<ModeInput> = evaluated
+        .iter()
+        .map(|(mode, e, a, sweep, figs, training)| ModeInput {
+            mode: mode.as_str(),
+            dir: mode.as_str().into(),
+            training: training.clone(),
+            eval: &e.cells,
+            ablation: a.as_ref().map_or(&[][..], |a| &a.cells),
+            context_r2: if *mode == ContextKind::None {
+                &[]
+            } else {
+                &e.summary.context_r2
+            },
+            sweep: sweep.clone(),
+            figures: figs.clone(),
+        })
+        .collect();
+    Ok(Study::build(
+        StudyHeader {
+            config: &plan.config,
+            config_path: plan.config_path.clone(),
+            overrides: plan.overrides.clone(),
+            seeds: plan.seeds.clone(),
+            trials,
+        },
+        inputs,
+    ))
+}
+
+/// The figure among `written` (its `.svg`), relative to the study directory.
+fn push_figure(
+    out: &mut Vec<Figure>,
+    label: &str,
+    written: &[PathBuf],
+    rel: &dyn Fn(&str) -> String,
+) {
+    for p in written {
+        if p.extension().is_some_and(|e| e == "svg") {
+            if let Some(name) = p.file_name() {
+                out.push(Figure {
+                    label: label.into(),
+                    path: rel(&name.to_string_lossy()),
+                });
+            }
+        }
+    }
+}
