@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode};
 use crate::fsio::{self, names, write_atomic, DirLock, OutDir};
 use crate::report::study::{
-    Figure, ModeInput, Study, StudyHeader, SweepStats,
+    write_sweep_over_seeds_csv, Figure, ModeInput, Study, StudyHeader, SweepStats,
 };
 use crate::report::{figures, write_sweep_csv, EvalInfo};
 use crate::run::seeds::{first_difference, load_seeds, SeedsPlan};
@@ -216,7 +216,9 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
     };
     let masses = super::eval::parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
     let lengths = super::eval::parse_range("--sweep-length", SWEEP_LENGTH)?;
-    let bar = progress_bar(plan.contexts.len() as u64 * 3, quiet);
+    // Per mode: eval, ablation, then one sweep per seed.
+    let steps = plan.contexts.len() * (2 + plan.seeds.len());
+    let bar = progress_bar(steps as u64, quiet);
     let mut evaluated = Vec::new();
     for &mode in &plan.contexts {
         let dir = StudyPlan::mode_dir(out, mode);
@@ -264,7 +266,7 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
         };
         bar.inc(1);
 
-        bar.set_message(format!("{}: sweep of seed {}", mode.as_str(), runs[0].seed));
+        bar.set_message(format!("{}: sweep", mode.as_str()));
         let first = &runs[0];
         let sweep = if first.agent.adaptation.is_some() {
             warn(&format!(
@@ -273,39 +275,38 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
             ));
             None
         } else {
-            let s = &all_settings[0];
+            let sweeps = sweep_seeds(&config, &runs, &all_settings, &masses, &lengths, &|| {
+                bar.inc(1)
+            })?;
             let base = config.base_params();
-            let sw = eval::sweep(&first.agent, &base, &masses, &lengths, s, || {})?;
-            let info = EvalInfo {
-                run: &first.dir,
-                train_seed: first.seed,
-                settings: s,
-            };
-            write_sweep_csv(&dir.join(names::SWEEP_CSV), &info, &sw, &base)?;
-            let fixed = match base.force_mag {
-                f if f < 0.0 => format!("force_mag {f}, reversed"),
-                f => format!("force_mag {f}"),
-            };
-            figures::sweep_heatmap(
-                &dir.join(names::SWEEP_SVG),
-                &first.dir,
-                first.seed,
-                &sw,
-                &config.variants(true, true),
-                &fixed,
+            let seeds: Vec<(u64, u64)> = runs
+                .iter()
+                .zip(&all_settings)
+                .map(|(r, s)| (r.seed, s.seed))
+                .collect();
+            write_sweep_over_seeds_csv(
+                &dir.join(names::SWEEP_CSV),
+                &dir,
+                &seeds,
+                trials,
+                &sweeps,
+                &base,
             )?;
             figures_out.push(Figure {
                 label: format!("sweep, seed {}", first.seed),
-                path: rel(names::SWEEP_SVG),
+                path: rel(&format!(
+                    "{}/{}",
+                    names::seed_dir(first.seed),
+                    names::SWEEP_SVG
+                )),
             });
-            Some(SweepStats::of(
-                first.seed,
-                &sw,
+            SweepStats::of(
+                runs.iter().map(|r| r.seed).collect(),
+                &sweeps,
                 config.eval.threshold,
                 base.force_mag,
-            ))
+            )
         };
-        bar.inc(1);
         figures_out.push(Figure {
             label: format!("training curve, seed {}", first.seed),
             path: rel(&format!(
@@ -357,6 +358,46 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
         },
         inputs,
     ))
+}
+
+/// Every seed's sweep, each written into its seed directory as `eval --run DIR/seed-N --sweep`
+/// writes it.
+fn sweep_seeds(
+    config: &Config,
+    runs: &[crate::run::seeds::SeedRun],
+    all_settings: &[eval::EvalSettings],
+    masses: &[f64],
+    lengths: &[f64],
+    on_seed: &dyn Fn(),
+) -> Result<Vec<eval::Sweep>> {
+    let base = config.base_params();
+    let marks = config.variants(true, true);
+    let fixed = match base.force_mag {
+        f if f < 0.0 => format!("force_mag {f}, reversed"),
+        f => format!("force_mag {f}"),
+    };
+    let mut sweeps = Vec::new();
+    for (run, s) in runs.iter().zip(all_settings) {
+        let sw = eval::sweep(&run.agent, &base, masses, lengths, s, || {})?;
+        let _lock = DirLock::acquire(&run.dir)?;
+        let info = EvalInfo {
+            run: &run.dir,
+            train_seed: run.seed,
+            settings: s,
+        };
+        write_sweep_csv(&run.dir.join(names::SWEEP_CSV), &info, &sw, &base)?;
+        figures::sweep_heatmap(
+            &run.dir.join(names::SWEEP_SVG),
+            &run.dir,
+            s.seed,
+            &sw,
+            &marks,
+            &fixed,
+        )?;
+        sweeps.push(sw);
+        on_seed();
+    }
+    Ok(sweeps)
 }
 
 /// The figure among `written` (its `.svg`), relative to the study directory.

@@ -184,35 +184,119 @@ impl Stat {
     }
 }
 
-/// The pole-mass × half-length sweep of one seed.
+/// The pole-mass × half-length sweep of every seed, cell by cell over seeds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SweepStats {
-    /// The training seed swept (the study's first).
-    pub seed: u64,
+    /// The training seeds swept.
+    pub seeds: Vec<u64>,
     pub masspoles: Vec<f64>,
     pub lengths: Vec<f64>,
+    /// The grid's size: `n_masspoles × n_lengths = cells`.
+    pub n_masspoles: usize,
+    pub n_lengths: usize,
     pub cells: usize,
-    /// Cells whose mean return is above the threshold.
+    /// Cells whose mean over seeds is above the threshold.
     pub cells_above_threshold: usize,
-    /// Mean over the cells of the mean return.
+    /// Over seeds of each seed's count of cells above the threshold.
+    pub seed_cells_above_threshold: Stat,
+    /// Mean over the cells of the mean over seeds.
     pub mean_over_cells: f64,
     /// The cells' `force_mag` (the config's `env`).
     pub force_mag: f64,
 }
 
 impl SweepStats {
-    pub fn of(seed: u64, sweep: &crate::eval::Sweep, threshold: f64, force_mag: f64) -> SweepStats {
-        let all: Vec<f64> = sweep.mean.iter().flatten().copied().collect();
-        SweepStats {
-            seed,
-            masspoles: sweep.masspoles.clone(),
-            lengths: sweep.lengths.clone(),
+    /// From one sweep per seed (same grid); `None` for no sweep.
+    pub fn of(
+        seeds: Vec<u64>,
+        sweeps: &[crate::eval::Sweep],
+        threshold: f64,
+        force_mag: f64,
+    ) -> Option<SweepStats> {
+        let first = sweeps.first()?;
+        let mean = mean_grid(sweeps);
+        let all: Vec<f64> = mean.iter().flatten().copied().collect();
+        let per_seed: Vec<f64> = sweeps
+            .iter()
+            .map(|s| s.mean.iter().flatten().filter(|&&m| m > threshold).count() as f64)
+            .collect();
+        Some(SweepStats {
+            seeds,
+            masspoles: first.masspoles.clone(),
+            lengths: first.lengths.clone(),
+            n_masspoles: first.masspoles.len(),
+            n_lengths: first.lengths.len(),
             cells: all.len(),
             cells_above_threshold: all.iter().filter(|&&m| m > threshold).count(),
+            seed_cells_above_threshold: Stat::of(&OverSeeds::of(&per_seed)?),
             mean_over_cells: all.iter().sum::<f64>() / all.len().max(1) as f64,
             force_mag,
+        })
+    }
+}
+
+/// Cell by cell, the mean over `sweeps` (one per seed, same grid).
+fn mean_grid(sweeps: &[crate::eval::Sweep]) -> Vec<Vec<f64>> {
+    let Some(first) = sweeps.first() else {
+        return Vec::new();
+    };
+    let n = sweeps.len() as f64;
+    (0..first.masspoles.len())
+        .map(|i| {
+            (0..first.lengths.len())
+                .map(|j| sweeps.iter().map(|s| s.mean[i][j]).sum::<f64>() / n)
+                .collect()
+        })
+        .collect()
+}
+
+/// A study mode's `sweep.csv`: one row per grid cell, every parameter of the cell (the grid's
+/// two, the rest from `base`), the mean over seeds of each seed's mean return, its CI and the
+/// seed means. `seeds` are `(training seed, eval seed)` in the order of `sweeps`.
+pub fn write_sweep_over_seeds_csv(
+    path: &std::path::Path,
+    run: &std::path::Path,
+    seeds: &[(u64, u64)],
+    trials: usize,
+    sweeps: &[crate::eval::Sweep],
+    base: &crate::env::CartPoleParams,
+) -> crate::error::Result<()> {
+    use super::table::{num, opt, param_cells, param_header, strings, write_csv};
+    let mut header = strings(&["run", "n_seeds", "train_seeds", "eval_seeds", "trials", "actions"]);
+    header.extend(param_header());
+    header.extend(strings(&["mean_of_seed_means", "ci95_half_width", "seed_means"]));
+    let joined = |v: Vec<String>| v.join(";");
+    let mut rows = Vec::new();
+    let Some(first) = sweeps.first() else {
+        return write_csv(path, &header, &rows);
+    };
+    for (i, &m) in first.masspoles.iter().enumerate() {
+        for (j, &l) in first.lengths.iter().enumerate() {
+            let cell = crate::env::CartPoleParams {
+                masspole: m,
+                length: l,
+                ..*base
+            };
+            let means: Vec<f64> = sweeps.iter().map(|s| s.mean[i][j]).collect();
+            let o = OverSeeds::of(&means).expect("one sweep at least");
+            let mut row = vec![
+                run.display().to_string(),
+                seeds.len().to_string(),
+                joined(seeds.iter().map(|s| s.0.to_string()).collect()),
+                joined(seeds.iter().map(|s| s.1.to_string()).collect()),
+                trials.to_string(),
+                "greedy".to_string(),
+            ];
+            row.extend(param_cells(&cell));
+            row.extend([
+                num(o.mean),
+                opt(o.ci95),
+                joined(means.iter().map(|&v| num(v)).collect()),
+            ]);
+            rows.push(row);
         }
     }
+    write_csv(path, &header, &rows)
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -720,13 +804,14 @@ pub fn render(s: &Study) -> String {
             other => other,
         };
         out.push_str(&format!(
-            "- {what}: {} − {} = {} ({}, {} vs {} seeds; {:.1} vs {:.1}): {}.\n",
+            "- {what}: {} − {} = {} ({}; {:.1} vs {:.1}): {}.\n",
             c.a.label(),
             c.b.label(),
             difference_text(c),
-            c.test,
-            c.n_a,
-            c.n_b,
+            match c.test.as_str() {
+                "paired" => format!("paired, {} seeds", c.n_a),
+                t => format!("{t}, {} vs {} seeds", c.n_a, c.n_b),
+            },
             c.a_mean,
             c.b_mean,
             plain(c)
@@ -866,25 +951,34 @@ pub fn render(s: &Study) -> String {
             Some(w) => {
                 let (m0, m1) = (w.masspoles.first(), w.masspoles.last());
                 let (l0, l1) = (w.lengths.first(), w.lengths.last());
+                let c = &w.seed_cells_above_threshold;
                 out.push_str(&format!(
-                    "- {}: training seed {} only, {} × {} cells (pole mass {:.2}–{:.2} kg, \
-                     half-length {:.2}–{:.2} m, log-spaced; force_mag {}), {} trials each: {} of \
-                     {} cells above {}, mean over cells {:.1}.\n",
+                    "- {}: {} × {} cells (pole mass {:.2}–{:.2} kg, half-length {:.2}–{:.2} m, \
+                     log-spaced; force_mag {}), {} trials per cell and seed, every seed swept \
+                     ({} seeds). Cell by cell over seeds: {} of {} cells above {}, mean over \
+                     cells {:.1}. Cells above {} per seed: {:.1}.\n",
                     m.mode,
-                    w.seed,
-                    w.masspoles.len(),
-                    w.lengths.len(),
+                    w.n_masspoles,
+                    w.n_lengths,
                     m0.copied().unwrap_or(f64::NAN),
                     m1.copied().unwrap_or(f64::NAN),
                     l0.copied().unwrap_or(f64::NAN),
                     l1.copied().unwrap_or(f64::NAN),
                     w.force_mag,
                     s.trials,
+                    w.seeds.len(),
                     w.cells_above_threshold,
                     w.cells,
                     s.threshold,
-                    w.mean_over_cells
+                    w.mean_over_cells,
+                    s.threshold,
+                    c.mean
                 ));
+                if let Some(ci95) = c.ci95 {
+                    out.pop();
+                    out.pop();
+                    out.push_str(&format!(" ± {ci95:.1}.\n"));
+                }
             }
             None => out.push_str(&format!("- {}: not swept.\n", m.mode)),
         }
@@ -904,10 +998,20 @@ pub fn render(s: &Study) -> String {
     out
 }
 
-/// The verdict of a split comparison, in words.
+/// The verdict of a split comparison, in words: what no detectable difference means depends
+/// on what is compared.
 fn plain(c: &Comparison) -> String {
+    let same = match (c.a.context.as_str(), c.b.context.as_str()) {
+        ("learned", "none") => "no detectable difference: the context does not matter here (a \
+                                policy trained without one does as well)",
+        ("learned", "zero") => "no detectable difference: the context does not matter here (the \
+                                trained policy does as well with z = 0)",
+        ("oracle", "learned") => "no detectable difference: the learned context does as well as \
+                                  the true parameters",
+        _ => "no detectable difference",
+    };
     match c.detectable {
-        Some(false) => "no detectable difference: the context does not matter here".into(),
+        Some(false) => same.into(),
         Some(true) if c.difference > 0.0 => format!("{} is higher", c.a.label()),
         Some(true) => format!("{} is higher", c.b.label()),
         None => "one seed, no CI".into(),
