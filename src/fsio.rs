@@ -365,9 +365,15 @@ pub fn clear_study(dir: &Path) -> Result<Vec<PathBuf>> {
         let entry = entry.map_err(|e| Error::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
-        let is_file = entry.file_type().map_err(|e| Error::io(&path, e))?.is_file();
+        let is_file = entry
+            .file_type()
+            .map_err(|e| Error::io(&path, e))?
+            .is_file();
         // The plan goes last: until then the directory is still recognised as a study.
-        if is_file && name != names::STUDY_PLAN && (names::STUDY_FILES.contains(&name.as_str()) || names::is_temp(&name)) {
+        if is_file
+            && name != names::STUDY_PLAN
+            && (names::STUDY_FILES.contains(&name.as_str()) || names::is_temp(&name))
+        {
             std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
             removed.push(path);
         }

@@ -161,7 +161,10 @@ mod tests {
         assert_eq!(welch_difference(&[1.0], &[2.0, 3.0]).unwrap().ci95, None);
         // Paired: differences 1, 1, 1 have no spread.
         let p = paired_difference(&[2.0, 3.0, 4.0], &[1.0, 2.0, 3.0]).unwrap();
-        assert_eq!((p.difference, p.ci95, p.detectable()), (1.0, Some(0.0), Some(true)));
+        assert_eq!(
+            (p.difference, p.ci95, p.detectable()),
+            (1.0, Some(0.0), Some(true))
+        );
         assert!(paired_difference(&[1.0], &[1.0, 2.0]).is_none());
     }
 }

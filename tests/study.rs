@@ -81,7 +81,8 @@ fn numbers(text: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < b.len() {
-        let starts = b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_alphanumeric() || b[i - 1] == '.'));
+        let starts =
+            b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_alphanumeric() || b[i - 1] == '.'));
         if !starts {
             i += 1;
             continue;
@@ -106,7 +107,9 @@ fn numbers(text: &str) -> Vec<String> {
         assert!(
             j >= b.len() || !b[j].is_alphabetic(),
             "a number glued to a word at `{}`",
-            b[i.saturating_sub(10)..(j + 10).min(b.len())].iter().collect::<String>()
+            b[i.saturating_sub(10)..(j + 10).min(b.len())]
+                .iter()
+                .collect::<String>()
         );
         out.push(tok);
         i = j;
@@ -183,8 +186,8 @@ fn recompute(s: &serde_json::Value, c: &serde_json::Value) -> (f64, f64) {
     } else {
         let (va, vb) = (var(&a) / a.len() as f64, var(&b) / b.len() as f64);
         let se = (va + vb).sqrt();
-        let df = (va + vb).powi(2)
-            / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
+        let df =
+            (va + vb).powi(2) / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
         let ci = if se == 0.0 {
             0.0
         } else {
@@ -246,9 +249,16 @@ fn study_report_numbers_come_from_study_json() {
 
     // Report → study.json: every number printed is a field, at the printed precision.
     let tokens = numbers(&prose(&report));
-    assert!(tokens.len() > 300, "only {} numbers in the report", tokens.len());
+    assert!(
+        tokens.len() > 300,
+        "only {} numbers in the report",
+        tokens.len()
+    );
     let missing: Vec<&String> = tokens.iter().filter(|t| !printed(t, &values)).collect();
-    assert!(missing.is_empty(), "numbers in REPORT.md not in study.json: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "numbers in REPORT.md not in study.json: {missing:?}"
+    );
 
     // study.json → report: every cell of every mode is printed as mean ± CI.
     let modes = s["modes"].as_array().unwrap();
@@ -261,7 +271,12 @@ fn study_report_numbers_come_from_study_json() {
                     c["mean"].as_f64().unwrap(),
                     c["ci95"].as_f64().unwrap()
                 );
-                assert!(report.contains(&text), "{} {list} {}: {text} not in the report", m["mode"], c["variant"]);
+                assert!(
+                    report.contains(&text),
+                    "{} {list} {}: {text} not in the report",
+                    m["mode"],
+                    c["variant"]
+                );
             }
         }
     }
@@ -272,12 +287,21 @@ fn study_report_numbers_come_from_study_json() {
     let lines: Vec<&str> = report.lines().collect();
     for c in comparisons {
         let (d, ci) = recompute(&s, c);
-        let (sd, sci) = (c["difference"].as_f64().unwrap(), c["ci95"].as_f64().unwrap());
-        assert!((d - sd).abs() < 1e-9 && (ci - sci).abs() < 1e-9, "{c}: recomputed {d} ± {ci}");
+        let (sd, sci) = (
+            c["difference"].as_f64().unwrap(),
+            c["ci95"].as_f64().unwrap(),
+        );
+        assert!(
+            (d - sd).abs() < 1e-9 && (ci - sci).abs() < 1e-9,
+            "{c}: recomputed {d} ± {ci}"
+        );
         let covers = d.abs() <= ci;
         assert_eq!(c["detectable"].as_bool().unwrap(), !covers, "{c}");
         let label = |side: &str| {
-            let (m, x) = (c[side]["mode"].as_str().unwrap(), c[side]["context"].as_str().unwrap());
+            let (m, x) = (
+                c[side]["mode"].as_str().unwrap(),
+                c[side]["context"].as_str().unwrap(),
+            );
             if m == x {
                 m.to_string()
             } else {
@@ -288,9 +312,16 @@ fn study_report_numbers_come_from_study_json() {
         let diff = format!("{sd:+.1} ± {sci:.1}");
         let line = match c["scope"].as_str().unwrap() {
             "split" => {
-                let what = if name == "train" { "training variants" } else { "unseen variants" };
+                let what = if name == "train" {
+                    "training variants"
+                } else {
+                    "unseen variants"
+                };
                 let head = format!("- {what}: {} − {} = {diff}", label("a"), label("b"));
-                lines.iter().find(|l| l.starts_with(&head)).unwrap_or_else(|| panic!("no line `{head}`"))
+                lines
+                    .iter()
+                    .find(|l| l.starts_with(&head))
+                    .unwrap_or_else(|| panic!("no line `{head}`"))
             }
             _ => {
                 let cell = format!("{diff} (");
@@ -305,14 +336,33 @@ fn study_report_numbers_come_from_study_json() {
                 l
             }
         };
-        assert_eq!(line.contains("no detectable difference"), covers || c["scope"] == "variant", "{line}");
+        assert_eq!(
+            line.contains("no detectable difference"),
+            covers || c["scope"] == "variant",
+            "{line}"
+        );
     }
     // The variant lists name exactly the variants without a detectable difference.
     for kind in ["learned vs none", "learned vs learned with zero context"] {
-        let line = lines.iter().find(|l| l.starts_with(&format!("- {kind}:"))).unwrap();
+        let line = lines
+            .iter()
+            .find(|l| l.starts_with(&format!("- {kind}:")))
+            .unwrap();
         let (same, differ) = line.split_once("; a difference on ").unwrap();
         for c in comparisons.iter().filter(|c| c["scope"] == "variant") {
-            let l = format!("{} vs {}", c["a"]["mode"].as_str().unwrap(), if c["b"]["mode"] == c["b"]["context"] { c["b"]["mode"].as_str().unwrap().to_string() } else { format!("{} with {} context", c["b"]["mode"].as_str().unwrap(), c["b"]["context"].as_str().unwrap()) });
+            let l = format!(
+                "{} vs {}",
+                c["a"]["mode"].as_str().unwrap(),
+                if c["b"]["mode"] == c["b"]["context"] {
+                    c["b"]["mode"].as_str().unwrap().to_string()
+                } else {
+                    format!(
+                        "{} with {} context",
+                        c["b"]["mode"].as_str().unwrap(),
+                        c["b"]["context"].as_str().unwrap()
+                    )
+                }
+            );
             if l != kind {
                 continue;
             }
@@ -330,9 +380,18 @@ fn study_report_numbers_come_from_study_json() {
     ok(tmp.path(), &study_args("S", cfg, &[]));
     for (p, bytes, mtime) in before {
         assert_eq!(std::fs::read(&p).unwrap(), bytes, "{}", p.display());
-        assert_eq!(std::fs::metadata(&p).unwrap().modified().unwrap(), mtime, "{}", p.display());
+        assert_eq!(
+            std::fs::metadata(&p).unwrap().modified().unwrap(),
+            mtime,
+            "{}",
+            p.display()
+        );
     }
-    assert_eq!(json(&dir.join("study.json")), s, "the same study gave other numbers");
+    assert_eq!(
+        json(&dir.join("study.json")),
+        s,
+        "the same study gave other numbers"
+    );
 
     // Another plan is refused, naming the field, and changes nothing.
     let mut other = study_args("S", cfg, &[]);
@@ -352,7 +411,13 @@ fn study_report_numbers_come_from_study_json() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.join("notes.txt").is_file() && dir.join("none/notes.txt").is_file());
     assert!(!dir.join("none/seeds.json").exists() && !dir.join("oracle").exists());
-    assert_eq!(json(&dir.join("study.json"))["modes"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        json(&dir.join("study.json"))["modes"]
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
 }
 
 #[test]
@@ -370,7 +435,10 @@ fn bad_contexts_and_foreign_directories_are_refused_writing_nothing() {
         "{}",
         stderr(&o)
     );
-    assert!(!tmp.path().join("S").exists(), "a refused study wrote its directory");
+    assert!(
+        !tmp.path().join("S").exists(),
+        "a refused study wrote its directory"
+    );
     assert!(!tmp.path().join("runs").exists());
 
     // A directory with a REPORT.md of someone else's is not written over.
@@ -379,6 +447,9 @@ fn bad_contexts_and_foreign_directories_are_refused_writing_nothing() {
     let o = metarl(tmp.path(), &study_args("S", cfg, &[]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("`REPORT.md`"), "{}", stderr(&o));
-    assert_eq!(std::fs::read_to_string(tmp.path().join("S/REPORT.md")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("S/REPORT.md")).unwrap(),
+        "mine"
+    );
     assert!(!tmp.path().join("S/study-plan.json").exists());
 }

@@ -16,7 +16,7 @@ use clap::{Args, Parser, Subcommand};
         Encoder and policy are trained jointly with REINFORCE (or PPO: train.algorithm), then \
         evaluated zero-shot on unseen variants. Baselines: RL² and first-order MAML \
         (agent.method).\n\n\
-        Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n\n\
+        Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n  metarl study --config reversed.json --seeds 0..10\n\n\
         Exit codes: 0 ok, 1 a run failed (diverged, locked, I/O), 2 bad input, 130 interrupted."
 )]
 pub struct Cli {

@@ -173,8 +173,8 @@ fn train_mode(
     match SeedsPlan::load(&dir)? {
         Some(existing) if existing == *plan => {}
         Some(existing) => {
-            let field = first_difference(&existing.config, &plan.config)
-                .unwrap_or_else(|| "seeds".into());
+            let field =
+                first_difference(&existing.config, &plan.config).unwrap_or_else(|| "seeds".into());
             return Err(Error::Usage(format!(
                 "{}: its multi-seed plan differs from this study's (`{field}`); pass --force \
                  to retrain the study",
@@ -195,7 +195,11 @@ fn train_mode(
     }
     fsio::remove_stray_temps(&dir)?;
     if !quiet {
-        eprintln!("metarl: training agent.context={} over {} seeds", mode.as_str(), plan.seeds.len());
+        eprintln!(
+            "metarl: training agent.context={} over {} seeds",
+            mode.as_str(),
+            plan.seeds.len()
+        );
     }
     super::train::run_seeds(plan, &dir, threads, quiet)
 }
@@ -223,9 +227,8 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
     for &mode in &plan.contexts {
         let dir = StudyPlan::mode_dir(out, mode);
         let _lock = DirLock::acquire(&dir)?;
-        let (config, runs) = load_seeds(&dir)?.ok_or_else(|| {
-            Error::Internal(format!("{} holds no multi-seed run", dir.display()))
-        })?;
+        let (config, runs) = load_seeds(&dir)?
+            .ok_or_else(|| Error::Internal(format!("{} holds no multi-seed run", dir.display())))?;
         let all_settings = runs
             .iter()
             .map(|run| settings(&run_args, &run.ck))

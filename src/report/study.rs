@@ -262,9 +262,20 @@ pub fn write_sweep_over_seeds_csv(
     base: &crate::env::CartPoleParams,
 ) -> crate::error::Result<()> {
     use super::table::{num, opt, param_cells, param_header, strings, write_csv};
-    let mut header = strings(&["run", "n_seeds", "train_seeds", "eval_seeds", "trials", "actions"]);
+    let mut header = strings(&[
+        "run",
+        "n_seeds",
+        "train_seeds",
+        "eval_seeds",
+        "trials",
+        "actions",
+    ]);
     header.extend(param_header());
-    header.extend(strings(&["mean_of_seed_means", "ci95_half_width", "seed_means"]));
+    header.extend(strings(&[
+        "mean_of_seed_means",
+        "ci95_half_width",
+        "seed_means",
+    ]));
     let joined = |v: Vec<String>| v.join(";");
     let mut rows = Vec::new();
     let Some(first) = sweeps.first() else {
@@ -448,7 +459,11 @@ fn mode_study(m: ModeInput) -> ModeStudy {
     let seconds: Vec<f64> = solved.iter().map(|t| t.3).collect();
     let eval: Vec<StudyCell> = m.eval.iter().map(StudyCell::of).collect();
     let ablation: Vec<StudyCell> = m.ablation.iter().map(StudyCell::of).collect();
-    let source = if ablation.is_empty() { &eval } else { &ablation };
+    let source = if ablation.is_empty() {
+        &eval
+    } else {
+        &ablation
+    };
     let mut split_means = Vec::new();
     for split in ["train", "unseen"] {
         let mut contexts: Vec<&str> = Vec::new();
@@ -511,12 +526,16 @@ fn seed_values<'a>(cells: impl Iterator<Item = &'a StudyCell>) -> Vec<f64> {
         .collect()
 }
 
+/// One side of a comparison: a mode, the context its policy got, and whether its cells are
+/// the ablation's (the same trials as the other contexts) or the evaluation's.
+type ArmRef<'a> = (&'a ModeStudy, &'a str, bool);
+
 /// learned vs none (Welch), learned vs its zero-context ablation (paired), oracle vs learned
 /// (Welch): per split, then per variant.
 fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
     let find = |mode: &str| modes.iter().find(|m| m.mode == mode);
-    // (a, b, paired): each arm is (mode, context, cells to read).
-    let mut pairs: Vec<((&ModeStudy, &str, bool), (&ModeStudy, &str, bool), bool)> = Vec::new();
+    // (a, b, paired).
+    let mut pairs: Vec<(ArmRef, ArmRef, bool)> = Vec::new();
     if let Some(l) = find("learned") {
         if let Some(n) = find("none") {
             pairs.push(((l, "learned", false), (n, "none", false), false));
@@ -528,7 +547,7 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
             pairs.push(((o, "oracle", false), (l, "learned", false), false));
         }
     }
-    let cells = |(m, context, ablation): (&ModeStudy, &str, bool)| -> Vec<StudyCell> {
+    let cells = |(m, context, ablation): ArmRef| -> Vec<StudyCell> {
         let list = if ablation { &m.ablation } else { &m.eval };
         list.iter()
             .filter(|c| c.context == context)
@@ -547,7 +566,7 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
     let mut out = Vec::new();
     for (scope, name) in &scopes {
         for &(a, b, paired) in &pairs {
-            let pick = |arm: (&ModeStudy, &str, bool)| {
+            let pick = |arm: ArmRef| {
                 let all = cells(arm);
                 seed_values(all.iter().filter(|c| match *scope {
                     "split" => &c.split == name,
@@ -630,7 +649,10 @@ fn row(cells: &[String]) -> String {
 
 fn header(cells: &[&str]) -> String {
     let mut s = row(&cells.iter().map(|c| c.to_string()).collect::<Vec<_>>());
-    s.push_str(&row(&cells.iter().map(|_| "---".to_string()).collect::<Vec<_>>()));
+    s.push_str(&row(&cells
+        .iter()
+        .map(|_| "---".to_string())
+        .collect::<Vec<_>>()));
     s
 }
 
@@ -646,7 +668,11 @@ pub fn render(s: &Study) -> String {
     let overrides = if s.overrides.is_empty() {
         "no overrides".to_string()
     } else {
-        let o: Vec<String> = s.overrides.iter().map(|o| code(&format!("--set {o}"))).collect();
+        let o: Vec<String> = s
+            .overrides
+            .iter()
+            .map(|o| code(&format!("--set {o}")))
+            .collect();
         format!("overrides {}", o.join(", "))
     };
     let seeds: Vec<String> = s.seeds.iter().map(|v| v.to_string()).collect();
@@ -665,8 +691,20 @@ pub fn render(s: &Study) -> String {
         s.threshold,
         code("study.json"),
     ));
+    variants_section(s, &mut out);
+    returns_section(s, &mut out);
+    ablations_section(s, &mut out);
+    paper_section(s, &mut out);
+    matters_section(s, &mut out);
+    training_section(s, &mut out);
+    quality_section(s, &mut out);
+    sweep_section(s, &mut out);
+    figures_section(s, &mut out);
+    out
+}
 
-    // Variants.
+/// The hidden parameters and every variant with the parameters that vary.
+fn variants_section(s: &Study, out: &mut String) {
     out.push_str("## Hidden parameters and variants\n\n");
     let hidden: Vec<String> = s.hidden_params.iter().map(|p| code(p)).collect();
     out.push_str(&format!(
@@ -692,8 +730,11 @@ pub fn render(s: &Study) -> String {
         }
         out.push('\n');
     }
+}
 
-    // Key table: each mode with its own context.
+/// The key table: every variant under each mode with its own context.
+fn returns_section(s: &Study, out: &mut String) {
+    let pct = s.ci_percent;
     out.push_str(&format!(
         "## Return by context mode (mean ± {pct}% CI over seeds)\n\n"
     ));
@@ -718,8 +759,10 @@ pub fn render(s: &Study) -> String {
         })
         .collect();
     out.push_str(&format!("Seeds per column: {}.\n\n", n.join(", ")));
+}
 
-    // Ablations.
+/// Per mode with a context to ablate, its ablations on the same trials.
+fn ablations_section(s: &Study, out: &mut String) {
     for m in s.modes.iter().filter(|m| !m.ablation.is_empty()) {
         out.push_str(&format!(
             "## Ablations of the {} context (same agents, same trials)\n\n",
@@ -751,8 +794,10 @@ pub fn render(s: &Study) -> String {
         }
         out.push('\n');
     }
+}
 
-    // The paper's numbers, as reference values beside ours.
+/// The paper's reported numbers, as labelled reference values beside ours.
+fn paper_section(s: &Study, out: &mut String) {
     out.push_str("## The paper's reported numbers (reference values only)\n\n");
     out.push_str(
         "The paper reports these on *its* light/medium/heavy variants, not on this config's; \
@@ -779,18 +824,17 @@ pub fn render(s: &Study) -> String {
         };
         out.push_str(&row(&[
             p.context.clone(),
-            format!(
-                "≈ {}{}",
-                p.approx_return,
-                if p.at_least { "+" } else { "" }
-            ),
+            format!("≈ {}{}", p.approx_return, if p.at_least { "+" } else { "" }),
             ours("train"),
             ours("unseen"),
         ]));
     }
     out.push('\n');
+}
 
-    // Where the context matters.
+/// Where the context matters: the comparisons, per split and per variant.
+fn matters_section(s: &Study, out: &mut String) {
+    let pct = s.ci_percent;
     out.push_str("## Where the context matters\n\n");
     out.push_str(&format!(
         "Differences of means over seeds, ± the half-width of their {pct}% CI: Welch's for two \
@@ -829,7 +873,11 @@ pub fn render(s: &Study) -> String {
     };
     if !kinds.is_empty() {
         let mut h = vec!["variant".to_string()];
-        h.extend(kinds.iter().map(|(a, b)| format!("{} − {}", a.label(), b.label())));
+        h.extend(
+            kinds
+                .iter()
+                .map(|(a, b)| format!("{} − {}", a.label(), b.label())),
+        );
         let h: Vec<&str> = h.iter().map(String::as_str).collect();
         out.push_str(&header(&h));
         for v in &s.variants {
@@ -838,7 +886,9 @@ pub fn render(s: &Study) -> String {
                 cells.push(
                     s.comparisons
                         .iter()
-                        .find(|c| c.scope == "variant" && c.name == v.name && c.a == *a && c.b == *b)
+                        .find(|c| {
+                            c.scope == "variant" && c.name == v.name && c.a == *a && c.b == *b
+                        })
                         .map_or_else(
                             || "–".into(),
                             |c| format!("{} ({})", difference_text(c), verdict(c)),
@@ -876,8 +926,10 @@ pub fn render(s: &Study) -> String {
         }
         out.push('\n');
     }
+}
 
-    // Training.
+/// Episodes and seconds to solve per mode.
+fn training_section(s: &Study, out: &mut String) {
     out.push_str("## Training: episodes and seconds to solve (over the seeds that solved)\n\n");
     out.push_str(&header(&[
         "mode",
@@ -910,14 +962,21 @@ pub fn render(s: &Study) -> String {
         "\nSeconds are wall-clock training time of each seed (seeds train in parallel, so they \
          depend on the machine's load).\n\n",
     );
+}
 
-    // Context quality.
+/// R² of the linear probe z → hidden parameter per mode.
+fn quality_section(s: &Study, out: &mut String) {
     out.push_str("## Context quality (R² of a linear probe z → hidden parameter)\n\n");
     out.push_str(
         "Fitted on the training variants' probes (in-sample, so optimistic) and applied to the \
          unseen variants' (out of sample); mean ± CI over seeds.\n\n",
     );
-    out.push_str(&header(&["mode", "parameter", "in-sample (training)", "unseen"]));
+    out.push_str(&header(&[
+        "mode",
+        "parameter",
+        "in-sample (training)",
+        "unseen",
+    ]));
     for m in &s.modes {
         if m.context_r2.is_empty() {
             out.push_str(&row(&[
@@ -943,8 +1002,10 @@ pub fn render(s: &Study) -> String {
         }
     }
     out.push('\n');
+}
 
-    // Sweep.
+/// The sweep per mode.
+fn sweep_section(s: &Study, out: &mut String) {
     out.push_str("## Pole-mass × half-length sweep\n\n");
     for m in &s.modes {
         match &m.sweep {
@@ -984,8 +1045,10 @@ pub fn render(s: &Study) -> String {
         }
     }
     out.push('\n');
+}
 
-    // Figures.
+/// Links to the figures.
+fn figures_section(s: &Study, out: &mut String) {
     out.push_str("## Figures\n\n");
     for m in &s.modes {
         let links: Vec<String> = m
@@ -995,19 +1058,24 @@ pub fn render(s: &Study) -> String {
             .collect();
         out.push_str(&format!("- {}: {}\n", m.mode, links.join(" · ")));
     }
-    out
 }
 
 /// The verdict of a split comparison, in words: what no detectable difference means depends
 /// on what is compared.
 fn plain(c: &Comparison) -> String {
     let same = match (c.a.context.as_str(), c.b.context.as_str()) {
-        ("learned", "none") => "no detectable difference: the context does not matter here (a \
-                                policy trained without one does as well)",
-        ("learned", "zero") => "no detectable difference: the context does not matter here (the \
-                                trained policy does as well with z = 0)",
-        ("oracle", "learned") => "no detectable difference: the learned context does as well as \
-                                  the true parameters",
+        ("learned", "none") => {
+            "no detectable difference: the context does not matter here (a \
+                                policy trained without one does as well)"
+        }
+        ("learned", "zero") => {
+            "no detectable difference: the context does not matter here (the \
+                                trained policy does as well with z = 0)"
+        }
+        ("oracle", "learned") => {
+            "no detectable difference: the learned context does as well as \
+                                  the true parameters"
+        }
         _ => "no detectable difference",
     };
     match c.detectable {

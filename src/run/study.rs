@@ -65,9 +65,19 @@ impl StudyPlan {
     /// The first field where `other` differs from this plan (`config.train.learning_rate`,
     /// `seeds`, …), or `None` when they are the same plan.
     pub fn first_difference(&self, other: &StudyPlan) -> Option<String> {
-        let (a, b) = (serde_json::to_value(self).ok()?, serde_json::to_value(other).ok()?);
+        let (a, b) = (
+            serde_json::to_value(self).ok()?,
+            serde_json::to_value(other).ok()?,
+        );
         // The fields a user sets first, then the config they produce, then its path.
-        for key in ["overrides", "seeds", "contexts", "trials", "config", "config_path"] {
+        for key in [
+            "overrides",
+            "seeds",
+            "contexts",
+            "trials",
+            "config",
+            "config_path",
+        ] {
             if let Some(d) = first_value_difference(&a[key], &b[key], key) {
                 return Some(d);
             }
@@ -135,7 +145,10 @@ mod tests {
             vec![ContextKind::Learned, ContextKind::Oracle]
         );
         let e = parse_contexts("learned,orcale").unwrap_err().to_string();
-        assert!(e.contains("`orcale` is not a context mode") && e.contains("oracle"), "{e}");
+        assert!(
+            e.contains("`orcale` is not a context mode") && e.contains("oracle"),
+            "{e}"
+        );
         let e = parse_contexts("none,none").unwrap_err().to_string();
         assert!(e.contains("listed twice"), "{e}");
         assert!(parse_contexts("").is_err());
@@ -143,8 +156,8 @@ mod tests {
 
     #[test]
     fn a_differing_plan_names_its_field() {
-        let config = Config::from_json(r#"{"train_variants": [{"name": "a", "params": {}}]}"#)
-            .unwrap();
+        let config =
+            Config::from_json(r#"{"train_variants": [{"name": "a", "params": {}}]}"#).unwrap();
         let plan = StudyPlan {
             format_version: STUDY_VERSION,
             config_path: "c.json".into(),
