@@ -31,6 +31,8 @@ pub fn study(args: StudyArgs) -> Result<()> {
     let threads = super::train::threads(args.threads, true)?;
     let path = Config::resolve_path(&args.config);
     let config = Config::load_with(&path, &args.overrides)?;
+    // The resolved number, so `--trials 20` and the default 20 are the same plan.
+    let trials = args.trials.unwrap_or(config.eval.trials);
     let plan = StudyPlan {
         format_version: STUDY_VERSION,
         config_path: path.display().to_string(),
@@ -38,14 +40,13 @@ pub fn study(args: StudyArgs) -> Result<()> {
         seeds,
         contexts,
         overrides: args.overrides.clone(),
-        trials: args.trials,
+        trials,
     };
     let mode_plans = plan
         .contexts
         .iter()
         .map(|&m| plan.seeds_plan(m))
         .collect::<Result<Vec<_>>>()?;
-    let trials = args.trials.unwrap_or(plan.config.eval.trials);
     if trials == 0 || trials > crate::config::MAX_TRIALS {
         return Err(Error::Usage(format!(
             "--trials {trials}: must be between 1 and {}",

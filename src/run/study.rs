@@ -28,8 +28,8 @@ pub struct StudyPlan {
     pub contexts: Vec<ContextKind>,
     /// `--set` overrides, in order.
     pub overrides: Vec<String>,
-    /// `--trials` of every evaluation (`None`: the config's `eval.trials`).
-    pub trials: Option<usize>,
+    /// Trials per variant and seed of every evaluation (`--trials`, else `eval.trials`).
+    pub trials: usize,
 }
 
 impl StudyPlan {
@@ -165,7 +165,7 @@ mod tests {
             seeds: vec![0, 1],
             contexts: vec![ContextKind::Learned],
             overrides: vec![],
-            trials: None,
+            trials: 20,
         };
         assert_eq!(plan.first_difference(&plan.clone()), None);
         let mut other = plan.clone();
@@ -178,7 +178,7 @@ mod tests {
         other.seeds = vec![0, 1, 2];
         assert_eq!(plan.first_difference(&other).as_deref(), Some("seeds"));
         let mut other = plan.clone();
-        other.trials = Some(5);
+        other.trials = 5;
         assert_eq!(plan.first_difference(&other).as_deref(), Some("trials"));
     }
 }
