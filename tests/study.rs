@@ -453,3 +453,76 @@ fn bad_contexts_and_foreign_directories_are_refused_writing_nothing() {
     );
     assert!(!tmp.path().join("S/study-plan.json").exists());
 }
+
+/// A study killed (SIGKILL) mid-training continues from its checkpoints when rerun, and each
+/// mode's seed ends with the bytes `train --seeds … --set agent.context=<mode>` gives.
+#[test]
+fn a_killed_study_continues_to_the_bytes_train_writes() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = reversed();
+    let cfg = cfg.to_str().unwrap();
+    // Early stopping gated off: training runs to the cap, checkpointing every 3 updates.
+    let sets = [
+        "--set",
+        "train.max_episodes=1500",
+        "--set",
+        "train.checkpoint_every=3",
+        "--set",
+        "train.eval_gate=1e9",
+    ];
+    let mut train = vec![
+        "train", "--config", cfg, "--seeds", "0..1", "--out", "R", "-q",
+    ];
+    train.extend(sets);
+    train.extend(["--set", "agent.context=none"]);
+    ok(tmp.path(), &train);
+
+    let mut study = vec![
+        "study",
+        "--config",
+        cfg,
+        "--seeds",
+        "0..1",
+        "--out",
+        "S",
+        "--contexts",
+        "none",
+        "--trials",
+        "2",
+        "-q",
+    ];
+    study.extend(sets);
+    let mut child = common::bin()
+        .args(&study)
+        .current_dir(tmp.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let model = tmp.path().join("S/none/seed-0/model.json");
+    let start = Instant::now();
+    while !model.exists() && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(40));
+    child.kill().unwrap(); // SIGKILL on Unix
+    let status = child.wait().unwrap();
+    assert!(model.exists(), "no checkpoint was written before the kill");
+    let ck = json(&model);
+    assert!(
+        status.code().is_none() && ck["summary"].is_null(),
+        "killed after training finished (status {status:?}); the test needs a longer run"
+    );
+
+    ok(tmp.path(), &study);
+    assert!(
+        std::fs::read(&model).unwrap()
+            == std::fs::read(tmp.path().join("R/seed-0/model.json")).unwrap(),
+        "the resumed study's seed differs from train's"
+    );
+    let info = json(&tmp.path().join("S/none/seed-0/run.json"));
+    assert!(info["sessions"].as_array().unwrap().len() >= 2, "{info}");
+    assert!(tmp.path().join("S/REPORT.md").is_file());
+}
