@@ -8,6 +8,7 @@ mod completions;
 mod eval;
 mod runs;
 mod seeds;
+mod study;
 mod train;
 
 use std::io::{IsTerminal, Write};
@@ -36,6 +37,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Runs(a) => runs::runs(a),
         Command::Completions(a) => completions::completions(a),
         Command::Man(a) => completions::man(a),
+        Command::Study(a) => study::study(a),
     }
 }
 

@@ -2,7 +2,7 @@
 //! (variant, context) cell summarised over seeds — rows paired by name, never by position.
 //! With `--aggregate`, the seeds that have finished, and the others named.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::{destination_within, print, report_written, settings, warn, write_failed};
 use crate::agent::ActionMode;
@@ -110,7 +110,7 @@ pub(super) fn evaluate_seeds(
     sel: &Selection,
     coverage: Option<Coverage>,
 ) -> Result<()> {
-    let (variants, donors) = (sel.pick)(config);
+    let (variants, _) = (sel.pick)(config);
     if variants.is_empty() {
         return Err(Error::Usage(
             "the runs' config has no variants of that split".into(),
@@ -139,12 +139,85 @@ pub(super) fn evaluate_seeds(
         None => std::time::Duration::ZERO,
     };
     let dest = destination_within(args, dir, wait)?;
+    let e = compute(config, runs, &all_settings, sel)?;
+    let info = e.info(dir);
+    if args.json {
+        let mut value = seeds_results_json(&info, &e.cells, &e.summary);
+        if let Some(c) = coverage {
+            value["aggregate"] = serde_json::json!({
+                "planned_seeds": c.planned,
+                "complete_seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+                "missing_seeds": c.missing,
+            });
+        }
+        print(&format!("{value}\n"))?;
+    } else if !args.quiet {
+        let mut table = seeds_results_table(&info, &e.cells);
+        if let Some(c) = coverage {
+            table = format!("{}{table}", c.headline(runs.len()));
+        }
+        let all: Vec<&VariantResult> = e.per_seed.iter().flat_map(|(_, _, r)| r).collect();
+        let budget = match sel.kind {
+            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, e.tag.shots),
+            _ => String::new(),
+        };
+        print(&format!(
+            "{table}\n{budget}{}",
+            seeds_summary_text(&e.summary)
+        ))?;
+    }
+    let Some(dest) = dest else {
+        return Ok(());
+    };
+    let written = write_outputs(&dest, dir, sel, &e, coverage, config.eval.threshold)
+        .map_err(write_failed)?;
+    report_written(&written, args.quiet || args.json)
+}
+
+/// A multi-seed evaluation's results: per seed, and summarised per (variant, context).
+pub(super) struct SeedsEvaluation {
+    /// `(training seed, eval seed, results)` per seed.
+    pub per_seed: Vec<(u64, u64, Vec<VariantResult>)>,
+    pub cells: Vec<SeedsCell>,
+    pub summary: SeedsSummary,
+    pub variants: Vec<ResolvedVariant>,
+    pub trials: usize,
+    pub tag: names::Tag,
+    pub mode: ActionMode,
+}
+
+impl SeedsEvaluation {
+    pub fn info<'a>(&self, dir: &'a Path) -> SeedsInfo<'a> {
+        SeedsInfo {
+            run: dir,
+            trials: self.trials,
+            shots: self.tag.shots,
+            reencode_every: self.tag.reencode_every,
+            mode: self.mode,
+        }
+    }
+}
+
+/// Evaluate every seed of `runs` with its settings (`eval` also measures context quality),
+/// then summarise over seeds.
+pub(super) fn compute(
+    config: &Config,
+    runs: &[SeedRun],
+    all_settings: &[eval::EvalSettings],
+    sel: &Selection,
+) -> Result<SeedsEvaluation> {
+    let (variants, donors) = (sel.pick)(config);
+    if variants.is_empty() {
+        return Err(Error::Usage(
+            "the runs' config has no variants of that split".into(),
+        ));
+    }
     let mut per_seed: Vec<(u64, u64, Vec<VariantResult>)> = Vec::new();
     let mut trials = 0;
     let mut tag = names::Tag::PLAIN;
     let mut mode = ActionMode::Greedy;
     let mut qualities = Vec::new();
-    for (run, &s) in runs.iter().zip(&all_settings) {
+    for (run, &s) in runs.iter().zip(all_settings) {
         trials = s.trials;
         tag = super::tag(&s);
         mode = s.mode;
@@ -166,46 +239,36 @@ pub(super) fn evaluate_seeds(
         worst: worst_over_seeds(&cells, cells.first().map_or("learned", |c| c.context)),
         context_r2: r2_over_seeds(&qualities),
     };
-    let info = SeedsInfo {
-        run: dir,
+    Ok(SeedsEvaluation {
+        per_seed,
+        cells,
+        summary,
+        variants,
         trials,
-        shots: tag.shots,
-        reencode_every: tag.reencode_every,
+        tag,
         mode,
-    };
-    if args.json {
-        let mut value = seeds_results_json(&info, &cells, &summary);
-        if let Some(c) = coverage {
-            value["aggregate"] = serde_json::json!({
-                "planned_seeds": c.planned,
-                "complete_seeds": runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
-                "missing_seeds": c.missing,
-            });
-        }
-        print(&format!("{value}\n"))?;
-    } else if !args.quiet {
-        let mut table = seeds_results_table(&info, &cells);
-        if let Some(c) = coverage {
-            table = format!("{}{table}", c.headline(runs.len()));
-        }
-        let all: Vec<&VariantResult> = per_seed.iter().flat_map(|(_, _, r)| r).collect();
-        let budget = match sel.kind {
-            "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, tag.shots),
-            _ => String::new(),
-        };
-        print(&format!(
-            "{table}\n{budget}{}",
-            seeds_summary_text(&summary)
-        ))?;
-    }
-    let Some(dest) = dest else {
-        return Ok(());
-    };
-    let splits = super::splits_of(&variants);
-    let sampled = mode == ActionMode::Sample;
+    })
+}
+
+/// The evaluation's CSV and figure in `dest`; returns their paths. `coverage`: an
+/// `--aggregate` evaluation's planned and missing seeds, in the CSV and the title.
+pub(super) fn write_outputs(
+    dest: &Path,
+    dir: &Path,
+    sel: &Selection,
+    e: &SeedsEvaluation,
+    coverage: Option<Coverage>,
+    threshold: f64,
+) -> Result<Vec<PathBuf>> {
+    let n_seeds = e.per_seed.len();
+    let info = e.info(dir);
+    let splits = super::splits_of(&e.variants);
+    let sampled = e.mode == ActionMode::Sample;
+    let tag = e.tag;
     let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "csv"));
     let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "svg"));
-    let bars: Vec<Bar> = cells
+    let bars: Vec<Bar> = e
+        .cells
         .iter()
         .map(|c| Bar {
             variant: &c.variant,
@@ -216,34 +279,27 @@ pub(super) fn evaluate_seeds(
         })
         .collect();
     let extra = coverage.map(|c| c.columns()).unwrap_or_default();
-    (|| {
-        write_seeds_results_csv_with(&csv, &info, &cells, &extra)?;
-        let mut what = format!("{} {}", sel.kind, splits.join("+"));
-        if tag.shots > 1 {
-            what.push_str(&format!(", {} shots", tag.shots));
-        }
-        if tag.reencode_every > 0 {
-            what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
-        }
-        if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
-            what.push_str(&format!(
-                ", {} of {} planned seeds",
-                runs.len(),
-                c.planned.len()
-            ));
-        }
-        figures::seeds_bars(
-            &svg,
-            dir,
-            runs.len(),
-            &bars,
-            sel.contexts.len() > 1,
-            &what,
-            config.eval.threshold,
-        )
-    })()
-    .map_err(write_failed)?;
-    report_written(&[csv, svg], args.quiet || args.json)
+    write_seeds_results_csv_with(&csv, &info, &e.cells, &extra)?;
+    let mut what = format!("{} {}", sel.kind, splits.join("+"));
+    if tag.shots > 1 {
+        what.push_str(&format!(", {} shots", tag.shots));
+    }
+    if tag.reencode_every > 0 {
+        what.push_str(&format!(", re-encoded every {}", tag.reencode_every));
+    }
+    if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
+        what.push_str(&format!(", {n_seeds} of {} planned seeds", c.planned.len()));
+    }
+    figures::seeds_bars(
+        &svg,
+        dir,
+        n_seeds,
+        &bars,
+        sel.contexts.len() > 1,
+        &what,
+        threshold,
+    )?;
+    Ok(vec![csv, svg])
 }
 
 /// One cell per (variant, context), pairing each seed's result by name — never by position.
