@@ -526,3 +526,86 @@ fn a_killed_study_continues_to_the_bytes_train_writes() {
     assert!(info["sessions"].as_array().unwrap().len() >= 2, "{info}");
     assert!(tmp.path().join("S/REPORT.md").is_file());
 }
+
+/// `v` without its wall-clock fields (`seconds`), which differ between any two runs.
+fn without_seconds(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => m
+            .iter()
+            .filter(|(k, _)| k.as_str() != "seconds")
+            .map(|(k, v)| (k.clone(), without_seconds(v)))
+            .collect(),
+        serde_json::Value::Array(a) => a.iter().map(without_seconds).collect(),
+        other => other.clone(),
+    }
+}
+
+#[test]
+fn a_sharded_study_aggregates_to_the_unsharded_one_and_names_missing_seeds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = reversed();
+    let cfg = cfg.to_str().unwrap();
+    let two = ["--contexts", "learned,none"];
+    ok(tmp.path(), &study_args("whole", cfg, &two));
+    // Shard 0 of 2 trains positions 0 and 2 of 0..3 in each mode: seed 1 is missing.
+    ok(
+        tmp.path(),
+        &study_args("sharded", cfg, &[&two[..], &["--shard", "0/2"]].concat()),
+    );
+    let dir = tmp.path().join("sharded");
+    assert!(
+        !dir.join("study.json").exists(),
+        "a shard evaluates nothing"
+    );
+    let agg = ["study", "--aggregate", "sharded", "-q"];
+    ok(tmp.path(), &agg);
+    let s = json(&dir.join("study.json"));
+    for m in s["modes"].as_array().unwrap() {
+        assert_eq!(m["n_planned_seeds"], 3);
+        assert_eq!(m["training"]["n_seeds"], 2, "{}", m["mode"]);
+        assert_eq!(
+            m["missing_seeds"],
+            serde_json::json!([{"seed": 1, "state": "not_started"}])
+        );
+    }
+    let report = std::fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    assert!(
+        report.contains("aggregated over 2 of its 3 planned seeds")
+            && report.contains("leaves out seed 1 (not_started)"),
+        "{report}"
+    );
+    // The other shard, then the aggregate: the unsharded study's numbers, seconds aside.
+    ok(
+        tmp.path(),
+        &study_args("sharded", cfg, &[&two[..], &["--shard", "1/2"]].concat()),
+    );
+    ok(tmp.path(), &agg);
+    assert_eq!(
+        without_seconds(&json(&dir.join("study.json"))),
+        without_seconds(&json(&tmp.path().join("whole/study.json")))
+    );
+    for mode in ["learned", "none"] {
+        for seed in 0..3 {
+            let f = format!("{mode}/seed-{seed}/model.json");
+            assert!(
+                std::fs::read(dir.join(&f)).unwrap()
+                    == std::fs::read(tmp.path().join("whole").join(&f)).unwrap(),
+                "{f} differs from the unsharded study's"
+            );
+        }
+    }
+    // Not a study; a shard with --force: refused, nothing written.
+    let o = metarl(tmp.path(), &["study", "--aggregate", "whole/learned"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a study directory"),
+        "{}",
+        stderr(&o)
+    );
+    let o = metarl(
+        tmp.path(),
+        &study_args("new", cfg, &["--shard", "0/2", "--force"]),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!tmp.path().join("new").exists());
+}

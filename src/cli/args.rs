@@ -50,11 +50,25 @@ pub enum Command {
 #[derive(Debug, Args)]
 pub struct StudyArgs {
     /// Config file (JSON); a bare name is also looked up in configs/, e.g. reversed.json.
-    #[arg(long, short, value_name = "FILE")]
-    pub config: PathBuf,
+    #[arg(
+        long,
+        short,
+        required_unless_present = "aggregate",
+        value_name = "FILE"
+    )]
+    pub config: Option<PathBuf>,
     /// Training seeds of every mode: `A..B` (B excluded) or a list `1,5,9`.
-    #[arg(long, value_name = "A..B|LIST")]
-    pub seeds: String,
+    #[arg(long, required_unless_present = "aggregate", value_name = "A..B|LIST")]
+    pub seeds: Option<String>,
+    /// Train only the K-th of N slices of the seeds, K from 0 (Slurm: `--shard
+    /// $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`), in every mode, into the shared --out;
+    /// no evaluation. Then `study --aggregate DIR` writes the report.
+    #[arg(long, value_name = "K/N", conflicts_with_all = ["aggregate", "force"])]
+    pub shard: Option<String>,
+    /// Evaluate the study in DIR as it stands (shards may still be training): every mode over
+    /// its finished seeds, the others named in REPORT.md and study.json. Trains nothing.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "out", "contexts", "overrides", "force", "threads"])]
+    pub aggregate: Option<PathBuf>,
     /// Study directory [default: runs/study-<config name>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

@@ -13,10 +13,12 @@ use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode};
 use crate::fsio::{self, names, write_atomic, DirLock, OutDir};
 use crate::report::study::{
-    write_sweep_over_seeds_csv, Figure, ModeInput, Study, StudyHeader, SweepStats,
+    write_sweep_over_seeds_csv, Figure, MissingSeed, ModeInput, Study, StudyHeader, SweepStats,
 };
 use crate::report::{figures, write_sweep_csv, EvalInfo};
-use crate::run::seeds::{first_difference, load_seeds, SeedsPlan};
+use crate::run::seeds::{
+    aggregate, first_difference, load_seeds, SeedsPlan, Shard, SHARED_FILES_WAIT,
+};
 use crate::run::study::{parse_contexts, StudyPlan, STUDY_VERSION};
 use crate::run::RunInfo;
 
@@ -25,11 +27,24 @@ const SWEEP_MASSPOLE: &str = "0.01:3.0:12";
 const SWEEP_LENGTH: &str = "0.05:3.0:12";
 
 pub fn study(args: StudyArgs) -> Result<()> {
+    if let Some(dir) = &args.aggregate {
+        return aggregate_study(dir, &args);
+    }
+    let (Some(config_arg), Some(seeds_arg)) = (&args.config, &args.seeds) else {
+        return Err(Error::Usage(
+            "study needs --config FILE and --seeds A..B (or --aggregate DIR)".into(),
+        ));
+    };
     // Everything is checked before --out is made.
+    let shard = args
+        .shard
+        .as_deref()
+        .map(super::train::parse_shard)
+        .transpose()?;
     let contexts = parse_contexts(&args.contexts)?;
-    let seeds = super::train::parse_seeds(&args.seeds)?;
+    let seeds = super::train::parse_seeds(seeds_arg)?;
     let threads = super::train::threads(args.threads, true)?;
-    let path = Config::resolve_path(&args.config);
+    let path = Config::resolve_path(config_arg);
     let config = Config::load_with(&path, &args.overrides)?;
     // The resolved number, so `--trials 20` and the default 20 are the same plan.
     let trials = args.trials.unwrap_or(config.eval.trials);
@@ -59,6 +74,9 @@ pub fn study(args: StudyArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
     let quiet = args.quiet || args.json;
+    if let Some(shard) = shard {
+        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
+    }
 
     let dir = OutDir::prepare(&out)?;
     let lock = match DirLock::acquire(&out) {
@@ -74,22 +92,8 @@ pub fn study(args: StudyArgs) -> Result<()> {
         for (&mode, sp) in plan.contexts.iter().zip(&mode_plans) {
             train_mode(&out, mode, sp, threads, quiet)?;
         }
-        let study = evaluate(&out, &plan, trials, quiet)?;
-        let json = serde_json::to_string_pretty(&study)
-            .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
-        let report = crate::report::study::render(&study);
-        write_atomic(&out.join(names::STUDY_JSON), json.as_bytes())?;
-        write_atomic(&out.join(names::STUDY_REPORT), report.as_bytes())?;
-        if args.json {
-            print(&format!("{json}\n"))?;
-        } else if !args.quiet {
-            print(&format!(
-                "{report}\nwrote {}, {}\n",
-                out.join(names::STUDY_REPORT).display(),
-                out.join(names::STUDY_JSON).display()
-            ))?;
-        }
-        Ok(())
+        let study = evaluate(&out, &plan, trials, quiet, false)?;
+        write_study(&out, &study, &args)
     })();
     drop(lock);
     if let Err(Error::Interrupted { .. }) = &result {
@@ -102,6 +106,96 @@ pub fn study(args: StudyArgs) -> Result<()> {
         dir.discard_if_created();
     }
     result
+}
+
+/// `study.json` and `REPORT.md` in `out`, and one of them on stdout.
+fn write_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
+    let json = serde_json::to_string_pretty(study)
+        .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
+    let report = crate::report::study::render(study);
+    write_atomic(&out.join(names::STUDY_JSON), json.as_bytes())?;
+    write_atomic(&out.join(names::STUDY_REPORT), report.as_bytes())?;
+    if args.json {
+        print(&format!("{json}\n"))?;
+    } else if !args.quiet {
+        print(&format!(
+            "{report}\nwrote {}, {}\n",
+            out.join(names::STUDY_REPORT).display(),
+            out.join(names::STUDY_JSON).display()
+        ))?;
+    }
+    Ok(())
+}
+
+/// `study --shard K/N`: this shard's slice of the seeds in every mode, through the same
+/// shard path as `train --shard` (per-seed locks, the plan written once); no evaluation.
+fn train_study_shard(
+    out: &Path,
+    plan: &StudyPlan,
+    mode_plans: &[SeedsPlan],
+    shard: Shard,
+    threads: usize,
+    quiet: bool,
+) -> Result<()> {
+    let dir = OutDir::prepare(out)?;
+    let claimed = (|| {
+        let _lock = DirLock::acquire_within(out, SHARED_FILES_WAIT)?;
+        claim(out, plan, false, quiet)?;
+        if StudyPlan::load(out)?.is_none() {
+            plan.save(out)?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = claimed {
+        if !out.join(names::STUDY_PLAN).exists() {
+            dir.discard_if_created();
+        }
+        return Err(e);
+    }
+    for (&mode, sp) in plan.contexts.iter().zip(mode_plans) {
+        if !quiet {
+            eprintln!("metarl: shard {shard}: agent.context={}", mode.as_str());
+        }
+        super::train::train_shard(
+            sp.clone(),
+            &StudyPlan::mode_dir(out, mode),
+            shard,
+            threads,
+            quiet,
+        )?;
+    }
+    if !quiet {
+        eprintln!(
+            "metarl: shard {shard} trained its seeds of every mode; `metarl study --aggregate {}` \
+             evaluates the seeds finished so far and writes the report",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// `study --aggregate DIR`: evaluate every mode over the seeds that have finished (shards may
+/// still be training the others) and write the report, naming the missing seeds.
+fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
+    let plan = StudyPlan::load(dir)?.ok_or_else(|| {
+        Error::Usage(format!(
+            "--aggregate {}: not a study directory (no {})",
+            dir.display(),
+            names::STUDY_PLAN
+        ))
+    })?;
+    if args.trials.is_some_and(|t| t != plan.trials) {
+        return Err(Error::Usage(format!(
+            "--trials: the study in {} plans {} trials; --aggregate evaluates with the plan's \
+             (drop --trials)",
+            dir.display(),
+            plan.trials
+        )));
+    }
+    let quiet = args.quiet || args.json;
+    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+    let study = evaluate(dir, &plan, plan.trials, quiet, true)?;
+    write_study(dir, &study, args)
 }
 
 /// Make `out` this plan's: a study with the same plan continues; one with another plan is
@@ -206,7 +300,15 @@ fn train_mode(
 }
 
 /// Evaluate, ablate and sweep every mode, each into its directory; the study's numbers.
-fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<Study> {
+/// With `partial`, each mode over its finished seeds (the others recorded as missing);
+/// otherwise every planned seed must have finished.
+fn evaluate(
+    out: &Path,
+    plan: &StudyPlan,
+    trials: usize,
+    quiet: bool,
+    partial: bool,
+) -> Result<Study> {
     let run_args = RunArgs {
         run: None,
         trials: Some(trials),
@@ -227,9 +329,41 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
     let mut evaluated = Vec::new();
     for &mode in &plan.contexts {
         let dir = StudyPlan::mode_dir(out, mode);
-        let _lock = DirLock::acquire(&dir)?;
-        let (config, runs) = load_seeds(&dir)?
-            .ok_or_else(|| Error::Internal(format!("{} holds no multi-seed run", dir.display())))?;
+        let (_lock, config, runs, missing) = if partial {
+            // Shards hold the mode's lock for moments while they update its shared files.
+            let lock = DirLock::acquire_within(&dir, SHARED_FILES_WAIT)?;
+            let agg = aggregate(&dir)?.ok_or_else(|| {
+                Error::Usage(format!(
+                    "{}: mode {} has no multi-seed run yet (no shard has started it)",
+                    out.display(),
+                    mode.as_str()
+                ))
+            })?;
+            let missing: Vec<MissingSeed> = agg
+                .missing
+                .iter()
+                .map(|m| MissingSeed {
+                    seed: m.seed,
+                    state: m.state.as_str().into(),
+                })
+                .collect();
+            if agg.runs.is_empty() {
+                let all: Vec<String> = agg.missing.iter().map(|m| m.describe()).collect();
+                return Err(Error::Usage(format!(
+                    "{}: mode {} has no finished seed yet: {}",
+                    out.display(),
+                    mode.as_str(),
+                    all.join(", ")
+                )));
+            }
+            (lock, agg.config, agg.runs, missing)
+        } else {
+            let lock = DirLock::acquire(&dir)?;
+            let (config, runs) = load_seeds(&dir)?.ok_or_else(|| {
+                Error::Internal(format!("{} holds no multi-seed run", dir.display()))
+            })?;
+            (lock, config, runs, Vec::new())
+        };
         let all_settings = runs
             .iter()
             .map(|run| settings(&run_args, &run.ck))
@@ -332,15 +466,17 @@ fn evaluate(out: &Path, plan: &StudyPlan, trials: usize, quiet: bool) -> Result<
                 )
             })
             .collect::<Vec<_>>();
-        evaluated.push((mode, e, a, sweep, figures_out, training));
+        evaluated.push((mode, e, a, sweep, figures_out, training, missing));
     }
     bar.finish_and_clear();
     let inputs: Vec<ModeInput> = evaluated
         .iter()
-        .map(|(mode, e, a, sweep, figs, training)| ModeInput {
+        .map(|(mode, e, a, sweep, figs, training, missing)| ModeInput {
             mode: mode.as_str(),
             dir: mode.as_str().into(),
             training: training.clone(),
+            planned_seeds: plan.seeds.clone(),
+            missing_seeds: missing.clone(),
             eval: &e.cells,
             ablation: a.as_ref().map_or(&[][..], |a| &a.cells),
             context_r2: if *mode == ContextKind::None {

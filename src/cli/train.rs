@@ -142,7 +142,7 @@ pub fn parse_shard(text: &str) -> Result<Shard> {
 }
 
 /// A fresh shard: join (or start) the plan in `out`, then train its slice.
-fn train_shard(
+pub(super) fn train_shard(
     plan: SeedsPlan,
     out: &Path,
     shard: Shard,

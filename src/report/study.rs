@@ -75,6 +75,11 @@ pub struct ModeStudy {
     /// The multi-seed run, relative to the study directory.
     pub dir: String,
     pub training: TrainingStats,
+    /// The seeds the study planned for this mode; with `study --aggregate` some may be
+    /// missing (`missing_seeds`), and every number of the mode is over the others.
+    pub planned_seeds: Vec<u64>,
+    pub n_planned_seeds: usize,
+    pub missing_seeds: Vec<MissingSeed>,
     /// `eval`: every variant with the mode's own context.
     pub eval: Vec<StudyCell>,
     /// `ablate`: own, random, zero and mismatched contexts on the same trials (empty for
@@ -88,6 +93,14 @@ pub struct ModeStudy {
     pub sweep: Option<SweepStats>,
     /// Figures, relative to the study directory.
     pub figures: Vec<Figure>,
+}
+
+/// A planned seed left out of an aggregated study, and why (`not_started`, `running`,
+/// `interrupted`, `diverged`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissingSeed {
+    pub seed: u64,
+    pub state: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -360,6 +373,8 @@ pub struct ModeInput<'a> {
     pub dir: String,
     /// `(seed, solved, episodes, wall seconds)` per seed.
     pub training: Vec<(u64, bool, usize, f64)>,
+    pub planned_seeds: Vec<u64>,
+    pub missing_seeds: Vec<MissingSeed>,
     pub eval: &'a [SeedsCell],
     pub ablation: &'a [SeedsCell],
     pub context_r2: &'a [R2OverSeeds],
@@ -498,6 +513,9 @@ fn mode_study(m: ModeInput) -> ModeStudy {
             episodes: SolveStats::of(&episodes),
             seconds: SolveStats::of(&seconds),
         },
+        n_planned_seeds: m.planned_seeds.len(),
+        planned_seeds: m.planned_seeds,
+        missing_seeds: m.missing_seeds,
         eval,
         ablation,
         split_means,
@@ -962,6 +980,21 @@ fn training_section(s: &Study, out: &mut String) {
         "\nSeconds are wall-clock training time of each seed (seeds train in parallel, so they \
          depend on the machine's load).\n\n",
     );
+    for m in s.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
+        let missing: Vec<String> = m
+            .missing_seeds
+            .iter()
+            .map(|x| format!("{} ({})", x.seed, x.state))
+            .collect();
+        out.push_str(&format!(
+            "**Incomplete:** mode {} is aggregated over {} of its {} planned seeds; every number \
+             of it here leaves out seed {}.\n\n",
+            code(&m.mode),
+            m.training.n_seeds,
+            m.n_planned_seeds,
+            missing.join(", ")
+        ));
+    }
 }
 
 /// R² of the linear probe z → hidden parameter per mode.
