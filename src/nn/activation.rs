@@ -23,7 +23,8 @@ fn exp_nonpositive(x: f64) -> f64 {
     // Round to nearest by adding and subtracting 1.5·2^52 (exact for |v| < 2^51): unlike
     // `f64::round`, which is a libm call on baseline x86-64, this inlines and vectorises.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let n = (x * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
+    let shifted = x * std::f64::consts::LOG2_E + SHIFT;
+    let n = shifted - SHIFT;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     // Horner form of Σ_{k≤12} r^k / k!; the truncation error is below 1e-17 for |r| ≤ 0.35.
     let mut p = 1.0 / 479_001_600.0;
@@ -43,7 +44,11 @@ fn exp_nonpositive(x: f64) -> f64 {
     ] {
         p = p * r + c;
     }
-    p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+    // `n` as an integer without a float-to-integer conversion (which does not vectorise before
+    // AVX-512DQ): `shifted` lies in [2^52, 2^53), where consecutive integers are consecutive bit
+    // patterns, so its bits minus SHIFT's are `n` exactly (`n as i64`, tested).
+    let n_int = shifted.to_bits() as i64 - SHIFT.to_bits() as i64;
+    p * f64::from_bits(((n_int + 1023) as u64) << 52)
 }
 
 /// `tanh` without libm: `(1 − t)/(1 + t)` with `t = e^{−2|x|}`, and near 0, where `1 − t`
@@ -68,11 +73,53 @@ pub fn tanh(x: f64) -> f64 {
     }
 }
 
+/// Whether the element-wise loops below run their 8-lane AVX-512 build.
+#[inline]
+fn wide() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// `body` compiled twice: for the baseline target and for AVX-512 (8 lanes), the latter used
+/// when the CPU has it. The
+/// operations are the same IEEE ones in the same order either way (Rust never fuses a product
+/// and a sum), so the two give the same bits (tested).
+macro_rules! wide_loop {
+    ($name:ident($($arg:ident: $ty:ty),*) $body:block) => {
+        fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn wide_build($($arg: $ty),*) $body
+                if wide() {
+                    // SAFETY: the CPU has the features the build assumes.
+                    return unsafe { wide_build($($arg),*) };
+                }
+            }
+            $body
+        }
+    };
+}
+
+wide_loop!(tanh_slice(a: &mut [f64]) {
+    a.iter_mut().for_each(|v| *v = tanh(*v))
+});
+
+wide_loop!(tanh_backward(h: &[f64], dh: &mut [f64]) {
+    for (d, &y) in dh.iter_mut().zip(h) {
+        *d *= 1.0 - y * y;
+    }
+});
+
 impl Activation {
     // h = f(a), applied in place.
     pub fn forward(self, a: &mut [f64]) {
         match self {
-            Activation::Tanh => a.iter_mut().for_each(|v| *v = tanh(*v)),
+            Activation::Tanh => tanh_slice(a),
             Activation::Relu => a.iter_mut().for_each(|v| *v = v.max(0.0)),
         }
     }
@@ -80,11 +127,7 @@ impl Activation {
     // From the forward output h: tanh' = 1 − h², relu' = [h > 0]; so dA = dH ⊙ f'(h), in place.
     pub fn backward(self, h: &[f64], dh: &mut [f64]) {
         match self {
-            Activation::Tanh => {
-                for (d, &y) in dh.iter_mut().zip(h) {
-                    *d *= 1.0 - y * y;
-                }
-            }
+            Activation::Tanh => tanh_backward(h, dh),
             Activation::Relu => {
                 for (d, &y) in dh.iter_mut().zip(h) {
                     if y <= 0.0 {
@@ -164,5 +207,47 @@ mod tests {
     fn tanh_and_relu_gradcheck() {
         check_activation(Activation::Tanh);
         check_activation(Activation::Relu);
+    }
+
+    /// The AVX-512 build of the element-wise loops gives the scalar build's bits, on a sweep
+    /// through every branch of `tanh` (near 0, far, clamped, ±0, ±∞, NaN).
+    #[test]
+    fn wide_loops_give_the_scalar_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut x: Vec<f64> = (0..20_000)
+            .map(|i| match i % 4 {
+                0 => rng.random_range(-0.1..0.1),
+                1 => rng.random_range(-3.0..3.0),
+                2 => rng.random_range(-400.0..400.0),
+                _ => rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-300..300)),
+            })
+            .collect();
+        x.extend([0.0, -0.0, 0.0625, -0.0625, 1e300, f64::INFINITY, f64::NEG_INFINITY]);
+        x.extend([f64::NAN, 710.0, -710.0, f64::MIN_POSITIVE, 5e-324]);
+        let mut fast = x.clone();
+        tanh_slice(&mut fast);
+        let scalar: Vec<f64> = x.iter().map(|&v| tanh(v)).collect();
+        let d: Vec<f64> = x.iter().map(|v| v.sin()).collect();
+        let mut wide_d = d.clone();
+        tanh_backward(&scalar, &mut wide_d);
+        for i in 0..x.len() {
+            assert_eq!(fast[i].to_bits(), scalar[i].to_bits(), "tanh({})", x[i]);
+            let want = d[i] * (1.0 - scalar[i] * scalar[i]);
+            assert_eq!(wide_d[i].to_bits(), want.to_bits(), "tanh' at {}", x[i]);
+        }
+    }
+
+    /// `exp_nonpositive`'s exponent from the bits of the shifted value equals the plain
+    /// conversion `n as i64`, over the whole clamped range and beyond it.
+    #[test]
+    fn exponent_from_bits_is_the_cast() {
+        const SHIFT: f64 = 6_755_399_441_055_744.0;
+        let mut x: f64 = -720.0;
+        while x <= 0.0 {
+            let shifted = x.max(-700.0) * std::f64::consts::LOG2_E + SHIFT;
+            let n = shifted - SHIFT;
+            assert_eq!(shifted.to_bits() as i64 - SHIFT.to_bits() as i64, n as i64, "{x}");
+            x += 0.013;
+        }
     }
 }

@@ -62,6 +62,15 @@ impl<'a> MatRef<'a> {
         }
     }
 
+    /// Panics unless every element the shape and strides address lies in `data` (what the
+    /// hand-written kernel, reading through raw pointers, relies on).
+    fn check_bounds(&self) {
+        if self.rows > 0 && self.cols > 0 {
+            let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
+            assert!(last < self.data.len(), "MatRef: view out of bounds");
+        }
+    }
+
     /// The same matrix as a nalgebra view.
     pub fn nalgebra(&self) -> View<'a> {
         View::from_slice_with_strides(self.data, self.rows, self.cols, self.rs, self.cs)
@@ -189,16 +198,55 @@ impl Mat {
 
 /// `c = alpha·a·b + beta·c` for a row-major `c`.
 ///
-/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) go to nalgebra's `gemm`, which
-/// hands the strided views to matrixmultiply. Smaller ones (the 2-logit policy head) use a direct
-/// loop: nalgebra 0.35's small-size fallback loops over the underlying slice's length, which is
-/// wrong for views whose row stride is not 1 — and every row-major view here has one.
+/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) follow matrixmultiply's
+/// arithmetic (FMA chains, see [`super::kernel`]); smaller ones (the 2-logit policy head) the
+/// direct loop's (a rounded product and sum per term): nalgebra 0.35's small-size fallback
+/// loops over the underlying slice's length, which is wrong for views whose row stride is not
+/// 1 — and every row-major view here has one. On a CPU with AVX-512 both run in the
+/// hand-written kernel of [`super::kernel`], bit-identical to the originals (tested against
+/// them), without matrixmultiply's per-call packing and allocation; elsewhere in the originals.
 pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
     let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
     assert_eq!(a.nrows(), m, "gemm: rows of a");
     assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
-    if m > 5 && n > 5 && k > 5 {
+    let fused = m > 5 && n > 5 && k > 5;
+    #[cfg(target_arch = "x86_64")]
+    if alpha == 1.0 && super::kernel::available() {
+        use super::kernel::{Sum, Strided};
+        a.check_bounds();
+        b.check_bounds();
+        let sum = if fused { Sum::Fused } else { Sum::Plain };
+        let strided = |v: &MatRef| Strided {
+            ptr: v.data.as_ptr(),
+            rs: v.rs as isize,
+            cs: v.cs as isize,
+        };
+        // SAFETY: the kernel is available; the views' elements are in bounds (checked) and c
+        // is a distinct, exclusively borrowed row-major buffer of m·n elements.
+        unsafe {
+            super::kernel::gemm(
+                sum,
+                (m, k, n),
+                strided(&a),
+                strided(&b),
+                beta,
+                c.data.as_mut_ptr(),
+                n as isize,
+                1,
+            )
+        };
+        return;
+    }
+    gemm_portable(c, alpha, a, b, beta, fused);
+}
+
+/// [`gemm`] without the hand-written kernel: matrixmultiply (through nalgebra) or the direct
+/// loop.
+fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused: bool) {
+    let (m, n) = (c.rows(), c.cols());
+    let k = a.ncols();
+    if fused {
         c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
         return;
     }
@@ -312,5 +360,92 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A matrix of values that exercise rounding: mixed magnitudes and signs, some ±0.
+    fn awkward(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Mat {
+        use rand::Rng;
+        let data = (0..rows * cols)
+            .map(|_| match rng.random_range(0..10) {
+                0 => 0.0,
+                1 => -0.0,
+                2 => rng.random_range(-1e-3..1e-3),
+                3 => rng.random_range(-1e3..1e3),
+                _ => rng.random_range(-1.0..1.0),
+            })
+            .collect();
+        Mat::from_rows(rows, cols, data)
+    }
+
+    /// The hand-written kernel against the paths it replaces (matrixmultiply through nalgebra
+    /// when every dimension is above 5, the direct loop otherwise), bit for bit: shapes from
+    /// 1 to past the kernel's tile sizes and matrixmultiply's k-blocks (256), every stride
+    /// pattern the layers use (rows, columns and transposes of row-major matrices), every
+    /// beta. On a CPU without AVX-512 both sides are the portable path.
+    #[test]
+    fn gemm_kernel_is_bit_identical_to_the_paths_it_replaces() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let mut dims: Vec<(usize, usize, usize)> = (0..400)
+            .map(|_| {
+                let mut d = || match rng.random_range(0..4) {
+                    0 => rng.random_range(1..=6),
+                    1 => rng.random_range(6..=17),
+                    2 => rng.random_range(17..=70),
+                    _ => [8, 12, 16, 24, 32, 33, 64, 65, 72][rng.random_range(0..9)],
+                };
+                (d(), d(), d())
+            })
+            .collect();
+        dims.extend([
+            (64, 300, 64),
+            (64, 1267, 2),
+            (7, 513, 9),
+            (2, 700, 64),
+            (1267, 64, 2),
+            (300, 64, 12),
+            (6, 12, 64),
+            (5, 64, 64),
+        ]);
+        let mut cases = 0;
+        for (m, k, n) in dims {
+            let (ta, tb) = (rng.random_bool(0.5), rng.random_bool(0.5));
+            // a as rows 1.. of a taller matrix, its columns 2.. of a wider one, or a transpose.
+            let a_big = if ta {
+                awkward(k, m + 3, &mut rng)
+            } else {
+                awkward(m + 1, k + 2, &mut rng)
+            };
+            let a = if ta {
+                a_big.cols_view(3, m).t()
+            } else {
+                a_big.rows_view(1, m).cols(2, k)
+            };
+            let b_big = if tb {
+                awkward(n + 1, k, &mut rng)
+            } else {
+                awkward(k, n + 1, &mut rng)
+            };
+            let b = if tb {
+                b_big.t().cols(1, n)
+            } else {
+                b_big.cols_view(1, n)
+            };
+            let beta = [0.0, 1.0, 0.5, -0.0][rng.random_range(0..4)];
+            let c0 = awkward(m, n, &mut rng);
+            let mut want = c0.clone();
+            gemm_portable(&mut want, 1.0, a, b, beta, m > 5 && n > 5 && k > 5);
+            let mut got = c0.clone();
+            gemm(&mut got, 1.0, a, b, beta);
+            for (x, (g, w)) in got.as_slice().iter().zip(want.as_slice()).enumerate() {
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "{m}x{k}x{n} ta {ta} tb {tb} beta {beta}: element {x}: {g} vs {w}"
+                );
+            }
+            cases += 1;
+        }
+        assert_eq!(cases, 408);
     }
 }

@@ -15,6 +15,8 @@ pub mod film;
 #[cfg(test)]
 pub(crate) mod gradcheck;
 pub mod gru;
+#[cfg(target_arch = "x86_64")]
+mod kernel;
 pub mod linear;
 pub mod loss;
 pub mod mat;

@@ -1,0 +1,324 @@
+//! The hand-written AVX-512 matrix product behind [`super::gemm`] (x86-64 with `avx512f`), for
+//! the small shapes of this crate (a few to a few thousand rows, `k` and `n` up to ~200).
+//!
+//! It reproduces, bit for bit, the two paths it replaces; per output element:
+//! - [`Sum::Fused`], matrixmultiply's AVX-512 kernel (what nalgebra's `gemm` ran when every
+//!   dimension is above 5): the sum over `l` runs in blocks of [`KC`] consecutive `l`, each
+//!   block accumulated from +0 by one FMA per `l` in increasing order, then added to `c` (the
+//!   first block to `β·c`, or stored as it is when β = 0).
+//! - [`Sum::Plain`], the direct loop (some dimension ≤ 5): `c ← β·c`, then `c ← c + a_il·b_lj`
+//!   for `l` in increasing order, product and sum each rounded.
+//!
+//! Each element's operations and their order are fixed; which elements share a vector register
+//! is not, and that changes no bit. So a tile may put its 8 lanes along `c`'s columns or (the
+//! product transposed, `cᵀ = bᵀ·aᵀ`) along its rows, whichever operand has contiguous rows, and
+//! `a` is never packed: its entries are broadcast from wherever they are.
+//! `alpha` must be 1 (the only value used here; [`super::gemm`] falls back otherwise).
+
+use std::arch::x86_64::*;
+use std::cell::RefCell;
+
+/// matrixmultiply's `D_KC`: the length of the blocks a [`Sum::Fused`] sum is split into.
+pub const KC: usize = 256;
+
+/// Which path's arithmetic an element follows (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sum {
+    Fused,
+    Plain,
+}
+
+/// A strided operand: element `(i, j)` at `ptr + i·rs + j·cs`.
+#[derive(Debug, Clone, Copy)]
+pub struct Strided {
+    pub ptr: *const f64,
+    pub rs: isize,
+    pub cs: isize,
+}
+
+/// Whether this CPU runs the kernel (the same test matrixmultiply uses to pick its AVX-512
+/// kernel).
+pub fn available() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+}
+
+thread_local! {
+    /// `b` copied row-contiguous when neither orientation finds contiguous rows; grows once.
+    static PACK: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+}
+
+/// `c ← β·c + a·b` for `a` `(m, k)`, `b` `(k, n)`, `c` `(m, n)` with element `(i, j)` at
+/// `c + i·crs + j·ccs`.
+///
+/// # Safety
+/// [`available`]; every element of `a`, `b` and `c` addressed by the shapes and strides is in
+/// bounds; `c`'s elements are distinct and overlap neither `a` nor `b`.
+#[allow(clippy::too_many_arguments)] // a BLAS signature
+pub unsafe fn gemm(
+    sum: Sum,
+    (m, k, n): (usize, usize, usize),
+    a: Strided,
+    b: Strided,
+    beta: f64,
+    c: *mut f64,
+    crs: isize,
+    ccs: isize,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    // Lanes along c's columns need b's rows contiguous; along its rows, a's columns. Prefer
+    // the orientation that fills the lanes (n < 8 wastes them) and needs no copy.
+    let transpose = if n >= 8 {
+        b.cs != 1 && a.rs == 1 && m >= 8
+    } else {
+        a.rs == 1 && m > n
+    };
+    let (m, n, a, b, crs, ccs) = if transpose {
+        let at = Strided {
+            ptr: b.ptr,
+            rs: b.cs,
+            cs: b.rs,
+        };
+        let bt = Strided {
+            ptr: a.ptr,
+            rs: a.cs,
+            cs: a.rs,
+        };
+        (n, m, at, bt, ccs, crs)
+    } else {
+        (m, n, a, b, crs, ccs)
+    };
+    if b.cs == 1 {
+        return run(sum, m, n, k, a, b.ptr, b.rs, beta, c, crs, ccs);
+    }
+    PACK.with(|pack| {
+        let mut pack = pack.borrow_mut();
+        pack.clear();
+        pack.reserve(k * n);
+        for l in 0..k as isize {
+            let row = b.ptr.offset(l * b.rs);
+            pack.extend((0..n as isize).map(|j| *row.offset(j * b.cs)));
+        }
+        run(sum, m, n, k, a, pack.as_ptr(), n as isize, beta, c, crs, ccs);
+    })
+}
+
+/// Column blocks of up to 32 (4 vectors), row blocks of up to 6 (8 below 4 vectors): at most
+/// 24 accumulators, 4 `b` vectors and a broadcast in the 32 vector registers.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn run(
+    sum: Sum,
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Strided,
+    b: *const f64,
+    brs: isize,
+    beta: f64,
+    c: *mut f64,
+    crs: isize,
+    ccs: isize,
+) {
+    let mut j0 = 0;
+    while j0 < n {
+        let w = (n - j0).min(32);
+        let nv = w.div_ceil(8);
+        let mask: __mmask8 = if w % 8 == 0 {
+            0xff
+        } else {
+            (1u8 << (w % 8)) - 1
+        };
+        let rows = if nv == 4 { 6 } else { 8 };
+        let mut i0 = 0;
+        while i0 < m {
+            let mr = (m - i0).min(rows);
+            let t = Tile {
+                k,
+                a: a.ptr.offset(i0 as isize * a.rs),
+                ars: a.rs,
+                acs: a.cs,
+                b: b.add(j0),
+                brs,
+                c: c.offset(i0 as isize * crs + j0 as isize * ccs),
+                crs,
+                ccs,
+                mask,
+                beta,
+            };
+            macro_rules! dispatch {
+                ($($nv:literal: $($mr:literal)*;)*) => {
+                    match (sum, nv, mr) {
+                        $($(
+                            (Sum::Fused, $nv, $mr) => t.fused::<$mr, $nv>(),
+                            (Sum::Plain, $nv, $mr) => t.plain::<$mr, $nv>(),
+                        )*)*
+                        _ => unreachable!("tile shape"),
+                    }
+                };
+            }
+            dispatch! {
+                1: 1 2 3 4 5 6 7 8;
+                2: 1 2 3 4 5 6 7 8;
+                3: 1 2 3 4 5 6 7 8;
+                4: 1 2 3 4 5 6;
+            }
+            i0 += mr;
+        }
+        j0 += w;
+    }
+}
+
+/// One `(MR, 8·NV)` block of `c`; the last vector of each row holds the lanes in `mask`.
+#[derive(Clone, Copy)]
+struct Tile {
+    k: usize,
+    a: *const f64,
+    ars: isize,
+    acs: isize,
+    b: *const f64,
+    brs: isize,
+    c: *mut f64,
+    crs: isize,
+    ccs: isize,
+    mask: __mmask8,
+    beta: f64,
+}
+
+impl Tile {
+    #[inline(always)]
+    fn mask(&self, v: usize, nv: usize) -> __mmask8 {
+        if v + 1 == nv {
+            self.mask
+        } else {
+            0xff
+        }
+    }
+
+    /// `c[i, 8v..8v + 8]` (masked lanes read as 0).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn load_c(&self, i: usize, v: usize, mask: __mmask8) -> __m512d {
+        let p = self.c.offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
+        if self.ccs == 1 {
+            return _mm512_maskz_loadu_pd(mask, p);
+        }
+        let mut t = [0.0; 8];
+        for (j, t) in t.iter_mut().enumerate() {
+            if mask >> j & 1 == 1 {
+                *t = *p.offset(j as isize * self.ccs);
+            }
+        }
+        _mm512_loadu_pd(t.as_ptr())
+    }
+
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn store_c(&self, i: usize, v: usize, mask: __mmask8, x: __m512d) {
+        let p = self.c.offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
+        if self.ccs == 1 {
+            return _mm512_mask_storeu_pd(p, mask, x);
+        }
+        let mut t = [0.0; 8];
+        _mm512_storeu_pd(t.as_mut_ptr(), x);
+        for (j, t) in t.iter().enumerate() {
+            if mask >> j & 1 == 1 {
+                *p.offset(j as isize * self.ccs) = *t;
+            }
+        }
+    }
+
+    /// Row `l` of the tile's `b`, `NV` vectors.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn load_b<const NV: usize>(&self, l: usize) -> [__m512d; NV] {
+        let row = self.b.offset(l as isize * self.brs);
+        let mut bv = [_mm512_setzero_pd(); NV];
+        for (v, x) in bv.iter_mut().enumerate() {
+            *x = if v + 1 == NV {
+                _mm512_maskz_loadu_pd(self.mask, row.add(8 * v))
+            } else {
+                _mm512_loadu_pd(row.add(8 * v))
+            };
+        }
+        bv
+    }
+
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn a(&self, i: usize, l: usize) -> __m512d {
+        _mm512_set1_pd(*self.a.offset(i as isize * self.ars + l as isize * self.acs))
+    }
+
+    /// [`Sum::Fused`]: per block of `KC`, FMA chains from +0, then `c ← (β·)c + block`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn fused<const MR: usize, const NV: usize>(self) {
+        let mut l0 = 0;
+        loop {
+            let kc = KC.min(self.k - l0);
+            let mut acc = [[_mm512_setzero_pd(); NV]; MR];
+            for l in l0..l0 + kc {
+                let bv = self.load_b::<NV>(l);
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let av = self.a(i, l);
+                    for (x, b) in row.iter_mut().zip(&bv) {
+                        *x = _mm512_fmadd_pd(av, *b, *x);
+                    }
+                }
+            }
+            let first = l0 == 0;
+            for (i, row) in acc.iter().enumerate() {
+                for (v, x) in row.iter().enumerate() {
+                    let mask = self.mask(v, NV);
+                    let out = if first && self.beta == 0.0 {
+                        *x
+                    } else {
+                        let mut cv = self.load_c(i, v, mask);
+                        if first && self.beta != 1.0 {
+                            cv = _mm512_mul_pd(cv, _mm512_set1_pd(self.beta));
+                        }
+                        _mm512_add_pd(cv, *x)
+                    };
+                    self.store_c(i, v, mask, out);
+                }
+            }
+            l0 += kc;
+            if l0 >= self.k {
+                break;
+            }
+        }
+    }
+
+    /// [`Sum::Plain`]: from `β·c`, one rounded product and one rounded sum per `l`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn plain<const MR: usize, const NV: usize>(self) {
+        let mut acc = [[_mm512_setzero_pd(); NV]; MR];
+        if self.beta != 0.0 {
+            for (i, row) in acc.iter_mut().enumerate() {
+                for (v, x) in row.iter_mut().enumerate() {
+                    *x = self.load_c(i, v, self.mask(v, NV));
+                    if self.beta != 1.0 {
+                        *x = _mm512_mul_pd(*x, _mm512_set1_pd(self.beta));
+                    }
+                }
+            }
+        }
+        for l in 0..self.k {
+            let bv = self.load_b::<NV>(l);
+            for (i, row) in acc.iter_mut().enumerate() {
+                let av = self.a(i, l);
+                for (x, b) in row.iter_mut().zip(&bv) {
+                    *x = _mm512_add_pd(*x, _mm512_mul_pd(av, *b));
+                }
+            }
+        }
+        for (i, row) in acc.iter().enumerate() {
+            for (v, x) in row.iter().enumerate() {
+                self.store_c(i, v, self.mask(v, NV), *x);
+            }
+        }
+    }
+}
