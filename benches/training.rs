@@ -30,19 +30,63 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Median seconds per call of `f` over `rounds` rounds of `reps` calls.
+/// Median seconds per call of `f` over `rounds` rounds of `reps` calls, in this thread's CPU
+/// time ([`cpu_s`]).
 fn time(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
     f();
     let samples = (0..rounds)
         .map(|_| {
-            let t = Instant::now();
+            let t = cpu_s();
             for _ in 0..reps {
                 f();
             }
-            t.elapsed().as_secs_f64() / reps as f64
+            (cpu_s() - t) / reps as f64
         })
         .collect();
     median(samples)
+}
+
+/// The fastest of `rounds` rounds of `reps` calls, seconds per call in CPU time: for short
+/// kernels, whose slower rounds measure the interruptions of a loaded machine.
+fn best(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    (0..rounds)
+        .map(|_| {
+            let t = cpu_s();
+            for _ in 0..reps {
+                f();
+            }
+            (cpu_s() - t) / reps as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Seconds of CPU time this thread has used (Linux `CLOCK_THREAD_CPUTIME_ID`): on a loaded
+/// machine it leaves out the time other processes held the core, which wall time does not; on
+/// a quiet one the two agree. Other systems: wall time.
+fn cpu_s() -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            sec: i64,
+            nsec: i64,
+        }
+        extern "C" {
+            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+        }
+        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+        let mut ts = Timespec { sec: 0, nsec: 0 };
+        // SAFETY: a valid clock id and a valid pointer to a timespec.
+        if unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.sec as f64 + ts.nsec as f64 * 1e-9;
+        }
+    }
+    EPOCH.with(|e| e.elapsed().as_secs_f64())
+}
+
+thread_local! {
+    static EPOCH: Instant = Instant::now();
 }
 
 fn config() -> Config {
@@ -82,6 +126,10 @@ fn main() {
     println!("# metarl training benchmarks (single thread, release)\n");
     if std::env::args().any(|a| a == "encoders") {
         encoders();
+        return;
+    }
+    if std::env::args().any(|a| a == "kernel") {
+        kernel();
         return;
     }
 
@@ -257,6 +305,78 @@ fn encoders() {
             u * 1e3,
             u / st * 1e6,
             enc * 1e6
+        );
+    }
+}
+
+/// The matrix products of one training step at width 64 (policy 12→64→64→2, 6 episodes in
+/// lockstep, an update of ~1,270 rows), each timed alone: GFLOP/s (2 flops per multiply-add).
+fn kernel() {
+    use metarl::nn::gemm;
+    let mut rng = 1u64;
+    let mut mat = |r: usize, c: usize| {
+        let data = (0..r * c)
+            .map(|_| {
+                rng = rng
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        Mat::from_rows(r, c, data)
+    };
+    println!("| product (m×k×n) | operands | µs | GFLOP/s |\n|---|---|---|---|");
+    let n_rows = 1267;
+    let cases: [(&str, usize, usize, usize, u8); 14] = [
+        ("tmp", 6, 64, 32, 0),
+        ("tmp", 6, 250, 64, 0),
+        ("tmp", 60, 32, 32, 0),
+        ("rollout layer 1", 6, 12, 64, 0),
+        ("rollout layer 2", 6, 64, 64, 0),
+        ("rollout head", 6, 64, 2, 0),
+        (
+            "rollout layer 2, 5 rows (direct-loop arithmetic)",
+            5,
+            64,
+            64,
+            0,
+        ),
+        ("update layer 1", n_rows, 12, 64, 0),
+        ("update layer 2", n_rows, 64, 64, 0),
+        ("update dW layer 2 (xᵀ·dy)", 64, n_rows, 64, 1),
+        ("update dW layer 1 (xᵀ·dy)", 12, n_rows, 64, 1),
+        ("update dW head (xᵀ·dy)", 64, n_rows, 2, 1),
+        ("update dx layer 2 (dy·Wᵀ)", n_rows, 64, 64, 2),
+        ("update dx layer 1 (dy·Wᵀ)", n_rows, 64, 12, 2),
+    ];
+    for (what, m, k, n, kind) in cases {
+        let mut c = Mat::zeros(m, n);
+        let secs = match kind {
+            0 => {
+                let (a, b) = (mat(m, k), mat(k, n));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.view(), b.view(), 1.0)
+                })
+            }
+            1 => {
+                let (a, b) = (mat(k, m), mat(k, n));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.t(), b.view(), 1.0)
+                })
+            }
+            _ => {
+                let (a, b) = (mat(m, k), mat(n, k));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.view(), b.t(), 0.0)
+                })
+            }
+        };
+        black_box(&c);
+        let operands = ["a·b", "aᵀ·b", "a·bᵀ"][kind as usize];
+        println!(
+            "| {what} ({m}×{k}×{n}) | {operands} | {:.2} | {:.1} |",
+            secs * 1e6,
+            2.0 * (m * k * n) as f64 / secs / 1e9
         );
     }
 }

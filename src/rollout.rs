@@ -21,8 +21,8 @@
 use crate::agent::probe_policy::PROBE_INPUT;
 use crate::agent::rl2::{self, RL2_INPUT};
 use crate::agent::{
-    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, ProbeNet, Rl2Cache, Rl2Net,
-    OBS_DIM,
+    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, PolicyTape, ProbeNet,
+    Rl2Cache, Rl2Net, OBS_DIM,
 };
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
@@ -49,6 +49,9 @@ pub struct EpisodeBatch {
     pub noise: Mat,
     /// Recorded steps (only when `run` is asked to record).
     pub buffer: Buffer,
+    /// The policy's activations on the recorded steps, for the update to reuse (a learned or
+    /// oracle context; RL² records none).
+    pub tape: PolicyTape,
     /// Undiscounted return of each episode.
     pub returns: Vec<f64>,
     /// Steps of each episode (probe excluded).
@@ -257,6 +260,9 @@ impl EpisodeBatch {
             self.window_start.clear();
             self.window_start.resize(n, 0);
         }
+        if record {
+            self.tape.start(&agent.policy);
+        }
         let mut total = 0;
         let mut t = 0; // steps taken by every active episode (lockstep)
         while !self.active.is_empty() {
@@ -270,9 +276,12 @@ impl EpisodeBatch {
                 let row = self.buffer.inputs.row_mut(start + j);
                 Policy::write_input(&self.obs[i], self.z.row(i), row);
             }
-            let logits = agent
-                .policy
-                .forward(self.buffer.inputs.rows_view(start, k), &mut cache.policy);
+            let inputs = self.buffer.inputs.rows_view(start, k);
+            agent.policy.forward(inputs, &mut cache.policy);
+            if record {
+                self.tape.record(&agent.policy, inputs, &cache.policy);
+            }
+            let logits = agent.policy.logits(&cache.policy);
             let mut still = 0;
             for j in 0..k {
                 let i = self.active[j];

@@ -80,7 +80,7 @@ fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
 
 #[test]
 fn the_per_step_hot_path_allocates_nothing_of_its_own() {
-    // Up to 5 rows per step every product takes the direct loop: our code alone. Per batch,
+    // Up to 5 rows per step every product follows the direct loop: our code alone. Per batch,
     // collect_probes allocates two small scratch buffers; per step, nothing.
     // Re-encoding at every step (the windows, their features and the encoder's pass) adds
     // nothing either.
@@ -102,12 +102,15 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
         allocs <= 3 * 2,
         "RL²: {allocs} allocations over {steps} lockstep steps"
     );
-    // From 6 rows on, products with every dimension above 5 go through matrixmultiply, which
-    // allocates its packing buffer on every call: 2 per lockstep step (the policy's two hidden
-    // layers) and 3 per batch (the encoder's layers), none from metarl.
+    // From 6 rows on, products with every dimension above 5 follow matrixmultiply's
+    // arithmetic: on a CPU with AVX-512 in metarl's kernel, which allocates nothing either;
+    // elsewhere in matrixmultiply, which allocates its packing buffer on every call: 2 per
+    // lockstep step (the policy's two hidden layers) and 3 per batch (the encoder's layers).
     let (allocs, steps) = count(6, 0);
+    let kernel = cfg!(target_arch = "x86_64") && metarl::nn::simd_level() == "avx512";
+    let allowed = if kernel { 3 * 2 } else { 3 * (2 + 3) + 2 * steps };
     assert!(
-        allocs <= 3 * (2 + 3) + 2 * steps,
+        allocs <= allowed,
         "{allocs} allocations over {steps} lockstep steps"
     );
 }

@@ -14,7 +14,7 @@ pub mod rl2;
 pub mod sampler;
 
 pub use encoder::{Encoder, EncoderCache, EncoderNet};
-pub use policy::{Policy, PolicyCache, NUM_ACTIONS, OBS_DIM};
+pub use policy::{Policy, PolicyCache, PolicyTape, NUM_ACTIONS, OBS_DIM};
 pub use probe_policy::{ProbeCache, ProbeNet};
 pub use rl2::{Rl2Cache, Rl2Net};
 pub use sampler::{choose, ActionMode};

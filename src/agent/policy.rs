@@ -4,7 +4,7 @@
 use crate::config::Conditioning;
 use crate::data::probe::OBS_SCALE;
 use crate::nn::film::{self, generator_width, FilmCache, FilmMode};
-use crate::nn::{Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params};
+use crate::nn::{Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
 use crate::rng::Rng;
 
 /// CartPole's observation size.
@@ -30,6 +30,96 @@ pub struct PolicyCache {
     mlp: MlpCache,
     film: FilmCache,
     dz: Mat,
+}
+
+impl PolicyCache {
+    fn clear_rows(&mut self) {
+        self.mlp.clear_rows();
+        self.film.clear_rows();
+    }
+
+    fn append_rows(&mut self, other: &PolicyCache) {
+        self.mlp.append_rows(&other.mlp);
+        self.film.append_rows(&other.film);
+    }
+}
+
+/// The policy's activations on every step a rollout recorded, kept for the update: its loss
+/// needs the policy's forward pass over all those rows, and the rollout has just computed
+/// every row of it. A row's activations depend only on its input, the parameters and whether
+/// the pass has more than [`SMALL_DIM`] rows (which picks the matrix products' arithmetic), so
+/// the rows of lockstep steps stacked are the whole pass — the rows of steps with at most
+/// [`SMALL_DIM`] episodes running once recomputed as part of a larger batch. The tape keeps
+/// the inputs and parameters it saw and is used only when both are unchanged
+/// ([`PolicyTape::activations`]).
+#[derive(Debug, Clone, Default)]
+pub struct PolicyTape {
+    /// The stacked activations, and the backward pass's scratch.
+    cache: PolicyCache,
+    inputs: Mat,
+    /// The policy's parameters, gain and conditioning when recorded.
+    params: Vec<f64>,
+    key: (u64, Option<(Conditioning, Activation)>),
+    /// A small step's rows recomputed as part of a larger batch.
+    scratch: PolicyCache,
+}
+
+impl PolicyTape {
+    /// Start recording for `policy` (its current parameters).
+    pub fn start(&mut self, policy: &Policy) {
+        self.cache.clear_rows();
+        self.inputs.set_rows(0);
+        self.params.clear();
+        policy.visit(&mut |p, _| self.params.extend_from_slice(p));
+        self.key = policy.tape_key();
+    }
+
+    /// Record one lockstep step: `inputs` and `step`, the activations `policy.forward(inputs)`
+    /// left.
+    pub fn record(&mut self, policy: &Policy, inputs: MatRef, step: &PolicyCache) {
+        let k = inputs.nrows();
+        let start = self.inputs.rows();
+        self.inputs.set_shape(start + k, inputs.ncols());
+        for r in 0..k {
+            for (c, v) in self.inputs.row_mut(start + r).iter_mut().enumerate() {
+                *v = inputs.get(r, c);
+            }
+        }
+        if k > SMALL_DIM {
+            self.cache.append_rows(step);
+        } else {
+            policy.forward_in_batch(inputs, &mut self.scratch, usize::MAX);
+            self.cache.append_rows(&self.scratch);
+        }
+    }
+
+    /// The activations of `policy.forward(inputs)` — when the tape holds exactly them (the
+    /// same inputs and parameters, more than [`SMALL_DIM`] rows); `None` otherwise.
+    pub fn activations(&mut self, policy: &Policy, inputs: &Mat) -> Option<&mut PolicyCache> {
+        let rows = inputs.rows();
+        if rows <= SMALL_DIM
+            || self.key != policy.tape_key()
+            || !bits_equal(self.inputs.as_slice(), inputs.as_slice())
+            || self.inputs.cols() != inputs.cols()
+        {
+            return None;
+        }
+        let mut offset = 0;
+        let mut same = true;
+        policy.visit(&mut |p, _| {
+            let end = offset + p.len();
+            same &= self
+                .params
+                .get(offset..end)
+                .is_some_and(|q| bits_equal(p, q));
+            offset = end;
+        });
+        (same && offset == self.params.len()).then_some(&mut self.cache)
+    }
+}
+
+fn bits_equal(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 impl Policy {
@@ -76,6 +166,14 @@ impl Policy {
         }
     }
 
+    /// What besides the parameters a forward pass depends on.
+    fn tape_key(&self) -> (u64, Option<(Conditioning, Activation)>) {
+        (
+            self.gain.to_bits(),
+            Some((self.conditioning, self.net.activation)),
+        )
+    }
+
     fn mode(conditioning: Conditioning) -> Option<FilmMode> {
         match conditioning {
             Conditioning::Concat => None,
@@ -95,11 +193,22 @@ impl Policy {
 
     // inputs is (n, 4 + latent_dim) rows of [`Policy::write_input`]; returns logits (n, 2).
     pub fn forward<'c>(&self, inputs: MatRef, cache: &'c mut PolicyCache) -> &'c Mat {
+        self.forward_in_batch(inputs, cache, inputs.nrows())
+    }
+
+    /// [`Policy::forward`] of `inputs`' rows as part of a batch of `batch_rows` rows: the bits
+    /// the whole batch's pass gives them.
+    pub fn forward_in_batch<'c>(
+        &self,
+        inputs: MatRef,
+        cache: &'c mut PolicyCache,
+        batch_rows: usize,
+    ) -> &'c Mat {
         match (&self.film, Self::mode(self.conditioning)) {
             (Some(g), Some(mode)) => {
                 let latent = inputs.ncols() - OBS_DIM;
                 let (x, z) = (inputs.cols(0, OBS_DIM), inputs.cols(OBS_DIM, latent));
-                film::forward(
+                film::forward_in_batch(
                     &self.net,
                     &g.layers[0],
                     mode,
@@ -107,9 +216,20 @@ impl Policy {
                     x,
                     z,
                     &mut cache.film,
+                    batch_rows,
                 )
             }
-            _ => self.net.forward(inputs, &mut cache.mlp),
+            _ => self
+                .net
+                .forward_in_batch(inputs, &mut cache.mlp, batch_rows),
+        }
+    }
+
+    /// The logits of the forward pass `cache` holds.
+    pub fn logits<'c>(&self, cache: &'c PolicyCache) -> &'c Mat {
+        match self.film {
+            Some(_) => cache.film.output(),
+            None => cache.mlp.output(),
         }
     }
 
@@ -165,16 +285,19 @@ impl Policy {
     }
 }
 
+// The order of `networks`, without its allocation (the tape visits the parameters per batch).
 impl Params for Policy {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
-        for (_, net) in self.networks_mut() {
-            net.visit_mut(f);
+        self.net.visit_mut(f);
+        if let Some(film) = &mut self.film {
+            film.visit_mut(f);
         }
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
-        for (_, net) in self.networks() {
-            net.visit(f);
+        self.net.visit(f);
+        if let Some(film) = &self.film {
+            film.visit(f);
         }
     }
 }

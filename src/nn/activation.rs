@@ -222,7 +222,15 @@ mod tests {
                 _ => rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-300..300)),
             })
             .collect();
-        x.extend([0.0, -0.0, 0.0625, -0.0625, 1e300, f64::INFINITY, f64::NEG_INFINITY]);
+        x.extend([
+            0.0,
+            -0.0,
+            0.0625,
+            -0.0625,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ]);
         x.extend([f64::NAN, 710.0, -710.0, f64::MIN_POSITIVE, 5e-324]);
         let mut fast = x.clone();
         tanh_slice(&mut fast);
@@ -246,7 +254,11 @@ mod tests {
         while x <= 0.0 {
             let shifted = x.max(-700.0) * std::f64::consts::LOG2_E + SHIFT;
             let n = shifted - SHIFT;
-            assert_eq!(shifted.to_bits() as i64 - SHIFT.to_bits() as i64, n as i64, "{x}");
+            assert_eq!(
+                shifted.to_bits() as i64 - SHIFT.to_bits() as i64,
+                n as i64,
+                "{x}"
+            );
             x += 0.013;
         }
     }

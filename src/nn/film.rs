@@ -51,6 +51,27 @@ impl FilmCache {
     pub fn output(&self) -> &Mat {
         self.h.last().expect("a FiLM trunk has at least one layer")
     }
+
+    /// No rows (storage kept), for [`FilmCache::append_rows`].
+    pub fn clear_rows(&mut self) {
+        self.g.set_rows(0);
+        self.a
+            .iter_mut()
+            .chain(&mut self.h)
+            .for_each(|m| m.set_rows(0));
+    }
+
+    /// Append the activations of `other`'s forward pass after this cache's rows (see
+    /// [`super::MlpCache::append_rows`]).
+    pub fn append_rows(&mut self, other: &FilmCache) {
+        self.g.append_rows(&other.g);
+        for (mine, theirs) in [(&mut self.a, &other.a), (&mut self.h, &other.h)] {
+            mine.resize_with(theirs.len(), Mat::default);
+            for (m, o) in mine.iter_mut().zip(theirs) {
+                m.append_rows(o);
+            }
+        }
+    }
 }
 
 // x is (n, in), c is (n, c_dim); returns the trunk's output (n, out) with the modulation
@@ -64,16 +85,32 @@ pub fn forward<'c>(
     c: MatRef,
     cache: &'c mut FilmCache,
 ) -> &'c Mat {
+    forward_in_batch(trunk, generator, mode, gain, x, c, cache, x.nrows())
+}
+
+/// [`forward`] of `x`'s rows as part of a batch of `batch_rows` rows: the bits the whole
+/// batch's pass gives them.
+#[allow(clippy::too_many_arguments)] // forward's, plus the batch size
+pub fn forward_in_batch<'c>(
+    trunk: &Mlp,
+    generator: &Linear,
+    mode: FilmMode,
+    gain: f64,
+    x: MatRef,
+    c: MatRef,
+    cache: &'c mut FilmCache,
+    batch_rows: usize,
+) -> &'c Mat {
     let last = trunk.layers.len() - 1;
     cache.a.resize_with(last + 1, Mat::default);
     cache.h.resize_with(last + 1, Mat::default);
-    generator.forward(c, &mut cache.g);
+    generator.forward_in_batch(c, &mut cache.g, batch_rows);
     cache.g.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
     let mut offset = 0;
     for (k, layer) in trunk.layers.iter().enumerate() {
         let (before, after) = cache.h.split_at_mut(k);
         let input = if k == 0 { x } else { before[k - 1].view() };
-        layer.forward(input, &mut cache.a[k]);
+        layer.forward_in_batch(input, &mut cache.a[k], batch_rows);
         let out = &mut after[0];
         out.copy_from(&cache.a[k]);
         let w = out.cols();

@@ -18,6 +18,8 @@
 use std::arch::x86_64::*;
 use std::cell::RefCell;
 
+use super::mat::Storage;
+
 /// matrixmultiply's `D_KC`: the length of the blocks a [`Sum::Fused`] sum is split into.
 pub const KC: usize = 256;
 
@@ -44,7 +46,7 @@ pub fn available() -> bool {
 
 thread_local! {
     /// `b` copied row-contiguous when neither orientation finds contiguous rows; grows once.
-    static PACK: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    static PACK: RefCell<Storage> = RefCell::new(Storage::default());
 }
 
 /// `c ← β·c + a·b` for `a` `(m, k)`, `b` `(k, n)`, `c` `(m, n)` with element `(i, j)` at
@@ -94,13 +96,28 @@ pub unsafe fn gemm(
     }
     PACK.with(|pack| {
         let mut pack = pack.borrow_mut();
-        pack.clear();
-        pack.reserve(k * n);
-        for l in 0..k as isize {
-            let row = b.ptr.offset(l * b.rs);
-            pack.extend((0..n as isize).map(|j| *row.offset(j * b.cs)));
+        // Rows padded to whole vectors, so each starts on a cache line.
+        let width = n.next_multiple_of(8);
+        pack.resize(k * width, 0.0);
+        for (l, row) in pack.chunks_exact_mut(width).enumerate() {
+            let src = b.ptr.offset(l as isize * b.rs);
+            for (j, v) in row[..n].iter_mut().enumerate() {
+                *v = *src.offset(j as isize * b.cs);
+            }
         }
-        run(sum, m, n, k, a, pack.as_ptr(), n as isize, beta, c, crs, ccs);
+        run(
+            sum,
+            m,
+            n,
+            k,
+            a,
+            pack.as_ptr(),
+            width as isize,
+            beta,
+            c,
+            crs,
+            ccs,
+        );
     })
 }
 
@@ -125,7 +142,7 @@ unsafe fn run(
     while j0 < n {
         let w = (n - j0).min(32);
         let nv = w.div_ceil(8);
-        let mask: __mmask8 = if w % 8 == 0 {
+        let mask: __mmask8 = if w.is_multiple_of(8) {
             0xff
         } else {
             (1u8 << (w % 8)) - 1
@@ -200,7 +217,9 @@ impl Tile {
     #[target_feature(enable = "avx512f")]
     #[inline]
     unsafe fn load_c(&self, i: usize, v: usize, mask: __mmask8) -> __m512d {
-        let p = self.c.offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
+        let p = self
+            .c
+            .offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
         if self.ccs == 1 {
             return _mm512_maskz_loadu_pd(mask, p);
         }
@@ -216,7 +235,9 @@ impl Tile {
     #[target_feature(enable = "avx512f")]
     #[inline]
     unsafe fn store_c(&self, i: usize, v: usize, mask: __mmask8, x: __m512d) {
-        let p = self.c.offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
+        let p = self
+            .c
+            .offset(i as isize * self.crs + (8 * v) as isize * self.ccs);
         if self.ccs == 1 {
             return _mm512_mask_storeu_pd(p, mask, x);
         }
@@ -229,26 +250,43 @@ impl Tile {
         }
     }
 
-    /// Row `l` of the tile's `b`, `NV` vectors.
+    /// `acc[i][v] ← acc[i][v] + a[i, l]·b[l, 8v..8v + 8]` for `l` in `l0..l1`: one FMA each
+    /// (`FMA`), or a rounded product then a rounded sum.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    unsafe fn load_b<const NV: usize>(&self, l: usize) -> [__m512d; NV] {
-        let row = self.b.offset(l as isize * self.brs);
-        let mut bv = [_mm512_setzero_pd(); NV];
-        for (v, x) in bv.iter_mut().enumerate() {
-            *x = if v + 1 == NV {
-                _mm512_maskz_loadu_pd(self.mask, row.add(8 * v))
-            } else {
-                _mm512_loadu_pd(row.add(8 * v))
-            };
+    unsafe fn sweep<const MR: usize, const NV: usize, const FMA: bool>(
+        &self,
+        acc: &mut [[__m512d; NV]; MR],
+        l0: usize,
+        l1: usize,
+    ) {
+        // Row offsets of a hoisted and both pointers stepped: no address arithmetic chains
+        // through the loop body.
+        let rows: [isize; MR] = std::array::from_fn(|i| i as isize * self.ars);
+        let mut ap = self.a.offset(l0 as isize * self.acs);
+        let mut bp = self.b.offset(l0 as isize * self.brs);
+        for _ in l0..l1 {
+            let mut bv = [_mm512_setzero_pd(); NV];
+            for (v, x) in bv.iter_mut().enumerate() {
+                *x = if v + 1 == NV {
+                    _mm512_maskz_loadu_pd(self.mask, bp.add(8 * v))
+                } else {
+                    _mm512_loadu_pd(bp.add(8 * v))
+                };
+            }
+            for (row, &off) in acc.iter_mut().zip(&rows) {
+                let av = _mm512_set1_pd(*ap.offset(off));
+                for (x, b) in row.iter_mut().zip(&bv) {
+                    *x = if FMA {
+                        _mm512_fmadd_pd(av, *b, *x)
+                    } else {
+                        _mm512_add_pd(*x, _mm512_mul_pd(av, *b))
+                    };
+                }
+            }
+            ap = ap.offset(self.acs);
+            bp = bp.offset(self.brs);
         }
-        bv
-    }
-
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    unsafe fn a(&self, i: usize, l: usize) -> __m512d {
-        _mm512_set1_pd(*self.a.offset(i as isize * self.ars + l as isize * self.acs))
     }
 
     /// [`Sum::Fused`]: per block of `KC`, FMA chains from +0, then `c ← (β·)c + block`.
@@ -259,15 +297,7 @@ impl Tile {
         loop {
             let kc = KC.min(self.k - l0);
             let mut acc = [[_mm512_setzero_pd(); NV]; MR];
-            for l in l0..l0 + kc {
-                let bv = self.load_b::<NV>(l);
-                for (i, row) in acc.iter_mut().enumerate() {
-                    let av = self.a(i, l);
-                    for (x, b) in row.iter_mut().zip(&bv) {
-                        *x = _mm512_fmadd_pd(av, *b, *x);
-                    }
-                }
-            }
+            self.sweep::<MR, NV, true>(&mut acc, l0, l0 + kc);
             let first = l0 == 0;
             for (i, row) in acc.iter().enumerate() {
                 for (v, x) in row.iter().enumerate() {
@@ -306,15 +336,7 @@ impl Tile {
                 }
             }
         }
-        for l in 0..self.k {
-            let bv = self.load_b::<NV>(l);
-            for (i, row) in acc.iter_mut().enumerate() {
-                let av = self.a(i, l);
-                for (x, b) in row.iter_mut().zip(&bv) {
-                    *x = _mm512_add_pd(*x, _mm512_mul_pd(av, *b));
-                }
-            }
-        }
+        self.sweep::<MR, NV, false>(&mut acc, 0, self.k);
         for (i, row) in acc.iter().enumerate() {
             for (v, x) in row.iter().enumerate() {
                 self.store_c(i, v, self.mask(v, NV), *x);

@@ -3,7 +3,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal, Uniform};
 
-use super::{gemm, Mat, MatRef, Params};
+use super::{gemm, gemm_in_batch, Mat, MatRef, Params};
 
 /// Fully connected layer `y = x·W + b` with `W` stored `(in, out)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,13 +61,19 @@ impl Linear {
 
     // x is (n, in), y is (n, out): y = x·W + 1·bᵀ.
     pub fn forward(&self, x: MatRef, y: &mut Mat) {
+        self.forward_in_batch(x, y, x.nrows());
+    }
+
+    /// [`Linear::forward`] of `x`'s rows as part of a batch of `batch_rows` rows: the bits the
+    /// whole batch's pass gives them ([`gemm_in_batch`]).
+    pub fn forward_in_batch(&self, x: MatRef, y: &mut Mat, batch_rows: usize) {
         let n = x.nrows();
         assert_eq!(x.ncols(), self.inputs(), "Linear::forward: input width");
         y.set_shape(n, self.outputs());
         for r in 0..n {
             y.row_mut(r).copy_from_slice(&self.b);
         }
-        gemm(y, 1.0, x, self.w.view(), 1.0);
+        gemm_in_batch(y, 1.0, x, self.w.view(), 1.0, batch_rows);
     }
 
     // In the forward pass y = x·W + b, so dW += xᵀ·dy, db += Σ_rows dy, dx = dy·Wᵀ.

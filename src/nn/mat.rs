@@ -11,9 +11,76 @@ pub type ViewMut<'a> = DMatrixViewMut<'a, f64, Dyn, Dyn>;
 /// for the largest batch is reused without allocating.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mat {
-    data: Vec<f64>,
+    data: Storage,
     rows: usize,
     cols: usize,
+}
+
+/// A cache line of values, 64-byte aligned.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct Line([f64; 8]);
+
+/// `f64` storage that starts on a cache line: the rows of a matrix with a multiple of 8
+/// columns each start on one, so the kernel's 8-wide vector loads never straddle two lines
+/// (unaligned, every such load touches two, at a third of the kernel's speed).
+#[derive(Clone, Default)]
+pub(super) struct Storage {
+    lines: Vec<Line>,
+    len: usize,
+}
+
+impl Storage {
+    fn zeros(len: usize) -> Storage {
+        Storage {
+            lines: vec![Line::default(); len.div_ceil(8)],
+            len,
+        }
+    }
+
+    /// `len` values, new ones `value`.
+    pub(super) fn resize(&mut self, len: usize, value: f64) {
+        let old = self.len;
+        self.lines.resize(len.div_ceil(8), Line::default());
+        self.len = len;
+        if len > old {
+            self[old..].fill(value);
+        }
+    }
+
+    fn extend_from_slice(&mut self, values: &[f64]) {
+        let old = self.len;
+        self.resize(old + values.len(), 0.0);
+        self[old..].copy_from_slice(values);
+    }
+}
+
+impl std::ops::Deref for Storage {
+    type Target = [f64];
+
+    fn deref(&self) -> &[f64] {
+        // SAFETY: `lines` holds at least `len` contiguous f64 (a Line is 8 of them, no padding).
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), self.len) }
+    }
+}
+
+impl std::ops::DerefMut for Storage {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        // SAFETY: as for `deref`, borrowed exclusively.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast(), self.len) }
+    }
+}
+
+impl PartialEq for Storage {
+    fn eq(&self, other: &Storage) -> bool {
+        **self == **other
+    }
+}
+
+impl std::fmt::Debug for Storage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        (**self).fmt(f)
+    }
 }
 
 /// A borrowed matrix with arbitrary strides: a [`Mat`], some of its rows, or its transpose.
@@ -80,7 +147,7 @@ impl<'a> MatRef<'a> {
 impl Mat {
     pub fn zeros(rows: usize, cols: usize) -> Mat {
         Mat {
-            data: vec![0.0; rows * cols],
+            data: Storage::zeros(rows * cols),
             rows,
             cols,
         }
@@ -89,7 +156,13 @@ impl Mat {
     /// A `rows × cols` matrix from row-major values.
     pub fn from_rows(rows: usize, cols: usize, data: Vec<f64>) -> Mat {
         assert_eq!(data.len(), rows * cols, "Mat::from_rows: wrong length");
-        Mat { data, rows, cols }
+        let mut storage = Storage::default();
+        storage.extend_from_slice(&data);
+        Mat {
+            data: storage,
+            rows,
+            cols,
+        }
     }
 
     pub fn rows(&self) -> usize {
@@ -110,6 +183,16 @@ impl Mat {
     pub fn set_shape(&mut self, rows: usize, cols: usize) {
         self.cols = cols;
         self.set_rows(rows);
+    }
+
+    /// Append `other`'s rows (the same width; an empty matrix takes `other`'s width).
+    pub fn append_rows(&mut self, other: &Mat) {
+        if self.rows == 0 {
+            self.cols = other.cols;
+        }
+        assert_eq!(self.cols, other.cols, "Mat::append_rows: width");
+        self.data.extend_from_slice(&other.data);
+        self.rows += other.rows;
     }
 
     /// Become a copy of `other` without allocating when the storage is large enough.
@@ -206,14 +289,28 @@ impl Mat {
 /// hand-written kernel of [`super::kernel`], bit-identical to the originals (tested against
 /// them), without matrixmultiply's per-call packing and allocation; elsewhere in the originals.
 pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
+    gemm_in_batch(c, alpha, a, b, beta, c.rows());
+}
+
+/// Products with a dimension at most this follow the direct loop's arithmetic in [`gemm`].
+pub const SMALL_DIM: usize = 5;
+
+/// [`gemm`] for `a`'s rows as part of a batch of `batch_rows` rows (at least `a`'s): each
+/// row gets the bits a product over the whole batch would give it (the arithmetic depends on
+/// the row count only through whether it exceeds [`SMALL_DIM`]; rows do not interact).
+pub fn gemm_in_batch(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, batch_rows: usize) {
     let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
     assert_eq!(a.nrows(), m, "gemm: rows of a");
     assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
-    let fused = m > 5 && n > 5 && k > 5;
+    assert!(
+        batch_rows >= m,
+        "gemm: a batch has at least the rows computed"
+    );
+    let fused = batch_rows > SMALL_DIM && n > SMALL_DIM && k > SMALL_DIM;
     #[cfg(target_arch = "x86_64")]
     if alpha == 1.0 && super::kernel::available() {
-        use super::kernel::{Sum, Strided};
+        use super::kernel::{Strided, Sum};
         a.check_bounds();
         b.check_bounds();
         let sum = if fused { Sum::Fused } else { Sum::Plain };
@@ -246,8 +343,24 @@ pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
 fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused: bool) {
     let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
-    if fused {
+    if fused && m > SMALL_DIM {
         c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
+        return;
+    }
+    if fused {
+        // Fewer rows than nalgebra hands to matrixmultiply: pad them with zero rows (each row
+        // of a product is computed on its own), then keep the real ones.
+        let rows = SMALL_DIM + 1;
+        let mut pa = Mat::zeros(rows, k);
+        let mut pc = Mat::zeros(rows, n);
+        for i in 0..m {
+            for l in 0..k {
+                pa.data[i * k + l] = a.get(i, l);
+            }
+        }
+        pc.data[..m * n].copy_from_slice(&c.data);
+        gemm_portable(&mut pc, alpha, pa.view(), b, beta, true);
+        c.data.copy_from_slice(&pc.data[..m * n]);
         return;
     }
     if beta == 0.0 {

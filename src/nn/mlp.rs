@@ -30,6 +30,20 @@ impl MlpCache {
     pub fn output_mut(&mut self) -> &mut Mat {
         self.h.last_mut().expect("an Mlp has at least one layer")
     }
+
+    /// No rows (storage kept), for [`MlpCache::append_rows`].
+    pub fn clear_rows(&mut self) {
+        self.h.iter_mut().for_each(|h| h.set_rows(0));
+    }
+
+    /// Append the activations of `other`'s forward pass after this cache's rows: the cache of
+    /// one pass over both passes' inputs, stacked.
+    pub fn append_rows(&mut self, other: &MlpCache) {
+        self.h.resize_with(other.h.len(), Mat::default);
+        for (h, o) in self.h.iter_mut().zip(&other.h) {
+            h.append_rows(o);
+        }
+    }
 }
 
 impl Mlp {
@@ -86,6 +100,17 @@ impl Mlp {
 
     // x is (n, in); returns the (n, out) output, cached with every hidden activation.
     pub fn forward<'c>(&self, x: MatRef, cache: &'c mut MlpCache) -> &'c Mat {
+        self.forward_in_batch(x, cache, x.nrows())
+    }
+
+    /// [`Mlp::forward`] of `x`'s rows as part of a batch of `batch_rows` rows: the bits the
+    /// whole batch's pass gives them.
+    pub fn forward_in_batch<'c>(
+        &self,
+        x: MatRef,
+        cache: &'c mut MlpCache,
+        batch_rows: usize,
+    ) -> &'c Mat {
         let last = self.layers.len() - 1;
         if cache.h.len() != self.layers.len() {
             // A default or foreign cache: size it for this network (once).
@@ -95,9 +120,9 @@ impl Mlp {
             let (before, after) = cache.h.split_at_mut(k);
             let out = &mut after[0];
             if k == 0 {
-                layer.forward(x, out);
+                layer.forward_in_batch(x, out, batch_rows);
             } else {
-                layer.forward(before[k - 1].view(), out);
+                layer.forward_in_batch(before[k - 1].view(), out, batch_rows);
             }
             if k < last {
                 self.activation.forward(out.as_mut_slice());

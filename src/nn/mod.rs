@@ -31,7 +31,7 @@ pub use linear::{Init, Linear};
 pub use loss::{
     argmax, clipped_surrogate_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
 };
-pub use mat::{gemm, simd_level, Mat, MatRef, View, ViewMut};
+pub use mat::{gemm, gemm_in_batch, simd_level, Mat, MatRef, View, ViewMut, SMALL_DIM};
 pub use mlp::{Mlp, MlpCache};
 pub use optim::{clip_grad_norm, Adam};
 pub use params::Params;
