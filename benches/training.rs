@@ -101,7 +101,7 @@ fn solved(cfg: &Config, seed: u64) -> Trainer {
     t
 }
 
-/// Seconds and env steps per update from an already-trained agent, early-stopping off.
+/// CPU seconds and env steps per update from an already-trained agent, early-stopping off.
 fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     let mut c = cfg.clone();
     c.train.episodes_per_update = batch;
@@ -113,9 +113,9 @@ fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     let mut steps = 0.0;
     for _ in 0..30 {
         let before = t.env_steps();
-        let start = Instant::now();
+        let start = cpu_s();
         t.update().expect("update");
-        samples.push(start.elapsed().as_secs_f64());
+        samples.push(cpu_s() - start);
         steps += (t.env_steps() - before) as f64;
     }
     (median(samples), steps / 30.0)
@@ -130,6 +130,17 @@ fn main() {
     }
     if std::env::args().any(|a| a == "kernel") {
         kernel();
+        return;
+    }
+    if std::env::args().any(|a| a == "solve") {
+        let lmh = config();
+        for _ in 0..5 {
+            black_box(solve_times(&lmh));
+        }
+        return;
+    }
+    if std::env::args().any(|a| a == "figures") {
+        figures();
         return;
     }
 
@@ -379,4 +390,88 @@ fn kernel() {
             2.0 * (m * k * n) as f64 / secs / 1e9
         );
     }
+}
+
+/// Time to solve `config` for seeds 0–9, one at a time on this thread: (median wall s as the
+/// run's clock has it, median CPU s, solved count).
+fn solve_times(cfg: &Config) -> (f64, f64, usize) {
+    let (mut walls, mut cpus, mut solved) = (Vec::new(), Vec::new(), 0);
+    for seed in 0..10 {
+        let mut t = Trainer::new(cfg.clone(), seed);
+        let start = cpu_s();
+        let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+        let cpu = cpu_s() - start;
+        if s.solved {
+            solved += 1;
+            walls.push(t.timings().wall_s);
+            cpus.push(cpu);
+        }
+    }
+    (median(walls), median(cpus), solved)
+}
+
+/// `metarl train --seeds 0..10 --threads N` on `config`, wall seconds.
+fn train_seeds_wall(config: &str, threads: usize) -> f64 {
+    let out = tempfile::tempdir().expect("temporary directory");
+    let start = Instant::now();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_metarl"))
+        .args(["train", "-c", config, "--seeds", "0..10", "-q", "--threads"])
+        .arg(threads.to_string())
+        .arg("--out")
+        .arg(out.path().join("run"))
+        .status()
+        .expect("metarl runs");
+    assert!(status.success(), "metarl train --seeds failed");
+    start.elapsed().as_secs_f64()
+}
+
+/// Issue 15's figures (`cargo bench --bench training -- figures`). Per-update and time-to-solve
+/// figures in CPU time of this thread (on a loaded machine wall time counts other processes'
+/// turns on the core; on a quiet one the two agree), time to solve also in the run's own wall
+/// clock; the thread ratio in wall time (it needs both cores free).
+fn figures() {
+    println!("| figure | goal | measured |\n|---|---|---|");
+    let lmh = config();
+    let agent = solved(&lmh, 0).agent;
+    let (u, st) = update_cost(&lmh, &agent, 6);
+    println!(
+        "| env steps/s in training, width 64, REINFORCE (rollout + update, 6 episodes of a solved policy, {st:.0} steps) | ≥ 1 M | {:.2} M |",
+        st / u / 1e6
+    );
+    let mut ppo = lmh.clone();
+    ppo.train.algorithm = metarl::config::AlgorithmKind::Ppo;
+    let (u, st) = update_cost(&ppo, &agent, 6);
+    println!(
+        "| the same, PPO (its epochs and minibatches) | stated | {:.2} M |",
+        st / u / 1e6
+    );
+    let rev = Config::load(Path::new("configs/reversed.json")).expect("reversed config");
+    for kind in [EncoderKind::Set, EncoderKind::Gru] {
+        let mut c = rev.clone();
+        c.agent.encoder = kind;
+        let mut t = Trainer::new(c.clone(), 0);
+        t.run(&mut |_, _| Ok(())).expect("training runs");
+        c.train.context_warmup_updates = 0;
+        c.train.context_warmup_steps = 0;
+        let (u, st) = update_cost(&c, &t.agent, 12);
+        println!(
+            "| the same, {kind:?} encoder on reversed.json's settings (12 episodes) | stated | {:.2} M |",
+            st / u / 1e6
+        );
+    }
+    for (name, cfg, goal) in [
+        ("light-medium-heavy.json", &lmh, "≤ 0.03 s"),
+        ("reversed.json", &rev, "≤ 0.3 s"),
+    ] {
+        let (wall, cpu, n) = solve_times(cfg);
+        println!(
+            "| median time to solve {name}, seeds 0–9 (solved {n}/10) | {goal} | {cpu:.3} s CPU ({wall:.3} s by the run's clock) |"
+        );
+    }
+    let one = train_seeds_wall("light-medium-heavy.json", 1);
+    let two = train_seeds_wall("light-medium-heavy.json", 2);
+    println!(
+        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× ({one:.2} s / {two:.2} s wall) |",
+        one / two
+    );
 }

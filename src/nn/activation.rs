@@ -105,8 +105,16 @@ macro_rules! wide_loop {
     };
 }
 
+// In blocks of 32: four vectors whose long dependency chains (the polynomial, the division)
+// the core overlaps; one vector at a time leaves it waiting on each chain in turn.
 wide_loop!(tanh_slice(a: &mut [f64]) {
-    a.iter_mut().for_each(|v| *v = tanh(*v))
+    let mut blocks = a.chunks_exact_mut(32);
+    for block in &mut blocks {
+        for v in block.iter_mut() {
+            *v = tanh(*v);
+        }
+    }
+    blocks.into_remainder().iter_mut().for_each(|v| *v = tanh(*v))
 });
 
 wide_loop!(tanh_backward(h: &[f64], dh: &mut [f64]) {
