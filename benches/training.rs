@@ -6,7 +6,12 @@
 //! 6. update cost of the flat, set, PEARL and GRU encoders on `configs/reversed.json`'s settings
 //!    (alone: `cargo bench --bench training -- encoders`).
 //!
-//! Each timing is the median of repeated measurements.
+//! Alone, with an argument: `figures` prints issue 15's figures (env steps/s, time to solve,
+//! the 2-thread ratio); `kernel` the speed of each matrix product of a training step against
+//! the measured FMA peak; `solve` only trains seeds 0–9 five times (for `perf record`).
+//!
+//! Each timing is the median of repeated measurements (the kernel's: the fastest), in this
+//! thread's CPU time.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -336,12 +341,13 @@ fn kernel() {
             .collect();
         Mat::from_rows(r, c, data)
     };
-    println!("| product (m×k×n) | operands | µs | GFLOP/s |\n|---|---|---|---|");
+    let peak = fma_peak();
+    println!(
+        "one core's f64 FMA peak, measured (16 independent 8-lane FMA chains): {peak:.1} GFLOP/s\n"
+    );
+    println!("| product (m×k×n) | operands | µs | GFLOP/s | of peak |\n|---|---|---|---|---|");
     let n_rows = 1267;
-    let cases: [(&str, usize, usize, usize, u8); 14] = [
-        ("tmp", 6, 64, 32, 0),
-        ("tmp", 6, 250, 64, 0),
-        ("tmp", 60, 32, 32, 0),
+    let cases: [(&str, usize, usize, usize, u8); 11] = [
         ("rollout layer 1", 6, 12, 64, 0),
         ("rollout layer 2", 6, 64, 64, 0),
         ("rollout head", 6, 64, 2, 0),
@@ -384,10 +390,11 @@ fn kernel() {
         };
         black_box(&c);
         let operands = ["a·b", "aᵀ·b", "a·bᵀ"][kind as usize];
+        let gflops = 2.0 * (m * k * n) as f64 / secs / 1e9;
         println!(
-            "| {what} ({m}×{k}×{n}) | {operands} | {:.2} | {:.1} |",
+            "| {what} ({m}×{k}×{n}) | {operands} | {:.2} | {gflops:.1} | {:.0}% |",
             secs * 1e6,
-            2.0 * (m * k * n) as f64 / secs / 1e9
+            100.0 * gflops / peak
         );
     }
 }
@@ -474,4 +481,53 @@ fn figures() {
         "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× ({one:.2} s / {two:.2} s wall) |",
         one / two
     );
+}
+
+/// GFLOP/s of a loop of nothing but independent 8-lane f64 FMAs (16 chains, no memory): what
+/// one core can do at most (NaN where the CPU has no AVX-512).
+fn fma_peak() -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn chains(n: u64) {
+            // SAFETY (caller): AVX-512F. Only vector registers are written.
+            unsafe {
+                std::arch::asm!(
+                    "vxorpd zmm16, zmm16, zmm16",
+                    "vxorpd zmm17, zmm17, zmm17",
+                    "2:",
+                    "vfmadd231pd zmm0, zmm16, zmm17",
+                    "vfmadd231pd zmm1, zmm16, zmm17",
+                    "vfmadd231pd zmm2, zmm16, zmm17",
+                    "vfmadd231pd zmm3, zmm16, zmm17",
+                    "vfmadd231pd zmm4, zmm16, zmm17",
+                    "vfmadd231pd zmm5, zmm16, zmm17",
+                    "vfmadd231pd zmm6, zmm16, zmm17",
+                    "vfmadd231pd zmm7, zmm16, zmm17",
+                    "vfmadd231pd zmm8, zmm16, zmm17",
+                    "vfmadd231pd zmm9, zmm16, zmm17",
+                    "vfmadd231pd zmm10, zmm16, zmm17",
+                    "vfmadd231pd zmm11, zmm16, zmm17",
+                    "vfmadd231pd zmm12, zmm16, zmm17",
+                    "vfmadd231pd zmm13, zmm16, zmm17",
+                    "vfmadd231pd zmm14, zmm16, zmm17",
+                    "vfmadd231pd zmm15, zmm16, zmm17",
+                    "dec {n}",
+                    "jnz 2b",
+                    n = inout(reg) n => _,
+                    out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
+                    out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
+                    out("zmm8") _, out("zmm9") _, out("zmm10") _, out("zmm11") _,
+                    out("zmm12") _, out("zmm13") _, out("zmm14") _, out("zmm15") _,
+                    out("zmm16") _, out("zmm17") _,
+                    options(nostack, nomem),
+                );
+            }
+        }
+        let n = 10_000_000;
+        // SAFETY: the CPU has AVX-512F.
+        let secs = best(5, 1, || unsafe { chains(n) });
+        return (16 * 16 * n) as f64 / secs / 1e9;
+    }
+    f64::NAN
 }

@@ -108,7 +108,11 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
     // lockstep step (the policy's two hidden layers) and 3 per batch (the encoder's layers).
     let (allocs, steps) = count(6, 0);
     let kernel = cfg!(target_arch = "x86_64") && metarl::nn::simd_level() == "avx512";
-    let allowed = if kernel { 3 * 2 } else { 3 * (2 + 3) + 2 * steps };
+    let allowed = if kernel {
+        3 * 2
+    } else {
+        3 * (2 + 3) + 2 * steps
+    };
     assert!(
         allocs <= allowed,
         "{allocs} allocations over {steps} lockstep steps"
