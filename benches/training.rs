@@ -6,7 +6,12 @@
 //! 6. update cost of the flat, set, PEARL and GRU encoders on `configs/reversed.json`'s settings
 //!    (alone: `cargo bench --bench training -- encoders`).
 //!
-//! Each timing is the median of repeated measurements.
+//! Alone, with an argument: `figures` prints issue 15's figures (env steps/s, time to solve,
+//! the 2-thread ratio); `kernel` the speed of each matrix product of a training step against
+//! the measured FMA peak; `solve` only trains seeds 0–9 five times (for `perf record`).
+//!
+//! Each timing is the median of repeated measurements (the kernel's: the fastest), in this
+//! thread's CPU time.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -30,19 +35,63 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Median seconds per call of `f` over `rounds` rounds of `reps` calls.
+/// Median seconds per call of `f` over `rounds` rounds of `reps` calls, in this thread's CPU
+/// time ([`cpu_s`]).
 fn time(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
     f();
     let samples = (0..rounds)
         .map(|_| {
-            let t = Instant::now();
+            let t = cpu_s();
             for _ in 0..reps {
                 f();
             }
-            t.elapsed().as_secs_f64() / reps as f64
+            (cpu_s() - t) / reps as f64
         })
         .collect();
     median(samples)
+}
+
+/// The fastest of `rounds` rounds of `reps` calls, seconds per call in CPU time: for short
+/// kernels, whose slower rounds measure the interruptions of a loaded machine.
+fn best(rounds: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    (0..rounds)
+        .map(|_| {
+            let t = cpu_s();
+            for _ in 0..reps {
+                f();
+            }
+            (cpu_s() - t) / reps as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Seconds of CPU time this thread has used (Linux `CLOCK_THREAD_CPUTIME_ID`): on a loaded
+/// machine it leaves out the time other processes held the core, which wall time does not; on
+/// a quiet one the two agree. Other systems: wall time.
+fn cpu_s() -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            sec: i64,
+            nsec: i64,
+        }
+        extern "C" {
+            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+        }
+        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+        let mut ts = Timespec { sec: 0, nsec: 0 };
+        // SAFETY: a valid clock id and a valid pointer to a timespec.
+        if unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.sec as f64 + ts.nsec as f64 * 1e-9;
+        }
+    }
+    EPOCH.with(|e| e.elapsed().as_secs_f64())
+}
+
+thread_local! {
+    static EPOCH: Instant = Instant::now();
 }
 
 fn config() -> Config {
@@ -57,7 +106,7 @@ fn solved(cfg: &Config, seed: u64) -> Trainer {
     t
 }
 
-/// Seconds and env steps per update from an already-trained agent, early-stopping off.
+/// CPU seconds and env steps per update from an already-trained agent, early-stopping off.
 fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     let mut c = cfg.clone();
     c.train.episodes_per_update = batch;
@@ -69,9 +118,9 @@ fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     let mut steps = 0.0;
     for _ in 0..30 {
         let before = t.env_steps();
-        let start = Instant::now();
+        let start = cpu_s();
         t.update().expect("update");
-        samples.push(start.elapsed().as_secs_f64());
+        samples.push(cpu_s() - start);
         steps += (t.env_steps() - before) as f64;
     }
     (median(samples), steps / 30.0)
@@ -82,6 +131,21 @@ fn main() {
     println!("# metarl training benchmarks (single thread, release)\n");
     if std::env::args().any(|a| a == "encoders") {
         encoders();
+        return;
+    }
+    if std::env::args().any(|a| a == "kernel") {
+        kernel();
+        return;
+    }
+    if std::env::args().any(|a| a == "solve") {
+        let lmh = config();
+        for _ in 0..5 {
+            black_box(solve_times(&lmh));
+        }
+        return;
+    }
+    if std::env::args().any(|a| a == "figures") {
+        figures();
         return;
     }
 
@@ -259,4 +323,211 @@ fn encoders() {
             enc * 1e6
         );
     }
+}
+
+/// The matrix products of one training step at width 64 (policy 12→64→64→2, 6 episodes in
+/// lockstep, an update of ~1,270 rows), each timed alone: GFLOP/s (2 flops per multiply-add).
+fn kernel() {
+    use metarl::nn::gemm;
+    let mut rng = 1u64;
+    let mut mat = |r: usize, c: usize| {
+        let data = (0..r * c)
+            .map(|_| {
+                rng = rng
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
+        Mat::from_rows(r, c, data)
+    };
+    let peak = fma_peak();
+    println!(
+        "one core's f64 FMA peak, measured (16 independent 8-lane FMA chains): {peak:.1} GFLOP/s\n"
+    );
+    println!("| product (m×k×n) | operands | µs | GFLOP/s | of peak |\n|---|---|---|---|---|");
+    let n_rows = 1267;
+    let cases: [(&str, usize, usize, usize, u8); 11] = [
+        ("rollout layer 1", 6, 12, 64, 0),
+        ("rollout layer 2", 6, 64, 64, 0),
+        ("rollout head", 6, 64, 2, 0),
+        (
+            "rollout layer 2, 5 rows (direct-loop arithmetic)",
+            5,
+            64,
+            64,
+            0,
+        ),
+        ("update layer 1", n_rows, 12, 64, 0),
+        ("update layer 2", n_rows, 64, 64, 0),
+        ("update dW layer 2 (xᵀ·dy)", 64, n_rows, 64, 1),
+        ("update dW layer 1 (xᵀ·dy)", 12, n_rows, 64, 1),
+        ("update dW head (xᵀ·dy)", 64, n_rows, 2, 1),
+        ("update dx layer 2 (dy·Wᵀ)", n_rows, 64, 64, 2),
+        ("update dx layer 1 (dy·Wᵀ)", n_rows, 64, 12, 2),
+    ];
+    for (what, m, k, n, kind) in cases {
+        let mut c = Mat::zeros(m, n);
+        let secs = match kind {
+            0 => {
+                let (a, b) = (mat(m, k), mat(k, n));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.view(), b.view(), 1.0)
+                })
+            }
+            1 => {
+                let (a, b) = (mat(k, m), mat(k, n));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.t(), b.view(), 1.0)
+                })
+            }
+            _ => {
+                let (a, b) = (mat(m, k), mat(n, k));
+                best(21, (4_000_000 / (m * k * n)).max(1), || {
+                    gemm(&mut c, 1.0, a.view(), b.t(), 0.0)
+                })
+            }
+        };
+        black_box(&c);
+        let operands = ["a·b", "aᵀ·b", "a·bᵀ"][kind as usize];
+        let gflops = 2.0 * (m * k * n) as f64 / secs / 1e9;
+        println!(
+            "| {what} ({m}×{k}×{n}) | {operands} | {:.2} | {gflops:.1} | {:.0}% |",
+            secs * 1e6,
+            100.0 * gflops / peak
+        );
+    }
+}
+
+/// Time to solve `config` for seeds 0–9, one at a time on this thread: (median wall s as the
+/// run's clock has it, median CPU s, solved count).
+fn solve_times(cfg: &Config) -> (f64, f64, usize) {
+    let (mut walls, mut cpus, mut solved) = (Vec::new(), Vec::new(), 0);
+    for seed in 0..10 {
+        let mut t = Trainer::new(cfg.clone(), seed);
+        let start = cpu_s();
+        let s = t.run(&mut |_, _| Ok(())).expect("training runs");
+        let cpu = cpu_s() - start;
+        if s.solved {
+            solved += 1;
+            walls.push(t.timings().wall_s);
+            cpus.push(cpu);
+        }
+    }
+    (median(walls), median(cpus), solved)
+}
+
+/// `metarl train --seeds 0..10 --threads N` on `config`, wall seconds.
+fn train_seeds_wall(config: &str, threads: usize) -> f64 {
+    let out = tempfile::tempdir().expect("temporary directory");
+    let start = Instant::now();
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_metarl"))
+        .args(["train", "-c", config, "--seeds", "0..10", "-q", "--threads"])
+        .arg(threads.to_string())
+        .arg("--out")
+        .arg(out.path().join("run"))
+        .status()
+        .expect("metarl runs");
+    assert!(status.success(), "metarl train --seeds failed");
+    start.elapsed().as_secs_f64()
+}
+
+/// Issue 15's figures (`cargo bench --bench training -- figures`). Per-update and time-to-solve
+/// figures in CPU time of this thread (on a loaded machine wall time counts other processes'
+/// turns on the core; on a quiet one the two agree), time to solve also in the run's own wall
+/// clock; the thread ratio in wall time (it needs both cores free).
+fn figures() {
+    println!("| figure | goal | measured |\n|---|---|---|");
+    let lmh = config();
+    let agent = solved(&lmh, 0).agent;
+    let (u, st) = update_cost(&lmh, &agent, 6);
+    println!(
+        "| env steps/s in training, width 64, REINFORCE (rollout + update, 6 episodes of a solved policy, {st:.0} steps) | ≥ 1 M | {:.2} M |",
+        st / u / 1e6
+    );
+    let mut ppo = lmh.clone();
+    ppo.train.algorithm = metarl::config::AlgorithmKind::Ppo;
+    let (u, st) = update_cost(&ppo, &agent, 6);
+    println!(
+        "| the same, PPO (its epochs and minibatches) | stated | {:.2} M |",
+        st / u / 1e6
+    );
+    let rev = Config::load(Path::new("configs/reversed.json")).expect("reversed config");
+    for kind in [EncoderKind::Set, EncoderKind::Gru] {
+        let mut c = rev.clone();
+        c.agent.encoder = kind;
+        let mut t = Trainer::new(c.clone(), 0);
+        t.run(&mut |_, _| Ok(())).expect("training runs");
+        c.train.context_warmup_updates = 0;
+        c.train.context_warmup_steps = 0;
+        let (u, st) = update_cost(&c, &t.agent, 12);
+        println!(
+            "| the same, {kind:?} encoder on reversed.json's settings (12 episodes) | stated | {:.2} M |",
+            st / u / 1e6
+        );
+    }
+    for (name, cfg, goal) in [
+        ("light-medium-heavy.json", &lmh, "≤ 0.03 s"),
+        ("reversed.json", &rev, "≤ 0.3 s"),
+    ] {
+        let (wall, cpu, n) = solve_times(cfg);
+        println!(
+            "| median time to solve {name}, seeds 0–9 (solved {n}/10) | {goal} | {cpu:.3} s CPU ({wall:.3} s by the run's clock) |"
+        );
+    }
+    let one = train_seeds_wall("light-medium-heavy.json", 1);
+    let two = train_seeds_wall("light-medium-heavy.json", 2);
+    println!(
+        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× ({one:.2} s / {two:.2} s wall) |",
+        one / two
+    );
+}
+
+/// GFLOP/s of a loop of nothing but independent 8-lane f64 FMAs (16 chains, no memory): what
+/// one core can do at most (NaN where the CPU has no AVX-512).
+fn fma_peak() -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn chains(n: u64) {
+            // SAFETY (caller): AVX-512F. Only vector registers are written.
+            unsafe {
+                std::arch::asm!(
+                    "vxorpd zmm16, zmm16, zmm16",
+                    "vxorpd zmm17, zmm17, zmm17",
+                    "2:",
+                    "vfmadd231pd zmm0, zmm16, zmm17",
+                    "vfmadd231pd zmm1, zmm16, zmm17",
+                    "vfmadd231pd zmm2, zmm16, zmm17",
+                    "vfmadd231pd zmm3, zmm16, zmm17",
+                    "vfmadd231pd zmm4, zmm16, zmm17",
+                    "vfmadd231pd zmm5, zmm16, zmm17",
+                    "vfmadd231pd zmm6, zmm16, zmm17",
+                    "vfmadd231pd zmm7, zmm16, zmm17",
+                    "vfmadd231pd zmm8, zmm16, zmm17",
+                    "vfmadd231pd zmm9, zmm16, zmm17",
+                    "vfmadd231pd zmm10, zmm16, zmm17",
+                    "vfmadd231pd zmm11, zmm16, zmm17",
+                    "vfmadd231pd zmm12, zmm16, zmm17",
+                    "vfmadd231pd zmm13, zmm16, zmm17",
+                    "vfmadd231pd zmm14, zmm16, zmm17",
+                    "vfmadd231pd zmm15, zmm16, zmm17",
+                    "dec {n}",
+                    "jnz 2b",
+                    n = inout(reg) n => _,
+                    out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
+                    out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
+                    out("zmm8") _, out("zmm9") _, out("zmm10") _, out("zmm11") _,
+                    out("zmm12") _, out("zmm13") _, out("zmm14") _, out("zmm15") _,
+                    out("zmm16") _, out("zmm17") _,
+                    options(nostack, nomem),
+                );
+            }
+        }
+        let n = 10_000_000;
+        // SAFETY: the CPU has AVX-512F.
+        let secs = best(5, 1, || unsafe { chains(n) });
+        return (16 * 16 * n) as f64 / secs / 1e9;
+    }
+    f64::NAN
 }

@@ -11,9 +11,76 @@ pub type ViewMut<'a> = DMatrixViewMut<'a, f64, Dyn, Dyn>;
 /// for the largest batch is reused without allocating.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mat {
-    data: Vec<f64>,
+    data: Storage,
     rows: usize,
     cols: usize,
+}
+
+/// A cache line of values, 64-byte aligned.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct Line([f64; 8]);
+
+/// `f64` storage that starts on a cache line: the rows of a matrix with a multiple of 8
+/// columns each start on one, so the kernel's 8-wide vector loads never straddle two lines
+/// (unaligned, every such load touches two, at a third of the kernel's speed).
+#[derive(Clone, Default)]
+pub(super) struct Storage {
+    lines: Vec<Line>,
+    len: usize,
+}
+
+impl Storage {
+    fn zeros(len: usize) -> Storage {
+        Storage {
+            lines: vec![Line::default(); len.div_ceil(8)],
+            len,
+        }
+    }
+
+    /// `len` values, new ones `value`.
+    pub(super) fn resize(&mut self, len: usize, value: f64) {
+        let old = self.len;
+        self.lines.resize(len.div_ceil(8), Line::default());
+        self.len = len;
+        if len > old {
+            self[old..].fill(value);
+        }
+    }
+
+    fn extend_from_slice(&mut self, values: &[f64]) {
+        let old = self.len;
+        self.resize(old + values.len(), 0.0);
+        self[old..].copy_from_slice(values);
+    }
+}
+
+impl std::ops::Deref for Storage {
+    type Target = [f64];
+
+    fn deref(&self) -> &[f64] {
+        // SAFETY: `lines` holds at least `len` contiguous f64 (a Line is 8 of them, no padding).
+        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast(), self.len) }
+    }
+}
+
+impl std::ops::DerefMut for Storage {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        // SAFETY: as for `deref`, borrowed exclusively.
+        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast(), self.len) }
+    }
+}
+
+impl PartialEq for Storage {
+    fn eq(&self, other: &Storage) -> bool {
+        **self == **other
+    }
+}
+
+impl std::fmt::Debug for Storage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        (**self).fmt(f)
+    }
 }
 
 /// A borrowed matrix with arbitrary strides: a [`Mat`], some of its rows, or its transpose.
@@ -62,6 +129,15 @@ impl<'a> MatRef<'a> {
         }
     }
 
+    /// Panics unless every element the shape and strides address lies in `data` (what the
+    /// hand-written kernel, reading through raw pointers, relies on).
+    fn check_bounds(&self) {
+        if self.rows > 0 && self.cols > 0 {
+            let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
+            assert!(last < self.data.len(), "MatRef: view out of bounds");
+        }
+    }
+
     /// The same matrix as a nalgebra view.
     pub fn nalgebra(&self) -> View<'a> {
         View::from_slice_with_strides(self.data, self.rows, self.cols, self.rs, self.cs)
@@ -71,7 +147,7 @@ impl<'a> MatRef<'a> {
 impl Mat {
     pub fn zeros(rows: usize, cols: usize) -> Mat {
         Mat {
-            data: vec![0.0; rows * cols],
+            data: Storage::zeros(rows * cols),
             rows,
             cols,
         }
@@ -80,7 +156,13 @@ impl Mat {
     /// A `rows × cols` matrix from row-major values.
     pub fn from_rows(rows: usize, cols: usize, data: Vec<f64>) -> Mat {
         assert_eq!(data.len(), rows * cols, "Mat::from_rows: wrong length");
-        Mat { data, rows, cols }
+        let mut storage = Storage::default();
+        storage.extend_from_slice(&data);
+        Mat {
+            data: storage,
+            rows,
+            cols,
+        }
     }
 
     pub fn rows(&self) -> usize {
@@ -101,6 +183,16 @@ impl Mat {
     pub fn set_shape(&mut self, rows: usize, cols: usize) {
         self.cols = cols;
         self.set_rows(rows);
+    }
+
+    /// Append `other`'s rows (the same width; an empty matrix takes `other`'s width).
+    pub fn append_rows(&mut self, other: &Mat) {
+        if self.rows == 0 {
+            self.cols = other.cols;
+        }
+        assert_eq!(self.cols, other.cols, "Mat::append_rows: width");
+        self.data.extend_from_slice(&other.data);
+        self.rows += other.rows;
     }
 
     /// Become a copy of `other` without allocating when the storage is large enough.
@@ -189,17 +281,86 @@ impl Mat {
 
 /// `c = alpha·a·b + beta·c` for a row-major `c`.
 ///
-/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) go to nalgebra's `gemm`, which
-/// hands the strided views to matrixmultiply. Smaller ones (the 2-logit policy head) use a direct
-/// loop: nalgebra 0.35's small-size fallback loops over the underlying slice's length, which is
-/// wrong for views whose row stride is not 1 — and every row-major view here has one.
+/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) follow matrixmultiply's
+/// arithmetic (FMA chains, see [`super::kernel`]); smaller ones (the 2-logit policy head) the
+/// direct loop's (a rounded product and sum per term): nalgebra 0.35's small-size fallback
+/// loops over the underlying slice's length, which is wrong for views whose row stride is not
+/// 1 — and every row-major view here has one. On a CPU with AVX-512 both run in the
+/// hand-written kernel of [`super::kernel`], bit-identical to the originals (tested against
+/// them), without matrixmultiply's per-call packing and allocation; elsewhere in the originals.
 pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
+    gemm_in_batch(c, alpha, a, b, beta, c.rows());
+}
+
+/// Products with a dimension at most this follow the direct loop's arithmetic in [`gemm`].
+pub const SMALL_DIM: usize = 5;
+
+/// [`gemm`] for `a`'s rows as part of a batch of `batch_rows` rows (at least `a`'s): each
+/// row gets the bits a product over the whole batch would give it (the arithmetic depends on
+/// the row count only through whether it exceeds [`SMALL_DIM`]; rows do not interact).
+pub fn gemm_in_batch(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, batch_rows: usize) {
     let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
     assert_eq!(a.nrows(), m, "gemm: rows of a");
     assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
-    if m > 5 && n > 5 && k > 5 {
+    assert!(
+        batch_rows >= m,
+        "gemm: a batch has at least the rows computed"
+    );
+    let fused = batch_rows > SMALL_DIM && n > SMALL_DIM && k > SMALL_DIM;
+    #[cfg(target_arch = "x86_64")]
+    if alpha == 1.0 && super::kernel::available() {
+        use super::kernel::{Strided, Sum};
+        a.check_bounds();
+        b.check_bounds();
+        let sum = if fused { Sum::Fused } else { Sum::Plain };
+        let strided = |v: &MatRef| Strided {
+            ptr: v.data.as_ptr(),
+            rs: v.rs as isize,
+            cs: v.cs as isize,
+        };
+        // SAFETY: the kernel is available; the views' elements are in bounds (checked) and c
+        // is a distinct, exclusively borrowed row-major buffer of m·n elements.
+        unsafe {
+            super::kernel::gemm(
+                sum,
+                (m, k, n),
+                strided(&a),
+                strided(&b),
+                beta,
+                c.data.as_mut_ptr(),
+                n as isize,
+                1,
+            )
+        };
+        return;
+    }
+    gemm_portable(c, alpha, a, b, beta, fused);
+}
+
+/// [`gemm`] without the hand-written kernel: matrixmultiply (through nalgebra) or the direct
+/// loop.
+fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused: bool) {
+    let (m, n) = (c.rows(), c.cols());
+    let k = a.ncols();
+    if fused && m > SMALL_DIM {
         c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
+        return;
+    }
+    if fused {
+        // Fewer rows than nalgebra hands to matrixmultiply: pad them with zero rows (each row
+        // of a product is computed on its own), then keep the real ones.
+        let rows = SMALL_DIM + 1;
+        let mut pa = Mat::zeros(rows, k);
+        let mut pc = Mat::zeros(rows, n);
+        for i in 0..m {
+            for l in 0..k {
+                pa.data[i * k + l] = a.get(i, l);
+            }
+        }
+        pc.data[..m * n].copy_from_slice(&c.data);
+        gemm_portable(&mut pc, alpha, pa.view(), b, beta, true);
+        c.data.copy_from_slice(&pc.data[..m * n]);
         return;
     }
     if beta == 0.0 {
@@ -312,5 +473,92 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A matrix of values that exercise rounding: mixed magnitudes and signs, some ±0.
+    fn awkward(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Mat {
+        use rand::Rng;
+        let data = (0..rows * cols)
+            .map(|_| match rng.random_range(0..10) {
+                0 => 0.0,
+                1 => -0.0,
+                2 => rng.random_range(-1e-3..1e-3),
+                3 => rng.random_range(-1e3..1e3),
+                _ => rng.random_range(-1.0..1.0),
+            })
+            .collect();
+        Mat::from_rows(rows, cols, data)
+    }
+
+    /// The hand-written kernel against the paths it replaces (matrixmultiply through nalgebra
+    /// when every dimension is above 5, the direct loop otherwise), bit for bit: shapes from
+    /// 1 to past the kernel's tile sizes and matrixmultiply's k-blocks (256), every stride
+    /// pattern the layers use (rows, columns and transposes of row-major matrices), every
+    /// beta. On a CPU without AVX-512 both sides are the portable path.
+    #[test]
+    fn gemm_kernel_is_bit_identical_to_the_paths_it_replaces() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let mut dims: Vec<(usize, usize, usize)> = (0..400)
+            .map(|_| {
+                let mut d = || match rng.random_range(0..4) {
+                    0 => rng.random_range(1..=6),
+                    1 => rng.random_range(6..=17),
+                    2 => rng.random_range(17..=70),
+                    _ => [8, 12, 16, 24, 32, 33, 64, 65, 72][rng.random_range(0..9)],
+                };
+                (d(), d(), d())
+            })
+            .collect();
+        dims.extend([
+            (64, 300, 64),
+            (64, 1267, 2),
+            (7, 513, 9),
+            (2, 700, 64),
+            (1267, 64, 2),
+            (300, 64, 12),
+            (6, 12, 64),
+            (5, 64, 64),
+        ]);
+        let mut cases = 0;
+        for (m, k, n) in dims {
+            let (ta, tb) = (rng.random_bool(0.5), rng.random_bool(0.5));
+            // a as rows 1.. of a taller matrix, its columns 2.. of a wider one, or a transpose.
+            let a_big = if ta {
+                awkward(k, m + 3, &mut rng)
+            } else {
+                awkward(m + 1, k + 2, &mut rng)
+            };
+            let a = if ta {
+                a_big.cols_view(3, m).t()
+            } else {
+                a_big.rows_view(1, m).cols(2, k)
+            };
+            let b_big = if tb {
+                awkward(n + 1, k, &mut rng)
+            } else {
+                awkward(k, n + 1, &mut rng)
+            };
+            let b = if tb {
+                b_big.t().cols(1, n)
+            } else {
+                b_big.cols_view(1, n)
+            };
+            let beta = [0.0, 1.0, 0.5, -0.0][rng.random_range(0..4)];
+            let c0 = awkward(m, n, &mut rng);
+            let mut want = c0.clone();
+            gemm_portable(&mut want, 1.0, a, b, beta, m > 5 && n > 5 && k > 5);
+            let mut got = c0.clone();
+            gemm(&mut got, 1.0, a, b, beta);
+            for (x, (g, w)) in got.as_slice().iter().zip(want.as_slice()).enumerate() {
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "{m}x{k}x{n} ta {ta} tb {tb} beta {beta}: element {x}: {g} vs {w}"
+                );
+            }
+            cases += 1;
+        }
+        assert_eq!(cases, 408);
     }
 }
