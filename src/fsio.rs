@@ -312,12 +312,28 @@ pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
         return Ok(removed);
     }
     let entries = match std::fs::read_dir(dir) {
-        Ok(e) => e,
+        Ok(e) => e
+            .collect::<std::io::Result<Vec<_>>>()
+            .map_err(|e| Error::io(dir, e))?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
         Err(e) => return Err(Error::io(dir, e)),
     };
+    // A shard trains its seeds holding only their own locks: a seed in training refuses the
+    // whole clearing, before anything is removed.
+    for entry in &entries {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let path = entry.path();
+        if names::parse_seed_dir(&name).is_some() && path.is_dir() {
+            if let Some(holder) = DirLock::holder(&path)? {
+                return Err(Error::Locked {
+                    lock: path.join(names::LOCK),
+                    dir: path,
+                    holder,
+                });
+            }
+        }
+    }
     for entry in entries {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let path = entry.path();
         let kind = entry.file_type().map_err(|e| Error::io(&path, e))?;

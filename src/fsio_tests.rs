@@ -112,6 +112,15 @@ fn clearing_removes_only_what_the_tool_wrote() {
     std::fs::write(d.join("seed-5/model.json"), r#"{"my": "weights"}"#).unwrap();
     std::fs::create_dir(d.join("other")).unwrap();
     std::fs::write(d.join("other/model.json"), ours).unwrap();
+    // A seed being trained (a shard holds its lock) refuses the clearing, removing nothing.
+    let held = DirLock::acquire(&d.join("seed-3")).unwrap();
+    let mut before = walk(d);
+    before.sort();
+    assert!(matches!(clear_outputs(d), Err(Error::Locked { .. })));
+    let mut after = walk(d);
+    after.sort();
+    assert_eq!(after, before);
+    drop(held);
     clear_outputs(d).unwrap();
     let mut left: Vec<String> = walk(d);
     left.sort();

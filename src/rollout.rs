@@ -260,7 +260,10 @@ impl EpisodeBatch {
             self.window_start.clear();
             self.window_start.resize(n, 0);
         }
-        if record {
+        // Without the kernel, taping a small step would allocate on every step: the update
+        // then recomputes the pass instead (same bits either way).
+        let tape = record && crate::nn::batched_small_rows_are_free();
+        if tape {
             self.tape.start(&agent.policy);
         }
         let mut total = 0;
@@ -278,7 +281,7 @@ impl EpisodeBatch {
             }
             let inputs = self.buffer.inputs.rows_view(start, k);
             agent.policy.forward(inputs, &mut cache.policy);
-            if record {
+            if tape {
                 self.tape.record(&agent.policy, inputs, &cache.policy);
             }
             let logits = agent.policy.logits(&cache.policy);

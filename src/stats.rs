@@ -36,10 +36,11 @@ pub fn t95(df: usize) -> f64 {
     match df {
         0 => f64::NAN,
         d if d <= 30 => T[d - 1],
-        d if d <= 40 => 2.021,
-        d if d <= 60 => 2.000,
-        d if d <= 120 => 1.980,
-        _ => 1.960,
+        // Between tabulated values, the quantile at the band's lower end (the wider interval).
+        d if d <= 40 => 2.042,
+        d if d <= 60 => 2.021,
+        d if d <= 120 => 2.000,
+        _ => 1.980,
     }
 }
 
@@ -148,7 +149,7 @@ mod tests {
         assert!((s.ci95.unwrap() - 4.303 / 3f64.sqrt()).abs() < 1e-12);
         let one = OverSeeds::of(&[5.0]).unwrap();
         assert_eq!((one.sd, one.ci95), (None, None));
-        assert!(t95(0).is_nan() && t95(200) == 1.96);
+        assert!(t95(0).is_nan() && t95(200) == 1.98 && t95(31) == t95(30));
         // Welch: a = 1, 2, 3 and b = 0, 0, 0: se = √(1/3), ν = 2, so t95(2) · √(1/3).
         let w = welch_difference(&[1.0, 2.0, 3.0], &[0.0, 0.0, 0.0]).unwrap();
         assert_eq!(w.difference, 2.0);

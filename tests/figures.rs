@@ -129,7 +129,7 @@ fn the_multi_seed_training_curve_is_the_mean_of_the_seeds_train_csv() {
     assert!(
         has_text(
             &s,
-            "band: 95% CI over seeds (n = 5); a seed that stopped keeps its last value"
+            "band: 95% CI over seeds (n = 5), clipped to the seeds&apos; range; a seed that stopped keeps its last value"
         ),
         "the band is named"
     );

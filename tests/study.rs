@@ -348,7 +348,10 @@ fn study_report_numbers_come_from_study_json() {
             .iter()
             .find(|l| l.starts_with(&format!("- {kind}:")))
             .unwrap();
-        let (same, differ) = line.split_once("; a difference on ").unwrap();
+        let all_same = line.ends_with("no detectable difference on any variant.");
+        let all_differ = line.ends_with("a detectable difference on every variant.");
+        let (same, differ) = line.split_once("; a difference on ").unwrap_or(("", ""));
+        assert!(all_same || all_differ || !differ.is_empty(), "{line}");
         for c in comparisons.iter().filter(|c| c["scope"] == "variant") {
             let l = format!(
                 "{} vs {}",
@@ -368,8 +371,12 @@ fn study_report_numbers_come_from_study_json() {
             }
             let tick = format!("`{}`", c["name"].as_str().unwrap());
             let detectable = c["detectable"].as_bool().unwrap();
-            assert_eq!(differ.contains(&tick), detectable, "{kind}: {tick}");
-            assert_eq!(same.contains(&tick), !detectable, "{kind}: {tick}");
+            if all_same || all_differ {
+                assert_eq!(all_differ, detectable, "{kind}: {tick}");
+            } else {
+                assert_eq!(differ.contains(&tick), detectable, "{kind}: {tick}");
+                assert_eq!(same.contains(&tick), !detectable, "{kind}: {tick}");
+            }
         }
     }
     // The paper's numbers are there, labelled as the paper's.

@@ -138,8 +138,17 @@ pub(super) fn evaluate_seeds(
         Some(_) => std::time::Duration::from_secs(10),
         None => std::time::Duration::ZERO,
     };
-    let dest = destination_within(args, dir, wait)?;
+    let mut dest = destination_within(args, dir, wait)?;
+    let writes = dest.is_some();
+    if coverage.is_some() {
+        // Checked, then let go while evaluating: a shard that ends meanwhile needs the lock
+        // to close its session (the outputs are written atomically, under the lock again).
+        dest = None;
+    }
     let e = compute(config, runs, &all_settings, sel)?;
+    if coverage.is_some() && writes {
+        dest = destination_within(args, dir, wait)?;
+    }
     let info = e.info(dir);
     if args.json {
         let mut value = seeds_results_json(&info, &e.cells, &e.summary);

@@ -177,6 +177,12 @@ fn train_study_shard(
 /// `study --aggregate DIR`: evaluate every mode over the seeds that have finished (shards may
 /// still be training the others) and write the report, naming the missing seeds.
 fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
+    if !dir.is_dir() {
+        return Err(Error::Usage(format!(
+            "--aggregate {}: no such directory",
+            dir.display()
+        )));
+    }
     let plan = StudyPlan::load(dir)?.ok_or_else(|| {
         Error::Usage(format!(
             "--aggregate {}: not a study directory (no {})",
@@ -193,8 +199,19 @@ fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
         )));
     }
     let quiet = args.quiet || args.json;
-    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+    // No lock while evaluating (a shard starting meanwhile takes the study's lock to join);
+    // the study's lock only to write its report.
     let study = evaluate(dir, &plan, plan.trials, quiet, true)?;
+    let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
+    for m in study.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
+        warn(&format!(
+            "{}: mode {} aggregated over {} of its {} planned seeds (REPORT.md says which)",
+            dir.display(),
+            m.mode,
+            m.training.n_seeds,
+            m.n_planned_seeds
+        ));
+    }
     write_study(dir, &study, args)
 }
 
@@ -330,8 +347,8 @@ fn evaluate(
     for &mode in &plan.contexts {
         let dir = StudyPlan::mode_dir(out, mode);
         let (_lock, config, runs, missing) = if partial {
-            // Shards hold the mode's lock for moments while they update its shared files.
-            let lock = DirLock::acquire_within(&dir, SHARED_FILES_WAIT)?;
+            // No lock held while evaluating: a shard that ends meanwhile needs it to close its
+            // session; the outputs here are other files, each written atomically.
             let agg = aggregate(&dir)?.ok_or_else(|| {
                 Error::Usage(format!(
                     "{}: mode {} has no multi-seed run yet (no shard has started it)",
@@ -356,13 +373,13 @@ fn evaluate(
                     all.join(", ")
                 )));
             }
-            (lock, agg.config, agg.runs, missing)
+            (None, agg.config, agg.runs, missing)
         } else {
             let lock = DirLock::acquire(&dir)?;
             let (config, runs) = load_seeds(&dir)?.ok_or_else(|| {
                 Error::Internal(format!("{} holds no multi-seed run", dir.display()))
             })?;
-            (lock, config, runs, Vec::new())
+            (Some(lock), config, runs, Vec::new())
         };
         let all_settings = runs
             .iter()
@@ -445,13 +462,21 @@ fn evaluate(
                 base.force_mag,
             )
         };
-        figures_out.push(Figure {
-            label: format!("training curve, seed {}", first.seed),
-            path: rel(&format!(
-                "{}/{}",
-                names::seed_dir(first.seed),
-                names::TRAINING_CURVE
-            )),
+        // The curve over seeds once every seed has finished; else the first seed's.
+        figures_out.push(if dir.join(names::TRAINING_CURVE).is_file() {
+            Figure {
+                label: format!("training curve, {} seeds", runs.len()),
+                path: rel(names::TRAINING_CURVE),
+            }
+        } else {
+            Figure {
+                label: format!("training curve, seed {}", first.seed),
+                path: rel(&format!(
+                    "{}/{}",
+                    names::seed_dir(first.seed),
+                    names::TRAINING_CURVE
+                )),
+            }
         });
         let training = runs
             .iter()

@@ -388,6 +388,21 @@ fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused
     }
 }
 
+/// Whether [`gemm_in_batch`] runs the hand-written kernel, which computes a small step's
+/// rows "as part of a larger batch" without allocating. The portable path pads them through
+/// matrixmultiply, which allocates: callers that would do that on every step (the rollout's
+/// policy tape) skip it there.
+pub fn batched_small_rows_are_free() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        super::kernel::available()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// The f64 matrix kernel matrixmultiply (behind nalgebra's `gemm`) selects on this CPU, by
 /// the same feature tests in the same order: results are bit-reproducible per kernel.
 pub fn simd_level() -> &'static str {

@@ -313,7 +313,7 @@ pub fn seeds_training_curve(
             curve
                 .points
                 .iter()
-                .flat_map(|p| p.per_variant.iter().map(|o| o.mean + o.ci95.unwrap_or(0.0))),
+                .flat_map(|p| p.per_variant.iter().map(|o| o.max)),
             threshold,
         );
         let title = format!(
@@ -344,7 +344,13 @@ pub fn seeds_training_curve(
             for p in &curve.points {
                 let o = &p.per_variant[v];
                 match o.ci95 {
-                    Some(h) => stretch.push((p.episodes as f64, o.mean - h, o.mean + h)),
+                    // Clipped to the seeds' own range: a t-interval over few, bimodal seeds
+                    // reaches returns no seed can have (the CSV keeps the unclipped CI).
+                    Some(h) => stretch.push((
+                        p.episodes as f64,
+                        (o.mean - h).max(o.min),
+                        (o.mean + h).min(o.max),
+                    )),
                     None if !stretch.is_empty() => stretches.push(std::mem::take(&mut stretch)),
                     None => {}
                 }
@@ -379,7 +385,7 @@ pub fn seeds_training_curve(
             .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
             .map_err(|e| e.to_string())?
             .label(format!(
-                "band: 95% CI over seeds (n = {}); a seed that stopped keeps its last value",
+                "band: 95% CI over seeds (n = {}), clipped to the seeds' range; a seed that stopped keeps its last value",
                 curve.seeds
             ))
             .legend(|(x, y)| {

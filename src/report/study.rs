@@ -15,6 +15,9 @@ pub const STUDY_FORMAT: u32 = 1;
 
 /// The confidence level of every interval, in percent.
 pub const CI_PERCENT: u32 = 95;
+/// The half-width (return points) under which a difference that covers 0 reads "as well":
+/// 2.5% of the 200-step episode cap.
+pub const EQUIVALENCE_MARGIN: f64 = 5.0;
 
 /// Everything a study's report says (`study.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -30,6 +33,9 @@ pub struct Study {
     /// `eval.threshold`: solved means a greedy mean return above it on every training variant.
     pub threshold: f64,
     pub ci_percent: u32,
+    /// A difference whose CI covers 0 is called "as well" only when the CI's half-width is
+    /// at most this (return points); a wider one is inconclusive.
+    pub equivalence_margin: f64,
     /// The fields that differ across the training variants.
     pub hidden_params: Vec<String>,
     pub variants: Vec<StudyVariant>,
@@ -435,6 +441,7 @@ impl Study {
             trials: h.trials,
             threshold: config.eval.threshold,
             ci_percent: CI_PERCENT,
+            equivalence_margin: EQUIVALENCE_MARGIN,
             hidden_params: config
                 .hidden_params()
                 .iter()
@@ -709,6 +716,22 @@ pub fn render(s: &Study) -> String {
         s.threshold,
         code("study.json"),
     ));
+    // Said before any number: an aggregate of unfinished shards leaves seeds out.
+    for m in s.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
+        let missing: Vec<String> = m
+            .missing_seeds
+            .iter()
+            .map(|x| format!("{} ({})", x.seed, x.state))
+            .collect();
+        out.push_str(&format!(
+            "**Incomplete:** mode {} is aggregated over {} of its {} planned seeds; every number \
+             of it here leaves out seed {}.\n\n",
+            code(&m.mode),
+            m.training.n_seeds,
+            m.n_planned_seeds,
+            missing.join(", ")
+        ));
+    }
     variants_section(s, &mut out);
     returns_section(s, &mut out);
     ablations_section(s, &mut out);
@@ -857,7 +880,12 @@ fn matters_section(s: &Study, out: &mut String) {
     out.push_str(&format!(
         "Differences of means over seeds, ± the half-width of their {pct}% CI: Welch's for two \
          separately trained sets of seeds, paired for one agent under two contexts on the same \
-         trials. A CI that covers 0 is reported as *no detectable difference*.\n\n"
+         trials. A CI that covers 0 is reported as *no detectable difference*; it is read as \
+         \"does as well\" only when the CI is narrower than ±{} return points, and as \
+         inconclusive otherwise. Each interval is a 95% one on its own, with no correction for the \
+         many comparisons below: among a few dozen with no real effect, one or two would read \
+         as a difference by chance.\n\n",
+        s.equivalence_margin
     ));
     for c in s.comparisons.iter().filter(|c| c.scope == "split") {
         let what = match c.name.as_str() {
@@ -876,7 +904,7 @@ fn matters_section(s: &Study, out: &mut String) {
             },
             c.a_mean,
             c.b_mean,
-            plain(c)
+            plain(c, s.equivalence_margin)
         ));
     }
     out.push('\n');
@@ -927,20 +955,16 @@ fn matters_section(s: &Study, out: &mut String) {
                     .collect()
             };
             let (same, differ) = (of(Some(false)), of(Some(true)));
-            let list = |v: &[String]| {
-                if v.is_empty() {
-                    "no variant".to_string()
-                } else {
-                    v.join(", ")
-                }
+            let verdict = match (same.is_empty(), differ.is_empty()) {
+                (_, true) => "no detectable difference on any variant".to_string(),
+                (true, false) => "a detectable difference on every variant".to_string(),
+                (false, false) => format!(
+                    "no detectable difference on {}; a difference on {}",
+                    same.join(", "),
+                    differ.join(", ")
+                ),
             };
-            out.push_str(&format!(
-                "- {} vs {}: no detectable difference on {}; a difference on {}.\n",
-                a.label(),
-                b.label(),
-                list(&same),
-                list(&differ)
-            ));
+            out.push_str(&format!("- {} vs {}: {verdict}.\n", a.label(), b.label()));
         }
         out.push('\n');
     }
@@ -980,21 +1004,6 @@ fn training_section(s: &Study, out: &mut String) {
         "\nSeconds are wall-clock training time of each seed (seeds train in parallel, so they \
          depend on the machine's load).\n\n",
     );
-    for m in s.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
-        let missing: Vec<String> = m
-            .missing_seeds
-            .iter()
-            .map(|x| format!("{} ({})", x.seed, x.state))
-            .collect();
-        out.push_str(&format!(
-            "**Incomplete:** mode {} is aggregated over {} of its {} planned seeds; every number \
-             of it here leaves out seed {}.\n\n",
-            code(&m.mode),
-            m.training.n_seeds,
-            m.n_planned_seeds,
-            missing.join(", ")
-        ));
-    }
 }
 
 /// R² of the linear probe z → hidden parameter per mode.
@@ -1095,7 +1104,13 @@ fn figures_section(s: &Study, out: &mut String) {
 
 /// The verdict of a split comparison, in words: what no detectable difference means depends
 /// on what is compared.
-fn plain(c: &Comparison) -> String {
+fn plain(c: &Comparison, margin: f64) -> String {
+    if c.detectable == Some(false) && c.ci95.is_some_and(|ci| ci > margin) {
+        return format!(
+            "no detectable difference, but inconclusive: the CI is wider than ±{margin}, so \
+             neither \"the same\" nor \"different\" is shown; more seeds would tell"
+        );
+    }
     let same = match (c.a.context.as_str(), c.b.context.as_str()) {
         ("learned", "none") => {
             "no detectable difference: the context does not matter here (a \

@@ -30,7 +30,7 @@ pub struct RunRow {
     pub finished: usize,
     /// Median over solved seeds of the episodes to solve.
     pub episodes_to_solve: Option<f64>,
-    /// Minimum over unseen variants of the learned context's mean return (of the seed means,
+    /// Minimum over unseen variants of the run's own context's mean return (of the seed means,
     /// for a multi-seed run), from the run's latest greedy unseen evaluation.
     pub worst_unseen: Option<f64>,
     /// The evaluation file `worst_unseen` comes from.
@@ -394,7 +394,8 @@ fn last_time(info: &RunInfo) -> Option<u64> {
 
 /// From the most recently written greedy, one-shot evaluation that includes the unseen
 /// variants (`eval-unseen.csv`, `eval-train-unseen.csv`, ...): the minimum of `column` over
-/// its unseen rows of the learned context.
+/// its unseen rows of the run's own context (`learned`, or `none`/`oracle` for those
+/// modes), never of an ablated one.
 fn worst_unseen(dir: &Path, column: &str, row: &mut RunRow) {
     let mut candidates: Vec<(std::time::SystemTime, String)> = Vec::new();
     for mask in 0u8..4 {
@@ -435,7 +436,7 @@ fn min_unseen(path: &Path, column: &str) -> std::result::Result<Option<f64>, Str
     for rec in reader.records() {
         let rec = rec.map_err(|e| bad(e.to_string()))?;
         if rec.get(split) != Some("unseen")
-            || context.is_some_and(|c| rec.get(c) != Some("learned"))
+            || context.is_some_and(|c| matches!(rec.get(c), Some("random" | "zero" | "mismatched")))
         {
             continue;
         }

@@ -560,7 +560,10 @@ pub fn join_shard(plan: &SeedsPlan, dir: &Path, shard: Shard) -> Result<ShardSes
     let me = hostname();
     for s in &mut info.sessions {
         let gone = s.host.hostname == me && !process_alive(s.pid);
-        if s.status == Status::Running && (gone || shard_of(&s.command) == Some(shard)) {
+        // The same shard elsewhere (a requeued job) is taken to be over; on this host only a
+        // process that is gone is, never a live one.
+        let requeued = s.host.hostname != me && shard_of(&s.command) == Some(shard);
+        if s.status == Status::Running && (gone || requeued) {
             s.status = Status::Killed;
         }
     }
