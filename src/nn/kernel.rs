@@ -18,7 +18,7 @@
 use std::arch::x86_64::*;
 use std::cell::RefCell;
 
-use super::mat::Storage;
+use super::storage::Storage;
 
 /// matrixmultiply's `D_KC`: the length of the blocks a [`Sum::Fused`] sum is split into.
 pub const KC: usize = 256;

@@ -23,6 +23,7 @@ pub mod mat;
 pub mod mlp;
 pub mod optim;
 pub mod params;
+mod storage;
 
 pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};
