@@ -61,7 +61,7 @@ pub struct StudyArgs {
     #[arg(long, required_unless_present = "aggregate", value_name = "A..B|LIST")]
     pub seeds: Option<String>,
     /// Train only the K-th of N slices of the seeds, K from 0 (Slurm: `--shard
-    /// $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`), in every mode, into the shared --out;
+    /// $SLURM_ARRAY_TASK_ID/N`), in every mode, into the shared --out;
     /// no evaluation. Then `study --aggregate DIR` writes the report.
     #[arg(long, value_name = "K/N", conflicts_with_all = ["aggregate", "force"])]
     pub shard: Option<String>,
@@ -115,7 +115,8 @@ pub struct TrainArgs {
     pub seeds: Option<String>,
     /// Train only the K-th of N slices of the seeds (K from 0: `0/10` … `9/10`), round-robin
     /// over the list: positions K, K+N, K+2N, … For job arrays (Slurm:
-    /// `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`) or several processes: all
+    /// `--shard $SLURM_ARRAY_TASK_ID/N` with N written out, not $SLURM_ARRAY_TASK_COUNT, which a
+    /// re-submitted single task sees as 1) or several processes: all
     /// shards of one --seeds write into the same --out safely. With --resume DIR, resumes only
     /// that slice.
     #[arg(long, value_name = "K/N")]

@@ -135,7 +135,7 @@ pub fn parse_shard(text: &str) -> Result<Shard> {
     let Some((k, n)) = parsed else {
         return Err(Error::Usage(format!(
             "--shard {text}: expected K/N, shard K of N with K from 0 to N-1 (e.g. 0/10 … \
-             9/10; Slurm: --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT)"
+             9/10; Slurm: --shard $SLURM_ARRAY_TASK_ID/N)"
         )));
     };
     Shard::new(k, n)

@@ -494,7 +494,7 @@ impl Shard {
         if index >= count {
             return Err(Error::Usage(format!(
                 "--shard {index}/{count}: K is 0-based, from 0 to {} for {count} shards (Slurm: \
-                 `--array=0-{}` with `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`)",
+                 `--array=0-{}` with `--shard $SLURM_ARRAY_TASK_ID/{count}`)",
                 count - 1,
                 count - 1
             )));
