@@ -350,7 +350,9 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
         })
         .collect();
     write_seeds_csv(out, &plan.config, &rows)?;
-    write_seeds_curve(plan, out)?;
+    // From the histories in hand: reloading every seed's checkpoint would be a serial tail.
+    let histories: Vec<&[UpdateRecord]> = outcomes.iter().map(|(_, o)| &o.history[..]).collect();
+    draw_seeds_curve(plan, out, &histories)?;
     info.end(crate::run::Status::Finished, None);
     info.save(out)?;
     if let Some(w) = fsio::record_latest(out) {
@@ -381,7 +383,12 @@ fn write_seeds_curve(plan: &SeedsPlan, out: &Path) -> Result<()> {
         .iter()
         .map(|c| c.state.as_ref().map_or(&[][..], |s| &s.history[..]))
         .collect();
-    let curve = seeds_curve(&histories);
+    draw_seeds_curve(plan, out, &histories)
+}
+
+/// The curve over seeds of `histories` (one per seed of `plan`, in its order).
+fn draw_seeds_curve(plan: &SeedsPlan, out: &Path, histories: &[&[UpdateRecord]]) -> Result<()> {
+    let curve = seeds_curve(histories);
     let variants: Vec<String> = plan
         .config
         .variants(true, false)

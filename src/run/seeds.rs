@@ -688,6 +688,7 @@ pub fn finished_outcome(plan: &SeedsPlan, dir: &Path, seed: u64) -> Result<Outco
         summary,
         timings: RunInfo::load(&sdir).unwrap_or_default().timings,
         already_finished: true,
+        history: ck.state.map(|s| s.history).unwrap_or_default(),
     })
 }
 

@@ -26,6 +26,8 @@ pub struct Outcome {
     pub timings: Timings,
     /// True when the run had already finished before this call.
     pub already_finished: bool,
+    /// One record per update (what `train.csv` holds), for summaries over seeds.
+    pub history: Vec<UpdateRecord>,
 }
 
 /// Train `trainer` to the end in `dir` (prepared and locked by the caller). Checkpoints every
@@ -74,6 +76,7 @@ pub fn train_in(
                 summary,
                 timings: info.timings,
                 already_finished: false,
+                history: trainer.history().to_vec(),
             })
         }
         Err(e) => {
@@ -134,6 +137,7 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
             summary,
             timings: info.timings,
             already_finished: true,
+            history: ck.state.map(|s| s.history).unwrap_or_default(),
         });
     }
     let mut trainer = ck.trainer().map_err(|message| Error::Checkpoint {
