@@ -877,6 +877,13 @@ fn paper_section(s: &Study, out: &mut String) {
 fn matters_section(s: &Study, out: &mut String) {
     let pct = s.ci_percent;
     out.push_str("## Where the context matters\n\n");
+    if s.comparisons.is_empty() {
+        out.push_str(
+            "Nothing to compare: a comparison needs the learned mode with `none` or `oracle` \
+             beside it (`--contexts learned,none,oracle`), or a learned context to ablate.\n\n",
+        );
+        return;
+    }
     out.push_str(&format!(
         "Differences of means over seeds, ± the half-width of their {pct}% CI: Welch's for two \
          separately trained sets of seeds, paired for one agent under two contexts on the same \
