@@ -350,6 +350,15 @@ pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(removed)
 }
 
+/// The text of `path`, or `None` when there is no such file.
+pub fn read_if_present(path: &Path) -> Result<Option<String>> {
+    match std::fs::read_to_string(path) {
+        Ok(t) => Ok(Some(t)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
 /// Whether `dir` holds a study written by this tool (a `study-plan.json` of ours).
 pub fn holds_study(dir: &Path) -> bool {
     #[derive(serde::Deserialize)]

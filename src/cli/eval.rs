@@ -373,20 +373,14 @@ impl EvalOutputs<'_> {
         let mut written = vec![csv, svg, pca_csv, pca];
         if let Some(sw) = self.sweep {
             let csv = self.dest.join(names::tagged(names::SWEEP_CSV, tag));
-            write_sweep_csv(&csv, self.info, sw, &self.base)?;
             let path = self.dest.join(names::tagged(names::SWEEP_SVG, tag));
-            let fixed = match self.base.force_mag {
-                f if f < 0.0 => format!("force_mag {f}, reversed"),
-                f => format!("force_mag {f}"),
-            };
-            figures::sweep_heatmap(
+            write_sweep(
+                &csv,
                 &path,
-                run,
-                s.seed,
+                self.info,
                 sw,
-                self.variants,
                 &self.base,
-                &fixed,
+                self.variants,
                 self.threshold,
             )?;
             written.push(csv);
@@ -394,6 +388,34 @@ impl EvalOutputs<'_> {
         }
         Ok(written)
     }
+}
+
+/// A sweep's CSV and heatmap (the variants marked on it), as `eval --sweep` and `study` write
+/// them.
+pub(super) fn write_sweep(
+    csv: &Path,
+    svg: &Path,
+    info: &EvalInfo,
+    sw: &eval::Sweep,
+    base: &crate::env::CartPoleParams,
+    marks: &[ResolvedVariant],
+    threshold: f64,
+) -> Result<()> {
+    write_sweep_csv(csv, info, sw, base)?;
+    let fixed = match base.force_mag {
+        f if f < 0.0 => format!("force_mag {f}, reversed"),
+        f => format!("force_mag {f}"),
+    };
+    figures::sweep_heatmap(
+        svg,
+        info.run,
+        info.settings.seed,
+        sw,
+        marks,
+        base,
+        &fixed,
+        threshold,
+    )
 }
 
 pub fn ablate(args: AblateArgs) -> Result<()> {

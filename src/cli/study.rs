@@ -15,7 +15,7 @@ use crate::fsio::{self, names, write_atomic, DirLock, OutDir};
 use crate::report::study::{
     write_sweep_over_seeds_csv, Figure, MissingSeed, ModeInput, Study, StudyHeader, SweepStats,
 };
-use crate::report::{figures, write_sweep_csv, EvalInfo};
+use crate::report::EvalInfo;
 use crate::run::seeds::{
     aggregate, first_difference, load_seeds, SeedsPlan, Shard, SHARED_FILES_WAIT,
 };
@@ -537,10 +537,6 @@ fn sweep_seeds(
 ) -> Result<Vec<eval::Sweep>> {
     let base = config.base_params();
     let marks = config.variants(true, true);
-    let fixed = match base.force_mag {
-        f if f < 0.0 => format!("force_mag {f}, reversed"),
-        f => format!("force_mag {f}"),
-    };
     let mut sweeps = Vec::new();
     for (run, s) in runs.iter().zip(all_settings) {
         let sw = eval::sweep(&run.agent, &base, masses, lengths, s, || {})?;
@@ -550,15 +546,13 @@ fn sweep_seeds(
             train_seed: run.seed,
             settings: s,
         };
-        write_sweep_csv(&run.dir.join(names::SWEEP_CSV), &info, &sw, &base)?;
-        figures::sweep_heatmap(
+        super::eval::write_sweep(
+            &run.dir.join(names::SWEEP_CSV),
             &run.dir.join(names::SWEEP_SVG),
-            &run.dir,
-            s.seed,
+            &info,
             &sw,
-            &marks,
             &base,
-            &fixed,
+            &marks,
             config.eval.threshold,
         )?;
         sweeps.push(sw);

@@ -58,10 +58,8 @@ impl SeedsPlan {
     /// `DIR/seeds.json`, or `None` when `dir` is not a multi-seed run of this layout.
     pub fn load(dir: &Path) -> Result<Option<SeedsPlan>> {
         let path = dir.join(names::SEEDS_PLAN);
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(Error::io(&path, e)),
+        let Some(text) = crate::fsio::read_if_present(&path)? else {
+            return Ok(None);
         };
         let bad = |message: String| Error::Checkpoint {
             path: path.clone(),

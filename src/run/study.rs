@@ -36,10 +36,8 @@ impl StudyPlan {
     /// `DIR/study-plan.json`, or `None` when there is none.
     pub fn load(dir: &Path) -> Result<Option<StudyPlan>> {
         let path = dir.join(names::STUDY_PLAN);
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(Error::io(&path, e)),
+        let Some(text) = crate::fsio::read_if_present(&path)? else {
+            return Ok(None);
         };
         let bad = |message: String| Error::Checkpoint {
             path: path.clone(),
