@@ -144,6 +144,18 @@ fn main() {
         }
         return;
     }
+    if std::env::args().any(|a| a == "update") {
+        let agent = solved(&cfg, 0).agent;
+        let rates: Vec<f64> = (0..20)
+            .map(|_| {
+                let (u, st) = update_cost(&cfg, &agent, 6);
+                st / u / 1e6
+            })
+            .collect();
+        let best = rates.iter().copied().fold(0.0, f64::max);
+        println!("REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20", median(rates));
+        return;
+    }
     if std::env::args().any(|a| a == "figures") {
         figures();
         return;
@@ -396,6 +408,20 @@ fn kernel() {
             secs * 1e6,
             100.0 * gflops / peak
         );
+    }
+    println!("\n| element-wise | elements | ns per element |\n|---|---|---|");
+    for (what, len) in [
+        ("tanh, a rollout layer (6×64)", 384),
+        ("tanh, an update layer (1267×64)", n_rows * 64),
+    ] {
+        let x = mat(1, len);
+        let mut y = x.clone();
+        let secs = best(21, (2_000_000 / len).max(1), || {
+            y.as_mut_slice().copy_from_slice(x.as_slice());
+            metarl::nn::Activation::Tanh.forward(y.as_mut_slice());
+        });
+        black_box(&y);
+        println!("| {what} | {len} | {:.2} |", secs * 1e9 / len as f64);
     }
 }
 
