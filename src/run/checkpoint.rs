@@ -156,9 +156,29 @@ impl Checkpoint {
         if text.trim().is_empty() {
             return Err("empty file".into());
         }
-        // Check the version before the layout, so an old file gets the useful message. Only the
-        // version is read here (everything else is skipped), then the current layout is read
-        // straight into its types; an old one goes through a JSON value to be migrated.
+        // A current checkpoint reads in one plain pass (what every save's read-back and every
+        // load costs: ~4 ms for a 1.6 MB model.json, where the careful path below takes ~7).
+        // Anything else goes the careful way, for its migration or its message.
+        let ck = match serde_json::from_str::<Checkpoint>(text) {
+            Ok(ck) if ck.format_version == FORMAT_VERSION => ck,
+            _ => Checkpoint::parse_carefully(text)?,
+        };
+        ck.config
+            .validate()
+            .map_err(|e| format!("stored config: {e}"))?;
+        ck.agent()?;
+        if ck.state.is_some() {
+            // Everything a resume would check: networks, optimizers, best parameters.
+            ck.trainer()?;
+        }
+        Ok(ck)
+    }
+
+    /// Parse with errors that name the field's path. The version is checked before the layout,
+    /// so an old file gets the useful message: only the version is read first (everything else
+    /// skipped), then the current layout straight into its types; an old one goes through a
+    /// JSON value to be migrated.
+    fn parse_carefully(text: &str) -> std::result::Result<Checkpoint, String> {
         #[derive(Deserialize)]
         struct Version {
             format_version: Option<serde_json::Value>,
@@ -192,14 +212,6 @@ impl Checkpoint {
             }
             None => return Err("no `format_version`: not a metarl checkpoint".into()),
         };
-        ck.config
-            .validate()
-            .map_err(|e| format!("stored config: {e}"))?;
-        ck.agent()?;
-        if ck.state.is_some() {
-            // Everything a resume would check: networks, optimizers, best parameters.
-            ck.trainer()?;
-        }
         Ok(ck)
     }
 }
