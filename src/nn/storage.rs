@@ -25,17 +25,30 @@ impl Storage {
     /// `len` values, new ones `value`.
     pub(super) fn resize(&mut self, len: usize, value: f64) {
         let old = self.len;
-        self.lines.resize(len.div_ceil(8), Line::default());
-        self.len = len;
-        if len > old {
-            self[old..].fill(value);
+        let zeroed = self.grow(len);
+        // Lines just added are zero already.
+        let end = if value.to_bits() == 0 { len.min(zeroed) } else { len };
+        if end > old {
+            self[old..end].fill(value);
         }
     }
 
     pub(super) fn extend_from_slice(&mut self, values: &[f64]) {
         let old = self.len;
-        self.resize(old + values.len(), 0.0);
+        self.grow(old + values.len());
         self[old..].copy_from_slice(values);
+    }
+
+    /// Set the length to `len`, adding zeroed lines if needed; returns where the added ones
+    /// start. The lines are never shortened: a buffer emptied and refilled every update (the
+    /// rollout's tape, the backward pass's scratch) then costs no zeroing when refilled.
+    fn grow(&mut self, len: usize) -> usize {
+        let had = 8 * self.lines.len();
+        if len > had {
+            self.lines.resize(len.div_ceil(8), Line::default());
+        }
+        self.len = len;
+        had
     }
 }
 
@@ -64,5 +77,33 @@ impl PartialEq for Storage {
 impl std::fmt::Debug for Storage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         (**self).fmt(f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Storage;
+
+    /// Values past the old length read as the requested value however the buffer was used
+    /// before: grown fresh, shrunk and regrown within its lines, or past them.
+    #[test]
+    fn regrown_values_are_the_requested_ones() {
+        let mut s = Storage::zeros(0);
+        s.extend_from_slice(&[1.0, 2.0, 3.0, f64::NAN, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]);
+        assert_eq!(s.len(), 10);
+        s.resize(3, 0.0);
+        s.resize(13, 0.0);
+        assert_eq!(&s[..3], &[1.0, 2.0, 3.0]);
+        assert!(s[3..].iter().all(|v| v.to_bits() == 0), "{:?}", &s[..]);
+        s.resize(2, 0.0);
+        s.resize(40, -0.0);
+        assert!(s[2..].iter().all(|v| v.to_bits() == (-0.0f64).to_bits()));
+        s.resize(1, 0.0);
+        s.resize(12, 4.5);
+        assert!(s[1..].iter().all(|&v| v == 4.5));
+        s.resize(0, 0.0);
+        s.extend_from_slice(&[7.0; 9]);
+        assert_eq!(&s[..], &[7.0; 9]);
+        assert_eq!(s.as_ptr() as usize % 64, 0, "aligned");
     }
 }
