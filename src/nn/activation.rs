@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::wide::wide_loop;
+
 /// Element-wise nonlinearity between hidden layers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -71,38 +73,6 @@ pub fn tanh(x: f64) -> f64 {
     } else {
         y.copysign(x)
     }
-}
-
-/// Whether the element-wise loops below run their 8-lane AVX-512 build.
-#[inline]
-fn wide() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
-}
-
-/// `body` compiled twice: for the baseline target and for AVX-512 (8 lanes), the latter used
-/// when the CPU has it. The
-/// operations are the same IEEE ones in the same order either way (Rust never fuses a product
-/// and a sum), so the two give the same bits (tested).
-macro_rules! wide_loop {
-    ($name:ident($($arg:ident: $ty:ty),*) $body:block) => {
-        fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f")]
-                unsafe fn wide_build($($arg: $ty),*) $body
-                if wide() {
-                    // SAFETY: the CPU has the features the build assumes.
-                    return unsafe { wide_build($($arg),*) };
-                }
-            }
-            $body
-        }
-    };
 }
 
 // In blocks of 32: four vectors whose long dependency chains (the polynomial, the division)

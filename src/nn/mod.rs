@@ -24,6 +24,7 @@ pub mod mlp;
 pub mod optim;
 pub mod params;
 mod storage;
+mod wide;
 
 pub use activation::{tanh, Activation};
 pub use film::{FilmCache, FilmMode};

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::wide::wide_loop;
 use super::Params;
 
 /// Adam with bias correction and per-parameter moment estimates.
@@ -43,19 +44,28 @@ impl Adam {
             net.visit_mut(&mut |p, g| {
                 let m = &mut m[offset..offset + p.len()];
                 let v = &mut v[offset..offset + p.len()];
-                for i in 0..p.len() {
-                    m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                    v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                    let m_hat = m[i] / bias1;
-                    let v_hat = v[i] / bias2;
-                    p[i] -= lr * m_hat / (v_hat.sqrt() + eps);
-                }
+                adam_update(p, g, m, v, [lr, b1, b2, eps, bias1, bias2]);
                 offset += p.len();
             });
         }
         assert_eq!(offset, self.m.len(), "Adam: parameter count changed");
     }
 }
+
+// Per parameter: three divisions and a square root, 8 lanes at a time where the CPU has
+// AVX-512 (same operations either way, so the same bits: tested).
+wide_loop!(adam_update(p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: [f64; 6]) {
+    let [lr, b1, b2, eps, bias1, bias2] = k;
+    let n = p.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+        v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+        let m_hat = m[i] / bias1;
+        let v_hat = v[i] / bias2;
+        p[i] -= lr * m_hat / (v_hat.sqrt() + eps);
+    }
+});
 
 /// Scale all gradients of `nets` so their global L2 norm is at most `max_norm`; returns the
 /// norm before clipping.
@@ -74,7 +84,7 @@ pub fn clip_grad_norm(nets: &mut [&mut dyn Params], max_norm: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::nn::{Init, Linear, Mat};
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     #[test]
@@ -123,6 +133,52 @@ mod tests {
             );
         }
         assert_eq!(lin.b[0], 0.0, "a zero gradient never moves a parameter");
+    }
+
+    /// The AVX-512 build of the update gives the plain loop's bits, over a spread of gradients
+    /// (tiny, large, zero) and a length that is not a multiple of 8.
+    #[test]
+    fn the_wide_update_gives_the_plain_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let n = 1003;
+        let g: Vec<f64> = (0..n)
+            .map(|i| match i % 3 {
+                0 => rng.random_range(-1.0..1.0),
+                1 => rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-200..200)),
+                _ => 0.0,
+            })
+            .collect();
+        // Half at 0, where the step itself is the result (on p ~ 1 its last bits are lost).
+        let p0: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 2 == 0 {
+                    0.0
+                } else {
+                    rng.random_range(-2.0..2.0)
+                }
+            })
+            .collect();
+        let m0: Vec<f64> = g.iter().map(|x| 0.3 * x).collect();
+        let v0: Vec<f64> = g.iter().map(|x| 0.7 * x * x).collect();
+        let k = [
+            3e-3,
+            0.9,
+            0.999,
+            1e-8,
+            1.0 - 0.9f64.powi(7),
+            1.0 - 0.999f64.powi(7),
+        ];
+        let (mut p, mut m, mut v) = (p0.clone(), m0.clone(), v0.clone());
+        adam_update(&mut p, &g, &mut m, &mut v, k);
+        let [lr, b1, b2, eps, bias1, bias2] = k;
+        for i in 0..n {
+            let mi = b1 * m0[i] + (1.0 - b1) * g[i];
+            let vi = b2 * v0[i] + (1.0 - b2) * g[i] * g[i];
+            let pi = p0[i] - lr * (mi / bias1) / ((vi / bias2).sqrt() + eps);
+            assert_eq!(m[i].to_bits(), mi.to_bits(), "m[{i}]");
+            assert_eq!(v[i].to_bits(), vi.to_bits(), "v[{i}]");
+            assert_eq!(p[i].to_bits(), pi.to_bits(), "p[{i}]");
+        }
     }
 
     #[test]

@@ -27,7 +27,11 @@ impl Storage {
         let old = self.len;
         let zeroed = self.grow(len);
         // Lines just added are zero already.
-        let end = if value.to_bits() == 0 { len.min(zeroed) } else { len };
+        let end = if value.to_bits() == 0 {
+            len.min(zeroed)
+        } else {
+            len
+        };
         if end > old {
             self[old..end].fill(value);
         }
