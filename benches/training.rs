@@ -137,6 +137,13 @@ fn main() {
         kernel();
         return;
     }
+    if std::env::args().any(|a| a == "solve-time") {
+        for _ in 0..3 {
+            let (wall, cpu, n) = solve_times(&cfg);
+            println!("light-medium-heavy, seeds 0-9: median {wall:.4} s by the run's clock, {cpu:.4} s CPU, solved {n}/10");
+        }
+        return;
+    }
     if std::env::args().any(|a| a == "solve") {
         let lmh = config();
         for _ in 0..5 {
@@ -153,7 +160,10 @@ fn main() {
             })
             .collect();
         let best = rates.iter().copied().fold(0.0, f64::max);
-        println!("REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20", median(rates));
+        println!(
+            "REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20",
+            median(rates)
+        );
         return;
     }
     if std::env::args().any(|a| a == "figures") {
@@ -501,11 +511,24 @@ fn figures() {
             "| median time to solve {name}, seeds 0–9 (solved {n}/10) | {goal} | {cpu:.3} s CPU ({wall:.3} s by the run's clock) |"
         );
     }
-    let one = train_seeds_wall("light-medium-heavy.json", 1);
-    let two = train_seeds_wall("light-medium-heavy.json", 2);
+    // Pairs run back to back, so each ratio compares the same phase of a host whose speed
+    // drifts by up to ~1.5× between minutes; the median of the pairs is the figure.
+    let pairs: Vec<(f64, f64)> = (0..5)
+        .map(|_| {
+            let one = train_seeds_wall("light-medium-heavy.json", 1);
+            (one, train_seeds_wall("light-medium-heavy.json", 2))
+        })
+        .collect();
+    let mut ratios: Vec<f64> = pairs.iter().map(|(one, two)| one / two).collect();
+    ratios.sort_by(f64::total_cmp);
+    let walls = |f: fn(&(f64, f64)) -> f64| median(pairs.iter().map(f).collect());
     println!(
-        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× ({one:.2} s / {two:.2} s wall) |",
-        one / two
+        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× (median of 5 pairs, {:.2}–{:.2}×; median wall {:.2} s / {:.2} s) |",
+        median(ratios.clone()),
+        ratios[0],
+        ratios[4],
+        walls(|p| p.0),
+        walls(|p| p.1),
     );
 }
 

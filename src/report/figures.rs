@@ -837,15 +837,20 @@ pub fn context_embedding(
     })
 }
 
-/// Red (0) → yellow → green (max) for a return in `[0, max]`.
+/// A return in `[0, max]` on viridis: ordered dark → bright, readable by colour-blind readers
+/// and in grey (a red–green scale is neither).
 fn heat(v: f64, max: f64) -> RGBColor {
-    let t = (v / max).clamp(0.0, 1.0);
-    let (r, g) = if t < 0.5 {
-        (1.0, 2.0 * t)
-    } else {
-        (2.0 * (1.0 - t), 1.0)
-    };
-    RGBColor((r * 215.0) as u8 + 20, (g * 180.0) as u8 + 30, 50)
+    viridis(v / max)
+}
+
+/// Where a label's copies go, in what colour: eight white ones around a black one, a halo that
+/// keeps black text readable on the dark and the bright end of the map.
+fn halo(at: (i32, i32)) -> impl Iterator<Item = (RGBColor, (i32, i32))> {
+    let around = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)];
+    around
+        .into_iter()
+        .map(move |(dx, dy)| (WHITE, (at.0 + dx, at.1 + dy)))
+        .chain(std::iter::once((BLACK, at)))
 }
 
 /// A variant's mark on the sweep: its name, and any hidden parameter in which it differs
@@ -937,22 +942,32 @@ pub fn sweep_heatmap(
                 None => groups.push((p, train, vec![label])),
             }
         }
-        let font = ("sans-serif", 12).into_font().color(&BLACK);
+        // Marks ringed in white and labels on a white halo, visible on every colour of the map.
         chart
-            .draw_series(groups.iter().filter(|g| g.1).map(|(p, _, labels)| {
+            .draw_series(groups.iter().filter(|g| g.1).map(|(p, _, _)| {
                 EmptyElement::at(*p)
-                    + Circle::new((0, 0), 6, BLACK.filled())
-                    + Text::new(labels.join(", "), (9, -14), font.clone())
+                    + Circle::new((0, 0), 7, WHITE.filled())
+                    + Circle::new((0, 0), 5, BLACK.filled())
             }))
             .map_err(|e| e.to_string())?;
         chart
-            .draw_series(groups.iter().filter(|g| !g.1).map(|(p, _, labels)| {
+            .draw_series(groups.iter().filter(|g| !g.1).map(|(p, _, _)| {
                 EmptyElement::at(*p)
-                    + TriangleMarker::new((0, 0), 10, BLACK.filled())
-                    + TriangleMarker::new((0, -1), 6, WHITE.filled())
-                    + Text::new(labels.join(", "), (9, 2), font.clone())
+                    + TriangleMarker::new((0, 0), 12, WHITE.filled())
+                    + TriangleMarker::new((0, 0), 9, BLACK.filled())
+                    + TriangleMarker::new((0, -1), 5, WHITE.filled())
             }))
             .map_err(|e| e.to_string())?;
+        for (p, train, labels) in &groups {
+            let label = labels.join(", ");
+            let offset = if *train { (9, -14) } else { (9, 2) };
+            chart
+                .draw_series(halo(offset).map(|(colour, at)| {
+                    let font = ("sans-serif", 12).into_font().color(&colour);
+                    EmptyElement::at(*p) + Text::new(label.clone(), at, font)
+                }))
+                .map_err(|e| e.to_string())?;
+        }
         // Beside the map: the colour bar (return, solved threshold marked), then the marks' key.
         let (bar, key) = side.split_vertically(520);
         colour_bar(
@@ -964,14 +979,19 @@ pub fn sweep_heatmap(
             &|v| format!("{v:.0}"),
             Some((threshold, format!("solved {threshold}"))),
         )?;
-        key.draw(&(EmptyElement::at((20, 30)) + Circle::new((0, 0), 6, BLACK.filled())))
-            .map_err(|e| e.to_string())?;
+        key.draw(
+            &(EmptyElement::at((20, 30))
+                + Circle::new((0, 0), 7, WHITE.filled())
+                + Circle::new((0, 0), 5, BLACK.filled())),
+        )
+        .map_err(|e| e.to_string())?;
         key.draw(&Text::new("training variant", (34, 24), ("sans-serif", 12)))
             .map_err(|e| e.to_string())?;
         key.draw(
             &(EmptyElement::at((20, 56))
-                + TriangleMarker::new((0, 0), 10, BLACK.filled())
-                + TriangleMarker::new((0, -1), 6, WHITE.filled())),
+                + TriangleMarker::new((0, 0), 12, WHITE.filled())
+                + TriangleMarker::new((0, 0), 9, BLACK.filled())
+                + TriangleMarker::new((0, -1), 5, WHITE.filled())),
         )
         .map_err(|e| e.to_string())?;
         key.draw(&Text::new("unseen variant", (34, 50), ("sans-serif", 12)))
