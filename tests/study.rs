@@ -228,6 +228,7 @@ fn study_report_numbers_come_from_study_json() {
             "eval-train-unseen.csv",
             "eval-train-unseen.svg",
             "sweep.csv",
+            "sweep.svg",
             "seed-0/model.json",
             "seed-2/sweep.svg",
         ] {
@@ -236,6 +237,20 @@ fn study_report_numbers_come_from_study_json() {
     }
     assert!(dir.join("learned/ablation-train-unseen.csv").is_file());
     assert!(!dir.join("none/ablation-train-unseen.csv").exists());
+    // Every figure the report links is there.
+    let report = std::fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    for link in report.split("](").skip(1) {
+        let target = &link[..link.find(')').unwrap()];
+        assert!(
+            dir.join(target).is_file(),
+            "REPORT.md links {target}, not written"
+        );
+    }
+    let sweep = std::fs::read_to_string(dir.join("none/sweep.svg")).unwrap();
+    assert!(
+        sweep.contains("mean over 3 seeds"),
+        "the over-seeds heatmap says so"
+    );
     // The mode's run is what `train --seeds … --set agent.context=<mode>` plans.
     assert_eq!(
         json(&dir.join("oracle/seeds.json"))["config"]["agent"]["context"],

@@ -402,20 +402,26 @@ pub(super) fn write_sweep(
     threshold: f64,
 ) -> Result<()> {
     write_sweep_csv(csv, info, sw, base)?;
+    let over = format!("eval seed {}", info.settings.seed);
+    sweep_figure(svg, info.run, &over, sw, base, marks, threshold)
+}
+
+/// The heatmap of `sw` (a sweep, or the mean of several: `over` says which), titled with the
+/// fixed parameter it was swept at.
+pub(super) fn sweep_figure(
+    svg: &Path,
+    run: &Path,
+    over: &str,
+    sw: &eval::Sweep,
+    base: &crate::env::CartPoleParams,
+    marks: &[ResolvedVariant],
+    threshold: f64,
+) -> Result<()> {
     let fixed = match base.force_mag {
         f if f < 0.0 => format!("force_mag {f}, reversed"),
         f => format!("force_mag {f}"),
     };
-    figures::sweep_heatmap(
-        svg,
-        info.run,
-        info.settings.seed,
-        sw,
-        marks,
-        base,
-        &fixed,
-        threshold,
-    )
+    figures::sweep_heatmap(svg, run, over, sw, marks, base, &fixed, threshold)
 }
 
 pub fn ablate(args: AblateArgs) -> Result<()> {

@@ -447,14 +447,21 @@ fn evaluate(
                 &sweeps,
                 &base,
             )?;
-            figures_out.push(Figure {
-                label: format!("sweep, seed {}", first.seed),
-                path: rel(&format!(
-                    "{}/{}",
-                    names::seed_dir(first.seed),
-                    names::SWEEP_SVG
-                )),
-            });
+            if let Some(mean) = eval::Sweep::mean_over(&sweeps) {
+                super::eval::sweep_figure(
+                    &dir.join(names::SWEEP_SVG),
+                    &dir,
+                    &format!("mean over {} seeds", sweeps.len()),
+                    &mean,
+                    &base,
+                    &config.variants(true, true),
+                    config.eval.threshold,
+                )?;
+                figures_out.push(Figure {
+                    label: format!("sweep, mean over {} seeds", sweeps.len()),
+                    path: rel(names::SWEEP_SVG),
+                });
+            }
             SweepStats::of(
                 runs.iter().map(|r| r.seed).collect(),
                 &sweeps,

@@ -19,6 +19,26 @@ pub struct Sweep {
     pub mean: Vec<Vec<f64>>,
 }
 
+impl Sweep {
+    /// Cell by cell, the mean over `sweeps` (one per seed, the same grid); `None` for none.
+    pub fn mean_over(sweeps: &[Sweep]) -> Option<Sweep> {
+        let first = sweeps.first()?;
+        let n = sweeps.len() as f64;
+        let mean = (0..first.masspoles.len())
+            .map(|i| {
+                (0..first.lengths.len())
+                    .map(|j| sweeps.iter().map(|s| s.mean[i][j]).sum::<f64>() / n)
+                    .collect()
+            })
+            .collect();
+        Some(Sweep {
+            masspoles: first.masspoles.clone(),
+            lengths: first.lengths.clone(),
+            mean,
+        })
+    }
+}
+
 /// Mean return of `settings.trials` trials in every grid cell, other parameters from `base`.
 pub fn sweep(
     agent: &Agent,

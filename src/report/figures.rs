@@ -846,7 +846,16 @@ fn heat(v: f64, max: f64) -> RGBColor {
 /// Where a label's copies go, in what colour: eight white ones around a black one, a halo that
 /// keeps black text readable on the dark and the bright end of the map.
 fn halo(at: (i32, i32)) -> impl Iterator<Item = (RGBColor, (i32, i32))> {
-    let around = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)];
+    let around = [
+        (-1, 0),
+        (1, 0),
+        (0, -1),
+        (0, 1),
+        (-1, -1),
+        (1, 1),
+        (-1, 1),
+        (1, -1),
+    ];
     around
         .into_iter()
         .map(move |(dx, dy)| (WHITE, (at.0 + dx, at.1 + dy)))
@@ -876,7 +885,7 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
 pub fn sweep_heatmap(
     path: &Path,
     run: &Path,
-    seed: u64,
+    over: &str,
     sweep: &Sweep,
     marks: &[ResolvedVariant],
     base: &CartPoleParams,
@@ -901,7 +910,7 @@ pub fn sweep_heatmap(
         let mut chart = ChartBuilder::on(&main)
             .caption(
                 format!(
-                    "{}: mean return over pole mass × half-length (eval seed {seed}; {fixed})",
+                    "{}: mean return over pole mass × half-length ({over}; {fixed})",
                     run_name(run)
                 ),
                 ("sans-serif", 15),

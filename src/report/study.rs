@@ -233,7 +233,7 @@ impl SweepStats {
         force_mag: f64,
     ) -> Option<SweepStats> {
         let first = sweeps.first()?;
-        let mean = mean_grid(sweeps);
+        let mean = crate::eval::Sweep::mean_over(sweeps)?.mean;
         let all: Vec<f64> = mean.iter().flatten().copied().collect();
         let per_seed: Vec<f64> = sweeps
             .iter()
@@ -252,21 +252,6 @@ impl SweepStats {
             force_mag,
         })
     }
-}
-
-/// Cell by cell, the mean over `sweeps` (one per seed, same grid).
-fn mean_grid(sweeps: &[crate::eval::Sweep]) -> Vec<Vec<f64>> {
-    let Some(first) = sweeps.first() else {
-        return Vec::new();
-    };
-    let n = sweeps.len() as f64;
-    (0..first.masspoles.len())
-        .map(|i| {
-            (0..first.lengths.len())
-                .map(|j| sweeps.iter().map(|s| s.mean[i][j]).sum::<f64>() / n)
-                .collect()
-        })
-        .collect()
 }
 
 /// A study mode's `sweep.csv`: one row per grid cell, every parameter of the cell (the grid's
