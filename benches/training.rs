@@ -369,7 +369,10 @@ fn kernel() {
     );
     println!("| product (m×k×n) | operands | µs | GFLOP/s | of peak |\n|---|---|---|---|---|");
     let n_rows = 1267;
-    let cases: [(&str, usize, usize, usize, u8); 11] = [
+    let cases: [(&str, usize, usize, usize, u8); 14] = [
+        ("evaluation layer 1 (60 episodes)", 60, 12, 64, 0),
+        ("evaluation layer 2", 60, 64, 64, 0),
+        ("evaluation head", 60, 64, 2, 0),
         ("rollout layer 1", 6, 12, 64, 0),
         ("rollout layer 2", 6, 64, 64, 0),
         ("rollout head", 6, 64, 2, 0),
