@@ -409,19 +409,23 @@ fn kernel() {
             100.0 * gflops / peak
         );
     }
+    // The default tanh and the opt-in `tanh-fma`, alternately on the same inputs (in [-0.5, 0.5]).
     println!("\n| element-wise | elements | ns per element |\n|---|---|---|");
+    use metarl::nn::Activation;
     for (what, len) in [
-        ("tanh, a rollout layer (6×64)", 384),
-        ("tanh, an update layer (1267×64)", n_rows * 64),
+        ("a rollout layer (6×64)", 384),
+        ("an update layer (1267×64)", n_rows * 64),
     ] {
         let x = mat(1, len);
         let mut y = x.clone();
-        let secs = best(21, (2_000_000 / len).max(1), || {
-            y.as_mut_slice().copy_from_slice(x.as_slice());
-            metarl::nn::Activation::Tanh.forward(y.as_mut_slice());
-        });
-        black_box(&y);
-        println!("| {what} | {len} | {:.2} |", secs * 1e9 / len as f64);
+        for (name, act) in [("tanh", Activation::Tanh), ("tanh-fma", Activation::TanhFma)] {
+            let secs = best(21, (2_000_000 / len).max(1), || {
+                y.as_mut_slice().copy_from_slice(x.as_slice());
+                act.forward(y.as_mut_slice());
+            });
+            black_box(&y);
+            println!("| {name}, {what} | {len} | {:.2} |", secs * 1e9 / len as f64);
+        }
     }
 }
 

@@ -6,6 +6,7 @@ use std::path::Path;
 use metarl::agent::ActionMode;
 use metarl::config::Config;
 use metarl::eval::{evaluate, ContextMode, EvalSettings};
+use metarl::nn::{Activation, Params};
 use metarl::train::Trainer;
 
 const SEED: u64 = 0;
@@ -142,4 +143,37 @@ fn ppo_solves_the_case_study_from_scratch() {
         eprintln!("ppo {variant:>13}: {mean:.1}");
         assert!(mean > 195.0, "PPO, {variant}: {mean}");
     }
+}
+
+/// `agent.activation = "tanh-fma"` (set as `--set` does) trains the case study from scratch:
+/// greedy returns above 195 on every training variant, on fresh trials; and its parameters are
+/// not the default's bits (the option is in effect).
+#[test]
+fn tanh_fma_solves_the_case_study_from_scratch() {
+    let path = Path::new("configs/light-medium-heavy.json");
+    let config = Config::load_with(path, &["agent.activation=tanh-fma".to_string()]).unwrap();
+    assert_eq!(config.agent.activation, Activation::TanhFma);
+    let trainer = train_seed(&config, SEED);
+    assert!(trainer.solved(), "tanh-fma: not solved");
+    assert_eq!(trainer.agent.activation(), Activation::TanhFma);
+    let training: Vec<String> = config
+        .variants(true, false)
+        .into_iter()
+        .map(|v| v.name)
+        .collect();
+    for (variant, mean) in fresh_means(&config, &trainer) {
+        eprintln!("tanh-fma {variant:>13}: {mean:.1}");
+        if training.contains(&variant) {
+            assert!(mean > 195.0, "tanh-fma, {variant}: {mean}");
+        }
+    }
+    let default = train_seed(&Config::load(path).unwrap(), SEED);
+    let (fast, exact) = (trainer.agent.flat_params(), default.agent.flat_params());
+    let gap = fast
+        .iter()
+        .zip(&exact)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    eprintln!("largest parameter difference from the default tanh: {gap:e}");
+    assert!(gap > 0.0, "tanh-fma trained the default's bits");
 }

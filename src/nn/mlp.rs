@@ -63,7 +63,7 @@ impl Mlp {
             .map(|(k, io)| {
                 let scale = if k == last { final_scale } else { 1.0 };
                 let init = match activation {
-                    Activation::Tanh => Init::Xavier(scale),
+                    Activation::Tanh | Activation::TanhFma => Init::Xavier(scale),
                     Activation::Relu => Init::He(scale),
                 };
                 Linear::new(io[0], io[1], init, rng)
