@@ -496,8 +496,15 @@ fn figures() {
             st / u / 1e6
         );
     }
+    let mut lmh_fma = lmh.clone();
+    lmh_fma.agent.activation = metarl::nn::Activation::TanhFma;
     for (name, cfg, goal) in [
         ("light-medium-heavy.json", &lmh, "≤ 0.03 s"),
+        (
+            "light-medium-heavy.json with `agent.activation = \"tanh-fma\"`",
+            &lmh_fma,
+            "≤ 0.03 s",
+        ),
         ("reversed.json", &rev, "≤ 0.3 s"),
     ] {
         let (wall, cpu, n) = solve_times(cfg);
