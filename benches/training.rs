@@ -153,7 +153,10 @@ fn main() {
             })
             .collect();
         let best = rates.iter().copied().fold(0.0, f64::max);
-        println!("REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20", median(rates));
+        println!(
+            "REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20",
+            median(rates)
+        );
         return;
     }
     if std::env::args().any(|a| a == "figures") {
@@ -418,13 +421,19 @@ fn kernel() {
     ] {
         let x = mat(1, len);
         let mut y = x.clone();
-        for (name, act) in [("tanh", Activation::Tanh), ("tanh-fma", Activation::TanhFma)] {
+        for (name, act) in [
+            ("tanh", Activation::Tanh),
+            ("tanh-fma", Activation::TanhFma),
+        ] {
             let secs = best(21, (2_000_000 / len).max(1), || {
                 y.as_mut_slice().copy_from_slice(x.as_slice());
                 act.forward(y.as_mut_slice());
             });
             black_box(&y);
-            println!("| {name}, {what} | {len} | {:.2} |", secs * 1e9 / len as f64);
+            println!(
+                "| {name}, {what} | {len} | {:.2} |",
+                secs * 1e9 / len as f64
+            );
         }
     }
 }

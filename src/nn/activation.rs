@@ -204,7 +204,10 @@ fn tanh_fma_body(a: &mut [f64]) {
             *v = tanh_fma(*v);
         }
     }
-    blocks.into_remainder().iter_mut().for_each(|v| *v = tanh_fma(*v))
+    blocks
+        .into_remainder()
+        .iter_mut()
+        .for_each(|v| *v = tanh_fma(*v))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -401,9 +404,17 @@ mod tests {
             }
         }));
         x.extend(reduction_edges());
-        // 0.218…: the worst point found (4 ulp; 2.0 from the exact value, libm is 2.0 off the
-        // other way).
-        x.extend([0.0625, -0.0625, 0.218_096_999_811_870_4, 19.0, 19.1, 20.0, 20.0f64.next_up()]);
+        // 0.218…: the worst point found (4 ulp; by mpmath, 2.0 from the exact value, and libm
+        // 2.0 off the other way).
+        x.extend([
+            0.0625,
+            -0.0625,
+            0.218_096_999_811_870_4,
+            19.0,
+            19.1,
+            20.0,
+            20.0f64.next_up(),
+        ]);
         let mut y = x.clone();
         Activation::TanhFma.forward(&mut y);
         let (mut worst, mut worst_rel) = ((0, 0.0), 0.0f64);
@@ -494,7 +505,12 @@ mod tests {
         );
         for (name, y) in &builds {
             for i in 0..x.len() {
-                assert_eq!(y[i].to_bits(), scalar[i].to_bits(), "{name}: tanh_fma({})", x[i]);
+                assert_eq!(
+                    y[i].to_bits(),
+                    scalar[i].to_bits(),
+                    "{name}: tanh_fma({})",
+                    x[i]
+                );
             }
         }
     }
