@@ -10,7 +10,7 @@ pub enum Activation {
     #[default]
     Tanh,
     Relu,
-    /// `tanh` by [`tanh_fma`]: about twice as fast as [`tanh`] and within 2 ulp of libm, but
+    /// `tanh` by [`tanh_fma`]: about twice as fast as [`tanh`] and within 4 ulp of libm, but
     /// other bits than the default's, so training numbers change (hence opt-in).
     #[serde(rename = "tanh-fma")]
     TanhFma,
@@ -120,9 +120,9 @@ fn expm1_fma(y: f64) -> f64 {
 }
 
 /// `tanh` in about half [`tanh`]'s operations: `u/(u + 2)` with `u = e^{2|x|} − 1`
-/// ([`expm1_fma`]), the sign put back. Accurate near 0 without a branch (`u ≈ 2|x|`), `±1` from
-/// `|x| ≥ 20` on (clamped there, before `e^{2|x|}` overflows), NaN stays NaN (the clamp passes
-/// it through). Within 2 ulp of libm (tested), but not [`tanh`]'s bits: [`Activation::TanhFma`].
+/// ([`expm1_fma`]), the sign put back. Accurate near 0 without a branch (`u ≈ 2|x|`); exactly
+/// ±1 from `|x| ≈ 19.1` on, as libm (`|x|` is clamped at 20, before `e^{2|x|}` overflows); NaN
+/// stays NaN (the clamp passes it through). Within 4 ulp of libm (tested), but not [`tanh`]'s bits: [`Activation::TanhFma`].
 #[inline(always)]
 pub fn tanh_fma(x: f64) -> f64 {
     let a = x.abs();
