@@ -7,8 +7,11 @@
 //!    (alone: `cargo bench --bench training -- encoders`).
 //!
 //! Alone, with an argument: `figures` prints issue 15's figures (env steps/s, time to solve,
-//! the 2-thread ratio); `kernel` the speed of each matrix product of a training step against
-//! the measured FMA peak; `solve` only trains seeds 0–9 five times (for `perf record`).
+//! the 2-thread ratio); `kernel` the speed of each matrix product of a training and an
+//! evaluation step against the measured FMA peak, and tanh's per value; `update` the REINFORCE
+//! env steps/s alone (median and best of 20: alternate two binaries' runs for an A/B);
+//! `solve-time` the median time to solve light-medium-heavy three times; `solve` only trains
+//! seeds 0–9 five times (for `perf record`).
 //!
 //! Each timing is the median of repeated measurements (the kernel's: the fastest), in this
 //! thread's CPU time.
@@ -494,6 +497,16 @@ fn figures() {
         "| env steps/s in training, width 64, REINFORCE (rollout + update, 6 episodes of a solved policy, {st:.0} steps) | ≥ 1 M | {:.2} M |",
         st / u / 1e6
     );
+    {
+        let mut fma = lmh.clone();
+        fma.agent.activation = metarl::nn::Activation::TanhFma;
+        let agent = solved(&fma, 0).agent;
+        let (u, st) = update_cost(&fma, &agent, 6);
+        println!(
+            "| the same with `agent.activation = \"tanh-fma\"` (opt-in; {st:.0} steps) | ≥ 1 M | {:.2} M |",
+            st / u / 1e6
+        );
+    }
     let mut ppo = lmh.clone();
     ppo.train.algorithm = metarl::config::AlgorithmKind::Ppo;
     let (u, st) = update_cost(&ppo, &agent, 6);
