@@ -156,7 +156,8 @@ impl Config {
             ));
         }
         let mut de = serde_json::Deserializer::from_str(text);
-        let config: Config = serde_path_to_error::deserialize(&mut de).map_err(describe_parse)?;
+        let config: Config = serde_path_to_error::deserialize(&mut de)
+            .map_err(|e| describe_wrong_kind(text, &e).unwrap_or_else(|| describe_parse(e)))?;
         de.end()
             .map_err(|e| format!("trailing characters after the JSON object: {e}"))?;
         Ok(config)
@@ -425,6 +426,16 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
             };
         }
     }
+    // … and "unknown variant `tanh_fma`, expected one of `tanh`, …": the nearest name first.
+    if let Some(rest) = message.strip_prefix("unknown variant `") {
+        if let Some((unknown, expected)) = rest.split_once('`') {
+            let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+            let hint = suggestion(unknown, &names);
+            // Before the position, which `--set` errors drop.
+            let at = message.rfind(" at line ").unwrap_or(message.len());
+            message.insert_str(at, &hint);
+        }
+    }
     if inner.is_eof() {
         message = format!("the JSON ends early (truncated file?): {message}");
     }
@@ -435,10 +446,57 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     }
 }
 
-/// `"; did you mean `x`?"` for the closest key within edit distance 3, or nothing.
+/// serde_json says only "expected value" when a name (`"tanh"`) is given as a number, list,
+/// object or null. Say what was expected and what was found: the names come from deserialising
+/// again with a name no field has in its place, whose error lists them.
+fn describe_wrong_kind(
+    text: &str,
+    e: &serde_path_to_error::Error<serde_json::Error>,
+) -> Option<String> {
+    if !e.inner().to_string().starts_with("expected value") {
+        return None;
+    }
+    let path = e.path().to_string();
+    // A struct given as a list (`"agent": [1]`) is read by position: its `[0]` is no name.
+    if path.ends_with(']') {
+        return None;
+    }
+    let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let slot = value_at(&mut value, &path)?;
+    let found = slot.to_string();
+    *slot = serde_json::Value::String("\u{1}".into());
+    let again = serde_json::from_value::<Config>(value).err()?.to_string();
+    let names = again.split_once("expected one of ")?.1;
+    let names = names.split(" at line ").next().unwrap_or(names);
+    Some(format!(
+        "{path}: expected a name in quotes, one of {names}; found `{found}`"
+    ))
+}
+
+/// The value at a serde_path_to_error path (`agent.activation`, `train_variants[0].name`).
+fn value_at<'v>(v: &'v mut serde_json::Value, path: &str) -> Option<&'v mut serde_json::Value> {
+    let mut cur = v;
+    for part in path.split('.') {
+        let (key, indices) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if !key.is_empty() {
+            cur = cur.get_mut(key)?;
+        }
+        for index in indices.split(['[', ']']).filter(|s| !s.is_empty()) {
+            cur = cur.get_mut(index.parse::<usize>().ok()?)?;
+        }
+    }
+    Some(cur)
+}
+
+/// `"; did you mean `x`?"` for the closest key within edit distance 3 (letter case aside), or
+/// nothing.
 pub fn suggestion(unknown: &str, keys: &[&str]) -> String {
+    let unknown = unknown.to_lowercase();
     keys.iter()
-        .map(|k| (edit_distance(unknown, k), *k))
+        .map(|k| (edit_distance(&unknown, &k.to_lowercase()), *k))
         .filter(|(d, _)| *d <= 3)
         .min()
         .map(|(_, k)| format!("; did you mean `{k}`?"))
@@ -502,6 +560,47 @@ mod tests {
         let err = Config::from_json(text).unwrap_err();
         assert!(err.contains("train_variants[0].params"), "{err}");
         assert!(err.contains("did you mean `length`"), "{err}");
+    }
+
+    /// A name given as another kind of JSON says which names and what was found (serde_json
+    /// alone says "expected value"); a misspelt name gets the nearest one.
+    #[test]
+    fn names_of_the_wrong_kind_or_misspelt_say_what_is_expected() {
+        let with = |agent: &str| {
+            let text = format!(
+                r#"{{"train_variants": [{{"name": "a"}}], "agent": {agent}, "eval": {{}}}}"#
+            );
+            Config::from_json(&text).unwrap_err()
+        };
+        for (agent, found) in [
+            (r#"{"activation": 1}"#, "`1`"),
+            (r#"{"activation": ["tanh"]}"#, r#"`["tanh"]`"#),
+            (r#"{"encoder_activation": 2.5}"#, "`2.5`"),
+            (r#"{"activation": null}"#, "`null`"),
+        ] {
+            let err = with(agent);
+            assert!(err.contains("one of `tanh`, `relu`, `tanh-fma`"), "{err}");
+            assert!(err.ends_with(&format!("found {found}")), "{err}");
+        }
+        let err = with(r#"{"conditioning": 2}"#);
+        assert!(
+            err.starts_with("agent.conditioning: expected a name"),
+            "{err}"
+        );
+        for (typo, near) in [
+            ("tanh_fma", "tanh-fma"),
+            ("TANH-FMA", "tanh-fma"),
+            ("Relu", "relu"),
+        ] {
+            let err = with(&format!(r#"{{"activation": "{typo}"}}"#));
+            assert!(
+                err.contains(&format!("did you mean `{near}`? at line")),
+                "{err}"
+            );
+        }
+        // A struct given as a list is read by position: no name is suggested for its `[0]`.
+        let err = with("[1]");
+        assert!(!err.contains("one of"), "{err}");
     }
 
     #[test]
