@@ -667,6 +667,29 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
                 parent.map_or_else(String::new, |p| format!(" (`{}`)", p.display()))
             )));
         }
+        if r.join(names::STUDY_PLAN).is_file() && !r.join(names::MODEL).exists() {
+            // A study holds one multi-seed run per context mode.
+            let modes: Vec<String> = std::fs::read_dir(r)
+                .map_err(|e| Error::io(r, e))?
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().join(names::SEEDS_PLAN).is_file())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            let example = modes.first().map_or("learned", String::as_str);
+            return Err(Error::Usage(format!(
+                "--run {}: a study (its report is {}); pass one mode's run, e.g. `--run {}`{}",
+                r.display(),
+                r.join(names::STUDY_REPORT).display(),
+                r.join(example).display(),
+                if modes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (modes here: {})", modes.join(", "))
+                }
+            )));
+        }
         return Ok(r.to_path_buf());
     }
     match std::fs::read_to_string(LATEST_FILE) {

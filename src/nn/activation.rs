@@ -84,7 +84,8 @@ pub fn tanh(x: f64) -> f64 {
 /// (`mul_add`, one rounding each, so every build gives the same bits): `y = n·ln2 + r`
 /// (Cody–Waite, `|r| ≤ ln2/2`), `e^r − 1 = r + r²·(1/2 + r·q(r))` with `q` of degree 9 (a
 /// Chebyshev fit, truncation below 3e-18 relative), and `2^n·(e^r − 1) + (2^n − 1)`, where
-/// `2^n − 1` is exact for `n ≤ 53`. No cancellation near 0, so `tanh_fma` needs no near-0 branch.
+/// `2^n − 1` is exact for `n ≤ 53` (beyond, `y > 36.7`, its rounding, 1, is far below the
+/// ulp of `u ≈ 2^n`). No cancellation near 0, so `tanh_fma` needs no near-0 branch.
 #[inline(always)]
 fn expm1_fma(y: f64) -> f64 {
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
@@ -104,7 +105,7 @@ fn expm1_fma(y: f64) -> f64 {
         1.666_666_666_666_666_9e-1,
     ];
     // Round to nearest as in `exp_nonpositive`; with the product fused, `n` is the nearest
-    // integer to the exact `y·log2 e`.
+    // integer to `y·fl(log2 e)` (the fit's 1.0005 margin on |r| covers the difference).
     let shifted = y.mul_add(std::f64::consts::LOG2_E, SHIFT);
     let n = shifted - SHIFT;
     let r = (-n).mul_add(LN2_HI, y);
@@ -124,7 +125,8 @@ fn expm1_fma(y: f64) -> f64 {
 /// `tanh` in about half [`tanh`]'s operations: `u/(u + 2)` with `u = e^{2|x|} − 1`
 /// ([`expm1_fma`]), the sign put back. Accurate near 0 without a branch (`u ≈ 2|x|`); exactly
 /// ±1 from `|x| ≈ 19.1` on, as libm (`|x|` is clamped at 20, before `e^{2|x|}` overflows); NaN
-/// stays NaN (the clamp passes it through). Within 4 ulp of libm (tested), but not [`tanh`]'s bits: [`Activation::TanhFma`].
+/// stays NaN (the clamp passes it through). Within 4 ulp of libm (tested), but not [`tanh`]'s
+/// bits: [`Activation::TanhFma`].
 #[inline(always)]
 pub fn tanh_fma(x: f64) -> f64 {
     let a = x.abs();
@@ -153,12 +155,13 @@ wide_loop!(tanh_slice(a: &mut [f64]) {
 fn tanh_fma_slice(a: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if wide() {
-            // SAFETY: the CPU has AVX-512F, which implies FMA.
+        // FMA is its own CPUID bit (a hypervisor may hide it while showing AVX-512F).
+        let fma = std::arch::is_x86_feature_detected!("fma");
+        if wide() && fma {
+            // SAFETY: the CPU has AVX-512F and FMA.
             return unsafe { tanh_fma_avx512(a) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if std::arch::is_x86_feature_detected!("avx2") && fma {
             // SAFETY: the CPU has AVX2 and FMA.
             return unsafe { tanh_fma_avx2(a) };
         }

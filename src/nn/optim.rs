@@ -139,6 +139,9 @@ mod tests {
     /// (tiny, large, zero) and a length that is not a multiple of 8.
     #[test]
     fn the_wide_update_gives_the_plain_bits() {
+        if !crate::nn::wide::wide() {
+            eprintln!("no AVX-512 here: only the plain build runs, checked against its formula");
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let n = 1003;
         let g: Vec<f64> = (0..n)

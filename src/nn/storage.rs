@@ -8,7 +8,7 @@ struct Line([f64; 8]);
 /// `f64` storage that starts on a cache line: the rows of a matrix with a multiple of 8
 /// columns each start on one, so the kernel's 8-wide vector loads never straddle two lines
 /// (unaligned, every such load touches two, at a third of the kernel's speed).
-#[derive(Clone, Default)]
+#[derive(Default)]
 pub(super) struct Storage {
     lines: Vec<Line>,
     len: usize,
@@ -72,6 +72,16 @@ impl std::ops::DerefMut for Storage {
     }
 }
 
+/// Only the lines in use: a buffer that once held a whole update does not copy it along.
+impl Clone for Storage {
+    fn clone(&self) -> Storage {
+        Storage {
+            lines: self.lines[..self.len.div_ceil(8)].to_vec(),
+            len: self.len,
+        }
+    }
+}
+
 impl PartialEq for Storage {
     fn eq(&self, other: &Storage) -> bool {
         **self == **other
@@ -108,6 +118,12 @@ mod tests {
         s.resize(0, 0.0);
         s.extend_from_slice(&[7.0; 9]);
         assert_eq!(&s[..], &[7.0; 9]);
+        let c = s.clone();
+        assert_eq!(
+            (&c[..], c.lines.len()),
+            (&s[..], 2),
+            "a clone holds the lines in use"
+        );
         assert_eq!(s.as_ptr() as usize % 64, 0, "aligned");
     }
 }
