@@ -6,7 +6,7 @@
 //!   (changed or untracked files), `false`, or empty when unknown;
 //! - `METARL_LONG_VERSION`: `0.1.0 (abc1234)`, `0.1.0 (abc1234-dirty)` or `0.1.0`.
 //!
-//! Re-runs when HEAD moves (a commit, a checkout), the index changes or a source file does.
+//! Re-runs when HEAD moves (a commit, a checkout) or a source file changes.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -59,13 +59,15 @@ fn own_repository(root: &Path) -> bool {
 }
 
 /// Re-run when HEAD moves: HEAD itself (a checkout), the branch it points to (a commit; its
-/// directory when the ref is packed), packed-refs, HEAD's reflog (every move) and the index
-/// (staging changes the dirty flag). `--git-path` finds them in a worktree too, where `.git`
+/// directory when the ref is packed), packed-refs and HEAD's reflog (every move). Not the index:
+/// `git status` rewrites it (a test runs it), and every rewrite would rebuild the crate, while
+/// staging alone never changes whether the sources differ from HEAD (`git rm --cached` of a
+/// kept file aside). `--git-path` finds them in a worktree too, where `.git`
 /// is a file; relative paths are taken from the package root, as cargo reads them. Only
 /// existing paths are watched: cargo re-runs on every build for a missing one.
 fn watch_head(root: &Path) {
     let path = |f: &str| git(root, &["rev-parse", "--git-path", f]).map(|p| root.join(p));
-    let mut watched: Vec<PathBuf> = ["HEAD", "packed-refs", "logs/HEAD", "index"]
+    let mut watched: Vec<PathBuf> = ["HEAD", "packed-refs", "logs/HEAD"]
         .iter()
         .filter_map(|f| path(f))
         .filter(|p| p.exists())
