@@ -555,8 +555,13 @@ fn figures() {
     let mut ratios: Vec<f64> = pairs.iter().map(|(one, two)| one / two).collect();
     ratios.sort_by(f64::total_cmp);
     let walls = |f: fn(&(f64, f64)) -> f64| median(pairs.iter().map(f).collect());
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        println!(
+            "(the next line needs two cores and this process may use one: run it without taskset)"
+        );
+    }
     println!(
-        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× (median of 5 pairs, {:.2}–{:.2}×; median wall {:.2} s / {:.2} s) |",
+        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× (median of the ratios of 5 back-to-back pairs, {:.2}–{:.2}×; median walls: 1 thread {:.2} s, 2 threads {:.2} s) |",
         median(ratios.clone()),
         ratios[0],
         ratios[4],
