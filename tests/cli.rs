@@ -149,6 +149,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(ab.lines().count(), 1 + 3 * 4);
     assert!(ab.lines().skip(1).all(|l| l.contains(",train,")));
     assert!(run.join("ablation-train.svg").is_file());
+    assert!(!stderr(&o).contains("agent.context is"), "{}", stderr(&o));
 
     // adapt: a shots curve, one row per (value, variant); the flat MLP has no probe-length one.
     let o = metarl(
@@ -206,6 +207,34 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("65 is not between 1 and 64"),
+        "{}",
+        stderr(&o)
+    );
+    // A context-free run's ablation is a check, and says so.
+    let cfg = config_path();
+    let none = tmp.path().join("runs/none");
+    ok(
+        tmp.path(),
+        &[
+            "train",
+            "-c",
+            cfg.to_str().unwrap(),
+            "-q",
+            "--set",
+            "agent.context=none",
+            "--set",
+            "train.max_episodes=12",
+            "--out",
+            none.to_str().unwrap(),
+        ],
+    );
+    let o = metarl(
+        tmp.path(),
+        &["ablate", "--run", none.to_str().unwrap(), "--trials", "2"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("agent.context is \"none\""),
         "{}",
         stderr(&o)
     );

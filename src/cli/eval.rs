@@ -427,8 +427,17 @@ pub(super) fn sweep_figure(
 pub fn ablate(args: AblateArgs) -> Result<()> {
     let dir = resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
+    let context_free = |config: &crate::config::Config| {
+        if config.agent.context == crate::config::ContextKind::None && !args.run.quiet {
+            warn(
+                "agent.context is \"none\": z is 0 whatever the ablation, so every row equals \
+                 the unablated one (a check, not an ablation; `study` skips it)",
+            );
+        }
+    };
     // A multi-seed run: every seed's contexts ablated the same way.
     let ablate_seeds = |config: &crate::config::Config, runs: &[_], coverage| {
+        context_free(config);
         let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
         let contexts = match config.agent.method {
             crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
@@ -457,6 +466,7 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
             "the run's config has no unseen variants; ablate the training ones with --train".into(),
         ));
     }
+    context_free(cfg);
     let dest = destination(&args.run, &dir)?;
     let donors = cfg.variants(true, true);
     let modes = eval::ablation_modes(&run.agent);
