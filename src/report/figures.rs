@@ -207,10 +207,22 @@ fn render(
     crate::fsio::write_atomic(path, svg.as_bytes())
 }
 
+/// The run a figure is of, for its title: the directory's name, and its parent's too for a
+/// seed of a multi-seed run or a mode of a study (`lmh-10/seed-3`, `study-reversed/none`), whose
+/// own names say nothing of the experiment.
 fn run_name(dir: &Path) -> String {
-    dir.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| dir.display().to_string())
+    let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    let Some(own) = name(dir) else {
+        return dir.display().to_string();
+    };
+    let parent = dir.parent().filter(|p| {
+        crate::fsio::names::parse_seed_dir(&own).is_some()
+            || p.join(crate::fsio::names::STUDY_PLAN).is_file()
+    });
+    match parent.and_then(name) {
+        Some(up) => format!("{up}/{own}"),
+        None => own,
+    }
 }
 
 /// The top of a return axis: room above the highest value and the threshold.
@@ -1012,6 +1024,20 @@ pub fn sweep_heatmap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A seed's or a study mode's figure is titled with its parent too; a plain run by its own
+    /// name.
+    #[test]
+    fn figure_titles_name_the_experiment() {
+        let tmp = tempfile::tempdir().unwrap();
+        let study = tmp.path().join("study-rev");
+        std::fs::create_dir_all(study.join("none")).unwrap();
+        std::fs::write(study.join(crate::fsio::names::STUDY_PLAN), "{}").unwrap();
+        assert_eq!(run_name(&study.join("none")), "study-rev/none");
+        assert_eq!(run_name(&tmp.path().join("lmh-10/seed-3")), "lmh-10/seed-3");
+        assert_eq!(run_name(&tmp.path().join("lmh")), "lmh");
+        assert_eq!(run_name(&tmp.path().join("lmh/eval")), "eval");
+    }
 
     #[test]
     fn pca_finds_the_dominant_direction_deterministically() {
