@@ -225,6 +225,14 @@ fn run_name(dir: &Path) -> String {
     }
 }
 
+/// `top` raised so that a legend of `lines` entries in the upper left of a plot `plot_px` high
+/// sits above it: returns rise towards the threshold, and a legend over the top of the axis
+/// hides where they reach it.
+fn with_legend_room(top: f64, lines: usize, plot_px: f64) -> f64 {
+    let legend = (lines as f64 * 16.0 + 16.0) / plot_px;
+    top / (1.0 - legend.min(0.5))
+}
+
 /// The top of a return axis: room above the highest value and the threshold.
 fn return_top(values: impl Iterator<Item = f64>, threshold: f64) -> f64 {
     1.08 * values
@@ -248,6 +256,8 @@ pub fn training_curve(
             history.iter().flat_map(|r| r.returns.iter().cloned()),
             threshold,
         );
+        // Each panel's plot is ~350 px high; its legend: the variants and the threshold.
+        let max_ret = with_legend_room(max_ret, names.len() + 1, 350.0);
         for (p, panel) in panels.iter().enumerate() {
             let x_of = |r: &UpdateRecord| {
                 if p == 0 {
@@ -294,7 +304,7 @@ pub fn training_curve(
             solved_line(&mut chart, 0.0..xmax, threshold)?;
             chart
                 .configure_series_labels()
-                // Returns rise from the lower left: the upper left stays clear longest.
+                // Above the data (the axis has room for it): never over a curve.
                 .position(SeriesLabelPosition::UpperLeft)
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
@@ -328,6 +338,8 @@ pub fn seeds_training_curve(
                 .flat_map(|p| p.per_variant.iter().map(|o| o.max)),
             threshold,
         );
+        // The plot is ~440 px high; the legend: the variants, the threshold and the band.
+        let ymax = with_legend_room(ymax, names.len() + 2, 440.0);
         let title = format!(
             "{}: training return, mean over {} seeds with 95% CI band",
             run_name(run),
