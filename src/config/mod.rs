@@ -466,10 +466,12 @@ fn describe_wrong_kind(
     let found = slot.to_string();
     *slot = serde_json::Value::String("\u{1}".into());
     let again = serde_json::from_value::<Config>(value).err()?.to_string();
-    let names = again.split_once("expected one of ")?.1;
+    // serde lists them as "expected `a`", "expected `a` or `b`" or "expected one of `a`, …".
+    let names = again.split_once("`\u{1}`, expected ")?.1;
     let names = names.split(" at line ").next().unwrap_or(names);
+    let names = names.strip_prefix("one of ").unwrap_or(names);
     Some(format!(
-        "{path}: expected a name in quotes, one of {names}; found `{found}`"
+        "{path}: expected a name in quotes: {names}; found `{found}`"
     ))
 }
 
@@ -579,12 +581,22 @@ mod tests {
             (r#"{"activation": null}"#, "`null`"),
         ] {
             let err = with(agent);
-            assert!(err.contains("one of `tanh`, `relu`, `tanh-fma`"), "{err}");
+            assert!(
+                err.contains("in quotes: `tanh`, `relu`, `tanh-fma`;"),
+                "{err}"
+            );
             assert!(err.ends_with(&format!("found {found}")), "{err}");
         }
         let err = with(r#"{"conditioning": 2}"#);
         assert!(
             err.starts_with("agent.conditioning: expected a name"),
+            "{err}"
+        );
+        // Two names are listed as "`a` or `b`".
+        let text = r#"{"train_variants": [{"name": "a"}], "train": {"algorithm": 5}}"#;
+        let err = Config::from_json(text).unwrap_err();
+        assert!(
+            err.contains("in quotes: `reinforce` or `ppo`; found `5`"),
             "{err}"
         );
         for (typo, near) in [
@@ -600,7 +612,7 @@ mod tests {
         }
         // A struct given as a list is read by position: no name is suggested for its `[0]`.
         let err = with("[1]");
-        assert!(!err.contains("one of"), "{err}");
+        assert!(!err.contains("in quotes"), "{err}");
     }
 
     #[test]
