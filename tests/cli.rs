@@ -238,6 +238,31 @@ fn train_eval_ablate_write_parseable_outputs() {
         "{}",
         stderr(&o)
     );
+    // MAML has no context either, but its ablation (adapted vs not) is real: no warning.
+    let maml = tmp.path().join("runs/maml");
+    ok(
+        tmp.path(),
+        &[
+            "train",
+            "-c",
+            cfg.to_str().unwrap(),
+            "-q",
+            "--set",
+            "agent.method=maml",
+            "--set",
+            "agent.context=none",
+            "--set",
+            "train.max_episodes=12",
+            "--out",
+            maml.to_str().unwrap(),
+        ],
+    );
+    let o = metarl(
+        tmp.path(),
+        &["ablate", "--run", maml.to_str().unwrap(), "--trials", "2"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("agent.context is"), "{}", stderr(&o));
 }
 
 #[test]

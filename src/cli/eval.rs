@@ -428,7 +428,11 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     let dir = resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
     let context_free = |config: &crate::config::Config| {
-        if config.agent.context == crate::config::ContextKind::None && !args.run.quiet {
+        // (MAML's ablation is adapted vs unadapted, whatever its context.)
+        if config.agent.context == crate::config::ContextKind::None
+            && config.agent.method != crate::config::Method::Maml
+            && !args.run.quiet
+        {
             warn(
                 "agent.context is \"none\": z is 0 whatever the ablation, so every row equals \
                  the unablated one (a check, not an ablation; `study` skips it)",

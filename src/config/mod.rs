@@ -415,7 +415,7 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     let mut message = inner.to_string();
     // serde says "unknown field `lenght`, expected one of `a`, `b`": add the nearest one.
     if let Some(rest) = message.strip_prefix("unknown field `") {
-        if let Some((unknown, expected)) = rest.split_once('`') {
+        if let Some((unknown, expected)) = rest.split_once("`, expected ") {
             let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
             let hint = suggestion(unknown, &keys);
             // With a likely key, the list of all ~40 would bury it.
@@ -428,7 +428,7 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     }
     // … and "unknown variant `tanh_fma`, expected one of `tanh`, …": the nearest name first.
     if let Some(rest) = message.strip_prefix("unknown variant `") {
-        if let Some((unknown, expected)) = rest.split_once('`') {
+        if let Some((unknown, expected)) = rest.split_once("`, expected ") {
             let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
             let hint = suggestion(unknown, &names);
             // Before the position, which `--set` errors drop.
@@ -463,7 +463,14 @@ fn describe_wrong_kind(
     }
     let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
     let slot = value_at(&mut value, &path)?;
-    let found = slot.to_string();
+    if slot.is_string() {
+        // A key given twice: the last (a name) is not the one that failed.
+        return None;
+    }
+    let mut found = slot.to_string();
+    if found.chars().count() > 40 {
+        found = found.chars().take(40).collect::<String>() + "…";
+    }
     *slot = serde_json::Value::String("\u{1}".into());
     let again = serde_json::from_value::<Config>(value).err()?.to_string();
     // serde lists them as "expected `a`", "expected `a` or `b`" or "expected one of `a`, …".
@@ -493,13 +500,13 @@ fn value_at<'v>(v: &'v mut serde_json::Value, path: &str) -> Option<&'v mut serd
     Some(cur)
 }
 
-/// `"; did you mean `x`?"` for the closest key within edit distance 3 (letter case aside), or
-/// nothing.
+/// `"; did you mean `x`?"` for the closest key within edit distance 3 and half its length
+/// (letter case aside; `x` is 3 edits from `gru`, but no typo of it), or nothing.
 pub fn suggestion(unknown: &str, keys: &[&str]) -> String {
     let unknown = unknown.to_lowercase();
     keys.iter()
         .map(|k| (edit_distance(&unknown, &k.to_lowercase()), *k))
-        .filter(|(d, _)| *d <= 3)
+        .filter(|(d, k)| *d <= 3.min((k.chars().count() / 2).max(1)))
         .min()
         .map(|(_, k)| format!("; did you mean `{k}`?"))
         .unwrap_or_default()
@@ -610,6 +617,25 @@ mod tests {
                 "{err}"
             );
         }
+        // No hint for what is no typo of a short name; a long value is cut.
+        for far in ["x", "lstm", ""] {
+            let text = format!(
+                r#"{{"train_variants": [{{"name": "a"}}], "agent": {{"encoder": "{far}"}}}}"#
+            );
+            let err = Config::from_json(&text).unwrap_err();
+            assert!(!err.contains("did you mean"), "{err}");
+        }
+        let err = with(&format!(
+            r#"{{"activation": [{}]}}"#,
+            vec!["1"; 100].join(",")
+        ));
+        assert!(
+            err.ends_with("found `[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1…`"),
+            "{err}"
+        );
+        // A key given twice reports the first (failing) value's kind through serde's message.
+        let err = with(r#"{"activation": 1, "activation": "tanh"}"#);
+        assert!(!err.contains("found `\"tanh\"`"), "{err}");
         // A struct given as a list is read by position: no name is suggested for its `[0]`.
         let err = with("[1]");
         assert!(!err.contains("in quotes"), "{err}");

@@ -229,6 +229,7 @@ fn run_name(dir: &Path) -> String {
 /// sits above it: returns rise towards the threshold, and a legend over the top of the axis
 /// hides where they reach it.
 fn with_legend_room(top: f64, lines: usize, plot_px: f64) -> f64 {
+    // At most half the axis: a legend of more than ~12 entries overlaps the curves again.
     let legend = (lines as f64 * 16.0 + 16.0) / plot_px;
     top / (1.0 - legend.min(0.5))
 }
