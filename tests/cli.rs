@@ -212,57 +212,30 @@ fn train_eval_ablate_write_parseable_outputs() {
     );
     // A context-free run's ablation is a check, and says so.
     let cfg = config_path();
-    let none = tmp.path().join("runs/none");
-    ok(
-        tmp.path(),
-        &[
-            "train",
-            "-c",
-            cfg.to_str().unwrap(),
-            "-q",
-            "--set",
-            "agent.context=none",
-            "--set",
-            "train.max_episodes=12",
-            "--out",
-            none.to_str().unwrap(),
-        ],
-    );
-    let o = metarl(
-        tmp.path(),
-        &["ablate", "--run", none.to_str().unwrap(), "--trials", "2"],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("agent.context is \"none\""),
-        "{}",
+    // Train a small context-free run with `sets`, ablate it, return ablate's stderr.
+    let ablate_context_free = |name: &str, sets: &[&str]| {
+        let out = tmp.path().join("runs").join(name);
+        let mut args = vec!["train", "-c", cfg.to_str().unwrap(), "-q"];
+        for s in sets
+            .iter()
+            .chain(&["agent.context=none", "train.max_episodes=12"])
+        {
+            args.extend(["--set", s]);
+        }
+        args.extend(["--out", out.to_str().unwrap()]);
+        ok(tmp.path(), &args);
+        let o = metarl(
+            tmp.path(),
+            &["ablate", "--run", out.to_str().unwrap(), "--trials", "2"],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
         stderr(&o)
-    );
+    };
+    let err = ablate_context_free("none", &[]);
+    assert!(err.contains("agent.context is \"none\""), "{err}");
     // MAML has no context either, but its ablation (adapted vs not) is real: no warning.
-    let maml = tmp.path().join("runs/maml");
-    ok(
-        tmp.path(),
-        &[
-            "train",
-            "-c",
-            cfg.to_str().unwrap(),
-            "-q",
-            "--set",
-            "agent.method=maml",
-            "--set",
-            "agent.context=none",
-            "--set",
-            "train.max_episodes=12",
-            "--out",
-            maml.to_str().unwrap(),
-        ],
-    );
-    let o = metarl(
-        tmp.path(),
-        &["ablate", "--run", maml.to_str().unwrap(), "--trials", "2"],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(!stderr(&o).contains("agent.context is"), "{}", stderr(&o));
+    let err = ablate_context_free("maml", &["agent.method=maml"]);
+    assert!(!err.contains("agent.context is"), "{err}");
 }
 
 #[test]
