@@ -445,6 +445,19 @@ impl OutDir {
         })
     }
 
+    /// [`OutDir::prepare`], then the directory's lock; a directory this process created is
+    /// removed again when the lock cannot be had.
+    pub fn prepare_locked(path: &Path) -> Result<(OutDir, DirLock)> {
+        let dir = OutDir::prepare(path)?;
+        match DirLock::acquire(path) {
+            Ok(lock) => Ok((dir, lock)),
+            Err(e) => {
+                dir.discard_if_created();
+                Err(e)
+            }
+        }
+    }
+
     /// After a failed run that wrote nothing worth keeping: remove the directory if this
     /// process created it and it is empty.
     pub fn discard_if_created(&self) {
@@ -669,14 +682,13 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
         }
         if r.join(names::STUDY_PLAN).is_file() && !r.join(names::MODEL).exists() {
             // A study holds one multi-seed run per context mode.
-            let modes: Vec<String> = std::fs::read_dir(r)
+            let mut modes: Vec<String> = std::fs::read_dir(r)
                 .map_err(|e| Error::io(r, e))?
                 .filter_map(|e| e.ok())
                 .filter(|e| e.path().join(names::SEEDS_PLAN).is_file())
                 .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect::<std::collections::BTreeSet<_>>()
-                .into_iter()
                 .collect();
+            modes.sort();
             let example = modes.first().map_or("learned", String::as_str);
             return Err(Error::Usage(format!(
                 "--run {}: a study (its report is {}); pass one mode's run, e.g. `--run {}`{}",

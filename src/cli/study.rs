@@ -78,14 +78,7 @@ pub fn study(args: StudyArgs) -> Result<()> {
         return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
     }
 
-    let dir = OutDir::prepare(&out)?;
-    let lock = match DirLock::acquire(&out) {
-        Ok(l) => l,
-        Err(e) => {
-            dir.discard_if_created();
-            return Err(e);
-        }
-    };
+    let (dir, lock) = OutDir::prepare_locked(&out)?;
     let result = (|| {
         claim(&out, &plan, args.force, quiet)?;
         plan.save(&out)?;

@@ -46,14 +46,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     };
     // Claim the directory before looking at what it holds: two processes started together
     // cannot both decide it is free.
-    let dir = OutDir::prepare(&out)?;
-    let lock = match DirLock::acquire(&out) {
-        Ok(l) => l,
-        Err(e) => {
-            dir.discard_if_created();
-            return Err(e);
-        }
-    };
+    let (dir, lock) = OutDir::prepare_locked(&out)?;
     let result = (|| {
         fsio::check_no_foreign_outputs(&out)?;
         if holds_run(&out) {
@@ -229,14 +222,7 @@ fn run_shard(
     if quiet {
         return Ok(());
     }
-    let rows: Vec<SeedRow> = outcomes
-        .iter()
-        .map(|(seed, o)| SeedRow {
-            seed: *seed,
-            summary: &o.summary,
-            timings: &o.timings,
-        })
-        .collect();
+    let rows = seed_rows(&outcomes);
     let missing: Vec<String> = statuses
         .iter()
         .filter(|s| s.state != SeedState::Finished)
@@ -341,14 +327,7 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
             return Err(e);
         }
     };
-    let rows: Vec<SeedRow> = outcomes
-        .iter()
-        .map(|(seed, o)| SeedRow {
-            seed: *seed,
-            summary: &o.summary,
-            timings: &o.timings,
-        })
-        .collect();
+    let rows = seed_rows(&outcomes);
     write_seeds_csv(out, &plan.config, &rows)?;
     // From the histories in hand: reloading every seed's checkpoint would be a serial tail.
     let histories: Vec<&[UpdateRecord]> = outcomes.iter().map(|(_, o)| &o.history[..]).collect();
@@ -546,6 +525,18 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
         seeds
     };
     Ok(seeds)
+}
+
+/// `seeds.csv`'s rows of the finished seeds `outcomes`.
+fn seed_rows(outcomes: &[(u64, Outcome)]) -> Vec<SeedRow<'_>> {
+    outcomes
+        .iter()
+        .map(|(seed, o)| SeedRow {
+            seed: *seed,
+            summary: &o.summary,
+            timings: &o.timings,
+        })
+        .collect()
 }
 
 #[cfg(test)]
