@@ -44,6 +44,8 @@ pub struct FilmCache {
     h: Vec<Mat>,
     dg: Mat,
     dh: [Mat; 2],
+    /// One row block's `dL/dc`.
+    dc_block: Mat,
 }
 
 impl FilmCache {
@@ -153,52 +155,88 @@ pub fn backward(
     dout: &Mat,
     dc: &mut Mat,
 ) {
+    // In row blocks where the kernel runs, as [`Mlp::backward`] (the same bits).
+    let block = super::inner_blocks().unwrap_or(dout.rows());
+    backward_in_blocks(trunk, generator, mode, gain, x, c, cache, dout, dc, block);
+}
+
+/// [`backward`], `block` rows at a time: one pass's bits when `block` is a multiple of
+/// [`super::inner_blocks`] (see [`Mlp::backward_in_blocks`]).
+#[allow(clippy::too_many_arguments)] // backward's, plus the block
+pub fn backward_in_blocks(
+    trunk: &mut Mlp,
+    generator: &mut Linear,
+    mode: FilmMode,
+    gain: f64,
+    x: MatRef,
+    c: MatRef,
+    cache: &mut FilmCache,
+    dout: &Mat,
+    dc: &mut Mat,
+    block: usize,
+) {
+    let n = dout.rows();
     let last = trunk.layers.len() - 1;
-    let FilmCache { g, a, h, dg, dh } = cache;
-    dg.set_shape(g.rows(), g.cols());
-    dg.fill(0.0);
+    let FilmCache {
+        g,
+        a,
+        h,
+        dg,
+        dh,
+        dc_block,
+    } = cache;
     let [cur, next] = dh;
-    cur.copy_from(dout);
-    if mode == FilmMode::Output {
-        // y' = y ⊙ (1 + γ): dγ = dy' ⊙ y, dy = dy' ⊙ (1 + γ).
-        for r in 0..cur.rows() {
-            for j in 0..cur.cols() {
-                let d = cur.row(r)[j];
-                dg.row_mut(r)[j] = d * a[last].get(r, j);
-                cur.row_mut(r)[j] = d * (1.0 + g.get(r, j));
-            }
-        }
-    }
-    let mut offset = dg.cols();
-    for k in (0..=last).rev() {
-        if k < last {
-            // h = f(a ⊙ (1 + γ) + β): dã = dh ⊙ f'(h), dγ = dã ⊙ a, dβ = dã, da = dã ⊙ (1 + γ).
-            trunk
-                .activation
-                .backward(h[k].as_slice(), cur.as_mut_slice());
-            if mode == FilmMode::Hidden {
-                let w = cur.cols();
-                offset -= 2 * w;
-                for r in 0..cur.rows() {
-                    for j in 0..w {
-                        let d = cur.row(r)[j];
-                        dg.row_mut(r)[offset + j] = d * a[k].get(r, j);
-                        dg.row_mut(r)[offset + w + j] = d;
-                        cur.row_mut(r)[j] = d * (1.0 + g.get(r, offset + j));
-                    }
+    dc.set_shape(n, generator.inputs());
+    let mut r0 = 0;
+    while r0 < n {
+        let rows = block.max(1).min(n - r0);
+        dg.set_shape(rows, g.cols());
+        dg.fill(0.0);
+        cur.copy_rows_from(dout, r0, rows);
+        if mode == FilmMode::Output {
+            // y' = y ⊙ (1 + γ): dγ = dy' ⊙ y, dy = dy' ⊙ (1 + γ).
+            for r in 0..rows {
+                for j in 0..cur.cols() {
+                    let d = cur.row(r)[j];
+                    dg.row_mut(r)[j] = d * a[last].get(r0 + r, j);
+                    cur.row_mut(r)[j] = d * (1.0 + g.get(r0 + r, j));
                 }
             }
         }
-        if k == 0 {
-            trunk.layers[0].backward(x, cur, None);
-            break;
+        let mut offset = dg.cols();
+        for k in (0..=last).rev() {
+            if k < last {
+                // h = f(a ⊙ (1 + γ) + β): dã = dh ⊙ f'(h), dγ = dã ⊙ a, dβ = dã,
+                // da = dã ⊙ (1 + γ).
+                let w = cur.cols();
+                let hk = &h[k].as_slice()[r0 * w..(r0 + rows) * w];
+                trunk.activation.backward(hk, cur.as_mut_slice());
+                if mode == FilmMode::Hidden {
+                    offset -= 2 * w;
+                    for r in 0..rows {
+                        for j in 0..w {
+                            let d = cur.row(r)[j];
+                            dg.row_mut(r)[offset + j] = d * a[k].get(r0 + r, j);
+                            dg.row_mut(r)[offset + w + j] = d;
+                            cur.row_mut(r)[j] = d * (1.0 + g.get(r0 + r, offset + j));
+                        }
+                    }
+                }
+            }
+            if k == 0 {
+                trunk.layers[0].backward_in_batch(x.rows(r0, rows), cur, None, n);
+                break;
+            }
+            trunk.layers[k].backward_in_batch(h[k - 1].rows_view(r0, rows), cur, Some(next), n);
+            std::mem::swap(cur, next);
         }
-        trunk.layers[k].backward(h[k - 1].view(), cur, Some(next));
-        std::mem::swap(cur, next);
+        // g = gain · (c·W + b): the generator sees gain · dg.
+        dg.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
+        generator.backward_in_batch(c.rows(r0, rows), dg, Some(dc_block), n);
+        let w = dc.cols();
+        dc.as_mut_slice()[r0 * w..(r0 + rows) * w].copy_from_slice(dc_block.as_slice());
+        r0 += rows;
     }
-    // g = gain · (c·W + b): the generator sees gain · dg.
-    dg.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
-    generator.backward(c, dg, Some(dc));
 }
 
 #[cfg(test)]
@@ -210,10 +248,15 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     /// Trunk, generator and conditioning input against central differences, both modes, both
-    /// nonlinearities, with a gain.
+    /// nonlinearities, with a gain; in one pass and in row blocks of 3 (the last one short).
     #[test]
     fn film_gradcheck() {
-        for mode in [FilmMode::Hidden, FilmMode::Output] {
+        for (mode, block) in [
+            (FilmMode::Hidden, None),
+            (FilmMode::Output, None),
+            (FilmMode::Hidden, Some(3)),
+            (FilmMode::Output, Some(3)),
+        ] {
             for act in [Activation::Tanh, Activation::Relu] {
                 let mut rng = ChaCha8Rng::seed_from_u64(11);
                 let mut trunk = Mlp::new(&[4, 6, 5, 2], act, 1.0, &mut rng);
@@ -238,17 +281,14 @@ mod tests {
                     &mut cache,
                 );
                 let mut dc = Mat::default();
-                backward(
-                    &mut trunk,
-                    &mut generator,
-                    mode,
-                    gain,
-                    x.view(),
-                    c.view(),
-                    &mut cache,
-                    &probe,
-                    &mut dc,
-                );
+                let (t, g) = (&mut trunk, &mut generator);
+                let (xv, cv) = (x.view(), c.view());
+                match block {
+                    None => backward(t, g, mode, gain, xv, cv, &mut cache, &probe, &mut dc),
+                    Some(b) => {
+                        backward_in_blocks(t, g, mode, gain, xv, cv, &mut cache, &probe, &mut dc, b)
+                    }
+                }
                 let loss = |t: &Mlp, g: &Linear, c: &Mat| {
                     let mut cache = FilmCache::default();
                     probe_loss(
@@ -256,7 +296,7 @@ mod tests {
                         &probe,
                     )
                 };
-                let what = format!("{mode:?} {act:?}");
+                let what = format!("{mode:?} {act:?} blocks {block:?}");
                 let mut p = trunk.flat_params();
                 let mut t2 = trunk.clone();
                 let num = numeric_grad(&mut p, 1e-5, |p| {
@@ -313,6 +353,55 @@ mod tests {
             );
             let mut mc = trunk.new_cache();
             assert_eq!(y, trunk.forward(x.view(), &mut mc), "{mode:?}");
+        }
+    }
+
+    /// `backward` (in row blocks where the kernel runs) gives one pass's bits, both modes, with
+    /// a short last block, at the policy's sizes.
+    #[test]
+    fn backward_in_row_blocks_gives_one_pass_bits() {
+        let Some(kc) = crate::nn::inner_blocks() else {
+            eprintln!("no hand-written kernel here: backward runs in one pass");
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for (n, mode) in [(kc + 3, FilmMode::Output), (2 * kc + 40, FilmMode::Hidden)] {
+            let trunk = Mlp::new(&[4, 64, 64, 2], Activation::Tanh, 1.0, &mut rng);
+            let gw = generator_width(&trunk, mode);
+            let generator = Linear::new(8, gw, Init::Xavier(0.3), &mut rng);
+            let (x, c) = (random_mat(n, 4, &mut rng), random_mat(n, 8, &mut rng));
+            let dout = random_mat(n, 2, &mut rng);
+            let mut cache = FilmCache::default();
+            forward(
+                &trunk,
+                &generator,
+                mode,
+                7.0,
+                x.view(),
+                c.view(),
+                &mut cache,
+            );
+            let run = |block: Option<usize>| {
+                let (mut t, mut g, mut cache) = (trunk.clone(), generator.clone(), cache.clone());
+                let (x, c, mut dc) = (x.view(), c.view(), Mat::default());
+                let (t2, g2) = (&mut t, &mut g);
+                match block {
+                    None => backward(t2, g2, mode, 7.0, x, c, &mut cache, &dout, &mut dc),
+                    Some(b) => {
+                        backward_in_blocks(t2, g2, mode, 7.0, x, c, &mut cache, &dout, &mut dc, b)
+                    }
+                }
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                (
+                    bits(&t.flat_grads()),
+                    bits(&g.flat_grads()),
+                    bits(dc.as_slice()),
+                )
+            };
+            assert!(
+                run(None) == run(Some(n)),
+                "{mode:?}, {n} rows: blocks differ"
+            );
         }
     }
 }

@@ -3,7 +3,7 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal, Uniform};
 
-use super::{gemm, gemm_in_batch, Mat, MatRef, Params};
+use super::{gemm_in_batch, gemm_part, Mat, MatRef, Params};
 
 /// Fully connected layer `y = x·W + b` with `W` stored `(in, out)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,16 +78,38 @@ impl Linear {
 
     // In the forward pass y = x·W + b, so dW += xᵀ·dy, db += Σ_rows dy, dx = dy·Wᵀ.
     pub fn backward(&mut self, x: MatRef, dy: &Mat, dx: Option<&mut Mat>) {
+        self.backward_in_batch(x, dy, dx, x.nrows());
+    }
+
+    /// [`Linear::backward`] of `x`'s rows as part of a batch of `batch_rows` rows: `dx` gets
+    /// the bits the whole batch's pass gives these rows, and the gradients accumulated over the
+    /// batch in row blocks (each starting at a multiple of [`super::inner_blocks`]) are the
+    /// whole batch's bits.
+    pub fn backward_in_batch(
+        &mut self,
+        x: MatRef,
+        dy: &Mat,
+        dx: Option<&mut Mat>,
+        batch_rows: usize,
+    ) {
         assert_eq!(x.nrows(), dy.rows(), "Linear::backward: batch size");
-        gemm(&mut self.dw, 1.0, x.t(), dy.view(), 1.0);
+        let (inputs, outputs) = (self.inputs(), self.outputs());
+        gemm_part(
+            &mut self.dw,
+            1.0,
+            x.t(),
+            dy.view(),
+            1.0,
+            (inputs, batch_rows, outputs),
+        );
         for r in 0..dy.rows() {
             for (db, &d) in self.db.iter_mut().zip(dy.row(r)) {
                 *db += d;
             }
         }
         if let Some(dx) = dx {
-            dx.set_shape(dy.rows(), self.inputs());
-            gemm(dx, 1.0, dy.view(), self.w.t(), 0.0);
+            dx.set_shape(dy.rows(), inputs);
+            gemm_in_batch(dx, 1.0, dy.view(), self.w.t(), 0.0, batch_rows);
         }
     }
 }

@@ -53,6 +53,16 @@ impl<'a> MatRef<'a> {
         }
     }
 
+    /// Rows `start..start + n` (a strided view, no copy).
+    pub fn rows(self, start: usize, n: usize) -> MatRef<'a> {
+        assert!(start + n <= self.rows, "MatRef::rows: rows out of range");
+        MatRef {
+            data: &self.data[(start * self.rs).min(self.data.len())..],
+            rows: n,
+            ..self
+        }
+    }
+
     /// The transpose (swapped strides, no copy).
     pub fn t(self) -> MatRef<'a> {
         MatRef {
@@ -128,6 +138,13 @@ impl Mat {
         assert_eq!(self.cols, other.cols, "Mat::append_rows: width");
         self.data.extend_from_slice(&other.data);
         self.rows += other.rows;
+    }
+
+    /// Become a copy of `other`'s rows `start..start + n`.
+    pub fn copy_rows_from(&mut self, other: &Mat, start: usize, n: usize) {
+        self.set_shape(n, other.cols);
+        self.data
+            .copy_from_slice(&other.data[start * other.cols..(start + n) * other.cols]);
     }
 
     /// Become a copy of `other` without allocating when the storage is large enough.
@@ -234,15 +251,31 @@ pub const SMALL_DIM: usize = 5;
 /// row gets the bits a product over the whole batch would give it (the arithmetic depends on
 /// the row count only through whether it exceeds [`SMALL_DIM`]; rows do not interact).
 pub fn gemm_in_batch(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, batch_rows: usize) {
+    gemm_part(c, alpha, a, b, beta, (batch_rows, a.ncols(), c.cols()));
+}
+
+/// [`gemm`] as one block of a larger product of dimensions `whole = (m, k, n)`, whose sizes
+/// pick the arithmetic. A product computed in blocks of rows (of `a` and `c`) gets the whole
+/// product's bits; so does one computed in blocks of its inner dimension — blocks of `a`'s
+/// columns and `b`'s rows, each added into `c` with β = 1 — where [`inner_blocks`] says at which
+/// multiples to cut (each element's sum then runs over the same terms in the same order).
+pub fn gemm_part(
+    c: &mut Mat,
+    alpha: f64,
+    a: MatRef,
+    b: MatRef,
+    beta: f64,
+    whole: (usize, usize, usize),
+) {
     let (m, n) = (c.rows(), c.cols());
     let k = a.ncols();
     assert_eq!(a.nrows(), m, "gemm: rows of a");
     assert_eq!((b.nrows(), b.ncols()), (k, n), "gemm: shape of b");
     assert!(
-        batch_rows >= m,
-        "gemm: a batch has at least the rows computed"
+        whole.0 >= m && whole.1 >= k && whole.2 >= n,
+        "gemm: a block of a product is no larger than the product"
     );
-    let fused = batch_rows > SMALL_DIM && n > SMALL_DIM && k > SMALL_DIM;
+    let fused = whole.0 > SMALL_DIM && whole.1 > SMALL_DIM && whole.2 > SMALL_DIM;
     #[cfg(target_arch = "x86_64")]
     if alpha == 1.0 && super::kernel::available() {
         use super::kernel::{Strided, Sum};
@@ -327,6 +360,17 @@ fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused
 /// rows "as part of a larger batch" without allocating. The portable path pads them through
 /// matrixmultiply, which allocates: callers that would do that on every step (the rollout's
 /// policy tape) skip it there.
+/// The inner-dimension block length at whose multiples a product may be cut ([`gemm_part`]):
+/// the hand-written kernel's sum block ([`super::kernel::KC`]), where it runs; elsewhere
+/// `None` (matrixmultiply's blocks are its own business).
+pub fn inner_blocks() -> Option<usize> {
+    #[cfg(target_arch = "x86_64")]
+    if super::kernel::available() {
+        return Some(super::kernel::KC);
+    }
+    None
+}
+
 pub fn batched_small_rows_are_free() -> bool {
     #[cfg(target_arch = "x86_64")]
     {

@@ -19,6 +19,8 @@ pub struct MlpCache {
     h: Vec<Mat>,
     /// Scratch for `dL/dh[k]`, two buffers used alternately.
     dh: [Mat; 2],
+    /// Scratch for one row block's `dL/dx`.
+    dx_block: Mat,
 }
 
 impl MlpCache {
@@ -95,6 +97,7 @@ impl Mlp {
                 .map(|l| Mat::zeros(0, l.outputs()))
                 .collect(),
             dh: [Mat::zeros(0, 1), Mat::zeros(0, 1)],
+            dx_block: Mat::zeros(0, 1),
         }
     }
 
@@ -134,22 +137,68 @@ impl Mlp {
     // Backward through every layer from dL/d(output) (n, out); accumulates parameter gradients.
     // If `dx` is given it receives dL/dx (n, in). `x` must be the forward pass's input.
     pub fn backward(&mut self, x: MatRef, cache: &mut MlpCache, dout: &Mat, dx: Option<&mut Mat>) {
+        // Row blocks keep a large batch's scratch in cache (a whole update's did not fit in
+        // L2: per step, the backward pass of 24 episodes per update cost 2.6 times that of 6);
+        // cut where the sums stay the whole batch's, which is where the kernel runs.
+        let rows = match super::inner_blocks() {
+            Some(kc) => kc,
+            None => dout.rows(),
+        };
+        self.backward_in_blocks(x, cache, dout, dx, rows);
+    }
+
+    /// [`Mlp::backward`], `block` rows at a time (all layers for one block, then the next):
+    /// the same bits as one pass over all rows when `block` is a multiple of
+    /// [`super::inner_blocks`] (each product is a block of the whole pass's, [`gemm_part`]).
+    ///
+    /// [`gemm_part`]: super::gemm_part
+    pub fn backward_in_blocks(
+        &mut self,
+        x: MatRef,
+        cache: &mut MlpCache,
+        dout: &Mat,
+        mut dx: Option<&mut Mat>,
+        block: usize,
+    ) {
+        let n = dout.rows();
+        assert_eq!(x.nrows(), n, "Mlp::backward: batch size");
         let last = self.layers.len() - 1;
-        let MlpCache { h, dh } = cache;
+        let MlpCache { h, dh, dx_block } = cache;
         let [cur, next] = dh;
-        cur.copy_from(dout);
-        for k in (0..=last).rev() {
-            if k < last {
-                // In the forward pass h[k] = f(a[k]), so dA = dH ⊙ f'(h[k]).
-                self.activation
-                    .backward(h[k].as_slice(), cur.as_mut_slice());
+        if let Some(dx) = dx.as_deref_mut() {
+            dx.set_shape(n, self.layers[0].inputs());
+        }
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = block.max(1).min(n - r0);
+            cur.copy_rows_from(dout, r0, rows);
+            for k in (0..=last).rev() {
+                if k < last {
+                    // In the forward pass h[k] = f(a[k]), so dA = dH ⊙ f'(h[k]).
+                    let w = h[k].cols();
+                    let hk = &h[k].as_slice()[r0 * w..(r0 + rows) * w];
+                    self.activation.backward(hk, cur.as_mut_slice());
+                }
+                if k == 0 {
+                    let xb = x.rows(r0, rows);
+                    match dx.as_deref_mut() {
+                        Some(dx) if rows == n => {
+                            self.layers[0].backward_in_batch(xb, cur, Some(dx), n)
+                        }
+                        Some(dx) => {
+                            self.layers[0].backward_in_batch(xb, cur, Some(dx_block), n);
+                            let w = dx.cols();
+                            dx.as_mut_slice()[r0 * w..(r0 + rows) * w]
+                                .copy_from_slice(dx_block.as_slice());
+                        }
+                        None => self.layers[0].backward_in_batch(xb, cur, None, n),
+                    }
+                    break;
+                }
+                self.layers[k].backward_in_batch(h[k - 1].rows_view(r0, rows), cur, Some(next), n);
+                std::mem::swap(cur, next);
             }
-            if k == 0 {
-                self.layers[0].backward(x, cur, dx);
-                break;
-            }
-            self.layers[k].backward(h[k - 1].view(), cur, Some(next));
-            std::mem::swap(cur, next);
+            r0 += rows;
         }
     }
 }
@@ -175,7 +224,8 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn check_mlp(act: Activation) {
+    /// The gradient check of `backward` (`block` None) or of [`Mlp::backward_in_blocks`].
+    fn check_mlp(act: Activation, block: Option<usize>) {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut mlp = Mlp::new(&[6, 10, 8, 3], act, 1.0, &mut rng);
         for l in &mut mlp.layers {
@@ -187,7 +237,10 @@ mod tests {
         let mut cache = mlp.new_cache();
         mlp.forward(x.view(), &mut cache);
         let mut dx = Mat::zeros(0, 6);
-        mlp.backward(x.view(), &mut cache, &c, Some(&mut dx));
+        match block {
+            None => mlp.backward(x.view(), &mut cache, &c, Some(&mut dx)),
+            Some(b) => mlp.backward_in_blocks(x.view(), &mut cache, &c, Some(&mut dx), b),
+        }
         let analytic = mlp.flat_grads();
         let mut params = mlp.flat_params();
         let mut probe = mlp.clone();
@@ -206,12 +259,60 @@ mod tests {
 
     #[test]
     fn mlp_gradcheck_tanh() {
-        check_mlp(Activation::Tanh);
+        check_mlp(Activation::Tanh, None);
     }
 
     #[test]
     fn mlp_gradcheck_relu() {
-        check_mlp(Activation::Relu);
+        check_mlp(Activation::Relu, None);
+    }
+
+    /// Blocks of 3 of the 7 rows (the last one short): each block's dx lands in its rows and
+    /// the gradients add up over the blocks.
+    #[test]
+    fn mlp_gradcheck_in_row_blocks() {
+        check_mlp(Activation::Tanh, Some(3));
+        check_mlp(Activation::Relu, Some(1));
+    }
+
+    /// `backward` (in row blocks where the kernel runs) gives one pass's bits: parameter
+    /// gradients (accumulated onto earlier ones) and dx, for batches whose last block is short
+    /// — at most `SMALL_DIM` rows, where the whole batch's arithmetic must still be the one
+    /// chosen — or full, through the 2-wide head's direct-loop sums too.
+    #[test]
+    fn backward_in_row_blocks_gives_one_pass_bits() {
+        let Some(kc) = crate::nn::inner_blocks() else {
+            eprintln!("no hand-written kernel here: backward runs in one pass");
+            return;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for (n, act) in [
+            (kc + 3, Activation::Tanh),
+            (2 * kc + 40, Activation::Relu),
+            (3 * kc, Activation::Tanh),
+        ] {
+            let mut mlp = Mlp::new(&[12, 64, 64, 2], act, 1.0, &mut rng);
+            let x = random_mat(n, 12, &mut rng);
+            let c = random_mat(n, 2, &mut rng);
+            let mut cache = mlp.new_cache();
+            mlp.forward(x.view(), &mut cache);
+            mlp.backward_in_blocks(x.view(), &mut cache, &c, None, n);
+            let run = |block: Option<usize>| {
+                let (mut m, mut cache, mut dx) = (mlp.clone(), cache.clone(), Mat::default());
+                match block {
+                    None => m.backward(x.view(), &mut cache, &c, Some(&mut dx)),
+                    Some(b) => m.backward_in_blocks(x.view(), &mut cache, &c, Some(&mut dx), b),
+                }
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                (bits(&m.flat_grads()), bits(dx.as_slice()))
+            };
+            let one_pass = run(Some(n));
+            assert!(
+                run(None) == one_pass,
+                "{n} rows: blocks differ from one pass"
+            );
+            assert!(run(Some(2 * kc)) == one_pass, "{n} rows: blocks of 2·KC");
+        }
     }
 
     #[test]

@@ -34,8 +34,8 @@ pub use loss::{
     argmax, clipped_surrogate_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
 };
 pub use mat::{
-    batched_small_rows_are_free, gemm, gemm_in_batch, simd_level, Mat, MatRef, View, ViewMut,
-    SMALL_DIM,
+    batched_small_rows_are_free, gemm, gemm_in_batch, gemm_part, inner_blocks, simd_level, Mat,
+    MatRef, View, ViewMut, SMALL_DIM,
 };
 pub use mlp::{Mlp, MlpCache};
 pub use optim::{clip_grad_norm, Adam};
