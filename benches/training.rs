@@ -9,8 +9,10 @@
 //! Alone, with an argument: `figures` prints issue 15's figures (env steps/s, time to solve,
 //! the 2-thread ratio); `kernel` the speed of each matrix product of a training and an
 //! evaluation step against the measured FMA peak, and tanh's per value; `update` the REINFORCE
-//! env steps/s alone (median and best of 20: alternate two binaries' runs for an A/B);
-//! `solve-time` the median time to solve light-medium-heavy three times; `solve` only trains
+//! env steps/s alone (median and best of 20: alternate two binaries' runs for an A/B; `update
+//! 24 tanh-fma` with 24 episodes per update and the opt-in tanh);
+//! `solve-time` the median time to solve light-medium-heavy three times; `threads` the 2-thread
+//! ratio beside the machine's own (15 triples); `solve` only trains
 //! seeds 0–9 five times (for `perf record`).
 //!
 //! Each timing is the median of repeated measurements (the kernel's: the fastest), in this
@@ -154,19 +156,32 @@ fn main() {
         }
         return;
     }
-    if std::env::args().any(|a| a == "update") {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(at) = args.iter().position(|a| a == "update") {
+        // `update [EPISODES] [tanh-fma]`: episodes per update (6, light-medium-heavy's).
+        let batch = args.get(at + 1).and_then(|a| a.parse().ok()).unwrap_or(6);
+        let mut cfg = cfg;
+        let fma = args.iter().any(|a| a == "tanh-fma");
+        if fma {
+            cfg.agent.activation = metarl::nn::Activation::TanhFma;
+        }
         let agent = solved(&cfg, 0).agent;
         let rates: Vec<f64> = (0..20)
             .map(|_| {
-                let (u, st) = update_cost(&cfg, &agent, 6);
+                let (u, st) = update_cost(&cfg, &agent, batch);
                 st / u / 1e6
             })
             .collect();
         let best = rates.iter().copied().fold(0.0, f64::max);
         println!(
-            "REINFORCE width 64: {:.3} M env steps/s median, {best:.3} M best of 20",
+            "REINFORCE width 64{}, {batch} episodes per update: {:.3} M env steps/s median, {best:.3} M best of 20",
+            if fma { ", tanh-fma" } else { "" },
             median(rates)
         );
+        return;
+    }
+    if std::env::args().any(|a| a == "threads") {
+        thread_ratio(15);
         return;
     }
     if std::env::args().any(|a| a == "figures") {
@@ -471,17 +486,71 @@ fn solve_times(cfg: &Config) -> (f64, f64, usize) {
 
 /// `metarl train --seeds 0..10 --threads N` on `config`, wall seconds.
 fn train_seeds_wall(config: &str, threads: usize) -> f64 {
+    train_seeds_walls(config, threads, 1)
+}
+
+/// Wall seconds until `copies` processes of `metarl train --seeds 0..10 --threads T`, started
+/// together into their own directories, have all finished.
+fn train_seeds_walls(config: &str, threads: usize, copies: usize) -> f64 {
     let out = tempfile::tempdir().expect("temporary directory");
     let start = Instant::now();
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_metarl"))
-        .args(["train", "-c", config, "--seeds", "0..10", "-q", "--threads"])
-        .arg(threads.to_string())
-        .arg("--out")
-        .arg(out.path().join("run"))
-        .status()
-        .expect("metarl runs");
-    assert!(status.success(), "metarl train --seeds failed");
+    let children: Vec<_> = (0..copies)
+        .map(|i| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_metarl"))
+                .args(["train", "-c", config, "--seeds", "0..10", "-q", "--threads"])
+                .arg(threads.to_string())
+                .arg("--out")
+                .arg(out.path().join(format!("run-{i}")))
+                .spawn()
+                .expect("metarl runs")
+        })
+        .collect();
+    for mut child in children {
+        let status = child.wait().expect("metarl runs");
+        assert!(status.success(), "metarl train --seeds failed");
+    }
     start.elapsed().as_secs_f64()
+}
+
+/// The 2-thread ratio of `train --seeds 0..10` beside what this machine gives the same work
+/// as two separate processes: triples run back to back (1 thread; 2 threads; two 1-thread
+/// processes at once), so each compares one phase of a host whose speed drifts by up to ~1.5×
+/// between minutes. The machine's ratio, 2·(1 thread) / (two at once), is the most two
+/// threads can give here: two processes share nothing but the cores, caches and disk.
+fn thread_ratio(triples: usize) {
+    let lmh = "light-medium-heavy.json";
+    let runs: Vec<[f64; 3]> = (0..triples)
+        .map(|_| {
+            [
+                train_seeds_wall(lmh, 1),
+                train_seeds_wall(lmh, 2),
+                train_seeds_walls(lmh, 1, 2),
+            ]
+        })
+        .collect();
+    let spread = |f: &dyn Fn(&[f64; 3]) -> f64| {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        (median(v.clone()), v[0], v[v.len() - 1])
+    };
+    let (tool, tool_lo, tool_hi) = spread(&|r| r[0] / r[1]);
+    let (machine, machine_lo, machine_hi) = spread(&|r| 2.0 * r[0] / r[2]);
+    let (share, share_lo, share_hi) = spread(&|r| (r[0] / r[1]) / (2.0 * r[0] / r[2]));
+    let wall = |i: usize| median(runs.iter().map(|r| r[i]).collect());
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        println!(
+            "(the next line needs two cores and this process may use one: run it without taskset)"
+        );
+    }
+    println!(
+        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {tool:.2}× ({tool_lo:.2}–{tool_hi:.2}×); the machine, two 1-thread processes at once: {machine:.2}× ({machine_lo:.2}–{machine_hi:.2}×); the tool's share of the machine's: {:.0}% ({:.0}–{:.0}%) — medians of {triples} back-to-back triples; median walls: 1 thread {:.2} s, 2 threads {:.2} s, two processes {:.2} s |",
+        100.0 * share,
+        100.0 * share_lo,
+        100.0 * share_hi,
+        wall(0),
+        wall(1),
+        wall(2),
+    );
 }
 
 /// Issue 15's figures (`cargo bench --bench training -- figures`). Per-update and time-to-solve
@@ -544,30 +613,7 @@ fn figures() {
             "| median time to solve {name}, seeds 0–9 (solved {n}/10) | {goal} | {cpu:.3} s CPU ({wall:.3} s by the run's clock) |"
         );
     }
-    // Pairs run back to back, so each ratio compares the same phase of a host whose speed
-    // drifts by up to ~1.5× between minutes; the median of the pairs is the figure.
-    let pairs: Vec<(f64, f64)> = (0..5)
-        .map(|_| {
-            let one = train_seeds_wall("light-medium-heavy.json", 1);
-            (one, train_seeds_wall("light-medium-heavy.json", 2))
-        })
-        .collect();
-    let mut ratios: Vec<f64> = pairs.iter().map(|(one, two)| one / two).collect();
-    ratios.sort_by(f64::total_cmp);
-    let walls = |f: fn(&(f64, f64)) -> f64| median(pairs.iter().map(f).collect());
-    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
-        println!(
-            "(the next line needs two cores and this process may use one: run it without taskset)"
-        );
-    }
-    println!(
-        "| `train --seeds 0..10` (light-medium-heavy), 2 threads vs 1 | ≥ 1.8× | {:.2}× (median of the ratios of 5 back-to-back pairs, {:.2}–{:.2}×; median walls: 1 thread {:.2} s, 2 threads {:.2} s) |",
-        median(ratios.clone()),
-        ratios[0],
-        ratios[4],
-        walls(|p| p.0),
-        walls(|p| p.1),
-    );
+    thread_ratio(7);
 }
 
 /// GFLOP/s of a loop of nothing but independent 8-lane f64 FMAs (16 chains, no memory): what
