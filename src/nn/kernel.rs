@@ -299,19 +299,37 @@ impl Tile {
             let mut acc = [[_mm512_setzero_pd(); NV]; MR];
             self.sweep::<MR, NV, true>(&mut acc, l0, l0 + kc);
             let first = l0 == 0;
-            for (i, row) in acc.iter().enumerate() {
-                for (v, x) in row.iter().enumerate() {
-                    let mask = self.mask(v, NV);
-                    let out = if first && self.beta == 0.0 {
-                        *x
-                    } else {
-                        let mut cv = self.load_c(i, v, mask);
-                        if first && self.beta != 1.0 {
-                            cv = _mm512_mul_pd(cv, _mm512_set1_pd(self.beta));
-                        }
-                        _mm512_add_pd(cv, *x)
-                    };
-                    self.store_c(i, v, mask, out);
+            if self.ccs == 1 && (!first || self.beta == 1.0 || self.beta == 0.0) {
+                // The common cases, decided once per tile (the general loop below re-tests β
+                // and the layout per vector and keeps the accumulators in memory).
+                let store = first && self.beta == 0.0;
+                for (i, row) in acc.iter().enumerate() {
+                    let p = self.c.offset(i as isize * self.crs);
+                    for (v, x) in row.iter().enumerate() {
+                        let mask = self.mask(v, NV);
+                        let out = if store {
+                            *x
+                        } else {
+                            _mm512_add_pd(_mm512_maskz_loadu_pd(mask, p.add(8 * v)), *x)
+                        };
+                        _mm512_mask_storeu_pd(p.add(8 * v), mask, out);
+                    }
+                }
+            } else {
+                for (i, row) in acc.iter().enumerate() {
+                    for (v, x) in row.iter().enumerate() {
+                        let mask = self.mask(v, NV);
+                        let out = if first && self.beta == 0.0 {
+                            *x
+                        } else {
+                            let mut cv = self.load_c(i, v, mask);
+                            if first && self.beta != 1.0 {
+                                cv = _mm512_mul_pd(cv, _mm512_set1_pd(self.beta));
+                            }
+                            _mm512_add_pd(cv, *x)
+                        };
+                        self.store_c(i, v, mask, out);
+                    }
                 }
             }
             l0 += kc;
@@ -326,6 +344,32 @@ impl Tile {
     #[inline]
     unsafe fn plain<const MR: usize, const NV: usize>(self) {
         let mut acc = [[_mm512_setzero_pd(); NV]; MR];
+        if self.ccs == 1 {
+            // Contiguous rows of c (every product here but transposed ones): plain masked
+            // loads and stores, β tested once.
+            if self.beta != 0.0 {
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let p = self.c.offset(i as isize * self.crs);
+                    for (v, x) in row.iter_mut().enumerate() {
+                        *x = _mm512_maskz_loadu_pd(self.mask(v, NV), p.add(8 * v));
+                    }
+                }
+                if self.beta != 1.0 {
+                    let beta = _mm512_set1_pd(self.beta);
+                    acc.iter_mut()
+                        .flatten()
+                        .for_each(|x| *x = _mm512_mul_pd(*x, beta));
+                }
+            }
+            self.sweep::<MR, NV, false>(&mut acc, 0, self.k);
+            for (i, row) in acc.iter().enumerate() {
+                let p = self.c.offset(i as isize * self.crs);
+                for (v, x) in row.iter().enumerate() {
+                    _mm512_mask_storeu_pd(p.add(8 * v), self.mask(v, NV), *x);
+                }
+            }
+            return;
+        }
         if self.beta != 0.0 {
             for (i, row) in acc.iter_mut().enumerate() {
                 for (v, x) in row.iter_mut().enumerate() {

@@ -140,11 +140,8 @@ impl Mlp {
         // Row blocks keep a large batch's scratch in cache (a whole update's did not fit in
         // L2: per step, the backward pass of 24 episodes per update cost 2.6 times that of 6);
         // cut where the sums stay the whole batch's, which is where the kernel runs.
-        let rows = match super::inner_blocks() {
-            Some(kc) => kc,
-            None => dout.rows(),
-        };
-        self.backward_in_blocks(x, cache, dout, dx, rows);
+        let block = super::inner_blocks().unwrap_or(dout.rows());
+        self.backward_in_blocks(x, cache, dout, dx, block);
     }
 
     /// [`Mlp::backward`], `block` rows at a time (all layers for one block, then the next):
