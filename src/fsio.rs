@@ -705,7 +705,17 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
         return Ok(r.to_path_buf());
     }
     match std::fs::read_to_string(LATEST_FILE) {
-        Ok(s) if !s.trim().is_empty() => Ok(PathBuf::from(s.trim())),
+        Ok(s) if !s.trim().is_empty() => {
+            let dir = PathBuf::from(s.trim());
+            if dir.is_dir() {
+                return Ok(dir);
+            }
+            Err(Error::Usage(format!(
+                "the latest run, recorded in {LATEST_FILE}, was {}, which no longer exists: \
+                 pass `--run DIR`, or train again",
+                dir.display()
+            )))
+        }
         _ => Err(Error::Usage(
             "no run yet: train one first with `metarl train --config light-medium-heavy.json`, \
              or pass `--run DIR`"

@@ -401,6 +401,25 @@ fn never_delete_what_the_tool_did_not_create() {
     assert!(d.join("elsewhere/model.json").is_file());
 }
 
+/// A latest-run pointer to a directory that is gone says so (it read "model.json not found;
+/// train a model first" when a bench's temporary run had been recorded).
+#[test]
+fn a_dangling_latest_run_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    std::fs::create_dir(d.join("runs")).unwrap();
+    std::fs::write(d.join("runs/latest"), d.join("gone").to_str().unwrap()).unwrap();
+    for cmd in ["eval", "ablate"] {
+        let o = metarl(d, &[cmd]);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("runs/latest") && err.contains("gone") && err.contains("no longer exists"),
+            "{cmd}: {err}"
+        );
+    }
+}
+
 /// Read-only use of a run: --no-write writes nothing, --out writes elsewhere.
 #[test]
 fn evaluation_can_write_elsewhere_or_nowhere() {

@@ -176,6 +176,7 @@ pub fn backward_in_blocks(
     block: usize,
 ) {
     let n = dout.rows();
+    assert_eq!((x.nrows(), c.nrows()), (n, n), "film::backward: batch size");
     let last = trunk.layers.len() - 1;
     let FilmCache {
         g,
@@ -232,9 +233,13 @@ pub fn backward_in_blocks(
         }
         // g = gain · (c·W + b): the generator sees gain · dg.
         dg.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
-        generator.backward_in_batch(c.rows(r0, rows), dg, Some(dc_block), n);
-        let w = dc.cols();
-        dc.as_mut_slice()[r0 * w..(r0 + rows) * w].copy_from_slice(dc_block.as_slice());
+        if rows == n {
+            generator.backward_in_batch(c, dg, Some(dc), n);
+        } else {
+            generator.backward_in_batch(c.rows(r0, rows), dg, Some(dc_block), n);
+            let w = dc.cols();
+            dc.as_mut_slice()[r0 * w..(r0 + rows) * w].copy_from_slice(dc_block.as_slice());
+        }
         r0 += rows;
     }
 }
@@ -369,21 +374,15 @@ mod tests {
             let trunk = Mlp::new(&[4, 64, 64, 2], Activation::Tanh, 1.0, &mut rng);
             let gw = generator_width(&trunk, mode);
             let generator = Linear::new(8, gw, Init::Xavier(0.3), &mut rng);
-            let (x, c) = (random_mat(n, 4, &mut rng), random_mat(n, 8, &mut rng));
+            // State and context as column views of one input matrix, as the policy passes them.
+            let inputs = random_mat(n, 12, &mut rng);
+            let (x, c) = (inputs.cols_view(0, 4), inputs.cols_view(4, 8));
             let dout = random_mat(n, 2, &mut rng);
             let mut cache = FilmCache::default();
-            forward(
-                &trunk,
-                &generator,
-                mode,
-                7.0,
-                x.view(),
-                c.view(),
-                &mut cache,
-            );
+            forward(&trunk, &generator, mode, 7.0, x, c, &mut cache);
             let run = |block: Option<usize>| {
                 let (mut t, mut g, mut cache) = (trunk.clone(), generator.clone(), cache.clone());
-                let (x, c, mut dc) = (x.view(), c.view(), Mat::default());
+                let mut dc = Mat::default();
                 let (t2, g2) = (&mut t, &mut g);
                 match block {
                     None => backward(t2, g2, mode, 7.0, x, c, &mut cache, &dout, &mut dc),

@@ -303,6 +303,11 @@ pub fn gemm_part(
         };
         return;
     }
+    // Without the kernel only row blocks keep the whole product's bits ([`inner_blocks`] is
+    // None): matrixmultiply's arithmetic needs this block's own inner and column sizes above
+    // SMALL_DIM (below, nalgebra's small-size loop would index a row-major view wrongly), so a
+    // smaller block takes the direct loop — correct, in its own arithmetic.
+    let fused = fused && k > SMALL_DIM && n > SMALL_DIM;
     gemm_portable(c, alpha, a, b, beta, fused);
 }
 
@@ -356,10 +361,6 @@ fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused
     }
 }
 
-/// Whether [`gemm_in_batch`] runs the hand-written kernel, which computes a small step's
-/// rows "as part of a larger batch" without allocating. The portable path pads them through
-/// matrixmultiply, which allocates: callers that would do that on every step (the rollout's
-/// policy tape) skip it there.
 /// The inner-dimension block length at whose multiples a product may be cut ([`gemm_part`]):
 /// the hand-written kernel's sum block ([`super::kernel::KC`]), where it runs; elsewhere
 /// `None` (matrixmultiply's blocks are its own business).
@@ -371,6 +372,10 @@ pub fn inner_blocks() -> Option<usize> {
     None
 }
 
+/// Whether [`gemm_in_batch`] runs the hand-written kernel, which computes a small step's
+/// rows "as part of a larger batch" without allocating. The portable path pads them through
+/// matrixmultiply, which allocates: callers that would do that on every step (the rollout's
+/// policy tape) skip it there.
 pub fn batched_small_rows_are_free() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -429,6 +434,18 @@ mod tests {
         assert_eq!((m.t().nrows(), m.t().ncols()), (3, 2));
         assert_eq!(m.rows_view(1, 1).get(0, 2), 6.0);
         assert_eq!(m.t().nalgebra()[(2, 1)], 6.0);
+        // Rows of a column view and of a transpose step by their own row stride.
+        let w = Mat::from_rows(3, 4, (0..12).map(f64::from).collect());
+        let r = w.cols_view(1, 2).rows(1, 2);
+        assert_eq!(
+            (r.get(0, 0), r.get(1, 1), r.nrows(), r.ncols()),
+            (5.0, 10.0, 2, 2)
+        );
+        let r = w.t().rows(2, 2);
+        assert_eq!(
+            (r.get(0, 0), r.get(1, 2), r.nrows(), r.ncols()),
+            (2.0, 11.0, 2, 3)
+        );
     }
 
     /// Both gemm paths (direct loop, matrixmultiply) against the definition, with transposes,
