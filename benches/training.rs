@@ -6,14 +6,8 @@
 //! 6. update cost of the flat, set, PEARL and GRU encoders on `configs/reversed.json`'s settings
 //!    (alone: `cargo bench --bench training -- encoders`).
 //!
-//! Alone, with an argument: `figures` prints issue 15's figures (env steps/s, time to solve,
-//! the 2-thread ratio); `kernel` the speed of each matrix product of a training and an
-//! evaluation step against the measured FMA peak, and tanh's per value; `update` the REINFORCE
-//! env steps/s alone (median and best of 20: alternate two binaries' runs for an A/B; `update
-//! 24 tanh-fma` with 24 episodes per update and the opt-in tanh);
-//! `solve-time` the median time to solve light-medium-heavy three times; `threads` the 2-thread
-//! ratio beside the machine's own (15 triples); `solve` only trains
-//! seeds 0–9 five times (for `perf record`).
+//! Alone, with a mode (`cargo bench --bench training -- --help` lists them, [`USAGE`]):
+//! `figures`, `threads`, `update`, `solve-time`, `kernel`, `encoders`, `solve`.
 //!
 //! Each timing is the median of repeated measurements (the kernel's: the fastest), in this
 //! thread's CPU time.
@@ -131,62 +125,126 @@ fn update_cost(cfg: &Config, agent: &Agent, batch: usize) -> (f64, f64) {
     (median(samples), steps / 30.0)
 }
 
+/// The arguments of `update [EPISODES] [tanh-fma]`, checked: the config to time.
+fn update_config(mut cfg: Config, args: &[String]) -> Config {
+    let mut fma = false;
+    for (i, a) in args.iter().enumerate() {
+        match (i, a.as_str(), a.parse::<usize>()) {
+            (_, "tanh-fma", _) if !fma => fma = true,
+            (0, _, Ok(n)) => cfg.train.episodes_per_update = n,
+            _ => usage_error(&format!(
+                "update: unexpected `{a}` (EPISODES, then tanh-fma)"
+            )),
+        }
+    }
+    if let Err(e) = cfg.validate() {
+        usage_error(&format!("update {}: {e}", cfg.train.episodes_per_update));
+    }
+    if fma {
+        cfg.agent.activation = metarl::nn::Activation::TanhFma;
+    }
+    cfg
+}
+
+/// REINFORCE env steps/s at width 64 with `cfg`'s episodes per update, median and best of 20
+/// rates (each a median of 30 updates).
+fn update_rates(cfg: &Config) {
+    let batch = cfg.train.episodes_per_update;
+    let fma = cfg.agent.activation == metarl::nn::Activation::TanhFma;
+    let agent = solved(cfg, 0).agent;
+    let rates: Vec<f64> = (0..20)
+        .map(|_| {
+            let (u, st) = update_cost(cfg, &agent, batch);
+            st / u / 1e6
+        })
+        .collect();
+    let best = rates.iter().copied().fold(0.0, f64::max);
+    println!(
+        "REINFORCE width 64{}, {batch} episodes per update: {:.3} M env steps/s median, {best:.3} M best of 20 (each a median of 30 updates)",
+        if fma { ", tanh-fma" } else { "" },
+        median(rates)
+    );
+}
+
+const USAGE: &str = "usage: cargo bench --bench training [-- MODE]
+  (none)                        forward passes, one update, time to solve, eval + ablations,
+                                update cost by batch and width, the encoders
+  figures                       the performance goals' figures (under `taskset -c 1`; the
+                                2-thread line needs two cores: see `threads`)
+  threads                       the 2-thread ratio of `train --seeds 0..10` beside the
+                                machine's own, 15 triples (without taskset)
+  update [EPISODES] [tanh-fma]  REINFORCE env steps/s, median and best of 20 (EPISODES per
+                                update, default 6 = light-medium-heavy's)
+  solve-time                    median time to solve light-medium-heavy, three times
+  kernel                        each matrix product's speed against the FMA peak; tanh
+  encoders                      the update cost of the flat, set, PEARL and GRU encoders
+  solve                         train seeds 0-9 five times (for `perf record`)";
+
+fn usage_error(message: &str) -> ! {
+    eprintln!("training bench: {message}\n{USAGE}");
+    std::process::exit(2);
+}
+
 fn main() {
-    let cfg = config();
-    println!("# metarl training benchmarks (single thread, release)\n");
-    if std::env::args().any(|a| a == "encoders") {
-        encoders();
+    // Cargo passes `--bench` to a bench without the standard harness.
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
+    let mode = args.first().map(String::as_str);
+    if matches!(mode, Some("-h" | "--help" | "help")) {
+        println!("{USAGE}");
         return;
     }
-    if std::env::args().any(|a| a == "kernel") {
-        kernel();
-        return;
-    }
-    if std::env::args().any(|a| a == "solve-time") {
-        for _ in 0..3 {
-            let (wall, cpu, n) = solve_times(&cfg);
-            println!("light-medium-heavy, seeds 0-9: median {wall:.4} s by the run's clock, {cpu:.4} s CPU, solved {n}/10");
+    let known = [
+        "figures",
+        "threads",
+        "update",
+        "solve-time",
+        "kernel",
+        "encoders",
+        "solve",
+    ];
+    if let Some(m) = mode {
+        if !known.contains(&m) {
+            usage_error(&format!("unknown mode `{m}`"));
         }
-        return;
-    }
-    if std::env::args().any(|a| a == "solve") {
-        let lmh = config();
-        for _ in 0..5 {
-            black_box(solve_times(&lmh));
+        if m != "update" && args.len() > 1 {
+            usage_error(&format!(
+                "`{m}` takes no arguments (got `{}`)",
+                args[1..].join(" ")
+            ));
         }
-        return;
     }
-    let args: Vec<String> = std::env::args().collect();
-    if let Some(at) = args.iter().position(|a| a == "update") {
-        // `update [EPISODES] [tanh-fma]`: episodes per update (6, light-medium-heavy's).
-        let batch = args.get(at + 1).and_then(|a| a.parse().ok()).unwrap_or(6);
-        let mut cfg = cfg;
-        let fma = args.iter().any(|a| a == "tanh-fma");
-        if fma {
-            cfg.agent.activation = metarl::nn::Activation::TanhFma;
-        }
-        let agent = solved(&cfg, 0).agent;
-        let rates: Vec<f64> = (0..20)
-            .map(|_| {
-                let (u, st) = update_cost(&cfg, &agent, batch);
-                st / u / 1e6
-            })
-            .collect();
-        let best = rates.iter().copied().fold(0.0, f64::max);
-        println!(
-            "REINFORCE width 64{}, {batch} episodes per update: {:.3} M env steps/s median, {best:.3} M best of 20",
-            if fma { ", tanh-fma" } else { "" },
-            median(rates)
-        );
-        return;
+    let mut cfg = config();
+    if mode == Some("update") {
+        cfg = update_config(cfg, &args[1..]);
     }
-    if std::env::args().any(|a| a == "threads") {
+    if mode == Some("threads") {
+        println!("# metarl training benchmarks: threads (wall time, both cores)\n");
         thread_ratio(15);
         return;
     }
-    if std::env::args().any(|a| a == "figures") {
-        figures();
-        return;
+    println!("# metarl training benchmarks (single thread, release)\n");
+    match mode {
+        Some("encoders") => return encoders(),
+        Some("kernel") => return kernel(),
+        Some("figures") => return figures(),
+        Some("solve-time") => {
+            for _ in 0..3 {
+                let (wall, cpu, n) = solve_times(&cfg);
+                println!("light-medium-heavy, seeds 0-9: median {wall:.4} s by the run's clock, {cpu:.4} s CPU, solved {n}/10");
+            }
+            return;
+        }
+        Some("solve") => {
+            for _ in 0..5 {
+                black_box(solve_times(&cfg));
+            }
+            return;
+        }
+        Some("update") => return update_rates(&cfg),
+        _ => {}
     }
 
     // 1. Forward passes.
@@ -494,21 +552,30 @@ fn train_seeds_wall(config: &str, threads: usize) -> f64 {
 fn train_seeds_walls(config: &str, threads: usize, copies: usize) -> f64 {
     let out = tempfile::tempdir().expect("temporary directory");
     let start = Instant::now();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs")
+        .join(config);
     let children: Vec<_> = (0..copies)
         .map(|i| {
             std::process::Command::new(env!("CARGO_BIN_EXE_metarl"))
-                .args(["train", "-c", config, "--seeds", "0..10", "-q", "--threads"])
+                // In the temporary directory, so its runs/latest is not the user's.
+                .current_dir(out.path())
+                .args(["train", "--seeds", "0..10", "-q", "--threads"])
                 .arg(threads.to_string())
+                .arg("-c")
+                .arg(&config)
                 .arg("--out")
                 .arg(out.path().join(format!("run-{i}")))
                 .spawn()
                 .expect("metarl runs")
         })
         .collect();
-    for mut child in children {
-        let status = child.wait().expect("metarl runs");
-        assert!(status.success(), "metarl train --seeds failed");
-    }
+    // Every child is waited for before a failure is reported.
+    let ok: Vec<bool> = children
+        .into_iter()
+        .map(|mut child| child.wait().is_ok_and(|s| s.success()))
+        .collect();
+    assert!(ok.iter().all(|&ok| ok), "metarl train --seeds failed");
     start.elapsed().as_secs_f64()
 }
 
@@ -519,13 +586,18 @@ fn train_seeds_walls(config: &str, threads: usize, copies: usize) -> f64 {
 /// threads can give here: two processes share nothing but the cores, caches and disk.
 fn thread_ratio(triples: usize) {
     let lmh = "light-medium-heavy.json";
+    // Each triple starts with the next of the three, so drift within a triple favours none.
     let runs: Vec<[f64; 3]> = (0..triples)
-        .map(|_| {
-            [
-                train_seeds_wall(lmh, 1),
-                train_seeds_wall(lmh, 2),
-                train_seeds_walls(lmh, 1, 2),
-            ]
+        .map(|t| {
+            let mut walls = [0.0; 3];
+            for i in (0..3).map(|i| (i + t) % 3) {
+                walls[i] = match i {
+                    0 => train_seeds_wall(lmh, 1),
+                    1 => train_seeds_wall(lmh, 2),
+                    _ => train_seeds_walls(lmh, 1, 2),
+                };
+            }
+            walls
         })
         .collect();
     let spread = |f: &dyn Fn(&[f64; 3]) -> f64| {
@@ -613,7 +685,13 @@ fn figures() {
             "| median time to solve {name}, seeds 0–9 (solved {n}/10) | {goal} | {cpu:.3} s CPU ({wall:.3} s by the run's clock) |"
         );
     }
-    thread_ratio(7);
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        println!(
+            "(the 2-thread line is left out: this process may use one core; run `-- threads` without taskset)"
+        );
+    } else {
+        thread_ratio(7);
+    }
 }
 
 /// GFLOP/s of a loop of nothing but independent 8-lane f64 FMAs (16 chains, no memory): what
