@@ -84,7 +84,9 @@ fn stop_flag() -> &'static AtomicBool {
 pub fn request_stop() -> bool {
     let again = STOP.swap(true, Ordering::SeqCst);
     if !again {
-        eprintln!("\nmetarl: stopping after the current update (again to quit at once)");
+        eprintln!(
+            "\nmetarl: stopping after the current update (press Ctrl-C again to quit at once)"
+        );
     }
     again
 }

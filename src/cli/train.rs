@@ -245,10 +245,10 @@ fn run_shard(
         )
     };
     print(&format!(
-        "{}shard {shard}: {} seed(s), {} threads, {wall_s:.2} s wall in this session\n{plan_line}",
+        "{}shard {shard}: {} seed(s), {}, {wall_s:.2} s wall in this session\n{plan_line}",
         seeds_table(&plan.config, &rows),
         mine.len(),
-        threads.min(mine.len()),
+        thread_count(threads.min(mine.len())),
     ))
 }
 
@@ -339,9 +339,9 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
     }
     if !quiet {
         print(&format!(
-            "{}{} threads, {:.2} s wall in this session\nruns: {}/seed-N, summary {}\n",
+            "{}{}, {:.2} s wall in this session\nruns: {}/seed-N, summary {}\n",
             seeds_table(&plan.config, &rows),
-            threads.min(plan.seeds.len()),
+            thread_count(threads.min(plan.seeds.len())),
             started.elapsed().as_secs_f64(),
             out.display(),
             out.join(names::SEEDS_CSV).display()
@@ -537,6 +537,11 @@ fn seed_rows(outcomes: &[(u64, Outcome)]) -> Vec<SeedRow<'_>> {
             timings: &o.timings,
         })
         .collect()
+}
+
+/// "1 thread", "2 threads".
+fn thread_count(n: usize) -> String {
+    format!("{n} thread{}", if n == 1 { "" } else { "s" })
 }
 
 #[cfg(test)]

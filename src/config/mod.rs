@@ -378,7 +378,9 @@ fn apply_override(root: &mut serde_json::Value, text: &str) -> std::result::Resu
         .ok_or("expected PATH=VALUE, e.g. train.learning_rate=0.01")?;
     let value = serde_json::from_str(raw.trim())
         .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
-    let keys: Vec<&str> = path.trim().split('.').collect();
+    // `a[0].b`, as error messages write a path, is `a.0.b`.
+    let dotted = path.trim().replace('[', ".").replace(']', "");
+    let keys: Vec<&str> = dotted.split('.').collect();
     if keys.iter().any(|k| k.is_empty()) {
         return Err(format!("`{path}` is not a dotted field path"));
     }
@@ -550,12 +552,16 @@ mod tests {
         apply_override(&mut v, "agent.conditioning=film").unwrap();
         apply_override(&mut v, "agent.policy_hidden=[8, 8]").unwrap();
         apply_override(&mut v, "train_variants.0.params.force_mag=-10").unwrap();
+        // The path as an error message writes it.
+        apply_override(&mut v, "train_variants[0].params.masspole=0.07").unwrap();
         let c = Config::from_json(&v.to_string()).unwrap();
         c.validate().unwrap();
         assert_eq!(c.train.learning_rate, 0.01);
         assert_eq!(c.agent.conditioning, Conditioning::Film);
         assert_eq!(c.agent.policy_hidden, [8, 8]);
         assert_eq!(c.variants(true, false)[0].params.force_mag, -10.0);
+        assert_eq!(c.variants(true, false)[0].params.masspole, 0.07);
+        assert!(apply_override(&mut v, "train_variants[].name=x").is_err());
         assert!(apply_override(&mut v, "nonsense").is_err());
         assert!(apply_override(&mut v, "train_variants.5.name=x").is_err());
         apply_override(&mut v, "train.lerning_rate=1").unwrap();
