@@ -142,7 +142,10 @@ fn the_multi_seed_training_curve_is_the_mean_of_the_seeds_train_csv() {
     ok(d, &["eval", "--run", "m", "--trials", "3", "-q"]);
     let s = svg(&d.join("m/eval-train-unseen.svg"));
     assert!(has_text(&s, &solved_label(195.0)));
-    assert!(has_text(&s, "error bars: 95% CI over seeds (n = 5)"));
+    assert!(has_text(
+        &s,
+        "error bars: 95% CI over seeds (n = 5), clipped to the seeds&apos; range"
+    ));
 }
 
 /// `context_pca.csv` holds each probe's z and the principal components drawn from them; the
@@ -226,11 +229,17 @@ fn single_run_figures_show_the_threshold_and_the_pca_has_its_data() {
 
     let s = svg(&d.join("r/eval-train-unseen.svg"));
     assert!(has_text(&s, &solved_label(195.0)));
-    assert!(has_text(&s, "error bars: ± 1 std over trials"));
+    assert!(has_text(
+        &s,
+        "error bars: ± 1 std over trials, clipped to the trials&apos; range"
+    ));
     ok(d, &["ablate", "--run", "r", "--trials", "3", "-q"]);
     let s = svg(&d.join("r/ablation-train-unseen.svg"));
     assert!(has_text(&s, &solved_label(195.0)));
-    assert!(has_text(&s, "error bars: ± 1 std over trials"));
+    assert!(has_text(
+        &s,
+        "error bars: ± 1 std over trials, clipped to the trials&apos; range"
+    ));
     ok(
         d,
         &[

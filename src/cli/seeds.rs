@@ -285,6 +285,7 @@ pub(super) fn write_outputs(
             context: c.context,
             mean: c.over_seeds.mean,
             err: c.over_seeds.ci95.unwrap_or(f64::NAN),
+            range: (c.over_seeds.min, c.over_seeds.max),
         })
         .collect();
     let extra = coverage.map(|c| c.columns()).unwrap_or_default();

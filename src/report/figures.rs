@@ -60,9 +60,11 @@ pub enum ErrorBars {
 impl ErrorBars {
     pub fn label(self) -> String {
         match self {
-            ErrorBars::StdOverTrials => "error bars: ± 1 std over trials".into(),
+            ErrorBars::StdOverTrials => {
+                "error bars: ± 1 std over trials, clipped to the trials' range".into()
+            }
             ErrorBars::Ci95OverSeeds { seeds } => {
-                format!("error bars: 95% CI over seeds (n = {seeds})")
+                format!("error bars: 95% CI over seeds (n = {seeds}), clipped to the seeds' range")
             }
         }
     }
@@ -435,6 +437,9 @@ pub struct Bar<'a> {
     pub context: &'a str,
     pub mean: f64,
     pub err: f64,
+    /// The values' range, which the error bar is clipped to: mean ± err of capped returns can
+    /// reach returns no trial or seed had (257 of at most 200).
+    pub range: (f64, f64),
 }
 
 impl<'a> Bar<'a> {
@@ -446,6 +451,7 @@ impl<'a> Bar<'a> {
             context: r.context,
             mean: r.mean,
             err: r.std_over_trials,
+            range: (r.min, r.max),
         }
     }
 }
@@ -482,7 +488,7 @@ fn bars(
         // Headroom above the bars for the legend (groups, threshold, error bars).
         let ymax = results
             .iter()
-            .map(|r| r.mean + r.err)
+            .map(|r| (r.mean + r.err).min(r.range.1))
             .filter(|v| v.is_finite())
             .fold(threshold.max(200.0), f64::max)
             * (1.25 + 0.05 * groups.len() as f64);
@@ -544,10 +550,9 @@ fn bars(
             chart
                 .draw_series(rows.iter().filter(|r| r.err.is_finite()).map(|r| {
                     let xm = x_of(r) + 0.5 * w;
-                    PathElement::new(
-                        vec![(xm, (r.mean - r.err).max(0.0)), (xm, r.mean + r.err)],
-                        BLACK.stroke_width(2),
-                    )
+                    let (lo, hi) = r.range;
+                    let ends = ((r.mean - r.err).max(lo), (r.mean + r.err).min(hi));
+                    PathElement::new(vec![(xm, ends.0), (xm, ends.1)], BLACK.stroke_width(2))
                 }))
                 .map_err(|e| e.to_string())?;
         }
