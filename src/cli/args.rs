@@ -57,7 +57,7 @@ pub struct StudyArgs {
         value_name = "FILE"
     )]
     pub config: Option<PathBuf>,
-    /// Training seeds of every mode: `A..B` (B excluded) or a list `1,5,9`.
+    /// Training seeds of every mode: `A..B` (B excluded), a list `1,5,9`, or both (`0..3,7`).
     #[arg(long, required_unless_present = "aggregate", value_name = "A..B|LIST")]
     pub seeds: Option<String>,
     /// Train only the K-th of N slices of the seeds, K from 0 (Slurm: `--shard
@@ -109,8 +109,8 @@ pub struct TrainArgs {
     /// Seed of every random draw [default: the config's `seed`].
     #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
-    /// Train several seeds in parallel: `A..B` (B excluded, e.g. 0..10) or a list `1,5,9`; at
-    /// most 10000. Each goes to OUT/seed-N; OUT/seeds.csv summarises them.
+    /// Train several seeds in parallel: `A..B` (B excluded, e.g. 0..10), a list `1,5,9`, or
+    /// both (`0..3,7`); at most 10000. Each goes to OUT/seed-N; OUT/seeds.csv summarises them.
     #[arg(long, value_name = "A..B|LIST")]
     pub seeds: Option<String>,
     /// Train only the K-th of N slices of the seeds (K from 0: `0/10` … `9/10`), round-robin

@@ -489,41 +489,44 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let number = |s: &str| {
         s.trim().parse::<u64>().map_err(|_| {
             bad(format!(
-                "`{}` is not a whole number; expected A..B (B excluded) or a list like 1,5,9",
+                "`{}` is not a whole number; expected A..B (B excluded), a list like 1,5,9, or both (0..3,7)",
                 s.trim()
             ))
         })
     };
-    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
-        let (a, b) = (number(a)?, number(b)?);
-        if b < a {
-            return Err(bad(format!(
-                "the end {b} is below the start {a}; A..B runs from A up to B, B excluded"
-            )));
-        }
-        if a == b {
-            return Err(bad(format!(
-                "{a}..{b} is empty (B is excluded); for seed {a} alone use {a}..{}",
-                a + 1
-            )));
-        }
-        if b - a > MAX_SEEDS as u64 {
-            return Err(bad(format!("at most {MAX_SEEDS} seeds")));
-        }
-        (a..b).collect()
-    } else {
-        let seeds = text.split(',').map(number).collect::<Result<Vec<u64>>>()?;
-        let mut seen = std::collections::BTreeSet::new();
-        for s in &seeds {
-            if !seen.insert(*s) {
-                return Err(bad(format!("seed {s} is listed twice")));
+    // A comma list of seeds and ranges, the form `metarl runs` prints (`0..3,7`).
+    let mut seeds = Vec::new();
+    for item in text.split(',') {
+        if let Some((a, b)) = item.split_once("..") {
+            let (a, b) = (number(a)?, number(b)?);
+            if b < a {
+                return Err(bad(format!(
+                    "the end {b} is below the start {a}; A..B runs from A up to B, B excluded"
+                )));
             }
+            if a == b {
+                return Err(bad(format!(
+                    "{a}..{b} is empty (B is excluded); for seed {a} alone use {a}..{}",
+                    a + 1
+                )));
+            }
+            if b - a > MAX_SEEDS as u64 {
+                return Err(bad(format!("at most {MAX_SEEDS} seeds")));
+            }
+            seeds.extend(a..b);
+        } else {
+            seeds.push(number(item)?);
         }
         if seeds.len() > MAX_SEEDS {
             return Err(bad(format!("at most {MAX_SEEDS} seeds")));
         }
-        seeds
-    };
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for s in &seeds {
+        if !seen.insert(*s) {
+            return Err(bad(format!("seed {s} is listed twice")));
+        }
+    }
     Ok(seeds)
 }
 
@@ -552,7 +555,13 @@ mod tests {
     fn seed_lists_parse_and_errors_name_the_problem() {
         assert_eq!(parse_seeds("0..3").unwrap(), vec![0, 1, 2]);
         assert_eq!(parse_seeds("1, 5,9").unwrap(), vec![1, 5, 9]);
+        // The form `metarl runs` prints.
+        assert_eq!(parse_seeds("0..3,7").unwrap(), vec![0, 1, 2, 7]);
+        assert_eq!(parse_seeds("9,0..2,4..6").unwrap(), vec![9, 0, 1, 4, 5]);
         for (text, expect) in [
+            ("0..3,2", "seed 2 is listed twice"),
+            ("0..3,x", "`x` is not a whole number"),
+            ("0..5000,5000..10001", "at most 10000"),
             ("10..0", "below the start"),
             ("5..5", "is empty"),
             ("1,1,2", "seed 1 is listed twice"),
