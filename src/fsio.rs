@@ -711,9 +711,14 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
                 return Ok(dir);
             }
             Err(Error::Usage(format!(
-                "the latest run, recorded in {LATEST_FILE}, was {}, which no longer exists: \
-                 pass `--run DIR`, or train again",
-                dir.display()
+                "the latest run, recorded in {LATEST_FILE}, was {}, which {}: pass `--run DIR`, \
+                 or train again",
+                dir.display(),
+                if dir.exists() {
+                    "is not a directory"
+                } else {
+                    "no longer exists"
+                }
             )))
         }
         _ => Err(Error::Usage(

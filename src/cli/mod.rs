@@ -85,7 +85,7 @@ pub fn request_stop() -> bool {
     let again = STOP.swap(true, Ordering::SeqCst);
     if !again {
         eprintln!(
-            "\nmetarl: stopping after the current update (press Ctrl-C again to quit at once)"
+            "\nmetarl: stopping after the current update (interrupt again, e.g. Ctrl-C, to quit at once)"
         );
     }
     again

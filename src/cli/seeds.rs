@@ -285,7 +285,14 @@ pub(super) fn write_outputs(
             context: c.context,
             mean: c.over_seeds.mean,
             err: c.over_seeds.ci95.unwrap_or(f64::NAN),
-            range: (c.over_seeds.min, c.over_seeds.max),
+            // What returns can be (a CI of the mean may pass the seeds' own range).
+            range: (
+                0.0,
+                e.variants
+                    .iter()
+                    .find(|v| v.name == c.variant)
+                    .map_or(f64::INFINITY, ResolvedVariant::max_return),
+            ),
         })
         .collect();
     let extra = coverage.map(|c| c.columns()).unwrap_or_default();

@@ -379,9 +379,29 @@ fn apply_override(root: &mut serde_json::Value, text: &str) -> std::result::Resu
     let value = serde_json::from_str(raw.trim())
         .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
     // `a[0].b`, as error messages write a path, is `a.0.b`.
-    let dotted = path.trim().replace('[', ".").replace(']', "");
+    let mut dotted = String::new();
+    let mut rest = path.trim();
+    while let Some(open) = rest.find('[') {
+        let (head, tail) = rest.split_at(open);
+        let close = tail.find(']').unwrap_or(0);
+        let index = &tail[1..close.max(1)];
+        let after = &tail[close + 1..];
+        if close == 0
+            || index.is_empty()
+            || !index.bytes().all(|b| b.is_ascii_digit())
+            || (head.is_empty() && dotted.is_empty())
+            || !(after.is_empty() || after.starts_with(['.', '[']))
+        {
+            return Err(format!("`{path}` is not a dotted field path"));
+        }
+        dotted.push_str(head);
+        dotted.push('.');
+        dotted.push_str(index);
+        rest = after;
+    }
+    dotted.push_str(rest);
     let keys: Vec<&str> = dotted.split('.').collect();
-    if keys.iter().any(|k| k.is_empty()) {
+    if keys.iter().any(|k| k.is_empty() || k.contains(']')) {
         return Err(format!("`{path}` is not a dotted field path"));
     }
     let mut at = root;
@@ -561,7 +581,16 @@ mod tests {
         assert_eq!(c.agent.policy_hidden, [8, 8]);
         assert_eq!(c.variants(true, false)[0].params.force_mag, -10.0);
         assert_eq!(c.variants(true, false)[0].params.masspole, 0.07);
-        assert!(apply_override(&mut v, "train_variants[].name=x").is_err());
+        for bad in [
+            "train_variants[].name=x",
+            "train_variants[0.name=x",
+            "train_variants[0]].name=x",
+            "agent[policy_hidden]=[8]",
+            "train_variants[0]name=x",
+            "[0].name=x",
+        ] {
+            assert!(apply_override(&mut v, bad).is_err(), "{bad}");
+        }
         assert!(apply_override(&mut v, "nonsense").is_err());
         assert!(apply_override(&mut v, "train_variants.5.name=x").is_err());
         apply_override(&mut v, "train.lerning_rate=1").unwrap();

@@ -341,6 +341,16 @@ pub struct ResolvedVariant {
 }
 
 impl ResolvedVariant {
+    /// The largest return an episode can have: one per step up to `max_steps` (the top of its
+    /// range when it is drawn per episode).
+    pub fn max_return(&self) -> f64 {
+        self.ranges
+            .iter()
+            .filter(|(row, _)| PARAMS[*row].name == "max_steps")
+            .map(|(_, r)| r.bounds()[1])
+            .fold(self.params.max_steps as f64, f64::max)
+    }
+
     /// A variant with fixed parameters.
     pub fn fixed(name: String, split: Split, params: CartPoleParams) -> ResolvedVariant {
         ResolvedVariant {

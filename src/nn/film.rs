@@ -403,4 +403,42 @@ mod tests {
             );
         }
     }
+
+    /// A conditioning input of another batch size is refused, not read past or short.
+    #[test]
+    #[should_panic(expected = "film::backward: batch size")]
+    fn backward_refuses_inputs_of_another_batch() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let mut trunk = Mlp::new(&[4, 6, 2], Activation::Tanh, 1.0, &mut rng);
+        let gw = generator_width(&trunk, FilmMode::Output);
+        let mut generator = Linear::new(3, gw, Init::Xavier(1.0), &mut rng);
+        let (x, c) = (random_mat(5, 4, &mut rng), random_mat(5, 3, &mut rng));
+        let mut cache = FilmCache::default();
+        forward(
+            &trunk,
+            &generator,
+            FilmMode::Output,
+            1.0,
+            x.view(),
+            c.view(),
+            &mut cache,
+        );
+        let (c9, dout, mut dc) = (
+            random_mat(9, 3, &mut rng),
+            random_mat(5, 2, &mut rng),
+            Mat::default(),
+        );
+        let (t, g) = (&mut trunk, &mut generator);
+        backward(
+            t,
+            g,
+            FilmMode::Output,
+            1.0,
+            x.view(),
+            c9.view(),
+            &mut cache,
+            &dout,
+            &mut dc,
+        );
+    }
 }

@@ -510,7 +510,7 @@ mod tests {
     fn gemm_kernel_is_bit_identical_to_the_paths_it_replaces() {
         use rand::Rng;
         let mut rng = ChaCha8Rng::seed_from_u64(15);
-        let mut dims: Vec<(usize, usize, usize)> = (0..400)
+        let dims: Vec<(usize, usize, usize)> = (0..400)
             .map(|_| {
                 let mut d = || match rng.random_range(0..4) {
                     0 => rng.random_range(1..=6),
@@ -521,7 +521,10 @@ mod tests {
                 (d(), d(), d())
             })
             .collect();
-        dims.extend([
+        // The shapes training uses, and ones whose sums run over several blocks of KC or whose
+        // c the kernel writes transposed (n < 8 with a transposed a), each with every β and
+        // layout.
+        let fixed = [
             (64, 300, 64),
             (64, 1267, 2),
             (7, 513, 9),
@@ -530,10 +533,11 @@ mod tests {
             (300, 64, 12),
             (6, 12, 64),
             (5, 64, 64),
-        ]);
+            (64, 300, 7),
+            (300, 64, 2),
+        ];
         let mut cases = 0;
-        for (m, k, n) in dims {
-            let (ta, tb) = (rng.random_bool(0.5), rng.random_bool(0.5));
+        let mut check = |(m, k, n): (usize, usize, usize), ta: bool, tb: bool, beta: f64| {
             // a as rows 1.. of a taller matrix, its columns 2.. of a wider one, or a transpose.
             let a_big = if ta {
                 awkward(k, m + 3, &mut rng)
@@ -555,21 +559,38 @@ mod tests {
             } else {
                 b_big.cols_view(1, n)
             };
-            let beta = [0.0, 1.0, 0.5, -0.0][rng.random_range(0..4)];
-            let c0 = awkward(m, n, &mut rng);
+            // With β = 0, c is never read: NaN there must not show.
+            let c0 = if beta == 0.0 {
+                Mat::from_rows(m, n, vec![f64::NAN; m * n])
+            } else {
+                awkward(m, n, &mut rng)
+            };
             let mut want = c0.clone();
             gemm_portable(&mut want, 1.0, a, b, beta, m > 5 && n > 5 && k > 5);
             let mut got = c0.clone();
             gemm(&mut got, 1.0, a, b, beta);
             for (x, (g, w)) in got.as_slice().iter().zip(want.as_slice()).enumerate() {
-                assert_eq!(
-                    g.to_bits(),
-                    w.to_bits(),
+                assert!(
+                    g.to_bits() == w.to_bits() && !g.is_nan(),
                     "{m}x{k}x{n} ta {ta} tb {tb} beta {beta}: element {x}: {g} vs {w}"
                 );
             }
             cases += 1;
+        };
+        let betas = [0.0, 1.0, 0.5, -0.0];
+        let mut pick = ChaCha8Rng::seed_from_u64(16);
+        for dims in dims {
+            let (ta, tb) = (pick.random_bool(0.5), pick.random_bool(0.5));
+            let beta = betas[pick.random_range(0..4)];
+            check(dims, ta, tb, beta);
         }
-        assert_eq!(cases, 408);
+        for dims in fixed {
+            for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+                for beta in betas {
+                    check(dims, ta, tb, beta);
+                }
+            }
+        }
+        assert_eq!(cases, 560);
     }
 }

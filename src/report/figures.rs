@@ -64,7 +64,7 @@ impl ErrorBars {
                 "error bars: ± 1 std over trials, clipped to the trials' range".into()
             }
             ErrorBars::Ci95OverSeeds { seeds } => {
-                format!("error bars: 95% CI over seeds (n = {seeds}), clipped to the seeds' range")
+                format!("error bars: 95% CI over seeds (n = {seeds}), clipped to 0..max return")
             }
         }
     }
@@ -454,6 +454,15 @@ impl<'a> Bar<'a> {
             range: (r.min, r.max),
         }
     }
+
+    /// Where the error bar is drawn: mean ± err within `range`.
+    fn error_bar(&self) -> (f64, f64) {
+        let (lo, hi) = self.range;
+        (
+            (self.mean - self.err).max(lo),
+            (self.mean + self.err).min(hi),
+        )
+    }
 }
 
 /// One bar per row, grouped by variant and coloured by the context mode (ablation) or by split
@@ -488,7 +497,7 @@ fn bars(
         // Headroom above the bars for the legend (groups, threshold, error bars).
         let ymax = results
             .iter()
-            .map(|r| (r.mean + r.err).min(r.range.1))
+            .map(|r| r.error_bar().1)
             .filter(|v| v.is_finite())
             .fold(threshold.max(200.0), f64::max)
             * (1.25 + 0.05 * groups.len() as f64);
@@ -550,9 +559,8 @@ fn bars(
             chart
                 .draw_series(rows.iter().filter(|r| r.err.is_finite()).map(|r| {
                     let xm = x_of(r) + 0.5 * w;
-                    let (lo, hi) = r.range;
-                    let ends = ((r.mean - r.err).max(lo), (r.mean + r.err).min(hi));
-                    PathElement::new(vec![(xm, ends.0), (xm, ends.1)], BLACK.stroke_width(2))
+                    let (lo, hi) = r.error_bar();
+                    PathElement::new(vec![(xm, lo), (xm, hi)], BLACK.stroke_width(2))
                 }))
                 .map_err(|e| e.to_string())?;
         }
@@ -627,7 +635,11 @@ pub fn seeds_bars(
     what: &str,
     threshold: f64,
 ) -> Result<()> {
-    let title = format!("{}: {what}, mean return over {seeds} seeds", run_name(run));
+    let plural = if seeds == 1 { "" } else { "s" };
+    let title = format!(
+        "{}: {what}, mean return over {seeds} seed{plural}",
+        run_name(run)
+    );
     bars(
         path,
         title,
@@ -1042,6 +1054,26 @@ pub fn sweep_heatmap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Error bars stop at the values' range: 180 ± 40 of returns capped at 200 is drawn to 200
+    /// (it was drawn to 220), and never below the range's floor.
+    #[test]
+    fn error_bars_are_clipped_to_the_range() {
+        let bar = |mean, err, range| Bar {
+            variant: "v",
+            split: "train",
+            context: "learned",
+            mean,
+            err,
+            range,
+        };
+        assert_eq!(bar(180.0, 40.0, (120.0, 200.0)).error_bar(), (140.0, 200.0));
+        assert_eq!(bar(30.0, 50.0, (0.0, 200.0)).error_bar(), (0.0, 80.0));
+        assert_eq!(
+            bar(100.0, 5.0, (0.0, f64::INFINITY)).error_bar(),
+            (95.0, 105.0)
+        );
+    }
 
     /// A seed's or a study mode's figure is titled with its parent too; a plain run by its own
     /// name.
