@@ -233,13 +233,7 @@ pub fn backward_in_blocks(
         }
         // g = gain · (c·W + b): the generator sees gain · dg.
         dg.as_mut_slice().iter_mut().for_each(|v| *v *= gain);
-        if rows == n {
-            generator.backward_in_batch(c, dg, Some(dc), n);
-        } else {
-            generator.backward_in_batch(c.rows(r0, rows), dg, Some(dc_block), n);
-            let w = dc.cols();
-            dc.as_mut_slice()[r0 * w..(r0 + rows) * w].copy_from_slice(dc_block.as_slice());
-        }
+        generator.backward_block(c.rows(r0, rows), dg, Some(dc), dc_block, r0, n);
         r0 += rows;
     }
 }

@@ -112,6 +112,31 @@ impl Linear {
             gemm_in_batch(dx, 1.0, dy.view(), self.w.t(), 0.0, batch_rows);
         }
     }
+
+    /// [`Linear::backward_in_batch`] of one row block (rows `r0..` of a batch of `batch_rows`;
+    /// `x` and `dy` hold only them): its dL/dx lands in those rows of `dx`, which is shaped for
+    /// the whole batch — through `scratch`, unless the block is the whole batch.
+    pub fn backward_block(
+        &mut self,
+        x: MatRef,
+        dy: &Mat,
+        dx: Option<&mut Mat>,
+        scratch: &mut Mat,
+        r0: usize,
+        batch_rows: usize,
+    ) {
+        match dx {
+            Some(dx) if dy.rows() == batch_rows => {
+                self.backward_in_batch(x, dy, Some(dx), batch_rows)
+            }
+            Some(dx) => {
+                self.backward_in_batch(x, dy, Some(scratch), batch_rows);
+                let w = dx.cols();
+                dx.as_mut_slice()[r0 * w..(r0 + dy.rows()) * w].copy_from_slice(scratch.as_slice());
+            }
+            None => self.backward_in_batch(x, dy, None, batch_rows),
+        }
+    }
 }
 
 impl Params for Linear {

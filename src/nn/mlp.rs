@@ -178,18 +178,7 @@ impl Mlp {
                 }
                 if k == 0 {
                     let xb = x.rows(r0, rows);
-                    match dx.as_deref_mut() {
-                        Some(dx) if rows == n => {
-                            self.layers[0].backward_in_batch(xb, cur, Some(dx), n)
-                        }
-                        Some(dx) => {
-                            self.layers[0].backward_in_batch(xb, cur, Some(dx_block), n);
-                            let w = dx.cols();
-                            dx.as_mut_slice()[r0 * w..(r0 + rows) * w]
-                                .copy_from_slice(dx_block.as_slice());
-                        }
-                        None => self.layers[0].backward_in_batch(xb, cur, None, n),
-                    }
+                    self.layers[0].backward_block(xb, cur, dx.as_deref_mut(), dx_block, r0, n);
                     break;
                 }
                 self.layers[k].backward_in_batch(h[k - 1].rows_view(r0, rows), cur, Some(next), n);

@@ -437,8 +437,8 @@ pub struct Bar<'a> {
     pub context: &'a str,
     pub mean: f64,
     pub err: f64,
-    /// The values' range, which the error bar is clipped to: mean ± err of capped returns can
-    /// reach returns no trial or seed had (257 of at most 200).
+    /// Where the error bar is clipped: the trials' range for ± std over trials, 0..the largest
+    /// possible return for a CI over seeds (mean ± err of capped returns reached 257 of 200).
     pub range: (f64, f64),
 }
 
