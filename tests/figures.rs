@@ -222,10 +222,28 @@ fn single_run_figures_show_the_threshold_and_the_pca_has_its_data() {
         "training variant",
         "unseen variant",
         "light",
+        // Off the grid (masspole 0.03 and 0.3 of 0.05..0.2): named beside it, not drawn.
+        "off this grid:",
         "feather",
+        "very-heavy",
+        // Log axes ticked at round values.
+        "0.05",
+        "0.1",
+        "0.2",
+        "0.3",
+        "0.4",
     ] {
         assert!(has_text(&sw, text), "sweep.svg: no `{text}`");
     }
+    // Only the on-grid variants are marked: three circles' worth of labels with a halo (9
+    // copies each), none for the off-grid ones.
+    let halo_copies = |name: &str| texts(&sw).iter().filter(|t| **t == name).count();
+    assert_eq!(halo_copies("medium"), 9);
+    assert_eq!(
+        halo_copies("feather"),
+        1,
+        "feather is off the grid, named once"
+    );
 
     let s = svg(&d.join("r/eval-train-unseen.svg"));
     assert!(has_text(&s, &solved_label(195.0)));

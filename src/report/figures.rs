@@ -4,6 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 
 use crate::config::{ResolvedVariant, Split};
@@ -709,6 +710,7 @@ fn pca_chart<'a, 'b>(
     xs: std::ops::Range<f64>,
     ys: std::ops::Range<f64>,
 ) -> std::result::Result<Chart<'a, 'b>, String> {
+    let (xspan, yspan) = (xs.end - xs.start, ys.end - ys.start);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 15))
         .margin(10)
@@ -718,11 +720,20 @@ fn pca_chart<'a, 'b>(
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
+        .x_label_formatter(&|v| linear_tick_label(*v, xspan))
+        .y_label_formatter(&|v| linear_tick_label(*v, yspan))
         .x_desc("PC 1")
         .y_desc("PC 2")
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(chart)
+}
+
+/// plotters' own tick label, but a tick that is 0 up to rounding (−2.8e-17, from summing the
+/// tick step) is labelled `0.0`, not `-0.0`.
+fn linear_tick_label(v: f64, span: f64) -> String {
+    let v = if v.abs() <= 1e-9 * span.abs() { 0.0 } else { v };
+    RangedCoordf64::format(&v)
 }
 
 /// The hidden parameters whose value differs between `contexts`' probes: one PCA panel each.
@@ -920,6 +931,94 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
     }
 }
 
+/// Tick positions (log10 of the values) for a log axis spanning `range` (in log10): the
+/// 1-2-5 sequence (0.01, 0.02, 0.05, 0.1, …), or only the powers of ten over more than four
+/// decades, or 1…9 × 10^k over less than one; a range too narrow for two of those gets the
+/// grid's own `values` (tick labels at 1.58 or 3.16, half-decade steps, read as arbitrary).
+fn log_ticks(range: std::ops::Range<f64>, values: &[f64]) -> Vec<f64> {
+    let (lo, hi) = (range.start, range.end);
+    let within = |mantissas: &[f64]| -> Vec<f64> {
+        let mut ticks = Vec::new();
+        if !(lo.is_finite() && hi.is_finite()) {
+            return ticks;
+        }
+        for k in (lo.floor() as i32 - 1)..=(hi.ceil() as i32) {
+            for m in mantissas {
+                let t = (m * 10f64.powi(k)).log10();
+                if t >= lo - 1e-9 && t <= hi + 1e-9 {
+                    ticks.push(t);
+                }
+            }
+        }
+        ticks
+    };
+    let sets: [&[f64]; 3] = [
+        &[1.0],
+        &[1.0, 2.0, 5.0],
+        &[1., 2., 3., 4., 5., 6., 7., 8., 9.],
+    ];
+    // The densest set with at most 10 ticks, if it has at least 2.
+    let pick = sets
+        .iter()
+        .rev()
+        .map(|m| within(m))
+        .find(|t| t.len() <= 10)
+        .filter(|t| t.len() >= 2);
+    pick.unwrap_or_else(|| values.iter().map(|v| v.log10()).collect())
+}
+
+/// A log axis drawn as a linear axis of log10 of the values, ticked at [`log_ticks`] and
+/// labelled by [`log_tick_label`].
+struct LogAxis {
+    log10: RangedCoordf64,
+    ticks: Vec<f64>,
+}
+
+impl LogAxis {
+    fn new(range: std::ops::Range<f64>, ticks: Vec<f64>) -> LogAxis {
+        LogAxis {
+            log10: range.into(),
+            ticks,
+        }
+    }
+}
+
+impl Ranged for LogAxis {
+    type FormatOption = NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.log10.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, _hint: Hint) -> Vec<f64> {
+        self.ticks.clone()
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.log10.range()
+    }
+}
+
+impl ValueFormatter<f64> for LogAxis {
+    fn format_ext(&self, value: &f64) -> String {
+        log_tick_label(*value)
+    }
+}
+
+/// A log axis's tick label: the value `10^v`, in as few digits as tell it (0.05, 0.2, 1, 20;
+/// three significant digits for a grid value like 0.137).
+fn log_tick_label(v: f64) -> String {
+    let x = 10f64.powf(v);
+    let digits = (2.0 - x.log10().floor()).clamp(0.0, 12.0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// Mean return over a pole-mass × half-length grid (log axes), the training variants (black
 /// circles) and unseen ones (white triangles) marked and named, a colour bar of the return
 /// with the solved threshold on it. One chart drawn top to bottom, hence its length.
@@ -948,6 +1047,11 @@ pub fn sweep_heatmap(
             e
         };
         let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
+        let (xr, yr) = (xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1]);
+        let (xt, yt) = (
+            log_ticks(xr.clone(), &sweep.lengths),
+            log_ticks(yr.clone(), &sweep.masspoles),
+        );
         let (main, side) = root.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
             .caption(
@@ -960,13 +1064,13 @@ pub fn sweep_heatmap(
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(60)
-            .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])
+            .build_cartesian_2d(LogAxis::new(xr.clone(), xt), LogAxis::new(yr.clone(), yt))
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
-            .y_label_formatter(&|v| format!("{:.2}", 10f64.powf(*v)))
+            .x_label_formatter(&|v| log_tick_label(*v))
+            .y_label_formatter(&|v| log_tick_label(*v))
             .x_desc("pole half-length, length (m, log scale)")
             .y_desc("pole mass, masspole (kg, log scale)")
             .draw()
@@ -985,8 +1089,14 @@ pub fn sweep_heatmap(
         let at = |v: &ResolvedVariant| (v.params.length.log10(), v.params.masspole.log10());
         // Variants at one point of the map (`heavy` and `heavy-rev`) share one mark and label.
         let mut groups: Vec<((f64, f64), bool, Vec<String>)> = Vec::new();
+        // A variant off the grid is named beside it, not drawn on its edge as if it were there.
+        let mut off_grid = Vec::new();
         for v in marks {
             let (p, train) = (at(v), v.split == Split::Train);
+            if !((xr.start..=xr.end).contains(&p.0) && (yr.start..=yr.end).contains(&p.1)) {
+                off_grid.push(v.name.clone());
+                continue;
+            }
             let label = mark_label(v, base);
             match groups.iter_mut().find(|g| g.0 == p && g.1 == train) {
                 Some(g) => g.2.push(label),
@@ -1047,6 +1157,22 @@ pub fn sweep_heatmap(
         .map_err(|e| e.to_string())?;
         key.draw(&Text::new("unseen variant", (34, 50), ("sans-serif", 12)))
             .map_err(|e| e.to_string())?;
+        if !off_grid.is_empty() {
+            key.draw(&Text::new("off this grid:", (14, 84), ("sans-serif", 12)))
+                .map_err(|e| e.to_string())?;
+            // Room for five lines below the key.
+            let mut lines = off_grid.clone();
+            if lines.len() > 5 {
+                let more = lines.len() - 4;
+                lines.truncate(4);
+                lines.push(format!("and {more} more"));
+            }
+            for (i, name) in lines.iter().enumerate() {
+                let y = 102 + 16 * i as i32;
+                key.draw(&Text::new(name.as_str(), (20, y), ("sans-serif", 12)))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
         Ok(())
     })
 }
@@ -1054,6 +1180,46 @@ pub fn sweep_heatmap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn labels(ticks: &[f64]) -> Vec<String> {
+        ticks.iter().map(|&t| log_tick_label(t)).collect()
+    }
+
+    /// The sweep's log axes are labelled at 1-2-5 values, not at the half-decades the linear
+    /// ticks of log10 gave (3.16, 0.32, 1.58); narrow and wide ranges get their own sets.
+    #[test]
+    fn log_axes_tick_at_round_values() {
+        let l = |lo: f64, hi: f64| lo.log10()..hi.log10();
+        let grid = [0.011, 0.0137];
+        assert_eq!(
+            labels(&log_ticks(l(0.008, 3.5), &grid)),
+            ["0.01", "0.02", "0.05", "0.1", "0.2", "0.5", "1", "2"]
+        );
+        assert_eq!(labels(&log_ticks(l(1e-4, 1e3), &grid)).len(), 8);
+        assert_eq!(labels(&log_ticks(l(1e-4, 1e3), &grid))[0], "0.0001");
+        assert_eq!(
+            labels(&log_ticks(l(0.25, 0.95), &grid)),
+            ["0.3", "0.4", "0.5", "0.6", "0.7", "0.8", "0.9"]
+        );
+        // Too narrow for two round values: the grid's own, three significant digits.
+        assert_eq!(
+            labels(&log_ticks(l(0.0105, 0.0141), &grid)),
+            ["0.011", "0.0137"]
+        );
+        assert_eq!(log_tick_label(20f64.log10()), "20");
+        assert_eq!(log_tick_label(0.137f64.log10()), "0.137");
+    }
+
+    #[test]
+    fn a_tick_at_zero_is_not_negative() {
+        assert_eq!(linear_tick_label(-2.8e-17, 0.8), "0.0");
+        assert_eq!(linear_tick_label(-0.1, 0.8), "-0.1");
+        // A tiny span (a constant context's PCA) keeps its small ticks.
+        assert_eq!(
+            linear_tick_label(-2e-7, 2e-6),
+            RangedCoordf64::format(&-2e-7)
+        );
+    }
 
     /// Error bars stop at the values' range: 180 ± 40 of returns capped at 200 is drawn to 200
     /// (it was drawn to 220), and never below the range's floor.
