@@ -278,6 +278,14 @@ fn study_report_numbers_come_from_study_json() {
     // study.json → report: every cell of every mode is printed as mean ± CI.
     let modes = s["modes"].as_array().unwrap();
     assert_eq!(modes.len(), 3);
+    // Episode counts print whole (`216–384`, not `216.0–384.0`).
+    for m in modes {
+        let e = &m["training"]["episodes"];
+        if let (Some(lo), Some(hi)) = (e["min"].as_f64(), e["max"].as_f64()) {
+            let range = format!("{lo}–{hi}");
+            assert!(report.contains(&range), "{}: no `{range}`", m["mode"]);
+        }
+    }
     for m in modes {
         for list in ["eval", "ablation"] {
             for c in m[list].as_array().unwrap() {

@@ -620,7 +620,8 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
 
 // ---------------------------------------------------------------------------------------
 // REPORT.md. Numbers are printed at fixed precisions: returns and differences 1 decimal, R²
-// 3, seconds 3, episodes 1; parameters as stored. Names and paths go in backticks.
+// 3, seconds 3, episodes whole (1 decimal for a mean or a median between two); parameters
+// as stored. Names and paths go in backticks.
 
 fn ci(mean: f64, ci95: Option<f64>, digits: usize) -> String {
     match ci95 {
@@ -977,19 +978,28 @@ fn training_section(s: &Study, out: &mut String) {
     ]));
     for m in &s.modes {
         let t = &m.training;
-        let stats = |st: &Option<SolveStats>, d: usize| -> [String; 3] {
+        // `whole`: episode counts, printed without decimals where they are whole (a median
+        // of an even count may end in .5; a mean is a mean).
+        let stats = |st: &Option<SolveStats>, d: usize, whole: bool| -> [String; 3] {
+            let v = |x: f64| {
+                if whole && x.fract() == 0.0 {
+                    format!("{x:.0}")
+                } else {
+                    format!("{x:.d$}")
+                }
+            };
             match st {
                 Some(st) => [
-                    format!("{:.d$}", st.median),
+                    v(st.median),
                     ci(st.mean, st.ci95, d),
-                    format!("{:.d$}–{:.d$}", st.min, st.max),
+                    format!("{}–{}", v(st.min), v(st.max)),
                 ],
                 None => ["–".into(), "–".into(), "–".into()],
             }
         };
         let mut cells = vec![m.mode.clone(), format!("{}/{}", t.solved, t.n_seeds)];
-        cells.extend(stats(&t.episodes, 1));
-        cells.extend(stats(&t.seconds, 3));
+        cells.extend(stats(&t.episodes, 1, true));
+        cells.extend(stats(&t.seconds, 3, false));
         out.push_str(&row(&cells));
     }
     out.push_str(
