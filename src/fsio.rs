@@ -114,6 +114,13 @@ pub mod names {
         format!("{name}{}.{ext}", tag.suffix())
     }
 
+    /// `sweep.csv`, `sweep-sampled-shots2.svg`, …: a sweep's files, named apart by action
+    /// mode as evaluations are (a sampled sweep never replaces the greedy one), then `tag`.
+    pub fn sweep(sampled: bool, tag: Tag, ext: &str) -> String {
+        let stem = if sampled { "sweep-sampled" } else { "sweep" };
+        format!("{stem}{}.{ext}", tag.suffix())
+    }
+
     /// `name` (a fixed output name) with `tag`'s suffix before its extension.
     pub fn tagged(name: &str, tag: Tag) -> String {
         match name.rsplit_once('.') {
@@ -162,7 +169,10 @@ pub mod names {
         // Only evaluation outputs carry a tag (`-shotsN`, `-reencodeK`): a user's
         // `train-shots2.csv` is not ours.
         let name: &str = &untagged(name);
-        if [CONTEXT_PCA, CONTEXT_PCA_CSV, SWEEP_CSV, SWEEP_SVG].contains(&name) {
+        let sweeps = [false, true].map(|s| ["csv", "svg"].map(|e| sweep(s, Tag::PLAIN, e)));
+        if [CONTEXT_PCA, CONTEXT_PCA_CSV].contains(&name)
+            || sweeps.iter().flatten().any(|n| n == name)
+        {
             return true;
         }
         // Every evaluation name: 4 kinds × 7 non-empty selections × 2 modes × 2 extensions.

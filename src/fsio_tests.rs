@@ -86,6 +86,19 @@ fn output_names_are_recognised_and_others_are_not() {
         names::tagged(names::SWEEP_SVG, reencode(1)),
         "sweep-reencode1.svg"
     );
+    assert_eq!(names::sweep(false, shots(1), "csv"), names::SWEEP_CSV);
+    assert_eq!(
+        names::sweep(false, reencode(1), "svg"),
+        "sweep-reencode1.svg"
+    );
+    assert_eq!(
+        names::sweep(true, shots(2), "csv"),
+        "sweep-sampled-shots2.csv"
+    );
+    for name in ["sweep-sampled.svg", "sweep-sampled-shots2-reencode5.csv"] {
+        assert!(names::is_output(name), "{name}");
+    }
+    assert!(!names::is_output("sweep-mine.csv"));
     assert_eq!(names::parse_seed_dir("seed-12"), Some(12));
     assert_eq!(names::parse_seed_dir("seed-"), None);
     assert_eq!(names::parse_seed_dir("seed-1x"), None);

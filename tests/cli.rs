@@ -129,6 +129,32 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(sweep.starts_with("run,train_seed,eval_seed,trials,actions,gravity,masscart,masspole"));
     assert!(sweep.lines().next().unwrap().ends_with(",max_steps,mean"));
     assert!(run.join("sweep.svg").is_file());
+    // A sampled sweep is another evaluation: it has its own files.
+    let o = metarl(
+        tmp.path(),
+        &[
+            "eval",
+            "--sample",
+            "--trials",
+            "2",
+            "--sweep",
+            "--sweep-masspole",
+            "0.05:0.5:2",
+            "--sweep-length",
+            "0.2:1.0:2",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sampled = std::fs::read_to_string(run.join("sweep-sampled.csv")).unwrap();
+    assert_eq!(sampled.lines().count(), 1 + 4);
+    assert!(sampled.lines().nth(1).unwrap().contains(",sampled,"));
+    assert!(run.join("sweep-sampled.svg").is_file());
+    assert_eq!(
+        std::fs::read_to_string(run.join("sweep.csv")).unwrap(),
+        sweep,
+        "the sampled sweep replaced the greedy one"
+    );
 
     // ablate: four paired context modes per variant, training and unseen by default.
     let o = metarl(tmp.path(), &["ablate", "--json"]);

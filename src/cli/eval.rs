@@ -372,8 +372,8 @@ impl EvalOutputs<'_> {
         )?;
         let mut written = vec![csv, svg, pca_csv, pca];
         if let Some(sw) = self.sweep {
-            let csv = self.dest.join(names::tagged(names::SWEEP_CSV, tag));
-            let path = self.dest.join(names::tagged(names::SWEEP_SVG, tag));
+            let csv = self.dest.join(names::sweep(sampled, tag, "csv"));
+            let path = self.dest.join(names::sweep(sampled, tag, "svg"));
             write_sweep(
                 &csv,
                 &path,
