@@ -456,6 +456,35 @@ fn evaluation_can_write_elsewhere_or_nowhere() {
     );
     assert_eq!(ls(&d.join("r")), before);
     assert!(d.join("elsewhere/eval-train-unseen.csv").is_file());
+    // Not into another run: its own evaluations would be replaced and read as its results.
+    ok(
+        d,
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--out",
+            "r1",
+            "-q",
+        ],
+    );
+    let theirs = ls(&d.join("r1"));
+    for cmd in ["eval", "ablate"] {
+        let o = metarl(
+            d,
+            &[cmd, "--run", "r", "--out", "r1", "--trials", "2", "-q"],
+        );
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", stderr(&o));
+        assert!(stderr(&o).contains("holds another run"), "{}", stderr(&o));
+        assert_eq!(ls(&d.join("r1")), theirs, "{cmd} wrote into another run");
+    }
+    // The run's own directory, however spelt, is its own.
+    ok(
+        d,
+        &["eval", "--run", "r", "--out", "./r/", "--trials", "2", "-q"],
+    );
 }
 
 /// Statistics that need more samples are withheld and say why; a mismatched context with no

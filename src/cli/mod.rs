@@ -207,6 +207,7 @@ fn destination_within(
     }
     let dir = match &args.out {
         Some(out) => {
+            refuse_another_run(out, run_dir)?;
             OutDir::prepare(out)?;
             out.clone()
         }
@@ -222,6 +223,30 @@ fn destination_within(
         e => e,
     })?;
     Ok(Some(Destination { dir, _lock: lock }))
+}
+
+/// `--out` into another run's directory would replace that run's own evaluations with this
+/// one's, and `metarl runs` would then report them as that run's.
+fn refuse_another_run(out: &Path, run_dir: &Path) -> Result<()> {
+    use crate::fsio::names;
+    let Some(marker) = [names::MODEL, names::SEEDS_PLAN, names::STUDY_PLAN]
+        .into_iter()
+        .find(|m| out.join(m).is_file())
+    else {
+        return Ok(());
+    };
+    let same = match (out.canonicalize(), run_dir.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        return Ok(());
+    }
+    Err(Error::Usage(format!(
+        "--out {}: holds another run ({marker}); this evaluation of {} would replace that run's          own files, and `metarl runs` would list them as its results: choose another directory",
+        out.display(),
+        run_dir.display()
+    )))
 }
 
 /// Where an evaluation writes, held for the writing.
