@@ -328,6 +328,18 @@ fn bare_config_name_resolves_to_configs_dir() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tmp.path().join("r/model.json").is_file());
+    // A typo of a config there is named, with the path that finds it.
+    for typo in ["light-medium-heavi.json", "configs/ligth-medium-heavy.json"] {
+        let o = metarl(tmp.path(), &["train", "--config", typo]);
+        assert_eq!(o.status.code(), Some(2));
+        let err = stderr(&o);
+        assert!(
+            err.contains("did you mean `configs/light-medium-heavy.json`?"),
+            "{err}"
+        );
+    }
+    let o = metarl(tmp.path(), &["train", "--config", "zzz.json"]);
+    assert!(!stderr(&o).contains("did you mean"), "{}", stderr(&o));
 }
 
 /// `agent.reencode_every` is evaluation only: training with it gives the same networks; eval

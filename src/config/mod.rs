@@ -94,11 +94,11 @@ impl Config {
             return Err(bad("is a directory, expected a JSON file".into()));
         }
         let bytes = std::fs::read(path).map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => bad(
+            std::io::ErrorKind::NotFound => bad(format!(
                 "no such file (a bare name like `light-medium-heavy.json` is also looked up in \
-                 ./configs/, relative to the current directory)"
-                    .into(),
-            ),
+                 ./configs/, relative to the current directory){}",
+                nearest_config(path)
+            )),
             _ => bad(format!("cannot read: {e}")),
         })?;
         let text = std::str::from_utf8(&bytes)
@@ -520,6 +520,47 @@ fn value_at<'v>(v: &'v mut serde_json::Value, path: &str) -> Option<&'v mut serd
         }
     }
     Some(cur)
+}
+
+/// `"; did you mean `configs/reversed.json`?"` for a missing config file whose name is a typo
+/// of a JSON file beside it or, for a bare name, in ./configs/.
+fn nearest_config(path: &Path) -> String {
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+        return String::new();
+    };
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let mut dirs = vec![parent.unwrap_or(Path::new(".")).to_path_buf()];
+    if parent.is_none() {
+        dirs.push(PathBuf::from("configs"));
+    }
+    let files: Vec<String> = dirs
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten().flatten())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json") && p.is_file())
+        .filter_map(|p| {
+            let p = p.strip_prefix(".").unwrap_or(&p).to_str()?.to_string();
+            Some(p)
+        })
+        .collect();
+    // Compare file names; suggest the path that finds it.
+    let by_name: Vec<&str> = files
+        .iter()
+        .map(|f| {
+            Path::new(f)
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or(f)
+        })
+        .collect();
+    let hint = suggestion(name, &by_name);
+    match by_name
+        .iter()
+        .position(|n| hint.contains(&format!("`{n}`")))
+    {
+        Some(i) => format!("; did you mean `{}`?", files[i]),
+        None => String::new(),
+    }
 }
 
 /// `"; did you mean `x`?"` for the closest key within edit distance 3 and half its length
