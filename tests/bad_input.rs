@@ -72,6 +72,59 @@ fn cases() -> Vec<(String, &'static str)> {
             "train_variants[0].params.masspole",
         ),
         (with(r#""env": {"tau": -0.02}"#), "env.tau"),
+        // A range in `env` is checked as in a variant's params, and the message quotes it.
+        (
+            with(r#""env": {"force_mag": {"uniform": [-2, 4]}}"#),
+            r#"env.force_mag: {"uniform": [-2, 4]} includes 0"#,
+        ),
+        (
+            with(r#""env": {"force_mag": {"uniform": [-1, 1]}}"#),
+            r#"env.force_mag: {"uniform": [-1, 1]} includes 0"#,
+        ),
+        (
+            with(r#""env": {"masspole": {"uniform": [0.3, 0.1]}}"#),
+            r#"env.masspole: {"uniform": [0.3, 0.1]} needs finite bounds"#,
+        ),
+        (
+            with(r#""env": {"masspole": {"log_uniform": [0.3, 0.05]}}"#),
+            r#"env.masspole: {"log_uniform": [0.3, 0.05]} needs finite bounds"#,
+        ),
+        (
+            with(r#""env": {"masspole": {"uniform": [0, 1]}}"#),
+            r#"env.masspole: {"uniform": [0, 1]}: its end 0 must be"#,
+        ),
+        (
+            with(r#""env": {"masspole": {"uniform": [-5, -1]}}"#),
+            r#"env.masspole: {"uniform": [-5, -1]}: its end -5 must be"#,
+        ),
+        (
+            with(r#""env": {"length": {"log_uniform": [-1, 2]}}"#),
+            r#"env.length: {"log_uniform": [-1, 2]} needs bounds of one sign"#,
+        ),
+        (
+            with(r#""env": {"gravity": {"log_uniform": [0, 9.8]}}"#),
+            r#"env.gravity: {"log_uniform": [0, 9.8]} needs bounds of one sign"#,
+        ),
+        (
+            with(r#""env": {"gravity": {"uniform": [-1, 9.8]}}"#),
+            r#"env.gravity: {"uniform": [-1, 9.8]}: its end -1 must be"#,
+        ),
+        (
+            with(r#""env": {"tau": {"uniform": [0, 0.02]}}"#),
+            r#"env.tau: {"uniform": [0, 0.02]}: its end 0 must be"#,
+        ),
+        (
+            with(r#""env": {"masscart": {"uniform": [-1, 2]}}"#),
+            r#"env.masscart: {"uniform": [-1, 2]} includes 0"#,
+        ),
+        (
+            variant(r#""masspole": {"uniform": [0.3, 0.1]}"#),
+            r#"train_variants[0].params.masspole: {"uniform": [0.3, 0.1]} needs finite bounds"#,
+        ),
+        (
+            variant(r#""masspole": {"uniform": [-5, -1]}"#),
+            r#"train_variants[0].params.masspole: {"uniform": [-5, -1]}: its end -5 must be"#,
+        ),
         (
             format!(r#"{{"train_variants": [{V}, {V}]}}"#),
             "train_variants[1].name: `a` is used by another variant",
@@ -346,7 +399,7 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 97, "the README states the count");
+    assert_eq!(cases.len(), 110, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -177,8 +177,10 @@ impl Config {
                 self.name
             ));
         }
+        self.env
+            .check(&CartPoleParams::default())
+            .map_err(|e| format!("env.{e}"))?;
         let base = self.base_params();
-        base.validate().map_err(|e| format!("env.{e}"))?;
         self.validate_variants(&base)?;
         self.agent.validate()?;
         if self.agent.context == ContextKind::Oracle && self.hidden_params().is_empty() {
@@ -285,11 +287,7 @@ impl Config {
                     ));
                 }
                 v.params
-                    .check_ranges(base)
-                    .map_err(|e| format!("{list}[{i}].params.{e}"))?;
-                v.params
-                    .apply(base)
-                    .validate()
+                    .check(base)
                     .map_err(|e| format!("{list}[{i}].params.{e}"))?;
             }
         }

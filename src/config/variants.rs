@@ -50,9 +50,21 @@ impl Range {
             return Err("needs finite bounds [a, b] with a <= b");
         }
         if matches!(self, Range::LogUniform(_)) && a * b <= 0.0 {
-            return Err("log_uniform needs bounds of one sign, neither 0");
+            return Err("needs bounds of one sign, neither 0");
         }
         Ok(())
+    }
+}
+
+/// As the config writes it, `{"uniform": [0.05, 0.3]}`: errors quote the range, not its centre.
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let kind = match self {
+            Range::Uniform(_) => "uniform",
+            Range::LogUniform(_) => "log_uniform",
+        };
+        let [a, b] = self.bounds();
+        write!(f, r#"{{"{kind}": [{a}, {b}]}}"#)
     }
 }
 
@@ -93,24 +105,28 @@ impl ParamOverrides {
             .collect()
     }
 
-    /// Every range well-formed, and a CartPole at both ends (and, for a parameter that may not
-    /// be 0, not across 0): `Err("field: reason")`.
-    pub fn check_ranges(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
+    /// The one check of a set of overrides, the config's `env` (on Gymnasium's constants) and
+    /// each variant's `params` (on the resolved `env`) alike: every range well-formed, its
+    /// parameter's check passed at both ends (and, for a parameter that may not be 0, not
+    /// across 0), then the CartPole the overrides make of `base` (ranges at their centres).
+    /// Ranges come first, so that an error quotes the range the user wrote and never its
+    /// centre, a value they did not write. `Err("field: reason")`.
+    pub fn check(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
         for (i, r) in self.ranges() {
             let spec = &PARAMS[i];
-            r.check().map_err(|e| format!("{}: {e}", spec.name))?;
+            r.check().map_err(|e| format!("{}: {r} {e}", spec.name))?;
             let [a, b] = r.bounds();
-            if a < 0.0 && b > 0.0 && (spec.check)(0.0).is_err() {
-                return Err(format!("{}: the range [{a}, {b}] includes 0", spec.name));
+            if a < 0.0 && b > 0.0 {
+                if let Err(e) = (spec.check)(0.0) {
+                    return Err(format!("{0}: {r} includes 0, and {0} {e}", spec.name));
+                }
             }
+            // Each parameter's check is its own (`CartPoleParams::validate` is field by field).
             for end in [a, b] {
-                let mut p = self.apply(base);
-                (spec.set)(&mut p, end);
-                p.validate()
-                    .map_err(|e| format!("{e} (an end of its range)"))?;
+                (spec.check)(end).map_err(|e| format!("{}: {r}: its end {end} {e}", spec.name))?;
             }
         }
-        Ok(())
+        self.apply(base).validate().map_err(|e| e.to_string())
     }
 
     /// `base` with these overrides applied (ranges at their nominal values).
@@ -475,33 +491,62 @@ mod range_tests {
         assert_eq!(back, c.train_variants[0].params);
     }
 
+    /// One rule for a range, in a variant's `params` and in `env` alike: the same message
+    /// after the field's path, quoting the range as written.
     #[test]
-    fn bad_ranges_are_named() {
+    fn bad_ranges_are_named_in_variants_and_env_alike() {
         for (params, expect) in [
             (
                 r#"{"masspole": {"uniform": [0.3, 0.05]}}"#,
-                "masspole: needs finite bounds",
+                r#"masspole: {"uniform": [0.3, 0.05]} needs finite bounds [a, b] with a <= b"#,
             ),
             (
                 r#"{"force_mag": {"uniform": [-10, 10]}}"#,
-                "force_mag: the range [-10, 10] includes 0",
+                r#"force_mag: {"uniform": [-10, 10]} includes 0, and force_mag must be a finite number other than 0"#,
             ),
             (
                 r#"{"length": {"log_uniform": [-1, 2]}}"#,
-                "log_uniform needs bounds of one sign",
+                r#"length: {"log_uniform": [-1, 2]} needs bounds of one sign, neither 0"#,
             ),
             (
                 r#"{"masspole": {"uniform": [0, 0.3]}}"#,
-                "an end of its range",
+                r#"masspole: {"uniform": [0, 0.3]}: its end 0 must be a finite number greater than 0"#,
+            ),
+            (
+                r#"{"masspole": {"uniform": [-5, -1]}}"#,
+                r#"masspole: {"uniform": [-5, -1]}: its end -5 must be"#,
             ),
             (
                 r#"{"masspole": {"normal": [0.1, 0.3]}}"#,
-                "unknown variant `normal`",
+                "masspole.normal: unknown variant `normal`",
             ),
-            (r#"{"max_steps": {"uniform": [100, 200]}}"#, "max_steps"),
+            (
+                r#"{"max_steps": {"uniform": [100, 200]}}"#,
+                "max_steps: invalid type: map",
+            ),
+            (
+                r#"{"integrator": {"uniform": [0, 1]}}"#,
+                "integrator: invalid type: map",
+            ),
         ] {
             let err = config(params).unwrap_err();
-            assert!(err.contains(expect), "{params}: {err}");
+            let in_variant = format!("train_variants[0].params.{expect}");
+            assert!(err.starts_with(&in_variant), "{params}: {err}");
+            let text = format!(r#"{{"env": {params}, "train_variants": [{{"name": "a"}}]}}"#);
+            let err = Config::from_json(&text)
+                .and_then(|c| c.validate())
+                .unwrap_err();
+            assert!(err.starts_with(&format!("env.{expect}")), "{params}: {err}");
         }
+    }
+
+    /// A well-formed range in `env` loads, as in a variant.
+    #[test]
+    fn good_env_ranges_load() {
+        let text = r#"{"env": {"masspole": {"log_uniform": [0.05, 0.3]},
+                               "force_mag": {"uniform": [-12, -8]}},
+                       "train_variants": [{"name": "a"}]}"#;
+        let c = Config::from_json(text).unwrap();
+        c.validate().unwrap();
     }
 }
