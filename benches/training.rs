@@ -338,6 +338,7 @@ fn main() {
         probe_policy: cfg.agent.probe_policy,
         shots: 1,
         reencode_every: 0,
+        stop: None,
     };
     let all = cfg.variants(true, true);
     let unseen = cfg.variants(false, true);

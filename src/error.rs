@@ -42,9 +42,10 @@ pub enum Error {
         lock: PathBuf,
     },
 
-    /// Stopped by SIGINT or SIGTERM after the current checkpoint was written.
-    #[error("interrupted; the run is checkpointed. Continue it with `metarl train --resume {}`", resume.display())]
-    Interrupted { resume: PathBuf },
+    /// Stopped by SIGINT or SIGTERM: a training after writing its checkpoint (`resume`: the
+    /// directory to resume), an evaluation between two batches of trials, before writing.
+    #[error("{}", interrupted(resume.as_deref()))]
+    Interrupted { resume: Option<PathBuf> },
 
     /// Standard output was closed by its reader (`metarl eval | head`): not a failure.
     #[error("standard output closed")]
@@ -92,6 +93,16 @@ impl Error {
 impl From<crate::env::ParamError> for Error {
     fn from(e: crate::env::ParamError) -> Error {
         Error::Usage(format!("variant parameters: {e}"))
+    }
+}
+
+fn interrupted(resume: Option<&std::path::Path>) -> String {
+    match resume {
+        Some(dir) => format!(
+            "interrupted; the run is checkpointed. Continue it with `metarl train --resume {}`",
+            dir.display()
+        ),
+        None => "interrupted; the evaluation stopped before writing its results".into(),
     }
 }
 

@@ -32,6 +32,7 @@ fn fresh_means(config: &Config, trainer: &Trainer) -> Vec<(String, f64)> {
         probe_policy: config.agent.probe_policy,
         shots: 1,
         reencode_every: 0,
+        stop: None,
     };
     let all = config.variants(true, true);
     evaluate(
@@ -91,6 +92,7 @@ fn solves_training_and_unseen_variants_and_random_context_hurts() {
         probe_policy: config.agent.probe_policy,
         shots: 1,
         reencode_every: 0,
+        stop: None,
     };
     let all = config.variants(true, true);
     let results = evaluate(

@@ -29,6 +29,7 @@ fn settings(trials: usize) -> EvalSettings {
         probe_policy: metarl::config::ProbePolicy::Random,
         shots: 1,
         reencode_every: 0,
+        stop: None,
     }
 }
 

@@ -103,6 +103,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         });
     }
     bar.finish_and_clear();
+    super::check_stop()?;
     let s = per_run[0];
     let info = CurveInfo {
         run: &dir,

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use super::{
-    destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, tag,
+    check_stop, destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, tag,
     warn, write_failed,
 };
 use crate::agent::{ActionMode, Agent};
@@ -232,6 +232,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         }
         None => None,
     };
+    check_stop()?;
     let info = EvalInfo {
         run: &dir,
         train_seed: run.ck.seed,
@@ -475,6 +476,7 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
     let donors = cfg.variants(true, true);
     let modes = eval::ablation_modes(&run.agent);
     let results = eval::evaluate(&run.agent, &variants, &donors, modes, &s)?;
+    check_stop()?;
     let info = EvalInfo {
         run: &dir,
         train_seed: run.ck.seed,

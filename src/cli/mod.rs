@@ -71,24 +71,46 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
 }
 
 /// Set (by the binary's SIGINT/SIGTERM handler) to make training checkpoint after its current
-/// update and stop.
+/// update and stop, or an evaluation stop before its next batch of trials.
 pub static STOP: AtomicBool = AtomicBool::new(false);
 
+/// Whether what runs now is a training, whose first signal is answered at once by a notice
+/// (its update may take a while); an evaluation stops within a batch of trials and its error
+/// says so.
+static TRAINING: AtomicBool = AtomicBool::new(false);
+
+/// The stop flag for training.
 fn stop_flag() -> &'static AtomicBool {
+    TRAINING.store(true, Ordering::SeqCst);
     &STOP
 }
 
-/// For the binary's signal handler: the first signal asks training to stop cleanly (returns
-/// `false`), a second one asks to quit at once (returns `true`; the next `--resume` removes any
-/// half-written temporary file).
+/// The stop flag for an evaluation (see [`EvalSettings::stop`]).
+fn evaluation_stop_flag() -> &'static AtomicBool {
+    TRAINING.store(false, Ordering::SeqCst);
+    &STOP
+}
+
+/// For the binary's signal handler: the first signal asks a training or an evaluation to stop
+/// cleanly (returns `false`), a second one asks to quit at once (returns `true`; the next
+/// `--resume` removes any half-written temporary file).
 pub fn request_stop() -> bool {
     let again = STOP.swap(true, Ordering::SeqCst);
-    if !again {
+    if !again && TRAINING.load(Ordering::SeqCst) {
         eprintln!(
             "\nmetarl: stopping after the current update (interrupt again, e.g. Ctrl-C, to quit at once)"
         );
     }
     again
+}
+
+/// [`Error::Interrupted`] if a stop was asked for: checked once more before an evaluation
+/// prints and writes its results, so that a stop after its last batch writes nothing either.
+fn check_stop() -> Result<()> {
+    if STOP.load(Ordering::SeqCst) {
+        return Err(Error::Interrupted { resume: None });
+    }
+    Ok(())
 }
 
 /// Trials, seed, action mode, probe policy, shots and re-encoding of one evaluation of `ck`.
@@ -144,6 +166,7 @@ fn settings(args: &RunArgs, ck: &Checkpoint) -> Result<EvalSettings> {
             ActionMode::Greedy
         },
         probe_policy: ck.config.agent.probe_policy,
+        stop: Some(evaluation_stop_flag()),
     })
 }
 
@@ -205,29 +228,48 @@ fn destination_within(
     if args.no_write {
         return Ok(None);
     }
-    let dir = match &args.out {
-        Some(out) => {
-            OutDir::prepare(out)?;
-            out.clone()
-        }
+    let (dir, out) = match &args.out {
+        Some(out) => (out.clone(), Some(OutDir::prepare(out)?)),
         None if args.json => return Ok(None),
-        None => run_dir.to_path_buf(),
+        None => (run_dir.to_path_buf(), None),
     };
     // Not while another process writes there (a run still training, say).
-    let lock = DirLock::acquire_within(&dir, wait).map_err(|e| match e {
-        Error::Locked { dir, holder, .. } => Error::Usage(format!(
-            "{} is being written by {holder}; evaluate it meanwhile with --out DIR or --no-write",
-            dir.display()
-        )),
-        e => e,
+    let lock = DirLock::acquire_within(&dir, wait).map_err(|e| {
+        if let Some(out) = &out {
+            out.discard_if_created();
+        }
+        match e {
+            Error::Locked { dir, holder, .. } => Error::Usage(format!(
+                "{} is being written by {holder}; evaluate it meanwhile with --out DIR or \
+                 --no-write",
+                dir.display()
+            )),
+            e => e,
+        }
     })?;
-    Ok(Some(Destination { dir, _lock: lock }))
+    Ok(Some(Destination {
+        dir,
+        lock: Some(lock),
+        out,
+    }))
 }
 
-/// Where an evaluation writes, held for the writing.
+/// Where an evaluation writes, held for the writing. Let go without anything written (an
+/// interrupt, an error), an `--out` directory this process created is removed again.
 struct Destination {
     dir: PathBuf,
-    _lock: DirLock,
+    lock: Option<DirLock>,
+    out: Option<OutDir>,
+}
+
+impl Drop for Destination {
+    fn drop(&mut self) {
+        // The lock file first: the directory is removed only if nothing else is in it.
+        drop(self.lock.take());
+        if let Some(out) = &self.out {
+            out.discard_if_created();
+        }
+    }
 }
 
 impl std::ops::Deref for Destination {

@@ -146,6 +146,7 @@ pub(super) fn evaluate_seeds(
         dest = None;
     }
     let e = compute(config, runs, &all_settings, sel)?;
+    super::check_stop()?;
     if coverage.is_some() && writes {
         dest = destination_within(args, dir, wait)?;
     }

@@ -145,6 +145,7 @@ pub fn evaluate(
     let mut ws = EvalWorkspace::new(agent);
     let mut out = Vec::new();
     for v in variants {
+        settings.check_stop()?;
         let spec = settings.spec(v);
         // A MAML agent adapts to the variant first (a copy; `agent` stays the meta-parameters).
         let adapted = super::adaptation::adapt(agent, v, settings.seed, spec.purpose)?;
@@ -154,6 +155,7 @@ pub fn evaluate(
             None => (agent, None),
         };
         for &c in contexts {
+            settings.check_stop()?;
             if budget.is_some() && c != ContextMode::Learned {
                 // MAML's one ablation: no adaptation (K = 0), the meta-parameters as trained,
                 // on the same trials; its z is 0 in both, so the context modes do not apply.

@@ -7,7 +7,7 @@ use serde::Serialize;
 use super::trials::{probe_and_encode, EvalSettings, EvalWorkspace};
 use crate::agent::{Agent, EncoderCache};
 use crate::config::ResolvedVariant;
-use crate::env::{CartPoleParams, ParamError, ParamSpec};
+use crate::env::{CartPoleParams, ParamSpec};
 use crate::nn::Mat;
 
 /// How well a linear probe from `z` recovers one hidden parameter.
@@ -58,10 +58,11 @@ pub fn collect_contexts(
     agent: &Agent,
     variants: &[ResolvedVariant],
     settings: &EvalSettings,
-) -> Result<Vec<Context>, ParamError> {
+) -> crate::error::Result<Vec<Context>> {
     let mut ws = EvalWorkspace::new(agent);
     let mut out = Vec::new();
     for (vi, v) in variants.iter().enumerate() {
+        settings.check_stop()?;
         let spec = settings.spec(v);
         probe_and_encode(
             agent,
@@ -148,7 +149,7 @@ pub fn posterior_widths(
     agent: &Agent,
     variants: &[ResolvedVariant],
     settings: &EvalSettings,
-) -> Result<Vec<PosteriorWidth>, ParamError> {
+) -> crate::error::Result<Vec<PosteriorWidth>> {
     if !agent.encoder.is_probabilistic() || agent.context_free() {
         return Ok(Vec::new());
     }
@@ -164,6 +165,7 @@ pub fn posterior_widths(
     let mut ws = EvalWorkspace::new(agent);
     let mut cache = EncoderCache::default();
     for v in variants {
+        settings.check_stop()?;
         let spec = settings.spec(v);
         probe_and_encode(
             agent,
@@ -395,6 +397,7 @@ mod tests {
             probe_policy: ProbePolicy::Random,
             shots: 1,
             reencode_every: 0,
+            stop: None,
         };
         let config = json("pearl");
         let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));

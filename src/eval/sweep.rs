@@ -53,6 +53,7 @@ pub fn sweep(
     for &m in masspoles {
         let mut row = Vec::with_capacity(lengths.len());
         for &l in lengths {
+            settings.check_stop()?;
             let v = ResolvedVariant::fixed(
                 format!("masspole={m},length={l}"),
                 crate::config::Split::Custom,

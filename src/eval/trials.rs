@@ -4,9 +4,12 @@
 //! probe policy samples its probe actions with the trial's own generator, so its trials are
 //! as reproducible and as paired as the random probe's.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::config::{ProbePolicy, ResolvedVariant};
 use crate::env::{CartPoleParams, ParamError};
+use crate::error::Error;
 use crate::nn::Mat;
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
@@ -222,9 +225,20 @@ pub struct EvalSettings {
     /// own most recent `probe_steps` transitions (0: never; `agent.reencode_every`, or
     /// `--reencode-every`). The ablated contexts (random, zero, mismatched) stay fixed.
     pub reencode_every: usize,
+    /// Set (by the CLI's signal handler) to stop the evaluation: checked before every batch
+    /// of trials (a variant's, a sweep cell's), which then returns [`Error::Interrupted`].
+    pub stop: Option<&'static AtomicBool>,
 }
 
 impl EvalSettings {
+    /// [`Error::Interrupted`] once [`EvalSettings::stop`] is set.
+    pub fn check_stop(&self) -> Result<(), Error> {
+        match self.stop {
+            Some(stop) if stop.load(Ordering::SeqCst) => Err(Error::Interrupted { resume: None }),
+            _ => Ok(()),
+        }
+    }
+
     pub fn spec<'a>(&self, v: &'a ResolvedVariant) -> TrialSpec<'a> {
         TrialSpec {
             variant: v,

@@ -166,7 +166,7 @@ pub fn train_some_seeds(
     }
     if interrupted {
         return Err(Error::Interrupted {
-            resume: dir.to_path_buf(),
+            resume: Some(dir.to_path_buf()),
         });
     }
     Ok(done)

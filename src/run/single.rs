@@ -54,7 +54,7 @@ pub fn train_in(
         }
         if stop {
             return Err(Error::Interrupted {
-                resume: dir.to_path_buf(),
+                resume: Some(dir.to_path_buf()),
             });
         }
         Ok(())

@@ -118,6 +118,7 @@ mod tests {
             probe_policy: ProbePolicy::Random,
             shots: 1,
             reencode_every: 0,
+            stop: None,
         }
     }
 
