@@ -83,7 +83,14 @@ fn an_interrupted_sweep_writes_nothing_and_removes_only_what_it_made() {
     let cfg = default_config();
     ok(
         d,
-        &["train", "--config", cfg.to_str().unwrap(), "--out", "r", "-q"],
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            "r",
+            "-q",
+        ],
     );
     let trained = ls(&d.join("r"));
     let sweep = |out: &'static str| {

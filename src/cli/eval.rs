@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use super::{
-    check_stop, destination, print, progress_bar, report_written, seeds, settings, splits, splits_of, tag,
-    warn, write_failed,
+    check_stop, destination, print, progress_bar, report_written, seeds, settings, splits,
+    splits_of, tag, warn, write_failed,
 };
 use crate::agent::{ActionMode, Agent};
 use crate::cli::args::{AblateArgs, EvalArgs};

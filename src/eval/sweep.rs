@@ -81,3 +81,87 @@ pub fn sweep(
         mean,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use super::*;
+    use crate::agent::ActionMode;
+    use crate::config::{Config, ProbePolicy};
+    use crate::error::Error;
+    use crate::eval::{collect_contexts, curve, evaluate, posterior_widths, CurveAxis};
+    use crate::rng::{self, Purpose};
+
+    fn setup(stop: &'static AtomicBool) -> (Config, Agent, EvalSettings) {
+        let mut config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
+                "agent": {"encoder": "pearl", "encoder_hidden": [8], "policy_hidden": [8]}}"#,
+        )
+        .unwrap();
+        config.train.policy_head_init = 1.0;
+        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let s = EvalSettings {
+            trials: 3,
+            seed: 1,
+            mode: ActionMode::Greedy,
+            probe_policy: ProbePolicy::Random,
+            shots: 1,
+            reencode_every: 0,
+            stop: Some(stop),
+        };
+        (config, agent, s)
+    }
+
+    /// A stop asked for during a sweep ends it before the next cell.
+    #[test]
+    fn a_stop_ends_a_sweep_before_its_next_cell() {
+        static STOP: AtomicBool = AtomicBool::new(false);
+        let (config, agent, s) = setup(&STOP);
+        let mut cells = 0;
+        let r = sweep(
+            &agent,
+            &config.base_params(),
+            &[0.1, 0.2],
+            &[0.5, 1.0],
+            &s,
+            || {
+                cells += 1;
+                if cells == 3 {
+                    STOP.store(true, Ordering::SeqCst);
+                }
+            },
+        );
+        assert!(
+            matches!(r, Err(Error::Interrupted { resume: None })),
+            "{r:?}"
+        );
+        assert_eq!(cells, 3);
+    }
+
+    /// Every evaluation returns [`Error::Interrupted`] once a stop is asked for.
+    #[test]
+    fn a_stop_ends_every_evaluation() {
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let (config, agent, s) = setup(&STOP);
+        let vs = config.variants(true, true);
+        let stopped = |r: Result<()>| matches!(r, Err(Error::Interrupted { resume: None }));
+        assert!(stopped(
+            evaluate(&agent, &vs, &vs, &ContextMode::ALL, &s).map(|_| ())
+        ));
+        assert!(stopped(collect_contexts(&agent, &vs, &s).map(|_| ())));
+        assert!(stopped(posterior_widths(&agent, &vs, &s).map(|_| ())));
+        assert!(stopped(
+            curve(&agent, &vs, CurveAxis::Shots, &[1, 2], &s, || {}).map(|_| ())
+        ));
+        // Not stopped: each runs.
+        let go = EvalSettings { stop: None, ..s };
+        assert!(!posterior_widths(&agent, &vs, &go).unwrap().is_empty());
+        assert_eq!(
+            evaluate(&agent, &vs, &vs, &ContextMode::ALL, &go)
+                .unwrap()
+                .len(),
+            8
+        );
+    }
+}
