@@ -339,6 +339,7 @@ pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
         let kind = entry.file_type().map_err(|e| Error::io(&path, e))?;
         if kind.is_dir() && names::parse_seed_dir(&name).is_some() {
             removed.extend(clear_outputs(&path)?);
+            removed.extend(remove_lone_run_info(&path)?);
             if std::fs::remove_dir(&path).is_ok() {
                 removed.push(path);
             }
@@ -348,6 +349,25 @@ pub fn clear_outputs(dir: &Path) -> Result<Vec<PathBuf>> {
         }
     }
     Ok(removed)
+}
+
+/// A seed that diverged before its first checkpoint keeps only the `run.json` that says so:
+/// metarl's (it says who wrote it) when there is no `model.json` beside it.
+fn remove_lone_run_info(seed_dir: &Path) -> Result<Option<PathBuf>> {
+    #[derive(serde::Deserialize)]
+    struct Stamp {
+        written_by: String,
+    }
+    let path = seed_dir.join(names::RUN_INFO);
+    let ours = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Stamp>(&t).ok())
+        .is_some_and(|s| s.written_by.starts_with("metarl"));
+    if !ours || seed_dir.join(names::MODEL).exists() {
+        return Ok(None);
+    }
+    std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+    Ok(Some(path))
 }
 
 /// The text of `path`, or `None` when there is no such file.

@@ -625,6 +625,98 @@ fn a_diverged_seed_is_reported_not_resumed_forever() {
     );
 }
 
+/// A seed that diverges before its first checkpoint leaves no empty directory; its run.json
+/// records the divergence, so `runs` and `eval` name the seed and say that resuming would
+/// repeat it, `--resume` refuses before training anything, and `--force` clears the record.
+#[test]
+fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = default_config();
+    let cfg = cfg.to_str().unwrap();
+    let div = [
+        "train",
+        "--config",
+        cfg,
+        "--set",
+        "train.entropy_coef=1e308",
+        "--seeds",
+        "0..3",
+        "--threads",
+        "2",
+        "--out",
+        "dvm",
+        "-q",
+    ];
+    let seed_dirs = || -> Vec<String> {
+        ls(&d.join("dvm"))
+            .into_iter()
+            .filter(|n| n.starts_with("seed-"))
+            .collect()
+    };
+    for force in [false, true] {
+        let mut args = div.to_vec();
+        if force {
+            // The records of the first attempt go; the same divergence is recorded anew.
+            args.push("--force");
+        }
+        let o = metarl(d, &args);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("seed 0: training diverged"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(
+            seed_dirs().contains(&"seed-0".to_string()),
+            "{:?}",
+            seed_dirs()
+        );
+        for s in seed_dirs() {
+            let sdir = d.join("dvm").join(&s);
+            assert_eq!(
+                ls(&sdir),
+                ["run.json"],
+                "{s}: only the record of its divergence"
+            );
+            let info = json(&sdir.join("run.json"));
+            assert_eq!(info["sessions"].as_array().unwrap().len(), 1, "{info}");
+            assert_eq!(info["sessions"][0]["status"], "diverged", "{info}");
+        }
+        assert_eq!(
+            json(&d.join("dvm/run.json"))["sessions"][0]["status"],
+            "diverged"
+        );
+    }
+    let o = ok(d, &["runs", "dvm", "--json"]);
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rows[0]["status"], "diverged", "{rows}");
+    let problems = rows[0]["problems"].to_string();
+    assert!(
+        problems.contains("seed 0 diverged before its first checkpoint")
+            && problems.contains("resuming would repeat it")
+            && problems.contains("--force"),
+        "{problems}"
+    );
+    let o = metarl(d, &["eval", "--run", "dvm", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("seed(s) 0") && err.contains("resuming would repeat it"),
+        "{err}"
+    );
+    assert!(!err.contains("--resume"), "{err}");
+    let before = seed_dirs();
+    let o = metarl(d, &["train", "--resume", "dvm", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("seed 0") && stderr(&o).contains("resuming would repeat it"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(seed_dirs(), before, "no other seed started");
+}
+
 /// A directory of the user's: files named like outputs are never replaced, a `model.json`
 /// metarl did not write is never deleted, `--run FILE` is bad input, an `eval` does not write
 /// into a directory another process holds, and an oracle's context is labelled as such.

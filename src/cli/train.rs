@@ -191,6 +191,9 @@ fn run_shard(
         Err(e @ Error::Interrupted { .. }) => {
             (crate::run::Status::Interrupted, Some(e.to_string()))
         }
+        Err(e @ Error::InSeed { source, .. }) if matches!(**source, Error::Diverged(_)) => {
+            (crate::run::Status::Diverged, Some(e.to_string()))
+        }
         Err(e) => (crate::run::Status::Failed, Some(e.to_string())),
     };
     let left = leave_shard(session, plan, out, status, message, wall_s);
@@ -320,6 +323,9 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
         Err(e) => {
             let status = match e {
                 Error::Interrupted { .. } => crate::run::Status::Interrupted,
+                Error::InSeed { ref source, .. } if matches!(**source, Error::Diverged(_)) => {
+                    crate::run::Status::Diverged
+                }
                 _ => crate::run::Status::Failed,
             };
             info.end(status, Some(e.to_string()));

@@ -331,6 +331,18 @@ fn multi(dir: &Path, now: u64) -> RunRow {
     for &seed in &seeds {
         let sdir = dir.join(names::seed_dir(seed));
         if !sdir.join(names::MODEL).exists() {
+            // A seed that diverged before its first checkpoint keeps only its run.json.
+            let info = RunInfo::load(&sdir);
+            if info
+                .as_ref()
+                .and_then(|i| i.sessions.last())
+                .map(|s| s.status)
+                == Some(Status::Diverged)
+            {
+                diverged = true;
+                row.problems
+                    .push(diverged_seed(&sdir, seed, "before its first checkpoint"));
+            }
             continue;
         }
         let head = match read_head(&sdir) {
@@ -354,7 +366,11 @@ fn multi(dir: &Path, now: u64) -> RunRow {
         if s.solved {
             episodes.push(s.episodes as f64);
         }
-        diverged |= s.status == Status::Diverged;
+        if s.status == Status::Diverged {
+            diverged = true;
+            row.problems
+                .push(diverged_seed(&sdir, seed, "in its last session"));
+        }
         running |= s.status == Status::Running;
     }
     row.seeds = seeds;
@@ -384,6 +400,17 @@ fn multi(dir: &Path, now: u64) -> RunRow {
     }
     worst_unseen(dir, "mean_of_seed_means", &mut row);
     row
+}
+
+/// A diverged seed, what resuming it would do and what to run instead.
+fn diverged_seed(sdir: &Path, seed: u64, when: &str) -> String {
+    format!(
+        "seed {seed} diverged {when} ({} says how); training is deterministic, so resuming \
+         would repeat it: retrain the run with other settings (`metarl train --config … --out \
+         {} --force`)",
+        sdir.join(names::RUN_INFO).display(),
+        sdir.parent().unwrap_or(sdir).display()
+    )
 }
 
 /// When the last session of `info` ended (or started, while it runs), in Unix seconds.

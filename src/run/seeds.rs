@@ -22,11 +22,11 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsio::{
     check_no_foreign_outputs, clear_outputs, holds_run, hostname, names, process_alive,
-    remove_stray_temps, write_atomic, DirLock,
+    remove_stray_temps, write_atomic, DirLock, OutDir,
 };
 use crate::report::{write_seeds_csv, SeedRow};
 use crate::run::info::utc_now;
-use crate::run::single::{resume_in, run_state, train_in, RunState};
+use crate::run::single::{record_divergence, resume_in, run_state, train_in, RunState};
 use crate::run::{Checkpoint, Control, Outcome, RunInfo, Status};
 use crate::train::Trainer;
 
@@ -114,6 +114,19 @@ pub fn train_some_seeds(
     stop: &AtomicBool,
     on_seed: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<(u64, Outcome)>> {
+    // A seed that diverged diverges again (training is deterministic): say so before any
+    // other seed starts.
+    for &seed in seeds {
+        let sdir = plan.seed_dir(dir, seed);
+        if let Ok(state @ (RunState::Diverged | RunState::DivergedBeforeCheckpoint)) =
+            run_state(&sdir)
+        {
+            return Err(Error::InSeed {
+                seed,
+                source: Box::new(repeat_divergence(plan, &sdir, state)),
+            });
+        }
+    }
     let next = AtomicUsize::new(0);
     // After a seed fails (not an interrupt) no new seed starts: its error is what to fix.
     let failed = AtomicBool::new(false);
@@ -172,9 +185,24 @@ pub fn train_some_seeds(
     Ok(done)
 }
 
-/// Finish, resume or start one seed.
+/// Finish, resume or start one seed. A seed that fails before its first checkpoint leaves no
+/// directory of ours behind: one this call created goes again once empty (its lock is gone by
+/// then; a divergence's record in `run.json` keeps it).
 fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> Result<Outcome> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let created = OutDir::prepare(dir)?;
+    let r = bring_to_end_locked(plan, dir, seed, stop);
+    if r.is_err() {
+        created.discard_if_created();
+    }
+    r
+}
+
+fn bring_to_end_locked(
+    plan: &SeedsPlan,
+    dir: &Path,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Result<Outcome> {
     // A moment's wait: an `aggregate` may be looking at the seed; a process training it holds
     // the lock far longer and is reported.
     let _lock = DirLock::acquire_within(dir, Duration::from_secs(2))?;
@@ -194,8 +222,16 @@ fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> R
             // Whatever a failed start of ours left goes.
             clear_outputs(dir)?;
             let trainer = Trainer::new(plan.config.clone(), seed);
-            train_in(trainer, dir, RunInfo::default(), &mut control)
+            let started = utc_now();
+            let r = train_in(trainer, dir, RunInfo::default(), &mut control);
+            if let Err(e @ Error::Diverged(_)) = &r {
+                if !dir.join(names::MODEL).exists() {
+                    record_divergence(dir, started, e)?;
+                }
+            }
+            r
         }
+        state @ RunState::DivergedBeforeCheckpoint => Err(repeat_divergence(plan, dir, state)),
         state => {
             check_matches_plan(plan, dir, seed)?;
             if state == RunState::Checkpointed {
@@ -204,6 +240,24 @@ fn bring_to_end(plan: &SeedsPlan, dir: &Path, seed: u64, stop: &AtomicBool) -> R
             resume_in(dir, &mut control)
         }
     }
+}
+
+/// Why the seed in `dir`, which diverged (`state`), is not trained again.
+fn repeat_divergence(plan: &SeedsPlan, dir: &Path, state: RunState) -> Error {
+    let run = dir.parent().unwrap_or(dir);
+    let when = match state {
+        RunState::DivergedBeforeCheckpoint => "before its first checkpoint",
+        _ => "in its last session",
+    };
+    Error::Diverged(format!(
+        "{} diverged {when} ({} says how); training is deterministic, so resuming would \
+         repeat it. Retrain the run with other settings: `metarl train --config … --seeds {} \
+         --out {} --force`",
+        dir.display(),
+        dir.join(names::RUN_INFO).display(),
+        crate::run::listing::seeds_text(&plan.seeds),
+        run.display()
+    ))
 }
 
 /// A seed directory trained with another config or seed than the plan's is refused.
@@ -300,9 +354,12 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
     let diverged = list(&|s| s == SeedState::Diverged);
     if !diverged.is_empty() {
         return Err(Error::Usage(format!(
-            "{}: seed(s) {diverged} diverged (their run.json says how); retrain this run with other \
-             settings (--force), evaluate the finished seeds with --aggregate, or one alone with \
-             --run {}/seed-N",
+            "{}: seed(s) {diverged} diverged (their run.json says how); training is deterministic, \
+             so resuming would repeat it. Retrain this run with other settings (`metarl train \
+             --config … --seeds {} --out {} --force`), evaluate the finished seeds with \
+             --aggregate, or one alone with --run {}/seed-N",
+            dir.display(),
+            crate::run::listing::seeds_text(&agg.planned),
             dir.display(),
             dir.display()
         )));
@@ -377,6 +434,7 @@ impl SeedStatus {
                 format!("running: {}", h.split(" (`").next().unwrap_or(h))
             }
             (SeedState::NotStarted, ..) => "not started".into(),
+            (SeedState::Diverged, _, None) => "diverged before its first checkpoint".into(),
             (state, _, Some(u)) => format!("{} after update {u}", state.as_str()),
             (state, ..) => state.as_str().into(),
         };
@@ -408,7 +466,7 @@ fn seed_status(dir: &Path, seed: u64) -> Result<SeedStatus> {
     let state = match (run, &holder) {
         (RunState::Finished, _) => SeedState::Finished,
         (_, Some(_)) => SeedState::Running,
-        (RunState::Diverged, None) => SeedState::Diverged,
+        (RunState::Diverged | RunState::DivergedBeforeCheckpoint, None) => SeedState::Diverged,
         (RunState::Checkpointed, None) => SeedState::Interrupted,
         (RunState::NotStarted, None) => SeedState::NotStarted,
     };

@@ -148,6 +148,19 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
     train_in(trainer, dir, info, control)
 }
 
+/// Keep, in `dir`'s `run.json`, that the run started at `started` diverged (`error`) before its
+/// first checkpoint: [`train_in`] removes its `run.json` then, and without this record a seed
+/// of a multi-seed run would look not started, and `--resume` would repeat the divergence.
+pub fn record_divergence(dir: &Path, started: String, error: &Error) -> Result<()> {
+    let mut info = RunInfo::default();
+    info.begin();
+    if let Some(s) = info.sessions.last_mut() {
+        s.started = started;
+    }
+    info.end(Status::Diverged, Some(error.to_string()));
+    info.save(dir)
+}
+
 /// Whether the last session recorded in `run.json` ended in divergence.
 fn diverged(info: &RunInfo) -> bool {
     info.sessions
@@ -163,17 +176,25 @@ pub enum RunState {
     Checkpointed,
     /// Its last session diverged after a checkpoint: resuming would repeat that.
     Diverged,
+    /// Diverged before its first checkpoint: no `model.json`, only the `run.json` that says
+    /// so (a seed of a multi-seed run keeps it, [`record_divergence`]); starting it again
+    /// would repeat that.
+    DivergedBeforeCheckpoint,
     NotStarted,
 }
 
 /// The state of the run in `dir`; a checkpoint that exists but cannot be read is an error,
 /// never silently restarted.
 pub fn run_state(dir: &Path) -> Result<RunState> {
+    let info = RunInfo::load(dir).unwrap_or_default();
     if !dir.join(names::MODEL).exists() {
-        return Ok(RunState::NotStarted);
+        return Ok(if diverged(&info) {
+            RunState::DivergedBeforeCheckpoint
+        } else {
+            RunState::NotStarted
+        });
     }
     let ck = Checkpoint::load(dir)?;
-    let info = RunInfo::load(dir).unwrap_or_default();
     Ok(if ck.summary.is_some() {
         RunState::Finished
     } else if diverged(&info) {
