@@ -717,6 +717,59 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
     assert_eq!(seed_dirs(), before, "no other seed started");
 }
 
+/// A seed directory retrained with another config is a problem `runs` names (the seed and the
+/// first differing field), and `eval`'s refusal names the commands that mend it.
+#[test]
+fn runs_flags_a_seed_trained_with_another_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = capped(d, 8);
+    let other = config_with(d, "other.json", |v| {
+        v["name"] = "other".into();
+        v["train"] = serde_json::json!({"max_episodes": 8, "checkpoint_every": 2});
+    });
+    ok(
+        d,
+        &[
+            "train", "--config", &cfg, "--seeds", "0..2", "--out", "ms", "-q",
+        ],
+    );
+    let listed = |d: &Path| -> serde_json::Value {
+        let o = ok(d, &["runs", "ms", "--json"]);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()[0].clone()
+    };
+    assert_eq!(listed(d)["problems"], serde_json::json!([]));
+    let (other, sdir) = (other.to_str().unwrap(), "ms/seed-1");
+    ok(
+        d,
+        &[
+            "train", "--config", other, "--seed", "1", "--out", sdir, "--force", "-q",
+        ],
+    );
+    let row = listed(d);
+    let problems: Vec<String> = serde_json::from_value(row["problems"].clone()).unwrap();
+    assert_eq!(problems.len(), 1, "{problems:?}");
+    assert!(
+        problems[0].starts_with("seed 1: trained with a different config")
+            && problems[0].contains("`name` differs")
+            && problems[0].contains("`metarl train --resume ms`"),
+        "{problems:?}"
+    );
+    let o = metarl(d, &["eval", "--run", "ms", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("`name` differs")
+            && stderr(&o).contains("`metarl train --config … --seeds 0,1 --out ms --force`"),
+        "{}",
+        stderr(&o)
+    );
+    // The mend it names works: moved aside, the seed is retrained with the run's config.
+    std::fs::rename(d.join(sdir), d.join("aside")).unwrap();
+    ok(d, &["train", "--resume", "ms", "-q"]);
+    assert_eq!(listed(d)["problems"], serde_json::json!([]));
+    eval_works(d, "ms");
+}
+
 /// A directory of the user's: files named like outputs are never replaced, a `model.json`
 /// metarl did not write is never deleted, `--run FILE` is bad input, an `eval` does not write
 /// into a directory another process holds, and an oracle's context is labelled as such.

@@ -13,7 +13,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsio::names;
 use crate::run::info::{parse_rfc3339, RunInfo, Session, Status};
-use crate::run::seeds::SeedsPlan;
+use crate::run::seeds::{seed_mismatch, SeedsPlan};
 
 /// One run as listed.
 #[derive(Debug, Clone, PartialEq)]
@@ -352,6 +352,12 @@ fn multi(dir: &Path, now: u64) -> RunRow {
                 continue;
             }
         };
+        if let Some(why) = plan
+            .as_ref()
+            .and_then(|p| seed_mismatch(p, &sdir, seed, head.seed, &head.config))
+        {
+            row.problems.push(format!("seed {seed}: {why}"));
+        }
         if row.config.is_none() {
             row.config = Some(head.config.name.clone());
             row.mode = Some(Mode::of(&head.config));

@@ -263,23 +263,41 @@ fn repeat_divergence(plan: &SeedsPlan, dir: &Path, state: RunState) -> Error {
 /// A seed directory trained with another config or seed than the plan's is refused.
 fn check_matches_plan(plan: &SeedsPlan, dir: &Path, seed: u64) -> Result<Checkpoint> {
     let ck = Checkpoint::load(dir)?;
-    let path = dir.join(names::MODEL);
-    if ck.seed != seed {
-        return Err(Error::Checkpoint {
-            path,
-            message: format!("holds seed {}, the directory says {seed}", ck.seed),
-        });
+    match seed_mismatch(plan, dir, seed, ck.seed, &ck.config) {
+        Some(message) => Err(Error::Checkpoint {
+            path: dir.join(names::MODEL),
+            message,
+        }),
+        None => Ok(ck),
     }
-    if let Some(field) = first_difference(&plan.config, &ck.config) {
-        return Err(Error::Checkpoint {
-            path,
-            message: format!(
-                "trained with a different config than this multi-seed run (`{field}` differs); \
-                 retrain with --force"
-            ),
-        });
-    }
-    Ok(ck)
+}
+
+/// How the checkpoint in the seed directory `sdir` (of planned seed `seed`), holding seed
+/// `held` trained with `config`, departs from `plan`, with the commands that mend it; `None`
+/// when it matches.
+pub fn seed_mismatch(
+    plan: &SeedsPlan,
+    sdir: &Path,
+    seed: u64,
+    held: u64,
+    config: &Config,
+) -> Option<String> {
+    let what = if held != seed {
+        format!("holds seed {held}, the directory says {seed}")
+    } else {
+        let field = first_difference(&plan.config, config)?;
+        format!("trained with a different config than this multi-seed run (`{field}` differs)")
+    };
+    let run = sdir.parent().unwrap_or(sdir);
+    Some(format!(
+        "{what}; to retrain seed {seed} with the run's config, move {} aside and run `metarl \
+         train --resume {}`, or retrain the whole run: `metarl train --config … --seeds {} --out \
+         {} --force`",
+        sdir.display(),
+        run.display(),
+        crate::run::listing::seeds_text(&plan.seeds),
+        run.display()
+    ))
 }
 
 /// The first field path where two configs differ, or `None` when they are equal.
