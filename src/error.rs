@@ -42,6 +42,11 @@ pub enum Error {
         lock: PathBuf,
     },
 
+    /// A directory this command would write into is held by another process (a run in
+    /// training): the message says what to do meanwhile. A failure, not bad input.
+    #[error("{0}")]
+    Busy(String),
+
     /// Stopped by SIGINT or SIGTERM after the current checkpoint was written.
     #[error("interrupted; the run is checkpointed. Continue it with `metarl train --resume {}`", resume.display())]
     Interrupted { resume: PathBuf },
@@ -77,7 +82,7 @@ impl Error {
         match self {
             Error::Diverged(_) => 1,
             Error::Io { .. } => 1,
-            Error::Locked { .. } => 1,
+            Error::Locked { .. } | Error::Busy(_) => 1,
             Error::BrokenPipe => 0,
             Error::Internal(_) => 1,
             // The shell's convention for "ended by SIGINT".

@@ -831,7 +831,8 @@ fn the_users_files_and_other_writers_are_respected() {
     );
     let held = metarl::fsio::DirLock::acquire(&d.join("o")).unwrap();
     let o = metarl(d, &["eval", "--run", "o", "--trials", "2"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // A lock held by a live process: exit 1, as for `train` into it (README: exit codes).
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("--no-write"), "{}", stderr(&o));
     ok(d, &["eval", "--run", "o", "--trials", "2", "--no-write"]);
     drop(held);

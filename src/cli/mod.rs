@@ -215,7 +215,7 @@ fn destination_within(
     };
     // Not while another process writes there (a run still training, say).
     let lock = DirLock::acquire_within(&dir, wait).map_err(|e| match e {
-        Error::Locked { dir, holder, .. } => Error::Usage(format!(
+        Error::Locked { dir, holder, .. } => Error::Busy(format!(
             "{} is being written by {holder}; evaluate it meanwhile with --out DIR or --no-write",
             dir.display()
         )),
