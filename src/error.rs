@@ -42,6 +42,11 @@ pub enum Error {
         lock: PathBuf,
     },
 
+    /// A directory this command would write into is held by another process (a run in
+    /// training): the message says what to do meanwhile. A failure, not bad input.
+    #[error("{0}")]
+    Busy(String),
+
     /// Stopped by SIGINT or SIGTERM: a training after writing its checkpoint (`resume`: the
     /// directory to resume), an evaluation between two batches of trials, before writing.
     #[error("{}", interrupted(resume.as_deref()))]
@@ -78,7 +83,7 @@ impl Error {
         match self {
             Error::Diverged(_) => 1,
             Error::Io { .. } => 1,
-            Error::Locked { .. } => 1,
+            Error::Locked { .. } | Error::Busy(_) => 1,
             Error::BrokenPipe => 0,
             Error::Internal(_) => 1,
             // The shell's convention for "ended by SIGINT".

@@ -654,6 +654,151 @@ fn a_diverged_seed_is_reported_not_resumed_forever() {
     );
 }
 
+/// A seed that diverges before its first checkpoint leaves no empty directory; its run.json
+/// records the divergence, so `runs` and `eval` name the seed and say that resuming would
+/// repeat it, `--resume` refuses before training anything, and `--force` clears the record.
+#[test]
+fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = default_config();
+    let cfg = cfg.to_str().unwrap();
+    let div = [
+        "train",
+        "--config",
+        cfg,
+        "--set",
+        "train.entropy_coef=1e308",
+        "--seeds",
+        "0..3",
+        "--threads",
+        "2",
+        "--out",
+        "dvm",
+        "-q",
+    ];
+    let seed_dirs = || -> Vec<String> {
+        ls(&d.join("dvm"))
+            .into_iter()
+            .filter(|n| n.starts_with("seed-"))
+            .collect()
+    };
+    for force in [false, true] {
+        let mut args = div.to_vec();
+        if force {
+            // The records of the first attempt go; the same divergence is recorded anew.
+            args.push("--force");
+        }
+        let o = metarl(d, &args);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("seed 0: training diverged"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(
+            seed_dirs().contains(&"seed-0".to_string()),
+            "{:?}",
+            seed_dirs()
+        );
+        for s in seed_dirs() {
+            let sdir = d.join("dvm").join(&s);
+            assert_eq!(
+                ls(&sdir),
+                ["run.json"],
+                "{s}: only the record of its divergence"
+            );
+            let info = json(&sdir.join("run.json"));
+            assert_eq!(info["sessions"].as_array().unwrap().len(), 1, "{info}");
+            assert_eq!(info["sessions"][0]["status"], "diverged", "{info}");
+        }
+        assert_eq!(
+            json(&d.join("dvm/run.json"))["sessions"][0]["status"],
+            "diverged"
+        );
+    }
+    let o = ok(d, &["runs", "dvm", "--json"]);
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rows[0]["status"], "diverged", "{rows}");
+    let problems = rows[0]["problems"].to_string();
+    assert!(
+        problems.contains("seed 0 diverged before its first checkpoint")
+            && problems.contains("resuming would repeat it")
+            && problems.contains("--force"),
+        "{problems}"
+    );
+    let o = metarl(d, &["eval", "--run", "dvm", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("seed(s) 0") && err.contains("resuming would repeat it"),
+        "{err}"
+    );
+    assert!(!err.contains("--resume"), "{err}");
+    let before = seed_dirs();
+    let o = metarl(d, &["train", "--resume", "dvm", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("seed 0") && stderr(&o).contains("resuming would repeat it"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(seed_dirs(), before, "no other seed started");
+}
+
+/// A seed directory retrained with another config is a problem `runs` names (the seed and the
+/// first differing field), and `eval`'s refusal names the commands that mend it.
+#[test]
+fn runs_flags_a_seed_trained_with_another_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = capped(d, 8);
+    let other = config_with(d, "other.json", |v| {
+        v["name"] = "other".into();
+        v["train"] = serde_json::json!({"max_episodes": 8, "checkpoint_every": 2});
+    });
+    ok(
+        d,
+        &[
+            "train", "--config", &cfg, "--seeds", "0..2", "--out", "ms", "-q",
+        ],
+    );
+    let listed = |d: &Path| -> serde_json::Value {
+        let o = ok(d, &["runs", "ms", "--json"]);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()[0].clone()
+    };
+    assert_eq!(listed(d)["problems"], serde_json::json!([]));
+    let (other, sdir) = (other.to_str().unwrap(), "ms/seed-1");
+    ok(
+        d,
+        &[
+            "train", "--config", other, "--seed", "1", "--out", sdir, "--force", "-q",
+        ],
+    );
+    let row = listed(d);
+    let problems: Vec<String> = serde_json::from_value(row["problems"].clone()).unwrap();
+    assert_eq!(problems.len(), 1, "{problems:?}");
+    assert!(
+        problems[0].starts_with("seed 1: trained with a different config")
+            && problems[0].contains("`name` differs")
+            && problems[0].contains("`metarl train --resume ms`"),
+        "{problems:?}"
+    );
+    let o = metarl(d, &["eval", "--run", "ms", "--trials", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("`name` differs")
+            && stderr(&o).contains("`metarl train --config … --seeds 0,1 --out ms --force`"),
+        "{}",
+        stderr(&o)
+    );
+    // The mend it names works: moved aside, the seed is retrained with the run's config.
+    std::fs::rename(d.join(sdir), d.join("aside")).unwrap();
+    ok(d, &["train", "--resume", "ms", "-q"]);
+    assert_eq!(listed(d)["problems"], serde_json::json!([]));
+    eval_works(d, "ms");
+}
+
 /// A directory of the user's: files named like outputs are never replaced, a `model.json`
 /// metarl did not write is never deleted, `--run FILE` is bad input, an `eval` does not write
 /// into a directory another process holds, and an oracle's context is labelled as such.
@@ -715,7 +860,8 @@ fn the_users_files_and_other_writers_are_respected() {
     );
     let held = metarl::fsio::DirLock::acquire(&d.join("o")).unwrap();
     let o = metarl(d, &["eval", "--run", "o", "--trials", "2"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // A lock held by a live process: exit 1, as for `train` into it (README: exit codes).
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("--no-write"), "{}", stderr(&o));
     ok(d, &["eval", "--run", "o", "--trials", "2", "--no-write"]);
     drop(held);

@@ -242,7 +242,7 @@ fn destination_within(
             out.discard_if_created();
         }
         match e {
-            Error::Locked { dir, holder, .. } => Error::Usage(format!(
+            Error::Locked { dir, holder, .. } => Error::Busy(format!(
                 "{} is being written by {holder}; evaluate it meanwhile with --out DIR or \
                  --no-write",
                 dir.display()
