@@ -42,6 +42,14 @@ pub enum Error {
         lock: PathBuf,
     },
 
+    /// A study stopped by SIGINT or SIGTERM: what it trained is checkpointed, and the same
+    /// command continues it (a mode's own `train --resume` would skip the study's evaluations).
+    #[error(
+        "interrupted; the study is checkpointed. Run the same `metarl study` command again to \
+         continue it"
+    )]
+    StudyInterrupted,
+
     /// A directory this command would write into is held by another process (a run in
     /// training): the message says what to do meanwhile. A failure, not bad input.
     #[error("{0}")]
@@ -87,7 +95,7 @@ impl Error {
             Error::BrokenPipe => 0,
             Error::Internal(_) => 1,
             // The shell's convention for "ended by SIGINT".
-            Error::Interrupted { .. } => 130,
+            Error::Interrupted { .. } | Error::StudyInterrupted => 130,
             Error::InSeed { source, .. } => source.exit_code(),
             _ => 2,
         }

@@ -72,7 +72,12 @@ fn cases() -> Vec<(String, &'static str)> {
             "train_variants[0].params.masspole",
         ),
         (with(r#""env": {"tau": -0.02}"#), "env.tau"),
-        // A range in `env` is checked as in a variant's params, and the message quotes it.
+        // A range in `env` is checked as in a variant's params, and the message quotes it;
+        // a well-formed one is sent to the variants (in `env` it trained at its centre).
+        (
+            with(r#""env": {"masspole": {"uniform": [0.1, 0.3]}}"#),
+            r#"env.masspole: {"uniform": [0.1, 0.3]}: a range is drawn per variant"#,
+        ),
         (
             with(r#""env": {"force_mag": {"uniform": [-2, 4]}}"#),
             r#"env.force_mag: {"uniform": [-2, 4]} includes 0"#,
@@ -399,7 +404,7 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 110, "the README states the count");
+    assert_eq!(cases.len(), 111, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -175,3 +175,35 @@ fn interrupted_ablate_adapt_and_multi_seed_evaluations_write_nothing() {
         assert_eq!(&ls(&d.join(run)), before, "{what} into {run}");
     }
 }
+
+/// An interrupted study names one way on: its own command again (a mode's `train --resume`
+/// would skip the study's evaluations).
+#[test]
+fn an_interrupted_study_says_to_run_the_study_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = default_config();
+    let args = [
+        "study",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--seeds",
+        "0..2",
+        "--contexts",
+        "learned,none",
+        "--out",
+        "S",
+        "-q",
+    ];
+    let (code, err) = interrupted(d, &args, &d.join("S/.lock"), "-INT");
+    assert_eq!(code, Some(130), "{err}");
+    assert!(
+        err.trim_end().ends_with(
+            "interrupted; the study is checkpointed. Run the same `metarl study` command again \
+             to continue it"
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("--resume"), "{err}");
+    assert!(d.join("S/study-plan.json").is_file());
+}

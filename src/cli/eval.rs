@@ -45,11 +45,15 @@ pub(super) fn load_run(dir: &Path) -> Result<LoadedRun> {
                     .map(|s| format!("{:?}", s.status).to_lowercase())
             })
             .unwrap_or_else(|| "unknown".into());
+        // A run being trained right now needs no resume, and says who trains it.
+        let next = match crate::fsio::DirLock::holder(dir) {
+            Ok(Some(holder)) => format!("It is being trained now by {holder}"),
+            _ => format!("`metarl train --resume {}` continues it", dir.display()),
+        };
         warn(&format!(
             "{} has not finished training (last session: {how}); evaluating its checkpoint \
-             after update {updates}. `metarl train --resume {}` continues it",
+             after update {updates}. {next}",
             dir.display(),
-            dir.display()
         ));
     }
     Ok(LoadedRun { ck, agent })

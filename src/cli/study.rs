@@ -89,12 +89,14 @@ pub fn study(args: StudyArgs) -> Result<()> {
         write_study(&out, &study, &args)
     })();
     drop(lock);
-    if let Err(Error::Interrupted { .. }) = &result {
-        eprintln!(
-            "metarl: the study is checkpointed; run the same `metarl study` command again to \
-             continue it"
-        );
-    }
+    // One instruction, the study's (an interrupted mode's error names its own `train --resume`).
+    let result = result.map_err(|e| {
+        if e.exit_code() == 130 {
+            Error::StudyInterrupted
+        } else {
+            e
+        }
+    });
     if result.is_err() && !out.join(names::STUDY_PLAN).exists() {
         dir.discard_if_created();
     }

@@ -180,6 +180,15 @@ impl Config {
         self.env
             .check(&CartPoleParams::default())
             .map_err(|e| format!("env.{e}"))?;
+        // Only a variant's ranges are drawn: one in `env` would train at its centre.
+        if let Some(&(i, r)) = self.env.ranges().first() {
+            return Err(format!(
+                "env.{0}: {r}: a range is drawn per variant, not in `env` (which holds the \
+                 values every variant starts from): put it in the `params` of each variant \
+                 that should vary, e.g. train_variants[0].params.{0}",
+                crate::env::PARAMS[i].name
+            ));
+        }
         let base = self.base_params();
         self.validate_variants(&base)?;
         self.agent.validate()?;

@@ -542,11 +542,21 @@ mod range_tests {
 
     /// A well-formed range in `env` loads, as in a variant.
     #[test]
-    fn good_env_ranges_load() {
+    fn well_formed_env_ranges_are_sent_to_the_variants() {
+        // A range in `env` was accepted and trained at its centre, never drawn.
         let text = r#"{"env": {"masspole": {"log_uniform": [0.05, 0.3]},
                                "force_mag": {"uniform": [-12, -8]}},
                        "train_variants": [{"name": "a"}]}"#;
-        let c = Config::from_json(text).unwrap();
-        c.validate().unwrap();
+        let err = Config::from_json(text).unwrap().validate().unwrap_err();
+        assert!(
+            err.starts_with(
+                "env.masspole: {\"log_uniform\": [0.05, 0.3]}: a range is drawn per variant"
+            ) && err.contains("train_variants[0].params.masspole"),
+            "{err}"
+        );
+        // The same range in a variant loads.
+        let text = r#"{"train_variants": [{"name": "a",
+                        "params": {"masspole": {"log_uniform": [0.05, 0.3]}}}]}"#;
+        Config::from_json(text).unwrap().validate().unwrap();
     }
 }
