@@ -751,7 +751,15 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
                 }
             )))
         }
-        _ => Err(Error::Usage(
+        // runs/latest is a file the tool writes; anything else there is not "no run".
+        Ok(_) => Err(Error::Usage(format!(
+            "{LATEST_FILE} is empty: pass `--run DIR`, or train again"
+        ))),
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Usage(format!(
+            "{LATEST_FILE}, where the latest run is recorded, cannot be read ({e}): pass \
+             `--run DIR`"
+        ))),
+        Err(_) => Err(Error::Usage(
             "no run yet: train one first with `metarl train --config light-medium-heavy.json`, \
              or pass `--run DIR`"
                 .into(),

@@ -418,6 +418,16 @@ fn a_dangling_latest_run_is_named() {
             "{cmd}: {err}"
         );
     }
+    // runs/latest that is not the tool's file is not "no run yet".
+    std::fs::remove_file(d.join("runs/latest")).unwrap();
+    std::fs::create_dir(d.join("runs/latest")).unwrap();
+    let o = metarl(d, &["eval"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("runs/latest") && stderr(&o).contains("cannot be read"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// Read-only use of a run: --no-write writes nothing, --out writes elsewhere.
