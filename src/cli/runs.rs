@@ -5,7 +5,8 @@ use crate::cli::args::{RunsArgs, RunsSort};
 use crate::error::Result;
 use crate::report::Table;
 use crate::run::info::{parse_rfc3339, unix_now};
-use crate::run::listing::{age_text, list_runs, seeds_text, sort_rows, RunRow, SortKey};
+use crate::run::listing::{age_text, list_runs, sort_rows, RunRow, SortKey};
+use crate::run::seeds::seeds_text;
 
 pub fn runs(args: RunsArgs) -> Result<()> {
     let now = unix_now();

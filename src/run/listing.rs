@@ -482,26 +482,6 @@ fn min_unseen(path: &Path, column: &str) -> std::result::Result<Option<f64>, Str
     Ok(worst)
 }
 
-/// `0..10` for a consecutive range (end excluded, as `--seeds` reads it), else a list with
-/// the consecutive runs of three or more as ranges: `0..3,7,9`.
-pub fn seeds_text(seeds: &[u64]) -> String {
-    let mut parts = Vec::new();
-    let mut i = 0;
-    while i < seeds.len() {
-        let mut j = i;
-        while j + 1 < seeds.len() && seeds[j + 1] == seeds[j] + 1 {
-            j += 1;
-        }
-        if j - i >= 2 {
-            parts.push(format!("{}..{}", seeds[i], seeds[j] + 1));
-        } else {
-            parts.extend(seeds[i..=j].iter().map(u64::to_string));
-        }
-        i = j + 1;
-    }
-    parts.join(",")
-}
-
 /// `45s`, `12m`, `5h`, `3d`: the largest whole unit.
 pub fn age_text(secs: u64) -> String {
     match secs {
@@ -553,12 +533,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn seeds_and_ages_read_compactly() {
-        assert_eq!(seeds_text(&[3]), "3");
-        assert_eq!(seeds_text(&(0..10).collect::<Vec<_>>()), "0..10");
-        assert_eq!(seeds_text(&[1, 5, 9]), "1,5,9");
-        assert_eq!(seeds_text(&[0, 1, 2, 7, 8]), "0..3,7,8");
-        assert_eq!(seeds_text(&[]), "");
+    fn ages_read_compactly() {
         assert_eq!(age_text(59), "59s");
         assert_eq!(age_text(60), "1m");
         assert_eq!(age_text(7200), "2h");

@@ -255,7 +255,7 @@ fn repeat_divergence(plan: &SeedsPlan, dir: &Path, state: RunState) -> Error {
          --out {} --force`",
         dir.display(),
         dir.join(names::RUN_INFO).display(),
-        crate::run::listing::seeds_text(&plan.seeds),
+        seeds_text(&plan.seeds),
         run.display()
     ))
 }
@@ -295,7 +295,7 @@ pub fn seed_mismatch(
          {} --force`",
         sdir.display(),
         run.display(),
-        crate::run::listing::seeds_text(&plan.seeds),
+        seeds_text(&plan.seeds),
         run.display()
     ))
 }
@@ -377,7 +377,7 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
              --config … --seeds {} --out {} --force`), evaluate the finished seeds with \
              --aggregate, or one alone with --run {}/seed-N",
             dir.display(),
-            crate::run::listing::seeds_text(&agg.planned),
+            seeds_text(&agg.planned),
             dir.display(),
             dir.display()
         )));
@@ -794,9 +794,38 @@ fn legacy_plan(dir: &Path) -> Result<SeedsPlan> {
     Ok(SeedsPlan::new(ck.config, seeds))
 }
 
+/// `0..10` for a consecutive range (end excluded, as `--seeds` reads it), else a list with
+/// the consecutive runs of three or more as ranges: `0..3,7,9`.
+pub fn seeds_text(seeds: &[u64]) -> String {
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < seeds.len() {
+        let mut j = i;
+        while j + 1 < seeds.len() && seeds[j + 1] == seeds[j] + 1 {
+            j += 1;
+        }
+        if j - i >= 2 {
+            parts.push(format!("{}..{}", seeds[i], seeds[j] + 1));
+        } else {
+            parts.extend(seeds[i..=j].iter().map(u64::to_string));
+        }
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seed_lists_read_compactly() {
+        assert_eq!(seeds_text(&[3]), "3");
+        assert_eq!(seeds_text(&(0..10).collect::<Vec<_>>()), "0..10");
+        assert_eq!(seeds_text(&[1, 5, 9]), "1,5,9");
+        assert_eq!(seeds_text(&[0, 1, 2, 7, 8]), "0..3,7,8");
+        assert_eq!(seeds_text(&[]), "");
+    }
 
     #[test]
     fn shards_are_disjoint_cover_the_plan_and_balance() {
