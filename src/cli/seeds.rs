@@ -41,8 +41,7 @@ pub(super) fn load_aggregate(dir: &Path) -> Result<Aggregate> {
 }
 
 fn describe_missing(missing: &[SeedStatus]) -> String {
-    let all: Vec<String> = missing.iter().map(SeedStatus::describe).collect();
-    all.join(", ")
+    crate::run::seeds::describe_statuses(missing)
 }
 
 /// What an `--aggregate` evaluation covers: the plan's seeds and those left out.

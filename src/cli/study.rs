@@ -360,12 +360,11 @@ fn evaluate(
                 })
                 .collect();
             if agg.runs.is_empty() {
-                let all: Vec<String> = agg.missing.iter().map(|m| m.describe()).collect();
                 return Err(Error::Usage(format!(
                     "{}: mode {} has no finished seed yet: {}",
                     out.display(),
                     mode.as_str(),
-                    all.join(", ")
+                    crate::run::seeds::describe_statuses(&agg.missing)
                 )));
             }
             (None, agg.config, agg.runs, missing)

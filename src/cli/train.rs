@@ -226,10 +226,10 @@ fn run_shard(
         return Ok(());
     }
     let rows = seed_rows(&outcomes);
-    let missing: Vec<String> = statuses
+    let missing: Vec<crate::run::seeds::SeedStatus> = statuses
         .iter()
         .filter(|s| s.state != SeedState::Finished)
-        .map(|s| s.describe())
+        .cloned()
         .collect();
     let plan_line = if missing.is_empty() {
         format!(
@@ -243,7 +243,7 @@ fn run_shard(
              `metarl eval --run {}`; meanwhile `--aggregate` evaluates the finished seeds\n",
             plan.seeds.len() - missing.len(),
             plan.seeds.len(),
-            missing.join(", "),
+            crate::run::seeds::describe_statuses(&missing),
             out.display()
         )
     };

@@ -446,7 +446,13 @@ pub struct SeedStatus {
 impl SeedStatus {
     /// `seed 3 (interrupted after update 12)`, `seed 4 (running: metarl process …)`.
     pub fn describe(&self) -> String {
-        let detail = match (self.state, &self.holder, self.updates) {
+        format!("seed {} ({})", self.seed, self.detail())
+    }
+
+    /// What [`SeedStatus::describe`] says in brackets: `not started`, `interrupted after
+    /// update 12`, …
+    pub fn detail(&self) -> String {
+        match (self.state, &self.holder, self.updates) {
             // The holder's command line is in its lock file; the process and host suffice.
             (SeedState::Running, Some(h), _) => {
                 format!("running: {}", h.split(" (`").next().unwrap_or(h))
@@ -455,9 +461,29 @@ impl SeedStatus {
             (SeedState::Diverged, _, None) => "diverged before its first checkpoint".into(),
             (state, _, Some(u)) => format!("{} after update {u}", state.as_str()),
             (state, ..) => state.as_str().into(),
-        };
-        format!("seed {} ({detail})", self.seed)
+        }
     }
+}
+
+/// Seeds in the same state named once, as `seeds 10..100 (not started)` (a list of 90 was
+/// unreadable), in the order their states first appear.
+pub fn describe_statuses(statuses: &[SeedStatus]) -> String {
+    let mut groups: Vec<(String, Vec<u64>)> = Vec::new();
+    for s in statuses {
+        let detail = s.detail();
+        match groups.iter_mut().find(|g| g.0 == detail) {
+            Some(g) => g.1.push(s.seed),
+            None => groups.push((detail, vec![s.seed])),
+        }
+    }
+    groups
+        .iter()
+        .map(|(detail, seeds)| match seeds.as_slice() {
+            [one] => format!("seed {one} ({detail})"),
+            _ => format!("seeds {} ({detail})", seeds_text(seeds)),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The state of every seed of `plan` in `dir`, in the plan's order. Reads only (a seed's lock
@@ -817,6 +843,27 @@ pub fn seeds_text(seeds: &[u64]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn statuses_in_the_same_state_are_named_once() {
+        let st = |seed, state| SeedStatus {
+            seed,
+            state,
+            updates: None,
+            holder: None,
+        };
+        let mut all: Vec<SeedStatus> = (10..100).map(|s| st(s, SeedState::NotStarted)).collect();
+        all.insert(0, st(3, SeedState::Diverged));
+        all.push(st(100, SeedState::Diverged));
+        assert_eq!(
+            describe_statuses(&all),
+            "seeds 3,100 (diverged before its first checkpoint), seeds 10..100 (not started)"
+        );
+        assert_eq!(
+            describe_statuses(&all[..2]),
+            "seed 3 (diverged before its first checkpoint), seed 10 (not started)"
+        );
+    }
 
     #[test]
     fn seed_lists_read_compactly() {
