@@ -465,6 +465,21 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
             message.insert_str(at, &hint);
         }
     }
+    // … and "expected usize": Rust's type names, said as a reader of the config would.
+    for (rust, plain) in [
+        ("expected usize", "expected a whole number ≥ 0"),
+        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected u32", "expected a whole number ≥ 0"),
+        ("expected f64", "expected a number"),
+    ] {
+        if let Some(at) = message.find(rust) {
+            // Only as a whole word (`expected usize` never runs on into another word).
+            let end = at + rust.len();
+            if !message[end..].starts_with(|c: char| c.is_alphanumeric()) {
+                message.replace_range(at..end, plain);
+            }
+        }
+    }
     if inner.is_eof() {
         message = format!("the JSON ends early (truncated file?): {message}");
     }
@@ -601,6 +616,24 @@ mod tests {
     use super::*;
 
     const MINIMAL: &str = r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}}]}"#;
+
+    #[test]
+    fn wrong_kinds_are_said_without_rust_type_names() {
+        for (field, value, want) in [
+            ("max_episodes", "\"x\"", "expected a whole number ≥ 0"),
+            ("max_episodes", "2.5", "expected a whole number ≥ 0"),
+            ("learning_rate", "\"x\"", "expected a number"),
+        ] {
+            let text = format!(
+                r#"{{"train_variants": [{{"name": "a"}}], "train": {{"{field}": {value}}}}}"#
+            );
+            let err = Config::from_json(&text).unwrap_err();
+            assert!(
+                err.contains(want) && !err.contains("size") && !err.contains("f64"),
+                "{err}"
+            );
+        }
+    }
 
     #[test]
     fn minimal_config_gets_defaults() {
