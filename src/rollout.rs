@@ -56,6 +56,9 @@ pub struct EpisodeBatch {
     pub returns: Vec<f64>,
     /// Steps of each episode (probe excluded).
     pub lengths: Vec<usize>,
+    /// When set and raised (a signal handler's flag), the episodes stop at the next lockstep
+    /// step, unfinished: the caller must discard the returns ([`EpisodeBatch::stopped`]).
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     obs: Vec<[f64; 4]>,
     active: Vec<usize>,
     /// Re-encoding windows, `probe_steps` transitions per episode (episode `i`'s at
@@ -72,6 +75,13 @@ pub struct EpisodeBatch {
 }
 
 impl EpisodeBatch {
+    /// Whether [`EpisodeBatch::stop`] was raised: the last run ended early, its returns are
+    /// not the episodes'.
+    pub fn stopped(&self) -> bool {
+        self.stop
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
     /// Start a batch: one environment per `(params, rng)`.
     pub fn reset(
         &mut self,
@@ -268,7 +278,7 @@ impl EpisodeBatch {
         }
         let mut total = 0;
         let mut t = 0; // steps taken by every active episode (lockstep)
-        while !self.active.is_empty() {
+        while !self.active.is_empty() && !self.stopped() {
             if every > 0 && t > 0 && t % every == 0 {
                 self.reencode(agent, cache);
             }
@@ -353,7 +363,7 @@ impl EpisodeBatch {
         self.h.copy_from(&self.z);
         let mut total = 0;
         let mut t = 0;
-        while !self.active.is_empty() {
+        while !self.active.is_empty() && !self.stopped() {
             let k = self.active.len();
             let start = if record { self.buffer.inputs.rows() } else { 0 };
             self.buffer.inputs.set_rows(start + k);

@@ -139,6 +139,41 @@ mod tests {
         assert_eq!(cells, 3);
     }
 
+    /// A batch of trials raised mid-run stops at its next lockstep step (a variant's trials
+    /// run as one batch: 66,000 of them took ~20 s to finish after a Ctrl-C): no step is taken
+    /// once the flag is up, and the trials return [`Error::Interrupted`], not partial returns.
+    #[test]
+    fn a_stop_ends_a_batch_of_trials_at_its_next_step() {
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let (config, agent, s) = setup(&STOP);
+        let vs = config.variants(true, false);
+        let mut ws = EvalWorkspace::new(&agent);
+        let r = run_trials(&agent, &s.spec(&vs[0]), ContextMode::Learned, None, &mut ws);
+        assert!(
+            matches!(r, Err(Error::Interrupted { resume: None })),
+            "{r:?}"
+        );
+        assert!(
+            ws.batch.lengths.iter().all(|&l| l == 0),
+            "{:?}",
+            ws.batch.lengths
+        );
+        assert!(
+            ws.batch.stop.is_none(),
+            "the workspace keeps no flag for its next use"
+        );
+        let go = EvalSettings { stop: None, ..s };
+        let r = run_trials(
+            &agent,
+            &go.spec(&vs[0]),
+            ContextMode::Learned,
+            None,
+            &mut ws,
+        );
+        assert_eq!(r.unwrap().len(), 3);
+        assert!(ws.batch.lengths.iter().all(|&l| l > 0));
+    }
+
     /// Every evaluation returns [`Error::Interrupted`] once a stop is asked for.
     #[test]
     fn a_stop_ends_every_evaluation() {

@@ -57,6 +57,9 @@ pub struct TrialSpec<'a> {
     pub shots: usize,
     /// Steps between online re-encodings of a learned context ([`EvalSettings::reencode_every`]).
     pub reencode_every: usize,
+    /// [`EvalSettings::stop`]: raised, the trials stop at their next step and return
+    /// [`Error::Interrupted`].
+    pub stop: Option<&'static AtomicBool>,
 }
 
 /// Returns of `spec.trials` episodes; `donor` is the variant whose probes feed the encoder in
@@ -67,7 +70,7 @@ pub fn run_trials(
     context: ContextMode,
     donor: Option<(&ResolvedVariant, u64)>,
     ws: &mut EvalWorkspace,
-) -> Result<Vec<f64>, ParamError> {
+) -> Result<Vec<f64>, Error> {
     // The probe is always collected, so every mode consumes the same draws before the episode.
     probe_and_encode(
         agent,
@@ -101,8 +104,13 @@ pub fn run_trials(
         ContextMode::Learned => spec.reencode_every,
         _ => 0,
     };
+    ws.batch.stop = spec.stop;
     ws.batch
         .run_reencoding(agent, &mut ws.cache, spec.mode, false, every);
+    ws.batch.stop = None;
+    if spec.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+        return Err(Error::Interrupted { resume: None });
+    }
     Ok(ws.batch.returns.clone())
 }
 
@@ -226,7 +234,8 @@ pub struct EvalSettings {
     /// `--reencode-every`). The ablated contexts (random, zero, mismatched) stay fixed.
     pub reencode_every: usize,
     /// Set (by the CLI's signal handler) to stop the evaluation: checked before every batch
-    /// of trials (a variant's, a sweep cell's), which then returns [`Error::Interrupted`].
+    /// of trials (a variant's, a sweep cell's) and at every lockstep step of one, which then
+    /// returns [`Error::Interrupted`].
     pub stop: Option<&'static AtomicBool>,
 }
 
@@ -250,6 +259,7 @@ impl EvalSettings {
             probe_policy: self.probe_policy,
             shots: self.shots,
             reencode_every: self.reencode_every,
+            stop: self.stop,
         }
     }
 }
@@ -295,6 +305,7 @@ mod tests {
                 probe_policy: ProbePolicy::Random,
                 shots: 1,
                 reencode_every: 0,
+                stop: None,
             };
             let r = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
             assert_eq!(mean_std(&r).0, *m);
@@ -323,6 +334,7 @@ mod tests {
             probe_policy: ProbePolicy::Random,
             shots: 1,
             reencode_every: 0,
+            stop: None,
         };
         let mut ws = EvalWorkspace::new(&agent);
         run_trials(&agent, &spec, ContextMode::Zero, None, &mut ws).unwrap();
@@ -366,6 +378,7 @@ mod tests {
                 probe_policy: ProbePolicy::Random,
                 shots,
                 reencode_every: 0,
+                stop: None,
             };
             let mut ws = EvalWorkspace::new(&agent);
             probe_and_encode(
@@ -439,6 +452,7 @@ mod tests {
             probe_policy: ProbePolicy::Random,
             shots,
             reencode_every: 0,
+            stop: None,
         };
         let mut ws = EvalWorkspace::new(&agent);
         let one = run_trials(&agent, &spec(1), ContextMode::Zero, None, &mut ws).unwrap();
