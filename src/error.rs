@@ -31,6 +31,11 @@ pub enum Error {
     )]
     Diverged(String),
 
+    /// A resume refused because the run diverged in its last session: training is
+    /// deterministic, so it would diverge again (the message says how to retrain).
+    #[error("{0}")]
+    WouldDivergeAgain(String),
+
     /// Another process holds the run directory.
     #[error(
         "{dir} is being written by {holder}; wait for it to finish or use another --out. If no \
@@ -89,7 +94,7 @@ impl Error {
     /// convention), 130 for an interrupted run.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Diverged(_) => 1,
+            Error::Diverged(_) | Error::WouldDivergeAgain(_) => 1,
             Error::Io { .. } => 1,
             Error::Locked { .. } | Error::Busy(_) => 1,
             Error::BrokenPipe => 0,

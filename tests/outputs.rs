@@ -673,6 +673,7 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
     let d = tmp.path();
     let cfg = default_config();
     let cfg = cfg.to_str().unwrap();
+    // One thread: seed 0 diverges and the run stops before seeds 1 and 2 start.
     let div = [
         "train",
         "--config",
@@ -682,7 +683,7 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
         "--seeds",
         "0..3",
         "--threads",
-        "2",
+        "1",
         "--out",
         "dvm",
         "-q",
@@ -693,47 +694,32 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
             .filter(|n| n.starts_with("seed-"))
             .collect()
     };
-    for force in [false, true] {
-        let mut args = div.to_vec();
-        if force {
-            // The records of the first attempt go; the same divergence is recorded anew.
-            args.push("--force");
-        }
-        let o = metarl(d, &args);
-        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-        assert!(
-            stderr(&o).contains("seed 0: training diverged"),
-            "{}",
-            stderr(&o)
-        );
-        assert!(
-            seed_dirs().contains(&"seed-0".to_string()),
-            "{:?}",
-            seed_dirs()
-        );
-        for s in seed_dirs() {
-            let sdir = d.join("dvm").join(&s);
-            assert_eq!(
-                ls(&sdir),
-                ["run.json"],
-                "{s}: only the record of its divergence"
-            );
-            let info = json(&sdir.join("run.json"));
-            assert_eq!(info["sessions"].as_array().unwrap().len(), 1, "{info}");
-            assert_eq!(info["sessions"][0]["status"], "diverged", "{info}");
-        }
-        assert_eq!(
-            json(&d.join("dvm/run.json"))["sessions"][0]["status"],
-            "diverged"
-        );
-    }
+    let o = metarl(d, &div);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("seed 0: training diverged"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(seed_dirs(), ["seed-0"], "no empty seed directories");
+    let sdir = d.join("dvm/seed-0");
+    assert_eq!(ls(&sdir), ["run.json"], "only the record of its divergence");
+    let info = json(&sdir.join("run.json"));
+    assert_eq!(info["sessions"].as_array().unwrap().len(), 1, "{info}");
+    assert_eq!(info["sessions"][0]["status"], "diverged", "{info}");
+    assert_eq!(
+        json(&d.join("dvm/run.json"))["sessions"][0]["status"],
+        "diverged"
+    );
     let o = ok(d, &["runs", "dvm", "--json"]);
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(rows[0]["status"], "diverged", "{rows}");
     let problems = rows[0]["problems"].to_string();
+    // The retrain command keeps the plan's seeds: without them --force makes a single run.
     assert!(
         problems.contains("seed 0 diverged before its first checkpoint")
             && problems.contains("resuming would repeat it")
+            && problems.contains("--seeds 0..3 --out")
             && problems.contains("--force"),
         "{problems}"
     );
@@ -744,16 +730,32 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
         err.contains("seed(s) 0") && err.contains("resuming would repeat it"),
         "{err}"
     );
-    assert!(!err.contains("--resume"), "{err}");
-    let before = seed_dirs();
-    let o = metarl(d, &["train", "--resume", "dvm", "-q"]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("seed 0") && stderr(&o).contains("resuming would repeat it"),
-        "{}",
-        stderr(&o)
+        !err.contains("--resume") && !err.contains("--aggregate"),
+        "{err}"
     );
-    assert_eq!(seed_dirs(), before, "no other seed started");
+    // --resume refuses before any seed trains, on two threads too.
+    let o = metarl(d, &["train", "--resume", "dvm", "--threads", "2", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("seed 0") && err.contains("resuming would repeat it"),
+        "{err}"
+    );
+    assert!(!err.contains("Lower train.learning_rate"), "{err}");
+    assert_eq!(seed_dirs(), ["seed-0"], "no other seed started");
+    // --force with other settings clears the records and retrains every seed.
+    let mut retrain: Vec<&str> = div
+        .iter()
+        .copied()
+        .filter(|a| !a.contains("entropy"))
+        .collect();
+    retrain.retain(|a| *a != "--set");
+    retrain.push("--force");
+    ok(d, &retrain);
+    for s in ["seed-0", "seed-1", "seed-2"] {
+        assert!(d.join("dvm").join(s).join("model.json").is_file(), "{s}");
+    }
 }
 
 /// A seed directory retrained with another config is a problem `runs` names (the seed and the

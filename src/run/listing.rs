@@ -340,8 +340,12 @@ fn multi(dir: &Path, now: u64) -> RunRow {
                 == Some(Status::Diverged)
             {
                 diverged = true;
-                row.problems
-                    .push(diverged_seed(&sdir, seed, "before its first checkpoint"));
+                row.problems.push(diverged_seed(
+                    &sdir,
+                    seed,
+                    "before its first checkpoint",
+                    &seeds,
+                ));
             }
             continue;
         }
@@ -375,7 +379,7 @@ fn multi(dir: &Path, now: u64) -> RunRow {
         if s.status == Status::Diverged {
             diverged = true;
             row.problems
-                .push(diverged_seed(&sdir, seed, "in its last session"));
+                .push(diverged_seed(&sdir, seed, "in its last session", &seeds));
         }
         running |= s.status == Status::Running;
     }
@@ -409,14 +413,9 @@ fn multi(dir: &Path, now: u64) -> RunRow {
 }
 
 /// A diverged seed, what resuming it would do and what to run instead.
-fn diverged_seed(sdir: &Path, seed: u64, when: &str) -> String {
-    format!(
-        "seed {seed} diverged {when} ({} says how); training is deterministic, so resuming \
-         would repeat it: retrain the run with other settings (`metarl train --config … --out \
-         {} --force`)",
-        sdir.join(names::RUN_INFO).display(),
-        sdir.parent().unwrap_or(sdir).display()
-    )
+fn diverged_seed(sdir: &Path, seed: u64, when: &str, seeds: &[u64]) -> String {
+    let run = sdir.parent().unwrap_or(sdir);
+    crate::run::seeds::diverged_seeds_text(&format!("seed {seed}"), when, seeds, run)
 }
 
 /// When the last session of `info` ended (or started, while it runs), in Unix seconds.

@@ -244,20 +244,31 @@ fn bring_to_end_locked(
 
 /// Why the seed in `dir`, which diverged (`state`), is not trained again.
 fn repeat_divergence(plan: &SeedsPlan, dir: &Path, state: RunState) -> Error {
-    let run = dir.parent().unwrap_or(dir);
     let when = match state {
         RunState::DivergedBeforeCheckpoint => "before its first checkpoint",
         _ => "in its last session",
     };
-    Error::Diverged(format!(
-        "{} diverged {when} ({} says how); training is deterministic, so resuming would \
-         repeat it. Retrain the run with other settings: `metarl train --config … --seeds {} \
-         --out {} --force`",
-        dir.display(),
-        dir.join(names::RUN_INFO).display(),
-        seeds_text(&plan.seeds),
+    let run = dir.parent().unwrap_or(dir);
+    let what = dir.display().to_string();
+    Error::WouldDivergeAgain(diverged_seeds_text(&what, when, &plan.seeds, run))
+}
+
+/// `WHAT diverged WHEN (…/run.json says how); … resuming would repeat it: retrain …` — one
+/// text for every place that names a multi-seed run's diverged seeds, whose retrain command
+/// keeps the plan's seeds (without `--seeds`, `--force` would replace the run with one seed).
+pub fn diverged_seeds_text(what: &str, when: &str, seeds: &[u64], run: &Path) -> String {
+    let when = if when.is_empty() {
+        String::new()
+    } else {
+        format!(" {when}")
+    };
+    format!(
+        "{what} diverged{when} (run.json says how); training is deterministic, so resuming \
+         would repeat it. Retrain the run with other settings: `metarl train --config … --seeds \
+         {} --out {} --force`",
+        seeds_text(seeds),
         run.display()
-    ))
+    )
 }
 
 /// A seed directory trained with another config or seed than the plan's is refused.
@@ -371,15 +382,19 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
     };
     let diverged = list(&|s| s == SeedState::Diverged);
     if !diverged.is_empty() {
+        let what = format!("{}: seed(s) {diverged}", dir.display());
+        let finished = if agg.runs.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; meanwhile evaluate the finished seeds with --aggregate, or one alone with \
+                 --run {}/seed-N",
+                dir.display()
+            )
+        };
         return Err(Error::Usage(format!(
-            "{}: seed(s) {diverged} diverged (their run.json says how); training is deterministic, \
-             so resuming would repeat it. Retrain this run with other settings (`metarl train \
-             --config … --seeds {} --out {} --force`), evaluate the finished seeds with \
-             --aggregate, or one alone with --run {}/seed-N",
-            dir.display(),
-            seeds_text(&agg.planned),
-            dir.display(),
-            dir.display()
+            "{}{finished}",
+            diverged_seeds_text(&what, "", &agg.planned, dir)
         )));
     }
     if !agg.missing.is_empty() {

@@ -126,9 +126,11 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
     info.close_lost_sessions();
     if ck.summary.is_none() && diverged(&info) {
         // Training is deterministic: resuming would diverge again at the same update.
-        return Err(Error::Diverged(format!(
-            "{} diverged in its last session; resuming would repeat it. Retrain it with other \
-             settings (--force)",
+        return Err(Error::WouldDivergeAgain(format!(
+            "{} diverged in its last session; training is deterministic, so resuming would \
+             repeat it. Retrain it with other settings (`metarl train --config … --out {} \
+             --force`)",
+            dir.display(),
             dir.display()
         )));
     }
