@@ -47,6 +47,14 @@ pub enum Error {
         lock: PathBuf,
     },
 
+    /// A shard of a multi-seed run stopped by SIGINT or SIGTERM: its seeds are checkpointed,
+    /// and the slice (not the whole run) continues with `--shard`.
+    #[error(
+        "interrupted; this shard's seeds are checkpointed. Continue the slice with `metarl train \
+         --resume {} --shard {shard}`", dir.display()
+    )]
+    ShardInterrupted { dir: PathBuf, shard: String },
+
     /// A study stopped by SIGINT or SIGTERM: what it trained is checkpointed, and the same
     /// command continues it (a mode's own `train --resume` would skip the study's evaluations).
     #[error(
@@ -100,7 +108,9 @@ impl Error {
             Error::BrokenPipe => 0,
             Error::Internal(_) => 1,
             // The shell's convention for "ended by SIGINT".
-            Error::Interrupted { .. } | Error::StudyInterrupted => 130,
+            Error::Interrupted { .. }
+            | Error::StudyInterrupted
+            | Error::ShardInterrupted { .. } => 130,
             Error::InSeed { source, .. } => source.exit_code(),
             _ => 2,
         }

@@ -207,3 +207,45 @@ fn an_interrupted_study_says_to_run_the_study_again() {
     assert!(!err.contains("--resume"), "{err}");
     assert!(d.join("S/study-plan.json").is_file());
 }
+
+/// An interrupted shard names the slice's resume (`--shard K/N`), once; a study's shard names
+/// the study's command.
+#[test]
+fn an_interrupted_shard_names_its_slice() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/reversed.json");
+    let cfg = cfg.to_str().unwrap();
+    let train = [
+        "train", "--config", cfg, "--seeds", "0..8", "--shard", "1/2", "--out", "T", "-q",
+    ];
+    let (code, err) = interrupted(d, &train, &d.join("T/seeds.json"), "-INT");
+    assert_eq!(code, Some(130), "{err}");
+    assert!(
+        err.trim_end()
+            .ends_with("Continue the slice with `metarl train --resume T --shard 1/2`"),
+        "{err}"
+    );
+    assert_eq!(err.matches("--resume").count(), 1, "{err}");
+    let study = [
+        "study",
+        "--config",
+        cfg,
+        "--seeds",
+        "0..8",
+        "--contexts",
+        "learned,none",
+        "--shard",
+        "1/2",
+        "--out",
+        "S",
+        "-q",
+    ];
+    let (code, err) = interrupted(d, &study, &d.join("S/study-plan.json"), "-INT");
+    assert_eq!(code, Some(130), "{err}");
+    assert!(
+        err.contains("Run the same `metarl study` command again"),
+        "{err}"
+    );
+    assert!(!err.contains("--resume"), "{err}");
+}

@@ -151,13 +151,21 @@ fn train_study_shard(
         if !quiet {
             eprintln!("metarl: shard {shard}: agent.context={}", mode.as_str());
         }
+        // The study's instruction, not the mode's slice's.
         super::train::train_shard(
             sp.clone(),
             &StudyPlan::mode_dir(out, mode),
             shard,
             threads,
             quiet,
-        )?;
+        )
+        .map_err(|e| {
+            if e.exit_code() == 130 {
+                Error::StudyInterrupted
+            } else {
+                e
+            }
+        })?;
     }
     if !quiet {
         eprintln!(

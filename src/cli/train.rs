@@ -203,12 +203,12 @@ fn run_shard(
             if let Err(le) = left {
                 warn(&format!("this shard's session could not be closed: {le}"));
             }
-            if matches!(e, Error::Interrupted { .. }) {
-                eprintln!(
-                    "metarl: shard {shard}: `metarl train --resume {} --shard {shard}` continues \
-                     this slice alone",
-                    out.display()
-                );
+            // One instruction: the slice's (the plain resume would train every seed).
+            if e.exit_code() == 130 {
+                return Err(Error::ShardInterrupted {
+                    dir: out.to_path_buf(),
+                    shard: shard.to_string(),
+                });
             }
             return Err(e);
         }
