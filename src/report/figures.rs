@@ -932,16 +932,17 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
 }
 
 /// Tick positions (log10 of the values) for a log axis spanning `range` (in log10): the
-/// 1-2-5 sequence (0.01, 0.02, 0.05, 0.1, …), or only the powers of ten over more than four
-/// decades, or 1…9 × 10^k over less than one; a range too narrow for two of those gets the
-/// grid's own `values` (tick labels at 1.58 or 3.16, half-decade steps, read as arbitrary).
-fn log_ticks(range: std::ops::Range<f64>, values: &[f64]) -> Vec<f64> {
+/// 1-2-5 sequence (0.01, 0.02, 0.05, 0.1, …), or 1…9 × 10^k where that gives more ticks, or
+/// only the powers of ten where 1-2-5 gives more than 10 (beyond ~3.3 decades); a range too
+/// narrow for four of those (0.08–0.12) gets evenly spaced round values (0.08, 0.09, …, 0.12),
+/// as a linear axis would — never tick labels at half-decades (3.16, 1.58), read as arbitrary.
+fn log_ticks(range: std::ops::Range<f64>) -> Vec<f64> {
     let (lo, hi) = (range.start, range.end);
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Vec::new();
+    }
     let within = |mantissas: &[f64]| -> Vec<f64> {
         let mut ticks = Vec::new();
-        if !(lo.is_finite() && hi.is_finite()) {
-            return ticks;
-        }
         for k in (lo.floor() as i32 - 1)..=(hi.ceil() as i32) {
             for m in mantissas {
                 let t = (m * 10f64.powi(k)).log10();
@@ -957,14 +958,30 @@ fn log_ticks(range: std::ops::Range<f64>, values: &[f64]) -> Vec<f64> {
         &[1.0, 2.0, 5.0],
         &[1., 2., 3., 4., 5., 6., 7., 8., 9.],
     ];
-    // The densest set with at most 10 ticks, if it has at least 2.
+    // The densest set with at most 10 ticks, if it has at least 4.
     let pick = sets
         .iter()
         .rev()
         .map(|m| within(m))
         .find(|t| t.len() <= 10)
-        .filter(|t| t.len() >= 2);
-    pick.unwrap_or_else(|| values.iter().map(|v| v.log10()).collect())
+        .filter(|t| t.len() >= 4);
+    pick.unwrap_or_else(|| {
+        // Values between 10^lo and 10^hi at a round step (1, 2 or 5 × 10^k), at most 8.
+        let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
+        let raw = (b - a) / 5.0;
+        let p = 10f64.powf(raw.log10().floor());
+        let step = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .map(|m| m * p)
+            .find(|s| (b - a) / s <= 7.0)
+            .unwrap_or(10.0 * p);
+        let first = (a / step).ceil() as i64;
+        let last = (b / step).floor() as i64;
+        (first..=last)
+            .map(|i| (i as f64 * step).log10())
+            .filter(|t| t.is_finite())
+            .collect()
+    })
 }
 
 /// A log axis drawn as a linear axis of log10 of the values, ticked at [`log_ticks`] and
@@ -1048,10 +1065,7 @@ pub fn sweep_heatmap(
         };
         let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
         let (xr, yr) = (xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1]);
-        let (xt, yt) = (
-            log_ticks(xr.clone(), &sweep.lengths),
-            log_ticks(yr.clone(), &sweep.masspoles),
-        );
+        let (xt, yt) = (log_ticks(xr.clone()), log_ticks(yr.clone()));
         let (main, side) = root.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
             .caption(
@@ -1186,26 +1200,34 @@ mod tests {
     }
 
     /// The sweep's log axes are labelled at 1-2-5 values, not at the half-decades the linear
-    /// ticks of log10 gave (3.16, 0.32, 1.58); narrow and wide ranges get their own sets.
+    /// ticks of log10 gave (3.16, 0.32, 1.58); wide and narrow ranges get their own sets.
     #[test]
     fn log_axes_tick_at_round_values() {
         let l = |lo: f64, hi: f64| lo.log10()..hi.log10();
-        let grid = [0.011, 0.0137];
         assert_eq!(
-            labels(&log_ticks(l(0.008, 3.5), &grid)),
+            labels(&log_ticks(l(0.008, 3.5))),
             ["0.01", "0.02", "0.05", "0.1", "0.2", "0.5", "1", "2"]
         );
-        assert_eq!(labels(&log_ticks(l(1e-4, 1e3), &grid)).len(), 8);
-        assert_eq!(labels(&log_ticks(l(1e-4, 1e3), &grid))[0], "0.0001");
+        assert_eq!(labels(&log_ticks(l(1e-4, 1e3))).len(), 8);
+        assert_eq!(labels(&log_ticks(l(1e-4, 1e3)))[0], "0.0001");
         assert_eq!(
-            labels(&log_ticks(l(0.25, 0.95), &grid)),
+            labels(&log_ticks(l(0.25, 0.95))),
             ["0.3", "0.4", "0.5", "0.6", "0.7", "0.8", "0.9"]
         );
-        // Too narrow for two round values: the grid's own, three significant digits.
+        // Narrow: evenly spaced round values over the whole axis.
         assert_eq!(
-            labels(&log_ticks(l(0.0105, 0.0141), &grid)),
-            ["0.011", "0.0137"]
+            labels(&log_ticks(l(0.075, 0.125))),
+            ["0.08", "0.09", "0.1", "0.11", "0.12"]
         );
+        assert_eq!(
+            labels(&log_ticks(l(0.44, 0.56))),
+            ["0.44", "0.46", "0.48", "0.5", "0.52", "0.54", "0.56"]
+        );
+        assert_eq!(
+            labels(&log_ticks(l(0.0105, 0.0141))),
+            ["0.011", "0.012", "0.013", "0.014"]
+        );
+        assert!(log_ticks(0.0..0.0).is_empty());
         assert_eq!(log_tick_label(20f64.log10()), "20");
         assert_eq!(log_tick_label(0.137f64.log10()), "0.137");
     }
