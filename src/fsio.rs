@@ -702,6 +702,12 @@ pub fn record_latest(run: &Path) -> Option<String> {
 /// `--run DIR` when given, else the latest run; a clear message when there is none.
 pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
     if let Some(r) = run {
+        if !r.exists() {
+            return Err(Error::Usage(format!(
+                "--run {}: no such directory (`metarl runs` lists the runs under runs/)",
+                r.display()
+            )));
+        }
         if r.is_file() {
             let parent = r.parent().filter(|p| !p.as_os_str().is_empty());
             return Err(Error::Usage(format!(

@@ -418,6 +418,14 @@ fn a_dangling_latest_run_is_named() {
             "{cmd}: {err}"
         );
     }
+    // A --run that does not exist says so (not "train a model first").
+    let o = metarl(d, &["eval", "--run", "nowhere"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--run nowhere: no such directory"),
+        "{}",
+        stderr(&o)
+    );
     // runs/latest that is not the tool's file is not "no run yet".
     std::fs::remove_file(d.join("runs/latest")).unwrap();
     std::fs::create_dir(d.join("runs/latest")).unwrap();

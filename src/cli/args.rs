@@ -78,7 +78,8 @@ pub struct StudyArgs {
     /// Worker threads for training the seeds, at least 1 [default: the number of cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// Trials per variant and seed in every evaluation, 1 to 100000 [default: eval.trials].
+    /// Trials per variant and seed in every evaluation, 1 to 100000, and trials × shots ×
+    /// probe steps at most 1,000,000 [default: eval.trials].
     #[arg(long, value_name = "N")]
     pub trials: Option<usize>,
     /// Override a config field for every mode (repeatable), as for `train --set`.
@@ -146,7 +147,8 @@ pub struct RunArgs {
     /// Run directory, single- or multi-seed [default: the latest run, recorded in runs/latest].
     #[arg(long, value_name = "DIR")]
     pub run: Option<PathBuf>,
-    /// Trials per variant, 1 to 100000 [default: the run's eval.trials].
+    /// Trials per variant, 1 to 100000, and trials × shots × probe steps at most 1,000,000
+    /// [default: the run's eval.trials].
     #[arg(long, value_name = "N")]
     pub trials: Option<usize>,
     /// Seed of the evaluation trials [default: the run's training seed; per seed for a

@@ -47,7 +47,7 @@ pub(super) fn load_run(dir: &Path) -> Result<LoadedRun> {
             .unwrap_or_else(|| "unknown".into());
         // A run being trained right now needs no resume, and says who trains it.
         let next = match crate::fsio::DirLock::holder(dir) {
-            Ok(Some(holder)) => format!("It is being trained now by {holder}"),
+            Ok(Some(holder)) => format!("It is in use now by {holder}"),
             _ => format!("`metarl train --resume {}` continues it", dir.display()),
         };
         warn(&format!(

@@ -181,7 +181,7 @@ pub(super) fn probe_budget(trials: usize, shots: usize, probe_steps: usize) -> R
     if n > MAX_PROBE_TRANSITIONS {
         return Err(Error::Usage(format!(
             "{trials} trials × {shots} shots × {probe_steps} probe steps = {n} probe transitions \
-             per variant, more than {MAX_PROBE_TRANSITIONS}: lower --trials or --shots"
+             per variant, more than {MAX_PROBE_TRANSITIONS}: lower --trials or the number of shots"
         )));
     }
     Ok(())

@@ -550,6 +550,14 @@ fn nearest_config(path: &Path) -> String {
     let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
         return String::new();
     };
+    // `--config reversd` is looked up as reversd.json too: compare that.
+    let with_ext;
+    let name = if path.extension().is_none() {
+        with_ext = format!("{name}.json");
+        with_ext.as_str()
+    } else {
+        name
+    };
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
     let mut dirs = vec![parent.unwrap_or(Path::new(".")).to_path_buf()];
     if parent.is_none() {

@@ -540,7 +540,8 @@ mod range_tests {
         }
     }
 
-    /// A well-formed range in `env` loads, as in a variant.
+    /// A well-formed range in `env` is refused, naming the variants' field (in `env` it
+    /// trained at its centre); in a variant it loads.
     #[test]
     fn well_formed_env_ranges_are_sent_to_the_variants() {
         // A range in `env` was accepted and trained at its centre, never drawn.
