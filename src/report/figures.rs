@@ -933,9 +933,10 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
 
 /// Tick positions (log10 of the values) for a log axis spanning `range` (in log10): the
 /// 1-2-5 sequence (0.01, 0.02, 0.05, 0.1, …), or 1…9 × 10^k where that gives more ticks, or
-/// only the powers of ten where 1-2-5 gives more than 10 (beyond ~3.3 decades); a range too
-/// narrow for four of those (0.08–0.12) gets evenly spaced round values (0.08, 0.09, …, 0.12),
-/// as a linear axis would — never tick labels at half-decades (3.16, 1.58), read as arbitrary.
+/// only (every k-th of) the powers of ten where 1-2-5 gives more than 10 (beyond ~3.3
+/// decades); a range under a decade with fewer than four of those (0.08–0.12) gets evenly
+/// spaced round values (0.08, 0.09, …, 0.12), as a linear axis would — never tick labels at
+/// half-decades (3.16, 1.58), read as arbitrary.
 fn log_ticks(range: std::ops::Range<f64>) -> Vec<f64> {
     let (lo, hi) = (range.start, range.end);
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
@@ -958,44 +959,65 @@ fn log_ticks(range: std::ops::Range<f64>) -> Vec<f64> {
         &[1.0, 2.0, 5.0],
         &[1., 2., 3., 4., 5., 6., 7., 8., 9.],
     ];
-    // The densest set with at most 10 ticks, if it has at least 4.
+    // The densest set with at most 10 ticks: taken with 4 or more, or with 2 or 3 over a
+    // decade or more (linear steps there would all sit in the top decade).
     let pick = sets
         .iter()
         .rev()
         .map(|m| within(m))
-        .find(|t| t.len() <= 10)
-        .filter(|t| t.len() >= 4);
-    pick.unwrap_or_else(|| {
-        // Values between 10^lo and 10^hi at a round step (1, 2 or 5 × 10^k), at most 8.
-        let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
-        let raw = (b - a) / 5.0;
-        let p = 10f64.powf(raw.log10().floor());
-        let step = [1.0, 2.0, 5.0, 10.0]
-            .iter()
-            .map(|m| m * p)
-            .find(|s| (b - a) / s <= 7.0)
-            .unwrap_or(10.0 * p);
-        let first = (a / step).ceil() as i64;
-        let last = (b / step).floor() as i64;
-        (first..=last)
-            .map(|i| (i as f64 * step).log10())
-            .filter(|t| t.is_finite())
-            .collect()
-    })
+        .find(|t| t.len() <= 10);
+    match pick {
+        Some(t) if t.len() >= 4 || (t.len() >= 2 && hi - lo >= 1.0) => return t,
+        // More than 10 decades: every k-th power of ten, at most 8.
+        None => {
+            let powers = within(&[1.0]);
+            let k = powers.len().div_ceil(8);
+            return powers.into_iter().step_by(k).collect();
+        }
+        Some(_) => {}
+    }
+    // Values between 10^lo and 10^hi at a round step (1, 2 or 5 × 10^k), at most 8.
+    let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
+    let raw = (b - a) / 5.0;
+    let p = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|s| (b - a) / s <= 7.0)
+        .unwrap_or(10.0 * p);
+    let first = (a / step).ceil() as i64;
+    let last = (b / step).floor() as i64;
+    (first..=last)
+        .map(|i| (i as f64 * step).log10())
+        .filter(|t| t.is_finite())
+        .collect()
 }
 
 /// A log axis drawn as a linear axis of log10 of the values, ticked at [`log_ticks`] and
 /// labelled by [`log_tick_label`].
+#[derive(Clone)]
 struct LogAxis {
     log10: RangedCoordf64,
     ticks: Vec<f64>,
+    labels: Vec<String>,
 }
 
 impl LogAxis {
     fn new(range: std::ops::Range<f64>, ticks: Vec<f64>) -> LogAxis {
         LogAxis {
             log10: range.into(),
+            labels: log_labels(&ticks),
             ticks,
+        }
+    }
+}
+
+impl LogAxis {
+    /// The label of the tick at `value` (plotters passes the ticks back as given).
+    fn label(&self, value: f64) -> String {
+        match self.ticks.iter().position(|t| *t == value) {
+            Some(i) => self.labels[i].clone(),
+            None => log_tick_label(value),
         }
     }
 }
@@ -1019,21 +1041,49 @@ impl Ranged for LogAxis {
 
 impl ValueFormatter<f64> for LogAxis {
     fn format_ext(&self, value: &f64) -> String {
-        log_tick_label(*value)
+        self.label(*value)
     }
 }
 
 /// A log axis's tick label: the value `10^v`, in as few digits as tell it (0.05, 0.2, 1, 20;
 /// three significant digits for a grid value like 0.137).
 fn log_tick_label(v: f64) -> String {
-    let x = 10f64.powf(v);
-    let digits = (2.0 - x.log10().floor()).clamp(0.0, 12.0) as usize;
+    significant_label(10f64.powf(v), 3)
+}
+
+/// `x` in `sig` significant digits, trailing zeros dropped; in scientific notation outside
+/// 1e-4..1e6 (a 1e-12 kg pole would be a row of zeros).
+fn significant_label(x: f64, sig: usize) -> String {
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        let s = format!("{:.*e}", sig - 1, x);
+        return match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        };
+    }
+    let digits = (sig as f64 - 1.0 - x.abs().log10().floor()).clamp(0.0, 12.0) as usize;
     let s = format!("{x:.digits$}");
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
         s
     }
+}
+
+/// The labels of a log axis's `ticks`: 3 significant digits, more where that leaves two
+/// ticks with one label (0.0995 and 0.1 on a very narrow grid).
+fn log_labels(ticks: &[f64]) -> Vec<String> {
+    (3..=12)
+        .map(|sig| {
+            ticks
+                .iter()
+                .map(|&t| significant_label(10f64.powf(t), sig))
+                .collect::<Vec<_>>()
+        })
+        .find(|l| l.windows(2).all(|w| w[0] != w[1]))
+        .unwrap_or_else(|| ticks.iter().map(|&t| log_tick_label(t)).collect())
 }
 
 /// Mean return over a pole-mass × half-length grid (log axes), the training variants (black
@@ -1066,6 +1116,7 @@ pub fn sweep_heatmap(
         let (xe, ye) = (edges(&sweep.lengths), edges(&sweep.masspoles));
         let (xr, yr) = (xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1]);
         let (xt, yt) = (log_ticks(xr.clone()), log_ticks(yr.clone()));
+        let (xaxis, yaxis) = (LogAxis::new(xr.clone(), xt), LogAxis::new(yr.clone(), yt));
         let (main, side) = root.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
             .caption(
@@ -1078,13 +1129,13 @@ pub fn sweep_heatmap(
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(60)
-            .build_cartesian_2d(LogAxis::new(xr.clone(), xt), LogAxis::new(yr.clone(), yt))
+            .build_cartesian_2d(xaxis.clone(), yaxis.clone())
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_label_formatter(&|v| log_tick_label(*v))
-            .y_label_formatter(&|v| log_tick_label(*v))
+            .x_label_formatter(&|v| xaxis.label(*v))
+            .y_label_formatter(&|v| yaxis.label(*v))
             .x_desc("pole half-length, length (m, log scale)")
             .y_desc("pole mass, masspole (kg, log scale)")
             .draw()
@@ -1196,7 +1247,7 @@ mod tests {
     use super::*;
 
     fn labels(ticks: &[f64]) -> Vec<String> {
-        ticks.iter().map(|&t| log_tick_label(t)).collect()
+        log_labels(ticks)
     }
 
     /// The sweep's log axes are labelled at 1-2-5 values, not at the half-decades the linear
@@ -1228,6 +1279,19 @@ mod tests {
             ["0.011", "0.012", "0.013", "0.014"]
         );
         assert!(log_ticks(0.0..0.0).is_empty());
+        // Three to four decades: the powers of ten, not linear steps in the top decade.
+        assert_eq!(labels(&log_ticks(l(0.15, 600.0))), ["1", "10", "100"]);
+        assert_eq!(labels(&log_ticks(l(0.015, 60.0))), ["0.1", "1", "10"]);
+        // Twelve decades: every other power of ten, spread over the axis.
+        let wide = log_ticks(l(5e-7, 2e6));
+        assert!(wide.len() >= 4 && wide.len() <= 8, "{wide:?}");
+        assert!(wide[0] < -5.0 && *wide.last().unwrap() > 4.0, "{wide:?}");
+        // Labels stay apart on a very narrow grid, and tiny or huge values read as such.
+        let narrow = labels(&log_ticks(l(0.0985, 0.1015)));
+        assert!(narrow.windows(2).all(|w| w[0] != w[1]), "{narrow:?}");
+        let tiny = labels(&log_ticks(l(0.8e-12, 1.25e-12)));
+        assert!(tiny.iter().all(|t| t.ends_with("e-13") || t.ends_with("e-12")), "{tiny:?}");
+        assert!(tiny.contains(&"1e-12".to_string()), "{tiny:?}");
         assert_eq!(log_tick_label(20f64.log10()), "20");
         assert_eq!(log_tick_label(0.137f64.log10()), "0.137");
     }
