@@ -69,7 +69,7 @@ pub enum Error {
     Busy(String),
 
     /// Stopped by SIGINT or SIGTERM: a training after writing its checkpoint (`resume`: the
-    /// directory to resume), an evaluation between two batches of trials, before writing.
+    /// directory to resume), an evaluation at its trials' next step, before writing.
     #[error("{}", interrupted(resume.as_deref()))]
     Interrupted { resume: Option<PathBuf> },
 

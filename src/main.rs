@@ -1,6 +1,6 @@
 //! The `metarl` binary: parse, run, print the error, exit (0 ok, 1 failed run, 2 bad input,
 //! 130 interrupted). SIGINT/SIGTERM ask a running training to checkpoint and stop, an
-//! evaluation to stop before its next batch of trials; a second signal quits at once.
+//! evaluation to stop at its trials' next step; a second signal quits at once.
 
 use clap::Parser;
 

@@ -329,7 +329,11 @@ fn bare_config_name_resolves_to_configs_dir() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(tmp.path().join("r/model.json").is_file());
     // A typo of a config there is named, with the path that finds it.
-    for typo in ["light-medium-heavi.json", "configs/ligth-medium-heavy.json"] {
+    for typo in [
+        "light-medium-heavi.json",
+        "light-medium-heavi",
+        "configs/ligth-medium-heavy.json",
+    ] {
         let o = metarl(tmp.path(), &["train", "--config", typo]);
         assert_eq!(o.status.code(), Some(2));
         let err = stderr(&o);

@@ -732,7 +732,7 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
         "{problems}"
     );
     let o = metarl(d, &["eval", "--run", "dvm", "--trials", "2"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "a failed run: {}", stderr(&o));
     let err = stderr(&o);
     assert!(
         err.contains("seed(s) 0") && err.contains("resuming would repeat it"),
@@ -752,6 +752,12 @@ fn a_seed_diverged_before_its_first_checkpoint_is_named_not_resumed() {
     );
     assert!(!err.contains("Lower train.learning_rate"), "{err}");
     assert_eq!(seed_dirs(), ["seed-0"], "no other seed started");
+    let sessions = json(&d.join("dvm/run.json"))["sessions"].clone();
+    assert_eq!(
+        sessions.as_array().unwrap().last().unwrap()["status"],
+        "diverged",
+        "{sessions}"
+    );
     // --force with other settings clears the records and retrains every seed.
     let mut retrain: Vec<&str> = div
         .iter()

@@ -71,7 +71,7 @@ fn progress_bar(len: u64, quiet: bool) -> ProgressBar {
 }
 
 /// Set (by the binary's SIGINT/SIGTERM handler) to make training checkpoint after its current
-/// update and stop, or an evaluation stop before its next batch of trials.
+/// update and stop, or an evaluation stop at its trials' next step.
 pub static STOP: AtomicBool = AtomicBool::new(false);
 
 /// Whether what runs now is a training, whose first signal is answered at once by a notice

@@ -191,7 +191,9 @@ fn run_shard(
         Err(e @ Error::Interrupted { .. }) => {
             (crate::run::Status::Interrupted, Some(e.to_string()))
         }
-        Err(e @ Error::InSeed { source, .. }) if matches!(**source, Error::Diverged(_)) => {
+        Err(e @ Error::InSeed { source, .. })
+            if matches!(**source, Error::Diverged(_) | Error::WouldDivergeAgain(_)) =>
+        {
             (crate::run::Status::Diverged, Some(e.to_string()))
         }
         Err(e) => (crate::run::Status::Failed, Some(e.to_string())),
@@ -323,7 +325,9 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
         Err(e) => {
             let status = match e {
                 Error::Interrupted { .. } => crate::run::Status::Interrupted,
-                Error::InSeed { ref source, .. } if matches!(**source, Error::Diverged(_)) => {
+                Error::InSeed { ref source, .. }
+                    if matches!(**source, Error::Diverged(_) | Error::WouldDivergeAgain(_)) =>
+                {
                     crate::run::Status::Diverged
                 }
                 _ => crate::run::Status::Failed,

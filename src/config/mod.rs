@@ -469,7 +469,6 @@ fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     for (rust, plain) in [
         ("expected usize", "expected a whole number ≥ 0"),
         ("expected u64", "expected a whole number ≥ 0"),
-        ("expected u32", "expected a whole number ≥ 0"),
         ("expected f64", "expected a number"),
     ] {
         if let Some(at) = message.find(rust) {
@@ -631,10 +630,15 @@ mod tests {
             ("max_episodes", "\"x\"", "expected a whole number ≥ 0"),
             ("max_episodes", "2.5", "expected a whole number ≥ 0"),
             ("learning_rate", "\"x\"", "expected a number"),
+            ("seed", "\"x\"", "expected a whole number ≥ 0"),
         ] {
-            let text = format!(
-                r#"{{"train_variants": [{{"name": "a"}}], "train": {{"{field}": {value}}}}}"#
-            );
+            let text = if field == "seed" {
+                format!(r#"{{"train_variants": [{{"name": "a"}}], "seed": {value}}}"#)
+            } else {
+                format!(
+                    r#"{{"train_variants": [{{"name": "a"}}], "train": {{"{field}": {value}}}}}"#
+                )
+            };
             let err = Config::from_json(&text).unwrap_err();
             assert!(
                 err.contains(want) && !err.contains("size") && !err.contains("f64"),

@@ -174,6 +174,58 @@ mod tests {
         assert!(ws.batch.lengths.iter().all(|&l| l > 0));
     }
 
+    /// A stop raised while the trials run (episodes that cannot end: no gravity, no bounds,
+    /// 2 million steps) ends them at their next step — for the policy's rollout and RL²'s.
+    /// Without the check in the step loop the batch runs to its truncation and the lengths
+    /// assertion fails.
+    #[test]
+    fn a_stop_raised_mid_batch_ends_it() {
+        for method in ["\"context\"", "\"rl2\""] {
+            static STOP: AtomicBool = AtomicBool::new(false);
+            STOP.store(false, Ordering::SeqCst);
+            let config = Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a"}}],
+                    "agent": {{"method": {method}, "policy_hidden": [8], "encoder_hidden": [8]}}}}"#
+            ))
+            .unwrap();
+            let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+            let (_, _, s) = setup(&STOP);
+            let endless = ResolvedVariant::fixed(
+                "endless".into(),
+                crate::config::Split::Custom,
+                CartPoleParams {
+                    gravity: 0.0,
+                    x_threshold: 1e300,
+                    theta_threshold: 1e300,
+                    max_steps: 2_000_000,
+                    ..config.base_params()
+                },
+            );
+            let raise = std::thread::spawn(|| {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                STOP.store(true, Ordering::SeqCst);
+            });
+            let mut ws = EvalWorkspace::new(&agent);
+            let r = run_trials(
+                &agent,
+                &s.spec(&endless),
+                ContextMode::Learned,
+                None,
+                &mut ws,
+            );
+            raise.join().unwrap();
+            assert!(
+                matches!(r, Err(Error::Interrupted { resume: None })),
+                "{method}: {r:?}"
+            );
+            assert!(
+                ws.batch.lengths.iter().all(|&l| l > 0 && l < 2_000_000),
+                "{method}: {:?}",
+                ws.batch.lengths
+            );
+        }
+    }
+
     /// Every evaluation returns [`Error::Interrupted`] once a stop is asked for.
     #[test]
     fn a_stop_ends_every_evaluation() {

@@ -961,11 +961,7 @@ fn log_ticks(range: std::ops::Range<f64>) -> Vec<f64> {
     ];
     // The densest set with at most 10 ticks: taken with 4 or more, or with 2 or 3 over a
     // decade or more (linear steps there would all sit in the top decade).
-    let pick = sets
-        .iter()
-        .rev()
-        .map(|m| within(m))
-        .find(|t| t.len() <= 10);
+    let pick = sets.iter().rev().map(|m| within(m)).find(|t| t.len() <= 10);
     match pick {
         Some(t) if t.len() >= 4 || (t.len() >= 2 && hi - lo >= 1.0) => return t,
         // More than 10 decades: every k-th power of ten, at most 8.
@@ -1290,7 +1286,11 @@ mod tests {
         let narrow = labels(&log_ticks(l(0.0985, 0.1015)));
         assert!(narrow.windows(2).all(|w| w[0] != w[1]), "{narrow:?}");
         let tiny = labels(&log_ticks(l(0.8e-12, 1.25e-12)));
-        assert!(tiny.iter().all(|t| t.ends_with("e-13") || t.ends_with("e-12")), "{tiny:?}");
+        assert!(
+            tiny.iter()
+                .all(|t| t.ends_with("e-13") || t.ends_with("e-12")),
+            "{tiny:?}"
+        );
         assert!(tiny.contains(&"1e-12".to_string()), "{tiny:?}");
         assert_eq!(log_tick_label(20f64.log10()), "20");
         assert_eq!(log_tick_label(0.137f64.log10()), "0.137");

@@ -263,9 +263,9 @@ pub fn diverged_seeds_text(what: &str, when: &str, seeds: &[u64], run: &Path) ->
         format!(" {when}")
     };
     format!(
-        "{what} diverged{when} (run.json says how); training is deterministic, so resuming \
-         would repeat it. Retrain the run with other settings: `metarl train --config … --seeds \
-         {} --out {} --force`",
+        "{what} diverged{when} (its seed-N/run.json says how); training is deterministic, so \
+         resuming would repeat it. Retrain the run with other settings: `metarl train --config \
+         … --seeds {} --out {} --force`",
         seeds_text(seeds),
         run.display()
     )
@@ -392,7 +392,8 @@ pub fn load_seeds(dir: &Path) -> Result<Option<(Config, Vec<SeedRun>)>> {
                 dir.display()
             )
         };
-        return Err(Error::Usage(format!(
+        // A failed run (exit 1), as `train --resume` on it says in the same words.
+        return Err(Error::WouldDivergeAgain(format!(
             "{}{finished}",
             diverged_seeds_text(&what, "", &agg.planned, dir)
         )));

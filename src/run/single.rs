@@ -128,9 +128,10 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
         // Training is deterministic: resuming would diverge again at the same update.
         return Err(Error::WouldDivergeAgain(format!(
             "{} diverged in its last session; training is deterministic, so resuming would \
-             repeat it. Retrain it with other settings (`metarl train --config … --out {} \
-             --force`)",
+             repeat it. Retrain it with other settings (`metarl train --config … --seed {} --out \
+             {} --force`)",
             dir.display(),
+            ck.seed,
             dir.display()
         )));
     }
