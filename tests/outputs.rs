@@ -664,7 +664,7 @@ fn a_diverged_seed_is_reported_not_resumed_forever() {
         stderr(&o)
     );
     let o = metarl(d, &["eval", "--run", "ds", "--trials", "2"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "a failed run: {}", stderr(&o));
     assert!(
         stderr(&o).contains("diverged") && !stderr(&o).contains("--resume"),
         "{}",
