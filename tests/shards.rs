@@ -188,7 +188,7 @@ fn aggregate_names_the_missing_seeds_and_locks_are_respected() {
     info.save(&part.join("seed-5")).unwrap();
 
     let o = metarl(d, &["eval", "--run", "part", "--trials", "2"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "a failed run: {}", stderr(&o));
     assert!(stderr(&o).contains("--aggregate"), "{}", stderr(&o));
 
     let o = ok(
