@@ -34,14 +34,10 @@ pub(super) fn load_aggregate(dir: &Path) -> Result<Aggregate> {
         return Err(Error::Usage(format!(
             "--aggregate: no seed of {} has finished yet: {}",
             dir.display(),
-            describe_missing(&agg.missing)
+            crate::run::seeds::describe_statuses(&agg.missing)
         )));
     }
     Ok(agg)
-}
-
-fn describe_missing(missing: &[SeedStatus]) -> String {
-    crate::run::seeds::describe_statuses(missing)
 }
 
 /// What an `--aggregate` evaluation covers: the plan's seeds and those left out.
@@ -70,7 +66,7 @@ impl<'a> Coverage<'a> {
             format!(
                 "aggregate: {complete} of {} planned seeds; missing {}\n",
                 self.planned.len(),
-                describe_missing(self.missing)
+                crate::run::seeds::describe_statuses(self.missing)
             )
         }
     }
@@ -128,7 +124,7 @@ pub(super) fn evaluate_seeds(
                 dir.display(),
                 runs.len(),
                 c.planned.len(),
-                describe_missing(c.missing)
+                crate::run::seeds::describe_statuses(c.missing)
             ));
         }
     }
