@@ -440,9 +440,10 @@ fn kernel() {
             .collect();
         Mat::from_rows(r, c, data)
     };
-    let peak = fma_peak();
+    let (peak, how) = fma_peak();
     println!(
-        "one core's f64 FMA peak, measured (16 independent 8-lane FMA chains): {peak:.1} GFLOP/s\n"
+        "SIMD level {}; one core's f64 FMA peak at it, measured ({how}): {peak:.1} GFLOP/s\n",
+        metarl::nn::simd_level()
     );
     println!("| product (m×k×n) | operands | µs | GFLOP/s | of peak |\n|---|---|---|---|---|");
     let n_rows = 1267;
@@ -474,19 +475,19 @@ fn kernel() {
             0 => {
                 let (a, b) = (mat(m, k), mat(k, n));
                 best(21, (4_000_000 / (m * k * n)).max(1), || {
-                    gemm(&mut c, 1.0, a.view(), b.view(), 1.0)
+                    gemm(&mut c, a.view(), b.view(), 1.0)
                 })
             }
             1 => {
                 let (a, b) = (mat(k, m), mat(k, n));
                 best(21, (4_000_000 / (m * k * n)).max(1), || {
-                    gemm(&mut c, 1.0, a.t(), b.view(), 1.0)
+                    gemm(&mut c, a.t(), b.view(), 1.0)
                 })
             }
             _ => {
                 let (a, b) = (mat(m, k), mat(n, k));
                 best(21, (4_000_000 / (m * k * n)).max(1), || {
-                    gemm(&mut c, 1.0, a.view(), b.t(), 0.0)
+                    gemm(&mut c, a.view(), b.t(), 0.0)
                 })
             }
         };
@@ -695,51 +696,115 @@ fn figures() {
     }
 }
 
-/// GFLOP/s of a loop of nothing but independent 8-lane f64 FMAs (16 chains, no memory): what
-/// one core can do at most (NaN where the CPU has no AVX-512).
-fn fma_peak() -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        #[target_feature(enable = "avx512f")]
-        unsafe fn chains(n: u64) {
-            // SAFETY (caller): AVX-512F. Only vector registers are written.
-            unsafe {
-                std::arch::asm!(
-                    "vxorpd zmm16, zmm16, zmm16",
-                    "vxorpd zmm17, zmm17, zmm17",
-                    "2:",
-                    "vfmadd231pd zmm0, zmm16, zmm17",
-                    "vfmadd231pd zmm1, zmm16, zmm17",
-                    "vfmadd231pd zmm2, zmm16, zmm17",
-                    "vfmadd231pd zmm3, zmm16, zmm17",
-                    "vfmadd231pd zmm4, zmm16, zmm17",
-                    "vfmadd231pd zmm5, zmm16, zmm17",
-                    "vfmadd231pd zmm6, zmm16, zmm17",
-                    "vfmadd231pd zmm7, zmm16, zmm17",
-                    "vfmadd231pd zmm8, zmm16, zmm17",
-                    "vfmadd231pd zmm9, zmm16, zmm17",
-                    "vfmadd231pd zmm10, zmm16, zmm17",
-                    "vfmadd231pd zmm11, zmm16, zmm17",
-                    "vfmadd231pd zmm12, zmm16, zmm17",
-                    "vfmadd231pd zmm13, zmm16, zmm17",
-                    "vfmadd231pd zmm14, zmm16, zmm17",
-                    "vfmadd231pd zmm15, zmm16, zmm17",
-                    "dec {n}",
-                    "jnz 2b",
-                    n = inout(reg) n => _,
-                    out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
-                    out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
-                    out("zmm8") _, out("zmm9") _, out("zmm10") _, out("zmm11") _,
-                    out("zmm12") _, out("zmm13") _, out("zmm14") _, out("zmm15") _,
-                    out("zmm16") _, out("zmm17") _,
-                    options(nostack, nomem),
-                );
+/// GFLOP/s of a loop of nothing but independent f64 FMAs at the process's SIMD level (no
+/// memory): what one core can do at most at that level, and how it was measured. AVX-512: 16
+/// chains of 8 lanes; AVX2: 12 chains of 4 lanes (16 registers); portable: 8 chains of
+/// `f64::mul_add`, which is libm's `fma` on baseline x86-64.
+fn fma_peak() -> (f64, &'static str) {
+    use metarl::nn::simd::{level, Level};
+    let n: u64 = 10_000_000;
+    match level() {
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx512 => {
+            #[target_feature(enable = "avx512f")]
+            unsafe fn chains(n: u64) {
+                // SAFETY (caller): AVX-512F. Only vector registers are written.
+                unsafe {
+                    std::arch::asm!(
+                        "vxorpd zmm16, zmm16, zmm16",
+                        "vxorpd zmm17, zmm17, zmm17",
+                        "2:",
+                        "vfmadd231pd zmm0, zmm16, zmm17",
+                        "vfmadd231pd zmm1, zmm16, zmm17",
+                        "vfmadd231pd zmm2, zmm16, zmm17",
+                        "vfmadd231pd zmm3, zmm16, zmm17",
+                        "vfmadd231pd zmm4, zmm16, zmm17",
+                        "vfmadd231pd zmm5, zmm16, zmm17",
+                        "vfmadd231pd zmm6, zmm16, zmm17",
+                        "vfmadd231pd zmm7, zmm16, zmm17",
+                        "vfmadd231pd zmm8, zmm16, zmm17",
+                        "vfmadd231pd zmm9, zmm16, zmm17",
+                        "vfmadd231pd zmm10, zmm16, zmm17",
+                        "vfmadd231pd zmm11, zmm16, zmm17",
+                        "vfmadd231pd zmm12, zmm16, zmm17",
+                        "vfmadd231pd zmm13, zmm16, zmm17",
+                        "vfmadd231pd zmm14, zmm16, zmm17",
+                        "vfmadd231pd zmm15, zmm16, zmm17",
+                        "dec {n}",
+                        "jnz 2b",
+                        n = inout(reg) n => _,
+                        out("zmm0") _, out("zmm1") _, out("zmm2") _, out("zmm3") _,
+                        out("zmm4") _, out("zmm5") _, out("zmm6") _, out("zmm7") _,
+                        out("zmm8") _, out("zmm9") _, out("zmm10") _, out("zmm11") _,
+                        out("zmm12") _, out("zmm13") _, out("zmm14") _, out("zmm15") _,
+                        out("zmm16") _, out("zmm17") _,
+                        options(nostack, nomem),
+                    );
+                }
             }
+            // SAFETY: the level is one the CPU runs.
+            let secs = best(5, 1, || unsafe { chains(n) });
+            (
+                (16 * 2 * 8 * n) as f64 / secs / 1e9,
+                "16 independent 8-lane FMA chains",
+            )
         }
-        let n = 10_000_000;
-        // SAFETY: the CPU has AVX-512F.
-        let secs = best(5, 1, || unsafe { chains(n) });
-        return (16 * 16 * n) as f64 / secs / 1e9;
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => {
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn chains(n: u64) {
+                // SAFETY (caller): AVX2 and FMA. Only vector registers are written.
+                unsafe {
+                    std::arch::asm!(
+                        "vxorpd ymm14, ymm14, ymm14",
+                        "vxorpd ymm15, ymm15, ymm15",
+                        "2:",
+                        "vfmadd231pd ymm0, ymm14, ymm15",
+                        "vfmadd231pd ymm1, ymm14, ymm15",
+                        "vfmadd231pd ymm2, ymm14, ymm15",
+                        "vfmadd231pd ymm3, ymm14, ymm15",
+                        "vfmadd231pd ymm4, ymm14, ymm15",
+                        "vfmadd231pd ymm5, ymm14, ymm15",
+                        "vfmadd231pd ymm6, ymm14, ymm15",
+                        "vfmadd231pd ymm7, ymm14, ymm15",
+                        "vfmadd231pd ymm8, ymm14, ymm15",
+                        "vfmadd231pd ymm9, ymm14, ymm15",
+                        "vfmadd231pd ymm10, ymm14, ymm15",
+                        "vfmadd231pd ymm11, ymm14, ymm15",
+                        "dec {n}",
+                        "jnz 2b",
+                        n = inout(reg) n => _,
+                        out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _,
+                        out("ymm4") _, out("ymm5") _, out("ymm6") _, out("ymm7") _,
+                        out("ymm8") _, out("ymm9") _, out("ymm10") _, out("ymm11") _,
+                        out("ymm14") _, out("ymm15") _,
+                        options(nostack, nomem),
+                    );
+                }
+            }
+            // SAFETY: the level is one the CPU runs.
+            let secs = best(5, 1, || unsafe { chains(n) });
+            (
+                (12 * 2 * 4 * n) as f64 / secs / 1e9,
+                "12 independent 4-lane FMA chains",
+            )
+        }
+        _ => {
+            let n = n / 10;
+            let secs = best(5, 1, || {
+                let mut acc = [0.0f64; 8];
+                let (a, b) = black_box((1.0 + 1e-9, 1e-9));
+                for _ in 0..n {
+                    for x in &mut acc {
+                        *x = x.mul_add(a, b);
+                    }
+                }
+                black_box(acc);
+            });
+            (
+                (8 * 2 * n) as f64 / secs / 1e9,
+                "8 independent chains of f64::mul_add",
+            )
+        }
     }
-    f64::NAN
 }

@@ -270,10 +270,7 @@ impl EpisodeBatch {
             self.window_start.clear();
             self.window_start.resize(n, 0);
         }
-        // Without the kernel, taping a small step would allocate on every step: the update
-        // then recomputes the pass instead (same bits either way).
-        let tape = record && crate::nn::batched_small_rows_are_free();
-        if tape {
+        if record {
             self.tape.start(&agent.policy);
         }
         let mut total = 0;
@@ -291,7 +288,7 @@ impl EpisodeBatch {
             }
             let inputs = self.buffer.inputs.rows_view(start, k);
             agent.policy.forward(inputs, &mut cache.policy);
-            if tape {
+            if record {
                 self.tape.record(&agent.policy, inputs, &cache.policy);
             }
             let logits = agent.policy.logits(&cache.policy);

@@ -1,5 +1,7 @@
-//! The per-step hot path allocates nothing once its buffers have grown: counted with a
-//! global allocator wrapper.
+//! The per-step hot path allocates nothing once its buffers have grown, at every SIMD level
+//! this CPU runs: counted with a global allocator wrapper.
+
+mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -79,17 +81,25 @@ fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
 }
 
 #[test]
+fn the_per_step_hot_path_allocates_nothing_at_every_level() {
+    common::at_every_level("the_per_step_hot_path_allocates_nothing_of_its_own");
+}
+
+/// At the level `METARL_SIMD` sets (run by [`the_per_step_hot_path_allocates_nothing_at_every_level`]).
+#[test]
+#[ignore = "run once per SIMD level by the_per_step_hot_path_allocates_nothing_at_every_level"]
 fn the_per_step_hot_path_allocates_nothing_of_its_own() {
-    // Up to 5 rows per step every product follows the direct loop: our code alone. Per batch,
-    // collect_probes allocates two small scratch buffers; per step, nothing.
-    // Re-encoding at every step (the windows, their features and the encoder's pass) adds
-    // nothing either.
-    for every in [0, 1] {
-        let (allocs, steps) = count(5, every);
+    eprintln!("level {}", metarl::nn::simd_level());
+    // Up to 5 rows per step every product follows the direct loop's arithmetic, from 6 rows
+    // on the fused one: both in the kernel, which allocates nothing. Per batch,
+    // collect_probes allocates two small scratch buffers; per step, nothing. Re-encoding at
+    // every step (the windows, their features and the encoder's pass) adds nothing either.
+    for (n, every) in [(5, 0), (5, 1), (6, 0), (6, 1)] {
+        let (allocs, steps) = count(n, every);
         assert!(steps >= 300, "episodes too short to mean anything: {steps}");
         assert!(
             allocs <= 3 * 2,
-            "re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
+            "{n} episodes, re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
         );
     }
     // RL²: one GRU step and the head per lockstep step, nothing allocated either.
@@ -101,20 +111,5 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
     assert!(
         allocs <= 3 * 2,
         "RL²: {allocs} allocations over {steps} lockstep steps"
-    );
-    // From 6 rows on, products with every dimension above 5 follow matrixmultiply's
-    // arithmetic: on a CPU with AVX-512 in metarl's kernel, which allocates nothing either;
-    // elsewhere in matrixmultiply, which allocates its packing buffer on every call: 2 per
-    // lockstep step (the policy's two hidden layers) and 3 per batch (the encoder's layers).
-    let (allocs, steps) = count(6, 0);
-    let kernel = cfg!(target_arch = "x86_64") && metarl::nn::simd_level() == "avx512";
-    let allowed = if kernel {
-        3 * 2
-    } else {
-        3 * (2 + 3) + 2 * steps
-    };
-    assert!(
-        allocs <= allowed,
-        "{allocs} allocations over {steps} lockstep steps"
     );
 }

@@ -1,19 +1,15 @@
 //! Training numbers pinned bit for bit: seeds 0–2 of both shipped configs, trained from
-//! scratch, must end with exactly these parameters. A refactor that changes any draw, any
-//! summation order or any default shows up here.
-//!
-//! Floating-point results depend on the matrix kernel matrixmultiply picks at run time
-//! (AVX-512, FMA+AVX2, AVX, or portable), so the pins hold for the kernel they were recorded
-//! with; on another one the test says so and checks only that training still solves.
+//! scratch, must end with exactly these parameters at every SIMD level this CPU runs (each
+//! level computes the same operations in the same order: a level is a speed, not a result). A
+//! refactor that changes any draw, any summation order or any default shows up here.
+
+mod common;
 
 use std::path::Path;
 
 use metarl::config::Config;
 use metarl::nn::{simd_level, Params};
 use metarl::train::Trainer;
-
-/// The kernel the pins were recorded with.
-const PINNED_KERNEL: &str = "avx512";
 
 /// `(config, seed, episodes to solve, FNV-1a hash of the final parameters' bits)`.
 const PINS: [(&str, u64, usize, u64); 6] = [
@@ -34,7 +30,14 @@ fn fnv(values: &[f64]) -> u64 {
 }
 
 #[test]
-fn seeds_0_to_2_of_both_configs_train_to_pinned_parameters() {
+fn the_pins_hold_at_every_level() {
+    common::at_every_level("pins_at_this_level");
+}
+
+/// The pins at the level `METARL_SIMD` sets (run by [`the_pins_hold_at_every_level`]).
+#[test]
+#[ignore = "run once per SIMD level by the_pins_hold_at_every_level"]
+fn pins_at_this_level() {
     let mut got = Vec::new();
     for (name, seed, _, _) in PINS {
         let path = format!("configs/{name}.json");
@@ -49,11 +52,7 @@ fn seeds_0_to_2_of_both_configs_train_to_pinned_parameters() {
             fnv(&trainer.agent.flat_params()),
         ));
     }
-    eprintln!("kernel {}; measured: {got:?}", simd_level());
-    if simd_level() != PINNED_KERNEL {
-        eprintln!("pins were recorded with the {PINNED_KERNEL} kernel: not compared here");
-        return;
-    }
+    eprintln!("level {}; measured: {got:?}", simd_level());
     for (pin, g) in PINS.iter().zip(&got) {
         assert_eq!(pin, g, "pinned (config, seed, episodes, parameter hash)");
     }

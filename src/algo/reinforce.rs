@@ -633,7 +633,18 @@ mod tests {
     /// network and for FiLM, film-output, PEARL, a learned probe and a small net, on batches
     /// with lockstep steps of more and of at most `SMALL_DIM` episodes (whose rows the tape
     /// recomputes as part of the whole batch). A tape whose parameters changed is not used.
+    /// At every SIMD level the CPU runs.
     #[test]
+    fn the_rollouts_activations_give_the_recomputed_loss_at_every_level() {
+        crate::nn::simd::testing::at_every_level(
+            "algo::reinforce::tests::the_rollouts_activations_give_the_recomputed_loss_bit_for_bit",
+        );
+    }
+
+    /// [`the_rollouts_activations_give_the_recomputed_loss_at_every_level`] at this process's
+    /// level.
+    #[test]
+    #[ignore = "run once per SIMD level by the_rollouts_activations_give_the_recomputed_loss_at_every_level"]
     fn the_rollouts_activations_give_the_recomputed_loss_bit_for_bit() {
         use crate::agent::ActionMode;
         use crate::config::{Conditioning, EncoderKind, ProbePolicy};

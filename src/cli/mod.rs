@@ -29,6 +29,8 @@ use crate::run::Checkpoint;
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    // A bad METARL_SIMD is bad input before any work (the kernels would run the best level).
+    crate::nn::simd::init().map_err(Error::Usage)?;
     match cli.command {
         Command::Train(a) => train::train(a),
         Command::Eval(a) => eval::eval(a),

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::wide::{wide, wide_loop};
+use super::wide::wide_loop;
 
 /// Element-wise nonlinearity between hidden layers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -138,7 +138,7 @@ pub fn tanh_fma(x: f64) -> f64 {
 
 // In blocks of 32: four vectors whose long dependency chains (the polynomial, the division)
 // the core overlaps; one vector at a time leaves it waiting on each chain in turn.
-wide_loop!(tanh_slice(a: &mut [f64]) {
+wide_loop!(tanh_slice, tanh_slice_at(a: &mut [f64]) {
     let mut blocks = a.chunks_exact_mut(32);
     for block in &mut blocks {
         for v in block.iter_mut() {
@@ -148,29 +148,10 @@ wide_loop!(tanh_slice(a: &mut [f64]) {
     blocks.into_remainder().iter_mut().for_each(|v| *v = tanh(*v))
 });
 
-/// [`tanh_fma`] over a slice, in blocks of 32 as `tanh_slice`. Built three times: AVX-512 (8
-/// lanes), AVX2 (4 lanes) and the baseline target, where `mul_add` is a call to libm's `fma`
-/// (exact, slow); `mul_add` is correctly rounded in all three, so they give the same bits
-/// (tested).
-fn tanh_fma_slice(a: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // FMA is its own CPUID bit (a hypervisor may hide it while showing AVX-512F).
-        let fma = std::arch::is_x86_feature_detected!("fma");
-        if wide() && fma {
-            // SAFETY: the CPU has AVX-512F and FMA.
-            return unsafe { tanh_fma_avx512(a) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && fma {
-            // SAFETY: the CPU has AVX2 and FMA.
-            return unsafe { tanh_fma_avx2(a) };
-        }
-    }
-    tanh_fma_body(a)
-}
-
-#[inline(always)]
-fn tanh_fma_body(a: &mut [f64]) {
+// [`tanh_fma`] over a slice, in blocks of 32 as `tanh_slice`. In the portable build `mul_add`
+// is a call to libm's `fma` on baseline x86-64 (exact, slow); it is correctly rounded in every
+// build, so all give the same bits (tested).
+wide_loop!(tanh_fma_slice, tanh_fma_slice_at(a: &mut [f64]) {
     let mut blocks = a.chunks_exact_mut(32);
     for block in &mut blocks {
         for v in block.iter_mut() {
@@ -181,21 +162,9 @@ fn tanh_fma_body(a: &mut [f64]) {
         .into_remainder()
         .iter_mut()
         .for_each(|v| *v = tanh_fma(*v))
-}
+});
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
-unsafe fn tanh_fma_avx512(a: &mut [f64]) {
-    tanh_fma_body(a)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn tanh_fma_avx2(a: &mut [f64]) {
-    tanh_fma_body(a)
-}
-
-wide_loop!(tanh_backward(h: &[f64], dh: &mut [f64]) {
+wide_loop!(tanh_backward, tanh_backward_at(h: &[f64], dh: &mut [f64]) {
     for (d, &y) in dh.iter_mut().zip(h) {
         *d *= 1.0 - y * y;
     }
@@ -230,6 +199,7 @@ impl Activation {
 mod tests {
     use super::*;
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+    use crate::nn::simd::Level;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -324,21 +294,33 @@ mod tests {
         x
     }
 
-    /// The AVX-512 build of the element-wise loops gives the scalar build's bits, on a sweep
-    /// through every branch of `tanh`.
+    /// Every level's build of the element-wise loops gives the scalar function's bits, on a
+    /// sweep through every branch of `tanh`.
     #[test]
-    fn wide_loops_give_the_scalar_bits() {
+    fn every_levels_loops_give_the_scalar_bits() {
         let x = sweep();
-        let mut fast = x.clone();
-        tanh_slice(&mut fast);
         let scalar: Vec<f64> = x.iter().map(|&v| tanh(v)).collect();
         let d: Vec<f64> = x.iter().map(|v| v.sin()).collect();
-        let mut wide_d = d.clone();
-        tanh_backward(&scalar, &mut wide_d);
-        for i in 0..x.len() {
-            assert_eq!(fast[i].to_bits(), scalar[i].to_bits(), "tanh({})", x[i]);
-            let want = d[i] * (1.0 - scalar[i] * scalar[i]);
-            assert_eq!(wide_d[i].to_bits(), want.to_bits(), "tanh' at {}", x[i]);
+        for level in Level::supported_levels() {
+            let mut fast = x.clone();
+            tanh_slice_at(level, &mut fast);
+            let mut wide_d = d.clone();
+            tanh_backward_at(level, &scalar, &mut wide_d);
+            for i in 0..x.len() {
+                assert_eq!(
+                    fast[i].to_bits(),
+                    scalar[i].to_bits(),
+                    "{level}: tanh({})",
+                    x[i]
+                );
+                let want = d[i] * (1.0 - scalar[i] * scalar[i]);
+                assert_eq!(
+                    wide_d[i].to_bits(),
+                    want.to_bits(),
+                    "{level}: tanh' at {}",
+                    x[i]
+                );
+            }
         }
     }
 
@@ -442,46 +424,26 @@ mod tests {
         assert!(err.to_string().contains("`tanh-fma`"), "{err}");
     }
 
-    /// `tanh_fma`'s AVX-512 and AVX2 builds (vector FMA) give the scalar build's bits (here
-    /// `mul_add` is libm's `fma`): `mul_add` is correctly rounded in each. On the sweep and 10⁶
-    /// points of [−25, 25]: one unfused step high in the polynomial changes the result's last
-    /// bit only for ~1 input in 25,000. The lengths include 32-element blocks and a remainder.
+    /// `tanh_fma`'s build at every level (vector FMA at AVX2 and AVX-512) gives the scalar
+    /// function's bits (here `mul_add` is libm's `fma` on baseline x86-64): `mul_add` is
+    /// correctly rounded in each. On the sweep and 10⁶ points of [−25, 25]: one unfused step
+    /// high in the polynomial changes the result's last bit only for ~1 input in 25,000. The
+    /// lengths include 32-element blocks and a remainder.
     #[test]
-    fn fma_builds_give_the_scalar_bits() {
+    fn every_levels_tanh_fma_gives_the_scalar_bits() {
         let mut x = sweep();
         x.extend((0..1_000_000).map(|i| -25.0 + 50.0 * i as f64 / 1e6));
         let scalar: Vec<f64> = x.iter().map(|&v| tanh_fma(v)).collect();
-        let mut builds: Vec<(&str, Vec<f64>)> = Vec::new();
-        let mut dispatched = x.clone();
-        tanh_fma_slice(&mut dispatched);
-        builds.push(("dispatched", dispatched));
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                let mut y = x.clone();
-                // SAFETY: the CPU has AVX-512F.
-                unsafe { tanh_fma_avx512(&mut y) };
-                builds.push(("avx512", y));
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                let mut y = x.clone();
-                // SAFETY: the CPU has AVX2 and FMA.
-                unsafe { tanh_fma_avx2(&mut y) };
-                builds.push(("avx2", y));
-            }
-        }
-        eprintln!(
-            "builds compared with the scalar one: {:?}",
-            builds.iter().map(|b| b.0).collect::<Vec<_>>()
-        );
-        for (name, y) in &builds {
+        let levels = Level::supported_levels();
+        eprintln!("levels compared with the scalar function: {levels:?}");
+        for level in levels {
+            let mut y = x.clone();
+            tanh_fma_slice_at(level, &mut y);
             for i in 0..x.len() {
                 assert_eq!(
                     y[i].to_bits(),
                     scalar[i].to_bits(),
-                    "{name}: tanh_fma({})",
+                    "{level}: tanh_fma({})",
                     x[i]
                 );
             }

@@ -155,13 +155,13 @@ pub fn backward(
     dout: &Mat,
     dc: &mut Mat,
 ) {
-    // In row blocks where the kernel runs, as [`Mlp::backward`] (the same bits).
-    let block = super::inner_blocks().unwrap_or(dout.rows());
+    // In row blocks, as [`Mlp::backward`] (the same bits).
+    let block = super::INNER_BLOCK;
     backward_in_blocks(trunk, generator, mode, gain, x, c, cache, dout, dc, block);
 }
 
 /// [`backward`], `block` rows at a time: one pass's bits when `block` is a multiple of
-/// [`super::inner_blocks`] (see [`Mlp::backward_in_blocks`]).
+/// [`super::INNER_BLOCK`] (see [`Mlp::backward_in_blocks`]).
 #[allow(clippy::too_many_arguments)] // backward's, plus the block
 pub fn backward_in_blocks(
     trunk: &mut Mlp,
@@ -355,14 +355,11 @@ mod tests {
         }
     }
 
-    /// `backward` (in row blocks where the kernel runs) gives one pass's bits, both modes, with
+    /// `backward` (in row blocks) gives one pass's bits, both modes, with
     /// a short last block, at the policy's sizes.
     #[test]
     fn backward_in_row_blocks_gives_one_pass_bits() {
-        let Some(kc) = crate::nn::inner_blocks() else {
-            eprintln!("no hand-written kernel here: backward runs in one pass");
-            return;
-        };
+        let kc = crate::nn::INNER_BLOCK;
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for (n, mode) in [(kc + 3, FilmMode::Output), (2 * kc + 40, FilmMode::Hidden)] {
             let trunk = Mlp::new(&[4, 64, 64, 2], Activation::Tanh, 1.0, &mut rng);

@@ -316,9 +316,9 @@ impl Gru {
                 }
             }
             let dan = da_n.rows_view(t * b, b);
-            gemm(drh, 1.0, dan, wn.rows_view(inp, hid).t(), 0.0);
+            gemm(drh, dan, wn.rows_view(inp, hid).t(), 0.0);
             if want_dx {
-                gemm(dx_t, 1.0, dan, wn.rows_view(0, inp).t(), 0.0);
+                gemm(dx_t, dan, wn.rows_view(0, inp).t(), 0.0);
             }
             // Reset gate: dr = d(r⊙h) ⊙ h_{t−1}, da_r = dr ⊙ r(1 − r); dh_{t−1} += d(r⊙h) ⊙ r.
             for r in 0..b {
@@ -357,9 +357,9 @@ impl Gru {
         let (b, hid) = (dh.rows(), w.cols());
         let inp = w.rows() - hid;
         let da = da.rows_view(row, b);
-        gemm(dh, 1.0, da, w.rows_view(inp, hid).t(), 1.0);
+        gemm(dh, da, w.rows_view(inp, hid).t(), 1.0);
         if let Some(dx) = dx {
-            gemm(dx, 1.0, da, w.rows_view(0, inp).t(), 1.0);
+            gemm(dx, da, w.rows_view(0, inp).t(), 1.0);
         }
     }
 }
@@ -398,7 +398,7 @@ mod tests {
     }
 
     /// Parameters and inputs against central differences on random sequences, both below and
-    /// above the size where `gemm` hands over to matrixmultiply.
+    /// above the size where `gemm` sums in fused blocks.
     fn check_gru(batch: usize, steps: usize, inputs: usize, hidden: usize) {
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let mut gru = random_gru(inputs, hidden, &mut rng);

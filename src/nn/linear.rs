@@ -73,7 +73,7 @@ impl Linear {
         for r in 0..n {
             y.row_mut(r).copy_from_slice(&self.b);
         }
-        gemm_in_batch(y, 1.0, x, self.w.view(), 1.0, batch_rows);
+        gemm_in_batch(y, x, self.w.view(), 1.0, batch_rows);
     }
 
     // In the forward pass y = x·W + b, so dW += xᵀ·dy, db += Σ_rows dy, dx = dy·Wᵀ.
@@ -83,7 +83,7 @@ impl Linear {
 
     /// [`Linear::backward`] of `x`'s rows as part of a batch of `batch_rows` rows: `dx` gets
     /// the bits the whole batch's pass gives these rows, and the gradients accumulated over the
-    /// batch in row blocks (each starting at a multiple of [`super::inner_blocks`]) are the
+    /// batch in row blocks (each starting at a multiple of [`super::INNER_BLOCK`]) are the
     /// whole batch's bits.
     pub fn backward_in_batch(
         &mut self,
@@ -96,7 +96,6 @@ impl Linear {
         let (inputs, outputs) = (self.inputs(), self.outputs());
         gemm_part(
             &mut self.dw,
-            1.0,
             x.t(),
             dy.view(),
             1.0,
@@ -109,7 +108,7 @@ impl Linear {
         }
         if let Some(dx) = dx {
             dx.set_shape(dy.rows(), inputs);
-            gemm_in_batch(dx, 1.0, dy.view(), self.w.t(), 0.0, batch_rows);
+            gemm_in_batch(dx, dy.view(), self.w.t(), 0.0, batch_rows);
         }
     }
 

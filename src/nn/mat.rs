@@ -224,44 +224,48 @@ impl Mat {
     pub fn t(&self) -> MatRef<'_> {
         self.view().t()
     }
-
-    fn view_mut(&mut self) -> ViewMut<'_> {
-        let (rows, cols) = (self.rows, self.cols);
-        ViewMut::from_slice_with_strides_mut(&mut self.data, rows, cols, cols, 1)
-    }
 }
 
-/// `c = alpha·a·b + beta·c` for a row-major `c`.
+/// `c = a·b + beta·c` for a row-major `c`.
 ///
-/// Products whose dimensions all exceed nalgebra's `SMALL_DIM` (5) follow matrixmultiply's
-/// arithmetic (FMA chains, see [`super::kernel`]); smaller ones (the 2-logit policy head) the
-/// direct loop's (a rounded product and sum per term): nalgebra 0.35's small-size fallback
-/// loops over the underlying slice's length, which is wrong for views whose row stride is not
-/// 1 — and every row-major view here has one. On a CPU with AVX-512 both run in the
-/// hand-written kernel of [`super::kernel`], bit-identical to the originals (tested against
-/// them), without matrixmultiply's per-call packing and allocation; elsewhere in the originals.
-pub fn gemm(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64) {
-    gemm_in_batch(c, alpha, a, b, beta, c.rows());
+/// Products whose dimensions all exceed [`SMALL_DIM`] sum in fused multiply-adds, in blocks of
+/// [`INNER_BLOCK`] (matrixmultiply's arithmetic, what nalgebra's `gemm` ran); smaller ones (the
+/// 2-logit policy head) in a rounded product and sum per term (nalgebra's direct loop). Both
+/// run in the hand-written kernel of [`super::kernel`] at the process's [`simd::level`], each
+/// level with the same bits (tested against the definition), without allocating.
+///
+/// [`simd::level`]: super::simd::level
+pub fn gemm(c: &mut Mat, a: MatRef, b: MatRef, beta: f64) {
+    gemm_in_batch(c, a, b, beta, c.rows());
 }
 
 /// Products with a dimension at most this follow the direct loop's arithmetic in [`gemm`].
 pub const SMALL_DIM: usize = 5;
 
+/// The inner-dimension block length at whose multiples a product may be cut ([`gemm_part`]):
+/// the kernel's sum block.
+pub const INNER_BLOCK: usize = super::kernel::KC;
+
 /// [`gemm`] for `a`'s rows as part of a batch of `batch_rows` rows (at least `a`'s): each
 /// row gets the bits a product over the whole batch would give it (the arithmetic depends on
 /// the row count only through whether it exceeds [`SMALL_DIM`]; rows do not interact).
-pub fn gemm_in_batch(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, batch_rows: usize) {
-    gemm_part(c, alpha, a, b, beta, (batch_rows, a.ncols(), c.cols()));
+pub fn gemm_in_batch(c: &mut Mat, a: MatRef, b: MatRef, beta: f64, batch_rows: usize) {
+    gemm_part(c, a, b, beta, (batch_rows, a.ncols(), c.cols()));
 }
 
 /// [`gemm`] as one block of a larger product of dimensions `whole = (m, k, n)`, whose sizes
 /// pick the arithmetic. A product computed in blocks of rows (of `a` and `c`) gets the whole
 /// product's bits; so does one computed in blocks of its inner dimension — blocks of `a`'s
-/// columns and `b`'s rows, each added into `c` with β = 1 — where [`inner_blocks`] says at which
-/// multiples to cut (each element's sum then runs over the same terms in the same order).
-pub fn gemm_part(
+/// columns and `b`'s rows, each added into `c` with β = 1 — cut at multiples of
+/// [`INNER_BLOCK`] (each element's sum then runs over the same terms in the same order).
+pub fn gemm_part(c: &mut Mat, a: MatRef, b: MatRef, beta: f64, whole: (usize, usize, usize)) {
+    gemm_at(super::simd::level(), c, a, b, beta, whole);
+}
+
+/// [`gemm_part`] at a given level (the CPU must run it).
+pub(super) fn gemm_at(
+    level: super::simd::Level,
     c: &mut Mat,
-    alpha: f64,
     a: MatRef,
     b: MatRef,
     beta: f64,
@@ -275,147 +279,44 @@ pub fn gemm_part(
         whole.0 >= m && whole.1 >= k && whole.2 >= n,
         "gemm: a block of a product is no larger than the product"
     );
+    assert!(level.supported(), "gemm: this CPU does not run {level}");
     let fused = whole.0 > SMALL_DIM && whole.1 > SMALL_DIM && whole.2 > SMALL_DIM;
-    #[cfg(target_arch = "x86_64")]
-    if alpha == 1.0 && super::kernel::available() {
-        use super::kernel::{Strided, Sum};
-        a.check_bounds();
-        b.check_bounds();
-        let sum = if fused { Sum::Fused } else { Sum::Plain };
-        let strided = |v: &MatRef| Strided {
-            ptr: v.data.as_ptr(),
-            rs: v.rs as isize,
-            cs: v.cs as isize,
-        };
-        // SAFETY: the kernel is available; the views' elements are in bounds (checked) and c
-        // is a distinct, exclusively borrowed row-major buffer of m·n elements.
-        unsafe {
-            super::kernel::gemm(
-                sum,
-                (m, k, n),
-                strided(&a),
-                strided(&b),
-                beta,
-                c.data.as_mut_ptr(),
-                n as isize,
-                1,
-            )
-        };
-        return;
-    }
-    // Without the kernel only row blocks keep the whole product's bits ([`inner_blocks`] is
-    // None): matrixmultiply's arithmetic needs this block's own inner and column sizes above
-    // SMALL_DIM (below, nalgebra's small-size loop would index a row-major view wrongly), so a
-    // smaller block takes the direct loop — correct, in its own arithmetic.
-    let fused = fused && k > SMALL_DIM && n > SMALL_DIM;
-    gemm_portable(c, alpha, a, b, beta, fused);
+    use super::kernel::{Strided, Sum};
+    a.check_bounds();
+    b.check_bounds();
+    let sum = if fused { Sum::Fused } else { Sum::Plain };
+    let strided = |v: &MatRef| Strided {
+        ptr: v.data.as_ptr(),
+        rs: v.rs as isize,
+        cs: v.cs as isize,
+    };
+    // SAFETY: the CPU runs the level (asserted); the views' elements are in bounds (checked)
+    // and c is a distinct, exclusively borrowed row-major buffer of m·n elements.
+    unsafe {
+        super::kernel::gemm(
+            level,
+            sum,
+            (m, k, n),
+            strided(&a),
+            strided(&b),
+            beta,
+            c.data.as_mut_ptr(),
+            n as isize,
+            1,
+        )
+    };
 }
 
-/// [`gemm`] without the hand-written kernel: matrixmultiply (through nalgebra) or the direct
-/// loop.
-fn gemm_portable(c: &mut Mat, alpha: f64, a: MatRef, b: MatRef, beta: f64, fused: bool) {
-    let (m, n) = (c.rows(), c.cols());
-    let k = a.ncols();
-    if fused && m > SMALL_DIM {
-        c.view_mut().gemm(alpha, &a.nalgebra(), &b.nalgebra(), beta);
-        return;
-    }
-    if fused {
-        // Fewer rows than nalgebra hands to matrixmultiply: pad them with zero rows (each row
-        // of a product is computed on its own), then keep the real ones.
-        let rows = SMALL_DIM + 1;
-        let mut pa = Mat::zeros(rows, k);
-        let mut pc = Mat::zeros(rows, n);
-        for i in 0..m {
-            for l in 0..k {
-                pa.data[i * k + l] = a.get(i, l);
-            }
-        }
-        pc.data[..m * n].copy_from_slice(&c.data);
-        gemm_portable(&mut pc, alpha, pa.view(), b, beta, true);
-        c.data.copy_from_slice(&pc.data[..m * n]);
-        return;
-    }
-    if beta == 0.0 {
-        c.fill(0.0);
-    } else if beta != 1.0 {
-        c.data.iter_mut().for_each(|v| *v *= beta);
-    }
-    for i in 0..m {
-        let c_row = &mut c.data[i * n..(i + 1) * n];
-        for l in 0..k {
-            let a_il = alpha * a.data[i * a.rs + l * a.cs];
-            if b.cs == 1 {
-                // Contiguous rows of b: a plain axpy the compiler vectorises.
-                let b_row = &b.data[l * b.rs..l * b.rs + n];
-                for (cv, bv) in c_row.iter_mut().zip(b_row) {
-                    *cv += a_il * bv;
-                }
-            } else {
-                let b_row = &b.data[l * b.rs..];
-                for (j, cv) in c_row.iter_mut().enumerate() {
-                    *cv += a_il * b_row[j * b.cs];
-                }
-            }
-        }
-    }
-}
-
-/// The inner-dimension block length at whose multiples a product may be cut ([`gemm_part`]):
-/// the hand-written kernel's sum block ([`super::kernel::KC`]), where it runs; elsewhere
-/// `None` (matrixmultiply's blocks are its own business).
-pub fn inner_blocks() -> Option<usize> {
-    #[cfg(target_arch = "x86_64")]
-    if super::kernel::available() {
-        return Some(super::kernel::KC);
-    }
-    None
-}
-
-/// Whether [`gemm_in_batch`] runs the hand-written kernel, which computes a small step's
-/// rows "as part of a larger batch" without allocating. The portable path pads them through
-/// matrixmultiply, which allocates: callers that would do that on every step (the rollout's
-/// policy tape) skip it there.
-pub fn batched_small_rows_are_free() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        super::kernel::available()
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// The f64 matrix kernel matrixmultiply (behind nalgebra's `gemm`) selects on this CPU, by
-/// the same feature tests in the same order: results are bit-reproducible per kernel.
+/// The level the kernels run at, by its name in `METARL_SIMD` and `run.json`.
 pub fn simd_level() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return "avx512";
-        }
-        if std::arch::is_x86_feature_detected!("fma") && std::arch::is_x86_feature_detected!("avx2")
-        {
-            return "fma-avx2";
-        }
-        if std::arch::is_x86_feature_detected!("avx") {
-            return "avx";
-        }
-    }
-    #[cfg(target_arch = "aarch64")]
-    {
-        if std::arch::is_aarch64_feature_detected!("neon") {
-            return "neon";
-        }
-    }
-    "portable"
+    super::simd::level().name()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::nn::gradcheck::random_mat;
+    use crate::nn::simd::Level;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -448,37 +349,39 @@ mod tests {
         );
     }
 
-    /// Both gemm paths (direct loop, matrixmultiply) against the definition, with transposes,
-    /// row ranges and every beta case.
+    /// Every level's product against the textbook sum, with transposes, row ranges and every
+    /// beta case.
     #[test]
-    fn gemm_matches_definition_on_both_paths() {
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for &(m, k, n) in &[(3, 4, 2), (9, 2, 7), (8, 9, 10), (1, 1, 1), (17, 64, 2)] {
-            for &(ta, tb) in &[(false, false), (true, false), (false, true), (true, true)] {
-                for &beta in &[0.0, 1.0, 0.5] {
-                    let a = if ta {
-                        random_mat(k, m, &mut rng)
-                    } else {
-                        random_mat(m + 2, k, &mut rng)
-                    };
-                    let b = if tb {
-                        random_mat(n, k, &mut rng)
-                    } else {
-                        random_mat(k, n, &mut rng)
-                    };
-                    let av = if ta { a.t() } else { a.rows_view(1, m) };
-                    let bv = if tb { b.t() } else { b.view() };
-                    let c0 = random_mat(m, n, &mut rng);
-                    let mut c = c0.clone();
-                    gemm(&mut c, 0.7, av, bv, beta);
-                    for i in 0..m {
-                        for j in 0..n {
-                            let dot: f64 = (0..k).map(|l| av.get(i, l) * bv.get(l, j)).sum();
-                            let want = 0.7 * dot + beta * c0.get(i, j);
-                            assert!(
-                                (c.get(i, j) - want).abs() < 1e-12,
-                                "{m}x{k}x{n} {ta} {tb} {beta}"
-                            );
+    fn gemm_matches_definition_at_every_level() {
+        for level in Level::supported_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            for &(m, k, n) in &[(3, 4, 2), (9, 2, 7), (8, 9, 10), (1, 1, 1), (17, 64, 2)] {
+                for &(ta, tb) in &[(false, false), (true, false), (false, true), (true, true)] {
+                    for &beta in &[0.0, 1.0, 0.5] {
+                        let a = if ta {
+                            random_mat(k, m, &mut rng)
+                        } else {
+                            random_mat(m + 2, k, &mut rng)
+                        };
+                        let b = if tb {
+                            random_mat(n, k, &mut rng)
+                        } else {
+                            random_mat(k, n, &mut rng)
+                        };
+                        let av = if ta { a.t() } else { a.rows_view(1, m) };
+                        let bv = if tb { b.t() } else { b.view() };
+                        let c0 = random_mat(m, n, &mut rng);
+                        let mut c = c0.clone();
+                        gemm_at(level, &mut c, av, bv, beta, (m, k, n));
+                        for i in 0..m {
+                            for j in 0..n {
+                                let dot: f64 = (0..k).map(|l| av.get(i, l) * bv.get(l, j)).sum();
+                                let want = dot + beta * c0.get(i, j);
+                                assert!(
+                                    (c.get(i, j) - want).abs() < 1e-12,
+                                    "{level}: {m}x{k}x{n} {ta} {tb} {beta}"
+                                );
+                            }
                         }
                     }
                 }
@@ -486,28 +389,107 @@ mod tests {
         }
     }
 
-    /// A matrix of values that exercise rounding: mixed magnitudes and signs, some ±0.
-    fn awkward(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Mat {
-        use rand::Rng;
-        let data = (0..rows * cols)
-            .map(|_| match rng.random_range(0..10) {
-                0 => 0.0,
-                1 => -0.0,
-                2 => rng.random_range(-1e-3..1e-3),
-                3 => rng.random_range(-1e3..1e3),
-                _ => rng.random_range(-1.0..1.0),
-            })
-            .collect();
-        Mat::from_rows(rows, cols, data)
+    /// The arithmetic of the module docs, one element at a time: [`Sum::Fused`]'s blocks of
+    /// fused chains from +0 (`fused`), or [`Sum::Plain`]'s rounded products and sums.
+    ///
+    /// [`Sum::Fused`]: super::super::kernel::Sum::Fused
+    /// [`Sum::Plain`]: super::super::kernel::Sum::Plain
+    fn definition(c: &mut Mat, a: MatRef, b: MatRef, beta: f64, fused: bool) {
+        let (m, n, k) = (c.rows(), c.cols(), a.ncols());
+        for i in 0..m {
+            for j in 0..n {
+                let c0 = c.get(i, j);
+                let mut out = if fused {
+                    f64::NAN
+                } else if beta == 0.0 {
+                    0.0
+                } else {
+                    beta * c0
+                };
+                for l0 in (0..k.max(1)).step_by(INNER_BLOCK) {
+                    if !fused {
+                        for l in l0..(l0 + INNER_BLOCK).min(k) {
+                            out += a.get(i, l) * b.get(l, j);
+                        }
+                        continue;
+                    }
+                    let mut block = 0.0;
+                    for l in l0..(l0 + INNER_BLOCK).min(k) {
+                        block = a.get(i, l).mul_add(b.get(l, j), block);
+                    }
+                    out = if l0 > 0 {
+                        out + block
+                    } else if beta == 0.0 {
+                        block
+                    } else {
+                        beta * c0 + block
+                    };
+                }
+                c.row_mut(i)[j] = out;
+            }
+        }
     }
 
-    /// The hand-written kernel against the paths it replaces (matrixmultiply through nalgebra
-    /// when every dimension is above 5, the direct loop otherwise), bit for bit: shapes from
-    /// 1 to past the kernel's tile sizes and matrixmultiply's k-blocks (256), every stride
-    /// pattern the layers use (rows, columns and transposes of row-major matrices), every
-    /// beta. On a CPU without AVX-512 both sides are the portable path.
+    /// Every level's kernel against [`definition`], bit for bit: shapes from 1 to past the
+    /// tiles' sizes and the sum blocks (256), every stride pattern the layers use (rows,
+    /// columns and transposes of row-major matrices), every beta.
     #[test]
-    fn gemm_kernel_is_bit_identical_to_the_paths_it_replaces() {
+    fn every_level_gives_the_definitions_bits() {
+        let levels = Level::supported_levels();
+        eprintln!("levels compared with the definition: {levels:?}");
+        for level in levels {
+            check_cases(|c, a, b, beta, fused| {
+                let want = {
+                    let mut w = c.clone();
+                    definition(&mut w, a, b, beta, fused);
+                    w
+                };
+                let whole = (c.rows(), a.ncols(), c.cols());
+                gemm_at(level, c, a, b, beta, whole);
+                (level.name(), want)
+            });
+        }
+    }
+
+    /// [`definition`]'s fused sums are matrixmultiply's (nalgebra's `gemm`, every dimension
+    /// above 5), where matrixmultiply picks a kernel with fused multiply-adds (AVX-512 or
+    /// FMA+AVX2): the arithmetic the pins were first recorded with. Elsewhere matrixmultiply
+    /// rounds products and sums apart and is not compared.
+    #[test]
+    fn the_fused_definition_is_matrixmultiplys() {
+        #[cfg(target_arch = "x86_64")]
+        let fma = std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let fma = false;
+        if !fma {
+            eprintln!("matrixmultiply has no FMA kernel on this CPU: not compared");
+            return;
+        }
+        check_cases(|c, a, b, beta, fused| {
+            let mut want = c.clone();
+            definition(&mut want, a, b, beta, fused);
+            if fused {
+                let (rows, cols) = (c.rows(), c.cols());
+                ViewMut::from_slice_with_strides_mut(c.as_mut_slice(), rows, cols, cols, 1).gemm(
+                    1.0,
+                    &a.nalgebra(),
+                    &b.nalgebra(),
+                    beta,
+                );
+            } else {
+                c.as_mut_slice().copy_from_slice(want.as_slice());
+            }
+            ("matrixmultiply", want)
+        });
+    }
+
+    /// Runs `product(c, a, b, beta, fused)` (which computes into `c` and returns its name and
+    /// the expected result) on 400 random shapes and the shapes training uses, each with its
+    /// operands in every layout, and compares bits.
+    fn check_cases(
+        mut product: impl FnMut(&mut Mat, MatRef, MatRef, f64, bool) -> (&'static str, Mat),
+    ) {
         use rand::Rng;
         let mut rng = ChaCha8Rng::seed_from_u64(15);
         let dims: Vec<(usize, usize, usize)> = (0..400)
@@ -522,8 +504,8 @@ mod tests {
             })
             .collect();
         // The shapes training uses, and ones whose sums run over several blocks of KC or whose
-        // c the kernel writes transposed (n < 8 with a transposed a), each with every β and
-        // layout.
+        // c the kernel writes transposed (n < lanes with a transposed a), each with every β
+        // and layout.
         let fixed = [
             (64, 300, 64),
             (64, 1267, 2),
@@ -535,6 +517,7 @@ mod tests {
             (5, 64, 64),
             (64, 300, 7),
             (300, 64, 2),
+            (3, 40, 3),
         ];
         let mut cases = 0;
         let mut check = |(m, k, n): (usize, usize, usize), ta: bool, tb: bool, beta: f64| {
@@ -565,14 +548,13 @@ mod tests {
             } else {
                 awkward(m, n, &mut rng)
             };
-            let mut want = c0.clone();
-            gemm_portable(&mut want, 1.0, a, b, beta, m > 5 && n > 5 && k > 5);
+            let fused = m > SMALL_DIM && n > SMALL_DIM && k > SMALL_DIM;
             let mut got = c0.clone();
-            gemm(&mut got, 1.0, a, b, beta);
+            let (name, want) = product(&mut got, a, b, beta, fused);
             for (x, (g, w)) in got.as_slice().iter().zip(want.as_slice()).enumerate() {
                 assert!(
                     g.to_bits() == w.to_bits() && !g.is_nan(),
-                    "{m}x{k}x{n} ta {ta} tb {tb} beta {beta}: element {x}: {g} vs {w}"
+                    "{name}: {m}x{k}x{n} ta {ta} tb {tb} beta {beta}: element {x}: {g} vs {w}"
                 );
             }
             cases += 1;
@@ -591,6 +573,21 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 560);
+        assert_eq!(cases, 576);
+    }
+
+    /// A matrix of values that exercise rounding: mixed magnitudes and signs, some ±0.
+    fn awkward(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Mat {
+        use rand::Rng;
+        let data = (0..rows * cols)
+            .map(|_| match rng.random_range(0..10) {
+                0 => 0.0,
+                1 => -0.0,
+                2 => rng.random_range(-1e-3..1e-3),
+                3 => rng.random_range(-1e3..1e3),
+                _ => rng.random_range(-1.0..1.0),
+            })
+            .collect();
+        Mat::from_rows(rows, cols, data)
     }
 }

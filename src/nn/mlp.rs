@@ -139,14 +139,14 @@ impl Mlp {
     pub fn backward(&mut self, x: MatRef, cache: &mut MlpCache, dout: &Mat, dx: Option<&mut Mat>) {
         // Row blocks keep a large batch's scratch in cache (a whole update's did not fit in
         // L2: per step, the backward pass of 24 episodes per update cost 2.6 times that of 6);
-        // cut where the sums stay the whole batch's, which is where the kernel runs.
-        let block = super::inner_blocks().unwrap_or(dout.rows());
+        // cut at the kernel's sum blocks, so the sums stay the whole batch's.
+        let block = super::INNER_BLOCK;
         self.backward_in_blocks(x, cache, dout, dx, block);
     }
 
     /// [`Mlp::backward`], `block` rows at a time (all layers for one block, then the next):
     /// the same bits as one pass over all rows when `block` is a multiple of
-    /// [`super::inner_blocks`] (each product is a block of the whole pass's, [`gemm_part`]).
+    /// [`super::INNER_BLOCK`] (each product is a block of the whole pass's, [`gemm_part`]).
     ///
     /// [`gemm_part`]: super::gemm_part
     pub fn backward_in_blocks(
@@ -261,16 +261,13 @@ mod tests {
         check_mlp(Activation::Relu, Some(1));
     }
 
-    /// `backward` (in row blocks where the kernel runs) gives one pass's bits: parameter
+    /// `backward` (in row blocks) gives one pass's bits: parameter
     /// gradients (accumulated onto earlier ones) and dx, for batches whose last block is short
     /// — at most `SMALL_DIM` rows, where the whole batch's arithmetic must still be the one
     /// chosen — or full, through the 2-wide head's direct-loop sums too.
     #[test]
     fn backward_in_row_blocks_gives_one_pass_bits() {
-        let Some(kc) = crate::nn::inner_blocks() else {
-            eprintln!("no hand-written kernel here: backward runs in one pass");
-            return;
-        };
+        let kc = crate::nn::INNER_BLOCK;
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for (n, act) in [
             (kc + 3, Activation::Tanh),

@@ -15,7 +15,6 @@ pub mod film;
 #[cfg(test)]
 pub(crate) mod gradcheck;
 pub mod gru;
-#[cfg(target_arch = "x86_64")]
 mod kernel;
 pub mod linear;
 pub mod loss;
@@ -23,6 +22,7 @@ pub mod mat;
 pub mod mlp;
 pub mod optim;
 pub mod params;
+pub mod simd;
 mod storage;
 mod wide;
 
@@ -34,8 +34,7 @@ pub use loss::{
     argmax, clipped_surrogate_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
 };
 pub use mat::{
-    batched_small_rows_are_free, gemm, gemm_in_batch, gemm_part, inner_blocks, simd_level, Mat,
-    MatRef, View, ViewMut, SMALL_DIM,
+    gemm, gemm_in_batch, gemm_part, simd_level, Mat, MatRef, View, ViewMut, INNER_BLOCK, SMALL_DIM,
 };
 pub use mlp::{Mlp, MlpCache};
 pub use optim::{clip_grad_norm, Adam};

@@ -52,9 +52,9 @@ impl Adam {
     }
 }
 
-// Per parameter: three divisions and a square root, 8 lanes at a time where the CPU has
-// AVX-512 (same operations either way, so the same bits: tested).
-wide_loop!(adam_update(p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: [f64; 6]) {
+// Per parameter: three divisions and a square root, 4 or 8 lanes at a time where the CPU
+// has AVX2 or AVX-512 (the same operations at every level, so the same bits: tested).
+wide_loop!(adam_update, adam_update_at(p: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: [f64; 6]) {
     let [lr, b1, b2, eps, bias1, bias2] = k;
     let n = p.len();
     let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
@@ -135,13 +135,10 @@ mod tests {
         assert_eq!(lin.b[0], 0.0, "a zero gradient never moves a parameter");
     }
 
-    /// The AVX-512 build of the update gives the plain loop's bits, over a spread of gradients
-    /// (tiny, large, zero) and a length that is not a multiple of 8.
+    /// The update's build at every level gives the plain formula's bits, over a spread of
+    /// gradients (tiny, large, zero) and a length that is not a multiple of 8.
     #[test]
-    fn the_wide_update_gives_the_plain_bits() {
-        if !crate::nn::wide::wide() {
-            eprintln!("no AVX-512 here: only the plain build runs, checked against its formula");
-        }
+    fn every_levels_update_gives_the_plain_bits() {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         let n = 1003;
         let g: Vec<f64> = (0..n)
@@ -171,16 +168,18 @@ mod tests {
             1.0 - 0.9f64.powi(7),
             1.0 - 0.999f64.powi(7),
         ];
-        let (mut p, mut m, mut v) = (p0.clone(), m0.clone(), v0.clone());
-        adam_update(&mut p, &g, &mut m, &mut v, k);
-        let [lr, b1, b2, eps, bias1, bias2] = k;
-        for i in 0..n {
-            let mi = b1 * m0[i] + (1.0 - b1) * g[i];
-            let vi = b2 * v0[i] + (1.0 - b2) * g[i] * g[i];
-            let pi = p0[i] - lr * (mi / bias1) / ((vi / bias2).sqrt() + eps);
-            assert_eq!(m[i].to_bits(), mi.to_bits(), "m[{i}]");
-            assert_eq!(v[i].to_bits(), vi.to_bits(), "v[{i}]");
-            assert_eq!(p[i].to_bits(), pi.to_bits(), "p[{i}]");
+        for level in crate::nn::simd::Level::supported_levels() {
+            let (mut p, mut m, mut v) = (p0.clone(), m0.clone(), v0.clone());
+            adam_update_at(level, &mut p, &g, &mut m, &mut v, k);
+            let [lr, b1, b2, eps, bias1, bias2] = k;
+            for i in 0..n {
+                let mi = b1 * m0[i] + (1.0 - b1) * g[i];
+                let vi = b2 * v0[i] + (1.0 - b2) * g[i] * g[i];
+                let pi = p0[i] - lr * (mi / bias1) / ((vi / bias2).sqrt() + eps);
+                assert_eq!(m[i].to_bits(), mi.to_bits(), "{level}: m[{i}]");
+                assert_eq!(v[i].to_bits(), vi.to_bits(), "{level}: v[{i}]");
+                assert_eq!(p[i].to_bits(), pi.to_bits(), "{level}: p[{i}]");
+            }
         }
     }
 

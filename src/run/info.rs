@@ -32,7 +32,9 @@ pub struct Host {
     pub hostname: String,
     pub cpu: String,
     pub cores: usize,
-    /// The matrix kernel chosen at run time: results are bit-reproducible per kernel.
+    /// The SIMD level the kernels ran at: `avx512`, `avx2` or `portable`, the best the CPU
+    /// has unless `METARL_SIMD` capped it (older runs may say `fma-avx2` or `avx`, the kernel
+    /// matrixmultiply picked). A level is a speed: every level gives the same bits.
     pub simd: String,
     pub os: String,
 }

@@ -58,3 +58,6 @@ pub fn ls(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+#[allow(unused_imports)] // each test binary uses its own subset
+pub use metarl::nn::simd::testing::at_every_level;
