@@ -1,11 +1,35 @@
-//! The environment: Gymnasium-exact CartPole ([`cartpole`]) and its hidden physical parameters
-//! ([`params`], one table of every field). Knows nothing of agents or training.
+//! The environments: Gymnasium-exact CartPole ([`cartpole`]) and its hidden physical parameters
+//! ([`params`], one table of every field); Gymnasium-exact Pendulum ([`pendulum`]), Acrobot
+//! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), each with its own parameter table
+//! ([`table`]); NumPy's arithmetic where it matters ([`numpy`]). Knows nothing of agents or
+//! training.
 
+pub mod acrobot;
 pub mod cartpole;
+pub mod mountain_car;
+pub mod numpy;
 pub mod params;
+pub mod pendulum;
+pub mod table;
 
+pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{Action, CartPole, Step};
+pub use mountain_car::{MountainCar, MountainCarParams};
 pub use params::{
     param, param_names, CartPoleParams, Integrator, ParamError, ParamKind, ParamSpec, PARAMS,
     THETA_THRESHOLD_RADIANS, X_THRESHOLD,
 };
+pub use pendulum::{Pendulum, PendulumParams};
+
+/// What one step of an environment with `N` observations returns. (CartPole's [`Step`] has the
+/// same fields for `N = 4`; it predates this type and stays as it is.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome<const N: usize> {
+    /// The observation after the step.
+    pub obs: [f64; N],
+    pub reward: f64,
+    /// The episode reached a terminal state (the goal, for Acrobot and MountainCar).
+    pub terminated: bool,
+    /// The time limit `max_steps` was reached.
+    pub truncated: bool,
+}
