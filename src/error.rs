@@ -124,6 +124,13 @@ impl From<crate::env::ParamError> for Error {
     }
 }
 
+/// `metarl simulate`'s refused inputs are bad input.
+impl From<crate::env::SimulateError> for Error {
+    fn from(e: crate::env::SimulateError) -> Error {
+        Error::Usage(e.to_string())
+    }
+}
+
 fn interrupted(resume: Option<&std::path::Path>) -> String {
     match resume {
         Some(dir) => format!(

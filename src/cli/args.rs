@@ -45,6 +45,38 @@ pub enum Command {
     /// The whole study: train every context mode over the seeds, evaluate, ablate and sweep
     /// each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
     Study(StudyArgs),
+    /// Step one environment from a given internal state through given actions and print every
+    /// step as JSON, to check the simulators against Gymnasium. Trains nothing, writes nothing.
+    ///
+    /// Prints `{"steps": [{"obs": [...], "reward": r, "terminated": b, "truncated": b}, ...]}`
+    /// on one line, one entry per action. Stepping goes on after termination and truncation,
+    /// as Gymnasium's environment itself does. Example: `metarl simulate --env pendulum
+    /// --param m=0.5 --state '[3.1, 0.0]' --actions '[2.0, -2.0, 0.5]'`.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// The environment: cartpole, pendulum (Gymnasium's Pendulum-v1), acrobot (Acrobot-v1) or
+    /// mountain-car-continuous (MountainCarContinuous-v0).
+    #[arg(long, value_name = "KIND")]
+    pub env: String,
+    /// Set a parameter, named as Gymnasium's attribute in lower case (`m=0.5`,
+    /// `link_mass_2=1.5`, `power=0.001`, `max_steps=50`; repeatable). The others keep their
+    /// defaults: Gymnasium's, and for cartpole metarl's (Gymnasium's physics, 200 steps).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// The internal state to start from, a JSON array in the order of Gymnasium's
+    /// `env.unwrapped.state`: cartpole [x, x_dot, theta, theta_dot], pendulum [theta,
+    /// theta_dot], acrobot [theta1, theta2, theta1_dot, theta2_dot], mountain-car-continuous
+    /// [position, velocity] (rounded to float32, the dtype of Gymnasium's state after a step).
+    #[arg(long, value_name = "JSON")]
+    pub state: String,
+    /// One action per step, a JSON array or @FILE holding one: 0 or 1 for cartpole, 0, 1 or 2
+    /// for acrobot (torque −1, 0, +1), a number for pendulum (torque, N·m) and
+    /// mountain-car-continuous (force); numbers out of range are clipped as in Gymnasium.
+    #[arg(long, value_name = "JSON|@FILE")]
+    pub actions: String,
 }
 
 #[derive(Debug, Args)]

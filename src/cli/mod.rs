@@ -8,6 +8,7 @@ mod completions;
 mod eval;
 mod runs;
 mod seeds;
+mod simulate;
 mod study;
 mod train;
 
@@ -38,6 +39,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Completions(a) => completions::completions(a),
         Command::Man(a) => completions::man(a),
         Command::Study(a) => study::study(a),
+        Command::Simulate(a) => simulate::simulate(a),
     }
 }
 

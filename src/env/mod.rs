@@ -1,8 +1,8 @@
 //! The environments: Gymnasium-exact CartPole ([`cartpole`]) and its hidden physical parameters
 //! ([`params`], one table of every field); Gymnasium-exact Pendulum ([`pendulum`]), Acrobot
 //! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), each with its own parameter table
-//! ([`table`]); NumPy's arithmetic where it matters ([`numpy`]). Knows nothing of agents or
-//! training.
+//! ([`table`]); NumPy's arithmetic where it matters ([`numpy`]); and [`simulate`], which steps
+//! any of them from a given state. Knows nothing of agents or training.
 
 pub mod acrobot;
 pub mod cartpole;
@@ -10,6 +10,7 @@ pub mod mountain_car;
 pub mod numpy;
 pub mod params;
 pub mod pendulum;
+pub mod simulate;
 pub mod table;
 
 pub use acrobot::{Acrobot, AcrobotParams};
@@ -20,6 +21,7 @@ pub use params::{
     THETA_THRESHOLD_RADIANS, X_THRESHOLD,
 };
 pub use pendulum::{Pendulum, PendulumParams};
+pub use simulate::{simulate, EnvKind, SimulateError, Simulation};
 
 /// What one step of an environment with `N` observations returns. (CartPole's [`Step`] has the
 /// same fields for `N = 4`; it predates this type and stays as it is.)
