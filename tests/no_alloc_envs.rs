@@ -1,0 +1,67 @@
+//! Stepping Pendulum, Acrobot and MountainCarContinuous allocates nothing: counted with a
+//! global allocator wrapper (a test binary of its own, so that nothing else runs meanwhile).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use metarl::env::{acrobot, Acrobot, MountainCar, Pendulum};
+use rand::SeedableRng;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f`.
+fn allocations(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    f();
+    ALLOCATIONS.load(Ordering::Relaxed) - before
+}
+
+#[test]
+fn stepping_and_resetting_allocate_nothing() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut pendulum = Pendulum::new(Default::default()).unwrap();
+    let mut acrobot = Acrobot::new(Default::default()).unwrap();
+    let mut car = MountainCar::new(Default::default()).unwrap();
+    let mut sum = 0.0;
+    let n = allocations(|| {
+        for t in 0..20_000u32 {
+            let a = f64::from(t % 7) - 3.0; // beyond the limits too
+            let s = pendulum.step(a);
+            sum += s.reward;
+            if s.truncated {
+                pendulum.reset(&mut rng);
+            }
+            let s = acrobot.step(acrobot::Action::from_index(t as usize % 3).unwrap());
+            sum += s.reward;
+            if s.terminated || s.truncated {
+                acrobot.reset(&mut rng);
+            }
+            let s = car.step(a / 2.0);
+            sum += s.reward;
+            if s.terminated || s.truncated {
+                car.reset(&mut rng);
+            }
+        }
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "{n} allocations over 60,000 steps");
+}
