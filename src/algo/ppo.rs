@@ -441,6 +441,7 @@ fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::algo::Algorithm;
     use crate::config::{AlgorithmKind, Config};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
     use crate::nn::{log_softmax, Params};
@@ -625,6 +626,51 @@ mod tests {
 
     /// Without `value_trains_encoder` the encoder's gradient is that of a zero-weight value
     /// loss (z is a constant input of the value head); with it, the value loss reaches it.
+    /// An episode cut by the time limit is worth `V(s_T)` at its last next-state: PPO hands
+    /// GAE the value head's output there (as the head stood before the update, on the
+    /// episode's `z`), so the last row's target is `r + γ·V(s_T)`. With the bootstrap set to 0
+    /// (truncation treated as termination) the targets of every truncated episode's last row
+    /// are off by `γ·V(s_T)`.
+    #[test]
+    fn a_truncated_episode_bootstraps_from_the_value_of_its_last_next_state() {
+        let mut config = ppo_config();
+        // A random policy lasts longer: most episodes are truncated.
+        config.env.set("max_steps", 8.0);
+        let mut t = Trainer::new(config, 2);
+        let critic = t.value.clone().unwrap();
+        t.update().unwrap();
+        let Algorithm::Ppo(ppo) = &t.algorithm else {
+            panic!("a PPO trainer");
+        };
+        let (buf, gamma) = (&t.batch.buffer, t.config.train.gamma);
+        let mut input = vec![0.0; OBS_DIM + t.agent.latent_dim()];
+        let mut cache = MlpCache::default();
+        let mut truncated = 0;
+        for e in 0..t.batch.len() {
+            let last = (0..buf.len()).rfind(|&r| buf.episode[r] == e).unwrap();
+            if !buf.truncated[last] || buf.terminated[last] {
+                continue;
+            }
+            truncated += 1;
+            Policy::write_input(&t.batch.final_obs()[e], t.batch.z.row(e), &mut input);
+            let x = Mat::from_rows(1, input.len(), input.clone());
+            let v_t = critic.forward(x.view(), &mut cache).get(0, 0);
+            assert!(v_t.abs() > 1e-3, "a value far enough from 0 to tell: {v_t}");
+            assert_eq!(
+                ppo.bootstrap[e].to_bits(),
+                v_t.to_bits(),
+                "episode {e}: V(s_T)"
+            );
+            let want = buf.rewards[last] + gamma * v_t;
+            assert!(
+                (ppo.targets[last] - want).abs() < 1e-12,
+                "episode {e}: target {} vs r + γ·V(s_T) = {want}",
+                ppo.targets[last]
+            );
+        }
+        assert!(truncated >= 2, "truncated episodes: {truncated}");
+    }
+
     #[test]
     fn the_value_loss_reaches_the_encoder_only_when_asked() {
         let mut t = Trainer::new(ppo_config(), 4);

@@ -132,6 +132,33 @@ mod tests {
         assert_grad_close("KL dσ", dsigma.as_slice(), &num, 1e-6);
     }
 
+    /// Averaged over the batch, not summed: a batch of rows is the mean of its rows' KLs, so
+    /// a row repeated three times weighs what it weighs alone, and the gradient per row is the
+    /// single row's divided by the batch size (a gradient check cannot see this scale).
+    #[test]
+    fn the_kl_is_a_mean_over_the_batch() {
+        let (mut grad, mut one_grad) = (ContextGrad::default(), ContextGrad::default());
+        let mu1 = Mat::from_rows(1, 2, vec![0.3, -1.2]);
+        let s1 = Mat::from_rows(1, 2, vec![0.5, 1.7]);
+        let one = kl(&mu1, &s1, &mut one_grad);
+        let mu3 = Mat::from_rows(3, 2, [0.3, -1.2].repeat(3));
+        let s3 = Mat::from_rows(3, 2, [0.5, 1.7].repeat(3));
+        let three = kl(&mu3, &s3, &mut grad);
+        assert!(one > 0.1, "{one}");
+        assert!(
+            (three - one).abs() < 1e-12,
+            "3 equal rows {three} vs one {one}"
+        );
+        for r in 0..3 {
+            for j in 0..2 {
+                let want = one_grad.dmu.get(0, j) / 3.0;
+                assert!((grad.dmu.get(r, j) - want).abs() < 1e-12, "dμ[{r}, {j}]");
+                let want = one_grad.dsigma.get(0, j) / 3.0;
+                assert!((grad.dsigma.get(r, j) - want).abs() < 1e-12, "dσ[{r}, {j}]");
+            }
+        }
+    }
+
     /// PEARL encoder (fixed ε, tanh z) and KL together: a loss on z plus the KL of the
     /// posterior, against central differences w.r.t. the encoder's parameters.
     #[test]

@@ -74,6 +74,20 @@ pub struct TrainerState {
     pub history: Vec<UpdateRecord>,
 }
 
+impl TrainerState {
+    /// Book an early-stopping evaluation's score (its worst variant's mean return): solved
+    /// after `needed` consecutive scores above `threshold` — one pass on 20 trials is a noisy
+    /// estimate, selected for being high, so a failing one starts the count again.
+    pub fn record_score(&mut self, score: f64, threshold: f64, needed: usize) {
+        if score > threshold {
+            self.streak += 1;
+        } else {
+            self.streak = 0;
+        }
+        self.solved = self.streak >= needed;
+    }
+}
+
 /// Wall-clock measurements of a run: kept apart from the checkpoint so that `model.json` is
 /// the same bytes for the same config and seed (they go to `run.json`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -85,4 +99,50 @@ pub struct Timings {
     pub eval_s: f64,
     /// `wall_s` at the end of each update (the `wall_s` column of `train.csv`).
     pub update_wall_s: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> TrainerState {
+        TrainerState {
+            adam: Adam::new(1e-3, 1),
+            warmup_adam: None,
+            value_adam: None,
+            rng: rng::derive(0, rng::Purpose::Train, 0, 0),
+            episodes: 0,
+            env_steps: 0,
+            updates: 0,
+            evals: 0,
+            streak: 0,
+            solved: false,
+            best: None,
+            history: Vec::new(),
+        }
+    }
+
+    /// Solved after `needed` passing evaluations in a row, and only in a row: a failing one
+    /// in between resets the count; a score equal to the threshold fails.
+    #[test]
+    fn a_failing_evaluation_resets_the_streak() {
+        let mut s = state();
+        for (score, solved) in [
+            (199.0, false),
+            (150.0, false),
+            (199.0, false),
+            (196.0, true),
+        ] {
+            s.record_score(score, 195.0, 2);
+            assert_eq!(s.solved, solved, "after {score}: streak {}", s.streak);
+        }
+        let mut s = state();
+        s.record_score(195.0, 195.0, 1);
+        assert!(
+            !s.solved && s.streak == 0,
+            "the threshold itself does not pass"
+        );
+        s.record_score(195.5, 195.0, 1);
+        assert!(s.solved);
+    }
 }

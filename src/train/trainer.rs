@@ -29,7 +29,7 @@ pub struct Trainer {
     objectives: Vec<Box<dyn ContextObjective>>,
     /// PPO's value head `[state / OBS_SCALE, z] → value_hidden… → 1` (none for REINFORCE).
     pub value: Option<Mlp>,
-    algorithm: Algorithm,
+    pub(crate) algorithm: Algorithm,
     warmup: Warmup,
     /// Everything else that changes between updates.
     state: TrainerState,
@@ -389,14 +389,8 @@ impl Trainer {
                 agent: self.agent.flat_params(),
             });
         }
-        // Solved after `solve_streak` consecutive passing evaluations: one pass on 20 trials is
-        // a noisy estimate, selected for being high.
-        if score > self.config.eval.threshold {
-            self.state.streak += 1;
-        } else {
-            self.state.streak = 0;
-        }
-        self.state.solved = self.state.streak >= t.solve_streak;
+        self.state
+            .record_score(score, self.config.eval.threshold, t.solve_streak);
         Ok(Some(means))
     }
 
