@@ -48,6 +48,13 @@ pub fn derive(seed: u64, purpose: Purpose, a: u64, b: u64) -> Rng {
     ChaCha8Rng::seed_from_u64(key)
 }
 
+/// The initialisation stream of one network, keyed by its name (`"encoder"`, `"policy"`,
+/// `"value"`, …): a setting of one network never changes another's draws (a context-free run's
+/// policy is the same whatever the encoder settings say).
+pub fn init_stream(seed: u64, network: &str) -> Rng {
+    derive(seed, Purpose::Init, name_key(network), 0)
+}
+
 /// A stable 64-bit hash of a name (FNV-1a), to key per-variant streams by name.
 pub fn name_key(name: &str) -> u64 {
     name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {

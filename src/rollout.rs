@@ -173,9 +173,11 @@ impl EpisodeBatch {
 
     /// `z` for training: a probabilistic encoder's sample `μ + σ ⊙ ε`, each episode drawing
     /// its `ε` (`latent_dim` standard normals) from its own generator, kept in `noise` for the
-    /// loss; for a deterministic encoder no draw, the same as [`EpisodeBatch::encode`].
+    /// loss; for a deterministic encoder, or a context-free agent (whose `z` is 0 whatever
+    /// the encoder: its settings must not move the episodes' draws), no draw, the same as
+    /// [`EpisodeBatch::encode`].
     pub fn encode_sampled(&mut self, agent: &Agent, cache: &mut AgentCache) {
-        if !agent.encoder.is_probabilistic() {
+        if !agent.encoder.is_probabilistic() || agent.context_free() {
             return self.encode(agent, cache);
         }
         let (n, l) = (self.len(), agent.latent_dim());
@@ -438,7 +440,7 @@ mod tests {
         )
         .unwrap();
         cfg.train.policy_head_init = 1.0;
-        Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0))
+        Agent::new(&cfg, 0)
     }
 
     #[test]
@@ -479,7 +481,7 @@ mod tests {
         )
         .unwrap();
         cfg.validate().unwrap();
-        let mut agent = Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0));
+        let mut agent = Agent::new(&cfg, 0);
         let p = CartPoleParams::default();
         let mut cache = agent.new_cache();
         let probes = |agent: &Agent, cache: &mut AgentCache| {
@@ -516,7 +518,7 @@ mod tests {
         .unwrap();
         cfg.train.policy_head_init = 1.0;
         cfg.agent.encoder_head_init = 1.0;
-        Agent::new(&cfg, &mut derive(0, Purpose::Init, 0, 0))
+        Agent::new(&cfg, 0)
     }
 
     /// A batch of `n` episodes of the default CartPole with their probes collected and

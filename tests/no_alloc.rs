@@ -32,8 +32,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations counted while running three batches of `n` lockstep episodes (after a warm-up
-/// batch), re-encoding every `reencode_every` steps (0: never), with the number of lockstep
+/// Allocations counted while running three batches of `n` lockstep episodes (after the same
+/// three as a warm-up), re-encoding every `reencode_every` steps (0: never), with the number of lockstep
 /// steps.
 fn count(n: usize, reencode_every: usize) -> (usize, usize) {
     count_with(n, reencode_every, false)
@@ -62,19 +62,24 @@ fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
             .map(|i| (params[i % 3], derive(round, Purpose::Eval, 0, i as u64)))
             .collect()
     };
-    let inputs: Vec<Vec<_>> = (0..4).map(episodes).collect();
+    // Three batches twice: the first pass grows the buffers to the longest of them, the
+    // second is counted (growth is not per-step work; which batch is longest is not the test's
+    // business).
+    let inputs: Vec<Vec<_>> = (1..4).map(episodes).collect();
     let mut lockstep = 0;
     let mut before = 0;
-    for (round, input) in inputs.into_iter().enumerate() {
-        if round == 1 {
-            before = ALLOCATIONS.load(Ordering::Relaxed); // round 0 grew the buffers
+    for pass in 0..2 {
+        if pass == 1 {
+            before = ALLOCATIONS.load(Ordering::Relaxed);
         }
-        batch.reset(input).unwrap();
-        batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
-        batch.encode(&agent, &mut cache);
-        batch.run_reencoding(&agent, &mut cache, ActionMode::Greedy, true, reencode_every);
-        if round > 0 {
-            lockstep += batch.lengths.iter().max().copied().unwrap_or(0);
+        for input in &inputs {
+            batch.reset(input.iter().cloned()).unwrap();
+            batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
+            batch.encode(&agent, &mut cache);
+            batch.run_reencoding(&agent, &mut cache, ActionMode::Greedy, true, reencode_every);
+            if pass == 1 {
+                lockstep += batch.lengths.iter().max().copied().unwrap_or(0);
+            }
         }
     }
     (ALLOCATIONS.load(Ordering::Relaxed) - before, lockstep)

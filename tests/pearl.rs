@@ -43,7 +43,7 @@ fn probed(agent: &Agent, n: usize, seed: u64) -> EpisodeBatch {
 
 #[test]
 fn training_samples_z_per_episode_and_evaluation_uses_the_mean() {
-    let agent = Agent::new(&config(), &mut derive(0, Purpose::Init, 0, 0));
+    let agent = Agent::new(&config(), 0);
     let mut cache = agent.new_cache();
     let mut b = probed(&agent, 5, 1);
     b.encode(&agent, &mut cache);

@@ -13,12 +13,12 @@ use metarl::train::Trainer;
 
 /// `(config, seed, episodes to solve, FNV-1a hash of the final parameters' bits)`.
 const PINS: [(&str, u64, usize, u64); 6] = [
-    ("light-medium-heavy", 0, 120, 7798017085371148621),
-    ("light-medium-heavy", 1, 120, 2192385109266816856),
-    ("light-medium-heavy", 2, 120, 8210431102878440906),
-    ("wide", 0, 368, 6282890891317210503),
-    ("wide", 1, 560, 6470765780382287620),
-    ("wide", 2, 224, 1678442501662302883),
+    ("light-medium-heavy", 0, 120, 1139764715032362629),
+    ("light-medium-heavy", 1, 252, 4481652604685184796),
+    ("light-medium-heavy", 2, 132, 15915717888384575663),
+    ("wide", 0, 384, 14100179061519820399),
+    ("wide", 1, 352, 14720494066163242888),
+    ("wide", 2, 224, 5238710973487399679),
 ];
 
 fn fnv(values: &[f64]) -> u64 {

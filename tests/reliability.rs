@@ -184,9 +184,11 @@ fn divergence_stops_with_exit_1_and_a_message() {
 }
 
 /// Checkpoints of metarl 0.1's first layout (format 1, written by the binary of commit
-/// dbae652) still load; an unfinished one resumes to exactly the bytes a fresh run of the
-/// new code writes (`v1_unfinished.json` is that run after 10 updates, its cap raised to 40
-/// episodes).
+/// dbae652) still load; an unfinished one resumes to exactly the bytes the run would have had
+/// uninterrupted (`v1_unfinished.json` is that run after 10 updates, its cap raised to 40
+/// episodes; `v1_resumed.json` is the whole run, written by `metarl train --config
+/// tests/data/v1_tiny_config.json` at commit 56cb095, the last whose fresh runs drew every
+/// network from one initialisation stream — a fresh run of today's code starts elsewhere).
 #[test]
 fn first_layout_checkpoints_load_and_resume_bit_identically() {
     let tmp = tempfile::tempdir().unwrap();
@@ -200,23 +202,10 @@ fn first_layout_checkpoints_load_and_resume_bit_identically() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = metarl(d, &["train", "--resume", "old", "-q"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let cfg = data.join("v1_tiny_config.json");
-    let o = metarl(
-        d,
-        &[
-            "train",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            "fresh",
-            "-q",
-        ],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let resumed = model_bytes(&d.join("old/model.json"));
-    let fresh = model_bytes(&d.join("fresh/model.json"));
+    let whole = model_bytes(&data.join("v1_resumed.json"));
     assert!(
-        resumed == fresh,
-        "a resumed first-layout run differs from a fresh one"
+        resumed == whole,
+        "a resumed first-layout run differs from the uninterrupted one"
     );
 }

@@ -23,7 +23,7 @@ use crate::config::{Conditioning, Config, ContextKind, EncoderKind, InnerLoop, M
 use crate::data::{HiddenParams, Probe, ProbeLayout};
 use crate::env::CartPoleParams;
 use crate::nn::{Activation, Mat, Mlp, Params};
-use crate::rng::Rng;
+use crate::rng::{init_stream, Rng};
 
 /// What the encoder reads of an episode.
 #[derive(Debug, Clone)]
@@ -79,14 +79,15 @@ pub struct AgentCache {
 }
 
 impl Agent {
-    /// Fresh networks for `config` (validated), encoder first, then policy, then (only for a
-    /// learned probe policy, so no other config draws differently) the probe network, from the
-    /// same generator; the last layers start scaled by `agent.encoder_head_init` and
-    /// `train.policy_head_init` (the probe's too: it starts near the uniform random probe).
-    pub fn new(config: &Config, rng: &mut Rng) -> Agent {
+    /// Fresh networks for `config` (validated), each from its own initialisation stream of
+    /// `seed` ([`init_stream`]: `"encoder"`, `"policy"`, `"probe"`, `"rl2"`), so no network's
+    /// settings change another's draws; the last layers start scaled by
+    /// `agent.encoder_head_init` and `train.policy_head_init` (the probe's too: it starts near
+    /// the uniform random probe).
+    pub fn new(config: &Config, seed: u64) -> Agent {
         let a = &config.agent;
         if let Some(hidden) = a.rl2_width() {
-            return Agent::new_rl2(config, hidden, rng);
+            return Agent::new_rl2(config, hidden, &mut init_stream(seed, "rl2"));
         }
         let input = match a.context {
             ContextKind::Oracle => EncoderInput::Oracle(HiddenParams::new(
@@ -113,7 +114,7 @@ impl Agent {
             a.encoder_activation.unwrap_or(a.activation),
             a.encoder_head_init,
             a.z_squash,
-            rng,
+            &mut init_stream(seed, "encoder"),
         );
         let policy = Policy::new(
             a.latent_dim,
@@ -122,7 +123,7 @@ impl Agent {
             config.train.policy_head_init,
             a.conditioning,
             a.film_gain,
-            rng,
+            &mut init_stream(seed, "policy"),
         );
         let probe = a.probe_widths().map(|hidden| {
             ProbeNet::new(
@@ -130,7 +131,7 @@ impl Agent {
                 hidden,
                 a.activation,
                 config.train.policy_head_init,
-                rng,
+                &mut init_stream(seed, "probe"),
             )
         });
         Agent {

@@ -219,7 +219,7 @@ mod tests {
     #[test]
     fn one_inner_step_is_sgd_on_the_reinforce_gradient() {
         let config = maml_config();
-        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         assert!(agent.context_free() && agent.adaptation.is_some());
         let inner = InnerLoop {
             steps: 1,
@@ -270,7 +270,7 @@ mod tests {
     #[test]
     fn adaptation_is_reproducible_and_counts_its_budget() {
         let config = maml_config();
-        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         let inner = agent.adaptation.unwrap();
         let variant = &config.variants(true, false)[0];
         let run = || {

@@ -379,7 +379,6 @@ mod tests {
     fn posterior_widths_shrink_with_transitions() {
         use crate::agent::ActionMode;
         use crate::config::ProbePolicy;
-        use crate::rng::{derive, Purpose};
         let json = |encoder: &str| {
             let c = Config::from_json(&format!(
                 r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"length": 0.8}}}}],
@@ -400,7 +399,7 @@ mod tests {
             stop: None,
         };
         let config = json("pearl");
-        let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         let vs = config.variants(true, false);
         let w = posterior_widths(&agent, &vs, &settings).unwrap();
         let ks: Vec<usize> = w.iter().map(|w| w.transitions).collect();
@@ -410,7 +409,7 @@ mod tests {
             "{w:?}"
         );
         let config = json("set");
-        let agent = Agent::new(&config, &mut derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         assert!(posterior_widths(&agent, &vs, &settings).unwrap().is_empty());
     }
 }

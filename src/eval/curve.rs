@@ -129,7 +129,6 @@ mod tests {
     use super::*;
     use crate::agent::ActionMode;
     use crate::config::{Config, ProbePolicy};
-    use crate::rng::{self, Purpose};
 
     fn agent(encoder: &str) -> (Config, Agent) {
         let mut config = Config::from_json(&format!(
@@ -138,7 +137,7 @@ mod tests {
         ))
         .unwrap();
         config.train.policy_head_init = 1.0;
-        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         (config, agent)
     }
 

@@ -91,7 +91,6 @@ mod tests {
     use crate::config::{Config, ProbePolicy};
     use crate::error::Error;
     use crate::eval::{collect_contexts, curve, evaluate, posterior_widths, CurveAxis};
-    use crate::rng::{self, Purpose};
 
     fn setup(stop: &'static AtomicBool) -> (Config, Agent, EvalSettings) {
         let mut config = Config::from_json(
@@ -100,7 +99,7 @@ mod tests {
         )
         .unwrap();
         config.train.policy_head_init = 1.0;
-        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         let s = EvalSettings {
             trials: 3,
             seed: 1,
@@ -188,7 +187,7 @@ mod tests {
                     "agent": {{"method": {method}, "policy_hidden": [8], "encoder_hidden": [8]}}}}"#
             ))
             .unwrap();
-            let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+            let agent = Agent::new(&config, 0);
             let (_, _, s) = setup(&STOP);
             let endless = ResolvedVariant::fixed(
                 "endless".into(),

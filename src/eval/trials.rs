@@ -280,8 +280,7 @@ mod tests {
         );
         let mut config = config.unwrap();
         config.train.policy_head_init = 1.0;
-        let mut init = rng::derive(0, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config, &mut init);
+        let agent = Agent::new(&config, 0);
         let vs = config.variants(true, false);
         let mut ws = EvalWorkspace::new(&agent);
         let batched = greedy_means(
@@ -321,8 +320,7 @@ mod tests {
         .unwrap();
         let mut config = config;
         config.train.policy_head_init = 1.0;
-        let mut init = rng::derive(0, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config, &mut init);
+        let agent = Agent::new(&config, 0);
         let v = &config.variants(true, false)[0];
         let spec = TrialSpec {
             variant: v,
@@ -366,7 +364,7 @@ mod tests {
             ))
             .unwrap();
             config.train.policy_head_init = 1.0;
-            let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+            let agent = Agent::new(&config, 0);
             let v = &config.variants(true, false)[0];
             let spec = |shots| TrialSpec {
                 variant: v,
@@ -440,7 +438,7 @@ mod tests {
         )
         .unwrap();
         config.train.policy_head_init = 1.0;
-        let agent = Agent::new(&config, &mut rng::derive(0, Purpose::Init, 0, 0));
+        let agent = Agent::new(&config, 0);
         let v = &config.variants(true, false)[0];
         let spec = |shots| TrialSpec {
             variant: v,

@@ -10,7 +10,7 @@ pub mod posterior_kl;
 
 use crate::config::{Config, ContextKind, EncoderKind};
 use crate::nn::{Mat, Mlp, Params};
-use crate::rng::Rng;
+use crate::rng::init_stream;
 
 /// What an objective sees of a batch.
 #[derive(Debug, Clone, Copy)]
@@ -86,12 +86,9 @@ impl Clone for Box<dyn ContextObjective> {
     }
 }
 
-/// The objectives a config asks for, initialised from `rng` (after the agent), in a fixed order.
-pub fn build(
-    config: &Config,
-    hidden_params: usize,
-    rng: &mut Rng,
-) -> Vec<Box<dyn ContextObjective>> {
+/// The objectives a config asks for, in a fixed order, each head from its own initialisation
+/// stream of `seed` (keyed by the objective's name).
+pub fn build(config: &Config, hidden_params: usize, seed: u64) -> Vec<Box<dyn ContextObjective>> {
     let mut out: Vec<Box<dyn ContextObjective>> = Vec::new();
     let t = &config.train;
     if t.aux_weight > 0.0 {
@@ -99,7 +96,7 @@ pub fn build(
             config.agent.latent_dim,
             hidden_params,
             t.aux_weight,
-            rng,
+            &mut init_stream(seed, "param-regression"),
         )));
     }
     if t.decoder_weight > 0.0 {
@@ -108,7 +105,7 @@ pub fn build(
             &t.decoder_hidden,
             config.agent.activation,
             t.decoder_weight,
-            rng,
+            &mut init_stream(seed, "dynamics-decoder"),
         )));
     }
     // The KL to the prior: only a learned PEARL encoder has a posterior (the oracle's encoder is

@@ -84,8 +84,8 @@ impl Checkpoint {
 
     /// The agent, after checking the stored shapes against the stored config.
     pub fn agent(&self) -> std::result::Result<Agent, String> {
-        let mut rng = crate::rng::derive(0, crate::rng::Purpose::Init, 0, 0);
-        let mut agent = Agent::new(&self.config, &mut rng);
+        // Shapes only: every parameter is overwritten below.
+        let mut agent = Agent::new(&self.config, 0);
         let table = self.network_table();
         for (name, net) in agent.networks_mut() {
             load_network(name, net, &table)?;

@@ -53,19 +53,24 @@ pub struct Trainer {
 }
 
 impl Trainer {
-    /// A fresh run of `config` with `seed` (the config must be validated). The init stream
-    /// draws the agent first, then the objectives' heads, then (PPO only) the value head.
+    /// A fresh run of `config` with `seed` (the config must be validated). Every network
+    /// starts from its own initialisation stream ([`rng::init_stream`]): the agent's, the
+    /// objectives' heads and (PPO only) the value head, `"value"`.
     pub fn new(config: Config, seed: u64) -> Trainer {
-        let mut init = rng::derive(seed, Purpose::Init, 0, 0);
-        let agent = Agent::new(&config, &mut init);
+        let agent = Agent::new(&config, seed);
         let variants = config.variants(true, false);
         let hidden_params = HiddenParams::new(config.hidden_params(), &config.training_points());
-        let objectives = objectives::build(&config, hidden_params.len(), &mut init);
+        let objectives = objectives::build(&config, hidden_params.len(), seed);
         let value = (config.train.algorithm == AlgorithmKind::Ppo).then(|| {
             let mut sizes = vec![OBS_DIM + config.agent.latent_dim];
             sizes.extend(&config.train.value_hidden);
             sizes.push(1);
-            Mlp::new(&sizes, config.agent.activation, 1.0, &mut init)
+            Mlp::new(
+                &sizes,
+                config.agent.activation,
+                1.0,
+                &mut rng::init_stream(seed, "value"),
+            )
         });
         let value_adam = value
             .as_ref()

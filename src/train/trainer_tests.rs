@@ -309,3 +309,41 @@ fn a_learned_probe_checkpoint_needs_its_network() {
     let err = Checkpoint::from_json(&serde_json::to_string(&ck).unwrap()).unwrap_err();
     assert!(err.contains("probe-policy"), "{err}");
 }
+
+/// Each network starts from a stream of its own: a context-free run's policy — at
+/// initialisation and after training — is the same bits whatever the encoder settings say
+/// (an encoder it never uses), and a learned run's policy starts from the same draws too.
+#[test]
+fn a_context_free_policy_does_not_depend_on_the_encoder_settings() {
+    use crate::config::{ContextKind, EncoderKind};
+    let policies = |context: ContextKind, updates: usize| {
+        let mut out = Vec::new();
+        for (encoder, hidden) in [
+            (EncoderKind::Flat, vec![5]),
+            (EncoderKind::Set, vec![7, 3]),
+            (EncoderKind::Gru, vec![4]),
+            (EncoderKind::Pearl, vec![6]),
+        ] {
+            let mut c = small_config();
+            c.agent.context = context;
+            c.agent.encoder = encoder;
+            c.agent.encoder_hidden = hidden;
+            c.validate().unwrap();
+            let mut t = Trainer::new(c, 3);
+            for _ in 0..updates {
+                t.update().unwrap();
+            }
+            out.push(t.agent.policy.flat_params());
+        }
+        out
+    };
+    let trained = policies(ContextKind::None, 4);
+    let same: Vec<bool> = trained.iter().map(|p| *p == trained[0]).collect();
+    assert!(
+        same.iter().all(|&s| s),
+        "none, trained: the same as flat's {same:?}"
+    );
+    let init = policies(ContextKind::Learned, 0);
+    assert!(init.windows(2).all(|w| w[0] == w[1]), "learned, at init");
+    assert_ne!(trained[0], init[0], "training moved the policy");
+}
