@@ -53,6 +53,46 @@ pub enum Command {
     /// as Gymnasium's environment itself does. Example: `metarl simulate --env pendulum
     /// --param m=0.5 --state '[3.1, 0.0]' --actions '[2.0, -2.0, 0.5]'`.
     Simulate(SimulateArgs),
+    /// The config reference (`config fields`) and a config file's effective settings
+    /// (`config show FILE`). Reads only; writes nothing.
+    Config(ConfigArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    #[command(subcommand)]
+    pub command: ConfigCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ConfigCommand {
+    /// List every config field: its path (as `--set` takes it), type, default and meaning.
+    /// Generated from the code; docs/configs.md holds the same table.
+    Fields(FieldsArgs),
+    /// Print FILE's effective config as JSON, after any --set, with every default filled in:
+    /// what `metarl train` would record in model.json (which leaves out the fields marked †
+    /// by `config fields` while they hold their defaults). Checked as `train` checks it.
+    Show(ShowArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FieldsArgs {
+    /// Print a Markdown table (the one in docs/configs.md) instead of aligned text.
+    #[arg(long, conflicts_with = "json")]
+    pub markdown: bool,
+    /// Print a JSON array of {path, type, default, meaning, omitted_at_default}.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ShowArgs {
+    /// Config file (JSON); a bare name is also looked up in configs/, e.g. reversed.json.
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+    /// Override a config field (repeatable), as for `train --set`.
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub overrides: Vec<String>,
 }
 
 #[derive(Debug, Args)]

@@ -5,6 +5,7 @@
 mod adapt;
 pub mod args;
 mod completions;
+mod config;
 mod eval;
 mod runs;
 mod seeds;
@@ -42,6 +43,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Man(a) => completions::man(a),
         Command::Study(a) => study::study(a),
         Command::Simulate(a) => simulate::simulate(a),
+        Command::Config(a) => config::config(a),
     }
 }
 

@@ -3,11 +3,13 @@
 //! A config is JSON. Every field but `train_variants` has a default; unknown fields are errors.
 //! [`Config::load`] parses, then [`Config::validate`] checks every value section by section
 //! ([`variants`], [`agent`], [`train`], [`eval`]), and both report the file and the field path
-//! (`train_variants[1].params.masspole`) of the first problem.
+//! (`train_variants[1].params.masspole`) of the first problem. [`fields`] is the reference of
+//! every field, generated from these structs (`metarl config fields`, `metarl config show`).
 
 pub mod agent;
 mod check;
 pub mod eval;
+pub mod fields;
 pub mod train;
 pub mod variants;
 

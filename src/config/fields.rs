@@ -1,0 +1,564 @@
+//! The config reference, generated from the code: every field's path, type, default and
+//! meaning (`metarl config fields`), and a config's effective JSON with every default filled in
+//! (`metarl config show`).
+//!
+//! The fields themselves are the serde structs of this module's parent; what [`fields`] adds is
+//! one line of meaning per field, through an accessor the compiler checks (`agent.encoder` must
+//! be a field of [`Config`]). Types are found by asking serde which JSON values a field's Rust
+//! type accepts, defaults by serialising the `Default` sections, and the CartPole parameters come
+//! from [`crate::env::PARAMS`]. [`accepted_paths`] asks the parser which paths it accepts, and a
+//! test holds [`fields`] to exactly those, in their order.
+
+use serde::de::DeserializeOwned;
+use serde_json::{json, Map, Value};
+
+use super::Config;
+use crate::env::{CartPoleParams, ParamKind, PARAMS};
+
+/// One row of the reference.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Field {
+    /// As `--set` and error messages write it: `train.learning_rate`; a list's items as `[]`
+    /// (`train_variants[].name`); `*` for every CartPole parameter (`train_variants[].params.*`).
+    pub path: String,
+    /// The JSON values accepted: `number`, `integer ≥ 0`, `true | false`, `"flat" | "set"`, …
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// The default as JSON, or what stands in for it (`required`, `the file's stem`).
+    pub default: String,
+    /// One line.
+    pub meaning: String,
+    /// `model.json` leaves the field out while it holds its default (so that runs from before
+    /// the field existed keep their bytes); `config show` prints it all the same.
+    pub omitted_at_default: bool,
+}
+
+/// A field of a config section, read through a checked accessor.
+struct Row {
+    path: &'static [&'static str],
+    value: fn(&Config) -> Value,
+    kind: fn() -> String,
+    meaning: &'static str,
+}
+
+/// `field!(train.learning_rate, "…")`: the path, an accessor of it and its type's JSON kind.
+macro_rules! field {
+    ($($seg:ident).+, $meaning:expr) => {
+        Row {
+            path: &[$(stringify!($seg)),+],
+            value: |c: &Config| serde_json::to_value(&c.$($seg).+).expect("config values serialise"),
+            kind: kind_fn(|c: &Config| &c.$($seg).+),
+            meaning: $meaning,
+        }
+    };
+}
+
+/// The fields of the sections whose values are plain settings, in declaration order.
+fn rows() -> Vec<Row> {
+    vec![
+        field!(name, "experiment name; the run directory defaults to runs/<name>"),
+        field!(seed, "seed of every random draw (`train --seed` overrides it)"),
+        // env, train_variants and unseen_variants: see `fields`.
+        field!(agent.method, "\"context\": this system (a probe, an encoder, a policy on [s, z]); \"rl2\": the RL² baseline (one GRU over probe and episode); \"maml\": a context-free policy meta-trained by first-order MAML"),
+        field!(agent.rl2_hidden, "RL²'s GRU width, 1–4096 (null: 32); only with method \"rl2\""),
+        field!(agent.probe_steps, "transitions in the probe that starts every episode, 1–1000"),
+        field!(agent.latent_dim, "size of the context z, 1–1024"),
+        field!(agent.encoder_hidden, "encoder hidden widths (set, pearl: the per-transition MLP's, the last one pooled; gru: the last is its width)"),
+        field!(agent.policy_hidden, "policy hidden widths"),
+        field!(agent.activation, "nonlinearity of the hidden layers; \"tanh-fma\": a faster tanh within 4 ulp, other bits than \"tanh\""),
+        field!(agent.probe_policy, "how probe actions are chosen: uniformly at random, by the policy with z = 0, or by a probe network of its own trained by REINFORCE"),
+        field!(agent.probe_hidden, "hidden widths of the learned probe network (null: [16]); only with probe_policy \"learned\""),
+        field!(agent.encoder_head_init, "scale of the encoder's last-layer initial weights (z starts near 0)"),
+        field!(agent.context, "where z comes from: the encoder; \"none\": z ≡ 0 (a context-free lower bound); \"oracle\": an MLP of the true hidden parameters (upper bound)"),
+        field!(agent.probe_features, "encoder input per transition: [s, a, Δ] (9 numbers), or \"signed\": [s, a, Δ, a·Δ] (13)"),
+        field!(agent.encoder, "one MLP over the concatenated probe; \"set\": mean of a per-transition MLP (deep sets); \"pearl\": a product of per-transition Gaussians; \"gru\": a GRU over the transitions"),
+        field!(agent.encoder_activation, "the encoder's nonlinearity (null: agent.activation); not used by \"gru\""),
+        field!(agent.z_squash, "squashing of z: none, or tanh"),
+        field!(agent.conditioning, "how z enters the policy: concatenated to the state; \"film\": scale and shift of every hidden pre-activation; \"film-output\": a gain per output logit"),
+        field!(agent.film_gain, "multiplier of FiLM's coefficients γ(z), β(z) (with Adam, a learning-rate multiplier of FiLM's generator)"),
+        field!(agent.reencode_every, "evaluation only: every K steps re-encode z from the episode's own last probe_steps transitions (0: never)"),
+        field!(train.algorithm, "REINFORCE, or PPO (clipped surrogate, a value head on [s, z], GAE(λ))"),
+        field!(train.value_hidden, "PPO: hidden widths of the value head [s, z] → … → 1"),
+        field!(train.gae_lambda, "PPO: λ of GAE(λ), in [0, 1]"),
+        field!(train.ppo_epochs, "PPO: passes over each batch"),
+        field!(train.minibatches, "PPO: minibatches of whole episodes per pass, at most episodes_per_update"),
+        field!(train.clip, "PPO: the ratio π/π_old is clipped to [1 − clip, 1 + clip], clip in (0, 1)"),
+        field!(train.value_coef, "PPO: weight of the value loss ½ mean (V − R)²"),
+        field!(train.value_trains_encoder, "PPO: the value loss's gradient reaches the encoder through z"),
+        field!(train.episodes_per_update, "episodes per gradient update; a multiple of the number of training variants"),
+        field!(train.learning_rate, "Adam step size"),
+        field!(train.gamma, "discount of the returns-to-go, in (0, 1]"),
+        field!(train.baseline, "subtracted from the returns-to-go: the batch's mean at the same timestep, or nothing"),
+        field!(train.baseline_per_variant, "the baseline averages over the row's own training variant only"),
+        field!(train.baseline_loo, "the baseline leaves the episode itself out"),
+        field!(train.normalize_advantages, "scale the advantages to zero mean and unit variance over the batch"),
+        field!(train.normalize_per_variant, "… over each training variant's rows separately"),
+        field!(train.equal_variant_weight, "every training variant gets the same total weight in the loss, however long its episodes"),
+        field!(train.policy_gradient_to_encoder, "the policy gradient reaches the encoder through z (false: only the context objectives train it)"),
+        field!(train.entropy_coef, "weight of the policy-entropy bonus"),
+        field!(train.probe_weight, "weight of the learned probe's REINFORCE term (only with probe_policy \"learned\")"),
+        field!(train.probe_entropy, "weight of the learned probe's entropy bonus"),
+        field!(train.grad_clip, "largest global gradient norm; larger gradients are scaled down to it"),
+        field!(train.aux_weight, "weight of a linear head regressing the standardised hidden parameters from z (0: off)"),
+        field!(train.decoder_weight, "weight of the dynamics decoder, which predicts each probe transition's Δ from [s, z] and a (0: off)"),
+        field!(train.decoder_hidden, "hidden widths of the dynamics decoder"),
+        field!(train.kl_weight, "weight of KL(posterior ‖ N(0, I)) of a pearl encoder (0: off; ignored by other encoders)"),
+        field!(train.context_warmup_updates, "for this many first updates, extra steps on the context objectives alone"),
+        field!(train.context_warmup_steps, "extra context-objective steps per warm-up update"),
+        field!(train.policy_head_init, "scale of the policy's last-layer initial weights (start near uniform)"),
+        field!(train.max_episodes, "stop after this many training episodes if not solved (checked between updates)"),
+        field!(train.eval_every, "updates between greedy early-stopping evaluations"),
+        field!(train.eval_gate, "skip an early-stopping evaluation unless every variant's batch mean return reaches this"),
+        field!(train.solve_streak, "consecutive passing early-stopping evaluations needed to stop"),
+        field!(train.checkpoint_every, "updates between periodic checkpoints (0: none; an interrupt always checkpoints)"),
+        field!(train.inner_steps, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes; only with method \"maml\""),
+        field!(train.inner_lr, "MAML: step size of the inner SGD steps"),
+        field!(train.inner_episodes, "MAML: episodes per inner step"),
+        field!(eval.trials, "episodes per variant in an evaluation, 1–100000"),
+        field!(eval.threshold, "solved: the greedy mean return is above this on every training variant"),
+    ]
+}
+
+/// Every field of a config, in the order of the structs: the sections' settings, the CartPole
+/// parameters of `env` (from [`PARAMS`]) and the variants' fields.
+pub fn fields() -> Vec<Field> {
+    let defaults = recorded(&default_config());
+    let mut out = Vec::new();
+    let rows = rows();
+    let row = |r: &Row| {
+        let default = (r.value)(&default_config());
+        let section = &defaults[r.path[0]];
+        let omitted = r.path.len() == 2 && section.get(r.path[1]).is_none();
+        Field {
+            path: r.path.join("."),
+            kind: (r.kind)(),
+            default: show_value(&default),
+            meaning: r.meaning.into(),
+            omitted_at_default: omitted,
+        }
+    };
+    for r in rows.iter().filter(|r| r.path.len() == 1) {
+        let mut f = row(r);
+        if f.path == "name" {
+            f.default = "the file's stem".into();
+        }
+        out.push(f);
+    }
+    let base = CartPoleParams::default();
+    for p in PARAMS.iter() {
+        let unit = if p.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" [{}]", p.unit)
+        };
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: param_kind(p.kind),
+            default: match p.kind {
+                ParamKind::Choice(_) => format!("\"{}\"", p.format(&base)),
+                _ => p.format(&base),
+            },
+            meaning: format!("{}{unit}: the base of every variant", p.about),
+            omitted_at_default: false,
+        });
+    }
+    for (list, what) in [
+        (
+            "train_variants",
+            "a training variant's name, unique over both lists (the list is required: at least one variant)",
+        ),
+        (
+            "unseen_variants",
+            "a held-out variant's name, for zero-shot evaluation (the list defaults to [])",
+        ),
+    ] {
+        out.push(Field {
+            path: format!("{list}[].name"),
+            kind: "text".into(),
+            default: "required".into(),
+            meaning: what.into(),
+            omitted_at_default: false,
+        });
+        out.push(Field {
+            path: format!("{list}[].params.*"),
+            kind: "as env.*, or a range".into(),
+            default: "env.*".into(),
+            meaning: "the variant's value of an env parameter; a real one may be a range, {\"uniform\": [a, b]} or {\"log_uniform\": [a, b]}, drawn afresh for every episode and trial".into(),
+            omitted_at_default: false,
+        });
+    }
+    for r in rows.iter().filter(|r| r.path.len() == 2) {
+        out.push(row(r));
+    }
+    out
+}
+
+/// The effective config as JSON: what `model.json` records for it (the sections in the order
+/// of the structs; `env` and the variants' `params` as overrides), with every setting that
+/// `model.json` leaves out at its default filled in. Read back, it gives the same [`Config`].
+pub fn effective_json(config: &Config) -> Value {
+    let mut out = recorded(config);
+    let rows = rows();
+    let Value::Object(top) = &mut out else {
+        unreachable!("a config serialises as an object")
+    };
+    for (key, value) in top.iter_mut() {
+        let section: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.path.len() == 2 && r.path[0] == key)
+            .collect();
+        if section.is_empty() {
+            continue;
+        }
+        let mut map = Map::new();
+        for r in section {
+            map.insert(r.path[1].to_string(), (r.value)(config));
+        }
+        *value = Value::Object(map);
+    }
+    out
+}
+
+/// The effective config of the config file `file` (a bare name is also looked up in
+/// `configs/`) with `--set` overrides applied, as [`effective_json`]: checked exactly as
+/// `metarl train` checks it, so a bad file, override or field is the same error.
+pub fn effective_config(file: &std::path::Path, overrides: &[String]) -> crate::Result<Value> {
+    let path = Config::resolve_path(file);
+    let config = Config::load_with(&path, overrides)?;
+    Ok(effective_json(&config))
+}
+
+/// What `model.json` records as a config: its serde serialisation.
+fn recorded(config: &Config) -> Value {
+    serde_json::to_value(config).expect("a config serialises")
+}
+
+/// A config of defaults: the one field without a default given.
+fn default_config() -> Config {
+    Config::from_json(r#"{"train_variants": [{"name": "a"}]}"#)
+        .expect("a config of defaults parses")
+}
+
+fn show_value(v: &Value) -> String {
+    match v {
+        Value::Array(items) => {
+            let items: Vec<String> = items.iter().map(show_value).collect();
+            format!("[{}]", items.join(", "))
+        }
+        v => v.to_string(),
+    }
+}
+
+fn param_kind(kind: ParamKind) -> String {
+    match kind {
+        ParamKind::Real => "number".into(),
+        ParamKind::Whole => "integer ≥ 1".into(),
+        ParamKind::Choice(names) => quoted(names),
+    }
+}
+
+fn quoted(names: &[&str]) -> String {
+    let q: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+    q.join(" | ")
+}
+
+/// The kind of the field an accessor reaches (see [`kind_of`]).
+fn kind_fn<T: DeserializeOwned>(_: for<'c> fn(&'c Config) -> &'c T) -> fn() -> String {
+    kind_of::<T>
+}
+
+/// The JSON values a type accepts, found by asking serde: names (an enum's, from its error for
+/// an unknown name), text, booleans, numbers, whole numbers, lists of them, null.
+fn kind_of<T: DeserializeOwned>() -> String {
+    let accepts = |v: Value| serde_json::from_value::<T>(v).is_ok();
+    let mut kinds = Vec::new();
+    match serde_json::from_value::<T>(json!("\u{1}")) {
+        Ok(_) => kinds.push("text".to_string()),
+        Err(e) => {
+            if let Some(names) = names_in(&e.to_string(), "unknown variant") {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                kinds.push(quoted(&names));
+            }
+        }
+    }
+    if accepts(json!(true)) {
+        kinds.push("true | false".into());
+    }
+    if accepts(json!(0.5)) {
+        kinds.push("number".into());
+    } else if accepts(json!(1)) {
+        kinds.push(
+            if accepts(json!(0)) {
+                "integer ≥ 0"
+            } else {
+                "integer ≥ 1"
+            }
+            .into(),
+        );
+    }
+    if accepts(json!([0.5])) {
+        kinds.push("list of numbers".into());
+    } else if accepts(json!([1])) {
+        kinds.push("list of integers ≥ 0".into());
+    }
+    if accepts(Value::Null) {
+        kinds.push("null".into());
+    }
+    kinds.join(" | ")
+}
+
+/// The names serde lists in an error that starts with `what` ("unknown field `x`, expected one
+/// of `a`, `b`", "… expected `a` or `b`", "… expected `a`"; "there are no fields": none).
+fn names_in(message: &str, what: &str) -> Option<Vec<String>> {
+    if !message.starts_with(what) {
+        return None;
+    }
+    if message.contains("there are no fields") || message.contains("there are no variants") {
+        return Some(Vec::new());
+    }
+    let (_, expected) = message.split_once(", expected ")?;
+    let expected = expected.split(" at line ").next().unwrap_or(expected);
+    Some(
+        expected
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .map(str::to_string)
+            .collect(),
+    )
+}
+
+/// A key no config field has: its "unknown field" error lists the fields there are.
+const PROBE: &str = "\u{1}";
+
+/// Every path the parser accepts, in declaration order, asked of serde: an object with an
+/// unknown key is put at each place of a minimal config, and the "unknown field" error lists
+/// the keys that place takes. A key whose value is an object (or a list of objects) that
+/// answers the same way is a section (or a list, written `name[]`); the others are fields.
+pub fn accepted_paths() -> Vec<String> {
+    let base: Value = json!({"train_variants": [{"name": "a"}]});
+    let mut out = Vec::new();
+    walk(&base, &[], &mut out);
+    out
+}
+
+/// A step of a path into the config's JSON.
+#[derive(Clone)]
+enum Step {
+    Key(String),
+    Item,
+}
+
+fn walk(base: &Value, at: &[Step], out: &mut Vec<String>) {
+    let Some(keys) = keys_at(base, at) else {
+        return;
+    };
+    for key in keys {
+        let mut here = at.to_vec();
+        here.push(Step::Key(key));
+        let mut item = here.clone();
+        item.push(Step::Item);
+        if keys_at(base, &here).is_some() {
+            walk(base, &here, out);
+        } else if keys_at(base, &item).is_some() {
+            walk(base, &item, out);
+        } else {
+            out.push(display(&here));
+        }
+    }
+}
+
+/// The keys the parser takes at `at`, if it takes an object with keys there.
+fn keys_at(base: &Value, at: &[Step]) -> Option<Vec<String>> {
+    let mut value = base.clone();
+    let probe = json!({ PROBE: 0 });
+    if at.is_empty() {
+        value[PROBE] = json!(0);
+    } else {
+        *slot(&mut value, at) = probe;
+    }
+    let err = serde_path_to_error::deserialize::<_, Config>(value).err()?;
+    // The error must be the probe's own, at `at` (ParamOverrides reports it at the key).
+    let path = err.path().to_string();
+    let path = path
+        .strip_suffix(&format!(".{PROBE}"))
+        .or_else(|| path.strip_suffix(PROBE))
+        .unwrap_or(&path);
+    let want = display(at).replace("[]", "[0]");
+    if path.trim_start_matches('.') != want {
+        return None;
+    }
+    names_in(
+        &err.inner().to_string(),
+        &format!("unknown field `{PROBE}`"),
+    )
+}
+
+/// The value at `at`, created (as objects, and a one-item list) on the way.
+fn slot<'v>(v: &'v mut Value, at: &[Step]) -> &'v mut Value {
+    let mut cur = v;
+    for step in at {
+        cur = match step {
+            Step::Key(k) => {
+                if !cur.is_object() {
+                    *cur = json!({});
+                }
+                cur.as_object_mut()
+                    .expect("an object")
+                    .entry(k.clone())
+                    .or_insert(Value::Null)
+            }
+            Step::Item => {
+                if cur.as_array().is_none_or(|a| a.is_empty()) {
+                    *cur = json!([{}]);
+                }
+                &mut cur.as_array_mut().expect("a list")[0]
+            }
+        };
+    }
+    cur
+}
+
+fn display(at: &[Step]) -> String {
+    let mut s = String::new();
+    for step in at {
+        match step {
+            Step::Key(k) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(k);
+            }
+            Step::Item => s.push_str("[]"),
+        }
+    }
+    s
+}
+
+/// The reference as a Markdown table (`config fields --markdown`, docs/configs.md).
+pub fn markdown(fields: &[Field]) -> String {
+    let mut out = String::from("| field | type | default | meaning |\n|---|---|---|---|\n");
+    for f in fields {
+        let cell = |s: &str| s.replace('|', "\\|");
+        // A JSON default as code; a phrase (`required`, `env.*`) as it is.
+        let default = if serde_json::from_str::<Value>(&f.default).is_ok() {
+            format!("`{}`", f.default)
+        } else {
+            cell(&f.default)
+        };
+        out.push_str(&format!(
+            "| `{}` | {} | {default}{} | {} |\n",
+            f.path,
+            cell(&f.kind),
+            if f.omitted_at_default { " †" } else { "" },
+            cell(&f.meaning)
+        ));
+    }
+    out.push_str(OMITTED_NOTE);
+    out.push('\n');
+    out
+}
+
+/// What † means.
+pub const OMITTED_NOTE: &str =
+    "† model.json leaves the field out while it holds its default (runs from before it existed \
+     keep their bytes); `metarl config show` prints it.";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference lists exactly the paths the parser accepts, in their order; `*` stands for
+    /// every CartPole parameter.
+    #[test]
+    fn the_reference_lists_every_accepted_field_in_order() {
+        let mut listed = Vec::new();
+        for f in fields() {
+            match f.path.strip_suffix('*') {
+                Some(prefix) => listed.extend(PARAMS.iter().map(|p| format!("{prefix}{}", p.name))),
+                None => listed.push(f.path),
+            }
+        }
+        let mut accepted = accepted_paths();
+        // `fields` puts the sections' settings after the variants; the structs put `name` and
+        // `seed` first and the sections last, which is the same order.
+        assert!(accepted.len() > 80, "{accepted:?}");
+        assert_eq!(listed, accepted);
+        accepted.sort();
+        accepted.dedup();
+        assert_eq!(accepted.len(), listed.len(), "a path is listed twice");
+    }
+
+    #[test]
+    fn kinds_come_from_serde() {
+        let kind = |path: &str| fields().into_iter().find(|f| f.path == path).unwrap().kind;
+        assert_eq!(kind("train.learning_rate"), "number");
+        assert_eq!(kind("train.max_episodes"), "integer ≥ 0");
+        assert_eq!(kind("train.baseline_loo"), "true | false");
+        assert_eq!(
+            kind("agent.encoder"),
+            "\"flat\" | \"set\" | \"pearl\" | \"gru\""
+        );
+        assert_eq!(kind("agent.policy_hidden"), "list of integers ≥ 0");
+        assert_eq!(kind("agent.probe_hidden"), "list of integers ≥ 0 | null");
+        assert_eq!(
+            kind("agent.encoder_activation"),
+            "\"tanh\" | \"relu\" | \"tanh-fma\" | null"
+        );
+        assert_eq!(kind("name"), "text");
+        assert_eq!(
+            kind("env.integrator"),
+            "\"euler\" | \"semi-implicit-euler\""
+        );
+    }
+
+    #[test]
+    fn omitted_fields_are_those_model_json_leaves_out() {
+        let omitted: Vec<String> = fields()
+            .into_iter()
+            .filter(|f| f.omitted_at_default)
+            .map(|f| f.path)
+            .collect();
+        for p in [
+            "agent.method",
+            "agent.reencode_every",
+            "train.algorithm",
+            "train.inner_lr",
+        ] {
+            assert!(omitted.iter().any(|o| o == p), "{p}: {omitted:?}");
+        }
+        assert!(!omitted.iter().any(|o| o == "train.learning_rate"));
+    }
+
+    /// The effective JSON reads back as the same config, and only adds what model.json leaves
+    /// out at its default.
+    #[test]
+    fn effective_json_is_the_config_with_defaults_filled_in() {
+        let text = r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}},
+                                          {"name": "b"}],
+                      "env": {"max_steps": 150}, "eval": {"threshold": 140},
+                      "train": {"algorithm": "ppo", "clip": 0.3}}"#;
+        let c = Config::from_json(text).unwrap();
+        let full = effective_json(&c);
+        assert_eq!(Config::from_json(&full.to_string()).unwrap(), c);
+        assert_eq!(full["agent"]["method"], "context");
+        assert_eq!(full["train"]["clip"], 0.3);
+        assert_eq!(full["train"]["inner_steps"], 1);
+        assert_eq!(full["env"], json!({"max_steps": 150}));
+        let recorded = recorded(&c);
+        let omitted: Vec<String> = fields()
+            .into_iter()
+            .filter(|f| f.omitted_at_default)
+            .map(|f| f.path)
+            .collect();
+        let mut pruned = full.clone();
+        for p in &omitted {
+            let (section, key) = p.split_once('.').unwrap();
+            let section = pruned[section].as_object_mut().unwrap();
+            if recorded[p.split_once('.').unwrap().0].get(key).is_none() {
+                section.shift_remove(key);
+            }
+        }
+        assert_eq!(pruned.to_string(), recorded.to_string());
+    }
+}
