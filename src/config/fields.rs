@@ -214,6 +214,14 @@ pub fn effective_json(config: &Config) -> Value {
         for r in section {
             map.insert(r.path[1].to_string(), (r.value)(config));
         }
+        // A field the table lacks (a test fails on it) is still shown, as recorded.
+        if let Value::Object(recorded) = value {
+            for (k, v) in recorded.iter() {
+                if !map.contains_key(k) {
+                    map.insert(k.clone(), v.clone());
+                }
+            }
+        }
         *value = Value::Object(map);
     }
     out
