@@ -41,3 +41,8 @@ pub use error::{Error, Result};
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
+
+/// docs/code.md's library example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/code.md")]
+pub struct CodeDoctests;
