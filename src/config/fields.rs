@@ -467,6 +467,35 @@ pub fn markdown(fields: &[Field]) -> String {
     out
 }
 
+/// The reference as aligned text (`config fields`): left-aligned columns, the meaning last.
+pub fn text(fields: &[Field]) -> String {
+    let cells: Vec<[String; 4]> = fields
+        .iter()
+        .map(|f| {
+            let mark = if f.omitted_at_default { " †" } else { "" };
+            [
+                f.path.clone(),
+                f.kind.clone(),
+                format!("{}{mark}", f.default),
+                f.meaning.clone(),
+            ]
+        })
+        .collect();
+    let header = ["field", "type", "default", "meaning"].map(String::from);
+    let mut width = [0; 3];
+    for row in std::iter::once(&header).chain(&cells) {
+        for (w, c) in width.iter_mut().zip(row) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let mut out = String::new();
+    for [a, b, c, d] in std::iter::once(&header).chain(&cells) {
+        let [wa, wb, wc] = width;
+        out.push_str(&format!("{a:<wa$}  {b:<wb$}  {c:<wc$}  {d}\n"));
+    }
+    format!("{out}\n{OMITTED_NOTE}\n")
+}
+
 /// What † means.
 pub const OMITTED_NOTE: &str =
     "† model.json leaves the field out while it holds its default (runs from before it existed \
