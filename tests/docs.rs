@@ -8,7 +8,7 @@
 //!
 //! How commands are found, so that none is left out silently:
 //! - ```sh (also bash, shell) blocks: every line is shell; a simple command whose word is
-//!   `metarl` (also after `xargs …` or `parallel …`, or as `cargo run --release -- ARGS`) is a
+//!   `metarl` (also after `xargs …` or `parallel …`, or as `cargo run [--release] -- ARGS`) is a
 //!   command. Comments, redirections, pipes, `;`, `&&` and `for X in A …; do … done` are
 //!   understood; `$HOME`, the Slurm variables and loop variables are given values, and any
 //!   other variable fails the test.
@@ -298,7 +298,7 @@ fn shell_commands(
 
 /// A `metarl` command line in a simple command, if it holds one: from the word `metarl` on
 /// (after `xargs …` or `parallel …`: up to `:::`, with `{}` as the first item), or
-/// `cargo run --release -- ARGS`. `for` and assignments set variables.
+/// `cargo run [--release] -- ARGS`. `for` and assignments set variables.
 fn metarl_words(words: &[String], vars: &mut HashMap<String, String>) -> Option<Vec<String>> {
     let mut words = words.to_vec();
     while matches!(
@@ -319,7 +319,7 @@ fn metarl_words(words: &[String], vars: &mut HashMap<String, String>) -> Option<
         }
         _ => {}
     }
-    if words.len() > 3 && words[..3] == ["cargo", "run", "--release"] {
+    if words.len() > 2 && words[..2] == ["cargo", "run"] {
         let dashes = words.iter().position(|w| w == "--")?;
         let mut out = vec!["metarl".to_string()];
         out.extend(words[dashes + 1..].iter().cloned());
