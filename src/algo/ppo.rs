@@ -6,9 +6,11 @@
 //!    `A_t = δ_t + γλ A_{t+1}`; after a *terminated* step `V(s_{t+1}) = 0`, after a
 //!    *truncated* one (the time limit) `V(s_T)`: the state still has a future. Value targets
 //!    `R_t = A_t + V(s_t)`. The advantages are then normalised once for the whole batch.
-//! 3. **Loss**, per minibatch of whole episodes, means over its `n` rows:
-//!    `L = −(1/n) Σ min(ρ_t A_t, clip(ρ_t, 1 − ε, 1 + ε) A_t) + c_v · ½ (1/n) Σ (V − R)²
-//!    − β (1/n) Σ H + Σ objectives`, `ρ_t = π(a_t|s_t, z) / π_old(a_t|s_t, z)` from the log-probs
+//! 3. **Loss**, per minibatch of `B` whole episodes, each term summed over an episode's steps
+//!    and averaged over the episodes (REINFORCE's scale, so `train.entropy_coef` and the
+//!    objectives' weights mean the same under both algorithms):
+//!    `L = −(1/B) Σ min(ρ_t A_t, clip(ρ_t, 1 − ε, 1 + ε) A_t) + c_v · ½ (1/B) Σ (V − R)²
+//!    − β (1/B) Σ H + Σ objectives`, `ρ_t = π(a_t|s_t, z) / π_old(a_t|s_t, z)` from the log-probs
 //!    the rollout stored. `z` is recomputed from the minibatch's probes inside the loss, so the
 //!    surrogate's gradient reaches the encoder (as REINFORCE's does); the value loss's reaches
 //!    it only with `train.value_trains_encoder` (otherwise `z` is a constant input of the value
@@ -323,7 +325,7 @@ pub struct PpoBatch<'a> {
     pub targets: &'a [f64],
     /// `ε` of the ratio's clip.
     pub clip: f64,
-    /// `β`, per row (mean over rows).
+    /// `β`, per step of an episode (summed over its steps, averaged over the episodes).
     pub entropy_coef: f64,
     /// `c_v`.
     pub value_coef: f64,
@@ -349,7 +351,8 @@ pub fn ppo_loss_and_backward(
     let num_episodes = batch.features.rows();
     let latent = agent.latent_dim();
     let n = buffer.len();
-    let inv_n = 1.0 / n.max(1) as f64;
+    // Every term is a sum over each episode's steps, averaged over the episodes.
+    let per_episode = 1.0 / num_episodes.max(1) as f64;
     // Forward: z = encoder(probe features, ε), into every row's policy (and value) input.
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
@@ -357,10 +360,10 @@ pub fn ppo_loss_and_backward(
         let ep = buffer.episode[r];
         buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(ws.z.row(ep));
     }
-    // The clipped surrogate and the entropy bonus, means over the rows.
+    // The clipped surrogate and the entropy bonus.
     ws.weights.clear();
     ws.weights
-        .extend(batch.advantages.iter().map(|a| a * inv_n));
+        .extend(batch.advantages.iter().map(|a| a * per_episode));
     let logits = agent
         .policy
         .forward(buffer.inputs.view(), &mut ws.cache.policy);
@@ -370,7 +373,7 @@ pub fn ppo_loss_and_backward(
         &buffer.log_probs,
         &ws.weights,
         batch.clip,
-        batch.entropy_coef * inv_n,
+        batch.entropy_coef * per_episode,
         &mut ws.log_probs,
         &mut ws.dlogits,
     );
@@ -387,16 +390,16 @@ pub fn ppo_loss_and_backward(
     if batch.pg_to_encoder {
         add_z_columns(dz, &ws.dinputs, &buffer.episode);
     }
-    // The value loss c_v · ½ (1/n) Σ (V − R)², so dL/dV_t = c_v (V_t − R_t) / n.
+    // The value loss c_v · ½ (1/B) Σ (V − R)², so dL/dV_t = c_v (V_t − R_t) / B.
     let v = value.forward(buffer.inputs.view(), &mut ws.value_cache);
     ws.dvalues.set_shape(n, 1);
     let mut sq = 0.0;
     for r in 0..n {
         let d = v.get(r, 0) - batch.targets[r];
         sq += d * d;
-        ws.dvalues.row_mut(r)[0] = batch.value_coef * d * inv_n;
+        ws.dvalues.row_mut(r)[0] = batch.value_coef * d * per_episode;
     }
-    let value_loss = batch.value_coef * 0.5 * sq * inv_n;
+    let value_loss = batch.value_coef * 0.5 * sq * per_episode;
     if batch.value_to_encoder {
         value.backward(
             buffer.inputs.view(),
@@ -422,7 +425,8 @@ pub fn ppo_loss_and_backward(
         loss: surrogate.loss + value_loss + objective_loss,
         policy_loss: surrogate.loss,
         objective_loss,
-        entropy: surrogate.entropy_sum * inv_n,
+        // The mean entropy per step, as REINFORCE reports it.
+        entropy: surrogate.entropy_sum / n.max(1) as f64,
         probe_loss: 0.0,
         value_loss,
     }
@@ -531,6 +535,11 @@ mod tests {
         objectives.iter_mut().for_each(|o| o.zero_grad());
         let stats = loss_of(&mut agent, &mut value, &mut objectives);
         assert!(stats.value_loss > 0.0 && stats.entropy > 0.0, "{stats:?}");
+        // Gradients compared on a per-row scale (divided by the mean episode length): the
+        // central differences' round-off grows with the loss, which sums over each episode's
+        // steps, while the relative error's 1e-3 floor does not.
+        let steps = buffer.len() as f64 / features.rows() as f64;
+        let per_row = |g: &[f64]| g.iter().map(|x| x / steps).collect::<Vec<f64>>();
 
         // With the value head detached from z, the agent's gradient is that of the loss
         // without the value term (which still reads z, so it would differ numerically).
@@ -550,7 +559,12 @@ mod tests {
             let mut b = buffer.clone();
             ppo_loss_and_backward(&mut a2, &mut v2, &mut b, reference, &mut o2, &mut ws).loss
         });
-        assert_grad_close("agent params", &agent.flat_grads(), &num, 1e-6);
+        assert_grad_close(
+            "agent params",
+            &per_row(&agent.flat_grads()),
+            &per_row(&num),
+            1e-6,
+        );
         let encoder = agent.encoder.num_params();
         assert!(agent.flat_grads()[..encoder].iter().any(|g| g.abs() > 1e-8));
 
@@ -559,7 +573,12 @@ mod tests {
             v2.set_flat_params(p).unwrap();
             loss_of(&mut a2, &mut v2, &mut o2).loss
         });
-        assert_grad_close("value params", &value.flat_grads(), &num, 1e-6);
+        assert_grad_close(
+            "value params",
+            &per_row(&value.flat_grads()),
+            &per_row(&num),
+            1e-6,
+        );
 
         for i in 0..objectives.len() {
             let (mut a2, mut v2, mut o2) = (agent.clone(), value.clone(), objectives.clone());
@@ -568,7 +587,8 @@ mod tests {
                 loss_of(&mut a2, &mut v2, &mut o2).loss
             });
             let name = objectives[i].name();
-            assert_grad_close(name, &objectives[i].flat_grads(), &num, 1e-6);
+            let analytic = per_row(&objectives[i].flat_grads());
+            assert_grad_close(name, &analytic, &per_row(&num), 1e-6);
         }
     }
 
