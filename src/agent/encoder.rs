@@ -24,10 +24,17 @@ pub enum EncoderNet {
     /// posterior is their product and `z = μ + σ ⊙ ε` (training) or `μ` (evaluation). Any
     /// number of transitions (`steps` is only the input width's), in any order.
     Pearl { phi: Mlp, steps: usize },
-    /// A GRU ([`crate::nn::gru`], `h_0 = 0`) over the `steps` transitions in order, each
-    /// transition's features its input (`per_step → encoder_hidden`'s last width), then a
-    /// linear `head` on the last state `h_T` to `latent_dim`.
-    Gru { gru: Gru, head: Mlp, steps: usize },
+    /// A GRU ([`crate::nn::gru`], `h_0 = 0`) over the `steps` transitions in order, then a
+    /// linear `head` on the last state `h_T` to `latent_dim`. Every width of `encoder_hidden`
+    /// but the last is a layer of `embed`, an MLP on each transition's features with the
+    /// activation after every layer (none for a single width: the features go in as they are);
+    /// the last width is the GRU's.
+    Gru {
+        embed: Option<Mlp>,
+        gru: Gru,
+        head: Mlp,
+        steps: usize,
+    },
 }
 
 /// An encoder: its network, then an optional squashing of `z`.
@@ -49,6 +56,9 @@ pub struct EncoderCache {
     pooled: Mat,
     /// `dL/d(pooled)`, or `dL/dh_T` for the GRU.
     dpooled: Mat,
+    /// The GRU's embedded transitions `(B, T·width)` after the activation, and their gradient.
+    embedded: Mat,
+    dembedded: Mat,
     dphi: Mat,
     du: Mat,
     /// The PEARL encoder's posterior and its `z`.
@@ -101,10 +111,22 @@ impl Encoder {
                 EncoderNet::Pearl { phi, steps }
             }
             EncoderKind::Gru => {
-                let h = *hidden.last().expect("validated: a gru encoder has a width");
-                let gru = Gru::new(width / steps, h, rng);
+                let (&h, layers) = hidden
+                    .split_last()
+                    .expect("validated: a gru encoder has a width");
+                let embed = (!layers.is_empty()).then(|| {
+                    let sizes = [&[width / steps][..], layers].concat();
+                    Mlp::new(&sizes, activation, 1.0, rng)
+                });
+                let gru_in = layers.last().copied().unwrap_or(width / steps);
+                let gru = Gru::new(gru_in, h, rng);
                 let head = Mlp::new(&[h, latent_dim], activation, head_init, rng);
-                EncoderNet::Gru { gru, head, steps }
+                EncoderNet::Gru {
+                    embed,
+                    gru,
+                    head,
+                    steps,
+                }
             }
         };
         Encoder { net, squash }
@@ -143,7 +165,7 @@ impl Encoder {
         match &self.net {
             EncoderNet::Flat(m) => m.inputs(),
             EncoderNet::Set { phi, .. } | EncoderNet::Pearl { phi, .. } => phi.inputs(),
-            EncoderNet::Gru { gru, .. } => gru.inputs(),
+            EncoderNet::Gru { embed, gru, .. } => embed.as_ref().map_or(gru.inputs(), Mlp::inputs),
         }
     }
 
@@ -154,7 +176,7 @@ impl Encoder {
             EncoderNet::Set { phi, steps, .. } | EncoderNet::Pearl { phi, steps } => {
                 phi.inputs() * steps
             }
-            EncoderNet::Gru { gru, steps, .. } => gru.inputs() * steps,
+            EncoderNet::Gru { steps, .. } => self.per_step() * steps,
         }
     }
 
@@ -200,9 +222,24 @@ impl Encoder {
                 cache.posterior.forward(factors, t, noise, &mut cache.z);
                 &mut cache.z
             }
-            EncoderNet::Gru { gru, head, .. } => {
-                // h_T = GRU(x_1 … x_T), z = head(h_T); any whole number T of transitions.
-                let h = gru.forward(inputs, inputs.cols() / gru.inputs(), &mut cache.gru);
+            EncoderNet::Gru {
+                embed, gru, head, ..
+            } => {
+                // e_t = f(embed(x_t)) (or x_t), h_T = GRU(e_1 … e_T), z = head(h_T); any whole
+                // number T of transitions.
+                let h = match embed {
+                    None => gru.forward(inputs, inputs.cols() / gru.inputs(), &mut cache.gru),
+                    Some(embed) => {
+                        let (b, per) = (inputs.rows(), embed.inputs());
+                        let t = inputs.cols() / per;
+                        let e = embed.forward(inputs.reshaped(b * t, per), &mut cache.mlp);
+                        // (B·T, width) rows in order are the (B, T·width) sequence rows.
+                        cache.embedded.set_shape(b, t * e.cols());
+                        cache.embedded.as_mut_slice().copy_from_slice(e.as_slice());
+                        embed.activation.forward(cache.embedded.as_mut_slice());
+                        gru.forward(&cache.embedded, t, &mut cache.gru)
+                    }
+                };
                 head.forward(h.view(), &mut cache.rho);
                 cache.rho.output_mut()
             }
@@ -276,8 +313,11 @@ impl Encoder {
                     None,
                 );
             }
-            EncoderNet::Gru { gru, head, .. } => {
-                // dh_T = headᵀ du, then backprop through time (nn::gru).
+            EncoderNet::Gru {
+                embed, gru, head, ..
+            } => {
+                // dh_T = headᵀ du, then backprop through time (nn::gru) and, with an
+                // embedding, de = dGRU/dinput ⊙ f'(e) into it.
                 let h = cache.gru.output();
                 head.backward(
                     h.view(),
@@ -285,7 +325,28 @@ impl Encoder {
                     &cache.du,
                     Some(&mut cache.dpooled),
                 );
-                gru.backward(&mut cache.gru, &cache.dpooled, None);
+                match embed {
+                    None => gru.backward(&mut cache.gru, &cache.dpooled, None),
+                    Some(embed) => {
+                        gru.backward(&mut cache.gru, &cache.dpooled, Some(&mut cache.dembedded));
+                        embed
+                            .activation
+                            .backward(cache.embedded.as_slice(), cache.dembedded.as_mut_slice());
+                        let (b, per) = (inputs.rows(), embed.inputs());
+                        let t = inputs.cols() / per;
+                        cache.dphi.set_shape(b * t, embed.outputs());
+                        cache
+                            .dphi
+                            .as_mut_slice()
+                            .copy_from_slice(cache.dembedded.as_slice());
+                        embed.backward(
+                            inputs.reshaped(b * t, per),
+                            &mut cache.mlp,
+                            &cache.dphi,
+                            None,
+                        );
+                    }
+                }
             }
         }
     }
@@ -296,12 +357,19 @@ impl Encoder {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
             EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
-            EncoderNet::Gru { gru, head, .. } => vec![
-                ("encoder-gru-z", &gru.update),
-                ("encoder-gru-r", &gru.reset),
-                ("encoder-gru-n", &gru.candidate),
-                ("encoder-head", head),
-            ],
+            EncoderNet::Gru {
+                embed, gru, head, ..
+            } => {
+                let mut v: Vec<(&'static str, &Mlp)> =
+                    embed.iter().map(|m| ("encoder-gru-embed", m)).collect();
+                v.extend([
+                    ("encoder-gru-z", &gru.update),
+                    ("encoder-gru-r", &gru.reset),
+                    ("encoder-gru-n", &gru.candidate),
+                    ("encoder-head", head),
+                ]);
+                v
+            }
         }
     }
 
@@ -310,12 +378,19 @@ impl Encoder {
             EncoderNet::Flat(m) => vec![("encoder", m)],
             EncoderNet::Set { phi, rho, .. } => vec![("encoder-phi", phi), ("encoder-rho", rho)],
             EncoderNet::Pearl { phi, .. } => vec![("encoder-factors", phi)],
-            EncoderNet::Gru { gru, head, .. } => vec![
-                ("encoder-gru-z", &mut gru.update),
-                ("encoder-gru-r", &mut gru.reset),
-                ("encoder-gru-n", &mut gru.candidate),
-                ("encoder-head", head),
-            ],
+            EncoderNet::Gru {
+                embed, gru, head, ..
+            } => {
+                let mut v: Vec<(&'static str, &mut Mlp)> =
+                    embed.iter_mut().map(|m| ("encoder-gru-embed", m)).collect();
+                v.extend([
+                    ("encoder-gru-z", &mut gru.update),
+                    ("encoder-gru-r", &mut gru.reset),
+                    ("encoder-gru-n", &mut gru.candidate),
+                    ("encoder-head", head),
+                ]);
+                v
+            }
         }
     }
 }
@@ -341,12 +416,22 @@ mod tests {
     use rand::SeedableRng;
 
     fn encoder(kind: EncoderKind, squash: Squash, activation: Activation) -> Encoder {
+        encoder_with(kind, &[5, 6], squash, activation)
+    }
+
+    fn encoder_with(
+        kind: EncoderKind,
+        hidden: &[usize],
+        squash: Squash,
+        activation: Activation,
+    ) -> Encoder {
         let mut rng = Rng::seed_from_u64(4);
-        Encoder::new(kind, 12, 3, &[5, 6], 3, activation, 1.0, squash, &mut rng)
+        Encoder::new(kind, 12, 3, hidden, 3, activation, 1.0, squash, &mut rng)
     }
 
     /// Every network, both squashes: parameters against central differences. For PEARL with a
-    /// fixed ε, and a loss on the posterior's μ and σ as well as on z.
+    /// fixed ε, and a loss on the posterior's μ and σ as well as on z; the GRU with an
+    /// embedding (two widths) and without (one).
     #[test]
     fn encoder_gradcheck() {
         let seeded = |s: u64| rand_chacha::ChaCha8Rng::seed_from_u64(s);
@@ -355,14 +440,15 @@ mod tests {
             random_mat(4, 3, &mut seeded(8)),
             random_mat(4, 3, &mut seeded(9)),
         );
-        for kind in [
-            EncoderKind::Flat,
-            EncoderKind::Set,
-            EncoderKind::Pearl,
-            EncoderKind::Gru,
+        for (kind, hidden) in [
+            (EncoderKind::Flat, &[5, 6][..]),
+            (EncoderKind::Set, &[5, 6]),
+            (EncoderKind::Pearl, &[5, 6]),
+            (EncoderKind::Gru, &[5, 6]),
+            (EncoderKind::Gru, &[6]),
         ] {
             for squash in [Squash::None, Squash::Tanh] {
-                let mut enc = encoder(kind, squash, Activation::Relu);
+                let mut enc = encoder_with(kind, hidden, squash, Activation::Relu);
                 let pearl = enc.is_probabilistic();
                 let noise = pearl.then_some(&eps);
                 let dpost = pearl.then_some((&cmu, &csig));
@@ -382,7 +468,7 @@ mod tests {
                         None => loss,
                     }
                 });
-                let what = format!("{kind:?} {squash:?}");
+                let what = format!("{kind:?} {hidden:?} {squash:?}");
                 assert_grad_close(&what, &enc.flat_grads(), &num, 1e-6);
             }
         }
@@ -466,7 +552,8 @@ mod tests {
             .is_none());
     }
 
-    /// A GRU encoder reads the transitions in order; its checkpoint names are its gates'.
+    /// A GRU encoder reads the transitions in order; its checkpoint names are its gates' (and
+    /// its embedding's: every width but the last is a layer of it).
     #[test]
     fn gru_encoder_depends_on_the_order() {
         let mut rng = Rng::seed_from_u64(4);
@@ -489,9 +576,10 @@ mod tests {
         assert_eq!(
             names,
             [
-                ("encoder-gru-z", vec![10, 6]),
-                ("encoder-gru-r", vec![10, 6]),
-                ("encoder-gru-n", vec![10, 6]),
+                ("encoder-gru-embed", vec![4, 5]),
+                ("encoder-gru-z", vec![11, 6]),
+                ("encoder-gru-r", vec![11, 6]),
+                ("encoder-gru-n", vec![11, 6]),
                 ("encoder-head", vec![6, 3]),
             ]
         );

@@ -94,8 +94,9 @@ pub enum EncoderKind {
     /// transition, their product is the posterior over `z`; training samples `z` from it
     /// (reparameterised), evaluation uses its mean. Order-free, any number of transitions.
     Pearl,
-    /// A GRU over the transitions in order (hidden width: the last `encoder_hidden` entry),
-    /// then a linear head on its last state.
+    /// A GRU over the transitions in order, then a linear head on its last state: the last
+    /// `encoder_hidden` width is the GRU's, the others are layers of an MLP on each
+    /// transition before it.
     Gru,
 }
 
@@ -397,11 +398,14 @@ impl AgentConfig {
             Conditioning::Concat => 0,
             _ => (a.latent_dim + 1) * (2 * a.policy_hidden.iter().sum::<usize>() + 2),
         };
-        // The flat MLP's count bounds the set encoder's; a GRU has three gates on
-        // [transition, h], then the head.
-        let enc = match (a.encoder, a.encoder_hidden.last()) {
-            (EncoderKind::Gru, Some(&h)) => {
-                3 * (a.probe_features.per_step() + h + 1) * h + (h + 1) * a.latent_dim
+        // The flat MLP's count bounds the set encoder's; a GRU has its embedding (every width
+        // but the last), three gates on [embedded transition, h], then the head.
+        let enc = match (a.encoder, a.encoder_hidden.split_last()) {
+            (EncoderKind::Gru, Some((&h, layers))) => {
+                let per = a.probe_features.per_step();
+                let embed = count([&[per][..], layers].concat());
+                let x = layers.last().copied().unwrap_or(per);
+                embed + 3 * (x + h + 1) * h + (h + 1) * a.latent_dim
             }
             _ => count(enc),
         };

@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::config::Config;
+use crate::config::{Config, EncoderKind};
 use crate::error::{Error, Result};
 use crate::fsio::{names, write_atomic};
 use crate::nn::{Mlp, Params};
@@ -159,10 +159,11 @@ impl Checkpoint {
         // A current checkpoint reads in one plain pass (what every save's read-back and every
         // load costs: ~4 ms for a 1.6 MB model.json, where the careful path below takes ~7).
         // Anything else goes the careful way, for its migration or its message.
-        let ck = match serde_json::from_str::<Checkpoint>(text) {
+        let mut ck = match serde_json::from_str::<Checkpoint>(text) {
             Ok(ck) if ck.format_version == FORMAT_VERSION => ck,
             _ => Checkpoint::parse_carefully(text)?,
         };
+        ck.read_unembedded_gru();
         ck.config
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
@@ -172,6 +173,19 @@ impl Checkpoint {
             ck.trainer()?;
         }
         Ok(ck)
+    }
+
+    /// A GRU encoder once used only the last `encoder_hidden` width (the others were ignored);
+    /// they are now an embedding before it. A checkpoint with several widths and no embedding
+    /// network was written that way: its config now says so, and it loads as it ran.
+    fn read_unembedded_gru(&mut self) {
+        let a = &mut self.config.agent;
+        if a.encoder == EncoderKind::Gru
+            && a.encoder_hidden.len() > 1
+            && !self.networks.iter().any(|n| n.name == "encoder-gru-embed")
+        {
+            a.encoder_hidden.drain(..a.encoder_hidden.len() - 1);
+        }
     }
 
     /// Parse with errors that name the field's path. The version is checked before the layout,
@@ -266,4 +280,32 @@ fn migrate_v1(v: &mut serde_json::Value) {
         }
     }
     obj.insert("networks".into(), Value::Array(networks));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::trainer::tests::small_config;
+
+    /// A GRU checkpoint written when only the last `encoder_hidden` width counted (no
+    /// embedding network) loads as it ran: its config reads that one width, its networks load.
+    #[test]
+    fn an_unembedded_gru_checkpoint_loads_as_it_ran() {
+        let mut config = small_config();
+        config.agent.encoder = EncoderKind::Gru;
+        config.agent.encoder_hidden = vec![12];
+        let t = Trainer::new(config, 3);
+        let mut old = serde_json::to_value(Checkpoint::of(&t, None)).unwrap();
+        old["config"]["agent"]["encoder_hidden"] = serde_json::json!([40, 12]);
+        let ck = Checkpoint::from_json(&old.to_string()).unwrap();
+        assert_eq!(ck.config.agent.encoder_hidden, [12]);
+        assert_eq!(ck.agent().unwrap().flat_params(), t.agent.flat_params());
+        // With its embedding stored, the same widths are the current layout: nothing changes.
+        let mut config = small_config();
+        config.agent.encoder = EncoderKind::Gru;
+        config.agent.encoder_hidden = vec![40, 12];
+        let t = Trainer::new(config, 3);
+        let ck = Checkpoint::from_json(&serde_json::to_string(&Checkpoint::of(&t, None)).unwrap());
+        assert_eq!(ck.unwrap().config.agent.encoder_hidden, [40, 12]);
+    }
 }
