@@ -31,6 +31,8 @@ pub enum Purpose {
     /// MAML's adaptation episodes before an evaluation's trials (keyed by variant). Numbered
     /// apart from the others so that streams added in parallel branches cannot collide.
     Adapt = 21,
+    /// The resamples of `metarl compare`'s stratified bootstrap (keyed by side: A 0, B 1).
+    Bootstrap = 22,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

@@ -3,7 +3,7 @@
 //! field of `study.json`, and every statement about where the context matters is computed
 //! from those numbers.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::results::{R2OverSeeds, SeedsCell};
 use crate::config::Config;
@@ -20,7 +20,7 @@ pub const CI_PERCENT: u32 = 95;
 pub const EQUIVALENCE_MARGIN: f64 = 5.0;
 
 /// Everything a study's report says (`study.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Study {
     pub format_version: u32,
     pub config_name: String,
@@ -47,14 +47,14 @@ pub struct Study {
 }
 
 /// A variant and the parameters that vary across the study's variants.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyVariant {
     pub name: String,
     pub split: String,
     pub params: Vec<ParamValue>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParamValue {
     pub param: String,
     /// The nominal value (a ranged parameter's: see `range`).
@@ -63,7 +63,7 @@ pub struct ParamValue {
     pub range: Option<[f64; 2]>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PaperValue {
     /// `learned`, `random` or `zero` (the paper's context and its ablations).
     pub context: String,
@@ -74,7 +74,7 @@ pub struct PaperValue {
 }
 
 /// One context mode's multi-seed run, evaluated.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModeStudy {
     /// `learned`, `none` or `oracle` (`agent.context`).
     pub mode: String,
@@ -103,13 +103,13 @@ pub struct ModeStudy {
 
 /// A planned seed left out of an aggregated study, and why (`not_started`, `running`,
 /// `interrupted`, `diverged`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MissingSeed {
     pub seed: u64,
     pub state: String,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SplitMean {
     pub split: String,
     pub context: String,
@@ -119,7 +119,7 @@ pub struct SplitMean {
 }
 
 /// Over the seeds that solved: how many, and episodes and seconds to solve.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingStats {
     pub n_seeds: usize,
     pub solved: usize,
@@ -127,7 +127,7 @@ pub struct TrainingStats {
     pub seconds: Option<SolveStats>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SolveStats {
     pub median: f64,
     pub mean: f64,
@@ -150,7 +150,7 @@ impl SolveStats {
 }
 
 /// One (variant, context) cell over seeds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyCell {
     pub variant: String,
     pub split: String,
@@ -178,7 +178,7 @@ impl StudyCell {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct R2Row {
     pub param: String,
     pub train_in_sample: Option<Stat>,
@@ -186,7 +186,7 @@ pub struct R2Row {
 }
 
 /// A mean over seeds with its CI.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stat {
     pub n_seeds: usize,
     pub mean: f64,
@@ -204,7 +204,7 @@ impl Stat {
 }
 
 /// The pole-mass × half-length sweep of every seed, cell by cell over seeds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepStats {
     /// The training seeds swept.
     pub seeds: Vec<u64>,
@@ -314,14 +314,14 @@ pub fn write_sweep_over_seeds_csv(
     write_csv(path, &header, &rows)
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Figure {
     pub label: String,
     pub path: String,
 }
 
 /// `a − b` over seeds, on one split's mean or one variant.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Comparison {
     /// `split` (the mean over a split's variants, per seed) or `variant`.
     pub scope: String,
@@ -337,12 +337,26 @@ pub struct Comparison {
     pub n_b: usize,
     pub difference: f64,
     pub ci95: Option<f64>,
+    /// The t quantile's degrees of freedom (Welch's `ν` unrounded, or pairs − 1).
+    #[serde(default)]
+    pub df: Option<f64>,
     /// Whether the CI excludes 0; `None` without a CI (one seed).
     pub detectable: Option<bool>,
 }
 
+impl Comparison {
+    /// The difference and its interval.
+    pub fn difference(&self) -> Difference {
+        Difference {
+            difference: self.difference,
+            ci95: self.ci95,
+            df: self.df,
+        }
+    }
+}
+
 /// A mode and the context its policy got (its own or an ablation).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
     pub mode: String,
     pub context: String,
@@ -589,7 +603,12 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
             } else {
                 welch_difference(&va, &vb)
             };
-            let Some(Difference { difference, ci95 }) = d.clone() else {
+            let Some(Difference {
+                difference,
+                ci95,
+                df,
+            }) = d.clone()
+            else {
                 continue;
             };
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
@@ -611,6 +630,7 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
                 n_b: vb.len(),
                 difference,
                 ci95,
+                df,
                 detectable: d.and_then(|d| d.detectable()),
             });
         }
@@ -638,10 +658,13 @@ fn signed(v: f64, digits: usize) -> String {
     format!("{v:+.digits$}")
 }
 
-fn verdict(c: &Comparison) -> &'static str {
-    match c.detectable {
+/// The verdict of a difference in a word or three, as REPORT.md's tables print it (and
+/// `metarl compare`'s): `no detectable difference` when its CI covers 0, `higher` or `lower`
+/// (A than B) when it does not, `no CI (1 seed)` without one.
+pub fn verdict(d: &Difference) -> &'static str {
+    match d.detectable() {
         Some(false) => "no detectable difference",
-        Some(true) if c.difference > 0.0 => "higher",
+        Some(true) if d.difference > 0.0 => "higher",
         Some(true) => "lower",
         None => "no CI (1 seed)",
     }
@@ -930,7 +953,7 @@ fn matters_section(s: &Study, out: &mut String) {
                         })
                         .map_or_else(
                             || "–".into(),
-                            |c| format!("{} ({})", difference_text(c), verdict(c)),
+                            |c| format!("{} ({})", difference_text(c), verdict(&c.difference())),
                         ),
                 );
             }
@@ -1107,31 +1130,52 @@ fn figures_section(s: &Study, out: &mut String) {
 /// The verdict of a split comparison, in words: what no detectable difference means depends
 /// on what is compared.
 fn plain(c: &Comparison, margin: f64) -> String {
-    if c.detectable == Some(false) && c.ci95.is_some_and(|ci| ci > margin) {
+    verdict_sentence(
+        &c.difference(),
+        &c.a.label(),
+        &c.b.label(),
+        Some((&c.a.context, &c.b.context)),
+        margin,
+    )
+}
+
+/// A difference `a − b` in a sentence, as REPORT.md's split lines (and `metarl compare`)
+/// write it: a CI covering 0 is *no detectable difference*, inconclusive when wider than
+/// ±`margin`; one excluding 0 says which side is higher. `contexts`, when `a` and `b` are
+/// context modes, says what an absent difference means (`learned` vs `none`: the context
+/// does not matter here).
+pub fn verdict_sentence(
+    d: &Difference,
+    a: &str,
+    b: &str,
+    contexts: Option<(&str, &str)>,
+    margin: f64,
+) -> String {
+    if d.detectable() == Some(false) && d.ci95.is_some_and(|ci| ci > margin) {
         return format!(
             "no detectable difference, but inconclusive: the CI is wider than ±{margin}, so \
              neither \"the same\" nor \"different\" is shown; more seeds would tell"
         );
     }
-    let same = match (c.a.context.as_str(), c.b.context.as_str()) {
-        ("learned", "none") => {
+    let same = match contexts {
+        Some(("learned", "none")) => {
             "no detectable difference: the context does not matter here (a \
                                 policy trained without one does as well)"
         }
-        ("learned", "zero") => {
+        Some(("learned", "zero")) => {
             "no detectable difference: the context does not matter here (the \
                                 trained policy does as well with z = 0)"
         }
-        ("oracle", "learned") => {
+        Some(("oracle", "learned")) => {
             "no detectable difference: the learned context does as well as \
                                   the true parameters"
         }
         _ => "no detectable difference",
     };
-    match c.detectable {
+    match d.detectable() {
         Some(false) => same.into(),
-        Some(true) if c.difference > 0.0 => format!("{} is higher", c.a.label()),
-        Some(true) => format!("{} is higher", c.b.label()),
+        Some(true) if d.difference > 0.0 => format!("{a} is higher"),
+        Some(true) => format!("{b} is higher"),
         None => "one seed, no CI".into(),
     }
 }

@@ -1,7 +1,11 @@
 //! Summary statistics, each named for what it is: over trials (population), over seeds
-//! (sample standard deviation and a Student-t 95% confidence interval of the mean).
+//! (sample standard deviation and a Student-t 95% confidence interval of the mean), of two
+//! sets of seeds (Welch's and the paired t interval of a difference), and across tasks
+//! ([`rliable`]: interquartile mean, probability of improvement, stratified bootstrap).
 
-use serde::Serialize;
+pub mod rliable;
+
+use serde::{Deserialize, Serialize};
 
 /// Mean and *population* standard deviation (over the trials of one evaluation); `NaN`s for
 /// no values.
@@ -81,12 +85,16 @@ impl OverSeeds {
 }
 
 /// A difference of two means with its 95% confidence interval.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Difference {
     /// `mean(a) − mean(b)`.
     pub difference: f64,
     /// Half-width of the 95% CI of the difference; `None` with fewer than two values a side.
     pub ci95: Option<f64>,
+    /// The degrees of freedom of the t quantile: Welch–Satterthwaite's `ν` (unrounded; the
+    /// quantile is read at `⌊ν⌋`) or `n − 1` pairs; `None` without a CI, or for two samples
+    /// without spread.
+    pub df: Option<f64>,
 }
 
 impl Difference {
@@ -97,30 +105,36 @@ impl Difference {
 }
 
 /// Two independent samples (e.g. per-seed means of two separately trained agents): Welch's
-/// t interval, `t₀.₉₇₅(⌊ν⌋) · √(s²_a/n_a + s²_b/n_b)` with the Welch–Satterthwaite `ν`
-/// (rounded down: the wider interval). `None` for an empty side.
+/// t interval, `t₀.₉₇₅(⌊ν⌋) · √(s²_a/n_a + s²_b/n_b)` with the Welch–Satterthwaite
+/// `ν = (s²_a/n_a + s²_b/n_b)² / ((s²_a/n_a)²/(n_a − 1) + (s²_b/n_b)²/(n_b − 1))` (rounded
+/// down: the wider interval). `None` for an empty side.
 pub fn welch_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
     let (sa, sb) = (OverSeeds::of(a)?, OverSeeds::of(b)?);
     let difference = sa.mean - sb.mean;
-    let ci95 = match (sa.sd, sb.sd) {
+    let (ci95, df) = match (sa.sd, sb.sd) {
         (Some(da), Some(db)) => {
             let (va, vb) = (da * da / a.len() as f64, db * db / b.len() as f64);
             let se = (va + vb).sqrt();
             if se == 0.0 {
-                Some(0.0)
+                (Some(0.0), None)
             } else {
                 let df = (va + vb).powi(2)
                     / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
-                Some(t95((df.floor() as usize).max(1)) * se)
+                (Some(t95((df.floor() as usize).max(1)) * se), Some(df))
             }
         }
-        _ => None,
+        _ => (None, None),
     };
-    Some(Difference { difference, ci95 })
+    Some(Difference {
+        difference,
+        ci95,
+        df,
+    })
 }
 
 /// Paired samples (the same seeds and trials under two conditions): the Student t interval
-/// of the mean of `a_i − b_i`. `None` for no pairs or unequal lengths.
+/// of the mean of `a_i − b_i`, `t₀.₉₇₅(n − 1) · sd(d) / √n`. `None` for no pairs or unequal
+/// lengths.
 pub fn paired_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
     if a.len() != b.len() {
         return None;
@@ -130,6 +144,7 @@ pub fn paired_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
     Some(Difference {
         difference: o.mean,
         ci95: o.ci95,
+        df: o.ci95.map(|_| (d.len() - 1) as f64),
     })
 }
 
@@ -167,5 +182,28 @@ mod tests {
             (1.0, Some(0.0), Some(true))
         );
         assert!(paired_difference(&[1.0], &[1.0, 2.0]).is_none());
+    }
+
+    #[test]
+    fn welch_uses_satterthwaite_degrees_of_freedom_not_the_pooled_variance() {
+        // a = 1..=5 (s² = 5/2, n 5), b = 2, 4, 9 (s² = 13, n 3): s²/n = 1/2 and 13/3,
+        // se² = 29/6, ν = (29/6)² / ((1/2)²/4 + (13/3)²/2) = 3364/1361 ≈ 2.47, read at 2.
+        let w = welch_difference(&[1.0, 2.0, 3.0, 4.0, 5.0], &[2.0, 4.0, 9.0]).unwrap();
+        assert_eq!(w.difference, -2.0);
+        assert!((w.df.unwrap() - 3364.0 / 1361.0).abs() < 1e-12, "{w:?}");
+        assert!((w.ci95.unwrap() - 4.303 * (29.0f64 / 6.0).sqrt()).abs() < 1e-12);
+        // A pooled-variance interval would be t(6) · √(6 · (1/5 + 1/3)) ≈ 4.38: not this.
+        assert!((w.ci95.unwrap() - 2.447 * 3.2f64.sqrt()).abs() > 1.0);
+    }
+
+    #[test]
+    fn paired_is_the_t_interval_of_the_per_seed_differences() {
+        // d = 1, 2, 1, 3: mean 7/4, s² = 11/12, se = √(11/48), t(3) = 3.182.
+        let p = paired_difference(&[5.0, 7.0, 6.0, 9.0], &[4.0, 5.0, 5.0, 6.0]).unwrap();
+        assert_eq!((p.difference, p.df), (1.75, Some(3.0)));
+        assert!((p.ci95.unwrap() - 3.182 * (11.0f64 / 48.0).sqrt()).abs() < 1e-12);
+        // Welch on the same values ignores the pairing: a wider interval.
+        let w = welch_difference(&[5.0, 7.0, 6.0, 9.0], &[4.0, 5.0, 5.0, 6.0]).unwrap();
+        assert!(w.ci95.unwrap() > p.ci95.unwrap() + 0.5);
     }
 }
