@@ -45,6 +45,12 @@ pub enum Command {
     /// The whole study: train every context mode over the seeds, evaluate, ablate and sweep
     /// each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
     Study(StudyArgs),
+    /// Compare two runs (single or multi-seed) or two studies: per variant and split, A − B
+    /// with a 95% CI (paired when the seeds and trials match, else Welch) and REPORT.md's
+    /// verdict; across variants, rliable's IQM of normalised scores and P(A > B) with
+    /// stratified-bootstrap CIs; and the config fields in which A and B differ. A run is
+    /// evaluated now (nothing written); a study's numbers come from its study.json.
+    Compare(CompareArgs),
     /// Step one environment from a given internal state through given actions and print every
     /// step as JSON, to check the simulators against Gymnasium. Trains nothing, writes nothing.
     ///
@@ -53,6 +59,24 @@ pub enum Command {
     /// as Gymnasium's environment itself does. Example: `metarl simulate --env pendulum
     /// --param m=0.5 --state '[3.1, 0.0]' --actions '[2.0, -2.0, 0.5]'`.
     Simulate(SimulateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// A run directory (single or multi-seed) or a study directory.
+    #[arg(value_name = "A")]
+    pub a: PathBuf,
+    /// Another, compared with A (A − B).
+    #[arg(value_name = "B")]
+    pub b: PathBuf,
+    /// Trials per variant and seed when evaluating a run, 1 to 100000 [default: a study's
+    /// on the other side, else the run's eval.trials].
+    #[arg(long, value_name = "N")]
+    pub trials: Option<usize>,
+    /// Print the comparison as JSON (flat `rows` and `aggregates` lists for
+    /// `pandas.json_normalize`) instead of tables.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

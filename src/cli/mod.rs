@@ -4,6 +4,7 @@
 
 mod adapt;
 pub mod args;
+mod compare;
 mod completions;
 mod eval;
 mod runs;
@@ -41,6 +42,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Completions(a) => completions::completions(a),
         Command::Man(a) => completions::man(a),
         Command::Study(a) => study::study(a),
+        Command::Compare(a) => compare::compare(a),
         Command::Simulate(a) => simulate::simulate(a),
     }
 }

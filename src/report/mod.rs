@@ -3,6 +3,7 @@
 //! Statistics are named for what they are; parameters come from the one table
 //! [`crate::env::PARAMS`].
 
+pub mod compare;
 pub mod curve;
 pub mod figures;
 pub mod results;
