@@ -40,6 +40,13 @@ pub mod names {
     /// The files a study writes at its top level (each context mode's multi-seed run goes in
     /// a directory named after the mode, [`STUDY_MODES`]).
     pub const STUDY_FILES: [&str; 3] = [STUDY_PLAN, STUDY_JSON, STUDY_REPORT];
+    /// `study --vary PATH=V1,V2,…`: its plan (the field, the values, the study's arguments),
+    /// written before any training; each value's study goes in `PATH=VALUE/`.
+    pub const VARY_PLAN: &str = "vary-plan.json";
+    /// Every number of the `--vary` comparison's report (`REPORT.md` beside it).
+    pub const VARY_JSON: &str = "vary.json";
+    /// The files `study --vary` writes at its top level.
+    pub const VARY_FILES: [&str; 3] = [VARY_PLAN, VARY_JSON, STUDY_REPORT];
     /// The directories of a study's context modes (`agent.context` values).
     pub const STUDY_MODES: [&str; 3] = ["learned", "none", "oracle"];
     /// Names written by metarl 0.1's first layout, still cleared by `--force`.
@@ -403,6 +410,34 @@ pub fn holds_study(dir: &Path) -> bool {
         .is_some_and(|s| s.format_version > 0 && !s.seeds.is_empty() && !s.contexts.is_empty())
 }
 
+/// Delete every output `study --vary` wrote in `dir`: each value's study (`dirs`, relative;
+/// [`clear_study`], the directory going once empty), then its top-level files
+/// ([`names::VARY_FILES`], the plan last). Nothing when `dir` holds no vary plan.
+pub fn clear_vary(dir: &Path, dirs: &[String]) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let plan = dir.join(names::VARY_PLAN);
+    if !plan.is_file() {
+        return Ok(removed);
+    }
+    for d in dirs {
+        let sub = dir.join(d);
+        if sub.is_dir() && !sub.is_symlink() && holds_study(&sub) {
+            removed.extend(clear_study(&sub)?);
+            if std::fs::remove_dir(&sub).is_ok() {
+                removed.push(sub);
+            }
+        }
+    }
+    for name in [names::VARY_JSON, names::STUDY_REPORT, names::VARY_PLAN] {
+        let path = dir.join(name);
+        if path.is_file() {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            removed.push(path);
+        }
+    }
+    Ok(removed)
+}
+
 /// Delete every output a study wrote in `dir` — its top-level files ([`names::STUDY_FILES`],
 /// temporaries) and, in each mode directory ([`names::STUDY_MODES`]) that holds a metarl run,
 /// that run's outputs ([`clear_outputs`]; the directory goes once empty) — only when `dir`
@@ -699,7 +734,9 @@ pub fn record_latest(run: &Path) -> Option<String> {
     })
 }
 
-/// `--run DIR` when given, else the latest run; a clear message when there is none.
+/// `--run DIR` when given, else the latest run; a clear message when there is none. A study
+/// (or a `study --vary`) directory is returned as it is: [`crate::run::study::mode_of`] picks
+/// the mode to evaluate.
 pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
     if let Some(r) = run {
         if !r.exists() {
@@ -714,28 +751,6 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
                 "--run {}: a file; pass the run's directory{}",
                 r.display(),
                 parent.map_or_else(String::new, |p| format!(" (`{}`)", p.display()))
-            )));
-        }
-        if r.join(names::STUDY_PLAN).is_file() && !r.join(names::MODEL).exists() {
-            // A study holds one multi-seed run per context mode.
-            let mut modes: Vec<String> = std::fs::read_dir(r)
-                .map_err(|e| Error::io(r, e))?
-                .filter_map(|e| e.ok())
-                .filter(|e| e.path().join(names::SEEDS_PLAN).is_file())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect();
-            modes.sort();
-            let example = modes.first().map_or("learned", String::as_str);
-            return Err(Error::Usage(format!(
-                "--run {}: a study (its report is {}); pass one mode's run, e.g. `--run {}`{}",
-                r.display(),
-                r.join(names::STUDY_REPORT).display(),
-                r.join(example).display(),
-                if modes.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (modes here: {})", modes.join(", "))
-                }
             )));
         }
         return Ok(r.to_path_buf());

@@ -211,26 +211,3 @@ fn stray_temps_are_removed() {
         "a live process's temp file"
     );
 }
-
-#[test]
-fn a_study_given_as_a_run_names_its_modes() {
-    let tmp = tempfile::tempdir().unwrap();
-    let study = tmp.path();
-    std::fs::write(study.join(names::STUDY_PLAN), "{}").unwrap();
-    for mode in ["none", "learned"] {
-        std::fs::create_dir(study.join(mode)).unwrap();
-        std::fs::write(study.join(mode).join(names::SEEDS_PLAN), "{}").unwrap();
-    }
-    let err = resolve_run(Some(study)).unwrap_err().to_string();
-    assert!(err.contains("a study"), "{err}");
-    assert!(err.contains("modes here: learned, none"), "{err}");
-    assert!(
-        err.contains(&format!("--run {}", study.join("learned").display())),
-        "{err}"
-    );
-    // One mode's run is a run.
-    assert_eq!(
-        resolve_run(Some(&study.join("none"))).unwrap(),
-        study.join("none")
-    );
-}

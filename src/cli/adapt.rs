@@ -9,7 +9,7 @@ use crate::agent::ActionMode;
 use crate::cli::args::{AdaptArgs, AdaptAxis};
 use crate::error::{Error, Result};
 use crate::eval::{self, CurveAxis};
-use crate::fsio::{names, resolve_run};
+use crate::fsio::names;
 use crate::report::curve::{
     curve_json, curve_table, summarise, worst_name, write_curve_csv, CurveInfo, SeedCurve,
 };
@@ -41,7 +41,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
             "--shots fixes the shots of a probe-steps curve; a shots curve takes --values".into(),
         ));
     }
-    let dir = resolve_run(args.run.run.as_deref())?;
+    let dir = super::resolve_run(args.run.run.as_deref())?;
     // (training seed, checkpoint, agent) of every seed: one for a single run.
     let single;
     let seeds_run;

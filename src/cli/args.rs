@@ -123,7 +123,7 @@ pub struct StudyArgs {
     pub shard: Option<String>,
     /// Evaluate the study in DIR as it stands (shards may still be training): every mode over
     /// its finished seeds, the others named in REPORT.md and study.json. Trains nothing.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "out", "contexts", "overrides", "force", "threads"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "out", "contexts", "overrides", "force", "threads", "vary"])]
     pub aggregate: Option<PathBuf>,
     /// Study directory [default: runs/study-<config name>].
     #[arg(long, value_name = "DIR")]
@@ -151,6 +151,12 @@ pub struct StudyArgs {
     /// Print study.json on stdout instead of the report (the files are written either way).
     #[arg(long)]
     pub json: bool,
+    /// Run the study once per value of a config field, e.g. `agent.encoder=flat,set,pearl,gru`:
+    /// each value's study in DIR/PATH=VALUE/ (exactly `study … --set PATH=VALUE`), then
+    /// DIR/REPORT.md and DIR/vary.json compare every value with the first. Every value is
+    /// checked before anything is written [default DIR: runs/study-<config name>-<path>].
+    #[arg(long, value_name = "PATH=V1,V2,...")]
+    pub vary: Option<String>,
 }
 
 #[derive(Debug, Args)]

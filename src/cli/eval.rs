@@ -15,7 +15,7 @@ use crate::cli::args::{AblateArgs, EvalArgs};
 use crate::config::{ParamOverrides, ResolvedVariant, Split};
 use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode, ContextQuality, VariantResult};
-use crate::fsio::{names, resolve_run};
+use crate::fsio::names;
 use crate::report::figures;
 use crate::report::{
     results_json, results_table, write_context_csv, write_results_csv, write_sweep_csv, EvalInfo,
@@ -153,7 +153,7 @@ fn quality_text(q: &ContextQuality) -> String {
 
 pub fn eval(args: EvalArgs) -> Result<()> {
     let parsed = parse_variants(&args.variants)?;
-    let dir = resolve_run(args.run.run.as_deref())?;
+    let dir = super::resolve_run(args.run.run.as_deref())?;
     if args.aggregate {
         let agg = seeds::load_aggregate(&dir)?;
         let coverage = seeds::Coverage::of(&agg);
@@ -430,7 +430,7 @@ pub(super) fn sweep_figure(
 }
 
 pub fn ablate(args: AblateArgs) -> Result<()> {
-    let dir = resolve_run(args.run.run.as_deref())?;
+    let dir = super::resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
     let context_free = |config: &crate::config::Config| {
         // (MAML's ablation is adapted vs unadapted, whatever its context.)

@@ -12,6 +12,7 @@ mod seeds;
 mod simulate;
 mod study;
 mod train;
+mod vary;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -55,6 +56,19 @@ fn print(text: &str) -> Result<()> {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(Error::BrokenPipe),
         Err(e) => Err(Error::io("<stdout>", e)),
+    }
+}
+
+/// The run `--run DIR` (or runs/latest) names: a study or `study --vary` directory stands for
+/// one of its modes, which a notice on stderr names.
+fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
+    let dir = crate::fsio::resolve_run(run)?;
+    match crate::run::study::mode_of(&dir)? {
+        Some((mode, notice)) => {
+            eprintln!("metarl: {notice}");
+            Ok(mode)
+        }
+        None => Ok(dir),
     }
 }
 

@@ -28,24 +28,83 @@ const SWEEP_LENGTH: &str = "0.05:3.0:12";
 
 pub fn study(args: StudyArgs) -> Result<()> {
     if let Some(dir) = &args.aggregate {
+        if crate::run::study::VaryPlan::load(dir)?.is_some() {
+            return super::vary::aggregate(dir, &args);
+        }
         return aggregate_study(dir, &args);
     }
-    let (Some(config_arg), Some(seeds_arg)) = (&args.config, &args.seeds) else {
-        return Err(Error::Usage(
-            "study needs --config FILE and --seeds A..B (or --aggregate DIR)".into(),
-        ));
-    };
+    if let Some(vary) = &args.vary {
+        return super::vary::vary(vary, &args);
+    }
     // Everything is checked before --out is made.
     let shard = args
         .shard
         .as_deref()
         .map(super::train::parse_shard)
         .transpose()?;
+    let threads = super::train::threads(args.threads, true)?;
+    let (plan, mode_plans) = plan_study(&args, None)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
+    let quiet = args.quiet || args.json;
+    if let Some(shard) = shard {
+        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
+    }
+
+    let (dir, lock) = OutDir::prepare_locked(&out)?;
+    let result = (|| {
+        claim(&out, &plan, args.force, quiet)?;
+        plan.save(&out)?;
+        // The study, not its last mode, is what a later `eval` finds (it names the mode it
+        // then evaluates).
+        record_latest(&out);
+        let study = run_study(&out, &plan, &mode_plans, threads, quiet, false)?;
+        print_study(&out, &study, &args)
+    })();
+    drop(lock);
+    let result = result.map_err(as_study_interrupt);
+    if result.is_err() && !out.join(names::STUDY_PLAN).exists() {
+        dir.discard_if_created();
+    }
+    result
+}
+
+/// One instruction for an interrupted study, the study's (an interrupted mode's error names
+/// its own `train --resume`).
+pub(super) fn as_study_interrupt(e: Error) -> Error {
+    if e.exit_code() == 130 {
+        Error::StudyInterrupted
+    } else {
+        e
+    }
+}
+
+/// runs/latest ← `dir`; failing to record it is a warning.
+pub(super) fn record_latest(dir: &Path) {
+    if let Some(w) = fsio::record_latest(dir) {
+        warn(&w);
+    }
+}
+
+/// The study `args` ask for, checked (contexts, seeds, config with its `--set`s and `extra`,
+/// trials, probe budget), and each mode's multi-seed plan. Writes nothing.
+pub(super) fn plan_study(
+    args: &StudyArgs,
+    extra: Option<&str>,
+) -> Result<(StudyPlan, Vec<SeedsPlan>)> {
+    let (Some(config_arg), Some(seeds_arg)) = (&args.config, &args.seeds) else {
+        return Err(Error::Usage(
+            "study needs --config FILE and --seeds A..B (or --aggregate DIR)".into(),
+        ));
+    };
     let contexts = parse_contexts(&args.contexts)?;
     let seeds = super::train::parse_seeds(seeds_arg)?;
-    let threads = super::train::threads(args.threads, true)?;
     let path = Config::resolve_path(config_arg);
-    let config = Config::load_with(&path, &args.overrides)?;
+    let mut overrides = args.overrides.clone();
+    overrides.extend(extra.map(String::from));
+    let config = Config::load_with(&path, &overrides)?;
     // The resolved number, so `--trials 20` and the default 20 are the same plan.
     let trials = args.trials.unwrap_or(config.eval.trials);
     let plan = StudyPlan {
@@ -54,7 +113,7 @@ pub fn study(args: StudyArgs) -> Result<()> {
         config,
         seeds,
         contexts,
-        overrides: args.overrides.clone(),
+        overrides,
         trials,
     };
     let mode_plans = plan
@@ -69,52 +128,67 @@ pub fn study(args: StudyArgs) -> Result<()> {
         )));
     }
     super::probe_budget(trials, 1, plan.config.agent.probe_steps)?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
-    let quiet = args.quiet || args.json;
-    if let Some(shard) = shard {
-        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
-    }
-
-    let (dir, lock) = OutDir::prepare_locked(&out)?;
-    let result = (|| {
-        claim(&out, &plan, args.force, quiet)?;
-        plan.save(&out)?;
-        for (&mode, sp) in plan.contexts.iter().zip(&mode_plans) {
-            train_mode(&out, mode, sp, threads, quiet)?;
-        }
-        let study = evaluate(&out, &plan, trials, quiet, false)?;
-        write_study(&out, &study, &args)
-    })();
-    drop(lock);
-    // One instruction, the study's (an interrupted mode's error names its own `train --resume`).
-    let result = result.map_err(|e| {
-        if e.exit_code() == 130 {
-            Error::StudyInterrupted
-        } else {
-            e
-        }
-    });
-    if result.is_err() && !out.join(names::STUDY_PLAN).exists() {
-        dir.discard_if_created();
-    }
-    result
+    Ok((plan, mode_plans))
 }
 
-/// `study.json` and `REPORT.md` in `out`, and one of them on stdout.
-fn write_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
+/// Train (or continue) every mode of the study in `out` (claimed, its plan saved), evaluate
+/// them and write `study.json` and `REPORT.md`. With `reuse`, a study whose modes were all
+/// finished already and whose `study.json` covers every planned seed is read back instead of
+/// evaluated again (evaluation is deterministic: the same numbers).
+pub(super) fn run_study(
+    out: &Path,
+    plan: &StudyPlan,
+    mode_plans: &[SeedsPlan],
+    threads: usize,
+    quiet: bool,
+    reuse: bool,
+) -> Result<Study> {
+    let mut trained = false;
+    for (&mode, sp) in plan.contexts.iter().zip(mode_plans) {
+        trained |= train_mode(out, mode, sp, threads, quiet)?;
+    }
+    if reuse && !trained {
+        if let Some(study) = finished_study(out)? {
+            return Ok(study);
+        }
+    }
+    let study = evaluate(out, plan, plan.trials, quiet, false)?;
+    save_study(out, &study)?;
+    Ok(study)
+}
+
+/// `out`'s `study.json` when it covers every planned seed of every mode, else `None`.
+fn finished_study(out: &Path) -> Result<Option<Study>> {
+    let Some(text) = fsio::read_if_present(&out.join(names::STUDY_JSON))? else {
+        return Ok(None);
+    };
+    let Ok(study) = serde_json::from_str::<Study>(&text) else {
+        return Ok(None);
+    };
+    let complete = study.format_version == crate::report::study::STUDY_FORMAT
+        && study.modes.iter().all(|m| m.missing_seeds.is_empty());
+    Ok(complete.then_some(study))
+}
+
+/// `study.json` and `REPORT.md` in `out`.
+pub(super) fn save_study(out: &Path, study: &Study) -> Result<()> {
     let json = serde_json::to_string_pretty(study)
         .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
     let report = crate::report::study::render(study);
     write_atomic(&out.join(names::STUDY_JSON), json.as_bytes())?;
-    write_atomic(&out.join(names::STUDY_REPORT), report.as_bytes())?;
+    write_atomic(&out.join(names::STUDY_REPORT), report.as_bytes())
+}
+
+/// The report (or with `--json`, `study.json`) on stdout.
+fn print_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
     if args.json {
+        let json = serde_json::to_string_pretty(study)
+            .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
         print(&format!("{json}\n"))?;
     } else if !args.quiet {
         print(&format!(
-            "{report}\nwrote {}, {}\n",
+            "{}\nwrote {}, {}\n",
+            crate::report::study::render(study),
             out.join(names::STUDY_REPORT).display(),
             out.join(names::STUDY_JSON).display()
         ))?;
@@ -124,7 +198,7 @@ fn write_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
 
 /// `study --shard K/N`: this shard's slice of the seeds in every mode, through the same
 /// shard path as `train --shard` (per-seed locks, the plan written once); no evaluation.
-fn train_study_shard(
+pub(super) fn train_study_shard(
     out: &Path,
     plan: &StudyPlan,
     mode_plans: &[SeedsPlan],
@@ -158,15 +232,11 @@ fn train_study_shard(
             shard,
             threads,
             quiet,
+            false,
         )
-        .map_err(|e| {
-            if e.exit_code() == 130 {
-                Error::StudyInterrupted
-            } else {
-                e
-            }
-        })?;
+        .map_err(as_study_interrupt)?;
     }
+    record_latest(out);
     if !quiet {
         eprintln!(
             "metarl: shard {shard} trained its seeds of every mode; `metarl study --aggregate {}` \
@@ -179,13 +249,7 @@ fn train_study_shard(
 
 /// `study --aggregate DIR`: evaluate every mode over the seeds that have finished (shards may
 /// still be training the others) and write the report, naming the missing seeds.
-fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
-    if !dir.is_dir() {
-        return Err(Error::Usage(format!(
-            "--aggregate {}: no such directory",
-            dir.display()
-        )));
-    }
+pub(super) fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
     let plan = StudyPlan::load(dir)?.ok_or_else(|| {
         Error::Usage(format!(
             "--aggregate {}: not a study directory (no {})",
@@ -193,6 +257,23 @@ fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
             names::STUDY_PLAN
         ))
     })?;
+    let study = aggregate_evaluation(dir, &plan, args)?;
+    print_study(dir, &study, args)
+}
+
+/// `study --aggregate`'s work on the study in `dir` (of `plan`): every mode over its finished
+/// seeds, `study.json` and `REPORT.md` written; the missing seeds warned about.
+pub(super) fn aggregate_evaluation(
+    dir: &Path,
+    plan: &StudyPlan,
+    args: &StudyArgs,
+) -> Result<Study> {
+    if !dir.is_dir() {
+        return Err(Error::Usage(format!(
+            "--aggregate {}: no such directory",
+            dir.display()
+        )));
+    }
     if args.trials.is_some_and(|t| t != plan.trials) {
         return Err(Error::Usage(format!(
             "--trials: the study in {} plans {} trials; --aggregate evaluates with the plan's \
@@ -204,7 +285,7 @@ fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
     let quiet = args.quiet || args.json;
     // No lock while evaluating (a shard starting meanwhile takes the study's lock to join);
     // the study's lock only to write its report.
-    let study = evaluate(dir, &plan, plan.trials, quiet, true)?;
+    let study = evaluate(dir, plan, plan.trials, quiet, true)?;
     let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
     for m in study.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
         warn(&format!(
@@ -215,13 +296,14 @@ fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
             m.n_planned_seeds
         ));
     }
-    write_study(dir, &study, args)
+    save_study(dir, &study)?;
+    Ok(study)
 }
 
 /// Make `out` this plan's: a study with the same plan continues; one with another plan is
 /// refused (naming the field) unless `force`, which clears it; a directory holding something
 /// else named like a study's outputs is refused.
-fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
+pub(super) fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
     match StudyPlan::load(out)? {
         Some(old) => {
             let differs = old.first_difference(plan);
@@ -273,14 +355,14 @@ fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
 }
 
 /// Train (or continue) mode `mode`'s multi-seed run, exactly as `train --seeds` does; a
-/// finished one is left as it is.
+/// finished one is left as it is. Returns whether anything was trained.
 fn train_mode(
     out: &Path,
     mode: ContextKind,
     plan: &SeedsPlan,
     threads: usize,
     quiet: bool,
-) -> Result<()> {
+) -> Result<bool> {
     let dir = StudyPlan::mode_dir(out, mode);
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     let _lock = DirLock::acquire(&dir)?;
@@ -306,7 +388,7 @@ fn train_mode(
         None => plan.save(&dir)?,
     }
     if super::train::already_finished(&dir)? {
-        return Ok(());
+        return Ok(false);
     }
     fsio::remove_stray_temps(&dir)?;
     if !quiet {
@@ -315,8 +397,17 @@ fn train_mode(
             mode.as_str(),
             plan.seeds.len()
         );
+        // Each mode's training table under its own heading on stdout.
+        print(&format!(
+            "\n== mode {} (agent.context={}): training {} seeds into {} ==\n",
+            mode.as_str(),
+            mode.as_str(),
+            plan.seeds.len(),
+            dir.display()
+        ))?;
     }
-    super::train::run_seeds(plan, &dir, threads, quiet)
+    super::train::run_seeds(plan, &dir, threads, quiet, false)?;
+    Ok(true)
 }
 
 /// Evaluate, ablate and sweep every mode, each into its directory; the study's numbers.

@@ -40,7 +40,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         // `shard_arg` made sure a shard has seeds.
         (Some(shard), Some(seeds)) => {
             let plan = SeedsPlan::new(config, seeds);
-            return train_shard(plan, &out, shard, threads, args.quiet);
+            return train_shard(plan, &out, shard, threads, args.quiet, true);
         }
         (_, seeds) => seeds,
     };
@@ -69,7 +69,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
             Some(seeds) => {
                 let plan = SeedsPlan::new(config, seeds);
                 plan.save(&out)?;
-                run_seeds(&plan, &out, threads, args.quiet)
+                run_seeds(&plan, &out, threads, args.quiet, true)
             }
             None => {
                 let seed = args.seed.unwrap_or(config.seed);
@@ -135,12 +135,14 @@ pub fn parse_shard(text: &str) -> Result<Shard> {
 }
 
 /// A fresh shard: join (or start) the plan in `out`, then train its slice.
+/// `latest`: record `out` in runs/latest (a study's shard records the study instead).
 pub(super) fn train_shard(
     plan: SeedsPlan,
     out: &Path,
     shard: Shard,
     threads: usize,
     quiet: bool,
+    latest: bool,
 ) -> Result<()> {
     let mine = shard.pick(&plan.seeds);
     if mine.is_empty() {
@@ -156,7 +158,7 @@ pub(super) fn train_shard(
             return Err(e);
         }
     };
-    run_shard(&plan, out, shard, &mine, &session, threads, quiet)
+    run_shard(&plan, out, shard, &mine, &session, threads, quiet, latest)
 }
 
 /// More shards than seeds leaves some empty: said, and not an error.
@@ -169,6 +171,7 @@ fn no_seeds(plan: &SeedsPlan, shard: Shard) -> Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Train this shard's seeds, then close its session (and write `seeds.csv` if it is the last
 /// to end) and print its table with the state of the whole plan.
 fn run_shard(
@@ -179,6 +182,7 @@ fn run_shard(
     session: &ShardSession,
     threads: usize,
     quiet: bool,
+    latest: bool,
 ) -> Result<()> {
     let bar = progress_bar(mine.len() as u64, quiet);
     bar.set_message(format!("seeds of shard {shard} trained"));
@@ -221,7 +225,7 @@ fn run_shard(
         let _lock = DirLock::acquire_within(out, crate::run::seeds::SHARED_FILES_WAIT)?;
         write_seeds_curve(plan, out)?;
     }
-    if let Some(w) = fsio::record_latest(out) {
+    if let Some(w) = latest.then(|| fsio::record_latest(out)).flatten() {
         warn(&w);
     }
     if quiet {
@@ -309,7 +313,14 @@ fn finish_one(out: &Path, seed: u64, o: &Outcome, quiet: bool) -> Result<()> {
 }
 
 /// Bring every seed of `plan` to the end, then write and print the summary.
-pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+/// `latest`: record `out` in runs/latest (a study records itself instead).
+pub(super) fn run_seeds(
+    plan: &SeedsPlan,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+    latest: bool,
+) -> Result<()> {
     let mut info = RunInfo::load(out).unwrap_or_default();
     info.close_lost_sessions();
     info.begin();
@@ -344,7 +355,7 @@ pub(super) fn run_seeds(plan: &SeedsPlan, out: &Path, threads: usize, quiet: boo
     draw_seeds_curve(plan, out, &histories)?;
     info.end(crate::run::Status::Finished, None);
     info.save(out)?;
-    if let Some(w) = fsio::record_latest(out) {
+    if let Some(w) = latest.then(|| fsio::record_latest(out)).flatten() {
         warn(&w);
     }
     if !quiet {
@@ -433,7 +444,7 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool, shard: Option<Sha
             return no_seeds(&plan, shard);
         }
         let session = join_shard(&plan, dir, shard)?;
-        return run_shard(&plan, dir, shard, &mine, &session, threads, quiet);
+        return run_shard(&plan, dir, shard, &mine, &session, threads, quiet, true);
     }
     let _lock = DirLock::acquire(dir)?;
     if dir.join(names::MODEL).exists() {
@@ -448,7 +459,7 @@ fn resume(dir: &Path, threads_arg: Option<usize>, quiet: bool, shard: Option<Sha
     }
     if let Some(plan) = SeedsPlan::load(dir)? {
         fsio::remove_stray_temps(dir)?;
-        return run_seeds(&plan, dir, threads(threads_arg, true)?, quiet);
+        return run_seeds(&plan, dir, threads(threads_arg, true)?, quiet, true);
     }
     let legacy = dir.join(names::SEEDS_CSV).exists()
         || std::fs::read_dir(dir).is_ok_and(|mut entries| {

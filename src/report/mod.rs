@@ -10,6 +10,7 @@ pub mod results;
 pub mod study;
 pub mod table;
 pub mod training;
+pub mod vary;
 
 pub use results::{
     r2_over_seeds, results_json, results_table, seeds_results_json, seeds_results_table,

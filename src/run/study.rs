@@ -106,6 +106,183 @@ impl StudyPlan {
     }
 }
 
+/// `study --vary PATH=V1,V2,…` on disk: `DIR/vary-plan.json` (written before any training)
+/// and one study per value in `DIR/PATH=VALUE/`, each exactly the study `metarl study … --set
+/// PATH=VALUE --out DIR/PATH=VALUE` writes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VaryPlan {
+    pub format_version: u32,
+    /// The config field varied (`agent.encoder`).
+    pub path: String,
+    /// Its values, as given (the first is the reference the others are compared with).
+    pub values: Vec<String>,
+    /// Every value's study plan, in the order of `values`.
+    pub studies: Vec<StudyPlan>,
+}
+
+impl VaryPlan {
+    /// `DIR/vary-plan.json`, or `None` when there is none.
+    pub fn load(dir: &Path) -> Result<Option<VaryPlan>> {
+        let path = dir.join(names::VARY_PLAN);
+        let Some(text) = crate::fsio::read_if_present(&path)? else {
+            return Ok(None);
+        };
+        let bad = |message: String| Error::Checkpoint {
+            path: path.clone(),
+            message,
+        };
+        let plan: VaryPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        if plan.format_version != STUDY_VERSION {
+            return Err(bad(format!(
+                "format version {}, this metarl reads {STUDY_VERSION}",
+                plan.format_version
+            )));
+        }
+        Ok(Some(plan))
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(names::VARY_PLAN);
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+        write_atomic(&path, json.as_bytes())
+    }
+
+    /// Each value's study directory, relative to the vary directory: `PATH=VALUE`.
+    pub fn dirs(&self) -> Vec<String> {
+        self.values
+            .iter()
+            .map(|v| vary_dir(&self.path, v))
+            .collect()
+    }
+
+    /// The first field where `other` differs (`path`, `values`, `studies[1].trials`, …).
+    pub fn first_difference(&self, other: &VaryPlan) -> Option<String> {
+        if self.path != other.path {
+            return Some("path".into());
+        }
+        if self.values != other.values {
+            return Some("values".into());
+        }
+        if self.studies.len() != other.studies.len() {
+            return Some("studies".into());
+        }
+        self.studies
+            .iter()
+            .zip(&other.studies)
+            .find_map(|(a, b)| a.first_difference(b))
+    }
+}
+
+/// The directory of value `value` of field `path`: `agent.encoder=flat`.
+pub fn vary_dir(path: &str, value: &str) -> String {
+    format!("{path}={value}")
+}
+
+/// `PATH=V1,V2,…` → the path and its values, each once; the values must name directories
+/// (no `/`, no leading `.`, no control characters) and there must be two at least. The error
+/// quotes the flag and names what is wrong.
+pub fn parse_vary(text: &str) -> Result<(String, Vec<String>)> {
+    let bad = |what: String| Error::Usage(format!("--vary {text}: {what}"));
+    let (path, values) = text
+        .split_once('=')
+        .ok_or_else(|| bad("expected PATH=V1,V2,…, e.g. agent.encoder=flat,set".into()))?;
+    let path = path.trim();
+    if path.is_empty() {
+        return Err(bad("no field path before `=`".into()));
+    }
+    if path == "agent.context" {
+        return Err(bad(
+            "a study trains every context mode already: choose them with --contexts".into(),
+        ));
+    }
+    let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+    if values.iter().any(String::is_empty) {
+        return Err(bad("an empty value (two commas, or one at an end)".into()));
+    }
+    if values.len() < 2 {
+        return Err(bad(
+            "one value; a comparison needs two at least (`PATH=V1,V2`)".into(),
+        ));
+    }
+    for (i, v) in values.iter().enumerate() {
+        if values[..i].contains(v) {
+            return Err(bad(format!("`{v}` is listed twice")));
+        }
+        if v.starts_with('.') || v.contains(['/', '\\']) || v.chars().any(char::is_control) {
+            return Err(bad(format!(
+                "`{v}` cannot name its study's directory ({}): no `/`, `\\` or leading `.`",
+                vary_dir(path, v)
+            )));
+        }
+    }
+    Ok((path.to_string(), values))
+}
+
+/// The run to evaluate when `dir` is a study or a `study --vary` directory, with the notice
+/// that says which: a study's `learned` mode (else its first mode present, in the order
+/// learned, none, oracle); a vary directory's first value's study, and its mode so. `None`
+/// for any other directory.
+pub fn mode_of(dir: &Path) -> Result<Option<(PathBuf, String)>> {
+    if dir.join(names::MODEL).exists() {
+        return Ok(None);
+    }
+    if let Some(vary) = VaryPlan::load(dir)? {
+        let first = dir.join(&vary.dirs()[0]);
+        let Some((mode_dir, _)) = mode_of(&first)? else {
+            return Err(Error::Usage(format!(
+                "{}: a `study --vary` directory whose first study ({}) has no mode trained yet",
+                dir.display(),
+                first.display()
+            )));
+        };
+        return Ok(Some((
+            mode_dir.clone(),
+            format!(
+                "{} is a `study --vary {}` directory; evaluating its first value's study's mode \
+                 {} ({}). Pass --run DIR/<{}=VALUE>/<mode> for another",
+                dir.display(),
+                vary.path,
+                mode_dir
+                    .file_name()
+                    .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+                mode_dir.display(),
+                vary.path
+            ),
+        )));
+    }
+    if !dir.join(names::STUDY_PLAN).is_file() {
+        return Ok(None);
+    }
+    let modes: Vec<&str> = names::STUDY_MODES
+        .iter()
+        .copied()
+        .filter(|m| dir.join(m).join(names::SEEDS_PLAN).is_file())
+        .collect();
+    let Some(mode) = modes.first() else {
+        return Err(Error::Usage(format!(
+            "{}: a study with no mode trained yet (no {}/{}); run its `metarl study` command \
+             to train it",
+            dir.display(),
+            names::STUDY_MODES.join("|"),
+            names::SEEDS_PLAN
+        )));
+    };
+    let chosen = dir.join(mode);
+    Ok(Some((
+        chosen.clone(),
+        format!(
+            "{} is a study; evaluating its mode {mode} ({}). Its modes: {}; pass --run {}/<mode> \
+             for another",
+            dir.display(),
+            chosen.display(),
+            modes.join(", "),
+            dir.display()
+        ),
+    )))
+}
+
 /// `learned,none,oracle` → the modes, each once; the error names the bad one.
 pub fn parse_contexts(text: &str) -> Result<Vec<ContextKind>> {
     let mut out = Vec::new();
@@ -150,6 +327,52 @@ mod tests {
         let e = parse_contexts("none,none").unwrap_err().to_string();
         assert!(e.contains("listed twice"), "{e}");
         assert!(parse_contexts("").is_err());
+    }
+
+    #[test]
+    fn vary_values_parse_and_bad_ones_are_named() {
+        assert_eq!(
+            parse_vary("agent.encoder=flat, set,gru").unwrap(),
+            (
+                "agent.encoder".to_string(),
+                vec!["flat".to_string(), "set".to_string(), "gru".to_string()]
+            )
+        );
+        for (text, want) in [
+            ("agent.encoder", "expected PATH=V1,V2"),
+            ("=a,b", "no field path"),
+            ("agent.encoder=flat", "one value"),
+            ("agent.encoder=flat,,set", "an empty value"),
+            ("agent.encoder=flat,flat", "`flat` is listed twice"),
+            (
+                "agent.encoder=flat,../x",
+                "cannot name its study's directory",
+            ),
+            ("agent.context=learned,none", "--contexts"),
+        ] {
+            let e = parse_vary(text).unwrap_err().to_string();
+            assert!(e.contains(want) && e.contains("--vary"), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_study_given_as_a_run_evaluates_a_named_mode() {
+        let tmp = tempfile::tempdir().unwrap();
+        let study = tmp.path();
+        std::fs::write(study.join(names::STUDY_PLAN), "{}").unwrap();
+        for mode in ["none", "learned"] {
+            std::fs::create_dir(study.join(mode)).unwrap();
+            std::fs::write(study.join(mode).join(names::SEEDS_PLAN), "{}").unwrap();
+        }
+        let (dir, notice) = mode_of(study).unwrap().unwrap();
+        assert_eq!(dir, study.join("learned"));
+        assert!(
+            notice.contains("is a study; evaluating its mode learned")
+                && notice.contains("Its modes: learned, none"),
+            "{notice}"
+        );
+        // One mode's run is a run.
+        assert!(mode_of(&study.join("none")).unwrap().is_none());
     }
 
     #[test]
