@@ -432,23 +432,29 @@ pub(super) fn sweep_figure(
 pub fn ablate(args: AblateArgs) -> Result<()> {
     let dir = super::resolve_run(args.run.run.as_deref())?;
     let (t, u) = splits(args.train, args.unseen);
+    // A context-free policy (agent.context "none"; MAML's ablation is adapted vs unadapted,
+    // whatever its context) gets z = 0 under every ablation: its own row says it all.
     let context_free = |config: &crate::config::Config| {
-        // (MAML's ablation is adapted vs unadapted, whatever its context.)
-        if config.agent.context == crate::config::ContextKind::None
+        config.agent.context == crate::config::ContextKind::None
             && config.agent.method != crate::config::Method::Maml
-            && !args.run.quiet
-        {
+    };
+    let say_context_free = || {
+        if !args.run.quiet {
             warn(
-                "agent.context is \"none\": z is 0 whatever the ablation, so every row equals \
-                 the unablated one (a check, not an ablation; `study` skips it)",
+                "agent.context is \"none\": z is 0 whatever the ablation, so random, zero and \
+                 mismatched contexts would each repeat the policy's own row; one row per variant \
+                 is evaluated and printed (`study` skips the ablation of this mode)",
             );
         }
     };
     // A multi-seed run: every seed's contexts ablated the same way.
     let ablate_seeds = |config: &crate::config::Config, runs: &[_], coverage| {
-        context_free(config);
         let pick = move |c: &crate::config::Config| (c.variants(t, u), c.variants(true, true));
         let contexts = match config.agent.method {
+            _ if context_free(config) => {
+                say_context_free();
+                &[ContextMode::Learned][..]
+            }
             crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
             crate::config::Method::Context | crate::config::Method::Rl2 => &ContextMode::ALL[..],
         };
@@ -475,10 +481,14 @@ pub fn ablate(args: AblateArgs) -> Result<()> {
             "the run's config has no unseen variants; ablate the training ones with --train".into(),
         ));
     }
-    context_free(cfg);
+    let modes = if context_free(cfg) {
+        say_context_free();
+        &[ContextMode::Learned][..]
+    } else {
+        eval::ablation_modes(&run.agent)
+    };
     let dest = destination(&args.run, &dir)?;
     let donors = cfg.variants(true, true);
-    let modes = eval::ablation_modes(&run.agent);
     let results = eval::evaluate(&run.agent, &variants, &donors, modes, &s)?;
     check_stop()?;
     let info = EvalInfo {

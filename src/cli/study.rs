@@ -105,6 +105,9 @@ pub(super) fn plan_study(
     let mut overrides = args.overrides.clone();
     overrides.extend(extra.map(String::from));
     let config = Config::load_with(&path, &overrides)?;
+    for w in config.warnings() {
+        super::warn(&format!("config {}: {w}", path.display()));
+    }
     // The resolved number, so `--trials 20` and the default 20 are the same plan.
     let trials = args.trials.unwrap_or(config.eval.trials);
     let plan = StudyPlan {
@@ -591,27 +594,46 @@ fn evaluate(
                 )
             })
             .collect::<Vec<_>>();
-        evaluated.push((mode, e, a, sweep, figures_out, training, missing));
+        let info = RunInfo::load(&dir);
+        let threads = info
+            .as_ref()
+            .map_or_else(Vec::new, RunInfo::session_threads);
+        let sharded = info.as_ref().is_some_and(RunInfo::sharded);
+        evaluated.push((
+            mode,
+            e,
+            a,
+            sweep,
+            figures_out,
+            training,
+            missing,
+            threads,
+            sharded,
+        ));
     }
     bar.finish_and_clear();
     let inputs: Vec<ModeInput> = evaluated
         .iter()
-        .map(|(mode, e, a, sweep, figs, training, missing)| ModeInput {
-            mode: mode.as_str(),
-            dir: mode.as_str().into(),
-            training: training.clone(),
-            planned_seeds: plan.seeds.clone(),
-            missing_seeds: missing.clone(),
-            eval: &e.cells,
-            ablation: a.as_ref().map_or(&[][..], |a| &a.cells),
-            context_r2: if *mode == ContextKind::None {
-                &[]
-            } else {
-                &e.summary.context_r2
+        .map(
+            |(mode, e, a, sweep, figs, training, missing, threads, sharded)| ModeInput {
+                mode: mode.as_str(),
+                dir: mode.as_str().into(),
+                training: training.clone(),
+                threads: threads.clone(),
+                sharded: *sharded,
+                planned_seeds: plan.seeds.clone(),
+                missing_seeds: missing.clone(),
+                eval: &e.cells,
+                ablation: a.as_ref().map_or(&[][..], |a| &a.cells),
+                context_r2: if *mode == ContextKind::None {
+                    &[]
+                } else {
+                    &e.summary.context_r2
+                },
+                sweep: sweep.clone(),
+                figures: figs.clone(),
             },
-            sweep: sweep.clone(),
-            figures: figs.clone(),
-        })
+        )
         .collect();
     Ok(Study::build(
         StudyHeader {

@@ -30,6 +30,9 @@ pub fn train(args: TrainArgs) -> Result<()> {
     }
     let path = Config::resolve_path(args.config.as_deref().unwrap_or(Path::new("")));
     let config = Config::load_with(&path, &args.overrides)?;
+    for w in config.warnings() {
+        super::warn(&format!("config {}: {w}", path.display()));
+    }
     let out = args
         .out
         .clone()

@@ -49,6 +49,29 @@ pub struct Config {
     pub eval: EvalConfig,
 }
 
+/// An unseen variant whose every parameter is within this relative distance of a training
+/// variant's (`|u − t| / max(|u|, |t|)`) draws a warning: 1%. The shipped configs' nearest
+/// pair differs by 30% (`medium-rev-7`'s force_mag −7 against `medium-rev`'s −10), and a 1%
+/// change of a pole's mass or length is within what one trained policy balances anyway.
+pub const NEAR_RELATIVE: f64 = 0.01;
+
+/// The largest relative difference over every parameter, and in which.
+fn relative_distance(a: &CartPoleParams, b: &CartPoleParams) -> (f64, &'static str) {
+    crate::env::PARAMS
+        .iter()
+        .map(|spec| {
+            let (x, y) = ((spec.get)(a), (spec.get)(b));
+            let scale = x.abs().max(y.abs());
+            let d = if scale == 0.0 {
+                0.0
+            } else {
+                (x - y).abs() / scale
+            };
+            (d, spec.name)
+        })
+        .fold((0.0, "none"), |m, d| if d.0 > m.0 { d } else { m })
+}
+
 /// Largest network pair (encoder + policy parameters).
 pub const MAX_PARAMS: usize = 20_000_000;
 /// Largest `eval.trials` (and `--trials`).
@@ -326,6 +349,33 @@ impl Config {
             }
         }
         Ok(())
+    }
+
+    /// What is accepted but likely a mistake, one sentence each: an unseen variant within
+    /// [`NEAR_RELATIVE`] of a training variant in every parameter (it tests nothing unseen).
+    pub fn warnings(&self) -> Vec<String> {
+        let train = self.variants(true, false);
+        let mut out = Vec::new();
+        for (i, u) in self.variants(false, true).iter().enumerate() {
+            let nearest = train
+                .iter()
+                .filter(|t| t.ranges == u.ranges)
+                .map(|t| (t, relative_distance(&t.params, &u.params)))
+                .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
+            if let Some((t, (d, param))) = nearest {
+                if d < NEAR_RELATIVE {
+                    out.push(format!(
+                        "unseen_variants[{i}]: `{}` is within {}% of training variant `{}` in \
+                         every parameter (largest relative difference {d:.1e}, in `{param}`): \
+                         it tests no unseen dynamics; move it further (or drop it)",
+                        u.name,
+                        NEAR_RELATIVE * 100.0,
+                        t.name
+                    ));
+                }
+            }
+        }
+        out
     }
 
     /// Gymnasium's constants with the config's `env` overrides.
@@ -623,6 +673,42 @@ mod tests {
     use super::*;
 
     const MINIMAL: &str = r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}}]}"#;
+
+    #[test]
+    fn an_unseen_variant_next_to_a_training_one_is_warned_about() {
+        let c = |unseen: &str| {
+            Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a", "params": {{"masspole": 0.1}}}},
+                                       {{"name": "b", "params": {{"masspole": 0.2}}}}],
+                    "unseen_variants": [{unseen}]}}"#
+            ))
+            .unwrap()
+        };
+        let w = c(r#"{"name": "u", "params": {"masspole": 0.1000001}}"#).warnings();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("unseen_variants[0]: `u` is within 1% of training variant `a`")
+                && w[0].contains("`masspole`"),
+            "{w:?}"
+        );
+        // 0.5% away: still warned; 2% away: not.
+        assert_eq!(
+            c(r#"{"name": "u", "params": {"masspole": 0.2, "length": 0.5025}}"#)
+                .warnings()
+                .len(),
+            1
+        );
+        assert!(c(r#"{"name": "u", "params": {"masspole": 0.102}}"#)
+            .warnings()
+            .is_empty());
+        // The shipped configs draw none.
+        for f in ["light-medium-heavy", "reversed", "wide", "randomized"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(format!("{f}.json"));
+            assert!(Config::load(&path).unwrap().warnings().is_empty(), "{f}");
+        }
+    }
 
     #[test]
     fn wrong_kinds_are_said_without_rust_type_names() {

@@ -123,6 +123,13 @@ pub struct SplitMean {
 pub struct TrainingStats {
     pub n_seeds: usize,
     pub solved: usize,
+    /// The worker threads of each session that trained the mode (`--threads`, else the
+    /// host's cores), from its `run.json`; empty when unknown.
+    #[serde(default)]
+    pub threads: Vec<usize>,
+    /// Whether it was trained in shards (several processes, possibly side by side).
+    #[serde(default)]
+    pub sharded: bool,
     pub episodes: Option<SolveStats>,
     pub seconds: Option<SolveStats>,
 }
@@ -378,6 +385,9 @@ pub struct ModeInput<'a> {
     pub dir: String,
     /// `(seed, solved, episodes, wall seconds)` per seed.
     pub training: Vec<(u64, bool, usize, f64)>,
+    /// The training sessions' worker threads, and whether any was a shard.
+    pub threads: Vec<usize>,
+    pub sharded: bool,
     pub planned_seeds: Vec<u64>,
     pub missing_seeds: Vec<MissingSeed>,
     pub eval: &'a [SeedsCell],
@@ -516,6 +526,8 @@ fn mode_study(m: ModeInput) -> ModeStudy {
         training: TrainingStats {
             n_seeds: m.training.len(),
             solved: solved.len(),
+            threads: m.threads,
+            sharded: m.sharded,
             episodes: SolveStats::of(&episodes),
             seconds: SolveStats::of(&seconds),
         },
@@ -1025,10 +1037,39 @@ fn training_section(s: &Study, out: &mut String) {
         cells.extend(stats(&t.seconds, 3, false));
         out.push_str(&row(&cells));
     }
-    out.push_str(
-        "\nSeconds are wall-clock training time of each seed (seeds train in parallel, so they \
-         depend on the machine's load).\n\n",
-    );
+    out.push_str(&format!(
+        "\nSeconds are wall-clock training time of each seed; {}\n\n",
+        how_trained(s)
+    ));
+}
+
+/// How the seeds shared the machine while training, from the modes' recorded sessions.
+fn how_trained(s: &Study) -> String {
+    let threads: Vec<usize> = s
+        .modes
+        .iter()
+        .flat_map(|m| m.training.threads.iter().copied())
+        .collect();
+    let sharded = s.modes.iter().any(|m| m.training.sharded);
+    let most = threads.iter().copied().max();
+    // One seed trains on one thread: a mode of fewer seeds than threads ran fewer at once.
+    let at_once = most.map(|t| t.min(s.n_seeds.max(1)));
+    let base = match at_once {
+        None => "how many trained at once is not recorded, so they may depend on the machine's \
+                 load"
+            .to_string(),
+        Some(1) => "the seeds trained one at a time (`--threads 1`)".to_string(),
+        Some(n) => format!(
+            "up to {n} seeds trained at once (`--threads {}`), sharing the machine's cores, so \
+             they depend on its load",
+            most.unwrap_or(n)
+        ),
+    };
+    if sharded {
+        format!("{base}; it was trained in shards, which may also have run side by side.")
+    } else {
+        format!("{base}.")
+    }
 }
 
 /// R² of the linear probe z → hidden parameter per mode.

@@ -119,6 +119,41 @@ impl RunInfo {
         write_atomic(&path, json.as_bytes())
     }
 
+    /// The worker threads each session trained with, from its command line: `--threads N`,
+    /// else the default, the host's cores. A session run as a shard (`--shard`) counts too;
+    /// other shards may have run beside it.
+    pub fn session_threads(&self) -> Vec<usize> {
+        self.sessions
+            .iter()
+            .map(|s| {
+                let c = &s.command;
+                c.iter()
+                    .enumerate()
+                    .find_map(|(i, a)| match a.as_str() {
+                        "--threads" => c.get(i + 1).map(String::as_str),
+                        _ => a.strip_prefix("--threads="),
+                    })
+                    .and_then(|v| v.trim().parse().ok())
+                    .unwrap_or(s.host.cores)
+            })
+            .collect()
+    }
+
+    /// Whether any session trained as one shard of several (`--shard K/N` with N above 1).
+    pub fn sharded(&self) -> bool {
+        self.sessions.iter().any(|s| {
+            let c = &s.command;
+            c.iter().enumerate().any(|(i, a)| {
+                let v = match a.as_str() {
+                    "--shard" => c.get(i + 1).map(String::as_str),
+                    _ => a.strip_prefix("--shard="),
+                };
+                v.and_then(|v| v.split_once('/'))
+                    .is_some_and(|(_, n)| n.trim().parse::<usize>().is_ok_and(|n| n > 1))
+            })
+        })
+    }
+
     /// Open a session for this process.
     pub fn begin(&mut self) {
         self.sessions.push(Session {
