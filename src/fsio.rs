@@ -128,6 +128,32 @@ pub mod names {
         format!("{stem}{}.{ext}", tag.suffix())
     }
 
+    /// A study's sweep at other fixed parameters than its base's: `sweep-force_mag=-10.csv`
+    /// (`fixed` empty: `sweep.csv`).
+    pub fn sweep_slice(fixed: &[(&str, f64)], ext: &str) -> String {
+        if fixed.is_empty() {
+            return format!("sweep.{ext}");
+        }
+        let pairs: Vec<String> = fixed.iter().map(|(n, v)| format!("{n}={v}")).collect();
+        format!("sweep-{}.{ext}", pairs.join(","))
+    }
+
+    /// Whether `name` is a [`sweep_slice`] name: `sweep-` then `PARAM=NUMBER` pairs.
+    fn is_sweep_slice(name: &str) -> bool {
+        let Some((stem, ext)) = name.rsplit_once('.') else {
+            return false;
+        };
+        let Some(pairs) = stem.strip_prefix("sweep-") else {
+            return false;
+        };
+        ["csv", "svg"].contains(&ext)
+            && pairs.split(',').all(|p| {
+                p.split_once('=').is_some_and(|(n, v)| {
+                    crate::env::PARAMS.iter().any(|s| s.name == n) && v.parse::<f64>().is_ok()
+                })
+            })
+    }
+
     /// `name` (a fixed output name) with `tag`'s suffix before its extension.
     pub fn tagged(name: &str, tag: Tag) -> String {
         match name.rsplit_once('.') {
@@ -170,7 +196,8 @@ pub mod names {
             SEEDS_PLAN,
             SEEDS_CSV,
         ];
-        if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) {
+        if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) || is_sweep_slice(name)
+        {
             return true;
         }
         // Only evaluation outputs carry a tag (`-shotsN`, `-reencodeK`): a user's

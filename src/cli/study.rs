@@ -437,8 +437,9 @@ fn evaluate(
     };
     let masses = super::eval::parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
     let lengths = super::eval::parse_range("--sweep-length", SWEEP_LENGTH)?;
-    // Per mode: eval, ablation, then one sweep per seed.
-    let steps = plan.contexts.len() * (2 + plan.seeds.len());
+    // Per mode: eval, ablation, then one sweep per seed and slice.
+    let slices = eval::sweep::slices(&plan.config).len();
+    let steps = plan.contexts.len() * (2 + slices * plan.seeds.len());
     let bar = progress_bar(steps as u64, quiet);
     let mut evaluated = Vec::new();
     for &mode in &plan.contexts {
@@ -519,51 +520,66 @@ fn evaluate(
 
         bar.set_message(format!("{}: sweep", mode.as_str()));
         let first = &runs[0];
-        let sweep = if first.agent.adaptation.is_some() {
+        let sweeps = if first.agent.adaptation.is_some() {
             warn(&format!(
                 "{}: a MAML run is scored after adapting to each variant; not swept",
                 dir.display()
             ));
-            None
+            Vec::new()
         } else {
-            let sweeps = sweep_seeds(&config, &runs, &all_settings, &masses, &lengths, &|| {
-                bar.inc(1)
-            })?;
-            let base = config.base_params();
             let seeds: Vec<(u64, u64)> = runs
                 .iter()
                 .zip(&all_settings)
                 .map(|(r, s)| (r.seed, s.seed))
                 .collect();
-            write_sweep_over_seeds_csv(
-                &dir.join(names::SWEEP_CSV),
-                &dir,
-                &seeds,
-                trials,
-                &sweeps,
-                &base,
-            )?;
-            if let Some(mean) = eval::Sweep::mean_over(&sweeps) {
-                super::eval::sweep_figure(
-                    &dir.join(names::SWEEP_SVG),
-                    &dir,
-                    &format!("mean over {} seeds", sweeps.len()),
-                    &mean,
+            let mut stats = Vec::new();
+            // The base, then every other combination of the unswept hidden parameters a
+            // training variant has (reversed.json: both motor signs).
+            for (fixed, base) in eval::sweep::slices(&config) {
+                let named = if stats.is_empty() {
+                    &[][..]
+                } else {
+                    &fixed[..]
+                };
+                let (csv, svg) = (
+                    names::sweep_slice(named, "csv"),
+                    names::sweep_slice(named, "svg"),
+                );
+                let sweeps = sweep_seeds(
+                    &config,
+                    &runs,
+                    &all_settings,
+                    (&masses, &lengths),
                     &base,
-                    &config.variants(true, true),
-                    config.eval.threshold,
+                    (&csv, &svg),
+                    &|| bar.inc(1),
                 )?;
-                figures_out.push(Figure {
-                    label: format!("sweep, mean over {} seeds", sweeps.len()),
-                    path: rel(names::SWEEP_SVG),
-                });
+                write_sweep_over_seeds_csv(&dir.join(&csv), &dir, &seeds, trials, &sweeps, &base)?;
+                if let Some(mean) = eval::Sweep::mean_over(&sweeps) {
+                    super::eval::sweep_figure(
+                        &dir.join(&svg),
+                        &dir,
+                        &format!("mean over {} seeds", sweeps.len()),
+                        &mean,
+                        &base,
+                        &config.variants(true, true),
+                        config.eval.threshold,
+                    )?;
+                    let at: Vec<String> = named.iter().map(|(n, v)| format!(", {n} {v}")).collect();
+                    figures_out.push(Figure {
+                        label: format!("sweep{}, mean over {} seeds", at.concat(), sweeps.len()),
+                        path: rel(&svg),
+                    });
+                }
+                stats.extend(SweepStats::of(
+                    runs.iter().map(|r| r.seed).collect(),
+                    &sweeps,
+                    config.eval.threshold,
+                    base.force_mag,
+                    &fixed,
+                ));
             }
-            SweepStats::of(
-                runs.iter().map(|r| r.seed).collect(),
-                &sweeps,
-                config.eval.threshold,
-                base.force_mag,
-            )
+            stats
         };
         // The curve over seeds once every seed has finished; else the first seed's.
         figures_out.push(if dir.join(names::TRAINING_CURVE).is_file() {
@@ -603,7 +619,7 @@ fn evaluate(
             mode,
             e,
             a,
-            sweep,
+            sweeps,
             figures_out,
             training,
             missing,
@@ -615,7 +631,7 @@ fn evaluate(
     let inputs: Vec<ModeInput> = evaluated
         .iter()
         .map(
-            |(mode, e, a, sweep, figs, training, missing, threads, sharded)| ModeInput {
+            |(mode, e, a, sweeps, figs, training, missing, threads, sharded)| ModeInput {
                 mode: mode.as_str(),
                 dir: mode.as_str().into(),
                 training: training.clone(),
@@ -630,7 +646,7 @@ fn evaluate(
                 } else {
                     &e.summary.context_r2
                 },
-                sweep: sweep.clone(),
+                sweeps: sweeps.clone(),
                 figures: figs.clone(),
             },
         )
@@ -647,21 +663,21 @@ fn evaluate(
     ))
 }
 
-/// Every seed's sweep, each written into its seed directory as `eval --run DIR/seed-N --sweep`
-/// writes it.
+/// Every seed's sweep of the grid `(masses, lengths)` at `base`, each written into its seed
+/// directory as `files` (CSV, SVG), as `eval --run DIR/seed-N --sweep` writes it.
 fn sweep_seeds(
     config: &Config,
     runs: &[crate::run::seeds::SeedRun],
     all_settings: &[eval::EvalSettings],
-    masses: &[f64],
-    lengths: &[f64],
+    (masses, lengths): (&[f64], &[f64]),
+    base: &crate::env::CartPoleParams,
+    (csv, svg): (&str, &str),
     on_seed: &dyn Fn(),
 ) -> Result<Vec<eval::Sweep>> {
-    let base = config.base_params();
     let marks = config.variants(true, true);
     let mut sweeps = Vec::new();
     for (run, s) in runs.iter().zip(all_settings) {
-        let sw = eval::sweep(&run.agent, &base, masses, lengths, s, || {})?;
+        let sw = eval::sweep(&run.agent, base, masses, lengths, s, || {})?;
         let _lock = DirLock::acquire(&run.dir)?;
         let info = EvalInfo {
             run: &run.dir,
@@ -669,11 +685,11 @@ fn sweep_seeds(
             settings: s,
         };
         super::eval::write_sweep(
-            &run.dir.join(names::SWEEP_CSV),
-            &run.dir.join(names::SWEEP_SVG),
+            &run.dir.join(csv),
+            &run.dir.join(svg),
             &info,
             &sw,
-            &base,
+            base,
             &marks,
             config.eval.threshold,
         )?;

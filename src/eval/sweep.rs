@@ -10,6 +10,38 @@ use crate::env::CartPoleParams;
 use crate::error::Result;
 use crate::stats::mean_std;
 
+/// Where a study sweeps its grid: the config's `env` (its base), then every other
+/// combination of the hidden parameters the grid does not sweep (all but masspole and length)
+/// that a training variant has — on `reversed.json` the normal motor (`force_mag` 10) and the
+/// reversed one (−10). Each slice: the parameters it fixes (name, value), and its base.
+pub fn slices(config: &crate::config::Config) -> Vec<(Vec<(&'static str, f64)>, CartPoleParams)> {
+    let base = config.base_params();
+    let fixed: Vec<&'static crate::env::ParamSpec> = config
+        .hidden_params()
+        .into_iter()
+        .filter(|p| !matches!(p.name, "masspole" | "length"))
+        .collect();
+    let tuple = |p: &CartPoleParams| -> Vec<(&'static str, f64)> {
+        fixed
+            .iter()
+            .map(|spec| (spec.name, (spec.get)(p)))
+            .collect()
+    };
+    let mut out = vec![(tuple(&base), base)];
+    for v in config.variants(true, false) {
+        let t = tuple(&v.params);
+        if out.iter().any(|(u, _)| *u == t) {
+            continue;
+        }
+        let mut p = base;
+        for (spec, (_, value)) in fixed.iter().zip(&t) {
+            (spec.set)(&mut p, *value);
+        }
+        out.push((t, p));
+    }
+    out
+}
+
 /// A grid of pole masses × half-lengths, evaluated with the learned context.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Sweep {

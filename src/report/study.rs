@@ -97,6 +97,10 @@ pub struct ModeStudy {
     /// R² of a linear probe z → hidden parameter (empty for `none`).
     pub context_r2: Vec<R2Row>,
     pub sweep: Option<SweepStats>,
+    /// The same grid at every other combination of the unswept hidden parameters a training
+    /// variant has (`reversed.json`: the reversed motor), one sweep each.
+    #[serde(default)]
+    pub other_sweeps: Vec<SweepStats>,
     /// Figures, relative to the study directory.
     pub figures: Vec<Figure>,
 }
@@ -227,8 +231,12 @@ pub struct SweepStats {
     pub seed_cells_above_threshold: Stat,
     /// Mean over the cells of the mean over seeds.
     pub mean_over_cells: f64,
-    /// The cells' `force_mag` (the config's `env`).
+    /// The cells' `force_mag` (the config's `env`, or the slice's).
     pub force_mag: f64,
+    /// The hidden parameters the grid does not sweep, at this sweep's values (`force_mag` −10
+    /// for `reversed.json`'s reversed motor); empty when every hidden parameter is swept.
+    #[serde(default)]
+    pub fixed: Vec<ParamValue>,
 }
 
 impl SweepStats {
@@ -238,6 +246,7 @@ impl SweepStats {
         sweeps: &[crate::eval::Sweep],
         threshold: f64,
         force_mag: f64,
+        fixed: &[(&str, f64)],
     ) -> Option<SweepStats> {
         let first = sweeps.first()?;
         let mean = crate::eval::Sweep::mean_over(sweeps)?.mean;
@@ -257,6 +266,14 @@ impl SweepStats {
             seed_cells_above_threshold: Stat::of(&OverSeeds::of(&per_seed)?),
             mean_over_cells: all.iter().sum::<f64>() / all.len().max(1) as f64,
             force_mag,
+            fixed: fixed
+                .iter()
+                .map(|&(param, value)| ParamValue {
+                    param: param.into(),
+                    value,
+                    range: None,
+                })
+                .collect(),
         })
     }
 }
@@ -393,7 +410,8 @@ pub struct ModeInput<'a> {
     pub eval: &'a [SeedsCell],
     pub ablation: &'a [SeedsCell],
     pub context_r2: &'a [R2OverSeeds],
-    pub sweep: Option<SweepStats>,
+    /// The base sweep, then the other slices'.
+    pub sweeps: Vec<SweepStats>,
     pub figures: Vec<Figure>,
 }
 
@@ -546,7 +564,8 @@ fn mode_study(m: ModeInput) -> ModeStudy {
                 unseen: r.unseen.as_ref().map(Stat::of),
             })
             .collect(),
-        sweep: m.sweep,
+        sweep: m.sweeps.first().cloned(),
+        other_sweeps: m.sweeps.iter().skip(1).cloned().collect(),
         figures: m.figures,
     }
 }
@@ -1112,44 +1131,53 @@ fn quality_section(s: &Study, out: &mut String) {
     out.push('\n');
 }
 
-/// The sweep per mode.
+/// The sweep per mode, one line per slice.
 fn sweep_section(s: &Study, out: &mut String) {
     out.push_str("## Pole-mass × half-length sweep\n\n");
     for m in &s.modes {
-        match &m.sweep {
-            Some(w) => {
-                let (m0, m1) = (w.masspoles.first(), w.masspoles.last());
-                let (l0, l1) = (w.lengths.first(), w.lengths.last());
-                let c = &w.seed_cells_above_threshold;
-                out.push_str(&format!(
-                    "- {}: {} × {} cells (pole mass {:.2}–{:.2} kg, half-length {:.2}–{:.2} m, \
-                     log-spaced; force_mag {}), {} trials per cell and seed, every seed swept \
-                     ({} seeds). Cell by cell over seeds: {} of {} cells above {}, mean over \
-                     cells {:.1}. Cells above {} per seed: {:.1}.\n",
-                    m.mode,
-                    w.n_masspoles,
-                    w.n_lengths,
-                    m0.copied().unwrap_or(f64::NAN),
-                    m1.copied().unwrap_or(f64::NAN),
-                    l0.copied().unwrap_or(f64::NAN),
-                    l1.copied().unwrap_or(f64::NAN),
-                    w.force_mag,
-                    s.trials,
-                    w.seeds.len(),
-                    w.cells_above_threshold,
-                    w.cells,
-                    s.threshold,
-                    w.mean_over_cells,
-                    s.threshold,
-                    c.mean
-                ));
-                if let Some(ci95) = c.ci95 {
-                    out.pop();
-                    out.pop();
-                    out.push_str(&format!(" ± {ci95:.1}.\n"));
-                }
+        let Some(first) = &m.sweep else {
+            out.push_str(&format!("- {}: not swept.\n", m.mode));
+            continue;
+        };
+        for w in std::iter::once(first).chain(&m.other_sweeps) {
+            let (m0, m1) = (w.masspoles.first(), w.masspoles.last());
+            let (l0, l1) = (w.lengths.first(), w.lengths.last());
+            let c = &w.seed_cells_above_threshold;
+            let at = if w.fixed.is_empty() {
+                format!("force_mag {}", w.force_mag)
+            } else {
+                let f: Vec<String> = w
+                    .fixed
+                    .iter()
+                    .map(|p| format!("{} {}", p.param, p.value))
+                    .collect();
+                f.join(", ")
+            };
+            out.push_str(&format!(
+                "- {}, {at}: {} × {} cells (pole mass {:.2}–{:.2} kg, half-length {:.2}–{:.2} m, \
+                 log-spaced), {} trials per cell and seed, every seed swept ({} seeds). Cell by \
+                 cell over seeds: {} of {} cells above {}, mean over cells {:.1}. Cells above {} \
+                 per seed: {:.1}",
+                m.mode,
+                w.n_masspoles,
+                w.n_lengths,
+                m0.copied().unwrap_or(f64::NAN),
+                m1.copied().unwrap_or(f64::NAN),
+                l0.copied().unwrap_or(f64::NAN),
+                l1.copied().unwrap_or(f64::NAN),
+                s.trials,
+                w.seeds.len(),
+                w.cells_above_threshold,
+                w.cells,
+                s.threshold,
+                w.mean_over_cells,
+                s.threshold,
+                c.mean
+            ));
+            match c.ci95 {
+                Some(ci95) => out.push_str(&format!(" ± {ci95:.1}.\n")),
+                None => out.push_str(".\n"),
             }
-            None => out.push_str(&format!("- {}: not swept.\n", m.mode)),
         }
     }
     out.push('\n');
