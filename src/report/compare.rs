@@ -508,6 +508,10 @@ pub struct Row {
     pub verdict: String,
     /// REPORT.md's sentence (inconclusive when the CI is wider than the margin).
     pub statement: String,
+    /// The per-seed values compared (each seed's mean return; for a split, its mean over the
+    /// split's variants), A's in its seed order and B's aligned to it when paired.
+    pub a_seed_means: Vec<f64>,
+    pub b_seed_means: Vec<f64>,
 }
 
 /// rliable's aggregates over one split's variants, for one mode.
@@ -737,7 +741,10 @@ fn compare_arms(a: &Arm, b: &Arm, bootstrap: Bootstrap) -> (ModeInfo, Vec<Row>, 
             welch_difference(va, &vb)
         }?;
         let (oa, ob) = (OverSeeds::of(va)?, OverSeeds::of(&vb)?);
-        Some(row_of(a, b, scope, name, split, test, &oa, &ob, d))
+        let mut r = row_of(a, b, scope, name, split, test, &oa, &ob, d);
+        r.a_seed_means = va.to_vec();
+        r.b_seed_means = vb;
+        Some(r)
     };
     let mut rows = Vec::new();
     for (x, y) in &matched {
@@ -823,6 +830,8 @@ fn row_of(
         detectable: d.detectable(),
         verdict: verdict(&d).into(),
         statement: verdict_sentence(&d, "A", "B", None, EQUIVALENCE_MARGIN),
+        a_seed_means: Vec::new(),
+        b_seed_means: Vec::new(),
     }
 }
 
