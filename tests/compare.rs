@@ -269,6 +269,11 @@ fn studies_compare_mode_by_mode_and_vary_writes_one_report() {
             && !report.contains("seeds train in parallel"),
         "{report}"
     );
+    // Per-seed dots on the multi-seed ablation bars: 11 variants × 4 contexts × 2 seeds, two
+    // circles each, and the legend's.
+    let svg = std::fs::read_to_string(dir.join("S/learned/ablation-train-unseen.svg")).unwrap();
+    assert_eq!(svg.matches("<circle").count(), 2 * 11 * 4 * 2 + 2);
+    assert!(svg.contains("each seed&apos;s mean") || svg.contains("each seed's mean"));
     // Both motor signs swept (reversed.json's unswept hidden parameter).
     for mode in ["learned", "none"] {
         assert!(dir

@@ -272,10 +272,16 @@ pub(super) fn write_outputs(
     let tag = e.tag;
     let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "csv"));
     let svg = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "svg"));
+    let points: Vec<Vec<f64>> = e
+        .cells
+        .iter()
+        .map(|c| c.per_seed.iter().map(|p| p.2).collect())
+        .collect();
     let bars: Vec<Bar> = e
         .cells
         .iter()
-        .map(|c| Bar {
+        .zip(&points)
+        .map(|(c, points)| Bar {
             variant: &c.variant,
             split: c.split,
             context: c.context,
@@ -289,6 +295,7 @@ pub(super) fn write_outputs(
                     .find(|v| v.name == c.variant)
                     .map_or(f64::INFINITY, ResolvedVariant::max_return),
             ),
+            points,
         })
         .collect();
     let extra = coverage.map(|c| c.columns()).unwrap_or_default();

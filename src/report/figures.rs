@@ -441,6 +441,9 @@ pub struct Bar<'a> {
     /// Where the error bar is clipped: the trials' range for ± std over trials, 0..the largest
     /// possible return for a CI over seeds (mean ± err of capped returns reached 257 of 200).
     pub range: (f64, f64),
+    /// Each seed's mean, drawn as a point on the bar (a multi-seed run's; empty for one
+    /// run's bars over trials): a mean of 142 ± 66 may be seeds at ≈ 200 and ≈ 9.
+    pub points: &'a [f64],
 }
 
 impl<'a> Bar<'a> {
@@ -453,6 +456,7 @@ impl<'a> Bar<'a> {
             mean: r.mean,
             err: r.std_over_trials,
             range: (r.min, r.max),
+            points: &[],
         }
     }
 
@@ -564,6 +568,36 @@ fn bars(
                     PathElement::new(vec![(xm, lo), (xm, hi)], BLACK.stroke_width(2))
                 }))
                 .map_err(|e| e.to_string())?;
+            // Each seed's mean: white dots ringed in black, spread across the bar so that
+            // equal values stay countable.
+            chart
+                .draw_series(rows.iter().flat_map(|r| {
+                    let k = r.points.len();
+                    let x0 = x_of(r);
+                    r.points.iter().enumerate().map(move |(i, &y)| {
+                        let f = if k > 1 {
+                            i as f64 / (k - 1) as f64
+                        } else {
+                            0.5
+                        };
+                        let x = x0 + w * (0.25 + 0.5 * f);
+                        EmptyElement::at((x, y))
+                            + Circle::new((0, 0), 3, BLACK.filled())
+                            + Circle::new((0, 0), 2, WHITE.filled())
+                    })
+                }))
+                .map_err(|e| e.to_string())?;
+        }
+        if results.iter().any(|r| !r.points.is_empty()) {
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(|e| e.to_string())?
+                .label("each seed's mean (dots)")
+                .legend(|(x, y)| {
+                    EmptyElement::at((x + 6, y))
+                        + Circle::new((0, 0), 3, BLACK.filled())
+                        + Circle::new((0, 0), 2, WHITE.filled())
+                });
         }
         solved_line(&mut chart, -0.5..n - 0.5, threshold)?;
         error_bar_key(&mut chart, errors)?;
@@ -890,10 +924,27 @@ pub fn context_embedding(
     })
 }
 
-/// A return in `[0, max]` on viridis: ordered dark → bright, readable by colour-blind readers
+/// A return in `[lo, max]` on viridis: ordered dark → bright, readable by colour-blind readers
 /// and in grey (a red–green scale is neither).
-fn heat(v: f64, max: f64) -> RGBColor {
-    viridis(v / max)
+fn heat(v: f64, lo: f64, max: f64) -> RGBColor {
+    viridis(((v - lo) / (max - lo)).clamp(0.0, 1.0))
+}
+
+/// Where a sweep's colour scale starts: the lowest cell rounded down to a multiple of 5
+/// (at least 5 below the cap), so the colours span the returns there are — 187–200 was one
+/// yellow on a 0–200 scale; from 185 every 1 point is a visible step. The colour bar's
+/// numbers say where it starts.
+fn heat_floor(cells: &[Vec<f64>], max: f64) -> f64 {
+    let lowest = cells
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    if !lowest.is_finite() {
+        return 0.0;
+    }
+    ((lowest / 5.0).floor() * 5.0).clamp(0.0, (max - 5.0).max(0.0))
 }
 
 /// Where a label's copies go, in what colour: eight white ones around a black one, a halo that
@@ -1097,6 +1148,7 @@ pub fn sweep_heatmap(
     threshold: f64,
 ) -> Result<()> {
     let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
+    let lo = heat_floor(&sweep.mean, max);
     render(path, (900, 700), |root| {
         let edges = |vals: &[f64]| -> Vec<f64> {
             let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
@@ -1139,7 +1191,7 @@ pub fn sweep_heatmap(
         let mut cells = Vec::new();
         for i in 0..sweep.masspoles.len() {
             for j in 0..sweep.lengths.len() {
-                let c = heat(sweep.mean[i][j], max);
+                let c = heat(sweep.mean[i][j], lo, max);
                 cells.push(Rectangle::new(
                     [(xe[j], ye[i]), (xe[j + 1], ye[i + 1])],
                     c.filled(),
@@ -1194,12 +1246,18 @@ pub fn sweep_heatmap(
         let (bar, key) = side.split_vertically(520);
         colour_bar(
             &bar.margin(50, 10, 8, 70),
-            0.0,
+            lo,
             max,
-            "mean return (colour)",
-            &|v| heat(v, max),
+            &if lo > 0.0 {
+                format!("mean return (colour; from {lo:.0}, the lowest cell's)")
+            } else {
+                "mean return (colour)".to_string()
+            },
+            &|v| heat(v, lo, max),
             &|v| format!("{v:.0}"),
-            Some((threshold, format!("solved {threshold}"))),
+            (lo..=max)
+                .contains(&threshold)
+                .then(|| (threshold, format!("solved {threshold}"))),
         )?;
         key.draw(
             &(EmptyElement::at((20, 30))
@@ -1307,6 +1365,20 @@ mod tests {
         );
     }
 
+    /// The sweep's colour scale starts near its lowest cell: returns 187–200 span the map
+    /// (they were one yellow on 0–200), and a map with failures keeps the full scale.
+    #[test]
+    fn the_sweep_colours_span_the_returns_there_are() {
+        let cells = vec![vec![187.0, 200.0], vec![193.5, 199.0]];
+        let lo = heat_floor(&cells, 200.0);
+        assert_eq!(lo, 185.0);
+        assert_ne!(heat(187.0, lo, 200.0), heat(200.0, lo, 200.0));
+        assert_ne!(heat(193.0, lo, 200.0), heat(199.0, lo, 200.0));
+        assert_eq!(heat_floor(&[vec![3.0, 200.0]], 200.0), 0.0);
+        // Every cell at the cap: a scale 5 points wide, not a zero-width one.
+        assert_eq!(heat_floor(&[vec![200.0]], 200.0), 195.0);
+    }
+
     /// Error bars stop at the values' range: 180 ± 40 of returns capped at 200 is drawn to 200
     /// (it was drawn to 220), and never below the range's floor.
     #[test]
@@ -1318,6 +1390,7 @@ mod tests {
             mean,
             err,
             range,
+            points: &[],
         };
         assert_eq!(bar(180.0, 40.0, (120.0, 200.0)).error_bar(), (140.0, 200.0));
         assert_eq!(bar(30.0, 50.0, (0.0, 200.0)).error_bar(), (0.0, 80.0));
@@ -1429,12 +1502,23 @@ pub fn adaptation_curve(
             .light_line_style(WHITE)
             .draw()
             .map_err(|e| e.to_string())?;
+        // Lines on the same values (every variant at 200) would hide one another, markers and
+        // error bars too: each line is shifted sideways by its own small offset (dodged).
+        let k = lines.len() + worst.len();
+        let dodge = |i: usize| -> f64 {
+            if k > 1 {
+                0.3 * (i as f64 / (k - 1) as f64 - 0.5)
+            } else {
+                0.0
+            }
+        };
         let mut draw =
-            |line: &CurveLine, c: RGBColor, width: u32| -> std::result::Result<(), String> {
+            |line: &CurveLine, c: ShapeStyle, dx: f64| -> std::result::Result<(), String> {
+                let width = c.stroke_width;
                 chart
                     .draw_series(LineSeries::new(
-                        line.points.iter().map(|p| (slot(p.0), p.1)),
-                        c.stroke_width(width),
+                        line.points.iter().map(|p| (slot(p.0) + dx, p.1)),
+                        c,
                     ))
                     .map_err(|e| e.to_string())?
                     .label(line.name.clone())
@@ -1445,27 +1529,28 @@ pub fn adaptation_curve(
                     .draw_series(
                         line.points
                             .iter()
-                            .map(|p| Circle::new((slot(p.0), p.1), 3, c.filled())),
+                            .map(|p| Circle::new((slot(p.0) + dx, p.1), 3, c.filled())),
                     )
                     .map_err(|e| e.to_string())?;
                 chart
                     .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
-                        let x = slot(p.0);
+                        let x = slot(p.0) + dx;
                         PathElement::new(vec![(x, p.1 - p.2), (x, p.1 + p.2)], c.stroke_width(1))
                     }))
                     .map_err(|e| e.to_string())?;
                 Ok(())
             };
-        for (i, l) in lines.iter().enumerate() {
-            draw(l, color(i), 2)?;
-        }
-        for w in worst {
+        // The worst lines first, wide and pale, so the variants' lines stay visible on them.
+        for (i, w) in worst.iter().enumerate() {
             let c = if w.name.ends_with("unseen") {
                 BLACK
             } else {
                 RGBColor(110, 110, 110)
             };
-            draw(w, c, 3)?;
+            draw(w, c.mix(0.35).stroke_width(7), dodge(lines.len() + i))?;
+        }
+        for (i, l) in lines.iter().enumerate() {
+            draw(l, color(i).stroke_width(2), dodge(i))?;
         }
         solved_line(&mut chart, -0.5..n as f64 - 0.5, threshold)?;
         // One seed has no CI: no error bars, and the legend says so.
