@@ -218,7 +218,9 @@ fn single_run_figures_show_the_threshold_and_the_pca_has_its_data() {
     let sw = svg(&d.join("r/sweep.svg"));
     // The colour scale starts near the lowest cell (`mean return (colour; from 5, …)`).
     assert!(
-        texts(&sw).iter().any(|t| t.starts_with("mean return (colour")),
+        texts(&sw)
+            .iter()
+            .any(|t| t.starts_with("mean return (colour")),
         "sweep.svg: no colour bar title"
     );
     for text in [

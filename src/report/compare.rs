@@ -134,6 +134,14 @@ pub fn open(which: &str, dir: &Path) -> Result<Opened> {
             study: Box::new(study),
         });
     }
+    if let Some(vary) = crate::run::study::VaryPlan::load(dir)? {
+        return Err(named(format!(
+            "a `study --vary {}` directory, whose REPORT.md compares its values already; pass \
+             one value's study (e.g. {}) to compare it with another",
+            vary.path,
+            dir.join(&vary.dirs()[0]).display()
+        )));
+    }
     if let Some((config, runs)) = load_seeds(dir)? {
         let seeds = runs.into_iter().map(|r| (r.seed, r.ck, r.agent)).collect();
         return Ok(Opened::Runs {
@@ -1033,14 +1041,16 @@ pub fn render(r: &Report) -> String {
             } else {
                 format!("{} vs {} seeds", x.n_a, x.n_b)
             };
-            out.push_str(&format!(
-                "- {what}: A − B = {} ({}, {n}{df}; {:.1} vs {:.1}): {}.\n",
+            let line = format!(
+                "- {what}: A − B = {} ({}, {n}{df}; {:.1} vs {:.1}): {}.",
                 diff_text(x),
                 x.test,
                 x.a_mean,
                 x.b_mean,
                 x.statement
-            ));
+            );
+            out.push_str(&wrap(&line, 100).replace('\n', "\n  ").trim_end());
+            out.push('\n');
         }
         for (side, list) in [("A", &m.variants_only_in_a), ("B", &m.variants_only_in_b)] {
             if !list.is_empty() {
