@@ -70,7 +70,7 @@ pub enum Opened {
     Runs {
         dir: PathBuf,
         kind: Kind,
-        config: Config,
+        config: Box<Config>,
         /// `(training seed, checkpoint, agent)` per seed, in the plan's order.
         seeds: Vec<(u64, Checkpoint, crate::agent::Agent)>,
     },
@@ -147,7 +147,7 @@ pub fn open(which: &str, dir: &Path) -> Result<Opened> {
         return Ok(Opened::Runs {
             dir: dir.to_path_buf(),
             kind: Kind::MultiSeedRun,
-            config,
+            config: Box::new(config),
             seeds,
         });
     }
@@ -173,7 +173,7 @@ pub fn open(which: &str, dir: &Path) -> Result<Opened> {
     Ok(Opened::Runs {
         dir: dir.to_path_buf(),
         kind: Kind::Run,
-        config: ck.config.clone(),
+        config: Box::new(ck.config.clone()),
         seeds: vec![(ck.seed, ck, agent)],
     })
 }
@@ -1049,7 +1049,7 @@ pub fn render(r: &Report) -> String {
                 x.b_mean,
                 x.statement
             );
-            out.push_str(&wrap(&line, 100).replace('\n', "\n  ").trim_end());
+            out.push_str(wrap(&line, 100).replace('\n', "\n  ").trim_end());
             out.push('\n');
         }
         for (side, list) in [("A", &m.variants_only_in_a), ("B", &m.variants_only_in_b)] {
