@@ -557,12 +557,14 @@ fn a_killed_study_continues_to_the_bytes_train_writes() {
     assert!(tmp.path().join("S/REPORT.md").is_file());
 }
 
-/// `v` without its wall-clock fields (`seconds`), which differ between any two runs.
+/// `v` without what says how it was trained rather than what it gave: its wall-clock fields
+/// (`seconds`), which differ between any two runs, and the sessions' `threads` and
+/// `sharded`, which differ between a sharded study and an unsharded one.
 fn without_seconds(v: &serde_json::Value) -> serde_json::Value {
     match v {
         serde_json::Value::Object(m) => m
             .iter()
-            .filter(|(k, _)| k.as_str() != "seconds")
+            .filter(|(k, _)| !matches!(k.as_str(), "seconds" | "threads" | "sharded"))
             .map(|(k, v)| (k.clone(), without_seconds(v)))
             .collect(),
         serde_json::Value::Array(a) => a.iter().map(without_seconds).collect(),
@@ -613,6 +615,14 @@ fn a_sharded_study_aggregates_to_the_unsharded_one_and_names_missing_seeds() {
     assert_eq!(
         without_seconds(&json(&dir.join("study.json"))),
         without_seconds(&json(&tmp.path().join("whole/study.json")))
+    );
+    // The report says how the seeds were trained: in shards here, two threads there.
+    let sharded = std::fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    assert!(sharded.contains("it was trained in shards"), "{sharded}");
+    let whole = std::fs::read_to_string(tmp.path().join("whole/REPORT.md")).unwrap();
+    assert!(
+        whole.contains("up to 2 seeds trained at once (`--threads 2`)"),
+        "{whole}"
     );
     for mode in ["learned", "none"] {
         for seed in 0..3 {
