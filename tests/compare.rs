@@ -386,16 +386,32 @@ fn studies_compare_mode_by_mode_and_vary_writes_one_report() {
         let o = study(dir, &[&vary[..], &["--shard", shard]].concat());
         assert!(o.status.success(), "{}", stderr(&o));
     }
-    assert!(!dir.join("VS/vary.json").exists(), "a shard evaluates nothing");
+    assert!(
+        !dir.join("VS/vary.json").exists(),
+        "a shard evaluates nothing"
+    );
     ok(dir, &["study", "--aggregate", "VS", "-q"]);
     let vs = json(&dir.join("VS/vary.json"));
     assert_eq!(vs["comparisons"][0]["rows"], c["rows"]);
     assert_eq!(vs["comparisons"][0]["aggregates"], c["aggregates"]);
     // --force replaces another plan: the old values' studies go, the new ones are trained.
-    let o = study(dir, &["--out", "VS", "--vary", "agent.encoder=set,gru", "--force", "-q"]);
+    let o = study(
+        dir,
+        &[
+            "--out",
+            "VS",
+            "--vary",
+            "agent.encoder=set,gru",
+            "--force",
+            "-q",
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!dir.join("VS/agent.encoder=flat").exists());
-    assert_eq!(json(&dir.join("VS/vary.json"))["values"], serde_json::json!(["set", "gru"]));
+    assert_eq!(
+        json(&dir.join("VS/vary.json"))["values"],
+        serde_json::json!(["set", "gru"])
+    );
 
     // A study and a run: the run's mode; a mode the study lacks is refused.
     let o = ok(dir, &["compare", "S", "S/none"]);
