@@ -157,7 +157,20 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
     };
     (|| {
         write_curve_csv(&csv, &info, &curves)?;
-        figures::adaptation_curve(&svg, &dir, curves.len(), &x_desc, &lines, &worst, threshold)
+        // Error bars stop at what returns can be (the legend says so).
+        let cap = variants
+            .iter()
+            .map(crate::config::ResolvedVariant::max_return)
+            .fold(0.0, f64::max);
+        figures::adaptation_curve(
+            &svg,
+            &dir,
+            curves.len(),
+            &x_desc,
+            (&lines, &worst),
+            threshold,
+            cap,
+        )
     })()
     .map_err(super::write_failed)?;
     report_written(&[csv, svg], args.run.quiet || args.run.json)

@@ -1448,9 +1448,9 @@ pub fn adaptation_curve(
     run: &Path,
     seeds: usize,
     x_desc: &str,
-    lines: &[CurveLine],
-    worst: &[CurveLine],
+    (lines, worst): (&[CurveLine], &[CurveLine]),
     threshold: f64,
+    cap: f64,
 ) -> Result<()> {
     let mut values: Vec<f64> = lines
         .iter()
@@ -1464,7 +1464,7 @@ pub fn adaptation_curve(
     let ymax = return_top(
         lines
             .iter()
-            .flat_map(|l| l.points.iter().map(|p| p.1 + p.2.max(0.0))),
+            .flat_map(|l| l.points.iter().map(|p| (p.1 + p.2.max(0.0)).min(cap))),
         threshold,
     );
     let title = format!(
@@ -1535,7 +1535,8 @@ pub fn adaptation_curve(
                 chart
                     .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
                         let x = slot(p.0) + dx;
-                        PathElement::new(vec![(x, p.1 - p.2), (x, p.1 + p.2)], c.stroke_width(1))
+                        let (lo, hi) = ((p.1 - p.2).max(0.0), (p.1 + p.2).min(cap));
+                        PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(1))
                     }))
                     .map_err(|e| e.to_string())?;
                 Ok(())
