@@ -40,6 +40,13 @@ pub mod names {
     /// The files a study writes at its top level (each context mode's multi-seed run goes in
     /// a directory named after the mode, [`STUDY_MODES`]).
     pub const STUDY_FILES: [&str; 3] = [STUDY_PLAN, STUDY_JSON, STUDY_REPORT];
+    /// `study --vary PATH=V1,V2,…`: its plan (the field, the values, the study's arguments),
+    /// written before any training; each value's study goes in `PATH=VALUE/`.
+    pub const VARY_PLAN: &str = "vary-plan.json";
+    /// Every number of the `--vary` comparison's report (`REPORT.md` beside it).
+    pub const VARY_JSON: &str = "vary.json";
+    /// The files `study --vary` writes at its top level.
+    pub const VARY_FILES: [&str; 3] = [VARY_PLAN, VARY_JSON, STUDY_REPORT];
     /// The directories of a study's context modes (`agent.context` values).
     pub const STUDY_MODES: [&str; 3] = ["learned", "none", "oracle"];
     /// Names written by metarl 0.1's first layout, still cleared by `--force`.
@@ -121,6 +128,32 @@ pub mod names {
         format!("{stem}{}.{ext}", tag.suffix())
     }
 
+    /// A study's sweep at other fixed parameters than its base's: `sweep-force_mag=-10.csv`
+    /// (`fixed` empty: `sweep.csv`).
+    pub fn sweep_slice(fixed: &[(&str, f64)], ext: &str) -> String {
+        if fixed.is_empty() {
+            return format!("sweep.{ext}");
+        }
+        let pairs: Vec<String> = fixed.iter().map(|(n, v)| format!("{n}={v}")).collect();
+        format!("sweep-{}.{ext}", pairs.join(","))
+    }
+
+    /// Whether `name` is a [`sweep_slice`] name: `sweep-` then `PARAM=NUMBER` pairs.
+    fn is_sweep_slice(name: &str) -> bool {
+        let Some((stem, ext)) = name.rsplit_once('.') else {
+            return false;
+        };
+        let Some(pairs) = stem.strip_prefix("sweep-") else {
+            return false;
+        };
+        ["csv", "svg"].contains(&ext)
+            && pairs.split(',').all(|p| {
+                p.split_once('=').is_some_and(|(n, v)| {
+                    crate::env::PARAMS.iter().any(|s| s.name == n) && v.parse::<f64>().is_ok()
+                })
+            })
+    }
+
     /// `name` (a fixed output name) with `tag`'s suffix before its extension.
     pub fn tagged(name: &str, tag: Tag) -> String {
         match name.rsplit_once('.') {
@@ -163,7 +196,8 @@ pub mod names {
             SEEDS_PLAN,
             SEEDS_CSV,
         ];
-        if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) {
+        if fixed.contains(&name) || LEGACY.contains(&name) || is_temp(name) || is_sweep_slice(name)
+        {
             return true;
         }
         // Only evaluation outputs carry a tag (`-shotsN`, `-reencodeK`): a user's
@@ -401,6 +435,34 @@ pub fn holds_study(dir: &Path) -> bool {
         .ok()
         .and_then(|t| serde_json::from_str::<Stamp>(&t).ok())
         .is_some_and(|s| s.format_version > 0 && !s.seeds.is_empty() && !s.contexts.is_empty())
+}
+
+/// Delete every output `study --vary` wrote in `dir`: each value's study (`dirs`, relative;
+/// [`clear_study`], the directory going once empty), then its top-level files
+/// ([`names::VARY_FILES`], the plan last). Nothing when `dir` holds no vary plan.
+pub fn clear_vary(dir: &Path, dirs: &[String]) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let plan = dir.join(names::VARY_PLAN);
+    if !plan.is_file() {
+        return Ok(removed);
+    }
+    for d in dirs {
+        let sub = dir.join(d);
+        if sub.is_dir() && !sub.is_symlink() && holds_study(&sub) {
+            removed.extend(clear_study(&sub)?);
+            if std::fs::remove_dir(&sub).is_ok() {
+                removed.push(sub);
+            }
+        }
+    }
+    for name in [names::VARY_JSON, names::STUDY_REPORT, names::VARY_PLAN] {
+        let path = dir.join(name);
+        if path.is_file() {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            removed.push(path);
+        }
+    }
+    Ok(removed)
 }
 
 /// Delete every output a study wrote in `dir` — its top-level files ([`names::STUDY_FILES`],
@@ -699,7 +761,9 @@ pub fn record_latest(run: &Path) -> Option<String> {
     })
 }
 
-/// `--run DIR` when given, else the latest run; a clear message when there is none.
+/// `--run DIR` when given, else the latest run; a clear message when there is none. A study
+/// (or a `study --vary`) directory is returned as it is: [`crate::run::study::mode_of`] picks
+/// the mode to evaluate.
 pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
     if let Some(r) = run {
         if !r.exists() {
@@ -714,28 +778,6 @@ pub fn resolve_run(run: Option<&Path>) -> Result<PathBuf> {
                 "--run {}: a file; pass the run's directory{}",
                 r.display(),
                 parent.map_or_else(String::new, |p| format!(" (`{}`)", p.display()))
-            )));
-        }
-        if r.join(names::STUDY_PLAN).is_file() && !r.join(names::MODEL).exists() {
-            // A study holds one multi-seed run per context mode.
-            let mut modes: Vec<String> = std::fs::read_dir(r)
-                .map_err(|e| Error::io(r, e))?
-                .filter_map(|e| e.ok())
-                .filter(|e| e.path().join(names::SEEDS_PLAN).is_file())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect();
-            modes.sort();
-            let example = modes.first().map_or("learned", String::as_str);
-            return Err(Error::Usage(format!(
-                "--run {}: a study (its report is {}); pass one mode's run, e.g. `--run {}`{}",
-                r.display(),
-                r.join(names::STUDY_REPORT).display(),
-                r.join(example).display(),
-                if modes.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (modes here: {})", modes.join(", "))
-                }
             )));
         }
         return Ok(r.to_path_buf());

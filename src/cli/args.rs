@@ -45,6 +45,12 @@ pub enum Command {
     /// The whole study: train every context mode over the seeds, evaluate, ablate and sweep
     /// each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
     Study(StudyArgs),
+    /// Compare two runs (single or multi-seed) or two studies: per variant and split, A − B
+    /// with a 95% CI (paired when the seeds and trials match, else Welch) and REPORT.md's
+    /// verdict; across variants, rliable's IQM of normalised scores and P(A > B) with
+    /// stratified-bootstrap CIs; and the config fields in which A and B differ. A run is
+    /// evaluated now (nothing written); a study's numbers come from its study.json.
+    Compare(CompareArgs),
     /// Step one environment from a given internal state through given actions and print every
     /// step as JSON, to check the simulators against Gymnasium. Trains nothing, writes nothing.
     ///
@@ -96,6 +102,24 @@ pub struct ShowArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// A run directory (single or multi-seed) or a study directory.
+    #[arg(value_name = "A")]
+    pub a: PathBuf,
+    /// Another, compared with A (A − B).
+    #[arg(value_name = "B")]
+    pub b: PathBuf,
+    /// Trials per variant and seed when evaluating a run, 1 to 100000 [default: a study's
+    /// on the other side, else the run's eval.trials].
+    #[arg(long, value_name = "N")]
+    pub trials: Option<usize>,
+    /// Print the comparison as JSON (flat `rows` and `aggregates` lists for
+    /// `pandas.json_normalize`) instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// The environment: cartpole, pendulum (Gymnasium's Pendulum-v1), acrobot (Acrobot-v1) or
     /// mountain-car-continuous (MountainCarContinuous-v0).
@@ -139,7 +163,7 @@ pub struct StudyArgs {
     pub shard: Option<String>,
     /// Evaluate the study in DIR as it stands (shards may still be training): every mode over
     /// its finished seeds, the others named in REPORT.md and study.json. Trains nothing.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "out", "contexts", "overrides", "force", "threads"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "seeds", "out", "contexts", "overrides", "force", "threads", "vary"])]
     pub aggregate: Option<PathBuf>,
     /// Study directory [default: runs/study-<config name>].
     #[arg(long, value_name = "DIR")]
@@ -167,6 +191,12 @@ pub struct StudyArgs {
     /// Print study.json on stdout instead of the report (the files are written either way).
     #[arg(long)]
     pub json: bool,
+    /// Run the study once per value of a config field, e.g. `agent.encoder=flat,set,pearl,gru`:
+    /// each value's study in DIR/PATH=VALUE/ (exactly `study … --set PATH=VALUE`), then
+    /// DIR/REPORT.md and DIR/vary.json compare every value with the first. Every value is
+    /// checked before anything is written [default DIR: runs/study-<config name>-<path>].
+    #[arg(long, value_name = "PATH=V1,V2,...")]
+    pub vary: Option<String>,
 }
 
 #[derive(Debug, Args)]

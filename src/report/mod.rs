@@ -3,12 +3,14 @@
 //! Statistics are named for what they are; parameters come from the one table
 //! [`crate::env::PARAMS`].
 
+pub mod compare;
 pub mod curve;
 pub mod figures;
 pub mod results;
 pub mod study;
 pub mod table;
 pub mod training;
+pub mod vary;
 
 pub use results::{
     r2_over_seeds, results_json, results_table, seeds_results_json, seeds_results_table,

@@ -3,7 +3,7 @@
 //! field of `study.json`, and every statement about where the context matters is computed
 //! from those numbers.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::results::{R2OverSeeds, SeedsCell};
 use crate::config::Config;
@@ -20,7 +20,7 @@ pub const CI_PERCENT: u32 = 95;
 pub const EQUIVALENCE_MARGIN: f64 = 5.0;
 
 /// Everything a study's report says (`study.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Study {
     pub format_version: u32,
     pub config_name: String,
@@ -47,14 +47,14 @@ pub struct Study {
 }
 
 /// A variant and the parameters that vary across the study's variants.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyVariant {
     pub name: String,
     pub split: String,
     pub params: Vec<ParamValue>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParamValue {
     pub param: String,
     /// The nominal value (a ranged parameter's: see `range`).
@@ -63,7 +63,7 @@ pub struct ParamValue {
     pub range: Option<[f64; 2]>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PaperValue {
     /// `learned`, `random` or `zero` (the paper's context and its ablations).
     pub context: String,
@@ -74,7 +74,7 @@ pub struct PaperValue {
 }
 
 /// One context mode's multi-seed run, evaluated.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModeStudy {
     /// `learned`, `none` or `oracle` (`agent.context`).
     pub mode: String,
@@ -97,19 +97,23 @@ pub struct ModeStudy {
     /// R² of a linear probe z → hidden parameter (empty for `none`).
     pub context_r2: Vec<R2Row>,
     pub sweep: Option<SweepStats>,
+    /// The same grid at every other combination of the unswept hidden parameters a training
+    /// variant has (`reversed.json`: the reversed motor), one sweep each.
+    #[serde(default)]
+    pub other_sweeps: Vec<SweepStats>,
     /// Figures, relative to the study directory.
     pub figures: Vec<Figure>,
 }
 
 /// A planned seed left out of an aggregated study, and why (`not_started`, `running`,
 /// `interrupted`, `diverged`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MissingSeed {
     pub seed: u64,
     pub state: String,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SplitMean {
     pub split: String,
     pub context: String,
@@ -119,15 +123,22 @@ pub struct SplitMean {
 }
 
 /// Over the seeds that solved: how many, and episodes and seconds to solve.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingStats {
     pub n_seeds: usize,
     pub solved: usize,
+    /// The worker threads of each session that trained the mode (`--threads`, else the
+    /// host's cores), from its `run.json`; empty when unknown.
+    #[serde(default)]
+    pub threads: Vec<usize>,
+    /// Whether it was trained in shards (several processes, possibly side by side).
+    #[serde(default)]
+    pub sharded: bool,
     pub episodes: Option<SolveStats>,
     pub seconds: Option<SolveStats>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SolveStats {
     pub median: f64,
     pub mean: f64,
@@ -150,7 +161,7 @@ impl SolveStats {
 }
 
 /// One (variant, context) cell over seeds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyCell {
     pub variant: String,
     pub split: String,
@@ -178,7 +189,7 @@ impl StudyCell {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct R2Row {
     pub param: String,
     pub train_in_sample: Option<Stat>,
@@ -186,7 +197,7 @@ pub struct R2Row {
 }
 
 /// A mean over seeds with its CI.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stat {
     pub n_seeds: usize,
     pub mean: f64,
@@ -204,7 +215,7 @@ impl Stat {
 }
 
 /// The pole-mass × half-length sweep of every seed, cell by cell over seeds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepStats {
     /// The training seeds swept.
     pub seeds: Vec<u64>,
@@ -220,8 +231,12 @@ pub struct SweepStats {
     pub seed_cells_above_threshold: Stat,
     /// Mean over the cells of the mean over seeds.
     pub mean_over_cells: f64,
-    /// The cells' `force_mag` (the config's `env`).
+    /// The cells' `force_mag` (the config's `env`, or the slice's).
     pub force_mag: f64,
+    /// The hidden parameters the grid does not sweep, at this sweep's values (`force_mag` −10
+    /// for `reversed.json`'s reversed motor); empty when every hidden parameter is swept.
+    #[serde(default)]
+    pub fixed: Vec<ParamValue>,
 }
 
 impl SweepStats {
@@ -231,6 +246,7 @@ impl SweepStats {
         sweeps: &[crate::eval::Sweep],
         threshold: f64,
         force_mag: f64,
+        fixed: &[(&str, f64)],
     ) -> Option<SweepStats> {
         let first = sweeps.first()?;
         let mean = crate::eval::Sweep::mean_over(sweeps)?.mean;
@@ -250,6 +266,14 @@ impl SweepStats {
             seed_cells_above_threshold: Stat::of(&OverSeeds::of(&per_seed)?),
             mean_over_cells: all.iter().sum::<f64>() / all.len().max(1) as f64,
             force_mag,
+            fixed: fixed
+                .iter()
+                .map(|&(param, value)| ParamValue {
+                    param: param.into(),
+                    value,
+                    range: None,
+                })
+                .collect(),
         })
     }
 }
@@ -314,14 +338,14 @@ pub fn write_sweep_over_seeds_csv(
     write_csv(path, &header, &rows)
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Figure {
     pub label: String,
     pub path: String,
 }
 
 /// `a − b` over seeds, on one split's mean or one variant.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Comparison {
     /// `split` (the mean over a split's variants, per seed) or `variant`.
     pub scope: String,
@@ -337,12 +361,26 @@ pub struct Comparison {
     pub n_b: usize,
     pub difference: f64,
     pub ci95: Option<f64>,
+    /// The t quantile's degrees of freedom (Welch's `ν` unrounded, or pairs − 1).
+    #[serde(default)]
+    pub df: Option<f64>,
     /// Whether the CI excludes 0; `None` without a CI (one seed).
     pub detectable: Option<bool>,
 }
 
+impl Comparison {
+    /// The difference and its interval.
+    pub fn difference(&self) -> Difference {
+        Difference {
+            difference: self.difference,
+            ci95: self.ci95,
+            df: self.df,
+        }
+    }
+}
+
 /// A mode and the context its policy got (its own or an ablation).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
     pub mode: String,
     pub context: String,
@@ -364,12 +402,16 @@ pub struct ModeInput<'a> {
     pub dir: String,
     /// `(seed, solved, episodes, wall seconds)` per seed.
     pub training: Vec<(u64, bool, usize, f64)>,
+    /// The training sessions' worker threads, and whether any was a shard.
+    pub threads: Vec<usize>,
+    pub sharded: bool,
     pub planned_seeds: Vec<u64>,
     pub missing_seeds: Vec<MissingSeed>,
     pub eval: &'a [SeedsCell],
     pub ablation: &'a [SeedsCell],
     pub context_r2: &'a [R2OverSeeds],
-    pub sweep: Option<SweepStats>,
+    /// The base sweep, then the other slices'.
+    pub sweeps: Vec<SweepStats>,
     pub figures: Vec<Figure>,
 }
 
@@ -502,6 +544,8 @@ fn mode_study(m: ModeInput) -> ModeStudy {
         training: TrainingStats {
             n_seeds: m.training.len(),
             solved: solved.len(),
+            threads: m.threads,
+            sharded: m.sharded,
             episodes: SolveStats::of(&episodes),
             seconds: SolveStats::of(&seconds),
         },
@@ -520,7 +564,8 @@ fn mode_study(m: ModeInput) -> ModeStudy {
                 unseen: r.unseen.as_ref().map(Stat::of),
             })
             .collect(),
-        sweep: m.sweep,
+        sweep: m.sweeps.first().cloned(),
+        other_sweeps: m.sweeps.iter().skip(1).cloned().collect(),
         figures: m.figures,
     }
 }
@@ -589,7 +634,12 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
             } else {
                 welch_difference(&va, &vb)
             };
-            let Some(Difference { difference, ci95 }) = d.clone() else {
+            let Some(Difference {
+                difference,
+                ci95,
+                df,
+            }) = d.clone()
+            else {
                 continue;
             };
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
@@ -611,6 +661,7 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
                 n_b: vb.len(),
                 difference,
                 ci95,
+                df,
                 detectable: d.and_then(|d| d.detectable()),
             });
         }
@@ -638,10 +689,13 @@ fn signed(v: f64, digits: usize) -> String {
     format!("{v:+.digits$}")
 }
 
-fn verdict(c: &Comparison) -> &'static str {
-    match c.detectable {
+/// The verdict of a difference in a word or three, as REPORT.md's tables print it (and
+/// `metarl compare`'s): `no detectable difference` when its CI covers 0, `higher` or `lower`
+/// (A than B) when it does not, `no CI (1 seed)` without one.
+pub fn verdict(d: &Difference) -> &'static str {
+    match d.detectable() {
         Some(false) => "no detectable difference",
-        Some(true) if c.difference > 0.0 => "higher",
+        Some(true) if d.difference > 0.0 => "higher",
         Some(true) => "lower",
         None => "no CI (1 seed)",
     }
@@ -930,7 +984,7 @@ fn matters_section(s: &Study, out: &mut String) {
                         })
                         .map_or_else(
                             || "–".into(),
-                            |c| format!("{} ({})", difference_text(c), verdict(c)),
+                            |c| format!("{} ({})", difference_text(c), verdict(&c.difference())),
                         ),
                 );
             }
@@ -1002,10 +1056,39 @@ fn training_section(s: &Study, out: &mut String) {
         cells.extend(stats(&t.seconds, 3, false));
         out.push_str(&row(&cells));
     }
-    out.push_str(
-        "\nSeconds are wall-clock training time of each seed (seeds train in parallel, so they \
-         depend on the machine's load).\n\n",
-    );
+    out.push_str(&format!(
+        "\nSeconds are wall-clock training time of each seed; {}\n\n",
+        how_trained(s)
+    ));
+}
+
+/// How the seeds shared the machine while training, from the modes' recorded sessions.
+fn how_trained(s: &Study) -> String {
+    let threads: Vec<usize> = s
+        .modes
+        .iter()
+        .flat_map(|m| m.training.threads.iter().copied())
+        .collect();
+    let sharded = s.modes.iter().any(|m| m.training.sharded);
+    let most = threads.iter().copied().max();
+    // One seed trains on one thread: a mode of fewer seeds than threads ran fewer at once.
+    let at_once = most.map(|t| t.min(s.n_seeds.max(1)));
+    let base = match at_once {
+        None => "how many trained at once is not recorded, so they may depend on the machine's \
+                 load"
+            .to_string(),
+        Some(1) => "the seeds trained one at a time (`--threads 1`)".to_string(),
+        Some(n) => format!(
+            "up to {n} seeds trained at once (`--threads {}`), sharing the machine's cores, so \
+             they depend on its load",
+            most.unwrap_or(n)
+        ),
+    };
+    if sharded {
+        format!("{base}; it was trained in shards, which may also have run side by side.")
+    } else {
+        format!("{base}.")
+    }
 }
 
 /// R² of the linear probe z → hidden parameter per mode.
@@ -1048,44 +1131,53 @@ fn quality_section(s: &Study, out: &mut String) {
     out.push('\n');
 }
 
-/// The sweep per mode.
+/// The sweep per mode, one line per slice.
 fn sweep_section(s: &Study, out: &mut String) {
     out.push_str("## Pole-mass × half-length sweep\n\n");
     for m in &s.modes {
-        match &m.sweep {
-            Some(w) => {
-                let (m0, m1) = (w.masspoles.first(), w.masspoles.last());
-                let (l0, l1) = (w.lengths.first(), w.lengths.last());
-                let c = &w.seed_cells_above_threshold;
-                out.push_str(&format!(
-                    "- {}: {} × {} cells (pole mass {:.2}–{:.2} kg, half-length {:.2}–{:.2} m, \
-                     log-spaced; force_mag {}), {} trials per cell and seed, every seed swept \
-                     ({} seeds). Cell by cell over seeds: {} of {} cells above {}, mean over \
-                     cells {:.1}. Cells above {} per seed: {:.1}.\n",
-                    m.mode,
-                    w.n_masspoles,
-                    w.n_lengths,
-                    m0.copied().unwrap_or(f64::NAN),
-                    m1.copied().unwrap_or(f64::NAN),
-                    l0.copied().unwrap_or(f64::NAN),
-                    l1.copied().unwrap_or(f64::NAN),
-                    w.force_mag,
-                    s.trials,
-                    w.seeds.len(),
-                    w.cells_above_threshold,
-                    w.cells,
-                    s.threshold,
-                    w.mean_over_cells,
-                    s.threshold,
-                    c.mean
-                ));
-                if let Some(ci95) = c.ci95 {
-                    out.pop();
-                    out.pop();
-                    out.push_str(&format!(" ± {ci95:.1}.\n"));
-                }
+        let Some(first) = &m.sweep else {
+            out.push_str(&format!("- {}: not swept.\n", m.mode));
+            continue;
+        };
+        for w in std::iter::once(first).chain(&m.other_sweeps) {
+            let (m0, m1) = (w.masspoles.first(), w.masspoles.last());
+            let (l0, l1) = (w.lengths.first(), w.lengths.last());
+            let c = &w.seed_cells_above_threshold;
+            let at = if w.fixed.is_empty() {
+                format!("force_mag {}", w.force_mag)
+            } else {
+                let f: Vec<String> = w
+                    .fixed
+                    .iter()
+                    .map(|p| format!("{} {}", p.param, p.value))
+                    .collect();
+                f.join(", ")
+            };
+            out.push_str(&format!(
+                "- {}, {at}: {} × {} cells (pole mass {:.2}–{:.2} kg, half-length {:.2}–{:.2} m, \
+                 log-spaced), {} trials per cell and seed, every seed swept ({} seeds). Cell by \
+                 cell over seeds: {} of {} cells above {}, mean over cells {:.1}. Cells above {} \
+                 per seed: {:.1}",
+                m.mode,
+                w.n_masspoles,
+                w.n_lengths,
+                m0.copied().unwrap_or(f64::NAN),
+                m1.copied().unwrap_or(f64::NAN),
+                l0.copied().unwrap_or(f64::NAN),
+                l1.copied().unwrap_or(f64::NAN),
+                s.trials,
+                w.seeds.len(),
+                w.cells_above_threshold,
+                w.cells,
+                s.threshold,
+                w.mean_over_cells,
+                s.threshold,
+                c.mean
+            ));
+            match c.ci95 {
+                Some(ci95) => out.push_str(&format!(" ± {ci95:.1}.\n")),
+                None => out.push_str(".\n"),
             }
-            None => out.push_str(&format!("- {}: not swept.\n", m.mode)),
         }
     }
     out.push('\n');
@@ -1107,31 +1199,52 @@ fn figures_section(s: &Study, out: &mut String) {
 /// The verdict of a split comparison, in words: what no detectable difference means depends
 /// on what is compared.
 fn plain(c: &Comparison, margin: f64) -> String {
-    if c.detectable == Some(false) && c.ci95.is_some_and(|ci| ci > margin) {
+    verdict_sentence(
+        &c.difference(),
+        &c.a.label(),
+        &c.b.label(),
+        Some((&c.a.context, &c.b.context)),
+        margin,
+    )
+}
+
+/// A difference `a − b` in a sentence, as REPORT.md's split lines (and `metarl compare`)
+/// write it: a CI covering 0 is *no detectable difference*, inconclusive when wider than
+/// ±`margin`; one excluding 0 says which side is higher. `contexts`, when `a` and `b` are
+/// context modes, says what an absent difference means (`learned` vs `none`: the context
+/// does not matter here).
+pub fn verdict_sentence(
+    d: &Difference,
+    a: &str,
+    b: &str,
+    contexts: Option<(&str, &str)>,
+    margin: f64,
+) -> String {
+    if d.detectable() == Some(false) && d.ci95.is_some_and(|ci| ci > margin) {
         return format!(
             "no detectable difference, but inconclusive: the CI is wider than ±{margin}, so \
              neither \"the same\" nor \"different\" is shown; more seeds would tell"
         );
     }
-    let same = match (c.a.context.as_str(), c.b.context.as_str()) {
-        ("learned", "none") => {
+    let same = match contexts {
+        Some(("learned", "none")) => {
             "no detectable difference: the context does not matter here (a \
                                 policy trained without one does as well)"
         }
-        ("learned", "zero") => {
+        Some(("learned", "zero")) => {
             "no detectable difference: the context does not matter here (the \
                                 trained policy does as well with z = 0)"
         }
-        ("oracle", "learned") => {
+        Some(("oracle", "learned")) => {
             "no detectable difference: the learned context does as well as \
                                   the true parameters"
         }
         _ => "no detectable difference",
     };
-    match c.detectable {
+    match d.detectable() {
         Some(false) => same.into(),
-        Some(true) if c.difference > 0.0 => format!("{} is higher", c.a.label()),
-        Some(true) => format!("{} is higher", c.b.label()),
+        Some(true) if d.difference > 0.0 => format!("{a} is higher"),
+        Some(true) => format!("{b} is higher"),
         None => "one seed, no CI".into(),
     }
 }
