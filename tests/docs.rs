@@ -661,9 +661,7 @@ fn slug(heading: &str) -> String {
 }
 
 /// Every relative link of the docs points at a file that exists, and its `#anchor` at a heading
-/// of that file. docs/performance.md is written separately (by another change); while it does
-/// not exist, links to it are the one exception, and once it exists they are checked like the
-/// others.
+/// of that file.
 #[test]
 fn every_link_between_the_docs_resolves() {
     let mut problems = Vec::new();
@@ -697,9 +695,6 @@ fn every_link_between_the_docs_resolves() {
                     file.parent().unwrap().join(path)
                 };
                 if !resolved.exists() {
-                    if resolved.ends_with("docs/performance.md") {
-                        continue;
-                    }
                     problems.push(format!("{name}:{n}: `{target}`: no such file"));
                     continue;
                 }
