@@ -323,6 +323,18 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (with(r#""train": {"aux_weight": -1}"#), "train.aux_weight"),
         (with(r#""train": {"kl_weight": -0.1}"#), "train.kl_weight"),
+        (
+            with(r#""train": {"kl_weight": 0.5}"#),
+            "train.kl_weight: 0.5 weighs the KL of a \"pearl\" encoder's posterior, and agent.encoder is \"flat\"",
+        ),
+        (
+            with(r#""agent": {"probe_policy": "zero-context"}, "train": {"probe_entropy": 0.1}"#),
+            "train.probe_entropy: weighs a learned probe's term, and agent.probe_policy is \"zero-context\"",
+        ),
+        (
+            with(r#""train": {"probe_weight": 2}"#),
+            "train.probe_weight: weighs a learned probe's term",
+        ),
         (with(r#""agent": {"encoder": "pearls"}"#), "agent.encoder"),
         (
             with(r#""train": {"max_episodes": 0}"#),
@@ -404,7 +416,11 @@ fn cases() -> Vec<(String, &'static str)> {
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 111, "the README states the count");
+    assert_eq!(
+        cases.len(),
+        114,
+        "a case was added or lost: update the count"
+    );
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -225,6 +225,7 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        self.validate_applicable_weights()?;
         let t = &self.train;
         if t.algorithm == AlgorithmKind::Ppo {
             let set = [
@@ -271,6 +272,34 @@ impl Config {
             ));
         }
         self.eval.validate(&self.variants(true, true), &base)
+    }
+
+    /// A weight of a network the run does not have is refused, not ignored: the KL is a PEARL
+    /// encoder's, the probe terms a learned probe's. (Their defaults stay accepted, so that
+    /// `study --vary agent.encoder=…` runs every encoder from one config.)
+    fn validate_applicable_weights(&self) -> std::result::Result<(), String> {
+        let (t, d, a) = (&self.train, TrainConfig::default(), &self.agent);
+        if t.kl_weight != d.kl_weight && a.encoder != EncoderKind::Pearl {
+            return Err(format!(
+                "train.kl_weight: {} weighs the KL of a \"pearl\" encoder's posterior, and \
+                 agent.encoder is \"{}\"; remove train.kl_weight or set agent.encoder = \"pearl\"",
+                t.kl_weight,
+                spelling(a.encoder)
+            ));
+        }
+        for (field, set) in [
+            ("probe_weight", t.probe_weight != d.probe_weight),
+            ("probe_entropy", t.probe_entropy != d.probe_entropy),
+        ] {
+            if set && a.probe_policy != ProbePolicy::Learned {
+                return Err(format!(
+                    "train.{field}: weighs a learned probe's term, and agent.probe_policy is \
+                     \"{}\"; remove train.{field} or set agent.probe_policy = \"learned\"",
+                    spelling(a.probe_policy)
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// RL² trains by the policy gradient alone: the context objectives, their warm-up and the
@@ -668,6 +697,14 @@ fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+/// A unit enum's spelling in the config (its serde name).
+fn spelling(value: impl Serialize) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(s)) => s,
+        other => format!("{other:?}"),
+    }
 }
 
 #[cfg(test)]
