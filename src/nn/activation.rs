@@ -257,6 +257,10 @@ mod tests {
             );
         }
         assert!(tanh(f64::NAN).is_nan());
+        assert!(tanh(-f64::NAN).is_nan());
+        let mut v = [f64::NAN; 40];
+        Activation::Tanh.forward(&mut v);
+        assert!(v.iter().all(|v| v.is_nan()));
         assert!(worst < 1e-14, "max relative error {worst:e}");
     }
 
