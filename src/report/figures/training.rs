@@ -1,0 +1,198 @@
+//! Training curves: one run's return vs episodes and env steps, a multi-seed run's mean with
+//! its confidence band.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::chart::{render, return_top, run_name, solved_line, with_legend_room};
+use super::colour::{color, PALETTE};
+use crate::error::Result;
+use crate::report::training::SeedsCurve;
+use crate::train::UpdateRecord;
+
+/// Mean sampled return per training variant vs episodes (left) and vs env steps (right),
+/// with the solved threshold. Its data is `train.csv`, beside it.
+pub fn training_curve(
+    path: &Path,
+    config: &str,
+    seed: u64,
+    names: &[String],
+    history: &[UpdateRecord],
+    threshold: f64,
+) -> Result<()> {
+    render(path, (1100, 450), |root| {
+        let panels = root.split_evenly((1, 2));
+        let max_ret = return_top(
+            history.iter().flat_map(|r| r.returns.iter().cloned()),
+            threshold,
+        );
+        // Each panel's plot is ~350 px high; its legend: the variants and the threshold.
+        let max_ret = with_legend_room(max_ret, names.len() + 1, 350.0);
+        for (p, panel) in panels.iter().enumerate() {
+            let x_of = |r: &UpdateRecord| {
+                if p == 0 {
+                    r.episodes as f64
+                } else {
+                    r.env_steps as f64
+                }
+            };
+            let xmax = history.last().map_or(1.0, x_of).max(1.0);
+            let title = format!(
+                "{config} (seed {seed}): training return vs {}",
+                if p == 0 { "episodes" } else { "env steps" }
+            );
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, ("sans-serif", 16))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..xmax, 0.0..max_ret)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .y_label_formatter(&|y| format!("{y:.0}"))
+                .x_desc(if p == 0 {
+                    "training episodes"
+                } else {
+                    "environment steps (probes included)"
+                })
+                .y_desc("mean sampled return per batch")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (v, name) in names.iter().enumerate() {
+                let c = color(v);
+                chart
+                    .draw_series(LineSeries::new(
+                        history.iter().map(|r| (x_of(r), r.returns[v])),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(name.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+            }
+            solved_line(&mut chart, 0.0..xmax, threshold)?;
+            chart
+                .configure_series_labels()
+                // Above the data (the axis has room for it): never over a curve.
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })
+}
+
+/// A multi-seed run's training curves: per variant the mean over seeds of the sampled return
+/// vs episodes, in a 95% CI band where at least two seeds count; `training_curve.csv` holds
+/// every point drawn.
+pub fn seeds_training_curve(
+    path: &Path,
+    run: &Path,
+    names: &[String],
+    curve: &SeedsCurve,
+    threshold: f64,
+) -> Result<()> {
+    render(path, (1000, 540), |root| {
+        let xmax = curve
+            .points
+            .last()
+            .map_or(1.0, |p| p.episodes as f64)
+            .max(1.0);
+        let ymax = return_top(
+            curve
+                .points
+                .iter()
+                .flat_map(|p| p.per_variant.iter().map(|o| o.max)),
+            threshold,
+        );
+        // The plot is ~440 px high; the legend: the variants, the threshold and the band.
+        let ymax = with_legend_room(ymax, names.len() + 2, 440.0);
+        let title = format!(
+            "{}: training return, mean over {} seeds with 95% CI band",
+            run_name(run),
+            curve.seeds
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(14)
+            .x_label_area_size(42)
+            .y_label_area_size(54)
+            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .x_desc("training episodes")
+            .y_desc("mean sampled return per batch, over seeds")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (v, name) in names.iter().enumerate() {
+            let c = color(v);
+            // The band only where a CI exists (two or more seeds), one polygon per stretch.
+            let mut stretch: Vec<(f64, f64, f64)> = Vec::new();
+            let mut stretches = Vec::new();
+            for p in &curve.points {
+                let o = &p.per_variant[v];
+                match o.ci95 {
+                    // Clipped to the seeds' own range: a t-interval over few, bimodal seeds
+                    // reaches returns no seed can have (the CSV keeps the unclipped CI).
+                    Some(h) => stretch.push((
+                        p.episodes as f64,
+                        (o.mean - h).max(o.min),
+                        (o.mean + h).min(o.max),
+                    )),
+                    None if !stretch.is_empty() => stretches.push(std::mem::take(&mut stretch)),
+                    None => {}
+                }
+            }
+            stretches.push(stretch);
+            for s in stretches.iter().filter(|s| s.len() > 1) {
+                let outline: Vec<(f64, f64)> = s
+                    .iter()
+                    .map(|p| (p.0, p.2))
+                    .chain(s.iter().rev().map(|p| (p.0, p.1)))
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+            chart
+                .draw_series(LineSeries::new(
+                    curve
+                        .points
+                        .iter()
+                        .map(|p| (p.episodes as f64, p.per_variant[v].mean)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        solved_line(&mut chart, 0.0..xmax, threshold)?;
+        chart
+            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+            .map_err(|e| e.to_string())?
+            .label(format!(
+                "band: 95% CI over seeds (n = {}), clipped to the seeds' range; a seed that stopped keeps its last value",
+                curve.seeds
+            ))
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], PALETTE[0].mix(0.25).filled())
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
