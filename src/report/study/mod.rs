@@ -1,0 +1,26 @@
+//! A study's results ([`Study`], written as `study.json`) and its report ([`render`], written
+//! as `REPORT.md`). The report is rendered from the [`Study`] alone: every number in it is a
+//! field of `study.json`, and every statement about where the context matters is computed
+//! from those numbers.
+//!
+//! `schema` is `study.json`'s layout, `build` computes it from the modes' evaluations,
+//! `sweep` holds the sweep over seeds, `markdown` renders `REPORT.md`.
+
+mod build;
+mod markdown;
+mod schema;
+mod sweep;
+
+pub use build::{ModeInput, StudyHeader};
+pub use markdown::{render, verdict, verdict_sentence};
+pub use schema::*;
+pub use sweep::write_sweep_over_seeds_csv;
+
+/// Bumped when `study.json`'s layout changes.
+pub const STUDY_FORMAT: u32 = 1;
+
+/// The confidence level of every interval, in percent.
+pub const CI_PERCENT: u32 = 95;
+/// The half-width (return points) under which a difference that covers 0 reads "as well":
+/// 2.5% of the 200-step episode cap.
+pub const EQUIVALENCE_MARGIN: f64 = 5.0;
