@@ -1,0 +1,181 @@
+//! `seeds.json`, a multi-seed run's plan (config and seeds, written before any seed trains),
+//! and how a seed's checkpoint is held against it.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::text::seeds_text;
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::fsio::{names, write_atomic};
+use crate::run::Checkpoint;
+
+/// Bumped when the plan's layout changes.
+pub const PLAN_VERSION: u32 = 1;
+
+/// `seeds.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeedsPlan {
+    pub format_version: u32,
+    pub config: Config,
+    pub seeds: Vec<u64>,
+}
+
+impl SeedsPlan {
+    pub fn new(config: Config, seeds: Vec<u64>) -> SeedsPlan {
+        SeedsPlan {
+            format_version: PLAN_VERSION,
+            config,
+            seeds,
+        }
+    }
+
+    /// `DIR/seeds.json`, or `None` when `dir` is not a multi-seed run of this layout.
+    pub fn load(dir: &Path) -> Result<Option<SeedsPlan>> {
+        let path = dir.join(names::SEEDS_PLAN);
+        let Some(text) = crate::fsio::read_if_present(&path)? else {
+            return Ok(None);
+        };
+        let bad = |message: String| Error::Checkpoint {
+            path: path.clone(),
+            message,
+        };
+        let plan: SeedsPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        if plan.format_version != PLAN_VERSION {
+            return Err(bad(format!(
+                "format version {}, this metarl reads {PLAN_VERSION}",
+                plan.format_version
+            )));
+        }
+        plan.config
+            .validate()
+            .map_err(|e| bad(format!("stored config: {e}")))?;
+        Ok(Some(plan))
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let path = dir.join(names::SEEDS_PLAN);
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+        write_atomic(&path, json.as_bytes())
+    }
+
+    pub fn seed_dir(&self, dir: &Path, seed: u64) -> PathBuf {
+        dir.join(names::seed_dir(seed))
+    }
+}
+
+/// A seed directory trained with another config or seed than the plan's is refused.
+pub(super) fn check_matches_plan(plan: &SeedsPlan, dir: &Path, seed: u64) -> Result<Checkpoint> {
+    let ck = Checkpoint::load(dir)?;
+    match seed_mismatch(plan, dir, seed, ck.seed, &ck.config) {
+        Some(message) => Err(Error::Checkpoint {
+            path: dir.join(names::MODEL),
+            message,
+        }),
+        None => Ok(ck),
+    }
+}
+
+/// How the checkpoint in the seed directory `sdir` (of planned seed `seed`), holding seed
+/// `held` trained with `config`, departs from `plan`, with the commands that mend it; `None`
+/// when it matches.
+pub fn seed_mismatch(
+    plan: &SeedsPlan,
+    sdir: &Path,
+    seed: u64,
+    held: u64,
+    config: &Config,
+) -> Option<String> {
+    let what = if held != seed {
+        format!("holds seed {held}, the directory says {seed}")
+    } else {
+        let field = first_difference(&plan.config, config)?;
+        format!("trained with a different config than this multi-seed run (`{field}` differs)")
+    };
+    let run = sdir.parent().unwrap_or(sdir);
+    Some(format!(
+        "{what}; to retrain seed {seed} with the run's config, move {} aside and run `metarl \
+         train --resume {}`, or retrain the whole run: `metarl train --config … --seeds {} --out \
+         {} --force`",
+        sdir.display(),
+        run.display(),
+        seeds_text(&plan.seeds),
+        run.display()
+    ))
+}
+
+/// The first field path where two configs differ, or `None` when they are equal.
+pub fn first_difference(a: &Config, b: &Config) -> Option<String> {
+    let (a, b) = (serde_json::to_value(a).ok()?, serde_json::to_value(b).ok()?);
+    first_value_difference(&a, &b, "")
+}
+
+/// The first field path (below `path`) where two JSON values differ, or `None`.
+pub fn first_value_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: &str,
+) -> Option<String> {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Option<String> {
+        use serde_json::Value::{Array, Object};
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                keys.into_iter().find_map(|k| {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    match (x.get(k), y.get(k)) {
+                        (Some(u), Some(v)) => walk(u, v, &p),
+                        _ => Some(p),
+                    }
+                })
+            }
+            (Array(x), Array(y)) if x.len() == y.len() => x
+                .iter()
+                .zip(y)
+                .enumerate()
+                .find_map(|(i, (u, v))| walk(u, v, &format!("{path}[{i}]"))),
+            _ if a == b => None,
+            _ => Some(if path.is_empty() {
+                ".".into()
+            } else {
+                path.into()
+            }),
+        }
+    }
+    walk(a, b, path)
+}
+
+/// The plan of a first-layout multi-seed run: seeds from `seeds.csv`, config from the first.
+pub(super) fn legacy_plan(dir: &Path) -> Result<SeedsPlan> {
+    let path = dir.join(names::SEEDS_CSV);
+    let bad = |message: String| Error::Checkpoint {
+        path: path.clone(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
+    let col = reader
+        .headers()
+        .map_err(|e| bad(e.to_string()))?
+        .iter()
+        .position(|h| h == "seed")
+        .ok_or_else(|| bad("no `seed` column".into()))?;
+    let mut seeds = Vec::new();
+    for rec in reader.records() {
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let seed = rec
+            .get(col)
+            .and_then(|s| s.parse::<u64>().ok())
+            .ok_or_else(|| bad("a `seed` value is not a whole number".into()))?;
+        seeds.push(seed);
+    }
+    let first = seeds.first().ok_or_else(|| bad("lists no seeds".into()))?;
+    let ck = Checkpoint::load(&dir.join(names::seed_dir(*first)))?;
+    Ok(SeedsPlan::new(ck.config, seeds))
+}
