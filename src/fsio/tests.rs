@@ -1,6 +1,9 @@
-//! Tests of `fsio.rs`.
+//! Tests of `fsio`.
+
+use std::path::Path;
 
 use super::*;
+use crate::error::Error;
 
 #[test]
 fn output_names_are_recognised_and_others_are_not() {
