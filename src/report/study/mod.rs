@@ -4,14 +4,17 @@
 //! from those numbers.
 //!
 //! `schema` is `study.json`'s layout, `build` computes it from the modes' evaluations,
-//! `sweep` holds the sweep over seeds, `markdown` renders `REPORT.md`.
+//! `sweep` holds the sweep over seeds, `markdown` renders `REPORT.md`, `files` writes and
+//! reads both.
 
 mod build;
+mod files;
 mod markdown;
 mod schema;
 mod sweep;
 
 pub use build::{ModeInput, StudyHeader};
+pub use files::{finished_study, save_study};
 pub use markdown::{render, verdict, verdict_sentence};
 pub use schema::*;
 pub use sweep::write_sweep_over_seeds_csv;

@@ -1,0 +1,286 @@
+//! `metarl study`: every context mode of one config trained over the same seeds (the
+//! multi-seed run `train --seeds` writes, in `DIR/<mode>/`), then evaluated, ablated and swept
+//! with the functions `eval` and `ablate` use, and summarised in `DIR/study.json` and
+//! `DIR/REPORT.md`. Rerunning the same command continues the study.
+//!
+//! `evaluate` is the evaluation step, `shard` is `study --shard` and `study --aggregate`;
+//! `study.json` and `REPORT.md` are written by [`crate::report::study::save_study`].
+
+use std::path::Path;
+
+use super::args::StudyArgs;
+use super::{print, warn};
+use crate::config::{Config, ContextKind};
+use crate::error::{Error, Result};
+use crate::fsio::{self, names, DirLock, OutDir};
+use crate::report::study::{finished_study, save_study, Study};
+use crate::run::seeds::{first_difference, SeedsPlan};
+use crate::run::study::{parse_contexts, StudyPlan, STUDY_VERSION};
+
+mod evaluate;
+mod shard;
+
+use evaluate::evaluate;
+use shard::aggregate_study;
+pub(super) use shard::{aggregate_evaluation, train_study_shard};
+
+pub fn study(args: StudyArgs) -> Result<()> {
+    if let Some(dir) = &args.aggregate {
+        if crate::run::study::VaryPlan::load(dir)?.is_some() {
+            return super::vary::aggregate(dir, &args);
+        }
+        return aggregate_study(dir, &args);
+    }
+    if let Some(vary) = &args.vary {
+        return super::vary::vary(vary, &args);
+    }
+    // Everything is checked before --out is made.
+    let shard = args
+        .shard
+        .as_deref()
+        .map(super::train::parse_shard)
+        .transpose()?;
+    let threads = super::train::threads(args.threads, true)?;
+    let (plan, mode_plans) = plan_study(&args, None)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
+    let quiet = args.quiet || args.json;
+    if let Some(shard) = shard {
+        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
+    }
+
+    let (dir, lock) = OutDir::prepare_locked(&out)?;
+    let result = (|| {
+        claim(&out, &plan, args.force, quiet)?;
+        plan.save(&out)?;
+        // The study, not its last mode, is what a later `eval` finds (it names the mode it
+        // then evaluates).
+        record_latest(&out);
+        let study = run_study(&out, &plan, &mode_plans, threads, quiet, false)?;
+        print_study(&out, &study, &args)
+    })();
+    drop(lock);
+    let result = result.map_err(as_study_interrupt);
+    if result.is_err() && !out.join(names::STUDY_PLAN).exists() {
+        dir.discard_if_created();
+    }
+    result
+}
+
+/// One instruction for an interrupted study, the study's (an interrupted mode's error names
+/// its own `train --resume`).
+pub(super) fn as_study_interrupt(e: Error) -> Error {
+    if e.exit_code() == 130 {
+        Error::StudyInterrupted
+    } else {
+        e
+    }
+}
+
+/// runs/latest ← `dir`; failing to record it is a warning.
+pub(super) fn record_latest(dir: &Path) {
+    if let Some(w) = fsio::record_latest(dir) {
+        warn(&w);
+    }
+}
+
+/// The study `args` ask for, checked (contexts, seeds, config with its `--set`s and `extra`,
+/// trials, probe budget), and each mode's multi-seed plan. Writes nothing.
+pub(super) fn plan_study(
+    args: &StudyArgs,
+    extra: Option<&str>,
+) -> Result<(StudyPlan, Vec<SeedsPlan>)> {
+    let (Some(config_arg), Some(seeds_arg)) = (&args.config, &args.seeds) else {
+        return Err(Error::Usage(
+            "study needs --config FILE and --seeds A..B (or --aggregate DIR)".into(),
+        ));
+    };
+    let contexts = parse_contexts(&args.contexts)?;
+    let seeds = super::train::parse_seeds(seeds_arg)?;
+    let path = Config::resolve_path(config_arg);
+    let mut overrides = args.overrides.clone();
+    overrides.extend(extra.map(String::from));
+    let config = Config::load_with(&path, &overrides)?;
+    for w in config.warnings() {
+        super::warn(&format!("config {}: {w}", path.display()));
+    }
+    // The resolved number, so `--trials 20` and the default 20 are the same plan.
+    let trials = args.trials.unwrap_or(config.eval.trials);
+    let plan = StudyPlan {
+        format_version: STUDY_VERSION,
+        config_path: path.display().to_string(),
+        config,
+        seeds,
+        contexts,
+        overrides,
+        trials,
+    };
+    let mode_plans = plan
+        .contexts
+        .iter()
+        .map(|&m| plan.seeds_plan(m))
+        .collect::<Result<Vec<_>>>()?;
+    if trials == 0 || trials > crate::config::MAX_TRIALS {
+        return Err(Error::Usage(format!(
+            "--trials {trials}: must be between 1 and {}",
+            crate::config::MAX_TRIALS
+        )));
+    }
+    super::probe_budget(trials, 1, plan.config.agent.probe_steps)?;
+    Ok((plan, mode_plans))
+}
+
+/// Train (or continue) every mode of the study in `out` (claimed, its plan saved), evaluate
+/// them and write `study.json` and `REPORT.md`. With `reuse`, a study whose modes were all
+/// finished already and whose `study.json` covers every planned seed is read back instead of
+/// evaluated again (evaluation is deterministic: the same numbers).
+pub(super) fn run_study(
+    out: &Path,
+    plan: &StudyPlan,
+    mode_plans: &[SeedsPlan],
+    threads: usize,
+    quiet: bool,
+    reuse: bool,
+) -> Result<Study> {
+    let mut trained = false;
+    for (&mode, sp) in plan.contexts.iter().zip(mode_plans) {
+        trained |= train_mode(out, mode, sp, threads, quiet)?;
+    }
+    if reuse && !trained {
+        if let Some(study) = finished_study(out)? {
+            return Ok(study);
+        }
+    }
+    let study = evaluate(out, plan, plan.trials, quiet, false)?;
+    save_study(out, &study)?;
+    Ok(study)
+}
+
+/// The report (or with `--json`, `study.json`) on stdout.
+fn print_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
+    if args.json {
+        let json = serde_json::to_string_pretty(study)
+            .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
+        print(&format!("{json}\n"))?;
+    } else if !args.quiet {
+        print(&format!(
+            "{}\nwrote {}, {}\n",
+            crate::report::study::render(study),
+            out.join(names::STUDY_REPORT).display(),
+            out.join(names::STUDY_JSON).display()
+        ))?;
+    }
+    Ok(())
+}
+
+/// Make `out` this plan's: a study with the same plan continues; one with another plan is
+/// refused (naming the field) unless `force`, which clears it; a directory holding something
+/// else named like a study's outputs is refused.
+pub(super) fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
+    match StudyPlan::load(out)? {
+        Some(old) => {
+            let differs = old.first_difference(plan);
+            if let (Some(field), false) = (&differs, force) {
+                return Err(Error::Usage(format!(
+                    "{} holds a study with another plan (`{field}` differs); rerun it with \
+                     the same arguments to continue it, pass --force to replace it, or use \
+                     another --out",
+                    out.display()
+                )));
+            }
+            if force {
+                let removed = fsio::clear_study(out)?;
+                if !quiet {
+                    eprintln!(
+                        "metarl: --force: removed {} file(s) and directories of the earlier study in {}",
+                        removed.len(),
+                        out.display()
+                    );
+                }
+            }
+            Ok(())
+        }
+        None => {
+            let mut found: Vec<String> = names::STUDY_FILES
+                .iter()
+                .filter(|f| out.join(f).exists())
+                .map(|f| format!("`{f}`"))
+                .collect();
+            found.extend(
+                names::STUDY_MODES
+                    .iter()
+                    .filter(|m| out.join(m).exists())
+                    .map(|m| format!("`{m}/`")),
+            );
+            if found.is_empty() {
+                Ok(())
+            } else {
+                Err(Error::Usage(format!(
+                    "{} has {} but no {} of metarl's; a study there would write over them. \
+                     Move them or use another --out",
+                    out.display(),
+                    found.join(", "),
+                    names::STUDY_PLAN
+                )))
+            }
+        }
+    }
+}
+
+/// Train (or continue) mode `mode`'s multi-seed run, exactly as `train --seeds` does; a
+/// finished one is left as it is. Returns whether anything was trained.
+fn train_mode(
+    out: &Path,
+    mode: ContextKind,
+    plan: &SeedsPlan,
+    threads: usize,
+    quiet: bool,
+) -> Result<bool> {
+    let dir = StudyPlan::mode_dir(out, mode);
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let _lock = DirLock::acquire(&dir)?;
+    fsio::check_no_foreign_outputs(&dir)?;
+    match SeedsPlan::load(&dir)? {
+        Some(existing) if existing == *plan => {}
+        Some(existing) => {
+            let field =
+                first_difference(&existing.config, &plan.config).unwrap_or_else(|| "seeds".into());
+            return Err(Error::Usage(format!(
+                "{}: its multi-seed plan differs from this study's (`{field}`); pass --force \
+                 to retrain the study",
+                dir.display()
+            )));
+        }
+        None if dir.join(names::MODEL).exists() => {
+            return Err(Error::Usage(format!(
+                "{} holds a single-seed run, not this study's multi-seed run; pass --force to \
+                 retrain the study",
+                dir.display()
+            )));
+        }
+        None => plan.save(&dir)?,
+    }
+    if super::train::already_finished(&dir)? {
+        return Ok(false);
+    }
+    fsio::remove_stray_temps(&dir)?;
+    if !quiet {
+        eprintln!(
+            "metarl: training agent.context={} over {} seeds",
+            mode.as_str(),
+            plan.seeds.len()
+        );
+        // Each mode's training table under its own heading on stdout.
+        print(&format!(
+            "\n== mode {} (agent.context={}): training {} seeds into {} ==\n",
+            mode.as_str(),
+            mode.as_str(),
+            plan.seeds.len(),
+            dir.display()
+        ))?;
+    }
+    super::train::run_seeds(plan, &dir, threads, quiet, false)?;
+    Ok(true)
+}
