@@ -1,21 +1,26 @@
-//! metarl: context-based meta-reinforcement learning on CartPole variants with hidden dynamics.
+//! metarl: context-based meta-reinforcement learning on classic-control tasks (CartPole first)
+//! whose physics hides in parameters the agent never sees.
 //!
-//! The map:
-//! - [`env`] — Gymnasium-exact CartPole with hidden physical parameters.
-//! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
-//! - [`probe`] — the short rollout that starts every episode, and the encoder's input layout.
-//! - [`agent`] — context encoder + context-conditioned policy.
-//! - [`rollout`] — batches of episodes stepped in lockstep.
-//! - [`train`] — joint REINFORCE training.
-//! - [`evaluation`] — zero-shot evaluation and context ablations.
-//! - [`config`] — experiment configuration and validation.
-//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, resume, listing.
-//! - [`fsio`] — atomic writes, locks, what the tool may delete, `runs/latest`.
-//! - [`stats`] — means, spreads and confidence intervals, named for what they are.
-//! - [`report`] — tables and CSV; [`figures`] — SVG plots.
-//! - [`cli`] — the `metarl` command line (the binary is a thin wrapper).
-//! - [`rng`] — seeding.
+//! The map, lower layers first:
+//! - [`rng`] — seeding: named ChaCha8 streams from one seed.
 //! - [`error`] — the error type.
+//! - [`stats`] — means, spreads and confidence intervals, named for what they are.
+//! - [`env`] — Gymnasium-exact CartPole, Pendulum, Acrobot and MountainCarContinuous, each with
+//!   its table of hidden physical parameters.
+//! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
+//! - [`config`] — experiment configuration and validation.
+//! - [`data`] — what experience looks like: the probe and the encoder's input layout, a batch's
+//!   steps, returns and advantages.
+//! - [`agent`] — context encoder + context-conditioned policy (or RL²'s recurrent network).
+//! - [`objectives`] — context losses beyond the policy gradient, behind one trait.
+//! - [`rollout`] — batches of episodes stepped in lockstep.
+//! - [`algo`] — learning algorithms: REINFORCE, PPO, first-order MAML, the context warm-up.
+//! - [`train`] — the meta-training loop: rollout, update, early stopping.
+//! - [`eval`] — zero-shot evaluation, context ablations, adaptation curves, sweeps.
+//! - [`fsio`] — file names, atomic writes, locks, what the tool may delete, `runs/latest`.
+//! - [`report`] — tables, CSV, SVG figures, study and comparison reports.
+//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, studies, listing.
+//! - [`cli`] — the `metarl` command line (the binary is a thin wrapper).
 
 pub mod agent;
 pub mod algo;
