@@ -1,7 +1,12 @@
 //! `A − B` per variant and split (paired or Welch), rliable's aggregates across variants, and
 //! the config fields in which the two sides differ.
 
-use super::*;
+use super::schema::Kind;
+use super::schema::{
+    AggregateRow, BootstrapInfo, ModeInfo, Report, Row, SettingDifference, SideInfo,
+    COMPARE_FORMAT, NORMALISATION,
+};
+use super::side::{Arm, Side, VariantScores};
 use crate::error::{Error, Result};
 use crate::report::study::{verdict, verdict_sentence, EQUIVALENCE_MARGIN};
 use crate::run::seeds::seeds_text;

@@ -15,28 +15,20 @@
 //! prints). Two studies are compared mode by mode; a run and a study compare the run with the
 //! study's mode of the run's `agent.context`. [`open`] reads a side, [`compare`] compares two.
 //!
-//! `side` opens and evaluates the two sides, `compute` compares them, `schema` is the
-//! report's layout (`compare --json`), `text` prints it.
+//! `dirs` compares two directories: `side` opens and evaluates each, `compute` compares
+//! them; `schema` is the report's layout (`compare --json`), `text` prints it.
 
 mod compute;
+mod dirs;
 mod schema;
 mod side;
 mod text;
 
 pub use compute::{compare, value_differences};
+pub use dirs::{compare_dirs, Options};
 pub use schema::*;
-pub use side::{compare_dirs, open, study_side, Arm, Kind, Opened, Options, Side, VariantScores};
+pub use side::{open, study_side, Arm, Opened, Side, VariantScores};
 pub use text::render;
-
-/// Bumped when `compare --json`'s layout changes.
-pub const COMPARE_FORMAT: u32 = 1;
-
-/// How scores are normalised for the aggregates across variants, in words (printed and in the
-/// JSON).
-pub const NORMALISATION: &str = "each seed's mean return on a variant divided by that \
-    variant's largest possible return, its episode cap (max_steps; CartPole pays 1 a step), so \
-    1 is every trial balanced to the cap and 0 is nothing: the same fixed scale for every run \
-    and study, whatever else either holds";
 
 #[cfg(test)]
 mod tests;

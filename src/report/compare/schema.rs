@@ -2,8 +2,39 @@
 
 use serde::Serialize;
 
-use super::*;
 use crate::stats::rliable::Aggregates;
+
+/// Bumped when `compare --json`'s layout changes.
+pub const COMPARE_FORMAT: u32 = 1;
+
+/// How scores are normalised for the aggregates across variants, in words (printed and in the
+/// JSON).
+pub const NORMALISATION: &str = "each seed's mean return on a variant divided by that \
+    variant's largest possible return, its episode cap (max_steps; CartPole pays 1 a step), so \
+    1 is every trial balanced to the cap and 0 is nothing: the same fixed scale for every run \
+    and study, whatever else either holds";
+
+/// What a side is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// One seed (`model.json`).
+    Run,
+    /// `train --seeds` (`seeds.json` and `seed-N/`).
+    MultiSeedRun,
+    /// `metarl study` (`study-plan.json`, one multi-seed run per context mode).
+    Study,
+}
+
+impl Kind {
+    pub(super) fn as_str(self) -> &'static str {
+        match self {
+            Kind::Run => "single run",
+            Kind::MultiSeedRun => "multi-seed run",
+            Kind::Study => "study",
+        }
+    }
+}
 
 /// `compare --json`: everything printed.
 #[derive(Debug, Clone, Serialize)]

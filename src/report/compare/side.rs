@@ -1,12 +1,10 @@
 //! The two sides: a directory opened as a run or a study, a run evaluated afresh, a study's
-//! numbers read from its `study.json`; then both compared ([`compare_dirs`]).
+//! numbers read from its `study.json`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use serde::Serialize;
-
-use super::*;
+use super::schema::Kind;
 use crate::agent::ActionMode;
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -16,29 +14,6 @@ use crate::report::study::Study;
 use crate::run::seeds::load_seeds;
 use crate::run::study::StudyPlan;
 use crate::run::Checkpoint;
-use crate::stats::rliable::Bootstrap;
-
-/// What a side is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Kind {
-    /// One seed (`model.json`).
-    Run,
-    /// `train --seeds` (`seeds.json` and `seed-N/`).
-    MultiSeedRun,
-    /// `metarl study` (`study-plan.json`, one multi-seed run per context mode).
-    Study,
-}
-
-impl Kind {
-    pub(super) fn as_str(self) -> &'static str {
-        match self {
-            Kind::Run => "single run",
-            Kind::MultiSeedRun => "multi-seed run",
-            Kind::Study => "study",
-        }
-    }
-}
 
 /// A side as found on disk, before any evaluation.
 pub enum Opened {
@@ -60,7 +35,7 @@ pub enum Opened {
 
 impl Opened {
     /// A study's trials per evaluation, `None` for a run.
-    fn study_trials(&self) -> Option<usize> {
+    pub(super) fn study_trials(&self) -> Option<usize> {
         match self {
             Opened::Study { study, .. } => Some(study.trials),
             Opened::Runs { .. } => None,
@@ -266,7 +241,7 @@ pub fn study_side(dir: &Path, plan: &StudyPlan, study: &Study) -> Result<Side> {
 
 /// Evaluate a run's seeds as `eval` does by default: every training and unseen variant,
 /// greedy, one probe, `trials` trials, each seed's training seed as its eval seed.
-fn evaluate_runs(
+pub(super) fn evaluate_runs(
     dir: &Path,
     kind: Kind,
     config: &Config,
@@ -329,67 +304,4 @@ fn evaluate_runs(
             variants: scores,
         }],
     })
-}
-
-/// What `compare` is asked beyond the two directories.
-#[derive(Debug, Clone, Copy)]
-pub struct Options {
-    /// Trials per variant and seed of a run's evaluation [default: a study's on the other side,
-    /// else the run's `eval.trials`].
-    pub trials: Option<usize>,
-    pub bootstrap: Bootstrap,
-    /// Checked during a run's evaluation (the CLI's signal flag).
-    pub stop: Option<&'static AtomicBool>,
-}
-
-/// Evaluate (a run) or read (a study) both sides, then compare them.
-pub fn compare_dirs(a: &Path, b: &Path, options: &Options) -> Result<Report> {
-    let (oa, ob) = (open("A", a)?, open("B", b)?);
-    let side = |o: &Opened, other: &Opened| -> Result<Side> {
-        match o {
-            Opened::Study { dir, plan, study } => study_side(dir, plan, study),
-            Opened::Runs {
-                dir,
-                kind,
-                config,
-                seeds,
-            } => {
-                let trials = options
-                    .trials
-                    .or(other.study_trials())
-                    .unwrap_or(config.eval.trials);
-                if trials == 0 || trials > crate::config::MAX_TRIALS {
-                    return Err(Error::Usage(format!(
-                        "--trials {trials}: must be between 1 and {}",
-                        crate::config::MAX_TRIALS
-                    )));
-                }
-                evaluate_runs(dir, *kind, config, seeds, trials, options.stop)
-            }
-        }
-    };
-    // Both checked before either is evaluated.
-    pair_modes(&oa, &ob)?;
-    let (sa, sb) = (side(&oa, &ob)?, side(&ob, &oa)?);
-    compare(&sa, &sb, options.bootstrap)
-}
-
-/// A study and a run: refused when the study has no mode of the run's `agent.context`.
-fn pair_modes(a: &Opened, b: &Opened) -> Result<()> {
-    let (study, run, which) = match (a, b) {
-        (Opened::Study { study, .. }, Opened::Runs { config, .. }) => (study, config, "B"),
-        (Opened::Runs { config, .. }, Opened::Study { study, .. }) => (study, config, "A"),
-        _ => return Ok(()),
-    };
-    let mode = run.agent.context.as_str();
-    if study.modes.iter().any(|m| m.mode == mode) {
-        return Ok(());
-    }
-    let modes: Vec<&str> = study.modes.iter().map(|m| m.mode.as_str()).collect();
-    Err(Error::Usage(format!(
-        "{which} is a run of agent.context {mode}, and the study on the other side has no mode \
-         {mode} (its modes: {}): a run is compared with the study's mode of its own context; \
-         pass that mode's directory (STUDY/<mode>) to compare with another",
-        modes.join(", ")
-    )))
 }

@@ -1,7 +1,7 @@
 //! The printed comparison. Returns and differences 1 decimal, normalised scores and
 //! probabilities 3.
 
-use super::*;
+use super::schema::{Kind, Report, Row};
 use crate::run::seeds::seeds_text;
 
 fn mean_ci(mean: f64, ci: Option<f64>) -> String {

@@ -2,7 +2,6 @@
 //! statistics, then the comparisons that say where the context matters.
 
 use super::schema::*;
-use super::{CI_PERCENT, EQUIVALENCE_MARGIN, STUDY_FORMAT};
 use crate::config::Config;
 use crate::env::PARAMS;
 use crate::report::results::{R2OverSeeds, SeedsCell};

@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use super::{render, Study, STUDY_FORMAT};
+use super::markdown::render;
+use super::schema::{Study, STUDY_FORMAT};
 use crate::error::{Error, Result};
 use crate::fsio::{self, names, write_atomic};
 

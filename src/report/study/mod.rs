@@ -18,12 +18,3 @@ pub use files::{finished_study, save_study};
 pub use markdown::{render, verdict, verdict_sentence};
 pub use schema::*;
 pub use sweep::write_sweep_over_seeds_csv;
-
-/// Bumped when `study.json`'s layout changes.
-pub const STUDY_FORMAT: u32 = 1;
-
-/// The confidence level of every interval, in percent.
-pub const CI_PERCENT: u32 = 95;
-/// The half-width (return points) under which a difference that covers 0 reads "as well":
-/// 2.5% of the 200-step episode cap.
-pub const EQUIVALENCE_MARGIN: f64 = 5.0;

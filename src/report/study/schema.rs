@@ -5,6 +5,15 @@ use serde::{Deserialize, Serialize};
 use crate::report::results::SeedsCell;
 use crate::stats::{median, Difference, OverSeeds};
 
+/// Bumped when `study.json`'s layout changes.
+pub const STUDY_FORMAT: u32 = 1;
+
+/// The confidence level of every interval, in percent.
+pub const CI_PERCENT: u32 = 95;
+/// The half-width (return points) under which a difference that covers 0 reads "as well":
+/// 2.5% of the 200-step episode cap.
+pub const EQUIVALENCE_MARGIN: f64 = 5.0;
+
 /// Everything a study's report says (`study.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Study {
