@@ -4,6 +4,7 @@
 //! The map, lower layers first:
 //! - [`rng`] — seeding: named ChaCha8 streams from one seed.
 //! - [`error`] — the error type.
+//! - [`hint`] — "did you mean" for misspelt names in messages.
 //! - [`stats`] — means, spreads and confidence intervals, named for what they are.
 //! - [`env`] — Gymnasium-exact CartPole, Pendulum, Acrobot and MountainCarContinuous, each with
 //!   its table of hidden physical parameters.
@@ -31,6 +32,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod fsio;
+pub mod hint;
 pub mod nn;
 pub mod objectives;
 pub mod report;

@@ -21,6 +21,8 @@ pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, Pro
 pub use eval::EvalConfig;
 pub use train::{AlgorithmKind, Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
+// Where the config's "did you mean" comes from (env, run and cli use it too).
+pub use crate::hint::suggestion;
 
 use crate::env::CartPoleParams;
 use crate::error::{Error, Result};
@@ -671,32 +673,6 @@ fn nearest_config(path: &Path) -> String {
         Some(i) => format!("; did you mean `{}`?", files[i]),
         None => String::new(),
     }
-}
-
-/// `"; did you mean `x`?"` for the closest key within edit distance 3 and half its length
-/// (letter case aside; `x` is 3 edits from `gru`, but no typo of it), or nothing.
-pub fn suggestion(unknown: &str, keys: &[&str]) -> String {
-    let unknown = unknown.to_lowercase();
-    keys.iter()
-        .map(|k| (edit_distance(&unknown, &k.to_lowercase()), *k))
-        .filter(|(d, k)| *d <= 3.min((k.chars().count() / 2).max(1)))
-        .min()
-        .map(|(_, k)| format!("; did you mean `{k}`?"))
-        .unwrap_or_default()
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            let cost = usize::from(ca != cb);
-            cur.push((prev[j] + cost).min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 /// A unit enum's spelling in the config (its serde name).

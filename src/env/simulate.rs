@@ -10,7 +10,7 @@ use super::params::{CartPoleParams, ParamError, ParamSpec};
 use super::table::Param;
 use super::{acrobot, cartpole, mountain_car, pendulum};
 use super::{Acrobot, CartPole, MountainCar, Outcome, Pendulum};
-use crate::config::suggestion;
+use crate::hint::suggestion;
 
 /// The environments `simulate` (and later configs) can name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
