@@ -276,6 +276,19 @@ impl Config {
         self.eval.validate(&self.variants(true, true), &base)
     }
 
+    /// A config stored before [`Config::validate_applicable_weights`] may hold a weight that
+    /// had no effect; it reads as its default (the same run, bit for bit).
+    pub fn reset_inapplicable_weights(&mut self) {
+        let d = TrainConfig::default();
+        if self.agent.encoder != EncoderKind::Pearl {
+            self.train.kl_weight = d.kl_weight;
+        }
+        if self.agent.probe_policy != ProbePolicy::Learned {
+            self.train.probe_weight = d.probe_weight;
+            self.train.probe_entropy = d.probe_entropy;
+        }
+    }
+
     /// A weight of a network the run does not have is refused, not ignored: the KL is a PEARL
     /// encoder's, the probe terms a learned probe's. (Their defaults stay accepted, so that
     /// `study --vary agent.encoder=…` runs every encoder from one config.)

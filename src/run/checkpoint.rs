@@ -179,13 +179,12 @@ impl Checkpoint {
     /// they are now an embedding before it. A checkpoint with several widths and no embedding
     /// network was written that way: its config now says so, and it loads as it ran.
     fn read_unembedded_gru(&mut self) {
-        let a = &mut self.config.agent;
-        if a.encoder == EncoderKind::Gru
-            && a.encoder_hidden.len() > 1
-            && !self.networks.iter().any(|n| n.name == "encoder-gru-embed")
-        {
+        let names: Vec<&str> = self.networks.iter().map(|n| n.name.as_str()).collect();
+        if unembedded_gru(&self.config, &names) {
+            let a = &mut self.config.agent;
             a.encoder_hidden.drain(..a.encoder_hidden.len() - 1);
         }
+        self.config.reset_inapplicable_weights();
     }
 
     /// Parse with errors that name the field's path. The version is checked before the layout,
@@ -228,6 +227,16 @@ impl Checkpoint {
         };
         Ok(ck)
     }
+}
+
+/// Whether a config with these stored networks is a GRU encoder written when only the last
+/// `encoder_hidden` width counted: the GRU's gates are stored (an oracle's flat encoder is not
+/// a GRU), its embedding is not, and there are widths to drop.
+pub fn unembedded_gru(config: &Config, networks: &[&str]) -> bool {
+    config.agent.encoder == EncoderKind::Gru
+        && config.agent.encoder_hidden.len() > 1
+        && networks.contains(&"encoder-gru-z")
+        && !networks.contains(&"encoder-gru-embed")
 }
 
 /// Version 1 stored the encoder and policy as two fields and the aux head inside the state,
@@ -307,5 +316,26 @@ mod tests {
         let t = Trainer::new(config, 3);
         let ck = Checkpoint::from_json(&serde_json::to_string(&Checkpoint::of(&t, None)).unwrap());
         assert_eq!(ck.unwrap().config.agent.encoder_hidden, [40, 12]);
+        // An oracle context stores a flat encoder whatever agent.encoder says: not a GRU's.
+        let mut config = small_config();
+        config.agent.encoder = EncoderKind::Gru;
+        config.agent.encoder_hidden = vec![40, 12];
+        config.agent.context = crate::config::ContextKind::Oracle;
+        let t = Trainer::new(config, 3);
+        let ck = Checkpoint::from_json(&serde_json::to_string(&Checkpoint::of(&t, None)).unwrap());
+        assert_eq!(ck.unwrap().config.agent.encoder_hidden, [40, 12]);
+    }
+
+    /// A weight that had no effect (a KL weight without PEARL) was accepted before it was
+    /// refused: a stored config reads it as its default, and the checkpoint loads.
+    #[test]
+    fn a_stored_inapplicable_weight_reads_as_its_default() {
+        let t = Trainer::new(small_config(), 3);
+        let mut old = serde_json::to_value(Checkpoint::of(&t, None)).unwrap();
+        old["config"]["train"]["kl_weight"] = serde_json::json!(0.0);
+        old["config"]["train"]["probe_entropy"] = serde_json::json!(0.5);
+        let ck = Checkpoint::from_json(&old.to_string()).unwrap();
+        assert_eq!(ck.config.train.kl_weight, 0.1);
+        assert_eq!(ck.config.train.probe_entropy, 0.0);
     }
 }

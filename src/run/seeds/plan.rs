@@ -42,7 +42,8 @@ impl SeedsPlan {
             path: path.clone(),
             message,
         };
-        let plan: SeedsPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let mut plan: SeedsPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        plan.read_as_its_seeds_ran(dir);
         if plan.format_version != PLAN_VERSION {
             return Err(bad(format!(
                 "format version {}, this metarl reads {PLAN_VERSION}",
@@ -53,6 +54,36 @@ impl SeedsPlan {
             .validate()
             .map_err(|e| bad(format!("stored config: {e}")))?;
         Ok(Some(plan))
+    }
+
+    /// The stored config as its seeds' checkpoints read theirs (see
+    /// [`Checkpoint::from_json`]): weights that had no effect at their defaults, and a GRU
+    /// written before the embedding with its one width, decided by a seed's stored networks.
+    fn read_as_its_seeds_ran(&mut self, dir: &Path) {
+        self.config.reset_inapplicable_weights();
+        let a = &self.config.agent;
+        if a.encoder != crate::config::EncoderKind::Gru || a.encoder_hidden.len() < 2 {
+            return;
+        }
+        #[derive(Deserialize)]
+        struct Named {
+            name: String,
+        }
+        #[derive(Deserialize)]
+        struct Networks {
+            networks: Vec<Named>,
+        }
+        let stored = self.seeds.iter().find_map(|&s| {
+            let text = std::fs::read_to_string(self.seed_dir(dir, s).join(names::MODEL)).ok()?;
+            serde_json::from_str::<Networks>(&text).ok()
+        });
+        if let Some(stored) = stored {
+            let names: Vec<&str> = stored.networks.iter().map(|n| n.name.as_str()).collect();
+            if crate::run::checkpoint::unembedded_gru(&self.config, &names) {
+                let h = &mut self.config.agent.encoder_hidden;
+                h.drain(..h.len() - 1);
+            }
+        }
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {
@@ -178,4 +209,36 @@ pub(super) fn legacy_plan(dir: &Path) -> Result<SeedsPlan> {
     let first = seeds.first().ok_or_else(|| bad("lists no seeds".into()))?;
     let ck = Checkpoint::load(&dir.join(names::seed_dir(*first)))?;
     Ok(SeedsPlan::new(ck.config, seeds))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::EncoderKind;
+    use crate::train::trainer::tests::small_config;
+    use crate::train::Trainer;
+
+    /// A multi-seed GRU run written when only the last width counted reads as its seeds ran:
+    /// the plan's config takes the one width its checkpoints were trained with, and a seed
+    /// matches the plan (eval, aggregate and resume accept it).
+    #[test]
+    fn an_unembedded_gru_plan_reads_as_its_seeds_ran() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut config = small_config();
+        config.agent.encoder = EncoderKind::Gru;
+        config.agent.encoder_hidden = vec![12];
+        let t = Trainer::new(config.clone(), 0);
+        let mut old = serde_json::to_value(Checkpoint::of(&t, None)).unwrap();
+        old["config"]["agent"]["encoder_hidden"] = serde_json::json!([40, 12]);
+        config.agent.encoder_hidden = vec![40, 12];
+        let plan = SeedsPlan::new(config, vec![0]);
+        plan.save(dir.path()).unwrap();
+        let sdir = plan.seed_dir(dir.path(), 0);
+        std::fs::create_dir_all(&sdir).unwrap();
+        std::fs::write(sdir.join(names::MODEL), old.to_string()).unwrap();
+
+        let plan = SeedsPlan::load(dir.path()).unwrap().unwrap();
+        assert_eq!(plan.config.agent.encoder_hidden, [12]);
+        check_matches_plan(&plan, &sdir, 0).unwrap();
+    }
 }
