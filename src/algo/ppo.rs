@@ -644,8 +644,6 @@ mod tests {
         }
     }
 
-    /// Without `value_trains_encoder` the encoder's gradient is that of a zero-weight value
-    /// loss (z is a constant input of the value head); with it, the value loss reaches it.
     /// An episode cut by the time limit is worth `V(s_T)` at its last next-state: PPO hands
     /// GAE the value head's output there (as the head stood before the update, on the
     /// episode's `z`), so the last row's target is `r + γ·V(s_T)`. With the bootstrap set to 0
@@ -691,6 +689,8 @@ mod tests {
         assert!(truncated >= 2, "truncated episodes: {truncated}");
     }
 
+    /// Without `value_trains_encoder` the encoder's gradient is that of a zero-weight value
+    /// loss (z is a constant input of the value head); with it, the value loss reaches it.
     #[test]
     fn the_value_loss_reaches_the_encoder_only_when_asked() {
         let mut t = Trainer::new(ppo_config(), 4);

@@ -319,8 +319,7 @@ impl Config {
 
     /// RL² trains by the policy gradient alone: the context objectives, their warm-up and the
     /// stop at `z` act on an encoder it does not have, so they are refused. (`kl_weight`,
-    /// `probe_weight` and `probe_entropy` are ignored, as with every non-PEARL encoder and
-    /// non-learned probe.)
+    /// `probe_weight` and `probe_entropy` follow [`Config::validate_applicable_weights`].)
     fn validate_rl2_train(&self) -> std::result::Result<(), String> {
         let t = &self.train;
         let unused = [
