@@ -21,13 +21,13 @@
 use crate::agent::probe_policy::PROBE_INPUT;
 use crate::agent::rl2::{self, RL2_INPUT};
 use crate::agent::{
-    choose, sampler::log_prob, ActionMode, Agent, AgentCache, Policy, PolicyTape, ProbeNet,
-    Rl2Cache, Rl2Net, OBS_DIM,
+    choose, sampler::log_prob, ActionMode, Agent, AgentCache, PolicyTape, ProbeNet, Rl2Cache,
+    Rl2Net,
 };
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
 use crate::data::{Buffer, Probe, ProbeLayout, Transition};
-use crate::env::{Action, CartPole, CartPoleParams, ParamError};
+use crate::env::{Act, EnvParams, ParamError, World};
 use crate::nn::Mat;
 use crate::rng::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -35,12 +35,13 @@ use rand_distr::{Distribution, StandardNormal};
 /// Workspace for a batch of `B` episodes, reused from batch to batch.
 #[derive(Debug, Clone, Default)]
 pub struct EpisodeBatch {
-    pub envs: Vec<CartPole>,
+    pub envs: Vec<World>,
     pub rngs: Vec<Rng>,
     probes: Vec<Probe>,
     /// `(B, input_width)` encoder inputs: the probes' features (or the oracle's parameters).
     pub features: Mat,
-    /// `(B, probe_steps · 9)` the probes' transitions in the plain layout (for decoders).
+    /// `(B, probe_steps · per_step)` the probes' transitions in the plain layout (for decoders
+    /// and the learned probe policy).
     pub probe_features: Mat,
     /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
     pub z: Mat,
@@ -59,7 +60,7 @@ pub struct EpisodeBatch {
     /// When set and raised (a signal handler's flag), the episodes stop at the next lockstep
     /// step, unfinished: the caller must discard the returns ([`EpisodeBatch::stopped`]).
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
-    obs: Vec<[f64; 4]>,
+    obs: Vec<crate::env::Obs>,
     active: Vec<usize>,
     /// Re-encoding windows, `probe_steps` transitions per episode (episode `i`'s at
     /// `i · probe_steps ..`), each a ring whose oldest transition is at `window_start[i]`.
@@ -85,12 +86,12 @@ impl EpisodeBatch {
     /// Start a batch: one environment per `(params, rng)`.
     pub fn reset(
         &mut self,
-        episodes: impl IntoIterator<Item = (CartPoleParams, Rng)>,
+        episodes: impl IntoIterator<Item = (EnvParams, Rng)>,
     ) -> Result<(), ParamError> {
         self.envs.clear();
         self.rngs.clear();
         for (params, rng) in episodes {
-            self.envs.push(CartPole::new(params)?);
+            self.envs.push(World::new(params)?);
             self.rngs.push(rng);
         }
         Ok(())
@@ -119,14 +120,16 @@ impl EpisodeBatch {
         let n = self.len();
         let steps = agent.probe_steps();
         self.features.set_shape(n, agent.feature_width());
-        self.probe_features
-            .set_shape(n, Probe::feature_len(steps, ProbeLayout::Plain));
+        self.probe_features.set_shape(
+            n,
+            Probe::feature_len(steps, ProbeLayout::Plain, agent.kind()),
+        );
         if self.probes.first().is_some_and(|p| p.steps() != steps) {
             self.probes.clear();
         }
         self.probes.resize_with(n, || Probe::new(steps));
         let zero_z = vec![0.0; agent.latent_dim()];
-        let mut row = Mat::zeros(1, OBS_DIM + agent.latent_dim());
+        let mut row = Mat::zeros(1, agent.policy.obs_dim() + agent.latent_dim());
         let mut probe_row = Mat::zeros(
             usize::from(probe_policy == ProbePolicy::Learned),
             PROBE_INPUT,
@@ -135,11 +138,14 @@ impl EpisodeBatch {
             let probe = &mut self.probes[i];
             let (env, rng) = (&mut self.envs[i], &mut self.rngs[i]);
             match probe_policy {
-                ProbePolicy::Random => probe.collect(env, rng, Probe::random_action),
+                ProbePolicy::Random => {
+                    let space = env.params().action_space();
+                    probe.collect(env, rng, |_, rng| space.sample(rng))
+                }
                 ProbePolicy::ZeroContext => probe.collect(env, rng, |obs, rng| {
-                    Policy::write_input(obs, &zero_z, row.row_mut(0));
-                    let logits = agent.policy.forward(row.view(), &mut cache.policy);
-                    Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
+                    agent.policy.write_input(obs, &zero_z, row.row_mut(0));
+                    let out = agent.policy.forward(row.view(), &mut cache.policy);
+                    agent.policy.act(out.row(0), ActionMode::Sample, rng)
                 }),
                 // Sampled from the probe network with the episode's (or trial's) own generator,
                 // in training and evaluation alike: trials stay reproducible and paired.
@@ -153,11 +159,11 @@ impl EpisodeBatch {
                         ProbeNet::write_input(obs, t, steps, probe_row.row_mut(0));
                         t += 1;
                         let logits = net.forward(&probe_row, &mut cache.probe.mlp);
-                        Action::from_index(choose(logits.row(0), ActionMode::Sample, rng))
+                        Act::Discrete(choose(logits.row(0), ActionMode::Sample, rng))
                     })
                 }
             }
-            agent.write_input(probe, env.params(), self.features.row_mut(i));
+            agent.write_input(probe, &env.params(), self.features.row_mut(i));
             probe.write_features(ProbeLayout::Plain, self.probe_features.row_mut(i));
         }
         n * steps
@@ -193,7 +199,7 @@ impl EpisodeBatch {
 
     /// Each episode's last observation after [`EpisodeBatch::run`]: the next-state `s_T` of its
     /// last step (where a value method bootstraps when the episode was truncated).
-    pub fn final_obs(&self) -> &[[f64; 4]] {
+    pub fn final_obs(&self) -> &[crate::env::Obs] {
         &self.obs
     }
 
@@ -254,7 +260,8 @@ impl EpisodeBatch {
         }
         let n = self.len();
         assert_eq!(self.z.rows(), n, "one context per episode");
-        let cols = OBS_DIM + agent.latent_dim();
+        let obs_dim = agent.policy.obs_dim();
+        let cols = obs_dim + agent.latent_dim();
         assert_eq!(self.z.cols(), agent.latent_dim(), "context width");
         self.start_episodes(cols);
         let steps = agent.probe_steps();
@@ -286,21 +293,21 @@ impl EpisodeBatch {
             self.buffer.inputs.set_rows(start + k);
             for (j, &i) in self.active.iter().enumerate() {
                 let row = self.buffer.inputs.row_mut(start + j);
-                Policy::write_input(&self.obs[i], self.z.row(i), row);
+                agent.policy.write_input(&self.obs[i], self.z.row(i), row);
             }
             let inputs = self.buffer.inputs.rows_view(start, k);
             agent.policy.forward(inputs, &mut cache.policy);
             if record {
                 self.tape.record(&agent.policy, inputs, &cache.policy);
             }
-            let logits = agent.policy.logits(&cache.policy);
+            let out = agent.policy.logits(&cache.policy);
             let mut still = 0;
             for j in 0..k {
                 let i = self.active[j];
-                let a = choose(logits.row(j), mode, &mut self.rngs[i]);
-                let step = self.envs[i].step(Action::from_index(a));
+                let a = agent.policy.act(out.row(j), mode, &mut self.rngs[i]);
+                let step = self.envs[i].step(a);
                 if record {
-                    let lp = log_prob(logits.row(j), a);
+                    let lp = agent.policy.log_prob(out.row(j), a);
                     let (t, r) = (self.lengths[i], step.reward);
                     self.buffer
                         .push(i, t, a, lp, r, step.terminated, step.truncated);
@@ -310,7 +317,7 @@ impl EpisodeBatch {
                     let start = &mut self.window_start[i];
                     self.windows[i * steps + *start] = Transition {
                         state: self.obs[i],
-                        action: Action::from_index(a),
+                        action: a,
                         next_state: step.obs,
                     };
                     *start = (*start + 1) % steps;
@@ -378,12 +385,19 @@ impl EpisodeBatch {
             for j in 0..k {
                 let i = self.active[j];
                 let a = choose(logits.row(j), mode, &mut self.rngs[i]);
-                let step = self.envs[i].step(Action::from_index(a));
+                let step = self.envs[i].step(Act::Discrete(a));
                 if record {
                     let lp = log_prob(logits.row(j), a);
                     let (ts, r) = (self.lengths[i], step.reward);
-                    self.buffer
-                        .push(i, ts, a, lp, r, step.terminated, step.truncated);
+                    self.buffer.push(
+                        i,
+                        ts,
+                        Act::Discrete(a),
+                        lp,
+                        r,
+                        step.terminated,
+                        step.truncated,
+                    );
                 }
                 self.prev_action[i] = a;
                 self.prev_reward[i] = step.reward;
@@ -410,15 +424,16 @@ impl EpisodeBatch {
         let layout = agent
             .probe_layout()
             .expect("a learned context reads probe features");
-        let (steps, per) = (agent.probe_steps(), layout.per_step());
+        let kind = agent.kind();
+        let (steps, per) = (agent.probe_steps(), layout.per_step(kind));
         self.window_features
-            .set_shape(self.active.len(), Probe::feature_len(steps, layout));
+            .set_shape(self.active.len(), Probe::feature_len(steps, layout, kind));
         for (j, &i) in self.active.iter().enumerate() {
             let ring = &self.windows[i * steps..(i + 1) * steps];
             let start = self.window_start[i];
             let row = self.window_features.row_mut(j);
             for (s, chunk) in row.chunks_exact_mut(per).enumerate() {
-                ring[(start + s) % steps].write_features(layout, chunk);
+                ring[(start + s) % steps].write_features(kind, layout, chunk);
             }
         }
         let z = agent.encode(&self.window_features, None, &mut cache.encoder);
@@ -431,6 +446,8 @@ impl EpisodeBatch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::OBS_DIM;
+    use crate::env::{Action, CartPoleParams};
     use crate::rng::{derive, Purpose};
 
     fn agent() -> Agent {
@@ -450,7 +467,9 @@ mod tests {
         agent.policy.net.layers[last].b = vec![-50.0, 50.0]; // always push right
         let mut batch = EpisodeBatch::default();
         let p = CartPoleParams::default();
-        batch.reset([(p, derive(1, Purpose::Eval, 0, 0))]).unwrap();
+        batch
+            .reset([(p.into(), derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
         let mut cache = agent.new_cache();
         let steps = batch.collect_probes(&agent, ProbePolicy::ZeroContext, &mut cache);
         assert_eq!(steps, 15);
@@ -458,14 +477,16 @@ mod tests {
         assert!(probe
             .transitions()
             .iter()
-            .all(|t| t.action == Action::Right));
+            .all(|t| t.action == Act::Discrete(Action::Right.index())));
         // The random probe policy mixes actions.
-        batch.reset([(p, derive(1, Purpose::Eval, 0, 0))]).unwrap();
+        batch
+            .reset([(p.into(), derive(1, Purpose::Eval, 0, 0))])
+            .unwrap();
         batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
         let rights = batch.probes[0]
             .transitions()
             .iter()
-            .filter(|t| t.action == Action::Right)
+            .filter(|t| t.action == Act::Discrete(1))
             .count();
         assert!(rights > 0 && rights < 15);
     }
@@ -487,7 +508,7 @@ mod tests {
         let probes = |agent: &Agent, cache: &mut AgentCache| {
             let mut batch = EpisodeBatch::default();
             batch
-                .reset((0..3).map(|i| (p, derive(1, Purpose::Eval, 0, i))))
+                .reset((0..3).map(|i| (p.into(), derive(1, Purpose::Eval, 0, i))))
                 .unwrap();
             assert_eq!(batch.collect_probes(agent, ProbePolicy::Learned, cache), 45);
             batch.probe_features.clone()
@@ -497,7 +518,7 @@ mod tests {
         // The network, not the random probe, chose those actions (same generators).
         let mut random = EpisodeBatch::default();
         random
-            .reset((0..3).map(|i| (p, derive(1, Purpose::Eval, 0, i))))
+            .reset((0..3).map(|i| (p.into(), derive(1, Purpose::Eval, 0, i))))
             .unwrap();
         random.collect_probes(&agent, ProbePolicy::Random, &mut cache);
         assert_ne!(first, random.probe_features);
@@ -527,10 +548,10 @@ mod tests {
         agent: &Agent,
         n: usize,
         cache: &mut AgentCache,
-    ) -> (EpisodeBatch, Vec<(CartPole, Rng)>) {
+    ) -> (EpisodeBatch, Vec<(World, Rng)>) {
         let mut b = EpisodeBatch::default();
         let p = CartPoleParams::default();
-        b.reset((0..n).map(|i| (p, derive(3, Purpose::Eval, 0, i as u64))))
+        b.reset((0..n).map(|i| (p.into(), derive(3, Purpose::Eval, 0, i as u64))))
             .unwrap();
         b.collect_probes(agent, ProbePolicy::Random, cache);
         b.encode(agent, cache);
@@ -579,7 +600,7 @@ mod tests {
                 let mut state = env.reset(&mut rng);
                 let mut transitions = b.probes[e].transitions().to_vec();
                 for r in b.buffer.episode_rows(e) {
-                    let action = Action::from_index(b.buffer.actions[r]);
+                    let action = b.buffer.act(r);
                     let next = env.step(action).obs;
                     transitions.push(Transition {
                         state,
@@ -594,12 +615,13 @@ mod tests {
                     if t > 0 && t % every == 0 {
                         let end = steps + t; // the probe's transitions, then the episode's
                         let window = &transitions[end - steps..end];
-                        let mut x = Mat::zeros(1, Probe::feature_len(steps, layout));
+                        let kind = crate::env::EnvKind::CartPole;
+                        let mut x = Mat::zeros(1, Probe::feature_len(steps, layout, kind));
                         for (tr, chunk) in window
                             .iter()
-                            .zip(x.row_mut(0).chunks_exact_mut(layout.per_step()))
+                            .zip(x.row_mut(0).chunks_exact_mut(layout.per_step(kind)))
                         {
-                            tr.write_features(layout, chunk);
+                            tr.write_features(kind, layout, chunk);
                         }
                         want = agent.encode(&x, None, &mut cache.encoder).row(0).to_vec();
                         changed |= want.as_slice() != z0.row(e);
@@ -644,7 +666,7 @@ mod tests {
         let p = CartPoleParams::default();
         let run = |n: usize, cache: &mut AgentCache| {
             let mut b = EpisodeBatch::default();
-            b.reset((0..n).map(|i| (p, derive(2, Purpose::Eval, 0, i as u64))))
+            b.reset((0..n).map(|i| (p.into(), derive(2, Purpose::Eval, 0, i as u64))))
                 .unwrap();
             b.collect_probes(&agent, ProbePolicy::Random, cache);
             b.encode(&agent, cache);

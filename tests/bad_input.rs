@@ -12,7 +12,7 @@ fn cases() -> Vec<(String, &'static str)> {
     let variant = |params: &str| {
         format!(r#"{{"train_variants": [{{"name": "a", "params": {{{params}}}}}]}}"#)
     };
-    vec![
+    let mut cases = vec![
         (String::new(), "empty"),
         ("   \n".into(), "empty"),
         (r#"{"train_variants": [{"name": "a""#.into(), "truncated"),
@@ -397,14 +397,98 @@ fn cases() -> Vec<(String, &'static str)> {
             format!(r#"{{"train_variants": [{V}]}} trailing"#),
             "trailing",
         ),
-    ]
+    ];
+    // Pendulum (`env.kind`): its own table, its own threshold rule, what cannot take its
+    // continuous torque yet.
+    let pendulum = |env: &str, params: &str, extra: &str| {
+        format!(
+            r#"{{"env": {{"kind": "pendulum"{env}}},
+                "train_variants": [{{"name": "a", "params": {{{params}}}}}],
+                "eval": {{"threshold": -100}}{extra}}}"#
+        )
+    };
+    let p = |params: &str| pendulum("", params, "");
+    cases.extend([
+        (
+            with(r#""env": {"kind": "lunar"}"#),
+            "env.kind: unknown variant `lunar`",
+        ),
+        (
+            with(r#""env": {"kind": "acrobot"}"#),
+            r#"env.kind: "acrobot" can be simulated"#,
+        ),
+        (
+            p(r#""masspole": 0.2"#),
+            "train_variants[0].params.masspole: not a parameter of pendulum",
+        ),
+        (
+            variant(r#""m": 0.5"#),
+            "train_variants[0].params.m: not a parameter of cartpole",
+        ),
+        (
+            pendulum(r#", "length": 0.5"#, r#""m": 0.5"#, ""),
+            "env.length: not a parameter of pendulum",
+        ),
+        (p(r#""m": -1"#), "train_variants[0].params.m"),
+        (p(r#""l": 0"#), "train_variants[0].params.l"),
+        (
+            p(r#""m": {"uniform": [-1, 1]}"#),
+            "train_variants[0].params.m: {\"uniform\": [-1, 1]} includes 0",
+        ),
+        (pendulum(r#", "dt": 0"#, r#""m": 0.5"#, ""), "env.dt"),
+        (
+            pendulum(r#", "max_torque": 0"#, r#""m": 0.5"#, ""),
+            "env.max_torque",
+        ),
+        (
+            p(r#""max_torque": -2"#),
+            "train_variants[0].params.max_torque",
+        ),
+        (
+            pendulum(
+                r#", "init_theta_low": 1, "init_theta_high": 0"#,
+                r#""m": 0.5"#,
+                "",
+            ),
+            "env.init_theta_low",
+        ),
+        (
+            p(r#""kind": "pendulum", "m": 0.5"#),
+            "train_variants[0].params.kind: the environment is chosen once",
+        ),
+        (
+            r#"{"env": {"kind": "pendulum"}, "train_variants": [{"name": "a"}]}"#.into(),
+            "eval.threshold: 195 can never be reached",
+        ),
+        (
+            pendulum("", r#""m": 0.5"#, r#", "agent": {"method": "rl2"}"#),
+            r#"agent.method: "rl2" does not take continuous actions"#,
+        ),
+        (
+            pendulum("", r#""m": 0.5"#, r#", "agent": {"method": "maml"}"#),
+            r#"agent.method: "maml" does not take continuous actions"#,
+        ),
+        (
+            pendulum(
+                "",
+                r#""m": 0.5"#,
+                r#", "agent": {"probe_policy": "learned"}"#,
+            ),
+            "agent.probe_policy",
+        ),
+        (
+            pendulum("", r#""m": 0.5"#, r#", "train": {"decoder_weight": 1}"#),
+            "train.decoder_weight",
+        ),
+    ]);
+    cases
 }
 
 #[test]
 fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let cases = cases();
-    assert_eq!(cases.len(), 111, "the README states the count");
+    assert_eq!(cases.len(), 129, "the README states the count");
     for (i, (text, expect)) in cases.iter().enumerate() {
         let cfg = tmp.path().join(format!("bad-{i}.json"));
         std::fs::write(&cfg, text).unwrap();

@@ -189,7 +189,10 @@ fn config_fields_lists_every_accepted_field() {
     let d = tmp.path();
     let o = ok(d, &["config", "fields", "--json"]);
     let listed: Vec<Value> = serde_json::from_slice(&o.stdout).unwrap();
-    let params = metarl::env::param_names();
+    // (`kind` parses in a variant's params, where validation refuses it: it is env's.)
+    let params: Vec<&str> = std::iter::once("kind")
+        .chain(metarl::config::variants::param_slots().iter().copied())
+        .collect();
     let mut paths = Vec::new();
     for f in &listed {
         let path = f["path"].as_str().unwrap();

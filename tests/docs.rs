@@ -738,8 +738,8 @@ fn configs_md_documents_exactly_the_fields_the_parser_accepts() {
         let path = row.split('`').nth(1).unwrap();
         match path.strip_suffix('*') {
             Some(prefix) => documented.extend(
-                metarl::env::param_names()
-                    .iter()
+                std::iter::once("kind")
+                    .chain(metarl::config::variants::param_slots().iter().copied())
                     .map(|p| format!("{prefix}{p}")),
             ),
             None => documented.push(path.to_string()),

@@ -41,13 +41,27 @@ fn count(n: usize, reencode_every: usize) -> (usize, usize) {
 
 /// [`count`] for the case study's agent, or with `rl2` the RL² agent on it.
 fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
-    let mut config = Config::load(std::path::Path::new("configs/light-medium-heavy.json")).unwrap();
+    let path = "configs/light-medium-heavy.json";
+    // 30 updates: a policy that balances, 200-step episodes.
+    count_in(path, n, reencode_every, rl2, 30, ActionMode::Greedy)
+}
+
+/// [`count`] for the agent of the config at `path` after `updates` updates, acting by `mode`.
+fn count_in(
+    path: &str,
+    n: usize,
+    reencode_every: usize,
+    rl2: bool,
+    updates: usize,
+    mode: ActionMode,
+) -> (usize, usize) {
+    let mut config = Config::load(std::path::Path::new(path)).unwrap();
     if rl2 {
         config.agent.method = metarl::config::Method::Rl2;
     }
     let mut trainer = metarl::train::Trainer::new(config.clone(), 0);
-    for _ in 0..30 {
-        trainer.update().unwrap(); // a policy that balances: 200-step episodes
+    for _ in 0..updates {
+        trainer.update().unwrap();
     }
     let agent = trainer.agent.clone();
     let mut cache = agent.new_cache();
@@ -59,7 +73,10 @@ fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
         .collect();
     let episodes = |round: u64| -> Vec<_> {
         (0..n)
-            .map(|i| (params[i % 3], derive(round, Purpose::Eval, 0, i as u64)))
+            .map(|i| {
+                let p = params[i % params.len()];
+                (p, derive(round, Purpose::Eval, 0, i as u64))
+            })
             .collect()
     };
     // Three batches twice: the first pass grows the buffers to the longest of them, the
@@ -76,7 +93,7 @@ fn count_with(n: usize, reencode_every: usize, rl2: bool) -> (usize, usize) {
             batch.reset(input.iter().cloned()).unwrap();
             batch.collect_probes(&agent, ProbePolicy::Random, &mut cache);
             batch.encode(&agent, &mut cache);
-            batch.run_reencoding(&agent, &mut cache, ActionMode::Greedy, true, reencode_every);
+            batch.run_reencoding(&agent, &mut cache, mode, true, reencode_every);
             if pass == 1 {
                 lockstep += batch.lengths.iter().max().copied().unwrap_or(0);
             }
@@ -105,6 +122,23 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
         assert!(
             allocs <= 3 * 2,
             "{n} episodes, re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
+        );
+    }
+    // Pendulum's Gaussian head, sampling its torques (200-step episodes from the start).
+    for (n, every) in [(5, 0), (6, 1)] {
+        let (allocs, steps) = count_in(
+            "configs/pendulum-wide.json",
+            n,
+            every,
+            false,
+            1,
+            ActionMode::Sample,
+        );
+        assert!(steps >= 300, "Pendulum: episodes too short: {steps}");
+        assert!(
+            allocs <= 3 * 2,
+            "Pendulum, {n} episodes, re-encoding every {every}: {allocs} allocations over \
+             {steps} lockstep steps"
         );
     }
     // RL²: one GRU step and the head per lockstep step, nothing allocated either.

@@ -21,7 +21,7 @@ pub use sampler::{choose, ActionMode};
 
 use crate::config::{Conditioning, Config, ContextKind, EncoderKind, InnerLoop, Method, Squash};
 use crate::data::{HiddenParams, Probe, ProbeLayout};
-use crate::env::CartPoleParams;
+use crate::env::{EnvKind, EnvParams};
 use crate::nn::{Activation, Mat, Mlp, Params};
 use crate::rng::{init_stream, Rng};
 
@@ -40,7 +40,7 @@ impl PartialEq for EncoderInput {
         match (self, other) {
             (EncoderInput::Probe(a), EncoderInput::Probe(b)) => a == b,
             (EncoderInput::Oracle(a), EncoderInput::Oracle(b)) => {
-                let names = |h: &HiddenParams| h.specs.iter().map(|s| s.name).collect::<Vec<_>>();
+                let names = |h: &HiddenParams| h.specs.iter().map(|s| s.name()).collect::<Vec<_>>();
                 names(a) == names(b) && a.mean == b.mean && a.std == b.std
             }
             _ => false,
@@ -64,6 +64,8 @@ pub struct Agent {
     input: EncoderInput,
     probe_steps: usize,
     context: ContextKind,
+    /// The environment the agent acts in (`env.kind`): its observation width and action space.
+    kind: EnvKind,
     /// `agent.method = "maml"`: the inner loop evaluation runs before scoring (`None`: the
     /// context method, no gradient step at evaluation).
     pub adaptation: Option<InnerLoop>,
@@ -86,6 +88,7 @@ impl Agent {
     /// the uniform random probe).
     pub fn new(config: &Config, seed: u64) -> Agent {
         let a = &config.agent;
+        let env = config.kind();
         if let Some(hidden) = a.rl2_width() {
             return Agent::new_rl2(config, hidden, &mut init_stream(seed, "rl2"));
         }
@@ -98,7 +101,7 @@ impl Agent {
         };
         let (width, steps, kind) = match &input {
             EncoderInput::Probe(layout) => (
-                Probe::feature_len(a.probe_steps, *layout),
+                Probe::feature_len(a.probe_steps, *layout, env),
                 a.probe_steps,
                 a.encoder,
             ),
@@ -117,6 +120,7 @@ impl Agent {
             &mut init_stream(seed, "encoder"),
         );
         let policy = Policy::new(
+            env,
             a.latent_dim,
             &a.policy_hidden,
             a.activation,
@@ -147,6 +151,7 @@ impl Agent {
                 Method::Context | Method::Rl2 => a.context,
             },
             adaptation: (a.method == Method::Maml).then(|| config.train.inner_loop()),
+            kind: env,
         }
     }
 
@@ -174,6 +179,7 @@ impl Agent {
             &mut unused,
         );
         let policy = Policy::new(
+            EnvKind::CartPole,
             1,
             &[],
             a.activation,
@@ -191,7 +197,13 @@ impl Agent {
             probe_steps: a.probe_steps,
             context: ContextKind::Learned,
             adaptation: None,
+            kind: EnvKind::CartPole,
         }
+    }
+
+    /// The environment the agent acts in.
+    pub fn kind(&self) -> EnvKind {
+        self.kind
     }
 
     /// Whether this is RL² (`agent.method = "rl2"`).
@@ -242,7 +254,7 @@ impl Agent {
             return self.probe_steps * rl2::RL2_INPUT;
         }
         match &self.input {
-            EncoderInput::Probe(layout) => Probe::feature_len(self.probe_steps, *layout),
+            EncoderInput::Probe(layout) => Probe::feature_len(self.probe_steps, *layout, self.kind),
             EncoderInput::Oracle(h) => h.len(),
         }
     }
@@ -277,7 +289,7 @@ impl Agent {
 
     /// The encoder's input row for an episode with `probe` in a variant of `params`: the probe's
     /// features, or for the oracle the standardised hidden parameters.
-    pub fn write_input(&self, probe: &Probe, params: &CartPoleParams, row: &mut [f64]) {
+    pub fn write_input(&self, probe: &Probe, params: &EnvParams, row: &mut [f64]) {
         if self.is_rl2() {
             return rl2::write_probe_inputs(probe, row);
         }

@@ -1,27 +1,49 @@
-//! The policy: action logits from the scaled observation and the context, by one of three
-//! conditionings (concatenation, FiLM of the hidden layers, FiLM of the output logits).
+//! The policy: the action distribution's parameters from the scaled observation and the
+//! context, by one of three conditionings (concatenation, FiLM of the hidden layers, FiLM of
+//! the output layer). Its head is the environment's action space: a softmax over CartPole's
+//! two pushes (the network's outputs are logits), or for a continuous action a diagonal
+//! Gaussian whose mean is the network's output and whose log-std is a learned,
+//! state-independent parameter ([`Policy::log_std`]).
+//!
+//! **Clipped, not squashed.** A Gaussian action is sampled unbounded and the environment
+//! clips it to its bounds, as Gymnasium's Pendulum does with any torque (and CleanRL's
+//! continuous PPO): the log-probability is the Gaussian's of the sampled number, exact and
+//! with no Jacobian term, and the greedy action is the mean. A tanh squash would bound the
+//! mean too, but its log-probability needs the `log(1 − tanh²)` correction and its greedy
+//! action is not the mode of the squashed density; nothing here needs a bounded sample.
 
 use crate::config::Conditioning;
-use crate::data::probe::OBS_SCALE;
+use crate::data::probe::{Scales, OBS_SCALE};
+use crate::env::{Act, EnvKind, Obs};
 use crate::nn::film::{self, generator_width, FilmCache, FilmMode};
 use crate::nn::{Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
 use crate::rng::Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 /// CartPole's observation size.
 pub const OBS_DIM: usize = 4;
 /// Left, right.
 pub const NUM_ACTIONS: usize = 2;
 
-/// The policy network. Its input rows are always `[state / OBS_SCALE, z]`
+/// The Gaussian head's starting log-std: σ = 1, half of Pendulum's torque limit.
+pub const INITIAL_LOG_STD: f64 = 0.0;
+
+/// The policy network. Its input rows are always `[state / obs scale, z]`
 /// ([`Policy::write_input`]); how `z` is used depends on the conditioning.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
-    /// `concat`: `4 + latent_dim → policy_hidden… → 2`; FiLM: `4 → policy_hidden… → 2`.
+    /// `concat`: `d + latent_dim → policy_hidden… → k`; FiLM: `d → policy_hidden… → k`, with
+    /// `d` the observation width and `k` the logits (2) or the Gaussian's means (1).
     pub net: Mlp,
     /// FiLM's generator `latent_dim → coefficients`, one linear layer (absent for `concat`).
     pub film: Option<Mlp>,
+    /// The Gaussian head's log-std, one per action dimension: the bias of a layer with no
+    /// inputs (so a checkpoint stores it as a network, `policy-log-std`); absent for a
+    /// softmax head.
+    pub log_std: Option<Mlp>,
     conditioning: Conditioning,
     gain: f64,
+    kind: EnvKind,
 }
 
 /// What a policy forward pass keeps for its backward pass.
@@ -126,7 +148,9 @@ impl Policy {
     /// The last layer's initial weights are scaled by `head_init` (start near uniform). FiLM's
     /// generator starts Xavier-uniform for hidden layers and at zero for the output gain (so a
     /// `film-output` policy starts as its unconditioned trunk).
+    #[allow(clippy::too_many_arguments)] // the policy's shape, each a config field
     pub fn new(
+        kind: EnvKind,
         latent_dim: usize,
         hidden: &[usize],
         activation: Activation,
@@ -135,13 +159,15 @@ impl Policy {
         gain: f64,
         rng: &mut Rng,
     ) -> Policy {
+        let obs = kind.obs_dim();
         let input = match conditioning {
-            Conditioning::Concat => OBS_DIM + latent_dim,
-            Conditioning::Film | Conditioning::FilmOutput => OBS_DIM,
+            Conditioning::Concat => obs + latent_dim,
+            Conditioning::Film | Conditioning::FilmOutput => obs,
         };
+        let outputs = if kind.continuous() { 1 } else { NUM_ACTIONS };
         let mut sizes = vec![input];
         sizes.extend(hidden);
-        sizes.push(NUM_ACTIONS);
+        sizes.push(outputs);
         let net = Mlp::new(&sizes, activation, head_init, rng);
         let film = Self::mode(conditioning).map(|mode| {
             let mut layer = Linear::new(
@@ -158,11 +184,56 @@ impl Policy {
                 activation,
             }
         });
+        // No inputs: nothing is drawn, so the other networks' draws are untouched.
+        let log_std = kind.continuous().then(|| {
+            let mut layer = Linear::new(0, outputs, Init::Xavier(1.0), rng);
+            layer.b.fill(INITIAL_LOG_STD);
+            Mlp {
+                layers: vec![layer],
+                activation,
+            }
+        });
         Policy {
             net,
             film,
+            log_std,
             conditioning,
             gain,
+            kind,
+        }
+    }
+
+    /// Numbers per observation in the input rows.
+    pub fn obs_dim(&self) -> usize {
+        self.kind.obs_dim()
+    }
+
+    /// The Gaussian head's log-std per action dimension (`None`: a softmax head).
+    pub fn log_std(&self) -> Option<&[f64]> {
+        self.log_std.as_ref().map(|m| m.layers[0].b.as_slice())
+    }
+
+    /// An action from one row of the head's outputs: for a softmax, an index from its logits
+    /// ([`super::choose`]); for the Gaussian, the mean (greedy) or `μ + σ ε`, `ε ~ N(0, 1)`
+    /// from `rng`.
+    pub fn act(&self, out: &[f64], mode: super::ActionMode, rng: &mut Rng) -> Act {
+        match self.log_std() {
+            None => Act::Discrete(super::choose(out, mode, rng)),
+            Some(log_std) => Act::Continuous(match mode {
+                super::ActionMode::Greedy => out[0],
+                super::ActionMode::Sample => {
+                    let e: f64 = StandardNormal.sample(rng);
+                    out[0] + log_std[0].exp() * e
+                }
+            }),
+        }
+    }
+
+    /// `log π(a)` under one row of the head's outputs.
+    pub fn log_prob(&self, out: &[f64], a: Act) -> f64 {
+        match self.log_std() {
+            None => super::sampler::log_prob(out, a.index()),
+            Some(log_std) => crate::nn::gaussian_log_prob(out[0], log_std[0], a.value()),
         }
     }
 
@@ -183,7 +254,18 @@ impl Policy {
     }
 
     /// The input row: the scaled observation, then `z`.
-    pub fn write_input(obs: &[f64; 4], z: &[f64], row: &mut [f64]) {
+    pub fn write_input(&self, obs: &Obs, z: &[f64], row: &mut [f64]) {
+        let d = self.obs_dim();
+        assert_eq!(row.len(), d + z.len(), "policy input width");
+        let scale = &Scales::of(self.kind).obs;
+        for k in 0..d {
+            row[k] = obs[k] / scale[k];
+        }
+        row[d..].copy_from_slice(z);
+    }
+
+    /// CartPole's input row (the value head's and tests' shorthand).
+    pub fn write_cartpole_input(obs: &[f64; 4], z: &[f64], row: &mut [f64]) {
         assert_eq!(row.len(), OBS_DIM + z.len(), "policy input width");
         for k in 0..OBS_DIM {
             row[k] = obs[k] / OBS_SCALE[k];
@@ -191,7 +273,8 @@ impl Policy {
         row[OBS_DIM..].copy_from_slice(z);
     }
 
-    // inputs is (n, 4 + latent_dim) rows of [`Policy::write_input`]; returns logits (n, 2).
+    // inputs is (n, d + latent_dim) rows of [`Policy::write_input`]; returns the head's
+    // outputs (n, k): logits, or the Gaussian's means.
     pub fn forward<'c>(&self, inputs: MatRef, cache: &'c mut PolicyCache) -> &'c Mat {
         self.forward_in_batch(inputs, cache, inputs.nrows())
     }
@@ -206,8 +289,9 @@ impl Policy {
     ) -> &'c Mat {
         match (&self.film, Self::mode(self.conditioning)) {
             (Some(g), Some(mode)) => {
-                let latent = inputs.ncols() - OBS_DIM;
-                let (x, z) = (inputs.cols(0, OBS_DIM), inputs.cols(OBS_DIM, latent));
+                let d = self.obs_dim();
+                let latent = inputs.ncols() - d;
+                let (x, z) = (inputs.cols(0, d), inputs.cols(d, latent));
                 film::forward_in_batch(
                     &self.net,
                     &g.layers[0],
@@ -244,9 +328,10 @@ impl Policy {
     ) {
         match (&mut self.film, Self::mode(self.conditioning)) {
             (Some(g), Some(mode)) => {
-                let latent = inputs.cols() - OBS_DIM;
-                let x = inputs.cols_view(0, OBS_DIM);
-                let z = inputs.cols_view(OBS_DIM, latent);
+                let d = self.kind.obs_dim();
+                let latent = inputs.cols() - d;
+                let x = inputs.cols_view(0, d);
+                let z = inputs.cols_view(d, latent);
                 film::backward(
                     &mut self.net,
                     &mut g.layers[0],
@@ -261,8 +346,8 @@ impl Policy {
                 dinputs.set_shape(inputs.rows(), inputs.cols());
                 for r in 0..inputs.rows() {
                     let row = dinputs.row_mut(r);
-                    row[..OBS_DIM].fill(0.0);
-                    row[OBS_DIM..].copy_from_slice(cache.dz.row(r));
+                    row[..d].fill(0.0);
+                    row[d..].copy_from_slice(cache.dz.row(r));
                 }
             }
             _ => self
@@ -275,12 +360,14 @@ impl Policy {
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
         let mut nets = vec![("policy", &self.net)];
         nets.extend(self.film.iter().map(|f| ("policy-film", f)));
+        nets.extend(self.log_std.iter().map(|f| ("policy-log-std", f)));
         nets
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
         let mut nets = vec![("policy", &mut self.net)];
         nets.extend(self.film.iter_mut().map(|f| ("policy-film", f)));
+        nets.extend(self.log_std.iter_mut().map(|f| ("policy-log-std", f)));
         nets
     }
 }
@@ -292,12 +379,18 @@ impl Params for Policy {
         if let Some(film) = &mut self.film {
             film.visit_mut(f);
         }
+        if let Some(log_std) = &mut self.log_std {
+            log_std.visit_mut(f);
+        }
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
         self.net.visit(f);
         if let Some(film) = &self.film {
             film.visit(f);
+        }
+        if let Some(log_std) = &self.log_std {
+            log_std.visit(f);
         }
     }
 }

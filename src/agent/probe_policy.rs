@@ -154,7 +154,7 @@ impl Params for ProbeNet {
 mod tests {
     use super::*;
     use crate::data::{Probe, ProbeLayout};
-    use crate::env::{CartPole, CartPoleParams};
+    use crate::env::{CartPoleParams, World};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
     use crate::rng::{derive, Purpose};
     use rand::SeedableRng;
@@ -162,11 +162,12 @@ mod tests {
     /// `B` random probes of `steps` transitions in the plain layout.
     fn probes(b: usize, steps: usize) -> Mat {
         let mut out = Mat::zeros(b, steps * FEATURES_PER_STEP);
-        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
+        let mut env = World::new(CartPoleParams::default().into()).unwrap();
         let mut rng = Rng::seed_from_u64(3);
         let mut probe = Probe::new(steps);
+        let space = env.params().action_space();
         for e in 0..b {
-            probe.collect(&mut env, &mut rng, Probe::random_action);
+            probe.collect(&mut env, &mut rng, |_, rng| space.sample(rng));
             probe.write_features(ProbeLayout::Plain, out.row_mut(e));
         }
         out
@@ -215,15 +216,16 @@ mod tests {
     #[test]
     fn inputs_from_probes_match_the_rollout_rows() {
         let steps = 3;
-        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
+        let mut env = World::new(CartPoleParams::default().into()).unwrap();
         let mut rng = Rng::seed_from_u64(9);
         let mut probe = Probe::new(steps);
         let mut rows = Vec::new();
+        let space = env.params().action_space();
         probe.collect(&mut env, &mut rng, |obs, rng| {
             let mut row = [0.0; PROBE_INPUT];
             ProbeNet::write_input(obs, rows.len(), steps, &mut row);
             rows.push(row);
-            Probe::random_action(obs, rng)
+            space.sample(rng)
         });
         let mut feats = Mat::zeros(1, steps * FEATURES_PER_STEP);
         probe.write_features(ProbeLayout::Plain, feats.row_mut(0));

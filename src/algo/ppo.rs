@@ -23,7 +23,7 @@ use rand::seq::SliceRandom;
 
 use super::reinforce::advantage_options;
 use super::{EpisodeInfo, Learner, LossStats, UpdateStats};
-use crate::agent::{Agent, AgentCache, Policy, OBS_DIM};
+use crate::agent::{Agent, AgentCache};
 use crate::config::TrainConfig;
 use crate::data::returns::{advantages, gae, Baseline, Ends, Scratch};
 use crate::data::Buffer;
@@ -128,7 +128,7 @@ impl Minibatch {
             self.buffer.push(
                 j,
                 buf.timestep[r],
-                buf.actions[r],
+                buf.act(r),
                 buf.log_probs[r],
                 buf.rewards[r],
                 buf.terminated[r],
@@ -161,10 +161,11 @@ impl Ppo {
         let v = critic.net.forward(buf.inputs.view(), &mut self.value_cache);
         self.values.clear();
         self.values.extend_from_slice(v.as_slice());
+        let policy = &learner.agent.policy;
         self.final_inputs
-            .set_shape(b, OBS_DIM + learner.agent.latent_dim());
+            .set_shape(b, policy.obs_dim() + learner.agent.latent_dim());
         for (e, obs) in batch.final_obs().iter().enumerate() {
-            Policy::write_input(obs, batch.z.row(e), self.final_inputs.row_mut(e));
+            policy.write_input(obs, batch.z.row(e), self.final_inputs.row_mut(e));
         }
         let v = critic
             .net
@@ -356,9 +357,10 @@ pub fn ppo_loss_and_backward(
     // Forward: z = encoder(probe features, ε), into every row's policy (and value) input.
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
+    let obs_dim = agent.policy.obs_dim();
     for r in 0..n {
         let ep = buffer.episode[r];
-        buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(ws.z.row(ep));
+        buffer.inputs.row_mut(r)[obs_dim..].copy_from_slice(ws.z.row(ep));
     }
     // The clipped surrogate and the entropy bonus.
     ws.weights.clear();
@@ -432,11 +434,12 @@ pub fn ppo_loss_and_backward(
     }
 }
 
-/// `dz[episode[r]] += d[r, 4..]` for every row: the z columns of an input gradient, summed
-/// per episode.
+/// `dz[episode[r]] += d[r, d..]` for every row: the z columns (the last `latent_dim`) of an
+/// input gradient, summed per episode.
 fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
+    let obs_dim = d.cols() - dz.cols();
     for (r, &ep) in episode.iter().enumerate() {
-        for (t, s) in dz.row_mut(ep).iter_mut().zip(&d.row(r)[OBS_DIM..]) {
+        for (t, s) in dz.row_mut(ep).iter_mut().zip(&d.row(r)[obs_dim..]) {
             *t += s;
         }
     }
@@ -445,6 +448,7 @@ fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::{Policy, OBS_DIM};
     use crate::algo::Algorithm;
     use crate::config::{AlgorithmKind, Config};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
@@ -672,7 +676,7 @@ mod tests {
                 continue;
             }
             truncated += 1;
-            Policy::write_input(&t.batch.final_obs()[e], t.batch.z.row(e), &mut input);
+            Policy::write_cartpole_input(&t.batch.final_obs()[e], t.batch.z.row(e), &mut input);
             let x = Mat::from_rows(1, input.len(), input.clone());
             let v_t = critic.forward(x.view(), &mut cache).get(0, 0);
             assert!(v_t.abs() > 1e-3, "a value far enough from 0 to tell: {v_t}");

@@ -8,12 +8,12 @@
 //! 3. **Update.** Global-norm clipping, Adam.
 
 use super::{EpisodeInfo, Learner, UpdateStats};
-use crate::agent::{Agent, AgentCache, PolicyTape, OBS_DIM};
+use crate::agent::{Agent, AgentCache, PolicyTape};
 use crate::config::TrainConfig;
 use crate::data::returns::{advantages, returns_to_go, AdvantageOptions, Scratch};
 use crate::data::Buffer;
 use crate::error::{Error, Result};
-use crate::nn::{policy_gradient_loss, Mat};
+use crate::nn::{gaussian_policy_gradient_loss, policy_gradient_loss, Mat};
 use crate::objectives::{ContextGrad, ContextObjective};
 use crate::rollout::EpisodeBatch;
 
@@ -196,13 +196,14 @@ pub fn loss_and_backward(
         };
     }
     let latent = agent.latent_dim();
+    let obs_dim = agent.policy.obs_dim();
     let n = buffer.len();
     // Forward: z = encoder(probe features, ε), then policy on concat(state, z[episode]).
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
     for r in 0..n {
         let ep = buffer.episode[r];
-        buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(ws.z.row(ep));
+        buffer.inputs.row_mut(r)[obs_dim..].copy_from_slice(ws.z.row(ep));
     }
     // The rollout computed this pass already when the tape matches (same parameters, same
     // inputs — z above included): the same bits (tested), without recomputing them.
@@ -219,28 +220,44 @@ pub fn loss_and_backward(
             &mut ws.cache.policy
         }
     };
-    let logits = agent.policy.logits(policy_cache);
+    let out = agent.policy.logits(policy_cache);
     // The entropy bonus is averaged per episode like the policy term: β/B per step.
     let beta = batch.entropy_coef / num_episodes as f64;
-    let pg = policy_gradient_loss(
-        logits,
-        &buffer.actions,
-        batch.weights,
-        beta,
-        &mut ws.log_probs,
-        &mut ws.dlogits,
-    );
+    let pg = match agent.policy.log_std() {
+        None => policy_gradient_loss(
+            out,
+            &buffer.actions,
+            batch.weights,
+            beta,
+            &mut ws.log_probs,
+            &mut ws.dlogits,
+        ),
+        // The Gaussian head: `out` is the mean; the log-std's gradient goes to its own bias.
+        Some(log_std) => {
+            let (pg, dlog_std) = gaussian_policy_gradient_loss(
+                out,
+                log_std[0],
+                &buffer.values,
+                batch.weights,
+                beta,
+                &mut ws.dlogits,
+            );
+            let head = agent.policy.log_std.as_mut().expect("a Gaussian head");
+            head.layers[0].db[0] += dlog_std;
+            pg
+        }
+    };
     // Backward through the policy, into its inputs.
     agent
         .policy
         .backward(&buffer.inputs, policy_cache, &ws.dlogits, &mut ws.dinputs);
-    // z[e] feeds every step of episode e: dL/dz[e] = Σ_{rows of e} dL/dinput[row, 4..].
+    // z[e] feeds every step of episode e: dL/dz[e] = Σ_{rows of e} dL/dinput[row, d..].
     let dz = &mut ws.grad.dz;
     dz.set_shape(num_episodes, latent);
     dz.fill(0.0);
     for r in 0..n {
         let ep = buffer.episode[r];
-        let src = &ws.dinputs.row(r)[OBS_DIM..];
+        let src = &ws.dinputs.row(r)[obs_dim..];
         for (d, s) in dz.row_mut(ep).iter_mut().zip(src) {
             *d += s;
         }
@@ -477,6 +494,55 @@ mod tests {
             edit(&mut config);
             config.validate().unwrap();
             eprintln!("case: {name}");
+            check_full_loss(config, 0.05);
+        }
+    }
+
+    /// The Gaussian head (Pendulum's torque) through the whole loss into the encoder: the
+    /// means' and the log-std's gradients, the entropy bonus, every encoder, both FiLMs, the
+    /// oracle and the regression head.
+    #[test]
+    fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
+        use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
+        use crate::data::ProbeLayout;
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 7] = [
+            ("flat, regression", |c| c.train.aux_weight = 0.5),
+            ("set encoder, tanh z, signed probe", |c| {
+                c.agent.encoder = EncoderKind::Set;
+                c.agent.z_squash = Squash::Tanh;
+                c.agent.probe_features = ProbeLayout::Signed;
+            }),
+            ("gru encoder", |c| c.agent.encoder = EncoderKind::Gru),
+            ("pearl encoder (sampled z, KL)", |c| {
+                c.agent.encoder = EncoderKind::Pearl;
+                c.train.kl_weight = 0.5;
+            }),
+            ("film", |c| c.agent.conditioning = Conditioning::Film),
+            ("film-output, gain 3", |c| {
+                c.agent.conditioning = Conditioning::FilmOutput;
+                c.agent.film_gain = 3.0;
+            }),
+            ("oracle", |c| c.agent.context = ContextKind::Oracle),
+        ];
+        for (name, edit) in cases {
+            let mut config = Config::from_json(
+                r#"{"env": {"kind": "pendulum", "max_steps": 12},
+                    "train_variants": [
+                      {"name": "light", "params": {"m": 0.4, "l": 0.5}},
+                      {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
+                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                              "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
+                    "eval": {"threshold": -100}}"#,
+            )
+            .unwrap();
+            config.name = "test".into();
+            edit(&mut config);
+            config.validate().unwrap();
+            eprintln!("case: {name}");
+            let t = Trainer::new(config.clone(), 3);
+            assert!(t.agent.policy.log_std().is_some(), "a Gaussian head");
             check_full_loss(config, 0.05);
         }
     }

@@ -99,15 +99,14 @@ fn parse_variants(texts: &[String]) -> Result<Vec<(String, ParamOverrides)>> {
 
 fn custom_variants(
     parsed: &[(String, ParamOverrides)],
-    base: &crate::env::CartPoleParams,
+    base: &crate::env::EnvParams,
 ) -> Result<Vec<ResolvedVariant>> {
     parsed
         .iter()
         .map(|(name, o)| {
-            let params = o.apply(base);
-            params
-                .validate()
+            o.check(base)
                 .map_err(|e| Error::Usage(format!("--variant {name}: {e}")))?;
+            let params = o.apply(base);
             Ok(ResolvedVariant::fixed(name.clone(), Split::Custom, params))
         })
         .collect()
@@ -203,13 +202,19 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         Some(text) => {
             let o = ParamOverrides::parse_assignments(text)
                 .map_err(|e| Error::Usage(format!("--sweep-fixed {text}: {e}")))?;
-            let p = o.apply(&cfg.base_params());
-            p.validate()
+            o.check(&cfg.base_params())
                 .map_err(|e| Error::Usage(format!("--sweep-fixed {text}: {e}")))?;
-            p
+            o.apply(&cfg.base_params())
         }
         None => cfg.base_params(),
     };
+    if sweep_axes.is_some() && cfg.kind() != crate::env::EnvKind::CartPole {
+        return Err(Error::Usage(format!(
+            "--sweep-masspole/--sweep-length: the sweep is over CartPole's pole, and this run's \
+             env.kind is \"{}\"",
+            cfg.kind().name()
+        )));
+    }
     let dest = destination(&args.run, &dir)?;
     let results = eval::evaluate(&run.agent, &variants, &[], &[ContextMode::Learned], &s)?;
     let (train_vs, unseen_vs) = (cfg.variants(true, false), cfg.variants(false, true));
@@ -230,7 +235,9 @@ pub fn eval(args: EvalArgs) -> Result<()> {
             let bar = progress_bar((masses.len() * lengths.len()) as u64, args.run.quiet);
             bar.set_message("sweep cells");
             let base = sweep_base;
-            let sw = eval::sweep(&run.agent, &base, masses, lengths, &s, || bar.inc(1))?;
+            let sw = eval::sweep(&run.agent, base.cartpole(), masses, lengths, &s, || {
+                bar.inc(1)
+            })?;
             bar.finish_and_clear();
             Some(sw)
         }
@@ -325,9 +332,9 @@ struct EvalOutputs<'a> {
     contexts: &'a [eval::Context],
     sweep: Option<&'a eval::Sweep>,
     /// The parameters a sweep cell does not set.
-    base: crate::env::CartPoleParams,
+    base: crate::env::EnvParams,
     /// The config's hidden parameters (a PCA panel each) and its solved threshold.
-    hidden: Vec<&'static crate::env::ParamSpec>,
+    hidden: Vec<crate::env::ParamRef>,
     threshold: f64,
 }
 
@@ -384,7 +391,7 @@ impl EvalOutputs<'_> {
                 &path,
                 self.info,
                 sw,
-                &self.base,
+                self.base.cartpole(),
                 self.variants,
                 self.threshold,
             )?;

@@ -282,13 +282,11 @@ pub(super) fn write_outputs(
             mean: c.over_seeds.mean,
             err: c.over_seeds.ci95.unwrap_or(f64::NAN),
             // What returns can be (a CI of the mean may pass the seeds' own range).
-            range: (
-                0.0,
-                e.variants
-                    .iter()
-                    .find(|v| v.name == c.variant)
-                    .map_or(f64::INFINITY, ResolvedVariant::max_return),
-            ),
+            range: e
+                .variants
+                .iter()
+                .find(|v| v.name == c.variant)
+                .map_or((0.0, f64::INFINITY), ResolvedVariant::return_range),
         })
         .collect();
     let extra = coverage.map(|c| c.columns()).unwrap_or_default();

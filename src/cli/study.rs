@@ -46,6 +46,18 @@ pub fn study(args: StudyArgs) -> Result<()> {
     let threads = super::train::threads(args.threads, true)?;
     let path = Config::resolve_path(config_arg);
     let config = Config::load_with(&path, &args.overrides)?;
+    if config.kind() != crate::env::EnvKind::CartPole {
+        // Its sweeps and figures are over CartPole's pole mass and length.
+        return Err(Error::Config {
+            path: path.clone(),
+            message: format!(
+                "env.kind: `metarl study` runs CartPole only so far (its sweep is over the \
+                 pole's mass and length), and this config's is \"{}\"; compare methods with \
+                 `metarl train --seeds` and `metarl eval --unseen` on each run",
+                config.kind().name()
+            ),
+        });
+    }
     // The resolved number, so `--trials 20` and the default 20 are the same plan.
     let trials = args.trials.unwrap_or(config.eval.trials);
     let plan = StudyPlan {
@@ -435,7 +447,7 @@ fn evaluate(
             let sweeps = sweep_seeds(&config, &runs, &all_settings, &masses, &lengths, &|| {
                 bar.inc(1)
             })?;
-            let base = config.base_params();
+            let base = *config.base_params().cartpole();
             let seeds: Vec<(u64, u64)> = runs
                 .iter()
                 .zip(&all_settings)
@@ -544,7 +556,7 @@ fn sweep_seeds(
     lengths: &[f64],
     on_seed: &dyn Fn(),
 ) -> Result<Vec<eval::Sweep>> {
-    let base = config.base_params();
+    let base = *config.base_params().cartpole();
     let marks = config.variants(true, true);
     let mut sweeps = Vec::new();
     for (run, s) in runs.iter().zip(all_settings) {

@@ -379,6 +379,8 @@ impl AgentConfig {
                 at_most(&format!("{path}[{i}]"), w, 4096)?;
             }
         }
+        // An upper bound over the environments: CartPole's transitions and inputs are the widest.
+        const WIDEST: crate::env::EnvKind = crate::env::EnvKind::CartPole;
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         // (PEARL's per-transition network outputs a mean and a variance per dimension.)
         let enc_out = match a.encoder {
@@ -386,7 +388,7 @@ impl AgentConfig {
             _ => a.latent_dim,
         };
         let enc = [
-            vec![a.probe_steps * a.probe_features.per_step()],
+            vec![a.probe_steps * a.probe_features.per_step(WIDEST)],
             a.encoder_hidden.clone(),
             vec![enc_out],
         ]
@@ -402,7 +404,7 @@ impl AgentConfig {
         // but the last), three gates on [embedded transition, h], then the head.
         let enc = match (a.encoder, a.encoder_hidden.split_last()) {
             (EncoderKind::Gru, Some((&h, layers))) => {
-                let per = a.probe_features.per_step();
+                let per = a.probe_features.per_step(WIDEST);
                 let embed = count([&[per][..], layers].concat());
                 let x = layers.last().copied().unwrap_or(per);
                 embed + 3 * (x + h + 1) * h + (h + 1) * a.latent_dim

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::check::{at_least_one, at_most};
 use super::{ResolvedVariant, MAX_EPISODE_STEPS, MAX_TRIALS};
-use crate::env::CartPoleParams;
+use crate::env::EnvParams;
 
 /// Greedy evaluation settings, also the training stop rule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,23 +30,33 @@ impl EvalConfig {
     pub fn validate(
         &self,
         variants: &[ResolvedVariant],
-        base: &CartPoleParams,
+        base: &EnvParams,
     ) -> std::result::Result<(), String> {
         at_least_one("eval.trials", self.trials)?;
         at_most("eval.trials", self.trials, MAX_TRIALS)?;
         for v in variants {
             let path = format!("variant `{}`: max_steps", v.name);
-            at_most(&path, v.params.max_steps as usize, MAX_EPISODE_STEPS)?;
+            at_most(&path, v.params.max_steps() as usize, MAX_EPISODE_STEPS)?;
         }
         let th = self.threshold;
         if !th.is_finite() {
             return Err(format!("eval.threshold: {th} must be a finite number"));
         }
+        if let EnvParams::Pendulum(_) = base {
+            // Every step costs at least 0: a return is at most 0.
+            if th > 0.0 {
+                return Err(format!(
+                    "eval.threshold: {th} can never be reached: Pendulum's returns are at most 0 \
+                     (each step's reward is minus a cost); set a negative threshold"
+                ));
+            }
+            return Ok(());
+        }
         let shortest = variants
             .iter()
-            .map(|v| v.params.max_steps)
+            .map(|v| v.params.max_steps())
             .min()
-            .unwrap_or(base.max_steps);
+            .unwrap_or(base.max_steps());
         if th > shortest as f64 {
             return Err(format!(
                 "eval.threshold: {th} can never be reached: episodes end after {shortest} steps \

@@ -144,6 +144,15 @@ pub fn fields() -> Vec<Field> {
         }
         out.push(f);
     }
+    out.push(Field {
+        path: "env.kind".into(),
+        kind: "\"cartpole\" | \"pendulum\"".into(),
+        default: "\"cartpole\"".into(),
+        meaning: "the environment of every variant (Gymnasium's CartPole-v1 or Pendulum-v1); \
+                  the env parameters below are CartPole's, then Pendulum's"
+            .into(),
+        omitted_at_default: true,
+    });
     let base = CartPoleParams::default();
     for p in PARAMS.iter() {
         let unit = if p.unit.is_empty() {
@@ -159,6 +168,19 @@ pub fn fields() -> Vec<Field> {
                 _ => p.format(&base),
             },
             meaning: format!("{}{unit}: the base of every variant", p.about),
+            omitted_at_default: false,
+        });
+    }
+    let pendulum = crate::env::PendulumParams::default();
+    for p in crate::env::pendulum::PARAMS.iter() {
+        if PARAMS.iter().any(|q| q.name == p.name) {
+            continue; // `max_steps`: both environments'
+        }
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: param_kind(p.kind),
+            default: format!("{}", (p.get)(&pendulum)),
+            meaning: format!("Pendulum: {} [{}]", p.about, p.unit),
             omitted_at_default: false,
         });
     }
@@ -223,6 +245,15 @@ pub fn effective_json(config: &Config) -> Value {
             }
         }
         *value = Value::Object(map);
+    }
+    // `env.kind`, which model.json leaves out for CartPole, first in `env`.
+    if let Some(Value::Object(env)) = top.get_mut("env") {
+        if !env.contains_key("kind") {
+            let mut with = Map::new();
+            with.insert("kind".into(), Value::String(config.kind().name().into()));
+            with.extend(std::mem::take(env));
+            *env = with;
+        }
     }
     out
 }
@@ -512,7 +543,15 @@ mod tests {
         let mut listed = Vec::new();
         for f in fields() {
             match f.path.strip_suffix('*') {
-                Some(prefix) => listed.extend(PARAMS.iter().map(|p| format!("{prefix}{}", p.name))),
+                Some(prefix) => {
+                    // (`kind` parses there, and validation refuses it: it is env's.)
+                    listed.push(format!("{prefix}kind"));
+                    listed.extend(
+                        crate::config::variants::param_slots()
+                            .iter()
+                            .map(|p| format!("{prefix}{p}")),
+                    )
+                }
                 None => listed.push(f.path),
             }
         }

@@ -3,7 +3,7 @@
 //! A config is JSON. Every field but `train_variants` has a default; unknown fields are errors.
 //! [`Config::load`] parses, then [`Config::validate`] checks every value section by section
 //! ([`variants`], [`agent`], [`train`], [`eval`]), and both report the file and the field path
-//! (`train_variants[1].params.masspole`) of the first problem. [`fields`] is the reference of
+//! (`train_variants[1].params.cartpole().masspole`) of the first problem. [`fields`] is the reference of
 //! every field, generated from these structs (`metarl config fields`, `metarl config show`).
 
 pub mod agent;
@@ -22,7 +22,7 @@ pub use eval::EvalConfig;
 pub use train::{AlgorithmKind, Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 
-use crate::env::CartPoleParams;
+use crate::env::{EnvKind, EnvParams, ParamRef};
 use crate::error::{Error, Result};
 
 /// A whole experiment.
@@ -158,8 +158,13 @@ impl Config {
             ));
         }
         let mut de = serde_json::Deserializer::from_str(text);
-        let config: Config = serde_path_to_error::deserialize(&mut de)
+        let mut config: Config = serde_path_to_error::deserialize(&mut de)
             .map_err(|e| describe_wrong_kind(text, &e).unwrap_or_else(|| describe_parse(e)))?;
+        // CartPole written out is CartPole by default: one config, one value (model.json
+        // leaves the default out).
+        if config.env.kind == Some(crate::env::EnvKind::CartPole) {
+            config.env.kind = None;
+        }
         de.end()
             .map_err(|e| format!("trailing characters after the JSON object: {e}"))?;
         Ok(config)
@@ -179,16 +184,24 @@ impl Config {
                 self.name
             ));
         }
+        let kind = self.kind();
+        if !kind.trainable() {
+            return Err(format!(
+                "env.kind: \"{}\" can be simulated (metarl simulate) but not trained yet; the \
+                 environments training runs are \"cartpole\" and \"pendulum\"",
+                kind.name()
+            ));
+        }
         self.env
-            .check(&CartPoleParams::default())
+            .check(&EnvParams::default_of(kind))
             .map_err(|e| format!("env.{e}"))?;
         // Only a variant's ranges are drawn: one in `env` would train at its centre.
-        if let Some(&(i, r)) = self.env.ranges().first() {
+        if let Some(&(i, r)) = self.env.ranges(kind).first() {
             return Err(format!(
                 "env.{0}: {r}: a range is drawn per variant, not in `env` (which holds the \
                  values every variant starts from): put it in the `params` of each variant \
                  that should vary, e.g. train_variants[0].params.{0}",
-                crate::env::PARAMS[i].name
+                ParamRef { kind, row: i }.name()
             ));
         }
         let base = self.base_params();
@@ -202,6 +215,7 @@ impl Config {
             );
         }
         self.train.validate(self.train_variants.len())?;
+        self.validate_continuous()?;
         let t = &self.train;
         if t.algorithm == AlgorithmKind::Ppo {
             let set = [
@@ -250,6 +264,44 @@ impl Config {
         self.eval.validate(&self.variants(true, true), &base)
     }
 
+    /// What cannot take continuous actions yet, refused for a continuous `env.kind` with its
+    /// field named: RL² and MAML (discrete heads), the learned probe policy (a softmax over
+    /// two pushes), the dynamics decoder (CartPole's transition layout) and PPO.
+    fn validate_continuous(&self) -> std::result::Result<(), String> {
+        let kind = self.kind();
+        if !kind.continuous() {
+            return Ok(());
+        }
+        let (a, t) = (&self.agent, &self.train);
+        let refused = [
+            ("agent.method", a.method == Method::Rl2, "\"rl2\""),
+            ("agent.method", a.method == Method::Maml, "\"maml\""),
+            (
+                "agent.probe_policy",
+                a.probe_policy == ProbePolicy::Learned,
+                "\"learned\"",
+            ),
+            (
+                "train.decoder_weight",
+                t.decoder_weight != 0.0,
+                "a dynamics decoder",
+            ),
+            (
+                "train.algorithm",
+                t.algorithm == AlgorithmKind::Ppo,
+                "\"ppo\"",
+            ),
+        ];
+        match refused.iter().find(|(_, on, _)| *on) {
+            Some((field, _, what)) => Err(format!(
+                "{field}: {what} does not take continuous actions yet, and env.kind \"{}\" \
+                 has them; remove {field} (or set it to its default)",
+                kind.name()
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// RL² trains by the policy gradient alone: the context objectives, their warm-up and the
     /// stop at `z` act on an encoder it does not have, so they are refused. (`kl_weight`,
     /// `probe_weight` and `probe_entropy` are ignored, as with every non-PEARL encoder and
@@ -278,7 +330,7 @@ impl Config {
     }
 
     /// Names unique and non-empty, parameters physical, unseen variants unlike training ones.
-    fn validate_variants(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
+    fn validate_variants(&self, base: &EnvParams) -> std::result::Result<(), String> {
         if self.train_variants.is_empty() {
             return Err("train_variants: needs at least one variant".into());
         }
@@ -295,6 +347,12 @@ impl Config {
                     return Err(format!(
                         "{list}[{i}].name: `{}` is used by another variant; names must be unique",
                         v.name
+                    ));
+                }
+                if v.params.kind.is_some() {
+                    return Err(format!(
+                        "{list}[{i}].params.kind: the environment is chosen once for every \
+                         variant, in env.kind"
                     ));
                 }
                 v.params
@@ -330,27 +388,33 @@ impl Config {
         Ok(())
     }
 
-    /// Gymnasium's constants with the config's `env` overrides.
-    pub fn base_params(&self) -> CartPoleParams {
-        self.env.apply(&CartPoleParams::default())
+    /// The environment the config trains and evaluates on (`env.kind`, CartPole when absent).
+    pub fn kind(&self) -> EnvKind {
+        self.env.kind.unwrap_or(EnvKind::CartPole)
     }
 
-    /// The run's *hidden parameters*: the fields of [`crate::env::PARAMS`] whose values differ
-    /// across the training variants, in table order. They are what the context can carry.
-    pub fn hidden_params(&self) -> Vec<&'static crate::env::ParamSpec> {
+    /// Gymnasium's constants of `env.kind` with the config's `env` overrides.
+    pub fn base_params(&self) -> EnvParams {
+        self.env.apply(&EnvParams::default_of(self.kind()))
+    }
+
+    /// The run's *hidden parameters*: the fields of the environment's table whose values
+    /// differ across the training variants, in table order. They are what the context can
+    /// carry.
+    pub fn hidden_params(&self) -> Vec<ParamRef> {
         let points = self.training_points();
-        crate::env::PARAMS
-            .iter()
+        self.kind()
+            .params()
             .filter(|spec| {
-                let first = points.first().map(|p| (spec.get)(p));
-                points.iter().any(|p| Some((spec.get)(p)) != first)
+                let first = points.first().map(|p| spec.get(p));
+                points.iter().any(|p| Some(spec.get(p)) != first)
             })
             .collect()
     }
 
     /// Parameters standing for the training variants in statistics over them (a ranged
     /// variant by both ends of its ranges): what hidden parameters are standardised over.
-    pub fn training_points(&self) -> Vec<CartPoleParams> {
+    pub fn training_points(&self) -> Vec<EnvParams> {
         self.variants(true, false)
             .iter()
             .flat_map(|v| v.representatives())
@@ -371,7 +435,7 @@ impl Config {
                     name: v.name.clone(),
                     split,
                     params: v.params.apply(&base),
-                    ranges: v.params.ranges(),
+                    ranges: v.params.ranges(self.kind()),
                 }));
             }
         }
@@ -656,8 +720,8 @@ mod tests {
         assert_eq!(c.agent.probe_steps, 15);
         assert_eq!(c.eval.trials, 20);
         let v = &c.variants(true, true)[0];
-        assert_eq!(v.params.masspole, 0.2);
-        assert_eq!(v.params.length, 0.5);
+        assert_eq!(v.params.cartpole().masspole, 0.2);
+        assert_eq!(v.params.cartpole().length, 0.5);
     }
 
     #[test]
@@ -674,8 +738,11 @@ mod tests {
         assert_eq!(c.train.learning_rate, 0.01);
         assert_eq!(c.agent.conditioning, Conditioning::Film);
         assert_eq!(c.agent.policy_hidden, [8, 8]);
-        assert_eq!(c.variants(true, false)[0].params.force_mag, -10.0);
-        assert_eq!(c.variants(true, false)[0].params.masspole, 0.07);
+        assert_eq!(
+            c.variants(true, false)[0].params.cartpole().force_mag,
+            -10.0
+        );
+        assert_eq!(c.variants(true, false)[0].params.cartpole().masspole, 0.07);
         for bad in [
             "train_variants[].name=x",
             "train_variants[0.name=x",
@@ -789,7 +856,7 @@ mod tests {
                                    {"name": "b", "params": {"masspole": 0.3, "tau": 0.01}}]}"#,
         )
         .unwrap();
-        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name).collect();
+        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name()).collect();
         assert_eq!(names, ["masspole"]);
     }
 

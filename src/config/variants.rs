@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::suggestion;
-use crate::env::{param_names, CartPoleParams, ParamKind, ParamSpec, PARAMS};
+use crate::env::{EnvKind, EnvParams, ParamKind, ParamRef};
 
 /// Domain randomisation: a real parameter drawn afresh for every episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -68,79 +68,137 @@ impl std::fmt::Display for Range {
     }
 }
 
-/// Overrides of Gymnasium's CartPole constants, keyed by the names in [`PARAMS`]; absent
-/// fields keep the base value. In JSON an object such as `{"masspole": 0.2, "length": 0.6}`;
-/// a real parameter may be a [`Range`] instead, `{"masspole": {"uniform": [0.05, 0.3]}}`.
+/// Every parameter name of every trainable environment, once: CartPole's table, then the
+/// fields of Pendulum's that CartPole lacks (`max_steps` is both's). The slots of
+/// [`ParamOverrides`], which a variant's `params` fill before the config's `env.kind` says
+/// which table they belong to.
+const SLOTS: [&str; 20] = [
+    "gravity",
+    "masscart",
+    "masspole",
+    "length",
+    "force_mag",
+    "tau",
+    "integrator",
+    "x_threshold",
+    "theta_threshold",
+    "max_steps",
+    "g",
+    "m",
+    "l",
+    "dt",
+    "max_speed",
+    "max_torque",
+    "init_theta_low",
+    "init_theta_high",
+    "init_theta_dot_low",
+    "init_theta_dot_high",
+];
+
+/// Every parameter name a config's `env` and a variant's `params` accept (besides `env.kind`).
+pub fn param_slots() -> &'static [&'static str] {
+    &SLOTS
+}
+
+/// The first trainable environment's field named like slot `i` (how a value is read).
+fn slot_ref(i: usize) -> ParamRef {
+    [EnvKind::CartPole, EnvKind::Pendulum]
+        .into_iter()
+        .find_map(|k| k.param(SLOTS[i]))
+        .expect("every slot is a field of a trainable environment")
+}
+
+fn slot_of(name: &str) -> Option<usize> {
+    SLOTS.iter().position(|s| *s == name)
+}
+
+/// Overrides of an environment's Gymnasium constants, by name; absent fields keep the base
+/// value. In JSON an object such as `{"masspole": 0.2, "length": 0.6}`; a real parameter may
+/// be a [`Range`] instead, `{"masspole": {"uniform": [0.05, 0.3]}}`. The config's `env` also
+/// names the environment, `{"kind": "pendulum", "m": 0.5}` (CartPole when absent). The names
+/// are every environment's; [`ParamOverrides::check`] refuses one of another environment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ParamOverrides {
-    /// One slot per row of [`PARAMS`]; a range's slot holds its nominal value.
-    values: [Option<f64>; PARAMS.len()],
-    ranges: [Option<Range>; PARAMS.len()],
+    /// `env.kind` (only the config's `env` may set it).
+    pub kind: Option<EnvKind>,
+    /// One slot per name of [`SLOTS`]; a range's slot holds its nominal value.
+    values: [Option<f64>; SLOTS.len()],
+    ranges: [Option<Range>; SLOTS.len()],
 }
 
 impl ParamOverrides {
     /// The override of `name`, if set.
     pub fn get(&self, name: &str) -> Option<f64> {
-        PARAMS
-            .iter()
-            .position(|p| p.name == name)
-            .and_then(|i| self.values[i])
+        slot_of(name).and_then(|i| self.values[i])
     }
 
-    /// Set the override of `name` (a name of [`PARAMS`]).
+    /// Set the override of `name` (a parameter name of a trainable environment).
     pub fn set(&mut self, name: &str, value: f64) {
-        let i = PARAMS
-            .iter()
-            .position(|p| p.name == name)
-            .expect("a parameter name from PARAMS");
+        let i = slot_of(name).expect("a parameter name of a trainable environment");
         self.values[i] = Some(value);
     }
 
-    /// The ranged parameters, as (row of [`PARAMS`], range).
-    pub fn ranges(&self) -> Vec<(usize, Range)> {
+    /// The ranged parameters of an environment of `kind`, as (row of its table, range).
+    pub fn ranges(&self, kind: EnvKind) -> Vec<(usize, Range)> {
         self.ranges
             .iter()
             .enumerate()
-            .filter_map(|(i, r)| r.map(|r| (i, r)))
+            .filter_map(|(i, r)| Some((kind.param(SLOTS[i])?.row, (*r)?)))
             .collect()
     }
 
     /// The one check of a set of overrides, the config's `env` (on Gymnasium's constants) and
-    /// each variant's `params` (on the resolved `env`) alike: every range well-formed, its
-    /// parameter's check passed at both ends (and, for a parameter that may not be 0, not
-    /// across 0), then the CartPole the overrides make of `base` (ranges at their centres).
-    /// Ranges come first, so that an error quotes the range the user wrote and never its
-    /// centre, a value they did not write. `Err("field: reason")`.
-    pub fn check(&self, base: &CartPoleParams) -> std::result::Result<(), String> {
-        for (i, r) in self.ranges() {
-            let spec = &PARAMS[i];
-            r.check().map_err(|e| format!("{}: {r} {e}", spec.name))?;
+    /// each variant's `params` (on the resolved `env`) alike: every name a parameter of
+    /// `base`'s environment, every range well-formed, its parameter's check passed at both
+    /// ends (and, for a parameter that may not be 0, not across 0), then the environment the
+    /// overrides make of `base` (ranges at their centres). Ranges come first, so that an error
+    /// quotes the range the user wrote and never its centre, a value they did not write.
+    /// `Err("field: reason")`.
+    pub fn check(&self, base: &EnvParams) -> std::result::Result<(), String> {
+        let kind = base.kind();
+        for (i, _) in self.values.iter().enumerate().filter(|(_, v)| v.is_some()) {
+            if kind.param(SLOTS[i]).is_none() {
+                let names: Vec<&str> = kind.params().map(ParamRef::name).collect();
+                return Err(format!(
+                    "{}: not a parameter of {} (env.kind); its parameters are {}",
+                    SLOTS[i],
+                    kind.name(),
+                    names.join(", ")
+                ));
+            }
+        }
+        for (row, r) in self.ranges(kind) {
+            let spec = ParamRef { kind, row };
+            let name = spec.name();
+            r.check().map_err(|e| format!("{name}: {r} {e}"))?;
             let [a, b] = r.bounds();
             if a < 0.0 && b > 0.0 {
-                if let Err(e) = (spec.check)(0.0) {
-                    return Err(format!("{0}: {r} includes 0, and {0} {e}", spec.name));
+                if let Err(e) = spec.check(0.0) {
+                    return Err(format!("{name}: {r} includes 0, and {name} {e}"));
                 }
             }
-            // Each parameter's check is its own (`CartPoleParams::validate` is field by field).
+            // Each parameter's check is its own (`validate` is field by field).
             for end in [a, b] {
-                (spec.check)(end).map_err(|e| format!("{}: {r}: its end {end} {e}", spec.name))?;
+                spec.check(end)
+                    .map_err(|e| format!("{name}: {r}: its end {end} {e}"))?;
             }
         }
         self.apply(base).validate().map_err(|e| e.to_string())
     }
 
-    /// `base` with these overrides applied (ranges at their nominal values).
-    pub fn apply(&self, base: &CartPoleParams) -> CartPoleParams {
+    /// `base` with these overrides applied (ranges at their nominal values; names of another
+    /// environment, which [`ParamOverrides::check`] refuses, are skipped).
+    pub fn apply(&self, base: &EnvParams) -> EnvParams {
         let mut p = *base;
-        for (spec, v) in PARAMS.iter().zip(&self.values) {
-            if let Some(v) = v {
-                (spec.set)(&mut p, *v);
+        for (i, v) in self.values.iter().enumerate() {
+            if let (Some(v), Some(spec)) = (v, base.kind().param(SLOTS[i])) {
+                spec.set(&mut p, *v);
             }
         }
         p
     }
 
-    /// Parse `masspole=0.15,length=0.55` (names of [`PARAMS`], each at most once).
+    /// Parse `masspole=0.15,length=0.55` (parameter names, each at most once).
     pub fn parse_assignments(text: &str) -> std::result::Result<ParamOverrides, String> {
         let mut o = ParamOverrides::default();
         if text.trim().is_empty() {
@@ -154,16 +212,16 @@ impl ParamOverrides {
                 .split_once('=')
                 .ok_or_else(|| format!("`{part}` is not key=value"))?;
             let key = key.trim();
-            let i = PARAMS.iter().position(|p| p.name == key).ok_or_else(|| {
-                format!(
-                    "unknown parameter `{key}`{}",
-                    suggestion(key, &param_names())
-                )
-            })?;
+            let i = slot_of(key)
+                .ok_or_else(|| format!("unknown parameter `{key}`{}", suggestion(key, &SLOTS)))?;
             if o.values[i].is_some() {
                 return Err(format!("{key} is given twice"));
             }
-            o.values[i] = Some(PARAMS[i].parse(value).map_err(|e| format!("{key}: {e}"))?);
+            o.values[i] = Some(
+                slot_ref(i)
+                    .parse(value)
+                    .map_err(|e| format!("{key}: {e}"))?,
+            );
         }
         Ok(o)
     }
@@ -172,22 +230,23 @@ impl ParamOverrides {
 impl Serialize for ParamOverrides {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         use serde::ser::SerializeMap;
-        let set: Vec<(&ParamSpec, f64)> = PARAMS
-            .iter()
-            .zip(&self.values)
-            .filter_map(|(spec, v)| v.map(|v| (spec, v)))
+        let set: Vec<(usize, f64)> = (0..SLOTS.len())
+            .filter_map(|i| self.values[i].map(|v| (i, v)))
             .collect();
-        let mut map = s.serialize_map(Some(set.len()))?;
-        for (spec, v) in set {
-            let i = PARAMS.iter().position(|p| p.name == spec.name).unwrap_or(0);
+        let mut map = s.serialize_map(Some(set.len() + usize::from(self.kind.is_some())))?;
+        if let Some(kind) = self.kind {
+            map.serialize_entry("kind", kind.name())?;
+        }
+        for (i, v) in set {
+            let name = SLOTS[i];
             if let Some(r) = self.ranges[i] {
-                map.serialize_entry(spec.name, &r)?;
+                map.serialize_entry(name, &r)?;
                 continue;
             }
-            match spec.kind {
-                ParamKind::Real => map.serialize_entry(spec.name, &v)?,
-                ParamKind::Whole => map.serialize_entry(spec.name, &(v as u64))?,
-                ParamKind::Choice(names) => map.serialize_entry(spec.name, names[v as usize])?,
+            match slot_ref(i).kind() {
+                ParamKind::Real => map.serialize_entry(name, &v)?,
+                ParamKind::Whole => map.serialize_entry(name, &(v as u64))?,
+                ParamKind::Choice(names) => map.serialize_entry(name, names[v as usize])?,
             }
         }
         map.end()
@@ -207,26 +266,33 @@ impl<'de> Deserialize<'de> for ParamOverrides {
                 mut map: A,
             ) -> std::result::Result<ParamOverrides, A::Error> {
                 use serde::de::Error as _;
-                const NAMES: [&str; PARAMS.len()] = {
-                    let mut n = [""; PARAMS.len()];
+                const NAMES: [&str; SLOTS.len() + 1] = {
+                    let mut n = ["kind"; SLOTS.len() + 1];
                     let mut i = 0;
-                    while i < PARAMS.len() {
-                        n[i] = PARAMS[i].name;
+                    while i < SLOTS.len() {
+                        n[i + 1] = SLOTS[i];
                         i += 1;
                     }
                     n
                 };
                 let mut o = ParamOverrides::default();
                 while let Some(key) = map.next_key::<String>()? {
+                    if key == "kind" {
+                        if o.kind.is_some() {
+                            return map.next_value_seed(Fail(A::Error::duplicate_field("kind")));
+                        }
+                        o.kind = Some(map.next_value_seed(KindName)?);
+                        continue;
+                    }
                     // Errors are raised while reading the value, so the path names the field.
-                    let Some(i) = PARAMS.iter().position(|p| p.name == key) else {
+                    let Some(i) = slot_of(&key) else {
                         return map.next_value_seed(Fail(A::Error::unknown_field(&key, &NAMES)));
                     };
                     if o.values[i].is_some() {
-                        let e = A::Error::duplicate_field(PARAMS[i].name);
+                        let e = A::Error::duplicate_field(SLOTS[i]);
                         return map.next_value_seed(Fail(e));
                     }
-                    o.values[i] = Some(match PARAMS[i].kind {
+                    o.values[i] = Some(match slot_ref(i).kind() {
                         ParamKind::Real => match map.next_value_seed(RealOrRange)? {
                             RealSetting::Value(v) => v,
                             RealSetting::Range(r) => {
@@ -301,6 +367,25 @@ impl<'de> serde::de::Visitor<'de> for RealOrRange {
     }
 }
 
+/// An environment's name (`env.kind`), as `metarl simulate --env` takes it.
+struct KindName;
+
+impl<'de> serde::de::DeserializeSeed<'de> for KindName {
+    type Value = EnvKind;
+    fn deserialize<D: serde::Deserializer<'de>>(
+        self,
+        d: D,
+    ) -> std::result::Result<EnvKind, D::Error> {
+        use serde::de::Error as _;
+        const NAMES: [&str; 4] = ["cartpole", "pendulum", "acrobot", "mountain-car-continuous"];
+        let v = String::deserialize(d)?;
+        EnvKind::ALL
+            .into_iter()
+            .find(|k| k.name() == v)
+            .ok_or_else(|| D::Error::unknown_variant(&v, &NAMES))
+    }
+}
+
 /// A choice's name, read as its index.
 struct Choice(&'static [&'static str]);
 
@@ -351,46 +436,65 @@ pub struct ResolvedVariant {
     pub name: String,
     pub split: Split,
     /// The parameters (ranged ones at their nominal values).
-    pub params: CartPoleParams,
-    /// Parameters drawn afresh for every episode, as (row of [`PARAMS`], range).
+    pub params: EnvParams,
+    /// Parameters drawn afresh for every episode, as (row of the environment's table, range).
     pub ranges: Vec<(usize, Range)>,
 }
 
 impl ResolvedVariant {
-    /// The largest return an episode can have: one per step up to `max_steps` (the top of its
-    /// range when it is drawn per episode).
+    /// The largest return an episode can have: CartPole's one per step up to `max_steps` (the
+    /// top of its range when it is drawn per episode); Pendulum's 0 (every step costs).
     pub fn max_return(&self) -> f64 {
+        if let EnvParams::Pendulum(_) = self.params {
+            return 0.0;
+        }
         self.ranges
             .iter()
-            .filter(|(row, _)| PARAMS[*row].name == "max_steps")
+            .filter(|(row, _)| self.param(*row).name() == "max_steps")
             .map(|(_, r)| r.bounds()[1])
-            .fold(self.params.max_steps as f64, f64::max)
+            .fold(self.params.max_steps() as f64, f64::max)
+    }
+
+    /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`.
+    pub fn return_range(&self) -> (f64, f64) {
+        match self.params {
+            EnvParams::CartPole(_) => (0.0, self.max_return()),
+            EnvParams::Pendulum(_) => (f64::NEG_INFINITY, 0.0),
+        }
+    }
+
+    /// The field of row `row` of this variant's environment.
+    pub fn param(&self, row: usize) -> ParamRef {
+        ParamRef {
+            kind: self.params.kind(),
+            row,
+        }
     }
 
     /// A variant with fixed parameters.
-    pub fn fixed(name: String, split: Split, params: CartPoleParams) -> ResolvedVariant {
+    pub fn fixed(name: String, split: Split, params: impl Into<EnvParams>) -> ResolvedVariant {
         ResolvedVariant {
             name,
             split,
-            params,
+            params: params.into(),
             ranges: Vec::new(),
         }
     }
 
     /// One episode's parameters: the ranges drawn from `rng` (nothing is drawn for a fixed
     /// variant, so fixed configs keep their streams).
-    pub fn sample(&self, rng: &mut crate::rng::Rng) -> CartPoleParams {
+    pub fn sample(&self, rng: &mut crate::rng::Rng) -> EnvParams {
         use rand::Rng as _;
         let mut p = self.params;
         for (i, r) in &self.ranges {
-            (PARAMS[*i].set)(&mut p, r.at(rng.random::<f64>()));
+            self.param(*i).set(&mut p, r.at(rng.random::<f64>()));
         }
         p
     }
 
     /// Parameters that stand for the variant in statistics over variants: itself, or for a
     /// ranged one every range at its lower and at its upper end.
-    pub fn representatives(&self) -> Vec<CartPoleParams> {
+    pub fn representatives(&self) -> Vec<EnvParams> {
         if self.ranges.is_empty() {
             return vec![self.params];
         }
@@ -398,7 +502,7 @@ impl ResolvedVariant {
             .map(|end| {
                 let mut p = self.params;
                 for (i, r) in &self.ranges {
-                    (PARAMS[*i].set)(&mut p, r.bounds()[end]);
+                    self.param(*i).set(&mut p, r.bounds()[end]);
                 }
                 p
             })
@@ -465,13 +569,13 @@ mod range_tests {
         let v = &c.variants(true, false)[0];
         assert_eq!(v.ranges.len(), 2);
         assert!(
-            (v.params.masspole - (0.05f64 * 0.3).sqrt()).abs() < 1e-15,
+            (v.params.cartpole().masspole - (0.05f64 * 0.3).sqrt()).abs() < 1e-15,
             "nominal"
         );
-        assert_eq!(v.params.force_mag, -10.0);
+        assert_eq!(v.params.cartpole().force_mag, -10.0);
         let mut rng = crate::rng::Rng::seed_from_u64(3);
         for _ in 0..200 {
-            let p = v.sample(&mut rng);
+            let p = *v.sample(&mut rng).cartpole();
             assert!((0.05..=0.3).contains(&p.masspole) && (-12.0..=-8.0).contains(&p.force_mag));
         }
         // A fixed variant draws nothing: its episodes' streams are untouched.
@@ -480,7 +584,7 @@ mod range_tests {
         assert_eq!(fixed.sample(&mut rng), fixed.params);
         assert_eq!(rng, before);
         // Ranged fields are hidden parameters; the JSON round-trips.
-        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name).collect();
+        let names: Vec<&str> = c.hidden_params().iter().map(|p| p.name()).collect();
         assert_eq!(names, ["masspole", "force_mag"]);
         let json = serde_json::to_string(&c.train_variants[0].params).unwrap();
         assert_eq!(

@@ -5,14 +5,22 @@
 //! through (one block per time step), and the order every sum over rows takes, so results are
 //! bit-reproducible. [`Buffer::episode_rows`] gives one episode's rows in time order.
 
+use crate::env::Act;
 use crate::nn::Mat;
 
 /// One row per environment step of the batch.
 #[derive(Debug, Clone, Default)]
 pub struct Buffer {
-    /// `(N, 4 + latent_dim)` policy inputs: the scaled observation, then the episode's `z`.
+    /// `(N, d + latent_dim)` policy inputs: the scaled observation, then the episode's `z`.
     pub inputs: Mat,
+    /// A discrete action's index (0 for a continuous action).
     pub actions: Vec<usize>,
+    /// The action as one number ([`Act::value`]): the sampled torque of a continuous action
+    /// (before the environment clips it), ±1 for CartPole's pushes.
+    pub values: Vec<f64>,
+    /// Whether the rows' actions are continuous (the last push's kind: a batch is one
+    /// environment's).
+    pub continuous: bool,
     /// `log π(a_t | s_t, z)` of the taken action under the policy that acted (for importance
     /// ratios; REINFORCE recomputes it inside its loss).
     pub log_probs: Vec<f64>,
@@ -41,6 +49,7 @@ impl Buffer {
     pub fn clear(&mut self, cols: usize) {
         self.inputs.set_shape(0, cols);
         self.actions.clear();
+        self.values.clear();
         self.log_probs.clear();
         self.episode.clear();
         self.timestep.clear();
@@ -55,7 +64,7 @@ impl Buffer {
         &mut self,
         episode: usize,
         timestep: usize,
-        action: usize,
+        action: Act,
         log_prob: f64,
         reward: f64,
         terminated: bool,
@@ -63,11 +72,22 @@ impl Buffer {
     ) {
         self.episode.push(episode);
         self.timestep.push(timestep);
-        self.actions.push(action);
+        self.continuous = matches!(action, Act::Continuous(_));
+        self.actions.push(action.index());
+        self.values.push(action.value());
         self.log_probs.push(log_prob);
         self.rewards.push(reward);
         self.terminated.push(terminated);
         self.truncated.push(truncated);
+    }
+
+    /// Row `r`'s action, as it was pushed.
+    pub fn act(&self, r: usize) -> Act {
+        if self.continuous {
+            Act::Continuous(self.values[r])
+        } else {
+            Act::Discrete(self.actions[r])
+        }
     }
 
     /// The rows of episode `e`, in time order.

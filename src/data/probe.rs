@@ -3,18 +3,19 @@
 //!
 //! Input layout of the encoder, fixed by [`Probe::write_features`] and used by training and
 //! evaluation alike: for each of the `probe_steps` transitions, in order,
-//! `[state / OBS_SCALE (4), action as ±1 (1), (next_state − state) / DELTA_SCALE (4)]`,
-//! so `FEATURES_PER_STEP = 9` numbers per transition (135 for 15 steps). The state change carries
-//! the accelerations `tau·ẍ` and `tau·θ̈` that depend on the pole's mass and length.
+//! `[state / obs scale (d), action / action scale (1), (next_state − state) / delta scale (d)]`
+//! with `d` the environment's observation width and the scales its [`Scales`]. For CartPole
+//! (`d = 4`, the action as ±1) that is `FEATURES_PER_STEP = 9` numbers per transition (135 for
+//! 15 steps); the state change carries the accelerations `tau·ẍ` and `tau·θ̈` that depend on
+//! the pole's mass and length. For Pendulum (`d = 3`, the torque over 2 N·m) it is 7, and the
+//! change of `θ̇` carries `(3g/(2l) sin θ + 3u/(m l²)) dt`.
 //!
-//! [`ProbeLayout::Signed`] appends `action · (next_state − state) / DELTA_SCALE (4)`, 13 numbers
-//! per transition. CartPole's step is affine in the force, `Δ = f(s) + a·g(s, params)`, so `a·Δ`
-//! carries `g` — the motor's sign and gain, and through them mass and length — linearly, where
-//! the plain layout makes an encoder learn a product of two of its inputs.
+//! [`ProbeLayout::Signed`] appends `action · (next_state − state) / delta scale (d)`, 13 numbers
+//! per CartPole transition. CartPole's step is affine in the force, `Δ = f(s) + a·g(s, params)`,
+//! so `a·Δ` carries `g` — the motor's sign and gain, and through them mass and length —
+//! linearly, where the plain layout makes an encoder learn a product of two of its inputs.
 
-use rand::Rng as _;
-
-use crate::env::{Action, CartPole};
+use crate::env::{Act, EnvKind, Obs, World, MAX_OBS};
 use crate::rng::Rng;
 
 /// Numbers per transition in the plain layout (the first 9 of every layout).
@@ -32,28 +33,61 @@ pub enum ProbeLayout {
 }
 
 impl ProbeLayout {
-    /// Numbers per transition.
-    pub fn per_step(self) -> usize {
+    /// Numbers per transition of an environment of `kind`.
+    pub fn per_step(self, kind: EnvKind) -> usize {
+        let d = kind.obs_dim();
         match self {
-            ProbeLayout::Plain => FEATURES_PER_STEP,
-            ProbeLayout::Signed => FEATURES_PER_STEP + 4,
+            ProbeLayout::Plain => 2 * d + 1,
+            ProbeLayout::Signed => 3 * d + 1,
         }
     }
 }
 
-/// Observation scale shared by the probe features and the policy input: the termination
-/// thresholds for position and angle, typical magnitudes for the velocities.
+/// CartPole's observation scale, shared by the probe features and the policy input: the
+/// termination thresholds for position and angle, typical magnitudes for the velocities.
 pub const OBS_SCALE: [f64; 4] = [2.4, 3.0, 0.21, 3.0];
 
-/// Typical one-step changes of each state component under Gymnasium's `tau = 0.02`.
+/// Typical one-step changes of each CartPole state component under Gymnasium's `tau = 0.02`.
 pub const DELTA_SCALE: [f64; 4] = [0.02, 0.2, 0.02, 0.3];
+
+/// What an environment's observations, their one-step changes and its actions are divided by
+/// in the encoder's and the policy's inputs (fixed per kind, never per variant: a scale must
+/// not carry the hidden parameters). Entries past the observation width are unused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scales {
+    pub obs: [f64; MAX_OBS],
+    pub delta: [f64; MAX_OBS],
+    pub action: f64,
+}
+
+impl Scales {
+    pub fn of(kind: EnvKind) -> &'static Scales {
+        const CARTPOLE: Scales = Scales {
+            obs: OBS_SCALE,
+            delta: DELTA_SCALE,
+            action: 1.0,
+        };
+        // `cos θ`, `sin θ` are within ±1 already; `θ̇` is at most 8 and typically a few rad/s.
+        // One step of dt = 0.05 moves `cos`/`sin` by up to `|θ̇| dt` and `θ̇` by
+        // `(15 sin θ + 3u) dt` ≲ 1 with the defaults; the torque limit is 2 N·m.
+        const PENDULUM: Scales = Scales {
+            obs: [1.0, 1.0, 4.0, 1.0],
+            delta: [0.2, 0.2, 0.5, 1.0],
+            action: 2.0,
+        };
+        match kind {
+            EnvKind::Pendulum => &PENDULUM,
+            _ => &CARTPOLE,
+        }
+    }
+}
 
 /// One environment transition.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transition {
-    pub state: [f64; 4],
-    pub action: Action,
-    pub next_state: [f64; 4],
+    pub state: Obs,
+    pub action: Act,
+    pub next_state: Obs,
 }
 
 /// Exactly `steps` transitions from a variant, collected from a fresh reset. If the probe's
@@ -61,6 +95,8 @@ pub struct Transition {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Probe {
     steps: usize,
+    /// The environment the transitions come from (their layout depends on it).
+    kind: EnvKind,
     transitions: Vec<Transition>,
     /// Whether transition `k`'s state came from a reset (the first one's always does).
     fresh: Vec<bool>,
@@ -72,15 +108,21 @@ impl Probe {
     pub fn new(steps: usize) -> Probe {
         Probe {
             steps,
+            kind: EnvKind::CartPole,
             transitions: Vec::with_capacity(steps),
             fresh: Vec::with_capacity(steps),
             resets: 0,
         }
     }
 
-    /// Number of encoder inputs for a probe of `steps` transitions.
-    pub fn feature_len(steps: usize, layout: ProbeLayout) -> usize {
-        steps * layout.per_step()
+    /// Number of encoder inputs for a probe of `steps` transitions of an environment of `kind`.
+    pub fn feature_len(steps: usize, layout: ProbeLayout, kind: EnvKind) -> usize {
+        steps * layout.per_step(kind)
+    }
+
+    /// The environment of the last [`Probe::collect`].
+    pub fn kind(&self) -> EnvKind {
+        self.kind
     }
 
     /// Transitions per probe.
@@ -106,10 +148,11 @@ impl Probe {
     /// Overwrite this probe with `steps` transitions in `env`, actions from `choose`.
     pub fn collect(
         &mut self,
-        env: &mut CartPole,
+        env: &mut World,
         rng: &mut Rng,
-        mut choose: impl FnMut(&[f64; 4], &mut Rng) -> Action,
+        mut choose: impl FnMut(&Obs, &mut Rng) -> Act,
     ) {
+        self.kind = env.kind();
         self.transitions.clear();
         self.fresh.clear();
         self.resets = 0;
@@ -134,15 +177,6 @@ impl Probe {
         }
     }
 
-    /// Uniformly random actions (the default probe policy).
-    pub fn random_action(_state: &[f64; 4], rng: &mut Rng) -> Action {
-        if rng.random::<bool>() {
-            Action::Right
-        } else {
-            Action::Left
-        }
-    }
-
     /// Write the encoder input (layout in the module docs) into `row`.
     pub fn write_features(&self, layout: ProbeLayout, row: &mut [f64]) {
         assert_eq!(
@@ -152,15 +186,15 @@ impl Probe {
         );
         assert_eq!(
             row.len(),
-            Probe::feature_len(self.steps, layout),
+            Probe::feature_len(self.steps, layout, self.kind),
             "encoder input width"
         );
         for (t, chunk) in self
             .transitions
             .iter()
-            .zip(row.chunks_exact_mut(layout.per_step()))
+            .zip(row.chunks_exact_mut(layout.per_step(self.kind)))
         {
-            t.write_features(layout, chunk);
+            t.write_features(self.kind, layout, chunk);
         }
     }
 }
@@ -169,17 +203,23 @@ impl Transition {
     /// One transition's encoder input (`layout.per_step()` numbers, the layout in the module
     /// docs): the one place a transition becomes features, for probes and for the windows an
     /// episode re-encodes ([`crate::rollout`]).
-    pub fn write_features(&self, layout: ProbeLayout, chunk: &mut [f64]) {
-        assert_eq!(chunk.len(), layout.per_step(), "features per transition");
-        let a = self.action.sign();
-        for k in 0..4 {
-            chunk[k] = self.state[k] / OBS_SCALE[k];
-            chunk[5 + k] = (self.next_state[k] - self.state[k]) / DELTA_SCALE[k];
+    /// `kind` is the environment's the transition comes from.
+    pub fn write_features(&self, kind: EnvKind, layout: ProbeLayout, chunk: &mut [f64]) {
+        assert_eq!(
+            chunk.len(),
+            layout.per_step(kind),
+            "features per transition"
+        );
+        let (d, s) = (kind.obs_dim(), Scales::of(kind));
+        let a = self.action.value() / s.action;
+        for k in 0..d {
+            chunk[k] = self.state[k] / s.obs[k];
+            chunk[d + 1 + k] = (self.next_state[k] - self.state[k]) / s.delta[k];
         }
-        chunk[4] = a;
+        chunk[d] = a;
         if layout == ProbeLayout::Signed {
-            for k in 0..4 {
-                chunk[9 + k] = a * chunk[5 + k];
+            for k in 0..d {
+                chunk[2 * d + 1 + k] = a * chunk[d + 1 + k];
             }
         }
     }
@@ -188,8 +228,13 @@ impl Transition {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::CartPoleParams;
+    use crate::env::{CartPoleParams, EnvParams, PendulumParams};
     use rand::SeedableRng;
+
+    fn random(env: &World) -> impl FnMut(&Obs, &mut Rng) -> Act {
+        let space = env.params().action_space();
+        move |_, rng| space.sample(rng)
+    }
 
     #[test]
     fn probe_has_exactly_probe_steps_and_pads_by_reset() {
@@ -199,10 +244,10 @@ mod tests {
             masspole: 0.01,
             ..CartPoleParams::default()
         };
-        let mut env = CartPole::new(p).unwrap();
+        let mut env = World::new(p.into()).unwrap();
         let mut rng = Rng::seed_from_u64(0);
         let mut probe = Probe::new(15);
-        probe.collect(&mut env, &mut rng, |_, _| Action::Right);
+        probe.collect(&mut env, &mut rng, |_, _| Act::Discrete(1));
         assert_eq!(probe.transitions().len(), 15);
         assert!(
             probe.resets() >= 1,
@@ -216,25 +261,27 @@ mod tests {
             .expect("a reset shows as a discontinuity");
         assert!(ts[restart].state.iter().all(|v| v.abs() <= 0.05));
         // A default CartPole survives 15 random steps most of the time: no reset then.
-        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
-        probe.collect(&mut env, &mut rng, |_, _| Action::Left);
+        let mut env = World::new(CartPoleParams::default().into()).unwrap();
+        probe.collect(&mut env, &mut rng, |_, _| Act::Discrete(0));
         assert_eq!(probe.transitions().len(), 15);
     }
 
     #[test]
     fn features_follow_the_documented_layout() {
-        let mut env = CartPole::new(CartPoleParams::default()).unwrap();
+        let mut env = World::new(CartPoleParams::default().into()).unwrap();
         let mut rng = Rng::seed_from_u64(1);
         let mut probe = Probe::new(3);
-        probe.collect(&mut env, &mut rng, Probe::random_action);
-        let mut row = vec![0.0; Probe::feature_len(3, ProbeLayout::Plain)];
+        let w = env.clone();
+        probe.collect(&mut env, &mut rng, random(&w));
+        let kind = EnvKind::CartPole;
+        let mut row = vec![0.0; Probe::feature_len(3, ProbeLayout::Plain, kind)];
         probe.write_features(ProbeLayout::Plain, &mut row);
         let t1 = probe.transitions()[1];
         let chunk = &row[9..18];
         assert_eq!(chunk[2], t1.state[2] / OBS_SCALE[2]);
-        assert_eq!(chunk[4], t1.action.sign());
+        assert_eq!(chunk[4], t1.action.value());
         assert_eq!(chunk[8], (t1.next_state[3] - t1.state[3]) / DELTA_SCALE[3]);
-        let mut signed = vec![0.0; Probe::feature_len(3, ProbeLayout::Signed)];
+        let mut signed = vec![0.0; Probe::feature_len(3, ProbeLayout::Signed, kind)];
         probe.write_features(ProbeLayout::Signed, &mut signed);
         let chunk = &signed[13..26];
         assert_eq!(
@@ -242,6 +289,28 @@ mod tests {
             &row[9..18],
             "the signed layout extends the plain one"
         );
-        assert_eq!(chunk[12], t1.action.sign() * chunk[8]);
+        assert_eq!(chunk[12], t1.action.value() * chunk[8]);
+    }
+
+    /// Pendulum's transitions: 7 numbers, `[cos θ, sin θ, θ̇ / 4, u / 2, Δ / scale]`.
+    #[test]
+    fn pendulum_features_follow_the_documented_layout() {
+        let mut env = World::new(EnvParams::Pendulum(PendulumParams::default())).unwrap();
+        let mut rng = Rng::seed_from_u64(2);
+        let mut probe = Probe::new(4);
+        let w = env.clone();
+        probe.collect(&mut env, &mut rng, random(&w));
+        let kind = EnvKind::Pendulum;
+        assert_eq!(probe.kind(), kind);
+        let mut row = vec![0.0; Probe::feature_len(4, ProbeLayout::Plain, kind)];
+        assert_eq!(row.len(), 28);
+        probe.write_features(ProbeLayout::Plain, &mut row);
+        let t2 = probe.transitions()[2];
+        let chunk = &row[14..21];
+        assert_eq!(chunk[1], t2.state[1]);
+        assert_eq!(chunk[2], t2.state[2] / 4.0);
+        assert_eq!(chunk[3], t2.action.value() / 2.0);
+        assert_eq!(chunk[6], (t2.next_state[2] - t2.state[2]) / 0.5);
+        assert!(t2.action.value().abs() <= 2.0 && t2.action.value() != 0.0);
     }
 }

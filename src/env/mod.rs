@@ -12,6 +12,7 @@ pub mod params;
 pub mod pendulum;
 pub mod simulate;
 pub mod table;
+pub mod world;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{Action, CartPole, Step};
@@ -22,6 +23,7 @@ pub use params::{
 };
 pub use pendulum::{Pendulum, PendulumParams};
 pub use simulate::{simulate, EnvKind, SimulateError, Simulation};
+pub use world::{Act, ActionSpace, EnvParams, Obs, ParamRef, World, WorldStep, MAX_OBS};
 
 /// What one step of an environment with `N` observations returns. (CartPole's [`Step`] has the
 /// same fields for `N = 4`; it predates this type and stays as it is.)

@@ -7,7 +7,7 @@ use super::trials::{run_trials, EvalSettings, EvalWorkspace};
 use crate::agent::Agent;
 use crate::config::{ContextKind, ResolvedVariant};
 use crate::data::HiddenParams;
-use crate::env::{CartPoleParams, PARAMS};
+use crate::env::{EnvParams, ParamRef};
 use crate::error::{Error, Result};
 use crate::rng;
 use crate::stats::mean_std;
@@ -63,7 +63,7 @@ pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
 pub struct VariantResult {
     pub variant: String,
     pub split: &'static str,
-    pub params: CartPoleParams,
+    pub params: EnvParams,
     pub context: &'static str,
     /// Mean return over the trials.
     pub mean: f64,
@@ -105,18 +105,16 @@ pub fn farthest<'a>(
     v: &ResolvedVariant,
     pool: &'a [ResolvedVariant],
 ) -> Option<&'a ResolvedVariant> {
-    let params: Vec<CartPoleParams> = pool.iter().map(|p| p.params).collect();
-    let specs: Vec<&'static crate::env::ParamSpec> = PARAMS
-        .iter()
-        .filter(|spec| {
-            params
-                .iter()
-                .any(|p| (spec.get)(p) != (spec.get)(&params[0]))
-        })
+    let params: Vec<EnvParams> = pool.iter().map(|p| p.params).collect();
+    let specs: Vec<ParamRef> = v
+        .params
+        .kind()
+        .params()
+        .filter(|spec| params.iter().any(|p| spec.get(p) != spec.get(&params[0])))
         .collect();
     let h = HiddenParams::new(specs, &params);
     let (mut x, mut y) = (vec![0.0; h.len()], vec![0.0; h.len()]);
-    let mut unlike = |a: &CartPoleParams| {
+    let mut unlike = |a: &EnvParams| {
         h.write(a, &mut x);
         h.write(&v.params, &mut y);
         let differ = x.iter().zip(&y).filter(|(p, q)| p != q).count();

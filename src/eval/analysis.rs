@@ -7,7 +7,7 @@ use serde::Serialize;
 use super::trials::{probe_and_encode, EvalSettings, EvalWorkspace};
 use crate::agent::{Agent, EncoderCache};
 use crate::config::ResolvedVariant;
-use crate::env::{CartPoleParams, ParamSpec};
+use crate::env::{EnvParams, ParamRef};
 use crate::nn::Mat;
 
 /// How well a linear probe from `z` recovers one hidden parameter.
@@ -50,7 +50,7 @@ pub struct Context {
     /// Index of its variant in the list it was collected from.
     pub variant: usize,
     /// The parameters it ran with (as drawn, for a ranged variant).
-    pub params: CartPoleParams,
+    pub params: EnvParams,
 }
 
 /// Contexts of `trials` probes per variant.
@@ -76,7 +76,7 @@ pub fn collect_contexts(
             out.push(Context {
                 z: ws.batch.z.row(i).to_vec(),
                 variant: vi,
-                params: *ws.batch.envs[i].params(),
+                params: ws.batch.envs[i].params(),
             });
         }
     }
@@ -102,7 +102,7 @@ pub fn context_quality(
     contexts: &[Context],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
-    hidden: &[&'static ParamSpec],
+    hidden: &[ParamRef],
 ) -> ContextQuality {
     let mut notes = Vec::new();
     let fits = linear_probes(contexts, train, unseen, hidden, &mut notes);
@@ -205,7 +205,7 @@ fn linear_probes(
     contexts: &[Context],
     train: &[ResolvedVariant],
     unseen: &[ResolvedVariant],
-    hidden: &[&'static ParamSpec],
+    hidden: &[ParamRef],
     notes: &mut Vec<String>,
 ) -> Vec<ParamFit> {
     let l = contexts.first().map_or(0, |c| c.z.len());
@@ -218,11 +218,11 @@ fn linear_probes(
             |r, c| if c == l { 1.0 } else { rows[r].z[c] },
         )
     };
-    let target = |rows: &[&Context], spec: &ParamSpec| {
-        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|c| (spec.get)(&c.params)))
+    let target = |rows: &[&Context], spec: ParamRef| {
+        nalgebra::DVector::from_iterator(rows.len(), rows.iter().map(|c| spec.get(&c.params)))
     };
-    let distinct = |rows: &[&Context], spec: &ParamSpec| {
-        let mut values: Vec<f64> = rows.iter().map(|c| (spec.get)(&c.params)).collect();
+    let distinct = |rows: &[&Context], spec: ParamRef| {
+        let mut values: Vec<f64> = rows.iter().map(|c| spec.get(&c.params)).collect();
         values.sort_by(f64::total_cmp);
         values.dedup();
         values.len()
@@ -251,20 +251,20 @@ fn linear_probes(
     let mut fits = Vec::new();
     for spec in hidden {
         let mut fit = ParamFit {
-            param: spec.name,
+            param: spec.name(),
             r2_train_in_sample: None,
             r2_unseen: None,
         };
         if let Some(svd) = &svd {
-            let yt = target(&zs_train, spec);
+            let yt = target(&zs_train, *spec);
             if let Ok(beta) = svd.solve(&yt, 1e-10) {
                 fit.r2_train_in_sample = r_squared(&xt, &yt, &beta);
-                if distinct(&zs_unseen, spec) >= 2 {
-                    fit.r2_unseen = r_squared(&xu, &target(&zs_unseen, spec), &beta);
+                if distinct(&zs_unseen, *spec) >= 2 {
+                    fit.r2_unseen = r_squared(&xu, &target(&zs_unseen, *spec), &beta);
                 } else if !unseen.is_empty() {
                     notes.push(format!(
                         "R² of {} on unseen variants needs two distinct unseen values",
-                        spec.name
+                        spec.name()
                     ));
                 }
             }
@@ -334,7 +334,7 @@ mod tests {
             for k in 0..6 {
                 let noise = if k % 2 == 0 { 1.0 } else { -1.0 };
                 contexts.push(Context {
-                    z: vec![v.params.masspole, noise],
+                    z: vec![v.params.cartpole().masspole, noise],
                     variant: vi,
                     params: v.params,
                 });

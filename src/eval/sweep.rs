@@ -120,7 +120,7 @@ mod tests {
         let mut cells = 0;
         let r = sweep(
             &agent,
-            &config.base_params(),
+            config.base_params().cartpole(),
             &[0.1, 0.2],
             &[0.5, 1.0],
             &s,
@@ -197,7 +197,7 @@ mod tests {
                     x_threshold: 1e300,
                     theta_threshold: 1e300,
                     max_steps: 2_000_000,
-                    ..config.base_params()
+                    ..*config.base_params().cartpole()
                 },
             );
             let raise = std::thread::spawn(|| {

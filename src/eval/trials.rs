@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::config::{ProbePolicy, ResolvedVariant};
-use crate::env::{CartPoleParams, ParamError};
+use crate::env::{EnvParams, ParamError};
 use crate::error::Error;
 use crate::nn::Mat;
 use crate::rng::{self, Purpose};
@@ -122,7 +122,7 @@ fn trial(
     purpose: Purpose,
     key: u64,
     i: usize,
-) -> (CartPoleParams, crate::rng::Rng) {
+) -> (EnvParams, crate::rng::Rng) {
     let domain = ((purpose as u64) << 32) | i as u64;
     let params = variant.sample(&mut rng::derive(seed, Purpose::Domain, key, domain));
     (params, rng::derive(seed, purpose, key, i as u64))

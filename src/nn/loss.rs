@@ -146,6 +146,60 @@ pub fn clipped_surrogate_loss(
     }
 }
 
+/// `ln √(2π)`.
+const HALF_LN_TWO_PI: f64 = 0.918_938_533_204_672_8;
+
+/// `log N(a; μ, σ²)` with `σ = exp(log_std)`: `−½((a − μ)/σ)² − log σ − ½ log 2π`.
+pub fn gaussian_log_prob(mean: f64, log_std: f64, a: f64) -> f64 {
+    let u = (a - mean) * (-log_std).exp();
+    -0.5 * u * u - log_std - HALF_LN_TWO_PI
+}
+
+// The policy-gradient loss of a one-dimensional Gaussian head over the rows of `means` (n, 1)
+// with one shared log-std, and its entropy bonus:
+//   loss = −Σ_t w_t log N(a_t; μ_t, σ²) − β Σ_t H,   H = log σ + ½ log(2πe).
+// With u_t = (a_t − μ_t)/σ: d log N/dμ_t = u_t/σ and d log N/d log σ = u_t² − 1, dH/d log σ = 1;
+// so dloss/dμ_t = −w_t u_t/σ into `dmeans`, and dloss/d log σ = −Σ_t w_t (u_t² − 1) − β n
+// is returned beside the loss (the caller adds it to the log-std's gradient).
+pub fn gaussian_policy_gradient_loss(
+    means: &Mat,
+    log_std: f64,
+    actions: &[f64],
+    weights: &[f64],
+    entropy_coef: f64,
+    dmeans: &mut Mat,
+) -> (PolicyLoss, f64) {
+    let n = means.rows();
+    assert_eq!(
+        means.cols(),
+        1,
+        "gaussian_policy_gradient_loss: one action dimension"
+    );
+    assert_eq!(
+        actions.len(),
+        n,
+        "gaussian_policy_gradient_loss: one action per row"
+    );
+    assert_eq!(
+        weights.len(),
+        n,
+        "gaussian_policy_gradient_loss: one weight per row"
+    );
+    dmeans.set_shape(n, 1);
+    let inv_std = (-log_std).exp();
+    let entropy = log_std + 0.5 + HALF_LN_TWO_PI;
+    let (mut loss, mut dlog_std) = (0.0, 0.0);
+    for r in 0..n {
+        let u = (actions[r] - means.row(r)[0]) * inv_std;
+        let lp = -0.5 * u * u - log_std - HALF_LN_TWO_PI;
+        loss -= weights[r] * lp + entropy_coef * entropy;
+        dmeans.row_mut(r)[0] = -weights[r] * u * inv_std;
+        dlog_std -= weights[r] * (u * u - 1.0) + entropy_coef;
+    }
+    let entropy_sum = entropy * n as f64;
+    (PolicyLoss { loss, entropy_sum }, dlog_std)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,5 +298,42 @@ mod tests {
     #[test]
     fn argmax_takes_the_first_of_ties() {
         assert_eq!(argmax(&[0.1, 0.5, 0.5]), 1);
+    }
+
+    /// The Gaussian loss's gradients w.r.t. every mean and the log-std against central
+    /// differences; its log-probability is the normal density's.
+    #[test]
+    fn gaussian_loss_gradients_match_finite_differences() {
+        let means = Mat::from_rows(4, 1, vec![0.3, -1.2, 2.0, 0.0]);
+        let actions = [0.1, -0.4, 3.5, -2.0];
+        let weights = [0.7, -0.3, 1.1, -0.9];
+        let (beta, log_std) = (0.05, -0.4);
+        let loss = |m: &Mat, ls: f64| {
+            let mut d = Mat::default();
+            gaussian_policy_gradient_loss(m, ls, &actions, &weights, beta, &mut d)
+                .0
+                .loss
+        };
+        let mut dmeans = Mat::default();
+        let (_, dls) =
+            gaussian_policy_gradient_loss(&means, log_std, &actions, &weights, beta, &mut dmeans);
+        let h = 1e-6;
+        for r in 0..4 {
+            let (mut up, mut down) = (means.clone(), means.clone());
+            up.row_mut(r)[0] += h;
+            down.row_mut(r)[0] -= h;
+            let num = (loss(&up, log_std) - loss(&down, log_std)) / (2.0 * h);
+            assert!(
+                (num - dmeans.row(r)[0]).abs() < 1e-7,
+                "row {r}: {num} vs {}",
+                dmeans.row(r)[0]
+            );
+        }
+        let num = (loss(&means, log_std + h) - loss(&means, log_std - h)) / (2.0 * h);
+        assert!((num - dls).abs() < 1e-7, "log-std: {num} vs {dls}");
+        let sigma: f64 = 0.8;
+        let want = (-(0.5f64 - 0.2).powi(2) / (2.0 * sigma * sigma)).exp()
+            / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((gaussian_log_prob(0.2, sigma.ln(), 0.5).exp() - want).abs() < 1e-14);
     }
 }

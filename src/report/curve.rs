@@ -190,7 +190,13 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
         "variant",
         "split",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(
+        curves
+            .first()
+            .and_then(|c| c.points.first())
+            .and_then(|p| p.results.first())
+            .map(|r| &r.params),
+    ));
     header.extend(strings(&["mean", "std_over_trials", "min", "max"]));
     let mut rows = Vec::new();
     for c in curves {

@@ -8,7 +8,7 @@ use plotters::coord::ranged1d::{KeyPointHint, NoDefaultFormatting, ValueFormatte
 use plotters::coord::types::RangedCoordf64;
 
 use crate::config::{ResolvedVariant, Split};
-use crate::env::{CartPoleParams, ParamSpec};
+use crate::env::{CartPoleParams, ParamRef};
 use crate::error::{Error, Result};
 use crate::eval::{Sweep, VariantResult};
 use crate::report::training::SeedsCurve;
@@ -737,28 +737,26 @@ fn linear_tick_label(v: f64, span: f64) -> String {
 }
 
 /// The hidden parameters whose value differs between `contexts`' probes: one PCA panel each.
-pub fn varying_params<'a>(
-    hidden: &[&'a ParamSpec],
+pub fn varying_params(
+    hidden: &[crate::env::ParamRef],
     contexts: &[crate::eval::Context],
-) -> Vec<&'a ParamSpec> {
+) -> Vec<crate::env::ParamRef> {
     hidden
         .iter()
         .filter(|spec| {
-            let first = contexts.first().map(|c| (spec.get)(&c.params));
-            contexts
-                .iter()
-                .any(|c| Some((spec.get)(&c.params)) != first)
+            let first = contexts.first().map(|c| spec.get(&c.params));
+            contexts.iter().any(|c| Some(spec.get(&c.params)) != first)
         })
         .copied()
         .collect()
 }
 
 /// A colour bar's axis name: the parameter and its unit.
-pub fn param_desc(spec: &ParamSpec) -> String {
-    if spec.unit.is_empty() {
-        spec.name.to_string()
+pub fn param_desc(spec: ParamRef) -> String {
+    if spec.unit().is_empty() {
+        spec.name().to_string()
     } else {
-        format!("{} ({})", spec.name, spec.unit)
+        format!("{} ({})", spec.name(), spec.unit())
     }
 }
 
@@ -773,7 +771,7 @@ pub fn context_embedding(
     variants: &[(String, Split)],
     contexts: &[crate::eval::Context],
     pts: &[(f64, f64)],
-    hidden: &[&ParamSpec],
+    hidden: &[ParamRef],
 ) -> Result<()> {
     let panels = 1 + hidden.len();
     let cols = if panels <= 3 { panels } else { 2 };
@@ -836,14 +834,14 @@ pub fn context_embedding(
         }
         // One panel per hidden parameter, coloured by its value.
         for (k, spec) in hidden.iter().enumerate() {
-            let values: Vec<f64> = contexts.iter().map(|c| (spec.get)(&c.params)).collect();
+            let values: Vec<f64> = contexts.iter().map(|c| spec.get(&c.params)).collect();
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let t = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
             let (plot, bar) = areas[k + 1].split_horizontally(pw - 130);
             let mut chart = pca_chart(
                 &plot,
-                format!("coloured by {}", spec.name),
+                format!("coloured by {}", spec.name()),
                 xs.clone(),
                 ys.clone(),
             )?;
@@ -880,7 +878,7 @@ pub fn context_embedding(
                 &bar.margin(50, 50, 4, 30),
                 lo,
                 hi,
-                &param_desc(spec),
+                &param_desc(*spec),
                 &|v| viridis(t(v)),
                 &|v| format!("{v:.digits$}"),
                 None,
@@ -921,8 +919,8 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
     let differs: Vec<String> = crate::env::PARAMS
         .iter()
         .filter(|spec| !matches!(spec.name, "masspole" | "length"))
-        .filter(|spec| (spec.get)(&v.params) != (spec.get)(base))
-        .map(|spec| format!("{} {}", spec.name, spec.format(&v.params)))
+        .filter(|spec| (spec.get)(v.params.cartpole()) != (spec.get)(base))
+        .map(|spec| format!("{} {}", spec.name, spec.format(v.params.cartpole())))
         .collect();
     if differs.is_empty() {
         v.name.clone()
@@ -1096,7 +1094,7 @@ pub fn sweep_heatmap(
     fixed: &str,
     threshold: f64,
 ) -> Result<()> {
-    let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
+    let max = marks.first().map_or(200.0, |v| v.params.max_steps() as f64);
     render(path, (900, 700), |root| {
         let edges = |vals: &[f64]| -> Vec<f64> {
             let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
@@ -1147,7 +1145,10 @@ pub fn sweep_heatmap(
             }
         }
         chart.draw_series(cells).map_err(|e| e.to_string())?;
-        let at = |v: &ResolvedVariant| (v.params.length.log10(), v.params.masspole.log10());
+        let at = |v: &ResolvedVariant| {
+            let p = v.params.cartpole();
+            (p.length.log10(), p.masspole.log10())
+        };
         // Variants at one point of the map (`heavy` and `heavy-rev`) share one mark and label.
         let mut groups: Vec<((f64, f64), bool, Vec<String>)> = Vec::new();
         // A variant off the grid is named beside it, not drawn on its edge as if it were there.

@@ -93,7 +93,7 @@ pub fn write_results_csv(path: &Path, info: &EvalInfo, results: &[VariantResult]
         "split",
         "context",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(results.first().map(|r| &r.params)));
     header.extend(strings(&["mean", "std_over_trials", "min", "max"]));
     // A MAML run's adaptation budget per row (absent for the context method).
     let adapted = results.iter().any(|r| r.adaptation.is_some());
@@ -153,7 +153,7 @@ pub fn write_context_csv(
         "pc1",
         "pc2",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(contexts.first().map(|c| &c.params)));
     header.extend((0..dims).map(|k| format!("z{k}")));
     let mut seen = vec![0usize; variants.len()];
     let rows: Vec<Vec<String>> = contexts
@@ -191,7 +191,7 @@ pub fn write_sweep_csv(
     base: &CartPoleParams,
 ) -> Result<()> {
     let mut header = strings(&["run", "train_seed", "eval_seed", "trials", "actions"]);
-    header.extend(param_header());
+    header.extend(param_header(None));
     header.push("mean".into());
     let mut rows = Vec::new();
     for (i, &m) in sweep.masspoles.iter().enumerate() {
@@ -208,7 +208,7 @@ pub fn write_sweep_csv(
                 info.settings.trials.to_string(),
                 actions(info.settings.mode).to_string(),
             ];
-            row.extend(param_cells(&cell));
+            row.extend(param_cells(&cell.into()));
             row.push(num(sweep.mean[i][j]));
             rows.push(row);
         }
@@ -222,7 +222,7 @@ pub struct SeedsCell {
     pub variant: String,
     pub split: &'static str,
     pub context: &'static str,
-    pub params: CartPoleParams,
+    pub params: crate::env::EnvParams,
     /// `(training seed, eval seed, mean return over the trials)` per seed.
     pub per_seed: Vec<(u64, u64, f64)>,
     pub over_seeds: OverSeeds,
@@ -268,7 +268,7 @@ pub fn write_seeds_results_csv_with(
         "split",
         "context",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(cells.first().map(|c| &c.params)));
     header.extend(strings(&[
         "mean_of_seed_means",
         "sd_of_seed_means",
@@ -502,7 +502,7 @@ mod tests {
             variant: variant.into(),
             split,
             context: "learned",
-            params: CartPoleParams::default(),
+            params: CartPoleParams::default().into(),
             per_seed: means
                 .iter()
                 .enumerate()

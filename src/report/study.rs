@@ -7,7 +7,6 @@ use serde::Serialize;
 
 use super::results::{R2OverSeeds, SeedsCell};
 use crate::config::Config;
-use crate::env::PARAMS;
 use crate::stats::{median, paired_difference, welch_difference, Difference, OverSeeds};
 
 /// Bumped when `study.json`'s layout changes.
@@ -274,7 +273,7 @@ pub fn write_sweep_over_seeds_csv(
         "trials",
         "actions",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(None));
     header.extend(strings(&[
         "mean_of_seed_means",
         "ci95_half_width",
@@ -302,7 +301,7 @@ pub fn write_sweep_over_seeds_csv(
                 trials.to_string(),
                 "greedy".to_string(),
             ];
-            row.extend(param_cells(&cell));
+            row.extend(param_cells(&cell.into()));
             row.extend([
                 num(o.mean),
                 opt(o.ci95),
@@ -388,16 +387,16 @@ impl Study {
         let variants = config.variants(true, true);
         // The parameters that vary across all the variants (the hidden ones and any an unseen
         // variant changes), in the table's order.
-        let shown: Vec<usize> = PARAMS
-            .iter()
-            .enumerate()
-            .filter(|(i, spec)| {
-                let first = variants.first().map(|v| (spec.get)(&v.params));
+        let kind = config.kind();
+        let shown: Vec<usize> = kind
+            .params()
+            .filter(|spec| {
+                let first = variants.first().map(|v| spec.get(&v.params));
                 variants.iter().any(|v| {
-                    Some((spec.get)(&v.params)) != first || v.ranges.iter().any(|r| r.0 == *i)
+                    Some(spec.get(&v.params)) != first || v.ranges.iter().any(|r| r.0 == spec.row)
                 })
             })
-            .map(|(i, _)| i)
+            .map(|spec| spec.row)
             .collect();
         let variants = variants
             .iter()
@@ -407,8 +406,8 @@ impl Study {
                 params: shown
                     .iter()
                     .map(|&i| ParamValue {
-                        param: PARAMS[i].name.into(),
-                        value: (PARAMS[i].get)(&v.params),
+                        param: v.param(i).name().into(),
+                        value: v.param(i).get(&v.params),
                         range: v.ranges.iter().find(|r| r.0 == i).map(|r| r.1.bounds()),
                     })
                     .collect(),
@@ -430,7 +429,7 @@ impl Study {
             hidden_params: config
                 .hidden_params()
                 .iter()
-                .map(|p| p.name.into())
+                .map(|p| p.name().into())
                 .collect(),
             variants,
             paper_reference: vec![

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::env::{CartPoleParams, PARAMS};
+use crate::env::EnvParams;
 use crate::error::{Error, Result};
 use crate::fsio::write_atomic;
 
@@ -96,13 +96,15 @@ pub(super) fn strings(items: &[&str]) -> Vec<String> {
     items.iter().map(|s| s.to_string()).collect()
 }
 
-/// Every parameter of a variant, one CSV cell per row of [`PARAMS`].
-pub(super) fn param_cells(p: &CartPoleParams) -> Vec<String> {
-    PARAMS.iter().map(|spec| spec.format(p)).collect()
+/// Every parameter of `p`'s environment, in its table's order.
+pub(super) fn param_cells(p: &EnvParams) -> Vec<String> {
+    p.kind().params().map(|spec| spec.format(p)).collect()
 }
 
-pub(super) fn param_header() -> Vec<String> {
-    PARAMS.iter().map(|spec| spec.name.to_string()).collect()
+/// The columns of [`param_cells`] for the environment of `first` (CartPole's without one).
+pub(super) fn param_header(first: Option<&EnvParams>) -> Vec<String> {
+    let kind = first.map_or(crate::env::EnvKind::CartPole, EnvParams::kind);
+    kind.params().map(|spec| spec.name().to_string()).collect()
 }
 
 #[cfg(test)]

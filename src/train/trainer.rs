@@ -9,7 +9,6 @@ use std::time::Instant;
 use rand::RngCore;
 
 use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
-use crate::agent::OBS_DIM;
 use crate::agent::{ActionMode, Agent, AgentCache};
 use crate::algo::{Algorithm, Critic, EpisodeInfo, Learner, Warmup};
 use crate::config::{AlgorithmKind, Config, ResolvedVariant};
@@ -62,7 +61,7 @@ impl Trainer {
         let hidden_params = HiddenParams::new(config.hidden_params(), &config.training_points());
         let objectives = objectives::build(&config, hidden_params.len(), seed);
         let value = (config.train.algorithm == AlgorithmKind::Ppo).then(|| {
-            let mut sizes = vec![OBS_DIM + config.agent.latent_dim];
+            let mut sizes = vec![config.kind().obs_dim() + config.agent.latent_dim];
             sizes.extend(&config.train.value_hidden);
             sizes.push(1);
             Mlp::new(
@@ -256,7 +255,7 @@ impl Trainer {
         self.hidden.set_shape(b, self.hidden_params.len());
         for (e, env) in self.batch.envs.iter().enumerate() {
             self.hidden_params
-                .write(env.params(), self.hidden.row_mut(e));
+                .write(&env.params(), self.hidden.row_mut(e));
         }
         let probe_steps =
             self.batch

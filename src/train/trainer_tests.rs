@@ -28,7 +28,7 @@ fn batches_are_balanced_and_z_is_constant_within_an_episode() {
             .batch
             .envs
             .iter()
-            .filter(|e| e.params().masspole == 0.05)
+            .filter(|e| e.params().cartpole().masspole == 0.05)
             .count();
         assert_eq!((light, t.batch.len() - light), (2, 2));
         let s = &t.batch.buffer;
@@ -177,28 +177,33 @@ fn ranged_variants_draw_per_episode_and_targets_follow() {
     config.name = "ranged".into();
     let mut t = Trainer::new(config, 6);
     t.update().unwrap();
-    let masses: Vec<f64> = t.batch.envs.iter().map(|e| e.params().masspole).collect();
+    let masses: Vec<f64> = t
+        .batch
+        .envs
+        .iter()
+        .map(|e| e.params().cartpole().masspole)
+        .collect();
     assert!(masses.iter().all(|m| (0.05..=0.3).contains(m)));
     assert_ne!(
         masses[0], masses[2],
         "two episodes of one variant draw apart"
     );
-    assert!(t.batch.envs[1].params().force_mag < 0.0);
+    assert!(t.batch.envs[1].params().cartpole().force_mag < 0.0);
     let specs = t
         .hidden_params
         .specs
         .iter()
-        .map(|s| s.name)
+        .map(|s| s.name())
         .collect::<Vec<_>>();
     assert_eq!(specs, ["masspole", "force_mag"]);
     for (e, env) in t.batch.envs.iter().enumerate() {
         let mut want = vec![0.0; 2];
-        t.hidden_params.write(env.params(), &mut want);
+        t.hidden_params.write(&env.params(), &mut want);
         assert_eq!(t.hidden.row(e), &want[..], "episode {e}");
     }
     t.update().unwrap();
     assert_ne!(
-        t.batch.envs[0].params().masspole,
+        t.batch.envs[0].params().cartpole().masspole,
         masses[0],
         "fresh draws each batch"
     );

@@ -1,0 +1,406 @@
+//! The environments training can run behind one interface: a kind's parameters
+//! ([`EnvParams`], one enum over the parameter structs), a field of them by table row
+//! ([`ParamRef`]), one instance ([`World`]) with `reset` and `step`, and the action space.
+//! CartPole and Pendulum so far; Acrobot and MountainCar are simulated only
+//! ([`super::simulate`]).
+//!
+//! Observations travel in a fixed-size array of [`MAX_OBS`] numbers (no allocation per step),
+//! of which a kind's first [`EnvKind::obs_dim`] are its observation; the rest are 0.
+
+use rand::Rng;
+
+use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
+use super::pendulum::{self, Pendulum, PendulumParams};
+use super::simulate::EnvKind;
+use super::{Action, CartPole};
+
+/// The widest observation of a trainable kind (CartPole's 4).
+pub const MAX_OBS: usize = 4;
+
+/// An observation: the kind's [`EnvKind::obs_dim`] numbers, then zeros.
+pub type Obs = [f64; MAX_OBS];
+
+/// One action: an index for a discrete kind, a number for a continuous one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Act {
+    Discrete(usize),
+    Continuous(f64),
+}
+
+impl Act {
+    /// The index of a discrete action (0 for a continuous one: only discrete paths ask).
+    pub fn index(self) -> usize {
+        match self {
+            Act::Discrete(i) => i,
+            Act::Continuous(_) => 0,
+        }
+    }
+
+    /// The action as one number: CartPole's push as ±1 (the sign of the force), a torque as
+    /// it is.
+    pub fn value(self) -> f64 {
+        match self {
+            Act::Discrete(i) => Action::from_index(i).sign(),
+            Act::Continuous(u) => u,
+        }
+    }
+}
+
+/// What a kind's actions are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ActionSpace {
+    /// `n` actions, by index.
+    Discrete(usize),
+    /// One number in `[-high, high]` (values outside are clipped by the environment).
+    Continuous { high: f64 },
+}
+
+impl ActionSpace {
+    /// A uniformly random action (Gymnasium's `action_space.sample()` in distribution): for
+    /// two actions a fair coin, as CartPole's random probe has always drawn it; a number
+    /// uniform on `[-high, high]`.
+    pub fn sample<R: Rng + ?Sized>(self, rng: &mut R) -> Act {
+        match self {
+            ActionSpace::Discrete(2) => Act::Discrete(usize::from(rng.random::<bool>())),
+            ActionSpace::Discrete(n) => Act::Discrete(rng.random_range(0..n)),
+            ActionSpace::Continuous { high } => Act::Continuous(rng.random_range(-high..=high)),
+        }
+    }
+}
+
+impl EnvKind {
+    /// Whether training (`env.kind`) can run this kind yet.
+    pub fn trainable(self) -> bool {
+        matches!(self, EnvKind::CartPole | EnvKind::Pendulum)
+    }
+
+    /// Numbers per observation.
+    pub fn obs_dim(self) -> usize {
+        match self {
+            EnvKind::CartPole => 4,
+            EnvKind::Pendulum => 3,
+            EnvKind::Acrobot => 6,
+            EnvKind::MountainCarContinuous => 2,
+        }
+    }
+
+    /// Whether the actions are numbers (a Gaussian policy) rather than indices.
+    pub fn continuous(self) -> bool {
+        matches!(self, EnvKind::Pendulum | EnvKind::MountainCarContinuous)
+    }
+
+    /// Rows of the kind's parameter table.
+    pub fn param_count(self) -> usize {
+        match self {
+            EnvKind::CartPole => PARAMS.len(),
+            EnvKind::Pendulum => pendulum::PARAMS.len(),
+            EnvKind::Acrobot => super::acrobot::PARAMS.len(),
+            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS.len(),
+        }
+    }
+
+    /// The field named `name` of this kind's table.
+    pub fn param(self, name: &str) -> Option<ParamRef> {
+        (0..self.param_count())
+            .map(|row| ParamRef { kind: self, row })
+            .find(|p| p.name() == name)
+    }
+
+    /// Every field of the kind's table, in order.
+    pub fn params(self) -> impl Iterator<Item = ParamRef> {
+        (0..self.param_count()).map(move |row| ParamRef { kind: self, row })
+    }
+}
+
+/// One field of a trainable kind's parameter table, by row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamRef {
+    pub kind: EnvKind,
+    pub row: usize,
+}
+
+impl ParamRef {
+    /// CartPole's row as a reference.
+    pub fn cartpole(row: usize) -> ParamRef {
+        ParamRef {
+            kind: EnvKind::CartPole,
+            row,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self.kind {
+            EnvKind::CartPole => PARAMS[self.row].name,
+            EnvKind::Pendulum => pendulum::PARAMS[self.row].name,
+            EnvKind::Acrobot => super::acrobot::PARAMS[self.row].name,
+            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].name,
+        }
+    }
+
+    pub fn unit(self) -> &'static str {
+        match self.kind {
+            EnvKind::CartPole => PARAMS[self.row].unit,
+            EnvKind::Pendulum => pendulum::PARAMS[self.row].unit,
+            EnvKind::Acrobot => super::acrobot::PARAMS[self.row].unit,
+            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].unit,
+        }
+    }
+
+    pub fn kind(self) -> ParamKind {
+        match self.kind {
+            EnvKind::CartPole => PARAMS[self.row].kind,
+            EnvKind::Pendulum => pendulum::PARAMS[self.row].kind,
+            EnvKind::Acrobot => super::acrobot::PARAMS[self.row].kind,
+            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].kind,
+        }
+    }
+
+    /// `Err(reason)` for a value no environment of the kind can have.
+    pub fn check(self, v: f64) -> Result<(), &'static str> {
+        match self.kind {
+            EnvKind::CartPole => (PARAMS[self.row].check)(v),
+            EnvKind::Pendulum => (pendulum::PARAMS[self.row].check)(v),
+            EnvKind::Acrobot => (super::acrobot::PARAMS[self.row].check)(v),
+            EnvKind::MountainCarContinuous => (super::mountain_car::PARAMS[self.row].check)(v),
+        }
+    }
+
+    /// Parse a value from text.
+    pub fn parse(self, text: &str) -> Result<f64, String> {
+        match self.kind {
+            EnvKind::CartPole => PARAMS[self.row].parse(text),
+            EnvKind::Pendulum => pendulum::PARAMS[self.row].parse(text),
+            EnvKind::Acrobot => super::acrobot::PARAMS[self.row].parse(text),
+            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].parse(text),
+        }
+    }
+
+    /// The field's value in `p` (of the same kind).
+    pub fn get(self, p: &EnvParams) -> f64 {
+        match p {
+            EnvParams::CartPole(c) => (PARAMS[self.row].get)(c),
+            EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].get)(q),
+        }
+    }
+
+    pub fn set(self, p: &mut EnvParams, v: f64) {
+        match p {
+            EnvParams::CartPole(c) => (PARAMS[self.row].set)(c, v),
+            EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].set)(q, v),
+        }
+    }
+
+    /// The value as written in configs and CSV: a number, or a choice's name.
+    pub fn format(self, p: &EnvParams) -> String {
+        let v = self.get(p);
+        match self.kind() {
+            ParamKind::Choice(names) => names[v as usize].to_string(),
+            ParamKind::Whole | ParamKind::Real => format!("{v}"),
+        }
+    }
+}
+
+/// One variant's parameters, of one trainable kind. Serialised as the kind's own struct (a
+/// CartPole's as it always was).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+pub enum EnvParams {
+    CartPole(CartPoleParams),
+    Pendulum(PendulumParams),
+}
+
+impl Default for EnvParams {
+    fn default() -> Self {
+        EnvParams::CartPole(CartPoleParams::default())
+    }
+}
+
+impl From<CartPoleParams> for EnvParams {
+    fn from(p: CartPoleParams) -> Self {
+        EnvParams::CartPole(p)
+    }
+}
+
+impl EnvParams {
+    /// Gymnasium's defaults of a trainable `kind`.
+    pub fn default_of(kind: EnvKind) -> EnvParams {
+        match kind {
+            EnvKind::Pendulum => EnvParams::Pendulum(PendulumParams::default()),
+            _ => EnvParams::CartPole(CartPoleParams::default()),
+        }
+    }
+
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            EnvParams::CartPole(_) => EnvKind::CartPole,
+            EnvParams::Pendulum(_) => EnvKind::Pendulum,
+        }
+    }
+
+    /// The CartPole parameters, for the CartPole-only paths (sweeps over pole mass and length,
+    /// their figures), which config validation keeps to `env.kind = "cartpole"`.
+    pub fn cartpole(&self) -> &CartPoleParams {
+        match self {
+            EnvParams::CartPole(p) => p,
+            EnvParams::Pendulum(_) => unreachable!("a CartPole-only path on a Pendulum run"),
+        }
+    }
+
+    /// Every field through its check, and the kind's cross-field checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        match self {
+            EnvParams::CartPole(p) => p.validate(),
+            EnvParams::Pendulum(p) => p.validate(),
+        }
+    }
+
+    /// Steps after which an episode is truncated.
+    pub fn max_steps(&self) -> u32 {
+        match self {
+            EnvParams::CartPole(p) => p.max_steps,
+            EnvParams::Pendulum(p) => p.max_steps,
+        }
+    }
+
+    /// The action space of an environment with these parameters.
+    pub fn action_space(&self) -> ActionSpace {
+        match self {
+            EnvParams::CartPole(_) => ActionSpace::Discrete(2),
+            EnvParams::Pendulum(p) => ActionSpace::Continuous { high: p.max_torque },
+        }
+    }
+}
+
+/// One environment instance of a trainable kind.
+#[derive(Debug, Clone)]
+pub enum World {
+    CartPole(CartPole),
+    Pendulum(Pendulum),
+}
+
+/// What one step of a [`World`] returns.
+pub type WorldStep = super::Outcome<MAX_OBS>;
+
+impl World {
+    /// An environment with validated parameters.
+    pub fn new(params: EnvParams) -> Result<World, ParamError> {
+        Ok(match params {
+            EnvParams::CartPole(p) => World::CartPole(CartPole::new(p)?),
+            EnvParams::Pendulum(p) => World::Pendulum(Pendulum::new(p)?),
+        })
+    }
+
+    pub fn params(&self) -> EnvParams {
+        match self {
+            World::CartPole(e) => EnvParams::CartPole(*e.params()),
+            World::Pendulum(e) => EnvParams::Pendulum(*e.params()),
+        }
+    }
+
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            World::CartPole(_) => EnvKind::CartPole,
+            World::Pendulum(_) => EnvKind::Pendulum,
+        }
+    }
+
+    /// A starting state from the kind's distribution; the first observation.
+    pub fn reset<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Obs {
+        match self {
+            World::CartPole(e) => e.reset(rng),
+            World::Pendulum(e) => pad(e.reset(rng)),
+        }
+    }
+
+    /// One step under `action` (a discrete action on a continuous kind, or the reverse, is a
+    /// bug of the caller: the agent's head matches its kind).
+    #[inline]
+    pub fn step(&mut self, action: Act) -> WorldStep {
+        match (self, action) {
+            (World::CartPole(e), Act::Discrete(i)) => {
+                let s = e.step(Action::from_index(i));
+                WorldStep {
+                    obs: s.obs,
+                    reward: s.reward,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                }
+            }
+            (World::Pendulum(e), Act::Continuous(u)) => {
+                let s = e.step(u);
+                WorldStep {
+                    obs: pad(s.obs),
+                    reward: s.reward,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                }
+            }
+            (w, a) => unreachable!("{a:?} on {}", w.kind().name()),
+        }
+    }
+}
+
+/// A narrower observation in the fixed-size array, zeros after it.
+fn pad<const N: usize>(obs: [f64; N]) -> Obs {
+    let mut out = [0.0; MAX_OBS];
+    out[..N].copy_from_slice(&obs);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// A world steps exactly as the simulator it wraps.
+    #[test]
+    fn worlds_step_as_their_simulators() {
+        let p = PendulumParams {
+            m: 0.7,
+            ..PendulumParams::default()
+        };
+        let mut w = World::new(EnvParams::Pendulum(p)).unwrap();
+        let mut e = Pendulum::new(p).unwrap();
+        let mut r1 = crate::rng::Rng::seed_from_u64(3);
+        let mut r2 = crate::rng::Rng::seed_from_u64(3);
+        let o = w.reset(&mut r1);
+        assert_eq!(&o[..3], &e.reset(&mut r2)[..]);
+        assert_eq!(o[3], 0.0);
+        for u in [0.5, -3.0, 1.25] {
+            let (a, b) = (w.step(Act::Continuous(u)), e.step(u));
+            assert_eq!(&a.obs[..3], &b.obs[..]);
+            assert_eq!(a.reward, b.reward);
+        }
+        let cp = CartPoleParams::default();
+        let mut w = World::new(cp.into()).unwrap();
+        let mut e = CartPole::new(cp).unwrap();
+        assert_eq!(w.reset(&mut r1), e.reset(&mut r2));
+        assert_eq!(w.step(Act::Discrete(1)).obs, e.step(Action::Right).obs);
+    }
+
+    /// Pendulum's random actions cover its torque range, and only it.
+    #[test]
+    fn random_torques_fill_the_bounds() {
+        let p = PendulumParams {
+            max_torque: 0.5,
+            ..PendulumParams::default()
+        };
+        let space = EnvParams::Pendulum(p).action_space();
+        let mut rng = crate::rng::Rng::seed_from_u64(0);
+        let us: Vec<f64> = (0..2000).map(|_| space.sample(&mut rng).value()).collect();
+        assert!(us.iter().all(|u| u.abs() <= 0.5));
+        assert!(us.iter().any(|&u| u > 0.45) && us.iter().any(|&u| u < -0.45));
+    }
+
+    #[test]
+    fn param_refs_read_and_write_their_kind() {
+        let m = EnvKind::Pendulum.param("m").unwrap();
+        let mut p = EnvParams::default_of(EnvKind::Pendulum);
+        m.set(&mut p, 0.3);
+        assert_eq!(m.get(&p), 0.3);
+        assert_eq!(m.name(), "m");
+        assert!(EnvKind::Pendulum.param("masspole").is_none());
+        let mp = EnvKind::CartPole.param("masspole").unwrap();
+        assert_eq!(mp.get(&EnvParams::default()), 0.1);
+    }
+}
