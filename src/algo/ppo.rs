@@ -28,7 +28,7 @@ use crate::config::TrainConfig;
 use crate::data::returns::{advantages, gae, Baseline, Ends, Scratch};
 use crate::data::Buffer;
 use crate::error::{Error, Result};
-use crate::nn::{clipped_surrogate_loss, Mat, Mlp, MlpCache};
+use crate::nn::{clipped_surrogate_loss, gaussian_clipped_surrogate_loss, Mat, Mlp, MlpCache};
 use crate::objectives::{ContextGrad, ContextObjective};
 use crate::rng::Rng;
 use crate::rollout::EpisodeBatch;
@@ -366,19 +366,38 @@ pub fn ppo_loss_and_backward(
     ws.weights.clear();
     ws.weights
         .extend(batch.advantages.iter().map(|a| a * per_episode));
-    let logits = agent
+    let out = agent
         .policy
         .forward(buffer.inputs.view(), &mut ws.cache.policy);
-    let surrogate = clipped_surrogate_loss(
-        logits,
-        &buffer.actions,
-        &buffer.log_probs,
-        &ws.weights,
-        batch.clip,
-        batch.entropy_coef * per_episode,
-        &mut ws.log_probs,
-        &mut ws.dlogits,
-    );
+    let beta = batch.entropy_coef * per_episode;
+    let surrogate = match agent.policy.log_std() {
+        None => clipped_surrogate_loss(
+            out,
+            &buffer.actions,
+            &buffer.log_probs,
+            &ws.weights,
+            batch.clip,
+            beta,
+            &mut ws.log_probs,
+            &mut ws.dlogits,
+        ),
+        // The Gaussian head: `out` is the mean; the log-std's gradient goes to its own bias.
+        Some(log_std) => {
+            let (s, dlog_std) = gaussian_clipped_surrogate_loss(
+                out,
+                log_std[0],
+                &buffer.values,
+                &buffer.log_probs,
+                &ws.weights,
+                batch.clip,
+                beta,
+                &mut ws.dlogits,
+            );
+            let head = agent.policy.log_std.as_mut().expect("a Gaussian head");
+            head.layers[0].db[0] += dlog_std;
+            s
+        }
+    };
     agent.policy.backward(
         &buffer.inputs,
         &mut ws.cache.policy,
@@ -478,8 +497,9 @@ mod tests {
         let z = t
             .agent
             .encode(&t.batch.features, t.batch.noise(), &mut cache.encoder);
+        let d = t.agent.policy.obs_dim();
         for r in 0..n {
-            buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(z.row(buffer.episode[r]));
+            buffer.inputs.row_mut(r)[d..].copy_from_slice(z.row(buffer.episode[r]));
         }
         let logits = t
             .agent
@@ -489,7 +509,11 @@ mod tests {
         log_softmax(logits, &mut lp);
         let offsets = [0.0, 0.1, -0.1, 0.5, -0.5];
         for r in 0..n {
-            buffer.log_probs[r] = lp.get(r, buffer.actions[r]) - offsets[r % offsets.len()];
+            let current = match t.agent.policy.log_std() {
+                None => lp.get(r, buffer.actions[r]),
+                Some(s) => crate::nn::gaussian_log_prob(logits.get(r, 0), s[0], buffer.values[r]),
+            };
+            buffer.log_probs[r] = current - offsets[r % offsets.len()];
         }
         let advantages = (0..n)
             .map(|i| ((i * 7919) % 13) as f64 / 6.5 - 1.0)
@@ -641,6 +665,44 @@ mod tests {
         ];
         for (name, edit) in cases {
             let mut config = ppo_config();
+            edit(&mut config);
+            config.validate().unwrap();
+            eprintln!("case: {name}");
+            check_ppo_loss(config);
+        }
+    }
+
+    /// PPO with the Gaussian head (Pendulum): the surrogate's gradients into the means and
+    /// the log-std, through every encoder into the encoder, the value loss beside it.
+    #[test]
+    fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
+        use crate::config::{Conditioning, EncoderKind};
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 4] = [
+            ("flat, value into the encoder", |c| {
+                c.train.value_trains_encoder = true
+            }),
+            ("set", |c| c.agent.encoder = EncoderKind::Set),
+            ("gru, film", |c| {
+                c.agent.encoder = EncoderKind::Gru;
+                c.agent.conditioning = Conditioning::Film;
+            }),
+            ("pearl", |c| c.agent.encoder = EncoderKind::Pearl),
+        ];
+        for (name, edit) in cases {
+            let mut config = Config::from_json(
+                r#"{"env": {"kind": "pendulum", "max_steps": 12},
+                    "train_variants": [
+                      {"name": "light", "params": {"m": 0.4, "l": 0.5}},
+                      {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
+                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                              "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
+                              "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+                    "eval": {"threshold": -100}}"#,
+            )
+            .unwrap();
+            config.name = "test".into();
             edit(&mut config);
             config.validate().unwrap();
             eprintln!("case: {name}");

@@ -266,7 +266,7 @@ impl Config {
 
     /// What cannot take continuous actions yet, refused for a continuous `env.kind` with its
     /// field named: RL² and MAML (discrete heads), the learned probe policy (a softmax over
-    /// two pushes), the dynamics decoder (CartPole's transition layout) and PPO.
+    /// two pushes) and the dynamics decoder (CartPole's transition layout).
     fn validate_continuous(&self) -> std::result::Result<(), String> {
         let kind = self.kind();
         if !kind.continuous() {
@@ -285,11 +285,6 @@ impl Config {
                 "train.decoder_weight",
                 t.decoder_weight != 0.0,
                 "a dynamics decoder",
-            ),
-            (
-                "train.algorithm",
-                t.algorithm == AlgorithmKind::Ppo,
-                "\"ppo\"",
             ),
         ];
         match refused.iter().find(|(_, on, _)| *on) {

@@ -200,6 +200,73 @@ pub fn gaussian_policy_gradient_loss(
     (PolicyLoss { loss, entropy_sum }, dlog_std)
 }
 
+// PPO's clipped surrogate for the one-dimensional Gaussian head (`means` (n, 1), one shared
+// log-std), with ρ_t = exp(log N(a_t; μ_t, σ²) − old_log_probs[t]) and H = log σ + ½ log(2πe):
+//   loss = −Σ_t min(ρ_t w_t, clip(ρ_t, 1 − ε, 1 + ε) w_t) − β Σ_t H.
+// On the unclipped side d(ρ w)/d log π = ρ w (`g`), and, with u = (a − μ)/σ, d log π/dμ = u/σ
+// and d log π/d log σ = u² − 1; the clipped side has no gradient. So dloss/dμ_t = −g u/σ into
+// `dmeans`, and dloss/d log σ = −Σ_t g (u² − 1) − β n is returned beside the loss.
+#[allow(clippy::too_many_arguments)] // the loss's inputs, each a column of the batch
+pub fn gaussian_clipped_surrogate_loss(
+    means: &Mat,
+    log_std: f64,
+    actions: &[f64],
+    old_log_probs: &[f64],
+    weights: &[f64],
+    clip: f64,
+    entropy_coef: f64,
+    dmeans: &mut Mat,
+) -> (SurrogateLoss, f64) {
+    let n = means.rows();
+    assert_eq!(
+        means.cols(),
+        1,
+        "gaussian_clipped_surrogate_loss: one action dimension"
+    );
+    assert_eq!(
+        actions.len(),
+        n,
+        "gaussian_clipped_surrogate_loss: one action per row"
+    );
+    assert_eq!(
+        weights.len(),
+        n,
+        "gaussian_clipped_surrogate_loss: one weight per row"
+    );
+    assert_eq!(
+        old_log_probs.len(),
+        n,
+        "gaussian_clipped_surrogate_loss: one log-prob per row"
+    );
+    dmeans.set_shape(n, 1);
+    let inv_std = (-log_std).exp();
+    let entropy = log_std + 0.5 + HALF_LN_TWO_PI;
+    let (mut loss, mut dlog_std, mut clipped) = (0.0, 0.0, 0);
+    for r in 0..n {
+        let u = (actions[r] - means.row(r)[0]) * inv_std;
+        let lp = -0.5 * u * u - log_std - HALF_LN_TWO_PI;
+        let ratio = (lp - old_log_probs[r]).exp();
+        let unclipped = ratio * weights[r];
+        let clipped_term = ratio.clamp(1.0 - clip, 1.0 + clip) * weights[r];
+        let g = if unclipped <= clipped_term {
+            unclipped
+        } else {
+            clipped += 1;
+            0.0
+        };
+        loss -= unclipped.min(clipped_term) + entropy_coef * entropy;
+        dmeans.row_mut(r)[0] = -g * u * inv_std;
+        dlog_std -= g * (u * u - 1.0) + entropy_coef;
+    }
+    let entropy_sum = entropy * n as f64;
+    let s = SurrogateLoss {
+        loss,
+        entropy_sum,
+        clipped,
+    };
+    (s, dlog_std)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -335,5 +402,45 @@ mod tests {
         let want = (-(0.5f64 - 0.2).powi(2) / (2.0 * sigma * sigma)).exp()
             / (sigma * (2.0 * std::f64::consts::PI).sqrt());
         assert!((gaussian_log_prob(0.2, sigma.ln(), 0.5).exp() - want).abs() < 1e-14);
+    }
+
+    /// The Gaussian surrogate's gradients against central differences, with rows on both
+    /// sides of the clip.
+    #[test]
+    fn gaussian_surrogate_gradients_match_finite_differences() {
+        let means = Mat::from_rows(5, 1, vec![0.3, -1.2, 2.0, 0.0, 0.5]);
+        let actions = [0.1, -0.4, 3.5, -2.0, 0.45];
+        let old = [-1.0, -1.5, -2.5, -3.5, -0.6];
+        let weights = [0.7, -0.3, 1.1, -0.9, 0.4];
+        let (beta, log_std, clip) = (0.05, -0.4, 0.2);
+        let loss = |m: &Mat, ls: f64| {
+            let mut d = Mat::default();
+            gaussian_clipped_surrogate_loss(m, ls, &actions, &old, &weights, clip, beta, &mut d)
+                .0
+                .loss
+        };
+        let mut dmeans = Mat::default();
+        let (s, dls) = gaussian_clipped_surrogate_loss(
+            &means,
+            log_std,
+            &actions,
+            &old,
+            &weights,
+            clip,
+            beta,
+            &mut dmeans,
+        );
+        assert!(s.clipped > 0 && s.clipped < 5, "both sides: {}", s.clipped);
+        let h = 1e-6;
+        for r in 0..5 {
+            let (mut up, mut down) = (means.clone(), means.clone());
+            up.row_mut(r)[0] += h;
+            down.row_mut(r)[0] -= h;
+            let num = (loss(&up, log_std) - loss(&down, log_std)) / (2.0 * h);
+            let got = dmeans.row(r)[0];
+            assert!((num - got).abs() < 1e-6, "row {r}: {num} vs {got}");
+        }
+        let num = (loss(&means, log_std + h) - loss(&means, log_std - h)) / (2.0 * h);
+        assert!((num - dls).abs() < 1e-6, "log-std: {num} vs {dls}");
     }
 }

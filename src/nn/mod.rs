@@ -31,8 +31,8 @@ pub use film::{FilmCache, FilmMode};
 pub use gru::{Gru, GruCache, GruStep};
 pub use linear::{Init, Linear};
 pub use loss::{
-    argmax, clipped_surrogate_loss, gaussian_log_prob, gaussian_policy_gradient_loss, log_softmax,
-    policy_gradient_loss, PolicyLoss, SurrogateLoss,
+    argmax, clipped_surrogate_loss, gaussian_clipped_surrogate_loss, gaussian_log_prob,
+    gaussian_policy_gradient_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
 };
 pub use mat::{
     gemm, gemm_in_batch, gemm_part, simd_level, Mat, MatRef, View, ViewMut, INNER_BLOCK, SMALL_DIM,
