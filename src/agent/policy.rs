@@ -13,7 +13,7 @@
 //! action is not the mode of the squashed density; nothing here needs a bounded sample.
 
 use crate::config::Conditioning;
-use crate::data::probe::{Scales, OBS_SCALE};
+use crate::data::probe::Scales;
 use crate::env::{Act, EnvKind, Obs};
 use crate::nn::film::{self, generator_width, FilmCache, FilmMode};
 use crate::nn::{Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
@@ -262,15 +262,6 @@ impl Policy {
             row[k] = obs[k] / scale[k];
         }
         row[d..].copy_from_slice(z);
-    }
-
-    /// CartPole's input row (the value head's and tests' shorthand).
-    pub fn write_cartpole_input(obs: &[f64; 4], z: &[f64], row: &mut [f64]) {
-        assert_eq!(row.len(), OBS_DIM + z.len(), "policy input width");
-        for k in 0..OBS_DIM {
-            row[k] = obs[k] / OBS_SCALE[k];
-        }
-        row[OBS_DIM..].copy_from_slice(z);
     }
 
     // inputs is (n, d + latent_dim) rows of [`Policy::write_input`]; returns the head's

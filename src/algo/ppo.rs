@@ -467,7 +467,7 @@ fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::{Policy, OBS_DIM};
+    use crate::agent::OBS_DIM;
     use crate::algo::Algorithm;
     use crate::config::{AlgorithmKind, Config};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
@@ -738,7 +738,8 @@ mod tests {
                 continue;
             }
             truncated += 1;
-            Policy::write_cartpole_input(&t.batch.final_obs()[e], t.batch.z.row(e), &mut input);
+            let (obs, z) = (&t.batch.final_obs()[e], t.batch.z.row(e));
+            t.agent.policy.write_input(obs, z, &mut input);
             let x = Mat::from_rows(1, input.len(), input.clone());
             let v_t = critic.forward(x.view(), &mut cache).get(0, 0);
             assert!(v_t.abs() > 1e-3, "a value far enough from 0 to tell: {v_t}");
