@@ -620,7 +620,7 @@ mod tests {
         assert_eq!(full["agent"]["method"], "context");
         assert_eq!(full["train"]["clip"], 0.3);
         assert_eq!(full["train"]["inner_steps"], 1);
-        assert_eq!(full["env"], json!({"max_steps": 150}));
+        assert_eq!(full["env"], json!({"kind": "cartpole", "max_steps": 150}));
         let recorded = recorded(&c);
         let omitted: Vec<String> = fields()
             .into_iter()
