@@ -23,12 +23,12 @@ use rand::seq::SliceRandom;
 
 use super::reinforce::advantage_options;
 use super::{EpisodeInfo, Learner, LossStats, UpdateStats};
-use crate::agent::{Agent, AgentCache, Policy, OBS_DIM};
+use crate::agent::{Agent, AgentCache};
 use crate::config::TrainConfig;
 use crate::data::returns::{advantages, gae, Baseline, Ends, Scratch};
 use crate::data::Buffer;
 use crate::error::{Error, Result};
-use crate::nn::{clipped_surrogate_loss, Mat, Mlp, MlpCache};
+use crate::nn::{clipped_surrogate_loss, gaussian_clipped_surrogate_loss, Mat, Mlp, MlpCache};
 use crate::objectives::{ContextGrad, ContextObjective};
 use crate::rng::Rng;
 use crate::rollout::EpisodeBatch;
@@ -128,7 +128,7 @@ impl Minibatch {
             self.buffer.push(
                 j,
                 buf.timestep[r],
-                buf.actions[r],
+                buf.act(r),
                 buf.log_probs[r],
                 buf.rewards[r],
                 buf.terminated[r],
@@ -161,10 +161,11 @@ impl Ppo {
         let v = critic.net.forward(buf.inputs.view(), &mut self.value_cache);
         self.values.clear();
         self.values.extend_from_slice(v.as_slice());
+        let policy = &learner.agent.policy;
         self.final_inputs
-            .set_shape(b, OBS_DIM + learner.agent.latent_dim());
+            .set_shape(b, policy.obs_dim() + learner.agent.latent_dim());
         for (e, obs) in batch.final_obs().iter().enumerate() {
-            Policy::write_input(obs, batch.z.row(e), self.final_inputs.row_mut(e));
+            policy.write_input(obs, batch.z.row(e), self.final_inputs.row_mut(e));
         }
         let v = critic
             .net
@@ -356,27 +357,47 @@ pub fn ppo_loss_and_backward(
     // Forward: z = encoder(probe features, ε), into every row's policy (and value) input.
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
+    let obs_dim = agent.policy.obs_dim();
     for r in 0..n {
         let ep = buffer.episode[r];
-        buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(ws.z.row(ep));
+        buffer.inputs.row_mut(r)[obs_dim..].copy_from_slice(ws.z.row(ep));
     }
     // The clipped surrogate and the entropy bonus.
     ws.weights.clear();
     ws.weights
         .extend(batch.advantages.iter().map(|a| a * per_episode));
-    let logits = agent
+    let out = agent
         .policy
         .forward(buffer.inputs.view(), &mut ws.cache.policy);
-    let surrogate = clipped_surrogate_loss(
-        logits,
-        &buffer.actions,
-        &buffer.log_probs,
-        &ws.weights,
-        batch.clip,
-        batch.entropy_coef * per_episode,
-        &mut ws.log_probs,
-        &mut ws.dlogits,
-    );
+    let beta = batch.entropy_coef * per_episode;
+    let surrogate = match agent.policy.log_std() {
+        None => clipped_surrogate_loss(
+            out,
+            &buffer.actions,
+            &buffer.log_probs,
+            &ws.weights,
+            batch.clip,
+            beta,
+            &mut ws.log_probs,
+            &mut ws.dlogits,
+        ),
+        // The Gaussian head: `out` is the mean; the log-std's gradient goes to its own bias.
+        Some(log_std) => {
+            let (s, dlog_std) = gaussian_clipped_surrogate_loss(
+                out,
+                log_std[0],
+                &buffer.values,
+                &buffer.log_probs,
+                &ws.weights,
+                batch.clip,
+                beta,
+                &mut ws.dlogits,
+            );
+            let head = agent.policy.log_std.as_mut().expect("a Gaussian head");
+            head.layers[0].db[0] += dlog_std;
+            s
+        }
+    };
     agent.policy.backward(
         &buffer.inputs,
         &mut ws.cache.policy,
@@ -432,11 +453,12 @@ pub fn ppo_loss_and_backward(
     }
 }
 
-/// `dz[episode[r]] += d[r, 4..]` for every row: the z columns of an input gradient, summed
-/// per episode.
+/// `dz[episode[r]] += d[r, d..]` for every row: the z columns (the last `latent_dim`) of an
+/// input gradient, summed per episode.
 fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
+    let obs_dim = d.cols() - dz.cols();
     for (r, &ep) in episode.iter().enumerate() {
-        for (t, s) in dz.row_mut(ep).iter_mut().zip(&d.row(r)[OBS_DIM..]) {
+        for (t, s) in dz.row_mut(ep).iter_mut().zip(&d.row(r)[obs_dim..]) {
             *t += s;
         }
     }
@@ -445,6 +467,7 @@ fn add_z_columns(dz: &mut Mat, d: &Mat, episode: &[usize]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::OBS_DIM;
     use crate::algo::Algorithm;
     use crate::config::{AlgorithmKind, Config};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
@@ -474,8 +497,9 @@ mod tests {
         let z = t
             .agent
             .encode(&t.batch.features, t.batch.noise(), &mut cache.encoder);
+        let d = t.agent.policy.obs_dim();
         for r in 0..n {
-            buffer.inputs.row_mut(r)[OBS_DIM..].copy_from_slice(z.row(buffer.episode[r]));
+            buffer.inputs.row_mut(r)[d..].copy_from_slice(z.row(buffer.episode[r]));
         }
         let logits = t
             .agent
@@ -485,7 +509,11 @@ mod tests {
         log_softmax(logits, &mut lp);
         let offsets = [0.0, 0.1, -0.1, 0.5, -0.5];
         for r in 0..n {
-            buffer.log_probs[r] = lp.get(r, buffer.actions[r]) - offsets[r % offsets.len()];
+            let current = match t.agent.policy.log_std() {
+                None => lp.get(r, buffer.actions[r]),
+                Some(s) => crate::nn::gaussian_log_prob(logits.get(r, 0), s[0], buffer.values[r]),
+            };
+            buffer.log_probs[r] = current - offsets[r % offsets.len()];
         }
         let advantages = (0..n)
             .map(|i| ((i * 7919) % 13) as f64 / 6.5 - 1.0)
@@ -644,6 +672,44 @@ mod tests {
         }
     }
 
+    /// PPO with the Gaussian head (Pendulum): the surrogate's gradients into the means and
+    /// the log-std, through every encoder into the encoder, the value loss beside it.
+    #[test]
+    fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
+        use crate::config::{Conditioning, EncoderKind};
+        type Edit = fn(&mut Config);
+        let cases: [(&str, Edit); 4] = [
+            ("flat, value into the encoder", |c| {
+                c.train.value_trains_encoder = true
+            }),
+            ("set", |c| c.agent.encoder = EncoderKind::Set),
+            ("gru, film", |c| {
+                c.agent.encoder = EncoderKind::Gru;
+                c.agent.conditioning = Conditioning::Film;
+            }),
+            ("pearl", |c| c.agent.encoder = EncoderKind::Pearl),
+        ];
+        for (name, edit) in cases {
+            let mut config = Config::from_json(
+                r#"{"env": {"kind": "pendulum", "max_steps": 12},
+                    "train_variants": [
+                      {"name": "light", "params": {"m": 0.4, "l": 0.5}},
+                      {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
+                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                              "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
+                              "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+                    "eval": {"threshold": -100}}"#,
+            )
+            .unwrap();
+            config.name = "test".into();
+            edit(&mut config);
+            config.validate().unwrap();
+            eprintln!("case: {name}");
+            check_ppo_loss(config);
+        }
+    }
+
     /// An episode cut by the time limit is worth `V(s_T)` at its last next-state: PPO hands
     /// GAE the value head's output there (as the head stood before the update, on the
     /// episode's `z`), so the last row's target is `r + γ·V(s_T)`. With the bootstrap set to 0
@@ -670,7 +736,8 @@ mod tests {
                 continue;
             }
             truncated += 1;
-            Policy::write_input(&t.batch.final_obs()[e], t.batch.z.row(e), &mut input);
+            let (obs, z) = (&t.batch.final_obs()[e], t.batch.z.row(e));
+            t.agent.policy.write_input(obs, z, &mut input);
             let x = Mat::from_rows(1, input.len(), input.clone());
             let v_t = critic.forward(x.view(), &mut cache).get(0, 0);
             assert!(v_t.abs() > 1e-3, "a value far enough from 0 to tell: {v_t}");

@@ -103,6 +103,18 @@ pub(super) fn plan_study(
     let mut overrides = args.overrides.clone();
     overrides.extend(extra.map(String::from));
     let config = Config::load_with(&path, &overrides)?;
+    if config.kind() != crate::env::EnvKind::CartPole {
+        // Its sweeps and figures are over CartPole's pole mass and length.
+        return Err(Error::Config {
+            path: path.clone(),
+            message: format!(
+                "env.kind: `metarl study` runs CartPole only so far (its sweep is over the \
+                 pole's mass and length), and this config's is \"{}\"; compare methods with \
+                 `metarl train --seeds` and `metarl eval --unseen` on each run",
+                config.kind().name()
+            ),
+        });
+    }
     for w in config.warnings() {
         super::warn(&format!("config {}: {w}", path.display()));
     }

@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::chart::{render, run_name, Area, Chart};
 use super::colour::{color, colour_bar, viridis};
 use crate::config::Split;
-use crate::env::ParamSpec;
+use crate::env::ParamRef;
 use crate::error::Result;
 
 /// The first two principal components of `rows` (centred), by nalgebra's SVD; the sign of each
@@ -99,28 +99,23 @@ fn linear_tick_label(v: f64, span: f64) -> String {
 }
 
 /// The hidden parameters whose value differs between `contexts`' probes: one PCA panel each.
-pub fn varying_params<'a>(
-    hidden: &[&'a ParamSpec],
-    contexts: &[crate::eval::Context],
-) -> Vec<&'a ParamSpec> {
+pub fn varying_params(hidden: &[ParamRef], contexts: &[crate::eval::Context]) -> Vec<ParamRef> {
     hidden
         .iter()
         .filter(|spec| {
-            let first = contexts.first().map(|c| (spec.get)(&c.params));
-            contexts
-                .iter()
-                .any(|c| Some((spec.get)(&c.params)) != first)
+            let first = contexts.first().map(|c| spec.get(&c.params));
+            contexts.iter().any(|c| Some(spec.get(&c.params)) != first)
         })
         .copied()
         .collect()
 }
 
 /// A colour bar's axis name: the parameter and its unit.
-pub fn param_desc(spec: &ParamSpec) -> String {
-    if spec.unit.is_empty() {
-        spec.name.to_string()
+pub fn param_desc(spec: ParamRef) -> String {
+    if spec.unit().is_empty() {
+        spec.name().to_string()
     } else {
-        format!("{} ({})", spec.name, spec.unit)
+        format!("{} ({})", spec.name(), spec.unit())
     }
 }
 
@@ -135,7 +130,7 @@ pub fn context_embedding(
     variants: &[(String, Split)],
     contexts: &[crate::eval::Context],
     pts: &[(f64, f64)],
-    hidden: &[&ParamSpec],
+    hidden: &[ParamRef],
 ) -> Result<()> {
     let panels = 1 + hidden.len();
     let cols = if panels <= 3 { panels } else { 2 };
@@ -198,14 +193,14 @@ pub fn context_embedding(
         }
         // One panel per hidden parameter, coloured by its value.
         for (k, spec) in hidden.iter().enumerate() {
-            let values: Vec<f64> = contexts.iter().map(|c| (spec.get)(&c.params)).collect();
+            let values: Vec<f64> = contexts.iter().map(|c| spec.get(&c.params)).collect();
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let t = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
             let (plot, bar) = areas[k + 1].split_horizontally(pw - 130);
             let mut chart = pca_chart(
                 &plot,
-                format!("coloured by {}", spec.name),
+                format!("coloured by {}", spec.name()),
                 xs.clone(),
                 ys.clone(),
             )?;
@@ -242,7 +237,7 @@ pub fn context_embedding(
                 &bar.margin(50, 50, 4, 30),
                 lo,
                 hi,
-                &param_desc(spec),
+                &param_desc(*spec),
                 &|v| viridis(t(v)),
                 &|v| format!("{v:.digits$}"),
                 None,

@@ -61,8 +61,8 @@ fn mark_label(v: &ResolvedVariant, base: &CartPoleParams) -> String {
     let differs: Vec<String> = crate::env::PARAMS
         .iter()
         .filter(|spec| !matches!(spec.name, "masspole" | "length"))
-        .filter(|spec| (spec.get)(&v.params) != (spec.get)(base))
-        .map(|spec| format!("{} {}", spec.name, spec.format(&v.params)))
+        .filter(|spec| (spec.get)(v.params.cartpole()) != (spec.get)(base))
+        .map(|spec| format!("{} {}", spec.name, spec.format(v.params.cartpole())))
         .collect();
     if differs.is_empty() {
         v.name.clone()
@@ -84,7 +84,7 @@ pub fn sweep_heatmap(
     fixed: &str,
     threshold: f64,
 ) -> Result<()> {
-    let max = marks.first().map_or(200.0, |v| v.params.max_steps as f64);
+    let max = marks.first().map_or(200.0, |v| v.params.max_steps() as f64);
     let lo = heat_floor(&sweep.mean, max);
     render(path, (900, 700), |root| {
         let edges = |vals: &[f64]| -> Vec<f64> {
@@ -136,7 +136,10 @@ pub fn sweep_heatmap(
             }
         }
         chart.draw_series(cells).map_err(|e| e.to_string())?;
-        let at = |v: &ResolvedVariant| (v.params.length.log10(), v.params.masspole.log10());
+        let at = |v: &ResolvedVariant| {
+            let p = v.params.cartpole();
+            (p.length.log10(), p.masspole.log10())
+        };
         // Variants at one point of the map (`heavy` and `heavy-rev`) share one mark and label.
         let mut groups: Vec<((f64, f64), bool, Vec<String>)> = Vec::new();
         // A variant off the grid is named beside it, not drawn on its edge as if it were there.

@@ -3,7 +3,6 @@
 
 use super::schema::*;
 use crate::config::Config;
-use crate::env::PARAMS;
 use crate::report::results::{R2OverSeeds, SeedsCell};
 use crate::stats::{paired_difference, welch_difference, Difference, OverSeeds};
 
@@ -41,16 +40,16 @@ impl Study {
         let variants = config.variants(true, true);
         // The parameters that vary across all the variants (the hidden ones and any an unseen
         // variant changes), in the table's order.
-        let shown: Vec<usize> = PARAMS
-            .iter()
-            .enumerate()
-            .filter(|(i, spec)| {
-                let first = variants.first().map(|v| (spec.get)(&v.params));
+        let kind = config.kind();
+        let shown: Vec<usize> = kind
+            .params()
+            .filter(|spec| {
+                let first = variants.first().map(|v| spec.get(&v.params));
                 variants.iter().any(|v| {
-                    Some((spec.get)(&v.params)) != first || v.ranges.iter().any(|r| r.0 == *i)
+                    Some(spec.get(&v.params)) != first || v.ranges.iter().any(|r| r.0 == spec.row)
                 })
             })
-            .map(|(i, _)| i)
+            .map(|spec| spec.row)
             .collect();
         let variants = variants
             .iter()
@@ -60,8 +59,8 @@ impl Study {
                 params: shown
                     .iter()
                     .map(|&i| ParamValue {
-                        param: PARAMS[i].name.into(),
-                        value: (PARAMS[i].get)(&v.params),
+                        param: v.param(i).name().into(),
+                        value: v.param(i).get(&v.params),
                         range: v.ranges.iter().find(|r| r.0 == i).map(|r| r.1.bounds()),
                     })
                     .collect(),
@@ -83,7 +82,7 @@ impl Study {
             hidden_params: config
                 .hidden_params()
                 .iter()
-                .map(|p| p.name.into())
+                .map(|p| p.name().into())
                 .collect(),
             variants,
             paper_reference: vec![

@@ -62,7 +62,7 @@ pub fn write_sweep_over_seeds_csv(
         "trials",
         "actions",
     ]);
-    header.extend(param_header());
+    header.extend(param_header(None));
     header.extend(strings(&[
         "mean_of_seed_means",
         "ci95_half_width",
@@ -90,7 +90,7 @@ pub fn write_sweep_over_seeds_csv(
                 trials.to_string(),
                 "greedy".to_string(),
             ];
-            row.extend(param_cells(&cell));
+            row.extend(param_cells(&cell.into()));
             row.extend([
                 num(o.mean),
                 opt(o.ci95),
