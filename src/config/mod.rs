@@ -60,18 +60,18 @@ pub struct Config {
 pub const NEAR_RELATIVE: f64 = 0.01;
 
 /// The largest relative difference over every parameter, and in which.
-fn relative_distance(a: &CartPoleParams, b: &CartPoleParams) -> (f64, &'static str) {
-    crate::env::PARAMS
-        .iter()
+fn relative_distance(a: &EnvParams, b: &EnvParams) -> (f64, &'static str) {
+    a.kind()
+        .params()
         .map(|spec| {
-            let (x, y) = ((spec.get)(a), (spec.get)(b));
+            let (x, y) = (spec.get(a), spec.get(b));
             let scale = x.abs().max(y.abs());
             let d = if scale == 0.0 {
                 0.0
             } else {
                 (x - y).abs() / scale
             };
-            (d, spec.name)
+            (d, spec.name())
         })
         .fold((0.0, "none"), |m, d| if d.0 > m.0 { d } else { m })
 }

@@ -6,7 +6,7 @@ use super::trials::{run_trials, EvalSettings, EvalWorkspace};
 use super::ContextMode;
 use crate::agent::Agent;
 use crate::config::ResolvedVariant;
-use crate::env::CartPoleParams;
+use crate::env::{CartPoleParams, EnvParams, ParamRef};
 use crate::error::Result;
 use crate::stats::mean_std;
 
@@ -16,15 +16,15 @@ use crate::stats::mean_std;
 /// reversed one (−10). Each slice: the parameters it fixes (name, value), and its base.
 pub fn slices(config: &crate::config::Config) -> Vec<(Vec<(&'static str, f64)>, CartPoleParams)> {
     let base = config.base_params();
-    let fixed: Vec<&'static crate::env::ParamSpec> = config
+    let fixed: Vec<ParamRef> = config
         .hidden_params()
         .into_iter()
-        .filter(|p| !matches!(p.name, "masspole" | "length"))
+        .filter(|p| !matches!(p.name(), "masspole" | "length"))
         .collect();
-    let tuple = |p: &CartPoleParams| -> Vec<(&'static str, f64)> {
+    let tuple = |p: &EnvParams| -> Vec<(&'static str, f64)> {
         fixed
             .iter()
-            .map(|spec| (spec.name, (spec.get)(p)))
+            .map(|spec| (spec.name(), spec.get(p)))
             .collect()
     };
     let mut out = vec![(tuple(&base), base)];
@@ -35,11 +35,12 @@ pub fn slices(config: &crate::config::Config) -> Vec<(Vec<(&'static str, f64)>, 
         }
         let mut p = base;
         for (spec, (_, value)) in fixed.iter().zip(&t) {
-            (spec.set)(&mut p, *value);
+            spec.set(&mut p, *value);
         }
         out.push((t, p));
     }
-    out
+    // A study sweeps CartPole only (it refuses other kinds).
+    out.into_iter().map(|(t, p)| (t, *p.cartpole())).collect()
 }
 
 /// A grid of pole masses × half-lengths, evaluated with the learned context.
