@@ -31,6 +31,9 @@ fn every_shipped_config_trains_to_the_same_bytes_at_every_level() {
             let o = bin()
                 .args(["train", "-q", "-c"])
                 .arg(config)
+                // Enough updates to cover every kernel the run uses; Pendulum's families
+                // train for thousands of episodes, which the bytes do not need.
+                .args(["--set", "train.max_episodes=240"])
                 .arg("--out")
                 .arg(&out)
                 .current_dir(tmp.path())
