@@ -322,6 +322,30 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.entropy_coef",
         ),
         (with(r#""train": {"aux_weight": -1}"#), "train.aux_weight"),
+        (
+            with(r#""train": {"sac": {"tau": 0.5}}"#),
+            "train.sac: SAC's settings, and train.algorithm is \"reinforce\"",
+        ),
+        (
+            with(r#""train": {"algorithm": "sac", "sac": {"tau": 0}}"#),
+            "train.sac.tau: 0 must be in (0, 1]",
+        ),
+        (
+            with(r#""train": {"algorithm": "sac", "sac": {"batch_size": 0}}"#),
+            "train.sac.batch_size: must be at least 1",
+        ),
+        (
+            with(r#""train": {"algorithm": "sac", "sac": {"replay": 10}}"#),
+            "train.sac.replay: unknown field `replay`",
+        ),
+        (
+            with(r#""agent": {"method": "rl2"}, "train": {"algorithm": "sac"}"#),
+            "agent.method: train.algorithm \"sac\" does not train agent.method \"rl2\" yet",
+        ),
+        (
+            with(r#""agent": {"encoder": "pearl"}, "train": {"algorithm": "sac"}"#),
+            "agent.encoder: train.algorithm \"sac\" does not train PEARL's sampled posterior yet",
+        ),
         (with(r#""train": {"kl_weight": -0.1}"#), "train.kl_weight"),
         (
             with(r#""train": {"kl_weight": 0.5}"#),
@@ -342,7 +366,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (with(r#""train": {"eval_every": 0}"#), "train.eval_every"),
         (
-            with(r#""train": {"algorithm": "sac"}"#),
+            with(r#""train": {"algorithm": "dqn"}"#),
             "train.algorithm: unknown variant",
         ),
         (
@@ -502,7 +526,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        132,
+        138,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -1,11 +1,12 @@
 //! Learning algorithms: given a batch of episodes collected by the trainer, compute the loss,
 //! its gradients and take optimizer steps. One enum, one variant per algorithm
-//! ([`reinforce`], [`ppo`]), chosen by `train.algorithm`; the trainer only calls
+//! ([`reinforce`], [`ppo`], [`sac`]), chosen by `train.algorithm`; the trainer only calls
 //! [`Algorithm::update`].
 
 pub mod maml;
 pub mod ppo;
 pub mod reinforce;
+pub mod sac;
 pub mod warmup;
 
 use crate::agent::Agent;
@@ -94,14 +95,17 @@ pub struct UpdateStats {
 pub enum Algorithm {
     Reinforce(Box<Reinforce>),
     Ppo(Box<Ppo>),
+    /// SAC owns its critics, temperature and replay buffer.
+    Sac(Box<sac::Sac>),
 }
 
 impl Algorithm {
-    /// The algorithm a config asks for (the one registration point).
-    pub fn new(cfg: &crate::config::TrainConfig) -> Algorithm {
-        match cfg.algorithm {
+    /// The algorithm a config asks for (the one registration point), for `agent` and `seed`.
+    pub fn new(config: &crate::config::Config, agent: &Agent, seed: u64) -> Algorithm {
+        match config.train.algorithm {
             AlgorithmKind::Reinforce => Algorithm::Reinforce(Box::default()),
             AlgorithmKind::Ppo => Algorithm::Ppo(Box::default()),
+            AlgorithmKind::Sac => Algorithm::Sac(Box::new(sac::Sac::new(config, agent, seed))),
         }
     }
 
@@ -119,6 +123,7 @@ impl Algorithm {
         match self {
             Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update),
             Algorithm::Ppo(p) => p.update(learner, batch, episodes, cfg, update, rng),
+            Algorithm::Sac(s) => s.update(learner, batch, update, rng),
         }
     }
 }

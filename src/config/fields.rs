@@ -77,7 +77,7 @@ fn rows() -> Vec<Row> {
         field!(agent.conditioning, "how z enters the policy: concatenated to the state; \"film\": scale and shift of every hidden pre-activation; \"film-output\": a gain per output logit"),
         field!(agent.film_gain, "multiplier of FiLM's coefficients γ(z), β(z) (with Adam, a learning-rate multiplier of FiLM's generator)"),
         field!(agent.reencode_every, "evaluation only: every K steps re-encode z from the episode's own last probe_steps transitions (0: never)"),
-        field!(train.algorithm, "REINFORCE, or PPO (clipped surrogate, a value head on [s, z], GAE(λ))"),
+        field!(train.algorithm, "REINFORCE; PPO (clipped surrogate, a value head on [s, z], GAE(λ)); or SAC (off-policy: twin critics, a replay buffer, automatic temperature; the encoder learns from the critics' loss)"),
         field!(train.value_hidden, "PPO: hidden widths of the value head [s, z] → … → 1"),
         field!(train.gae_lambda, "PPO: λ of GAE(λ), in [0, 1]"),
         field!(train.ppo_epochs, "PPO: passes over each batch"),
@@ -85,6 +85,14 @@ fn rows() -> Vec<Row> {
         field!(train.clip, "PPO: the ratio π/π_old is clipped to [1 − clip, 1 + clip], clip in (0, 1)"),
         field!(train.value_coef, "PPO: weight of the value loss ½ mean (V − R)²"),
         field!(train.value_trains_encoder, "PPO: the value loss's gradient reaches the encoder through z"),
+        field!(train.sac.critic_hidden, "SAC: hidden widths of each twin critic [s, z, a] → … → 1 (discrete: [s, z] → … → one Q per action)"),
+        field!(train.sac.replay_size, "SAC: transitions the replay buffer keeps (the oldest go first)"),
+        field!(train.sac.batch_size, "SAC: transitions per gradient step, drawn uniformly from the buffer"),
+        field!(train.sac.updates_per_step, "SAC: gradient steps per environment step of the episodes (probes excluded), up to 64"),
+        field!(train.sac.learning_starts, "SAC: transitions in the buffer before the first gradient step"),
+        field!(train.sac.tau, "SAC: Polyak step of the target critics after every gradient step, in (0, 1]"),
+        field!(train.sac.critic_learning_rate, "SAC: Adam step size of the critics, the encoder and the temperature (train.learning_rate is the actor's)"),
+        field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: −1 for a continuous action, 0.98 ln |A| for a discrete one)"),
         field!(train.episodes_per_update, "episodes per gradient update; a multiple of the number of training variants"),
         field!(train.learning_rate, "Adam step size"),
         field!(train.gamma, "discount of the returns-to-go, in (0, 1]"),
@@ -127,8 +135,13 @@ pub fn fields() -> Vec<Field> {
     let rows = rows();
     let row = |r: &Row| {
         let default = (r.value)(&default_config());
-        let section = &defaults[r.path[0]];
-        let omitted = r.path.len() == 2 && section.get(r.path[1]).is_none();
+        // Left out of the recorded defaults at some level of its path (`train.sac.*`: the
+        // whole section is).
+        let omitted = r.path.len() >= 2
+            && r.path
+                .iter()
+                .try_fold(&defaults, |v, key| v.get(*key))
+                .is_none();
         Field {
             path: r.path.join("."),
             kind: (r.kind)(),
@@ -209,7 +222,7 @@ pub fn fields() -> Vec<Field> {
             omitted_at_default: false,
         });
     }
-    for r in rows.iter().filter(|r| r.path.len() == 2) {
+    for r in rows.iter().filter(|r| r.path.len() >= 2) {
         out.push(row(r));
     }
     out
@@ -227,14 +240,22 @@ pub fn effective_json(config: &Config) -> Value {
     for (key, value) in top.iter_mut() {
         let section: Vec<&Row> = rows
             .iter()
-            .filter(|r| r.path.len() == 2 && r.path[0] == key)
+            .filter(|r| r.path.len() >= 2 && r.path[0] == key)
             .collect();
         if section.is_empty() {
             continue;
         }
         let mut map = Map::new();
         for r in section {
-            map.insert(r.path[1].to_string(), (r.value)(config));
+            if r.path.len() == 2 {
+                map.insert(r.path[1].to_string(), (r.value)(config));
+            } else {
+                // A subsection (`train.sac`): its fields in one object.
+                let sub = map
+                    .entry(r.path[1].to_string())
+                    .or_insert_with(|| Value::Object(Map::new()));
+                sub[r.path[2]] = (r.value)(config);
+            }
         }
         // A field the table lacks (a test fails on it) is still shown, as recorded.
         if let Value::Object(recorded) = value {
@@ -629,10 +650,11 @@ mod tests {
             .collect();
         let mut pruned = full.clone();
         for p in &omitted {
-            let (section, key) = p.split_once('.').unwrap();
-            let section = pruned[section].as_object_mut().unwrap();
-            if recorded[p.split_once('.').unwrap().0].get(key).is_none() {
-                section.shift_remove(key);
+            // `train.sac.tau` is left out with its whole subsection, `train.sac`.
+            let mut parts = p.split('.');
+            let (section, key) = (parts.next().unwrap(), parts.next().unwrap());
+            if recorded[section].get(key).is_none() {
+                pruned[section].as_object_mut().unwrap().shift_remove(key);
             }
         }
         assert_eq!(pruned.to_string(), recorded.to_string());

@@ -10,6 +10,7 @@ pub mod agent;
 mod check;
 pub mod eval;
 pub mod fields;
+pub mod sac;
 pub mod train;
 pub mod variants;
 
@@ -19,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, ProbePolicy, Squash};
 pub use eval::EvalConfig;
+pub use sac::SacConfig;
 pub use train::{AlgorithmKind, Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 // Where the config's "did you mean" comes from (env, run and cli use it too).
@@ -242,6 +244,7 @@ impl Config {
         self.train.validate(self.train_variants.len())?;
         self.validate_applicable_weights()?;
         self.validate_continuous()?;
+        self.validate_sac()?;
         let t = &self.train;
         if t.algorithm == AlgorithmKind::Ppo {
             let set = [
@@ -359,6 +362,75 @@ impl Config {
                 "{field}: {what} does not take continuous actions yet, and env.kind \"{}\" \
                  has them; remove {field} (or set it to its default)",
                 kind.name()
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// SAC's section only with SAC; and under SAC, what it does not train yet is refused
+    /// (RL², MAML, a learned probe, PEARL's posterior, the context objectives and their
+    /// warm-up) with the field named.
+    fn validate_sac(&self) -> std::result::Result<(), String> {
+        let (a, t) = (&self.agent, &self.train);
+        if t.algorithm != AlgorithmKind::Sac {
+            if !t.sac.is_default() {
+                return Err(format!(
+                    "train.sac: SAC's settings, and train.algorithm is \"{}\"; set \
+                     train.algorithm = \"sac\" or remove train.sac",
+                    match t.algorithm {
+                        AlgorithmKind::Ppo => "ppo",
+                        _ => "reinforce",
+                    }
+                ));
+            }
+            return Ok(());
+        }
+        let refused = [
+            (
+                "agent.method",
+                a.method == Method::Rl2,
+                "agent.method \"rl2\"",
+            ),
+            (
+                "agent.method",
+                a.method == Method::Maml,
+                "agent.method \"maml\"",
+            ),
+            (
+                "agent.probe_policy",
+                a.probe_policy == ProbePolicy::Learned,
+                "a learned probe",
+            ),
+            (
+                "agent.encoder",
+                a.encoder == EncoderKind::Pearl,
+                "PEARL's sampled posterior",
+            ),
+            (
+                "train.aux_weight",
+                t.aux_weight != 0.0,
+                "a context objective",
+            ),
+            (
+                "train.decoder_weight",
+                t.decoder_weight != 0.0,
+                "a context objective",
+            ),
+            (
+                "train.context_warmup_updates",
+                t.context_warmup_updates != 0,
+                "a context warm-up",
+            ),
+            (
+                "train.policy_gradient_to_encoder",
+                !t.policy_gradient_to_encoder,
+                "stopping the gradient at z (SAC's encoder learns from the critics' loss)",
+            ),
+        ];
+        match refused.iter().find(|(_, on, _)| *on) {
+            Some((field, _, what)) => Err(format!(
+                "{field}: train.algorithm \"sac\" does not train {what} yet; remove {field} \
+                 (or set it to its default)"
             )),
             None => Ok(()),
         }
@@ -903,10 +975,16 @@ mod tests {
             "{err}"
         );
         // Two names are listed as "`a` or `b`".
+        let text = r#"{"train_variants": [{"name": "a"}], "agent": {"z_squash": 5}}"#;
+        let err = Config::from_json(text).unwrap_err();
+        assert!(
+            err.contains("in quotes: `none` or `tanh`; found `5`"),
+            "{err}"
+        );
         let text = r#"{"train_variants": [{"name": "a"}], "train": {"algorithm": 5}}"#;
         let err = Config::from_json(text).unwrap_err();
         assert!(
-            err.contains("in quotes: `reinforce` or `ppo`; found `5`"),
+            err.contains("in quotes: `reinforce`, `ppo`, `sac`; found `5`"),
             "{err}"
         );
         for (typo, near) in [

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::check::{at_least_one, at_most, non_negative, positive};
+use super::SacConfig;
 pub use crate::data::returns::Baseline;
 
 /// The learning algorithm (`train.algorithm`).
@@ -14,6 +15,9 @@ pub enum AlgorithmKind {
     Reinforce,
     /// PPO: clipped surrogate, a value head on `(s, z)`, GAE(λ).
     Ppo,
+    /// Soft actor-critic: off-policy, twin critics on `(s, z, a)`, a replay buffer, automatic
+    /// temperature ([`super::SacConfig`]).
+    Sac,
 }
 
 impl AlgorithmKind {
@@ -68,6 +72,9 @@ pub struct TrainConfig {
     /// off: `z` is a constant input of the value head.
     #[serde(skip_serializing_if = "is_false")]
     pub value_trains_encoder: bool,
+    /// SAC's settings (`algorithm = "sac"` only; omitted from a checkpoint at its defaults).
+    #[serde(skip_serializing_if = "SacConfig::is_default")]
+    pub sac: SacConfig,
     /// Episodes per gradient update; a multiple of the number of training variants.
     pub episodes_per_update: usize,
     /// Adam step size.
@@ -207,6 +214,7 @@ impl Default for TrainConfig {
             clip: 0.2,
             value_coef: 0.5,
             value_trains_encoder: false,
+            sac: SacConfig::default(),
             episodes_per_update: 6,
             learning_rate: 0.003,
             gamma: 0.99,
@@ -337,6 +345,7 @@ impl TrainConfig {
         at_least_one("train.eval_every", t.eval_every)?;
         at_least_one("train.solve_streak", t.solve_streak)?;
         t.validate_ppo()?;
+        t.sac.validate()?;
         if !t.eval_gate.is_finite() {
             return Err(format!(
                 "train.eval_gate: {} must be a finite number",

@@ -1,10 +1,11 @@
 //! What experience looks like: the probe and the encoder's input layout ([`probe`]), the
-//! steps of a batch of episodes ([`buffer`]), returns and advantages ([`returns`]), and the
+//! steps of a batch of episodes ([`buffer`]), returns and advantages ([`returns`]), an off-policy replay buffer ([`replay`]), and the
 //! run's hidden parameters as normalised targets ([`hidden`]). Knows nothing of networks.
 
 pub mod buffer;
 pub mod hidden;
 pub mod probe;
+pub mod replay;
 pub mod returns;
 
 pub use buffer::Buffer;

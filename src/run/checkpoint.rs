@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::config::{Config, EncoderKind};
+use crate::config::{AlgorithmKind, Config, EncoderKind};
 use crate::error::{Error, Result};
 use crate::fsio::{names, write_atomic};
 use crate::nn::{Mlp, Params};
@@ -168,8 +168,9 @@ impl Checkpoint {
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
         ck.agent()?;
-        if ck.state.is_some() {
-            // Everything a resume would check: networks, optimizers, best parameters.
+        if ck.state.is_some() && ck.config.train.algorithm != AlgorithmKind::Sac {
+            // Everything a resume would check: networks, optimizers, best parameters (a SAC
+            // run is not resumable: `trainer` says so).
             ck.trainer()?;
         }
         Ok(ck)

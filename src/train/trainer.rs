@@ -20,6 +20,10 @@ use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
 
+/// Why a SAC checkpoint cannot continue.
+pub const SAC_NOT_RESUMABLE: &str = "train.algorithm \"sac\": a SAC run cannot be resumed (its \
+     replay buffer, critics and temperature are not checkpointed); train it again";
+
 /// A run in progress: its agent, objectives, algorithm and [`TrainerState`].
 pub struct Trainer {
     pub config: Config,
@@ -80,7 +84,7 @@ impl Trainer {
         Trainer {
             eval_ws: EvalWorkspace::new(&agent),
             cache: agent.new_cache(),
-            algorithm: Algorithm::new(&config.train),
+            algorithm: Algorithm::new(&config, &agent, seed),
             warmup: Warmup::default(),
             state: TrainerState {
                 adam: Adam::new(config.train.learning_rate, num_params),
@@ -303,6 +307,9 @@ impl Trainer {
         networks: &[(String, Vec<usize>, Vec<f64>)],
         state: TrainerState,
     ) -> Result<Trainer, String> {
+        if config.train.algorithm == AlgorithmKind::Sac {
+            return Err(SAC_NOT_RESUMABLE.into());
+        }
         let mut t = Trainer::new(config, seed);
         load_networks(&mut t, networks)?;
         let n = t.state.adam.m.len();

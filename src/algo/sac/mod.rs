@@ -1,0 +1,340 @@
+//! Soft actor-critic (Haarnoja et al. 2018; for discrete actions Christodoulou 2019), off-policy,
+//! in the trainer's loop: each update's episodes (collected by the agent's policy, sampling)
+//! go into a replay buffer, then `updates_per_step` gradient steps per environment step of the
+//! episodes proper are taken, each on `batch_size` transitions drawn uniformly:
+//! 1. **Contexts.** `z = encoder(input of each transition's episode)` (zero for the
+//!    context-free baseline), kept for the step.
+//! 2. **Targets** ([`loss::soft_targets`]): the target critics and the policy at `s′`, no
+//!    gradient; termination masks the future, truncation does not.
+//! 3. **Critics** ([`loss::critic_loss_and_backward`]): both critics' squared Bellman errors;
+//!    their gradient reaches the encoder through `z` — the encoder is trained by the critics'
+//!    loss, as PEARL's is — and critics and encoder take one Adam step each
+//!    (`train.sac.critic_learning_rate`).
+//! 4. **Actor** ([`loss::actor_loss_and_backward`]) on the same transitions with `z` held
+//!    fixed (detached, as PEARL's actor sees it): one Adam step of the policy
+//!    (`train.learning_rate`).
+//! 5. **Temperature**: one Adam step of `log α` towards `target_entropy`.
+//! 6. **Targets' Polyak step** `θ̄ ← τ θ + (1 − τ) θ̄`.
+//!
+//! No step clips gradients (SAC's practice); a NaN or infinity still stops training. Every
+//! random draw (the transitions, the actor's and the target's `ε`) comes from the training
+//! stream. The replay buffer, critics and temperature are not stored in a checkpoint: a SAC
+//! run cannot be resumed ([`crate::train::Trainer::resume`] says so).
+
+pub mod loss;
+
+#[cfg(test)]
+mod tests;
+
+use rand_distr::{Distribution, StandardNormal};
+
+use super::{clip_and_step, Learner, LossStats, UpdateStats};
+use crate::agent::{Agent, EncoderCache};
+use crate::config::{Config, SacConfig};
+use crate::data::probe::Scales;
+use crate::data::replay::{Replay, ReplayBatch, Step};
+use crate::error::Result;
+use crate::nn::{Adam, Mat, Mlp, Params};
+use crate::rng::{init_stream, Rng};
+use crate::rollout::EpisodeBatch;
+use loss::{ActionInput, LossWorkspace, Transitions};
+
+/// The temperature's one parameter, `log α`, with its gradient.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LogAlpha {
+    value: [f64; 1],
+    grad: [f64; 1],
+}
+
+impl LogAlpha {
+    pub fn alpha(&self) -> f64 {
+        self.value[0].exp()
+    }
+}
+
+impl Params for LogAlpha {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
+        f(&mut self.value, &mut self.grad);
+    }
+
+    fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
+        f(&self.value, &self.grad);
+    }
+}
+
+/// SAC's networks, optimizers, replay buffer and scratch.
+#[derive(Debug, Clone)]
+pub struct Sac {
+    pub critics: [Mlp; 2],
+    pub targets: [Mlp; 2],
+    pub log_alpha: LogAlpha,
+    pub replay: Replay,
+    critic_adam: Adam,
+    encoder_adam: Adam,
+    actor_adam: Adam,
+    alpha_adam: Adam,
+    settings: SacConfig,
+    gamma: f64,
+    target_entropy: f64,
+    input: ActionInput,
+    /// Gradient steps owed but not yet taken (the fraction of `updates_per_step` × steps).
+    owed: f64,
+    ws: Workspace,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Workspace {
+    batch: ReplayBatch,
+    z: Mat,
+    dz: Mat,
+    y: Vec<f64>,
+    eps: Vec<f64>,
+    eps_next: Vec<f64>,
+    encoder: EncoderCache,
+    loss: LossWorkspace,
+    row: Vec<f64>,
+}
+
+impl Sac {
+    /// Fresh critics (`agent.activation`, each from its own initialisation stream, `"critic-1"`
+    /// and `"critic-2"`),
+    /// targets equal to them, `α = 1`, an empty replay buffer.
+    pub fn new(config: &Config, agent: &Agent, seed: u64) -> Sac {
+        let s = config.train.sac.clone();
+        let kind = config.kind();
+        let d = kind.obs_dim();
+        let latent = agent.latent_dim();
+        let (input, extra, outputs, target_entropy) = if kind.continuous() {
+            let scale = Scales::of(kind).action;
+            (ActionInput::Continuous { scale }, 1, 1, -1.0)
+        } else {
+            let n = agent.policy.net.outputs();
+            (ActionInput::Discrete, 0, n, 0.98 * (n as f64).ln())
+        };
+        let mut sizes = vec![d + latent + extra];
+        sizes.extend(&s.critic_hidden);
+        sizes.push(outputs);
+        let critic = |name: &str| {
+            Mlp::new(
+                &sizes,
+                config.agent.activation,
+                1.0,
+                &mut init_stream(seed, name),
+            )
+        };
+        let critics = [critic("critic-1"), critic("critic-2")];
+        let lr = config.train.learning_rate;
+        Sac {
+            targets: critics.clone(),
+            critic_adam: Adam::new(
+                s.critic_learning_rate,
+                critics[0].num_params() + critics[1].num_params(),
+            ),
+            encoder_adam: Adam::new(s.critic_learning_rate, agent.encoder.num_params()),
+            actor_adam: Adam::new(lr, agent.policy.num_params()),
+            alpha_adam: Adam::new(s.critic_learning_rate, 1),
+            critics,
+            log_alpha: LogAlpha::default(),
+            replay: Replay::new(s.replay_size, d, agent.input_width()),
+            target_entropy: s.target_entropy.unwrap_or(target_entropy),
+            gamma: config.train.gamma,
+            input,
+            settings: s,
+            owed: 0.0,
+            ws: Workspace::default(),
+        }
+    }
+
+    /// Store the batch's episodes, then take the gradient steps they pay for.
+    pub fn update(
+        &mut self,
+        learner: &mut Learner,
+        batch: &EpisodeBatch,
+        update: usize,
+        rng: &mut Rng,
+    ) -> Result<UpdateStats> {
+        let agent = &mut *learner.agent;
+        let steps = self.store(agent, batch);
+        if self.replay.len() < self.settings.learning_starts {
+            return Ok(UpdateStats::default());
+        }
+        self.owed += self.settings.updates_per_step * steps as f64;
+        let n = self.owed.floor();
+        self.owed -= n;
+        let mut sum = UpdateStats::default();
+        for _ in 0..n as usize {
+            let s = self.gradient_step(agent, rng, update)?;
+            sum.loss.loss += s.loss.loss;
+            sum.loss.policy_loss += s.loss.policy_loss;
+            sum.loss.value_loss += s.loss.value_loss;
+            sum.loss.entropy += s.loss.entropy;
+            sum.grad_norm += s.grad_norm;
+        }
+        if n > 0.0 {
+            let k = 1.0 / n;
+            sum.loss.loss *= k;
+            sum.loss.policy_loss *= k;
+            sum.loss.value_loss *= k;
+            sum.loss.entropy *= k;
+            sum.grad_norm *= k;
+        }
+        Ok(sum)
+    }
+
+    /// Every episode's steps into the replay buffer (the last one's next state is the batch's
+    /// final observation); returns the steps stored.
+    fn store(&mut self, agent: &Agent, batch: &EpisodeBatch) -> usize {
+        let buf = &batch.buffer;
+        let d = agent.policy.obs_dim();
+        let mut stored = 0;
+        for e in 0..batch.len() {
+            self.replay.start_episode(batch.features.row(e));
+            let rows = buf.episode_rows(e);
+            self.ws.row.resize(buf.inputs.cols(), 0.0);
+            agent
+                .policy
+                .write_input(&batch.final_obs()[e], batch.z.row(e), &mut self.ws.row);
+            for (k, &r) in rows.iter().enumerate() {
+                let next = match rows.get(k + 1) {
+                    Some(&n) => &buf.inputs.row(n)[..d],
+                    None => &self.ws.row[..d],
+                };
+                let action = if buf.continuous {
+                    buf.values[r]
+                } else {
+                    buf.actions[r] as f64
+                };
+                self.replay.push(Step {
+                    obs: &buf.inputs.row(r)[..d],
+                    action,
+                    reward: buf.rewards[r],
+                    next_obs: next,
+                    terminated: buf.terminated[r],
+                });
+                stored += 1;
+            }
+        }
+        stored
+    }
+
+    /// One gradient step of critics (and encoder), actor and temperature (module docs).
+    fn gradient_step(
+        &mut self,
+        agent: &mut Agent,
+        rng: &mut Rng,
+        update: usize,
+    ) -> Result<UpdateStats> {
+        let m = self.settings.batch_size;
+        let ws = &mut self.ws;
+        self.replay.sample(m, rng, &mut ws.batch);
+        let latent = agent.latent_dim();
+        if agent.context_free() {
+            ws.z.set_shape(m, latent);
+            ws.z.fill(0.0);
+        } else {
+            let z = agent.encode(&ws.batch.features, None, &mut ws.encoder);
+            ws.z.copy_from(z);
+        }
+        ws.eps.clear();
+        ws.eps_next.clear();
+        if matches!(self.input, ActionInput::Continuous { .. }) {
+            for _ in 0..m {
+                ws.eps_next.push(StandardNormal.sample(rng));
+            }
+            for _ in 0..m {
+                ws.eps.push(StandardNormal.sample(rng));
+            }
+        }
+        let t = Transitions {
+            obs: &ws.batch.obs,
+            next_obs: &ws.batch.next_obs,
+            actions: &ws.batch.actions,
+            rewards: &ws.batch.rewards,
+            terminated: &ws.batch.terminated,
+            z: &ws.z,
+        };
+        let alpha = self.log_alpha.alpha();
+        loss::soft_targets(
+            &agent.policy,
+            &self.targets,
+            &t,
+            self.input,
+            alpha,
+            self.gamma,
+            &ws.eps_next,
+            &mut ws.loss,
+            &mut ws.y,
+        );
+
+        // Critics, and the encoder through z.
+        self.critics.iter_mut().for_each(|c| c.zero_grad());
+        let critic_loss = loss::critic_loss_and_backward(
+            &mut self.critics,
+            &t,
+            self.input,
+            &ws.y,
+            &mut ws.loss,
+            &mut ws.dz,
+        );
+        let [c0, c1] = &mut self.critics;
+        let grad_norm = clip_and_step(
+            &mut [c0 as &mut dyn Params, c1],
+            &mut self.critic_adam,
+            f64::INFINITY,
+            update,
+        )?;
+        if !agent.context_free() {
+            agent.encoder.zero_grad();
+            agent
+                .encoder
+                .backward(&ws.batch.features, &mut ws.encoder, &ws.dz, None);
+            clip_and_step(
+                &mut [&mut agent.encoder],
+                &mut self.encoder_adam,
+                f64::INFINITY,
+                update,
+            )?;
+        }
+
+        // Actor, with z held at this step's contexts.
+        agent.policy.zero_grad();
+        let actor = loss::actor_loss_and_backward(
+            &mut agent.policy,
+            &mut self.critics,
+            &t,
+            self.input,
+            alpha,
+            &ws.eps,
+            &mut ws.loss,
+        );
+        clip_and_step(
+            &mut [&mut agent.policy],
+            &mut self.actor_adam,
+            f64::INFINITY,
+            update,
+        )?;
+
+        // Temperature.
+        self.log_alpha.grad[0] = loss::temperature_grad(actor.mean_log_prob, self.target_entropy);
+        clip_and_step(
+            &mut [&mut self.log_alpha],
+            &mut self.alpha_adam,
+            f64::INFINITY,
+            update,
+        )?;
+
+        for (target, critic) in self.targets.iter_mut().zip(&self.critics) {
+            loss::soft_update(target, critic, self.settings.tau);
+        }
+        Ok(UpdateStats {
+            loss: LossStats {
+                loss: critic_loss + actor.loss,
+                policy_loss: actor.loss,
+                value_loss: critic_loss,
+                entropy: -actor.mean_log_prob,
+                ..LossStats::default()
+            },
+            grad_norm,
+        })
+    }
+}

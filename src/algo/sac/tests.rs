@@ -1,0 +1,355 @@
+use super::loss::{
+    actor_loss_and_backward, critic_loss_and_backward, soft_targets, soft_update, temperature_grad,
+    ActionInput, LossWorkspace, Transitions,
+};
+use super::*;
+use crate::algo::Algorithm;
+use crate::config::{Config, EncoderKind};
+use crate::data::replay::ReplayBatch;
+use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+use crate::train::Trainer;
+use rand::SeedableRng;
+
+/// A small SAC run's config: Pendulum (continuous) or CartPole (discrete), the gradient
+/// steps starting with the first batch.
+fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config {
+    let env = if continuous {
+        r#""env": {"kind": "pendulum", "max_steps": 12},
+           "train_variants": [
+             {"name": "light", "params": {"m": 0.4, "l": 0.5}},
+             {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
+           "eval": {"threshold": -100},"#
+    } else {
+        r#""train_variants": [
+             {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
+             {"name": "heavy", "params": {"masspole": 0.2, "length": 0.6}}],"#
+    };
+    let mut c = Config::from_json(&format!(
+        r#"{{{env}
+            "agent": {{"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                      "policy_hidden": [6, 4], "encoder_head_init": 1.0}},
+            "train": {{"episodes_per_update": 2, "policy_head_init": 1.0, "algorithm": "sac",
+                      "sac": {{"critic_hidden": [5, 4], "batch_size": 16, "learning_starts": 1,
+                              "updates_per_step": 0.1}}}}}}"#
+    ))
+    .unwrap();
+    c.name = "test".into();
+    edit(&mut c);
+    c.validate().unwrap();
+    c
+}
+
+fn sac(t: &mut Trainer) -> &mut Sac {
+    match &mut t.algorithm {
+        Algorithm::Sac(s) => s,
+        _ => panic!("a SAC run"),
+    }
+}
+
+/// A trainer after one update (its replay buffer filled, a few gradient steps taken), and one
+/// gradient step's transitions with the current encoder's contexts.
+fn step_inputs(config: Config) -> (Trainer, ReplayBatch, Mat) {
+    let mut t = Trainer::new(config, 3);
+    t.update().unwrap();
+    let mut batch = ReplayBatch::default();
+    let s = sac(&mut t);
+    s.replay.sample(16, &mut Rng::seed_from_u64(9), &mut batch);
+    let mut cache = EncoderCache::default();
+    let z = t.agent.encode(&batch.features, None, &mut cache).clone();
+    (t, batch, z)
+}
+
+fn transitions<'a>(b: &'a ReplayBatch, z: &'a Mat) -> Transitions<'a> {
+    Transitions {
+        obs: &b.obs,
+        next_obs: &b.next_obs,
+        actions: &b.actions,
+        rewards: &b.rewards,
+        terminated: &b.terminated,
+        z,
+    }
+}
+
+fn normals(n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = Rng::seed_from_u64(seed);
+    (0..n).map(|_| StandardNormal.sample(&mut rng)).collect()
+}
+
+fn flat(m: &impl Params) -> Vec<f64> {
+    m.flat_params()
+}
+
+/// The critics' loss (targets held fixed) against central differences w.r.t. every critic
+/// parameter, `z`, and — through `z = encoder(input)` — every encoder parameter.
+fn check_critic_loss(config: Config) {
+    let (mut t, b, z) = step_inputs(config);
+    let s = sac(&mut t).clone();
+    let input = s.input;
+    let mut ws = LossWorkspace::default();
+    let mut y = Vec::new();
+    let eps = normals(16, 1);
+    soft_targets(
+        &t.agent.policy,
+        &s.targets,
+        &transitions(&b, &z),
+        input,
+        0.7,
+        0.9,
+        &eps,
+        &mut ws,
+        &mut y,
+    );
+    let loss_at = |critics: &mut [Mlp; 2], z: &Mat| {
+        let mut dz = Mat::default();
+        critic_loss_and_backward(
+            critics,
+            &transitions(&b, z),
+            input,
+            &y,
+            &mut LossWorkspace::default(),
+            &mut dz,
+        )
+    };
+    let mut critics = s.critics.clone();
+    critics.iter_mut().for_each(|c| c.zero_grad());
+    let mut dz = Mat::default();
+    critic_loss_and_backward(
+        &mut critics,
+        &transitions(&b, &z),
+        input,
+        &y,
+        &mut ws,
+        &mut dz,
+    );
+    for k in 0..2 {
+        let analytic = critics[k].flat_grads();
+        let mut x = flat(&critics[k]);
+        let numeric = numeric_grad(&mut x, 1e-6, |p| {
+            let mut c = s.critics.clone();
+            c[k].set_flat_params(p).unwrap();
+            loss_at(&mut c, &z)
+        });
+        assert_grad_close(&format!("critic {k}"), &analytic, &numeric, 1e-5);
+    }
+    let mut zx = z.as_slice().to_vec();
+    let numeric = numeric_grad(&mut zx, 1e-6, |p| {
+        let z = Mat::from_rows(z.rows(), z.cols(), p.to_vec());
+        loss_at(&mut s.critics.clone(), &z)
+    });
+    assert_grad_close("z", dz.as_slice(), &numeric, 1e-5);
+
+    // Into the encoder.
+    let mut agent = t.agent.clone();
+    agent.zero_grad();
+    let mut cache = EncoderCache::default();
+    agent.encode(&b.features, None, &mut cache);
+    agent.encoder.backward(&b.features, &mut cache, &dz, None);
+    let analytic = agent.encoder.flat_grads();
+    let mut x = flat(&agent.encoder);
+    let numeric = numeric_grad(&mut x, 1e-6, |p| {
+        let mut a = t.agent.clone();
+        a.encoder.set_flat_params(p).unwrap();
+        let z = a
+            .encode(&b.features, None, &mut EncoderCache::default())
+            .clone();
+        loss_at(&mut s.critics.clone(), &z)
+    });
+    assert_grad_close("encoder", &analytic, &numeric, 1e-5);
+}
+
+#[test]
+fn the_critics_loss_gradient_matches_central_differences_into_the_encoder() {
+    check_critic_loss(config(true, |_| {}));
+    check_critic_loss(config(false, |_| {}));
+    check_critic_loss(config(true, |c| c.agent.encoder = EncoderKind::Set));
+    check_critic_loss(config(false, |c| c.agent.encoder = EncoderKind::Gru));
+}
+
+/// The actor's loss (`ε`, `z` and the critics fixed) against central differences w.r.t.
+/// every policy parameter, the Gaussian head's log-std included.
+fn check_actor_loss(config: Config) {
+    let (mut t, b, z) = step_inputs(config);
+    let s = sac(&mut t).clone();
+    let eps = normals(16, 2);
+    let loss_at = |policy: &mut crate::agent::Policy| {
+        actor_loss_and_backward(
+            policy,
+            &mut s.critics.clone(),
+            &transitions(&b, &z),
+            s.input,
+            0.3,
+            &eps,
+            &mut LossWorkspace::default(),
+        )
+        .loss
+    };
+    let mut policy = t.agent.policy.clone();
+    policy.zero_grad();
+    actor_loss_and_backward(
+        &mut policy,
+        &mut s.critics.clone(),
+        &transitions(&b, &z),
+        s.input,
+        0.3,
+        &eps,
+        &mut LossWorkspace::default(),
+    );
+    let analytic = policy.flat_grads();
+    let mut x = flat(&policy);
+    let numeric = numeric_grad(&mut x, 1e-6, |p| {
+        let mut pol = t.agent.policy.clone();
+        pol.set_flat_params(p).unwrap();
+        loss_at(&mut pol)
+    });
+    assert_grad_close("policy", &analytic, &numeric, 1e-5);
+}
+
+#[test]
+fn the_actors_loss_gradient_matches_central_differences() {
+    check_actor_loss(config(true, |_| {}));
+    check_actor_loss(config(false, |_| {}));
+    check_actor_loss(config(true, |c| {
+        c.agent.conditioning = crate::config::Conditioning::Film
+    }));
+}
+
+/// Termination masks the future and nothing else does: a transition cut by the time limit
+/// (stored as not terminated) bootstraps from its next state.
+#[test]
+fn only_termination_masks_the_target() {
+    for continuous in [true, false] {
+        let (mut t, mut b, z) = step_inputs(config(continuous, |_| {}));
+        let s = sac(&mut t).clone();
+        let eps = normals(16, 3);
+        let targets = |b: &ReplayBatch| {
+            let mut y = Vec::new();
+            soft_targets(
+                &t.agent.policy,
+                &s.targets,
+                &transitions(b, &z),
+                s.input,
+                0.5,
+                0.9,
+                &eps,
+                &mut LossWorkspace::default(),
+                &mut y,
+            );
+            y
+        };
+        b.terminated.iter_mut().for_each(|x| *x = false);
+        let open = targets(&b);
+        b.terminated.iter_mut().for_each(|x| *x = true);
+        let closed = targets(&b);
+        for i in 0..16 {
+            assert_eq!(closed[i], b.rewards[i], "a terminal target is the reward");
+            assert!(
+                (open[i] - b.rewards[i]).abs() > 1e-9,
+                "a non-terminal target bootstraps"
+            );
+        }
+    }
+}
+
+/// The episodes' last steps reach the replay buffer with the flag the environment gave: on
+/// Pendulum every episode is truncated (never terminated), so no stored transition is
+/// terminal; on CartPole the pole falls early in the first batches, and those are terminal.
+#[test]
+fn truncation_is_stored_as_a_future_and_termination_as_none() {
+    let mut t = Trainer::new(config(true, |_| {}), 4);
+    t.update().unwrap();
+    let mut b = ReplayBatch::default();
+    sac(&mut t)
+        .replay
+        .sample(500, &mut Rng::seed_from_u64(1), &mut b);
+    assert!(b.terminated.iter().all(|x| !x));
+    let mut t = Trainer::new(config(false, |_| {}), 4);
+    t.update().unwrap();
+    let terminal = t.batch.buffer.terminated.iter().filter(|x| **x).count();
+    assert!(terminal > 0);
+    let replay = &sac(&mut t).replay;
+    assert_eq!(replay.len(), t.batch.buffer.len());
+}
+
+/// After a gradient step each target critic is exactly `τ θ + (1 − τ) θ̄` of the critic after
+/// its step and the target before.
+#[test]
+fn the_targets_follow_the_critics_by_tau() {
+    let mut t = Trainer::new(config(true, |c| c.train.sac.tau = 0.25), 5);
+    t.update().unwrap();
+    let mut agent = t.agent.clone();
+    let s = sac(&mut t);
+    let before = s.targets.clone();
+    s.gradient_step(&mut agent, &mut Rng::seed_from_u64(3), 1)
+        .unwrap();
+    for (k, old) in before.iter().enumerate() {
+        let mut want = old.clone();
+        soft_update(&mut want, &s.critics[k], 0.25);
+        assert_eq!(flat(&want), flat(&s.targets[k]));
+        assert_ne!(flat(old), flat(&s.targets[k]), "the target moved");
+    }
+}
+
+/// α grows when the policy's entropy is below the target and shrinks above it.
+#[test]
+fn the_temperature_moves_towards_the_target_entropy() {
+    // E[log π] = −H: entropy 0.2 below a target of 1.0 → dJ/dlog α < 0 → α grows.
+    assert!(temperature_grad(-0.2, 1.0) < 0.0);
+    assert!(temperature_grad(-2.0, 1.0) > 0.0);
+    let mut t = Trainer::new(config(true, |c| c.train.sac.target_entropy = Some(50.0)), 6);
+    t.update().unwrap();
+    assert!(
+        sac(&mut t).log_alpha.alpha() > 1.0,
+        "an unreachable entropy: α grows"
+    );
+    let mut t = Trainer::new(
+        config(true, |c| c.train.sac.target_entropy = Some(-50.0)),
+        6,
+    );
+    t.update().unwrap();
+    assert!(
+        sac(&mut t).log_alpha.alpha() < 1.0,
+        "an entropy far above the target: α shrinks"
+    );
+}
+
+/// The context-free baseline's encoder never moves (its z is 0); the learned context's does.
+#[test]
+fn the_critics_loss_trains_the_encoder_and_only_a_used_one() {
+    for (context, moves) in [
+        (crate::config::ContextKind::Learned, true),
+        (crate::config::ContextKind::None, false),
+    ] {
+        let c = config(true, |c| c.agent.context = context);
+        let mut t = Trainer::new(c, 7);
+        let before = flat(&t.agent.encoder);
+        t.update().unwrap();
+        t.update().unwrap();
+        assert_eq!(flat(&t.agent.encoder) != before, moves, "{context:?}");
+    }
+}
+
+/// Two runs of one seed give the same bits; the updates draw only from the training stream.
+#[test]
+fn a_sac_run_is_reproducible() {
+    let run = || {
+        let mut t = Trainer::new(config(false, |_| {}), 8);
+        for _ in 0..3 {
+            t.update().unwrap();
+        }
+        (flat(&t.agent), flat(&sac(&mut t).critics[0]))
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn continuous_critics_read_the_action() {
+    let c = config(true, |_| {});
+    let mut t = Trainer::new(c, 1);
+    let s = sac(&mut t);
+    assert!(matches!(s.input, ActionInput::Continuous { .. }));
+    assert_eq!(s.critics[0].inputs(), 3 + 3 + 1);
+    let c = config(false, |_| {});
+    let mut t = Trainer::new(c, 1);
+    let s = sac(&mut t);
+    assert_eq!((s.critics[0].inputs(), s.critics[0].outputs()), (4 + 3, 2));
+}

@@ -1,0 +1,89 @@
+//! `train.sac`: the soft actor-critic's settings (`train.algorithm = "sac"` only: with another
+//! algorithm the section must be absent).
+
+use serde::{Deserialize, Serialize};
+
+use super::check::{at_least_one, at_most, positive};
+
+/// SAC's own settings. The actor is the agent's policy (its learning rate is
+/// `train.learning_rate`); the twin critics, their targets, the temperature α and the encoder
+/// (trained by the critics' loss, as PEARL's is) step with `critic_learning_rate`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacConfig {
+    /// Hidden widths of each critic `[s, z, a] → … → 1` (discrete: `[s, z] → … → |A|`).
+    pub critic_hidden: Vec<usize>,
+    /// Transitions the replay buffer keeps (the oldest are dropped first).
+    pub replay_size: usize,
+    /// Transitions per gradient step, drawn uniformly from the replay buffer.
+    pub batch_size: usize,
+    /// Gradient steps per environment step of the episodes proper (probes excluded).
+    pub updates_per_step: f64,
+    /// Transitions in the replay buffer before the first gradient step.
+    pub learning_starts: usize,
+    /// Polyak step of the target critics after every gradient step, in (0, 1].
+    pub tau: f64,
+    /// Adam step size of the critics, the encoder and α.
+    pub critic_learning_rate: f64,
+    /// The entropy α is tuned towards (null: −1 per action dimension for a continuous action,
+    /// 0.98 · ln |A| for a discrete one, Christodoulou's choice).
+    pub target_entropy: Option<f64>,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        SacConfig {
+            critic_hidden: vec![64, 64],
+            replay_size: 100_000,
+            batch_size: 128,
+            updates_per_step: 1.0,
+            learning_starts: 1000,
+            tau: 0.005,
+            critic_learning_rate: 1e-3,
+            target_entropy: None,
+        }
+    }
+}
+
+impl SacConfig {
+    pub(crate) fn is_default(&self) -> bool {
+        *self == SacConfig::default()
+    }
+
+    /// Every setting in range (checked whatever the algorithm, so a typo is caught early).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let s = self;
+        at_most(
+            "train.sac.critic_hidden (number of layers)",
+            s.critic_hidden.len(),
+            16,
+        )?;
+        for (i, &w) in s.critic_hidden.iter().enumerate() {
+            at_least_one(&format!("train.sac.critic_hidden[{i}]"), w)?;
+            at_most(&format!("train.sac.critic_hidden[{i}]"), w, 4096)?;
+        }
+        at_least_one("train.sac.replay_size", s.replay_size)?;
+        at_most("train.sac.replay_size", s.replay_size, 10_000_000)?;
+        at_least_one("train.sac.batch_size", s.batch_size)?;
+        at_most("train.sac.batch_size", s.batch_size, 65_536)?;
+        positive("train.sac.updates_per_step", s.updates_per_step)?;
+        if s.updates_per_step > 64.0 {
+            return Err(format!(
+                "train.sac.updates_per_step: {} is larger than the supported maximum 64",
+                s.updates_per_step
+            ));
+        }
+        if !(s.tau > 0.0 && s.tau <= 1.0) {
+            return Err(format!("train.sac.tau: {} must be in (0, 1]", s.tau));
+        }
+        positive("train.sac.critic_learning_rate", s.critic_learning_rate)?;
+        if let Some(h) = s.target_entropy {
+            if !h.is_finite() {
+                return Err(format!(
+                    "train.sac.target_entropy: {h} must be a finite number (or null)"
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,232 @@
+//! A bounded replay buffer of transitions `(s, a, r, s′, terminated)` for off-policy learning,
+//! each tied to the episode it came from, whose encoder input (the probe's features, or an
+//! oracle's parameters) is kept once per episode while any of its transitions remains.
+//!
+//! When full, a new transition overwrites the oldest; an episode's input is dropped once its
+//! last transition has been. A time-limit truncation is stored as `terminated = false` with the
+//! true next state: the state still has a future, and a critic bootstraps from it.
+
+use std::collections::VecDeque;
+
+use rand::Rng as _;
+
+use crate::nn::Mat;
+use crate::rng::Rng;
+
+/// One transition as pushed.
+#[derive(Debug, Clone, Copy)]
+pub struct Step<'a> {
+    /// The (scaled) observation the action was taken in.
+    pub obs: &'a [f64],
+    /// The action as one number: a continuous action as sampled (before any clip), a discrete
+    /// one's index.
+    pub action: f64,
+    pub reward: f64,
+    pub next_obs: &'a [f64],
+    /// The episode ended here by termination (no future), not by the time limit.
+    pub terminated: bool,
+}
+
+/// Transitions drawn for one gradient step (row `i` of each field is transition `i`).
+#[derive(Debug, Clone, Default)]
+pub struct ReplayBatch {
+    pub obs: Mat,
+    pub next_obs: Mat,
+    pub actions: Vec<f64>,
+    pub rewards: Vec<f64>,
+    pub terminated: Vec<bool>,
+    /// `(M, encoder input width)` the encoder input of each transition's episode.
+    pub features: Mat,
+}
+
+/// The buffer: a ring of transitions and a queue of the episodes they belong to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    capacity: usize,
+    obs_dim: usize,
+    feature_width: usize,
+    obs: Vec<f64>,
+    next_obs: Vec<f64>,
+    actions: Vec<f64>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    /// The sequence number of each transition's episode.
+    episode: Vec<u64>,
+    /// Where the next transition goes.
+    head: usize,
+    len: usize,
+    /// The encoder inputs of the episodes still referenced, oldest (`first_episode`) first.
+    episodes: VecDeque<Vec<f64>>,
+    first_episode: u64,
+}
+
+impl Replay {
+    pub fn new(capacity: usize, obs_dim: usize, feature_width: usize) -> Replay {
+        assert!(
+            capacity > 0,
+            "a replay buffer holds at least one transition"
+        );
+        Replay {
+            capacity,
+            obs_dim,
+            feature_width,
+            obs: Vec::new(),
+            next_obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            terminated: Vec::new(),
+            episode: Vec::new(),
+            head: 0,
+            len: 0,
+            episodes: VecDeque::new(),
+            first_episode: 0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Episodes with at least one transition in the buffer (or just started).
+    pub fn episodes(&self) -> usize {
+        self.episodes.len()
+    }
+
+    /// Start an episode whose encoder input is `features`; its transitions follow.
+    pub fn start_episode(&mut self, features: &[f64]) {
+        assert_eq!(features.len(), self.feature_width, "encoder input width");
+        self.episodes.push_back(features.to_vec());
+    }
+
+    /// Append a transition of the latest episode, overwriting the oldest when full.
+    pub fn push(&mut self, step: Step) {
+        let d = self.obs_dim;
+        assert_eq!(step.obs.len(), d, "observation width");
+        assert_eq!(step.next_obs.len(), d, "next observation width");
+        let episode = self.first_episode + self.episodes.len() as u64 - 1;
+        let i = self.head;
+        if self.len < self.capacity {
+            self.obs.extend_from_slice(step.obs);
+            self.next_obs.extend_from_slice(step.next_obs);
+            self.actions.push(step.action);
+            self.rewards.push(step.reward);
+            self.terminated.push(step.terminated);
+            self.episode.push(episode);
+            self.len += 1;
+        } else {
+            self.obs[i * d..(i + 1) * d].copy_from_slice(step.obs);
+            self.next_obs[i * d..(i + 1) * d].copy_from_slice(step.next_obs);
+            self.actions[i] = step.action;
+            self.rewards[i] = step.reward;
+            self.terminated[i] = step.terminated;
+            self.episode[i] = episode;
+        }
+        self.head = (i + 1) % self.capacity;
+        if self.len == self.capacity {
+            // The oldest transition left is the next to be overwritten.
+            let oldest = self.episode[self.head];
+            while self.first_episode < oldest {
+                self.episodes.pop_front();
+                self.first_episode += 1;
+            }
+        }
+    }
+
+    /// `m` transitions drawn uniformly (with replacement) into `out`.
+    pub fn sample(&self, m: usize, rng: &mut Rng, out: &mut ReplayBatch) {
+        assert!(!self.is_empty(), "sampling an empty replay buffer");
+        let d = self.obs_dim;
+        out.obs.set_shape(m, d);
+        out.next_obs.set_shape(m, d);
+        out.features.set_shape(m, self.feature_width);
+        out.actions.clear();
+        out.rewards.clear();
+        out.terminated.clear();
+        for j in 0..m {
+            let i = rng.random_range(0..self.len);
+            out.obs
+                .row_mut(j)
+                .copy_from_slice(&self.obs[i * d..(i + 1) * d]);
+            out.next_obs
+                .row_mut(j)
+                .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
+            out.actions.push(self.actions[i]);
+            out.rewards.push(self.rewards[i]);
+            out.terminated.push(self.terminated[i]);
+            let e = (self.episode[i] - self.first_episode) as usize;
+            out.features.row_mut(j).copy_from_slice(&self.episodes[e]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn step(x: f64, terminated: bool) -> (Vec<f64>, Vec<f64>, bool) {
+        (vec![x], vec![x + 0.5], terminated)
+    }
+
+    fn push(r: &mut Replay, x: f64) {
+        let (o, n, t) = step(x, false);
+        r.push(Step {
+            obs: &o,
+            action: x,
+            reward: 10.0 * x,
+            next_obs: &n,
+            terminated: t,
+        });
+    }
+
+    #[test]
+    fn a_full_buffer_overwrites_the_oldest_and_drops_episodes_no_longer_referenced() {
+        let mut r = Replay::new(3, 1, 2);
+        r.start_episode(&[0.0, 0.0]);
+        push(&mut r, 1.0);
+        push(&mut r, 2.0);
+        r.start_episode(&[1.0, 1.0]);
+        push(&mut r, 3.0);
+        assert_eq!((r.len(), r.episodes()), (3, 2));
+        // Overwrites 1.0; episode 0 still owns 2.0.
+        push(&mut r, 4.0);
+        assert_eq!(r.episodes(), 2);
+        // Overwrites 2.0: episode 0 has nothing left.
+        push(&mut r, 5.0);
+        assert_eq!((r.len(), r.episodes()), (3, 1));
+        let mut b = ReplayBatch::default();
+        r.sample(200, &mut Rng::seed_from_u64(1), &mut b);
+        let mut seen: Vec<f64> = b.actions.clone();
+        seen.sort_by(f64::total_cmp);
+        seen.dedup();
+        assert_eq!(seen, vec![3.0, 4.0, 5.0]);
+        for j in 0..200 {
+            let x = b.actions[j];
+            assert_eq!(b.obs.row(j), &[x]);
+            assert_eq!(b.next_obs.row(j), &[x + 0.5]);
+            assert_eq!(b.rewards[j], 10.0 * x);
+            assert_eq!(b.features.row(j), &[1.0, 1.0], "its episode's input");
+        }
+    }
+
+    #[test]
+    fn each_transition_keeps_its_own_episodes_input() {
+        let mut r = Replay::new(10, 1, 1);
+        for e in 0..4 {
+            r.start_episode(&[e as f64]);
+            for t in 0..2 {
+                push(&mut r, (10 * e + t) as f64);
+            }
+        }
+        let mut b = ReplayBatch::default();
+        r.sample(100, &mut Rng::seed_from_u64(2), &mut b);
+        for j in 0..100 {
+            let e = (b.actions[j] / 10.0).floor();
+            assert_eq!(b.features.row(j), &[e]);
+        }
+    }
+}
