@@ -69,8 +69,11 @@ impl Level {
             .unwrap_or(Level::Portable)
     }
 
-    /// The level for a value of `METARL_SIMD` (`None` or empty: unset): that level, if the CPU
-    /// has it; an error naming the variable, the value and the levels this CPU runs otherwise.
+    /// The level for a value of `METARL_SIMD`: that level, if the CPU has it; an error naming
+    /// the variable, the value and the levels this CPU runs otherwise. Names are read ignoring
+    /// ASCII case and surrounding spaces (`AVX2`, ` Avx512 `); `None`, the empty string and
+    /// spaces alone are unset (`METARL_SIMD= metarl …` runs the best level, as a shell's
+    /// `export METARL_SIMD=` would otherwise turn every command into an error).
     pub fn from_setting(value: Option<&str>) -> Result<Level, String> {
         let Some(value) = value.map(str::trim).filter(|v| !v.is_empty()) else {
             return Ok(Level::best());
@@ -80,10 +83,13 @@ impl Level {
             .map(|l| l.name())
             .collect::<Vec<_>>()
             .join(", ");
-        let Some(level) = Level::ALL.into_iter().find(|l| l.name() == value) else {
+        let Some(level) = Level::ALL
+            .into_iter()
+            .find(|l| l.name().eq_ignore_ascii_case(value))
+        else {
             return Err(format!(
-                "{ENV_VAR}={value:?} is not a level: use avx512, avx2 or portable (this CPU \
-                 runs {have}), or leave it unset for the best one"
+                "{ENV_VAR}={value:?} is not a level: use avx512, avx2 or portable (any case; this \
+                 CPU runs {have}), or leave it unset or empty for the best one"
             ));
         };
         if !level.supported() {
@@ -173,21 +179,31 @@ mod tests {
     #[test]
     fn settings_parse_and_cap() {
         assert_eq!(Level::from_setting(None), Ok(Level::best()));
+        // Empty or spaces alone: unset, the best level.
+        assert_eq!(Level::from_setting(Some("")), Ok(Level::best()));
         assert_eq!(Level::from_setting(Some(" ")), Ok(Level::best()));
         assert_eq!(Level::from_setting(Some("portable")), Ok(Level::Portable));
+        // Names in any ASCII case, spaces around them ignored.
+        assert_eq!(Level::from_setting(Some("PORTABLE")), Ok(Level::Portable));
+        assert_eq!(Level::from_setting(Some(" Portable ")), Ok(Level::Portable));
         for level in Level::ALL {
-            let got = Level::from_setting(Some(level.name()));
-            if level.supported() {
-                assert_eq!(got, Ok(level));
-            } else {
-                let err = got.unwrap_err();
-                assert!(err.contains("this CPU lacks"), "{err}");
+            let upper = level.name().to_ascii_uppercase();
+            let mixed = format!("{}{}", &upper[..1], &level.name()[1..]); // `Avx512`
+            for name in [level.name(), upper.as_str(), mixed.as_str()] {
+                let got = Level::from_setting(Some(name));
+                if level.supported() {
+                    assert_eq!(got, Ok(level), "{name}");
+                } else {
+                    let err = got.unwrap_err();
+                    assert!(err.contains("this CPU lacks"), "{name}: {err}");
+                }
             }
         }
         let err = Level::from_setting(Some("avx-512")).unwrap_err();
         assert!(
             err.contains("METARL_SIMD=\"avx-512\" is not a level")
-                && err.contains("avx512, avx2 or portable"),
+                && err.contains("avx512, avx2 or portable (any case;")
+                && err.contains("leave it unset or empty"),
             "{err}"
         );
         assert!(Level::supported_levels().contains(&Level::Portable));
