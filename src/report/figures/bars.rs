@@ -5,7 +5,10 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::chart::{error_bar_key, render, run_name, solved_line, ErrorBars};
+use super::chart::{
+    draw_legend, draw_title, legend_height, render, return_top, run_name, solved_label,
+    solved_line, title_height, title_lines, ErrorBars, Key,
+};
 use super::colour::color;
 use crate::error::Result;
 use crate::eval::VariantResult;
@@ -78,17 +81,37 @@ fn bars(
     }
     let per = if colour_by_context { groups.len() } else { 1 };
     let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
-    render(path, (width, 480), |root| {
-        // Headroom above the bars for the legend (groups, threshold, error bars).
-        let ymax = results
-            .iter()
-            .map(|r| r.error_bar().1)
-            .filter(|v| v.is_finite())
-            .fold(threshold.max(200.0), f64::max)
-            * (1.25 + 0.05 * groups.len() as f64);
+    // The legend: a strip between the title and the plot, in rows from the plot's left edge
+    // (margin + y label area). Inside the plot it covered the bars that reach the cap.
+    let mut entries: Vec<(Key, String)> = groups
+        .iter()
+        .enumerate()
+        .map(|(gi, g)| (Key::Fill(color(gi)), g.to_string()))
+        .collect();
+    if results.iter().any(|r| !r.points.is_empty()) {
+        entries.push((Key::Dot, "each seed's mean (dots)".to_string()));
+    }
+    entries.push((Key::Solved, solved_label(threshold)));
+    entries.push((Key::ErrorBar, errors.label()));
+    let plot_left = 12.0 + 50.0;
+    let legend_h = legend_height(&entries, plot_left, f64::from(width) - 12.0);
+    let title = title_lines(&title, 16.0, f64::from(width) - 24.0);
+    let height = 440 + title_height(title.len(), 16.0) + legend_h;
+    render(path, (width, height), |root| {
+        let below = draw_title(&root, &title, 16.0)?;
+        let (legend, plot) = below.split_vertically(legend_h);
+        draw_legend(&legend, &entries, plot_left)?;
+        // Room above the highest bar, error bar or dot and the threshold; none for a legend.
+        let ymax = return_top(
+            results.iter().flat_map(|r| {
+                [r.mean, r.error_bar().1]
+                    .into_iter()
+                    .chain(r.points.iter().copied())
+            }),
+            threshold,
+        );
         let n = variants.len() as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
+        let mut chart = ChartBuilder::on(&plot)
             .margin(12)
             .x_label_area_size(60)
             .y_label_area_size(50)
@@ -138,9 +161,7 @@ fn bars(
                     let x0 = x_of(r);
                     Rectangle::new([(x0 + 0.05 * w, 0.0), (x0 + 0.95 * w, r.mean)], c.filled())
                 }))
-                .map_err(|e| e.to_string())?
-                .label(g.to_string())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+                .map_err(|e| e.to_string())?;
             chart
                 .draw_series(rows.iter().filter(|r| r.err.is_finite()).map(|r| {
                     let xm = x_of(r) + 0.5 * w;
@@ -168,26 +189,7 @@ fn bars(
                 }))
                 .map_err(|e| e.to_string())?;
         }
-        if results.iter().any(|r| !r.points.is_empty()) {
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(|e| e.to_string())?
-                .label("each seed's mean (dots)")
-                .legend(|(x, y)| {
-                    EmptyElement::at((x + 6, y))
-                        + Circle::new((0, 0), 3, BLACK.filled())
-                        + Circle::new((0, 0), 2, WHITE.filled())
-                });
-        }
         solved_line(&mut chart, -0.5..n - 0.5, threshold)?;
-        error_bar_key(&mut chart, errors)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
         Ok(())
     })
 }

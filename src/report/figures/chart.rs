@@ -1,10 +1,12 @@
-//! What every figure shares: the chart types, rendering to an SVG file, the title's run name,
-//! the solved line and the error-bar legend entry, and room for the legend.
+//! What every figure shares: the chart types, rendering to an SVG file, the title's run name
+//! (and a title that wraps to its figure), the solved line and the error-bar legend entry, room
+//! for a legend inside a plot and a legend in a strip outside it.
 
 use std::path::Path;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::error::{Error, Result};
 
@@ -131,6 +133,135 @@ pub(super) fn with_legend_room(top: f64, lines: usize, plot_px: f64) -> f64 {
     // At most half the axis: a legend of more than ~12 entries overlaps the curves again.
     let legend = (lines as f64 * 16.0 + 16.0) / plot_px;
     top / (1.0 - legend.min(0.5))
+}
+
+/// An estimate of `text`'s width in pixels at plotters font size `size`: the SVG backend writes
+/// `size / 1.24` px, and a sans-serif character averages under 0.6 em. No font is loaded (the
+/// SVG backend has none), so this errs wide.
+fn text_width(text: &str, size: f64) -> f64 {
+    text.chars().count() as f64 * 0.6 * size / 1.24
+}
+
+/// A title broken into lines no wider than `width`: one line if it fits; else before its
+/// parenthesis (`run: what` / `(seeds; fixed)`) if both halves fit; else at spaces.
+pub(super) fn title_lines(title: &str, size: f64, width: f64) -> Vec<String> {
+    let fits = |s: &str| text_width(s, size) <= width;
+    if fits(title) {
+        return vec![title.to_string()];
+    }
+    if let Some(i) = title.find(" (") {
+        let (head, tail) = (&title[..i], &title[i + 1..]);
+        if fits(head) && fits(tail) {
+            return vec![head.to_string(), tail.to_string()];
+        }
+    }
+    let mut lines: Vec<String> = Vec::new();
+    for word in title.split(' ') {
+        match lines.last_mut() {
+            Some(line) if fits(&format!("{line} {word}")) => {
+                line.push(' ');
+                line.push_str(word);
+            }
+            _ => lines.push(word.to_string()),
+        }
+    }
+    lines
+}
+
+/// The height [`draw_title`] takes for `lines` lines at `size`.
+pub(super) fn title_height(lines: usize, size: f64) -> u32 {
+    (12.0 + lines as f64 * (size * 1.1).ceil() + 4.0) as u32
+}
+
+/// `lines` centred across the top of `area`, whatever the plot below it: a title centred over
+/// the plot alone ran off the figure's left edge when it was wider than the plot. Returns the
+/// area below it.
+pub(super) fn draw_title<'b>(
+    area: &Area<'b>,
+    lines: &[String],
+    size: f64,
+) -> Result<Area<'b>, String> {
+    let (w, _) = area.dim_in_pixel();
+    let style =
+        TextStyle::from(("sans-serif", size).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+    for (i, line) in lines.iter().enumerate() {
+        let y = 12 + i as i32 * (size * 1.1).ceil() as i32;
+        area.draw(&Text::new(line.clone(), (w as i32 / 2, y), style.clone()))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(area.split_vertically(title_height(lines.len(), size)).1)
+}
+
+/// A legend entry's glyph.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Key {
+    /// A filled square of a bar's colour.
+    Fill(RGBColor),
+    /// A seed's dot: white ringed in black.
+    Dot,
+    /// The dashed "solved" line.
+    Solved,
+    /// An error bar: a short vertical black line.
+    ErrorBar,
+}
+
+const LEGEND_FONT: f64 = 13.0;
+const LEGEND_ROW: i32 = 18;
+
+/// Where each legend entry goes, in rows from `x0` across a strip `width` wide: (row, x).
+fn legend_layout(entries: &[(Key, String)], x0: f64, width: f64) -> Vec<(i32, i32)> {
+    let mut at = Vec::new();
+    let (mut row, mut x) = (0, x0);
+    for (_, label) in entries {
+        let w = 26.0 + text_width(label, LEGEND_FONT) + 18.0;
+        if x > x0 && x + w > width {
+            row += 1;
+            x = x0;
+        }
+        at.push((row, x as i32));
+        x += w;
+    }
+    at
+}
+
+/// The height of the strip [`draw_legend`] fills.
+pub(super) fn legend_height(entries: &[(Key, String)], x0: f64, width: f64) -> u32 {
+    let rows = legend_layout(entries, x0, width)
+        .last()
+        .map_or(0, |(row, _)| row + 1);
+    (rows * LEGEND_ROW + 8) as u32
+}
+
+/// A legend in rows across `area`, from `x0` (the plot's left edge): outside the plot, so it
+/// hides no bar, however high the bars reach.
+pub(super) fn draw_legend(area: &Area, entries: &[(Key, String)], x0: f64) -> DrawResult {
+    let (w, _) = area.dim_in_pixel();
+    let style = TextStyle::from(("sans-serif", LEGEND_FONT).into_font())
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    for ((key, label), (row, x)) in entries.iter().zip(legend_layout(entries, x0, w as f64)) {
+        let y = 4 + LEGEND_ROW / 2 + row * LEGEND_ROW;
+        let glyph = match *key {
+            Key::Fill(c) => area.draw(&Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled())),
+            Key::Dot => area.draw(
+                &(EmptyElement::at((x + 6, y))
+                    + Circle::new((0, 0), 3, BLACK.filled())
+                    + Circle::new((0, 0), 2, WHITE.filled())),
+            ),
+            Key::Solved => area.draw(
+                &(EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], THRESHOLD_GREY.stroke_width(2))
+                    + PathElement::new(vec![(12, 0), (20, 0)], THRESHOLD_GREY.stroke_width(2))),
+            ),
+            Key::ErrorBar => area.draw(&PathElement::new(
+                vec![(x + 6, y - 6), (x + 6, y + 6)],
+                BLACK.stroke_width(2),
+            )),
+        };
+        glyph.map_err(|e| e.to_string())?;
+        area.draw(&Text::new(label.clone(), (x + 26, y), style.clone()))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
 }
 
 /// The top of a return axis: room above the highest value and the threshold.

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::chart::{render, run_name};
+use super::chart::{draw_title, render, run_name, title_height, title_lines};
 use super::colour::{colour_bar, viridis};
 use super::log_axis::{log_ticks, LogAxis};
 use crate::config::{ResolvedVariant, Split};
@@ -86,7 +86,19 @@ pub fn sweep_heatmap(
 ) -> Result<()> {
     let max = marks.first().map_or(200.0, |v| v.params.max_steps() as f64);
     let lo = heat_floor(&sweep.mean, max);
-    render(path, (900, 700), |root| {
+    // The title spans the whole figure, the colour bar's side too, and wraps rather than run
+    // off it: centred over the map alone, a long run name pushed it past the left edge.
+    let title = title_lines(
+        &format!(
+            "{}: mean return over pole mass × half-length ({over}; {fixed})",
+            run_name(run)
+        ),
+        15.0,
+        900.0 - 24.0,
+    );
+    let title_h = title_height(title.len(), 15.0);
+    render(path, (900, 678 + title_h), |root| {
+        let below = draw_title(&root, &title, 15.0)?;
         let edges = |vals: &[f64]| -> Vec<f64> {
             let logs: Vec<f64> = vals.iter().map(|v| v.log10()).collect();
             let step = if logs.len() > 1 {
@@ -102,15 +114,8 @@ pub fn sweep_heatmap(
         let (xr, yr) = (xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1]);
         let (xt, yt) = (log_ticks(xr.clone()), log_ticks(yr.clone()));
         let (xaxis, yaxis) = (LogAxis::new(xr.clone(), xt), LogAxis::new(yr.clone(), yt));
-        let (main, side) = root.split_horizontally(700);
+        let (main, side) = below.split_horizontally(700);
         let mut chart = ChartBuilder::on(&main)
-            .caption(
-                format!(
-                    "{}: mean return over pole mass × half-length ({over}; {fixed})",
-                    run_name(run)
-                ),
-                ("sans-serif", 15),
-            )
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(60)
@@ -183,9 +188,10 @@ pub fn sweep_heatmap(
                 .map_err(|e| e.to_string())?;
         }
         // Beside the map: the colour bar (return, solved threshold marked), then the marks' key.
-        let (bar, key) = side.split_vertically(520);
+        // Where they were under a one-line caption: the bar from y = 50 to 512, the key below.
+        let (bar, key) = side.split_vertically(520 - title_h as i32);
         colour_bar(
-            &bar.margin(50, 10, 8, 70),
+            &bar.margin((50 - title_h as i32).max(8), 10, 8, 70),
             lo,
             max,
             &if lo > 0.0 {
