@@ -290,4 +290,67 @@ mod tests {
             (95.0, 105.0)
         );
     }
+
+    /// The legend is above the plot, not in it: every legend text sits above the top of the
+    /// y axis, even with every bar at the cap (it covered the bars near 200 on the right).
+    #[test]
+    fn the_legend_is_outside_the_plot() {
+        let points = [200.0, 200.0, 200.0];
+        let rows: Vec<Bar> = ["light", "medium", "heavy"]
+            .into_iter()
+            .flat_map(|variant| {
+                ["learned", "random", "zero", "mismatched"].map(|context| Bar {
+                    variant,
+                    split: "train",
+                    context,
+                    mean: 200.0,
+                    err: 0.0,
+                    range: (0.0, 200.0),
+                    points: &points,
+                })
+            })
+            .collect();
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("bars.svg");
+        let errors = ErrorBars::Ci95OverSeeds { seeds: 3 };
+        bars(&path, "t".into(), &rows, true, errors, 195.0).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let attr = |el: &str, name: &str| -> f64 {
+            let at = el.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+            el[at..at + el[at..].find('"').unwrap()].parse().unwrap()
+        };
+        // The y axis: the longest vertical line.
+        let plot_top = svg
+            .split("<polyline")
+            .skip(1)
+            .filter_map(|el| {
+                let at = el.find("points=\"")? + 8;
+                let pts: Vec<(i32, i32)> = el[at..at + el[at..].find('"')?]
+                    .split_whitespace()
+                    .filter_map(|p| p.split_once(','))
+                    .map(|(x, y)| (x.parse().unwrap(), y.parse().unwrap()))
+                    .collect();
+                (pts.len() == 2 && pts[0].0 == pts[1].0)
+                    .then(|| ((pts[0].1 - pts[1].1).abs(), pts[0].1.min(pts[1].1)))
+            })
+            .max()
+            .map(|(_, top)| f64::from(top))
+            .unwrap();
+        for label in [
+            "learned",
+            "mismatched",
+            "each seed&apos;s mean (dots)",
+            "solved: return 195 (eval.threshold)",
+        ] {
+            let el = svg
+                .split("<text")
+                .find(|el| el.split_once('>').unwrap().1.trim().starts_with(label))
+                .unwrap_or_else(|| panic!("no legend text `{label}`"));
+            assert!(
+                attr(el, "y") < plot_top,
+                "`{label}` at y {} in the plot (top {plot_top})",
+                attr(el, "y")
+            );
+        }
+    }
 }

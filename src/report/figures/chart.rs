@@ -287,4 +287,57 @@ mod tests {
         assert_eq!(run_name(&tmp.path().join("lmh")), "lmh");
         assert_eq!(run_name(&tmp.path().join("lmh/eval")), "eval");
     }
+
+    /// A title fits its figure: whole if it can, else broken before its parenthesis, else at
+    /// spaces; no line wider than the figure (a line centred over the map alone lost its start).
+    #[test]
+    fn titles_wrap_to_their_figure() {
+        let short =
+            "lmh/seed-0: mean return over pole mass × half-length (eval seed 0; force_mag 10)";
+        assert_eq!(title_lines(short, 15.0, 876.0), vec![short.to_string()]);
+        let long = "study-reversed-probe-comparison-long-name/learned: mean return over pole mass \
+                    × half-length (mean over 2 seeds; force_mag -10, reversed)";
+        let lines = title_lines(long, 15.0, 876.0);
+        assert_eq!(
+            lines,
+            [
+                "study-reversed-probe-comparison-long-name/learned: mean return over pole mass × half-length",
+                "(mean over 2 seeds; force_mag -10, reversed)"
+            ]
+        );
+        let words = "a b c d e f g h i j k l m n o p q r s t u v w x y z ".repeat(8);
+        let lines = title_lines(words.trim(), 16.0, 300.0);
+        assert!(lines.len() > 2, "{lines:?}");
+        assert!(
+            lines.iter().all(|l| text_width(l, 16.0) <= 300.0),
+            "{lines:?}"
+        );
+        assert_eq!(lines.join(" "), words.trim());
+        assert_eq!(title_height(2, 15.0) - title_height(1, 15.0), 17);
+    }
+
+    /// Legend entries fill rows from the plot's left edge and start a new row rather than
+    /// run past the strip's right end.
+    #[test]
+    fn the_legend_wraps_into_rows() {
+        let entries: Vec<(Key, String)> = ["train", "unseen", &solved_label(195.0)]
+            .into_iter()
+            .map(|l| (Key::ErrorBar, l.to_string()))
+            .chain([(Key::Dot, ErrorBars::StdOverTrials.label())])
+            .collect();
+        let wide = legend_layout(&entries, 62.0, 1388.0);
+        assert!(wide.iter().all(|(row, _)| *row == 0), "{wide:?}");
+        assert_eq!(wide[0].1, 62);
+        assert_eq!(legend_height(&entries, 62.0, 1388.0), 26);
+        let narrow = legend_layout(&entries, 62.0, 588.0);
+        assert_eq!(narrow.last().unwrap().0, 1, "{narrow:?}");
+        assert_eq!(narrow.last().unwrap().1, 62);
+        for ((_, label), (_, x)) in entries.iter().zip(&narrow) {
+            assert!(
+                f64::from(*x) + 26.0 + text_width(label, LEGEND_FONT) <= 588.0,
+                "{label}"
+            );
+        }
+        assert_eq!(legend_height(&entries, 62.0, 588.0), 44);
+    }
 }
