@@ -5,7 +5,10 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::chart::{error_bar_key, render, run_name, solved_line, ErrorBars};
+use super::chart::{
+    draw_legend, draw_title, legend_height, render, return_top, run_name, solved_label,
+    solved_line, title_height, title_lines, ErrorBars, Key,
+};
 use super::colour::color;
 use crate::error::Result;
 use crate::eval::VariantResult;
@@ -78,17 +81,37 @@ fn bars(
     }
     let per = if colour_by_context { groups.len() } else { 1 };
     let width = (160 + 90 * variants.len() * per).clamp(600, 1400) as u32;
-    render(path, (width, 480), |root| {
-        // Headroom above the bars for the legend (groups, threshold, error bars).
-        let ymax = results
-            .iter()
-            .map(|r| r.error_bar().1)
-            .filter(|v| v.is_finite())
-            .fold(threshold.max(200.0), f64::max)
-            * (1.25 + 0.05 * groups.len() as f64);
+    // The legend: a strip between the title and the plot, in rows from the plot's left edge
+    // (margin + y label area). Inside the plot it covered the bars that reach the cap.
+    let mut entries: Vec<(Key, String)> = groups
+        .iter()
+        .enumerate()
+        .map(|(gi, g)| (Key::Fill(color(gi)), g.to_string()))
+        .collect();
+    if results.iter().any(|r| !r.points.is_empty()) {
+        entries.push((Key::Dot, "each seed's mean (dots)".to_string()));
+    }
+    entries.push((Key::Solved, solved_label(threshold)));
+    entries.push((Key::ErrorBar, errors.label()));
+    let plot_left = 12.0 + 50.0;
+    let legend_h = legend_height(&entries, plot_left, f64::from(width) - 12.0);
+    let title = title_lines(&title, 16.0, f64::from(width) - 24.0);
+    let height = 440 + title_height(title.len(), 16.0) + legend_h;
+    render(path, (width, height), |root| {
+        let below = draw_title(&root, &title, 16.0)?;
+        let (legend, plot) = below.split_vertically(legend_h);
+        draw_legend(&legend, &entries, plot_left)?;
+        // Room above the highest bar, error bar or dot and the threshold; none for a legend.
+        let ymax = return_top(
+            results.iter().flat_map(|r| {
+                [r.mean, r.error_bar().1]
+                    .into_iter()
+                    .chain(r.points.iter().copied())
+            }),
+            threshold,
+        );
         let n = variants.len() as f64;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 16))
+        let mut chart = ChartBuilder::on(&plot)
             .margin(12)
             .x_label_area_size(60)
             .y_label_area_size(50)
@@ -138,9 +161,7 @@ fn bars(
                     let x0 = x_of(r);
                     Rectangle::new([(x0 + 0.05 * w, 0.0), (x0 + 0.95 * w, r.mean)], c.filled())
                 }))
-                .map_err(|e| e.to_string())?
-                .label(g.to_string())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+                .map_err(|e| e.to_string())?;
             chart
                 .draw_series(rows.iter().filter(|r| r.err.is_finite()).map(|r| {
                     let xm = x_of(r) + 0.5 * w;
@@ -168,26 +189,7 @@ fn bars(
                 }))
                 .map_err(|e| e.to_string())?;
         }
-        if results.iter().any(|r| !r.points.is_empty()) {
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(|e| e.to_string())?
-                .label("each seed's mean (dots)")
-                .legend(|(x, y)| {
-                    EmptyElement::at((x + 6, y))
-                        + Circle::new((0, 0), 3, BLACK.filled())
-                        + Circle::new((0, 0), 2, WHITE.filled())
-                });
-        }
         solved_line(&mut chart, -0.5..n - 0.5, threshold)?;
-        error_bar_key(&mut chart, errors)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
         Ok(())
     })
 }
@@ -287,5 +289,68 @@ mod tests {
             bar(100.0, 5.0, (0.0, f64::INFINITY)).error_bar(),
             (95.0, 105.0)
         );
+    }
+
+    /// The legend is above the plot, not in it: every legend text sits above the top of the
+    /// y axis, even with every bar at the cap (it covered the bars near 200 on the right).
+    #[test]
+    fn the_legend_is_outside_the_plot() {
+        let points = [200.0, 200.0, 200.0];
+        let rows: Vec<Bar> = ["light", "medium", "heavy"]
+            .into_iter()
+            .flat_map(|variant| {
+                ["learned", "random", "zero", "mismatched"].map(|context| Bar {
+                    variant,
+                    split: "train",
+                    context,
+                    mean: 200.0,
+                    err: 0.0,
+                    range: (0.0, 200.0),
+                    points: &points,
+                })
+            })
+            .collect();
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("bars.svg");
+        let errors = ErrorBars::Ci95OverSeeds { seeds: 3 };
+        bars(&path, "t".into(), &rows, true, errors, 195.0).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let attr = |el: &str, name: &str| -> f64 {
+            let at = el.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+            el[at..at + el[at..].find('"').unwrap()].parse().unwrap()
+        };
+        // The y axis: the longest vertical line.
+        let plot_top = svg
+            .split("<polyline")
+            .skip(1)
+            .filter_map(|el| {
+                let at = el.find("points=\"")? + 8;
+                let pts: Vec<(i32, i32)> = el[at..at + el[at..].find('"')?]
+                    .split_whitespace()
+                    .filter_map(|p| p.split_once(','))
+                    .map(|(x, y)| (x.parse().unwrap(), y.parse().unwrap()))
+                    .collect();
+                (pts.len() == 2 && pts[0].0 == pts[1].0)
+                    .then(|| ((pts[0].1 - pts[1].1).abs(), pts[0].1.min(pts[1].1)))
+            })
+            .max()
+            .map(|(_, top)| f64::from(top))
+            .unwrap();
+        for label in [
+            "learned",
+            "mismatched",
+            "each seed&apos;s mean (dots)",
+            "solved: return 195 (eval.threshold)",
+        ] {
+            let el = svg
+                .split("<text")
+                .find(|el| el.split_once('>').unwrap().1.trim().starts_with(label))
+                .unwrap_or_else(|| panic!("no legend text `{label}`"));
+            assert!(
+                attr(el, "y") < plot_top,
+                "`{label}` at y {} in the plot (top {plot_top})",
+                attr(el, "y")
+            );
+        }
     }
 }
