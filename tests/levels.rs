@@ -22,6 +22,23 @@ fn every_shipped_config_trains_to_the_same_bytes_at_every_level() {
     let levels = Level::supported_levels();
     eprintln!("levels: {levels:?}");
     for config in &names {
+        // SAC's gradient steps cost far more than an episode: a short run past its first
+        // gradient steps covers its kernels.
+        let text = std::fs::read_to_string(config).unwrap();
+        let sac: &[&str] = if text.contains(r#""algorithm": "sac""#) {
+            &[
+                "--set",
+                "train.max_episodes=12",
+                "--set",
+                "train.sac.learning_starts=200",
+                "--set",
+                "train.sac.batch_size=32",
+                "--set",
+                "train.sac.updates_per_step=0.25",
+            ]
+        } else {
+            &[]
+        };
         let mut first: Option<(Level, Vec<u8>)> = None;
         for &level in &levels {
             let out = tmp.path().join(format!(
@@ -34,6 +51,7 @@ fn every_shipped_config_trains_to_the_same_bytes_at_every_level() {
                 // Enough updates to cover every kernel the run uses; Pendulum's families
                 // train for thousands of episodes, which the bytes do not need.
                 .args(["--set", "train.max_episodes=240"])
+                .args(sac)
                 .arg("--out")
                 .arg(&out)
                 .current_dir(tmp.path())

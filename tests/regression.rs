@@ -184,3 +184,22 @@ fn tanh_fma_solves_the_case_study_from_scratch() {
     eprintln!("largest parameter difference from the default tanh: {gap:e}");
     assert!(gap > 0.0, "tanh-fma trained the default's bits");
 }
+
+/// SAC (`configs/reversed-sac.json`) solves the reversed family from scratch, off-policy, in
+/// a few thousand environment steps: every training and unseen variant above 195 on fresh
+/// trials. (Seeds 0–9 all solve, in 3,877–5,564 env steps; docs/results.md.)
+#[test]
+fn sac_solves_the_reversed_family_from_scratch() {
+    let config = Config::load(Path::new("configs/reversed-sac.json")).unwrap();
+    let trainer = train_seed(&config, REVERSED_SEED);
+    assert!(trainer.solved(), "SAC: not solved");
+    assert!(
+        trainer.env_steps() < 10_000,
+        "SAC took {} env steps",
+        trainer.env_steps()
+    );
+    for (variant, mean) in fresh_means(&config, &trainer) {
+        eprintln!("sac {variant:>16}: {mean:.1}");
+        assert!(mean > 195.0, "SAC, {variant}: {mean}");
+    }
+}
