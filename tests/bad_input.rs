@@ -343,6 +343,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.method: train.algorithm \"sac\" does not train agent.method \"rl2\" yet",
         ),
         (
+            with(r#""train": {"algorithm": "sac", "entropy_coef": 0.01}"#),
+            "train.entropy_coef: a setting of REINFORCE or PPO, and train.algorithm is \"sac\"",
+        ),
+        (
             with(r#""agent": {"encoder": "pearl"}, "train": {"algorithm": "sac"}"#),
             "agent.encoder: train.algorithm \"sac\" does not train PEARL's sampled posterior yet",
         ),
@@ -526,7 +530,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        138,
+        139,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -427,10 +427,39 @@ impl Config {
                 "stopping the gradient at z (SAC's encoder learns from the critics' loss)",
             ),
         ];
-        match refused.iter().find(|(_, on, _)| *on) {
-            Some((field, _, what)) => Err(format!(
+        if let Some((field, _, what)) = refused.iter().find(|(_, on, _)| *on) {
+            return Err(format!(
                 "{field}: train.algorithm \"sac\" does not train {what} yet; remove {field} \
                  (or set it to its default)"
+            ));
+        }
+        // The on-policy algorithms' settings mean nothing to SAC: refused, not ignored.
+        let d = TrainConfig::default();
+        let unused = [
+            ("baseline", t.baseline != d.baseline),
+            ("baseline_per_variant", t.baseline_per_variant),
+            ("baseline_loo", t.baseline_loo),
+            (
+                "normalize_advantages",
+                t.normalize_advantages != d.normalize_advantages,
+            ),
+            ("normalize_per_variant", t.normalize_per_variant),
+            ("equal_variant_weight", t.equal_variant_weight),
+            ("entropy_coef", t.entropy_coef != d.entropy_coef),
+            ("grad_clip", t.grad_clip != d.grad_clip),
+            ("value_hidden", t.value_hidden != d.value_hidden),
+            ("gae_lambda", t.gae_lambda != d.gae_lambda),
+            ("ppo_epochs", t.ppo_epochs != d.ppo_epochs),
+            ("minibatches", t.minibatches != d.minibatches),
+            ("clip", t.clip != d.clip),
+            ("value_coef", t.value_coef != d.value_coef),
+            ("value_trains_encoder", t.value_trains_encoder),
+        ];
+        match unused.iter().find(|(_, on)| *on) {
+            Some((name, _)) => Err(format!(
+                "train.{name}: a setting of REINFORCE or PPO, and train.algorithm is \"sac\" \
+                 (its entropy is tuned by α, it clips no gradient, its critics are \
+                 train.sac.critic_hidden); remove train.{name}"
             )),
             None => Ok(()),
         }
