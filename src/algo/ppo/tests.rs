@@ -1,6 +1,6 @@
 use super::*;
 use crate::agent::OBS_DIM;
-use crate::algo::Algorithm;
+use crate::algo::{loss_and_backward, Algorithm, LossWorkspace, PgBatch};
 use crate::config::{AlgorithmKind, Config};
 use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
 use crate::nn::{log_softmax, Params};
@@ -16,10 +16,36 @@ fn ppo_config() -> Config {
     c
 }
 
+/// A small Pendulum config under PPO: the Gaussian head.
+fn pendulum_ppo_config() -> Config {
+    let mut config = Config::from_json(
+        r#"{"env": {"kind": "pendulum", "max_steps": 12},
+            "train_variants": [
+              {"name": "light", "params": {"m": 0.4, "l": 0.5}},
+              {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
+            "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                      "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+            "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
+                      "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+            "eval": {"threshold": -100}}"#,
+    )
+    .unwrap();
+    config.name = "test".into();
+    config.validate().unwrap();
+    config
+}
+
 /// A real batch with old log-probs moved off the current policy's so the ratios
 /// `ρ = exp(offset)` are 1, e^{±0.1} (inside the clip of 0.2) or e^{±0.5} (outside, on
 /// either side): far from the kinks at 1 ± ε, where the loss has no derivative.
 fn batch_off_policy(t: &mut Trainer) -> (Buffer, Vec<f64>, Vec<f64>) {
+    batch_with_ratios(t, &[0.0, 0.1, -0.1, 0.5, -0.5])
+}
+
+/// A real batch whose old log-probs are the current policy's minus `offsets` (cycled over
+/// the rows), so row `r`'s ratio is `exp(offsets[r % len])`; with made-up advantages and
+/// value targets.
+fn batch_with_ratios(t: &mut Trainer, offsets: &[f64]) -> (Buffer, Vec<f64>, Vec<f64>) {
     t.update().unwrap();
     let mut buffer = t.batch.buffer.clone();
     let n = buffer.len();
@@ -39,7 +65,6 @@ fn batch_off_policy(t: &mut Trainer) -> (Buffer, Vec<f64>, Vec<f64>) {
         .forward(buffer.inputs.view(), &mut cache.policy);
     let mut lp = Mat::default();
     log_softmax(logits, &mut lp);
-    let offsets = [0.0, 0.1, -0.1, 0.5, -0.5];
     for r in 0..n {
         let current = match t.agent.policy.log_std() {
             None => lp.get(r, buffer.actions[r]),
@@ -222,23 +247,140 @@ fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
         ("pearl", |c| c.agent.encoder = EncoderKind::Pearl),
     ];
     for (name, edit) in cases {
-        let mut config = Config::from_json(
-            r#"{"env": {"kind": "pendulum", "max_steps": 12},
-                    "train_variants": [
-                      {"name": "light", "params": {"m": 0.4, "l": 0.5}},
-                      {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
-                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
-                              "policy_hidden": [6, 4], "encoder_head_init": 1.0},
-                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
-                              "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
-                    "eval": {"threshold": -100}}"#,
-        )
-        .unwrap();
-        config.name = "test".into();
+        let mut config = pendulum_ppo_config();
         edit(&mut config);
         config.validate().unwrap();
         eprintln!("case: {name}");
         check_ppo_loss(config);
+    }
+}
+
+/// PPO's terms are sums over each episode's steps averaged over the minibatch's `B`
+/// episodes (REINFORCE's scale, module docs step 3), not means over its `n` rows. At ratio 1
+/// (the first epoch's first minibatch: nothing clipped) the surrogate's gradient is
+/// REINFORCE's with weights `A_t / B`, the entropy bonus's is REINFORCE's with the same β,
+/// and the losses are `−Σ A_t / B − β Σ H_t / B` and `c_v · ½ Σ (V_t − R_t)² / B`, the value
+/// head's gradient that of the latter by central differences. A per-row mean (`1/n`)
+/// scales every term by `B/n`; a mean of per-episode means differs on CartPole's episodes
+/// of different lengths.
+#[test]
+fn ppo_terms_are_summed_over_steps_and_averaged_over_episodes() {
+    for (head, config) in [
+        ("softmax", ppo_config()),
+        ("gaussian", pendulum_ppo_config()),
+    ] {
+        let mut t = Trainer::new(config, 6);
+        let (buffer, advantages, targets) = batch_with_ratios(&mut t, &[0.0]);
+        let info = t.episode_info();
+        let (b, n) = (t.batch.len() as f64, buffer.len());
+        let lengths: Vec<usize> = (0..t.batch.len())
+            .map(|e| buffer.episode.iter().filter(|&&x| x == e).count())
+            .collect();
+        assert!(lengths.iter().all(|&l| l > 1), "{head}: {lengths:?}");
+        if head == "softmax" {
+            let (lo, hi) = (lengths.iter().min(), lengths.iter().max());
+            assert!(lo < hi, "episodes of different lengths: {lengths:?}");
+        }
+        // One term at a time, so that neither hides behind the other's magnitude.
+        for (term, adv_scale, beta) in [("surrogate", 1.0, 0.0), ("entropy", 0.0, 0.5)] {
+            let adv: Vec<f64> = advantages.iter().map(|a| a * adv_scale).collect();
+            let ppo = PpoBatch {
+                features: &t.batch.features,
+                probes: &t.batch.probe_features,
+                noise: t.batch.noise(),
+                advantages: &adv,
+                targets: &targets,
+                clip: 0.2,
+                entropy_coef: beta,
+                value_coef: 0.0,
+                pg_to_encoder: true,
+                value_to_encoder: false,
+                episodes: &info,
+            };
+            let (mut agent, mut value) = (t.agent.clone(), t.value.clone().unwrap());
+            agent.zero_grad();
+            value.zero_grad();
+            let mut ws = PpoWorkspace::default();
+            let stats = ppo_loss_and_backward(
+                &mut agent,
+                &mut value,
+                &mut buffer.clone(),
+                &ppo,
+                &mut [],
+                &mut ws,
+            );
+            let weights: Vec<f64> = adv.iter().map(|a| a / b).collect();
+            let pg = PgBatch {
+                features: &t.batch.features,
+                probes: &t.batch.probe_features,
+                noise: t.batch.noise(),
+                weights: &weights,
+                entropy_coef: beta,
+                pg_to_encoder: true,
+                probe_weight: 0.0,
+                probe_entropy: 0.0,
+                episodes: &info,
+            };
+            let mut reinforce = t.agent.clone();
+            reinforce.zero_grad();
+            let mut ws = LossWorkspace::default();
+            loss_and_backward(&mut reinforce, &mut buffer.clone(), &pg, &mut [], &mut ws);
+            let want = reinforce.flat_grads();
+            assert!(
+                want.iter().any(|g| g.abs() > 1e-3),
+                "{head} {term}: a gradient"
+            );
+            let what = format!("{head} {term}: PPO's gradient at ratio 1 vs REINFORCE's");
+            assert_grad_close(&what, &agent.flat_grads(), &want, 1e-9);
+            let sum_h = stats.entropy * n as f64;
+            let expect = -(adv.iter().sum::<f64>() + beta * sum_h) / b;
+            assert!(
+                (stats.policy_loss - expect).abs() <= 1e-9 * expect.abs(),
+                "{head} {term}: policy loss {} vs −(Σ A + β Σ H) / B = {expect}",
+                stats.policy_loss
+            );
+        }
+        // The value loss, recomputed from the value head on the rows' inputs (z included).
+        let c_v = 0.7;
+        let ppo = PpoBatch {
+            features: &t.batch.features,
+            probes: &t.batch.probe_features,
+            noise: t.batch.noise(),
+            advantages: &advantages,
+            targets: &targets,
+            clip: 0.2,
+            entropy_coef: 0.0,
+            value_coef: c_v,
+            pg_to_encoder: true,
+            value_to_encoder: false,
+            episodes: &info,
+        };
+        let (mut agent, mut value) = (t.agent.clone(), t.value.clone().unwrap());
+        value.zero_grad();
+        let mut rows = buffer.clone();
+        let mut ws = PpoWorkspace::default();
+        let stats =
+            ppo_loss_and_backward(&mut agent, &mut value, &mut rows, &ppo, &mut [], &mut ws);
+        let v2 = t.value.clone().unwrap();
+        let mut cache = MlpCache::default();
+        let mut value_loss = |v: &Mlp| {
+            let out = v.forward(rows.inputs.view(), &mut cache);
+            let sq: f64 = (0..n).map(|r| (out.get(r, 0) - targets[r]).powi(2)).sum();
+            c_v * 0.5 * sq / b
+        };
+        let expect = value_loss(&v2);
+        assert!(
+            (stats.value_loss - expect).abs() <= 1e-12 * expect,
+            "{head}: value loss {} vs c_v · ½ Σ (V − R)² / B = {expect}",
+            stats.value_loss
+        );
+        let num = numeric_grad(&mut v2.flat_params(), 1e-5, |p| {
+            let mut v = t.value.clone().unwrap();
+            v.set_flat_params(p).unwrap();
+            value_loss(&v)
+        });
+        let what = format!("{head}: the value head's gradient");
+        assert_grad_close(&what, &value.flat_grads(), &num, 1e-6);
     }
 }
 
