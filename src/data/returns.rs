@@ -436,4 +436,52 @@ mod tests {
             );
         }
     }
+
+    /// The timestep baseline against a brute-force reference on a batch with more variants
+    /// and timesteps than the hand-computed cases (3 variants, episodes of 1 to 5 steps):
+    /// every row's baseline is the mean return-to-go of the rows at its timestep (of its own
+    /// variant, without its own row, as the options say; 0 when no other row is left).
+    #[test]
+    fn timestep_baseline_matches_a_brute_force_reference() {
+        let lengths = [5, 1, 3, 4, 2, 5, 3];
+        let variant = [0, 1, 2, 0, 1, 2, 2];
+        let (mut t, mut group, mut rtg) = (Vec::new(), Vec::new(), Vec::new());
+        for step in 0..5 {
+            for (e, &len) in lengths.iter().enumerate() {
+                if step < len {
+                    t.push(step);
+                    group.push(variant[e]);
+                    rtg.push(((e * 31 + step * 17) % 11) as f64 - 4.0);
+                }
+            }
+        }
+        let (mut s, mut out) = (Scratch::default(), Vec::new());
+        for (per_variant, loo) in [(false, false), (true, false), (false, true), (true, true)] {
+            let opts = AdvantageOptions {
+                baseline_per_variant: per_variant,
+                baseline_loo: loo,
+                normalize: false,
+                ..Default::default()
+            };
+            advantages(&rtg, &t, &group, 3, opts, &mut s, &mut out);
+            for r in 0..rtg.len() {
+                let others: Vec<f64> = (0..rtg.len())
+                    .filter(|&q| t[q] == t[r] && (!per_variant || group[q] == group[r]))
+                    .filter(|&q| !loo || q != r)
+                    .map(|q| rtg[q])
+                    .collect();
+                let base = if others.is_empty() {
+                    0.0
+                } else {
+                    others.iter().sum::<f64>() / others.len() as f64
+                };
+                let want = rtg[r] - base;
+                assert!(
+                    (out[r] - want).abs() < 1e-12,
+                    "per_variant {per_variant}, loo {loo}, row {r}: {} vs {want}",
+                    out[r]
+                );
+            }
+        }
+    }
 }
