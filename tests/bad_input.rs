@@ -343,6 +343,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.method: train.algorithm \"sac\" does not train agent.method \"rl2\" yet",
         ),
         (
+            with(r#""train": {"algorithm": "sac", "sac": {"replay_size": 500}}"#),
+            "train.sac.learning_starts: 1000 transitions before the first gradient step, but train.sac.replay_size keeps only 500",
+        ),
+        (
             with(r#""train": {"algorithm": "sac", "entropy_coef": 0.01}"#),
             "train.entropy_coef: a setting of REINFORCE or PPO, and train.algorithm is \"sac\"",
         ),
@@ -530,7 +534,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        139,
+        140,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {
@@ -680,4 +684,37 @@ fn damaged_checkpoints_are_clear_errors() {
         );
         assert!(!err.contains("panicked"), "case {i}: {err}");
     }
+}
+
+/// A SAC run's replay buffer, critics and temperature are not checkpointed: `--resume` of an
+/// unfinished SAC run trains the seed again from the start, to the bytes of an uninterrupted
+/// run. (Its checkpoint is made unfinished by removing the summary a finished run has.)
+#[test]
+fn an_unfinished_sac_run_resumes_from_the_start_to_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/reversed-sac.json");
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--set",
+            "train.max_episodes=18",
+            "--set",
+            "train.sac.learning_starts=100",
+            "--out",
+            "sac",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let path = tmp.path().join("sac/model.json");
+    let finished = std::fs::read(&path).unwrap();
+    let mut value: serde_json::Value = serde_json::from_slice(&finished).unwrap();
+    value.as_object_mut().unwrap().remove("summary");
+    std::fs::write(&path, value.to_string()).unwrap();
+    let o = metarl(tmp.path(), &["train", "--resume", "sac", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(&path).unwrap(), finished);
 }

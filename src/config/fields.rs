@@ -102,7 +102,7 @@ fn rows() -> Vec<Row> {
         field!(train.normalize_advantages, "scale the advantages to zero mean and unit variance over the batch"),
         field!(train.normalize_per_variant, "… over each training variant's rows separately"),
         field!(train.equal_variant_weight, "every training variant gets the same total weight in the loss, however long its episodes"),
-        field!(train.policy_gradient_to_encoder, "the policy gradient reaches the encoder through z (false: only the context objectives train it)"),
+        field!(train.policy_gradient_to_encoder, "the policy gradient reaches the encoder through z (false: only the context objectives train it; under SAC the actor never does, the critics train it)"),
         field!(train.entropy_coef, "weight of the policy-entropy bonus"),
         field!(train.probe_weight, "weight of the learned probe's REINFORCE term (another value than the default is refused unless probe_policy is \"learned\")"),
         field!(train.probe_entropy, "weight of the learned probe's entropy bonus (likewise)"),

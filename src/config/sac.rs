@@ -64,6 +64,13 @@ impl SacConfig {
         }
         at_least_one("train.sac.replay_size", s.replay_size)?;
         at_most("train.sac.replay_size", s.replay_size, 10_000_000)?;
+        if s.learning_starts > s.replay_size {
+            return Err(format!(
+                "train.sac.learning_starts: {} transitions before the first gradient step, but \
+                 train.sac.replay_size keeps only {}: training would never start",
+                s.learning_starts, s.replay_size
+            ));
+        }
         at_least_one("train.sac.batch_size", s.batch_size)?;
         at_most("train.sac.batch_size", s.batch_size, 65_536)?;
         positive("train.sac.updates_per_step", s.updates_per_step)?;

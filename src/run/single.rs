@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::config::AlgorithmKind;
 use crate::error::{Error, Result};
 use crate::fsio::{names, remove_stray_temps};
 use crate::report::write_train_csv;
@@ -142,6 +143,13 @@ pub fn resume_in(dir: &Path, control: &mut Control) -> Result<Outcome> {
             already_finished: true,
             history: ck.state.map(|s| s.history).unwrap_or_default(),
         });
+    }
+    if ck.config.train.algorithm == AlgorithmKind::Sac {
+        // SAC's replay buffer, critics and temperature are not checkpointed. Training is
+        // deterministic, so the seed starts again from the beginning and ends with the bits an
+        // uninterrupted run gives; only the time is spent again.
+        let trainer = Trainer::new(ck.config.clone(), ck.seed);
+        return train_in(trainer, dir, info, control);
     }
     let mut trainer = ck.trainer().map_err(|message| Error::Checkpoint {
         path: dir.join(names::MODEL),

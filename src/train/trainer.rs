@@ -20,7 +20,8 @@ use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
 
-/// Why a SAC checkpoint cannot continue.
+/// Why a SAC checkpoint cannot continue where it stopped (`--resume` restarts a SAC seed from
+/// the beginning instead: [`crate::run::single::resume_in`]).
 pub const SAC_NOT_RESUMABLE: &str = "train.algorithm \"sac\": a SAC run cannot be resumed (its \
      replay buffer, critics and temperature are not checkpointed); train it again";
 

@@ -18,8 +18,9 @@
 //!
 //! No step clips gradients (SAC's practice); a NaN or infinity still stops training. Every
 //! random draw (the transitions, the actor's and the target's `ε`) comes from the training
-//! stream. The replay buffer, critics and temperature are not stored in a checkpoint: a SAC
-//! run cannot be resumed ([`crate::train::Trainer::resume`] says so).
+//! stream. The replay buffer, critics and temperature are not stored in a checkpoint: `--resume`
+//! of an interrupted SAC run trains the seed again from the beginning, which, training being
+//! deterministic, ends with the bits of an uninterrupted run.
 
 pub mod loss;
 
