@@ -10,10 +10,11 @@ use clap::{Args, Parser, Subcommand};
     name = "metarl",
     version = crate::run::info::LONG_VERSION,
     about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
-    long_about = "Context-based meta-RL on CartPole.\n\n\
+    long_about = "Context-based meta-RL on CartPole and Pendulum with hidden physics.\n\n\
         Each episode starts with a 15-step probe rollout; an encoder turns it into a context \
         vector z, and an MLP policy acts on the state and z (concatenated, or through FiLM). \
-        Encoder and policy are trained jointly with REINFORCE (or PPO: train.algorithm), then \
+        Encoder and policy are trained jointly with REINFORCE (or PPO, or off-policy SAC: \
+        train.algorithm), then \
         evaluated zero-shot on unseen variants. Baselines: RL² and first-order MAML \
         (agent.method).\n\n\
         Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n  metarl study --config reversed.json --seeds 0..10\n\n\

@@ -107,6 +107,7 @@ impl Replay {
         let d = self.obs_dim;
         assert_eq!(step.obs.len(), d, "observation width");
         assert_eq!(step.next_obs.len(), d, "next observation width");
+        assert!(!self.episodes.is_empty(), "a transition before any episode");
         let episode = self.first_episode + self.episodes.len() as u64 - 1;
         let i = self.head;
         if self.len < self.capacity {
@@ -134,6 +135,21 @@ impl Replay {
                 self.first_episode += 1;
             }
         }
+    }
+
+    /// Transition `i` in storage order (oldest first until the ring wraps) and its episode's
+    /// input: `(obs, action, reward, next_obs, terminated, features)`.
+    pub fn get(&self, i: usize) -> (&[f64], f64, f64, &[f64], bool, &[f64]) {
+        let d = self.obs_dim;
+        let e = (self.episode[i] - self.first_episode) as usize;
+        (
+            &self.obs[i * d..(i + 1) * d],
+            self.actions[i],
+            self.rewards[i],
+            &self.next_obs[i * d..(i + 1) * d],
+            self.terminated[i],
+            &self.episodes[e],
+        )
     }
 
     /// `m` transitions drawn uniformly (with replacement) into `out`.

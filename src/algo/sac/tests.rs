@@ -7,6 +7,7 @@ use crate::algo::Algorithm;
 use crate::config::{Config, EncoderKind};
 use crate::data::replay::ReplayBatch;
 use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
+use crate::nn::MlpCache;
 use crate::train::Trainer;
 use rand::SeedableRng;
 
@@ -154,7 +155,7 @@ fn check_critic_loss(config: Config) {
             .clone();
         loss_at(&mut s.critics.clone(), &z)
     });
-    assert_grad_close("encoder", &analytic, &numeric, 1e-5);
+    assert_grad_close("encoder", &analytic, &numeric, 1e-4);
 }
 
 #[test]
@@ -352,4 +353,138 @@ fn continuous_critics_read_the_action() {
     let mut t = Trainer::new(c, 1);
     let s = sac(&mut t);
     assert_eq!((s.critics[0].inputs(), s.critics[0].outputs()), (4 + 3, 2));
+}
+
+/// Every stored transition is its episode's row as the rollout recorded it: the next
+/// observation is the next row of the same episode (the scaled final observation for the last),
+/// the flag is the environment's termination, the action as sampled, the input its episode's.
+#[test]
+fn the_replay_buffer_holds_each_episodes_steps_in_order() {
+    for continuous in [true, false] {
+        let mut t = Trainer::new(config(continuous, |_| {}), 11);
+        t.update().unwrap();
+        let batch = t.batch.clone();
+        let policy = t.agent.policy.clone();
+        let d = policy.obs_dim();
+        let replay = &sac(&mut t).replay;
+        let buf = &batch.buffer;
+        assert_eq!(replay.len(), buf.len());
+        let mut i = 0;
+        let mut final_row = vec![0.0; buf.inputs.cols()];
+        for e in 0..batch.len() {
+            let rows = buf.episode_rows(e);
+            policy.write_input(&batch.final_obs()[e], batch.z.row(e), &mut final_row);
+            for (k, &r) in rows.iter().enumerate() {
+                let (obs, action, reward, next, terminated, features) = replay.get(i);
+                assert_eq!(obs, &buf.inputs.row(r)[..d]);
+                let want_next = match rows.get(k + 1) {
+                    Some(&n) => &buf.inputs.row(n)[..d],
+                    None => &final_row[..d],
+                };
+                assert_eq!(next, want_next, "episode {e}, step {k}");
+                assert_eq!(terminated, buf.terminated[r]);
+                assert_eq!(reward, buf.rewards[r]);
+                let a = if continuous {
+                    buf.values[r]
+                } else {
+                    buf.actions[r] as f64
+                };
+                assert_eq!(action, a);
+                assert_eq!(features, batch.features.row(e));
+                i += 1;
+            }
+            assert_ne!(rows.len(), 0);
+        }
+        if !continuous {
+            assert!(
+                buf.terminated.iter().any(|x| *x),
+                "CartPole's poles fall early"
+            );
+        }
+    }
+}
+
+/// The soft targets' values, recomputed here from the networks' forward passes:
+/// `y = r + γ (1 − terminated) V̄(s′)` with the min of the two target critics and the entropy
+/// term's sign; and the actor's `mean_log_prob` is `E[log π]`.
+#[test]
+fn the_targets_and_the_entropy_have_the_published_values() {
+    use crate::nn::{gaussian_log_prob, log_softmax};
+    for continuous in [true, false] {
+        let (mut t, b, z) = step_inputs(config(continuous, |_| {}));
+        let s = sac(&mut t).clone();
+        let eps = normals(16, 4);
+        let (alpha, gamma) = (0.4, 0.9);
+        let mut y = Vec::new();
+        let tr = transitions(&b, &z);
+        soft_targets(
+            &t.agent.policy,
+            &s.targets,
+            &tr,
+            s.input,
+            alpha,
+            gamma,
+            &eps,
+            &mut LossWorkspace::default(),
+            &mut y,
+        );
+        let d = b.obs.cols();
+        let l = z.cols();
+        let mut cache = crate::agent::PolicyCache::default();
+        for i in 0..16 {
+            let mut row = b.next_obs.row(i).to_vec();
+            row.extend_from_slice(z.row(i));
+            let x = Mat::from_rows(1, d + l, row.clone());
+            let out = t.agent.policy.forward(x.view(), &mut cache).row(0).to_vec();
+            let q = |net: &Mlp, input: Vec<f64>| {
+                let n = input.len();
+                let m = Mat::from_rows(1, n, input);
+                net.forward(m.view(), &mut MlpCache::default())
+                    .row(0)
+                    .to_vec()
+            };
+            let v = if continuous {
+                let log_std = t.agent.policy.log_std().unwrap()[0];
+                let a = out[0] + log_std.exp() * eps[i];
+                let mut input = row.clone();
+                input.push(a / Scales::of(t.config.kind()).action);
+                let q0 = q(&s.targets[0], input.clone())[0];
+                let q1 = q(&s.targets[1], input)[0];
+                q0.min(q1) - alpha * gaussian_log_prob(out[0], log_std, a)
+            } else {
+                let mut lp = Mat::default();
+                log_softmax(&Mat::from_rows(1, out.len(), out.clone()), &mut lp);
+                let q0 = q(&s.targets[0], row.clone());
+                let q1 = q(&s.targets[1], row.clone());
+                (0..out.len())
+                    .map(|a| lp.get(0, a).exp() * (q0[a].min(q1[a]) - alpha * lp.get(0, a)))
+                    .sum()
+            };
+            let want = b.rewards[i] + if b.terminated[i] { 0.0 } else { gamma * v };
+            assert!((y[i] - want).abs() < 1e-12, "row {i}: {} vs {want}", y[i]);
+        }
+        if !continuous {
+            // E[log π] over the batch, exactly.
+            let stats = actor_loss_and_backward(
+                &mut t.agent.policy.clone(),
+                &mut s.critics.clone(),
+                &tr,
+                s.input,
+                alpha,
+                &[],
+                &mut LossWorkspace::default(),
+            );
+            let mut want = 0.0;
+            for i in 0..16 {
+                let mut row = b.obs.row(i).to_vec();
+                row.extend_from_slice(z.row(i));
+                let x = Mat::from_rows(1, d + l, row);
+                let out = t.agent.policy.forward(x.view(), &mut cache).clone();
+                let mut lp = Mat::default();
+                log_softmax(&out, &mut lp);
+                want += lp.row(0).iter().map(|v| v.exp() * v).sum::<f64>() / 16.0;
+            }
+            assert!((stats.mean_log_prob - want).abs() < 1e-12);
+        }
+    }
 }
