@@ -75,10 +75,13 @@ fn config_show_is_what_train_records_in_model_json() {
 
         let mut pruned = shown.clone();
         for f in reference.iter().filter(|f| f.omitted_at_default) {
-            let (section, key) = f.path.split_once('.').unwrap();
+            // `train.sac.tau`: the whole subsection `train.sac` is left out at its defaults.
+            let parts: Vec<&str> = f.path.split('.').collect();
+            let (section, key) = (parts[0], parts[1]);
             if recorded[section].get(key).is_none() {
                 let default: Value = serde_json::from_str(&f.default).unwrap();
-                assert_eq!(shown[section][key], default, "{file} {sets:?}: {}", f.path);
+                let value = parts[1..].iter().fold(&shown[section], |v, k| &v[*k]);
+                assert_eq!(*value, default, "{file} {sets:?}: {}", f.path);
                 pruned[section].as_object_mut().unwrap().shift_remove(key);
             }
         }
@@ -98,12 +101,10 @@ fn config_show_is_what_train_records_in_model_json() {
                 .iter()
                 .any(|s| f.path.starts_with(s))
         }) {
-            let (section, key) = f.path.split_once('.').unwrap();
-            assert!(
-                shown[section].get(key).is_some(),
-                "{file}: {} missing",
-                f.path
-            );
+            let mut parts = f.path.split('.');
+            let section = parts.next().unwrap();
+            let value = parts.try_fold(&shown[section], |v, k| v.get(k));
+            assert!(value.is_some(), "{file}: {} missing", f.path);
         }
     }
     // What `show` printed for a --set is the value set.
