@@ -11,11 +11,11 @@
 //! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
 //! - [`config`] — experiment configuration and validation.
 //! - [`data`] — what experience looks like: the probe and the encoder's input layout, a batch's
-//!   steps, returns and advantages.
+//!   steps, returns and advantages, SAC's replay buffer.
 //! - [`agent`] — context encoder + context-conditioned policy (or RL²'s recurrent network).
 //! - [`objectives`] — context losses beyond the policy gradient, behind one trait.
 //! - [`rollout`] — batches of episodes stepped in lockstep.
-//! - [`algo`] — learning algorithms: REINFORCE, PPO, first-order MAML, the context warm-up.
+//! - [`algo`] — learning algorithms: REINFORCE, PPO, SAC, first-order MAML, the context warm-up.
 //! - [`train`] — the meta-training loop: rollout, update, early stopping.
 //! - [`eval`] — zero-shot evaluation, context ablations, adaptation curves, sweeps.
 //! - [`fsio`] — file names, atomic writes, locks, what the tool may delete, `runs/latest`.
