@@ -52,6 +52,8 @@ pub struct LossWorkspace {
     /// Whether row `i`'s smaller critic is the second.
     second: Vec<bool>,
     dmu: Mat,
+    /// The discrete actor's `α log π_a − min_k Q_k,a` of one row.
+    g: Vec<f64>,
     actions: Vec<f64>,
 }
 
@@ -108,19 +110,19 @@ pub fn soft_targets(
             let log_std = policy.log_std().expect("a Gaussian head")[0];
             let sigma = log_std.exp();
             ws.actions.clear();
-            let mut log_probs = Vec::with_capacity(m);
+            ws.q_min.clear(); // here: log π(a′|s′) per row
             for i in 0..m {
                 let mu = out.row(i)[0];
                 let a = mu + sigma * eps_next[i];
                 ws.actions.push(a);
-                log_probs.push(gaussian_log_prob(mu, log_std, a));
+                ws.q_min.push(gaussian_log_prob(mu, log_std, a));
             }
             write_critic_rows(t.next_obs, t.z, &ws.actions, input, &mut ws.critic_in);
             let [c0, c1] = &mut ws.critic;
             let q0 = targets[0].forward(ws.critic_in.view(), c0);
             let q1 = targets[1].forward(ws.critic_in.view(), c1);
             for i in 0..m {
-                let v = q0.row(i)[0].min(q1.row(i)[0]) - alpha * log_probs[i];
+                let v = q0.row(i)[0].min(q1.row(i)[0]) - alpha * ws.q_min[i];
                 let future = if t.terminated[i] { 0.0 } else { gamma * v };
                 y.push(t.rewards[i] + future);
             }
@@ -282,7 +284,9 @@ pub fn actor_loss_and_backward(
             let q0 = critics[0].forward(ws.policy_in.view(), c0);
             let q1 = critics[1].forward(ws.policy_in.view(), c1);
             ws.dout.set_shape(m, n);
-            let mut g = vec![0.0; n];
+            ws.g.clear();
+            ws.g.resize(n, 0.0);
+            let g = &mut ws.g;
             for i in 0..m {
                 let lp = ws.log_probs.row(i);
                 let mut mean_g = 0.0;
