@@ -319,6 +319,7 @@ impl EpisodeBatch {
                         state: self.obs[i],
                         action: a,
                         next_state: step.obs,
+                        reward: step.reward,
                     };
                     *start = (*start + 1) % steps;
                 }

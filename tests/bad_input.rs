@@ -351,8 +351,8 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.entropy_coef: a setting of REINFORCE or PPO, and train.algorithm is \"sac\"",
         ),
         (
-            with(r#""agent": {"encoder": "pearl"}, "train": {"algorithm": "sac"}"#),
-            "agent.encoder: train.algorithm \"sac\" does not train PEARL's sampled posterior yet",
+            with(r#""agent": {"probe_features": "reward"}"#),
+            "agent.probe_features: unknown variant `reward`, expected one of `plain`, `signed`, `plain-reward`, `signed-reward`",
         ),
         (with(r#""train": {"kl_weight": -0.1}"#), "train.kl_weight"),
         (

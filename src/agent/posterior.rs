@@ -143,6 +143,27 @@ impl GaussianPosterior {
     }
 }
 
+/// `scale · Σ KL(N(μ, σ²) ‖ N(0, 1))` over every row and dimension (PEARL's information
+/// bottleneck; `scale` = weight / rows averages it over a batch), its gradients added to
+/// `dmu`, `dsigma`: L = s Σ ½(μ² + σ² − 1) − ln σ, so dμ = s μ and dσ = s (σ − 1/σ).
+pub fn kl_to_standard_normal(
+    mu: &Mat,
+    sigma: &Mat,
+    scale: f64,
+    dmu: &mut Mat,
+    dsigma: &mut Mat,
+) -> f64 {
+    let mut loss = 0.0;
+    let values = mu.as_slice().iter().zip(sigma.as_slice());
+    let grads = dmu.as_mut_slice().iter_mut().zip(dsigma.as_mut_slice());
+    for ((mu, sigma), (dmu, dsigma)) in values.zip(grads) {
+        loss += scale * (0.5 * (mu * mu + sigma * sigma - 1.0) - sigma.ln());
+        *dmu += scale * mu;
+        *dsigma += scale * (sigma - 1.0 / sigma);
+    }
+    loss
+}
+
 fn add_into(acc: &mut Mat, other: &Mat) {
     assert_eq!((acc.rows(), acc.cols()), (other.rows(), other.cols()));
     for (a, o) in acc.as_mut_slice().iter_mut().zip(other.as_slice()) {

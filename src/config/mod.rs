@@ -402,11 +402,6 @@ impl Config {
                 "a learned probe",
             ),
             (
-                "agent.encoder",
-                a.encoder == EncoderKind::Pearl,
-                "PEARL's sampled posterior",
-            ),
-            (
                 "train.aux_weight",
                 t.aux_weight != 0.0,
                 "a context objective",

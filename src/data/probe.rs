@@ -14,6 +14,9 @@
 //! per CartPole transition. CartPole's step is affine in the force, `Δ = f(s) + a·g(s, params)`,
 //! so `a·Δ` carries `g` — the motor's sign and gain, and through them mass and length —
 //! linearly, where the plain layout makes an encoder learn a product of two of its inputs.
+//!
+//! [`ProbeLayout::PlainReward`] and [`ProbeLayout::SignedReward`] append the reward over its
+//! scale (PEARL's context is `(s, a, r, s′)`; tasks that differ in reward need it).
 
 use crate::env::{Act, EnvKind, Obs, World, MAX_OBS};
 use crate::rng::Rng;
@@ -30,16 +33,27 @@ pub enum ProbeLayout {
     Plain,
     /// `[s, a, Δ, a·Δ]`, 13 per transition.
     Signed,
+    /// `[s, a, Δ, r]`: the plain layout and the reward (PEARL's context; 10 per transition).
+    PlainReward,
+    /// `[s, a, Δ, a·Δ, r]`.
+    SignedReward,
 }
 
 impl ProbeLayout {
     /// Numbers per transition of an environment of `kind`.
     pub fn per_step(self, kind: EnvKind) -> usize {
         let d = kind.obs_dim();
-        match self {
-            ProbeLayout::Plain => 2 * d + 1,
-            ProbeLayout::Signed => 3 * d + 1,
-        }
+        2 * d + 1 + if self.signed() { d } else { 0 } + usize::from(self.reward())
+    }
+
+    /// Whether the layout holds `a·Δ`.
+    pub fn signed(self) -> bool {
+        matches!(self, ProbeLayout::Signed | ProbeLayout::SignedReward)
+    }
+
+    /// Whether the layout ends with the reward.
+    pub fn reward(self) -> bool {
+        matches!(self, ProbeLayout::PlainReward | ProbeLayout::SignedReward)
     }
 }
 
@@ -58,6 +72,8 @@ pub struct Scales {
     pub obs: [f64; MAX_OBS],
     pub delta: [f64; MAX_OBS],
     pub action: f64,
+    /// The reward's typical magnitude (in the reward layouts).
+    pub reward: f64,
 }
 
 impl Scales {
@@ -66,6 +82,7 @@ impl Scales {
             obs: OBS_SCALE,
             delta: DELTA_SCALE,
             action: 1.0,
+            reward: 1.0,
         };
         // `cos θ`, `sin θ` are within ±1 already; `θ̇` is at most 8 and typically a few rad/s.
         // One step of dt = 0.05 moves `cos`/`sin` by up to `|θ̇| dt` and `θ̇` by
@@ -74,6 +91,8 @@ impl Scales {
             obs: [1.0, 1.0, 4.0, 1.0],
             delta: [0.2, 0.2, 0.5, 1.0],
             action: 2.0,
+            // −(θ² + 0.1 θ̇² + 0.001 u²) lies in [−16.3, 0].
+            reward: 8.0,
         };
         match kind {
             EnvKind::Pendulum => &PENDULUM,
@@ -88,6 +107,7 @@ pub struct Transition {
     pub state: Obs,
     pub action: Act,
     pub next_state: Obs,
+    pub reward: f64,
 }
 
 /// Exactly `steps` transitions from a variant, collected from a fresh reset. If the probe's
@@ -165,6 +185,7 @@ impl Probe {
                 state,
                 action,
                 next_state: step.obs,
+                reward: step.reward,
             });
             self.fresh.push(fresh);
             state = step.obs;
@@ -217,10 +238,13 @@ impl Transition {
             chunk[d + 1 + k] = (self.next_state[k] - self.state[k]) / s.delta[k];
         }
         chunk[d] = a;
-        if layout == ProbeLayout::Signed {
+        if layout.signed() {
             for k in 0..d {
                 chunk[2 * d + 1 + k] = a * chunk[d + 1 + k];
             }
+        }
+        if layout.reward() {
+            chunk[chunk.len() - 1] = self.reward / s.reward;
         }
     }
 }
@@ -290,6 +314,50 @@ mod tests {
             "the signed layout extends the plain one"
         );
         assert_eq!(chunk[12], t1.action.value() * chunk[8]);
+    }
+
+    /// The reward layouts are the plain and signed ones with the reward over its scale
+    /// appended; Pendulum's reward varies, and its scale divides it.
+    #[test]
+    fn reward_layouts_append_the_scaled_reward() {
+        for (params, kind) in [
+            (
+                EnvParams::from(CartPoleParams::default()),
+                EnvKind::CartPole,
+            ),
+            (
+                EnvParams::Pendulum(PendulumParams::default()),
+                EnvKind::Pendulum,
+            ),
+        ] {
+            let mut env = World::new(params).unwrap();
+            let mut rng = Rng::seed_from_u64(3);
+            let mut probe = Probe::new(3);
+            let w = env.clone();
+            probe.collect(&mut env, &mut rng, random(&w));
+            for (base, with) in [
+                (ProbeLayout::Plain, ProbeLayout::PlainReward),
+                (ProbeLayout::Signed, ProbeLayout::SignedReward),
+            ] {
+                let (p, q) = (base.per_step(kind), with.per_step(kind));
+                assert_eq!(q, p + 1);
+                let mut a = vec![0.0; 3 * p];
+                let mut b = vec![0.0; 3 * q];
+                probe.write_features(base, &mut a);
+                probe.write_features(with, &mut b);
+                for (k, t) in probe.transitions().iter().enumerate() {
+                    assert_eq!(&b[k * q..k * q + p], &a[k * p..(k + 1) * p]);
+                    assert_eq!(b[k * q + p], t.reward / Scales::of(kind).reward);
+                }
+            }
+        }
+        // Pendulum's probe rewards differ from step to step (a real signal, not a constant).
+        let mut env = World::new(EnvParams::Pendulum(PendulumParams::default())).unwrap();
+        let mut probe = Probe::new(3);
+        let w = env.clone();
+        probe.collect(&mut env, &mut Rng::seed_from_u64(4), random(&w));
+        let r: Vec<f64> = probe.transitions().iter().map(|t| t.reward).collect();
+        assert!(r[0] != r[1] && r.iter().all(|&v| v < 0.0), "{r:?}");
     }
 
     /// Pendulum's transitions: 7 numbers, `[cos θ, sin θ, θ̇ / 4, u / 2, Δ / scale]`.

@@ -5,6 +5,7 @@
 //! No head of its own; its gradient goes into `μ` and `σ`, not `z`.
 
 use super::{ContextBatch, ContextGrad, ContextObjective};
+use crate::agent::posterior::kl_to_standard_normal;
 use crate::nn::{Mlp, Params};
 
 #[derive(Debug, Clone)]
@@ -30,19 +31,7 @@ impl ContextObjective for PosteriorKl {
             return 0.0;
         };
         let scale = self.weight / post.mu.rows().max(1) as f64;
-        let mut loss = 0.0;
-        let values = post.mu.as_slice().iter().zip(post.sigma.as_slice());
-        let grads = grad
-            .dmu
-            .as_mut_slice()
-            .iter_mut()
-            .zip(grad.dsigma.as_mut_slice());
-        for ((mu, sigma), (dmu, dsigma)) in values.zip(grads) {
-            loss += scale * (0.5 * (mu * mu + sigma * sigma - 1.0) - sigma.ln());
-            *dmu += scale * mu;
-            *dsigma += scale * (sigma - 1.0 / sigma);
-        }
-        loss
+        kl_to_standard_normal(post.mu, post.sigma, scale, &mut grad.dmu, &mut grad.dsigma)
     }
 
     fn networks(&self) -> Vec<(&'static str, &Mlp)> {

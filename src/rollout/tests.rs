@@ -150,11 +150,13 @@ fn reencoding_uses_the_episodes_most_recent_transitions() {
             let mut transitions = b.probes[e].transitions().to_vec();
             for r in b.buffer.episode_rows(e) {
                 let action = b.buffer.act(r);
-                let next = env.step(action).obs;
+                let step = env.step(action);
+                let next = step.obs;
                 transitions.push(Transition {
                     state,
                     action,
                     next_state: next,
+                    reward: step.reward,
                 });
                 state = next;
             }

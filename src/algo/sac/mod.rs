@@ -3,13 +3,15 @@
 //! go into a replay buffer, then `updates_per_step` gradient steps per environment step of the
 //! episodes proper are taken, each on `batch_size` transitions drawn uniformly:
 //! 1. **Contexts.** `z = encoder(input of each transition's episode)` (zero for the
-//!    context-free baseline), kept for the step.
+//!    context-free baseline), kept for the step; a PEARL encoder's `z` is a sample of its
+//!    posterior, `μ + σ ε` with `ε` drawn per transition (reparameterised, as published).
 //! 2. **Targets** ([`loss::soft_targets`]): the target critics and the policy at `s′`, no
 //!    gradient; termination masks the future, truncation does not.
 //! 3. **Critics** ([`loss::critic_loss_and_backward`]): both critics' squared Bellman errors;
 //!    their gradient reaches the encoder through `z` — the encoder is trained by the critics'
-//!    loss, as PEARL's is — and critics and encoder take one Adam step each
-//!    (`train.sac.critic_learning_rate`).
+//!    loss, as PEARL's is, plus for PEARL `train.kl_weight` × the posteriors' KL from
+//!    `N(0, I)` averaged over the step's transitions ([`context_backward`]) — and critics
+//!    and encoder take one Adam step each (`train.sac.critic_learning_rate`).
 //! 4. **Actor** ([`loss::actor_loss_and_backward`]) on the same transitions with `z` held
 //!    fixed (detached, as PEARL's actor sees it): one Adam step of the policy
 //!    (`train.learning_rate`).
@@ -30,6 +32,7 @@ mod tests;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::{clip_and_step, Learner, LossStats, UpdateStats};
+use crate::agent::posterior::kl_to_standard_normal;
 use crate::agent::{Agent, EncoderCache};
 use crate::config::{Config, SacConfig};
 use crate::data::probe::Scales;
@@ -76,6 +79,8 @@ pub struct Sac {
     alpha_adam: Adam,
     settings: SacConfig,
     gamma: f64,
+    /// `train.kl_weight`, on a PEARL encoder's posterior.
+    kl_weight: f64,
     target_entropy: f64,
     input: ActionInput,
     /// Gradient steps owed but not yet taken (the fraction of `updates_per_step` × steps).
@@ -88,6 +93,10 @@ struct Workspace {
     batch: ReplayBatch,
     z: Mat,
     dz: Mat,
+    /// A PEARL posterior's `ε` per transition, and the KL's gradients.
+    noise: Mat,
+    dmu: Mat,
+    dsigma: Mat,
     y: Vec<f64>,
     eps: Vec<f64>,
     eps_next: Vec<f64>,
@@ -139,6 +148,7 @@ impl Sac {
             replay: Replay::new(s.replay_size, d, agent.input_width()),
             target_entropy: s.target_entropy.unwrap_or(target_entropy),
             gamma: config.train.gamma,
+            kl_weight: config.train.kl_weight,
             input,
             settings: s,
             owed: 0.0,
@@ -229,11 +239,22 @@ impl Sac {
         let ws = &mut self.ws;
         self.replay.sample(m, rng, &mut ws.batch);
         let latent = agent.latent_dim();
+        let pearl = agent.encoder.is_probabilistic() && !agent.context_free();
         if agent.context_free() {
             ws.z.set_shape(m, latent);
             ws.z.fill(0.0);
         } else {
-            let z = agent.encode(&ws.batch.features, None, &mut ws.encoder);
+            // PEARL: z sampled from each transition's posterior, reparameterised.
+            let noise = if pearl {
+                ws.noise.set_shape(m, latent);
+                for v in ws.noise.as_mut_slice() {
+                    *v = StandardNormal.sample(rng);
+                }
+                Some(&ws.noise)
+            } else {
+                None
+            };
+            let z = agent.encode(&ws.batch.features, noise, &mut ws.encoder);
             ws.z.copy_from(z);
         }
         ws.eps.clear();
@@ -284,11 +305,17 @@ impl Sac {
             f64::INFINITY,
             update,
         )?;
+        let mut kl = 0.0;
         if !agent.context_free() {
             agent.encoder.zero_grad();
-            agent
-                .encoder
-                .backward(&ws.batch.features, &mut ws.encoder, &ws.dz, None);
+            kl = context_backward(
+                agent,
+                &ws.batch.features,
+                &mut ws.encoder,
+                &ws.dz,
+                pearl.then_some(self.kl_weight),
+                (&mut ws.dmu, &mut ws.dsigma),
+            );
             clip_and_step(
                 &mut [&mut agent.encoder],
                 &mut self.encoder_adam,
@@ -329,7 +356,7 @@ impl Sac {
         }
         Ok(UpdateStats {
             loss: LossStats {
-                loss: critic_loss + actor.loss,
+                loss: critic_loss + kl + actor.loss,
                 policy_loss: actor.loss,
                 value_loss: critic_loss,
                 entropy: -actor.mean_log_prob,
@@ -338,4 +365,34 @@ impl Sac {
             grad_norm,
         })
     }
+}
+
+/// The encoder's gradients from the critics' `dL/dz`, and with `kl_weight` (a PEARL
+/// posterior) from `kl_weight/M Σ_i KL(q(z | context_i) ‖ N(0, I))` too (the encoder's cache
+/// must hold the step's forward pass); returns that KL term (0 without it).
+pub(super) fn context_backward(
+    agent: &mut Agent,
+    features: &Mat,
+    cache: &mut EncoderCache,
+    dz: &Mat,
+    kl_weight: Option<f64>,
+    (dmu, dsigma): (&mut Mat, &mut Mat),
+) -> f64 {
+    let Some(w) = kl_weight else {
+        agent.encoder.backward(features, cache, dz, None);
+        return 0.0;
+    };
+    let (mu, sigma) = agent
+        .encoder
+        .posterior(cache)
+        .expect("a PEARL encoder's posterior");
+    dmu.set_shape(mu.rows(), mu.cols());
+    dmu.fill(0.0);
+    dsigma.set_shape(mu.rows(), mu.cols());
+    dsigma.fill(0.0);
+    let kl = kl_to_standard_normal(mu, sigma, w / mu.rows() as f64, dmu, dsigma);
+    agent
+        .encoder
+        .backward(features, cache, dz, Some((&*dmu, &*dsigma)));
+    kl
 }
