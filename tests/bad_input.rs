@@ -351,6 +351,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.entropy_coef: a setting of REINFORCE or PPO, and train.algorithm is \"sac\"",
         ),
         (
+            with(r#""train": {"algorithm": "sac", "sac": {"batch_size": 128, "meta_batch": 5}}"#),
+            "train.sac.meta_batch: 5 episodes do not divide train.sac.batch_size 128 transitions evenly",
+        ),
+        (
             with(r#""agent": {"probe_features": "reward"}"#),
             "agent.probe_features: unknown variant `reward`, expected one of `plain`, `signed`, `plain-reward`, `signed-reward`",
         ),
@@ -534,7 +538,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        140,
+        141,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

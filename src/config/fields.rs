@@ -92,6 +92,7 @@ fn rows() -> Vec<Row> {
         field!(train.sac.learning_starts, "SAC: transitions in the buffer before the first gradient step"),
         field!(train.sac.tau, "SAC: Polyak step of the target critics after every gradient step, in (0, 1]"),
         field!(train.sac.critic_learning_rate, "SAC: Adam step size of the critics, the encoder and the temperature (train.learning_rate is the actor's)"),
+        field!(train.sac.meta_batch, "SAC: PEARL's meta-batch, episodes per gradient step, each encoded once (one z, one posterior sample) for batch_size / meta_batch of its transitions; must divide batch_size (null: each transition drawn alone with its episode's context)"),
         field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: −1 for a continuous action, 0.98 ln |A| for a discrete one)"),
         field!(train.episodes_per_update, "episodes per gradient update; a multiple of the number of training variants"),
         field!(train.learning_rate, "Adam step size"),

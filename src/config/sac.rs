@@ -25,6 +25,10 @@ pub struct SacConfig {
     pub tau: f64,
     /// Adam step size of the critics, the encoder and α.
     pub critic_learning_rate: f64,
+    /// PEARL's meta-batch: episodes drawn per gradient step, each encoded once (one z, one
+    /// posterior sample) for `batch_size / meta_batch` of its transitions (null: every
+    /// transition drawn on its own with its episode's context). Must divide `batch_size`.
+    pub meta_batch: Option<usize>,
     /// The entropy α is tuned towards (null: −1 per action dimension for a continuous action,
     /// 0.98 · ln |A| for a discrete one, Christodoulou's choice).
     pub target_entropy: Option<f64>,
@@ -40,6 +44,7 @@ impl Default for SacConfig {
             learning_starts: 1000,
             tau: 0.005,
             critic_learning_rate: 1e-3,
+            meta_batch: None,
             target_entropy: None,
         }
     }
@@ -73,6 +78,16 @@ impl SacConfig {
         }
         at_least_one("train.sac.batch_size", s.batch_size)?;
         at_most("train.sac.batch_size", s.batch_size, 65_536)?;
+        if let Some(k) = s.meta_batch {
+            at_least_one("train.sac.meta_batch", k)?;
+            if !s.batch_size.is_multiple_of(k) {
+                return Err(format!(
+                    "train.sac.meta_batch: {k} episodes do not divide train.sac.batch_size {} \
+                     transitions evenly; choose a divisor of {}",
+                    s.batch_size, s.batch_size
+                ));
+            }
+        }
         positive("train.sac.updates_per_step", s.updates_per_step)?;
         if s.updates_per_step > 64.0 {
             return Err(format!(

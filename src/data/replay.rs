@@ -35,8 +35,12 @@ pub struct ReplayBatch {
     pub actions: Vec<f64>,
     pub rewards: Vec<f64>,
     pub terminated: Vec<bool>,
-    /// `(M, encoder input width)` the encoder input of each transition's episode.
+    /// The encoder input of each transition's episode, one row per context: `(M, width)`
+    /// from [`Replay::sample`]; `(k, width)` from [`Replay::sample_episodes`], whose episode
+    /// `j` owns rows `j·per ..` of the other fields.
     pub features: Mat,
+    /// Transitions per context row (1 from [`Replay::sample`]).
+    pub per: usize,
 }
 
 /// The buffer: a ring of transitions and a queue of the episodes they belong to.
@@ -57,7 +61,11 @@ pub struct Replay {
     len: usize,
     /// The encoder inputs of the episodes still referenced, oldest (`first_episode`) first.
     episodes: VecDeque<Vec<f64>>,
+    /// Each of those episodes' first transition and count, as push sequence numbers.
+    spans: VecDeque<(u64, u64)>,
     first_episode: u64,
+    /// Transitions pushed so far (the next one's sequence number).
+    pushed: u64,
 }
 
 impl Replay {
@@ -79,7 +87,9 @@ impl Replay {
             head: 0,
             len: 0,
             episodes: VecDeque::new(),
+            spans: VecDeque::new(),
             first_episode: 0,
+            pushed: 0,
         }
     }
 
@@ -100,6 +110,7 @@ impl Replay {
     pub fn start_episode(&mut self, features: &[f64]) {
         assert_eq!(features.len(), self.feature_width, "encoder input width");
         self.episodes.push_back(features.to_vec());
+        self.spans.push_back((self.pushed, 0));
     }
 
     /// Append a transition of the latest episode, overwriting the oldest when full.
@@ -127,11 +138,14 @@ impl Replay {
             self.episode[i] = episode;
         }
         self.head = (i + 1) % self.capacity;
+        self.pushed += 1;
+        self.spans.back_mut().expect("an episode").1 += 1;
         if self.len == self.capacity {
             // The oldest transition left is the next to be overwritten.
             let oldest = self.episode[self.head];
             while self.first_episode < oldest {
                 self.episodes.pop_front();
+                self.spans.pop_front();
                 self.first_episode += 1;
             }
         }
@@ -159,6 +173,7 @@ impl Replay {
         out.obs.set_shape(m, d);
         out.next_obs.set_shape(m, d);
         out.features.set_shape(m, self.feature_width);
+        out.per = 1;
         out.actions.clear();
         out.rewards.clear();
         out.terminated.clear();
@@ -175,6 +190,48 @@ impl Replay {
             out.terminated.push(self.terminated[i]);
             let e = (self.episode[i] - self.first_episode) as usize;
             out.features.row_mut(j).copy_from_slice(&self.episodes[e]);
+        }
+    }
+}
+
+impl Replay {
+    /// PEARL's meta-batch: `k` episodes drawn uniformly (with replacement) among those with a
+    /// transition in the buffer, and `per` of each one's transitions drawn uniformly (with
+    /// replacement) into `out`, episode `j`'s at rows `j·per ..`, its encoder input at
+    /// `features` row `j`.
+    pub fn sample_episodes(&self, k: usize, per: usize, rng: &mut Rng, out: &mut ReplayBatch) {
+        assert!(!self.is_empty(), "sampling an empty replay buffer");
+        let d = self.obs_dim;
+        let m = k * per;
+        out.obs.set_shape(m, d);
+        out.next_obs.set_shape(m, d);
+        out.features.set_shape(k, self.feature_width);
+        out.per = per;
+        out.actions.clear();
+        out.rewards.clear();
+        out.terminated.clear();
+        // Only the newest episode can be empty (started, nothing pushed yet).
+        let stored = self.spans.len() - usize::from(self.spans.back().is_some_and(|s| s.1 == 0));
+        let oldest_present = self.pushed - self.len as u64;
+        for j in 0..k {
+            let e = rng.random_range(0..stored);
+            let (start, count) = self.spans[e];
+            let first = start.max(oldest_present);
+            out.features.row_mut(j).copy_from_slice(&self.episodes[e]);
+            for r in j * per..(j + 1) * per {
+                let seq = rng.random_range(first..start + count);
+                let i = (seq % self.capacity as u64) as usize;
+                debug_assert_eq!(self.episode[i], self.first_episode + e as u64);
+                out.obs
+                    .row_mut(r)
+                    .copy_from_slice(&self.obs[i * d..(i + 1) * d]);
+                out.next_obs
+                    .row_mut(r)
+                    .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
+                out.actions.push(self.actions[i]);
+                out.rewards.push(self.rewards[i]);
+                out.terminated.push(self.terminated[i]);
+            }
         }
     }
 }
@@ -227,6 +284,45 @@ mod tests {
             assert_eq!(b.rewards[j], 10.0 * x);
             assert_eq!(b.features.row(j), &[1.0, 1.0], "its episode's input");
         }
+    }
+
+    /// A meta-batch: `k` episodes, each with `per` of its own transitions still in the
+    /// buffer and its input; every stored episode drawn, a partly overwritten one only for
+    /// what is left of it, a started but empty one never.
+    #[test]
+    fn a_meta_batch_groups_each_episodes_transitions_under_its_input() {
+        let mut r = Replay::new(7, 1, 1);
+        for e in 0..4 {
+            r.start_episode(&[e as f64]);
+            for t in 0..3 {
+                push(&mut r, (10 * e + t) as f64);
+            }
+        }
+        r.start_episode(&[9.0]); // nothing pushed yet
+                                 // 12 pushed into 7: episode 1 keeps 12 (one of three), 2 and 3 all theirs.
+        assert_eq!(r.episodes(), 4);
+        let mut b = ReplayBatch::default();
+        let (k, per) = (40, 5);
+        r.sample_episodes(k, per, &mut Rng::seed_from_u64(3), &mut b);
+        assert_eq!((b.features.rows(), b.obs.rows(), b.per), (k, k * per, per));
+        let mut episodes = std::collections::BTreeSet::new();
+        let mut drawn = std::collections::BTreeSet::new();
+        for j in 0..k {
+            let e = b.features.row(j)[0];
+            episodes.insert(e as i64);
+            for row in j * per..(j + 1) * per {
+                let x = b.actions[row];
+                assert_eq!((x / 10.0).floor(), e, "row {row} belongs to episode {e}");
+                assert_eq!(b.obs.row(row), &[x]);
+                assert_eq!(b.rewards[row], 10.0 * x);
+                drawn.insert(x as i64);
+            }
+        }
+        assert_eq!(episodes.into_iter().collect::<Vec<_>>(), vec![1, 2, 3]);
+        assert_eq!(
+            drawn.into_iter().collect::<Vec<_>>(),
+            vec![12, 20, 21, 22, 30, 31, 32]
+        );
     }
 
     #[test]

@@ -93,6 +93,8 @@ struct Workspace {
     batch: ReplayBatch,
     z: Mat,
     dz: Mat,
+    /// With a meta-batch: dL/dz per context.
+    dz_context: Mat,
     /// A PEARL posterior's `ε` per transition, and the KL's gradients.
     noise: Mat,
     dmu: Mat,
@@ -237,7 +239,11 @@ impl Sac {
     ) -> Result<UpdateStats> {
         let m = self.settings.batch_size;
         let ws = &mut self.ws;
-        self.replay.sample(m, rng, &mut ws.batch);
+        match self.settings.meta_batch {
+            None => self.replay.sample(m, rng, &mut ws.batch),
+            Some(k) => self.replay.sample_episodes(k, m / k, rng, &mut ws.batch),
+        }
+        let per = ws.batch.per;
         let latent = agent.latent_dim();
         let pearl = agent.encoder.is_probabilistic() && !agent.context_free();
         if agent.context_free() {
@@ -246,7 +252,7 @@ impl Sac {
         } else {
             // PEARL: z sampled from each transition's posterior, reparameterised.
             let noise = if pearl {
-                ws.noise.set_shape(m, latent);
+                ws.noise.set_shape(ws.batch.features.rows(), latent);
                 for v in ws.noise.as_mut_slice() {
                     *v = StandardNormal.sample(rng);
                 }
@@ -255,7 +261,7 @@ impl Sac {
                 None
             };
             let z = agent.encode(&ws.batch.features, noise, &mut ws.encoder);
-            ws.z.copy_from(z);
+            spread(z, per, &mut ws.z);
         }
         ws.eps.clear();
         ws.eps_next.clear();
@@ -308,11 +314,17 @@ impl Sac {
         let mut kl = 0.0;
         if !agent.context_free() {
             agent.encoder.zero_grad();
+            let dz = if per == 1 {
+                &ws.dz
+            } else {
+                gather(&ws.dz, per, &mut ws.dz_context);
+                &ws.dz_context
+            };
             kl = context_backward(
                 agent,
                 &ws.batch.features,
                 &mut ws.encoder,
-                &ws.dz,
+                dz,
                 pearl.then_some(self.kl_weight),
                 (&mut ws.dmu, &mut ws.dsigma),
             );
@@ -367,8 +379,9 @@ impl Sac {
     }
 }
 
-/// The encoder's gradients from the critics' `dL/dz`, and with `kl_weight` (a PEARL
-/// posterior) from `kl_weight/M Σ_i KL(q(z | context_i) ‖ N(0, I))` too (the encoder's cache
+/// The encoder's gradients from the critics' `dL/dz` (one row per context), and with
+/// `kl_weight` (a PEARL posterior) from `kl_weight/C Σ_c KL(q(z | context_c) ‖ N(0, I))` over
+/// the C contexts too (the encoder's cache
 /// must hold the step's forward pass); returns that KL term (0 without it).
 pub(super) fn context_backward(
     agent: &mut Agent,
@@ -395,4 +408,24 @@ pub(super) fn context_backward(
         .encoder
         .backward(features, cache, dz, Some((&*dmu, &*dsigma)));
     kl
+}
+
+/// Each context's `z` (row `c` of `zc`) repeated for its `per` transitions: `z` row `r` is
+/// `zc` row `r / per`.
+pub(super) fn spread(zc: &Mat, per: usize, z: &mut Mat) {
+    z.set_shape(zc.rows() * per, zc.cols());
+    for r in 0..z.rows() {
+        z.row_mut(r).copy_from_slice(zc.row(r / per));
+    }
+}
+
+// Backward of `spread`: dL/dzc_c = Σ of dL/dz over the context's `per` rows.
+pub(super) fn gather(dz: &Mat, per: usize, dzc: &mut Mat) {
+    dzc.set_shape(dz.rows() / per, dz.cols());
+    dzc.fill(0.0);
+    for r in 0..dz.rows() {
+        for (d, s) in dzc.row_mut(r / per).iter_mut().zip(dz.row(r)) {
+            *d += s;
+        }
+    }
 }
