@@ -203,3 +203,23 @@ fn sac_solves_the_reversed_family_from_scratch() {
         assert!(mean > 195.0, "SAC, {variant}: {mean}");
     }
 }
+
+/// PEARL as published on `configs/reversed-pearl-sac.json`: SAC, the posterior sampled per
+/// episode of a meta-batch of 16 and trained by the critics' loss plus its KL, the probe's
+/// `(s, a, r, s′)` as context; solved from scratch in a few thousand environment steps, every
+/// training and unseen variant above 195 on fresh trials (docs/results.md has seeds 0–9).
+#[test]
+fn pearl_sac_solves_the_reversed_family_from_scratch() {
+    let config = Config::load(Path::new("configs/reversed-pearl-sac.json")).unwrap();
+    let trainer = train_seed(&config, REVERSED_SEED);
+    assert!(trainer.solved(), "PEARL-SAC: not solved");
+    assert!(
+        trainer.env_steps() < 10_000,
+        "PEARL-SAC took {} env steps",
+        trainer.env_steps()
+    );
+    for (variant, mean) in fresh_means(&config, &trainer) {
+        eprintln!("pearl-sac {variant:>16}: {mean:.1}");
+        assert!(mean > 195.0, "PEARL-SAC, {variant}: {mean}");
+    }
+}
