@@ -94,3 +94,105 @@ impl SacConfig {
         Ok(())
     }
 }
+
+use super::{AlgorithmKind, Config, EncoderKind, Method, ProbePolicy, TrainConfig};
+
+impl Config {
+    /// SAC's section only with SAC; and under SAC, what it does not train yet is refused
+    /// (RL², MAML, a learned probe, PEARL's posterior, the context objectives and their
+    /// warm-up) with the field named.
+    pub(super) fn validate_sac(&self) -> std::result::Result<(), String> {
+        let (a, t) = (&self.agent, &self.train);
+        if t.algorithm != AlgorithmKind::Sac {
+            if !t.sac.is_default() {
+                return Err(format!(
+                    "train.sac: SAC's settings, and train.algorithm is \"{}\"; set \
+                     train.algorithm = \"sac\" or remove train.sac",
+                    match t.algorithm {
+                        AlgorithmKind::Ppo => "ppo",
+                        _ => "reinforce",
+                    }
+                ));
+            }
+            return Ok(());
+        }
+        let refused = [
+            (
+                "agent.method",
+                a.method == Method::Rl2,
+                "agent.method \"rl2\"",
+            ),
+            (
+                "agent.method",
+                a.method == Method::Maml,
+                "agent.method \"maml\"",
+            ),
+            (
+                "agent.probe_policy",
+                a.probe_policy == ProbePolicy::Learned,
+                "a learned probe",
+            ),
+            (
+                "agent.encoder",
+                a.encoder == EncoderKind::Pearl,
+                "PEARL's sampled posterior",
+            ),
+            (
+                "train.aux_weight",
+                t.aux_weight != 0.0,
+                "a context objective",
+            ),
+            (
+                "train.decoder_weight",
+                t.decoder_weight != 0.0,
+                "a context objective",
+            ),
+            (
+                "train.context_warmup_updates",
+                t.context_warmup_updates != 0,
+                "a context warm-up",
+            ),
+            (
+                "train.policy_gradient_to_encoder",
+                !t.policy_gradient_to_encoder,
+                "stopping the gradient at z (SAC's encoder learns from the critics' loss)",
+            ),
+        ];
+        if let Some((field, _, what)) = refused.iter().find(|(_, on, _)| *on) {
+            return Err(format!(
+                "{field}: train.algorithm \"sac\" does not train {what} yet; remove {field} \
+                 (or set it to its default)"
+            ));
+        }
+        // The on-policy algorithms' settings mean nothing to SAC: refused, not ignored.
+        let d = TrainConfig::default();
+        let unused = [
+            ("baseline", t.baseline != d.baseline),
+            ("baseline_per_variant", t.baseline_per_variant),
+            ("baseline_loo", t.baseline_loo),
+            (
+                "normalize_advantages",
+                t.normalize_advantages != d.normalize_advantages,
+            ),
+            ("normalize_per_variant", t.normalize_per_variant),
+            ("equal_variant_weight", t.equal_variant_weight),
+            ("entropy_coef", t.entropy_coef != d.entropy_coef),
+            ("grad_clip", t.grad_clip != d.grad_clip),
+            ("value_hidden", t.value_hidden != d.value_hidden),
+            ("gae_lambda", t.gae_lambda != d.gae_lambda),
+            ("ppo_epochs", t.ppo_epochs != d.ppo_epochs),
+            ("minibatches", t.minibatches != d.minibatches),
+            ("clip", t.clip != d.clip),
+            ("value_coef", t.value_coef != d.value_coef),
+            ("value_trains_encoder", t.value_trains_encoder),
+        ];
+        match unused.iter().find(|(_, on)| *on) {
+            Some((name, _)) => Err(format!(
+                "train.{name}: a setting of REINFORCE or PPO, and train.algorithm is \"sac\" \
+                 (its entropy is tuned by α, it clips no gradient, its critics are \
+                 train.sac.critic_hidden); remove train.{name}"
+            )),
+            None => Ok(()),
+        }
+    }
+}
