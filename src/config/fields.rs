@@ -38,16 +38,25 @@ struct Row {
     path: &'static [&'static str],
     value: fn(&Config) -> Value,
     kind: fn() -> String,
+    /// The least whole number validation accepts (1 where it refuses 0; for a list of widths,
+    /// its items'); 0 for the other fields.
+    min: u64,
     meaning: &'static str,
 }
 
-/// `field!(train.learning_rate, "…")`: the path, an accessor of it and its type's JSON kind.
+/// `field!(train.learning_rate, "…")`: the path, an accessor of it and its type's JSON kind;
+/// `field!(train.max_episodes, min 1, "…")` for a whole number (or list of them) that
+/// validation refuses below 1.
 macro_rules! field {
     ($($seg:ident).+, $meaning:expr) => {
+        field!($($seg).+, min 0, $meaning)
+    };
+    ($($seg:ident).+, min $min:literal, $meaning:expr) => {
         Row {
             path: &[$(stringify!($seg)),+],
             value: |c: &Config| serde_json::to_value(&c.$($seg).+).expect("config values serialise"),
             kind: kind_fn(|c: &Config| &c.$($seg).+),
+            min: $min,
             meaning: $meaning,
         }
     };
@@ -60,14 +69,14 @@ fn rows() -> Vec<Row> {
         field!(seed, "seed of every random draw (`train --seed` overrides it)"),
         // env, train_variants and unseen_variants: see `fields`.
         field!(agent.method, "\"context\": this system (a probe, an encoder, a policy on [s, z]); \"rl2\": the RL² baseline (one GRU over probe and episode); \"maml\": a context-free policy meta-trained by first-order MAML"),
-        field!(agent.rl2_hidden, "RL²'s GRU width, 1–4096 (null: 32); only with method \"rl2\""),
-        field!(agent.probe_steps, "transitions in the probe that starts every episode, 1–1000"),
-        field!(agent.latent_dim, "size of the context z, 1–1024"),
-        field!(agent.encoder_hidden, "encoder hidden widths (set, pearl: the per-transition MLP's, the last one pooled; gru: an MLP on each transition, the last width the GRU's)"),
-        field!(agent.policy_hidden, "policy hidden widths"),
+        field!(agent.rl2_hidden, min 1, "RL²'s GRU width, 1–4096 (null: 32); only with method \"rl2\""),
+        field!(agent.probe_steps, min 1, "transitions in the probe that starts every episode, 1–1000"),
+        field!(agent.latent_dim, min 1, "size of the context z, 1–1024"),
+        field!(agent.encoder_hidden, min 1, "encoder hidden widths (set, pearl: the per-transition MLP's, the last one pooled; gru: an MLP on each transition, the last width the GRU's)"),
+        field!(agent.policy_hidden, min 1, "policy hidden widths"),
         field!(agent.activation, "nonlinearity of the hidden layers; \"tanh-fma\": a faster tanh within 4 ulp, other bits than \"tanh\""),
         field!(agent.probe_policy, "how probe actions are chosen: uniformly at random, by the policy with z = 0, or by a probe network of its own trained by REINFORCE"),
-        field!(agent.probe_hidden, "hidden widths of the learned probe network (null: [16]); only with probe_policy \"learned\""),
+        field!(agent.probe_hidden, min 1, "hidden widths of the learned probe network (null: [16]); only with probe_policy \"learned\""),
         field!(agent.encoder_head_init, "scale of the encoder's last-layer initial weights (z starts near 0)"),
         field!(agent.context, "where z comes from: the encoder; \"none\": z ≡ 0 (a context-free lower bound); \"oracle\": an MLP of the true hidden parameters (upper bound)"),
         field!(agent.probe_features, "encoder input per transition: [s, a, Δ] (9 numbers), or \"signed\": [s, a, Δ, a·Δ] (13)"),
@@ -78,22 +87,22 @@ fn rows() -> Vec<Row> {
         field!(agent.film_gain, "multiplier of FiLM's coefficients γ(z), β(z) (with Adam, a learning-rate multiplier of FiLM's generator)"),
         field!(agent.reencode_every, "evaluation only: every K steps re-encode z from the episode's own last probe_steps transitions (0: never)"),
         field!(train.algorithm, "REINFORCE; PPO (clipped surrogate, a value head on [s, z], GAE(λ)); or SAC (off-policy: twin critics, a replay buffer, automatic temperature; the encoder learns from the critics' loss)"),
-        field!(train.value_hidden, "PPO: hidden widths of the value head [s, z] → … → 1"),
+        field!(train.value_hidden, min 1, "PPO: hidden widths of the value head [s, z] → … → 1"),
         field!(train.gae_lambda, "PPO: λ of GAE(λ), in [0, 1]"),
-        field!(train.ppo_epochs, "PPO: passes over each batch"),
-        field!(train.minibatches, "PPO: minibatches of whole episodes per pass, at most episodes_per_update"),
+        field!(train.ppo_epochs, min 1, "PPO: passes over each batch"),
+        field!(train.minibatches, min 1, "PPO: minibatches of whole episodes per pass, at most episodes_per_update"),
         field!(train.clip, "PPO: the ratio π/π_old is clipped to [1 − clip, 1 + clip], clip in (0, 1)"),
         field!(train.value_coef, "PPO: weight of the value loss ½ mean (V − R)²"),
         field!(train.value_trains_encoder, "PPO: the value loss's gradient reaches the encoder through z"),
-        field!(train.sac.critic_hidden, "SAC: hidden widths of each twin critic [s, z, a] → … → 1 (discrete: [s, z] → … → one Q per action)"),
-        field!(train.sac.replay_size, "SAC: transitions the replay buffer keeps (the oldest go first)"),
-        field!(train.sac.batch_size, "SAC: transitions per gradient step, drawn uniformly from the buffer"),
+        field!(train.sac.critic_hidden, min 1, "SAC: hidden widths of each twin critic [s, z, a] → … → 1 (discrete: [s, z] → … → one Q per action)"),
+        field!(train.sac.replay_size, min 1, "SAC: transitions the replay buffer keeps (the oldest go first)"),
+        field!(train.sac.batch_size, min 1, "SAC: transitions per gradient step, drawn uniformly from the buffer"),
         field!(train.sac.updates_per_step, "SAC: gradient steps per environment step of the episodes (probes excluded), up to 64"),
         field!(train.sac.learning_starts, "SAC: transitions in the buffer before the first gradient step"),
         field!(train.sac.tau, "SAC: Polyak step of the target critics after every gradient step, in (0, 1]"),
         field!(train.sac.critic_learning_rate, "SAC: Adam step size of the critics, the encoder and the temperature (train.learning_rate is the actor's)"),
         field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: −1 for a continuous action, 0.98 ln |A| for a discrete one)"),
-        field!(train.episodes_per_update, "episodes per gradient update; a multiple of the number of training variants"),
+        field!(train.episodes_per_update, min 1, "episodes per gradient update; a multiple of the number of training variants"),
         field!(train.learning_rate, "Adam step size"),
         field!(train.gamma, "discount of the returns-to-go, in (0, 1]"),
         field!(train.baseline, "subtracted from the returns-to-go: the batch's mean at the same timestep, or nothing"),
@@ -109,20 +118,20 @@ fn rows() -> Vec<Row> {
         field!(train.grad_clip, "largest global gradient norm; larger gradients are scaled down to it"),
         field!(train.aux_weight, "weight of a linear head regressing the standardised hidden parameters from z (0: off)"),
         field!(train.decoder_weight, "weight of the dynamics decoder, which predicts each probe transition's Δ from [s, z] and a (0: off)"),
-        field!(train.decoder_hidden, "hidden widths of the dynamics decoder"),
+        field!(train.decoder_hidden, min 1, "hidden widths of the dynamics decoder"),
         field!(train.kl_weight, "weight of KL(posterior ‖ N(0, I)) of a pearl encoder (0: off; another value with another encoder is refused)"),
         field!(train.context_warmup_updates, "for this many first updates, extra steps on the context objectives alone"),
         field!(train.context_warmup_steps, "extra context-objective steps per warm-up update"),
         field!(train.policy_head_init, "scale of the policy's last-layer initial weights (start near uniform)"),
-        field!(train.max_episodes, "stop after this many training episodes if not solved (checked between updates)"),
-        field!(train.eval_every, "updates between greedy early-stopping evaluations"),
+        field!(train.max_episodes, min 1, "stop after this many training episodes if not solved (checked between updates)"),
+        field!(train.eval_every, min 1, "updates between greedy early-stopping evaluations"),
         field!(train.eval_gate, "skip an early-stopping evaluation unless every variant's batch mean return reaches this"),
-        field!(train.solve_streak, "consecutive passing early-stopping evaluations needed to stop"),
+        field!(train.solve_streak, min 1, "consecutive passing early-stopping evaluations needed to stop"),
         field!(train.checkpoint_every, "updates between periodic checkpoints (0: none; an interrupt always checkpoints)"),
-        field!(train.inner_steps, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes; only with method \"maml\""),
+        field!(train.inner_steps, min 1, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes; only with method \"maml\""),
         field!(train.inner_lr, "MAML: step size of the inner SGD steps"),
-        field!(train.inner_episodes, "MAML: episodes per inner step"),
-        field!(eval.trials, "episodes per variant in an evaluation, 1–100000"),
+        field!(train.inner_episodes, min 1, "MAML: episodes per inner step"),
+        field!(eval.trials, min 1, "episodes per variant in an evaluation, 1–100000"),
         field!(eval.threshold, "solved: the greedy mean return is above this on every training variant"),
     ]
 }
@@ -144,7 +153,7 @@ pub fn fields() -> Vec<Field> {
                 .is_none();
         Field {
             path: r.path.join("."),
-            kind: (r.kind)(),
+            kind: with_min((r.kind)(), r.min),
             default: show_value(&default),
             meaning: r.meaning.into(),
             omitted_at_default: omitted,
@@ -307,6 +316,15 @@ fn show_value(v: &Value) -> String {
         }
         v => v.to_string(),
     }
+}
+
+/// A whole-number kind (`integer ≥ 0`, `list of integers ≥ 0`) with the row's minimum.
+fn with_min(kind: String, min: u64) -> String {
+    if min == 0 {
+        return kind;
+    }
+    kind.replace("integers ≥ 0", &format!("integers ≥ {min}"))
+        .replace("integer ≥ 0", &format!("integer ≥ {min}"))
 }
 
 fn param_kind(kind: ParamKind) -> String {
@@ -554,109 +572,4 @@ pub const OMITTED_NOTE: &str =
      keep their bytes); `metarl config show` prints it.";
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The reference lists exactly the paths the parser accepts, in their order; `*` stands for
-    /// every CartPole parameter.
-    #[test]
-    fn the_reference_lists_every_accepted_field_in_order() {
-        let mut listed = Vec::new();
-        for f in fields() {
-            match f.path.strip_suffix('*') {
-                Some(prefix) => {
-                    // (`kind` parses there, and validation refuses it: it is env's.)
-                    listed.push(format!("{prefix}kind"));
-                    listed.extend(
-                        crate::config::variants::param_slots()
-                            .iter()
-                            .map(|p| format!("{prefix}{p}")),
-                    )
-                }
-                None => listed.push(f.path),
-            }
-        }
-        let mut accepted = accepted_paths();
-        // `fields` puts the sections' settings after the variants; the structs put `name` and
-        // `seed` first and the sections last, which is the same order.
-        assert!(accepted.len() > 80, "{accepted:?}");
-        assert_eq!(listed, accepted);
-        accepted.sort();
-        accepted.dedup();
-        assert_eq!(accepted.len(), listed.len(), "a path is listed twice");
-    }
-
-    #[test]
-    fn kinds_come_from_serde() {
-        let kind = |path: &str| fields().into_iter().find(|f| f.path == path).unwrap().kind;
-        assert_eq!(kind("train.learning_rate"), "number");
-        assert_eq!(kind("train.max_episodes"), "integer ≥ 0");
-        assert_eq!(kind("train.baseline_loo"), "true | false");
-        assert_eq!(
-            kind("agent.encoder"),
-            "\"flat\" | \"set\" | \"pearl\" | \"gru\""
-        );
-        assert_eq!(kind("agent.policy_hidden"), "list of integers ≥ 0");
-        assert_eq!(kind("agent.probe_hidden"), "list of integers ≥ 0 | null");
-        assert_eq!(
-            kind("agent.encoder_activation"),
-            "\"tanh\" | \"relu\" | \"tanh-fma\" | null"
-        );
-        assert_eq!(kind("name"), "text");
-        assert_eq!(
-            kind("env.integrator"),
-            "\"euler\" | \"semi-implicit-euler\""
-        );
-    }
-
-    #[test]
-    fn omitted_fields_are_those_model_json_leaves_out() {
-        let omitted: Vec<String> = fields()
-            .into_iter()
-            .filter(|f| f.omitted_at_default)
-            .map(|f| f.path)
-            .collect();
-        for p in [
-            "agent.method",
-            "agent.reencode_every",
-            "train.algorithm",
-            "train.inner_lr",
-        ] {
-            assert!(omitted.iter().any(|o| o == p), "{p}: {omitted:?}");
-        }
-        assert!(!omitted.iter().any(|o| o == "train.learning_rate"));
-    }
-
-    /// The effective JSON reads back as the same config, and only adds what model.json leaves
-    /// out at its default.
-    #[test]
-    fn effective_json_is_the_config_with_defaults_filled_in() {
-        let text = r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.2}},
-                                          {"name": "b"}],
-                      "env": {"max_steps": 150}, "eval": {"threshold": 140},
-                      "train": {"algorithm": "ppo", "clip": 0.3}}"#;
-        let c = Config::from_json(text).unwrap();
-        let full = effective_json(&c);
-        assert_eq!(Config::from_json(&full.to_string()).unwrap(), c);
-        assert_eq!(full["agent"]["method"], "context");
-        assert_eq!(full["train"]["clip"], 0.3);
-        assert_eq!(full["train"]["inner_steps"], 1);
-        assert_eq!(full["env"], json!({"kind": "cartpole", "max_steps": 150}));
-        let recorded = recorded(&c);
-        let omitted: Vec<String> = fields()
-            .into_iter()
-            .filter(|f| f.omitted_at_default)
-            .map(|f| f.path)
-            .collect();
-        let mut pruned = full.clone();
-        for p in &omitted {
-            // `train.sac.tau` is left out with its whole subsection, `train.sac`.
-            let mut parts = p.split('.');
-            let (section, key) = (parts.next().unwrap(), parts.next().unwrap());
-            if recorded[section].get(key).is_none() {
-                pruned[section].as_object_mut().unwrap().shift_remove(key);
-            }
-        }
-        assert_eq!(pruned.to_string(), recorded.to_string());
-    }
-}
+mod tests;
