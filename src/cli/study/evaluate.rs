@@ -3,9 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::cli::args::RunArgs;
-use crate::cli::seeds::{compute, write_outputs, Selection};
-use crate::cli::{progress_bar, settings, warn};
+use crate::cli::{progress_bar, warn, Terminal};
 use crate::config::{Config, ContextKind, Method};
 use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode};
@@ -14,6 +12,8 @@ use crate::report::study::{
     write_sweep_over_seeds_csv, Figure, MissingSeed, ModeInput, Study, StudyHeader, SweepStats,
 };
 use crate::report::EvalInfo;
+use crate::run::evaluate::seeds::{compute, write_outputs, Selection};
+use crate::run::evaluate::{parse_range, settings, sweep_figure, write_sweep, EvalOptions};
 use crate::run::seeds::{aggregate, load_seeds};
 use crate::run::study::StudyPlan;
 use crate::run::RunInfo;
@@ -32,7 +32,7 @@ pub(super) fn evaluate(
     quiet: bool,
     partial: bool,
 ) -> Result<Study> {
-    let run_args = RunArgs {
+    let run_args = EvalOptions {
         run: None,
         trials: Some(trials),
         seed: None,
@@ -44,8 +44,8 @@ pub(super) fn evaluate(
         no_write: false,
         quiet,
     };
-    let masses = crate::cli::eval::parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
-    let lengths = crate::cli::eval::parse_range("--sweep-length", SWEEP_LENGTH)?;
+    let masses = parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
+    let lengths = parse_range("--sweep-length", SWEEP_LENGTH)?;
     // Per mode: eval, ablation, then one sweep per seed and slice.
     let slices = eval::sweep::slices(&plan.config).len();
     let steps = plan.contexts.len() * (2 + slices * plan.seeds.len());
@@ -89,7 +89,7 @@ pub(super) fn evaluate(
         };
         let all_settings = runs
             .iter()
-            .map(|run| settings(&run_args, &run.ck))
+            .map(|run| settings(&run_args, &run.ck, &Terminal::new(quiet)))
             .collect::<Result<Vec<_>>>()?;
         let rel = |name: &str| format!("{}/{name}", mode.as_str());
         let mut figures_out = Vec::new();
@@ -165,7 +165,7 @@ pub(super) fn evaluate(
                 )?;
                 write_sweep_over_seeds_csv(&dir.join(&csv), &dir, &seeds, trials, &sweeps, &base)?;
                 if let Some(mean) = eval::Sweep::mean_over(&sweeps) {
-                    crate::cli::eval::sweep_figure(
+                    sweep_figure(
                         &dir.join(&svg),
                         &dir,
                         &format!("mean over {} seeds", sweeps.len()),
@@ -293,7 +293,7 @@ fn sweep_seeds(
             train_seed: run.seed,
             settings: s,
         };
-        crate::cli::eval::write_sweep(
+        write_sweep(
             &run.dir.join(csv),
             &run.dir.join(svg),
             &info,

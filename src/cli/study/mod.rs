@@ -140,7 +140,7 @@ pub(super) fn plan_study(
             crate::config::MAX_TRIALS
         )));
     }
-    super::probe_budget(trials, 1, plan.config.agent.probe_steps)?;
+    crate::run::evaluate::probe_budget(trials, 1, plan.config.agent.probe_steps)?;
     Ok((plan, mode_plans))
 }
 

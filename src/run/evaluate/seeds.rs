@@ -4,9 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{destination_within, print, report_written, settings, warn, write_failed};
+use super::{
+    check_stop, destination_within, report_written, settings, splits_of, tag as tag_of,
+    write_failed, EvalOptions,
+};
 use crate::agent::ActionMode;
-use crate::cli::args::RunArgs;
 use crate::config::{Config, ResolvedVariant};
 use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode, VariantResult};
@@ -17,11 +19,12 @@ use crate::report::{
     r2_over_seeds, seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
     SeedsCell, SeedsInfo, SeedsSummary,
 };
+use crate::run::observe::Observer;
 use crate::run::seeds::{aggregate, Aggregate, SeedRun, SeedStatus};
 use crate::stats::OverSeeds;
 
 /// `--aggregate DIR`: the multi-seed run as it stands, with at least one finished seed.
-pub(super) fn load_aggregate(dir: &Path) -> Result<Aggregate> {
+pub fn load_aggregate(dir: &Path) -> Result<Aggregate> {
     let agg = aggregate(dir)?.ok_or_else(|| {
         Error::Usage(format!(
             "--aggregate: {} is not a multi-seed run (no {}); evaluate a single run without \
@@ -42,7 +45,7 @@ pub(super) fn load_aggregate(dir: &Path) -> Result<Aggregate> {
 
 /// What an `--aggregate` evaluation covers: the plan's seeds and those left out.
 #[derive(Clone, Copy)]
-pub(super) struct Coverage<'a> {
+pub struct Coverage<'a> {
     pub planned: &'a [u64],
     pub missing: &'a [SeedStatus],
 }
@@ -56,7 +59,7 @@ impl<'a> Coverage<'a> {
     }
 
     /// The first line of the printed table.
-    fn headline(&self, complete: usize) -> String {
+    pub fn headline(&self, complete: usize) -> String {
         if self.missing.is_empty() {
             format!(
                 "aggregate: all {} planned seeds finished\n",
@@ -72,7 +75,7 @@ impl<'a> Coverage<'a> {
     }
 
     /// The CSV's extra columns: `planned_seeds` (`0;1;2`), `missing_seeds` (`2:running`).
-    fn columns(&self) -> Vec<(&'static str, String)> {
+    pub fn columns(&self) -> Vec<(&'static str, String)> {
         let planned: Vec<String> = self.planned.iter().map(u64::to_string).collect();
         let missing: Vec<String> = self
             .missing
@@ -90,20 +93,21 @@ impl<'a> Coverage<'a> {
 type VariantPick = dyn Fn(&Config) -> (Vec<ResolvedVariant>, Vec<ResolvedVariant>);
 
 /// What a multi-seed evaluation covers.
-pub(super) struct Selection<'a> {
+pub struct Selection<'a> {
     /// `eval` or `ablation`: the outputs' names.
     pub kind: &'static str,
     pub contexts: &'a [ContextMode],
     pub pick: &'a VariantPick,
 }
 
-pub(super) fn evaluate_seeds(
+pub fn evaluate_seeds(
     dir: &Path,
     config: &Config,
     runs: &[SeedRun],
-    args: &RunArgs,
+    args: &EvalOptions,
     sel: &Selection,
     coverage: Option<Coverage>,
+    obs: &dyn Observer,
 ) -> Result<()> {
     let (variants, _) = (sel.pick)(config);
     if variants.is_empty() {
@@ -114,12 +118,12 @@ pub(super) fn evaluate_seeds(
     // Every seed's settings are checked before the output directory is made.
     let all_settings = runs
         .iter()
-        .map(|run| settings(args, &run.ck))
+        .map(|run| settings(args, &run.ck, obs))
         .collect::<Result<Vec<_>>>()?;
     if let Some(c) = coverage.filter(|c| !c.missing.is_empty()) {
         // The table's first line says it too; JSON and --quiet have no table.
         if args.json || args.quiet {
-            warn(&format!(
+            obs.warn(&format!(
                 "{}: aggregating {} of {} planned seeds; missing {}",
                 dir.display(),
                 runs.len(),
@@ -141,7 +145,7 @@ pub(super) fn evaluate_seeds(
         dest = None;
     }
     let e = compute(config, runs, &all_settings, sel)?;
-    super::check_stop()?;
+    check_stop(obs)?;
     if coverage.is_some() && writes {
         dest = destination_within(args, dir, wait)?;
     }
@@ -155,7 +159,7 @@ pub(super) fn evaluate_seeds(
                 "missing_seeds": c.missing,
             });
         }
-        print(&format!("{value}\n"))?;
+        obs.print(&format!("{value}\n"))?;
     } else if !args.quiet {
         let mut table = seeds_results_table(&info, &e.cells);
         if let Some(c) = coverage {
@@ -166,7 +170,7 @@ pub(super) fn evaluate_seeds(
             "eval" => eval::adaptation::budget_note(&all, config.agent.probe_steps, e.tag.shots),
             _ => String::new(),
         };
-        print(&format!(
+        obs.print(&format!(
             "{table}\n{budget}{}",
             seeds_summary_text(&e.summary)
         ))?;
@@ -176,11 +180,11 @@ pub(super) fn evaluate_seeds(
     };
     let written = write_outputs(&dest, dir, sel, &e, coverage, config.eval.threshold)
         .map_err(write_failed)?;
-    report_written(&written, args.quiet || args.json)
+    report_written(&written, args.quiet || args.json, obs)
 }
 
 /// A multi-seed evaluation's results: per seed, and summarised per (variant, context).
-pub(super) struct SeedsEvaluation {
+pub struct SeedsEvaluation {
     /// `(training seed, eval seed, results)` per seed.
     pub per_seed: Vec<(u64, u64, Vec<VariantResult>)>,
     pub cells: Vec<SeedsCell>,
@@ -205,7 +209,7 @@ impl SeedsEvaluation {
 
 /// Evaluate every seed of `runs` with its settings (`eval` also measures context quality),
 /// then summarise over seeds.
-pub(super) fn compute(
+pub fn compute(
     config: &Config,
     runs: &[SeedRun],
     all_settings: &[eval::EvalSettings],
@@ -224,7 +228,7 @@ pub(super) fn compute(
     let mut qualities = Vec::new();
     for (run, &s) in runs.iter().zip(all_settings) {
         trials = s.trials;
-        tag = super::tag(&s);
+        tag = tag_of(&s);
         mode = s.mode;
         let results = eval::evaluate(&run.agent, &variants, &donors, sel.contexts, &s)?;
         per_seed.push((run.seed, s.seed, results));
@@ -257,7 +261,7 @@ pub(super) fn compute(
 
 /// The evaluation's CSV and figure in `dest`; returns their paths. `coverage`: an
 /// `--aggregate` evaluation's planned and missing seeds, in the CSV and the title.
-pub(super) fn write_outputs(
+pub fn write_outputs(
     dest: &Path,
     dir: &Path,
     sel: &Selection,
@@ -267,7 +271,7 @@ pub(super) fn write_outputs(
 ) -> Result<Vec<PathBuf>> {
     let n_seeds = e.per_seed.len();
     let info = e.info(dir);
-    let splits = super::splits_of(&e.variants);
+    let splits = splits_of(&e.variants);
     let sampled = e.mode == ActionMode::Sample;
     let tag = e.tag;
     let csv = dest.join(names::evaluation(sel.kind, &splits, sampled, tag, "csv"));
