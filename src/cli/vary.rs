@@ -34,9 +34,9 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
     let shard = args
         .shard
         .as_deref()
-        .map(super::train::parse_shard)
+        .map(crate::run::seeds::parse_shard)
         .transpose()?;
-    let threads = super::train::threads(args.threads, true)?;
+    let threads = crate::run::training::threads(args.threads, true)?;
     // Every value's study is planned (its config loaded and validated) before --out is made.
     let mut studies: Vec<StudyPlan> = Vec::new();
     let mut mode_plans: Vec<Vec<SeedsPlan>> = Vec::new();

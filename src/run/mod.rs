@@ -6,7 +6,8 @@
 //! run per context mode under one plan (`study-plan.json`). [`listing`] finds and summarises
 //! the runs under a directory (`metarl runs`). [`evaluate`] is `eval` and `ablate` of a
 //! run directory as pipelines (load, evaluate, show, write); [`observe`] is what a pipeline
-//! tells its caller as it goes (results, warnings, progress, the stop flag).
+//! tells its caller as it goes (results, warnings, progress, the stop flag); [`training`] is `train` (one seed, several,
+//! a shard, `--resume`).
 
 pub mod checkpoint;
 pub mod evaluate;
@@ -16,6 +17,7 @@ pub mod observe;
 pub mod seeds;
 pub mod single;
 pub mod study;
+pub mod training;
 
 pub use checkpoint::Checkpoint;
 pub use info::{RunInfo, Status};

@@ -38,9 +38,9 @@ pub fn study(args: StudyArgs) -> Result<()> {
     let shard = args
         .shard
         .as_deref()
-        .map(super::train::parse_shard)
+        .map(crate::run::seeds::parse_shard)
         .transpose()?;
-    let threads = super::train::threads(args.threads, true)?;
+    let threads = crate::run::training::threads(args.threads, true)?;
     let (plan, mode_plans) = plan_study(&args, None)?;
     let out = args
         .out
@@ -98,7 +98,7 @@ pub(super) fn plan_study(
         ));
     };
     let contexts = parse_contexts(&args.contexts)?;
-    let seeds = super::train::parse_seeds(seeds_arg)?;
+    let seeds = crate::run::seeds::parse_seeds(seeds_arg)?;
     let path = Config::resolve_path(config_arg);
     let mut overrides = args.overrides.clone();
     overrides.extend(extra.map(String::from));
@@ -274,7 +274,7 @@ fn train_mode(
         }
         None => plan.save(&dir)?,
     }
-    if super::train::already_finished(&dir)? {
+    if crate::run::training::already_finished(&dir)? {
         return Ok(false);
     }
     fsio::remove_stray_temps(&dir)?;
@@ -293,6 +293,13 @@ fn train_mode(
             dir.display()
         ))?;
     }
-    super::train::run_seeds(plan, &dir, threads, quiet, false)?;
+    crate::run::training::run_seeds(
+        plan,
+        &dir,
+        threads,
+        quiet,
+        false,
+        &crate::cli::Terminal::new(quiet),
+    )?;
     Ok(true)
 }

@@ -43,13 +43,14 @@ pub(in crate::cli) fn train_study_shard(
             eprintln!("metarl: shard {shard}: agent.context={}", mode.as_str());
         }
         // The study's instruction, not the mode's slice's.
-        crate::cli::train::train_shard(
+        crate::run::training::train_shard(
             sp.clone(),
             &StudyPlan::mode_dir(out, mode),
             shard,
             threads,
             quiet,
             false,
+            &crate::cli::Terminal::new(quiet),
         )
         .map_err(as_study_interrupt)?;
     }

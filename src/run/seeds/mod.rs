@@ -11,7 +11,7 @@
 //! and why the others are missing.
 //!
 //! `plan` is `seeds.json`, `train` brings the seeds to the end, `status` says where
-//! they stand, `shard` runs a slice of them; `text` names seed lists in messages.
+//! they stand, `shard` runs a slice of them; `text` names seed lists in messages and reads them (`--seeds`).
 
 mod plan;
 mod shard;
@@ -20,10 +20,10 @@ mod text;
 mod train;
 
 pub use plan::{first_difference, first_value_difference, seed_mismatch, SeedsPlan, PLAN_VERSION};
-pub use shard::{join_shard, leave_shard, Shard, ShardSession, SHARED_FILES_WAIT};
+pub use shard::{join_shard, leave_shard, parse_shard, Shard, ShardSession, SHARED_FILES_WAIT};
 pub use status::{
     aggregate, describe_statuses, load_seeds, seed_statuses, Aggregate, SeedRun, SeedState,
     SeedStatus,
 };
-pub use text::{diverged_seeds_text, seeds_text};
+pub use text::{diverged_seeds_text, parse_seeds, seeds_text, MAX_SEEDS};
 pub use train::{finished_outcome, train_seeds, train_some_seeds};

@@ -222,6 +222,20 @@ pub fn leave_shard(
     }
     Ok(statuses)
 }
+/// `K/N`, `K` from 0.
+pub fn parse_shard(text: &str) -> Result<Shard> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.trim().parse().ok()?, n.trim().parse().ok()?)));
+    let Some((k, n)) = parsed else {
+        return Err(Error::Usage(format!(
+            "--shard {text}: expected K/N, shard K of N with K from 0 to N-1 (e.g. 0/10 … \
+             9/10; Slurm: --shard $SLURM_ARRAY_TASK_ID/N)"
+        )));
+    };
+    Shard::new(k, n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
