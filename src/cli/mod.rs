@@ -12,7 +12,6 @@ mod runs;
 mod simulate;
 mod study;
 mod train;
-mod vary;
 
 use std::io::{IsTerminal, Write};
 
@@ -138,6 +137,9 @@ impl Progress for Bar {
     }
     fn set(&self, pos: u64, message: String) {
         self.0.set_position(pos);
+        self.0.set_message(message);
+    }
+    fn message(&self, message: String) {
         self.0.set_message(message);
     }
     fn finish(&self) {

@@ -36,6 +36,8 @@ pub trait Progress: Sync {
     fn inc(&self);
     /// At step `pos`, with a new label.
     fn set(&self, pos: u64, message: String);
+    /// A new label.
+    fn message(&self, message: String);
     /// Done (a bar is cleared).
     fn finish(&self);
 }
@@ -51,6 +53,7 @@ struct NoProgress;
 impl Progress for NoProgress {
     fn inc(&self) {}
     fn set(&self, _: u64, _: String) {}
+    fn message(&self, _: String) {}
     fn finish(&self) {}
 }
 

@@ -6,21 +6,18 @@
 
 use std::path::Path;
 
-use super::args::StudyArgs;
-use super::print;
-use super::study::{
-    aggregate_evaluation, as_study_interrupt, claim, plan_study, record_latest, run_study,
-    train_study_shard,
-};
+use super::command::{as_study_interrupt, claim, plan_study, record_latest, run_study};
+use super::shard::{aggregate_evaluation, train_study_shard};
+use super::{parse_vary, StudyPlan, StudyRequest, VaryPlan, STUDY_VERSION};
 use crate::error::{Error, Result};
 use crate::fsio::{self, names, write_atomic, DirLock, OutDir};
 use crate::report::compare::study_side;
 use crate::report::vary::{render, VaryHeader, VaryReport};
+use crate::run::observe::Observer;
 use crate::run::seeds::SeedsPlan;
-use crate::run::study::{parse_vary, StudyPlan, VaryPlan, STUDY_VERSION};
 use crate::stats::rliable::Bootstrap;
 
-pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
+pub(super) fn vary(text: &str, args: &StudyRequest, obs: &dyn Observer) -> Result<()> {
     let (path, values) = parse_vary(text)?;
     if let Some(o) = args
         .overrides
@@ -41,7 +38,7 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
     let mut studies: Vec<StudyPlan> = Vec::new();
     let mut mode_plans: Vec<Vec<SeedsPlan>> = Vec::new();
     for v in &values {
-        let (plan, modes) = plan_study(args, Some(&format!("{path}={v}"))).map_err(|e| {
+        let (plan, modes) = plan_study(args, Some(&format!("{path}={v}")), obs).map_err(|e| {
             if e.exit_code() == 2 {
                 Error::Usage(format!("--vary {text}: value `{v}` of `{path}`: {e}"))
             } else {
@@ -80,7 +77,7 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
         let dir = OutDir::prepare(&out)?;
         let claimed = (|| {
             let _lock = DirLock::acquire_within(&out, crate::run::seeds::SHARED_FILES_WAIT)?;
-            claim_vary(&out, &plan, false, quiet)?;
+            claim_vary(&out, &plan, false, quiet, obs)?;
             if VaryPlan::load(&out)?.is_none() {
                 plan.save(&out)?;
             }
@@ -94,7 +91,7 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
         }
         for (i, d) in plan.dirs().iter().enumerate() {
             if !quiet {
-                eprintln!("metarl: shard {shard}: {d}");
+                obs.notice(&format!("shard {shard}: {d}"));
             }
             train_study_shard(
                 &out.join(d),
@@ -103,31 +100,32 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
                 shard,
                 threads,
                 quiet,
+                obs,
             )?;
         }
-        record_latest(&out);
+        record_latest(&out, obs);
         return Ok(());
     }
 
     let (dir, lock) = OutDir::prepare_locked(&out)?;
     let result = (|| {
-        claim_vary(&out, &plan, args.force, quiet)?;
+        claim_vary(&out, &plan, args.force, quiet, obs)?;
         plan.save(&out)?;
-        record_latest(&out);
+        record_latest(&out, obs);
         let mut sides = Vec::new();
         for (i, d) in plan.dirs().iter().enumerate() {
             let sub = out.join(d);
             let study_plan = &plan.studies[i];
             let (_sub_dir, _sub_lock) = OutDir::prepare_locked(&sub)?;
-            claim(&sub, study_plan, false, quiet)?;
+            claim(&sub, study_plan, false, quiet, obs)?;
             study_plan.save(&sub)?;
             if !quiet {
-                print(&format!("\n=== {d}: the study in {} ===\n", sub.display()))?;
+                obs.print(&format!("\n=== {d}: the study in {} ===\n", sub.display()))?;
             }
-            let study = run_study(&sub, study_plan, &mode_plans[i], threads, quiet, true)?;
+            let study = run_study(&sub, study_plan, &mode_plans[i], threads, quiet, true, obs)?;
             sides.push(study_side(&sub, study_plan, &study)?);
         }
-        write_vary(&out, &plan, &sides, args)
+        write_vary(&out, &plan, &sides, args, obs)
     })();
     drop(lock);
     let result = result.map_err(as_study_interrupt);
@@ -139,17 +137,17 @@ pub(super) fn vary(text: &str, args: &StudyArgs) -> Result<()> {
 
 /// `study --aggregate DIR` of a vary directory: every value's study over the seeds finished
 /// so far (as `study --aggregate` does each), then the comparison.
-pub(super) fn aggregate(dir: &Path, args: &StudyArgs) -> Result<()> {
+pub(super) fn aggregate(dir: &Path, args: &StudyRequest, obs: &dyn Observer) -> Result<()> {
     let plan = VaryPlan::load(dir)?
         .ok_or_else(|| Error::Internal(format!("{} has no {}", dir.display(), names::VARY_PLAN)))?;
     let mut sides = Vec::new();
     for (i, d) in plan.dirs().iter().enumerate() {
         let sub = dir.join(d);
-        let study = aggregate_evaluation(&sub, &plan.studies[i], args)?;
+        let study = aggregate_evaluation(&sub, &plan.studies[i], args, obs)?;
         sides.push(study_side(&sub, &plan.studies[i], &study)?);
     }
     let _lock = DirLock::acquire_within(dir, crate::run::seeds::SHARED_FILES_WAIT)?;
-    write_vary(dir, &plan, &sides, args)
+    write_vary(dir, &plan, &sides, args, obs)
 }
 
 /// `vary.json` and `REPORT.md` in `out`, and one of them on stdout.
@@ -157,7 +155,8 @@ fn write_vary(
     out: &Path,
     plan: &VaryPlan,
     sides: &[crate::report::compare::Side],
-    args: &StudyArgs,
+    args: &StudyRequest,
+    obs: &dyn Observer,
 ) -> Result<()> {
     let first = &plan.studies[0];
     // The overrides every value shares: each study's own list less its PATH=VALUE.
@@ -187,9 +186,9 @@ fn write_vary(
     write_atomic(&out.join(names::VARY_JSON), json.as_bytes())?;
     write_atomic(&out.join(names::STUDY_REPORT), text.as_bytes())?;
     if args.json {
-        print(&format!("{json}\n"))
+        obs.print(&format!("{json}\n"))
     } else if !args.quiet {
-        print(&format!(
+        obs.print(&format!(
             "\n{text}\nwrote {}, {}\n",
             out.join(names::STUDY_REPORT).display(),
             out.join(names::VARY_JSON).display()
@@ -202,7 +201,13 @@ fn write_vary(
 /// Make `out` this vary plan's: the same plan continues; another is refused naming the field
 /// unless `force`, which clears the old one (its values' studies too); a directory holding a
 /// study, or files named like ours without a vary plan, is refused.
-fn claim_vary(out: &Path, plan: &VaryPlan, force: bool, quiet: bool) -> Result<()> {
+fn claim_vary(
+    out: &Path,
+    plan: &VaryPlan,
+    force: bool,
+    quiet: bool,
+    obs: &dyn Observer,
+) -> Result<()> {
     match VaryPlan::load(out)? {
         Some(old) => {
             let differs = old.first_difference(plan);
@@ -217,12 +222,12 @@ fn claim_vary(out: &Path, plan: &VaryPlan, force: bool, quiet: bool) -> Result<(
             if force {
                 let removed = fsio::clear_vary(out, &old.dirs())?;
                 if !quiet {
-                    eprintln!(
-                        "metarl: --force: removed {} file(s) and directories of the earlier \
+                    obs.notice(&format!(
+                        "--force: removed {} file(s) and directories of the earlier \
                          `study --vary` in {}",
                         removed.len(),
                         out.display()
-                    );
+                    ));
                 }
             }
             Ok(())

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::cli::{progress_bar, warn, Terminal};
 use crate::config::{Config, ContextKind, Method};
 use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode};
@@ -14,6 +13,7 @@ use crate::report::study::{
 use crate::report::EvalInfo;
 use crate::run::evaluate::seeds::{compute, write_outputs, Selection};
 use crate::run::evaluate::{parse_range, settings, sweep_figure, write_sweep, EvalOptions};
+use crate::run::observe::Observer;
 use crate::run::seeds::{aggregate, load_seeds};
 use crate::run::study::StudyPlan;
 use crate::run::RunInfo;
@@ -31,6 +31,7 @@ pub(super) fn evaluate(
     trials: usize,
     quiet: bool,
     partial: bool,
+    obs: &dyn Observer,
 ) -> Result<Study> {
     let run_args = EvalOptions {
         run: None,
@@ -49,7 +50,7 @@ pub(super) fn evaluate(
     // Per mode: eval, ablation, then one sweep per seed and slice.
     let slices = eval::sweep::slices(&plan.config).len();
     let steps = plan.contexts.len() * (2 + slices * plan.seeds.len());
-    let bar = progress_bar(steps as u64, quiet);
+    let bar = obs.progress(steps as u64, "");
     let mut evaluated = Vec::new();
     for &mode in &plan.contexts {
         let dir = StudyPlan::mode_dir(out, mode);
@@ -89,12 +90,12 @@ pub(super) fn evaluate(
         };
         let all_settings = runs
             .iter()
-            .map(|run| settings(&run_args, &run.ck, &Terminal::new(quiet)))
+            .map(|run| settings(&run_args, &run.ck, obs))
             .collect::<Result<Vec<_>>>()?;
         let rel = |name: &str| format!("{}/{name}", mode.as_str());
         let mut figures_out = Vec::new();
 
-        bar.set_message(format!("{}: eval", mode.as_str()));
+        bar.message(format!("{}: eval", mode.as_str()));
         let pick = |c: &Config| (c.variants(true, true), Vec::new());
         let sel = Selection {
             kind: "eval",
@@ -104,9 +105,9 @@ pub(super) fn evaluate(
         let e = compute(&config, &runs, &all_settings, &sel)?;
         let written = write_outputs(&dir, &dir, &sel, &e, None, config.eval.threshold)?;
         push_figure(&mut figures_out, "eval", &written, &rel);
-        bar.inc(1);
+        bar.inc();
 
-        bar.set_message(format!("{}: ablation", mode.as_str()));
+        bar.message(format!("{}: ablation", mode.as_str()));
         let a = if mode == ContextKind::None {
             None
         } else {
@@ -125,12 +126,12 @@ pub(super) fn evaluate(
             push_figure(&mut figures_out, "ablation", &written, &rel);
             Some(a)
         };
-        bar.inc(1);
+        bar.inc();
 
-        bar.set_message(format!("{}: sweep", mode.as_str()));
+        bar.message(format!("{}: sweep", mode.as_str()));
         let first = &runs[0];
         let sweeps = if first.agent.adaptation.is_some() {
-            warn(&format!(
+            obs.warn(&format!(
                 "{}: a MAML run is scored after adapting to each variant; not swept",
                 dir.display()
             ));
@@ -161,7 +162,7 @@ pub(super) fn evaluate(
                     (&masses, &lengths),
                     &base,
                     (&csv, &svg),
-                    &|| bar.inc(1),
+                    &|| bar.inc(),
                 )?;
                 write_sweep_over_seeds_csv(&dir.join(&csv), &dir, &seeds, trials, &sweeps, &base)?;
                 if let Some(mean) = eval::Sweep::mean_over(&sweeps) {
@@ -236,7 +237,7 @@ pub(super) fn evaluate(
             sharded,
         ));
     }
-    bar.finish_and_clear();
+    bar.finish();
     let inputs: Vec<ModeInput> = evaluated
         .iter()
         .map(

@@ -3,30 +3,30 @@
 
 use std::path::Path;
 
+use super::command::{as_study_interrupt, claim, print_study, record_latest};
 use super::evaluate::evaluate;
-use super::{as_study_interrupt, claim, print_study, record_latest};
-use crate::cli::args::StudyArgs;
-use crate::cli::warn;
+use super::{StudyPlan, StudyRequest};
 use crate::error::{Error, Result};
 use crate::fsio::{names, DirLock, OutDir};
 use crate::report::study::{save_study, Study};
+use crate::run::observe::Observer;
 use crate::run::seeds::{SeedsPlan, Shard, SHARED_FILES_WAIT};
-use crate::run::study::StudyPlan;
 
 /// `study --shard K/N`: this shard's slice of the seeds in every mode, through the same
 /// shard path as `train --shard` (per-seed locks, the plan written once); no evaluation.
-pub(in crate::cli) fn train_study_shard(
+pub(super) fn train_study_shard(
     out: &Path,
     plan: &StudyPlan,
     mode_plans: &[SeedsPlan],
     shard: Shard,
     threads: usize,
     quiet: bool,
+    obs: &dyn Observer,
 ) -> Result<()> {
     let dir = OutDir::prepare(out)?;
     let claimed = (|| {
         let _lock = DirLock::acquire_within(out, SHARED_FILES_WAIT)?;
-        claim(out, plan, false, quiet)?;
+        claim(out, plan, false, quiet, obs)?;
         if StudyPlan::load(out)?.is_none() {
             plan.save(out)?;
         }
@@ -40,7 +40,7 @@ pub(in crate::cli) fn train_study_shard(
     }
     for (&mode, sp) in plan.contexts.iter().zip(mode_plans) {
         if !quiet {
-            eprintln!("metarl: shard {shard}: agent.context={}", mode.as_str());
+            obs.notice(&format!("shard {shard}: agent.context={}", mode.as_str()));
         }
         // The study's instruction, not the mode's slice's.
         crate::run::training::train_shard(
@@ -50,24 +50,24 @@ pub(in crate::cli) fn train_study_shard(
             threads,
             quiet,
             false,
-            &crate::cli::Terminal::new(quiet),
+            obs,
         )
         .map_err(as_study_interrupt)?;
     }
-    record_latest(out);
+    record_latest(out, obs);
     if !quiet {
-        eprintln!(
-            "metarl: shard {shard} trained its seeds of every mode; `metarl study --aggregate {}` \
+        obs.notice(&format!(
+            "shard {shard} trained its seeds of every mode; `metarl study --aggregate {}` \
              evaluates the seeds finished so far and writes the report",
             out.display()
-        );
+        ));
     }
     Ok(())
 }
 
 /// `study --aggregate DIR`: evaluate every mode over the seeds that have finished (shards may
 /// still be training the others) and write the report, naming the missing seeds.
-pub(super) fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
+pub(super) fn aggregate_study(dir: &Path, args: &StudyRequest, obs: &dyn Observer) -> Result<()> {
     let plan = StudyPlan::load(dir)?.ok_or_else(|| {
         Error::Usage(format!(
             "--aggregate {}: not a study directory (no {})",
@@ -75,16 +75,17 @@ pub(super) fn aggregate_study(dir: &Path, args: &StudyArgs) -> Result<()> {
             names::STUDY_PLAN
         ))
     })?;
-    let study = aggregate_evaluation(dir, &plan, args)?;
-    print_study(dir, &study, args)
+    let study = aggregate_evaluation(dir, &plan, args, obs)?;
+    print_study(dir, &study, args, obs)
 }
 
 /// `study --aggregate`'s work on the study in `dir` (of `plan`): every mode over its finished
 /// seeds, `study.json` and `REPORT.md` written; the missing seeds warned about.
-pub(in crate::cli) fn aggregate_evaluation(
+pub(super) fn aggregate_evaluation(
     dir: &Path,
     plan: &StudyPlan,
-    args: &StudyArgs,
+    args: &StudyRequest,
+    obs: &dyn Observer,
 ) -> Result<Study> {
     if !dir.is_dir() {
         return Err(Error::Usage(format!(
@@ -103,10 +104,10 @@ pub(in crate::cli) fn aggregate_evaluation(
     let quiet = args.quiet || args.json;
     // No lock while evaluating (a shard starting meanwhile takes the study's lock to join);
     // the study's lock only to write its report.
-    let study = evaluate(dir, plan, plan.trials, quiet, true)?;
+    let study = evaluate(dir, plan, plan.trials, quiet, true, obs)?;
     let _lock = DirLock::acquire_within(dir, SHARED_FILES_WAIT)?;
     for m in study.modes.iter().filter(|m| !m.missing_seeds.is_empty()) {
-        warn(&format!(
+        obs.warn(&format!(
             "{}: mode {} aggregated over {} of its {} planned seeds (REPORT.md says which)",
             dir.display(),
             m.mode,

@@ -3,36 +3,31 @@
 //! with the functions `eval` and `ablate` use, and summarised in `DIR/study.json` and
 //! `DIR/REPORT.md`. Rerunning the same command continues the study.
 //!
-//! `evaluate` is the evaluation step, `shard` is `study --shard` and `study --aggregate`;
-//! `study.json` and `REPORT.md` are written by [`crate::report::study::save_study`].
+//! This is the command's pipeline; `study.json` and `REPORT.md` are written by
+//! [`crate::report::study::save_study`].
 
 use std::path::Path;
 
-use super::args::StudyArgs;
-use super::{print, warn};
+use super::evaluate::evaluate;
+use super::shard::{aggregate_study, train_study_shard};
+use super::{parse_contexts, StudyPlan, StudyRequest, STUDY_VERSION};
 use crate::config::{Config, ContextKind};
 use crate::error::{Error, Result};
 use crate::fsio::{self, names, DirLock, OutDir};
 use crate::report::study::{finished_study, save_study, Study};
+use crate::run::observe::Observer;
 use crate::run::seeds::{first_difference, SeedsPlan};
-use crate::run::study::{parse_contexts, StudyPlan, STUDY_VERSION};
 
-mod evaluate;
-mod shard;
-
-use evaluate::evaluate;
-use shard::aggregate_study;
-pub(super) use shard::{aggregate_evaluation, train_study_shard};
-
-pub fn study(args: StudyArgs) -> Result<()> {
+/// Run, continue, shard or aggregate a study (or a `--vary` of studies).
+pub fn study(args: &StudyRequest, obs: &dyn Observer) -> Result<()> {
     if let Some(dir) = &args.aggregate {
         if crate::run::study::VaryPlan::load(dir)?.is_some() {
-            return super::vary::aggregate(dir, &args);
+            return super::vary::aggregate(dir, args, obs);
         }
-        return aggregate_study(dir, &args);
+        return aggregate_study(dir, args, obs);
     }
     if let Some(vary) = &args.vary {
-        return super::vary::vary(vary, &args);
+        return super::vary::vary(vary, args, obs);
     }
     // Everything is checked before --out is made.
     let shard = args
@@ -41,25 +36,25 @@ pub fn study(args: StudyArgs) -> Result<()> {
         .map(crate::run::seeds::parse_shard)
         .transpose()?;
     let threads = crate::run::training::threads(args.threads, true)?;
-    let (plan, mode_plans) = plan_study(&args, None)?;
+    let (plan, mode_plans) = plan_study(args, None, obs)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| Path::new("runs").join(format!("study-{}", plan.config.name)));
     let quiet = args.quiet || args.json;
     if let Some(shard) = shard {
-        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet);
+        return train_study_shard(&out, &plan, &mode_plans, shard, threads, quiet, obs);
     }
 
     let (dir, lock) = OutDir::prepare_locked(&out)?;
     let result = (|| {
-        claim(&out, &plan, args.force, quiet)?;
+        claim(&out, &plan, args.force, quiet, obs)?;
         plan.save(&out)?;
         // The study, not its last mode, is what a later `eval` finds (it names the mode it
         // then evaluates).
-        record_latest(&out);
-        let study = run_study(&out, &plan, &mode_plans, threads, quiet, false)?;
-        print_study(&out, &study, &args)
+        record_latest(&out, obs);
+        let study = run_study(&out, &plan, &mode_plans, threads, quiet, false, obs)?;
+        print_study(&out, &study, args, obs)
     })();
     drop(lock);
     let result = result.map_err(as_study_interrupt);
@@ -80,17 +75,18 @@ pub(super) fn as_study_interrupt(e: Error) -> Error {
 }
 
 /// runs/latest ← `dir`; failing to record it is a warning.
-pub(super) fn record_latest(dir: &Path) {
+pub(super) fn record_latest(dir: &Path, obs: &dyn Observer) {
     if let Some(w) = fsio::record_latest(dir) {
-        warn(&w);
+        obs.warn(&w);
     }
 }
 
 /// The study `args` ask for, checked (contexts, seeds, config with its `--set`s and `extra`,
 /// trials, probe budget), and each mode's multi-seed plan. Writes nothing.
 pub(super) fn plan_study(
-    args: &StudyArgs,
+    args: &StudyRequest,
     extra: Option<&str>,
+    obs: &dyn Observer,
 ) -> Result<(StudyPlan, Vec<SeedsPlan>)> {
     let (Some(config_arg), Some(seeds_arg)) = (&args.config, &args.seeds) else {
         return Err(Error::Usage(
@@ -116,7 +112,7 @@ pub(super) fn plan_study(
         });
     }
     for w in config.warnings() {
-        super::warn(&format!("config {}: {w}", path.display()));
+        obs.warn(&format!("config {}: {w}", path.display()));
     }
     // The resolved number, so `--trials 20` and the default 20 are the same plan.
     let trials = args.trials.unwrap_or(config.eval.trials);
@@ -155,29 +151,35 @@ pub(super) fn run_study(
     threads: usize,
     quiet: bool,
     reuse: bool,
+    obs: &dyn Observer,
 ) -> Result<Study> {
     let mut trained = false;
     for (&mode, sp) in plan.contexts.iter().zip(mode_plans) {
-        trained |= train_mode(out, mode, sp, threads, quiet)?;
+        trained |= train_mode(out, mode, sp, threads, quiet, obs)?;
     }
     if reuse && !trained {
         if let Some(study) = finished_study(out)? {
             return Ok(study);
         }
     }
-    let study = evaluate(out, plan, plan.trials, quiet, false)?;
+    let study = evaluate(out, plan, plan.trials, quiet, false, obs)?;
     save_study(out, &study)?;
     Ok(study)
 }
 
 /// The report (or with `--json`, `study.json`) on stdout.
-fn print_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
+pub(super) fn print_study(
+    out: &Path,
+    study: &Study,
+    args: &StudyRequest,
+    obs: &dyn Observer,
+) -> Result<()> {
     if args.json {
         let json = serde_json::to_string_pretty(study)
             .map_err(|e| Error::Internal(format!("study.json: {e}")))?;
-        print(&format!("{json}\n"))?;
+        obs.print(&format!("{json}\n"))?;
     } else if !args.quiet {
-        print(&format!(
+        obs.print(&format!(
             "{}\nwrote {}, {}\n",
             crate::report::study::render(study),
             out.join(names::STUDY_REPORT).display(),
@@ -190,7 +192,13 @@ fn print_study(out: &Path, study: &Study, args: &StudyArgs) -> Result<()> {
 /// Make `out` this plan's: a study with the same plan continues; one with another plan is
 /// refused (naming the field) unless `force`, which clears it; a directory holding something
 /// else named like a study's outputs is refused.
-pub(super) fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> Result<()> {
+pub(super) fn claim(
+    out: &Path,
+    plan: &StudyPlan,
+    force: bool,
+    quiet: bool,
+    obs: &dyn Observer,
+) -> Result<()> {
     match StudyPlan::load(out)? {
         Some(old) => {
             let differs = old.first_difference(plan);
@@ -205,11 +213,11 @@ pub(super) fn claim(out: &Path, plan: &StudyPlan, force: bool, quiet: bool) -> R
             if force {
                 let removed = fsio::clear_study(out)?;
                 if !quiet {
-                    eprintln!(
-                        "metarl: --force: removed {} file(s) and directories of the earlier study in {}",
+                    obs.notice(&format!(
+                        "--force: removed {} file(s) and directories of the earlier study in {}",
                         removed.len(),
                         out.display()
-                    );
+                    ));
                 }
             }
             Ok(())
@@ -249,6 +257,7 @@ fn train_mode(
     plan: &SeedsPlan,
     threads: usize,
     quiet: bool,
+    obs: &dyn Observer,
 ) -> Result<bool> {
     let dir = StudyPlan::mode_dir(out, mode);
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
@@ -279,13 +288,13 @@ fn train_mode(
     }
     fsio::remove_stray_temps(&dir)?;
     if !quiet {
-        eprintln!(
-            "metarl: training agent.context={} over {} seeds",
+        obs.notice(&format!(
+            "training agent.context={} over {} seeds",
             mode.as_str(),
             plan.seeds.len()
-        );
+        ));
         // Each mode's training table under its own heading on stdout.
-        print(&format!(
+        obs.print(&format!(
             "\n== mode {} (agent.context={}): training {} seeds into {} ==\n",
             mode.as_str(),
             mode.as_str(),
@@ -293,13 +302,6 @@ fn train_mode(
             dir.display()
         ))?;
     }
-    crate::run::training::run_seeds(
-        plan,
-        &dir,
-        threads,
-        quiet,
-        false,
-        &crate::cli::Terminal::new(quiet),
-    )?;
+    crate::run::training::run_seeds(plan, &dir, threads, quiet, false, obs)?;
     Ok(true)
 }

@@ -2,6 +2,17 @@
 //! `--set` overrides, trials; written before any training) and, per context mode, the
 //! multi-seed run `DIR/<mode>/` that `train --seeds … --set agent.context=<mode>` writes.
 //! Rerunning the same study continues it; a different plan is refused, naming the field.
+//!
+//! The command itself is [`study`] ([`command`]): train every mode, evaluate it ([`evaluate`]),
+//! write the report; [`shard`] is `study --shard` and `study --aggregate`, [`vary`] is
+//! `study --vary`.
+
+mod command;
+mod evaluate;
+mod shard;
+mod vary;
+
+pub use command::study;
 
 use std::path::{Path, PathBuf};
 
@@ -307,6 +318,37 @@ pub fn parse_contexts(text: &str) -> Result<Vec<ContextKind>> {
         out.push(mode);
     }
     Ok(out)
+}
+
+/// `metarl study`: the flags, as the command line reads them.
+#[derive(Debug, Clone, Default)]
+pub struct StudyRequest {
+    /// Config file (a bare name is looked up in configs/).
+    pub config: Option<PathBuf>,
+    /// Training seeds of every mode, `A..B` or a list.
+    pub seeds: Option<String>,
+    /// `K/N`: train this shard's slice in every mode, no evaluation.
+    pub shard: Option<String>,
+    /// Evaluate the study (or `--vary`) in this directory as it stands.
+    pub aggregate: Option<PathBuf>,
+    /// Study directory (default: runs/study-<config name>).
+    pub out: Option<PathBuf>,
+    /// Context modes, comma-separated.
+    pub contexts: String,
+    /// Worker threads for training the seeds.
+    pub threads: Option<usize>,
+    /// Trials per variant and seed (default: `eval.trials`).
+    pub trials: Option<usize>,
+    /// `--set PATH=VALUE` overrides for every mode.
+    pub overrides: Vec<String>,
+    /// Replace the study in `out`.
+    pub force: bool,
+    /// No progress and no report shown.
+    pub quiet: bool,
+    /// Show study.json instead of the report.
+    pub json: bool,
+    /// `PATH=V1,V2,…`: the study once per value.
+    pub vary: Option<String>,
 }
 
 #[cfg(test)]
