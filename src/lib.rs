@@ -9,7 +9,7 @@
 //! - [`env`] — Gymnasium-exact CartPole, Pendulum, Acrobot and MountainCarContinuous, each with
 //!   its table of hidden physical parameters.
 //! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
-//! - [`config`] — experiment configuration and validation.
+//! - [`config`] — experiment configuration, its parsing and validation, and the field reference.
 //! - [`data`] — what experience looks like: the probe and the encoder's input layout, a batch's
 //!   steps, returns and advantages, SAC's replay buffer.
 //! - [`agent`] — context encoder + context-conditioned policy (or RL²'s recurrent network).
@@ -20,8 +20,12 @@
 //! - [`eval`] — zero-shot evaluation, context ablations, adaptation curves, sweeps.
 //! - [`fsio`] — file names, atomic writes, locks, what the tool may delete, `runs/latest`.
 //! - [`report`] — tables, CSV, SVG figures, study and comparison reports.
-//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, studies, listing.
-//! - [`cli`] — the `metarl` command line (the binary is a thin wrapper).
+//! - [`run`] — run directories: `model.json`, `run.json`, multi-seed runs, studies, listing;
+//!   and every command's pipeline (load → compute → show → write): [`run::training`]
+//!   (`train`), [`run::evaluate`] (`eval`, `ablate`, `adapt`), [`run::study`] (`study`),
+//!   reporting to a [`run::observe::Observer`].
+//! - [`cli`] — the `metarl` command line: parses, calls one library function per command,
+//!   prints and draws progress (the binary is a thin wrapper).
 
 pub mod agent;
 pub mod algo;
