@@ -14,7 +14,6 @@ mod study;
 mod train;
 
 use std::io::{IsTerminal, Write};
-
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
