@@ -28,6 +28,8 @@ pub mod loss;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_pearl;
 
 use rand_distr::{Distribution, StandardNormal};
 

@@ -3,7 +3,6 @@ use super::loss::{
     ActionInput, LossWorkspace, Transitions,
 };
 use super::*;
-use crate::agent::posterior::kl_to_standard_normal;
 use crate::algo::Algorithm;
 use crate::config::{Config, EncoderKind};
 use crate::data::replay::ReplayBatch;
@@ -14,7 +13,7 @@ use rand::SeedableRng;
 
 /// A small SAC run's config: Pendulum (continuous) or CartPole (discrete), the gradient
 /// steps starting with the first batch.
-fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config {
+pub(super) fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config {
     let env = if continuous {
         r#""env": {"kind": "pendulum", "max_steps": 12},
            "train_variants": [
@@ -41,7 +40,7 @@ fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config {
     c
 }
 
-fn sac(t: &mut Trainer) -> &mut Sac {
+pub(super) fn sac(t: &mut Trainer) -> &mut Sac {
     match &mut t.algorithm {
         Algorithm::Sac(s) => s,
         _ => panic!("a SAC run"),
@@ -50,7 +49,7 @@ fn sac(t: &mut Trainer) -> &mut Sac {
 
 /// A trainer after one update (its replay buffer filled, a few gradient steps taken), and one
 /// gradient step's transitions with the current encoder's contexts.
-fn step_inputs(config: Config) -> (Trainer, ReplayBatch, Mat) {
+pub(super) fn step_inputs(config: Config) -> (Trainer, ReplayBatch, Mat) {
     let mut t = Trainer::new(config, 3);
     t.update().unwrap();
     let mut batch = ReplayBatch::default();
@@ -61,7 +60,7 @@ fn step_inputs(config: Config) -> (Trainer, ReplayBatch, Mat) {
     (t, batch, z)
 }
 
-fn transitions<'a>(b: &'a ReplayBatch, z: &'a Mat) -> Transitions<'a> {
+pub(super) fn transitions<'a>(b: &'a ReplayBatch, z: &'a Mat) -> Transitions<'a> {
     Transitions {
         obs: &b.obs,
         next_obs: &b.next_obs,
@@ -72,12 +71,12 @@ fn transitions<'a>(b: &'a ReplayBatch, z: &'a Mat) -> Transitions<'a> {
     }
 }
 
-fn normals(n: usize, seed: u64) -> Vec<f64> {
+pub(super) fn normals(n: usize, seed: u64) -> Vec<f64> {
     let mut rng = Rng::seed_from_u64(seed);
     (0..n).map(|_| StandardNormal.sample(&mut rng)).collect()
 }
 
-fn flat(m: &impl Params) -> Vec<f64> {
+pub(super) fn flat(m: &impl Params) -> Vec<f64> {
     m.flat_params()
 }
 
@@ -165,196 +164,6 @@ fn the_critics_loss_gradient_matches_central_differences_into_the_encoder() {
     check_critic_loss(config(false, |_| {}));
     check_critic_loss(config(true, |c| c.agent.encoder = EncoderKind::Set));
     check_critic_loss(config(false, |c| c.agent.encoder = EncoderKind::Gru));
-}
-
-/// PEARL under SAC: the critics' loss through `z = μ + σ ε` (`ε` fixed) plus `kl_weight` ×
-/// the KL averaged over the transitions, against central differences w.r.t. every parameter
-/// of the factor network.
-#[test]
-fn the_pearl_posterior_learns_from_the_critics_and_the_kl() {
-    let w = 0.3;
-    for continuous in [true, false] {
-        let c = config(continuous, |c| {
-            c.agent.encoder = EncoderKind::Pearl;
-            c.train.kl_weight = w;
-        });
-        let (mut t, b, _) = step_inputs(c);
-        let s = sac(&mut t).clone();
-        let (m, l) = (b.obs.rows(), t.agent.latent_dim());
-        let noise = Mat::from_rows(m, l, normals(m * l, 5));
-        let sampled = |agent: &Agent, cache: &mut EncoderCache| {
-            agent.encode(&b.features, Some(&noise), cache).clone()
-        };
-        let z = sampled(&t.agent, &mut EncoderCache::default());
-        let mut y = Vec::new();
-        let eps = normals(m, 1);
-        let mut ws = LossWorkspace::default();
-        let tr = transitions(&b, &z);
-        soft_targets(
-            &t.agent.policy,
-            &s.targets,
-            &tr,
-            s.input,
-            0.7,
-            0.9,
-            &eps,
-            &mut ws,
-            &mut y,
-        );
-        let loss_at = |agent: &Agent| {
-            let mut cache = EncoderCache::default();
-            let z = sampled(agent, &mut cache);
-            let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
-            let (mut a, mut b2) = (Mat::zeros(m, l), Mat::zeros(m, l));
-            let kl = kl_to_standard_normal(mu, sigma, w / m as f64, &mut a, &mut b2);
-            let critic = critic_loss_and_backward(
-                &mut s.critics.clone(),
-                &transitions(&b, &z),
-                s.input,
-                &y,
-                &mut LossWorkspace::default(),
-                &mut Mat::default(),
-            );
-            critic + kl
-        };
-        let mut agent = t.agent.clone();
-        agent.zero_grad();
-        let mut cache = EncoderCache::default();
-        let z = sampled(&agent, &mut cache);
-        let mut dz = Mat::default();
-        let critic = critic_loss_and_backward(
-            &mut s.critics.clone(),
-            &transitions(&b, &z),
-            s.input,
-            &y,
-            &mut LossWorkspace::default(),
-            &mut dz,
-        );
-        let scratch = (&mut Mat::default(), &mut Mat::default());
-        let kl = context_backward(&mut agent, &b.features, &mut cache, &dz, Some(w), scratch);
-        assert!(kl > 0.0, "a posterior other than the prior has a KL: {kl}");
-        assert!((critic + kl - loss_at(&t.agent)).abs() < 1e-12);
-        let analytic = agent.encoder.flat_grads();
-        let mut x = flat(&agent.encoder);
-        let numeric = numeric_grad(&mut x, 1e-6, |p| {
-            let mut a = t.agent.clone();
-            a.encoder.set_flat_params(p).unwrap();
-            loss_at(&a)
-        });
-        assert_grad_close("pearl factors", &analytic, &numeric, 1e-4);
-    }
-}
-
-/// PEARL's meta-batch: 4 episodes × 4 transitions, one posterior sample per episode spread
-/// over its transitions; the whole encoder loss (critics + KL over the 4 contexts) against
-/// central differences through `spread` and its backward `gather`.
-#[test]
-fn a_meta_batch_shares_one_sample_per_episode_and_sums_its_gradient() {
-    let w = 0.2;
-    let c = config(false, |c| {
-        c.agent.encoder = EncoderKind::Pearl;
-        c.train.kl_weight = w;
-        c.train.sac.meta_batch = Some(4);
-    });
-    let mut t = Trainer::new(c, 3);
-    t.update().unwrap();
-    let s = sac(&mut t).clone();
-    let mut b = ReplayBatch::default();
-    s.replay
-        .sample_episodes(4, 4, &mut Rng::seed_from_u64(9), &mut b);
-    let l = t.agent.latent_dim();
-    let noise = Mat::from_rows(4, l, normals(4 * l, 6));
-    let sampled = |agent: &Agent, cache: &mut EncoderCache| {
-        let mut z = Mat::default();
-        spread(agent.encode(&b.features, Some(&noise), cache), 4, &mut z);
-        z
-    };
-    let z = sampled(&t.agent, &mut EncoderCache::default());
-    for r in 0..16 {
-        assert_eq!(z.row(r), z.row(4 * (r / 4)), "one z per episode");
-    }
-    let mut y = Vec::new();
-    let tr = transitions(&b, &z);
-    let mut ws = LossWorkspace::default();
-    soft_targets(
-        &t.agent.policy,
-        &s.targets,
-        &tr,
-        s.input,
-        0.7,
-        0.9,
-        &[],
-        &mut ws,
-        &mut y,
-    );
-    let loss_at = |agent: &Agent| {
-        let mut cache = EncoderCache::default();
-        let z = sampled(agent, &mut cache);
-        let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
-        let (mut a, mut b2) = (Mat::zeros(4, l), Mat::zeros(4, l));
-        let kl = kl_to_standard_normal(mu, sigma, w / 4.0, &mut a, &mut b2);
-        let tr = transitions(&b, &z);
-        let mut dz = Mat::default();
-        let mut critics = s.critics.clone();
-        critic_loss_and_backward(
-            &mut critics,
-            &tr,
-            s.input,
-            &y,
-            &mut LossWorkspace::default(),
-            &mut dz,
-        ) + kl
-    };
-    let mut agent = t.agent.clone();
-    agent.zero_grad();
-    let mut cache = EncoderCache::default();
-    let z = sampled(&agent, &mut cache);
-    let mut dz = Mat::default();
-    let mut critics = s.critics.clone();
-    let tr = transitions(&b, &z);
-    critic_loss_and_backward(
-        &mut critics,
-        &tr,
-        s.input,
-        &y,
-        &mut LossWorkspace::default(),
-        &mut dz,
-    );
-    let mut dzc = Mat::default();
-    gather(&dz, 4, &mut dzc);
-    let scratch = (&mut Mat::default(), &mut Mat::default());
-    context_backward(&mut agent, &b.features, &mut cache, &dzc, Some(w), scratch);
-    let analytic = agent.encoder.flat_grads();
-    let mut x = flat(&agent.encoder);
-    let numeric = numeric_grad(&mut x, 1e-6, |p| {
-        let mut a = t.agent.clone();
-        a.encoder.set_flat_params(p).unwrap();
-        loss_at(&a)
-    });
-    assert_grad_close("pearl factors, meta-batch", &analytic, &numeric, 1e-4);
-}
-
-/// A PEARL encoder's gradient step uses a sample of each transition's posterior, `μ + σ ε`
-/// with `ε ≠ 0`, not its mean; a deterministic encoder's z is its output.
-#[test]
-fn a_pearl_step_samples_the_posterior() {
-    let c = config(true, |c| c.agent.encoder = EncoderKind::Pearl);
-    let mut t = Trainer::new(c, 3);
-    t.update().unwrap();
-    let Algorithm::Sac(s) = &t.algorithm else {
-        panic!("a SAC run")
-    };
-    let ws = &s.ws;
-    let (mu, sigma) = t.agent.encoder.posterior(&ws.encoder).unwrap();
-    let mut off = 0;
-    for i in 0..ws.z.rows() {
-        for j in 0..ws.z.cols() {
-            let e = ws.noise.get(i, j);
-            assert_eq!(ws.z.get(i, j), mu.get(i, j) + sigma.get(i, j) * e);
-            off += usize::from(e != 0.0);
-        }
-    }
-    assert_eq!(off, ws.z.rows() * ws.z.cols(), "every ε drawn");
 }
 
 /// The actor's loss (`ε`, `z` and the critics fixed) against central differences w.r.t.
