@@ -28,6 +28,8 @@ pub struct SacConfig {
     /// PEARL's meta-batch: episodes drawn per gradient step, each encoded once (one z, one
     /// posterior sample) for `batch_size / meta_batch` of its transitions (null: every
     /// transition drawn on its own with its episode's context). Must divide `batch_size`.
+    /// Left out of a written config while null: runs from before it keep their bytes.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub meta_batch: Option<usize>,
     /// The entropy α is tuned towards (null: −1 per action dimension for a continuous action,
     /// 0.98 · ln |A| for a discrete one, Christodoulou's choice).
@@ -114,8 +116,8 @@ use super::{AlgorithmKind, Config, Method, ProbePolicy, TrainConfig};
 
 impl Config {
     /// SAC's section only with SAC; and under SAC, what it does not train yet is refused
-    /// (RL², MAML, a learned probe, PEARL's posterior, the context objectives and their
-    /// warm-up) with the field named.
+    /// (RL², MAML, a learned probe, the context objectives and their warm-up) with the
+    /// field named.
     pub(super) fn validate_sac(&self) -> std::result::Result<(), String> {
         let (a, t) = (&self.agent, &self.train);
         if t.algorithm != AlgorithmKind::Sac {

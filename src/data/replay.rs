@@ -109,6 +109,11 @@ impl Replay {
     /// Start an episode whose encoder input is `features`; its transitions follow.
     pub fn start_episode(&mut self, features: &[f64]) {
         assert_eq!(features.len(), self.feature_width, "encoder input width");
+        // An episode that got no transition is forgotten: only the newest can be empty.
+        if self.spans.back().is_some_and(|s| s.1 == 0) {
+            self.episodes.pop_back();
+            self.spans.pop_back();
+        }
         self.episodes.push_back(features.to_vec());
         self.spans.push_back((self.pushed, 0));
     }
@@ -298,8 +303,10 @@ mod tests {
                 push(&mut r, (10 * e + t) as f64);
             }
         }
-        r.start_episode(&[9.0]); // nothing pushed yet
-                                 // 12 pushed into 7: episode 1 keeps 12 (one of three), 2 and 3 all theirs.
+        // Two episodes started with nothing pushed: the first is forgotten, the second kept.
+        r.start_episode(&[8.0]);
+        r.start_episode(&[9.0]);
+        // 12 pushed into 7: episode 1 keeps 12 (one of three), 2 and 3 all theirs.
         assert_eq!(r.episodes(), 4);
         let mut b = ReplayBatch::default();
         let (k, per) = (40, 5);

@@ -10,7 +10,7 @@
 //! 3. **Critics** ([`loss::critic_loss_and_backward`]): both critics' squared Bellman errors;
 //!    their gradient reaches the encoder through `z` — the encoder is trained by the critics'
 //!    loss, as PEARL's is, plus for PEARL `train.kl_weight` × the posteriors' KL from
-//!    `N(0, I)` averaged over the step's transitions ([`context_backward`]) — and critics
+//!    `N(0, I)` averaged over the step's contexts ([`context_backward`]) — and critics
 //!    and encoder take one Adam step each (`train.sac.critic_learning_rate`).
 //! 4. **Actor** ([`loss::actor_loss_and_backward`]) on the same transitions with `z` held
 //!    fixed (detached, as PEARL's actor sees it): one Adam step of the policy

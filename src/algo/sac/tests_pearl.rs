@@ -191,6 +191,7 @@ fn a_pearl_step_samples_the_posterior() {
         panic!("a SAC run")
     };
     let ws = &s.ws;
+    assert!(ws.z.rows() > 0, "a gradient step ran");
     let (mu, sigma) = t.agent.encoder.posterior(&ws.encoder).unwrap();
     let mut off = 0;
     for i in 0..ws.z.rows() {
@@ -201,4 +202,41 @@ fn a_pearl_step_samples_the_posterior() {
         }
     }
     assert_eq!(off, ws.z.rows() * ws.z.cols(), "every ε drawn");
+}
+
+/// The gradient step itself: a meta-batch of k = 2 episodes × 8 transitions (k ≠ batch / k,
+/// so a swap shows), one context per episode, and PEARL's KL of the step's two posteriors in
+/// its loss (loss − critics − actor).
+#[test]
+fn a_pearl_gradient_step_encodes_k_episodes_and_adds_their_kl() {
+    let w = 0.4;
+    let c = config(false, |c| {
+        c.agent.encoder = EncoderKind::Pearl;
+        c.train.kl_weight = w;
+        c.train.sac.meta_batch = Some(2);
+    });
+    assert_eq!(c.train.sac.batch_size, 16);
+    let mut t = Trainer::new(c, 3);
+    t.update().unwrap();
+    let mut agent = t.agent.clone();
+    let s = sac(&mut t);
+    let stats = s
+        .gradient_step(&mut agent, &mut Rng::seed_from_u64(4), 7)
+        .unwrap();
+    let ws = &s.ws;
+    assert_eq!(
+        (ws.batch.features.rows(), ws.batch.per, ws.z.rows()),
+        (2, 8, 16)
+    );
+    let (mu, sigma) = agent.encoder.posterior(&ws.encoder).unwrap();
+    assert_eq!(mu.rows(), 2, "one posterior per episode");
+    let (mut a, mut b) = (Mat::zeros(2, mu.cols()), Mat::zeros(2, mu.cols()));
+    let kl = kl_to_standard_normal(mu, sigma, w / 2.0, &mut a, &mut b);
+    assert!(kl > 0.0);
+    let l = &stats.loss;
+    let rest = l.loss - l.value_loss - l.policy_loss;
+    assert!(
+        (rest - kl).abs() < 1e-9 * (1.0 + kl),
+        "{rest} against the KL {kl}"
+    );
 }

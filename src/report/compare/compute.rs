@@ -252,6 +252,11 @@ fn compare_arms(a: &Arm, b: &Arm, bootstrap: Bootstrap) -> (ModeInfo, Vec<Row>, 
         let ys: Vec<&VariantScores> = in_split.iter().map(|p| p.1).collect();
         let (va, vb) = (split_means(&xs), split_means(&ys));
         rows.extend(row("split", split, split, &va, &vb));
+        // A score is normalised by a variant's largest return; where that is 0 (Pendulum's
+        // costs) there is no fixed scale to put returns on, and no aggregate.
+        if !xs.iter().chain(&ys).all(|v| v.max_return > 0.0) {
+            continue;
+        }
         let (xa, xb) = (normalised(&xs), normalised(&ys));
         aggregates.push(AggregateRow {
             mode_a: a.mode.clone(),

@@ -127,3 +127,27 @@ fn every_differing_field_is_named_by_path() {
     assert_eq!(out[0].a, "set");
     assert_eq!(out[3].a, serde_json::Value::Null);
 }
+
+/// Costs (Pendulum's largest return is 0) have no fixed scale: the variants are compared, the
+/// normalised aggregates left out, and the text says why — not −inf and NaN.
+#[test]
+fn returns_without_a_positive_cap_get_no_normalised_aggregate() {
+    let boot = Bootstrap {
+        resamples: 50,
+        seed: 0,
+    };
+    let costs = |m: &[f64]| {
+        let mut a = arm(&[0, 1], 4, [m, m, m]);
+        for v in &mut a.variants {
+            v.max_return = 0.0;
+        }
+        a
+    };
+    let (a, b) = (costs(&[-300.0, -350.0]), costs(&[-400.0, -420.0]));
+    let r = compare(&side(vec![a]), &side(vec![b]), boot).unwrap();
+    assert!(r.aggregates.is_empty());
+    assert!(r.rows.iter().all(|x| x.difference.is_finite()));
+    let text = super::text::render(&r);
+    assert!(text.contains("Across variants: not computed"), "{text}");
+    assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+}

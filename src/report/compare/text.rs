@@ -157,8 +157,15 @@ pub fn render(r: &Report) -> String {
                 interval(&g.aggregates.probability_of_improvement),
             ]);
         }
-        out.push_str("\nAcross variants (normalised scores; estimate [95% bootstrap CI]):\n");
-        out.push_str(&t.render());
+        if t.is_empty() {
+            out.push_str(
+                "\nAcross variants: not computed (a variant's largest return is 0, as for \
+                 Pendulum's costs: no fixed scale to normalise by).\n",
+            );
+        } else {
+            out.push_str("\nAcross variants (normalised scores; estimate [95% bootstrap CI]):\n");
+            out.push_str(&t.render());
+        }
     }
     out.push('\n');
     out.push_str(&wrap(

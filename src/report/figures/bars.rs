@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::chart::{
-    draw_legend, draw_title, legend_height, render, return_top, run_name, solved_label,
+    draw_legend, draw_title, legend_height, render, return_axis, run_name, solved_label,
     solved_line, title_height, title_lines, ErrorBars, Key,
 };
 use super::colour::color;
@@ -102,9 +102,10 @@ fn bars(
         let (legend, plot) = below.split_vertically(legend_h);
         draw_legend(&legend, &entries, plot_left)?;
         // Room above the highest bar, error bar or dot and the threshold; none for a legend.
-        let ymax = return_top(
+        let (bottom, top) = return_axis(
             results.iter().flat_map(|r| {
-                [r.mean, r.error_bar().1]
+                let (low, high) = r.error_bar();
+                [r.mean, low, high]
                     .into_iter()
                     .chain(r.points.iter().copied())
             }),
@@ -115,7 +116,7 @@ fn bars(
             .margin(12)
             .x_label_area_size(60)
             .y_label_area_size(50)
-            .build_cartesian_2d(-0.5..n - 0.5, 0.0..ymax)
+            .build_cartesian_2d(-0.5..n - 0.5, bottom..top)
             .map_err(|e| e.to_string())?;
         let labels = variants.clone();
         chart

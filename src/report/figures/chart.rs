@@ -129,10 +129,14 @@ pub(super) fn run_name(dir: &Path) -> String {
 /// `top` raised so that a legend of `lines` entries in the upper left of a plot `plot_px` high
 /// sits above it: returns rise towards the threshold, and a legend over the top of the axis
 /// hides where they reach it.
-pub(super) fn with_legend_room(top: f64, lines: usize, plot_px: f64) -> f64 {
+pub(super) fn with_legend_room(
+    (bottom, top): (f64, f64),
+    lines: usize,
+    plot_px: f64,
+) -> (f64, f64) {
     // At most half the axis: a legend of more than ~12 entries overlaps the curves again.
     let legend = (lines as f64 * 16.0 + 16.0) / plot_px;
-    top / (1.0 - legend.min(0.5))
+    (bottom, bottom + (top - bottom) / (1.0 - legend.min(0.5)))
 }
 
 /// An estimate of `text`'s width in pixels at plotters font size `size`: the SVG backend writes
@@ -264,15 +268,37 @@ pub(super) fn draw_legend(area: &Area, entries: &[(Key, String)], x0: f64) -> Dr
     Ok(())
 }
 
-/// The top of a return axis: room above the highest value and the threshold.
-pub(super) fn return_top(values: impl Iterator<Item = f64>, threshold: f64) -> f64 {
-    1.08 * values
+/// A return axis `(bottom, top)`: from 0 to room above the highest value and the threshold
+/// (CartPole's returns, at least up to 200) — or, where a value or the threshold is negative
+/// (Pendulum's, Acrobot's costs), from below the lowest to above the highest and 0.
+pub(super) fn return_axis(values: impl Iterator<Item = f64>, threshold: f64) -> (f64, f64) {
+    let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold(threshold.max(200.0), f64::max)
+        .fold((threshold, threshold), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo >= 0.0 {
+        return (0.0, 1.08 * hi.max(200.0));
+    }
+    let hi = hi.max(0.0);
+    let pad = 0.08 * (hi - lo);
+    (lo - pad, hi + pad)
 }
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// CartPole's axis starts at 0 with room above 200; costs (Pendulum's) get an axis that
+    /// holds the lowest value and 0.
+    #[test]
+    fn a_return_axis_holds_every_value_and_the_threshold() {
+        assert_eq!(
+            return_axis([150.0, 190.0].into_iter(), 195.0),
+            (0.0, 1.08 * 200.0)
+        );
+        let (lo, hi) = return_axis([-1500.0, -300.0, f64::NAN].into_iter(), -400.0);
+        assert!(lo < -1500.0 && (0.0..200.0).contains(&hi), "{lo}..{hi}");
+        let (lo, _) = return_axis([-10.0].into_iter(), -400.0);
+        assert!(lo < -400.0, "the threshold is on the axis: {lo}");
+    }
 
     /// A seed's or a study mode's figure is titled with its parent too; a plain run by its own
     /// name.

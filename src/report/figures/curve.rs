@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::chart::{error_bar_key, render, return_top, run_name, solved_line, ErrorBars};
+use super::chart::{error_bar_key, render, return_axis, run_name, solved_line, ErrorBars};
 use super::colour::color;
 use crate::error::Result;
 
@@ -38,10 +38,12 @@ pub fn adaptation_curve(
     values.dedup();
     let slot = |x: f64| values.iter().position(|&v| v == x).unwrap_or(0) as f64;
     let n = values.len();
-    let ymax = return_top(
-        lines
-            .iter()
-            .flat_map(|l| l.points.iter().map(|p| (p.1 + p.2.max(0.0)).min(cap))),
+    let (bottom, top) = return_axis(
+        lines.iter().flat_map(|l| {
+            l.points
+                .iter()
+                .flat_map(|p| [(p.1 - p.2.max(0.0)), (p.1 + p.2.max(0.0)).min(cap)])
+        }),
         threshold,
     );
     let title = format!(
@@ -55,7 +57,7 @@ pub fn adaptation_curve(
             .margin(14)
             .x_label_area_size(42)
             .y_label_area_size(56)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..ymax)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5, bottom..top)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
@@ -112,7 +114,7 @@ pub fn adaptation_curve(
                 chart
                     .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
                         let x = slot(p.0) + dx;
-                        let (lo, hi) = ((p.1 - p.2).max(0.0), (p.1 + p.2).min(cap));
+                        let (lo, hi) = ((p.1 - p.2).max(bottom), (p.1 + p.2).min(cap));
                         PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(1))
                     }))
                     .map_err(|e| e.to_string())?;

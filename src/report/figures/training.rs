@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::chart::{render, return_top, run_name, solved_line, with_legend_room};
+use super::chart::{render, return_axis, run_name, solved_line, with_legend_room};
 use super::colour::{color, PALETTE};
 use crate::error::Result;
 use crate::report::training::SeedsCurve;
@@ -23,12 +23,12 @@ pub fn training_curve(
 ) -> Result<()> {
     render(path, (1100, 450), |root| {
         let panels = root.split_evenly((1, 2));
-        let max_ret = return_top(
+        let axis = return_axis(
             history.iter().flat_map(|r| r.returns.iter().cloned()),
             threshold,
         );
         // Each panel's plot is ~350 px high; its legend: the variants and the threshold.
-        let max_ret = with_legend_room(max_ret, names.len() + 1, 350.0);
+        let (bottom, top) = with_legend_room(axis, names.len() + 1, 350.0);
         for (p, panel) in panels.iter().enumerate() {
             let x_of = |r: &UpdateRecord| {
                 if p == 0 {
@@ -47,7 +47,7 @@ pub fn training_curve(
                 .margin(12)
                 .x_label_area_size(40)
                 .y_label_area_size(50)
-                .build_cartesian_2d(0.0..xmax, 0.0..max_ret)
+                .build_cartesian_2d(0.0..xmax, bottom..top)
                 .map_err(|e| e.to_string())?;
             chart
                 .configure_mesh()
@@ -102,15 +102,15 @@ pub fn seeds_training_curve(
             .last()
             .map_or(1.0, |p| p.episodes as f64)
             .max(1.0);
-        let ymax = return_top(
+        let axis = return_axis(
             curve
                 .points
                 .iter()
-                .flat_map(|p| p.per_variant.iter().map(|o| o.max)),
+                .flat_map(|p| p.per_variant.iter().flat_map(|o| [o.min, o.max])),
             threshold,
         );
         // The plot is ~440 px high; the legend: the variants, the threshold and the band.
-        let ymax = with_legend_room(ymax, names.len() + 2, 440.0);
+        let (bottom, top) = with_legend_room(axis, names.len() + 2, 440.0);
         let title = format!(
             "{}: training return, mean over {} seeds with 95% CI band",
             run_name(run),
@@ -121,7 +121,7 @@ pub fn seeds_training_curve(
             .margin(14)
             .x_label_area_size(42)
             .y_label_area_size(54)
-            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+            .build_cartesian_2d(0.0..xmax, bottom..top)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
