@@ -144,7 +144,7 @@ fn the_multi_seed_training_curve_is_the_mean_of_the_seeds_train_csv() {
     assert!(has_text(&s, &solved_label(195.0)));
     assert!(has_text(
         &s,
-        "error bars: 95% CI over seeds (n = 5), clipped to 0..max return"
+        "error bars: 95% CI over seeds (n = 5), clipped to the possible returns"
     ));
 }
 

@@ -319,6 +319,16 @@ fn show_value(v: &Value) -> String {
     }
 }
 
+/// The smallest whole number the field at `path` (or an item of it, `path[i]`) accepts, if
+/// it is a listed field.
+pub(super) fn minimum(path: &str) -> Option<u64> {
+    let path = path.split('[').next().unwrap_or(path);
+    rows()
+        .into_iter()
+        .find(|r| r.path.join(".") == path)
+        .map(|r| r.min)
+}
+
 /// A whole-number kind (`integer ≥ 0`, `list of integers ≥ 0`) with the row's minimum.
 fn with_min(kind: String, min: u64) -> String {
     if min == 0 {

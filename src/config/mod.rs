@@ -279,8 +279,8 @@ mod tests {
     #[test]
     fn wrong_kinds_are_said_without_rust_type_names() {
         for (field, value, want) in [
-            ("max_episodes", "\"x\"", "expected a whole number ≥ 0"),
-            ("max_episodes", "2.5", "expected a whole number ≥ 0"),
+            ("max_episodes", "\"x\"", "expected a whole number ≥ 1"),
+            ("max_episodes", "2.5", "expected a whole number ≥ 1"),
             ("learning_rate", "\"x\"", "expected a number"),
             ("seed", "\"x\"", "expected a whole number ≥ 0"),
         ] {

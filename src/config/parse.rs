@@ -98,10 +98,15 @@ pub(super) fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -
             message.insert_str(at, &hint);
         }
     }
-    // … and "expected usize": Rust's type names, said as a reader of the config would.
+    // … and "expected usize": Rust's type names, said as a reader of the config would, with
+    // the field's own minimum (`train.max_episodes` refuses 0).
+    let whole = format!(
+        "expected a whole number ≥ {}",
+        super::fields::minimum(&path).unwrap_or(0)
+    );
     for (rust, plain) in [
-        ("expected usize", "expected a whole number ≥ 0"),
-        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected usize", whole.as_str()),
+        ("expected u64", whole.as_str()),
         ("expected f64", "expected a number"),
     ] {
         if let Some(at) = message.find(rust) {

@@ -62,7 +62,9 @@ impl ErrorBars {
                 "error bars: ± 1 std over trials, clipped to the trials' range".into()
             }
             ErrorBars::Ci95OverSeeds { seeds } => {
-                format!("error bars: 95% CI over seeds (n = {seeds}), clipped to 0..max return")
+                format!(
+                    "error bars: 95% CI over seeds (n = {seeds}), clipped to the possible returns"
+                )
             }
         }
     }
