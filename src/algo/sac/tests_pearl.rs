@@ -13,6 +13,109 @@ use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
 use crate::train::Trainer;
 use rand::SeedableRng;
 
+/// The whole PEARL encoder loss of one gradient step's batch `b`: `z = spread(μ + σ ε, per)`
+/// of its contexts (`ε = noise`, fixed), the critics' loss on targets `y` held fixed, plus
+/// `w` × the KL averaged over the contexts.
+struct PearlLoss<'a> {
+    s: &'a Sac,
+    b: &'a ReplayBatch,
+    noise: &'a Mat,
+    per: usize,
+    w: f64,
+    y: Vec<f64>,
+}
+
+impl PearlLoss<'_> {
+    fn z(&self, agent: &Agent, cache: &mut EncoderCache) -> Mat {
+        let mut z = Mat::default();
+        spread(
+            agent.encode(&self.b.features, Some(self.noise), cache),
+            self.per,
+            &mut z,
+        );
+        z
+    }
+
+    /// The critics' loss at `z`, its dL/dz into `dz`.
+    fn critics(&self, z: &Mat, dz: &mut Mat) -> f64 {
+        critic_loss_and_backward(
+            &mut self.s.critics.clone(),
+            &transitions(self.b, z),
+            self.s.input,
+            &self.y,
+            &mut LossWorkspace::default(),
+            dz,
+        )
+    }
+
+    fn value(&self, agent: &Agent) -> f64 {
+        let mut cache = EncoderCache::default();
+        let z = self.z(agent, &mut cache);
+        let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
+        let (mut a, mut b) = (
+            Mat::zeros(mu.rows(), mu.cols()),
+            Mat::zeros(mu.rows(), mu.cols()),
+        );
+        let kl = kl_to_standard_normal(mu, sigma, self.w / mu.rows() as f64, &mut a, &mut b);
+        self.critics(&z, &mut Mat::default()) + kl
+    }
+
+    /// The encoder's gradient at `agent` (accumulated), through `gather` and
+    /// `context_backward`; returns the critics' loss and the KL term.
+    fn backward(&self, agent: &mut Agent) -> (f64, f64) {
+        agent.zero_grad();
+        let mut cache = EncoderCache::default();
+        let z = self.z(agent, &mut cache);
+        let mut dz = Mat::default();
+        let critic = self.critics(&z, &mut dz);
+        let mut dzc = Mat::default();
+        gather(&dz, self.per, &mut dzc);
+        let scratch = (&mut Mat::default(), &mut Mat::default());
+        let kl = context_backward(
+            agent,
+            &self.b.features,
+            &mut cache,
+            &dzc,
+            Some(self.w),
+            scratch,
+        );
+        (critic, kl)
+    }
+
+    /// Analytic against central differences w.r.t. every parameter of the factor network.
+    fn gradcheck(&self, at: &Agent, what: &str) {
+        let mut agent = at.clone();
+        self.backward(&mut agent);
+        let analytic = agent.encoder.flat_grads();
+        let mut x = flat(&agent.encoder);
+        let numeric = numeric_grad(&mut x, 1e-6, |p| {
+            let mut a = at.clone();
+            a.encoder.set_flat_params(p).unwrap();
+            self.value(&a)
+        });
+        assert_grad_close(what, &analytic, &numeric, 1e-4);
+    }
+}
+
+/// The soft targets of batch `b` at contexts `z` (no gradient).
+fn targets(t: &Trainer, s: &Sac, b: &ReplayBatch, z: &Mat, eps: &[f64]) -> Vec<f64> {
+    let mut y = Vec::new();
+    let tr = transitions(b, z);
+    let mut ws = LossWorkspace::default();
+    soft_targets(
+        &t.agent.policy,
+        &s.targets,
+        &tr,
+        s.input,
+        0.7,
+        0.9,
+        eps,
+        &mut ws,
+        &mut y,
+    );
+    y
+}
+
 /// PEARL under SAC: the critics' loss through `z = μ + σ ε` (`ε` fixed) plus `kl_weight` ×
 /// the KL averaged over the transitions, against central differences w.r.t. every parameter
 /// of the factor network.
@@ -28,66 +131,20 @@ fn the_pearl_posterior_learns_from_the_critics_and_the_kl() {
         let s = sac(&mut t).clone();
         let (m, l) = (b.obs.rows(), t.agent.latent_dim());
         let noise = Mat::from_rows(m, l, normals(m * l, 5));
-        let sampled = |agent: &Agent, cache: &mut EncoderCache| {
-            agent.encode(&b.features, Some(&noise), cache).clone()
+        let mut loss = PearlLoss {
+            s: &s,
+            b: &b,
+            noise: &noise,
+            per: 1,
+            w,
+            y: Vec::new(),
         };
-        let z = sampled(&t.agent, &mut EncoderCache::default());
-        let mut y = Vec::new();
-        let eps = normals(m, 1);
-        let mut ws = LossWorkspace::default();
-        let tr = transitions(&b, &z);
-        soft_targets(
-            &t.agent.policy,
-            &s.targets,
-            &tr,
-            s.input,
-            0.7,
-            0.9,
-            &eps,
-            &mut ws,
-            &mut y,
-        );
-        let loss_at = |agent: &Agent| {
-            let mut cache = EncoderCache::default();
-            let z = sampled(agent, &mut cache);
-            let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
-            let (mut a, mut b2) = (Mat::zeros(m, l), Mat::zeros(m, l));
-            let kl = kl_to_standard_normal(mu, sigma, w / m as f64, &mut a, &mut b2);
-            let critic = critic_loss_and_backward(
-                &mut s.critics.clone(),
-                &transitions(&b, &z),
-                s.input,
-                &y,
-                &mut LossWorkspace::default(),
-                &mut Mat::default(),
-            );
-            critic + kl
-        };
-        let mut agent = t.agent.clone();
-        agent.zero_grad();
-        let mut cache = EncoderCache::default();
-        let z = sampled(&agent, &mut cache);
-        let mut dz = Mat::default();
-        let critic = critic_loss_and_backward(
-            &mut s.critics.clone(),
-            &transitions(&b, &z),
-            s.input,
-            &y,
-            &mut LossWorkspace::default(),
-            &mut dz,
-        );
-        let scratch = (&mut Mat::default(), &mut Mat::default());
-        let kl = context_backward(&mut agent, &b.features, &mut cache, &dz, Some(w), scratch);
+        let z = loss.z(&t.agent, &mut EncoderCache::default());
+        loss.y = targets(&t, &s, &b, &z, &normals(m, 1));
+        let (critic, kl) = loss.backward(&mut t.agent.clone());
         assert!(kl > 0.0, "a posterior other than the prior has a KL: {kl}");
-        assert!((critic + kl - loss_at(&t.agent)).abs() < 1e-12);
-        let analytic = agent.encoder.flat_grads();
-        let mut x = flat(&agent.encoder);
-        let numeric = numeric_grad(&mut x, 1e-6, |p| {
-            let mut a = t.agent.clone();
-            a.encoder.set_flat_params(p).unwrap();
-            loss_at(&a)
-        });
-        assert_grad_close("pearl factors", &analytic, &numeric, 1e-4);
+        assert!((critic + kl - loss.value(&t.agent)).abs() < 1e-12);
+        loss.gradcheck(&t.agent, "pearl factors");
     }
 }
 
@@ -110,74 +167,20 @@ fn a_meta_batch_shares_one_sample_per_episode_and_sums_its_gradient() {
         .sample_episodes(4, 4, &mut Rng::seed_from_u64(9), &mut b);
     let l = t.agent.latent_dim();
     let noise = Mat::from_rows(4, l, normals(4 * l, 6));
-    let sampled = |agent: &Agent, cache: &mut EncoderCache| {
-        let mut z = Mat::default();
-        spread(agent.encode(&b.features, Some(&noise), cache), 4, &mut z);
-        z
+    let mut loss = PearlLoss {
+        s: &s,
+        b: &b,
+        noise: &noise,
+        per: 4,
+        w,
+        y: Vec::new(),
     };
-    let z = sampled(&t.agent, &mut EncoderCache::default());
+    let z = loss.z(&t.agent, &mut EncoderCache::default());
     for r in 0..16 {
         assert_eq!(z.row(r), z.row(4 * (r / 4)), "one z per episode");
     }
-    let mut y = Vec::new();
-    let tr = transitions(&b, &z);
-    let mut ws = LossWorkspace::default();
-    soft_targets(
-        &t.agent.policy,
-        &s.targets,
-        &tr,
-        s.input,
-        0.7,
-        0.9,
-        &[],
-        &mut ws,
-        &mut y,
-    );
-    let loss_at = |agent: &Agent| {
-        let mut cache = EncoderCache::default();
-        let z = sampled(agent, &mut cache);
-        let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
-        let (mut a, mut b2) = (Mat::zeros(4, l), Mat::zeros(4, l));
-        let kl = kl_to_standard_normal(mu, sigma, w / 4.0, &mut a, &mut b2);
-        let tr = transitions(&b, &z);
-        let mut dz = Mat::default();
-        let mut critics = s.critics.clone();
-        critic_loss_and_backward(
-            &mut critics,
-            &tr,
-            s.input,
-            &y,
-            &mut LossWorkspace::default(),
-            &mut dz,
-        ) + kl
-    };
-    let mut agent = t.agent.clone();
-    agent.zero_grad();
-    let mut cache = EncoderCache::default();
-    let z = sampled(&agent, &mut cache);
-    let mut dz = Mat::default();
-    let mut critics = s.critics.clone();
-    let tr = transitions(&b, &z);
-    critic_loss_and_backward(
-        &mut critics,
-        &tr,
-        s.input,
-        &y,
-        &mut LossWorkspace::default(),
-        &mut dz,
-    );
-    let mut dzc = Mat::default();
-    gather(&dz, 4, &mut dzc);
-    let scratch = (&mut Mat::default(), &mut Mat::default());
-    context_backward(&mut agent, &b.features, &mut cache, &dzc, Some(w), scratch);
-    let analytic = agent.encoder.flat_grads();
-    let mut x = flat(&agent.encoder);
-    let numeric = numeric_grad(&mut x, 1e-6, |p| {
-        let mut a = t.agent.clone();
-        a.encoder.set_flat_params(p).unwrap();
-        loss_at(&a)
-    });
-    assert_grad_close("pearl factors, meta-batch", &analytic, &numeric, 1e-4);
+    loss.y = targets(&t, &s, &b, &z, &[]);
+    loss.gradcheck(&t.agent, "pearl factors, meta-batch");
 }
 
 /// A PEARL encoder's gradient step uses a sample of each transition's posterior, `μ + σ ε`

@@ -46,29 +46,11 @@ pub struct StudyPlan {
 impl StudyPlan {
     /// `DIR/study-plan.json`, or `None` when there is none.
     pub fn load(dir: &Path) -> Result<Option<StudyPlan>> {
-        let path = dir.join(names::STUDY_PLAN);
-        let Some(text) = crate::fsio::read_if_present(&path)? else {
-            return Ok(None);
-        };
-        let bad = |message: String| Error::Checkpoint {
-            path: path.clone(),
-            message,
-        };
-        let plan: StudyPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        if plan.format_version != STUDY_VERSION {
-            return Err(bad(format!(
-                "format version {}, this metarl reads {STUDY_VERSION}",
-                plan.format_version
-            )));
-        }
-        Ok(Some(plan))
+        load_plan(dir, names::STUDY_PLAN, |p: &StudyPlan| p.format_version)
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(names::STUDY_PLAN);
-        let json = serde_json::to_string_pretty(self)
-            .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-        write_atomic(&path, json.as_bytes())
+        save_plan(self, dir, names::STUDY_PLAN)
     }
 
     /// The first field where `other` differs from this plan (`config.train.learning_rate`,
@@ -135,29 +117,11 @@ pub struct VaryPlan {
 impl VaryPlan {
     /// `DIR/vary-plan.json`, or `None` when there is none.
     pub fn load(dir: &Path) -> Result<Option<VaryPlan>> {
-        let path = dir.join(names::VARY_PLAN);
-        let Some(text) = crate::fsio::read_if_present(&path)? else {
-            return Ok(None);
-        };
-        let bad = |message: String| Error::Checkpoint {
-            path: path.clone(),
-            message,
-        };
-        let plan: VaryPlan = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        if plan.format_version != STUDY_VERSION {
-            return Err(bad(format!(
-                "format version {}, this metarl reads {STUDY_VERSION}",
-                plan.format_version
-            )));
-        }
-        Ok(Some(plan))
+        load_plan(dir, names::VARY_PLAN, |p: &VaryPlan| p.format_version)
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let path = dir.join(names::VARY_PLAN);
-        let json = serde_json::to_string_pretty(self)
-            .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-        write_atomic(&path, json.as_bytes())
+        save_plan(self, dir, names::VARY_PLAN)
     }
 
     /// Each value's study directory, relative to the vary directory: `PATH=VALUE`.
@@ -349,6 +313,37 @@ pub struct StudyRequest {
     pub json: bool,
     /// `PATH=V1,V2,…`: the study once per value.
     pub vary: Option<String>,
+}
+
+/// `DIR/NAME` read as a plan of this format version, or `None` when there is none.
+fn load_plan<P: serde::de::DeserializeOwned>(
+    dir: &Path,
+    name: &str,
+    version: impl Fn(&P) -> u32,
+) -> Result<Option<P>> {
+    let path = dir.join(name);
+    let Some(text) = crate::fsio::read_if_present(&path)? else {
+        return Ok(None);
+    };
+    let bad = |message: String| Error::Checkpoint {
+        path: path.clone(),
+        message,
+    };
+    let plan: P = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    if version(&plan) != STUDY_VERSION {
+        return Err(bad(format!(
+            "format version {}, this metarl reads {STUDY_VERSION}",
+            version(&plan)
+        )));
+    }
+    Ok(Some(plan))
+}
+
+fn save_plan(plan: &impl serde::Serialize, dir: &Path, name: &str) -> Result<()> {
+    let path = dir.join(name);
+    let json = serde_json::to_string_pretty(plan)
+        .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+    write_atomic(&path, json.as_bytes())
 }
 
 #[cfg(test)]
