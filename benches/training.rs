@@ -262,11 +262,11 @@ fn main() {
     });
     let mut one = Mat::zeros(1, 4 + agent.latent_dim());
     let pol1 = time(7, 20000, || {
-        black_box(agent.policy.forward(one.view(), &mut cache.policy));
+        black_box(agent.policy().forward(one.view(), &mut cache.policy));
     });
     one.set_rows(6);
     let pol6 = time(7, 5000, || {
-        black_box(agent.policy.forward(one.view(), &mut cache.policy));
+        black_box(agent.policy().forward(one.view(), &mut cache.policy));
     });
     println!("| forward pass | µs |\n|---|---|");
     println!("| encoder, 6 probes (135→64→64→8) | {:.2} |", enc * 1e6);
@@ -404,14 +404,17 @@ fn encoders() {
         batch.collect_probes(&agent, c.agent.probe_policy, &mut cache);
         let dz = Mat::from_rows(12, agent.latent_dim(), vec![1.0; 12 * agent.latent_dim()]);
         let enc = time(7, 500, || {
-            black_box(
-                agent
-                    .encoder
-                    .forward(&batch.features, None, &mut cache.encoder),
+            black_box(agent.encoder().expect("a learned context").forward(
+                &batch.features,
+                None,
+                &mut cache.encoder,
+            ));
+            agent.encoder_mut().expect("a learned context").backward(
+                &batch.features,
+                &mut cache.encoder,
+                &dz,
+                None,
             );
-            agent
-                .encoder
-                .backward(&batch.features, &mut cache.encoder, &dz, None);
         });
         println!(
             "| {kind:?} | {} ({}) | {:.2} | {st:.0} | {:.2} | {:.1} |",

@@ -129,7 +129,7 @@ impl EpisodeBatch {
         }
         self.probes.resize_with(n, || Probe::new(steps));
         let zero_z = vec![0.0; agent.latent_dim()];
-        let mut row = Mat::zeros(1, agent.policy.obs_dim() + agent.latent_dim());
+        let mut row = Mat::zeros(1, agent.kind().obs_dim() + agent.latent_dim());
         let mut probe_row = Mat::zeros(
             usize::from(probe_policy == ProbePolicy::Learned),
             PROBE_INPUT,
@@ -143,16 +143,15 @@ impl EpisodeBatch {
                     probe.collect(env, rng, |_, rng| space.sample(rng))
                 }
                 ProbePolicy::ZeroContext => probe.collect(env, rng, |obs, rng| {
-                    agent.policy.write_input(obs, &zero_z, row.row_mut(0));
-                    let out = agent.policy.forward(row.view(), &mut cache.policy);
-                    agent.policy.act(out.row(0), ActionMode::Sample, rng)
+                    agent.policy().write_input(obs, &zero_z, row.row_mut(0));
+                    let out = agent.policy().forward(row.view(), &mut cache.policy);
+                    agent.policy().act(out.row(0), ActionMode::Sample, rng)
                 }),
                 // Sampled from the probe network with the episode's (or trial's) own generator,
                 // in training and evaluation alike: trials stay reproducible and paired.
                 ProbePolicy::Learned => {
                     let net = agent
-                        .probe
-                        .as_ref()
+                        .probe_net()
                         .expect("a learned probe policy has a network");
                     let mut t = 0;
                     probe.collect(env, rng, |obs, rng| {
@@ -183,7 +182,7 @@ impl EpisodeBatch {
     /// the encoder: its settings must not move the episodes' draws), no draw, the same as
     /// [`EpisodeBatch::encode`].
     pub fn encode_sampled(&mut self, agent: &Agent, cache: &mut AgentCache) {
-        if !agent.encoder.is_probabilistic() || agent.context_free() {
+        if !agent.is_probabilistic() {
             return self.encode(agent, cache);
         }
         let (n, l) = (self.len(), agent.latent_dim());
@@ -254,13 +253,13 @@ impl EpisodeBatch {
         record: bool,
         every: usize,
     ) -> usize {
-        if let Some(net) = &agent.rl2 {
+        if let Some(net) = agent.rl2() {
             assert_eq!(every, 0, "RL² is never re-encoded");
             return self.run_rl2(net, &mut cache.rl2, mode, record);
         }
         let n = self.len();
         assert_eq!(self.z.rows(), n, "one context per episode");
-        let obs_dim = agent.policy.obs_dim();
+        let obs_dim = agent.kind().obs_dim();
         let cols = obs_dim + agent.latent_dim();
         assert_eq!(self.z.cols(), agent.latent_dim(), "context width");
         self.start_episodes(cols);
@@ -280,7 +279,7 @@ impl EpisodeBatch {
             self.window_start.resize(n, 0);
         }
         if record {
-            self.tape.start(&agent.policy);
+            self.tape.start(agent.policy());
         }
         let mut total = 0;
         let mut t = 0; // steps taken by every active episode (lockstep)
@@ -293,21 +292,21 @@ impl EpisodeBatch {
             self.buffer.inputs.set_rows(start + k);
             for (j, &i) in self.active.iter().enumerate() {
                 let row = self.buffer.inputs.row_mut(start + j);
-                agent.policy.write_input(&self.obs[i], self.z.row(i), row);
+                agent.policy().write_input(&self.obs[i], self.z.row(i), row);
             }
             let inputs = self.buffer.inputs.rows_view(start, k);
-            agent.policy.forward(inputs, &mut cache.policy);
+            agent.policy().forward(inputs, &mut cache.policy);
             if record {
-                self.tape.record(&agent.policy, inputs, &cache.policy);
+                self.tape.record(agent.policy(), inputs, &cache.policy);
             }
-            let out = agent.policy.logits(&cache.policy);
+            let out = agent.policy().logits(&cache.policy);
             let mut still = 0;
             for j in 0..k {
                 let i = self.active[j];
-                let a = agent.policy.act(out.row(j), mode, &mut self.rngs[i]);
+                let a = agent.policy().act(out.row(j), mode, &mut self.rngs[i]);
                 let step = self.envs[i].step(a);
                 if record {
-                    let lp = agent.policy.log_prob(out.row(j), a);
+                    let lp = agent.policy().log_prob(out.row(j), a);
                     let (t, r) = (self.lengths[i], step.reward);
                     self.buffer
                         .push(i, t, a, lp, r, step.terminated, step.truncated);

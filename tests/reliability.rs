@@ -209,3 +209,58 @@ fn first_layout_checkpoints_load_and_resume_bit_identically() {
         "a resumed first-layout run differs from the uninterrupted one"
     );
 }
+
+/// Context-free runs written while they still stored an unused encoder (`agent.context =
+/// "none"` and MAML, format 2, by the binary of commit c2c76bb: `metarl train --config
+/// tests/data/v2_{none,maml}_config.json` with its cap at 20 episodes, then the cap raised to
+/// 40 and the summary cleared) load, evaluate, and resume to exactly the bytes of a fresh run
+/// of today's code, which has no encoder: their policies never depended on it.
+#[test]
+fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    for kind in ["none", "maml"] {
+        let old = format!("old-{kind}");
+        std::fs::create_dir(d.join(&old)).unwrap();
+        let file = data.join(format!("v2_{kind}_unfinished.json"));
+        std::fs::copy(&file, d.join(&old).join("model.json")).unwrap();
+        let stored = String::from_utf8(model_bytes(&file)).unwrap();
+        assert!(
+            stored.contains("\"name\": \"encoder\""),
+            "the fixture has the old layout"
+        );
+        let o = metarl(d, &["eval", "--run", &old, "--trials", "2"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = metarl(d, &["train", "--resume", &old, "-q"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let config = data.join(format!("v2_{kind}_config.json"));
+        let fresh = format!("fresh-{kind}");
+        let o = metarl(
+            d,
+            &[
+                "train",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                &fresh,
+                "-q",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let resumed = model_bytes(&d.join(&old).join("model.json"));
+        assert!(
+            resumed == model_bytes(&d.join(&fresh).join("model.json")),
+            "{kind}: the resumed old-layout run differs from a fresh one"
+        );
+        let resumed = String::from_utf8(resumed).unwrap();
+        assert!(
+            resumed.contains("\"name\":\"policy\""),
+            "{kind}: the policy is stored"
+        );
+        assert!(
+            !resumed.contains("\"name\":\"encoder"),
+            "{kind}: no encoder is stored"
+        );
+    }
+}

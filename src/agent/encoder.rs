@@ -71,6 +71,13 @@ impl EncoderCache {
     pub(crate) fn gru_mut(&mut self) -> &mut GruCache {
         &mut self.gru
     }
+
+    /// A context-free agent's contexts: `(rows, cols)` zeros, in `z`'s storage.
+    pub(crate) fn zeros(&mut self, rows: usize, cols: usize) -> &Mat {
+        self.z.set_shape(rows, cols);
+        self.z.fill(0.0);
+        &self.z
+    }
 }
 
 impl Encoder {

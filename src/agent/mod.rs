@@ -19,7 +19,7 @@ pub use probe_policy::{ProbeCache, ProbeNet};
 pub use rl2::{Rl2Cache, Rl2Net};
 pub use sampler::{choose, ActionMode};
 
-use crate::config::{Conditioning, Config, ContextKind, EncoderKind, InnerLoop, Method, Squash};
+use crate::config::{Config, ContextKind, EncoderKind, InnerLoop, Method};
 use crate::data::{HiddenParams, Probe, ProbeLayout};
 use crate::env::{EnvKind, EnvParams};
 use crate::nn::{Activation, Mat, Mlp, Params};
@@ -48,27 +48,48 @@ impl PartialEq for EncoderInput {
     }
 }
 
-/// Encoder and policy, trained jointly (and the learned probe network, when there is one);
-/// or, for RL², its recurrent network alone.
+/// The networks of one method: exactly what it trains and what its checkpoint stores.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Agent {
-    /// For RL²: a one-number placeholder that is never run, stored or trained (its shapes
-    /// make any use of it fail loudly).
-    pub encoder: Encoder,
-    /// For RL²: a placeholder like `encoder`.
+pub enum Nets {
+    /// The context method and its two bounds (`agent.context` = learned | oracle | none).
+    Context(ContextNets),
+    /// First-order MAML (`agent.method = "maml"`): a context-free policy and its inner loop.
+    Maml(MamlNets),
+    /// RL² (`agent.method = "rl2"`): one GRU over probe and episode, and its head.
+    Rl2(Rl2Net),
+}
+
+/// The context method's networks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContextNets {
+    /// The encoder of a learned or oracle context; `None` for the context-free bound, whose
+    /// `z` is 0 (nothing to encode, train or store, so no encoder setting can move it).
+    pub encoder: Option<Encoder>,
+    /// The policy on `(s, z)`.
     pub policy: Policy,
-    /// RL²'s GRU and head (`agent.method = "rl2"` only); then the agent's only parameters.
-    pub rl2: Option<Rl2Net>,
     /// The learned probe policy's network (`agent.probe_policy = "learned"` only).
     pub probe: Option<ProbeNet>,
+}
+
+/// MAML's networks: one policy (on `(s, z = 0)`, the context method's shape) and the inner
+/// loop evaluation runs before scoring.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MamlNets {
+    pub policy: Policy,
+    pub inner: InnerLoop,
+}
+
+/// A method's networks ([`Nets`]) with what every method shares: the encoder's input, the
+/// probe's length, the environment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agent {
+    pub nets: Nets,
     input: EncoderInput,
     probe_steps: usize,
-    context: ContextKind,
+    /// Width of `z` the policy reads (RL²: its GRU state's).
+    latent_dim: usize,
     /// The environment the agent acts in (`env.kind`): its observation width and action space.
     kind: EnvKind,
-    /// `agent.method = "maml"`: the inner loop evaluation runs before scoring (`None`: the
-    /// context method, no gradient step at evaluation).
-    pub adaptation: Option<InnerLoop>,
 }
 
 /// Forward-pass caches of every network (one per concurrent use).
@@ -89,115 +110,90 @@ impl Agent {
     pub fn new(config: &Config, seed: u64) -> Agent {
         let a = &config.agent;
         let env = config.kind();
-        if let Some(hidden) = a.rl2_width() {
-            return Agent::new_rl2(config, hidden, &mut init_stream(seed, "rl2"));
-        }
         let input = match a.context {
-            ContextKind::Oracle => EncoderInput::Oracle(HiddenParams::new(
-                config.hidden_params(),
-                &config.training_points(),
-            )),
+            ContextKind::Oracle if a.method == Method::Context => EncoderInput::Oracle(
+                HiddenParams::new(config.hidden_params(), &config.training_points()),
+            ),
             _ => EncoderInput::Probe(a.probe_features),
         };
-        let (width, steps, kind) = match &input {
-            EncoderInput::Probe(layout) => (
-                Probe::feature_len(a.probe_steps, *layout, env),
-                a.probe_steps,
-                a.encoder,
-            ),
-            // The oracle's few numbers go through a flat MLP, whatever `agent.encoder` says.
-            EncoderInput::Oracle(h) => (h.len(), 1, EncoderKind::Flat),
-        };
-        let encoder = Encoder::new(
-            kind,
-            width,
-            steps,
-            &a.encoder_hidden,
-            a.latent_dim,
-            a.encoder_activation.unwrap_or(a.activation),
-            a.encoder_head_init,
-            a.z_squash,
-            &mut init_stream(seed, "encoder"),
-        );
-        let policy = Policy::new(
-            env,
-            a.latent_dim,
-            &a.policy_hidden,
-            a.activation,
-            config.train.policy_head_init,
-            a.conditioning,
-            a.film_gain,
-            &mut init_stream(seed, "policy"),
-        );
-        let probe = a.probe_widths().map(|hidden| {
-            ProbeNet::new(
-                a.probe_steps,
-                hidden,
+        let policy = |rng: &mut Rng| {
+            Policy::new(
+                env,
+                a.latent_dim,
+                &a.policy_hidden,
                 a.activation,
                 config.train.policy_head_init,
-                &mut init_stream(seed, "probe"),
+                a.conditioning,
+                a.film_gain,
+                rng,
             )
-        });
+        };
+        let (nets, latent_dim) = match a.method {
+            Method::Rl2 => {
+                let hidden = a.rl2_width().expect("an RL² config has a GRU width");
+                let net = Rl2Net::new(
+                    hidden,
+                    &a.policy_hidden,
+                    a.activation,
+                    config.train.policy_head_init,
+                    &mut init_stream(seed, "rl2"),
+                );
+                (Nets::Rl2(net), hidden)
+            }
+            Method::Maml => {
+                let nets = MamlNets {
+                    policy: policy(&mut init_stream(seed, "policy")),
+                    inner: config.train.inner_loop(),
+                };
+                (Nets::Maml(nets), a.latent_dim)
+            }
+            Method::Context => {
+                let encoder = (a.context != ContextKind::None).then(|| {
+                    let (width, steps, kind) = match &input {
+                        EncoderInput::Probe(layout) => (
+                            Probe::feature_len(a.probe_steps, *layout, env),
+                            a.probe_steps,
+                            a.encoder,
+                        ),
+                        // The oracle's few numbers go through a flat MLP, whatever
+                        // `agent.encoder` says.
+                        EncoderInput::Oracle(h) => (h.len(), 1, EncoderKind::Flat),
+                    };
+                    Encoder::new(
+                        kind,
+                        width,
+                        steps,
+                        &a.encoder_hidden,
+                        a.latent_dim,
+                        a.encoder_activation.unwrap_or(a.activation),
+                        a.encoder_head_init,
+                        a.z_squash,
+                        &mut init_stream(seed, "encoder"),
+                    )
+                });
+                let probe = a.probe_widths().map(|hidden| {
+                    ProbeNet::new(
+                        a.probe_steps,
+                        hidden,
+                        a.activation,
+                        config.train.policy_head_init,
+                        &mut init_stream(seed, "probe"),
+                    )
+                });
+                let nets = ContextNets {
+                    encoder,
+                    policy: policy(&mut init_stream(seed, "policy")),
+                    probe,
+                };
+                (Nets::Context(nets), a.latent_dim)
+            }
+        };
         Agent {
-            encoder,
-            policy,
-            rl2: None,
-            probe,
+            nets,
             input,
             probe_steps: a.probe_steps,
-            // MAML adapts a context-free policy: z ≡ 0 whatever agent.context says.
-            context: match a.method {
-                Method::Maml => ContextKind::None,
-                Method::Context | Method::Rl2 => a.context,
-            },
-            adaptation: (a.method == Method::Maml).then(|| config.train.inner_loop()),
+            latent_dim,
             kind: env,
-        }
-    }
-
-    /// RL²: the GRU and head from `rng`; encoder and policy are one-number placeholders drawn
-    /// from a generator of their own, so they change nothing of RL²'s draws.
-    fn new_rl2(config: &Config, hidden: usize, rng: &mut Rng) -> Agent {
-        let a = &config.agent;
-        let net = Rl2Net::new(
-            hidden,
-            &a.policy_hidden,
-            a.activation,
-            config.train.policy_head_init,
-            rng,
-        );
-        let mut unused = crate::rng::derive(0, crate::rng::Purpose::Init, 0, 0);
-        let encoder = Encoder::new(
-            EncoderKind::Flat,
-            1,
-            1,
-            &[],
-            1,
-            a.activation,
-            1.0,
-            Squash::None,
-            &mut unused,
-        );
-        let policy = Policy::new(
-            EnvKind::CartPole,
-            1,
-            &[],
-            a.activation,
-            1.0,
-            Conditioning::Concat,
-            1.0,
-            &mut unused,
-        );
-        Agent {
-            encoder,
-            policy,
-            rl2: Some(net),
-            probe: None,
-            input: EncoderInput::Probe(a.probe_features),
-            probe_steps: a.probe_steps,
-            context: ContextKind::Learned,
-            adaptation: None,
-            kind: EnvKind::CartPole,
         }
     }
 
@@ -206,23 +202,128 @@ impl Agent {
         self.kind
     }
 
+    /// RL²'s network (`agent.method = "rl2"`).
+    pub fn rl2(&self) -> Option<&Rl2Net> {
+        match &self.nets {
+            Nets::Rl2(net) => Some(net),
+            _ => None,
+        }
+    }
+
+    /// [`Agent::rl2`], mutable.
+    pub fn rl2_mut(&mut self) -> Option<&mut Rl2Net> {
+        match &mut self.nets {
+            Nets::Rl2(net) => Some(net),
+            _ => None,
+        }
+    }
+
     /// Whether this is RL² (`agent.method = "rl2"`).
     pub fn is_rl2(&self) -> bool {
-        self.rl2.is_some()
+        self.rl2().is_some()
     }
 
-    /// Whether the encoder reads any number of transitions (set, PEARL, GRU, and RL²'s GRU).
+    /// The policy on `(s, z)` of the context method and of MAML.
+    ///
+    /// # Panics
+    /// For RL², whose head reads its GRU's state: its callers branch on [`Agent::rl2`] first.
+    pub fn policy(&self) -> &Policy {
+        match &self.nets {
+            Nets::Context(c) => &c.policy,
+            Nets::Maml(m) => &m.policy,
+            Nets::Rl2(_) => panic!("RL² has no policy on (s, z); branch on Agent::rl2 first"),
+        }
+    }
+
+    /// [`Agent::policy`], mutable.
+    pub fn policy_mut(&mut self) -> &mut Policy {
+        match &mut self.nets {
+            Nets::Context(c) => &mut c.policy,
+            Nets::Maml(m) => &mut m.policy,
+            Nets::Rl2(_) => panic!("RL² has no policy on (s, z); branch on Agent::rl2 first"),
+        }
+    }
+
+    /// The context encoder: a learned or oracle context's; `None` for the context-free bound,
+    /// MAML and RL².
+    pub fn encoder(&self) -> Option<&Encoder> {
+        match &self.nets {
+            Nets::Context(c) => c.encoder.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// [`Agent::encoder`], mutable.
+    pub fn encoder_mut(&mut self) -> Option<&mut Encoder> {
+        match &mut self.nets {
+            Nets::Context(c) => c.encoder.as_mut(),
+            _ => None,
+        }
+    }
+
+    /// The learned probe policy's network (`agent.probe_policy = "learned"`).
+    pub fn probe_net(&self) -> Option<&ProbeNet> {
+        match &self.nets {
+            Nets::Context(c) => c.probe.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// [`Agent::probe_net`], mutable.
+    pub fn probe_net_mut(&mut self) -> Option<&mut ProbeNet> {
+        match &mut self.nets {
+            Nets::Context(c) => c.probe.as_mut(),
+            _ => None,
+        }
+    }
+
+    /// MAML's inner loop, run before scoring (`None`: no gradient step at evaluation).
+    pub fn adaptation(&self) -> Option<InnerLoop> {
+        match &self.nets {
+            Nets::Maml(m) => Some(m.inner),
+            _ => None,
+        }
+    }
+
+    /// MAML's inner loop, mutable (a test or a curve over its steps changes it).
+    pub fn adaptation_mut(&mut self) -> Option<&mut InnerLoop> {
+        match &mut self.nets {
+            Nets::Maml(m) => Some(&mut m.inner),
+            _ => None,
+        }
+    }
+
+    /// Whether the encoder is probabilistic (PEARL's), so training samples `z`.
+    pub fn is_probabilistic(&self) -> bool {
+        self.encoder().is_some_and(|e| e.is_probabilistic())
+    }
+
+    /// Whether the context reads any number of transitions (set, PEARL, GRU, RL²'s GRU, and
+    /// the context-free bound, whose `z` is 0 whatever the probe).
     pub fn any_length(&self) -> bool {
-        self.is_rl2() || self.encoder.any_length()
+        match &self.nets {
+            Nets::Rl2(_) => true,
+            Nets::Maml(_) => false,
+            Nets::Context(c) => c.encoder.as_ref().is_none_or(|e| e.any_length()),
+        }
     }
 
-    /// True for the context-free baseline (`agent.context = "none"`).
+    /// True for a context-free agent (`agent.context = "none"`, and MAML): `z` ≡ 0.
     pub fn context_free(&self) -> bool {
-        self.context == ContextKind::None
+        self.context() == ContextKind::None
     }
 
+    /// Where the policy's context comes from.
     pub fn context(&self) -> ContextKind {
-        self.context
+        match &self.nets {
+            Nets::Rl2(_) => ContextKind::Learned,
+            Nets::Maml(_) => ContextKind::None,
+            Nets::Context(c) => match (&c.encoder, &self.input) {
+                (None, _) => ContextKind::None,
+                (Some(_), EncoderInput::Oracle(_)) => ContextKind::Oracle,
+                (Some(_), EncoderInput::Probe(_)) => ContextKind::Learned,
+            },
+        }
     }
 
     pub fn probe_steps(&self) -> usize {
@@ -231,15 +332,12 @@ impl Agent {
 
     /// Size of the context: `z`, or RL²'s GRU state.
     pub fn latent_dim(&self) -> usize {
-        match &self.rl2 {
-            Some(net) => net.hidden(),
-            None => self.encoder.latent_dim(),
-        }
+        self.latent_dim
     }
 
-    /// The same agent reading `steps`-transition probes, for an encoder that reads any number
-    /// of transitions (set, PEARL, GRU); `None` for the flat MLP and the oracle, whose input
-    /// width is fixed.
+    /// The same agent reading `steps`-transition probes, for a context that reads any number
+    /// of transitions ([`Agent::any_length`]); `None` for the flat MLP, the oracle and MAML,
+    /// whose input is fixed.
     pub fn with_probe_steps(&self, steps: usize) -> Option<Agent> {
         let probe = matches!(self.input, EncoderInput::Probe(_));
         (probe && self.any_length() && steps > 0).then(|| Agent {
@@ -260,9 +358,9 @@ impl Agent {
     }
 
     pub fn activation(&self) -> Activation {
-        match &self.rl2 {
-            Some(net) => net.head.activation,
-            None => self.policy.net.activation,
+        match &self.nets {
+            Nets::Rl2(net) => net.head.activation,
+            _ => self.policy().net.activation,
         }
     }
 
@@ -279,14 +377,6 @@ impl Agent {
         }
     }
 
-    /// Width of the encoder's input row.
-    pub fn input_width(&self) -> usize {
-        match &self.rl2 {
-            Some(_) => self.feature_width(),
-            None => self.encoder.input_width(),
-        }
-    }
-
     /// The encoder's input row for an episode with `probe` in a variant of `params`: the probe's
     /// features, or for the oracle the standardised hidden parameters.
     pub fn write_input(&self, probe: &Probe, params: &EnvParams, row: &mut [f64]) {
@@ -299,8 +389,8 @@ impl Agent {
         }
     }
 
-    /// Contexts `(B, latent_dim)` for a batch of encoder inputs `(B, input_width)`; all zero
-    /// for the context-free baseline. `noise` is a probabilistic encoder's ε (`None`: the
+    /// Contexts `(B, latent_dim)` for a batch of encoder inputs `(B, feature_width)`; all zero
+    /// for a context-free agent. `noise` is a probabilistic encoder's ε (`None`: the
     /// posterior mean; deterministic encoders ignore it).
     pub fn encode<'c>(
         &self,
@@ -308,77 +398,85 @@ impl Agent {
         noise: Option<&Mat>,
         cache: &'c mut EncoderCache,
     ) -> &'c Mat {
-        if let Some(net) = &self.rl2 {
+        if let Nets::Rl2(net) = &self.nets {
             // RL²'s context: the GRU state after the probe (no noise, never context-free).
             return net.encode(inputs, cache.gru_mut());
         }
-        if self.encoder.any_length() {
-            assert_eq!(
-                inputs.cols() % self.encoder.per_step(),
-                0,
-                "whole transitions"
-            );
+        let Some(encoder) = self.encoder() else {
+            return cache.zeros(inputs.rows(), self.latent_dim);
+        };
+        if encoder.any_length() {
+            assert_eq!(inputs.cols() % encoder.per_step(), 0, "whole transitions");
         } else {
-            assert_eq!(inputs.cols(), self.input_width(), "encoder input width");
+            assert_eq!(inputs.cols(), encoder.input_width(), "encoder input width");
         }
-        let z = self.encoder.forward(inputs, noise, cache);
-        if self.context_free() {
-            z.fill(0.0);
-        }
-        z
+        encoder.forward(inputs, noise, cache)
     }
 
     /// The posterior `(μ, σ)` behind the last [`Agent::encode`] of a probabilistic encoder;
-    /// `None` for a deterministic one and for the context-free baseline (its z is 0).
+    /// `None` for a deterministic one and for a context-free agent (its z is 0).
     pub fn posterior<'c>(&self, cache: &'c EncoderCache) -> Option<(&'c Mat, &'c Mat)> {
-        if self.context_free() {
-            return None;
-        }
-        self.encoder.posterior(cache)
+        self.encoder()?.posterior(cache)
     }
 
     /// Every network, by name, in parameter order (what a checkpoint stores).
     pub fn networks(&self) -> Vec<(&'static str, &Mlp)> {
-        if let Some(net) = &self.rl2 {
-            return net.networks();
+        match &self.nets {
+            Nets::Rl2(net) => net.networks(),
+            Nets::Maml(m) => m.policy.networks(),
+            Nets::Context(c) => {
+                let mut nets = c.encoder.as_ref().map_or(vec![], |e| e.networks());
+                nets.extend(c.policy.networks());
+                nets.extend(c.probe.iter().map(|p| ("probe-policy", &p.net)));
+                nets
+            }
         }
-        let mut nets = self.encoder.networks();
-        nets.extend(self.policy.networks());
-        nets.extend(self.probe.iter().map(|p| ("probe-policy", &p.net)));
-        nets
     }
 
     pub fn networks_mut(&mut self) -> Vec<(&'static str, &mut Mlp)> {
-        if let Some(net) = &mut self.rl2 {
-            return net.networks_mut();
+        match &mut self.nets {
+            Nets::Rl2(net) => net.networks_mut(),
+            Nets::Maml(m) => m.policy.networks_mut(),
+            Nets::Context(c) => {
+                let mut nets = c.encoder.as_mut().map_or(vec![], |e| e.networks_mut());
+                nets.extend(c.policy.networks_mut());
+                nets.extend(c.probe.iter_mut().map(|p| ("probe-policy", &mut p.net)));
+                nets
+            }
         }
-        let mut nets = self.encoder.networks_mut();
-        nets.extend(self.policy.networks_mut());
-        nets.extend(self.probe.iter_mut().map(|p| ("probe-policy", &mut p.net)));
-        nets
     }
 }
 
 impl Params for Agent {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&mut [f64], &mut [f64])) {
-        if let Some(net) = &mut self.rl2 {
-            return net.visit_mut(f);
-        }
-        self.encoder.visit_mut(f);
-        self.policy.visit_mut(f);
-        if let Some(p) = &mut self.probe {
-            p.visit_mut(f);
+        match &mut self.nets {
+            Nets::Rl2(net) => net.visit_mut(f),
+            Nets::Maml(m) => m.policy.visit_mut(f),
+            Nets::Context(c) => {
+                if let Some(e) = &mut c.encoder {
+                    e.visit_mut(f);
+                }
+                c.policy.visit_mut(f);
+                if let Some(p) = &mut c.probe {
+                    p.visit_mut(f);
+                }
+            }
         }
     }
 
     fn visit(&self, f: &mut dyn FnMut(&[f64], &[f64])) {
-        if let Some(net) = &self.rl2 {
-            return net.visit(f);
-        }
-        self.encoder.visit(f);
-        self.policy.visit(f);
-        if let Some(p) = &self.probe {
-            p.visit(f);
+        match &self.nets {
+            Nets::Rl2(net) => net.visit(f),
+            Nets::Maml(m) => m.policy.visit(f),
+            Nets::Context(c) => {
+                if let Some(e) = &c.encoder {
+                    e.visit(f);
+                }
+                c.policy.visit(f);
+                if let Some(p) = &c.probe {
+                    p.visit(f);
+                }
+            }
         }
     }
 }

@@ -317,7 +317,7 @@ mod tests {
         agent.zero_grad();
         loss(&mut agent, &features);
         let grads = agent.flat_grads();
-        assert_eq!(grads.len(), agent.rl2.as_ref().unwrap().num_params());
+        assert_eq!(grads.len(), agent.rl2().unwrap().num_params());
         let mut p = agent.flat_params();
         let mut a2 = agent.clone();
         let num = numeric_grad(&mut p, 1e-5, |p| {
@@ -337,7 +337,7 @@ mod tests {
     #[test]
     fn rollout_and_loss_see_the_same_sequence() {
         let (t, before) = trained_once_with_before();
-        let mut net = before.rl2.clone().unwrap();
+        let mut net = before.rl2().unwrap().clone();
         let buffer = &t.batch.buffer;
         let mut cache = Rl2Cache::default();
         let zero = vec![0.0; buffer.len()];

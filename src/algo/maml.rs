@@ -220,10 +220,10 @@ mod tests {
     fn one_inner_step_is_sgd_on_the_reinforce_gradient() {
         let config = maml_config();
         let agent = Agent::new(&config, 0);
-        assert!(agent.context_free() && agent.adaptation.is_some());
+        assert!(agent.context_free() && agent.adaptation().is_some());
         let inner = InnerLoop {
             steps: 1,
-            ..agent.adaptation.unwrap()
+            ..agent.adaptation().unwrap()
         };
         let variant = &config.variants(true, false)[1];
         let mut m = Maml::default();
@@ -271,7 +271,7 @@ mod tests {
     fn adaptation_is_reproducible_and_counts_its_budget() {
         let config = maml_config();
         let agent = Agent::new(&config, 0);
-        let inner = agent.adaptation.unwrap();
+        let inner = agent.adaptation().unwrap();
         let variant = &config.variants(true, false)[0];
         let run = || {
             let mut a = agent.clone();

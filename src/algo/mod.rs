@@ -167,11 +167,9 @@ pub(crate) fn objectives_and_encoder_backward(
     for o in objectives.iter_mut() {
         loss += o.loss_and_backward(&context, grad);
     }
-    // A context-free baseline's z is constant 0: nothing flows back into its encoder.
-    if !agent.context_free() {
-        agent
-            .encoder
-            .backward(features, cache, &grad.dz, grad.posterior());
+    // A context-free baseline's z is constant 0: it has no encoder to train.
+    if let Some(encoder) = agent.encoder_mut() {
+        encoder.backward(features, cache, &grad.dz, grad.posterior());
     }
     loss
 }

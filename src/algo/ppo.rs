@@ -161,7 +161,7 @@ impl Ppo {
         let v = critic.net.forward(buf.inputs.view(), &mut self.value_cache);
         self.values.clear();
         self.values.extend_from_slice(v.as_slice());
-        let policy = &learner.agent.policy;
+        let policy = &learner.agent.policy();
         self.final_inputs
             .set_shape(b, policy.obs_dim() + learner.agent.latent_dim());
         for (e, obs) in batch.final_obs().iter().enumerate() {
@@ -357,7 +357,7 @@ pub fn ppo_loss_and_backward(
     // Forward: z = encoder(probe features, ε), into every row's policy (and value) input.
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
     ws.z.copy_from(z);
-    let obs_dim = agent.policy.obs_dim();
+    let obs_dim = agent.kind().obs_dim();
     for r in 0..n {
         let ep = buffer.episode[r];
         buffer.inputs.row_mut(r)[obs_dim..].copy_from_slice(ws.z.row(ep));
@@ -367,10 +367,10 @@ pub fn ppo_loss_and_backward(
     ws.weights
         .extend(batch.advantages.iter().map(|a| a * per_episode));
     let out = agent
-        .policy
+        .policy()
         .forward(buffer.inputs.view(), &mut ws.cache.policy);
     let beta = batch.entropy_coef * per_episode;
-    let surrogate = match agent.policy.log_std() {
+    let surrogate = match agent.policy().log_std() {
         None => clipped_surrogate_loss(
             out,
             &buffer.actions,
@@ -393,12 +393,16 @@ pub fn ppo_loss_and_backward(
                 beta,
                 &mut ws.dlogits,
             );
-            let head = agent.policy.log_std.as_mut().expect("a Gaussian head");
+            let head = agent
+                .policy_mut()
+                .log_std
+                .as_mut()
+                .expect("a Gaussian head");
             head.layers[0].db[0] += dlog_std;
             s
         }
     };
-    agent.policy.backward(
+    agent.policy_mut().backward(
         &buffer.inputs,
         &mut ws.cache.policy,
         &ws.dlogits,

@@ -177,7 +177,7 @@ pub fn loss_and_backward(
     ws: &mut LossWorkspace,
 ) -> LossStats {
     let num_episodes = batch.features.rows();
-    if let Some(net) = agent.rl2.as_mut() {
+    if let Some(net) = agent.rl2_mut() {
         // RL²: the same loss through its GRU, over probe and episode (agent/rl2.rs).
         let beta = batch.entropy_coef / num_episodes as f64;
         let pg = net.loss_and_backward(
@@ -196,7 +196,7 @@ pub fn loss_and_backward(
         };
     }
     let latent = agent.latent_dim();
-    let obs_dim = agent.policy.obs_dim();
+    let obs_dim = agent.kind().obs_dim();
     let n = buffer.len();
     // Forward: z = encoder(probe features, ε), then policy on concat(state, z[episode]).
     let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
@@ -207,7 +207,7 @@ pub fn loss_and_backward(
     }
     // The rollout computed this pass already when the tape matches (same parameters, same
     // inputs — z above included): the same bits (tested), without recomputing them.
-    let policy_cache = match ws.tape.activations(&agent.policy, &buffer.inputs) {
+    let policy_cache = match ws.tape.activations(agent.policy(), &buffer.inputs) {
         Some(recorded) => {
             ws.used_tape = true;
             recorded
@@ -215,15 +215,15 @@ pub fn loss_and_backward(
         None => {
             ws.used_tape = false;
             agent
-                .policy
+                .policy()
                 .forward(buffer.inputs.view(), &mut ws.cache.policy);
             &mut ws.cache.policy
         }
     };
-    let out = agent.policy.logits(policy_cache);
+    let out = agent.policy().logits(policy_cache);
     // The entropy bonus is averaged per episode like the policy term: β/B per step.
     let beta = batch.entropy_coef / num_episodes as f64;
-    let pg = match agent.policy.log_std() {
+    let pg = match agent.policy().log_std() {
         None => policy_gradient_loss(
             out,
             &buffer.actions,
@@ -242,14 +242,18 @@ pub fn loss_and_backward(
                 beta,
                 &mut ws.dlogits,
             );
-            let head = agent.policy.log_std.as_mut().expect("a Gaussian head");
+            let head = agent
+                .policy_mut()
+                .log_std
+                .as_mut()
+                .expect("a Gaussian head");
             head.layers[0].db[0] += dlog_std;
             pg
         }
     };
     // Backward through the policy, into its inputs.
     agent
-        .policy
+        .policy_mut()
         .backward(&buffer.inputs, policy_cache, &ws.dlogits, &mut ws.dinputs);
     // z[e] feeds every step of episode e: dL/dz[e] = Σ_{rows of e} dL/dinput[row, d..].
     let dz = &mut ws.grad.dz;
@@ -282,7 +286,7 @@ pub fn loss_and_backward(
     // variant weighting as the policy's), which puts the probe on the policy's scale —
     // probe_weight 1 counts the probe like one more step of its episode.
     let mut probe_loss = 0.0;
-    if let Some(probe) = agent.probe.as_mut() {
+    if let Some(probe) = agent.probe_net_mut() {
         ws.probe_weights.clear();
         ws.probe_weights.resize(num_episodes, 0.0);
         for r in (0..n).filter(|&r| buffer.timestep[r] == 0) {

@@ -42,7 +42,9 @@ impl Warmup {
             ..
         } = learner;
         for _ in 0..cfg.context_warmup_steps {
-            agent.encoder.zero_grad();
+            if let Some(e) = agent.encoder_mut() {
+                e.zero_grad();
+            }
             objectives.iter_mut().for_each(|o| o.zero_grad());
             // The same ε as the rollout's (and the loss's) for a probabilistic encoder.
             let z = agent.encode(&batch.features, batch.noise(), &mut self.cache);
@@ -62,8 +64,8 @@ impl Warmup {
                 .iter_mut()
                 .map(|o| o.loss_and_backward(&context, &mut self.grad))
                 .sum();
-            if !agent.context_free() {
-                agent.encoder.backward(
+            if let Some(encoder) = agent.encoder_mut() {
+                encoder.backward(
                     &batch.features,
                     &mut self.cache,
                     &self.grad.dz,
@@ -75,7 +77,10 @@ impl Warmup {
                     "update {update}: the context warm-up loss is {loss}"
                 )));
             }
-            let mut nets: Vec<&mut dyn Params> = vec![&mut agent.encoder];
+            let mut nets: Vec<&mut dyn Params> = Vec::new();
+            if let Some(e) = agent.encoder_mut() {
+                nets.push(e);
+            }
             nets.extend(objectives.iter_mut().map(|o| o as &mut dyn Params));
             clip_and_step(&mut nets, adam, cfg.grad_clip, update)?;
         }
@@ -88,8 +93,8 @@ impl Warmup {
         agent: &Agent,
         objectives: &[Box<dyn ContextObjective>],
     ) -> Option<Adam> {
-        let n =
-            agent.encoder.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
+        let n = agent.encoder().map_or(0, |e| e.num_params())
+            + objectives.iter().map(|o| o.num_params()).sum::<usize>();
         (cfg.context_warmup_steps > 0 && cfg.context_warmup_updates > 0)
             .then(|| Adam::new(cfg.learning_rate, n))
     }

@@ -51,7 +51,7 @@ pub const NO_ADAPTATION: &str = "no-adaptation";
 /// The context modes `ablate` evaluates for `agent`: all four, or for a MAML agent the
 /// adapted policy and its no-adaptation ablation.
 pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
-    if agent.adaptation.is_some() {
+    if agent.adaptation().is_some() {
         &[ContextMode::Learned, ContextMode::Zero]
     } else {
         &ContextMode::ALL

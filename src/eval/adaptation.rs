@@ -21,7 +21,7 @@ pub fn adapt(
     seed: u64,
     purpose: Purpose,
 ) -> Result<Option<(Agent, Budget)>> {
-    let Some(inner) = agent.adaptation else {
+    let Some(inner) = agent.adaptation() else {
         return Ok(None);
     };
     let mut adapted = agent.clone();
@@ -42,7 +42,7 @@ pub fn greedy_means_adapted(
     probe_policy: ProbePolicy,
     ws: &mut EvalWorkspace,
 ) -> Result<Vec<f64>> {
-    if agent.adaptation.is_none() {
+    if agent.adaptation().is_none() {
         return Ok(greedy_means(
             agent,
             variants,

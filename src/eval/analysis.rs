@@ -150,12 +150,12 @@ pub fn posterior_widths(
     variants: &[ResolvedVariant],
     settings: &EvalSettings,
 ) -> crate::error::Result<Vec<PosteriorWidth>> {
-    if !agent.encoder.is_probabilistic() || agent.context_free() {
+    let Some(encoder) = agent.encoder().filter(|e| e.is_probabilistic()) else {
         return Ok(Vec::new());
-    }
+    };
     // With N shots the probes are joined: up to N · probe_steps transitions.
     let steps = agent.probe_steps() * settings.shots.max(1);
-    let per = agent.encoder.per_step();
+    let per = encoder.per_step();
     let mut ks: Vec<usize> = POSTERIOR_TRANSITIONS
         .into_iter()
         .filter(|&k| k < steps)
@@ -180,11 +180,8 @@ pub fn posterior_widths(
             let rows = features.rows();
             let prefix = (0..rows).flat_map(|r| features.row(r)[..k * per].iter().copied());
             let prefix = Mat::from_rows(rows, k * per, prefix.collect());
-            agent.encoder.forward(&prefix, None, &mut cache);
-            let (_, sigma) = agent
-                .encoder
-                .posterior(&cache)
-                .expect("a probabilistic encoder");
+            encoder.forward(&prefix, None, &mut cache);
+            let (_, sigma) = encoder.posterior(&cache).expect("a probabilistic encoder");
             *sum += sigma.as_slice().iter().sum::<f64>();
         }
         count += features.rows() * agent.latent_dim();

@@ -38,7 +38,7 @@ impl CurveAxis {
     /// encoder that reads any number of transitions, a probe, and a probe policy that does
     /// not depend on the probe's length.
     pub fn unsupported(self, agent: &Agent) -> Option<String> {
-        if agent.adaptation.is_some() {
+        if agent.adaptation().is_some() {
             return Some(
                 "a MAML run (agent.method \"maml\") reads no probe: it adapts by gradient \
                  steps, so it has no curve over probes"
@@ -55,7 +55,7 @@ impl CurveAxis {
                     .into(),
             );
         }
-        if agent.probe.is_some() {
+        if agent.probe_net().is_some() {
             return Some(
                 "a learned probe network reads t / probe_steps of the length it was trained \
                  with: it has no probe-length curve"

@@ -16,8 +16,8 @@ fn agent() -> Agent {
 #[test]
 fn zero_context_probe_acts_with_the_policy() {
     let mut agent = agent();
-    let last = agent.policy.net.layers.len() - 1;
-    agent.policy.net.layers[last].b = vec![-50.0, 50.0]; // always push right
+    let last = agent.policy().net.layers.len() - 1;
+    agent.policy_mut().net.layers[last].b = vec![-50.0, 50.0]; // always push right
     let mut batch = EpisodeBatch::default();
     let p = CartPoleParams::default();
     batch
@@ -75,7 +75,7 @@ fn learned_probe_acts_with_its_network_and_own_generator() {
         .unwrap();
     random.collect_probes(&agent, ProbePolicy::Random, &mut cache);
     assert_ne!(first, random.probe_features);
-    let net = &mut agent.probe.as_mut().unwrap().net;
+    let net = &mut agent.probe_net_mut().unwrap().net;
     let last = net.layers.len() - 1;
     net.layers[last].b = vec![-50.0, 50.0]; // always push right
     let pushed = probes(&agent, &mut cache);

@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::config::{AlgorithmKind, Config, EncoderKind};
+use crate::config::{AlgorithmKind, Config, ContextKind, EncoderKind, Method};
 use crate::error::{Error, Result};
 use crate::fsio::{names, write_atomic};
 use crate::nn::{Mlp, Params};
@@ -164,6 +164,7 @@ impl Checkpoint {
             _ => Checkpoint::parse_carefully(text)?,
         };
         ck.read_unembedded_gru();
+        ck.forget_unused_encoder();
         ck.config
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
@@ -186,6 +187,40 @@ impl Checkpoint {
             a.encoder_hidden.drain(..a.encoder_hidden.len() - 1);
         }
         self.config.reset_inapplicable_weights();
+    }
+
+    /// A context-free run (`agent.context = "none"`, or MAML) once built, stored and optimised
+    /// an encoder it never used (its gradients were 0), first in parameter order; it has none
+    /// now. Its networks, its optimizers' moments and its best parameters lose those entries,
+    /// and the run loads, evaluates and resumes as it ran (tested with files of that layout).
+    fn forget_unused_encoder(&mut self) {
+        let a = &self.config.agent;
+        let free = match a.method {
+            Method::Maml => true,
+            Method::Context => a.context == ContextKind::None,
+            Method::Rl2 => false,
+        };
+        let unused = |n: &NetworkParams| n.name.starts_with("encoder");
+        let n: usize = self
+            .networks
+            .iter()
+            .filter(|n| unused(n))
+            .map(|n| n.params.len())
+            .sum();
+        if !free || n == 0 {
+            return;
+        }
+        self.networks.retain(|net| !unused(net));
+        if let Some(state) = &mut self.state {
+            for adam in std::iter::once(&mut state.adam).chain(state.warmup_adam.as_mut()) {
+                for moments in [&mut adam.m, &mut adam.v] {
+                    moments.drain(..n.min(moments.len()));
+                }
+            }
+            if let Some(best) = &mut state.best {
+                best.agent.drain(..n.min(best.agent.len()));
+            }
+        }
     }
 
     /// Parse with errors that name the field's path. The version is checked before the layout,

@@ -166,7 +166,7 @@ impl Trainer {
 
     /// One update: rollout, learning, book-keeping (see the module docs).
     pub fn update(&mut self) -> Result<UpdateRecord> {
-        if self.agent.adaptation.is_some() {
+        if self.agent.adaptation().is_some() {
             return self.meta_update();
         }
         let b = self.config.train.episodes_per_update;

@@ -18,7 +18,7 @@ impl Trainer {
     pub(super) fn meta_update(&mut self) -> Result<UpdateRecord> {
         let inner = self
             .agent
-            .adaptation
+            .adaptation()
             .ok_or_else(|| Error::Internal("a MAML update of an agent without one".into()))?;
         let nv = self.variants.len();
         let outer = self.config.train.episodes_per_update / nv;

@@ -209,18 +209,22 @@ fn ranged_variants_draw_per_episode_and_targets_follow() {
     );
 }
 
+/// The context-free baseline has no encoder: z is 0 in every episode, its checkpoint holds the
+/// policy alone, and the policy still learns from the states.
 #[test]
-fn context_free_baseline_has_zero_context_and_a_frozen_encoder() {
+fn context_free_baseline_has_zero_context_and_no_encoder() {
     let mut config = small_config();
     config.agent.context = crate::config::ContextKind::None;
     let mut t = Trainer::new(config, 4);
-    let encoder_before = t.agent.encoder.flat_params();
+    assert!(t.agent.encoder().is_none());
+    let names: Vec<&str> = t.networks().iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, ["policy"]);
+    let policy_before = t.agent.policy().flat_params();
     for _ in 0..3 {
         t.update().unwrap();
         assert!(t.batch.z.as_slice().iter().all(|&z| z == 0.0));
-        assert!(t.agent.encoder.flat_grads().iter().all(|&g| g == 0.0));
     }
-    assert_eq!(t.agent.encoder.flat_params(), encoder_before);
+    assert_ne!(t.agent.policy().flat_params(), policy_before);
     assert!(t.batch.buffer.inputs.as_slice().iter().any(|&x| x != 0.0));
 }
 
@@ -230,7 +234,7 @@ fn a_nan_parameter_stops_training_naming_the_update() {
     for _ in 0..3 {
         t.update().unwrap();
     }
-    t.agent.policy.net.layers[0].w.as_mut_slice()[0] = f64::NAN;
+    t.agent.policy_mut().net.layers[0].w.as_mut_slice()[0] = f64::NAN;
     let err = t.update().unwrap_err().to_string();
     assert!(
         err.contains("diverged") && err.contains("update 4"),
@@ -264,7 +268,7 @@ fn learned_probe_policy_trains_checkpoints_and_resumes_bit_identically() {
     config.agent.probe_hidden = Some(vec![4]);
     config.train.probe_entropy = 0.01;
     config.validate().unwrap();
-    let probe_params = |t: &Trainer| t.agent.probe.as_ref().unwrap().flat_params();
+    let probe_params = |t: &Trainer| t.agent.probe_net().as_ref().unwrap().flat_params();
     let mut whole = Trainer::new(config.clone(), 4);
     let start = probe_params(&whole);
     for _ in 0..12 {
@@ -305,7 +309,7 @@ fn a_learned_probe_checkpoint_needs_its_network() {
     let mut config = small_config();
     let plain = Trainer::new(config.clone(), 2);
     assert!(plain.networks().iter().all(|(n, _)| *n != "probe-policy"));
-    assert!(plain.agent.probe.is_none());
+    assert!(plain.agent.probe_net().is_none());
     config.agent.probe_policy = ProbePolicy::Learned;
     let t = Trainer::new(config, 2);
     let mut ck = Checkpoint::of(&t, None);
@@ -338,7 +342,7 @@ fn a_context_free_policy_does_not_depend_on_the_encoder_settings() {
             for _ in 0..updates {
                 t.update().unwrap();
             }
-            out.push(t.agent.policy.flat_params());
+            out.push(t.agent.policy().flat_params());
         }
         out
     };

@@ -55,18 +55,18 @@ fn batch_with_ratios(t: &mut Trainer, offsets: &[f64]) -> (Buffer, Vec<f64>, Vec
     let z = t
         .agent
         .encode(&t.batch.features, t.batch.noise(), &mut cache.encoder);
-    let d = t.agent.policy.obs_dim();
+    let d = t.agent.kind().obs_dim();
     for r in 0..n {
         buffer.inputs.row_mut(r)[d..].copy_from_slice(z.row(buffer.episode[r]));
     }
     let logits = t
         .agent
-        .policy
+        .policy()
         .forward(buffer.inputs.view(), &mut cache.policy);
     let mut lp = Mat::default();
     log_softmax(logits, &mut lp);
     for r in 0..n {
-        let current = match t.agent.policy.log_std() {
+        let current = match t.agent.policy().log_std() {
             None => lp.get(r, buffer.actions[r]),
             Some(s) => crate::nn::gaussian_log_prob(logits.get(r, 0), s[0], buffer.values[r]),
         };
@@ -150,7 +150,7 @@ fn check_ppo_loss(config: Config) {
         &per_row(&num),
         1e-6,
     );
-    let encoder = agent.encoder.num_params();
+    let encoder = agent.encoder().unwrap().num_params();
     assert!(agent.flat_grads()[..encoder].iter().any(|g| g.abs() > 1e-8));
 
     let (mut a2, mut v2, mut o2) = (agent.clone(), value.clone(), objectives.clone());
@@ -411,7 +411,7 @@ fn a_truncated_episode_bootstraps_from_the_value_of_its_last_next_state() {
         }
         truncated += 1;
         let (obs, z) = (&t.batch.final_obs()[e], t.batch.z.row(e));
-        t.agent.policy.write_input(obs, z, &mut input);
+        t.agent.policy().write_input(obs, z, &mut input);
         let x = Mat::from_rows(1, input.len(), input.clone());
         let v_t = critic.forward(x.view(), &mut cache).get(0, 0);
         assert!(v_t.abs() > 1e-3, "a value far enough from 0 to tell: {v_t}");
@@ -457,7 +457,7 @@ fn the_value_loss_reaches_the_encoder_only_when_asked() {
         let mut ws = PpoWorkspace::default();
         let mut b = buffer.clone();
         ppo_loss_and_backward(&mut agent, &mut value, &mut b, &batch, &mut [], &mut ws);
-        (agent.encoder.flat_grads(), value.flat_grads())
+        (agent.encoder().unwrap().flat_grads(), value.flat_grads())
     };
     let (detached, value_grad) = grads(0.5, false);
     let (no_value, _) = grads(0.0, false);

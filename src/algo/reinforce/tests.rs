@@ -33,7 +33,7 @@ fn check_full_loss(config: Config, entropy_coef: f64) {
     let probes = t.batch.probe_features.clone();
     assert_eq!(
         t.batch.noise().is_some(),
-        t.agent.encoder.is_probabilistic(),
+        t.agent.is_probabilistic(),
         "a sampled z exactly for a probabilistic encoder"
     );
     let batch = PgBatch {
@@ -49,7 +49,7 @@ fn check_full_loss(config: Config, entropy_coef: f64) {
     };
     let mut agent = t.agent.clone();
     let mut objectives: Vec<Box<dyn ContextObjective>> = t.objectives().to_vec();
-    if agent.encoder.is_probabilistic() {
+    if agent.is_probabilistic() {
         assert!(objectives.iter().any(|o| o.name() == "posterior-kl"));
     }
     agent.zero_grad();
@@ -62,12 +62,12 @@ fn check_full_loss(config: Config, entropy_coef: f64) {
         &mut objectives,
         &mut ws,
     );
-    let enc_grad = agent.encoder.flat_grads();
+    let enc_grad = agent.encoder().unwrap().flat_grads();
     assert!(
         enc_grad.iter().any(|g| g.abs() > 1e-6),
         "no gradient reached the encoder"
     );
-    if let Some(probe) = &agent.probe {
+    if let Some(probe) = agent.probe_net() {
         assert!(
             probe.flat_grads().iter().any(|g| g.abs() > 1e-6),
             "no gradient reached the probe network"
@@ -229,7 +229,7 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
         config.validate().unwrap();
         eprintln!("case: {name}");
         let t = Trainer::new(config.clone(), 3);
-        assert!(t.agent.policy.log_std().is_some(), "a Gaussian head");
+        assert!(t.agent.policy().log_std().is_some(), "a Gaussian head");
         check_full_loss(config, 0.05);
     }
 }
@@ -266,7 +266,10 @@ fn a_stopped_policy_gradient_leaves_the_encoder_to_the_objectives() {
         let mut ws = LossWorkspace::default();
         let mut buffer = t.batch.buffer.clone();
         loss_and_backward(&mut agent, &mut buffer, &batch, &mut objectives, &mut ws);
-        (agent.encoder.flat_grads(), agent.policy.flat_grads())
+        (
+            agent.encoder().unwrap().flat_grads(),
+            agent.policy().flat_grads(),
+        )
     };
     let (enc_stopped, pol_stopped) = grads(&weights, false);
     let (enc_objectives_only, _) = grads(&zeros, true);
@@ -372,8 +375,8 @@ fn the_probe_term_weights_each_episode_by_its_first_steps_advantage() {
     agent.zero_grad();
     let mut ws = LossWorkspace::default();
     loss_and_backward(&mut agent, &mut buffer.clone(), &batch, &mut [], &mut ws);
-    let got = agent.probe.as_ref().unwrap().flat_grads();
-    let mut reference = t.agent.probe.clone().unwrap();
+    let got = agent.probe_net().unwrap().flat_grads();
+    let mut reference = t.agent.probe_net().unwrap().clone();
     reference.zero_grad();
     let probes = &t.batch.probe_features;
     reference.loss_and_backward(probes, &first, 0.2, &mut ProbeCache::default());
@@ -516,7 +519,7 @@ fn the_rollouts_activations_give_the_recomputed_loss_bit_for_bit() {
             reused.len()
         );
         let mut moved = agent.clone();
-        moved.policy.net.layers[0].b[0] += 1e-9;
+        moved.policy_mut().net.layers[0].b[0] += 1e-9;
         assert!(!run(&moved, Some(&batch.tape)).0, "{name}: stale tape used");
     }
 }

@@ -35,7 +35,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::{clip_and_step, Learner, LossStats, UpdateStats};
 use crate::agent::posterior::kl_to_standard_normal;
-use crate::agent::{Agent, EncoderCache};
+use crate::agent::{Agent, Encoder, EncoderCache};
 use crate::config::{Config, SacConfig};
 use crate::data::probe::Scales;
 use crate::data::replay::{Replay, ReplayBatch, Step};
@@ -122,7 +122,7 @@ impl Sac {
             let scale = Scales::of(kind).action;
             (ActionInput::Continuous { scale }, 1, 1, -1.0)
         } else {
-            let n = agent.policy.net.outputs();
+            let n = agent.policy().net.outputs();
             (ActionInput::Discrete, 0, n, 0.98 * (n as f64).ln())
         };
         let mut sizes = vec![d + latent + extra];
@@ -144,12 +144,15 @@ impl Sac {
                 s.critic_learning_rate,
                 critics[0].num_params() + critics[1].num_params(),
             ),
-            encoder_adam: Adam::new(s.critic_learning_rate, agent.encoder.num_params()),
-            actor_adam: Adam::new(lr, agent.policy.num_params()),
+            encoder_adam: Adam::new(
+                s.critic_learning_rate,
+                agent.encoder().map_or(0, |e| e.num_params()),
+            ),
+            actor_adam: Adam::new(lr, agent.policy().num_params()),
             alpha_adam: Adam::new(s.critic_learning_rate, 1),
             critics,
             log_alpha: LogAlpha::default(),
-            replay: Replay::new(s.replay_size, d, agent.input_width()),
+            replay: Replay::new(s.replay_size, d, agent.feature_width()),
             target_entropy: s.target_entropy.unwrap_or(target_entropy),
             gamma: config.train.gamma,
             kl_weight: config.train.kl_weight,
@@ -200,14 +203,14 @@ impl Sac {
     /// final observation); returns the steps stored.
     fn store(&mut self, agent: &Agent, batch: &EpisodeBatch) -> usize {
         let buf = &batch.buffer;
-        let d = agent.policy.obs_dim();
+        let d = agent.kind().obs_dim();
         let mut stored = 0;
         for e in 0..batch.len() {
             self.replay.start_episode(batch.features.row(e));
             let rows = buf.episode_rows(e);
             self.ws.row.resize(buf.inputs.cols(), 0.0);
             agent
-                .policy
+                .policy()
                 .write_input(&batch.final_obs()[e], batch.z.row(e), &mut self.ws.row);
             for (k, &r) in rows.iter().enumerate() {
                 let next = match rows.get(k + 1) {
@@ -247,7 +250,7 @@ impl Sac {
         }
         let per = ws.batch.per;
         let latent = agent.latent_dim();
-        let pearl = agent.encoder.is_probabilistic() && !agent.context_free();
+        let pearl = agent.is_probabilistic();
         if agent.context_free() {
             ws.z.set_shape(m, latent);
             ws.z.fill(0.0);
@@ -285,7 +288,7 @@ impl Sac {
         };
         let alpha = self.log_alpha.alpha();
         loss::soft_targets(
-            &agent.policy,
+            agent.policy(),
             &self.targets,
             &t,
             self.input,
@@ -314,8 +317,8 @@ impl Sac {
             update,
         )?;
         let mut kl = 0.0;
-        if !agent.context_free() {
-            agent.encoder.zero_grad();
+        if let Some(encoder) = agent.encoder_mut() {
+            encoder.zero_grad();
             let dz = if per == 1 {
                 &ws.dz
             } else {
@@ -323,7 +326,7 @@ impl Sac {
                 &ws.dz_context
             };
             kl = context_backward(
-                agent,
+                encoder,
                 &ws.batch.features,
                 &mut ws.encoder,
                 dz,
@@ -331,7 +334,7 @@ impl Sac {
                 (&mut ws.dmu, &mut ws.dsigma),
             );
             clip_and_step(
-                &mut [&mut agent.encoder],
+                &mut [encoder],
                 &mut self.encoder_adam,
                 f64::INFINITY,
                 update,
@@ -339,9 +342,9 @@ impl Sac {
         }
 
         // Actor, with z held at this step's contexts.
-        agent.policy.zero_grad();
+        agent.policy_mut().zero_grad();
         let actor = loss::actor_loss_and_backward(
-            &mut agent.policy,
+            agent.policy_mut(),
             &mut self.critics,
             &t,
             self.input,
@@ -350,7 +353,7 @@ impl Sac {
             &mut ws.loss,
         );
         clip_and_step(
-            &mut [&mut agent.policy],
+            &mut [agent.policy_mut()],
             &mut self.actor_adam,
             f64::INFINITY,
             update,
@@ -386,7 +389,7 @@ impl Sac {
 /// the C contexts too (the encoder's cache
 /// must hold the step's forward pass); returns that KL term (0 without it).
 pub(super) fn context_backward(
-    agent: &mut Agent,
+    encoder: &mut Encoder,
     features: &Mat,
     cache: &mut EncoderCache,
     dz: &Mat,
@@ -394,11 +397,10 @@ pub(super) fn context_backward(
     (dmu, dsigma): (&mut Mat, &mut Mat),
 ) -> f64 {
     let Some(w) = kl_weight else {
-        agent.encoder.backward(features, cache, dz, None);
+        encoder.backward(features, cache, dz, None);
         return 0.0;
     };
-    let (mu, sigma) = agent
-        .encoder
+    let (mu, sigma) = encoder
         .posterior(cache)
         .expect("a PEARL encoder's posterior");
     dmu.set_shape(mu.rows(), mu.cols());
@@ -406,9 +408,7 @@ pub(super) fn context_backward(
     dsigma.set_shape(mu.rows(), mu.cols());
     dsigma.fill(0.0);
     let kl = kl_to_standard_normal(mu, sigma, w / mu.rows() as f64, dmu, dsigma);
-    agent
-        .encoder
-        .backward(features, cache, dz, Some((&*dmu, &*dsigma)));
+    encoder.backward(features, cache, dz, Some((&*dmu, &*dsigma)));
     kl
 }
 

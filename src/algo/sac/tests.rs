@@ -90,7 +90,7 @@ fn check_critic_loss(config: Config) {
     let mut y = Vec::new();
     let eps = normals(16, 1);
     soft_targets(
-        &t.agent.policy,
+        t.agent.policy(),
         &s.targets,
         &transitions(&b, &z),
         input,
@@ -144,12 +144,15 @@ fn check_critic_loss(config: Config) {
     agent.zero_grad();
     let mut cache = EncoderCache::default();
     agent.encode(&b.features, None, &mut cache);
-    agent.encoder.backward(&b.features, &mut cache, &dz, None);
-    let analytic = agent.encoder.flat_grads();
-    let mut x = flat(&agent.encoder);
+    agent
+        .encoder_mut()
+        .unwrap()
+        .backward(&b.features, &mut cache, &dz, None);
+    let analytic = agent.encoder().unwrap().flat_grads();
+    let mut x = flat(agent.encoder().unwrap());
     let numeric = numeric_grad(&mut x, 1e-6, |p| {
         let mut a = t.agent.clone();
-        a.encoder.set_flat_params(p).unwrap();
+        a.encoder_mut().unwrap().set_flat_params(p).unwrap();
         let z = a
             .encode(&b.features, None, &mut EncoderCache::default())
             .clone();
@@ -184,7 +187,7 @@ fn check_actor_loss(config: Config) {
         )
         .loss
     };
-    let mut policy = t.agent.policy.clone();
+    let mut policy = t.agent.policy().clone();
     policy.zero_grad();
     actor_loss_and_backward(
         &mut policy,
@@ -198,7 +201,7 @@ fn check_actor_loss(config: Config) {
     let analytic = policy.flat_grads();
     let mut x = flat(&policy);
     let numeric = numeric_grad(&mut x, 1e-6, |p| {
-        let mut pol = t.agent.policy.clone();
+        let mut pol = t.agent.policy().clone();
         pol.set_flat_params(p).unwrap();
         loss_at(&mut pol)
     });
@@ -225,7 +228,7 @@ fn only_termination_masks_the_target() {
         let targets = |b: &ReplayBatch| {
             let mut y = Vec::new();
             soft_targets(
-                &t.agent.policy,
+                t.agent.policy(),
                 &s.targets,
                 &transitions(b, &z),
                 s.input,
@@ -313,7 +316,7 @@ fn the_temperature_moves_towards_the_target_entropy() {
     );
 }
 
-/// The context-free baseline's encoder never moves (its z is 0); the learned context's does.
+/// The learned context's encoder moves; the context-free baseline has none (its z is 0).
 #[test]
 fn the_critics_loss_trains_the_encoder_and_only_a_used_one() {
     for (context, moves) in [
@@ -322,10 +325,13 @@ fn the_critics_loss_trains_the_encoder_and_only_a_used_one() {
     ] {
         let c = config(true, |c| c.agent.context = context);
         let mut t = Trainer::new(c, 7);
-        let before = flat(&t.agent.encoder);
+        let before = t.agent.encoder().map(flat);
         t.update().unwrap();
         t.update().unwrap();
-        assert_eq!(flat(&t.agent.encoder) != before, moves, "{context:?}");
+        assert_eq!(before.is_some(), moves, "{context:?}");
+        if let Some(before) = before {
+            assert_ne!(flat(t.agent.encoder().unwrap()), before, "{context:?}");
+        }
     }
 }
 
@@ -364,7 +370,7 @@ fn the_replay_buffer_holds_each_episodes_steps_in_order() {
         let mut t = Trainer::new(config(continuous, |_| {}), 11);
         t.update().unwrap();
         let batch = t.batch.clone();
-        let policy = t.agent.policy.clone();
+        let policy = t.agent.policy().clone();
         let d = policy.obs_dim();
         let replay = &sac(&mut t).replay;
         let buf = &batch.buffer;
@@ -418,7 +424,7 @@ fn the_targets_and_the_entropy_have_the_published_values() {
         let mut y = Vec::new();
         let tr = transitions(&b, &z);
         soft_targets(
-            &t.agent.policy,
+            t.agent.policy(),
             &s.targets,
             &tr,
             s.input,
@@ -435,7 +441,12 @@ fn the_targets_and_the_entropy_have_the_published_values() {
             let mut row = b.next_obs.row(i).to_vec();
             row.extend_from_slice(z.row(i));
             let x = Mat::from_rows(1, d + l, row.clone());
-            let out = t.agent.policy.forward(x.view(), &mut cache).row(0).to_vec();
+            let out = t
+                .agent
+                .policy()
+                .forward(x.view(), &mut cache)
+                .row(0)
+                .to_vec();
             let q = |net: &Mlp, input: Vec<f64>| {
                 let n = input.len();
                 let m = Mat::from_rows(1, n, input);
@@ -444,7 +455,7 @@ fn the_targets_and_the_entropy_have_the_published_values() {
                     .to_vec()
             };
             let v = if continuous {
-                let log_std = t.agent.policy.log_std().unwrap()[0];
+                let log_std = t.agent.policy().log_std().unwrap()[0];
                 let a = out[0] + log_std.exp() * eps[i];
                 let mut input = row.clone();
                 input.push(a / Scales::of(t.config.kind()).action);
@@ -466,7 +477,7 @@ fn the_targets_and_the_entropy_have_the_published_values() {
         if !continuous {
             // E[log π] over the batch, exactly.
             let stats = actor_loss_and_backward(
-                &mut t.agent.policy.clone(),
+                &mut t.agent.policy().clone(),
                 &mut s.critics.clone(),
                 &tr,
                 s.input,
@@ -479,7 +490,7 @@ fn the_targets_and_the_entropy_have_the_published_values() {
                 let mut row = b.obs.row(i).to_vec();
                 row.extend_from_slice(z.row(i));
                 let x = Mat::from_rows(1, d + l, row);
-                let out = t.agent.policy.forward(x.view(), &mut cache).clone();
+                let out = t.agent.policy().forward(x.view(), &mut cache).clone();
                 let mut lp = Mat::default();
                 log_softmax(&out, &mut lp);
                 want += lp.row(0).iter().map(|v| v.exp() * v).sum::<f64>() / 16.0;

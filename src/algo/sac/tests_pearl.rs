@@ -51,7 +51,7 @@ impl PearlLoss<'_> {
     fn value(&self, agent: &Agent) -> f64 {
         let mut cache = EncoderCache::default();
         let z = self.z(agent, &mut cache);
-        let (mu, sigma) = agent.encoder.posterior(&cache).unwrap();
+        let (mu, sigma) = agent.encoder().unwrap().posterior(&cache).unwrap();
         let (mut a, mut b) = (
             Mat::zeros(mu.rows(), mu.cols()),
             Mat::zeros(mu.rows(), mu.cols()),
@@ -72,7 +72,7 @@ impl PearlLoss<'_> {
         gather(&dz, self.per, &mut dzc);
         let scratch = (&mut Mat::default(), &mut Mat::default());
         let kl = context_backward(
-            agent,
+            agent.encoder_mut().unwrap(),
             &self.b.features,
             &mut cache,
             &dzc,
@@ -86,11 +86,11 @@ impl PearlLoss<'_> {
     fn gradcheck(&self, at: &Agent, what: &str) {
         let mut agent = at.clone();
         self.backward(&mut agent);
-        let analytic = agent.encoder.flat_grads();
-        let mut x = flat(&agent.encoder);
+        let analytic = agent.encoder().unwrap().flat_grads();
+        let mut x = flat(agent.encoder().unwrap());
         let numeric = numeric_grad(&mut x, 1e-6, |p| {
             let mut a = at.clone();
-            a.encoder.set_flat_params(p).unwrap();
+            a.encoder_mut().unwrap().set_flat_params(p).unwrap();
             self.value(&a)
         });
         assert_grad_close(what, &analytic, &numeric, 1e-4);
@@ -103,7 +103,7 @@ fn targets(t: &Trainer, s: &Sac, b: &ReplayBatch, z: &Mat, eps: &[f64]) -> Vec<f
     let tr = transitions(b, z);
     let mut ws = LossWorkspace::default();
     soft_targets(
-        &t.agent.policy,
+        t.agent.policy(),
         &s.targets,
         &tr,
         s.input,
@@ -195,7 +195,7 @@ fn a_pearl_step_samples_the_posterior() {
     };
     let ws = &s.ws;
     assert!(ws.z.rows() > 0, "a gradient step ran");
-    let (mu, sigma) = t.agent.encoder.posterior(&ws.encoder).unwrap();
+    let (mu, sigma) = t.agent.encoder().unwrap().posterior(&ws.encoder).unwrap();
     let mut off = 0;
     for i in 0..ws.z.rows() {
         for j in 0..ws.z.cols() {
@@ -231,7 +231,7 @@ fn a_pearl_gradient_step_encodes_k_episodes_and_adds_their_kl() {
         (ws.batch.features.rows(), ws.batch.per, ws.z.rows()),
         (2, 8, 16)
     );
-    let (mu, sigma) = agent.encoder.posterior(&ws.encoder).unwrap();
+    let (mu, sigma) = agent.encoder().unwrap().posterior(&ws.encoder).unwrap();
     assert_eq!(mu.rows(), 2, "one posterior per episode");
     let (mut a, mut b) = (Mat::zeros(2, mu.cols()), Mat::zeros(2, mu.cols()));
     let kl = kl_to_standard_normal(mu, sigma, w / 2.0, &mut a, &mut b);

@@ -80,8 +80,8 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     for (_, ck, agent) in &runs {
         let s = settings(&args.run, ck, obs)?;
         if let Some(why) = axis.unsupported(agent) {
-            let flat = agent.adaptation.is_none()
-                && agent.probe.is_none()
+            let flat = agent.adaptation().is_none()
+                && agent.probe_net().is_none()
                 && agent.context() != crate::config::ContextKind::Oracle
                 && agent.with_probe_steps(1).is_none();
             let hint = if flat {

@@ -155,7 +155,7 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
     let sweep_axes = sweep_axes(args)?;
     let run = load_run(&dir, obs)?;
     let s = settings(&args.run, &run.ck, obs)?;
-    if sweep_axes.is_some() && run.agent.adaptation.is_some() {
+    if sweep_axes.is_some() && run.agent.adaptation().is_some() {
         return Err(Error::Usage(
             "--sweep scores the policy as it is, and a MAML run's is scored after adapting to \
              each variant: sweep it by --variant instead"
