@@ -355,6 +355,24 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.sac.meta_batch: 5 episodes do not divide train.sac.batch_size 128 transitions evenly",
         ),
         (
+            with(r#""agent": {"conditioning": "head"}"#),
+            "agent.latent_dim: 8 with agent.conditioning \"head\", whose z is the policy's output layer: (64 + 1) × 2 = 130 numbers; set agent.latent_dim = 130",
+        ),
+        (
+            with(r#""agent": {"method": "flap", "conditioning": "head", "latent_dim": 130}"#),
+            "agent.encoder: \"flat\" with agent.method \"flap\", whose adapter averages its predictions over the probe's transitions (a set encoder)",
+        ),
+        (
+            with(
+                r#""agent": {"method": "flap", "encoder": "set", "conditioning": "head", "latent_dim": 130}, "train": {"algorithm": "ppo"}"#,
+            ),
+            "train.algorithm: agent.method \"flap\" trains its body and per-variant layers by REINFORCE here",
+        ),
+        (
+            with(r#""agent": {"method": "flap", "encoder": "set", "latent_dim": 130}"#),
+            "agent.conditioning: agent.method \"flap\" acts with a variant's output layer as z; set agent.conditioning = \"head\"",
+        ),
+        (
             with(r#""agent": {"probe_features": "reward"}"#),
             "agent.probe_features: unknown variant `reward`, expected one of `plain`, `signed`, `plain-reward`, `signed-reward`",
         ),
@@ -538,7 +556,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        141,
+        145,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

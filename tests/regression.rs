@@ -223,3 +223,24 @@ fn pearl_sac_solves_the_reversed_family_from_scratch() {
         assert!(mean > 195.0, "PEARL-SAC, {variant}: {mean}");
     }
 }
+
+/// FLAP on both CartPole families (`configs/*-flap.json`): the body and one output layer per
+/// training variant trained by REINFORCE, the adapter regressing each variant's layer from its
+/// probe; from scratch, every training and unseen variant above 195 on fresh trials with the
+/// adapter's predicted layer (docs/results.md has seeds 0–9). On reversed.json a mismatched
+/// layer fails (the context is necessary), so this also shows the adapter reads the motor.
+#[test]
+fn flap_solves_both_families_from_scratch() {
+    for (name, seed) in [
+        ("light-medium-heavy-flap", 0),
+        ("reversed-flap", REVERSED_SEED),
+    ] {
+        let config = Config::load(Path::new(&format!("configs/{name}.json"))).unwrap();
+        let trainer = train_seed(&config, seed);
+        assert!(trainer.solved(), "{name}: not solved");
+        for (variant, mean) in fresh_means(&config, &trainer) {
+            eprintln!("{name} {variant:>16}: {mean:.1}");
+            assert!(mean > 195.0, "{name}, {variant}: {mean}");
+        }
+    }
+}

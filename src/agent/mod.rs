@@ -7,6 +7,7 @@
 //! ([`crate::data::probe`]) and observations, nothing else.
 
 pub mod encoder;
+pub mod flap;
 pub mod policy;
 pub mod posterior;
 pub mod probe_policy;
@@ -14,6 +15,7 @@ pub mod rl2;
 pub mod sampler;
 
 pub use encoder::{Encoder, EncoderCache, EncoderNet};
+pub use flap::FlapNets;
 pub use policy::{Policy, PolicyCache, PolicyTape, NUM_ACTIONS, OBS_DIM};
 pub use probe_policy::{ProbeCache, ProbeNet};
 pub use rl2::{Rl2Cache, Rl2Net};
@@ -57,6 +59,8 @@ pub enum Nets {
     Maml(MamlNets),
     /// RL² (`agent.method = "rl2"`): one GRU over probe and episode, and its head.
     Rl2(Rl2Net),
+    /// FLAP (`agent.method = "flap"`): the adapter, the shared body, one head per variant.
+    Flap(FlapNets),
 }
 
 /// The context method's networks.
@@ -147,6 +151,30 @@ impl Agent {
                 };
                 (Nets::Maml(nets), a.latent_dim)
             }
+            Method::Flap => {
+                let EncoderInput::Probe(layout) = input else {
+                    unreachable!("FLAP's adapter reads the probe (validated)")
+                };
+                let adapter = Encoder::new(
+                    EncoderKind::Set,
+                    Probe::feature_len(a.probe_steps, layout, env),
+                    a.probe_steps,
+                    &a.encoder_hidden,
+                    a.latent_dim,
+                    a.encoder_activation.unwrap_or(a.activation),
+                    a.encoder_head_init,
+                    a.z_squash,
+                    &mut init_stream(seed, "encoder"),
+                );
+                let nets = FlapNets::new(
+                    adapter,
+                    policy(&mut init_stream(seed, "policy")),
+                    config.train_variants.len(),
+                    config.train.policy_head_init,
+                    &mut init_stream(seed, "flap-heads"),
+                );
+                (Nets::Flap(nets), a.latent_dim)
+            }
             Method::Context => {
                 let encoder = (a.context != ContextKind::None).then(|| {
                     let (width, steps, kind) = match &input {
@@ -218,6 +246,22 @@ impl Agent {
         }
     }
 
+    /// FLAP's networks (`agent.method = "flap"`).
+    pub fn flap(&self) -> Option<&FlapNets> {
+        match &self.nets {
+            Nets::Flap(f) => Some(f),
+            _ => None,
+        }
+    }
+
+    /// [`Agent::flap`], mutable.
+    pub fn flap_mut(&mut self) -> Option<&mut FlapNets> {
+        match &mut self.nets {
+            Nets::Flap(f) => Some(f),
+            _ => None,
+        }
+    }
+
     /// Whether this is RL² (`agent.method = "rl2"`).
     pub fn is_rl2(&self) -> bool {
         self.rl2().is_some()
@@ -231,6 +275,7 @@ impl Agent {
         match &self.nets {
             Nets::Context(c) => &c.policy,
             Nets::Maml(m) => &m.policy,
+            Nets::Flap(f) => &f.policy,
             Nets::Rl2(_) => panic!("RL² has no policy on (s, z); branch on Agent::rl2 first"),
         }
     }
@@ -240,15 +285,17 @@ impl Agent {
         match &mut self.nets {
             Nets::Context(c) => &mut c.policy,
             Nets::Maml(m) => &mut m.policy,
+            Nets::Flap(f) => &mut f.policy,
             Nets::Rl2(_) => panic!("RL² has no policy on (s, z); branch on Agent::rl2 first"),
         }
     }
 
-    /// The context encoder: a learned or oracle context's; `None` for the context-free bound,
-    /// MAML and RL².
+    /// The context encoder: a learned or oracle context's, or FLAP's adapter; `None` for the
+    /// context-free bound, MAML and RL².
     pub fn encoder(&self) -> Option<&Encoder> {
         match &self.nets {
             Nets::Context(c) => c.encoder.as_ref(),
+            Nets::Flap(f) => Some(&f.adapter),
             _ => None,
         }
     }
@@ -257,6 +304,7 @@ impl Agent {
     pub fn encoder_mut(&mut self) -> Option<&mut Encoder> {
         match &mut self.nets {
             Nets::Context(c) => c.encoder.as_mut(),
+            Nets::Flap(f) => Some(&mut f.adapter),
             _ => None,
         }
     }
@@ -304,6 +352,7 @@ impl Agent {
         match &self.nets {
             Nets::Rl2(_) => true,
             Nets::Maml(_) => false,
+            Nets::Flap(f) => f.adapter.any_length(),
             Nets::Context(c) => c.encoder.as_ref().is_none_or(|e| e.any_length()),
         }
     }
@@ -316,7 +365,7 @@ impl Agent {
     /// Where the policy's context comes from.
     pub fn context(&self) -> ContextKind {
         match &self.nets {
-            Nets::Rl2(_) => ContextKind::Learned,
+            Nets::Rl2(_) | Nets::Flap(_) => ContextKind::Learned,
             Nets::Maml(_) => ContextKind::None,
             Nets::Context(c) => match (&c.encoder, &self.input) {
                 (None, _) => ContextKind::None,
@@ -424,6 +473,7 @@ impl Agent {
         match &self.nets {
             Nets::Rl2(net) => net.networks(),
             Nets::Maml(m) => m.policy.networks(),
+            Nets::Flap(f) => f.networks(),
             Nets::Context(c) => {
                 let mut nets = c.encoder.as_ref().map_or(vec![], |e| e.networks());
                 nets.extend(c.policy.networks());
@@ -437,6 +487,7 @@ impl Agent {
         match &mut self.nets {
             Nets::Rl2(net) => net.networks_mut(),
             Nets::Maml(m) => m.policy.networks_mut(),
+            Nets::Flap(f) => f.networks_mut(),
             Nets::Context(c) => {
                 let mut nets = c.encoder.as_mut().map_or(vec![], |e| e.networks_mut());
                 nets.extend(c.policy.networks_mut());
@@ -452,6 +503,7 @@ impl Params for Agent {
         match &mut self.nets {
             Nets::Rl2(net) => net.visit_mut(f),
             Nets::Maml(m) => m.policy.visit_mut(f),
+            Nets::Flap(flap) => flap.visit_mut(f),
             Nets::Context(c) => {
                 if let Some(e) = &mut c.encoder {
                     e.visit_mut(f);
@@ -468,6 +520,7 @@ impl Params for Agent {
         match &self.nets {
             Nets::Rl2(net) => net.visit(f),
             Nets::Maml(m) => m.policy.visit(f),
+            Nets::Flap(flap) => flap.visit(f),
             Nets::Context(c) => {
                 if let Some(e) = &c.encoder {
                     e.visit(f);

@@ -1,6 +1,6 @@
 //! The policy: the action distribution's parameters from the scaled observation and the
-//! context, by one of three conditionings (concatenation, FiLM of the hidden layers, FiLM of
-//! the output layer). Its head is the environment's action space: a softmax over CartPole's
+//! context, by one of four conditionings (concatenation, FiLM of the hidden layers, FiLM of
+//! the output layer, `z` as the output layer). Its head is the environment's action space: a softmax over CartPole's
 //! two pushes (the network's outputs are logits), or for a continuous action a diagonal
 //! Gaussian whose mean is the network's output and whose log-std is a learned,
 //! state-independent parameter ([`Policy::log_std`]).
@@ -16,7 +16,7 @@ use crate::config::Conditioning;
 use crate::data::probe::Scales;
 use crate::env::{Act, EnvKind, Obs};
 use crate::nn::film::{self, generator_width, FilmCache, FilmMode};
-use crate::nn::{Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
+use crate::nn::{head, Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
 use crate::rng::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -33,7 +33,8 @@ pub const INITIAL_LOG_STD: f64 = 0.0;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
     /// `concat`: `d + latent_dim → policy_hidden… → k`; FiLM: `d → policy_hidden… → k`, with
-    /// `d` the observation width and `k` the logits (2) or the Gaussian's means (1).
+    /// `d` the observation width and `k` the logits (2) or the Gaussian's means (1); `head`:
+    /// the body `d → policy_hidden…` (its last layer activated here), `z` the layer after it.
     pub net: Mlp,
     /// FiLM's generator `latent_dim → coefficients`, one linear layer (absent for `concat`).
     pub film: Option<Mlp>,
@@ -52,6 +53,10 @@ pub struct PolicyCache {
     mlp: MlpCache,
     film: FilmCache,
     dz: Mat,
+    /// `head`: the body's activated features, the outputs, and the backward's scratch.
+    phi: Mat,
+    out: Mat,
+    dphi: Mat,
 }
 
 impl PolicyCache {
@@ -99,6 +104,9 @@ impl PolicyTape {
     /// Record one lockstep step: `inputs` and `step`, the activations `policy.forward(inputs)`
     /// left.
     pub fn record(&mut self, policy: &Policy, inputs: MatRef, step: &PolicyCache) {
+        if policy.is_head() {
+            return; // its few per-row products are recomputed (`activations` says None)
+        }
         let k = inputs.nrows();
         let start = self.inputs.rows();
         self.inputs.set_shape(start + k, inputs.ncols());
@@ -120,6 +128,7 @@ impl PolicyTape {
     pub fn activations(&mut self, policy: &Policy, inputs: &Mat) -> Option<&mut PolicyCache> {
         let rows = inputs.rows();
         if rows <= SMALL_DIM
+            || policy.is_head()
             || self.key != policy.tape_key()
             || !bits_equal(self.inputs.as_slice(), inputs.as_slice())
             || self.inputs.cols() != inputs.cols()
@@ -162,13 +171,22 @@ impl Policy {
         let obs = kind.obs_dim();
         let input = match conditioning {
             Conditioning::Concat => obs + latent_dim,
-            Conditioning::Film | Conditioning::FilmOutput => obs,
+            Conditioning::Film | Conditioning::FilmOutput | Conditioning::Head => obs,
         };
         let outputs = if kind.continuous() { 1 } else { NUM_ACTIONS };
         let mut sizes = vec![input];
         sizes.extend(hidden);
-        sizes.push(outputs);
-        let net = Mlp::new(&sizes, activation, head_init, rng);
+        let net = if conditioning == Conditioning::Head {
+            // The body ends at its last hidden layer (Xavier: `z` is the head).
+            assert!(
+                !hidden.is_empty(),
+                "a head conditioning needs a hidden layer"
+            );
+            Mlp::new(&sizes, activation, 1.0, rng)
+        } else {
+            sizes.push(outputs);
+            Mlp::new(&sizes, activation, head_init, rng)
+        };
         let film = Self::mode(conditioning).map(|mode| {
             let mut layer = Linear::new(
                 latent_dim,
@@ -206,6 +224,20 @@ impl Policy {
     /// Numbers per observation in the input rows.
     pub fn obs_dim(&self) -> usize {
         self.kind.obs_dim()
+    }
+
+    /// The head's outputs per row: the logits (2) or the Gaussian's means (1).
+    pub fn outputs(&self) -> usize {
+        if self.kind.continuous() {
+            1
+        } else {
+            NUM_ACTIONS
+        }
+    }
+
+    /// Whether `z` is the output layer (`conditioning = "head"`).
+    pub fn is_head(&self) -> bool {
+        self.conditioning == Conditioning::Head
     }
 
     /// The Gaussian head's log-std per action dimension (`None`: a softmax head).
@@ -247,7 +279,7 @@ impl Policy {
 
     fn mode(conditioning: Conditioning) -> Option<FilmMode> {
         match conditioning {
-            Conditioning::Concat => None,
+            Conditioning::Concat | Conditioning::Head => None,
             Conditioning::Film => Some(FilmMode::Hidden),
             Conditioning::FilmOutput => Some(FilmMode::Output),
         }
@@ -278,6 +310,15 @@ impl Policy {
         cache: &'c mut PolicyCache,
         batch_rows: usize,
     ) -> &'c Mat {
+        if self.is_head() {
+            let d = self.obs_dim();
+            let (x, z) = (inputs.cols(0, d), inputs.cols(d, inputs.ncols() - d));
+            let h = self.net.forward_in_batch(x, &mut cache.mlp, batch_rows);
+            cache.phi.copy_from(h);
+            self.net.activation.forward(cache.phi.as_mut_slice());
+            head::forward(&cache.phi, z, self.outputs(), &mut cache.out);
+            return &cache.out;
+        }
         match (&self.film, Self::mode(self.conditioning)) {
             (Some(g), Some(mode)) => {
                 let d = self.obs_dim();
@@ -302,6 +343,9 @@ impl Policy {
 
     /// The logits of the forward pass `cache` holds.
     pub fn logits<'c>(&self, cache: &'c PolicyCache) -> &'c Mat {
+        if self.is_head() {
+            return &cache.out;
+        }
         match self.film {
             Some(_) => cache.film.output(),
             None => cache.mlp.output(),
@@ -317,6 +361,26 @@ impl Policy {
         dlogits: &Mat,
         dinputs: &mut Mat,
     ) {
+        if self.is_head() {
+            let d = self.obs_dim();
+            let latent = inputs.cols() - d;
+            let PolicyCache {
+                mlp, phi, dphi, dz, ..
+            } = cache;
+            // y = W(z)·φ + b(z): dz from φ, dφ from W(z); then φ = f(a): da = dφ ⊙ f'(φ).
+            head::backward(phi, inputs.cols_view(d, latent), dlogits, dz, dphi);
+            self.net
+                .activation
+                .backward(phi.as_slice(), dphi.as_mut_slice());
+            self.net.backward(inputs.cols_view(0, d), mlp, dphi, None);
+            dinputs.set_shape(inputs.rows(), inputs.cols());
+            for r in 0..inputs.rows() {
+                let row = dinputs.row_mut(r);
+                row[..d].fill(0.0);
+                row[d..].copy_from_slice(dz.row(r));
+            }
+            return;
+        }
         match (&mut self.film, Self::mode(self.conditioning)) {
             (Some(g), Some(mode)) => {
                 let d = self.kind.obs_dim();

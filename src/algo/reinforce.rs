@@ -198,9 +198,15 @@ pub fn loss_and_backward(
     let latent = agent.latent_dim();
     let obs_dim = agent.kind().obs_dim();
     let n = buffer.len();
-    // Forward: z = encoder(probe features, ε), then policy on concat(state, z[episode]).
-    let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
-    ws.z.copy_from(z);
+    // Forward: z = encoder(probe features, ε) (FLAP: the episode's variant's output layer),
+    // then policy on concat(state, z[episode]).
+    match agent.flap() {
+        Some(flap) => flap.write_heads(batch.episodes.variant, &mut ws.z),
+        None => {
+            let z = agent.encode(batch.features, batch.noise, &mut ws.cache.encoder);
+            ws.z.copy_from(z);
+        }
+    }
     for r in 0..n {
         let ep = buffer.episode[r];
         buffer.inputs.row_mut(r)[obs_dim..].copy_from_slice(ws.z.row(ep));
@@ -270,16 +276,23 @@ pub fn loss_and_backward(
         // Stop the policy gradient at z: only the context objectives train the encoder.
         dz.fill(0.0);
     }
-    let objective_loss = super::objectives_and_encoder_backward(
-        agent,
-        objectives,
-        &mut ws.cache.encoder,
-        &mut ws.grad,
-        &ws.z,
-        batch.features,
-        batch.probes,
-        batch.episodes,
-    );
+    let objective_loss = match agent.flap_mut() {
+        // The policy gradient reaches the variants' layers, not the adapter (its own loss).
+        Some(flap) => {
+            flap.heads_backward(batch.episodes.variant, dz);
+            0.0
+        }
+        None => super::objectives_and_encoder_backward(
+            agent,
+            objectives,
+            &mut ws.cache.encoder,
+            &mut ws.grad,
+            &ws.z,
+            batch.features,
+            batch.probes,
+            batch.episodes,
+        ),
+    };
     // The learned probe policy. Its actions come before the episode, so their return-to-go is
     // the episode's whole return G_0: each probe action is weighted by the advantage of the
     // episode's first step (`weights` = A_{e,0}/B, the same baseline, normalisation and

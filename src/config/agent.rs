@@ -21,6 +21,12 @@ pub enum Method {
     /// through the episode, a head on its state gives the logits; its "context" is the state
     /// after the probe ([`crate::agent::rl2`]).
     Rl2,
+    /// FLAP (Peng et al. 2021): a shared policy body with one linear output layer per training
+    /// variant (`agent.conditioning = "head"`: the layer is `z`), trained by REINFORCE, and an
+    /// adapter (the set encoder) trained to regress each variant's layer from its probe; at
+    /// evaluation the adapter's prediction, averaged over the probe's transitions, is the
+    /// layer ([`crate::agent::FlapNets`]).
+    Flap,
 }
 
 impl Method {
@@ -30,6 +36,7 @@ impl Method {
             Method::Context => "context",
             Method::Maml => "maml",
             Method::Rl2 => "rl2",
+            Method::Flap => "flap",
         }
     }
 }
@@ -113,6 +120,10 @@ pub enum Conditioning {
     /// The policy sees the state; `z` sets a gain of each output logit, `l ⊙ (1 + γ(z))`
     /// (FiLM of the output layer, scale only).
     FilmOutput,
+    /// `z` is the policy's output layer: the last hidden layer's `H` features feed a linear
+    /// layer whose `(H + 1) · k` weights and biases are `z` (FLAP's per-task head;
+    /// `latent_dim` must be that number).
+    Head,
 }
 
 /// A squashing of `z`.

@@ -10,6 +10,7 @@ pub mod agent;
 mod check;
 pub mod eval;
 pub mod fields;
+mod flap;
 mod parse;
 pub mod sac;
 pub mod train;

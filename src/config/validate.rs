@@ -77,6 +77,8 @@ impl Config {
         self.validate_applicable_weights()?;
         self.validate_continuous()?;
         self.validate_sac()?;
+        self.validate_head()?;
+        self.validate_flap()?;
         let t = &self.train;
         if t.algorithm == AlgorithmKind::Ppo {
             let set = [

@@ -15,6 +15,7 @@ pub mod film;
 #[cfg(test)]
 pub(crate) mod gradcheck;
 pub mod gru;
+pub mod head;
 mod kernel;
 pub mod linear;
 pub mod loss;

@@ -198,7 +198,7 @@ impl Checkpoint {
         let free = match a.method {
             Method::Maml => true,
             Method::Context => a.context == ContextKind::None,
-            Method::Rl2 => false,
+            Method::Rl2 | Method::Flap => false,
         };
         let unused = |n: &NetworkParams| n.name.starts_with("encoder");
         let n: usize = self

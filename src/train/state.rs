@@ -61,6 +61,9 @@ pub struct TrainerState {
     /// PPO's value-head optimizer (absent for REINFORCE, and then not written).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub value_adam: Option<Adam>,
+    /// FLAP's adapter optimizer (absent for every other method, and then not written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adapter_adam: Option<Adam>,
     /// The training stream, mid-sequence.
     pub rng: rng::Rng,
     pub episodes: usize,
@@ -110,6 +113,7 @@ mod tests {
             adam: Adam::new(1e-3, 1),
             warmup_adam: None,
             value_adam: None,
+            adapter_adam: None,
             rng: rng::derive(0, rng::Purpose::Train, 0, 0),
             episodes: 0,
             env_steps: 0,

@@ -10,7 +10,7 @@ use rand::RngCore;
 
 use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
 use crate::agent::{ActionMode, Agent, AgentCache};
-use crate::algo::{Algorithm, Critic, EpisodeInfo, Learner, Warmup};
+use crate::algo::{clip_and_step, Algorithm, Critic, EpisodeInfo, Learner, Warmup};
 use crate::config::{AlgorithmKind, Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
@@ -54,6 +54,8 @@ pub struct Trainer {
     timings: Timings,
     /// `agent.method = "maml"`: the inner and outer loops' buffers ([`Trainer::meta_update`]).
     maml: crate::algo::maml::Maml,
+    /// FLAP's adapter regression scratch (`dL/dẑ`).
+    flap_dz: Mat,
 }
 
 impl Trainer {
@@ -91,6 +93,9 @@ impl Trainer {
                 adam: Adam::new(config.train.learning_rate, num_params),
                 warmup_adam: Warmup::adam(&config.train, &agent, &objectives),
                 value_adam,
+                adapter_adam: agent
+                    .flap()
+                    .map(|f| Adam::new(config.train.learning_rate, f.adapter.num_params())),
                 rng: rng::derive(seed, Purpose::Train, 0, 0),
                 episodes: 0,
                 env_steps: 0,
@@ -114,6 +119,7 @@ impl Trainer {
             started: Some(Instant::now()),
             timings: Timings::default(),
             maml: Default::default(),
+            flap_dz: Mat::default(),
         }
     }
 
@@ -200,6 +206,24 @@ impl Trainer {
             &mut self.state.rng,
         )?;
 
+        if let (Some(flap), Some(adam)) = (self.agent.flap_mut(), self.state.adapter_adam.as_mut())
+        {
+            // FLAP's adapter regresses each episode's variant's layer, after the layers' step.
+            flap.adapter.zero_grad();
+            flap.adapter_loss_and_backward(
+                &self.batch.features,
+                &self.episode_variant,
+                &mut self.cache.encoder,
+                &mut self.flap_dz,
+            );
+            clip_and_step(
+                &mut [&mut flap.adapter],
+                adam,
+                self.config.train.grad_clip,
+                update,
+            )?;
+        }
+
         if Warmup::due(&self.config.train, update) {
             if let Some(adam) = self.state.warmup_adam.as_mut() {
                 let mut learner = Learner {
@@ -266,6 +290,10 @@ impl Trainer {
             self.batch
                 .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
         self.batch.encode_sampled(&self.agent, &mut self.cache);
+        if let Some(flap) = self.agent.flap() {
+            // FLAP trains each variant's own output layer; its adapter is for evaluation.
+            flap.write_heads(&self.episode_variant, &mut self.batch.z);
+        }
         let steps = self
             .batch
             .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
@@ -341,6 +369,11 @@ impl Trainer {
                     "state.warmup_adam: present, but the config has no context warm-up".into(),
                 )
             }
+        }
+        if t.state.adapter_adam.as_ref().map(|a| a.m.len())
+            != state.adapter_adam.as_ref().map(|a| a.m.len())
+        {
+            return Err("state.adapter_adam: does not match the config's FLAP adapter".into());
         }
         match (&t.state.value_adam, &state.value_adam) {
             (None, None) => {}

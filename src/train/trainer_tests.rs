@@ -115,6 +115,99 @@ fn resumed_run_is_bit_identical_to_uninterrupted() {
     );
 }
 
+/// A small FLAP config: two variants, each with its own output layer of (4 + 1) x 2.
+fn flap_config() -> Config {
+    use crate::config::{Conditioning, EncoderKind, Method};
+    let mut config = small_config();
+    config.agent.method = Method::Flap;
+    config.agent.conditioning = Conditioning::Head;
+    config.agent.latent_dim = 10;
+    config.agent.encoder = EncoderKind::Set;
+    config.validate().unwrap();
+    config
+}
+
+/// FLAP's adapter step: its loss is ½‖adapter(probe_e) − heads[variant of e]‖² averaged over
+/// the batch (recomputed here from each variant's own layer), its gradient against central
+/// differences in every adapter parameter; a run's episodes act with their variant's layer.
+#[test]
+fn flap_adapter_regresses_each_episodes_own_variants_layer() {
+    let mut t = Trainer::new(flap_config(), 3);
+    let start = t.agent.flap().unwrap().clone();
+    t.update().unwrap();
+    for (e, &v) in t.episode_variant.iter().enumerate() {
+        assert_eq!(
+            t.batch.z.row(e),
+            start.head(v),
+            "episode {e} acts with its variant's layer"
+        );
+    }
+    let flap = t.agent.flap().unwrap().clone();
+    assert_ne!(flap.head(0), flap.head(1), "one layer per variant");
+    let features = t.batch.features.clone();
+    let variant = t.episode_variant.clone();
+    let value = |f: &crate::agent::FlapNets| {
+        let mut cache = crate::agent::EncoderCache::default();
+        let z = f.adapter.forward(&features, None, &mut cache).clone();
+        let mut loss = 0.0;
+        for (e, &v) in variant.iter().enumerate() {
+            for (p, h) in z.row(e).iter().zip(f.head(v)) {
+                loss += 0.5 * (p - h) * (p - h) / variant.len() as f64;
+            }
+        }
+        loss
+    };
+    let mut f = flap.clone();
+    f.adapter.zero_grad();
+    let (mut cache, mut dz) = (Default::default(), Mat::default());
+    let loss = f.adapter_loss_and_backward(&features, &variant, &mut cache, &mut dz);
+    assert!(
+        (loss - value(&flap)).abs() < 1e-12,
+        "{loss} vs {}",
+        value(&flap)
+    );
+    let mut x = f.adapter.flat_params();
+    let num = crate::nn::gradcheck::numeric_grad(&mut x, 1e-6, |p| {
+        let mut g = flap.clone();
+        g.adapter.set_flat_params(p).unwrap();
+        value(&g)
+    });
+    crate::nn::gradcheck::assert_grad_close("adapter", &f.adapter.flat_grads(), &num, 1e-6);
+    // Every update steps the adapter with its own optimizer.
+    t.update().unwrap();
+    let after = t.agent.flap().unwrap();
+    assert_ne!(after.adapter.flat_params(), flap.adapter.flat_params());
+    assert_eq!(t.state.adapter_adam.as_ref().unwrap().t, 2);
+}
+
+/// FLAP resumes bit-identically: the adapter's optimizer and the variants' layers span the
+/// checkpoint.
+#[test]
+fn flap_resumes_bit_identically() {
+    let mut config = flap_config();
+    config.train.eval_gate = 5.0;
+    let mut whole = Trainer::new(config.clone(), 9);
+    for _ in 0..12 {
+        whole.update().unwrap();
+    }
+    let mut first = Trainer::new(config, 9);
+    for _ in 0..5 {
+        first.update().unwrap();
+    }
+    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
+    let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
+    for _ in 0..7 {
+        resumed.update().unwrap();
+    }
+    assert!(whole.state().adapter_adam.is_some());
+    let names: Vec<&str> = whole.networks().iter().map(|(n, _)| *n).collect();
+    assert_eq!(
+        names,
+        ["encoder-phi", "encoder-rho", "policy", "flap-heads"]
+    );
+    assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+}
+
 /// The same with everything `reversed.json` uses: set encoder, signed probe, tanh z, FiLM of
 /// the output, per-variant advantages, decoder, regression, and the context warm-up (its
 /// own Adam) spanning the checkpoint; and with the GRU encoder instead.

@@ -63,10 +63,26 @@ fn check_full_loss(config: Config, entropy_coef: f64) {
         &mut ws,
     );
     let enc_grad = agent.encoder().unwrap().flat_grads();
-    assert!(
-        enc_grad.iter().any(|g| g.abs() > 1e-6),
-        "no gradient reached the encoder"
-    );
+    if let Some(flap) = agent.flap() {
+        // FLAP: the policy gradient trains the variants' layers; the adapter has its own loss.
+        assert!(
+            enc_grad.iter().all(|&g| g == 0.0),
+            "the adapter got a policy gradient"
+        );
+        let heads = flap.heads.flat_grads();
+        for v in 0..flap.variants() {
+            let w = flap.width();
+            assert!(
+                heads[v * w..(v + 1) * w].iter().any(|g| g.abs() > 1e-6),
+                "no gradient reached variant {v}'s layer"
+            );
+        }
+    } else {
+        assert!(
+            enc_grad.iter().any(|g| g.abs() > 1e-6),
+            "no gradient reached the encoder"
+        );
+    }
     if let Some(probe) = agent.probe_net() {
         assert!(
             probe.flat_grads().iter().any(|g| g.abs() > 1e-6),
@@ -109,7 +125,21 @@ fn full_loss_gradcheck_every_encoder_conditioning_and_objective() {
     use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
     use crate::data::ProbeLayout;
     type Edit = fn(&mut Config);
-    let cases: [(&str, Edit); 11] = [
+    let cases: [(&str, Edit); 13] = [
+        ("flap: the body and each variant's layer", |c| {
+            c.agent.method = crate::config::Method::Flap;
+            c.agent.conditioning = Conditioning::Head;
+            c.agent.latent_dim = 10;
+            c.agent.encoder = EncoderKind::Set;
+        }),
+        (
+            "head (z is the output layer: (4 + 1) x 2), set encoder",
+            |c| {
+                c.agent.conditioning = Conditioning::Head;
+                c.agent.latent_dim = 10;
+                c.agent.encoder = EncoderKind::Set;
+            },
+        ),
         (
             "learned probe policy (its REINFORCE term and entropy)",
             |c| {
@@ -193,8 +223,12 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
     use crate::config::{Conditioning, ContextKind, EncoderKind, Squash};
     use crate::data::ProbeLayout;
     type Edit = fn(&mut Config);
-    let cases: [(&str, Edit); 7] = [
+    let cases: [(&str, Edit); 8] = [
         ("flat, regression", |c| c.train.aux_weight = 0.5),
+        ("head (z is the mean's layer: 4 + 1)", |c| {
+            c.agent.conditioning = Conditioning::Head;
+            c.agent.latent_dim = 5;
+        }),
         ("set encoder, tanh z, signed probe", |c| {
             c.agent.encoder = EncoderKind::Set;
             c.agent.z_squash = Squash::Tanh;

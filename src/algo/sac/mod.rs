@@ -122,7 +122,7 @@ impl Sac {
             let scale = Scales::of(kind).action;
             (ActionInput::Continuous { scale }, 1, 1, -1.0)
         } else {
-            let n = agent.policy().net.outputs();
+            let n = agent.policy().outputs();
             (ActionInput::Discrete, 0, n, 0.98 * (n as f64).ln())
         };
         let mut sizes = vec![d + latent + extra];

@@ -455,7 +455,9 @@ pub fn ablate(args: &AblateRequest, obs: &dyn Observer) -> Result<()> {
                 &[ContextMode::Learned][..]
             }
             crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
-            crate::config::Method::Context | crate::config::Method::Rl2 => &ContextMode::ALL[..],
+            crate::config::Method::Context
+            | crate::config::Method::Rl2
+            | crate::config::Method::Flap => &ContextMode::ALL[..],
         };
         let sel = seeds::Selection {
             kind: "ablation",

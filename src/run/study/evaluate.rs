@@ -114,7 +114,7 @@ pub(super) fn evaluate(
             let pick = |c: &Config| (c.variants(true, true), c.variants(true, true));
             let contexts = match config.agent.method {
                 Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
-                Method::Context | Method::Rl2 => &ContextMode::ALL[..],
+                Method::Context | Method::Rl2 | Method::Flap => &ContextMode::ALL[..],
             };
             let sel = Selection {
                 kind: "ablation",

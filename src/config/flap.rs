@@ -1,0 +1,103 @@
+//! The checks of `agent.conditioning = "head"` (`z` is the policy's output layer) and of
+//! `agent.method = "flap"`, which trains one such layer per variant and an adapter that
+//! predicts it ([`crate::agent::FlapNets`]).
+
+use super::parse::spelling;
+use super::TrainConfig;
+use super::{AlgorithmKind, Conditioning, Config, ContextKind, EncoderKind, Method, ProbePolicy};
+
+impl Config {
+    /// A head conditioning's `z` is exactly the output layer: `(H + 1) · k` numbers for the last
+    /// hidden width `H` and `k` outputs (2 logits, or 1 Gaussian mean).
+    pub(super) fn validate_head(&self) -> std::result::Result<(), String> {
+        let a = &self.agent;
+        if a.conditioning != Conditioning::Head {
+            return Ok(());
+        }
+        let Some(&h) = a.policy_hidden.last() else {
+            return Err(
+                "agent.conditioning: \"head\" makes z the layer after the last hidden \
+                        one, and agent.policy_hidden has none; add one (e.g. [64, 64])"
+                    .into(),
+            );
+        };
+        let k = if self.kind().continuous() { 1 } else { 2 };
+        let want = crate::nn::head::width(h, k);
+        if a.latent_dim != want {
+            return Err(format!(
+                "agent.latent_dim: {} with agent.conditioning \"head\", whose z is the policy's \
+                 output layer: ({h} + 1) × {k} = {want} numbers; set agent.latent_dim = {want}",
+                a.latent_dim
+            ));
+        }
+        Ok(())
+    }
+
+    /// FLAP here: REINFORCE trains the body and the variants' layers (the algorithm the
+    /// families solve with; its batches hold every variant equally); the set encoder is the
+    /// adapter (FLAP averages its predictions over the transitions); the layer is `z`. A
+    /// setting FLAP has no use for is refused, naming it.
+    pub(super) fn validate_flap(&self) -> std::result::Result<(), String> {
+        let (a, t) = (&self.agent, &self.train);
+        if a.method != Method::Flap {
+            return Ok(());
+        }
+        let why = |field: &str, fix: &str| Err(format!("{field}: agent.method \"flap\" {fix}"));
+        if t.algorithm != AlgorithmKind::Reinforce {
+            return why(
+                "train.algorithm",
+                "trains its body and per-variant layers by REINFORCE here; set it to \"reinforce\"",
+            );
+        }
+        if a.conditioning != Conditioning::Head {
+            return why(
+                "agent.conditioning",
+                "acts with a variant's output layer as z; set agent.conditioning = \"head\"",
+            );
+        }
+        if a.encoder != EncoderKind::Set {
+            return Err(format!(
+                "agent.encoder: \"{}\" with agent.method \"flap\", whose adapter averages its \
+                 predictions over the probe's transitions (a set encoder); set agent.encoder = \
+                 \"set\"",
+                spelling(a.encoder)
+            ));
+        }
+        if a.context != ContextKind::Learned {
+            return Err(format!(
+                "agent.context: \"{}\" with agent.method \"flap\": its context is always the \
+                 adapter's prediction; the bounds are the context method's runs (agent.method \
+                 \"context\")",
+                a.context.as_str()
+            ));
+        }
+        if a.probe_policy != ProbePolicy::Random {
+            return why(
+                "agent.probe_policy",
+                "probes at random (its adapter learns from those transitions); leave it out",
+            );
+        }
+        let d = TrainConfig::default();
+        for (field, set) in [
+            ("train.aux_weight", t.aux_weight != d.aux_weight),
+            ("train.decoder_weight", t.decoder_weight != d.decoder_weight),
+            ("train.kl_weight", t.kl_weight != d.kl_weight),
+            (
+                "train.context_warmup_updates",
+                t.context_warmup_updates != d.context_warmup_updates,
+            ),
+            (
+                "train.policy_gradient_to_encoder",
+                t.policy_gradient_to_encoder != d.policy_gradient_to_encoder,
+            ),
+        ] {
+            if set {
+                return why(
+                    field,
+                    "trains its adapter by regressing the variants' layers only; leave it out",
+                );
+            }
+        }
+        Ok(())
+    }
+}
