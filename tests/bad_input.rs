@@ -359,6 +359,10 @@ fn cases() -> Vec<(String, &'static str)> {
             "agent.latent_dim: 8 with agent.conditioning \"head\", whose z is the policy's output layer: (64 + 1) × 2 = 130 numbers; set agent.latent_dim = 130",
         ),
         (
+            with(r#""agent": {"conditioning": "head", "latent_dim": 130, "context": "none"}"#),
+            "agent.context: \"none\" with agent.conditioning \"head\": z ≡ 0 is an all-zero output layer",
+        ),
+        (
             with(r#""agent": {"method": "flap", "conditioning": "head", "latent_dim": 130}"#),
             "agent.encoder: \"flat\" with agent.method \"flap\", whose adapter averages its predictions over the probe's transitions (a set encoder)",
         ),
@@ -556,7 +560,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        145,
+        146,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -214,13 +214,15 @@ fn first_layout_checkpoints_load_and_resume_bit_identically() {
 /// "none"` and MAML, format 2, by the binary of commit c2c76bb: `metarl train --config
 /// tests/data/v2_{none,maml}_config.json` with its cap at 20 episodes, then the cap raised to
 /// 40 and the summary cleared) load, evaluate, and resume to exactly the bytes of a fresh run
-/// of today's code, which has no encoder: their policies never depended on it.
+/// of today's code, which has no encoder: their policies never depended on it. `none_rich` has
+/// what the migration trims besides the networks: best parameters (early-stopping evaluations
+/// ran), a context warm-up's optimizer, a regression head and a learned probe network.
 #[test]
 fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    for kind in ["none", "maml"] {
+    for kind in ["none", "maml", "none_rich"] {
         let old = format!("old-{kind}");
         std::fs::create_dir(d.join(&old)).unwrap();
         let file = data.join(format!("v2_{kind}_unfinished.json"));
@@ -230,6 +232,51 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
             stored.contains("\"name\": \"encoder\""),
             "the fixture has the old layout"
         );
+        // What is trimmed is the encoder's share, the leading entries: the rest is kept as is.
+        let stored_json: serde_json::Value = serde_json::from_str(&stored).unwrap();
+        let n: usize = stored_json["networks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|net| net["name"].as_str().unwrap().starts_with("encoder"))
+            .map(|net| net["params"].as_array().unwrap().len())
+            .sum();
+        let tail = |v: &serde_json::Value| -> Vec<f64> {
+            let all = v.as_array().unwrap();
+            all[n..].iter().map(|x| x.as_f64().unwrap()).collect()
+        };
+        let ck = metarl::run::Checkpoint::load(&file).unwrap();
+        let state = ck.state.as_ref().unwrap();
+        assert_eq!(
+            state.adam.m,
+            tail(&stored_json["state"]["adam"]["m"]),
+            "{kind}: adam.m"
+        );
+        assert_eq!(
+            state.adam.v,
+            tail(&stored_json["state"]["adam"]["v"]),
+            "{kind}: adam.v"
+        );
+        if let Some(best) = &state.best {
+            assert_eq!(
+                best.agent,
+                tail(&stored_json["state"]["best"]["agent"]),
+                "{kind}: best"
+            );
+        }
+        if let Some(w) = &state.warmup_adam {
+            assert_eq!(
+                w.m,
+                tail(&stored_json["state"]["warmup_adam"]["m"]),
+                "{kind}: warm-up m"
+            );
+        }
+        if kind == "none_rich" {
+            assert!(
+                state.best.is_some() && state.warmup_adam.is_some(),
+                "the rich fixture"
+            );
+        }
         let o = metarl(d, &["eval", "--run", &old, "--trials", "2"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let o = metarl(d, &["train", "--resume", &old, "-q"]);

@@ -15,8 +15,8 @@ use clap::{Args, Parser, Subcommand};
         vector z, and an MLP policy acts on the state and z (concatenated, or through FiLM). \
         Encoder and policy are trained jointly with REINFORCE (or PPO, or off-policy SAC: \
         train.algorithm), then \
-        evaluated zero-shot on unseen variants. Baselines: RL² and first-order MAML \
-        (agent.method).\n\n\
+        evaluated zero-shot on unseen variants. Baselines: RL², first-order MAML and FLAP \
+        (agent.method), PEARL's off-policy wiring (agent.encoder pearl under SAC).\n\n\
         Typical use:\n  metarl train --config light-medium-heavy.json\n  metarl eval --unseen\n  metarl ablate\n  metarl study --config reversed.json --seeds 0..10\n\n\
         Exit codes: 0 ok, 1 a run failed (diverged, locked, I/O), 2 bad input, 130 interrupted."
 )]

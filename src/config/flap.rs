@@ -21,6 +21,21 @@ impl Config {
                     .into(),
             );
         };
+        if a.context == ContextKind::None {
+            return Err(
+                "agent.context: \"none\" with agent.conditioning \"head\": z ≡ 0 is an \
+                        all-zero output layer, a policy that never learns (its body's gradient is \
+                        0 too); the context-free bound keeps agent.conditioning \"concat\""
+                    .into(),
+            );
+        }
+        if a.probe_policy == ProbePolicy::ZeroContext {
+            return Err(
+                "agent.probe_policy: \"zero-context\" with agent.conditioning \"head\" \
+                        probes with an all-zero output layer (uniformly random); use \"random\""
+                    .into(),
+            );
+        }
         let k = if self.kind().continuous() { 1 } else { 2 };
         let want = crate::nn::head::width(h, k);
         if a.latent_dim != want {
@@ -67,7 +82,7 @@ impl Config {
             return Err(format!(
                 "agent.context: \"{}\" with agent.method \"flap\": its context is always the \
                  adapter's prediction; the bounds are the context method's runs (agent.method \
-                 \"context\")",
+                 \"context\"); a study of it trains `--contexts learned`",
                 a.context.as_str()
             ));
         }
@@ -77,6 +92,24 @@ impl Config {
                 "probes at random (its adapter learns from those transitions); leave it out",
             );
         }
+        if self.train_variants.len() < 2 {
+            return Err(format!(
+                "train_variants: {} with agent.method \"flap\", which learns one output layer \
+                 per training variant and an adapter that tells them apart: it needs at least \
+                 2 (a family drawn per episode from one ranged variant is the context method's)",
+                self.train_variants.len()
+            ));
+        }
+        if a.z_squash != super::Squash::None {
+            return why(
+                "agent.z_squash",
+                "regresses unbounded output layers with its adapter; a squash would bound the \
+                 predicted layer (leave it out)",
+            );
+        }
+        if a.film_gain != super::AgentConfig::default().film_gain {
+            return why("agent.film_gain", "has no FiLM generator; leave it out");
+        }
         let d = TrainConfig::default();
         for (field, set) in [
             ("train.aux_weight", t.aux_weight != d.aux_weight),
@@ -85,6 +118,10 @@ impl Config {
             (
                 "train.context_warmup_updates",
                 t.context_warmup_updates != d.context_warmup_updates,
+            ),
+            (
+                "train.context_warmup_steps",
+                t.context_warmup_steps != d.context_warmup_steps,
             ),
             (
                 "train.policy_gradient_to_encoder",

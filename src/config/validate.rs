@@ -76,9 +76,10 @@ impl Config {
         self.train.validate(self.train_variants.len())?;
         self.validate_applicable_weights()?;
         self.validate_continuous()?;
-        self.validate_sac()?;
+        // FLAP's refusals first: its algorithm is the conflict to name, not SAC's settings.
         self.validate_head()?;
         self.validate_flap()?;
+        self.validate_sac()?;
         let t = &self.train;
         if t.algorithm == AlgorithmKind::Ppo {
             let set = [

@@ -209,6 +209,8 @@ impl Trainer {
         if let (Some(flap), Some(adam)) = (self.agent.flap_mut(), self.state.adapter_adam.as_mut())
         {
             // FLAP's adapter regresses each episode's variant's layer, after the layers' step.
+            // (The main Adam spans the adapter too, but its gradient there is always 0, so
+            // those moments stay 0 and the main step never moves it.)
             flap.adapter.zero_grad();
             flap.adapter_loss_and_backward(
                 &self.batch.features,
@@ -370,9 +372,13 @@ impl Trainer {
                 )
             }
         }
-        if t.state.adapter_adam.as_ref().map(|a| a.m.len())
-            != state.adapter_adam.as_ref().map(|a| a.m.len())
-        {
+        let moments = |a: &Option<Adam>| a.as_ref().map(|a| (a.m.len(), a.v.len()));
+        let want = t
+            .state
+            .adapter_adam
+            .as_ref()
+            .map(|a| (a.m.len(), a.m.len()));
+        if moments(&state.adapter_adam) != want {
             return Err("state.adapter_adam: does not match the config's FLAP adapter".into());
         }
         match (&t.state.value_adam, &state.value_adam) {

@@ -143,7 +143,13 @@ fn flap_adapter_regresses_each_episodes_own_variants_layer() {
         );
     }
     let flap = t.agent.flap().unwrap().clone();
-    assert_ne!(flap.head(0), flap.head(1), "one layer per variant");
+    for v in 0..2 {
+        assert_ne!(
+            flap.head(v),
+            start.head(v),
+            "variant {v}'s layer is trained"
+        );
+    }
     let features = t.batch.features.clone();
     let variant = t.episode_variant.clone();
     let value = |f: &crate::agent::FlapNets| {
