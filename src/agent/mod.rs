@@ -132,6 +132,20 @@ impl Agent {
                 rng,
             )
         };
+        // An encoder of `kind` over `width`-number rows of `steps` transitions.
+        let encoder = |kind, width, steps| {
+            Encoder::new(
+                kind,
+                width,
+                steps,
+                &a.encoder_hidden,
+                a.latent_dim,
+                a.encoder_activation.unwrap_or(a.activation),
+                a.encoder_head_init,
+                a.z_squash,
+                &mut init_stream(seed, "encoder"),
+            )
+        };
         let (nets, latent_dim) = match a.method {
             Method::Rl2 => {
                 let hidden = a.rl2_width().expect("an RL² config has a GRU width");
@@ -155,17 +169,8 @@ impl Agent {
                 let EncoderInput::Probe(layout) = input else {
                     unreachable!("FLAP's adapter reads the probe (validated)")
                 };
-                let adapter = Encoder::new(
-                    EncoderKind::Set,
-                    Probe::feature_len(a.probe_steps, layout, env),
-                    a.probe_steps,
-                    &a.encoder_hidden,
-                    a.latent_dim,
-                    a.encoder_activation.unwrap_or(a.activation),
-                    a.encoder_head_init,
-                    a.z_squash,
-                    &mut init_stream(seed, "encoder"),
-                );
+                let width = Probe::feature_len(a.probe_steps, layout, env);
+                let adapter = encoder(EncoderKind::Set, width, a.probe_steps);
                 let nets = FlapNets::new(
                     adapter,
                     policy(&mut init_stream(seed, "policy")),
@@ -187,17 +192,7 @@ impl Agent {
                         // `agent.encoder` says.
                         EncoderInput::Oracle(h) => (h.len(), 1, EncoderKind::Flat),
                     };
-                    Encoder::new(
-                        kind,
-                        width,
-                        steps,
-                        &a.encoder_hidden,
-                        a.latent_dim,
-                        a.encoder_activation.unwrap_or(a.activation),
-                        a.encoder_head_init,
-                        a.z_squash,
-                        &mut init_stream(seed, "encoder"),
-                    )
+                    encoder(kind, width, steps)
                 });
                 let probe = a.probe_widths().map(|hidden| {
                     ProbeNet::new(

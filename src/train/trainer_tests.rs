@@ -192,11 +192,23 @@ fn flap_adapter_regresses_each_episodes_own_variants_layer() {
 fn flap_resumes_bit_identically() {
     let mut config = flap_config();
     config.train.eval_gate = 5.0;
-    let mut whole = Trainer::new(config.clone(), 9);
+    let (whole, resumed) = whole_and_resumed(config, 9);
+    assert!(whole.state().adapter_adam.is_some());
+    let names: Vec<&str> = whole.networks().iter().map(|(n, _)| *n).collect();
+    assert_eq!(
+        names,
+        ["encoder-phi", "encoder-rho", "policy", "flap-heads"]
+    );
+    assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+}
+
+/// `config` trained for 12 updates in one go, and for 5, checkpointed, reloaded, then 7 more.
+fn whole_and_resumed(config: Config, seed: u64) -> (Trainer, Trainer) {
+    let mut whole = Trainer::new(config.clone(), seed);
     for _ in 0..12 {
         whole.update().unwrap();
     }
-    let mut first = Trainer::new(config, 9);
+    let mut first = Trainer::new(config, seed);
     for _ in 0..5 {
         first.update().unwrap();
     }
@@ -205,13 +217,7 @@ fn flap_resumes_bit_identically() {
     for _ in 0..7 {
         resumed.update().unwrap();
     }
-    assert!(whole.state().adapter_adam.is_some());
-    let names: Vec<&str> = whole.networks().iter().map(|(n, _)| *n).collect();
-    assert_eq!(
-        names,
-        ["encoder-phi", "encoder-rho", "policy", "flap-heads"]
-    );
-    assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
+    (whole, resumed)
 }
 
 /// The same with everything `reversed.json` uses: set encoder, signed probe, tanh z, FiLM of
@@ -241,19 +247,7 @@ fn resume_with_the_reversed_settings(encoder: crate::config::EncoderKind) {
     config.train.context_warmup_updates = 8;
     config.train.context_warmup_steps = 3;
     config.validate().unwrap();
-    let mut whole = Trainer::new(config.clone(), 9);
-    for _ in 0..12 {
-        whole.update().unwrap();
-    }
-    let mut first = Trainer::new(config, 9);
-    for _ in 0..5 {
-        first.update().unwrap();
-    }
-    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
-    let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
-    for _ in 0..7 {
-        resumed.update().unwrap();
-    }
+    let (whole, resumed) = whole_and_resumed(config, 9);
     assert!(whole.state().warmup_adam.is_some());
     assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
 }
