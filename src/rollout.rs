@@ -19,11 +19,7 @@
 //! GRU step per environment step; `buffer`'s inputs are then the GRU's step inputs.
 
 use crate::agent::probe_policy::PROBE_INPUT;
-use crate::agent::rl2::{self, RL2_INPUT};
-use crate::agent::{
-    choose, sampler::log_prob, ActionMode, Agent, AgentCache, PolicyTape, ProbeNet, Rl2Cache,
-    Rl2Net,
-};
+use crate::agent::{choose, ActionMode, Agent, AgentCache, PolicyTape, ProbeNet};
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
 use crate::data::{Buffer, Probe, ProbeLayout, Transition};
@@ -62,17 +58,10 @@ pub struct EpisodeBatch {
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     obs: Vec<crate::env::Obs>,
     active: Vec<usize>,
-    /// Re-encoding windows, `probe_steps` transitions per episode (episode `i`'s at
-    /// `i · probe_steps ..`), each a ring whose oldest transition is at `window_start[i]`.
-    windows: Vec<Transition>,
-    window_start: Vec<usize>,
-    /// `(due episodes, input_width)` the windows as one encoder input.
-    window_features: Mat,
-    /// RL²: the running episodes' GRU states (row `j` is `active[j]`'s), and each episode's
-    /// previous action and reward.
-    h: Mat,
-    prev_action: Vec<usize>,
-    prev_reward: Vec<f64>,
+    /// Re-encoding's windows of recent transitions ([`EpisodeBatch::run_reencoding`]).
+    windows: Windows,
+    /// RL²'s recurrent state ([`EpisodeBatch::run`] for RL²).
+    rl2: Rl2State,
 }
 
 impl EpisodeBatch {
@@ -271,12 +260,7 @@ impl EpisodeBatch {
                 "only a learned context is re-encoded"
             );
             assert_eq!(self.probes.len(), n, "re-encoding starts from the probes");
-            self.windows.clear();
-            for probe in &self.probes[..n] {
-                self.windows.extend_from_slice(probe.transitions());
-            }
-            self.window_start.clear();
-            self.window_start.resize(n, 0);
+            self.windows.start(&self.probes[..n]);
         }
         if record {
             self.tape.start(agent.policy());
@@ -313,14 +297,13 @@ impl EpisodeBatch {
                 }
                 if every > 0 {
                     // Overwrite the oldest transition of the window: it becomes the newest.
-                    let start = &mut self.window_start[i];
-                    self.windows[i * steps + *start] = Transition {
+                    let transition = Transition {
                         state: self.obs[i],
                         action: a,
                         next_state: step.obs,
                         reward: step.reward,
                     };
-                    *start = (*start + 1) % steps;
+                    self.windows.push(i, steps, transition);
                 }
                 self.returns[i] += step.reward;
                 self.lengths[i] += 1;
@@ -335,113 +318,14 @@ impl EpisodeBatch {
             t += 1;
         }
         total
-    }
-
-    /// RL²'s episodes proper: each from a fresh reset, its GRU state carried over from the
-    /// probe (`z`, whatever an ablation made it), one GRU step per environment step on
-    /// `[s_t, onehot(a_{t−1}), r_{t−1}, reset_t]` (at `t = 0`: the probe's last action and
-    /// reward, reset 1), actions from the head's logits. Needs
-    /// [`EpisodeBatch::collect_probes`] and [`EpisodeBatch::encode`] first.
-    fn run_rl2(
-        &mut self,
-        net: &Rl2Net,
-        cache: &mut Rl2Cache,
-        mode: ActionMode,
-        record: bool,
-    ) -> usize {
-        let n = self.len();
-        assert_eq!(self.z.rows(), n, "one context per episode");
-        assert_eq!(
-            self.z.cols(),
-            net.hidden(),
-            "RL²'s context is its GRU state"
-        );
-        assert!(self.probes.len() >= n, "RL² starts from the probes");
-        self.start_episodes(RL2_INPUT);
-        self.prev_action.clear();
-        self.prev_reward.clear();
-        for i in 0..n {
-            self.prev_action
-                .push(rl2::last_probe_action(&self.probes[i]));
-            self.prev_reward.push(rl2::PROBE_REWARD);
-        }
-        // The state after the probe is carried across the probe → episode reset.
-        self.h.copy_from(&self.z);
-        let mut total = 0;
-        let mut t = 0;
-        while !self.active.is_empty() && !self.stopped() {
-            let k = self.active.len();
-            let start = if record { self.buffer.inputs.rows() } else { 0 };
-            self.buffer.inputs.set_rows(start + k);
-            for (j, &i) in self.active.iter().enumerate() {
-                let prev = Some((self.prev_action[i], self.prev_reward[i]));
-                let row = self.buffer.inputs.row_mut(start + j);
-                rl2::write_step_input(&self.obs[i], prev, t == 0, row);
-            }
-            let x = self.buffer.inputs.rows_view(start, k);
-            net.step(x, self.h.rows_view(0, k), cache);
-            let logits = cache.logits();
-            let mut still = 0;
-            for j in 0..k {
-                let i = self.active[j];
-                let a = choose(logits.row(j), mode, &mut self.rngs[i]);
-                let step = self.envs[i].step(Act::Discrete(a));
-                if record {
-                    let lp = log_prob(logits.row(j), a);
-                    let (ts, r) = (self.lengths[i], step.reward);
-                    self.buffer.push(
-                        i,
-                        ts,
-                        Act::Discrete(a),
-                        lp,
-                        r,
-                        step.terminated,
-                        step.truncated,
-                    );
-                }
-                self.prev_action[i] = a;
-                self.prev_reward[i] = step.reward;
-                self.returns[i] += step.reward;
-                self.lengths[i] += 1;
-                self.obs[i] = step.obs;
-                if !(step.terminated || step.truncated) {
-                    // Compact the states with the active list (row `still` ≤ `j`).
-                    self.h.row_mut(still).copy_from_slice(cache.step.h.row(j));
-                    self.active[still] = i;
-                    still += 1;
-                }
-            }
-            self.active.truncate(still);
-            total += k;
-            t += 1;
-        }
-        total
-    }
-
-    /// `z = encoder(window)` (a posterior's mean) for every active episode, in one pass; the
-    /// window oldest transition first, each in the probe's layout.
-    fn reencode(&mut self, agent: &Agent, cache: &mut AgentCache) {
-        let layout = agent
-            .probe_layout()
-            .expect("a learned context reads probe features");
-        let kind = agent.kind();
-        let (steps, per) = (agent.probe_steps(), layout.per_step(kind));
-        self.window_features
-            .set_shape(self.active.len(), Probe::feature_len(steps, layout, kind));
-        for (j, &i) in self.active.iter().enumerate() {
-            let ring = &self.windows[i * steps..(i + 1) * steps];
-            let start = self.window_start[i];
-            let row = self.window_features.row_mut(j);
-            for (s, chunk) in row.chunks_exact_mut(per).enumerate() {
-                ring[(start + s) % steps].write_features(kind, layout, chunk);
-            }
-        }
-        let z = agent.encode(&self.window_features, None, &mut cache.encoder);
-        for (j, &i) in self.active.iter().enumerate() {
-            self.z.row_mut(i).copy_from_slice(z.row(j));
-        }
     }
 }
+
+mod rl2_steps;
+mod windows;
+
+use rl2_steps::Rl2State;
+use windows::Windows;
 
 #[cfg(test)]
 mod tests;
