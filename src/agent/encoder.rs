@@ -64,19 +64,14 @@ pub struct EncoderCache {
     /// The PEARL encoder's posterior and its `z`.
     posterior: GaussianPosterior,
     z: Mat,
+    /// A context-free agent's all-zero contexts ([`crate::agent::Agent::encode`]).
+    pub(super) zero: Mat,
 }
 
 impl EncoderCache {
     /// The GRU's cache (also RL²'s probe pass: [`crate::agent::Agent::encode`]).
     pub(crate) fn gru_mut(&mut self) -> &mut GruCache {
         &mut self.gru
-    }
-
-    /// A context-free agent's contexts: `(rows, cols)` zeros, in `z`'s storage.
-    pub(crate) fn zeros(&mut self, rows: usize, cols: usize) -> &Mat {
-        self.z.set_shape(rows, cols);
-        self.z.fill(0.0);
-        &self.z
     }
 }
 
@@ -148,8 +143,7 @@ impl Encoder {
         }
     }
 
-    /// Whether `z` is a sample of a posterior (the noise passed to [`Encoder::forward`]
-    /// matters).
+    /// Whether `z` is a posterior's sample (the noise given to [`Encoder::forward`] matters).
     pub fn is_probabilistic(&self) -> bool {
         matches!(self.net, EncoderNet::Pearl { .. })
     }

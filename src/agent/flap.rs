@@ -11,7 +11,8 @@
 //! the heads held fixed) with an optimizer of its own. At evaluation `z = adapter(probe)`:
 //! one forward pass, no gradient step, and every ablation of `z` replaces the predicted layer.
 
-use super::{Encoder, EncoderCache, Policy};
+use super::encoder::{Encoder, EncoderCache};
+use super::policy::Policy;
 use crate::nn::{head, Init, Linear, Mat, Mlp, Params};
 use crate::rng::Rng;
 

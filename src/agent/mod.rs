@@ -447,7 +447,9 @@ impl Agent {
             return net.encode(inputs, cache.gru_mut());
         }
         let Some(encoder) = self.encoder() else {
-            return cache.zeros(inputs.rows(), self.latent_dim);
+            cache.zero.set_shape(inputs.rows(), self.latent_dim);
+            cache.zero.fill(0.0);
+            return &cache.zero;
         };
         if encoder.any_length() {
             assert_eq!(inputs.cols() % encoder.per_step(), 0, "whole transitions");
