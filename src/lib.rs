@@ -12,7 +12,8 @@
 //! - [`config`] — experiment configuration, its parsing and validation, and the field reference.
 //! - [`data`] — what experience looks like: the probe and the encoder's input layout, a batch's
 //!   steps, returns and advantages, SAC's replay buffer.
-//! - [`agent`] — context encoder + context-conditioned policy (or RL²'s recurrent network).
+//! - [`agent`] — one method's networks: the context encoder and the context-conditioned
+//!   policy, MAML's policy, RL²'s recurrent network, or FLAP's adapter, body and layers.
 //! - [`objectives`] — context losses beyond the policy gradient, behind one trait.
 //! - [`rollout`] — batches of episodes stepped in lockstep.
 //! - [`algo`] — learning algorithms: REINFORCE, PPO, SAC, first-order MAML, the context warm-up.

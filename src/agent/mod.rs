@@ -1,7 +1,8 @@
 //! The agent: a context encoder ([`encoder`], probe → `z`), a policy on the state and `z`
 //! ([`policy`]), the action sampler ([`sampler`]) and, with `agent.probe_policy = "learned"`,
-//! a probe network of its own ([`probe_policy`]). With `agent.method = "rl2"` the agent is
-//! instead one recurrent network over probe and episode ([`rl2`]).
+//! a probe network of its own ([`probe_policy`]). Each method owns exactly its networks
+//! ([`Nets`]): MAML a context-free policy, RL² one recurrent network over probe and episode
+//! ([`rl2`]), FLAP an adapter, a shared body and one output layer per variant ([`flap`]).
 //!
 //! By construction the agent never sees a variant's parameters: its inputs are probe features
 //! ([`crate::data::probe`]) and observations, nothing else.
