@@ -329,14 +329,6 @@ impl Agent {
         }
     }
 
-    /// MAML's inner loop, mutable (a test or a curve over its steps changes it).
-    pub fn adaptation_mut(&mut self) -> Option<&mut InnerLoop> {
-        match &mut self.nets {
-            Nets::Maml(m) => Some(&mut m.inner),
-            _ => None,
-        }
-    }
-
     /// Whether the encoder is probabilistic (PEARL's), so training samples `z`.
     pub fn is_probabilistic(&self) -> bool {
         self.encoder().is_some_and(|e| e.is_probabilistic())

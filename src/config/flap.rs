@@ -138,3 +138,47 @@ impl Config {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::Config;
+
+    /// Every FLAP refusal names its field (each removed by hand once: its case fails).
+    #[test]
+    fn flap_refuses_what_it_has_no_use_for_naming_the_field() {
+        let base = r#""agent": {"method": "flap", "encoder": "set", "conditioning": "head",
+                     "latent_dim": 130"#;
+        let two = r#"[{"name": "a", "params": {"masspole": 0.05}},
+                      {"name": "b", "params": {"masspole": 0.2}}]"#;
+        let config = |agent: &str, train: &str, variants: &str| {
+            let text = format!(
+                r#"{{"train_variants": {variants}, {base}{agent}}}, "train": {{{train}}}}}"#
+            );
+            Config::from_json(&text).unwrap().validate()
+        };
+        assert!(config("", "", two).is_ok(), "{:?}", config("", "", two));
+        let one = r#"[{"name": "a", "params": {"masspole": 0.05}}]"#;
+        for (agent, train, variants, field) in [
+            ("", "", one, "train_variants:"),
+            (r#", "z_squash": "tanh""#, "", two, "agent.z_squash:"),
+            (r#", "film_gain": 2.0"#, "", two, "agent.film_gain:"),
+            (
+                "",
+                r#""context_warmup_steps": 3"#,
+                two,
+                "train.context_warmup_steps:",
+            ),
+            ("", r#""aux_weight": 0.5"#, two, "train.aux_weight:"),
+            (
+                r#", "probe_policy": "learned""#,
+                "",
+                two,
+                "agent.probe_policy:",
+            ),
+            (r#", "context": "oracle""#, "", two, "agent.context:"),
+        ] {
+            let err = config(agent, train, variants).unwrap_err();
+            assert!(err.starts_with(field), "{field}: {err}");
+        }
+    }
+}

@@ -291,10 +291,11 @@ impl Trainer {
         let probe_steps =
             self.batch
                 .collect_probes(&self.agent, self.config.agent.probe_policy, &mut self.cache);
-        self.batch.encode_sampled(&self.agent, &mut self.cache);
-        if let Some(flap) = self.agent.flap() {
-            // FLAP trains each variant's own output layer; its adapter is for evaluation.
-            flap.write_heads(&self.episode_variant, &mut self.batch.z);
+        match self.agent.flap() {
+            // FLAP trains each variant's own output layer (no adapter pass: its adapter, a
+            // deterministic set encoder, draws nothing, so skipping it moves no draw).
+            Some(flap) => flap.write_heads(&self.episode_variant, &mut self.batch.z),
+            None => self.batch.encode_sampled(&self.agent, &mut self.cache),
         }
         let steps = self
             .batch

@@ -361,27 +361,15 @@ fn learned_probe_policy_trains_checkpoints_and_resumes_bit_identically() {
     config.agent.probe_hidden = Some(vec![4]);
     config.train.probe_entropy = 0.01;
     config.validate().unwrap();
-    let probe_params = |t: &Trainer| t.agent.probe_net().as_ref().unwrap().flat_params();
-    let mut whole = Trainer::new(config.clone(), 4);
-    let start = probe_params(&whole);
-    for _ in 0..12 {
-        whole.update().unwrap();
-    }
+    let probe_params = |t: &Trainer| t.agent.probe_net().unwrap().flat_params();
+    let start = probe_params(&Trainer::new(config.clone(), 4));
+    let (whole, resumed) = whole_and_resumed(config.clone(), 4);
     assert_ne!(
         probe_params(&whole),
         start,
         "the probe network did not learn"
     );
     assert!(whole.networks().iter().any(|(n, _)| *n == "probe-policy"));
-    let mut first = Trainer::new(config.clone(), 4);
-    for _ in 0..5 {
-        first.update().unwrap();
-    }
-    let json = serde_json::to_string(&Checkpoint::of(&first, None)).unwrap();
-    let mut resumed = Checkpoint::from_json(&json).unwrap().trainer().unwrap();
-    for _ in 0..7 {
-        resumed.update().unwrap();
-    }
     assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
 
     // With no weight on its term (and no entropy bonus) the probe network gets no gradient.
