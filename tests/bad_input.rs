@@ -230,7 +230,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             with(r#""agent": {"method": "maml", "reencode_every": 5}"#),
-            "agent.reencode_every: a MAML run has no context to re-encode",
+            "agent.reencode_every: unknown field for agent.method \"maml\" (a field of \"context\" and \"flap\")",
         ),
         (
             with(r#""train": {"algorithm": "ppo", "baseline_loo": true}"#),
@@ -238,23 +238,23 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             with(r#""agent": {"rl2_hidden": 16}"#),
-            "agent.rl2_hidden: 16 is RL²'s GRU width, and agent.method is \"context\"",
+            "agent.rl2_hidden: unknown field for agent.method \"context\" (a field of \"rl2\")",
         ),
         (
             with(r#""agent": {"method": "rl2", "encoder": "set"}"#),
-            "agent.encoder: does not apply to agent.method = \"rl2\"",
+            "agent.encoder: unknown field for agent.method \"rl2\"",
         ),
         (
             with(r#""agent": {"method": "rl2", "conditioning": "film-output"}"#),
-            "agent.conditioning: does not apply",
+            "agent.conditioning: unknown field for agent.method \"rl2\"",
         ),
         (
             with(r#""agent": {"method": "rl2", "probe_policy": "learned"}"#),
-            "agent.probe_policy: does not apply",
+            "agent.probe_policy: unknown field for agent.method \"rl2\"",
         ),
         (
             with(r#""agent": {"method": "rl2"}, "train": {"decoder_weight": 1.0}"#),
-            "train.decoder_weight: does not apply to agent.method = \"rl2\"",
+            "train.decoder_weight: unknown field for agent.method \"rl2\"",
         ),
         (
             with(r#""agent": {"method": "reptile"}"#),
@@ -278,19 +278,19 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             with(r#""agent": {"method": "maml", "context": "oracle"}"#),
-            "agent.context: \"oracle\"",
+            "agent.context: unknown field for agent.method \"maml\"",
         ),
         (
             with(r#""agent": {"method": "maml", "conditioning": "film-output"}"#),
-            "agent.conditioning",
+            "agent.conditioning: unknown field for agent.method \"maml\"",
         ),
         (
             with(r#""agent": {"method": "maml"}, "train": {"decoder_weight": 1}"#),
-            "train.decoder_weight",
+            "train.decoder_weight: unknown field for agent.method \"maml\"",
         ),
         (
             with(r#""train": {"inner_steps": 3}"#),
-            "train.inner_steps: only agent.method \"maml\"",
+            "train.inner_steps: unknown field for agent.method \"context\" (a field of \"maml\")",
         ),
         (
             with(r#""train": {"context_warmup_updates": 5, "context_warmup_steps": 3}"#),

@@ -242,10 +242,13 @@ fn train_eval_ablate_write_parseable_outputs() {
     let ablate_context_free = |name: &str, sets: &[&str]| {
         let out = tmp.path().join("runs").join(name);
         let mut args = vec!["train", "-c", cfg.to_str().unwrap(), "-q"];
-        for s in sets
-            .iter()
-            .chain(&["agent.context=none", "train.max_episodes=12"])
-        {
+        // (MAML has no `agent.context`: it is context-free by construction.)
+        let context: &[&str] = if name == "maml" {
+            &[]
+        } else {
+            &["agent.context=none"]
+        };
+        for s in sets.iter().chain(context).chain(&["train.max_episodes=12"]) {
             args.extend(["--set", s]);
         }
         args.extend(["--out", out.to_str().unwrap()]);

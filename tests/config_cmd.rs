@@ -78,6 +78,20 @@ fn config_show_is_what_train_records_in_model_json() {
             // `train.sac.tau`: the whole subsection `train.sac` is left out at its defaults.
             let parts: Vec<&str> = f.path.split('.').collect();
             let (section, key) = (parts[0], parts[1]);
+            if !of_method(&shown, section, key) {
+                // Another method's field: neither shown nor recorded.
+                assert!(
+                    shown[section].get(key).is_none(),
+                    "{file} {sets:?}: {}",
+                    f.path
+                );
+                assert!(
+                    recorded[section].get(key).is_none(),
+                    "{file} {sets:?}: {}",
+                    f.path
+                );
+                continue;
+            }
             if recorded[section].get(key).is_none() {
                 let default: Value = serde_json::from_str(&f.default).unwrap();
                 let value = parts[1..].iter().fold(&shown[section], |v, k| &v[*k]);
@@ -103,8 +117,14 @@ fn config_show_is_what_train_records_in_model_json() {
         }) {
             let mut parts = f.path.split('.');
             let section = parts.next().unwrap();
+            let key = f.path.split('.').nth(1).unwrap();
             let value = parts.try_fold(&shown[section], |v, k| v.get(k));
-            assert!(value.is_some(), "{file}: {} missing", f.path);
+            assert_eq!(
+                value.is_some(),
+                of_method(&shown, section, key),
+                "{file} {sets:?}: {} shown for another method, or missing",
+                f.path
+            );
         }
     }
     // What `show` printed for a --set is the value set.
@@ -218,4 +238,10 @@ fn config_fields_lists_every_accepted_field() {
         assert!(markdown.contains(&format!("| `{path}` |")), "{path}");
     }
     assert!(ls(d).is_empty(), "config fields wrote something");
+}
+
+/// Whether `section.key` is a field of the shown config's method.
+fn of_method(shown: &Value, section: &str, key: &str) -> bool {
+    let method = shown["agent"]["method"].as_str().unwrap();
+    metarl::config::method_fields::owners(section, key).is_none_or(|o| o.contains(&method))
 }

@@ -283,17 +283,19 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let config = data.join(format!("v2_{kind}_config.json"));
         let fresh = format!("fresh-{kind}");
-        let o = metarl(
-            d,
-            &[
-                "train",
-                "--config",
-                config.to_str().unwrap(),
-                "--out",
-                &fresh,
-                "-q",
-            ],
-        );
+        let mut args = vec![
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            &fresh,
+            "-q",
+        ];
+        if kind == "maml" {
+            // Written when MAML accepted (and ignored) an encoder's widths: no field of it now.
+            args.extend(["--set", "agent.encoder_hidden=null"]);
+        }
+        let o = metarl(d, &args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let resumed = model_bytes(&d.join(&old).join("model.json"));
         assert!(

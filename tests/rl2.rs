@@ -177,7 +177,7 @@ fn rl2_on_the_command_line() {
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains("agent.encoder: does not apply"),
+        stderr(&o).contains("agent.encoder: unknown field for agent.method \"rl2\""),
         "{}",
         stderr(&o)
     );

@@ -198,7 +198,7 @@ mod tests {
     pub(crate) fn maml_config() -> Config {
         let mut c = Config::from_json(
             r#"{"train_variants": [{"name": "a"}, {"name": "rev", "params": {"force_mag": -10}}],
-                "agent": {"method": "maml", "policy_hidden": [8], "encoder_hidden": [4]},
+                "agent": {"method": "maml", "policy_hidden": [8]},
                 "train": {"inner_steps": 2, "inner_lr": 0.05, "inner_episodes": 3}}"#,
         )
         .unwrap();

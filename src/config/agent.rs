@@ -242,56 +242,13 @@ impl AgentConfig {
         (self.method == Method::Rl2).then(|| self.rl2_hidden.unwrap_or(DEFAULT_RL2_HIDDEN))
     }
 
-    /// RL² has no encoder, `z`, conditioning or probe network: every field that shapes them
-    /// must keep its default (the value is refused, naming the field, rather than ignored).
-    /// `policy_hidden` and `activation` shape RL²'s head; `probe_steps` its probe.
-    fn validate_rl2(&self) -> std::result::Result<(), String> {
-        let d = AgentConfig::default();
-        let h = self.rl2_hidden.unwrap_or(DEFAULT_RL2_HIDDEN);
-        at_least_one("agent.rl2_hidden", h)?;
-        at_most("agent.rl2_hidden", h, 4096)?;
-        let unused = [
-            ("encoder", self.encoder != d.encoder),
-            ("encoder_hidden", self.encoder_hidden != d.encoder_hidden),
-            (
-                "encoder_activation",
-                self.encoder_activation != d.encoder_activation,
-            ),
-            (
-                "encoder_head_init",
-                self.encoder_head_init != d.encoder_head_init,
-            ),
-            ("latent_dim", self.latent_dim != d.latent_dim),
-            ("z_squash", self.z_squash != d.z_squash),
-            ("conditioning", self.conditioning != d.conditioning),
-            ("film_gain", self.film_gain != d.film_gain),
-            ("context", self.context != d.context),
-            ("probe_policy", self.probe_policy != d.probe_policy),
-            ("probe_hidden", self.probe_hidden.is_some()),
-            ("probe_features", self.probe_features != d.probe_features),
-            ("reencode_every", self.reencode_every != d.reencode_every),
-        ];
-        if let Some((field, _)) = unused.iter().find(|(_, set)| *set) {
-            return Err(format!(
-                "agent.{field}: does not apply to agent.method = \"rl2\" (a GRU over the probe \
-                 and the episode, no encoder, z or conditioning); remove it, or start the agent \
-                 section afresh with --set 'agent={{\"method\": \"rl2\"}}'"
-            ));
-        }
-        Ok(())
-    }
-
     /// Sizes in range and the networks within [`MAX_PARAMS`].
     pub fn validate(&self) -> std::result::Result<(), String> {
         let a = self;
-        if a.method == Method::Rl2 {
-            a.validate_rl2()?;
-        } else if let Some(h) = a.rl2_hidden {
-            return Err(format!(
-                "agent.rl2_hidden: {h} is RL²'s GRU width, and agent.method is \"{}\"; \
-                 set agent.method = \"rl2\" or remove rl2_hidden",
-                a.method.as_str()
-            ));
+        // Which fields a method has is checked while parsing (`super::method_fields`).
+        if let Some(h) = a.rl2_width() {
+            at_least_one("agent.rl2_hidden", h)?;
+            at_most("agent.rl2_hidden", h, 4096)?;
         }
         at_least_one("agent.probe_steps", a.probe_steps)?;
         at_most("agent.probe_steps", a.probe_steps, 1000)?;
@@ -299,11 +256,6 @@ impl AgentConfig {
         at_most("agent.latent_dim", a.latent_dim, 1024)?;
         positive("agent.encoder_head_init", a.encoder_head_init)?;
         positive("agent.film_gain", a.film_gain)?;
-        if a.reencode_every > 0 && a.method == Method::Maml {
-            return Err(
-                "agent.reencode_every: a MAML run has no context to re-encode; set it to 0".into(),
-            );
-        }
         if a.reencode_every > 0 && a.context != ContextKind::Learned {
             return Err(format!(
                 "agent.reencode_every: {} re-encodes a learned context from the episode's own \
@@ -311,39 +263,6 @@ impl AgentConfig {
                 a.reencode_every,
                 a.context.as_str()
             ));
-        }
-        if a.method == Method::Maml {
-            // MAML's policy is context-free: z ≡ 0 and no probe. A context or probe setting
-            // that would change what is learned is refused; the encoder's shape is ignored.
-            if a.context == ContextKind::Oracle {
-                return Err(
-                    "agent.context: \"oracle\" gives the policy the true parameters, and \
-                            agent.method \"maml\" adapts a context-free policy; use \"none\" \
-                            (or leave it out)"
-                        .into(),
-                );
-            }
-            if a.probe_policy != ProbePolicy::Random {
-                return Err(
-                    "agent.probe_policy: agent.method \"maml\" runs no probe; leave \
-                            probe_policy out"
-                        .into(),
-                );
-            }
-            if a.reencode_every > 0 {
-                return Err(format!(
-                    "agent.reencode_every: {} re-encodes a context, and agent.method \"maml\" \
-                     has none; set it to 0",
-                    a.reencode_every
-                ));
-            }
-            if a.conditioning != Conditioning::Concat {
-                return Err(
-                    "agent.conditioning: FiLM is conditioning on z, and agent.method \
-                            \"maml\" has z ≡ 0; leave conditioning out"
-                        .into(),
-                );
-            }
         }
         if a.conditioning == Conditioning::Film && a.policy_hidden.is_empty() {
             return Err("agent.conditioning: \"film\" modulates hidden layers, and \

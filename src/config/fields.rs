@@ -69,7 +69,7 @@ fn rows() -> Vec<Row> {
         field!(seed, "seed of every random draw (`train --seed` overrides it)"),
         // env, train_variants and unseen_variants: see `fields`.
         field!(agent.method, "\"context\": this system (a probe, an encoder, a policy on [s, z]); \"rl2\": the RL² baseline (one GRU over probe and episode); \"maml\": a context-free policy meta-trained by first-order MAML; \"flap\": FLAP (a shared body, one output layer per training variant, an adapter that predicts the layer from the probe; needs conditioning \"head\" and the set encoder, trains by REINFORCE)"),
-        field!(agent.rl2_hidden, min 1, "RL²'s GRU width, 1–4096 (null: 32); only with method \"rl2\""),
+        field!(agent.rl2_hidden, min 1, "RL²'s GRU width, 1–4096 (null: 32)"),
         field!(agent.probe_steps, min 1, "transitions in the probe that starts every episode, 1–1000"),
         field!(agent.latent_dim, min 1, "size of the context z, 1–1024 (with conditioning \"head\", the output layer's size)"),
         field!(agent.encoder_hidden, min 1, "encoder hidden widths (set, pearl: the per-transition MLP's, the last one pooled; gru: an MLP on each transition, the last width the GRU's)"),
@@ -129,7 +129,7 @@ fn rows() -> Vec<Row> {
         field!(train.eval_gate, "skip an early-stopping evaluation unless every variant's batch mean return reaches this"),
         field!(train.solve_streak, min 1, "consecutive passing early-stopping evaluations needed to stop"),
         field!(train.checkpoint_every, "updates between periodic checkpoints (0: none; an interrupt always checkpoints)"),
-        field!(train.inner_steps, min 1, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes; only with method \"maml\""),
+        field!(train.inner_steps, min 1, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes"),
         field!(train.inner_lr, "MAML: step size of the inner SGD steps"),
         field!(train.inner_episodes, min 1, "MAML: episodes per inner step"),
         field!(eval.trials, min 1, "episodes per variant in an evaluation, 1–100000"),
@@ -152,11 +152,21 @@ pub fn fields() -> Vec<Field> {
                 .iter()
                 .try_fold(&defaults, |v, key| v.get(*key))
                 .is_none();
+        let mut meaning = r.meaning.to_string();
+        if let Some(owners) = r
+            .path
+            .get(1)
+            .and_then(|k| super::method_fields::owners(r.path[0], k))
+        {
+            // Another method's field is an unknown field: say whose it is.
+            let m: Vec<String> = owners.iter().map(|m| format!("\"{m}\"")).collect();
+            meaning.push_str(&format!(" (agent.method {} only)", m.join(", ")));
+        }
         Field {
             path: r.path.join("."),
             kind: with_min((r.kind)(), r.min),
             default: show_value(&default),
-            meaning: r.meaning.into(),
+            meaning,
             omitted_at_default: omitted,
         }
     };
@@ -256,7 +266,14 @@ pub fn effective_json(config: &Config) -> Value {
             continue;
         }
         let mut map = Map::new();
+        let method = config.agent.method.as_str();
         for r in section {
+            // Only the method's own fields: another method's are unknown fields for it.
+            if super::method_fields::owners(r.path[0], r.path[1])
+                .is_some_and(|o| !o.contains(&method))
+            {
+                continue;
+            }
             if r.path.len() == 2 {
                 map.insert(r.path[1].to_string(), (r.value)(config));
             } else {
@@ -270,7 +287,9 @@ pub fn effective_json(config: &Config) -> Value {
         // A field the table lacks (a test fails on it) is still shown, as recorded.
         if let Value::Object(recorded) = value {
             for (k, v) in recorded.iter() {
-                if !map.contains_key(k) {
+                let theirs =
+                    super::method_fields::owners(key, k).is_some_and(|o| !o.contains(&method));
+                if !map.contains_key(k) && !theirs {
                     map.insert(k.clone(), v.clone());
                 }
             }
@@ -300,7 +319,7 @@ pub fn effective_config(file: &std::path::Path, overrides: &[String]) -> crate::
 
 /// What `model.json` records as a config: its serde serialisation.
 fn recorded(config: &Config) -> Value {
-    serde_json::to_value(config).expect("a config serialises")
+    super::method_fields::recorded(config)
 }
 
 /// A config of defaults: the one field without a default given.

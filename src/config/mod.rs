@@ -11,6 +11,7 @@ mod check;
 pub mod eval;
 pub mod fields;
 mod flap;
+pub mod method_fields;
 mod parse;
 pub mod sac;
 pub mod train;
@@ -166,6 +167,10 @@ impl Config {
                 "expected a JSON object with `train_variants`, found `{}`",
                 trimmed.chars().take(20).collect::<String>()
             ));
+        }
+        // A field of another method first: serde would call it a type error or accept it.
+        if let Ok(value) = serde_json::from_str::<serde_json::Value>(text) {
+            method_fields::check(&value)?;
         }
         let mut de = serde_json::Deserializer::from_str(text);
         let mut config: Config = serde_path_to_error::deserialize(&mut de)
@@ -342,6 +347,18 @@ mod tests {
         }
         assert!(apply_override(&mut v, "nonsense").is_err());
         assert!(apply_override(&mut v, "train_variants.5.name=x").is_err());
+        // `null` removes a field: it reads as its default, and another method's field can go.
+        apply_override(&mut v, "train.learning_rate=null").unwrap();
+        apply_override(&mut v, "agent.method=rl2").unwrap();
+        apply_override(&mut v, "agent.conditioning=null").unwrap();
+        assert!(
+            v["train"].get("learning_rate").is_none() && v["agent"].get("conditioning").is_none()
+        );
+        let rl2 = Config::from_json(&v.to_string()).unwrap();
+        assert_eq!(
+            rl2.train.learning_rate,
+            TrainConfig::default().learning_rate
+        );
         apply_override(&mut v, "train.lerning_rate=1").unwrap();
         let err = Config::from_json(&v.to_string()).unwrap_err();
         assert!(err.contains("did you mean `learning_rate`"), "{err}");

@@ -8,7 +8,8 @@ use serde::Serialize;
 use super::{suggestion, Config};
 
 /// Set `a.b.c=value` in a config's JSON: the value is read as JSON (numbers, `true`, `[64, 64]`)
-/// or else taken as a string (`film`); missing objects on the way are created.
+/// or else taken as a string (`film`); missing objects on the way are created. `null` removes
+/// the field, which then reads as its default.
 pub(super) fn apply_override(
     root: &mut serde_json::Value,
     text: &str,
@@ -44,8 +45,9 @@ pub(super) fn apply_override(
     if keys.iter().any(|k| k.is_empty() || k.contains(']')) {
         return Err(format!("`{path}` is not a dotted field path"));
     }
+    let (last, parents) = keys.split_last().expect("split gives at least one key");
     let mut at = root;
-    for (i, key) in keys.iter().enumerate() {
+    for (i, key) in parents.iter().enumerate() {
         let here = if i == 0 {
             "the config".to_string()
         } else {
@@ -67,7 +69,30 @@ pub(super) fn apply_override(
             _ => return Err(format!("{here} is not an object")),
         };
     }
-    *at = value;
+    let here = if parents.is_empty() {
+        "the config".to_string()
+    } else {
+        parents.join(".")
+    };
+    match at {
+        // `null` removes the field: it reads as its default (every optional field's is null).
+        serde_json::Value::Object(map) if value.is_null() => {
+            map.remove(*last);
+        }
+        serde_json::Value::Object(map) => {
+            map.insert(last.to_string(), value);
+        }
+        serde_json::Value::Array(items) => {
+            let index: usize = last
+                .parse()
+                .map_err(|_| format!("{here} is a list: `{last}` is not an index"))?;
+            let len = items.len();
+            *items
+                .get_mut(index)
+                .ok_or_else(|| format!("{here} has {len} items, no [{index}]"))? = value;
+        }
+        _ => return Err(format!("{here} is not an object")),
+    }
     Ok(())
 }
 

@@ -249,21 +249,8 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// The first MAML-only field set away from its default, if any.
-    pub fn maml_fields_set(&self) -> Option<&'static str> {
-        if !is_default_inner_steps(&self.inner_steps) {
-            Some("train.inner_steps")
-        } else if !is_default_inner_lr(&self.inner_lr) {
-            Some("train.inner_lr")
-        } else if !is_default_inner_episodes(&self.inner_episodes) {
-            Some("train.inner_episodes")
-        } else {
-            None
-        }
-    }
-
-    /// The MAML settings (`agent.method = "maml"`): the inner loop in range, and no setting
-    /// that trains a context (MAML has none).
+    /// The MAML settings (`agent.method = "maml"`): the inner loop in range. (The settings
+    /// that train a context are not MAML's fields: `super::method_fields`.)
     pub fn validate_maml(&self) -> std::result::Result<(), String> {
         let t = self;
         if t.inner_steps == 0 {
@@ -277,23 +264,6 @@ impl TrainConfig {
         positive("train.inner_lr", t.inner_lr)?;
         at_least_one("train.inner_episodes", t.inner_episodes)?;
         at_most("train.inner_episodes", t.inner_episodes, 1000)?;
-        for (path, w) in [
-            ("train.aux_weight", t.aux_weight),
-            ("train.decoder_weight", t.decoder_weight),
-        ] {
-            if w != 0.0 {
-                return Err(format!(
-                    "{path}: {w} trains the context, and agent.method \"maml\" has none; set it to 0"
-                ));
-            }
-        }
-        if t.context_warmup_updates > 0 && t.context_warmup_steps > 0 {
-            return Err(
-                "train.context_warmup_steps: agent.method \"maml\" has no context to warm \
-                        up; set it to 0"
-                    .into(),
-            );
-        }
         Ok(())
     }
 

@@ -110,7 +110,6 @@ impl Config {
                             \"reinforce\" only; PPO's value head reads (s, z) and RL² has no z"
                     .into());
             }
-            self.validate_rl2_train()?;
         }
         if self.agent.method == Method::Maml {
             if self.train.algorithm == AlgorithmKind::Ppo {
@@ -119,18 +118,17 @@ impl Config {
                     .into());
             }
             self.train.validate_maml()?;
-        } else if let Some(path) = self.train.maml_fields_set() {
-            return Err(format!(
-                "{path}: only agent.method \"maml\" has an inner loop; set agent.method = \"maml\" \
-                 or remove {path}"
-            ));
         }
         self.eval.validate(&self.variants(true, true), &base)
     }
 
     /// A config stored before [`Config::validate_applicable_weights`] may hold a weight that
-    /// had no effect; it reads as its default (the same run, bit for bit).
+    /// had no effect, or a field of another method; it reads as its default (the same run,
+    /// bit for bit).
     pub fn reset_inapplicable_weights(&mut self) {
+        // Another method's fields (stored before they were unknown fields for this one).
+        let own = super::method_fields::recorded(self);
+        *self = serde_json::from_value(own).expect("a recorded config reads back");
         let d = TrainConfig::default();
         if self.agent.encoder != EncoderKind::Pearl {
             self.train.kl_weight = d.kl_weight;
@@ -197,32 +195,6 @@ impl Config {
                 "{field}: {what} does not take continuous actions yet, and env.kind \"{}\" \
                  has them; remove {field} (or set it to its default)",
                 kind.name()
-            )),
-            None => Ok(()),
-        }
-    }
-
-    /// RL² trains by the policy gradient alone: the context objectives, their warm-up and the
-    /// stop at `z` act on an encoder it does not have, so they are refused. (`kl_weight`,
-    /// `probe_weight` and `probe_entropy` follow [`Config::validate_applicable_weights`].)
-    fn validate_rl2_train(&self) -> std::result::Result<(), String> {
-        let t = &self.train;
-        let unused = [
-            ("aux_weight", t.aux_weight != 0.0),
-            ("decoder_weight", t.decoder_weight != 0.0),
-            ("context_warmup_updates", t.context_warmup_updates != 0),
-            ("context_warmup_steps", t.context_warmup_steps != 0),
-            ("policy_gradient_to_encoder", !t.policy_gradient_to_encoder),
-        ];
-        match unused.iter().find(|(_, set)| *set) {
-            Some((field, _)) => Err(format!(
-                "train.{field}: does not apply to agent.method = \"rl2\" (it has no encoder or \
-                 z; RL² learns by the policy gradient alone); set it to its default \
-                 (--set train.{field}={})",
-                match *field {
-                    "policy_gradient_to_encoder" => "true",
-                    _ => "0",
-                }
             )),
             None => Ok(()),
         }

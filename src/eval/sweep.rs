@@ -212,12 +212,12 @@ mod tests {
     /// assertion fails.
     #[test]
     fn a_stop_raised_mid_batch_ends_it() {
-        for method in ["\"context\"", "\"rl2\""] {
+        for method in [r#""context", "encoder_hidden": [8]"#, r#""rl2""#] {
             static STOP: AtomicBool = AtomicBool::new(false);
             STOP.store(false, Ordering::SeqCst);
             let config = Config::from_json(&format!(
                 r#"{{"train_variants": [{{"name": "a"}}],
-                    "agent": {{"method": {method}, "policy_hidden": [8], "encoder_hidden": [8]}}}}"#
+                    "agent": {{"method": {method}, "policy_hidden": [8]}}}}"#
             ))
             .unwrap();
             let agent = Agent::new(&config, 0);

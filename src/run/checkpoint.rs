@@ -47,6 +47,8 @@ pub struct Checkpoint {
     /// `metarl <version>` that wrote it.
     pub written_by: String,
     pub seed: u64,
+    /// Only the method's own fields ([`crate::config::method_fields::recorded`]).
+    #[serde(serialize_with = "crate::config::method_fields::serialize_recorded")]
     pub config: Config,
     /// The agent's networks, then the training objectives' heads.
     pub networks: Vec<NetworkParams>,

@@ -86,7 +86,20 @@ fn effective_json_is_the_config_with_defaults_filled_in() {
     assert_eq!(Config::from_json(&full.to_string()).unwrap(), c);
     assert_eq!(full["agent"]["method"], "context");
     assert_eq!(full["train"]["clip"], 0.3);
-    assert_eq!(full["train"]["inner_steps"], 1);
+    // Only the method's fields: MAML's inner loop is not the context method's.
+    assert!(full["train"].get("inner_steps").is_none(), "{full}");
+    assert!(full["agent"].get("rl2_hidden").is_none(), "{full}");
+    let maml =
+        Config::from_json(r#"{"train_variants": [{"name": "a"}], "agent": {"method": "maml"}}"#)
+            .unwrap();
+    let maml_full = effective_json(&maml);
+    assert_eq!(maml_full["train"]["inner_steps"], 1);
+    assert!(maml_full["agent"].get("encoder").is_none(), "{maml_full}");
+    assert!(
+        maml_full["train"].get("aux_weight").is_none(),
+        "{maml_full}"
+    );
+    assert_eq!(Config::from_json(&maml_full.to_string()).unwrap(), maml);
     assert_eq!(full["env"], json!({"kind": "cartpole", "max_steps": 150}));
     let recorded = recorded(&c);
     let omitted: Vec<String> = fields()

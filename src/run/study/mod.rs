@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Config, ContextKind};
+use crate::config::{method_fields, Config, ContextKind};
 use crate::error::{Error, Result};
 use crate::fsio::{names, write_atomic};
 use crate::run::seeds::{first_value_difference, SeedsPlan};
@@ -80,6 +80,21 @@ impl StudyPlan {
     /// like `train --set agent.context=<mode>`.
     pub fn mode_config(&self, mode: ContextKind) -> Result<Config> {
         let mut config = self.config.clone();
+        let method = config.agent.method;
+        if method_fields::owners("agent", "context").is_some_and(|o| !o.contains(&method.as_str()))
+            && mode != ContextKind::Learned
+        {
+            // RL² and MAML have no `agent.context`: their one mode is the method itself.
+            return Err(Error::Config {
+                path: PathBuf::from(&self.config_path),
+                message: format!(
+                    "agent.context: agent.method \"{}\" has no context modes, so its study has \
+                     one, `--contexts learned` (the context-free bound is a study of the context \
+                     method)",
+                    method.as_str()
+                ),
+            });
+        }
         config.agent.context = mode;
         config.validate().map_err(|e| Error::Config {
             path: PathBuf::from(&self.config_path),
@@ -410,6 +425,32 @@ mod tests {
         );
         // One mode's run is a run.
         assert!(mode_of(&study.join("none")).unwrap().is_none());
+    }
+
+    #[test]
+    fn a_method_without_agent_context_has_one_study_mode() {
+        for (method, refused) in [("rl2", true), ("maml", true), ("context", false)] {
+            let config = Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"masspole": 0.2}}}}],
+                    "agent": {{"method": "{method}"}}}}"#
+            ))
+            .unwrap();
+            let plan = StudyPlan {
+                format_version: STUDY_VERSION,
+                config_path: "c.json".into(),
+                config,
+                seeds: vec![0],
+                contexts: vec![ContextKind::Learned, ContextKind::None],
+                overrides: vec![],
+                trials: 2,
+            };
+            assert!(plan.mode_config(ContextKind::Learned).is_ok(), "{method}");
+            let none = plan.mode_config(ContextKind::None);
+            assert_eq!(none.is_err(), refused, "{method}");
+            if let Err(e) = none {
+                assert!(e.to_string().contains("--contexts learned"), "{e}");
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,188 @@
+//! Which `agent` and `train` fields each `agent.method` has. A field of another method is an
+//! *unknown field* for this one (refused while the config is parsed, naming the methods that
+//! have it), so no rule has to say "this field must keep its default here".
+//!
+//! RL² is a GRU over the probe and the episode with a head on its state: no encoder, `z`,
+//! conditioning or probe network, and it learns by the policy gradient alone. MAML adapts a
+//! context-free policy by gradient steps: no encoder or probe network either; its policy still
+//! reads a `latent_dim`-wide `z ≡ 0`, so that it is the context-free bound's network exactly.
+//! The probe's length applies to every method (every evaluation episode starts with one).
+
+/// The methods, as the config spells them.
+const METHODS: [&str; 4] = ["context", "rl2", "maml", "flap"];
+
+/// `agent` fields of the context method and FLAP only: the encoder, `z`, its conditioning and
+/// the probe's policy.
+const AGENT_CONTEXT: &[&str] = &[
+    "encoder",
+    "encoder_hidden",
+    "encoder_activation",
+    "encoder_head_init",
+    "z_squash",
+    "conditioning",
+    "film_gain",
+    "context",
+    "probe_policy",
+    "probe_hidden",
+    "probe_features",
+    "reencode_every",
+];
+
+/// `train` fields that train a context (its objectives, their warm-up, the gradient into the
+/// encoder, a learned probe's terms): the context method's and FLAP's only.
+const TRAIN_CONTEXT: &[&str] = &[
+    "aux_weight",
+    "decoder_weight",
+    "decoder_hidden",
+    "kl_weight",
+    "context_warmup_updates",
+    "context_warmup_steps",
+    "policy_gradient_to_encoder",
+    "value_trains_encoder",
+    "probe_weight",
+    "probe_entropy",
+];
+
+/// MAML's inner loop.
+const TRAIN_MAML: &[&str] = &["inner_steps", "inner_lr", "inner_episodes"];
+
+/// The methods that have field `key` of `section`; `None` for a field every method has (or
+/// one no method has: serde names those, with its "did you mean").
+pub fn owners(section: &str, key: &str) -> Option<&'static [&'static str]> {
+    match (section, key) {
+        ("agent", "rl2_hidden") => Some(&["rl2"]),
+        ("agent", "latent_dim") => Some(&["context", "maml", "flap"]),
+        ("agent", k) if AGENT_CONTEXT.contains(&k) => Some(&["context", "flap"]),
+        ("train", k) if TRAIN_CONTEXT.contains(&k) => Some(&["context", "flap"]),
+        ("train", k) if TRAIN_MAML.contains(&k) => Some(&["maml"]),
+        _ => None,
+    }
+}
+
+/// Every key of `agent` and `train` in a config's JSON `root` that its `agent.method` does not
+/// have: the first one is an error `"agent.encoder: unknown field for agent.method \"rl2\" …"`.
+/// A config whose method is not a known name is left to the parser (which names it).
+pub fn check(root: &serde_json::Value) -> std::result::Result<(), String> {
+    let method = match root.pointer("/agent/method") {
+        None => "context",
+        Some(serde_json::Value::String(m)) if METHODS.contains(&m.as_str()) => m.as_str(),
+        Some(_) => return Ok(()),
+    };
+    for section in ["agent", "train"] {
+        let Some(fields) = root.get(section).and_then(|s| s.as_object()) else {
+            continue;
+        };
+        for key in fields.keys() {
+            let Some(owners) = owners(section, key) else {
+                continue;
+            };
+            if owners.contains(&method) {
+                continue;
+            }
+            let theirs = owners
+                .iter()
+                .map(|m| format!("\"{m}\""))
+                .collect::<Vec<_>>()
+                .join(" and ");
+            return Err(format!(
+                "{section}.{key}: unknown field for agent.method \"{method}\" (a field of \
+                 {theirs}); remove it (`--set {section}.{key}=null` removes it)"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `config` as `model.json` records it: its serialisation without the fields of other
+/// methods (an RL² or MAML run records no encoder; a context run is unchanged, since the
+/// other methods' fields are left out at their defaults anyway).
+pub fn recorded(config: &super::Config) -> serde_json::Value {
+    let mut v = serde_json::to_value(config).expect("a config serialises");
+    let method = config.agent.method.as_str();
+    for section in ["agent", "train"] {
+        if let Some(fields) = v.get_mut(section).and_then(|s| s.as_object_mut()) {
+            fields.retain(|k, _| owners(section, k).is_none_or(|o| o.contains(&method)));
+        }
+    }
+    v
+}
+
+/// `#[serde(serialize_with)]` of a checkpoint's config: [`recorded`].
+pub fn serialize_recorded<S: serde::Serializer>(
+    config: &super::Config,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&recorded(config), s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn every_agent_and_train_field_is_classified_by_name() {
+        // A typo in the tables would leave a field to every method silently.
+        let agent = serde_json::to_value(crate::config::AgentConfig {
+            rl2_hidden: Some(1),
+            probe_hidden: Some(vec![1]),
+            encoder_activation: Some(crate::nn::Activation::Tanh),
+            reencode_every: 1,
+            ..Default::default()
+        })
+        .unwrap();
+        let keys: Vec<&String> = agent.as_object().unwrap().keys().collect();
+        for k in AGENT_CONTEXT.iter().chain(&["rl2_hidden", "latent_dim"]) {
+            assert!(keys.iter().any(|x| x == k), "agent.{k} is no field");
+        }
+        let train = serde_json::to_value(crate::config::TrainConfig {
+            inner_steps: 2,
+            inner_lr: 0.5,
+            inner_episodes: 3,
+            value_trains_encoder: true,
+            probe_weight: 0.5,
+            probe_entropy: 0.5,
+            ..Default::default()
+        })
+        .unwrap();
+        let keys: Vec<&String> = train.as_object().unwrap().keys().collect();
+        for k in TRAIN_CONTEXT.iter().chain(TRAIN_MAML) {
+            assert!(keys.iter().any(|x| x == k), "train.{k} is no field");
+        }
+    }
+
+    #[test]
+    fn a_field_of_another_method_is_unknown_and_its_owner_named() {
+        let err = check(&json!({"agent": {"method": "rl2", "encoder": "set"}})).unwrap_err();
+        assert!(err.starts_with("agent.encoder: unknown field for agent.method \"rl2\""));
+        assert!(err.contains("\"context\" and \"flap\""), "{err}");
+        let err =
+            check(&json!({"agent": {"method": "maml"}, "train": {"aux_weight": 0}})).unwrap_err();
+        assert!(err.starts_with("train.aux_weight: unknown field for agent.method \"maml\""));
+        let err = check(&json!({"train": {"inner_lr": 0.1}})).unwrap_err();
+        assert!(err.contains("agent.method \"context\""), "{err}");
+        assert!(err.contains("(a field of \"maml\")"), "{err}");
+        let err = check(&json!({"agent": {"rl2_hidden": 8}})).unwrap_err();
+        assert!(err.contains("(a field of \"rl2\")"), "{err}");
+        assert!(check(&json!({"agent": {"method": "maml"}, "train": {"kl_weight": 1}})).is_err());
+        assert!(check(&json!({"agent": {"method": "rl2", "latent_dim": 4}})).is_err());
+    }
+
+    #[test]
+    fn a_methods_own_and_shared_fields_pass() {
+        for ok in [
+            json!({"agent": {"method": "rl2", "rl2_hidden": 8, "policy_hidden": [8],
+                   "activation": "relu", "probe_steps": 5}, "train": {"learning_rate": 0.1}}),
+            json!({"agent": {"method": "maml", "latent_dim": 4},
+                   "train": {"inner_steps": 2, "entropy_coef": 0.01}}),
+            json!({"agent": {"encoder": "set", "latent_dim": 4},
+                   "train": {"aux_weight": 1.0, "kl_weight": 0.1}}),
+            json!({"agent": {"method": "flap", "conditioning": "head"}}),
+            // An unknown method is the parser's to name.
+            json!({"agent": {"method": "reptile", "encoder": "set"}}),
+            json!({"agent": 5}),
+        ] {
+            check(&ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        }
+    }
+}
