@@ -160,6 +160,70 @@ impl Maml {
     }
 }
 
+/// The episodes an algorithm collected itself (MAML: per task, the inner loop's and the
+/// outer loss's), for the trainer's book-keeping.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Collected {
+    /// Per training variant, the mean return of the post-adaptation (outer) episodes.
+    pub returns: Vec<f64>,
+    pub budget: Budget,
+}
+
+impl Maml {
+    /// One meta-update over `variants` (module docs, steps 1–3): per task, a stream of its
+    /// own seeded from `rng`, the inner loop from `θ`, `episodes_per_update / variants` outer
+    /// episodes at `θ'` and their gradient; the mean gradient takes one clipped Adam step on
+    /// `θ` (`learner.adam`).
+    pub fn meta_update(
+        &mut self,
+        learner: &mut super::Learner,
+        variants: &[ResolvedVariant],
+        cfg: &crate::config::TrainConfig,
+        update: usize,
+        rng: &mut Rng,
+    ) -> Result<(super::UpdateStats, Collected)> {
+        let agent = &mut *learner.agent;
+        let inner = agent
+            .adaptation()
+            .ok_or_else(|| Error::Internal("a MAML update of an agent without one".into()))?;
+        let nv = variants.len();
+        let outer = cfg.episodes_per_update / nv;
+        let theta = agent.flat_params();
+        let mut meta_grad = vec![0.0; theta.len()];
+        let mut collected = Collected {
+            returns: vec![0.0; nv],
+            budget: Budget::default(),
+        };
+        let mut loss = LossStats::default();
+        for (v, variant) in variants.iter().enumerate() {
+            // A task's draws come from a stream of its own, seeded from the training stream.
+            let mut task = rng::derive(rng.next_u64(), Purpose::Train, 0, 0);
+            agent.set_flat_params(&theta).map_err(Error::Internal)?;
+            let spent = &mut collected.budget;
+            spent.add(self.adapt(agent, variant, &mut task, &inner, update)?);
+            spent.env_steps += self.rollout(agent, variant, &mut task, outer)?;
+            spent.episodes += outer;
+            let stats = self.gradient(agent, &inner);
+            if !stats.loss.is_finite() {
+                return Err(Error::Diverged(format!(
+                    "update {update}: the loss is {}",
+                    stats.loss
+                )));
+            }
+            loss.loss += stats.loss / nv as f64;
+            loss.entropy += stats.entropy / nv as f64;
+            for (m, g) in meta_grad.iter_mut().zip(agent.flat_grads()) {
+                *m += g / nv as f64;
+            }
+            collected.returns[v] = self.batch.returns.iter().sum::<f64>() / outer as f64;
+        }
+        agent.set_flat_params(&theta).map_err(Error::Internal)?;
+        set_flat_grads(agent, &meta_grad);
+        let grad_norm = super::clip_and_step(&mut [agent], learner.adam, cfg.grad_clip, update)?;
+        Ok((super::UpdateStats { loss, grad_norm }, collected))
+    }
+}
+
 /// `θ ← θ − lr · ∇θ` with the gradients `agent` holds.
 pub fn sgd_step(agent: &mut Agent, lr: f64, update: usize) -> Result<()> {
     agent.visit_mut(&mut |p, g| {

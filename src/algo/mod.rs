@@ -1,7 +1,7 @@
 //! Learning algorithms: given a batch of episodes collected by the trainer, compute the loss,
 //! its gradients and take optimizer steps. One enum, one variant per algorithm
-//! ([`reinforce`], [`ppo`], [`sac`]), chosen by `train.algorithm`; the trainer only calls
-//! [`Algorithm::update`].
+//! ([`reinforce`], [`ppo`], [`sac`]), chosen by `train.algorithm`, and [`maml`]'s meta-update
+//! for `agent.method = "maml"`; the trainer only calls [`Algorithm::update`].
 
 pub mod maml;
 pub mod ppo;
@@ -97,11 +97,29 @@ pub enum Algorithm {
     Ppo(Box<Ppo>),
     /// SAC owns its critics, temperature and replay buffer.
     Sac(Box<sac::Sac>),
+    /// First-order MAML (`agent.method = "maml"`): collects its own episodes, per task.
+    Maml(Box<maml::Maml>),
+}
+
+/// What one update learns from.
+pub enum Experience<'a, 'b> {
+    /// The trainer's batch of `episodes_per_update` episodes (REINFORCE, PPO, SAC).
+    Batch {
+        batch: &'a mut crate::rollout::EpisodeBatch,
+        episodes: &'a EpisodeInfo<'b>,
+    },
+    /// The training variants, whose episodes the algorithm collects itself (MAML's inner and
+    /// outer loops).
+    Tasks(&'a [crate::config::ResolvedVariant]),
 }
 
 impl Algorithm {
     /// The algorithm a config asks for (the one registration point), for `agent` and `seed`.
     pub fn new(config: &crate::config::Config, agent: &Agent, seed: u64) -> Algorithm {
+        if config.agent.method == crate::config::Method::Maml {
+            // Its inner and outer losses are REINFORCE's (validated: train.algorithm).
+            return Algorithm::Maml(Box::default());
+        }
         match config.train.algorithm {
             AlgorithmKind::Reinforce => Algorithm::Reinforce(Box::default()),
             AlgorithmKind::Ppo => Algorithm::Ppo(Box::default()),
@@ -109,21 +127,39 @@ impl Algorithm {
         }
     }
 
-    /// Learn from one collected batch: gradients, clipping, optimizer step(s). `rng` is the
-    /// training stream (PPO draws its minibatch shuffles from it; REINFORCE draws nothing).
+    /// Whether [`Algorithm::update`] takes [`Experience::Tasks`] (it collects its own
+    /// episodes) rather than the trainer's batch.
+    pub fn collects_its_own_episodes(&self) -> bool {
+        matches!(self, Algorithm::Maml(_))
+    }
+
+    /// Learn from one update's experience: gradients, clipping, optimizer step(s); with the
+    /// episodes the algorithm collected itself, if it did. `rng` is the training stream (PPO
+    /// draws its minibatch shuffles from it, MAML its tasks' streams; REINFORCE draws nothing).
     pub fn update(
         &mut self,
         learner: &mut Learner,
-        batch: &mut crate::rollout::EpisodeBatch,
-        episodes: &EpisodeInfo,
+        experience: Experience,
         cfg: &crate::config::TrainConfig,
         update: usize,
         rng: &mut Rng,
-    ) -> Result<UpdateStats> {
-        match self {
-            Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update),
-            Algorithm::Ppo(p) => p.update(learner, batch, episodes, cfg, update, rng),
-            Algorithm::Sac(s) => s.update(learner, batch, update, rng),
+    ) -> Result<(UpdateStats, Option<maml::Collected>)> {
+        match (self, experience) {
+            (Algorithm::Maml(m), Experience::Tasks(variants)) => m
+                .meta_update(learner, variants, cfg, update, rng)
+                .map(|(stats, collected)| (stats, Some(collected))),
+            (Algorithm::Maml(_), Experience::Batch { .. }) | (_, Experience::Tasks(_)) => Err(
+                Error::Internal("an algorithm given the other kind of experience".into()),
+            ),
+            (algorithm, Experience::Batch { batch, episodes }) => {
+                let stats = match algorithm {
+                    Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update)?,
+                    Algorithm::Ppo(p) => p.update(learner, batch, episodes, cfg, update, rng)?,
+                    Algorithm::Sac(s) => s.update(learner, batch, update, rng)?,
+                    Algorithm::Maml(_) => unreachable!("matched above"),
+                };
+                Ok((stats, None))
+            }
         }
     }
 }

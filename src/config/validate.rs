@@ -104,12 +104,10 @@ impl Config {
                     .into(),
             );
         }
-        if self.agent.method == Method::Rl2 {
-            if self.train.algorithm == AlgorithmKind::Ppo {
-                return Err("train.algorithm: RL² (agent.method \"rl2\") trains with \
-                            \"reinforce\" only; PPO's value head reads (s, z) and RL² has no z"
-                    .into());
-            }
+        if self.agent.method == Method::Rl2 && self.train.algorithm == AlgorithmKind::Ppo {
+            return Err("train.algorithm: RL² (agent.method \"rl2\") trains with \
+                        \"reinforce\" only; PPO's value head reads (s, z) and RL² has no z"
+                .into());
         }
         if self.agent.method == Method::Maml {
             if self.train.algorithm == AlgorithmKind::Ppo {

@@ -10,7 +10,7 @@ use rand::RngCore;
 
 use super::state::{Best, Timings, TrainSummary, TrainerState, UpdateRecord};
 use crate::agent::{ActionMode, Agent, AgentCache};
-use crate::algo::{clip_and_step, Algorithm, Critic, EpisodeInfo, Learner, Warmup};
+use crate::algo::{clip_and_step, Algorithm, Critic, EpisodeInfo, Experience, Learner, Warmup};
 use crate::config::{AlgorithmKind, Config, ResolvedVariant};
 use crate::data::HiddenParams;
 use crate::error::{Error, Result};
@@ -52,8 +52,6 @@ pub struct Trainer {
     started: Option<Instant>,
     /// Timings of earlier sessions of a resumed run, then of this one.
     timings: Timings,
-    /// `agent.method = "maml"`: the inner and outer loops' buffers ([`Trainer::meta_update`]).
-    maml: crate::algo::maml::Maml,
     /// FLAP's adapter regression scratch (`dL/dẑ`).
     flap_dz: Mat,
 }
@@ -118,7 +116,6 @@ impl Trainer {
             batch: EpisodeBatch::default(),
             started: Some(Instant::now()),
             timings: Timings::default(),
-            maml: Default::default(),
             flap_dz: Mat::default(),
         }
     }
@@ -172,13 +169,11 @@ impl Trainer {
 
     /// One update: rollout, learning, book-keeping (see the module docs).
     pub fn update(&mut self) -> Result<UpdateRecord> {
-        if self.agent.adaptation().is_some() {
-            return self.meta_update();
-        }
         let b = self.config.train.episodes_per_update;
         let nv = self.variants.len();
-        // 1. Rollout.
-        let env_steps = self.rollout()?;
+        // 1. Rollout (unless the algorithm collects its own: MAML, per task).
+        let own = self.algorithm.collects_its_own_episodes();
+        let env_steps = if own { 0 } else { self.rollout()? };
 
         // 2. Learn from the batch.
         let update = self.state.updates + 1;
@@ -197,10 +192,17 @@ impl Trainer {
             variants: self.variants.len(),
             hidden: &self.hidden,
         };
-        let stats = self.algorithm.update(
+        let experience = if own {
+            Experience::Tasks(&self.variants)
+        } else {
+            Experience::Batch {
+                batch: &mut self.batch,
+                episodes: &episodes,
+            }
+        };
+        let (stats, collected) = self.algorithm.update(
             &mut learner,
-            &mut self.batch,
-            &episodes,
+            experience,
             &self.config.train,
             update,
             &mut self.state.rng,
@@ -246,12 +248,22 @@ impl Trainer {
 
         // 3. Book-keeping and, when due, an early-stopping evaluation.
         self.state.updates = update;
-        self.state.episodes += b;
-        self.state.env_steps += env_steps;
-        let mut returns = vec![0.0; nv];
-        for (i, r) in self.batch.returns.iter().enumerate() {
-            returns[i % nv] += r / (b / nv) as f64;
-        }
+        let returns = match collected {
+            Some(c) => {
+                self.state.episodes += c.budget.episodes;
+                self.state.env_steps += c.budget.env_steps;
+                c.returns
+            }
+            None => {
+                self.state.episodes += b;
+                self.state.env_steps += env_steps;
+                let mut returns = vec![0.0; nv];
+                for (i, r) in self.batch.returns.iter().enumerate() {
+                    returns[i % nv] += r / (b / nv) as f64;
+                }
+                returns
+            }
+        };
         let eval = self.maybe_evaluate(&returns)?;
         let record = UpdateRecord {
             update,
