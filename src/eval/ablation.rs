@@ -58,6 +58,14 @@ pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
     }
 }
 
+/// [`ablation_modes`] by a config's method, before an agent exists.
+pub fn method_ablation_modes(method: crate::config::Method) -> &'static [ContextMode] {
+    match method {
+        crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero],
+        _ => &ContextMode::ALL,
+    }
+}
+
 /// One evaluated (variant, context) cell, as printed and written by `eval` and `ablate`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VariantResult {

@@ -9,7 +9,10 @@ pub mod curve;
 pub mod sweep;
 pub mod trials;
 
-pub use ablation::{ablation_modes, evaluate, farthest, ContextMode, VariantResult, NO_ADAPTATION};
+pub use ablation::{
+    ablation_modes, evaluate, farthest, method_ablation_modes, ContextMode, VariantResult,
+    NO_ADAPTATION,
+};
 pub use adaptation::greedy_means_adapted;
 pub use analysis::{
     collect_contexts, context_quality, posterior_widths, Context, ContextQuality, ParamFit,

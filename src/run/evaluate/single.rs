@@ -454,10 +454,7 @@ pub fn ablate(args: &AblateRequest, obs: &dyn Observer) -> Result<()> {
                 say_context_free();
                 &[ContextMode::Learned][..]
             }
-            crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
-            crate::config::Method::Context
-            | crate::config::Method::Rl2
-            | crate::config::Method::Flap => &ContextMode::ALL[..],
+            method => crate::eval::method_ablation_modes(method),
         };
         let sel = seeds::Selection {
             kind: "ablation",

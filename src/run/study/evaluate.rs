@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::config::{Config, ContextKind, Method};
+use crate::config::{Config, ContextKind};
 use crate::error::{Error, Result};
 use crate::eval::{self, ContextMode};
 use crate::fsio::{names, DirLock};
@@ -112,10 +112,7 @@ pub(super) fn evaluate(
             None
         } else {
             let pick = |c: &Config| (c.variants(true, true), c.variants(true, true));
-            let contexts = match config.agent.method {
-                Method::Maml => &[ContextMode::Learned, ContextMode::Zero][..],
-                Method::Context | Method::Rl2 | Method::Flap => &ContextMode::ALL[..],
-            };
+            let contexts = crate::eval::method_ablation_modes(config.agent.method);
             let sel = Selection {
                 kind: "ablation",
                 contexts,
