@@ -127,3 +127,55 @@ impl Params for DynamicsDecoder {
         self.net.visit(f);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Purpose;
+
+    /// The loss's value by hand: with every parameter 0.5 and a state and `z` of zeros, the
+    /// net outputs f = g = 0.5, so Δ̂ = 0.5 + 0.5·a (1 for a push right, 0 left), and the loss
+    /// is w/R Σ (Δ̂ − Δ)² over the R probe transitions against each one's own Δ. (The
+    /// gradient check cannot see a wrong target or scale: they are self-consistent.)
+    #[test]
+    fn the_loss_is_the_mean_squared_error_against_each_transitions_own_change() {
+        let mut rng = crate::rng::derive(0, Purpose::Init, 0, 0);
+        let mut dec = DynamicsDecoder::new(1, &[], Activation::Tanh, 2.0, &mut rng);
+        dec.net.visit_mut(&mut |p, _| p.fill(0.5));
+        // Two episodes of two transitions: [state = 0, action, Δ].
+        let steps: [[f64; 5]; 4] = [
+            [1.0, 1.0, 2.0, 3.0, 4.0],
+            [-1.0, 0.0, -1.0, 0.5, 2.0],
+            [-1.0, 0.25, 0.0, 0.0, 0.0],
+            [1.0, 1.0, 1.0, 1.0, 1.0],
+        ];
+        let mut probes = Mat::zeros(2, 2 * FEATURES_PER_STEP);
+        for (i, s) in steps.iter().enumerate() {
+            let at = (i % 2) * FEATURES_PER_STEP;
+            probes.row_mut(i / 2)[at + STATE..at + FEATURES_PER_STEP].copy_from_slice(s);
+        }
+        let (z, hidden) = (Mat::zeros(2, 1), Mat::zeros(2, 0));
+        let batch = ContextBatch {
+            z: &z,
+            variant: &[0, 0],
+            hidden: &hidden,
+            probes: &probes,
+            posterior: None,
+        };
+        let mut grad = ContextGrad {
+            dz: Mat::zeros(2, 1),
+            dmu: Mat::default(),
+            dsigma: Mat::default(),
+        };
+        let by_hand: f64 = steps
+            .iter()
+            .map(|s| {
+                let pred = 0.5 + 0.5 * s[0];
+                s[1..].iter().map(|d| (pred - d).powi(2)).sum::<f64>()
+            })
+            .sum();
+        assert_eq!(by_hand, 19.3125);
+        let loss = dec.loss_and_backward(&batch, &mut grad);
+        assert!((loss - 2.0 / 4.0 * by_hand).abs() < 1e-12, "{loss}");
+    }
+}

@@ -437,3 +437,37 @@ fn a_context_free_policy_does_not_depend_on_the_encoder_settings() {
     assert!(init.windows(2).all(|w| w[0] == w[1]), "learned, at init");
     assert_ne!(trained[0], init[0], "training moved the policy");
 }
+
+/// The best parameters are those of the best early-stopping score so far (the minimum over
+/// variants of the greedy means), not the latest or the worst.
+#[test]
+fn the_best_parameters_follow_the_highest_evaluation_score() {
+    let mut c = small_config();
+    c.train.eval_every = 1;
+    c.train.eval_gate = f64::NEG_INFINITY;
+    c.eval.trials = 2;
+    c.eval.threshold = 1e9; // never solved: every update evaluates
+    let mut t = Trainer::new(c, 3);
+    let mut scores = Vec::new();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for _ in 0..8 {
+        let record = t.update().unwrap();
+        let means = record.eval.expect("an evaluation every update");
+        let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
+        if best.as_ref().is_none_or(|(s, _)| score > *s) {
+            best = Some((score, t.agent.flat_params()));
+        }
+        scores.push(score);
+    }
+    // The scores must differ for the test to tell the best from the latest or the worst.
+    let (lo, hi) = scores
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| {
+            (a.min(s), b.max(s))
+        });
+    assert!(lo < hi, "scores {scores:?}");
+    let (score, params) = best.unwrap();
+    let stored = t.state.best.as_ref().unwrap();
+    assert_eq!(stored.score, hi, "scores {scores:?}");
+    assert_eq!((stored.score, &stored.agent), (score, &params));
+}

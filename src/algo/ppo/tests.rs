@@ -396,7 +396,13 @@ fn a_truncated_episode_bootstraps_from_the_value_of_its_last_next_state() {
     config.env.set("max_steps", 8.0);
     let mut t = Trainer::new(config, 2);
     let critic = t.value.clone().unwrap();
-    t.update().unwrap();
+    let record = t.update().unwrap();
+    // train.csv's grad_norm: the mean of the minibatch steps' norms, so positive.
+    assert!(
+        record.grad_norm > 0.0 && record.grad_norm.is_finite(),
+        "{}",
+        record.grad_norm
+    );
     let Algorithm::Ppo(ppo) = &t.algorithm else {
         panic!("a PPO trainer");
     };
