@@ -229,7 +229,7 @@ impl Ppo {
         for _ in 0..cfg.ppo_epochs {
             self.order.shuffle(rng);
             for k in 0..m {
-                let chunk = &self.order[k * b / m..(k + 1) * b / m];
+                let chunk = minibatch(&self.order, k, m);
                 self.mb.gather(
                     batch,
                     episodes,
@@ -294,6 +294,13 @@ impl Ppo {
             grad_norm: grad_norm / k,
         })
     }
+}
+
+/// Minibatch `k` of `m` over the shuffled episode `order`: the `k`-th of `m` consecutive
+/// slices, sizes within one of each other, together every episode once.
+fn minibatch(order: &[usize], k: usize, m: usize) -> &[usize] {
+    let b = order.len();
+    &order[k * b / m..(k + 1) * b / m]
 }
 
 /// Buffers for [`ppo_loss_and_backward`].

@@ -471,3 +471,52 @@ fn the_best_parameters_follow_the_highest_evaluation_score() {
     assert_eq!(stored.score, hi, "scores {scores:?}");
     assert_eq!((stored.score, &stored.agent), (score, &params));
 }
+
+/// The context warm-up takes its extra objective-only steps: with it, the encoder ends the
+/// first update elsewhere than without it, and the policy exactly where it would (the warm-up
+/// neither steps the policy nor draws from the training stream).
+#[test]
+fn the_warm_up_moves_the_encoder_and_not_the_policy() {
+    let run = |steps: usize| {
+        let mut c = small_config();
+        c.train.aux_weight = 1.0;
+        c.train.context_warmup_updates = 1;
+        c.train.context_warmup_steps = steps;
+        let mut t = Trainer::new(c, 4);
+        t.update().unwrap();
+        let encoder = t.agent.encoder().unwrap().flat_params();
+        (encoder, t.agent.policy().flat_params(), t.state.rng.clone())
+    };
+    let (enc_off, policy_off, rng_off) = run(0);
+    let (enc_on, policy_on, rng_on) = run(3);
+    assert_ne!(enc_on, enc_off, "the warm-up moved the encoder");
+    assert_eq!(policy_on, policy_off);
+    assert_eq!(rng_on, rng_off);
+}
+
+/// A run that never solves ends with its best parameters (the best stop-evaluation score's),
+/// not its last; each evaluation is counted.
+#[test]
+fn an_unsolved_run_ends_with_its_best_parameters() {
+    let mut c = small_config();
+    c.train.eval_every = 1;
+    c.train.eval_gate = f64::NEG_INFINITY;
+    c.train.max_episodes = 24;
+    c.eval.trials = 2;
+    c.eval.threshold = 1e9;
+    let mut t = Trainer::new(c, 3);
+    let mut last = Vec::new();
+    t.run(&mut |t, _| {
+        last = t.agent.flat_params();
+        Ok(())
+    })
+    .unwrap();
+    assert!(!t.state.solved);
+    assert_eq!(t.state.evals, 6, "one evaluation per update");
+    let best = &t.state.best.as_ref().unwrap().agent;
+    assert_ne!(
+        *best, last,
+        "the best is not the last here: the test would see nothing"
+    );
+    assert_eq!(t.agent.flat_params(), *best);
+}

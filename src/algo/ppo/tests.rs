@@ -503,3 +503,19 @@ fn ppo_resumes_bit_identically_with_its_value_head() {
     assert_eq!(adam.t, 8 * 4 * 2, "one value step per minibatch");
     assert_eq!(Checkpoint::of(&whole, None), Checkpoint::of(&resumed, None));
 }
+
+/// An epoch's minibatches partition the shuffled episodes: every episode once, in order,
+/// sizes within one of each other (b = 10 in 4: 2, 3, 2, 3).
+#[test]
+fn an_epochs_minibatches_are_every_episode_once() {
+    let order: Vec<usize> = vec![7, 2, 9, 0, 4, 1, 8, 3, 6, 5];
+    for m in 1..=order.len() {
+        let chunks: Vec<&[usize]> = (0..m).map(|k| minibatch(&order, k, m)).collect();
+        assert_eq!(chunks.concat(), order, "m = {m}");
+        let sizes: Vec<usize> = chunks.iter().map(|c| c.len()).collect();
+        let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+        assert!(hi - lo <= 1 && *lo >= 1, "m = {m}: {sizes:?}");
+    }
+    let sizes: Vec<usize> = (0..4).map(|k| minibatch(&order, k, 4).len()).collect();
+    assert_eq!(sizes, [2, 3, 2, 3]);
+}

@@ -1,6 +1,6 @@
 use super::loss::{
-    actor_loss_and_backward, critic_loss_and_backward, soft_targets, soft_update, temperature_grad,
-    ActionInput, LossWorkspace, Transitions,
+    actor_loss_and_backward, critic_loss_and_backward, soft_targets, temperature_grad, ActionInput,
+    LossWorkspace, Transitions,
 };
 use super::*;
 use crate::algo::Algorithm;
@@ -286,9 +286,13 @@ fn the_targets_follow_the_critics_by_tau() {
     s.gradient_step(&mut agent, &mut Rng::seed_from_u64(3), 1)
         .unwrap();
     for (k, old) in before.iter().enumerate() {
-        let mut want = old.clone();
-        soft_update(&mut want, &s.critics[k], 0.25);
-        assert_eq!(flat(&want), flat(&s.targets[k]));
+        // θ̄ ← τ θ + (1 − τ) θ̄, by hand (not through soft_update, which this tests).
+        let want: Vec<f64> = flat(old)
+            .iter()
+            .zip(flat(&s.critics[k]))
+            .map(|(&target, online)| 0.25 * online + (1.0 - 0.25) * target)
+            .collect();
+        assert_eq!(want, flat(&s.targets[k]));
         assert_ne!(flat(old), flat(&s.targets[k]), "the target moved");
     }
 }
