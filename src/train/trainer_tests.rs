@@ -520,3 +520,50 @@ fn an_unsolved_run_ends_with_its_best_parameters() {
     );
     assert_eq!(t.agent.flat_params(), *best);
 }
+
+/// What train.csv reports per update, for every algorithm: the policy's mean entropy per step
+/// (in (0, ln 2] for CartPole's two actions), the mean gradient norm (> 0) and a finite loss
+/// — means over the update's steps (SAC's gradient steps, PPO's minibatches, MAML's tasks),
+/// not sums or differences of them.
+#[test]
+fn every_algorithm_reports_a_mean_entropy_and_gradient_norm() {
+    for (name, set) in [
+        ("reinforce", r#"{}"#),
+        ("ppo", r#"{"algorithm": "ppo"}"#),
+        (
+            "sac",
+            r#"{"algorithm": "sac", "sac": {"learning_starts": 20, "batch_size": 8, "replay_size": 1000}}"#,
+        ),
+        ("maml", r#"{"inner_steps": 1, "inner_episodes": 2}"#),
+    ] {
+        let agent = if name == "maml" {
+            r#"{"method": "maml", "policy_hidden": [6]}"#
+        } else {
+            r#"{"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5], "policy_hidden": [6]}"#
+        };
+        let c = Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"masspole": 0.3}}}}],
+                "agent": {agent}, "train": {set}}}"#
+        ))
+        .unwrap();
+        c.validate().unwrap();
+        let mut t = Trainer::new(c, 1);
+        for _ in 0..4 {
+            let r = t.update().unwrap();
+            if name == "sac" && r.grad_norm == 0.0 {
+                continue; // before learning_starts: no gradient step yet
+            }
+            let ln2 = std::f64::consts::LN_2;
+            assert!(r.entropy > 0.0 && r.entropy <= ln2 + 1e-12, "{name}: {r:?}");
+            assert!(
+                r.grad_norm > 0.0 && r.grad_norm.is_finite(),
+                "{name}: {r:?}"
+            );
+            assert!(r.loss.is_finite(), "{name}: {r:?}");
+        }
+        assert!(
+            t.state.history.iter().any(|r| r.grad_norm > 0.0),
+            "{name}: stepped"
+        );
+    }
+}
