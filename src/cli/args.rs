@@ -76,7 +76,8 @@ pub enum ConfigCommand {
     /// List every config field: its path (as `--set` takes it), type, default and meaning.
     /// Generated from the code; docs/configs.md holds the same table.
     Fields(FieldsArgs),
-    /// Print FILE's effective config as JSON, after any --set, with every default filled in:
+    /// Print FILE's effective config as JSON, after any --set, with every default of its
+    /// agent.method's fields filled in:
     /// what `metarl train` would record in model.json (which leaves out the fields marked †
     /// by `config fields` while they hold their defaults). Checked as `train` checks it.
     Show(ShowArgs),
@@ -169,9 +170,10 @@ pub struct StudyArgs {
     /// Study directory [default: runs/study-<config name>].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Context modes to train and compare (values of agent.context), comma-separated.
-    #[arg(long, value_name = "MODE,...", default_value = "learned,none,oracle")]
-    pub contexts: String,
+    /// Context modes to train and compare (values of agent.context), comma-separated
+    /// [default: learned,none,oracle; for RL² and MAML, which have no agent.context, learned].
+    #[arg(long, value_name = "MODE,...")]
+    pub contexts: Option<String>,
     /// Worker threads for training the seeds, at least 1 [default: the number of cores].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,

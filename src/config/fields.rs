@@ -12,6 +12,7 @@
 use serde::de::DeserializeOwned;
 use serde_json::{json, Map, Value};
 
+use super::method_fields::{of_another, recorded};
 use super::Config;
 use crate::env::{CartPoleParams, ParamKind, PARAMS};
 
@@ -269,9 +270,7 @@ pub fn effective_json(config: &Config) -> Value {
         let method = config.agent.method.as_str();
         for r in section {
             // Only the method's own fields: another method's are unknown fields for it.
-            if super::method_fields::owners(r.path[0], r.path[1])
-                .is_some_and(|o| !o.contains(&method))
-            {
+            if of_another(r.path[0], r.path[1], method) {
                 continue;
             }
             if r.path.len() == 2 {
@@ -287,9 +286,7 @@ pub fn effective_json(config: &Config) -> Value {
         // A field the table lacks (a test fails on it) is still shown, as recorded.
         if let Value::Object(recorded) = value {
             for (k, v) in recorded.iter() {
-                let theirs =
-                    super::method_fields::owners(key, k).is_some_and(|o| !o.contains(&method));
-                if !map.contains_key(k) && !theirs {
+                if !map.contains_key(k) && !of_another(key, k, method) {
                     map.insert(k.clone(), v.clone());
                 }
             }
@@ -315,11 +312,6 @@ pub fn effective_config(file: &std::path::Path, overrides: &[String]) -> crate::
     let path = Config::resolve_path(file);
     let config = Config::load_with(&path, overrides)?;
     Ok(effective_json(&config))
-}
-
-/// What `model.json` records as a config: its serde serialisation.
-fn recorded(config: &Config) -> Value {
-    super::method_fields::recorded(config)
 }
 
 /// A config of defaults: the one field without a default given.

@@ -8,9 +8,6 @@
 //! reads a `latent_dim`-wide `z ≡ 0`, so that it is the context-free bound's network exactly.
 //! The probe's length applies to every method (every evaluation episode starts with one).
 
-/// The methods, as the config spells them.
-const METHODS: [&str; 4] = ["context", "rl2", "maml", "flap"];
-
 /// `agent` fields of the context method and FLAP only: the encoder, `z`, its conditioning and
 /// the probe's policy.
 const AGENT_CONTEXT: &[&str] = &[
@@ -59,35 +56,92 @@ pub fn owners(section: &str, key: &str) -> Option<&'static [&'static str]> {
     }
 }
 
+/// Whether `section.key` is a field of another method than `method` (an unknown field for it).
+pub fn of_another(section: &str, key: &str, method: &str) -> bool {
+    owners(section, key).is_some_and(|o| !o.contains(&method))
+}
+
 /// Every key of `agent` and `train` in a config's JSON `root` that its `agent.method` does not
-/// have: the first one is an error `"agent.encoder: unknown field for agent.method \"rl2\" …"`.
-/// A config whose method is not a known name is left to the parser (which names it).
+/// have, in one error: `"agent.encoder: unknown field for agent.method \"rl2\" …"`, the others
+/// listed after it. A config whose method is not a known name is left to the parser (which
+/// names it).
 pub fn check(root: &serde_json::Value) -> std::result::Result<(), String> {
     let method = match root.pointer("/agent/method") {
-        None => "context",
-        Some(serde_json::Value::String(m)) if METHODS.contains(&m.as_str()) => m.as_str(),
-        Some(_) => return Ok(()),
-    };
+        None => super::Method::Context,
+        Some(m) => match serde_json::from_value::<super::Method>(m.clone()) {
+            Ok(m) => m,
+            Err(_) => return Ok(()),
+        },
+    }
+    .as_str();
+    let mut theirs = Vec::new();
     for section in ["agent", "train"] {
         let Some(fields) = root.get(section).and_then(|s| s.as_object()) else {
             continue;
         };
-        for key in fields.keys() {
-            let Some(owners) = owners(section, key) else {
-                continue;
-            };
-            if owners.contains(&method) {
-                continue;
+        theirs.extend(
+            fields
+                .keys()
+                .filter(|k| of_another(section, k, method))
+                .map(|k| (section, k.as_str())),
+        );
+    }
+    let Some(&(section, key)) = theirs.first() else {
+        return Ok(());
+    };
+    let owners = owners(section, key).expect("another method's field has owners");
+    let quoted: Vec<String> = owners.iter().map(|m| format!("\"{m}\"")).collect();
+    let owners = match quoted.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} and {last}", rest.join(", ")),
+        None => unreachable!("owners are never empty"),
+    };
+    let others = match &theirs[1..] {
+        [] => String::new(),
+        rest => {
+            let paths: Vec<String> = rest.iter().map(|(s, k)| format!("{s}.{k}")).collect();
+            format!("; so are {}", paths.join(", "))
+        }
+    };
+    Err(format!(
+        "{section}.{key}: unknown field for agent.method \"{method}\" (a field of {owners}){others}; \
+         remove each (`--set {section}.{key}=null`), or start a section afresh with its \
+         method's fields only (`--set 'agent={{\"method\": \"{method}\"}}'`)"
+    ))
+}
+
+/// The first field of another method than `config`'s whose value is not its default, as
+/// `"agent.encoder: …"`: a config built or changed in code (not parsed) that would train
+/// with a setting its method ignores. (`model.json` records only the method's fields, so
+/// such a value would also not read back.)
+pub fn validate(config: &super::Config) -> std::result::Result<(), String> {
+    let method = config.agent.method.as_str();
+    let pairs = [
+        (
+            "agent",
+            serde_json::to_value(&config.agent),
+            serde_json::to_value(super::AgentConfig::default()),
+        ),
+        (
+            "train",
+            serde_json::to_value(&config.train),
+            serde_json::to_value(super::TrainConfig::default()),
+        ),
+    ];
+    for (section, value, default) in pairs {
+        let (Ok(value), Ok(default)) = (value, default) else {
+            continue;
+        };
+        let Some(fields) = value.as_object() else {
+            continue;
+        };
+        for (key, v) in fields {
+            if of_another(section, key, method) && default.get(key) != Some(v) {
+                return Err(format!(
+                    "{section}.{key}: {v} is set, and it is no field of agent.method \"{method}\" \
+                     (which would ignore it); leave it at its default"
+                ));
             }
-            let theirs = owners
-                .iter()
-                .map(|m| format!("\"{m}\""))
-                .collect::<Vec<_>>()
-                .join(" and ");
-            return Err(format!(
-                "{section}.{key}: unknown field for agent.method \"{method}\" (a field of \
-                 {theirs}); remove it (`--set {section}.{key}=null` removes it)"
-            ));
         }
     }
     Ok(())
@@ -101,7 +155,7 @@ pub fn recorded(config: &super::Config) -> serde_json::Value {
     let method = config.agent.method.as_str();
     for section in ["agent", "train"] {
         if let Some(fields) = v.get_mut(section).and_then(|s| s.as_object_mut()) {
-            fields.retain(|k, _| owners(section, k).is_none_or(|o| o.contains(&method)));
+            fields.retain(|k, _| !of_another(section, k, method));
         }
     }
     v
@@ -149,6 +203,75 @@ mod tests {
         for k in TRAIN_CONTEXT.iter().chain(TRAIN_MAML) {
             assert!(keys.iter().any(|x| x == k), "train.{k} is no field");
         }
+    }
+
+    /// Every field every method has, by name: a new field must be put here or in a table
+    /// above (else it would silently be every method's).
+    const SHARED_AGENT: &[&str] = &["method", "probe_steps", "policy_hidden", "activation"];
+    const SHARED_TRAIN: &[&str] = &[
+        "algorithm",
+        "value_hidden",
+        "gae_lambda",
+        "ppo_epochs",
+        "minibatches",
+        "clip",
+        "value_coef",
+        "sac",
+        "episodes_per_update",
+        "learning_rate",
+        "gamma",
+        "baseline",
+        "baseline_per_variant",
+        "baseline_loo",
+        "normalize_advantages",
+        "normalize_per_variant",
+        "equal_variant_weight",
+        "entropy_coef",
+        "grad_clip",
+        "policy_head_init",
+        "max_episodes",
+        "eval_every",
+        "eval_gate",
+        "solve_streak",
+        "checkpoint_every",
+    ];
+
+    #[test]
+    fn every_field_is_shared_or_in_a_methods_table() {
+        let fields = |section: &str| -> Vec<String> {
+            crate::config::fields::fields()
+                .into_iter()
+                .filter_map(|f| {
+                    let rest = f.path.strip_prefix(&format!("{section}."))?;
+                    Some(rest.split('.').next().unwrap().to_string())
+                })
+                .collect()
+        };
+        for (section, shared) in [("agent", SHARED_AGENT), ("train", SHARED_TRAIN)] {
+            for key in fields(section) {
+                let listed = shared.contains(&key.as_str());
+                assert_ne!(listed, owners(section, &key).is_some(), "{section}.{key}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_config_changed_in_code_with_another_methods_field_is_refused() {
+        let mut c = crate::config::Config::from_json(
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.3}}],
+                "agent": {"method": "rl2"}}"#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        c.agent.encoder = crate::config::EncoderKind::Gru;
+        let err = c.validate().unwrap_err();
+        assert!(err.starts_with("agent.encoder: \"gru\" is set"), "{err}");
+        c.agent.encoder = Default::default();
+        c.train.aux_weight = 1.0;
+        assert!(c.validate().unwrap_err().starts_with("train.aux_weight"));
+        // What an old checkpoint held is reset as it is read.
+        c.reset_inapplicable_weights();
+        c.validate().unwrap();
     }
 
     #[test]

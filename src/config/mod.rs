@@ -354,6 +354,15 @@ mod tests {
         assert!(
             v["train"].get("learning_rate").is_none() && v["agent"].get("conditioning").is_none()
         );
+        // A removal of no field is a typo, said with the nearest field.
+        let err = apply_override(&mut v, "train.lerning_rate=null").unwrap_err();
+        assert!(err.contains("did you mean `train.learning_rate`"), "{err}");
+        let before = v.clone();
+        apply_override(&mut v, "train.sac.tau=null").unwrap();
+        assert_eq!(
+            v, before,
+            "an absent field stays absent: no `sac` object made"
+        );
         let rl2 = Config::from_json(&v.to_string()).unwrap();
         assert_eq!(
             rl2.train.learning_rate,

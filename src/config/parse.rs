@@ -46,6 +46,9 @@ pub(super) fn apply_override(
         return Err(format!("`{path}` is not a dotted field path"));
     }
     let (last, parents) = keys.split_last().expect("split gives at least one key");
+    if value.is_null() {
+        return remove(root, &keys, path);
+    }
     let mut at = root;
     for (i, key) in parents.iter().enumerate() {
         let here = if i == 0 {
@@ -75,10 +78,6 @@ pub(super) fn apply_override(
         parents.join(".")
     };
     match at {
-        // `null` removes the field: it reads as its default (every optional field's is null).
-        serde_json::Value::Object(map) if value.is_null() => {
-            map.remove(*last);
-        }
         serde_json::Value::Object(map) => {
             map.insert(last.to_string(), value);
         }
@@ -92,6 +91,65 @@ pub(super) fn apply_override(
                 .ok_or_else(|| format!("{here} has {len} items, no [{index}]"))? = value;
         }
         _ => return Err(format!("{here} is not an object")),
+    }
+    Ok(())
+}
+
+/// `--set PATH=null`: remove the field at `keys` (it then reads as its default; every optional
+/// field's is null). A path that is no field of any config is an error with the nearest one
+/// (a typo must not pass as a removal); a field already absent is left so, nothing created.
+fn remove(
+    root: &mut serde_json::Value,
+    keys: &[&str],
+    path: &str,
+) -> std::result::Result<(), String> {
+    // As the reference writes paths: list items as `[]`, any parameter of a variant as `*`.
+    let mut shape = String::new();
+    for k in keys {
+        if k.bytes().all(|b| b.is_ascii_digit()) {
+            shape.push_str("[]");
+        } else {
+            if !shape.is_empty() {
+                shape.push('.');
+            }
+            shape.push_str(k);
+        }
+    }
+    let known: Vec<String> = super::fields::fields()
+        .into_iter()
+        .map(|f| f.path)
+        .collect();
+    let matches = |f: &String| {
+        *f == shape
+            || f.strip_suffix('*').is_some_and(|prefix| {
+                shape.starts_with(prefix) && !shape[prefix.len()..].contains('.')
+            })
+    };
+    let is_section = known.iter().any(|f| f.starts_with(&format!("{shape}.")));
+    if !known.iter().any(matches) && !is_section {
+        let names: Vec<&str> = known.iter().map(String::as_str).collect();
+        return Err(format!(
+            "`{path}` is no config field, so there is nothing to remove{}",
+            super::suggestion(&shape, &names)
+        ));
+    }
+    let (last, parents) = keys.split_last().expect("at least one key");
+    let mut at = root;
+    for key in parents {
+        let next = match at {
+            serde_json::Value::Object(map) => map.get_mut(*key),
+            serde_json::Value::Array(items) => {
+                key.parse().ok().and_then(|i: usize| items.get_mut(i))
+            }
+            _ => None,
+        };
+        match next {
+            Some(v) => at = v,
+            None => return Ok(()),
+        }
+    }
+    if let serde_json::Value::Object(map) = at {
+        map.remove(*last);
     }
     Ok(())
 }

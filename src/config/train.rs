@@ -256,7 +256,7 @@ impl TrainConfig {
         if t.inner_steps == 0 {
             return Err(
                 "train.inner_steps: 0 with agent.method \"maml\" is a policy that never \
-                        adapts (the context-free baseline: agent.context \"none\"); use 1 or more"
+                        adapts (that is the context-free baseline: agent.method \"context\" with agent.context \"none\"); use 1 or more"
                     .into(),
             );
         }

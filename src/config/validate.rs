@@ -66,6 +66,7 @@ impl Config {
         let base = self.base_params();
         self.validate_variants(&base)?;
         self.agent.validate()?;
+        super::method_fields::validate(self)?;
         if self.agent.context == ContextKind::Oracle && self.hidden_params().is_empty() {
             return Err(
                 "agent.context: an oracle reads the hidden parameters, but the training \
@@ -125,8 +126,10 @@ impl Config {
     /// bit for bit).
     pub fn reset_inapplicable_weights(&mut self) {
         // Another method's fields (stored before they were unknown fields for this one).
-        let own = super::method_fields::recorded(self);
-        *self = serde_json::from_value(own).expect("a recorded config reads back");
+        // (A config that does not read back, e.g. with an infinite gate, stays as it is.)
+        if let Ok(own) = serde_json::from_value(super::method_fields::recorded(self)) {
+            *self = own;
+        }
         let d = TrainConfig::default();
         if self.agent.encoder != EncoderKind::Pearl {
             self.train.kl_weight = d.kl_weight;

@@ -60,9 +60,10 @@ pub fn ablation_modes(agent: &Agent) -> &'static [ContextMode] {
 
 /// [`ablation_modes`] by a config's method, before an agent exists.
 pub fn method_ablation_modes(method: crate::config::Method) -> &'static [ContextMode] {
+    use crate::config::Method;
     match method {
-        crate::config::Method::Maml => &[ContextMode::Learned, ContextMode::Zero],
-        _ => &ContextMode::ALL,
+        Method::Maml => &[ContextMode::Learned, ContextMode::Zero],
+        Method::Context | Method::Rl2 | Method::Flap => &ContextMode::ALL,
     }
 }
 

@@ -335,9 +335,20 @@ fn settings_differences(x: &Arm, y: &Arm, a: &Side, b: &Side) -> Vec<SettingDiff
     }
     ca.seed = 0;
     cb.seed = 0;
-    if let (Ok(va), Ok(vb)) = (serde_json::to_value(&ca), serde_json::to_value(&cb)) {
-        value_differences(&va, &vb, "", &mut out);
+    // Each side's own fields; a field only one side's method has is the method's difference.
+    use crate::config::method_fields::{of_another, recorded};
+    let (mut va, mut vb) = (recorded(&ca), recorded(&cb));
+    let (ma, mb) = (ca.agent.method.as_str(), cb.agent.method.as_str());
+    for section in ["agent", "train"] {
+        for v in [&mut va, &mut vb] {
+            if let Some(fields) = v.get_mut(section).and_then(|s| s.as_object_mut()) {
+                fields.retain(|k, _| !of_another(section, k, ma) && !of_another(section, k, mb));
+            }
+        }
     }
+    va["agent"]["method"] = ma.into();
+    vb["agent"]["method"] = mb.into();
+    value_differences(&va, &vb, "", &mut out);
     let json = |v: &[u64]| serde_json::json!(v);
     if x.seeds != y.seeds {
         out.push(SettingDifference {

@@ -93,12 +93,18 @@ pub(super) fn plan_study(
             "study needs --config FILE and --seeds A..B (or --aggregate DIR)".into(),
         ));
     };
-    let contexts = parse_contexts(&args.contexts)?;
     let seeds = crate::run::seeds::parse_seeds(seeds_arg)?;
     let path = Config::resolve_path(config_arg);
     let mut overrides = args.overrides.clone();
     overrides.extend(extra.map(String::from));
     let config = Config::load_with(&path, &overrides)?;
+    let has_context = crate::config::method_fields::owners("agent", "context")
+        .is_some_and(|o| o.contains(&config.agent.method.as_str()));
+    let contexts = match &args.contexts {
+        Some(text) => parse_contexts(text)?,
+        None if has_context => parse_contexts(super::DEFAULT_CONTEXTS)?,
+        None => vec![ContextKind::Learned],
+    };
     if config.kind() != crate::env::EnvKind::CartPole {
         // Its sweeps and figures are over CartPole's pole mass and length.
         return Err(Error::Config {

@@ -46,7 +46,12 @@ pub struct StudyPlan {
 impl StudyPlan {
     /// `DIR/study-plan.json`, or `None` when there is none.
     pub fn load(dir: &Path) -> Result<Option<StudyPlan>> {
-        load_plan(dir, names::STUDY_PLAN, |p: &StudyPlan| p.format_version)
+        let mut plan = load_plan(dir, names::STUDY_PLAN, |p: &StudyPlan| p.format_version)?;
+        // As its modes' checkpoints read their configs.
+        if let Some(p) = plan.as_mut() {
+            p.config.reset_inapplicable_weights();
+        }
+        Ok(plan)
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {
@@ -85,15 +90,13 @@ impl StudyPlan {
             && mode != ContextKind::Learned
         {
             // RL² and MAML have no `agent.context`: their one mode is the method itself.
-            return Err(Error::Config {
-                path: PathBuf::from(&self.config_path),
-                message: format!(
-                    "agent.context: agent.method \"{}\" has no context modes, so its study has \
-                     one, `--contexts learned` (the context-free bound is a study of the context \
-                     method)",
-                    method.as_str()
-                ),
-            });
+            return Err(Error::Usage(format!(
+                "--contexts {}: agent.method \"{}\" has no agent.context, so its study has one \
+                 mode, learned (leave --contexts out; the context-free bound is a study of the \
+                 context method)",
+                mode.as_str(),
+                method.as_str()
+            )));
         }
         config.agent.context = mode;
         config.validate().map_err(|e| Error::Config {
@@ -132,7 +135,11 @@ pub struct VaryPlan {
 impl VaryPlan {
     /// `DIR/vary-plan.json`, or `None` when there is none.
     pub fn load(dir: &Path) -> Result<Option<VaryPlan>> {
-        load_plan(dir, names::VARY_PLAN, |p: &VaryPlan| p.format_version)
+        let mut plan = load_plan(dir, names::VARY_PLAN, |p: &VaryPlan| p.format_version)?;
+        for s in plan.iter_mut().flat_map(|p| p.studies.iter_mut()) {
+            s.config.reset_inapplicable_weights();
+        }
+        Ok(plan)
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {
@@ -274,6 +281,9 @@ pub fn mode_of(dir: &Path) -> Result<Option<(PathBuf, String)>> {
 }
 
 /// `learned,none,oracle` → the modes, each once; the error names the bad one.
+/// The modes of a study of the context method when `--contexts` is not given.
+pub const DEFAULT_CONTEXTS: &str = "learned,none,oracle";
+
 pub fn parse_contexts(text: &str) -> Result<Vec<ContextKind>> {
     let mut out = Vec::new();
     for name in text.split(',').map(str::trim) {
@@ -312,8 +322,9 @@ pub struct StudyRequest {
     pub aggregate: Option<PathBuf>,
     /// Study directory (default: runs/study-<config name>).
     pub out: Option<PathBuf>,
-    /// Context modes, comma-separated.
-    pub contexts: String,
+    /// Context modes, comma-separated (default: [`DEFAULT_CONTEXTS`], or `learned` for a
+    /// method without `agent.context`).
+    pub contexts: Option<String>,
     /// Worker threads for training the seeds.
     pub threads: Option<usize>,
     /// Trials per variant and seed (default: `eval.trials`).
@@ -448,7 +459,7 @@ mod tests {
             let none = plan.mode_config(ContextKind::None);
             assert_eq!(none.is_err(), refused, "{method}");
             if let Err(e) = none {
-                assert!(e.to_string().contains("--contexts learned"), "{e}");
+                assert!(e.to_string().contains("has no agent.context"), "{e}");
             }
         }
     }
