@@ -354,4 +354,54 @@ mod tests {
         assert!(b1.env_steps >= 6);
         assert_ne!(p1, agent.flat_params(), "adaptation changes the parameters");
     }
+
+    /// The meta-update steps *against* the mean over tasks of each task's gradient at its
+    /// adapted parameters, from the streams it draws: Adam's first step moves every
+    /// parameter by the learning rate opposite to that mean's sign (clipping scales it, never
+    /// flips it). A reference built from the same pieces; a negated or dropped meta-gradient
+    /// fails it (its scale is Adam's to absorb: the mean's 1/tasks is not checked here).
+    #[test]
+    fn the_meta_update_descends_the_mean_of_the_adapted_gradients() {
+        let c = maml_config();
+        let variants = c.variants(true, false);
+        let mut agent = Agent::new(&c, 0);
+        let theta = agent.flat_params();
+        let inner = agent.adaptation().unwrap();
+        let mut rng = rng::derive(9, Purpose::Train, 0, 0);
+        let mut reference = rng.clone();
+        let mut m = Maml::default();
+        let outer = c.train.episodes_per_update / variants.len();
+        let mut want = vec![0.0; theta.len()];
+        for v in &variants {
+            let mut task = rng::derive(reference.next_u64(), Purpose::Train, 0, 0);
+            agent.set_flat_params(&theta).unwrap();
+            m.adapt(&mut agent, v, &mut task, &inner, 1).unwrap();
+            m.rollout(&agent, v, &mut task, outer).unwrap();
+            m.gradient(&mut agent, &inner);
+            for (w, g) in want.iter_mut().zip(agent.flat_grads()) {
+                *w += g / variants.len() as f64;
+            }
+        }
+        agent.set_flat_params(&theta).unwrap();
+        let mut adam = crate::nn::Adam::new(c.train.learning_rate, theta.len());
+        let mut learner = super::super::Learner {
+            agent: &mut agent,
+            objectives: &mut [],
+            adam: &mut adam,
+            critic: None,
+        };
+        m.meta_update(&mut learner, &variants, &c.train, 1, &mut rng)
+            .unwrap();
+        let mut moved = 0;
+        for ((after, before), g) in agent.flat_params().iter().zip(&theta).zip(&want) {
+            if g.abs() > 1e-9 {
+                assert_eq!((after - before).signum(), -g.signum(), "g = {g}");
+                moved += 1;
+            } else if *g == 0.0 {
+                // (The weights on z ≡ 0 have no gradient, and Adam leaves them.)
+                assert_eq!(after, before);
+            }
+        }
+        assert!(moved > theta.len() / 3, "{moved} of {} moved", theta.len());
+    }
 }
