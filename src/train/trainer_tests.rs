@@ -438,16 +438,22 @@ fn a_context_free_policy_does_not_depend_on_the_encoder_settings() {
     assert_ne!(trained[0], init[0], "training moved the policy");
 }
 
-/// The best parameters are those of the best early-stopping score so far (the minimum over
-/// variants of the greedy means), not the latest or the worst.
-#[test]
-fn the_best_parameters_follow_the_highest_evaluation_score() {
+/// [`small_config`] with an ungated early-stopping evaluation of 2 trials after every update
+/// and a threshold never reached (every update evaluates, nothing solves).
+fn evaluating_every_update() -> Config {
     let mut c = small_config();
     c.train.eval_every = 1;
     c.train.eval_gate = f64::NEG_INFINITY;
     c.eval.trials = 2;
-    c.eval.threshold = 1e9; // never solved: every update evaluates
-    let mut t = Trainer::new(c, 3);
+    c.eval.threshold = 1e9;
+    c
+}
+
+/// The best parameters are those of the best early-stopping score so far (the minimum over
+/// variants of the greedy means), not the latest or the worst.
+#[test]
+fn the_best_parameters_follow_the_highest_evaluation_score() {
+    let mut t = Trainer::new(evaluating_every_update(), 3);
     let mut scores = Vec::new();
     let mut best: Option<(f64, Vec<f64>)> = None;
     for _ in 0..8 {
@@ -498,12 +504,8 @@ fn the_warm_up_moves_the_encoder_and_not_the_policy() {
 /// not its last; each evaluation is counted.
 #[test]
 fn an_unsolved_run_ends_with_its_best_parameters() {
-    let mut c = small_config();
-    c.train.eval_every = 1;
-    c.train.eval_gate = f64::NEG_INFINITY;
+    let mut c = evaluating_every_update();
     c.train.max_episodes = 24;
-    c.eval.trials = 2;
-    c.eval.threshold = 1e9;
     let mut t = Trainer::new(c, 3);
     let mut last = Vec::new();
     t.run(&mut |t, _| {
