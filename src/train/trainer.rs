@@ -356,62 +356,30 @@ impl Trainer {
         }
         let mut t = Trainer::new(config, seed);
         load_networks(&mut t, networks)?;
-        let n = t.state.adam.m.len();
-        if state.adam.m.len() != n || state.adam.v.len() != n {
-            return Err(format!(
-                "state.adam: {} moment entries for {n} parameters",
-                state.adam.m.len()
-            ));
-        }
-        match (&t.state.warmup_adam, &state.warmup_adam) {
-            (None, None) => {}
-            (Some(want), Some(have))
-                if have.m.len() == want.m.len() && have.v.len() == want.m.len() => {}
-            (Some(want), Some(have)) => {
-                return Err(format!(
-                    "state.warmup_adam: {} moment entries for {} parameters",
-                    have.m.len(),
-                    want.m.len()
-                ))
-            }
-            (Some(_), None) => {
-                return Err(
-                    "state.warmup_adam: missing, but the config asks for a context warm-up".into(),
-                )
-            }
-            (None, Some(_)) => {
-                return Err(
-                    "state.warmup_adam: present, but the config has no context warm-up".into(),
-                )
-            }
-        }
-        let moments = |a: &Option<Adam>| a.as_ref().map(|a| (a.m.len(), a.v.len()));
-        let want = t
-            .state
-            .adapter_adam
-            .as_ref()
-            .map(|a| (a.m.len(), a.m.len()));
-        if moments(&state.adapter_adam) != want {
-            return Err("state.adapter_adam: does not match the config's FLAP adapter".into());
-        }
-        match (&t.state.value_adam, &state.value_adam) {
-            (None, None) => {}
-            (Some(want), Some(have))
-                if have.m.len() == want.m.len() && have.v.len() == want.m.len() => {}
-            (Some(want), Some(have)) => {
-                return Err(format!(
-                    "state.value_adam: {} moment entries for {} parameters",
-                    have.m.len(),
-                    want.m.len()
-                ))
-            }
-            (Some(_), None) => {
-                return Err("state.value_adam: missing, but the config trains with PPO".into())
-            }
-            (None, Some(_)) => {
-                return Err("state.value_adam: present, but the config does not use PPO".into())
-            }
-        }
+        moments_fit(
+            "state.adam",
+            Some(&t.state.adam),
+            Some(&state.adam),
+            "policy",
+        )?;
+        moments_fit(
+            "state.warmup_adam",
+            t.state.warmup_adam.as_ref(),
+            state.warmup_adam.as_ref(),
+            "context warm-up",
+        )?;
+        moments_fit(
+            "state.adapter_adam",
+            t.state.adapter_adam.as_ref(),
+            state.adapter_adam.as_ref(),
+            "FLAP adapter",
+        )?;
+        moments_fit(
+            "state.value_adam",
+            t.state.value_adam.as_ref(),
+            state.value_adam.as_ref(),
+            "PPO value head",
+        )?;
         if let Some(best) = &state.best {
             if best.agent.len() != t.agent.num_params() {
                 return Err(format!(
@@ -551,6 +519,29 @@ pub fn load_network(
 
 #[path = "trainer_maml.rs"]
 mod maml;
+
+/// Whether a checkpoint's optimiser state `have` fits the one the config builds (`want`):
+/// both absent, or both present with `m` and `v` one entry per parameter. `what` names the
+/// network it steps (a consonant-initial noun: "… has a {what}").
+fn moments_fit(
+    field: &str,
+    want: Option<&Adam>,
+    have: Option<&Adam>,
+    what: &str,
+) -> std::result::Result<(), String> {
+    match (want, have) {
+        (None, None) => Ok(()),
+        (Some(w), Some(h)) if h.m.len() == w.m.len() && h.v.len() == w.m.len() => Ok(()),
+        (Some(w), Some(h)) => Err(format!(
+            "{field}: {} and {} moment entries for {} parameters",
+            h.m.len(),
+            h.v.len(),
+            w.m.len()
+        )),
+        (Some(_), None) => Err(format!("{field}: missing, but the config has a {what}")),
+        (None, Some(_)) => Err(format!("{field}: present, but the config has no {what}")),
+    }
+}
 
 #[cfg(test)]
 #[path = "trainer_tests.rs"]

@@ -569,3 +569,33 @@ fn every_algorithm_reports_a_mean_entropy_and_gradient_norm() {
         );
     }
 }
+
+/// A checkpoint's optimiser moments fit only with one `m` and one `v` entry per parameter,
+/// either of them short refused, and one side absent is named (each side's check removed by
+/// hand once: its case fails).
+#[test]
+fn resumed_moments_must_fit_the_parameters() {
+    let adam = |m: usize, v: usize| {
+        let mut a = Adam::new(1e-3, 4);
+        a.m.truncate(m);
+        a.v.truncate(v);
+        a
+    };
+    let want = adam(4, 4);
+    assert!(moments_fit("state.x", Some(&want), Some(&adam(4, 4)), "x").is_ok());
+    assert!(moments_fit("state.x", None, None, "x").is_ok());
+    for (have, says) in [
+        (adam(3, 4), "3 and 4 moment entries for 4 parameters"),
+        (adam(4, 3), "4 and 3 moment entries for 4 parameters"),
+    ] {
+        let err = moments_fit("state.x", Some(&want), Some(&have), "x").unwrap_err();
+        assert_eq!(err, format!("state.x: {says}"));
+    }
+    let err = moments_fit("state.v", Some(&want), None, "PPO value head").unwrap_err();
+    assert_eq!(err, "state.v: missing, but the config has a PPO value head");
+    let err = moments_fit("state.v", None, Some(&want), "PPO value head").unwrap_err();
+    assert_eq!(
+        err,
+        "state.v: present, but the config has no PPO value head"
+    );
+}

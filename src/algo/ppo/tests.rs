@@ -519,3 +519,21 @@ fn an_epochs_minibatches_are_every_episode_once() {
     let sizes: Vec<usize> = (0..4).map(|k| minibatch(&order, k, 4).len()).collect();
     assert_eq!(sizes, [2, 3, 2, 3]);
 }
+
+/// train.csv's PPO loss is the mean over the update's minibatch steps, not their sum: with a
+/// learning rate of 0 every epoch's step sees the same loss, so two epochs report what one
+/// does (a sum would report twice as much).
+#[test]
+fn the_reported_loss_is_the_mean_over_the_minibatch_steps() {
+    let loss = |epochs: usize| {
+        let mut c = ppo_config();
+        c.train.minibatches = 1;
+        c.train.ppo_epochs = epochs;
+        c.train.learning_rate = 0.0;
+        let mut t = Trainer::new(c, 3);
+        t.update().unwrap().loss
+    };
+    let (one, two) = (loss(1), loss(2));
+    assert!(one.abs() > 1e-3, "a loss far enough from 0 to tell: {one}");
+    assert!((two - one).abs() < 1e-9 * one.abs(), "{two} vs {one}");
+}

@@ -431,12 +431,10 @@ pub fn sweep_figure(
 pub fn ablate(args: &AblateRequest, obs: &dyn Observer) -> Result<()> {
     let dir = resolve_run(args.run.run.as_deref(), obs)?;
     let (t, u) = splits(args.train, args.unseen);
-    // A context-free policy (agent.context "none"; MAML's ablation is adapted vs unadapted,
-    // whatever its context) gets z = 0 under every ablation: its own row says it all.
-    let context_free = |config: &crate::config::Config| {
-        config.agent.context == crate::config::ContextKind::None
-            && config.agent.method != crate::config::Method::Maml
-    };
+    // A context-free policy (agent.context "none", a field of the context methods only) gets
+    // z = 0 under every ablation: its own row says it all.
+    let context_free =
+        |config: &crate::config::Config| config.agent.context == crate::config::ContextKind::None;
     let say_context_free = || {
         if !args.run.quiet {
             obs.warn(
