@@ -313,3 +313,53 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
         );
     }
 }
+
+/// A FLAP run written while its config still recorded the context method's own fields
+/// (`agent.z_squash`, `agent.context`, `train.aux_weight`, … at their defaults; format 2, by
+/// the binary of commit f00d0b3: `metarl train --config tests/data/v3_flap_config.json` with
+/// its cap at 20 episodes, then the cap raised to 40 and the summary cleared) loads,
+/// evaluates, and resumes to exactly the bytes of a fresh run of today's code, whose
+/// model.json records FLAP's own fields only.
+#[test]
+fn flap_checkpoints_with_the_context_methods_fields_resume_bit_identically() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let file = data.join("v3_flap_unfinished.json");
+    let stored = String::from_utf8(model_bytes(&file)).unwrap();
+    assert!(
+        stored.contains("\"z_squash\"") && stored.contains("\"aux_weight\""),
+        "the fixture has the old layout"
+    );
+    std::fs::create_dir(d.join("old")).unwrap();
+    std::fs::copy(&file, d.join("old/model.json")).unwrap();
+    let o = metarl(d, &["eval", "--run", "old", "--trials", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = metarl(d, &["train", "--resume", "old", "-q"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let config = data.join("v3_flap_config.json");
+    let args = [
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        "fresh",
+        "-q",
+    ];
+    let o = metarl(d, &args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let resumed = String::from_utf8(model_bytes(&d.join("old/model.json"))).unwrap();
+    assert!(
+        resumed.as_bytes() == model_bytes(&d.join("fresh/model.json")),
+        "the resumed old-layout FLAP run differs from a fresh one"
+    );
+    for field in [
+        "z_squash",
+        "film_gain",
+        "\"context\"",
+        "aux_weight",
+        "kl_weight",
+    ] {
+        assert!(!resumed.contains(field), "{field} is no field of FLAP's");
+    }
+}

@@ -3,7 +3,6 @@
 //! predicts it ([`crate::agent::FlapNets`]).
 
 use super::parse::spelling;
-use super::TrainConfig;
 use super::{AlgorithmKind, Conditioning, Config, ContextKind, EncoderKind, Method, ProbePolicy};
 
 impl Config {
@@ -50,15 +49,15 @@ impl Config {
 
     /// FLAP here: REINFORCE trains the body and the variants' layers (the algorithm the
     /// families solve with; its batches hold every variant equally); the set encoder is the
-    /// adapter (FLAP averages its predictions over the transitions); the layer is `z`. A
-    /// setting FLAP has no use for is refused, naming it.
+    /// adapter (FLAP averages its predictions over the transitions); the layer is `z`. (The
+    /// context's own fields are no fields of FLAP's: see [`super::method_fields`].)
     pub(super) fn validate_flap(&self) -> std::result::Result<(), String> {
-        let (a, t) = (&self.agent, &self.train);
+        let a = &self.agent;
         if a.method != Method::Flap {
             return Ok(());
         }
         let why = |field: &str, fix: &str| Err(format!("{field}: agent.method \"flap\" {fix}"));
-        if t.algorithm != AlgorithmKind::Reinforce {
+        if self.train.algorithm != AlgorithmKind::Reinforce {
             return why(
                 "train.algorithm",
                 "trains its body and per-variant layers by REINFORCE here; set it to \"reinforce\"",
@@ -78,20 +77,6 @@ impl Config {
                 spelling(a.encoder)
             ));
         }
-        if a.context != ContextKind::Learned {
-            return Err(format!(
-                "agent.context: \"{}\" with agent.method \"flap\": its context is always the \
-                 adapter's prediction; the bounds are the context method's runs (agent.method \
-                 \"context\"); a study of it trains `--contexts learned`",
-                a.context.as_str()
-            ));
-        }
-        if a.probe_policy != ProbePolicy::Random {
-            return why(
-                "agent.probe_policy",
-                "probes at random (its adapter learns from those transitions); leave it out",
-            );
-        }
         if self.train_variants.len() < 2 {
             return Err(format!(
                 "train_variants: {} with agent.method \"flap\", which learns one output layer \
@@ -99,41 +84,6 @@ impl Config {
                  2 (a family drawn per episode from one ranged variant is the context method's)",
                 self.train_variants.len()
             ));
-        }
-        if a.z_squash != super::Squash::None {
-            return why(
-                "agent.z_squash",
-                "regresses unbounded output layers with its adapter; a squash would bound the \
-                 predicted layer (leave it out)",
-            );
-        }
-        if a.film_gain != super::AgentConfig::default().film_gain {
-            return why("agent.film_gain", "has no FiLM generator; leave it out");
-        }
-        let d = TrainConfig::default();
-        for (field, set) in [
-            ("train.aux_weight", t.aux_weight != d.aux_weight),
-            ("train.decoder_weight", t.decoder_weight != d.decoder_weight),
-            ("train.kl_weight", t.kl_weight != d.kl_weight),
-            (
-                "train.context_warmup_updates",
-                t.context_warmup_updates != d.context_warmup_updates,
-            ),
-            (
-                "train.context_warmup_steps",
-                t.context_warmup_steps != d.context_warmup_steps,
-            ),
-            (
-                "train.policy_gradient_to_encoder",
-                t.policy_gradient_to_encoder != d.policy_gradient_to_encoder,
-            ),
-        ] {
-            if set {
-                return why(
-                    field,
-                    "trains its adapter by regressing the variants' layers only; leave it out",
-                );
-            }
         }
         Ok(())
     }
@@ -143,42 +93,56 @@ impl Config {
 mod tests {
     use super::super::Config;
 
-    /// Every FLAP refusal names its field (each removed by hand once: its case fails).
+    /// Every FLAP refusal names its field (each removed by hand once: its case fails); the
+    /// context's own fields are unknown for FLAP.
     #[test]
     fn flap_refuses_what_it_has_no_use_for_naming_the_field() {
-        let base = r#""agent": {"method": "flap", "encoder": "set", "conditioning": "head",
-                     "latent_dim": 130"#;
+        // FLAP's agent section with `agent`'s fields put over it.
+        let flap = |agent: &str| {
+            let mut a = serde_json::json!({"method": "flap", "encoder": "set",
+                                           "conditioning": "head", "latent_dim": 130});
+            let extra: serde_json::Value = serde_json::from_str(&format!("{{{agent}}}")).unwrap();
+            for (k, v) in extra.as_object().unwrap() {
+                a[k] = v.clone();
+            }
+            a.to_string()
+        };
         let two = r#"[{"name": "a", "params": {"masspole": 0.05}},
                       {"name": "b", "params": {"masspole": 0.2}}]"#;
+        let text = |agent: &str, train: &str, variants: &str| {
+            let agent = flap(agent);
+            format!(r#"{{"train_variants": {variants}, "agent": {agent}, "train": {{{train}}}}}"#)
+        };
         let config = |agent: &str, train: &str, variants: &str| {
-            let text = format!(
-                r#"{{"train_variants": {variants}, {base}{agent}}}, "train": {{{train}}}}}"#
-            );
-            Config::from_json(&text).unwrap().validate()
+            Config::from_json(&text(agent, train, variants))
+                .unwrap()
+                .validate()
         };
         assert!(config("", "", two).is_ok(), "{:?}", config("", "", two));
         let one = r#"[{"name": "a", "params": {"masspole": 0.05}}]"#;
         for (agent, train, variants, field) in [
             ("", "", one, "train_variants:"),
-            (r#", "z_squash": "tanh""#, "", two, "agent.z_squash:"),
-            (r#", "film_gain": 2.0"#, "", two, "agent.film_gain:"),
-            (
-                "",
-                r#""context_warmup_steps": 3"#,
-                two,
-                "train.context_warmup_steps:",
-            ),
-            ("", r#""aux_weight": 0.5"#, two, "train.aux_weight:"),
-            (
-                r#", "probe_policy": "learned""#,
-                "",
-                two,
-                "agent.probe_policy:",
-            ),
-            (r#", "context": "oracle""#, "", two, "agent.context:"),
+            (r#""encoder": "gru""#, "", two, "agent.encoder:"),
+            (r#""conditioning": "film""#, "", two, "agent.conditioning:"),
+            ("", r#""algorithm": "ppo""#, two, "train.algorithm:"),
         ] {
             let err = config(agent, train, variants).unwrap_err();
             assert!(err.starts_with(field), "{field}: {err}");
+        }
+        for (agent, train, field) in [
+            (r#""z_squash": "tanh""#, "", "agent.z_squash"),
+            (r#""context": "oracle""#, "", "agent.context"),
+            (r#""probe_policy": "learned""#, "", "agent.probe_policy"),
+            ("", r#""aux_weight": 0.5"#, "train.aux_weight"),
+            (
+                "",
+                r#""context_warmup_steps": 3"#,
+                "train.context_warmup_steps",
+            ),
+        ] {
+            let err = Config::from_json(&text(agent, train, two)).unwrap_err();
+            let says = format!("{field}: unknown field for agent.method \"flap\"");
+            assert!(err.starts_with(&says), "{err}");
         }
     }
 }

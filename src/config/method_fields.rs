@@ -6,27 +6,35 @@
 //! conditioning or probe network, and it learns by the policy gradient alone. MAML adapts a
 //! context-free policy by gradient steps: no encoder or probe network either; its policy still
 //! reads a `latent_dim`-wide `z ≡ 0`, so that it is the context-free bound's network exactly.
+//! FLAP's adapter is a set encoder whose `z` is a variant's output layer: it has the encoder's
+//! fields and none of the context's own (squash, FiLM, mode, probe policy, objectives).
 //! The probe's length applies to every method (every evaluation episode starts with one).
 
-/// `agent` fields of the context method and FLAP only: the encoder, `z`, its conditioning and
-/// the probe's policy.
-const AGENT_CONTEXT: &[&str] = &[
+/// `agent` fields of the context method and FLAP only: the encoder (FLAP's adapter is one),
+/// `z`'s conditioning and the probe's features.
+const AGENT_ENCODER: &[&str] = &[
     "encoder",
     "encoder_hidden",
     "encoder_activation",
     "encoder_head_init",
-    "z_squash",
     "conditioning",
-    "film_gain",
-    "context",
-    "probe_policy",
-    "probe_hidden",
     "probe_features",
     "reencode_every",
 ];
 
+/// `agent` fields of the context method only: FLAP's context is always its adapter's
+/// prediction of an unbounded output layer, after a random probe.
+const AGENT_CONTEXT: &[&str] = &[
+    "z_squash",
+    "film_gain",
+    "context",
+    "probe_policy",
+    "probe_hidden",
+];
+
 /// `train` fields that train a context (its objectives, their warm-up, the gradient into the
-/// encoder, a learned probe's terms): the context method's and FLAP's only.
+/// encoder, a learned probe's terms): the context method's only (FLAP's adapter regresses the
+/// variants' layers, and nothing else trains it).
 const TRAIN_CONTEXT: &[&str] = &[
     "aux_weight",
     "decoder_weight",
@@ -49,8 +57,9 @@ pub fn owners(section: &str, key: &str) -> Option<&'static [&'static str]> {
     match (section, key) {
         ("agent", "rl2_hidden") => Some(&["rl2"]),
         ("agent", "latent_dim") => Some(&["context", "maml", "flap"]),
-        ("agent", k) if AGENT_CONTEXT.contains(&k) => Some(&["context", "flap"]),
-        ("train", k) if TRAIN_CONTEXT.contains(&k) => Some(&["context", "flap"]),
+        ("agent", k) if AGENT_ENCODER.contains(&k) => Some(&["context", "flap"]),
+        ("agent", k) if AGENT_CONTEXT.contains(&k) => Some(&["context"]),
+        ("train", k) if TRAIN_CONTEXT.contains(&k) => Some(&["context"]),
         ("train", k) if TRAIN_MAML.contains(&k) => Some(&["maml"]),
         _ => None,
     }
@@ -103,10 +112,24 @@ pub fn check(root: &serde_json::Value) -> std::result::Result<(), String> {
             format!("; so are {}", paths.join(", "))
         }
     };
+    // Starting `agent` afresh keeps nothing else of it; `train` holds fields every method
+    // has (its learning rate, its batch), so its fields are removed one by one.
+    let in_agent = theirs.iter().any(|&(s, _)| s == "agent");
+    let in_train = theirs.iter().any(|&(s, _)| s == "train");
+    let afresh = match (in_agent, in_train) {
+        (true, false) => format!(
+            ", or start `agent` afresh with its method's fields only \
+             (`--set 'agent={{\"method\": \"{method}\"}}'`)"
+        ),
+        (true, true) => format!(
+            "; or start `agent` afresh with its method's fields only \
+             (`--set 'agent={{\"method\": \"{method}\"}}'`) and remove the train ones"
+        ),
+        _ => String::new(),
+    };
     Err(format!(
         "{section}.{key}: unknown field for agent.method \"{method}\" (a field of {owners}){others}; \
-         remove each (`--set {section}.{key}=null`), or start a section afresh with its \
-         method's fields only (`--set 'agent={{\"method\": \"{method}\"}}'`)"
+         remove each (`--set {section}.{key}=null`){afresh}"
     ))
 }
 
@@ -186,7 +209,11 @@ mod tests {
         })
         .unwrap();
         let keys: Vec<&String> = agent.as_object().unwrap().keys().collect();
-        for k in AGENT_CONTEXT.iter().chain(&["rl2_hidden", "latent_dim"]) {
+        for k in AGENT_ENCODER
+            .iter()
+            .chain(AGENT_CONTEXT)
+            .chain(&["rl2_hidden", "latent_dim"])
+        {
             assert!(keys.iter().any(|x| x == k), "agent.{k} is no field");
         }
         let train = serde_json::to_value(crate::config::TrainConfig {
@@ -279,9 +306,16 @@ mod tests {
         let err = check(&json!({"agent": {"method": "rl2", "encoder": "set"}})).unwrap_err();
         assert!(err.starts_with("agent.encoder: unknown field for agent.method \"rl2\""));
         assert!(err.contains("\"context\" and \"flap\""), "{err}");
+        assert!(err.ends_with("start `agent` afresh with its method's fields only (`--set 'agent={\"method\": \"rl2\"}'`)"), "{err}");
         let err =
             check(&json!({"agent": {"method": "maml"}, "train": {"aux_weight": 0}})).unwrap_err();
         assert!(err.starts_with("train.aux_weight: unknown field for agent.method \"maml\""));
+        // Starting `agent` afresh would not remove a train field: not offered.
+        assert!(err.ends_with("(`--set train.aux_weight=null`)"), "{err}");
+        let err = check(&json!({"agent": {"method": "rl2", "encoder": "set"},
+                                "train": {"aux_weight": 0}}))
+        .unwrap_err();
+        assert!(err.ends_with("and remove the train ones"), "{err}");
         let err = check(&json!({"train": {"inner_lr": 0.1}})).unwrap_err();
         assert!(err.contains("agent.method \"context\""), "{err}");
         assert!(err.contains("(a field of \"maml\")"), "{err}");
