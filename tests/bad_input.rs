@@ -484,8 +484,24 @@ fn cases() -> Vec<(String, &'static str)> {
             "env.kind: unknown variant `lunar`",
         ),
         (
+            with(r#""env": {"kind": "mountain-car-continuous"}"#),
+            r#"env.kind: "mountain-car-continuous" can be simulated"#,
+        ),
+        (
             with(r#""env": {"kind": "acrobot"}"#),
-            r#"env.kind: "acrobot" can be simulated"#,
+            "train_variants[0].params.masspole: not a parameter of acrobot",
+        ),
+        (
+            r#"{"env": {"kind": "acrobot"}, "train_variants": [{"name": "a", "params": {"link_mass_2": -1}}], "eval": {"threshold": -100}}"#.into(),
+            "train_variants[0].params.link_mass_2",
+        ),
+        (
+            r#"{"env": {"kind": "acrobot"}, "train_variants": [{"name": "a"}]}"#.into(),
+            "eval.threshold: 195 can never be reached: Acrobot's returns are at most 0",
+        ),
+        (
+            r#"{"env": {"kind": "acrobot"}, "train_variants": [{"name": "a"}], "agent": {"method": "rl2"}, "eval": {"threshold": -100}}"#.into(),
+            r#"agent.method: "rl2" runs on CartPole only yet"#,
         ),
         (
             p(r#""masspole": 0.2"#),
@@ -560,7 +576,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        146,
+        150,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -141,6 +141,23 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
              {steps} lockstep steps"
         );
     }
+    // Acrobot's three-logit softmax, sampling its torques (episodes of up to 500 steps).
+    for (n, every) in [(5, 0), (6, 1)] {
+        let (allocs, steps) = count_in(
+            "configs/acrobot-links.json",
+            n,
+            every,
+            false,
+            1,
+            ActionMode::Sample,
+        );
+        assert!(steps >= 300, "Acrobot: episodes too short: {steps}");
+        assert!(
+            allocs <= 3 * 2,
+            "Acrobot, {n} episodes, re-encoding every {every}: {allocs} allocations over \
+             {steps} lockstep steps"
+        );
+    }
     // RL²: one GRU step and the head per lockstep step, nothing allocated either.
     let (allocs, steps) = count_with(5, 0, true);
     assert!(

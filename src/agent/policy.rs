@@ -1,7 +1,8 @@
 //! The policy: the action distribution's parameters from the scaled observation and the
 //! context, by one of four conditionings (concatenation, FiLM of the hidden layers, FiLM of
-//! the output layer, `z` as the output layer). Its head is the environment's action space: a softmax over CartPole's
-//! two pushes (the network's outputs are logits), or for a continuous action a diagonal
+//! the output layer, `z` as the output layer). Its head is the environment's action space: a
+//! softmax over the discrete actions (CartPole's two pushes, Acrobot's three torques; the
+//! network's outputs are logits), or for a continuous action a diagonal
 //! Gaussian whose mean is the network's output and whose log-std is a learned,
 //! state-independent parameter ([`Policy::log_std`]).
 //!
@@ -22,7 +23,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 /// CartPole's observation size.
 pub const OBS_DIM: usize = 4;
-/// Left, right.
+/// CartPole's actions (left, right): the RL² and probe networks', which run on CartPole only.
 pub const NUM_ACTIONS: usize = 2;
 
 /// The Gaussian head's starting log-std: σ = 1, half of Pendulum's torque limit.
@@ -173,7 +174,7 @@ impl Policy {
             Conditioning::Concat => obs + latent_dim,
             Conditioning::Film | Conditioning::FilmOutput | Conditioning::Head => obs,
         };
-        let outputs = if kind.continuous() { 1 } else { NUM_ACTIONS };
+        let outputs = kind.action_outputs();
         let mut sizes = vec![input];
         sizes.extend(hidden);
         let net = if conditioning == Conditioning::Head {
@@ -226,13 +227,9 @@ impl Policy {
         self.kind.obs_dim()
     }
 
-    /// The head's outputs per row: the logits (2) or the Gaussian's means (1).
+    /// The head's outputs per row: the logits (one per action) or the Gaussian's means (1).
     pub fn outputs(&self) -> usize {
-        if self.kind.continuous() {
-            1
-        } else {
-            NUM_ACTIONS
-        }
+        self.kind.action_outputs()
     }
 
     /// Whether `z` is the output layer (`conditioning = "head"`).
@@ -265,7 +262,7 @@ impl Policy {
     pub fn log_prob(&self, out: &[f64], a: Act) -> f64 {
         match self.log_std() {
             None => super::sampler::log_prob(out, a.index()),
-            Some(log_std) => crate::nn::gaussian_log_prob(out[0], log_std[0], a.value()),
+            Some(log_std) => crate::nn::gaussian_log_prob(out[0], log_std[0], a.value(self.kind)),
         }
     }
 

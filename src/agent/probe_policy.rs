@@ -51,7 +51,7 @@ impl ProbeNet {
     }
 
     /// The input row of the probe's transition `t` (of `steps`) from state `obs`.
-    pub fn write_input(obs: &[f64; 4], t: usize, steps: usize, row: &mut [f64]) {
+    pub fn write_input(obs: &[f64], t: usize, steps: usize, row: &mut [f64]) {
         assert_eq!(row.len(), PROBE_INPUT, "probe input width");
         for k in 0..OBS_DIM {
             row[k] = obs[k] / OBS_SCALE[k];

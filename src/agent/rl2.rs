@@ -48,7 +48,7 @@ pub const PROBE_REWARD: f64 = 1.0;
 
 /// Step `k`'s input row: `[s / OBS_SCALE, onehot(prev action), prev reward, reset]`; `prev`
 /// is `None` at the sequence's start.
-pub fn write_step_input(obs: &[f64; 4], prev: Option<(usize, f64)>, reset: bool, row: &mut [f64]) {
+pub fn write_step_input(obs: &[f64], prev: Option<(usize, f64)>, reset: bool, row: &mut [f64]) {
     assert_eq!(row.len(), RL2_INPUT, "an RL² input row");
     for (k, v) in row[..OBS_DIM].iter_mut().enumerate() {
         *v = obs[k] / OBS_SCALE[k];

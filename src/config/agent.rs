@@ -309,8 +309,9 @@ impl AgentConfig {
                 at_most(&format!("{path}[{i}]"), w, 4096)?;
             }
         }
-        // An upper bound over the environments: CartPole's transitions and inputs are the widest.
-        const WIDEST: crate::env::EnvKind = crate::env::EnvKind::CartPole;
+        // An upper bound over the environments: Acrobot's transitions, inputs and logits are
+        // the widest.
+        const WIDEST: crate::env::EnvKind = crate::env::EnvKind::Acrobot;
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         // (PEARL's per-transition network outputs a mean and a variance per dimension.)
         let enc_out = match a.encoder {
@@ -323,7 +324,13 @@ impl AgentConfig {
             vec![enc_out],
         ]
         .concat();
-        let pol = [vec![4 + a.latent_dim], a.policy_hidden.clone(), vec![2]].concat();
+        let (obs, outputs) = (WIDEST.obs_dim(), WIDEST.action_outputs());
+        let pol = [
+            vec![obs + a.latent_dim],
+            a.policy_hidden.clone(),
+            vec![outputs],
+        ]
+        .concat();
         // (An upper bound for every encoder and conditioning: FiLM's generator is checked with
         // the policy below.)
         let film = match a.conditioning {

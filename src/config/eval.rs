@@ -42,12 +42,13 @@ impl EvalConfig {
         if !th.is_finite() {
             return Err(format!("eval.threshold: {th} must be a finite number"));
         }
-        if let EnvParams::Pendulum(_) = base {
+        if let EnvParams::Pendulum(_) | EnvParams::Acrobot(_) = base {
             // Every step costs at least 0: a return is at most 0.
             if th > 0.0 {
                 return Err(format!(
-                    "eval.threshold: {th} can never be reached: Pendulum's returns are at most 0 \
-                     (each step's reward is minus a cost); set a negative threshold"
+                    "eval.threshold: {th} can never be reached: {}'s returns are at most 0 \
+                     (each step's reward is minus a cost); set a negative threshold",
+                    base.kind().title()
                 ));
             }
             return Ok(());

@@ -180,10 +180,11 @@ pub fn fields() -> Vec<Field> {
     }
     out.push(Field {
         path: "env.kind".into(),
-        kind: "\"cartpole\" | \"pendulum\"".into(),
+        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\"".into(),
         default: "\"cartpole\"".into(),
-        meaning: "the environment of every variant (Gymnasium's CartPole-v1 or Pendulum-v1); \
-                  the env parameters below are CartPole's, then Pendulum's"
+        meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1 or \
+                  Acrobot-v1); the env parameters below are CartPole's, then Pendulum's, then \
+                  Acrobot's"
             .into(),
         omitted_at_default: true,
     });
@@ -215,6 +216,27 @@ pub fn fields() -> Vec<Field> {
             kind: param_kind(p.kind),
             default: format!("{}", (p.get)(&pendulum)),
             meaning: format!("Pendulum: {} [{}]", p.about, p.unit),
+            omitted_at_default: false,
+        });
+    }
+    let acrobot = crate::env::AcrobotParams::default();
+    let pendulum_names = crate::env::pendulum::PARAMS.map(|p| p.name);
+    for p in crate::env::acrobot::PARAMS.iter() {
+        let shared = pendulum_names.contains(&p.name) || PARAMS.iter().any(|q| q.name == p.name);
+        let default = format!("{}", (p.get)(&acrobot));
+        if shared {
+            // `dt`, `max_steps`, the starting intervals: Pendulum's names, Acrobot's defaults.
+            if let Some(f) = out.iter_mut().find(|f| f.path == format!("env.{}", p.name)) {
+                f.meaning
+                    .push_str(&format!("; Acrobot: {default} by default"));
+            }
+            continue;
+        }
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: param_kind(p.kind),
+            default,
+            meaning: format!("Acrobot: {} [{}]", p.about, p.unit),
             omitted_at_default: false,
         });
     }

@@ -7,7 +7,7 @@ use super::{AlgorithmKind, Conditioning, Config, ContextKind, EncoderKind, Metho
 
 impl Config {
     /// A head conditioning's `z` is exactly the output layer: `(H + 1) · k` numbers for the last
-    /// hidden width `H` and `k` outputs (2 logits, or 1 Gaussian mean).
+    /// hidden width `H` and `k` outputs (a logit per action, or 1 Gaussian mean).
     pub(super) fn validate_head(&self) -> std::result::Result<(), String> {
         let a = &self.agent;
         if a.conditioning != Conditioning::Head {
@@ -35,7 +35,7 @@ impl Config {
                     .into(),
             );
         }
-        let k = if self.kind().continuous() { 1 } else { 2 };
+        let k = self.kind().action_outputs();
         let want = crate::nn::head::width(h, k);
         if a.latent_dim != want {
             return Err(format!(

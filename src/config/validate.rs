@@ -47,7 +47,7 @@ impl Config {
         if !kind.trainable() {
             return Err(format!(
                 "env.kind: \"{}\" can be simulated (metarl simulate) but not trained yet; the \
-                 environments training runs are \"cartpole\" and \"pendulum\"",
+                 environments training runs are \"cartpole\", \"pendulum\" and \"acrobot\"",
                 kind.name()
             ));
         }
@@ -168,18 +168,23 @@ impl Config {
         Ok(())
     }
 
-    /// What cannot take continuous actions yet, refused for a continuous `env.kind` with its
-    /// field named: RL² and MAML (discrete heads), the learned probe policy (a softmax over
-    /// two pushes) and the dynamics decoder (CartPole's transition layout).
+    /// What runs on CartPole only yet, refused for another `env.kind` with its field named:
+    /// RL² (its input one-hot codes two pushes), the learned probe policy (a softmax over two
+    /// pushes) and the dynamics decoder (CartPole's transition layout); and MAML, whose
+    /// policy is discrete, for a continuous kind.
     fn validate_continuous(&self) -> std::result::Result<(), String> {
         let kind = self.kind();
-        if !kind.continuous() {
+        if kind == crate::env::EnvKind::CartPole {
             return Ok(());
         }
         let (a, t) = (&self.agent, &self.train);
         let refused = [
             ("agent.method", a.method == Method::Rl2, "\"rl2\""),
-            ("agent.method", a.method == Method::Maml, "\"maml\""),
+            (
+                "agent.method",
+                a.method == Method::Maml && kind.continuous(),
+                "\"maml\"",
+            ),
             (
                 "agent.probe_policy",
                 a.probe_policy == ProbePolicy::Learned,
@@ -191,14 +196,18 @@ impl Config {
                 "a dynamics decoder",
             ),
         ];
-        match refused.iter().find(|(_, on, _)| *on) {
-            Some((field, _, what)) => Err(format!(
-                "{field}: {what} does not take continuous actions yet, and env.kind \"{}\" \
-                 has them; remove {field} (or set it to its default)",
-                kind.name()
-            )),
-            None => Ok(()),
-        }
+        let Some((field, _, what)) = refused.iter().find(|(_, on, _)| *on) else {
+            return Ok(());
+        };
+        let has = if kind.continuous() {
+            "does not take continuous actions yet, and env.kind \"{kind}\" has them"
+        } else {
+            "runs on CartPole only yet (two pushes, four observations), and env.kind is \"{kind}\""
+        };
+        Err(format!(
+            "{field}: {what} {}; remove {field} (or set it to its default)",
+            has.replace("{kind}", kind.name())
+        ))
     }
 
     /// Names unique and non-empty, parameters physical, unseen variants unlike training ones.

@@ -69,10 +69,11 @@ impl std::fmt::Display for Range {
 }
 
 /// Every parameter name of every trainable environment, once: CartPole's table, then the
-/// fields of Pendulum's that CartPole lacks (`max_steps` is both's). The slots of
-/// [`ParamOverrides`], which a variant's `params` fill before the config's `env.kind` says
-/// which table they belong to.
-const SLOTS: [&str; 20] = [
+/// fields of Pendulum's that CartPole lacks (`max_steps` is both's), then Acrobot's that
+/// neither has (`dt`, `max_steps` and the starting intervals are Pendulum's names too). The
+/// slots of [`ParamOverrides`], which a variant's `params` fill before the config's
+/// `env.kind` says which table they belong to.
+const SLOTS: [&str; 29] = [
     "gravity",
     "masscart",
     "masspole",
@@ -93,6 +94,15 @@ const SLOTS: [&str; 20] = [
     "init_theta_high",
     "init_theta_dot_low",
     "init_theta_dot_high",
+    "link_length_1",
+    "link_length_2",
+    "link_mass_1",
+    "link_mass_2",
+    "link_com_pos_1",
+    "link_com_pos_2",
+    "link_moi",
+    "max_vel_1",
+    "max_vel_2",
 ];
 
 /// Every parameter name a config's `env` and a variant's `params` accept (besides `env.kind`).
@@ -102,7 +112,7 @@ pub fn param_slots() -> &'static [&'static str] {
 
 /// The first trainable environment's field named like slot `i` (how a value is read).
 fn slot_ref(i: usize) -> ParamRef {
-    [EnvKind::CartPole, EnvKind::Pendulum]
+    [EnvKind::CartPole, EnvKind::Pendulum, EnvKind::Acrobot]
         .into_iter()
         .find_map(|k| k.param(SLOTS[i]))
         .expect("every slot is a field of a trainable environment")
@@ -443,9 +453,10 @@ pub struct ResolvedVariant {
 
 impl ResolvedVariant {
     /// The largest return an episode can have: CartPole's one per step up to `max_steps` (the
-    /// top of its range when it is drawn per episode); Pendulum's 0 (every step costs).
+    /// top of its range when it is drawn per episode); Pendulum's and Acrobot's 0 (every step
+    /// costs, Acrobot's all but a terminal one).
     pub fn max_return(&self) -> f64 {
-        if let EnvParams::Pendulum(_) = self.params {
+        if let EnvParams::Pendulum(_) | EnvParams::Acrobot(_) = self.params {
             return 0.0;
         }
         self.ranges
@@ -455,11 +466,12 @@ impl ResolvedVariant {
             .fold(self.params.max_steps() as f64, f64::max)
     }
 
-    /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`.
+    /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`, Acrobot's
+    /// `(−∞, 0]` (−1 per step up to a `max_steps` that may be drawn per episode).
     pub fn return_range(&self) -> (f64, f64) {
         match self.params {
             EnvParams::CartPole(_) => (0.0, self.max_return()),
-            EnvParams::Pendulum(_) => (f64::NEG_INFINITY, 0.0),
+            EnvParams::Pendulum(_) | EnvParams::Acrobot(_) => (f64::NEG_INFINITY, 0.0),
         }
     }
 

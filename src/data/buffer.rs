@@ -15,8 +15,8 @@ pub struct Buffer {
     pub inputs: Mat,
     /// A discrete action's index (0 for a continuous action).
     pub actions: Vec<usize>,
-    /// The action as one number ([`Act::value`]): the sampled torque of a continuous action
-    /// (before the environment clips it), ±1 for CartPole's pushes.
+    /// A continuous action's sampled number (before the environment clips it); a discrete
+    /// one's index (as in `actions`).
     pub values: Vec<f64>,
     /// Whether the rows' actions are continuous (the last push's kind: a batch is one
     /// environment's).
@@ -74,7 +74,10 @@ impl Buffer {
         self.timestep.push(timestep);
         self.continuous = matches!(action, Act::Continuous(_));
         self.actions.push(action.index());
-        self.values.push(action.value());
+        self.values.push(match action {
+            Act::Continuous(u) => u,
+            Act::Discrete(i) => i as f64,
+        });
         self.log_probs.push(log_prob);
         self.rewards.push(reward);
         self.terminated.push(terminated);

@@ -64,6 +64,17 @@ pub const OBS_SCALE: [f64; 4] = [2.4, 3.0, 0.21, 3.0];
 /// Typical one-step changes of each CartPole state component under Gymnasium's `tau = 0.02`.
 pub const DELTA_SCALE: [f64; 4] = [0.02, 0.2, 0.02, 0.3];
 
+/// A CartPole scale in the fixed-size observation layout (1 after its four: never divided by).
+const fn pad(scale: [f64; 4]) -> [f64; MAX_OBS] {
+    let mut out = [1.0; MAX_OBS];
+    let mut k = 0;
+    while k < 4 {
+        out[k] = scale[k];
+        k += 1;
+    }
+    out
+}
+
 /// What an environment's observations, their one-step changes and its actions are divided by
 /// in the encoder's and the policy's inputs (fixed per kind, never per variant: a scale must
 /// not carry the hidden parameters). Entries past the observation width are unused.
@@ -79,8 +90,8 @@ pub struct Scales {
 impl Scales {
     pub fn of(kind: EnvKind) -> &'static Scales {
         const CARTPOLE: Scales = Scales {
-            obs: OBS_SCALE,
-            delta: DELTA_SCALE,
+            obs: pad(OBS_SCALE),
+            delta: pad(DELTA_SCALE),
             action: 1.0,
             reward: 1.0,
         };
@@ -88,14 +99,24 @@ impl Scales {
         // One step of dt = 0.05 moves `cos`/`sin` by up to `|θ̇| dt` and `θ̇` by
         // `(15 sin θ + 3u) dt` ≲ 1 with the defaults; the torque limit is 2 N·m.
         const PENDULUM: Scales = Scales {
-            obs: [1.0, 1.0, 4.0, 1.0],
-            delta: [0.2, 0.2, 0.5, 1.0],
+            obs: [1.0, 1.0, 4.0, 1.0, 1.0, 1.0],
+            delta: [0.2, 0.2, 0.5, 1.0, 1.0, 1.0],
             action: 2.0,
             // −(θ² + 0.1 θ̇² + 0.001 u²) lies in [−16.3, 0].
             reward: 8.0,
         };
+        // `cos`, `sin` of both angles within ±1; the speeds are limited to 4π and 9π and
+        // typically a few rad/s. One step of dt = 0.2 moves `cos`/`sin` by up to `|θ̇| dt`; the
+        // torque is −1, 0 or +1; every step but the last costs 1.
+        const ACROBOT: Scales = Scales {
+            obs: [1.0, 1.0, 1.0, 1.0, 4.0, 8.0],
+            delta: [0.5, 0.5, 0.5, 0.5, 1.0, 2.0],
+            action: 1.0,
+            reward: 1.0,
+        };
         match kind {
             EnvKind::Pendulum => &PENDULUM,
+            EnvKind::Acrobot => &ACROBOT,
             _ => &CARTPOLE,
         }
     }
@@ -232,7 +253,7 @@ impl Transition {
             "features per transition"
         );
         let (d, s) = (kind.obs_dim(), Scales::of(kind));
-        let a = self.action.value() / s.action;
+        let a = self.action.value(kind) / s.action;
         for k in 0..d {
             chunk[k] = self.state[k] / s.obs[k];
             chunk[d + 1 + k] = (self.next_state[k] - self.state[k]) / s.delta[k];
@@ -303,7 +324,7 @@ mod tests {
         let t1 = probe.transitions()[1];
         let chunk = &row[9..18];
         assert_eq!(chunk[2], t1.state[2] / OBS_SCALE[2]);
-        assert_eq!(chunk[4], t1.action.value());
+        assert_eq!(chunk[4], t1.action.value(EnvKind::CartPole));
         assert_eq!(chunk[8], (t1.next_state[3] - t1.state[3]) / DELTA_SCALE[3]);
         let mut signed = vec![0.0; Probe::feature_len(3, ProbeLayout::Signed, kind)];
         probe.write_features(ProbeLayout::Signed, &mut signed);
@@ -313,7 +334,7 @@ mod tests {
             &row[9..18],
             "the signed layout extends the plain one"
         );
-        assert_eq!(chunk[12], t1.action.value() * chunk[8]);
+        assert_eq!(chunk[12], t1.action.value(EnvKind::CartPole) * chunk[8]);
     }
 
     /// The reward layouts are the plain and signed ones with the reward over its scale
@@ -377,8 +398,11 @@ mod tests {
         let chunk = &row[14..21];
         assert_eq!(chunk[1], t2.state[1]);
         assert_eq!(chunk[2], t2.state[2] / 4.0);
-        assert_eq!(chunk[3], t2.action.value() / 2.0);
+        assert_eq!(chunk[3], t2.action.value(EnvKind::Pendulum) / 2.0);
         assert_eq!(chunk[6], (t2.next_state[2] - t2.state[2]) / 0.5);
-        assert!(t2.action.value().abs() <= 2.0 && t2.action.value() != 0.0);
+        assert!(
+            t2.action.value(EnvKind::Pendulum).abs() <= 2.0
+                && t2.action.value(EnvKind::Pendulum) != 0.0
+        );
     }
 }

@@ -39,6 +39,16 @@ impl EnvKind {
         }
     }
 
+    /// The name in prose: "CartPole", "Pendulum", "Acrobot", "MountainCar".
+    pub fn title(self) -> &'static str {
+        match self {
+            EnvKind::CartPole => "CartPole",
+            EnvKind::Pendulum => "Pendulum",
+            EnvKind::Acrobot => "Acrobot",
+            EnvKind::MountainCarContinuous => "MountainCar",
+        }
+    }
+
     /// The kind named `name`, or an error listing them (with a near name).
     pub fn from_name(name: &str) -> Result<EnvKind, SimulateError> {
         let names = EnvKind::ALL.map(EnvKind::name);

@@ -1,21 +1,21 @@
 //! The environments training can run behind one interface: a kind's parameters
 //! ([`EnvParams`], one enum over the parameter structs), a field of them by table row
 //! ([`ParamRef`]), one instance ([`World`]) with `reset` and `step`, and the action space.
-//! CartPole and Pendulum so far; Acrobot and MountainCar are simulated only
-//! ([`super::simulate`]).
+//! CartPole, Pendulum and Acrobot; MountainCar is simulated only ([`super::simulate`]).
 //!
 //! Observations travel in a fixed-size array of [`MAX_OBS`] numbers (no allocation per step),
 //! of which a kind's first [`EnvKind::obs_dim`] are its observation; the rest are 0.
 
 use rand::Rng;
 
+use super::acrobot::{self, Acrobot, AcrobotParams};
 use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
 use super::pendulum::{self, Pendulum, PendulumParams};
 use super::simulate::EnvKind;
 use super::{Action, CartPole};
 
-/// The widest observation of a trainable kind (CartPole's 4).
-pub const MAX_OBS: usize = 4;
+/// The widest observation of a trainable kind (Acrobot's 6).
+pub const MAX_OBS: usize = 6;
 
 /// An observation: the kind's [`EnvKind::obs_dim`] numbers, then zeros.
 pub type Obs = [f64; MAX_OBS];
@@ -36,12 +36,14 @@ impl Act {
         }
     }
 
-    /// The action as one number: CartPole's push as ±1 (the sign of the force), a torque as
-    /// it is.
-    pub fn value(self) -> f64 {
-        match self {
-            Act::Discrete(i) => Action::from_index(i).sign(),
-            Act::Continuous(u) => u,
+    /// The action as one number (what a probe's features and a replay buffer hold): on
+    /// CartPole the push as ±1 (the sign of the force), on Acrobot the torque (−1, 0, +1); a
+    /// continuous action as it is.
+    pub fn value(self, kind: EnvKind) -> f64 {
+        match (self, kind) {
+            (Act::Discrete(i), EnvKind::CartPole) => Action::from_index(i).sign(),
+            (Act::Discrete(i), _) => i as f64 - 1.0,
+            (Act::Continuous(u), _) => u,
         }
     }
 }
@@ -71,7 +73,20 @@ impl ActionSpace {
 impl EnvKind {
     /// Whether training (`env.kind`) can run this kind yet.
     pub fn trainable(self) -> bool {
-        matches!(self, EnvKind::CartPole | EnvKind::Pendulum)
+        matches!(
+            self,
+            EnvKind::CartPole | EnvKind::Pendulum | EnvKind::Acrobot
+        )
+    }
+
+    /// The policy head's outputs per row: one logit per discrete action, or one Gaussian
+    /// mean per action dimension.
+    pub fn action_outputs(self) -> usize {
+        match self {
+            EnvKind::CartPole => 2,
+            EnvKind::Acrobot => 3,
+            EnvKind::Pendulum | EnvKind::MountainCarContinuous => 1,
+        }
     }
 
     /// Numbers per observation.
@@ -180,6 +195,7 @@ impl ParamRef {
         match p {
             EnvParams::CartPole(c) => (PARAMS[self.row].get)(c),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].get)(q),
+            EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].get)(q),
         }
     }
 
@@ -187,6 +203,7 @@ impl ParamRef {
         match p {
             EnvParams::CartPole(c) => (PARAMS[self.row].set)(c, v),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].set)(q, v),
+            EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].set)(q, v),
         }
     }
 
@@ -207,6 +224,7 @@ impl ParamRef {
 pub enum EnvParams {
     CartPole(CartPoleParams),
     Pendulum(PendulumParams),
+    Acrobot(AcrobotParams),
 }
 
 impl Default for EnvParams {
@@ -226,6 +244,7 @@ impl EnvParams {
     pub fn default_of(kind: EnvKind) -> EnvParams {
         match kind {
             EnvKind::Pendulum => EnvParams::Pendulum(PendulumParams::default()),
+            EnvKind::Acrobot => EnvParams::Acrobot(AcrobotParams::default()),
             _ => EnvParams::CartPole(CartPoleParams::default()),
         }
     }
@@ -234,6 +253,7 @@ impl EnvParams {
         match self {
             EnvParams::CartPole(_) => EnvKind::CartPole,
             EnvParams::Pendulum(_) => EnvKind::Pendulum,
+            EnvParams::Acrobot(_) => EnvKind::Acrobot,
         }
     }
 
@@ -242,7 +262,7 @@ impl EnvParams {
     pub fn cartpole(&self) -> &CartPoleParams {
         match self {
             EnvParams::CartPole(p) => p,
-            EnvParams::Pendulum(_) => unreachable!("a CartPole-only path on a Pendulum run"),
+            _ => unreachable!("a CartPole-only path on a {} run", self.kind().name()),
         }
     }
 
@@ -251,6 +271,7 @@ impl EnvParams {
         match self {
             EnvParams::CartPole(p) => p.validate(),
             EnvParams::Pendulum(p) => p.validate(),
+            EnvParams::Acrobot(p) => p.validate(),
         }
     }
 
@@ -259,6 +280,7 @@ impl EnvParams {
         match self {
             EnvParams::CartPole(p) => p.max_steps,
             EnvParams::Pendulum(p) => p.max_steps,
+            EnvParams::Acrobot(p) => p.max_steps,
         }
     }
 
@@ -267,6 +289,7 @@ impl EnvParams {
         match self {
             EnvParams::CartPole(_) => ActionSpace::Discrete(2),
             EnvParams::Pendulum(p) => ActionSpace::Continuous { high: p.max_torque },
+            EnvParams::Acrobot(_) => ActionSpace::Discrete(3),
         }
     }
 }
@@ -276,6 +299,7 @@ impl EnvParams {
 pub enum World {
     CartPole(CartPole),
     Pendulum(Pendulum),
+    Acrobot(Acrobot),
 }
 
 /// What one step of a [`World`] returns.
@@ -287,6 +311,7 @@ impl World {
         Ok(match params {
             EnvParams::CartPole(p) => World::CartPole(CartPole::new(p)?),
             EnvParams::Pendulum(p) => World::Pendulum(Pendulum::new(p)?),
+            EnvParams::Acrobot(p) => World::Acrobot(Acrobot::new(p)?),
         })
     }
 
@@ -294,6 +319,7 @@ impl World {
         match self {
             World::CartPole(e) => EnvParams::CartPole(*e.params()),
             World::Pendulum(e) => EnvParams::Pendulum(*e.params()),
+            World::Acrobot(e) => EnvParams::Acrobot(*e.params()),
         }
     }
 
@@ -301,14 +327,16 @@ impl World {
         match self {
             World::CartPole(_) => EnvKind::CartPole,
             World::Pendulum(_) => EnvKind::Pendulum,
+            World::Acrobot(_) => EnvKind::Acrobot,
         }
     }
 
     /// A starting state from the kind's distribution; the first observation.
     pub fn reset<R: Rng + ?Sized>(&mut self, rng: &mut R) -> Obs {
         match self {
-            World::CartPole(e) => e.reset(rng),
+            World::CartPole(e) => pad(e.reset(rng)),
             World::Pendulum(e) => pad(e.reset(rng)),
+            World::Acrobot(e) => e.reset(rng),
         }
     }
 
@@ -320,7 +348,7 @@ impl World {
             (World::CartPole(e), Act::Discrete(i)) => {
                 let s = e.step(Action::from_index(i));
                 WorldStep {
-                    obs: s.obs,
+                    obs: pad(s.obs),
                     reward: s.reward,
                     terminated: s.terminated,
                     truncated: s.truncated,
@@ -330,6 +358,16 @@ impl World {
                 let s = e.step(u);
                 WorldStep {
                     obs: pad(s.obs),
+                    reward: s.reward,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                }
+            }
+            (World::Acrobot(e), Act::Discrete(i)) => {
+                let a = acrobot::Action::from_index(i).expect("the head has three logits");
+                let s = e.step(a);
+                WorldStep {
+                    obs: s.obs,
                     reward: s.reward,
                     terminated: s.terminated,
                     truncated: s.truncated,
@@ -374,8 +412,31 @@ mod tests {
         let cp = CartPoleParams::default();
         let mut w = World::new(cp.into()).unwrap();
         let mut e = CartPole::new(cp).unwrap();
+        assert_eq!(w.reset(&mut r1)[..4], e.reset(&mut r2));
+        assert_eq!(w.step(Act::Discrete(1)).obs[..4], e.step(Action::Right).obs);
+        let ap = AcrobotParams {
+            link_mass_2: 1.7,
+            ..AcrobotParams::default()
+        };
+        let mut w = World::new(EnvParams::Acrobot(ap)).unwrap();
+        let mut e = Acrobot::new(ap).unwrap();
         assert_eq!(w.reset(&mut r1), e.reset(&mut r2));
-        assert_eq!(w.step(Act::Discrete(1)).obs, e.step(Action::Right).obs);
+        for i in [0, 2, 1, 2, 2] {
+            let (a, b) = (
+                w.step(Act::Discrete(i)),
+                e.step(acrobot::Action::from_index(i).unwrap()),
+            );
+            assert_eq!(a.obs, b.obs);
+            assert_eq!(
+                (a.reward, a.terminated, a.truncated),
+                (b.reward, b.terminated, b.truncated)
+            );
+        }
+        assert_eq!(w.params().action_space(), ActionSpace::Discrete(3));
+        // Acrobot's action as a number is its torque.
+        let torques = [0, 1, 2].map(|i| Act::Discrete(i).value(EnvKind::Acrobot));
+        assert_eq!(torques, [-1.0, 0.0, 1.0]);
+        assert_eq!(Act::Discrete(0).value(EnvKind::CartPole), -1.0);
     }
 
     /// Pendulum's random actions cover its torque range, and only it.
@@ -387,7 +448,9 @@ mod tests {
         };
         let space = EnvParams::Pendulum(p).action_space();
         let mut rng = crate::rng::Rng::seed_from_u64(0);
-        let us: Vec<f64> = (0..2000).map(|_| space.sample(&mut rng).value()).collect();
+        let us: Vec<f64> = (0..2000)
+            .map(|_| space.sample(&mut rng).value(EnvKind::Pendulum))
+            .collect();
         assert!(us.iter().all(|u| u.abs() <= 0.5));
         assert!(us.iter().any(|&u| u > 0.45) && us.iter().any(|&u| u < -0.45));
     }

@@ -255,6 +255,26 @@ fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
     }
 }
 
+/// PPO's whole loss with a three-logit softmax (Acrobot's torques), into the set encoder.
+#[test]
+fn ppo_loss_gradcheck_three_action_head() {
+    let mut config = Config::from_json(
+        r#"{"env": {"kind": "acrobot", "max_steps": 12},
+            "train_variants": [
+              {"name": "light", "params": {"link_mass_2": 0.5}},
+              {"name": "heavy", "params": {"link_mass_2": 1.7, "link_length_1": 1.3}}],
+            "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                      "policy_hidden": [6, 4], "encoder_head_init": 1.0, "encoder": "set"},
+            "train": {"episodes_per_update": 4, "policy_head_init": 1.0, "entropy_coef": 0.05,
+                      "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+            "eval": {"threshold": -10}}"#,
+    )
+    .unwrap();
+    config.name = "test".into();
+    config.validate().unwrap();
+    check_ppo_loss(config);
+}
+
 /// PPO's terms are sums over each episode's steps averaged over the minibatch's `B`
 /// episodes (REINFORCE's scale, module docs step 3), not means over its `n` rows. At ratio 1
 /// (the first epoch's first minibatch: nothing clipped) the surrogate's gradient is

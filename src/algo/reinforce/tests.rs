@@ -557,3 +557,46 @@ fn the_rollouts_activations_give_the_recomputed_loss_bit_for_bit() {
         assert!(!run(&moved, Some(&batch.tape)).0, "{name}: stale tape used");
     }
 }
+
+/// A three-logit softmax (Acrobot's torques) through the whole loss into the encoder: the
+/// concatenated and FiLM policies, `z` as the 3-wide output layer, the set encoder and the
+/// oracle, with the entropy bonus and the regression head.
+#[test]
+fn full_loss_gradcheck_three_action_head_into_the_encoder() {
+    use crate::config::{Conditioning, ContextKind, EncoderKind};
+    type Edit = fn(&mut Config);
+    let cases: [(&str, Edit); 5] = [
+        ("flat, regression, entropy", |c| {
+            c.train.aux_weight = 0.5;
+            c.train.entropy_coef = 0.05;
+        }),
+        ("set encoder", |c| c.agent.encoder = EncoderKind::Set),
+        ("film", |c| c.agent.conditioning = Conditioning::Film),
+        ("head (z is the logits' layer: (4 + 1) × 3)", |c| {
+            c.agent.conditioning = Conditioning::Head;
+            c.agent.latent_dim = 15;
+        }),
+        ("oracle", |c| c.agent.context = ContextKind::Oracle),
+    ];
+    for (name, edit) in cases {
+        let mut config = Config::from_json(
+            r#"{"env": {"kind": "acrobot", "max_steps": 12},
+                    "train_variants": [
+                      {"name": "light", "params": {"link_mass_2": 0.5}},
+                      {"name": "heavy", "params": {"link_mass_2": {"uniform": [1.5, 2.0]},
+                                                   "link_length_1": 1.3}}],
+                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                              "policy_hidden": [6, 4], "encoder_head_init": 1.0},
+                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
+                    "eval": {"threshold": -10}}"#,
+        )
+        .unwrap();
+        config.name = "test".into();
+        edit(&mut config);
+        config.validate().unwrap();
+        eprintln!("case: {name}");
+        let t = Trainer::new(config.clone(), 3);
+        assert_eq!(t.agent.policy().outputs(), 3, "three logits");
+        check_full_loss(config, 0.05);
+    }
+}
