@@ -504,6 +504,14 @@ fn cases() -> Vec<(String, &'static str)> {
             r#"agent.method: "rl2" runs on CartPole only yet"#,
         ),
         (
+            r#"{"env": {"kind": "grid-navi"}, "train_variants": [{"name": "a", "params": {"goal_x": 5}}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "train_variants[0].params.goal_x = 5: must be a cell of the grid",
+        ),
+        (
+            r#"{"env": {"kind": "grid-navi"}, "train_variants": [{"name": "a", "params": {"goal_x": 2}}, {"name": "b", "params": {"goal_x": 3}}], "eval": {"threshold": 5}}"#.into(),
+            r#"agent.probe_features: "plain" leaves the reward out"#,
+        ),
+        (
             p(r#""masspole": 0.2"#),
             "train_variants[0].params.masspole: not a parameter of pendulum",
         ),
@@ -576,7 +584,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        150,
+        152,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -158,6 +158,23 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
              {steps} lockstep steps"
         );
     }
+    // The grid's five-logit softmax (15-step episodes; more of them for enough steps).
+    for (n, every) in [(24, 0), (24, 1)] {
+        let (allocs, steps) = count_in(
+            "configs/grid-navi.json",
+            n,
+            every,
+            false,
+            1,
+            ActionMode::Sample,
+        );
+        assert!(steps >= 15, "the grid: episodes too short: {steps}");
+        assert!(
+            allocs <= 3 * 2,
+            "the grid, {n} episodes, re-encoding every {every}: {allocs} allocations over \
+             {steps} lockstep steps"
+        );
+    }
     // RL²: one GRU step and the head per lockstep step, nothing allocated either.
     let (allocs, steps) = count_with(5, 0, true);
     assert!(

@@ -110,6 +110,37 @@ fn prints_one_json_object_with_every_step() {
     assert!(text.ends_with('\n'));
 }
 
+/// The grid from the outside: VariBAD's moves from a given cell, its walls and its rewards.
+#[test]
+fn the_grid_walks_to_its_goal_and_pays_on_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = [
+        "simulate",
+        "--env",
+        "grid-navi",
+        "--param",
+        "goal_x=2",
+        "--param",
+        "goal_y=1",
+        "--state",
+        "[1, 0]",
+        "--actions",
+        "[3, 2, 1, 0, 2]",
+    ];
+    let v: serde_json::Value = serde_json::from_slice(&ok(tmp.path(), &args).stdout).unwrap();
+    let steps = v["steps"].as_array().unwrap();
+    let obs: Vec<&serde_json::Value> = steps.iter().map(|s| &s["obs"]).collect();
+    let want = [[1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 1.0], [3.0, 1.0]];
+    for (o, w) in obs.iter().zip(want) {
+        assert_eq!(**o, serde_json::json!(w));
+    }
+    let rewards: Vec<f64> = steps
+        .iter()
+        .map(|s| s["reward"].as_f64().unwrap())
+        .collect();
+    assert_eq!(rewards, [-0.1, -0.1, 1.0, 1.0, -0.1]);
+}
+
 #[test]
 fn bad_input_is_named_with_exit_code_2() {
     let tmp = tempfile::tempdir().unwrap();
@@ -168,6 +199,15 @@ fn bad_input_is_named_with_exit_code_2() {
             vec!["--env", "pendulum", "--actions", &missing],
             "missing.json",
         ),
+        (
+            vec!["--env", "grid-navi", "--param", "goal_x=5"],
+            "goal_x = 5",
+        ),
+        (
+            vec!["--env", "grid-navi", "--state", "[1.5, 0]"],
+            "x = 1.5: a cell is a whole number from 0 to 4",
+        ),
+        (vec!["--env", "grid-navi", "--actions", "[0, 5]"], "[1] = 5"),
     ];
     for (args, want) in cases {
         let mut full = vec!["simulate"];

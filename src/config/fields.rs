@@ -180,11 +180,11 @@ pub fn fields() -> Vec<Field> {
     }
     out.push(Field {
         path: "env.kind".into(),
-        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\"".into(),
+        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\" | \"grid-navi\"".into(),
         default: "\"cartpole\"".into(),
         meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1 or \
-                  Acrobot-v1); the env parameters below are CartPole's, then Pendulum's, then \
-                  Acrobot's"
+                  Acrobot-v1, or VariBAD's grid navigation); the env parameters below are \
+                  CartPole's, then Pendulum's, then Acrobot's, then the grid's"
             .into(),
         omitted_at_default: true,
     });
@@ -237,6 +237,22 @@ pub fn fields() -> Vec<Field> {
             kind: param_kind(p.kind),
             default,
             meaning: format!("Acrobot: {} [{}]", p.about, p.unit),
+            omitted_at_default: false,
+        });
+    }
+    let grid = crate::env::GridNaviParams::default();
+    for p in crate::env::grid_navi::PARAMS.iter() {
+        if p.name == "max_steps" {
+            continue; // every environment's
+        }
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: match p.name {
+                "goal_x" | "goal_y" => "integer ≥ 0".into(),
+                _ => param_kind(p.kind),
+            },
+            default: format!("{}", (p.get)(&grid)),
+            meaning: format!("GridNavi: {} [{}]", p.about, p.unit),
             omitted_at_default: false,
         });
     }

@@ -47,7 +47,8 @@ impl Config {
         if !kind.trainable() {
             return Err(format!(
                 "env.kind: \"{}\" can be simulated (metarl simulate) but not trained yet; the \
-                 environments training runs are \"cartpole\", \"pendulum\" and \"acrobot\"",
+                 environments training runs are \"cartpole\", \"pendulum\", \"acrobot\" and \
+                 \"grid-navi\"",
                 kind.name()
             ));
         }
@@ -196,6 +197,19 @@ impl Config {
                 "a dynamics decoder",
             ),
         ];
+        if kind == crate::env::EnvKind::GridNavi
+            && a.context == ContextKind::Learned
+            && matches!(a.method, Method::Context | Method::Flap)
+            && !a.probe_features.reward()
+        {
+            // The goal changes nothing but the reward: without it a probe shows nothing.
+            return Err(format!(
+                "agent.probe_features: \"{}\" leaves the reward out, and on env.kind \
+                 \"grid-navi\" the goal shows in the reward only; use \"plain-reward\" or \
+                 \"signed-reward\"",
+                spelling(a.probe_features)
+            ));
+        }
         let Some((field, _, what)) = refused.iter().find(|(_, on, _)| *on) else {
             return Ok(());
         };

@@ -70,10 +70,10 @@ impl std::fmt::Display for Range {
 
 /// Every parameter name of every trainable environment, once: CartPole's table, then the
 /// fields of Pendulum's that CartPole lacks (`max_steps` is both's), then Acrobot's that
-/// neither has (`dt`, `max_steps` and the starting intervals are Pendulum's names too). The
-/// slots of [`ParamOverrides`], which a variant's `params` fill before the config's
-/// `env.kind` says which table they belong to.
-const SLOTS: [&str; 29] = [
+/// neither has (`dt`, `max_steps` and the starting intervals are Pendulum's names too), then
+/// the grid's. The slots of [`ParamOverrides`], which a variant's `params` fill before the
+/// config's `env.kind` says which table they belong to.
+const SLOTS: [&str; 32] = [
     "gravity",
     "masscart",
     "masspole",
@@ -103,6 +103,9 @@ const SLOTS: [&str; 29] = [
     "link_moi",
     "max_vel_1",
     "max_vel_2",
+    "num_cells",
+    "goal_x",
+    "goal_y",
 ];
 
 /// Every parameter name a config's `env` and a variant's `params` accept (besides `env.kind`).
@@ -112,10 +115,15 @@ pub fn param_slots() -> &'static [&'static str] {
 
 /// The first trainable environment's field named like slot `i` (how a value is read).
 fn slot_ref(i: usize) -> ParamRef {
-    [EnvKind::CartPole, EnvKind::Pendulum, EnvKind::Acrobot]
-        .into_iter()
-        .find_map(|k| k.param(SLOTS[i]))
-        .expect("every slot is a field of a trainable environment")
+    [
+        EnvKind::CartPole,
+        EnvKind::Pendulum,
+        EnvKind::Acrobot,
+        EnvKind::GridNavi,
+    ]
+    .into_iter()
+    .find_map(|k| k.param(SLOTS[i]))
+    .expect("every slot is a field of a trainable environment")
 }
 
 fn slot_of(name: &str) -> Option<usize> {
@@ -387,7 +395,13 @@ impl<'de> serde::de::DeserializeSeed<'de> for KindName {
         d: D,
     ) -> std::result::Result<EnvKind, D::Error> {
         use serde::de::Error as _;
-        const NAMES: [&str; 4] = ["cartpole", "pendulum", "acrobot", "mountain-car-continuous"];
+        const NAMES: [&str; 5] = [
+            "cartpole",
+            "pendulum",
+            "acrobot",
+            "mountain-car-continuous",
+            "grid-navi",
+        ];
         let v = String::deserialize(d)?;
         EnvKind::ALL
             .into_iter()
@@ -467,11 +481,14 @@ impl ResolvedVariant {
     }
 
     /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`, Acrobot's
-    /// `(−∞, 0]` (−1 per step up to a `max_steps` that may be drawn per episode).
+    /// `(−∞, 0]` (−1 per step up to a `max_steps` that may be drawn per episode), the grid's
+    /// `[−0.1, 1] × max_steps`.
     pub fn return_range(&self) -> (f64, f64) {
         match self.params {
             EnvParams::CartPole(_) => (0.0, self.max_return()),
             EnvParams::Pendulum(_) | EnvParams::Acrobot(_) => (f64::NEG_INFINITY, 0.0),
+            // −0.1 off the goal, +1 on it, every step.
+            EnvParams::GridNavi(_) => (-0.1 * self.max_return(), self.max_return()),
         }
     }
 

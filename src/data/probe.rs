@@ -114,9 +114,18 @@ impl Scales {
             action: 1.0,
             reward: 1.0,
         };
+        // The grid's cells are 0 to 4 on VariBAD's grid, a move changes one by at most 1; the
+        // action is the move's number (0 to 4); the reward +1 or −0.1.
+        const GRID: Scales = Scales {
+            obs: [2.0, 2.0, 1.0, 1.0, 1.0, 1.0],
+            delta: [1.0; MAX_OBS],
+            action: 2.0,
+            reward: 1.0,
+        };
         match kind {
             EnvKind::Pendulum => &PENDULUM,
             EnvKind::Acrobot => &ACROBOT,
+            EnvKind::GridNavi => &GRID,
             _ => &CARTPOLE,
         }
     }

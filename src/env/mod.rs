@@ -1,11 +1,13 @@
 //! The environments: Gymnasium-exact CartPole ([`cartpole`]) and its hidden physical parameters
 //! ([`params`], one table of every field); Gymnasium-exact Pendulum ([`pendulum`]), Acrobot
-//! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), each with its own parameter table
+//! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), and VariBAD's grid navigation
+//! ([`grid_navi`], a task that differs in reward), each with its own parameter table
 //! ([`table`]); NumPy's arithmetic where it matters ([`numpy`]); and [`simulate`], which steps
 //! any of them from a given state. Knows nothing of agents or training.
 
 pub mod acrobot;
 pub mod cartpole;
+pub mod grid_navi;
 pub mod mountain_car;
 pub mod numpy;
 pub mod params;
@@ -16,6 +18,7 @@ pub mod world;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{Action, CartPole, Step};
+pub use grid_navi::{GridNavi, GridNaviParams};
 pub use mountain_car::{MountainCar, MountainCarParams};
 pub use params::{
     param, param_names, CartPoleParams, Integrator, ParamError, ParamKind, ParamSpec, PARAMS,

@@ -8,8 +8,8 @@ use serde::Serialize;
 
 use super::params::{CartPoleParams, ParamError, ParamSpec};
 use super::table::Param;
-use super::{acrobot, cartpole, mountain_car, pendulum};
-use super::{Acrobot, CartPole, MountainCar, Outcome, Pendulum};
+use super::{acrobot, cartpole, grid_navi, mountain_car, pendulum};
+use super::{Acrobot, CartPole, GridNavi, MountainCar, Outcome, Pendulum};
 use crate::hint::suggestion;
 
 /// The environments `simulate` (and later configs) can name.
@@ -19,14 +19,16 @@ pub enum EnvKind {
     Pendulum,
     Acrobot,
     MountainCarContinuous,
+    GridNavi,
 }
 
 impl EnvKind {
-    pub const ALL: [EnvKind; 4] = [
+    pub const ALL: [EnvKind; 5] = [
         EnvKind::CartPole,
         EnvKind::Pendulum,
         EnvKind::Acrobot,
         EnvKind::MountainCarContinuous,
+        EnvKind::GridNavi,
     ];
 
     /// The name on the command line.
@@ -36,6 +38,7 @@ impl EnvKind {
             EnvKind::Pendulum => "pendulum",
             EnvKind::Acrobot => "acrobot",
             EnvKind::MountainCarContinuous => "mountain-car-continuous",
+            EnvKind::GridNavi => "grid-navi",
         }
     }
 
@@ -46,6 +49,7 @@ impl EnvKind {
             EnvKind::Pendulum => "Pendulum",
             EnvKind::Acrobot => "Acrobot",
             EnvKind::MountainCarContinuous => "MountainCar",
+            EnvKind::GridNavi => "GridNavi",
         }
     }
 
@@ -69,6 +73,7 @@ impl EnvKind {
             EnvKind::Pendulum => pendulum::PARAMS.iter().map(|p| p.name).collect(),
             EnvKind::Acrobot => acrobot::PARAMS.iter().map(|p| p.name).collect(),
             EnvKind::MountainCarContinuous => mountain_car::PARAMS.iter().map(|p| p.name).collect(),
+            EnvKind::GridNavi => grid_navi::PARAMS.iter().map(|p| p.name).collect(),
         }
     }
 
@@ -79,6 +84,7 @@ impl EnvKind {
             EnvKind::Pendulum => &["theta", "theta_dot"],
             EnvKind::Acrobot => &["theta1", "theta2", "theta1_dot", "theta2_dot"],
             EnvKind::MountainCarContinuous => &["position", "velocity"],
+            EnvKind::GridNavi => &["x", "y"],
         }
     }
 
@@ -89,6 +95,7 @@ impl EnvKind {
             EnvKind::Pendulum => "a number: the torque, N·m (clipped to ±max_torque)",
             EnvKind::Acrobot => "0, 1 or 2 (torque −1, 0, +1 N·m)",
             EnvKind::MountainCarContinuous => "a number: the force (clipped to ±1)",
+            EnvKind::GridNavi => "0 to 4 (stay, up, right, down, left)",
         }
     }
 }
@@ -205,6 +212,25 @@ pub fn simulate(
             let mut env = MountainCar::new(p).map_err(invalid)?;
             env.set_state(parse_state(kind, state)?);
             continuous(kind, actions)?
+                .into_iter()
+                .map(|a| env.step(a).into())
+                .collect()
+        }
+        EnvKind::GridNavi => {
+            let mut p = grid_navi::GridNaviParams::default();
+            assign(kind, &grid_navi::PARAMS, &mut p, &pairs)?;
+            let mut env = GridNavi::new(p).map_err(invalid)?;
+            let [x, y] = parse_state(kind, state)?;
+            let last = f64::from(p.num_cells - 1);
+            for (name, v) in [("x", x), ("y", y)] {
+                if !(0.0..=last).contains(&v) || v.fract() != 0.0 {
+                    return Err(SimulateError::State(format!(
+                        "{name} = {v}: a cell is a whole number from 0 to {last}"
+                    )));
+                }
+            }
+            env.set_state([x as u32, y as u32]);
+            discrete(kind, actions, grid_navi::Action::from_index)?
                 .into_iter()
                 .map(|a| env.step(a).into())
                 .collect()

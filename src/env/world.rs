@@ -1,7 +1,8 @@
 //! The environments training can run behind one interface: a kind's parameters
 //! ([`EnvParams`], one enum over the parameter structs), a field of them by table row
 //! ([`ParamRef`]), one instance ([`World`]) with `reset` and `step`, and the action space.
-//! CartPole, Pendulum and Acrobot; MountainCar is simulated only ([`super::simulate`]).
+//! CartPole, Pendulum, Acrobot and the grid navigation; MountainCar is simulated only
+//! ([`super::simulate`]).
 //!
 //! Observations travel in a fixed-size array of [`MAX_OBS`] numbers (no allocation per step),
 //! of which a kind's first [`EnvKind::obs_dim`] are its observation; the rest are 0.
@@ -9,6 +10,7 @@
 use rand::Rng;
 
 use super::acrobot::{self, Acrobot, AcrobotParams};
+use super::grid_navi::{self, GridNavi, GridNaviParams};
 use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
 use super::pendulum::{self, Pendulum, PendulumParams};
 use super::simulate::EnvKind;
@@ -37,11 +39,12 @@ impl Act {
     }
 
     /// The action as one number (what a probe's features and a replay buffer hold): on
-    /// CartPole the push as ±1 (the sign of the force), on Acrobot the torque (−1, 0, +1); a
-    /// continuous action as it is.
+    /// CartPole the push as ±1 (the sign of the force), on Acrobot the torque (−1, 0, +1), on
+    /// the grid the move's number (0 to 4); a continuous action as it is.
     pub fn value(self, kind: EnvKind) -> f64 {
         match (self, kind) {
             (Act::Discrete(i), EnvKind::CartPole) => Action::from_index(i).sign(),
+            (Act::Discrete(i), EnvKind::GridNavi) => i as f64,
             (Act::Discrete(i), _) => i as f64 - 1.0,
             (Act::Continuous(u), _) => u,
         }
@@ -75,7 +78,7 @@ impl EnvKind {
     pub fn trainable(self) -> bool {
         matches!(
             self,
-            EnvKind::CartPole | EnvKind::Pendulum | EnvKind::Acrobot
+            EnvKind::CartPole | EnvKind::Pendulum | EnvKind::Acrobot | EnvKind::GridNavi
         )
     }
 
@@ -85,6 +88,7 @@ impl EnvKind {
         match self {
             EnvKind::CartPole => 2,
             EnvKind::Acrobot => 3,
+            EnvKind::GridNavi => 5,
             EnvKind::Pendulum | EnvKind::MountainCarContinuous => 1,
         }
     }
@@ -95,7 +99,7 @@ impl EnvKind {
             EnvKind::CartPole => 4,
             EnvKind::Pendulum => 3,
             EnvKind::Acrobot => 6,
-            EnvKind::MountainCarContinuous => 2,
+            EnvKind::MountainCarContinuous | EnvKind::GridNavi => 2,
         }
     }
 
@@ -111,6 +115,7 @@ impl EnvKind {
             EnvKind::Pendulum => pendulum::PARAMS.len(),
             EnvKind::Acrobot => super::acrobot::PARAMS.len(),
             EnvKind::MountainCarContinuous => super::mountain_car::PARAMS.len(),
+            EnvKind::GridNavi => grid_navi::PARAMS.len(),
         }
     }
 
@@ -149,6 +154,7 @@ impl ParamRef {
             EnvKind::Pendulum => pendulum::PARAMS[self.row].name,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].name,
             EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].name,
+            EnvKind::GridNavi => grid_navi::PARAMS[self.row].name,
         }
     }
 
@@ -158,6 +164,7 @@ impl ParamRef {
             EnvKind::Pendulum => pendulum::PARAMS[self.row].unit,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].unit,
             EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].unit,
+            EnvKind::GridNavi => grid_navi::PARAMS[self.row].unit,
         }
     }
 
@@ -167,6 +174,7 @@ impl ParamRef {
             EnvKind::Pendulum => pendulum::PARAMS[self.row].kind,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].kind,
             EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].kind,
+            EnvKind::GridNavi => grid_navi::PARAMS[self.row].kind,
         }
     }
 
@@ -177,6 +185,7 @@ impl ParamRef {
             EnvKind::Pendulum => (pendulum::PARAMS[self.row].check)(v),
             EnvKind::Acrobot => (super::acrobot::PARAMS[self.row].check)(v),
             EnvKind::MountainCarContinuous => (super::mountain_car::PARAMS[self.row].check)(v),
+            EnvKind::GridNavi => (grid_navi::PARAMS[self.row].check)(v),
         }
     }
 
@@ -187,6 +196,7 @@ impl ParamRef {
             EnvKind::Pendulum => pendulum::PARAMS[self.row].parse(text),
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].parse(text),
             EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].parse(text),
+            EnvKind::GridNavi => grid_navi::PARAMS[self.row].parse(text),
         }
     }
 
@@ -196,6 +206,7 @@ impl ParamRef {
             EnvParams::CartPole(c) => (PARAMS[self.row].get)(c),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].get)(q),
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].get)(q),
+            EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].get)(q),
         }
     }
 
@@ -204,6 +215,7 @@ impl ParamRef {
             EnvParams::CartPole(c) => (PARAMS[self.row].set)(c, v),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].set)(q, v),
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].set)(q, v),
+            EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].set)(q, v),
         }
     }
 
@@ -225,6 +237,7 @@ pub enum EnvParams {
     CartPole(CartPoleParams),
     Pendulum(PendulumParams),
     Acrobot(AcrobotParams),
+    GridNavi(GridNaviParams),
 }
 
 impl Default for EnvParams {
@@ -245,6 +258,7 @@ impl EnvParams {
         match kind {
             EnvKind::Pendulum => EnvParams::Pendulum(PendulumParams::default()),
             EnvKind::Acrobot => EnvParams::Acrobot(AcrobotParams::default()),
+            EnvKind::GridNavi => EnvParams::GridNavi(GridNaviParams::default()),
             _ => EnvParams::CartPole(CartPoleParams::default()),
         }
     }
@@ -254,6 +268,7 @@ impl EnvParams {
             EnvParams::CartPole(_) => EnvKind::CartPole,
             EnvParams::Pendulum(_) => EnvKind::Pendulum,
             EnvParams::Acrobot(_) => EnvKind::Acrobot,
+            EnvParams::GridNavi(_) => EnvKind::GridNavi,
         }
     }
 
@@ -272,6 +287,7 @@ impl EnvParams {
             EnvParams::CartPole(p) => p.validate(),
             EnvParams::Pendulum(p) => p.validate(),
             EnvParams::Acrobot(p) => p.validate(),
+            EnvParams::GridNavi(p) => p.validate(),
         }
     }
 
@@ -281,6 +297,7 @@ impl EnvParams {
             EnvParams::CartPole(p) => p.max_steps,
             EnvParams::Pendulum(p) => p.max_steps,
             EnvParams::Acrobot(p) => p.max_steps,
+            EnvParams::GridNavi(p) => p.max_steps,
         }
     }
 
@@ -290,6 +307,7 @@ impl EnvParams {
             EnvParams::CartPole(_) => ActionSpace::Discrete(2),
             EnvParams::Pendulum(p) => ActionSpace::Continuous { high: p.max_torque },
             EnvParams::Acrobot(_) => ActionSpace::Discrete(3),
+            EnvParams::GridNavi(_) => ActionSpace::Discrete(5),
         }
     }
 }
@@ -300,6 +318,7 @@ pub enum World {
     CartPole(CartPole),
     Pendulum(Pendulum),
     Acrobot(Acrobot),
+    GridNavi(GridNavi),
 }
 
 /// What one step of a [`World`] returns.
@@ -312,6 +331,7 @@ impl World {
             EnvParams::CartPole(p) => World::CartPole(CartPole::new(p)?),
             EnvParams::Pendulum(p) => World::Pendulum(Pendulum::new(p)?),
             EnvParams::Acrobot(p) => World::Acrobot(Acrobot::new(p)?),
+            EnvParams::GridNavi(p) => World::GridNavi(GridNavi::new(p)?),
         })
     }
 
@@ -320,6 +340,7 @@ impl World {
             World::CartPole(e) => EnvParams::CartPole(*e.params()),
             World::Pendulum(e) => EnvParams::Pendulum(*e.params()),
             World::Acrobot(e) => EnvParams::Acrobot(*e.params()),
+            World::GridNavi(e) => EnvParams::GridNavi(*e.params()),
         }
     }
 
@@ -328,6 +349,7 @@ impl World {
             World::CartPole(_) => EnvKind::CartPole,
             World::Pendulum(_) => EnvKind::Pendulum,
             World::Acrobot(_) => EnvKind::Acrobot,
+            World::GridNavi(_) => EnvKind::GridNavi,
         }
     }
 
@@ -337,6 +359,7 @@ impl World {
             World::CartPole(e) => pad(e.reset(rng)),
             World::Pendulum(e) => pad(e.reset(rng)),
             World::Acrobot(e) => e.reset(rng),
+            World::GridNavi(e) => pad(e.reset()),
         }
     }
 
@@ -368,6 +391,16 @@ impl World {
                 let s = e.step(a);
                 WorldStep {
                     obs: s.obs,
+                    reward: s.reward,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                }
+            }
+            (World::GridNavi(e), Act::Discrete(i)) => {
+                let a = grid_navi::Action::from_index(i).expect("the head has five logits");
+                let s = e.step(a);
+                WorldStep {
+                    obs: pad(s.obs),
                     reward: s.reward,
                     terminated: s.terminated,
                     truncated: s.truncated,

@@ -139,10 +139,19 @@ fn whole_number_minimums_are_those_validation_enforces() {
             _ => None,
         };
         settings.extend(context.map(str::to_string));
-        let mut value = serde_json::json!({"train_variants": [
-            {"name": "a", "params": {"masspole": 0.1}},
-            {"name": "b", "params": {"masspole": 0.2}}
-        ]});
+        let mut value = if ["env.num_cells", "env.goal_x", "env.goal_y"].contains(&f.path.as_str())
+        {
+            // The grid's own fields, in a grid config (goals of the variants on every grid).
+            serde_json::json!({"env": {"kind": "grid-navi"}, "train_variants": [
+                {"name": "a", "params": {"goal_x": 1, "num_cells": 3}},
+                {"name": "b", "params": {"goal_x": 2, "num_cells": 3}}
+            ], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}})
+        } else {
+            serde_json::json!({"train_variants": [
+                {"name": "a", "params": {"masspole": 0.1}},
+                {"name": "b", "params": {"masspole": 0.2}}
+            ]})
+        };
         for s in &settings {
             crate::config::parse::apply_override(&mut value, s).unwrap();
         }
