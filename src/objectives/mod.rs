@@ -127,3 +127,41 @@ impl Params for Box<dyn ContextObjective> {
         self.as_ref().visit(f)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The KL to the prior is built for a learned PEARL encoder only: not for another encoder
+    /// (whose `z` has no posterior), not for PEARL's oracle or context-free bounds, not at
+    /// weight 0 (each condition's `&&` turned into `||` once: a case fails).
+    #[test]
+    fn the_kl_is_built_for_a_learned_pearl_posterior_only() {
+        let config = |encoder: EncoderKind, context: ContextKind, kl: f64| {
+            let mut c = Config::from_json(
+                r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.1}},
+                                       {"name": "b", "params": {"masspole": 0.2}}]}"#,
+            )
+            .unwrap();
+            c.agent.encoder = encoder;
+            c.agent.context = context;
+            c.train.kl_weight = kl;
+            c
+        };
+        let has_kl = |c: &Config| build(c, 1, 0).iter().any(|o| o.name() == "posterior-kl");
+        assert!(has_kl(&config(
+            EncoderKind::Pearl,
+            ContextKind::Learned,
+            0.1
+        )));
+        for (encoder, context, kl) in [
+            (EncoderKind::Set, ContextKind::Learned, 0.1),
+            (EncoderKind::Pearl, ContextKind::Oracle, 0.1),
+            (EncoderKind::Pearl, ContextKind::None, 0.1),
+            (EncoderKind::Pearl, ContextKind::Learned, 0.0),
+        ] {
+            let c = config(encoder, context, kl);
+            assert!(!has_kl(&c), "{encoder:?} {context:?} {kl}");
+        }
+    }
+}

@@ -38,6 +38,29 @@ mod tests {
         }
     }
 
+    /// A meta-update counts what it collected: per task `K·E` inner episodes and the outer
+    /// batch's `B / n`, each an episode of at least one step after its probe and at most
+    /// `max_steps` (every count summed, not multiplied or subtracted).
+    #[test]
+    fn a_meta_update_counts_its_episodes_and_steps() {
+        let mut c = maml_config(10_000);
+        c.train.inner_episodes = 2;
+        c.validate().unwrap();
+        let (nv, k, e) = (c.train_variants.len(), c.train.inner_steps, 2);
+        let outer = c.train.episodes_per_update / nv;
+        let mut t = Trainer::new(c.clone(), 0);
+        let record = t.update().unwrap();
+        let episodes = nv * (k * e + outer);
+        assert_eq!(record.episodes, episodes);
+        let probe = c.agent.probe_steps;
+        let (least, most) = (episodes * (probe + 1), episodes * (probe + 200));
+        assert!(
+            (least..=most).contains(&record.env_steps),
+            "{} env steps for {episodes} episodes",
+            record.env_steps
+        );
+    }
+
     /// The outer step is applied to θ, not to the last task's adapted θ′: with a zero outer
     /// learning rate a meta-update leaves the meta-parameters exactly as they were, although
     /// every task's inner loop moved them.
