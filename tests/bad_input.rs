@@ -509,7 +509,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             r#"{"env": {"kind": "grid-navi"}, "train_variants": [{"name": "a", "params": {"goal_x": 2}}, {"name": "b", "params": {"goal_x": 3}}], "eval": {"threshold": 5}}"#.into(),
-            r#"agent.probe_features: "plain" leaves the reward out"#,
+            r#"agent.probe_features: "plain" on env.kind "grid-navi""#,
         ),
         (
             p(r#""masspole": 0.2"#),

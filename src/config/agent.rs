@@ -309,9 +309,15 @@ impl AgentConfig {
                 at_most(&format!("{path}[{i}]"), w, 4096)?;
             }
         }
-        // An upper bound over the environments: Acrobot's transitions, inputs and logits are
-        // the widest.
-        const WIDEST: crate::env::EnvKind = crate::env::EnvKind::Acrobot;
+        // An upper bound over the trainable environments: the widest transition, observation
+        // and head of any of them.
+        let trainable = || {
+            crate::env::EnvKind::ALL
+                .into_iter()
+                .filter(|k| k.trainable())
+        };
+        let widest =
+            |f: &dyn Fn(crate::env::EnvKind) -> usize| trainable().map(f).max().unwrap_or(0);
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         // (PEARL's per-transition network outputs a mean and a variance per dimension.)
         let enc_out = match a.encoder {
@@ -319,12 +325,12 @@ impl AgentConfig {
             _ => a.latent_dim,
         };
         let enc = [
-            vec![a.probe_steps * a.probe_features.per_step(WIDEST)],
+            vec![a.probe_steps * widest(&|k| a.probe_features.per_step(k))],
             a.encoder_hidden.clone(),
             vec![enc_out],
         ]
         .concat();
-        let (obs, outputs) = (WIDEST.obs_dim(), WIDEST.action_outputs());
+        let (obs, outputs) = (widest(&|k| k.obs_dim()), widest(&|k| k.action_outputs()));
         let pol = [
             vec![obs + a.latent_dim],
             a.policy_hidden.clone(),
@@ -341,7 +347,7 @@ impl AgentConfig {
         // but the last), three gates on [embedded transition, h], then the head.
         let enc = match (a.encoder, a.encoder_hidden.split_last()) {
             (EncoderKind::Gru, Some((&h, layers))) => {
-                let per = a.probe_features.per_step(WIDEST);
+                let per = widest(&|k| a.probe_features.per_step(k));
                 let embed = count([&[per][..], layers].concat());
                 let x = layers.last().copied().unwrap_or(per);
                 embed + 3 * (x + h + 1) * h + (h + 1) * a.latent_dim

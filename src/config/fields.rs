@@ -243,13 +243,18 @@ pub fn fields() -> Vec<Field> {
     let grid = crate::env::GridNaviParams::default();
     for p in crate::env::grid_navi::PARAMS.iter() {
         if p.name == "max_steps" {
-            continue; // every environment's
+            // Every environment's; the grid's default is VariBAD's 15.
+            if let Some(f) = out.iter_mut().find(|f| f.path == "env.max_steps") {
+                f.meaning
+                    .push_str(&format!("; GridNavi: {} by default", (p.get)(&grid)));
+            }
+            continue;
         }
         out.push(Field {
             path: format!("env.{}", p.name),
             kind: match p.name {
                 "goal_x" | "goal_y" => "integer ≥ 0".into(),
-                _ => param_kind(p.kind),
+                _ => "integer ≥ 2".into(),
             },
             default: format!("{}", (p.get)(&grid)),
             meaning: format!("GridNavi: {} [{}]", p.about, p.unit),

@@ -77,7 +77,7 @@ impl Config {
         }
         self.train.validate(self.train_variants.len())?;
         self.validate_applicable_weights()?;
-        self.validate_continuous()?;
+        self.validate_kind_support()?;
         // FLAP's refusals first: its algorithm is the conflict to name, not SAC's settings.
         self.validate_head()?;
         self.validate_flap()?;
@@ -173,7 +173,7 @@ impl Config {
     /// RL² (its input one-hot codes two pushes), the learned probe policy (a softmax over two
     /// pushes) and the dynamics decoder (CartPole's transition layout); and MAML, whose
     /// policy is discrete, for a continuous kind.
-    fn validate_continuous(&self) -> std::result::Result<(), String> {
+    fn validate_kind_support(&self) -> std::result::Result<(), String> {
         let kind = self.kind();
         if kind == crate::env::EnvKind::CartPole {
             return Ok(());
@@ -200,13 +200,14 @@ impl Config {
         if kind == crate::env::EnvKind::GridNavi
             && a.context == ContextKind::Learned
             && matches!(a.method, Method::Context | Method::Flap)
-            && !a.probe_features.reward()
+            && (!a.probe_features.reward() || a.probe_features.signed())
         {
             // The goal changes nothing but the reward: without it a probe shows nothing.
+            // (A signed layout's a·Δ multiplies a move's number, a category, by the move.)
             return Err(format!(
-                "agent.probe_features: \"{}\" leaves the reward out, and on env.kind \
-                 \"grid-navi\" the goal shows in the reward only; use \"plain-reward\" or \
-                 \"signed-reward\"",
+                "agent.probe_features: \"{}\" on env.kind \"grid-navi\", where the goal shows \
+                 in the reward only and a move's number is no signed quantity; use \
+                 \"plain-reward\"",
                 spelling(a.probe_features)
             ));
         }

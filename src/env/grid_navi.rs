@@ -88,6 +88,15 @@ impl Default for GridNaviParams {
     }
 }
 
+/// A grid's size: a whole number, 2 or more (one cell would be the start and the goal).
+fn side(v: f64) -> Result<(), &'static str> {
+    if (2.0..=f64::from(u32::MAX)).contains(&v) && v.fract() == 0.0 {
+        Ok(())
+    } else {
+        Err("must be a whole number, at least 2")
+    }
+}
+
 /// A cell index: a whole number, 0 or more.
 fn cell(v: f64) -> Result<(), &'static str> {
     if (0.0..=f64::from(u32::MAX)).contains(&v) && v.fract() == 0.0 {
@@ -106,7 +115,7 @@ pub const PARAMS: [Param<GridNaviParams>; 4] = [
         kind: ParamKind::Whole,
         get: |p| f64::from(p.num_cells),
         set: |p, v| p.num_cells = v as u32,
-        check: step_count,
+        check: side,
     },
     Param {
         name: "goal_x",
@@ -138,21 +147,19 @@ pub const PARAMS: [Param<GridNaviParams>; 4] = [
 ];
 
 impl GridNaviParams {
-    /// Every field passes its check in [`PARAMS`], the grid has at least 2 cells a side, and
-    /// the goal is on it.
+    /// Every field passes its check in [`PARAMS`] (at least 2 cells a side) and the goal is on
+    /// the grid.
     pub fn validate(&self) -> Result<(), ParamError> {
         check_fields(&PARAMS, self)?;
-        let off = |field: &'static str, value: u32, reason: &'static str| ParamError {
-            field,
-            value: f64::from(value),
-            reason,
-        };
-        if self.num_cells < 2 {
-            return Err(off("num_cells", self.num_cells, "must be at least 2"));
-        }
         for (field, v) in [("goal_x", self.goal_x), ("goal_y", self.goal_y)] {
             if v >= self.num_cells {
-                return Err(off(field, v, "must be a cell of the grid: below num_cells"));
+                return Err(ParamError {
+                    field,
+                    value: f64::from(v),
+                    reason: "must be a cell of the grid: below num_cells (the default goal, \
+                             4, 4, is a cell of the default 5 × 5 grid only: on a smaller one \
+                             set goal_x and goal_y too)",
+                });
             }
         }
         Ok(())

@@ -45,8 +45,9 @@ impl Act {
         match (self, kind) {
             (Act::Discrete(i), EnvKind::CartPole) => Action::from_index(i).sign(),
             (Act::Discrete(i), EnvKind::GridNavi) => i as f64,
-            (Act::Discrete(i), _) => i as f64 - 1.0,
+            (Act::Discrete(i), EnvKind::Acrobot) => i as f64 - 1.0,
             (Act::Continuous(u), _) => u,
+            (a, kind) => unreachable!("{a:?} on {}, whose actions are continuous", kind.name()),
         }
     }
 }

@@ -58,13 +58,20 @@ pub fn results_table(info: &EvalInfo, results: &[VariantResult]) -> String {
         "max",
     ]);
     for r in results {
+        // Whole returns (CartPole's, Acrobot's) as they are; a fraction (the grid's −0.1
+        // steps, Pendulum's costs) to the mean's precision, never rounded past it.
+        let digits = if r.min.fract() == 0.0 && r.max.fract() == 0.0 {
+            0
+        } else {
+            1
+        };
         t.row(vec![
             r.variant.clone(),
             r.split.into(),
             r.context.into(),
             format!("{:.1} ± {:.1}", r.mean, r.std_over_trials),
-            fixed(r.min, 0),
-            fixed(r.max, 0),
+            fixed(r.min, digits),
+            fixed(r.max, digits),
         ]);
     }
     format!(

@@ -159,7 +159,7 @@ fn whole_number_minimums_are_those_validation_enforces() {
         let refused = matches!(&result, Err(e) if e.starts_with(f.path.as_str()));
         assert_eq!(
             refused,
-            f.kind.contains("≥ 1"),
+            f.kind.contains("≥ 1") || f.kind.contains("≥ 2"),
             "{} ({}), {settings:?}: {result:?}",
             f.path,
             f.kind

@@ -271,14 +271,17 @@ pub(super) fn draw_legend(area: &Area, entries: &[(Key, String)], x0: f64) -> Dr
 }
 
 /// A return axis `(bottom, top)`: from 0 to room above the highest value and the threshold
-/// (CartPole's returns, at least up to 200) — or, where a value or the threshold is negative
-/// (Pendulum's, Acrobot's costs), from below the lowest to above the highest and 0.
+/// (CartPole's returns, at least up to 200; the grid's, whose best is below 15) — or, where a
+/// value or the threshold is negative (Pendulum's, Acrobot's costs), from below the lowest to
+/// above the highest and 0.
 pub(super) fn return_axis(values: impl Iterator<Item = f64>, threshold: f64) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((threshold, threshold), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if lo >= 0.0 {
-        return (0.0, 1.08 * hi.max(200.0));
+        // CartPole's axis reaches its cap of 200 whatever the threshold: a run's plots align.
+        let floor = if threshold >= 100.0 { 200.0 } else { 0.0 };
+        return (0.0, 1.08 * hi.max(floor));
     }
     let hi = hi.max(0.0);
     let pad = 0.08 * (hi - lo);

@@ -201,7 +201,7 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
     };
     if sweep_axes.is_some() && cfg.kind() != crate::env::EnvKind::CartPole {
         return Err(Error::Usage(format!(
-            "--sweep-masspole/--sweep-length: the sweep is over CartPole's pole, and this run's \
+            "--sweep: the sweep is over CartPole's pole mass and length, and this run's \
              env.kind is \"{}\"",
             cfg.kind().name()
         )));

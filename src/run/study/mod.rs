@@ -89,7 +89,7 @@ impl StudyPlan {
         if method_fields::owners("agent", "context").is_some_and(|o| !o.contains(&method.as_str()))
             && mode != ContextKind::Learned
         {
-            // RL² and MAML have no `agent.context`: their one mode is the method itself.
+            // RL², MAML and FLAP have no `agent.context`: their one mode is the method itself.
             return Err(Error::Usage(format!(
                 "--contexts {}: agent.method \"{}\" has no agent.context, so its study has one \
                  mode, learned (leave --contexts out; the context-free bound is a study of the \
