@@ -124,56 +124,32 @@ fn the_per_step_hot_path_allocates_nothing_of_its_own() {
             "{n} episodes, re-encoding every {every}: {allocs} allocations over {steps} lockstep steps"
         );
     }
-    // Pendulum's Gaussian head, sampling its torques (200-step episodes from the start).
-    for (n, every) in [(5, 0), (6, 1)] {
-        let (allocs, steps) = count_in(
+    // The other heads, sampling: Pendulum's Gaussian (200-step episodes from the start),
+    // Acrobot's three logits (up to 500 steps), the grid's five (15 steps: more episodes).
+    for (world, path, sizes, least) in [
+        (
+            "Pendulum",
             "configs/pendulum-wide.json",
-            n,
-            every,
-            false,
-            1,
-            ActionMode::Sample,
-        );
-        assert!(steps >= 300, "Pendulum: episodes too short: {steps}");
-        assert!(
-            allocs <= 3 * 2,
-            "Pendulum, {n} episodes, re-encoding every {every}: {allocs} allocations over \
-             {steps} lockstep steps"
-        );
-    }
-    // Acrobot's three-logit softmax, sampling its torques (episodes of up to 500 steps).
-    for (n, every) in [(5, 0), (6, 1)] {
-        let (allocs, steps) = count_in(
+            [(5, 0), (6, 1)],
+            300,
+        ),
+        (
+            "Acrobot",
             "configs/acrobot-links.json",
-            n,
-            every,
-            false,
-            1,
-            ActionMode::Sample,
-        );
-        assert!(steps >= 300, "Acrobot: episodes too short: {steps}");
-        assert!(
-            allocs <= 3 * 2,
-            "Acrobot, {n} episodes, re-encoding every {every}: {allocs} allocations over \
-             {steps} lockstep steps"
-        );
-    }
-    // The grid's five-logit softmax (15-step episodes; more of them for enough steps).
-    for (n, every) in [(24, 0), (24, 1)] {
-        let (allocs, steps) = count_in(
-            "configs/grid-navi.json",
-            n,
-            every,
-            false,
-            1,
-            ActionMode::Sample,
-        );
-        assert!(steps >= 15, "the grid: episodes too short: {steps}");
-        assert!(
-            allocs <= 3 * 2,
-            "the grid, {n} episodes, re-encoding every {every}: {allocs} allocations over \
-             {steps} lockstep steps"
-        );
+            [(5, 0), (6, 1)],
+            300,
+        ),
+        ("the grid", "configs/grid-navi.json", [(24, 0), (24, 1)], 15),
+    ] {
+        for (n, every) in sizes {
+            let (allocs, steps) = count_in(path, n, every, false, 1, ActionMode::Sample);
+            assert!(steps >= least, "{world}: episodes too short: {steps}");
+            assert!(
+                allocs <= 3 * 2,
+                "{world}, {n} episodes, re-encoding every {every}: {allocs} allocations over \
+                 {steps} lockstep steps"
+            );
+        }
     }
     // RL²: one GRU step and the head per lockstep step, nothing allocated either.
     let (allocs, steps) = count_with(5, 0, true);

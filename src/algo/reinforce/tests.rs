@@ -246,24 +246,29 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
         }),
         ("oracle", |c| c.agent.context = ContextKind::Oracle),
     ];
-    for (name, edit) in cases {
-        let mut config = Config::from_json(
-            r#"{"env": {"kind": "pendulum", "max_steps": 12},
+    let pendulum = r#"{"env": {"kind": "pendulum", "max_steps": 12},
                     "train_variants": [
                       {"name": "light", "params": {"m": 0.4, "l": 0.5}},
                       {"name": "heavy", "params": {"m": {"uniform": [1.0, 1.5]}, "l": 1.2}}],
                     "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
                               "policy_hidden": [6, 4], "encoder_head_init": 1.0},
                     "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
-                    "eval": {"threshold": -100}}"#,
-        )
-        .unwrap();
+                    "eval": {"threshold": -100}}"#;
+    check_full_loss_cases(pendulum, &cases, |t| {
+        assert!(t.agent.policy().log_std().is_some(), "a Gaussian head")
+    });
+}
+
+/// [`check_full_loss`] on the config `json` changed by each case's edit; `head` checks the
+/// trainer's policy head is the one meant.
+fn check_full_loss_cases(json: &str, cases: &[(&str, fn(&mut Config))], head: fn(&Trainer)) {
+    for (name, edit) in cases {
+        let mut config = Config::from_json(json).unwrap();
         config.name = "test".into();
         edit(&mut config);
         config.validate().unwrap();
         eprintln!("case: {name}");
-        let t = Trainer::new(config.clone(), 3);
-        assert!(t.agent.policy().log_std().is_some(), "a Gaussian head");
+        head(&Trainer::new(config.clone(), 3));
         check_full_loss(config, 0.05);
     }
 }
@@ -578,9 +583,7 @@ fn full_loss_gradcheck_three_action_head_into_the_encoder() {
         }),
         ("oracle", |c| c.agent.context = ContextKind::Oracle),
     ];
-    for (name, edit) in cases {
-        let mut config = Config::from_json(
-            r#"{"env": {"kind": "acrobot", "max_steps": 12},
+    let acrobot = r#"{"env": {"kind": "acrobot", "max_steps": 12},
                     "train_variants": [
                       {"name": "light", "params": {"link_mass_2": 0.5}},
                       {"name": "heavy", "params": {"link_mass_2": {"uniform": [1.5, 2.0]},
@@ -588,15 +591,8 @@ fn full_loss_gradcheck_three_action_head_into_the_encoder() {
                     "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
                               "policy_hidden": [6, 4], "encoder_head_init": 1.0},
                     "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
-                    "eval": {"threshold": -10}}"#,
-        )
-        .unwrap();
-        config.name = "test".into();
-        edit(&mut config);
-        config.validate().unwrap();
-        eprintln!("case: {name}");
-        let t = Trainer::new(config.clone(), 3);
-        assert_eq!(t.agent.policy().outputs(), 3, "three logits");
-        check_full_loss(config, 0.05);
-    }
+                    "eval": {"threshold": -10}}"#;
+    check_full_loss_cases(acrobot, &cases, |t| {
+        assert_eq!(t.agent.policy().outputs(), 3, "three logits")
+    });
 }
