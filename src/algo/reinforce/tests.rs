@@ -259,9 +259,12 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
     });
 }
 
+/// A named edit of a test config.
+type Case = (&'static str, fn(&mut Config));
+
 /// [`check_full_loss`] on the config `json` changed by each case's edit; `head` checks the
 /// trainer's policy head is the one meant.
-fn check_full_loss_cases(json: &str, cases: &[(&str, fn(&mut Config))], head: fn(&Trainer)) {
+fn check_full_loss_cases(json: &str, cases: &[Case], head: fn(&Trainer)) {
     for (name, edit) in cases {
         let mut config = Config::from_json(json).unwrap();
         config.name = "test".into();
