@@ -6,8 +6,8 @@
 //! - [`error`] — the error type.
 //! - [`hint`] — "did you mean" for misspelt names in messages.
 //! - [`stats`] — means, spreads and confidence intervals, named for what they are.
-//! - [`env`] — Gymnasium-exact CartPole, Pendulum, Acrobot and MountainCarContinuous, each with
-//!   its table of hidden physical parameters.
+//! - [`env`] — Gymnasium-exact CartPole, Pendulum, Acrobot and MountainCarContinuous, and
+//!   VariBAD's grid navigation, each with its table of hidden parameters.
 //! - [`nn`] — matrices, layers, losses and Adam with hand-written backprop.
 //! - [`config`] — experiment configuration, its parsing and validation, and the field reference.
 //! - [`data`] — what experience looks like: the probe and the encoder's input layout, a batch's

@@ -2,12 +2,13 @@
 //! ([`params`], one table of every field); Gymnasium-exact Pendulum ([`pendulum`]), Acrobot
 //! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), and VariBAD's grid navigation
 //! ([`grid_navi`], a task that differs in reward), each with its own parameter table
-//! ([`table`]); NumPy's arithmetic where it matters ([`numpy`]); and [`simulate`], which steps
-//! any of them from a given state. Knows nothing of agents or training.
+//! ([`table`]); their names ([`kind`]); NumPy's arithmetic where it matters ([`numpy`]); the
+//! layer training sees ([`world`]); and [`simulate`], which steps any of them from a given state. Knows nothing of agents or training.
 
 pub mod acrobot;
 pub mod cartpole;
 pub mod grid_navi;
+pub mod kind;
 pub mod mountain_car;
 pub mod numpy;
 pub mod params;
@@ -19,13 +20,14 @@ pub mod world;
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cartpole::{Action, CartPole, Step};
 pub use grid_navi::{GridNavi, GridNaviParams};
+pub use kind::EnvKind;
 pub use mountain_car::{MountainCar, MountainCarParams};
 pub use params::{
     param, param_names, CartPoleParams, Integrator, ParamError, ParamKind, ParamSpec, PARAMS,
     THETA_THRESHOLD_RADIANS, X_THRESHOLD,
 };
 pub use pendulum::{Pendulum, PendulumParams};
-pub use simulate::{simulate, EnvKind, SimulateError, Simulation};
+pub use simulate::{simulate, SimulateError, Simulation};
 pub use world::{Act, ActionSpace, EnvParams, Obs, ParamRef, World, WorldStep, MAX_OBS};
 
 /// What one step of an environment with `N` observations returns. (CartPole's [`Step`] has the

@@ -12,47 +12,10 @@ use super::{acrobot, cartpole, grid_navi, mountain_car, pendulum};
 use super::{Acrobot, CartPole, GridNavi, MountainCar, Outcome, Pendulum};
 use crate::hint::suggestion;
 
-/// The environments `simulate` (and later configs) can name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum EnvKind {
-    CartPole,
-    Pendulum,
-    Acrobot,
-    MountainCarContinuous,
-    GridNavi,
-}
+pub use super::kind::EnvKind;
 
+/// What `simulate` needs of a kind besides [`super::kind`]'s names.
 impl EnvKind {
-    pub const ALL: [EnvKind; 5] = [
-        EnvKind::CartPole,
-        EnvKind::Pendulum,
-        EnvKind::Acrobot,
-        EnvKind::MountainCarContinuous,
-        EnvKind::GridNavi,
-    ];
-
-    /// The name on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            EnvKind::CartPole => "cartpole",
-            EnvKind::Pendulum => "pendulum",
-            EnvKind::Acrobot => "acrobot",
-            EnvKind::MountainCarContinuous => "mountain-car-continuous",
-            EnvKind::GridNavi => "grid-navi",
-        }
-    }
-
-    /// The name in prose: "CartPole", "Pendulum", "Acrobot", "MountainCar".
-    pub fn title(self) -> &'static str {
-        match self {
-            EnvKind::CartPole => "CartPole",
-            EnvKind::Pendulum => "Pendulum",
-            EnvKind::Acrobot => "Acrobot",
-            EnvKind::MountainCarContinuous => "MountainCar",
-            EnvKind::GridNavi => "GridNavi",
-        }
-    }
-
     /// The kind named `name`, or an error listing them (with a near name).
     pub fn from_name(name: &str) -> Result<EnvKind, SimulateError> {
         let names = EnvKind::ALL.map(EnvKind::name);
@@ -64,28 +27,6 @@ impl EnvKind {
                 known: names.join(", "),
                 hint: suggestion(name, &names),
             })
-    }
-
-    /// Parameter names, in table order.
-    pub fn param_names(self) -> Vec<&'static str> {
-        match self {
-            EnvKind::CartPole => super::PARAMS.iter().map(|p| p.name).collect(),
-            EnvKind::Pendulum => pendulum::PARAMS.iter().map(|p| p.name).collect(),
-            EnvKind::Acrobot => acrobot::PARAMS.iter().map(|p| p.name).collect(),
-            EnvKind::MountainCarContinuous => mountain_car::PARAMS.iter().map(|p| p.name).collect(),
-            EnvKind::GridNavi => grid_navi::PARAMS.iter().map(|p| p.name).collect(),
-        }
-    }
-
-    /// The internal state's components, in Gymnasium's order.
-    pub fn state_names(self) -> &'static [&'static str] {
-        match self {
-            EnvKind::CartPole => &["x", "x_dot", "theta", "theta_dot"],
-            EnvKind::Pendulum => &["theta", "theta_dot"],
-            EnvKind::Acrobot => &["theta1", "theta2", "theta1_dot", "theta2_dot"],
-            EnvKind::MountainCarContinuous => &["position", "velocity"],
-            EnvKind::GridNavi => &["x", "y"],
-        }
     }
 
     /// What an action is, for error messages.

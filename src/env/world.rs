@@ -11,9 +11,9 @@ use rand::Rng;
 
 use super::acrobot::{self, Acrobot, AcrobotParams};
 use super::grid_navi::{self, GridNavi, GridNaviParams};
+use super::kind::EnvKind;
 use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
 use super::pendulum::{self, Pendulum, PendulumParams};
-use super::simulate::EnvKind;
 use super::{Action, CartPole};
 
 /// The widest observation of a trainable kind (Acrobot's 6).
