@@ -329,6 +329,34 @@ mod tests {
         assert!(later < before, "loss {before} → {later}");
     }
 
+    /// The inner loss weighs each step by its normalised advantage over the task's `B`
+    /// episodes (REINFORCE's scale: a sum over steps, a mean over episodes), so the squared
+    /// weights sum to `n / B²` for `n` rows — the step size `α` means what it means for
+    /// REINFORCE. (Dropping the `1/B`, or a `%` in its place, scales the inner step by `B`.)
+    #[test]
+    fn the_inner_weights_are_normalised_advantages_over_the_episodes() {
+        let config = maml_config();
+        let mut agent = Agent::new(&config, 0);
+        let inner = agent.adaptation().unwrap();
+        let variant = &config.variants(true, false)[0];
+        let mut m = Maml::default();
+        let mut rng = rng::derive(5, Purpose::Adapt, 0, 0);
+        m.rollout(&agent, variant, &mut rng, inner.episodes)
+            .unwrap();
+        m.gradient(&mut agent, &inner);
+        let (n, b) = (m.weights.len(), inner.episodes as f64);
+        assert!(n > 20, "{n} rows");
+        let sum: f64 = m.weights.iter().sum();
+        let squares: f64 = m.weights.iter().map(|w| w * w).sum();
+        assert!(
+            sum.abs() < 1e-9,
+            "normalised: the weights sum to 0, not {sum}"
+        );
+        // (The normalisation divides by the standard deviation plus 1e-8.)
+        let ratio = squares * b * b / n as f64;
+        assert!((ratio - 1.0).abs() < 1e-6, "Σw²·B²/n = {ratio}");
+    }
+
     /// Adaptation is a function of the generator: the same draws give the same parameters, and
     /// its budget is K gradient steps on K·E episodes.
     #[test]
