@@ -56,6 +56,10 @@ pub struct EpisodeBatch {
     /// When set and raised (a signal handler's flag), the episodes stop at the next lockstep
     /// step, unfinished: the caller must discard the returns ([`EpisodeBatch::stopped`]).
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
+    /// When `Some` (one list per episode), every transition of the episode proper is appended
+    /// to its episode's list, across runs until the caller takes them: the evidence a
+    /// multi-episode evaluation rebuilds its context from ([`crate::eval::episodes`]).
+    pub history: Option<Vec<Vec<Transition>>>,
     obs: Vec<crate::env::Obs>,
     active: Vec<usize>,
     /// Re-encoding's windows of recent transitions ([`EpisodeBatch::run_reencoding`]).
@@ -295,15 +299,18 @@ impl EpisodeBatch {
                     self.buffer
                         .push(i, t, a, lp, r, step.terminated, step.truncated);
                 }
+                let transition = Transition {
+                    state: self.obs[i],
+                    action: a,
+                    next_state: step.obs,
+                    reward: step.reward,
+                };
                 if every > 0 {
                     // Overwrite the oldest transition of the window: it becomes the newest.
-                    let transition = Transition {
-                        state: self.obs[i],
-                        action: a,
-                        next_state: step.obs,
-                        reward: step.reward,
-                    };
                     self.windows.push(i, steps, transition);
+                }
+                if let Some(history) = &mut self.history {
+                    history[i].push(transition);
                 }
                 self.returns[i] += step.reward;
                 self.lengths[i] += 1;

@@ -236,6 +236,37 @@ fn train_eval_ablate_write_parseable_outputs() {
         "{}",
         stderr(&o)
     );
+    // adapt episodes: a row per (episode, variant); the first episode is eval's trial.
+    let episodes = [
+        "adapt", "episodes", "--values", "1,3", "--unseen", "--trials", "2",
+    ];
+    let o = metarl(tmp.path(), &episodes);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = metarl(tmp.path(), &[&episodes[..], &["--json"]].concat());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["axis"], "episodes");
+    let curve = std::fs::read_to_string(run.join("adapt-episodes-unseen.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 1 + 2 * 3);
+    assert!(curve.lines().nth(4).unwrap().contains(",episodes,3,1,0,"));
+    assert!(run.join("adapt-episodes-unseen.svg").is_file());
+    let first = &v["per_seed"][0]["points"][0]["results"][0];
+    let o = metarl(
+        tmp.path(),
+        &["eval", "--unseen", "--trials", "2", "--json", "--no-write"],
+    );
+    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(first["returns"], e["results"][0]["returns"]);
+    for (values, want) in [("0,2", "0 is not between 1 and 32"), ("33", "33 is not")] {
+        let o = metarl(tmp.path(), &["adapt", "episodes", "--values", values]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(stderr(&o).contains(want), "{}", stderr(&o));
+    }
+    let o = metarl(
+        tmp.path(),
+        &["adapt", "episodes", "--reencode-every", "5", "--no-write"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--reencode-every 0"), "{}", stderr(&o));
     // A context-free run's ablation is a check, and says so.
     let cfg = config_path();
     // Train a small context-free run with `sets`, ablate it, return ablate's stderr.

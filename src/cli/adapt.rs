@@ -1,4 +1,4 @@
-//! `metarl adapt shots|probe-steps`: the pipeline is [`crate::run::evaluate::adapt`]'s.
+//! `metarl adapt shots|probe-steps|episodes`: the pipeline is [`crate::run::evaluate::adapt`]'s.
 
 use super::{eval_options, Terminal};
 use crate::cli::args::{AdaptArgs, AdaptAxis};
@@ -11,6 +11,7 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         axis: match args.axis {
             AdaptAxis::Shots => CurveAxis::Shots,
             AdaptAxis::ProbeSteps => CurveAxis::ProbeSteps,
+            AdaptAxis::Episodes => CurveAxis::Episodes,
         },
         values: args.values,
         run: eval_options(&args.run),

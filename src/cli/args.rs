@@ -34,8 +34,9 @@ pub enum Command {
     Eval(EvalArgs),
     /// Replace the learned context by random, zero and mismatched ones, on the same trials.
     Ablate(AblateArgs),
-    /// Adaptation curves: zero-shot return as the context is built from more probes (`shots`)
-    /// or longer ones (`probe-steps`), no gradient update.
+    /// Adaptation curves: return as the context is built from more probes (`shots`), longer
+    /// ones (`probe-steps`) or earlier episodes in the same task (`episodes`), no gradient
+    /// update.
     Adapt(AdaptArgs),
     /// List the runs under a directory: config, seeds, mode, solved, episodes, worst unseen
     /// mean, status, age. Reads only; trains and evaluates nothing.
@@ -346,6 +347,9 @@ pub enum AdaptAxis {
     /// Transitions per probe, for encoders that read any number (set, pearl, gru); the flat
     /// MLP reads exactly its training length.
     ProbeSteps,
+    /// Consecutive episodes in the same task, the context rebuilt before each from the probe
+    /// and every episode before it (no gradient step): episode k's return.
+    Episodes,
 }
 
 #[derive(Debug, Args)]
@@ -353,8 +357,8 @@ pub struct AdaptArgs {
     /// What to vary.
     #[arg(value_enum)]
     pub axis: AdaptAxis,
-    /// The values, comma-separated, each at least 1 (at most 64 shots, 200 probe steps)
-    /// [default: 1,2,4,8 shots; 1,3,5,15 probe steps].
+    /// The values, comma-separated, each at least 1 (at most 64 shots, 200 probe steps, 32
+    /// episodes) [default: 1,2,4,8 shots; 1,3,5,15 probe steps; 1,2,3,4 episodes].
     #[arg(long, value_delimiter = ',', value_name = "N,...")]
     pub values: Vec<usize>,
     #[command(flatten)]

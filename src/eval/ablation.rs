@@ -106,6 +106,16 @@ impl VariantResult {
     }
 }
 
+/// The agent's own context, named for where it comes from: `learned`, `none` (a context-free
+/// baseline) or `oracle`.
+pub fn own_label(agent: &Agent) -> &'static str {
+    match agent.context() {
+        ContextKind::Learned => ContextMode::Learned.as_str(),
+        ContextKind::None => "none",
+        ContextKind::Oracle => "oracle",
+    }
+}
+
 /// The variant of `pool` most unlike `v`, for the mismatched-context ablation: the one that
 /// differs from it in the most of the parameters varying within the pool, and among those the
 /// farthest by Euclidean distance over those parameters, each standardised over the pool (so a
@@ -186,11 +196,9 @@ pub fn evaluate(
                 )));
             }
             let returns = run_trials(agent, &spec, c, donor, &mut ws)?;
-            // The agent's own context is named for where it comes from.
-            let label = match (agent.context(), c) {
-                _ if budget.is_some() && c == ContextMode::Learned => "adapted",
-                (ContextKind::None, ContextMode::Learned) => "none",
-                (ContextKind::Oracle, ContextMode::Learned) => "oracle",
+            let label = match c {
+                ContextMode::Learned if budget.is_some() => "adapted",
+                ContextMode::Learned => own_label(agent),
                 _ => c.as_str(),
             };
             out.push(VariantResult {

@@ -1,5 +1,6 @@
 //! Adaptation curves: the learned context's returns as the evidence it is built from grows —
-//! more probes (N-shot) or longer ones — with no gradient update.
+//! more probes (N-shot), longer ones, or earlier episodes in the same task
+//! ([`super::episodes`]) — with no gradient update.
 
 use super::ablation::{evaluate, ContextMode, VariantResult};
 use super::trials::EvalSettings;
@@ -15,6 +16,9 @@ pub enum CurveAxis {
     /// Transitions per probe: the trained encoder reads probes of another length (set, PEARL
     /// and GRU encoders only; the flat MLP's input width is fixed).
     ProbeSteps,
+    /// Episodes in the same task: the return of episode `k`, its context rebuilt from the
+    /// probe and the `k − 1` episodes before it ([`super::episodes`]).
+    Episodes,
 }
 
 impl CurveAxis {
@@ -22,15 +26,17 @@ impl CurveAxis {
         match self {
             CurveAxis::Shots => "shots",
             CurveAxis::ProbeSteps => "probe-steps",
+            CurveAxis::Episodes => "episodes",
         }
     }
 
-    /// The axis's values when none are given: the issue's 1, 2, 4, 8 shots and 1, 3, 5, 15
-    /// probe steps.
+    /// The axis's values when none are given: 1, 2, 4, 8 shots, 1, 3, 5, 15 probe steps and
+    /// VariBAD's 4 episodes per task.
     pub fn default_values(self) -> &'static [usize] {
         match self {
             CurveAxis::Shots => &[1, 2, 4, 8],
             CurveAxis::ProbeSteps => &[1, 3, 5, 15],
+            CurveAxis::Episodes => &[1, 2, 3, 4],
         }
     }
 
@@ -39,14 +45,28 @@ impl CurveAxis {
     /// not depend on the probe's length.
     pub fn unsupported(self, agent: &Agent) -> Option<String> {
         if agent.adaptation().is_some() {
-            return Some(
-                "a MAML run (agent.method \"maml\") reads no probe: it adapts by gradient \
-                 steps, so it has no curve over probes"
+            return Some(match self {
+                CurveAxis::Episodes => "a MAML run (agent.method \"maml\") adapts by gradient \
+                     steps before its trials, not from the episodes it has seen: it has no \
+                     episodes curve"
                     .into(),
-            );
+                _ => "a MAML run (agent.method \"maml\") reads no probe: it adapts by gradient \
+                     steps, so it has no curve over probes"
+                    .into(),
+            });
         }
-        if self == CurveAxis::Shots {
-            return None;
+        match self {
+            CurveAxis::Shots => return None,
+            CurveAxis::Episodes if agent.rl2().is_some() => {
+                return Some(
+                    "RL² (agent.method \"rl2\") is trained on a probe and one episode, and \
+                     carrying its GRU state into further episodes is not implemented: it has \
+                     no episodes curve yet"
+                        .into(),
+                )
+            }
+            CurveAxis::Episodes => return None,
+            CurveAxis::ProbeSteps => {}
         }
         if agent.context() == ContextKind::Oracle {
             return Some(
@@ -77,6 +97,7 @@ impl CurveAxis {
         match self {
             CurveAxis::Shots => 64,
             CurveAxis::ProbeSteps => 200,
+            CurveAxis::Episodes => super::episodes::MAX_EPISODES,
         }
     }
 }
@@ -98,6 +119,9 @@ pub fn curve(
     settings: &EvalSettings,
     mut on_point: impl FnMut(),
 ) -> Result<Vec<CurvePoint>> {
+    if axis == CurveAxis::Episodes {
+        return episodes_curve(agent, variants, values, settings, on_point);
+    }
     let mut points = Vec::with_capacity(values.len());
     for &value in values {
         let results = match axis {
@@ -108,6 +132,7 @@ pub fn curve(
                 };
                 evaluate(agent, variants, &[], &[ContextMode::Learned], &s)?
             }
+            CurveAxis::Episodes => unreachable!("handled above"),
             CurveAxis::ProbeSteps => {
                 if let Some(why) = axis.unsupported(agent) {
                     return Err(Error::Usage(why));
@@ -121,6 +146,53 @@ pub fn curve(
         points.push(CurvePoint { value, results });
         on_point();
     }
+    Ok(points)
+}
+
+/// The episodes curve: every variant's trials run once for the most episodes asked, and point
+/// `k` is episode `k`'s returns (the points of one trial are its consecutive episodes).
+fn episodes_curve(
+    agent: &Agent,
+    variants: &[ResolvedVariant],
+    values: &[usize],
+    settings: &EvalSettings,
+    mut on_point: impl FnMut(),
+) -> Result<Vec<CurvePoint>> {
+    if let Some(why) = CurveAxis::Episodes.unsupported(agent) {
+        return Err(Error::Usage(why));
+    }
+    super::episodes::check_settings(settings)?;
+    let most = values.iter().copied().max().unwrap_or(0);
+    if values.contains(&0) || most > CurveAxis::Episodes.max_value() {
+        return Err(Error::Usage(format!(
+            "episodes: each value is between 1 and {}",
+            CurveAxis::Episodes.max_value()
+        )));
+    }
+    let mut ws = super::EvalWorkspace::new(agent);
+    let label = super::ablation::own_label(agent);
+    let mut per_variant = Vec::with_capacity(variants.len());
+    for v in variants {
+        settings.check_stop()?;
+        per_variant.push(super::episodes::run_episodes(
+            agent,
+            &settings.spec(v),
+            most,
+            &mut ws,
+        )?);
+    }
+    let points = values
+        .iter()
+        .map(|&value| {
+            let results = variants
+                .iter()
+                .zip(&per_variant)
+                .map(|(v, seq)| VariantResult::new(v, label, seq[value - 1].clone()))
+                .collect();
+            on_point();
+            CurvePoint { value, results }
+        })
+        .collect();
     Ok(points)
 }
 

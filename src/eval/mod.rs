@@ -1,11 +1,12 @@
 //! Zero-shot evaluation: [`trials`] (paired, seeded trials of fresh probes), [`ablation`]
-//! (context modes), [`analysis`] (what z carries), [`curve`] (returns as the probes grow) and [`sweep`] (a parameter grid). Nothing
+//! (context modes), [`analysis`] (what z carries), [`curve`] (returns as the probes grow), [`episodes`] (several episodes per task) and [`sweep`] (a parameter grid). Nothing
 //! here changes a parameter.
 
 pub mod ablation;
 pub mod adaptation;
 pub mod analysis;
 pub mod curve;
+pub mod episodes;
 pub mod sweep;
 pub mod trials;
 

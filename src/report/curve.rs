@@ -137,7 +137,9 @@ pub fn curve_table(info: &CurveInfo, seeds: usize, cells: &[CurveCell]) -> Strin
         info.trials,
         actions(info.mode),
         match info.axis {
-            CurveAxis::ProbeSteps if info.shots > 1 => format!(" · {} shots", info.shots),
+            CurveAxis::ProbeSteps | CurveAxis::Episodes if info.shots > 1 => {
+                format!(" · {} shots", info.shots)
+            }
             _ => String::new(),
         },
         t.render()
@@ -203,7 +205,7 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
         for p in &c.points {
             let shots = match info.axis {
                 CurveAxis::Shots => p.value,
-                CurveAxis::ProbeSteps => info.shots,
+                CurveAxis::ProbeSteps | CurveAxis::Episodes => info.shots,
             };
             for r in &p.results {
                 let mut row = vec![

@@ -1,4 +1,4 @@
-//! `metarl adapt shots|probe-steps`: adaptation curves of a single or multi-seed run — every
+//! `metarl adapt shots|probe-steps|episodes`: adaptation curves of a single or multi-seed run — every
 //! seed evaluated at every value on the same trial seeds, summarised over seeds.
 
 use super::{
@@ -91,10 +91,14 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             };
             return Err(Error::Usage(format!("{why}{hint}")));
         }
+        if axis == CurveAxis::Episodes {
+            eval::episodes::check_settings(&s)?;
+        }
         for &v in &values {
             match axis {
                 CurveAxis::Shots => probe_budget(s.trials, v, agent.probe_steps())?,
                 CurveAxis::ProbeSteps => probe_budget(s.trials, s.shots, v)?,
+                CurveAxis::Episodes => probe_budget(s.trials, s.shots, agent.probe_steps())?,
             }
         }
         per_run.push(s);
@@ -137,11 +141,7 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
     let tag = names::Tag {
-        shots: if axis == CurveAxis::ProbeSteps {
-            s.shots
-        } else {
-            1
-        },
+        shots: if axis == CurveAxis::Shots { 1 } else { s.shots },
         reencode_every: s.reencode_every,
     };
     let csv = dest.join(names::evaluation(&kind, &sel, sampled, tag, "csv"));
@@ -165,6 +165,10 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             format!("transitions per probe ({} shots)", s.shots)
         }
         CurveAxis::ProbeSteps => "transitions per probe".to_string(),
+        CurveAxis::Episodes if s.shots > 1 => {
+            format!("episode in the task ({} shots before the first)", s.shots)
+        }
+        CurveAxis::Episodes => "episode in the task".to_string(),
     };
     (|| {
         write_curve_csv(&csv, &info, &curves)?;

@@ -1,0 +1,330 @@
+//! Multi-episode evaluation (`metarl adapt episodes`, VariBAD's and RL²'s protocol): each
+//! trial is `K` consecutive episodes in the same task, and before every episode after the
+//! first the learned context is rebuilt from everything the trial has seen so far — its
+//! probe(s) and every earlier episode — with no gradient update.
+//!
+//! "Everything seen", per encoder:
+//! - one that reads any number of transitions (set, PEARL, GRU) reads the probe's transitions
+//!   followed by every earlier episode's, oldest first, each in the probe's layout (a PEARL
+//!   posterior's mean: its product of Gaussians narrows with the evidence);
+//! - the flat MLP, whose input is one probe wide, gets the mean of its contexts over the probe
+//!   and every whole `probe_steps` window of the earlier episodes (consecutive, not
+//!   overlapping; an episode's tail shorter than a window is left out) — as N-shot averages
+//!   its probes' contexts.
+//!
+//! The oracle's and a context-free agent's `z` stay what they are, so their returns per
+//! episode index are the bounds on the same trials. Episode `k + 1` of a trial resets from the
+//! trial's own generator where episode `k` left it: episode 1 is exactly the one-episode
+//! evaluation's trial, and every agent sees the same tasks.
+
+use super::trials::{probe_and_encode, EvalWorkspace, TrialSpec};
+use crate::agent::Agent;
+use crate::config::ContextKind;
+use crate::error::Error;
+use crate::nn::Mat;
+
+/// Most episodes per trial `adapt episodes` accepts.
+pub const MAX_EPISODES: usize = 32;
+
+/// The settings an episodes curve refuses: re-encoding within an episode (another protocol).
+pub fn check_settings(settings: &super::EvalSettings) -> crate::error::Result<()> {
+    if settings.reencode_every > 0 {
+        return Err(Error::Usage(format!(
+            "--reencode-every {}: an episodes curve rebuilds the context between episodes, \
+             from everything seen; re-encoding within one is another protocol (pass \
+             --reencode-every 0)",
+            settings.reencode_every
+        )));
+    }
+    Ok(())
+}
+
+/// Returns of `episodes` consecutive episodes of each of `spec.trials` trials, indexed
+/// `[episode][trial]`, the learned context rebuilt before each episode from everything seen
+/// (module docs). `spec.reencode_every` must be 0 (re-encoding within an episode is another
+/// protocol); RL² and MAML have no such context (see [`super::CurveAxis::unsupported`]).
+pub fn run_episodes(
+    agent: &Agent,
+    spec: &TrialSpec,
+    episodes: usize,
+    ws: &mut EvalWorkspace,
+) -> Result<Vec<Vec<f64>>, Error> {
+    assert_eq!(
+        spec.reencode_every, 0,
+        "no re-encoding within a multi-episode trial"
+    );
+    assert!(agent.rl2().is_none() && agent.adaptation().is_none());
+    probe_and_encode(
+        agent,
+        spec,
+        spec.variant,
+        spec.key,
+        &mut ws.batch,
+        &mut ws.cache,
+    )?;
+    let n = spec.trials;
+    let mut seen = Evidence::start(agent, ws, spec.shots);
+    ws.batch.history = Some(vec![Vec::new(); n]);
+    let mut out = Vec::with_capacity(episodes);
+    for e in 0..episodes {
+        if e > 0 {
+            seen.encode(agent, ws);
+        }
+        ws.batch.stop = spec.stop;
+        ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+        ws.batch.stop = None;
+        if ws.batch.stopped() {
+            ws.batch.history = None;
+            return Err(Error::Interrupted { resume: None });
+        }
+        out.push(ws.batch.returns.clone());
+        if e + 1 < episodes {
+            let history = ws.batch.history.as_mut().expect("kept above");
+            seen.extend(agent, history, &mut ws.cache);
+            history.iter_mut().for_each(Vec::clear);
+        }
+    }
+    ws.batch.history = None;
+    Ok(out)
+}
+
+/// What a trial has seen, in the form its encoder reads it.
+enum Evidence {
+    /// The context does not come from transitions (oracle, context-free): nothing to keep.
+    Fixed,
+    /// Per trial, every transition so far in the probe's layout (encoders of any length).
+    Joined(Vec<Vec<f64>>),
+    /// Per trial, the sum of its windows' contexts and how many there are (the flat MLP).
+    Windows { sums: Mat, counts: Vec<usize> },
+}
+
+impl Evidence {
+    /// The evidence after the probe(s), whose context `ws.batch.z` already holds.
+    fn start(agent: &Agent, ws: &EvalWorkspace, shots: usize) -> Evidence {
+        let b = &ws.batch;
+        if agent.context() != ContextKind::Learned {
+            return Evidence::Fixed;
+        }
+        if agent.any_length() {
+            // With N shots `features` holds the N probes joined (`probe_and_encode`).
+            let rows = (0..b.z.rows()).map(|i| b.features.row(i).to_vec());
+            return Evidence::Joined(rows.collect());
+        }
+        // The flat MLP's z after N shots is the mean of N probes' contexts.
+        let mut sums = b.z.clone();
+        sums.as_mut_slice()
+            .iter_mut()
+            .for_each(|v| *v *= shots as f64);
+        Evidence::Windows {
+            sums,
+            counts: vec![shots.max(1); b.z.rows()],
+        }
+    }
+
+    /// Add every trial's transitions of the episode just run.
+    fn extend(
+        &mut self,
+        agent: &Agent,
+        history: &[Vec<crate::data::Transition>],
+        cache: &mut crate::agent::AgentCache,
+    ) {
+        let layout = agent.probe_layout();
+        let kind = agent.kind();
+        match self {
+            Evidence::Fixed => {}
+            Evidence::Joined(rows) => {
+                let layout = layout.expect("a learned context reads probe features");
+                let per = layout.per_step(kind);
+                for (row, episode) in rows.iter_mut().zip(history) {
+                    let start = row.len();
+                    row.resize(start + episode.len() * per, 0.0);
+                    for (t, chunk) in episode.iter().zip(row[start..].chunks_exact_mut(per)) {
+                        t.write_features(kind, layout, chunk);
+                    }
+                }
+            }
+            Evidence::Windows { sums, counts } => {
+                let layout = layout.expect("a learned context reads probe features");
+                let (steps, per) = (agent.probe_steps(), layout.per_step(kind));
+                let owners: Vec<usize> = history
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(i, ep)| std::iter::repeat_n(i, ep.len() / steps))
+                    .collect();
+                if owners.is_empty() {
+                    return;
+                }
+                let mut inputs = Mat::zeros(owners.len(), steps * per);
+                let windows = history.iter().flat_map(|ep| ep.chunks_exact(steps));
+                for (r, window) in windows.enumerate() {
+                    for (t, chunk) in window.iter().zip(inputs.row_mut(r).chunks_exact_mut(per)) {
+                        t.write_features(kind, layout, chunk);
+                    }
+                }
+                let z = agent.encode(&inputs, None, &mut cache.encoder);
+                for (r, &i) in owners.iter().enumerate() {
+                    for (s, v) in sums.row_mut(i).iter_mut().zip(z.row(r)) {
+                        *s += v;
+                    }
+                    counts[i] += 1;
+                }
+            }
+        }
+    }
+
+    /// `ws.batch.z` from the evidence so far.
+    fn encode(&self, agent: &Agent, ws: &mut EvalWorkspace) {
+        match self {
+            Evidence::Fixed => {}
+            Evidence::Joined(rows) => {
+                let mut one = Mat::zeros(1, 0);
+                for (i, row) in rows.iter().enumerate() {
+                    one.set_shape(1, row.len());
+                    one.row_mut(0).copy_from_slice(row);
+                    let z = agent.encode(&one, None, &mut ws.cache.encoder);
+                    ws.batch.z.row_mut(i).copy_from_slice(z.row(0));
+                }
+            }
+            Evidence::Windows { sums, counts } => {
+                for (i, &c) in counts.iter().enumerate() {
+                    for (z, s) in ws.batch.z.row_mut(i).iter_mut().zip(sums.row(i)) {
+                        *z = s / c as f64;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::ActionMode;
+    use crate::config::{Config, ProbePolicy, ResolvedVariant};
+    use crate::data::ProbeLayout;
+    use crate::eval::{run_trials, ContextMode, EvalSettings};
+
+    fn agent(extra: &str) -> (Agent, Vec<ResolvedVariant>) {
+        let mut config = Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"masspole": 0.5}}}}],
+                "agent": {{"encoder_hidden": [8], "policy_hidden": [8]{extra}}}}}"#
+        ))
+        .unwrap();
+        config.train.policy_head_init = 1.0;
+        (Agent::new(&config, 0), config.variants(true, false))
+    }
+
+    fn settings(shots: usize) -> EvalSettings {
+        EvalSettings {
+            trials: 3,
+            seed: 5,
+            mode: ActionMode::Sample,
+            probe_policy: ProbePolicy::Random,
+            shots,
+            reencode_every: 0,
+            stop: None,
+        }
+    }
+
+    /// Episode 1 of a multi-episode trial is the one-episode evaluation's trial, bit for bit,
+    /// for every kind of context.
+    #[test]
+    fn the_first_episode_is_the_one_episode_trial() {
+        for extra in [
+            r#", "encoder": "set""#,
+            r#", "encoder": "flat""#,
+            r#", "encoder": "gru""#,
+            r#", "encoder": "pearl""#,
+            r#", "context": "none""#,
+            r#", "context": "oracle""#,
+        ] {
+            let (agent, vs) = agent(extra);
+            for shots in [1, 2] {
+                let s = settings(shots);
+                let spec = s.spec(&vs[1]);
+                let mut ws = EvalWorkspace::new(&agent);
+                let seq = run_episodes(&agent, &spec, 3, &mut ws).unwrap();
+                assert_eq!(seq.len(), 3);
+                let one = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
+                assert_eq!(seq[0], one, "{extra}, {shots} shots");
+                assert!(ws.batch.history.is_none(), "the history is not left behind");
+            }
+        }
+    }
+
+    /// The context before episode 2, by hand: a set encoder's reads the probe followed by
+    /// episode 1's transitions; a flat encoder's is the mean over the probe's context and
+    /// episode 1's whole windows; a context-free agent's stays 0. Episode 2 then runs on it.
+    #[test]
+    fn the_second_episode_acts_on_everything_seen() {
+        for encoder in ["set", "flat"] {
+            let (agent, vs) = agent(&format!(r#", "encoder": "{encoder}""#));
+            let s = settings(1);
+            let spec = s.spec(&vs[0]);
+            let mut ws = EvalWorkspace::new(&agent);
+            // Episode 1 by hand, keeping its transitions.
+            probe_and_encode(
+                &agent,
+                &spec,
+                spec.variant,
+                spec.key,
+                &mut ws.batch,
+                &mut ws.cache,
+            )
+            .unwrap();
+            let (probe_z, probe_rows) = (ws.batch.z.clone(), ws.batch.features.clone());
+            ws.batch.history = Some(vec![Vec::new(); 3]);
+            ws.batch.run(&agent, &mut ws.cache, spec.mode, false);
+            let history = ws.batch.history.take().unwrap();
+            let (kind, layout) = (agent.kind(), ProbeLayout::Plain);
+            let per = layout.per_step(kind);
+            let mut cache = agent.new_cache();
+            let mut want = Mat::zeros(3, agent.latent_dim());
+            for (i, episode) in history.iter().enumerate() {
+                assert_eq!(
+                    episode.len(),
+                    ws.batch.lengths[i],
+                    "one transition per step"
+                );
+                let features = |ts: &[crate::data::Transition]| {
+                    let mut row = vec![0.0; ts.len() * per];
+                    for (t, c) in ts.iter().zip(row.chunks_exact_mut(per)) {
+                        t.write_features(kind, layout, c);
+                    }
+                    row
+                };
+                if encoder == "set" {
+                    let mut row = probe_rows.row(i).to_vec();
+                    row.extend(features(episode));
+                    let one = Mat::from_rows(1, row.len(), row);
+                    want.row_mut(i)
+                        .copy_from_slice(agent.encode(&one, None, &mut cache.encoder).row(0));
+                } else {
+                    let steps = agent.probe_steps();
+                    let mut sum = probe_z.row(i).to_vec();
+                    let windows = episode.chunks_exact(steps);
+                    let count = 1 + windows.len();
+                    assert!(count > 1, "a random policy's episode outlasts a probe");
+                    for w in windows {
+                        let row = features(w);
+                        let one = Mat::from_rows(1, row.len(), row);
+                        let z = agent.encode(&one, None, &mut cache.encoder);
+                        sum.iter_mut().zip(z.row(0)).for_each(|(s, v)| *s += v);
+                    }
+                    for (w, s) in want.row_mut(i).iter_mut().zip(&sum) {
+                        *w = s / count as f64;
+                    }
+                }
+            }
+            // Episode 2 on that context, from where episode 1 left each generator.
+            ws.batch.z.copy_from(&want);
+            ws.batch.run(&agent, &mut ws.cache, spec.mode, false);
+            let by_hand = ws.batch.returns.clone();
+            let mut fresh = EvalWorkspace::new(&agent);
+            let seq = run_episodes(&agent, &spec, 2, &mut fresh).unwrap();
+            assert_eq!(fresh.contexts(), &want, "{encoder}: episode 2's context");
+            assert_eq!(seq[1], by_hand, "{encoder}");
+            assert_ne!(want, probe_z, "{encoder}: the evidence moved z");
+        }
+    }
+}
