@@ -41,13 +41,27 @@ pub struct TrainSummary {
     pub final_eval: Vec<(String, f64)>,
 }
 
-/// The best agent parameters seen by early-stopping evaluations.
+/// The best agent parameters seen by early-stopping evaluations: the highest score (the worst
+/// training variant's greedy mean), ties broken by the mean over the variants — where every
+/// evaluation's worst variant scores the same (a grid's far goal, never reached: −1.5), the
+/// first evaluation would otherwise be kept whatever came after.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Best {
     pub score: f64,
+    /// The mean over the training variants of that evaluation (absent in checkpoints written
+    /// before it was kept: any later evaluation of the same score replaces those).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean: Option<f64>,
     /// The agent's flat parameters (every network, in checkpoint order).
     pub agent: Vec<f64>,
+}
+
+impl Best {
+    /// Whether an evaluation of `score` and `mean` is better than this one.
+    pub fn beaten_by(&self, score: f64, mean: f64) -> bool {
+        score > self.score || (score == self.score && self.mean.is_none_or(|m| mean > m))
+    }
 }
 
 /// The resumable state of a trainer: optimizer, generator, counters, early stopping, history.

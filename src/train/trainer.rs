@@ -415,9 +415,16 @@ impl Trainer {
         )?;
         self.timings.eval_s += started.elapsed().as_secs_f64();
         let score = means.iter().cloned().fold(f64::INFINITY, f64::min);
-        if self.state.best.as_ref().is_none_or(|b| score > b.score) {
+        let mean = crate::stats::mean_std(&means).0;
+        if self
+            .state
+            .best
+            .as_ref()
+            .is_none_or(|b| b.beaten_by(score, mean))
+        {
             self.state.best = Some(Best {
                 score,
+                mean: Some(mean),
                 agent: self.agent.flat_params(),
             });
         }

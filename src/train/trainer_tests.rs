@@ -478,6 +478,45 @@ fn the_best_parameters_follow_the_highest_evaluation_score() {
     assert_eq!((stored.score, &stored.agent), (score, &params));
 }
 
+/// Where every evaluation's worst variant scores the same, the best parameters are the
+/// evaluation's with the highest mean over the variants (not the first one's): a grid whose
+/// far goal cannot be reached in its three steps (−0.3 always) beside a near one.
+#[test]
+fn tied_scores_keep_the_best_mean() {
+    let mut c = Config::from_json(
+        r#"{"env": {"kind": "grid-navi"},
+            "train_variants": [{"name": "near", "params": {"goal_x": 1, "goal_y": 0, "max_steps": 3}},
+                               {"name": "far", "params": {"goal_x": 4, "goal_y": 4, "max_steps": 3}}],
+            "agent": {"context": "none", "encoder_hidden": [8], "policy_hidden": [8]},
+            "train": {"episodes_per_update": 8, "learning_rate": 0.05},
+            "eval": {"threshold": 5}}"#,
+    )
+    .unwrap();
+    c.train.eval_every = 1;
+    c.train.eval_gate = f64::NEG_INFINITY;
+    c.eval.trials = 4;
+    let mut t = Trainer::new(c, 1);
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut means = Vec::new();
+    for _ in 0..12 {
+        let record = t.update().unwrap();
+        let m = record.eval.expect("an evaluation every update");
+        assert_eq!(m[1], -0.30000000000000004, "the far goal is out of reach");
+        let mean = (m[0] + m[1]) / 2.0;
+        if best.as_ref().is_none_or(|(b, _)| mean > *b) {
+            best = Some((mean, t.agent.flat_params()));
+        }
+        means.push(mean);
+    }
+    assert!(
+        means[0] < means.iter().cloned().fold(f64::MIN, f64::max),
+        "the first evaluation is not the best here: the test would see nothing ({means:?})"
+    );
+    let stored = t.state.best.as_ref().unwrap();
+    let (mean, params) = best.unwrap();
+    assert_eq!((stored.mean, &stored.agent), (Some(mean), &params));
+}
+
 /// The context warm-up takes its extra objective-only steps: with it, the encoder ends the
 /// first update elsewhere than without it, and the policy exactly where it would (the warm-up
 /// neither steps the policy nor draws from the training stream).
