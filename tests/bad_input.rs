@@ -500,8 +500,8 @@ fn cases() -> Vec<(String, &'static str)> {
             "eval.threshold: 195 can never be reached: Acrobot's returns are at most 0",
         ),
         (
-            r#"{"env": {"kind": "acrobot"}, "train_variants": [{"name": "a"}], "agent": {"method": "rl2"}, "eval": {"threshold": -100}}"#.into(),
-            r#"agent.method: "rl2" runs on CartPole only yet"#,
+            r#"{"env": {"kind": "pendulum"}, "train_variants": [{"name": "a"}], "agent": {"method": "rl2"}, "eval": {"threshold": -500}}"#.into(),
+            r#"agent.method: "rl2" does not take continuous actions yet, and env.kind "pendulum" has them"#,
         ),
         (
             r#"{"env": {"kind": "grid-navi"}, "train_variants": [{"name": "a", "params": {"goal_x": 5}}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),

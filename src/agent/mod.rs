@@ -151,6 +151,7 @@ impl Agent {
             Method::Rl2 => {
                 let hidden = a.rl2_width().expect("an RL² config has a GRU width");
                 let net = Rl2Net::new(
+                    env,
                     hidden,
                     &a.policy_hidden,
                     a.activation,
@@ -386,7 +387,7 @@ impl Agent {
     /// Width of one episode's encoder input as [`Agent::write_input`] writes it.
     pub fn feature_width(&self) -> usize {
         if self.is_rl2() {
-            return self.probe_steps * rl2::RL2_INPUT;
+            return self.probe_steps * rl2::input_width(self.kind);
         }
         match &self.input {
             EncoderInput::Probe(layout) => Probe::feature_len(self.probe_steps, *layout, self.kind),

@@ -3,17 +3,20 @@
 //! its state gives the action logits. Its "context" is the GRU state after the probe.
 //!
 //! Input layout (one function, [`write_step_input`], used by the rollout and the loss alike),
-//! `RL2_INPUT = 8` numbers per step:
+//! [`input_width`] numbers per step — for an environment of `d` observations and `k` discrete
+//! actions, `d + k + 2` (CartPole's 8):
 //!
 //! ```text
-//! x_k = [s_k / OBS_SCALE (4), onehot(a_{k−1}) (2), r_{k−1} (1), reset_k (1)]
+//! x_k = [s_k / obs scale (d), onehot(a_{k−1}) (k), r_{k−1} / reward scale (1), reset_k (1)]
 //! ```
 //!
 //! `a_{k−1}, r_{k−1}` are the previous step's action and reward in the sequence (zeros at its
-//! start, `k = 0`), `reset_k` is 1 when `s_k` comes from a reset. The sequence is: the
-//! `probe_steps` probe transitions (`s_k` their states, actions the random probe's, reward 1
-//! — every CartPole step before termination pays 1; a reset inside the probe sets the flag),
-//! then the episode proper from its own reset (flag 1, previous action the probe's last).
+//! start, `k = 0`), `reset_k` is 1 when `s_k` comes from a reset; the scales are the kind's
+//! [`Scales`] (CartPole's: [`OBS_SCALE`] and 1). The sequence is: the `probe_steps` probe
+//! transitions (`s_k` their states, actions the probe's, rewards the probe's — every CartPole
+//! step pays 1; a grid's rewards show its goal; a reset inside the probe sets the flag), then
+//! the episode proper from its own reset (flag 1, previous action and reward the probe's
+//! last).
 //! As in RL²'s auto-reset interface the state a step ends in is seen only as the next input,
 //! so the outcome of the probe's *last* transition (and of a terminating one) is never seen:
 //! the GRU sees `probe_steps − 1` of the probe's dynamics.
@@ -30,57 +33,65 @@
 
 use rand::Rng;
 
-use super::policy::{NUM_ACTIONS, OBS_DIM};
-use crate::data::{Buffer, Probe, OBS_SCALE};
+use crate::data::probe::Scales;
+use crate::data::{Buffer, Probe};
+use crate::env::EnvKind;
 use crate::nn::{
     policy_gradient_loss, Activation, Gru, GruCache, GruStep, Mat, MatRef, Mlp, MlpCache, Params,
     PolicyLoss,
 };
 
-/// Numbers per step of RL²'s input: state, one-hot previous action, previous reward, reset
-/// (the config's count, which sizes the parameter check).
-pub const RL2_INPUT: usize = crate::config::agent::RL2_INPUT;
-const _: () = assert!(RL2_INPUT == OBS_DIM + NUM_ACTIONS + 2);
+/// Numbers per step of RL²'s input on an environment of `kind` (discrete actions): state,
+/// one-hot previous action, previous reward, reset.
+pub fn input_width(kind: EnvKind) -> usize {
+    kind.obs_dim() + kind.action_outputs() + 2
+}
 
-/// Every probe step's reward: CartPole pays 1 per step until it has terminated, and the probe
-/// resets as soon as its episode ends.
-pub const PROBE_REWARD: f64 = 1.0;
-
-/// Step `k`'s input row: `[s / OBS_SCALE, onehot(prev action), prev reward, reset]`; `prev`
-/// is `None` at the sequence's start.
-pub fn write_step_input(obs: &[f64], prev: Option<(usize, f64)>, reset: bool, row: &mut [f64]) {
-    assert_eq!(row.len(), RL2_INPUT, "an RL² input row");
-    for (k, v) in row[..OBS_DIM].iter_mut().enumerate() {
-        *v = obs[k] / OBS_SCALE[k];
+/// Step `k`'s input row on an environment of `kind`: `[s / obs scale, onehot(prev action),
+/// prev reward / reward scale, reset]`; `prev` is `None` at the sequence's start.
+pub fn write_step_input(
+    kind: EnvKind,
+    obs: &[f64],
+    prev: Option<(usize, f64)>,
+    reset: bool,
+    row: &mut [f64],
+) {
+    let (d, k) = (kind.obs_dim(), kind.action_outputs());
+    assert_eq!(row.len(), d + k + 2, "an RL² input row");
+    let scales = Scales::of(kind);
+    for (j, v) in row[..d].iter_mut().enumerate() {
+        *v = obs[j] / scales.obs[j];
     }
-    row[OBS_DIM..].fill(0.0);
+    row[d..].fill(0.0);
     if let Some((a, r)) = prev {
-        row[OBS_DIM + a] = 1.0;
-        row[OBS_DIM + NUM_ACTIONS] = r;
+        row[d + a] = 1.0;
+        row[d + k] = r / scales.reward;
     }
-    row[OBS_DIM + NUM_ACTIONS + 1] = if reset { 1.0 } else { 0.0 };
+    row[d + k + 1] = if reset { 1.0 } else { 0.0 };
 }
 
-/// The probe's `P` inputs in order, `(P · RL2_INPUT)` numbers.
+/// The probe's `P` inputs in order, `(P · input_width)` numbers.
 pub fn write_probe_inputs(probe: &Probe, row: &mut [f64]) {
-    let ts = probe.transitions();
-    assert_eq!(row.len(), ts.len() * RL2_INPUT, "RL² probe inputs");
-    for (k, chunk) in row.chunks_exact_mut(RL2_INPUT).enumerate() {
-        let prev = (k > 0).then(|| (ts[k - 1].action.index(), PROBE_REWARD));
-        write_step_input(&ts[k].state, prev, probe.starts_episode(k), chunk);
+    let (kind, ts) = (probe.kind(), probe.transitions());
+    let width = input_width(kind);
+    assert_eq!(row.len(), ts.len() * width, "RL² probe inputs");
+    for (k, chunk) in row.chunks_exact_mut(width).enumerate() {
+        let prev = (k > 0).then(|| (ts[k - 1].action.index(), ts[k - 1].reward));
+        write_step_input(kind, &ts[k].state, prev, probe.starts_episode(k), chunk);
     }
 }
 
-/// The action index of the probe's last transition (the episode's first "previous action").
-pub fn last_probe_action(probe: &Probe) -> usize {
+/// The action index and reward of the probe's last transition (the episode's first
+/// "previous action" and "previous reward").
+pub fn last_probe_step(probe: &Probe) -> (usize, f64) {
     probe
         .transitions()
         .last()
-        .map(|t| t.action.index())
+        .map(|t| (t.action.index(), t.reward))
         .expect("a probe has at least one transition")
 }
 
-/// The GRU and its head `hidden → policy_hidden… → 2`.
+/// The GRU and its head `hidden → policy_hidden… → actions`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rl2Net {
     pub gru: Gru,
@@ -95,7 +106,7 @@ pub struct Rl2Cache {
     /// The rollout's one-step pass; `step.h` is the new state.
     pub step: GruStep,
     head: MlpCache,
-    /// `(B, steps · RL2_INPUT)` the padded sequences of the loss.
+    /// `(B, steps · input_width)` the padded sequences of the loss.
     x: Mat,
     /// `(N, hidden)` the state each buffer row acted on, and its gradient.
     hs: Mat,
@@ -114,17 +125,18 @@ impl Rl2Cache {
 }
 
 impl Rl2Net {
-    /// The GRU (`RL2_INPUT → hidden`) first, then the head, its last layer scaled by
-    /// `head_init` (start near uniform).
+    /// The GRU (`input_width(kind) → hidden`) first, then the head (one logit per action),
+    /// its last layer scaled by `head_init` (start near uniform).
     pub fn new<R: Rng + ?Sized>(
+        kind: EnvKind,
         hidden: usize,
         head_hidden: &[usize],
         activation: Activation,
         head_init: f64,
         rng: &mut R,
     ) -> Rl2Net {
-        let gru = Gru::new(RL2_INPUT, hidden, rng);
-        let sizes = [&[hidden][..], head_hidden, &[NUM_ACTIONS]].concat();
+        let gru = Gru::new(input_width(kind), hidden, rng);
+        let sizes = [&[hidden][..], head_hidden, &[kind.action_outputs()]].concat();
         let head = Mlp::new(&sizes, activation, head_init, rng);
         Rl2Net { gru, head }
     }
@@ -133,23 +145,28 @@ impl Rl2Net {
         self.gru.hidden()
     }
 
-    // features (B, P·RL2_INPUT): the probes' inputs → z = h_P (B, hidden), from h_0 = 0.
-    pub fn encode<'c>(&self, features: &Mat, cache: &'c mut GruCache) -> &'c Mat {
-        assert_eq!(features.cols() % RL2_INPUT, 0, "whole RL² steps");
-        self.gru
-            .forward(features, features.cols() / RL2_INPUT, cache)
+    /// Numbers per step input ([`input_width`] of the kind it was built for).
+    pub fn input_width(&self) -> usize {
+        self.gru.inputs()
     }
 
-    // One lockstep step: x (k, RL2_INPUT), h (k, hidden) → the new state in `cache.step.h`
-    // and the logits (k, 2) in `cache.logits()`.
+    // features (B, P·w): the probes' inputs → z = h_P (B, hidden), from h_0 = 0.
+    pub fn encode<'c>(&self, features: &Mat, cache: &'c mut GruCache) -> &'c Mat {
+        let w = self.input_width();
+        assert_eq!(features.cols() % w, 0, "whole RL² steps");
+        self.gru.forward(features, features.cols() / w, cache)
+    }
+
+    // One lockstep step: x (k, w), h (k, hidden) → the new state in `cache.step.h` and the
+    // logits (k, actions) in `cache.logits()`.
     pub fn step(&self, x: MatRef, h: MatRef, cache: &mut Rl2Cache) {
         let h_next = self.gru.step(x, h, &mut cache.step);
         self.head.forward(h_next.view(), &mut cache.head);
     }
 
     /// REINFORCE's loss of a batch, gradients *accumulated* into the GRU and head (see the
-    /// module docs). `features` `(B, P·RL2_INPUT)` are the probes' inputs, `buffer.inputs`
-    /// `(N, RL2_INPUT)` the episode steps' (as the rollout wrote them), `weights` `A_t / B` per
+    /// module docs). `features` `(B, P·w)` are the probes' inputs, `buffer.inputs` `(N, w)`
+    /// the episode steps' (as the rollout wrote them), `weights` `A_t / B` per
     /// row, `beta` the per-step entropy weight. Episodes shorter than the longest are padded
     /// with zero inputs after their end: a padded step only feeds later padded steps, which
     /// carry no loss, so the gradient is exact.
@@ -162,21 +179,22 @@ impl Rl2Net {
         cache: &mut Rl2Cache,
     ) -> PolicyLoss {
         let (b, n, hid) = (features.rows(), buffer.len(), self.hidden());
-        let p = features.cols() / RL2_INPUT;
-        assert_eq!(features.cols(), p * RL2_INPUT, "whole RL² probe steps");
-        assert_eq!(buffer.inputs.cols(), RL2_INPUT, "RL² step inputs");
+        let w = self.input_width();
+        let p = features.cols() / w;
+        assert_eq!(features.cols(), p * w, "whole RL² probe steps");
+        assert_eq!(buffer.inputs.cols(), w, "RL² step inputs");
         let longest = buffer.timestep.iter().map(|&t| t + 1).max().unwrap_or(0);
         let steps = p + longest;
         // The sequences: probe, then episode step t at position P + t.
         let x = &mut cache.x;
-        x.set_shape(b, steps * RL2_INPUT);
+        x.set_shape(b, steps * w);
         x.fill(0.0);
         for e in 0..b {
-            x.row_mut(e)[..p * RL2_INPUT].copy_from_slice(features.row(e));
+            x.row_mut(e)[..p * w].copy_from_slice(features.row(e));
         }
         for r in 0..n {
-            let at = (p + buffer.timestep[r]) * RL2_INPUT;
-            x.row_mut(buffer.episode[r])[at..at + RL2_INPUT].copy_from_slice(buffer.inputs.row(r));
+            let at = (p + buffer.timestep[r]) * w;
+            x.row_mut(buffer.episode[r])[at..at + w].copy_from_slice(buffer.inputs.row(r));
         }
         self.gru.forward(x, steps, &mut cache.seq);
         // Row r of episode e at step t acts on h after input P + t.
@@ -257,27 +275,40 @@ mod tests {
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
     use crate::train::Trainer;
 
-    fn rl2_config() -> Config {
-        let c = Config::from_json(
-            r#"{"train_variants": [
-                {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
-                {"name": "heavy-rev", "params": {"masspole": 0.2, "length": 0.6, "force_mag": -10}}],
-              "agent": {"method": "rl2", "rl2_hidden": 5, "probe_steps": 4, "policy_hidden": [6]},
-              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}}"#,
-        )
-        .unwrap();
-        c.validate().unwrap();
-        c
+    /// RL² on CartPole (two pushes, reward 1 per step) and on a grid whose goals lie next to
+    /// the start (five moves; random probes and episodes reach +1).
+    fn rl2_configs() -> [Config; 2] {
+        let agent = r#""agent": {"method": "rl2", "rl2_hidden": 5, "probe_steps": 4, "policy_hidden": [6]},
+              "train": {"episodes_per_update": 4, "policy_head_init": 1.0}"#;
+        [
+            format!(
+                r#"{{"train_variants": [
+                {{"name": "light", "params": {{"masspole": 0.05, "length": 0.4}}}},
+                {{"name": "heavy-rev", "params": {{"masspole": 0.2, "length": 0.6, "force_mag": -10}}}}],
+              {agent}}}"#
+            ),
+            format!(
+                r#"{{"env": {{"kind": "grid-navi"}}, "train_variants": [
+                {{"name": "right", "params": {{"goal_x": 1, "goal_y": 0}}}},
+                {{"name": "up", "params": {{"goal_x": 0, "goal_y": 1}}}}],
+              {agent}, "eval": {{"threshold": 5}}}}"#
+            ),
+        ]
+        .map(|json| {
+            let c = Config::from_json(&json).unwrap();
+            c.validate().unwrap();
+            c
+        })
     }
 
     /// A trainer after one real update (a batch in `t.batch`).
-    fn trained_once() -> Trainer {
-        trained_once_with_before().0
+    fn trained_once(c: &Config) -> Trainer {
+        trained_once_with_before(c).0
     }
 
     /// The same, with the agent as it was when it collected the batch.
-    fn trained_once_with_before() -> (Trainer, crate::agent::Agent) {
-        let mut t = Trainer::new(rl2_config(), 3);
+    fn trained_once_with_before(c: &Config) -> (Trainer, crate::agent::Agent) {
+        let mut t = Trainer::new(c.clone(), 3);
         t.update().unwrap();
         let before = t.agent.clone();
         t.update().unwrap();
@@ -289,7 +320,13 @@ mod tests {
     /// reach the loss (through the state carried into the episode).
     #[test]
     fn rl2_full_loss_gradcheck_through_time() {
-        let t = trained_once();
+        for c in rl2_configs() {
+            rl2_full_loss_gradcheck(&c);
+        }
+    }
+
+    fn rl2_full_loss_gradcheck(c: &Config) {
+        let t = trained_once(c);
         let (features, buffer) = (t.batch.features.clone(), t.batch.buffer.clone());
         let n = buffer.len();
         assert!(n > 10);
@@ -336,55 +373,69 @@ mod tests {
     /// the state is carried across the probe → episode reset in both.
     #[test]
     fn rollout_and_loss_see_the_same_sequence() {
-        let (t, before) = trained_once_with_before();
-        let mut net = before.rl2().unwrap().clone();
-        let buffer = &t.batch.buffer;
-        let mut cache = Rl2Cache::default();
-        let zero = vec![0.0; buffer.len()];
-        net.loss_and_backward(&t.batch.features, buffer, &zero, 0.0, &mut cache);
-        for r in 0..buffer.len() {
-            let recomputed = cache.log_probs.row(r)[buffer.actions[r]];
-            assert!(
-                (recomputed - buffer.log_probs[r]).abs() < 1e-9,
-                "row {r}: rollout {} vs loss {recomputed}",
-                buffer.log_probs[r]
-            );
+        for c in rl2_configs() {
+            let (t, before) = trained_once_with_before(&c);
+            let mut net = before.rl2().unwrap().clone();
+            let buffer = &t.batch.buffer;
+            let mut cache = Rl2Cache::default();
+            let zero = vec![0.0; buffer.len()];
+            net.loss_and_backward(&t.batch.features, buffer, &zero, 0.0, &mut cache);
+            for r in 0..buffer.len() {
+                let recomputed = cache.log_probs.row(r)[buffer.actions[r]];
+                assert!(
+                    (recomputed - buffer.log_probs[r]).abs() < 1e-9,
+                    "{}: row {r}: rollout {} vs loss {recomputed}",
+                    c.name,
+                    buffer.log_probs[r]
+                );
+            }
         }
     }
 
     /// Every recorded step input follows the layout: the previous action is the episode's
-    /// previous one (the probe's last at t = 0), the previous reward 1, reset only at t = 0.
+    /// previous one (the probe's last at t = 0), the previous reward its reward over the
+    /// kind's scale (CartPole: always 1; the grid: +1 on the goal, −0.1 elsewhere), reset
+    /// only at t = 0; the probe's inputs carry the probe's own actions and rewards.
     #[test]
-    fn step_inputs_carry_the_previous_action_and_the_reset_flag() {
-        let t = trained_once();
-        let (b, buf) = (&t.batch, &t.batch.buffer);
-        for e in 0..b.len() {
-            let rows = buf.episode_rows(e);
-            for (k, &r) in rows.iter().enumerate() {
-                let x = buf.inputs.row(r);
-                let prev = match k {
-                    0 => last_probe_action(&b.probes()[e]),
-                    _ => buf.actions[rows[k - 1]],
-                };
-                let mut want = [0.0; NUM_ACTIONS];
-                want[prev] = 1.0;
-                assert_eq!(
-                    &x[OBS_DIM..OBS_DIM + NUM_ACTIONS],
-                    &want,
-                    "episode {e} step {k}"
-                );
-                assert_eq!(x[OBS_DIM + NUM_ACTIONS], 1.0);
-                assert_eq!(x[RL2_INPUT - 1], f64::from(u8::from(k == 0)));
+    fn step_inputs_carry_the_previous_action_reward_and_reset() {
+        for c in rl2_configs() {
+            let t = trained_once(&c);
+            let kind = c.kind();
+            let (d, na) = (kind.obs_dim(), kind.action_outputs());
+            let (w, scale) = (input_width(kind), Scales::of(kind).reward);
+            assert_eq!(w, d + na + 2);
+            let (b, buf) = (&t.batch, &t.batch.buffer);
+            let mut goal_seen = false;
+            for e in 0..b.len() {
+                let rows = buf.episode_rows(e);
+                for (k, &r) in rows.iter().enumerate() {
+                    let x = buf.inputs.row(r);
+                    let (prev, reward) = match k {
+                        0 => last_probe_step(&b.probes()[e]),
+                        _ => (buf.actions[rows[k - 1]], buf.rewards[rows[k - 1]]),
+                    };
+                    let mut want = vec![0.0; na];
+                    want[prev] = 1.0;
+                    assert_eq!(&x[d..d + na], &want[..], "{}: episode {e} step {k}", c.name);
+                    assert_eq!(x[d + na], reward / scale);
+                    assert_eq!(x[w - 1], f64::from(u8::from(k == 0)));
+                    goal_seen |= reward > 0.5 && kind == EnvKind::GridNavi;
+                }
             }
-        }
-        // The probe's inputs: no previous action at its start, reset flags where it reset.
-        let f = b.features.row(0);
-        assert_eq!(&f[OBS_DIM..RL2_INPUT], &[0.0, 0.0, 0.0, 1.0]);
-        let probe = &b.probes()[0];
-        for k in 1..probe.steps() {
-            let x = &f[k * RL2_INPUT..(k + 1) * RL2_INPUT];
-            assert_eq!(x[OBS_DIM + probe.transitions()[k - 1].action.index()], 1.0);
-            assert_eq!(x[RL2_INPUT - 1] == 1.0, probe.starts_episode(k));
+            // The probe's inputs: no previous action at its start, reset flags where it reset.
+            for (e, probe) in b.probes().iter().enumerate() {
+                let f = b.features.row(e);
+                assert_eq!(&f[d..w], &[&vec![0.0; na + 1][..], &[1.0]].concat()[..]);
+                let ts = probe.transitions();
+                for k in 1..probe.steps() {
+                    let x = &f[k * w..(k + 1) * w];
+                    assert_eq!(x[d + ts[k - 1].action.index()], 1.0);
+                    assert_eq!(x[d + na], ts[k - 1].reward / scale);
+                    assert_eq!(x[w - 1] == 1.0, probe.starts_episode(k));
+                    goal_seen |= ts[k - 1].reward > 0.5 && kind == EnvKind::GridNavi;
+                }
+            }
+            assert_eq!(goal_seen, kind == EnvKind::GridNavi, "{}", c.name);
         }
     }
 }

@@ -136,10 +136,6 @@ pub enum Squash {
     Tanh,
 }
 
-/// Numbers per step of RL²'s input: state (4), one-hot previous action (2), previous reward,
-/// reset flag. Here because the parameter-count check needs it; `agent::rl2` asserts the sum.
-pub const RL2_INPUT: usize = 8;
-
 /// RL²'s GRU width when `agent.rl2_hidden` is not given.
 pub const DEFAULT_RL2_HIDDEN: usize = 32;
 
@@ -360,7 +356,8 @@ impl AgentConfig {
         let params = match a.rl2_width() {
             // Three gates on [input, h], then the head on h.
             Some(h) => {
-                3 * (RL2_INPUT + h + 1) * h + count([&[h][..], &a.policy_hidden, &[2]].concat())
+                let input = widest(&|k| k.obs_dim() + k.action_outputs() + 2);
+                3 * (input + h + 1) * h + count([&[h][..], &a.policy_hidden, &[outputs]].concat())
             }
             None => enc + count(pol) + film + probe,
         };

@@ -170,9 +170,9 @@ impl Config {
     }
 
     /// What runs on CartPole only yet, refused for another `env.kind` with its field named:
-    /// RL² (its input one-hot codes two pushes), the learned probe policy (a softmax over two
-    /// pushes) and the dynamics decoder (CartPole's transition layout); and MAML, whose
-    /// policy is discrete, for a continuous kind.
+    /// the learned probe policy (a softmax over two pushes) and the dynamics decoder
+    /// (CartPole's transition layout); and RL² and MAML, whose policies are discrete (RL²'s
+    /// input one-hot codes the previous action), for a continuous kind.
     fn validate_kind_support(&self) -> std::result::Result<(), String> {
         let kind = self.kind();
         if kind == crate::env::EnvKind::CartPole {
@@ -180,7 +180,11 @@ impl Config {
         }
         let (a, t) = (&self.agent, &self.train);
         let refused = [
-            ("agent.method", a.method == Method::Rl2, "\"rl2\""),
+            (
+                "agent.method",
+                a.method == Method::Rl2 && kind.continuous(),
+                "\"rl2\"",
+            ),
             (
                 "agent.method",
                 a.method == Method::Maml && kind.continuous(),

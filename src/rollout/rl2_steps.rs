@@ -2,7 +2,7 @@
 //! step per environment step ([`crate::agent::rl2`]).
 
 use super::EpisodeBatch;
-use crate::agent::rl2::{self, RL2_INPUT};
+use crate::agent::rl2;
 use crate::agent::{choose, sampler::log_prob, ActionMode, Rl2Cache, Rl2Net};
 use crate::env::Act;
 use crate::nn::Mat;
@@ -20,7 +20,7 @@ impl EpisodeBatch {
     /// RL²'s episodes proper: each from a fresh reset, its GRU state carried over from the
     /// probe (`z`, whatever an ablation made it), one GRU step per environment step on
     /// `[s_t, onehot(a_{t−1}), r_{t−1}, reset_t]` (at `t = 0`: the probe's last action and
-    /// reward, reset 1), actions from the head's logits. Needs
+    /// reward, reset 1; scaled as [`rl2::write_step_input`] says), actions from the head's logits. Needs
     /// [`EpisodeBatch::collect_probes`] and [`EpisodeBatch::encode`] first.
     pub(super) fn run_rl2(
         &mut self,
@@ -37,14 +37,14 @@ impl EpisodeBatch {
             "RL²'s context is its GRU state"
         );
         assert!(self.probes.len() >= n, "RL² starts from the probes");
-        self.start_episodes(RL2_INPUT);
+        let kind = self.probes[0].kind();
+        self.start_episodes(net.input_width());
         self.rl2.prev_action.clear();
         self.rl2.prev_reward.clear();
         for i in 0..n {
-            self.rl2
-                .prev_action
-                .push(rl2::last_probe_action(&self.probes[i]));
-            self.rl2.prev_reward.push(rl2::PROBE_REWARD);
+            let (a, r) = rl2::last_probe_step(&self.probes[i]);
+            self.rl2.prev_action.push(a);
+            self.rl2.prev_reward.push(r);
         }
         // The state after the probe is carried across the probe → episode reset.
         self.rl2.h.copy_from(&self.z);
@@ -57,7 +57,7 @@ impl EpisodeBatch {
             for (j, &i) in self.active.iter().enumerate() {
                 let prev = Some((self.rl2.prev_action[i], self.rl2.prev_reward[i]));
                 let row = self.buffer.inputs.row_mut(start + j);
-                rl2::write_step_input(&self.obs[i], prev, t == 0, row);
+                rl2::write_step_input(kind, &self.obs[i], prev, t == 0, row);
             }
             let x = self.buffer.inputs.rows_view(start, k);
             net.step(x, self.rl2.h.rows_view(0, k), cache);
