@@ -60,6 +60,9 @@ pub struct EpisodeBatch {
     /// to its episode's list, across runs until the caller takes them: the evidence a
     /// multi-episode evaluation rebuilds its context from ([`crate::eval::episodes`]).
     pub history: Option<Vec<Vec<Transition>>>,
+    /// RL² only: whether a run is one episode after its probe or part of a trial of several
+    /// episodes ([`Rl2Sequence`]).
+    pub rl2_sequence: Rl2Sequence,
     obs: Vec<crate::env::Obs>,
     active: Vec<usize>,
     /// Re-encoding's windows of recent transitions ([`EpisodeBatch::run_reencoding`]).
@@ -331,6 +334,7 @@ impl EpisodeBatch {
 mod rl2_steps;
 mod windows;
 
+pub use rl2_steps::Rl2Sequence;
 use rl2_steps::Rl2State;
 use windows::Windows;
 

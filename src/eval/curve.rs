@@ -57,14 +57,6 @@ impl CurveAxis {
         }
         match self {
             CurveAxis::Shots => return None,
-            CurveAxis::Episodes if agent.rl2().is_some() => {
-                return Some(
-                    "RL² (agent.method \"rl2\") is trained on a probe and one episode, and \
-                     carrying its GRU state into further episodes is not implemented: it has \
-                     no episodes curve yet"
-                        .into(),
-                )
-            }
             CurveAxis::Episodes => return None,
             CurveAxis::ProbeSteps => {}
         }

@@ -12,6 +12,10 @@
 //!   overlapping; an episode's tail shorter than a window is left out) — as N-shot averages
 //!   its probes' contexts.
 //!
+//! - RL² carries its GRU state on: episode `k + 1` starts from the state episode `k` ended
+//!   in, its first input holding episode `k`'s last action and reward (and the reset flag),
+//!   as in RL²'s trials of several episodes.
+//!
 //! The oracle's and a context-free agent's `z` stay what they are, so their returns per
 //! episode index are the bounds on the same trials. Episode `k + 1` of a trial resets from the
 //! trial's own generator where episode `k` left it: episode 1 is exactly the one-episode
@@ -22,6 +26,7 @@ use crate::agent::Agent;
 use crate::config::ContextKind;
 use crate::error::Error;
 use crate::nn::Mat;
+use crate::rollout::Rl2Sequence;
 
 /// Most episodes per trial `adapt episodes` accepts.
 pub const MAX_EPISODES: usize = 32;
@@ -42,7 +47,7 @@ pub fn check_settings(settings: &super::EvalSettings) -> crate::error::Result<()
 /// Returns of `episodes` consecutive episodes of each of `spec.trials` trials, indexed
 /// `[episode][trial]`, the learned context rebuilt before each episode from everything seen
 /// (module docs). `spec.reencode_every` must be 0 (re-encoding within an episode is another
-/// protocol); RL² and MAML have no such context (see [`super::CurveAxis::unsupported`]).
+/// protocol); MAML has no such context (see [`super::CurveAxis::unsupported`]).
 pub fn run_episodes(
     agent: &Agent,
     spec: &TrialSpec,
@@ -53,7 +58,10 @@ pub fn run_episodes(
         spec.reencode_every, 0,
         "no re-encoding within a multi-episode trial"
     );
-    assert!(agent.rl2().is_none() && agent.adaptation().is_none());
+    assert!(
+        agent.adaptation().is_none(),
+        "MAML adapts by gradient steps"
+    );
     probe_and_encode(
         agent,
         spec,
@@ -63,34 +71,48 @@ pub fn run_episodes(
         &mut ws.cache,
     )?;
     let n = spec.trials;
-    let mut seen = Evidence::start(agent, ws, spec.shots);
-    ws.batch.history = Some(vec![Vec::new(); n]);
+    let rl2 = agent.rl2().is_some();
+    let mut seen = if rl2 {
+        Evidence::Fixed
+    } else {
+        Evidence::start(agent, ws, spec.shots)
+    };
+    ws.batch.history = (!rl2).then(|| vec![Vec::new(); n]);
     let mut out = Vec::with_capacity(episodes);
-    for e in 0..episodes {
-        if e > 0 {
-            seen.encode(agent, ws);
+    let result = (|| {
+        for e in 0..episodes {
+            if e > 0 {
+                seen.encode(agent, ws);
+            }
+            ws.batch.rl2_sequence = match (rl2, e) {
+                (false, _) => Rl2Sequence::Single,
+                (true, 0) => Rl2Sequence::First,
+                (true, _) => Rl2Sequence::Next,
+            };
+            ws.batch.stop = spec.stop;
+            ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+            ws.batch.stop = None;
+            if ws.batch.stopped() {
+                return Err(Error::Interrupted { resume: None });
+            }
+            out.push(ws.batch.returns.clone());
+            if let (true, Some(history)) = (e + 1 < episodes, ws.batch.history.as_mut()) {
+                seen.extend(agent, history, &mut ws.cache);
+                history.iter_mut().for_each(Vec::clear);
+            }
         }
-        ws.batch.stop = spec.stop;
-        ws.batch.run(agent, &mut ws.cache, spec.mode, false);
-        ws.batch.stop = None;
-        if ws.batch.stopped() {
-            ws.batch.history = None;
-            return Err(Error::Interrupted { resume: None });
-        }
-        out.push(ws.batch.returns.clone());
-        if e + 1 < episodes {
-            let history = ws.batch.history.as_mut().expect("kept above");
-            seen.extend(agent, history, &mut ws.cache);
-            history.iter_mut().for_each(Vec::clear);
-        }
-    }
+        Ok(())
+    })();
+    // The workspace goes back to one-episode trials whatever happened.
     ws.batch.history = None;
-    Ok(out)
+    ws.batch.rl2_sequence = Rl2Sequence::Single;
+    result.map(|()| out)
 }
 
 /// What a trial has seen, in the form its encoder reads it.
 enum Evidence {
-    /// The context does not come from transitions (oracle, context-free): nothing to keep.
+    /// The context does not come from transitions (oracle, context-free), or RL² carries it
+    /// in its GRU state: nothing to keep.
     Fixed,
     /// Per trial, every transition so far in the probe's layout (encoders of any length).
     Joined(Vec<Vec<f64>>),
@@ -325,6 +347,71 @@ mod tests {
             assert_eq!(fresh.contexts(), &want, "{encoder}: episode 2's context");
             assert_eq!(seq[1], by_hand, "{encoder}");
             assert_ne!(want, probe_z, "{encoder}: the evidence moved z");
+        }
+    }
+
+    /// RL² carries its GRU state across a trial's episodes: episode 1 is the one-episode
+    /// trial; the state it ends in is the GRU's over the probe's and episode 1's inputs (the
+    /// whole sequence from h_0 = 0), and episode 2's first input holds episode 1's last action
+    /// and reward, with the reset flag.
+    #[test]
+    fn rl2_carries_its_state_into_the_next_episode() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
+                "agent": {"method": "rl2", "rl2_hidden": 6, "probe_steps": 4, "policy_hidden": [8]},
+                "train": {"policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        let agent = Agent::new(&config, 0);
+        let vs = config.variants(true, false);
+        let s = settings(1);
+        let spec = s.spec(&vs[1]);
+        let mut ws = EvalWorkspace::new(&agent);
+        let seq = run_episodes(&agent, &spec, 2, &mut ws).unwrap();
+        assert_eq!(ws.batch.rl2_sequence, Rl2Sequence::Single, "reset after");
+        let ended = ws.contexts().clone();
+        let one = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
+        assert_eq!(seq[0], one);
+        // By hand, recording both episodes' inputs.
+        let mut ws = EvalWorkspace::new(&agent);
+        probe_and_encode(
+            &agent,
+            &spec,
+            spec.variant,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )
+        .unwrap();
+        let probe_inputs = ws.batch.features.clone();
+        ws.batch.rl2_sequence = Rl2Sequence::First;
+        ws.batch.run(&agent, &mut ws.cache, spec.mode, true);
+        let first = ws.batch.buffer.clone();
+        let carried = ws.batch.z.clone();
+        ws.batch.rl2_sequence = Rl2Sequence::Next;
+        ws.batch.run(&agent, &mut ws.cache, spec.mode, true);
+        assert_eq!(ws.batch.returns, seq[1], "episode 2");
+        assert_eq!(ws.batch.z, ended, "the state episode 2 ended in");
+        assert_ne!(ws.batch.z, carried, "episode 2 moved the state");
+        let second = ws.batch.buffer.clone();
+        let net = agent.rl2().unwrap();
+        let w = net.input_width();
+        for i in 0..spec.trials {
+            let rows = first.episode_rows(i);
+            let mut x = probe_inputs.row(i).to_vec();
+            rows.iter()
+                .for_each(|&r| x.extend_from_slice(first.inputs.row(r)));
+            let whole = Mat::from_rows(1, x.len(), x);
+            let h = net.encode(&whole, &mut Default::default()).clone();
+            for (a, b) in h.row(0).iter().zip(carried.row(i)) {
+                assert!((a - b).abs() < 1e-12, "trial {i}: {a} vs {b}");
+            }
+            let last = *rows.last().unwrap();
+            let x0 = second.inputs.row(second.episode_rows(i)[0]);
+            let (d, k) = (4, 2);
+            assert_eq!(x0[d + first.actions[last]], 1.0, "trial {i}");
+            assert_eq!(x0[d + 1 - first.actions[last]], 0.0);
+            assert_eq!((x0[d + k], x0[w - 1]), (first.rewards[last], 1.0));
         }
     }
 }

@@ -7,6 +7,21 @@ use crate::agent::{choose, sampler::log_prob, ActionMode, Rl2Cache, Rl2Net};
 use crate::env::Act;
 use crate::nn::Mat;
 
+/// Where an RL² run's sequences start and what they leave behind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Rl2Sequence {
+    /// The probe, then one episode (training and the one-episode evaluation).
+    #[default]
+    Single,
+    /// The first episode of a multi-episode trial: as `Single`, and each episode's last GRU
+    /// state is written into `z` for the next.
+    First,
+    /// A later episode: the GRU starts from `z` (the state the trial's last episode ended
+    /// in), the previous action and reward are that episode's last, and the state it ends in
+    /// is written into `z` again.
+    Next,
+}
+
 /// The running episodes' GRU states (row `j` is `active[j]`'s), and each episode's previous
 /// action and reward.
 #[derive(Debug, Clone, Default)]
@@ -39,12 +54,21 @@ impl EpisodeBatch {
         assert!(self.probes.len() >= n, "RL² starts from the probes");
         let kind = self.probes[0].kind();
         self.start_episodes(net.input_width());
-        self.rl2.prev_action.clear();
-        self.rl2.prev_reward.clear();
-        for i in 0..n {
-            let (a, r) = rl2::last_probe_step(&self.probes[i]);
-            self.rl2.prev_action.push(a);
-            self.rl2.prev_reward.push(r);
+        let sequence = self.rl2_sequence;
+        if sequence == Rl2Sequence::Next {
+            assert_eq!(
+                self.rl2.prev_action.len(),
+                n,
+                "a later episode follows an earlier one"
+            );
+        } else {
+            self.rl2.prev_action.clear();
+            self.rl2.prev_reward.clear();
+            for i in 0..n {
+                let (a, r) = rl2::last_probe_step(&self.probes[i]);
+                self.rl2.prev_action.push(a);
+                self.rl2.prev_reward.push(r);
+            }
         }
         // The state after the probe is carried across the probe → episode reset.
         self.rl2.h.copy_from(&self.z);
@@ -93,6 +117,8 @@ impl EpisodeBatch {
                         .copy_from_slice(cache.step.h.row(j));
                     self.active[still] = i;
                     still += 1;
+                } else if sequence != Rl2Sequence::Single {
+                    self.z.row_mut(i).copy_from_slice(cache.step.h.row(j));
                 }
             }
             self.active.truncate(still);

@@ -51,13 +51,21 @@ pub fn adaptation_curve(
         run_name(run),
         if seeds == 1 { "" } else { "s" }
     );
-    render(path, (900, 520), |root| {
+    // Many lines (a grid's 21 goals) make a legend taller than the data leave free: the canvas
+    // widens and the x axis runs on past the last value, so the legend sits beside the lines.
+    let k = lines.len() + worst.len();
+    let (width, beside) = if k > 8 {
+        (1300, 0.75 * n as f64)
+    } else {
+        (900, 0.0)
+    };
+    render(path, (width, 520), |root| {
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 18))
             .margin(14)
             .x_label_area_size(42)
             .y_label_area_size(56)
-            .build_cartesian_2d(-0.5..n as f64 - 0.5, bottom..top)
+            .build_cartesian_2d(-0.5..n as f64 - 0.5 + beside, bottom..top)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
@@ -83,7 +91,6 @@ pub fn adaptation_curve(
             .map_err(|e| e.to_string())?;
         // Lines on the same values (every variant at 200) would hide one another, markers and
         // error bars too: each line is shifted sideways by its own small offset (dodged).
-        let k = lines.len() + worst.len();
         let dodge = |i: usize| -> f64 {
             if k > 1 {
                 0.3 * (i as f64 / (k - 1) as f64 - 0.5)
@@ -145,7 +152,11 @@ pub fn adaptation_curve(
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(if beside > 0.0 {
+                SeriesLabelPosition::UpperRight
+            } else {
+                SeriesLabelPosition::LowerRight
+            })
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
