@@ -263,6 +263,12 @@ fn train_eval_ablate_write_parseable_outputs() {
     }
     let o = metarl(
         tmp.path(),
+        &["adapt", "episodes", "--values", "32", "--trials", "1000"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("transitions to keep"), "{}", stderr(&o));
+    let o = metarl(
+        tmp.path(),
         &["adapt", "episodes", "--reencode-every", "5", "--no-write"],
     );
     assert_eq!(o.status.code(), Some(2));

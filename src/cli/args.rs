@@ -271,7 +271,8 @@ pub struct RunArgs {
     pub shots: usize,
     /// Re-encode the learned context every K steps of each episode from the episode's own
     /// most recent probe_steps transitions (0: never; outputs named -reencodeK). Evaluation
-    /// only; the ablated contexts stay fixed [default: the run's agent.reencode_every, 0].
+    /// only; the ablated contexts stay fixed; `adapt episodes` takes none [default: the run's
+    /// agent.reencode_every, 0; for `adapt episodes` 0].
     #[arg(long, value_name = "K")]
     pub reencode_every: Option<usize>,
     /// Print the results as JSON on stdout and write no files (unless --out is given too).

@@ -473,6 +473,12 @@ impl ResolvedVariant {
         if let EnvParams::Pendulum(_) | EnvParams::Acrobot(_) = self.params {
             return 0.0;
         }
+        self.longest_episode()
+    }
+
+    /// The most steps an episode can take: `max_steps`, the top of its range when it is
+    /// drawn per episode.
+    pub fn longest_episode(&self) -> f64 {
         self.ranges
             .iter()
             .filter(|(row, _)| self.param(*row).name() == "max_steps")

@@ -10,8 +10,7 @@
 //! - the flat MLP, whose input is one probe wide, gets the mean of its contexts over the probe
 //!   and every whole `probe_steps` window of the earlier episodes (consecutive, not
 //!   overlapping; an episode's tail shorter than a window is left out) — as N-shot averages
-//!   its probes' contexts.
-//!
+//!   its probes' contexts;
 //! - RL² carries its GRU state on: episode `k + 1` starts from the state episode `k` ended
 //!   in, its first input holding episode `k`'s last action and reward (and the reset flag),
 //!   as in RL²'s trials of several episodes.
@@ -30,6 +29,26 @@ use crate::rollout::Rl2Sequence;
 
 /// Most episodes per trial `adapt episodes` accepts.
 pub const MAX_EPISODES: usize = 32;
+
+/// Most transitions a variant's trials may keep as evidence (`trials × (K − 1) × the longest
+/// episode`): a few hundred megabytes.
+pub const MAX_KEPT_TRANSITIONS: usize = 2_000_000;
+
+/// Refuses a curve whose evidence would not fit ([`MAX_KEPT_TRANSITIONS`]).
+pub fn history_budget(trials: usize, episodes: usize, longest: usize) -> crate::error::Result<()> {
+    let n = trials
+        .saturating_mul(episodes.saturating_sub(1))
+        .saturating_mul(longest);
+    if n > MAX_KEPT_TRANSITIONS {
+        return Err(Error::Usage(format!(
+            "{trials} trials × {} earlier episodes × up to {longest} steps = {n} transitions \
+             to keep per variant, more than {MAX_KEPT_TRANSITIONS}: lower --trials or the \
+             episodes",
+            episodes.saturating_sub(1)
+        )));
+    }
+    Ok(())
+}
 
 /// The settings an episodes curve refuses: re-encoding within an episode (another protocol).
 pub fn check_settings(settings: &super::EvalSettings) -> crate::error::Result<()> {
@@ -77,7 +96,9 @@ pub fn run_episodes(
     } else {
         Evidence::start(agent, ws, spec.shots)
     };
-    ws.batch.history = (!rl2).then(|| vec![Vec::new(); n]);
+    // Only evidence that is read is kept (not an oracle's, a context-free agent's or RL²'s).
+    let keep = !matches!(seen, Evidence::Fixed);
+    ws.batch.history = keep.then(|| vec![Vec::new(); n]);
     let mut out = Vec::with_capacity(episodes);
     let result = (|| {
         for e in 0..episodes {
@@ -91,8 +112,9 @@ pub fn run_episodes(
             };
             ws.batch.stop = spec.stop;
             ws.batch.run(agent, &mut ws.cache, spec.mode, false);
+            let stopped = ws.batch.stopped();
             ws.batch.stop = None;
-            if ws.batch.stopped() {
+            if stopped {
                 return Err(Error::Interrupted { resume: None });
             }
             out.push(ws.batch.returns.clone());
@@ -413,5 +435,22 @@ mod tests {
             assert_eq!(x0[d + 1 - first.actions[last]], 0.0);
             assert_eq!((x0[d + k], x0[w - 1]), (first.rewards[last], 1.0));
         }
+    }
+
+    /// A raised stop flag ends the trial set with `Interrupted` (not with partial returns),
+    /// and leaves the workspace as it found it.
+    #[test]
+    fn a_raised_stop_interrupts_and_resets_the_workspace() {
+        static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+        let (agent, vs) = agent(r#", "encoder": "set""#);
+        let s = EvalSettings {
+            stop: Some(&STOP),
+            ..settings(1)
+        };
+        let mut ws = EvalWorkspace::new(&agent);
+        let out = run_episodes(&agent, &s.spec(&vs[0]), 3, &mut ws);
+        assert!(matches!(out, Err(Error::Interrupted { .. })), "{out:?}");
+        assert!(ws.batch.history.is_none());
+        assert_eq!(ws.batch.rl2_sequence, Rl2Sequence::Single);
     }
 }

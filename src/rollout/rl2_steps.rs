@@ -32,10 +32,12 @@ pub(super) struct Rl2State {
 }
 
 impl EpisodeBatch {
-    /// RL²'s episodes proper: each from a fresh reset, its GRU state carried over from the
-    /// probe (`z`, whatever an ablation made it), one GRU step per environment step on
-    /// `[s_t, onehot(a_{t−1}), r_{t−1}, reset_t]` (at `t = 0`: the probe's last action and
-    /// reward, reset 1; scaled as [`rl2::write_step_input`] says), actions from the head's logits. Needs
+    /// RL²'s episodes proper: each from a fresh reset, its GRU state carried over from `z` (the
+    /// probe's, whatever an ablation made it; in a later episode of a multi-episode trial,
+    /// [`Rl2Sequence::Next`], the state the last episode ended in, which `First` and `Next`
+    /// write back into `z`), one GRU step per environment step on
+    /// `[s_t, onehot(a_{t−1}), r_{t−1}, reset_t]` (at `t = 0`: the probe's — or with `Next` the
+    /// last episode's — last action and reward, reset 1; scaled as [`rl2::write_step_input`] says), actions from the head's logits. Needs
     /// [`EpisodeBatch::collect_probes`] and [`EpisodeBatch::encode`] first.
     pub(super) fn run_rl2(
         &mut self,

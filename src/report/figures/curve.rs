@@ -47,7 +47,7 @@ pub fn adaptation_curve(
         threshold,
     );
     let title = format!(
-        "{}: zero-shot return vs {x_desc} ({seeds} seed{})",
+        "{}: return vs {x_desc}, no gradient step ({seeds} seed{})",
         run_name(run),
         if seeds == 1 { "" } else { "s" }
     );

@@ -78,7 +78,12 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     // Every check before the output directory is made: bad input writes nothing.
     let mut per_run = Vec::with_capacity(runs.len());
     for (_, ck, agent) in &runs {
-        let s = settings(&args.run, ck, obs)?;
+        let mut s = settings(&args.run, ck, obs)?;
+        if axis == CurveAxis::Episodes && args.run.reencode_every.is_none() {
+            // A run's own re-encoding is a protocol of one episode; `--reencode-every K` asks
+            // for it and is refused below.
+            s.reencode_every = 0;
+        }
         if let Some(why) = axis.unsupported(agent) {
             let flat = agent.adaptation().is_none()
                 && agent.probe_net().is_none()
@@ -98,7 +103,14 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             match axis {
                 CurveAxis::Shots => probe_budget(s.trials, v, agent.probe_steps())?,
                 CurveAxis::ProbeSteps => probe_budget(s.trials, s.shots, v)?,
-                CurveAxis::Episodes => probe_budget(s.trials, s.shots, agent.probe_steps())?,
+                CurveAxis::Episodes => {
+                    probe_budget(s.trials, s.shots, agent.probe_steps())?;
+                    let longest = variants
+                        .iter()
+                        .map(|v| v.longest_episode())
+                        .fold(0.0, f64::max);
+                    eval::episodes::history_budget(s.trials, v, longest as usize)?;
+                }
             }
         }
         per_run.push(s);
