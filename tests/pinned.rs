@@ -1,4 +1,5 @@
-//! Training numbers pinned bit for bit: seeds 0–2 of both shipped configs, trained from
+//! Training numbers pinned bit for bit: seeds 0–2 of both shipped configs (and RL² on the case
+//! study, seed 0), trained from
 //! scratch, must end with exactly these parameters at every SIMD level this CPU runs (each
 //! level computes the same operations in the same order: a level is a speed, not a result). A
 //! refactor that changes any draw, any summation order or any default shows up here.
@@ -20,6 +21,10 @@ const PINS: [(&str, u64, usize, u64); 6] = [
     ("wide", 1, 352, 14720494066163242888),
     ("wide", 2, 224, 5238710973487399679),
 ];
+
+/// RL² (`agent = {"method": "rl2"}`) on the case study, seed 0: its GRU, its step inputs and
+/// its head (unchanged to the bit when RL² was opened to every discrete world).
+const RL2_PIN: (u64, usize, u64) = (0, 192, 6241966939511913332);
 
 fn fnv(values: &[f64]) -> u64 {
     values.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
@@ -52,8 +57,21 @@ fn pins_at_this_level() {
             fnv(&trainer.agent.flat_params()),
         ));
     }
-    eprintln!("level {}; measured: {got:?}", simd_level());
+    let text = std::fs::read_to_string("configs/light-medium-heavy.json").unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["agent"] = serde_json::json!({"method": "rl2"});
+    let config = Config::from_json(&json.to_string()).unwrap();
+    let mut trainer = Trainer::new(config, RL2_PIN.0);
+    let summary = trainer.run(&mut |_, _| Ok(())).unwrap();
+    let rl2 = (
+        RL2_PIN.0,
+        summary.episodes,
+        fnv(&trainer.agent.flat_params()),
+    );
+    eprintln!("level {}; measured: {got:?}, RL² {rl2:?}", simd_level());
     for (pin, g) in PINS.iter().zip(&got) {
         assert_eq!(pin, g, "pinned (config, seed, episodes, parameter hash)");
     }
+    assert!(summary.solved, "RL² seed {} not solved", RL2_PIN.0);
+    assert_eq!(RL2_PIN, rl2, "pinned RL² (seed, episodes, parameter hash)");
 }
