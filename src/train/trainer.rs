@@ -553,3 +553,7 @@ fn moments_fit(
 #[cfg(test)]
 #[path = "trainer_tests.rs"]
 pub(crate) mod tests;
+
+#[cfg(test)]
+#[path = "trainer_best_tests.rs"]
+mod best_tests;
