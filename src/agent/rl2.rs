@@ -301,6 +301,19 @@ mod tests {
         })
     }
 
+    /// The same two, and each again with trials of `k` episodes (`train.episodes_per_task`).
+    fn rl2_configs_joined(k: usize) -> Vec<Config> {
+        rl2_configs()
+            .into_iter()
+            .flat_map(|c| {
+                let mut joined = c.clone();
+                joined.train.episodes_per_task = k;
+                joined.validate().unwrap();
+                [c, joined]
+            })
+            .collect()
+    }
+
     /// A trainer after one real update (a batch in `t.batch`).
     fn trained_once(c: &Config) -> Trainer {
         trained_once_with_before(c).0
@@ -320,7 +333,7 @@ mod tests {
     /// reach the loss (through the state carried into the episode).
     #[test]
     fn rl2_full_loss_gradcheck_through_time() {
-        for c in rl2_configs() {
+        for c in rl2_configs_joined(2) {
             rl2_full_loss_gradcheck(&c);
         }
     }
@@ -373,7 +386,7 @@ mod tests {
     /// the state is carried across the probe → episode reset in both.
     #[test]
     fn rollout_and_loss_see_the_same_sequence() {
-        for c in rl2_configs() {
+        for c in rl2_configs_joined(3) {
             let (t, before) = trained_once_with_before(&c);
             let mut net = before.rl2().unwrap().clone();
             let buffer = &t.batch.buffer;
@@ -437,5 +450,70 @@ mod tests {
             }
             assert_eq!(goal_seen, kind == EnvKind::GridNavi, "{}", c.name);
         }
+    }
+
+    /// A training trial of K episodes is one sequence: K reset flags (the grid's every 15
+    /// steps, its episodes' length), the previous action and reward running on across each
+    /// reset, end flags on the trial's last step only, the batch's returns the mean per
+    /// episode, and K episodes counted per trial.
+    #[test]
+    fn a_joined_trial_is_one_sequence_of_its_episodes() {
+        let k = 3;
+        for c in rl2_configs_joined(k).into_iter().skip(1).step_by(2) {
+            let t = trained_once(&c);
+            let kind = c.kind();
+            let (d, w) = (kind.obs_dim(), input_width(kind));
+            let (b, buf) = (&t.batch, &t.batch.buffer);
+            for e in 0..b.len() {
+                let rows = buf.episode_rows(e);
+                let resets: Vec<usize> = (0..rows.len())
+                    .filter(|&j| buf.inputs.row(rows[j])[w - 1] == 1.0)
+                    .collect();
+                assert_eq!(resets.len(), k, "{}: trial {e}", c.name);
+                assert_eq!(resets[0], 0);
+                if kind == EnvKind::GridNavi {
+                    assert_eq!(resets, [0, 15, 30]);
+                }
+                for j in 1..rows.len() {
+                    let (x, before) = (buf.inputs.row(rows[j]), rows[j - 1]);
+                    assert_eq!(x[d + buf.actions[before]], 1.0, "{}: step {j}", c.name);
+                    assert_eq!(x[w - 2], buf.rewards[before] / Scales::of(kind).reward);
+                }
+                for (j, &r) in rows.iter().enumerate() {
+                    let end = buf.terminated[r] || buf.truncated[r];
+                    assert_eq!(end, j + 1 == rows.len(), "{}: step {j}", c.name);
+                }
+                let total: f64 = rows.iter().map(|&r| buf.rewards[r]).sum();
+                assert!((b.returns[e] - total / k as f64).abs() < 1e-12);
+            }
+            assert_eq!(t.episodes(), 2 * b.len() * k, "{}", c.name);
+        }
+    }
+
+    /// A run with trials of K episodes is scored by K-episode trials: its final greedy
+    /// figures are the joined workspace's, not the one-episode evaluation's.
+    #[test]
+    fn a_joined_run_is_evaluated_over_its_trials() {
+        let mut c = rl2_configs_joined(2).remove(3);
+        c.train.max_episodes = 16;
+        let mut t = Trainer::new(c.clone(), 1);
+        let summary = t.run(&mut |_, _| Ok(())).unwrap();
+        let score = |k: usize| {
+            let mut ws = crate::eval::EvalWorkspace::new(&t.agent);
+            ws.join_episodes(k);
+            crate::eval::greedy_means(
+                &t.agent,
+                &c.variants(true, false),
+                c.eval.trials,
+                1,
+                crate::rng::Purpose::FinalEval,
+                c.agent.probe_policy,
+                &mut ws,
+            )
+            .unwrap()
+        };
+        let finals: Vec<f64> = summary.final_eval.iter().map(|(_, v)| *v).collect();
+        assert_eq!(finals, score(2));
+        assert_ne!(finals, score(1));
     }
 }

@@ -56,6 +56,7 @@ const TRAIN_MAML: &[&str] = &["inner_steps", "inner_lr", "inner_episodes"];
 pub fn owners(section: &str, key: &str) -> Option<&'static [&'static str]> {
     match (section, key) {
         ("agent", "rl2_hidden") => Some(&["rl2"]),
+        ("train", "episodes_per_task") => Some(&["rl2"]),
         ("agent", "latent_dim") => Some(&["context", "maml", "flap"]),
         ("agent", k) if AGENT_ENCODER.contains(&k) => Some(&["context", "flap"]),
         ("agent", k) if AGENT_CONTEXT.contains(&k) => Some(&["context"]),

@@ -147,6 +147,12 @@ pub struct TrainConfig {
     /// `agent.method = "maml"`: episodes per inner step.
     #[serde(skip_serializing_if = "is_default_inner_episodes")]
     pub inner_episodes: usize,
+    /// `agent.method = "rl2"`: episodes per training trial, one task's, the GRU's state
+    /// carried from each into the next (RL²'s and VariBAD's protocol); the returns-to-go run
+    /// across the trial and the training's greedy evaluations score the trial's mean return
+    /// per episode. 1 (the default, omitted from a checkpoint's config): one episode per probe.
+    #[serde(skip_serializing_if = "is_one_episode")]
+    pub episodes_per_task: usize,
 }
 
 /// What MAML's inner loop (adaptation) needs, fixed at training: K SGD steps of step size
@@ -203,6 +209,10 @@ fn is_default_inner_episodes(v: &usize) -> bool {
     *v == DEFAULT_INNER_EPISODES
 }
 
+fn is_one_episode(v: &usize) -> bool {
+    *v == 1
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
@@ -244,6 +254,7 @@ impl Default for TrainConfig {
             inner_steps: DEFAULT_INNER_STEPS,
             inner_lr: DEFAULT_INNER_LR,
             inner_episodes: DEFAULT_INNER_EPISODES,
+            episodes_per_task: 1,
         }
     }
 }
@@ -314,6 +325,8 @@ impl TrainConfig {
         at_least_one("train.max_episodes", t.max_episodes)?;
         at_least_one("train.eval_every", t.eval_every)?;
         at_least_one("train.solve_streak", t.solve_streak)?;
+        at_least_one("train.episodes_per_task", t.episodes_per_task)?;
+        at_most("train.episodes_per_task", t.episodes_per_task, 32)?;
         t.validate_ppo()?;
         t.sac.validate()?;
         if !t.eval_gate.is_finite() {

@@ -375,7 +375,8 @@ mod tests {
     /// RL² carries its GRU state across a trial's episodes: episode 1 is the one-episode
     /// trial; the state it ends in is the GRU's over the probe's and episode 1's inputs (the
     /// whole sequence from h_0 = 0), and episode 2's first input holds episode 1's last action
-    /// and reward, with the reset flag.
+    /// and reward, with the reset flag. Training's joined trial of two episodes is that
+    /// sequence in one run.
     #[test]
     fn rl2_carries_its_state_into_the_next_episode() {
         let config = Config::from_json(
@@ -434,6 +435,83 @@ mod tests {
             assert_eq!(x0[d + first.actions[last]], 1.0, "trial {i}");
             assert_eq!(x0[d + 1 - first.actions[last]], 0.0);
             assert_eq!((x0[d + k], x0[w - 1]), (first.rewards[last], 1.0));
+        }
+        // Training's trial of two episodes in one run is the same sequence: the same inputs,
+        // actions and rewards, step for step, and the mean of the two returns.
+        probe_and_encode(
+            &agent,
+            &spec,
+            spec.variant,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )
+        .unwrap();
+        ws.batch.rl2_sequence = Rl2Sequence::Joined(2);
+        ws.batch.run(&agent, &mut ws.cache, spec.mode, true);
+        let joined = ws.batch.buffer.clone();
+        let steps = |b: &crate::data::Buffer, i: usize| -> Vec<(Vec<f64>, usize, f64)> {
+            b.episode_rows(i)
+                .iter()
+                .map(|&r| (b.inputs.row(r).to_vec(), b.actions[r], b.rewards[r]))
+                .collect()
+        };
+        for (i, (r1, r2)) in seq[0].iter().zip(&seq[1]).enumerate() {
+            let want = [steps(&first, i), steps(&second, i)].concat();
+            assert_eq!(steps(&joined, i), want, "trial {i}");
+            let mean = (r1 + r2) / 2.0;
+            assert!((ws.batch.returns[i] - mean).abs() < 1e-12, "trial {i}");
+        }
+    }
+
+    /// A workspace told to join two episodes (the training's evaluations under
+    /// `train.episodes_per_task` 2) scores RL²'s greedy trials by the mean of the two
+    /// episodes `adapt episodes` runs on them.
+    #[test]
+    fn joined_greedy_means_are_the_two_episodes_mean() {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
+                "agent": {"method": "rl2", "rl2_hidden": 6, "probe_steps": 4, "policy_hidden": [8]},
+                "train": {"policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        let agent = Agent::new(&config, 0);
+        let vs = config.variants(true, false);
+        let s = EvalSettings {
+            mode: ActionMode::Greedy,
+            ..settings(1)
+        };
+        let mut ws = EvalWorkspace::new(&agent);
+        ws.join_episodes(2);
+        let means = crate::eval::greedy_means(
+            &agent,
+            &vs,
+            s.trials,
+            s.seed,
+            s.spec(&vs[0]).purpose,
+            s.probe_policy,
+            &mut ws,
+        )
+        .unwrap();
+        let mut one = EvalWorkspace::new(&agent);
+        let single = crate::eval::greedy_means(
+            &agent,
+            &vs,
+            s.trials,
+            s.seed,
+            s.spec(&vs[0]).purpose,
+            s.probe_policy,
+            &mut one,
+        )
+        .unwrap();
+        assert_ne!(means, single, "the second episode counts");
+        for (v, &got) in vs.iter().zip(&means) {
+            let seq = run_episodes(&agent, &s.spec(v), 2, &mut one).unwrap();
+            let per_trial: Vec<f64> = (0..s.trials)
+                .map(|i| (seq[0][i] + seq[1][i]) / 2.0)
+                .collect();
+            let want = crate::stats::mean_std(&per_trial).0;
+            assert!((got - want).abs() < 1e-9, "{}: {got} vs {want}", v.name);
         }
     }
 

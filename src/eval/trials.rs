@@ -12,7 +12,7 @@ use crate::env::{EnvParams, ParamError};
 use crate::error::Error;
 use crate::nn::Mat;
 use crate::rng::{self, Purpose};
-use crate::rollout::EpisodeBatch;
+use crate::rollout::{EpisodeBatch, Rl2Sequence};
 use crate::stats::mean_std;
 
 use super::ContextMode;
@@ -32,6 +32,17 @@ impl EvalWorkspace {
             cache: agent.new_cache(),
             ..Default::default()
         }
+    }
+
+    /// RL² (`train.episodes_per_task`): every trial [`greedy_means`] runs is `k` episodes of
+    /// its task, the GRU's state carried across them, scored by its mean return per episode
+    /// ([`Rl2Sequence::Joined`]); 1: one episode (the default). Other agents run one episode
+    /// whatever `k` is (only RL² carries anything across episodes).
+    pub fn join_episodes(&mut self, k: usize) {
+        self.batch.rl2_sequence = match k {
+            0 | 1 => Rl2Sequence::Single,
+            k => Rl2Sequence::Joined(k),
+        };
     }
 
     /// Contexts of the last [`run_trials`] call, `(trials, latent_dim)`: the ones each

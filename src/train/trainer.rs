@@ -19,6 +19,7 @@ use crate::nn::{Adam, Mat, Mlp, Params};
 use crate::objectives::{self, ContextObjective};
 use crate::rng::{self, Purpose};
 use crate::rollout::EpisodeBatch;
+use crate::rollout::Rl2Sequence;
 
 /// Why a SAC checkpoint cannot continue where it stopped (`--resume` restarts a SAC seed from
 /// the beginning instead: [`crate::run::single::resume_in`]).
@@ -82,8 +83,10 @@ impl Trainer {
         let num_params =
             agent.num_params() + objectives.iter().map(|o| o.num_params()).sum::<usize>();
         let b = config.train.episodes_per_update;
+        let mut eval_ws = EvalWorkspace::new(&agent);
+        eval_ws.join_episodes(config.train.episodes_per_task);
         Trainer {
-            eval_ws: EvalWorkspace::new(&agent),
+            eval_ws,
             cache: agent.new_cache(),
             algorithm: Algorithm::new(&config, &agent, seed),
             warmup: Warmup::default(),
@@ -255,7 +258,8 @@ impl Trainer {
                 c.returns
             }
             None => {
-                self.state.episodes += b;
+                // An RL² trial of several episodes counts each.
+                self.state.episodes += b * self.config.train.episodes_per_task;
                 self.state.env_steps += env_steps;
                 let mut returns = vec![0.0; nv];
                 for (i, r) in self.batch.returns.iter().enumerate() {
@@ -309,6 +313,11 @@ impl Trainer {
             Some(flap) => flap.write_heads(&self.episode_variant, &mut self.batch.z),
             None => self.batch.encode_sampled(&self.agent, &mut self.cache),
         }
+        let per_task = self.config.train.episodes_per_task;
+        self.batch.rl2_sequence = match per_task {
+            1 => Rl2Sequence::Single,
+            k => Rl2Sequence::Joined(k),
+        };
         let steps = self
             .batch
             .run(&self.agent, &mut self.cache, ActionMode::Sample, true);

@@ -134,7 +134,7 @@ fn whole_number_minimums_are_those_validation_enforces() {
         let context = match f.path.as_str() {
             p if p.starts_with("train.sac.") => Some("train.algorithm=sac"),
             "train.inner_steps" | "train.inner_episodes" => Some("agent.method=maml"),
-            "agent.rl2_hidden" => Some("agent.method=rl2"),
+            "agent.rl2_hidden" | "train.episodes_per_task" => Some("agent.method=rl2"),
             "agent.probe_hidden" => Some("agent.probe_policy=learned"),
             _ => None,
         };
