@@ -21,34 +21,43 @@ pub enum Activation {
 /// `e^x` for `x ≤ 0`, branch-free so loops over it vectorise: `x = n·ln2 + r` (Cody–Waite,
 /// `|r| ≤ ln2/2` up to rounding), a degree-12 Taylor polynomial for `e^r`, and `2^n` put into the exponent
 /// bits. Arguments below −700 are clamped (the result, ~1e-304, is 0 for every use here).
+// fdlibm's split of ln 2: the high part has 20 trailing zero bits, so `n·LN2_HI` is exact.
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+// Round to nearest by adding and subtracting 1.5·2^52 (exact for |v| < 2^51): unlike
+// `f64::round`, which is a libm call on baseline x86-64, this inlines and vectorises.
+const SHIFT: f64 = 6_755_399_441_055_744.0;
+/// `e^r`'s Taylor coefficients, 1/12! first (Horner's start), then 1/11! … 1/1!, 1/0!.
+const EXP_TOP: f64 = 1.0 / 479_001_600.0;
+const EXP_TAYLOR: [f64; 12] = [
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
+/// `tanh`'s Taylor coefficients after `x`: of `x³, x⁵, x⁷, x⁹`.
+const NEAR: [f64; 4] = [-1.0 / 3.0, 2.0 / 15.0, -17.0 / 315.0, 62.0 / 2835.0];
+
+/// `e^x` for `x ≤ 0`, branch-free so loops over it vectorise: `x = n·ln2 + r` (Cody–Waite,
+/// `|r| ≤ ln2/2` up to rounding), a degree-12 Taylor polynomial for `e^r`, and `2^n` put into the exponent
+/// bits. Arguments below −700 are clamped (the result, ~1e-304, is 0 for every use here).
 #[inline(always)]
 fn exp_nonpositive(x: f64) -> f64 {
-    // fdlibm's split of ln 2: the high part has 20 trailing zero bits, so `n·LN2_HI` is exact.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     let x = x.max(-700.0);
-    // Round to nearest by adding and subtracting 1.5·2^52 (exact for |v| < 2^51): unlike
-    // `f64::round`, which is a libm call on baseline x86-64, this inlines and vectorises.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
     let shifted = x * std::f64::consts::LOG2_E + SHIFT;
     let n = shifted - SHIFT;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     // Horner form of Σ_{k≤12} r^k / k!; the truncation error is below 1e-17 for |r| ≤ 0.35.
-    let mut p = 1.0 / 479_001_600.0;
-    for c in [
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
+    let mut p = EXP_TOP;
+    for c in EXP_TAYLOR {
         p = p * r + c;
     }
     // `n` as an integer without a float-to-integer conversion (which does not vectorise before
@@ -68,9 +77,7 @@ pub fn tanh(x: f64) -> f64 {
     let t = exp_nonpositive(-2.0 * a);
     let far = (1.0 - t) / (1.0 + t);
     let a2 = a * a;
-    let near = a
-        * (1.0
-            + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * (-17.0 / 315.0 + a2 * (62.0 / 2835.0)))));
+    let near = a * (1.0 + a2 * (NEAR[0] + a2 * (NEAR[1] + a2 * (NEAR[2] + a2 * NEAR[3]))));
     let y = if a < 0.0625 { near } else { far };
     // NaN stays NaN (the divergence guard must see it).
     if x.is_nan() {
@@ -88,9 +95,6 @@ pub fn tanh(x: f64) -> f64 {
 /// ulp of `u ≈ 2^n`). No cancellation near 0, so `tanh_fma` needs no near-0 branch.
 #[inline(always)]
 fn expm1_fma(y: f64) -> f64 {
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
     // q's coefficients, highest degree first (fitted with mpmath on |r| ≤ 1.0005·ln2/2).
     const Q: [f64; 10] = [
         2.091_126_423_919_608_3e-9,
@@ -137,8 +141,28 @@ pub fn tanh_fma(x: f64) -> f64 {
 }
 
 // In blocks of 32: four vectors whose long dependency chains (the polynomial, the division)
-// the core overlaps; one vector at a time leaves it waiting on each chain in turn.
-wide_loop!(tanh_slice, tanh_slice_at(a: &mut [f64]) {
+// the core overlaps; one vector at a time leaves it waiting on each chain in turn. At AVX2 the
+// compiler's loop left a Zen 3 waiting on the chain regardless; `avx2::tanh_slice` interleaves
+// the vectors by hand (the same bits).
+fn tanh_slice(a: &mut [f64]) {
+    tanh_slice_at(super::simd::level(), a)
+}
+
+/// [`tanh`] over a slice at `level`, which the CPU must run.
+fn tanh_slice_at(level: super::simd::Level, a: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if level == super::simd::Level::Avx2 {
+        assert!(level.supported(), "this CPU does not run {level}");
+        // SAFETY: the CPU runs AVX2 and FMA (asserted).
+        return unsafe { avx2::tanh_slice(a) };
+    }
+    tanh_slice_compiled_at(level, a)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
+wide_loop!(@at tanh_slice_compiled_at(a: &mut [f64]) {
     let mut blocks = a.chunks_exact_mut(32);
     for block in &mut blocks {
         for v in block.iter_mut() {

@@ -7,12 +7,16 @@
 /// rounded everywhere), so the builds give the same bits (tested where used, by forcing each
 /// level). Only for loops whose values are independent: a sum over them keeps its order either
 /// way, so it gains nothing.
+/// `wide_loop!(@at name_at(args) body)` makes `name_at` alone.
 macro_rules! wide_loop {
     ($name:ident, $at:ident($($arg:ident: $ty:ty),*) $body:block) => {
         fn $name($($arg: $ty),*) {
             $at($crate::nn::simd::level(), $($arg),*)
         }
 
+        $crate::nn::wide::wide_loop!(@at $at($($arg: $ty),*) $body);
+    };
+    (@at $at:ident($($arg:ident: $ty:ty),*) $body:block) => {
         /// The loop at `level`, which the CPU must run.
         #[allow(dead_code)] // outside tests, only at the process's level
         fn $at(level: $crate::nn::simd::Level, $($arg: $ty),*) {
