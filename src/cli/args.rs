@@ -211,7 +211,7 @@ pub struct TrainArgs {
     pub config: Option<PathBuf>,
     /// Override a config field, e.g. `--set train.learning_rate=0.01 --set agent.conditioning=film`
     /// (repeatable; the value is JSON, or a string). Checked like the file; recorded in the run's
-    /// resolved config.
+    /// resolved config. Every field: `metarl config fields`.
     #[arg(long = "set", value_name = "PATH=VALUE")]
     pub overrides: Vec<String>,
     /// Seed of every random draw [default: the config's `seed`].

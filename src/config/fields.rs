@@ -133,7 +133,7 @@ fn rows() -> Vec<Row> {
         field!(train.inner_steps, min 1, "MAML: SGD steps of the inner loop (adaptation), each on fresh episodes"),
         field!(train.inner_lr, "MAML: step size of the inner SGD steps"),
         field!(train.inner_episodes, min 1, "MAML: episodes per inner step"),
-        field!(train.episodes_per_task, min 1, "RL²: episodes per training trial of one task, the GRU's state carried across them, 1–32"),
+        field!(train.episodes_per_task, min 1, "RL²: episodes per training trial of one task, the GRU's state carried across them, 1–32 (train.episodes_per_update then counts trials; backprop through time runs over the probe and all K episodes)"),
         field!(eval.trials, min 1, "episodes per variant in an evaluation, 1–100000"),
         field!(eval.threshold, "solved: the greedy mean return is above this on every training variant"),
     ]

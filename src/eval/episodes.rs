@@ -98,6 +98,8 @@ pub fn run_episodes(
     };
     // Only evidence that is read is kept (not an oracle's, a context-free agent's or RL²'s).
     let keep = !matches!(seen, Evidence::Fixed);
+    // Restored after: a workspace set to joined trials stays so for its owner.
+    let sequence = ws.batch.rl2_sequence;
     ws.batch.history = keep.then(|| vec![Vec::new(); n]);
     let mut out = Vec::with_capacity(episodes);
     let result = (|| {
@@ -125,9 +127,9 @@ pub fn run_episodes(
         }
         Ok(())
     })();
-    // The workspace goes back to one-episode trials whatever happened.
+    // The workspace goes back to how it was whatever happened.
     ws.batch.history = None;
-    ws.batch.rl2_sequence = Rl2Sequence::Single;
+    ws.batch.rl2_sequence = sequence;
     result.map(|()| out)
 }
 

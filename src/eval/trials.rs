@@ -39,10 +39,7 @@ impl EvalWorkspace {
     /// ([`Rl2Sequence::Joined`]); 1: one episode (the default). Other agents run one episode
     /// whatever `k` is (only RL² carries anything across episodes).
     pub fn join_episodes(&mut self, k: usize) {
-        self.batch.rl2_sequence = match k {
-            0 | 1 => Rl2Sequence::Single,
-            k => Rl2Sequence::Joined(k),
-        };
+        self.batch.rl2_sequence = Rl2Sequence::of_trials(k);
     }
 
     /// Contexts of the last [`run_trials`] call, `(trials, latent_dim)`: the ones each

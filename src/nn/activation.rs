@@ -329,7 +329,19 @@ mod tests {
         let x = sweep();
         let scalar: Vec<f64> = x.iter().map(|&v| tanh(v)).collect();
         let d: Vec<f64> = x.iter().map(|v| v.sin()).collect();
-        for level in Level::supported_levels() {
+        let levels = Level::supported_levels();
+        eprintln!("levels compared with the scalar function: {levels:?}");
+        for level in levels {
+            // Every start offset, so each input goes through both the vector blocks and the
+            // scalar remainder of a level that has them.
+            for off in 0..16 {
+                let mut fast = x[off..].to_vec();
+                tanh_slice_at(level, &mut fast);
+                for (i, y) in fast.iter().enumerate() {
+                    let i = i + off;
+                    assert_eq!(y.to_bits(), scalar[i].to_bits(), "{level}: tanh({})", x[i]);
+                }
+            }
             let mut fast = x.clone();
             tanh_slice_at(level, &mut fast);
             let mut wide_d = d.clone();

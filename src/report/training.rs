@@ -11,7 +11,11 @@ use crate::train::{Timings, TrainSummary, UpdateRecord};
 
 /// The table `metarl train` prints at the end.
 pub fn summary_table(out: &Path, seed: u64, s: &TrainSummary, t: &Timings) -> String {
-    let mut table = Table::new(&["variant", "greedy mean return (fresh trials)"]);
+    let column = match s.trial_episodes {
+        1 => "greedy mean return (fresh trials)".to_string(),
+        k => format!("greedy mean return per episode (fresh trials of {k} episodes)"),
+    };
+    let mut table = Table::new(&["variant", &column]);
     for (name, mean) in &s.final_eval {
         table.row(vec![name.clone(), fixed(*mean, 1)]);
     }
@@ -186,8 +190,14 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
         }
         _ => " · no seed solved, so no time to solve".into(),
     };
+    let per_episode = match rows.first().map_or(1, |r| r.summary.trial_episodes) {
+        1 => String::new(),
+        k => format!(
+            "(each variant's column: the greedy mean return per episode of fresh {k}-episode trials)\n"
+        ),
+    };
     format!(
-        "{}\nsolved {}/{} seeds{medians}\n",
+        "{}\n{per_episode}solved {}/{} seeds{medians}\n",
         table.render(),
         solved.len(),
         rows.len()

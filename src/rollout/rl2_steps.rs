@@ -29,6 +29,16 @@ pub enum Rl2Sequence {
     Joined(usize),
 }
 
+impl Rl2Sequence {
+    /// Runs of `k` episodes each: `Joined(k)`, or `Single` for one (or none).
+    pub fn of_trials(k: usize) -> Rl2Sequence {
+        match k {
+            0 | 1 => Rl2Sequence::Single,
+            k => Rl2Sequence::Joined(k),
+        }
+    }
+}
+
 /// The running episodes' GRU states (row `j` is `active[j]`'s), and each episode's previous
 /// action and reward.
 #[derive(Debug, Clone, Default)]

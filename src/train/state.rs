@@ -39,6 +39,18 @@ pub struct TrainSummary {
     pub best_score: Option<f64>,
     /// Variant names and final greedy mean returns on fresh trials.
     pub final_eval: Vec<(String, f64)>,
+    /// Episodes in each greedy trial the figures score, by their mean per episode:
+    /// `train.episodes_per_task` (above 1 only for RL² trained on trials; left out at 1).
+    #[serde(default = "one_episode", skip_serializing_if = "is_one_episode")]
+    pub trial_episodes: usize,
+}
+
+fn one_episode() -> usize {
+    1
+}
+
+fn is_one_episode(v: &usize) -> bool {
+    *v == 1
 }
 
 /// The best agent parameters seen by early-stopping evaluations: the highest score (the worst

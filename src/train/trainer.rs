@@ -314,10 +314,7 @@ impl Trainer {
             None => self.batch.encode_sampled(&self.agent, &mut self.cache),
         }
         let per_task = self.config.train.episodes_per_task;
-        self.batch.rl2_sequence = match per_task {
-            1 => Rl2Sequence::Single,
-            k => Rl2Sequence::Joined(k),
-        };
+        self.batch.rl2_sequence = Rl2Sequence::of_trials(per_task);
         let steps = self
             .batch
             .run(&self.agent, &mut self.cache, ActionMode::Sample, true);
@@ -488,6 +485,7 @@ impl Trainer {
                 .map(|v| v.name.clone())
                 .zip(finals)
                 .collect(),
+            trial_episodes: self.config.train.episodes_per_task,
         })
     }
 }

@@ -10,8 +10,8 @@ use std::arch::x86_64::*;
 
 use super::{EXP_TAYLOR, EXP_TOP, LN2_HI, LN2_LO, NEAR, SHIFT};
 
-/// Vectors of 4 in flight at once: 4 fill the two multiply and two add pipes' latency while
-/// keeping every chain's values in the 16 registers.
+/// Vectors of 4 in flight at once (measured on a Zen 3: 2 chains 4.2 ns per element, 3 4.4–4.8,
+/// 4 3.8–4.5, 8 5.3–5.6 as their values spill out of the 16 registers).
 const CHAINS: usize = 4;
 
 /// `tanh` of every element of `a`, in place.

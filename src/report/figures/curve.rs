@@ -27,7 +27,7 @@ pub fn adaptation_curve(
     x_desc: &str,
     (lines, worst): (&[CurveLine], &[CurveLine]),
     threshold: f64,
-    cap: f64,
+    (floor, cap): (f64, f64),
 ) -> Result<()> {
     let mut values: Vec<f64> = lines
         .iter()
@@ -40,9 +40,12 @@ pub fn adaptation_curve(
     let n = values.len();
     let (bottom, top) = return_axis(
         lines.iter().flat_map(|l| {
-            l.points
-                .iter()
-                .flat_map(|p| [(p.1 - p.2.max(0.0)), (p.1 + p.2.max(0.0)).min(cap)])
+            l.points.iter().flat_map(|p| {
+                [
+                    (p.1 - p.2.max(0.0)).max(floor),
+                    (p.1 + p.2.max(0.0)).min(cap),
+                ]
+            })
         }),
         threshold,
     );
@@ -121,7 +124,8 @@ pub fn adaptation_curve(
                 chart
                     .draw_series(line.points.iter().filter(|p| p.2.is_finite()).map(|p| {
                         let x = slot(p.0) + dx;
-                        let (lo, hi) = ((p.1 - p.2).max(bottom), (p.1 + p.2).min(cap));
+                        let lo = (p.1 - p.2).max(bottom).max(floor);
+                        let (lo, hi) = (lo, (p.1 + p.2).min(cap));
                         PathElement::new(vec![(x, lo), (x, hi)], c.stroke_width(1))
                     }))
                     .map_err(|e| e.to_string())?;

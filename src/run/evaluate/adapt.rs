@@ -169,7 +169,17 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             })
             .collect(),
     };
-    let lines: Vec<CurveLine> = variants.iter().map(|v| line(&v.name)).collect();
+    // The legend tells the held-out variants from the training ones.
+    let lines: Vec<CurveLine> = variants
+        .iter()
+        .map(|v| {
+            let mut l = line(&v.name);
+            if v.split == crate::config::Split::Unseen {
+                l.name.push_str(" (unseen)");
+            }
+            l
+        })
+        .collect();
     let worst: Vec<CurveLine> = sel.iter().map(|split| line(&worst_name(split))).collect();
     let x_desc = match axis {
         CurveAxis::Shots => "probes per context (shots)".to_string(),
@@ -185,10 +195,12 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     (|| {
         write_curve_csv(&csv, &info, &curves)?;
         // Error bars stop at what returns can be (the legend says so).
-        let cap = variants
+        let range = variants
             .iter()
-            .map(crate::config::ResolvedVariant::max_return)
-            .fold(0.0, f64::max);
+            .map(crate::config::ResolvedVariant::return_range)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (a, b)| {
+                (lo.min(a), hi.max(b))
+            });
         figures::adaptation_curve(
             &svg,
             &dir,
@@ -196,7 +208,7 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             &x_desc,
             (&lines, &worst),
             threshold,
-            cap,
+            range,
         )
     })()
     .map_err(write_failed)?;
