@@ -374,6 +374,17 @@ mod tests {
         }
     }
 
+    /// A small RL² on two CartPole variants, untrained.
+    fn rl2_agent() -> (Agent, Vec<ResolvedVariant>) {
+        let config = Config::from_json(
+            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
+                "agent": {"method": "rl2", "rl2_hidden": 6, "probe_steps": 4, "policy_hidden": [8]},
+                "train": {"policy_head_init": 1.0}}"#,
+        )
+        .unwrap();
+        (Agent::new(&config, 0), config.variants(true, false))
+    }
+
     /// RL² carries its GRU state across a trial's episodes: episode 1 is the one-episode
     /// trial; the state it ends in is the GRU's over the probe's and episode 1's inputs (the
     /// whole sequence from h_0 = 0), and episode 2's first input holds episode 1's last action
@@ -381,14 +392,7 @@ mod tests {
     /// sequence in one run.
     #[test]
     fn rl2_carries_its_state_into_the_next_episode() {
-        let config = Config::from_json(
-            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
-                "agent": {"method": "rl2", "rl2_hidden": 6, "probe_steps": 4, "policy_hidden": [8]},
-                "train": {"policy_head_init": 1.0}}"#,
-        )
-        .unwrap();
-        let agent = Agent::new(&config, 0);
-        let vs = config.variants(true, false);
+        let (agent, vs) = rl2_agent();
         let s = settings(1);
         let spec = s.spec(&vs[1]);
         let mut ws = EvalWorkspace::new(&agent);
@@ -471,14 +475,7 @@ mod tests {
     /// episodes `adapt episodes` runs on them.
     #[test]
     fn joined_greedy_means_are_the_two_episodes_mean() {
-        let config = Config::from_json(
-            r#"{"train_variants": [{"name": "a"}, {"name": "b", "params": {"masspole": 0.5}}],
-                "agent": {"method": "rl2", "rl2_hidden": 6, "probe_steps": 4, "policy_hidden": [8]},
-                "train": {"policy_head_init": 1.0}}"#,
-        )
-        .unwrap();
-        let agent = Agent::new(&config, 0);
-        let vs = config.variants(true, false);
+        let (agent, vs) = rl2_agent();
         let s = EvalSettings {
             mode: ActionMode::Greedy,
             ..settings(1)
