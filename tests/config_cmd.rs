@@ -240,6 +240,38 @@ fn config_fields_lists_every_accepted_field() {
     assert!(ls(d).is_empty(), "config fields wrote something");
 }
 
+/// `config fields PATTERN` keeps the fields whose path or meaning holds it (any case), in
+/// every form; a pattern no field holds is bad input.
+#[test]
+fn config_fields_filters_by_a_pattern() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let all: Vec<Value> =
+        serde_json::from_slice(&ok(d, &["config", "fields", "--json"]).stdout).unwrap();
+    let some: Vec<Value> =
+        serde_json::from_slice(&ok(d, &["config", "fields", "RL²", "--json"]).stdout).unwrap();
+    let want: Vec<&Value> = all
+        .iter()
+        .filter(|f| {
+            let holds = |k: &str| f[k].as_str().unwrap().to_lowercase().contains("rl²");
+            holds("path") || holds("meaning")
+        })
+        .collect();
+    assert!(want.len() >= 2 && want.len() < all.len(), "{}", want.len());
+    assert_eq!(some.iter().collect::<Vec<_>>(), want);
+    let text = String::from_utf8(ok(d, &["config", "fields", "EPISODES_PER_TASK"]).stdout).unwrap();
+    assert!(text.contains("train.episodes_per_task"), "{text}");
+    assert!(!text.contains("train.learning_rate"), "{text}");
+    let o = metarl(d, &["config", "fields", "no-such-thing"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no-such-thing") && err.contains("no field"),
+        "{err}"
+    );
+    assert!(ls(d).is_empty(), "config fields wrote something");
+}
+
 /// Whether `section.key` is a field of the shown config's method.
 fn of_method(shown: &Value, section: &str, key: &str) -> bool {
     let method = shown["agent"]["method"].as_str().unwrap();

@@ -87,6 +87,10 @@ pub enum ConfigCommand {
 
 #[derive(Debug, Args)]
 pub struct FieldsArgs {
+    /// Only the fields whose path or meaning contains PATTERN (ignoring case), e.g. `rl2`,
+    /// `episodes`, `train.sac`.
+    #[arg(value_name = "PATTERN")]
+    pub pattern: Option<String>,
     /// Print a Markdown table (the one in docs/configs.md) instead of aligned text.
     #[arg(long, conflicts_with = "json")]
     pub markdown: bool,

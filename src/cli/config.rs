@@ -9,7 +9,19 @@ use crate::error::{Error, Result};
 pub fn config(args: ConfigArgs) -> Result<()> {
     match args.command {
         ConfigCommand::Fields(a) => {
-            let fields = fields();
+            let mut fields = fields();
+            if let Some(pattern) = &a.pattern {
+                let p = pattern.to_lowercase();
+                fields.retain(|f| {
+                    f.path.to_lowercase().contains(&p) || f.meaning.to_lowercase().contains(&p)
+                });
+                if fields.is_empty() {
+                    return Err(Error::Usage(format!(
+                        "config fields {pattern}: no field's path or meaning contains \"{pattern}\" \
+                         (`metarl config fields` lists them all)"
+                    )));
+                }
+            }
             if a.json {
                 let json = serde_json::to_string_pretty(&fields)
                     .map_err(|e| Error::Internal(format!("fields to JSON: {e}")))?;

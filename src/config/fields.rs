@@ -104,7 +104,7 @@ fn rows() -> Vec<Row> {
         field!(train.sac.critic_learning_rate, "SAC: Adam step size of the critics, the encoder and the temperature (train.learning_rate is the actor's)"),
         field!(train.sac.meta_batch, min 1, "SAC: PEARL's meta-batch, episodes per gradient step, each encoded once (one z, one posterior sample) for batch_size / meta_batch of its transitions; must divide batch_size (null: each transition drawn alone with its episode's context)"),
         field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: −1 for a continuous action, 0.98 ln |A| for a discrete one)"),
-        field!(train.episodes_per_update, min 1, "episodes per gradient update; a multiple of the number of training variants"),
+        field!(train.episodes_per_update, min 1, "episodes per gradient update (RL² with train.episodes_per_task K: trials of K episodes); a multiple of the number of training variants"),
         field!(train.learning_rate, "Adam step size"),
         field!(train.gamma, "discount of the returns-to-go, in (0, 1]"),
         field!(train.baseline, "subtracted from the returns-to-go: the batch's mean at the same timestep, or nothing"),
