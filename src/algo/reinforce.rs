@@ -327,4 +327,6 @@ pub fn loss_and_backward(
 }
 
 #[cfg(test)]
+mod tape_tests;
+#[cfg(test)]
 mod tests;

@@ -309,15 +309,7 @@ mod tests {
             let spec = s.spec(&vs[0]);
             let mut ws = EvalWorkspace::new(&agent);
             // Episode 1 by hand, keeping its transitions.
-            probe_and_encode(
-                &agent,
-                &spec,
-                spec.variant,
-                spec.key,
-                &mut ws.batch,
-                &mut ws.cache,
-            )
-            .unwrap();
+            start(&agent, &spec, &mut ws);
             let (probe_z, probe_rows) = (ws.batch.z.clone(), ws.batch.features.clone());
             ws.batch.history = Some(vec![Vec::new(); 3]);
             ws.batch.run(&agent, &mut ws.cache, spec.mode, false);
@@ -374,6 +366,19 @@ mod tests {
         }
     }
 
+    /// A trial set's probes and first contexts in `ws`, as `run_episodes` starts it.
+    fn start(agent: &Agent, spec: &TrialSpec, ws: &mut EvalWorkspace) {
+        probe_and_encode(
+            agent,
+            spec,
+            spec.variant,
+            spec.key,
+            &mut ws.batch,
+            &mut ws.cache,
+        )
+        .unwrap();
+    }
+
     /// A small RL² on two CartPole variants, untrained.
     fn rl2_agent() -> (Agent, Vec<ResolvedVariant>) {
         let config = Config::from_json(
@@ -403,15 +408,7 @@ mod tests {
         assert_eq!(seq[0], one);
         // By hand, recording both episodes' inputs.
         let mut ws = EvalWorkspace::new(&agent);
-        probe_and_encode(
-            &agent,
-            &spec,
-            spec.variant,
-            spec.key,
-            &mut ws.batch,
-            &mut ws.cache,
-        )
-        .unwrap();
+        start(&agent, &spec, &mut ws);
         let probe_inputs = ws.batch.features.clone();
         ws.batch.rl2_sequence = Rl2Sequence::First;
         ws.batch.run(&agent, &mut ws.cache, spec.mode, true);
@@ -444,15 +441,7 @@ mod tests {
         }
         // Training's trial of two episodes in one run is the same sequence: the same inputs,
         // actions and rewards, step for step, and the mean of the two returns.
-        probe_and_encode(
-            &agent,
-            &spec,
-            spec.variant,
-            spec.key,
-            &mut ws.batch,
-            &mut ws.cache,
-        )
-        .unwrap();
+        start(&agent, &spec, &mut ws);
         ws.batch.rl2_sequence = Rl2Sequence::Joined(2);
         ws.batch.run(&agent, &mut ws.cache, spec.mode, true);
         let joined = ws.batch.buffer.clone();
