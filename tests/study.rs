@@ -649,3 +649,60 @@ fn a_sharded_study_aggregates_to_the_unsharded_one_and_names_missing_seeds() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!tmp.path().join("new").exists());
 }
+
+/// A study of another world than CartPole (Pendulum, whose returns are costs): every mode is
+/// trained, evaluated and ablated as on CartPole; no pole-mass sweep and no paper's numbers
+/// (both are CartPole's), the report saying why; every number it prints is study.json's.
+#[test]
+fn a_pendulum_study_has_no_cartpole_sweep_and_no_paper_numbers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/pendulum-wide.json");
+    let a = [
+        "study",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--seeds",
+        "0..2",
+        "--out",
+        "S",
+        "--trials",
+        "3",
+        "--set",
+        "train.max_episodes=32",
+        "--threads",
+        "2",
+        "-q",
+    ];
+    ok(tmp.path(), &a);
+    let dir = tmp.path().join("S");
+    for mode in ["learned", "none", "oracle"] {
+        assert!(dir.join(mode).join("eval-train-unseen.csv").is_file());
+        assert!(!dir.join(mode).join("sweep.csv").exists(), "{mode} swept");
+    }
+    assert!(dir.join("learned/ablation-train-unseen.csv").is_file());
+    let s = json(&dir.join("study.json"));
+    assert_eq!(s["env_kind"], "pendulum");
+    assert_eq!(s["paper_reference"].as_array().unwrap().len(), 0);
+    for m in s["modes"].as_array().unwrap() {
+        assert!(m["sweep"].is_null(), "{}", m["mode"]);
+        // Costs: every mean return is negative.
+        for c in m["eval"].as_array().unwrap() {
+            assert!(c["mean"].as_f64().unwrap() < 0.0, "{c}");
+        }
+    }
+    let report = std::fs::read_to_string(dir.join("REPORT.md")).unwrap();
+    assert!(report.contains("## Sweep") && report.contains("\"pendulum\""));
+    assert!(!report.contains("Pole-mass"), "{report}");
+    assert!(!report.contains("paper's reported numbers"), "{report}");
+    for link in report.split("](").skip(1) {
+        let target = &link[..link.find(')').unwrap()];
+        assert!(dir.join(target).is_file(), "REPORT.md links {target}");
+    }
+    let mut values = Vec::new();
+    leaves(&s, &mut values);
+    let missing: Vec<String> = numbers(&prose(&report))
+        .into_iter()
+        .filter(|t| !printed(t, &values))
+        .collect();
+    assert!(missing.is_empty(), "not in study.json: {missing:?}");
+}

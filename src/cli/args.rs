@@ -303,8 +303,8 @@ pub struct EvalArgs {
     /// Evaluate the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
-    /// An ad-hoc variant, e.g. `masspole=0.15,length=0.55` (repeatable; any CartPole parameter,
-    /// each at most once).
+    /// An ad-hoc variant of a single-seed run, e.g. `masspole=0.15,length=0.55` or Pendulum's
+    /// `m=0.3,l=0.6` (repeatable; any parameter of the run's env.kind, each at most once).
     #[arg(long = "variant", value_name = "KEY=VALUE,...")]
     pub variants: Vec<String>,
     /// Also evaluate a pole-mass × half-length grid (sweep.csv + sweep.svg).

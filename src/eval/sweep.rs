@@ -39,7 +39,7 @@ pub fn slices(config: &crate::config::Config) -> Vec<(Vec<(&'static str, f64)>, 
         }
         out.push((t, p));
     }
-    // A study sweeps CartPole only (it refuses other kinds).
+    // A study sweeps CartPole only (another kind's has no sweep).
     out.into_iter().map(|(t, p)| (t, *p.cartpole())).collect()
 }
 

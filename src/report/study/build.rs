@@ -72,6 +72,7 @@ impl Study {
             format_version: STUDY_FORMAT,
             config_name: config.name.clone(),
             config_path: h.config_path,
+            env_kind: config.kind().name().into(),
             overrides: h.overrides,
             n_seeds: h.seeds.len(),
             seeds: h.seeds,
@@ -85,23 +86,28 @@ impl Study {
                 .map(|p| p.name().into())
                 .collect(),
             variants,
-            paper_reference: vec![
-                PaperValue {
-                    context: "learned".into(),
-                    approx_return: 195.0,
-                    at_least: true,
-                },
-                PaperValue {
-                    context: "random".into(),
-                    approx_return: 115.0,
-                    at_least: false,
-                },
-                PaperValue {
-                    context: "zero".into(),
-                    approx_return: 190.0,
-                    at_least: false,
-                },
-            ],
+            // The paper's numbers are CartPole's.
+            paper_reference: if config.kind() != crate::env::EnvKind::CartPole {
+                Vec::new()
+            } else {
+                vec![
+                    PaperValue {
+                        context: "learned".into(),
+                        approx_return: 195.0,
+                        at_least: true,
+                    },
+                    PaperValue {
+                        context: "random".into(),
+                        approx_return: 115.0,
+                        at_least: false,
+                    },
+                    PaperValue {
+                        context: "zero".into(),
+                        approx_return: 190.0,
+                        at_least: false,
+                    },
+                ]
+            },
             modes,
             comparisons,
         }

@@ -106,7 +106,9 @@ pub fn render(s: &Study) -> String {
     variants_section(s, &mut out);
     returns_section(s, &mut out);
     ablations_section(s, &mut out);
-    paper_section(s, &mut out);
+    if !s.paper_reference.is_empty() {
+        paper_section(s, &mut out);
+    }
     matters_section(s, &mut out);
     training_section(s, &mut out);
     quality_section(s, &mut out);
@@ -464,6 +466,16 @@ fn quality_section(s: &Study, out: &mut String) {
 
 /// The sweep per mode, one line per slice.
 fn sweep_section(s: &Study, out: &mut String) {
+    if s.env_kind != crate::env::EnvKind::CartPole.name() {
+        out.push_str(&format!(
+            "## Sweep\n\n\
+             None: the sweep is over CartPole's pole mass and half-length, and this config's \
+             `env.kind` is \"{}\". Evaluate other values of its hidden parameters with `metarl \
+             eval --run DIR --variant NAME=VALUE,…` on a mode's directory.\n\n",
+            s.env_kind
+        ));
+        return;
+    }
     out.push_str("## Pole-mass × half-length sweep\n\n");
     for m in &s.modes {
         let Some(first) = &m.sweep else {

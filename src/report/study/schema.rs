@@ -14,12 +14,19 @@ pub const CI_PERCENT: u32 = 95;
 /// 2.5% of the 200-step episode cap.
 pub const EQUIVALENCE_MARGIN: f64 = 5.0;
 
+fn cartpole_kind() -> String {
+    crate::env::EnvKind::CartPole.name().into()
+}
+
 /// Everything a study's report says (`study.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Study {
     pub format_version: u32,
     pub config_name: String,
     pub config_path: String,
+    /// The config's `env.kind` (a study.json written before the field: CartPole's).
+    #[serde(default = "cartpole_kind")]
+    pub env_kind: String,
     pub overrides: Vec<String>,
     pub seeds: Vec<u64>,
     pub n_seeds: usize,

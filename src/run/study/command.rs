@@ -105,18 +105,6 @@ pub(super) fn plan_study(
         None if has_context => parse_contexts(super::DEFAULT_CONTEXTS)?,
         None => vec![ContextKind::Learned],
     };
-    if config.kind() != crate::env::EnvKind::CartPole {
-        // Its sweeps and figures are over CartPole's pole mass and length.
-        return Err(Error::Config {
-            path: path.clone(),
-            message: format!(
-                "env.kind: `metarl study` runs CartPole only so far (its sweep is over the \
-                 pole's mass and length), and this config's is \"{}\"; compare methods with \
-                 `metarl train --seeds` and `metarl eval --unseen` on each run",
-                config.kind().name()
-            ),
-        });
-    }
     for w in config.warnings() {
         obs.warn(&format!("config {}: {w}", path.display()));
     }

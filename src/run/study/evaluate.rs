@@ -47,8 +47,14 @@ pub(super) fn evaluate(
     };
     let masses = parse_range("--sweep-masspole", SWEEP_MASSPOLE)?;
     let lengths = parse_range("--sweep-length", SWEEP_LENGTH)?;
-    // Per mode: eval, ablation, then one sweep per seed and slice.
-    let slices = eval::sweep::slices(&plan.config).len();
+    // Per mode: eval, ablation, then one sweep per seed and slice. The sweep is over CartPole's
+    // pole mass and half-length; another world's study has none.
+    let swept = plan.config.kind() == crate::env::EnvKind::CartPole;
+    let slices = if swept {
+        eval::sweep::slices(&plan.config).len()
+    } else {
+        0
+    };
     let steps = plan.contexts.len() * (2 + slices * plan.seeds.len());
     let bar = obs.progress(steps as u64, "");
     let mut evaluated = Vec::new();
@@ -132,6 +138,8 @@ pub(super) fn evaluate(
                 "{}: a MAML run is scored after adapting to each variant; not swept",
                 dir.display()
             ));
+            Vec::new()
+        } else if !swept {
             Vec::new()
         } else {
             let seeds: Vec<(u64, u64)> = runs
