@@ -18,7 +18,6 @@
 //! and the episode proper steps the same GRU from it ([`EpisodeBatch::run`]), one lockstep
 //! GRU step per environment step; `buffer`'s inputs are then the GRU's step inputs.
 
-use crate::agent::probe_policy::PROBE_INPUT;
 use crate::agent::{choose, ActionMode, Agent, AgentCache, PolicyTape, ProbeNet};
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
@@ -114,12 +113,10 @@ impl EpisodeBatch {
         cache: &mut AgentCache,
     ) -> usize {
         let n = self.len();
-        let steps = agent.probe_steps();
+        let (steps, kind) = (agent.probe_steps(), agent.kind());
         self.features.set_shape(n, agent.feature_width());
-        self.probe_features.set_shape(
-            n,
-            Probe::feature_len(steps, ProbeLayout::Plain, agent.kind()),
-        );
+        self.probe_features
+            .set_shape(n, Probe::feature_len(steps, ProbeLayout::Plain, kind));
         if self.probes.first().is_some_and(|p| p.steps() != steps) {
             self.probes.clear();
         }
@@ -128,7 +125,7 @@ impl EpisodeBatch {
         let mut row = Mat::zeros(1, agent.kind().obs_dim() + agent.latent_dim());
         let mut probe_row = Mat::zeros(
             usize::from(probe_policy == ProbePolicy::Learned),
-            PROBE_INPUT,
+            ProbeNet::input_width(agent.kind()),
         );
         for i in 0..n {
             let probe = &mut self.probes[i];
@@ -151,7 +148,7 @@ impl EpisodeBatch {
                         .expect("a learned probe policy has a network");
                     let mut t = 0;
                     probe.collect(env, rng, |obs, rng| {
-                        ProbeNet::write_input(obs, t, steps, probe_row.row_mut(0));
+                        ProbeNet::write_input(kind, obs, t, steps, probe_row.row_mut(0));
                         t += 1;
                         let logits = net.forward(&probe_row, &mut cache.probe.mlp);
                         Act::Discrete(choose(logits.row(0), ActionMode::Sample, rng))

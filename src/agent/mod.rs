@@ -198,6 +198,7 @@ impl Agent {
                 });
                 let probe = a.probe_widths().map(|hidden| {
                     ProbeNet::new(
+                        env,
                         a.probe_steps,
                         hidden,
                         a.activation,

@@ -1,25 +1,25 @@
 //! The learned probe policy (`agent.probe_policy = "learned"`): a small MLP that chooses the
 //! probe's actions so that the probe is informative, trained by REINFORCE on the return of the
-//! episode that follows (the context the probe yields is what the episode acts on).
+//! episode that follows (the context the probe yields is what the episode acts on). Any kind
+//! with discrete actions: CartPole's two pushes, Acrobot's three torques, the grid's five moves.
 //!
 //! Input row, written by [`ProbeNet::write_input`] in the rollout and rebuilt from the probe's
 //! plain features by [`ProbeNet::inputs_from_probes`] in the loss (the same numbers, bit for
-//! bit): `[state / OBS_SCALE (4), t / T (1)]`, `t` the transition's index in the probe (resets
-//! inside the probe do not restart it) and `T = probe_steps`. Output: 2 logits.
+//! bit): `[state / obs scale (d), t / T (1)]`, the kind's [`Scales`] and observation width `d`
+//! (CartPole's 4), `t` the transition's index in the probe (resets inside the probe do not
+//! restart it) and `T = probe_steps`. Output: one logit per action.
 
-use super::policy::{NUM_ACTIONS, OBS_DIM};
-use crate::data::probe::{FEATURES_PER_STEP, OBS_SCALE};
+use crate::data::probe::{ProbeLayout, Scales};
+use crate::env::{Act, EnvKind};
 use crate::nn::{policy_gradient_loss, Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
 
-/// Numbers per probe-network input row: the scaled observation and the probe's progress.
-pub const PROBE_INPUT: usize = OBS_DIM + 1;
-
-/// The probe network `5 → probe_hidden… → 2`.
+/// The probe network `d + 1 → probe_hidden… → actions`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProbeNet {
     pub net: Mlp,
     steps: usize,
+    kind: EnvKind,
 }
 
 /// What the probe loss keeps between calls (one per concurrent use).
@@ -34,55 +34,68 @@ pub struct ProbeCache {
 }
 
 impl ProbeNet {
+    /// Numbers per input row on `kind`: the scaled observation and the probe's progress.
+    pub fn input_width(kind: EnvKind) -> usize {
+        kind.obs_dim() + 1
+    }
+
     /// The last layer's initial weights are scaled by `head_init`: a small one starts the
-    /// probe near the uniformly random probe.
+    /// probe near the uniformly random probe. `kind`'s actions must be discrete.
     pub fn new(
+        kind: EnvKind,
         steps: usize,
         hidden: &[usize],
         activation: Activation,
         head_init: f64,
         rng: &mut Rng,
     ) -> ProbeNet {
-        let sizes = [&[PROBE_INPUT][..], hidden, &[NUM_ACTIONS]].concat();
+        assert!(!kind.continuous(), "a learned probe picks discrete actions");
+        let sizes = [
+            &[Self::input_width(kind)][..],
+            hidden,
+            &[kind.action_outputs()],
+        ]
+        .concat();
         ProbeNet {
             net: Mlp::new(&sizes, activation, head_init, rng),
             steps,
+            kind,
         }
     }
 
-    /// The input row of the probe's transition `t` (of `steps`) from state `obs`.
-    pub fn write_input(obs: &[f64], t: usize, steps: usize, row: &mut [f64]) {
-        assert_eq!(row.len(), PROBE_INPUT, "probe input width");
-        for k in 0..OBS_DIM {
-            row[k] = obs[k] / OBS_SCALE[k];
+    /// The input row of the probe's transition `t` (of `steps`) from state `obs` on `kind`.
+    pub fn write_input(kind: EnvKind, obs: &[f64], t: usize, steps: usize, row: &mut [f64]) {
+        let d = kind.obs_dim();
+        assert_eq!(row.len(), d + 1, "probe input width");
+        let scale = &Scales::of(kind).obs;
+        for k in 0..d {
+            row[k] = obs[k] / scale[k];
         }
-        row[OBS_DIM] = t as f64 / steps as f64;
+        row[d] = t as f64 / steps as f64;
     }
 
-    /// Rows `e·T + t` of `inputs` `(B·T, 5)` and `actions` from the probes' plain features
-    /// `(B, T·9)` (per transition `[state / OBS_SCALE, action ±1, Δ]`).
+    /// Rows `e·T + t` of `inputs` `(B·T, d + 1)` and `actions` from the probes' plain features
+    /// `(B, T·(2d + 1))` (per transition `[state / obs scale, action / action scale, Δ]`).
     pub fn inputs_from_probes(&self, probes: &Mat, inputs: &mut Mat, actions: &mut Vec<usize>) {
-        let steps = self.steps;
-        assert_eq!(
-            probes.cols(),
-            steps * FEATURES_PER_STEP,
-            "plain probe width"
-        );
+        let (steps, kind) = (self.steps, self.kind);
+        let (d, per_step) = (kind.obs_dim(), ProbeLayout::Plain.per_step(kind));
+        assert_eq!(probes.cols(), steps * per_step, "plain probe width");
+        let action_scale = Scales::of(kind).action;
         let b = probes.rows();
-        inputs.set_shape(b * steps, PROBE_INPUT);
+        inputs.set_shape(b * steps, d + 1);
         actions.clear();
         for e in 0..b {
-            let chunks = probes.row(e).chunks_exact(FEATURES_PER_STEP);
+            let chunks = probes.row(e).chunks_exact(per_step);
             for (t, chunk) in chunks.enumerate() {
                 let row = inputs.row_mut(e * steps + t);
-                row[..OBS_DIM].copy_from_slice(&chunk[..OBS_DIM]);
-                row[OBS_DIM] = t as f64 / steps as f64;
-                actions.push(usize::from(chunk[OBS_DIM] > 0.0));
+                row[..d].copy_from_slice(&chunk[..d]);
+                row[d] = t as f64 / steps as f64;
+                actions.push(Act::index_of(kind, chunk[d] * action_scale));
             }
         }
     }
 
-    // inputs is (n, 5); returns logits (n, 2).
+    // inputs is (n, d + 1); returns logits (n, actions).
     pub fn forward<'c>(&self, inputs: &Mat, cache: &'c mut MlpCache) -> &'c Mat {
         self.net.forward(inputs.view(), cache)
     }
@@ -153,16 +166,30 @@ impl Params for ProbeNet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::{Probe, ProbeLayout};
-    use crate::env::{CartPoleParams, World};
+    use crate::data::Probe;
+    use crate::env::{AcrobotParams, CartPoleParams, EnvParams, GridNaviParams, World};
     use crate::nn::gradcheck::{assert_grad_close, numeric_grad};
     use crate::rng::{derive, Purpose};
     use rand::SeedableRng;
 
+    /// One variant of every kind a learned probe runs on (the grid's goal off the start).
+    fn worlds() -> [EnvParams; 3] {
+        [
+            CartPoleParams::default().into(),
+            EnvParams::Acrobot(AcrobotParams::default()),
+            EnvParams::GridNavi(GridNaviParams {
+                goal_x: 1,
+                goal_y: 2,
+                ..GridNaviParams::default()
+            }),
+        ]
+    }
+
     /// `B` random probes of `steps` transitions in the plain layout.
-    fn probes(b: usize, steps: usize) -> Mat {
-        let mut out = Mat::zeros(b, steps * FEATURES_PER_STEP);
-        let mut env = World::new(CartPoleParams::default().into()).unwrap();
+    fn probes(params: EnvParams, b: usize, steps: usize) -> Mat {
+        let kind = params.kind();
+        let mut out = Mat::zeros(b, Probe::feature_len(steps, ProbeLayout::Plain, kind));
+        let mut env = World::new(params).unwrap();
         let mut rng = Rng::seed_from_u64(3);
         let mut probe = Probe::new(steps);
         let space = env.params().action_space();
@@ -173,8 +200,9 @@ mod tests {
         out
     }
 
-    fn net(steps: usize) -> ProbeNet {
+    fn net(kind: EnvKind, steps: usize) -> ProbeNet {
         ProbeNet::new(
+            kind,
             steps,
             &[6, 5],
             Activation::Tanh,
@@ -184,56 +212,69 @@ mod tests {
     }
 
     /// The probe loss, with its entropy bonus, against central differences w.r.t. every
-    /// parameter of the probe network.
+    /// parameter of the probe network, on every kind.
     #[test]
     fn probe_loss_gradcheck() {
         let (b, steps) = (5, 4);
-        let probes = probes(b, steps);
         let weights = [0.7, -1.2, 0.3, 0.0, -0.4];
-        for beta in [0.0, 0.3] {
-            let mut p = net(steps);
-            for l in &mut p.net.layers {
-                l.b.iter_mut()
-                    .enumerate()
-                    .for_each(|(i, v)| *v = 0.1 * i as f64 - 0.2);
+        for params in worlds() {
+            let probes = probes(params, b, steps);
+            for beta in [0.0, 0.3] {
+                let mut p = net(params.kind(), steps);
+                for l in &mut p.net.layers {
+                    l.b.iter_mut()
+                        .enumerate()
+                        .for_each(|(i, v)| *v = 0.1 * i as f64 - 0.2);
+                }
+                p.zero_grad();
+                let mut cache = ProbeCache::default();
+                p.loss_and_backward(&probes, &weights, beta, &mut cache);
+                let analytic = p.flat_grads();
+                assert!(analytic.iter().any(|g| g.abs() > 1e-6));
+                let mut params = p.flat_params();
+                let mut q = p.clone();
+                let num = numeric_grad(&mut params, 1e-5, |v| {
+                    q.set_flat_params(v).unwrap();
+                    q.loss_and_backward(&probes, &weights, beta, &mut ProbeCache::default())
+                });
+                assert_grad_close("probe-policy params", &analytic, &num, 1e-6);
             }
-            p.zero_grad();
-            let mut cache = ProbeCache::default();
-            p.loss_and_backward(&probes, &weights, beta, &mut cache);
-            let analytic = p.flat_grads();
-            assert!(analytic.iter().any(|g| g.abs() > 1e-6));
-            let mut params = p.flat_params();
-            let mut q = p.clone();
-            let num = numeric_grad(&mut params, 1e-5, |v| {
-                q.set_flat_params(v).unwrap();
-                q.loss_and_backward(&probes, &weights, beta, &mut ProbeCache::default())
-            });
-            assert_grad_close("probe-policy params", &analytic, &num, 1e-6);
         }
     }
 
-    /// The inputs rebuilt from the features are the rollout's, bit for bit.
+    /// The inputs rebuilt from the features are the rollout's, bit for bit, and the actions
+    /// the probe took, on every kind.
     #[test]
     fn inputs_from_probes_match_the_rollout_rows() {
-        let steps = 3;
-        let mut env = World::new(CartPoleParams::default().into()).unwrap();
-        let mut rng = Rng::seed_from_u64(9);
-        let mut probe = Probe::new(steps);
-        let mut rows = Vec::new();
-        let space = env.params().action_space();
-        probe.collect(&mut env, &mut rng, |obs, rng| {
-            let mut row = [0.0; PROBE_INPUT];
-            ProbeNet::write_input(obs, rows.len(), steps, &mut row);
-            rows.push(row);
-            space.sample(rng)
-        });
-        let mut feats = Mat::zeros(1, steps * FEATURES_PER_STEP);
-        probe.write_features(ProbeLayout::Plain, feats.row_mut(0));
-        let (mut inputs, mut actions) = (Mat::default(), Vec::new());
-        net(steps).inputs_from_probes(&feats, &mut inputs, &mut actions);
-        for (t, row) in rows.iter().enumerate() {
-            assert_eq!(inputs.row(t), &row[..]);
-            assert_eq!(actions[t], probe.transitions()[t].action.index());
+        let steps = 12;
+        for params in worlds() {
+            let kind = params.kind();
+            let mut env = World::new(params).unwrap();
+            let mut rng = Rng::seed_from_u64(9);
+            let mut probe = Probe::new(steps);
+            let mut rows = Vec::new();
+            let space = env.params().action_space();
+            probe.collect(&mut env, &mut rng, |obs, rng| {
+                let mut row = vec![0.0; ProbeNet::input_width(kind)];
+                ProbeNet::write_input(kind, obs, rows.len(), steps, &mut row);
+                rows.push(row);
+                space.sample(rng)
+            });
+            let mut feats = Mat::zeros(1, Probe::feature_len(steps, ProbeLayout::Plain, kind));
+            probe.write_features(ProbeLayout::Plain, feats.row_mut(0));
+            let (mut inputs, mut actions) = (Mat::default(), Vec::new());
+            net(kind, steps).inputs_from_probes(&feats, &mut inputs, &mut actions);
+            let taken: Vec<usize> = probe
+                .transitions()
+                .iter()
+                .map(|t| t.action.index())
+                .collect();
+            for (t, row) in rows.iter().enumerate() {
+                assert_eq!(inputs.row(t), &row[..], "{} step {t}", kind.name());
+            }
+            assert_eq!(actions, taken, "{}", kind.name());
+            // Every action of the kind turns up in 12 random steps (a constant would not pass).
+            assert!(taken.iter().max() == Some(&(kind.action_outputs() - 1)));
         }
     }
 
@@ -243,10 +284,10 @@ mod tests {
     #[test]
     fn a_step_on_the_probe_loss_follows_the_advantage() {
         let (b, steps) = (2, 5);
-        let probes = probes(b, steps);
+        let probes = probes(CartPoleParams::default().into(), b, steps);
         let sum = |v: &[f64]| v[..steps].iter().sum::<f64>();
         for advantage in [1.0, -1.0] {
-            let mut p = net(steps);
+            let mut p = net(EnvKind::CartPole, steps);
             let mut cache = ProbeCache::default();
             let before = sum(&p.log_probs(&probes, &mut cache));
             p.zero_grad();

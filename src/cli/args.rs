@@ -353,7 +353,8 @@ pub enum AdaptAxis {
     /// MLP reads exactly its training length.
     ProbeSteps,
     /// Consecutive episodes in the same task, the context rebuilt before each from the probe
-    /// and every episode before it (no gradient step): episode k's return.
+    /// and every episode before it (no gradient step): episode k's return. RL²'s GRU carries
+    /// its state from episode to episode instead (what `train.episodes_per_task` trains).
     Episodes,
 }
 

@@ -169,10 +169,10 @@ impl Config {
         Ok(())
     }
 
-    /// What runs on CartPole only yet, refused for another `env.kind` with its field named:
-    /// the learned probe policy (a softmax over two pushes) and the dynamics decoder
-    /// (CartPole's transition layout); and RL² and MAML, whose policies are discrete (RL²'s
-    /// input one-hot codes the previous action), for a continuous kind.
+    /// What runs on CartPole only yet, refused for another `env.kind` with its field named: the
+    /// dynamics decoder (CartPole's transition layout); and for a continuous kind the learned
+    /// probe policy (a softmax over the actions), RL² and MAML, whose policies are discrete
+    /// (RL²'s input one-hot codes the previous action).
     fn validate_kind_support(&self) -> std::result::Result<(), String> {
         let kind = self.kind();
         if kind == crate::env::EnvKind::CartPole {
@@ -192,7 +192,7 @@ impl Config {
             ),
             (
                 "agent.probe_policy",
-                a.probe_policy == ProbePolicy::Learned,
+                a.probe_policy == ProbePolicy::Learned && kind.continuous(),
                 "\"learned\"",
             ),
             (

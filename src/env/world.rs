@@ -50,6 +50,16 @@ impl Act {
             (a, kind) => unreachable!("{a:?} on {}, whose actions are continuous", kind.name()),
         }
     }
+
+    /// The index of the discrete action whose [`Act::value`] on `kind` is `value`.
+    pub fn index_of(kind: EnvKind, value: f64) -> usize {
+        match kind {
+            EnvKind::CartPole => usize::from(value > 0.0),
+            EnvKind::GridNavi => value as usize,
+            EnvKind::Acrobot => (value + 1.0) as usize,
+            _ => unreachable!("{} has no discrete actions", kind.name()),
+        }
+    }
 }
 
 /// What a kind's actions are.
@@ -487,6 +497,22 @@ mod tests {
             .collect();
         assert!(us.iter().all(|u| u.abs() <= 0.5));
         assert!(us.iter().any(|&u| u > 0.45) && us.iter().any(|&u| u < -0.45));
+    }
+
+    /// `index_of` inverts `value` for every action of every discrete kind.
+    #[test]
+    fn action_values_map_back_to_their_indices() {
+        for (kind, n) in [
+            (EnvKind::CartPole, 2),
+            (EnvKind::Acrobot, 3),
+            (EnvKind::GridNavi, 5),
+        ] {
+            assert_eq!(kind.action_outputs(), n);
+            for i in 0..n {
+                let v = Act::Discrete(i).value(kind);
+                assert_eq!(Act::index_of(kind, v), i, "{} action {i}", kind.name());
+            }
+        }
     }
 
     #[test]

@@ -432,12 +432,20 @@ fn the_probe_term_weights_each_episode_by_its_first_steps_advantage() {
 fn full_loss_gradcheck_three_action_head_into_the_encoder() {
     use crate::config::{Conditioning, ContextKind, EncoderKind};
     type Edit = fn(&mut Config);
-    let cases: [(&str, Edit); 5] = [
+    let cases: [(&str, Edit); 6] = [
         ("flat, regression, entropy", |c| {
             c.train.aux_weight = 0.5;
             c.train.entropy_coef = 0.05;
         }),
         ("set encoder", |c| c.agent.encoder = EncoderKind::Set),
+        (
+            "learned probe policy (three torques) and its entropy",
+            |c| {
+                c.agent.probe_policy = crate::config::ProbePolicy::Learned;
+                c.agent.probe_hidden = Some(vec![4]);
+                c.train.probe_entropy = 0.1;
+            },
+        ),
         ("film", |c| c.agent.conditioning = Conditioning::Film),
         ("head (z is the logits' layer: (4 + 1) × 3)", |c| {
             c.agent.conditioning = Conditioning::Head;
@@ -456,5 +464,39 @@ fn full_loss_gradcheck_three_action_head_into_the_encoder() {
                     "eval": {"threshold": -10}}"#;
     check_full_loss_cases(acrobot, &cases, |t| {
         assert_eq!(t.agent.policy().outputs(), 3, "three logits")
+    });
+}
+
+/// The grid's five moves through the whole loss: a learned probe (its five-way softmax and
+/// REINFORCE term) feeding the set encoder on the reward layout, and the concatenated policy.
+#[test]
+fn full_loss_gradcheck_grid_with_a_learned_probe() {
+    use crate::config::EncoderKind;
+    type Edit = fn(&mut Config);
+    let cases: [(&str, Edit); 2] = [
+        ("learned probe, flat encoder", |_| {}),
+        ("learned probe, set encoder, entropy", |c| {
+            c.agent.encoder = EncoderKind::Set;
+            c.train.probe_entropy = 0.2;
+            c.train.entropy_coef = 0.05;
+        }),
+    ];
+    let grid = r#"{"env": {"kind": "grid-navi", "max_steps": 6},
+                 "train_variants": [
+                   {"name": "a", "params": {"goal_x": 1, "goal_y": 0}},
+                   {"name": "b", "params": {"goal_x": 0, "goal_y": 1}}],
+                 "agent": {"probe_steps": 4, "latent_dim": 3, "encoder_hidden": [5],
+                           "policy_hidden": [6, 4], "encoder_head_init": 1.0,
+                           "probe_policy": "learned", "probe_hidden": [5],
+                           "probe_features": "plain-reward"},
+                 "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
+                 "eval": {"threshold": 1}}"#;
+    check_full_loss_cases(grid, &cases, |t| {
+        assert_eq!(t.agent.policy().outputs(), 5, "five logits");
+        assert_eq!(
+            t.agent.probe_net().unwrap().net.outputs(),
+            5,
+            "five probe logits"
+        );
     });
 }
