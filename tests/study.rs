@@ -652,7 +652,8 @@ fn a_sharded_study_aggregates_to_the_unsharded_one_and_names_missing_seeds() {
 
 /// A study of another world than CartPole (Pendulum, whose returns are costs): every mode is
 /// trained, evaluated and ablated as on CartPole; no pole-mass sweep and no paper's numbers
-/// (both are CartPole's), the report saying why; every number it prints is study.json's.
+/// (both are CartPole's), the report saying why; every number it prints is study.json's; the
+/// "does as well" margin is CartPole's 5 (costs are unbounded below).
 #[test]
 fn a_pendulum_study_has_no_cartpole_sweep_and_no_paper_numbers() {
     let tmp = tempfile::tempdir().unwrap();
@@ -682,6 +683,7 @@ fn a_pendulum_study_has_no_cartpole_sweep_and_no_paper_numbers() {
     assert!(dir.join("learned/ablation-train-unseen.csv").is_file());
     let s = json(&dir.join("study.json"));
     assert_eq!(s["env_kind"], "pendulum");
+    assert_eq!(s["equivalence_margin"], 5.0);
     assert_eq!(s["paper_reference"].as_array().unwrap().len(), 0);
     for m in s["modes"].as_array().unwrap() {
         assert!(m["sweep"].is_null(), "{}", m["mode"]);
@@ -693,7 +695,11 @@ fn a_pendulum_study_has_no_cartpole_sweep_and_no_paper_numbers() {
     let report = std::fs::read_to_string(dir.join("REPORT.md")).unwrap();
     assert!(report.contains("## Sweep") && report.contains("\"pendulum\""));
     assert!(!report.contains("Pole-mass"), "{report}");
-    assert!(!report.contains("paper's reported numbers"), "{report}");
+    assert!(
+        report.contains("None: the paper reports CartPole's"),
+        "{report}"
+    );
+    assert!(!report.contains("≈ 195+"), "{report}");
     for link in report.split("](").skip(1) {
         let target = &link[..link.find(')').unwrap()];
         assert!(dir.join(target).is_file(), "REPORT.md links {target}");

@@ -23,7 +23,7 @@ use rand_distr::{Distribution, StandardNormal};
 
 /// CartPole's observation size.
 pub const OBS_DIM: usize = 4;
-/// CartPole's actions (left, right): the RL² and probe networks', which run on CartPole only.
+/// CartPole's actions (left, right).
 pub const NUM_ACTIONS: usize = 2;
 
 /// The Gaussian head's starting log-std: σ = 1, half of Pendulum's torque limit.

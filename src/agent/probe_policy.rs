@@ -274,7 +274,13 @@ mod tests {
             }
             assert_eq!(actions, taken, "{}", kind.name());
             // Every action of the kind turns up in 12 random steps (a constant would not pass).
-            assert!(taken.iter().max() == Some(&(kind.action_outputs() - 1)));
+            for a in 0..kind.action_outputs() {
+                assert!(
+                    taken.contains(&a),
+                    "{}: action {a} never taken",
+                    kind.name()
+                );
+            }
         }
     }
 

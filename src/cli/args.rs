@@ -45,8 +45,8 @@ pub enum Command {
     Completions(CompletionsArgs),
     /// Print the man page (roff) to stdout, or write one page per command with --out.
     Man(ManArgs),
-    /// The whole study: train every context mode over the seeds, evaluate, ablate and sweep
-    /// each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
+    /// The whole study: train every context mode over the seeds, evaluate, ablate and (on
+    /// CartPole) sweep each, and write DIR/REPORT.md and DIR/study.json. Rerun it to continue it.
     Study(StudyArgs),
     /// Compare two runs (single or multi-seed) or two studies: per variant and split, A − B
     /// with a 95% CI (paired when the seeds and trials match, else Welch) and REPORT.md's

@@ -51,12 +51,14 @@ impl Act {
         }
     }
 
-    /// The index of the discrete action whose [`Act::value`] on `kind` is `value`.
+    /// The index of the discrete action whose [`Act::value`] on `kind` is `value` (rounded: a
+    /// value read back from scaled features may carry a rounding).
     pub fn index_of(kind: EnvKind, value: f64) -> usize {
+        debug_assert!((value - value.round()).abs() < 1e-9, "{value} is no action");
         match kind {
             EnvKind::CartPole => usize::from(value > 0.0),
-            EnvKind::GridNavi => value as usize,
-            EnvKind::Acrobot => (value + 1.0) as usize,
+            EnvKind::GridNavi => value.round() as usize,
+            EnvKind::Acrobot => (value + 1.0).round() as usize,
             _ => unreachable!("{} has no discrete actions", kind.name()),
         }
     }

@@ -3,6 +3,7 @@
 
 use super::schema::*;
 use crate::config::Config;
+use crate::env::EnvKind;
 use crate::report::results::{R2OverSeeds, SeedsCell};
 use crate::stats::{paired_difference, welch_difference, Difference, OverSeeds};
 
@@ -72,14 +73,14 @@ impl Study {
             format_version: STUDY_FORMAT,
             config_name: config.name.clone(),
             config_path: h.config_path,
-            env_kind: config.kind().name().into(),
+            env_kind: kind.name().into(),
             overrides: h.overrides,
             n_seeds: h.seeds.len(),
             seeds: h.seeds,
             trials: h.trials,
             threshold: config.eval.threshold,
             ci_percent: CI_PERCENT,
-            equivalence_margin: EQUIVALENCE_MARGIN,
+            equivalence_margin: equivalence_margin(config),
             hidden_params: config
                 .hidden_params()
                 .iter()
@@ -87,9 +88,7 @@ impl Study {
                 .collect(),
             variants,
             // The paper's numbers are CartPole's.
-            paper_reference: if config.kind() != crate::env::EnvKind::CartPole {
-                Vec::new()
-            } else {
+            paper_reference: if kind == EnvKind::CartPole {
                 vec![
                     PaperValue {
                         context: "learned".into(),
@@ -107,11 +106,32 @@ impl Study {
                         at_least: false,
                     },
                 ]
+            } else {
+                Vec::new()
             },
             modes,
             comparisons,
         }
     }
+}
+
+/// The half-width under which a difference covering 0 reads "does as well": 2.5% of the span
+/// of returns a training episode can have (CartPole's 200-step cap: 5; the grid's −1.5 to 15:
+/// 0.41); [`EQUIVALENCE_MARGIN`] where returns are unbounded below (Pendulum's and Acrobot's
+/// costs), the CartPole-sized 5, which only makes "does as well" rarer there.
+fn equivalence_margin(config: &Config) -> f64 {
+    config
+        .variants(true, false)
+        .iter()
+        .map(|v| v.return_range())
+        .map(|(lo, hi)| {
+            if lo.is_finite() && hi.is_finite() {
+                (hi - lo) / 40.0
+            } else {
+                EQUIVALENCE_MARGIN
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 fn mode_study(m: ModeInput) -> ModeStudy {
@@ -279,4 +299,54 @@ fn comparisons(modes: &[ModeStudy]) -> Vec<Comparison> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(json: &str) -> Config {
+        Config::from_json(json).unwrap()
+    }
+
+    /// "Does as well" is sized to the world's returns: CartPole's 200-step cap gives 5, the
+    /// grid's 15 steps of −0.1 to +1 give 16.5 / 40; costs unbounded below keep 5.
+    #[test]
+    fn the_equivalence_margin_follows_the_worlds_returns() {
+        let cartpole = config(r#"{"train_variants": [{"name": "a"}]}"#);
+        assert_eq!(equivalence_margin(&cartpole), 5.0);
+        let grid = config(
+            r#"{"env": {"kind": "grid-navi"},
+                "train_variants": [{"name": "a", "params": {"goal_x": 3}},
+                                   {"name": "b", "params": {"goal_x": 4}}],
+                "agent": {"probe_features": "plain-reward"},
+                "eval": {"threshold": 5}}"#,
+        );
+        assert_eq!(equivalence_margin(&grid), 16.5 / 40.0);
+        let pendulum = config(
+            r#"{"env": {"kind": "pendulum"}, "train_variants": [{"name": "a"}],
+                "eval": {"threshold": -500}}"#,
+        );
+        assert_eq!(equivalence_margin(&pendulum), EQUIVALENCE_MARGIN);
+    }
+
+    /// A study.json written before `env_kind` existed reads as CartPole's.
+    #[test]
+    fn an_old_study_json_is_cartpoles() {
+        let cartpole = config(r#"{"train_variants": [{"name": "a"}]}"#);
+        let study = Study::build(
+            StudyHeader {
+                config: &cartpole,
+                config_path: "c.json".into(),
+                overrides: Vec::new(),
+                seeds: vec![0],
+                trials: 1,
+            },
+            Vec::new(),
+        );
+        let mut v = serde_json::to_value(&study).unwrap();
+        v.as_object_mut().unwrap().remove("env_kind");
+        let back: Study = serde_json::from_value(v).unwrap();
+        assert_eq!(back, study);
+    }
 }

@@ -3,6 +3,7 @@
 //! a median between two); parameters as stored. Names and paths go in backticks.
 
 use super::schema::*;
+use crate::env::EnvKind;
 use crate::stats::Difference;
 
 fn ci(mean: f64, ci95: Option<f64>, digits: usize) -> String {
@@ -106,9 +107,7 @@ pub fn render(s: &Study) -> String {
     variants_section(s, &mut out);
     returns_section(s, &mut out);
     ablations_section(s, &mut out);
-    if !s.paper_reference.is_empty() {
-        paper_section(s, &mut out);
-    }
+    paper_section(s, &mut out);
     matters_section(s, &mut out);
     training_section(s, &mut out);
     quality_section(s, &mut out);
@@ -213,6 +212,13 @@ fn ablations_section(s: &Study, out: &mut String) {
 /// The paper's reported numbers, as labelled reference values beside ours.
 fn paper_section(s: &Study, out: &mut String) {
     out.push_str("## The paper's reported numbers (reference values only)\n\n");
+    if s.paper_reference.is_empty() {
+        out.push_str(&format!(
+            "None: the paper reports CartPole's, and this config's `env.kind` is \"{}\".\n\n",
+            s.env_kind
+        ));
+        return;
+    }
     out.push_str(
         "The paper reports these on *its* light/medium/heavy variants, not on this config's; \
          they are shown for orientation, not as results of this study. Ours: the mean over \
@@ -466,12 +472,12 @@ fn quality_section(s: &Study, out: &mut String) {
 
 /// The sweep per mode, one line per slice.
 fn sweep_section(s: &Study, out: &mut String) {
-    if s.env_kind != crate::env::EnvKind::CartPole.name() {
+    if s.env_kind != EnvKind::CartPole.name() {
         out.push_str(&format!(
             "## Sweep\n\n\
              None: the sweep is over CartPole's pole mass and half-length, and this config's \
-             `env.kind` is \"{}\". Evaluate other values of its hidden parameters with `metarl \
-             eval --run DIR --variant NAME=VALUE,…` on a mode's directory.\n\n",
+             `env.kind` is \"{}\". Evaluate other values of its hidden parameters seed by seed: \
+             `metarl eval --run DIR/<mode>/seed-N --variant NAME=VALUE,…`.\n\n",
             s.env_kind
         ));
         return;

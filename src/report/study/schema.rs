@@ -11,7 +11,7 @@ pub const STUDY_FORMAT: u32 = 1;
 /// The confidence level of every interval, in percent.
 pub const CI_PERCENT: u32 = 95;
 /// The half-width (return points) under which a difference that covers 0 reads "as well":
-/// 2.5% of the 200-step episode cap.
+/// 2.5% of CartPole's 200-step episode cap (a study scales it to its world's returns).
 pub const EQUIVALENCE_MARGIN: f64 = 5.0;
 
 fn cartpole_kind() -> String {

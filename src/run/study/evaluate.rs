@@ -133,13 +133,13 @@ pub(super) fn evaluate(
 
         bar.message(format!("{}: sweep", mode.as_str()));
         let first = &runs[0];
-        let sweeps = if first.agent.adaptation().is_some() {
+        let sweeps = if !swept {
+            Vec::new()
+        } else if first.agent.adaptation().is_some() {
             obs.warn(&format!(
                 "{}: a MAML run is scored after adapting to each variant; not swept",
                 dir.display()
             ));
-            Vec::new()
-        } else if !swept {
             Vec::new()
         } else {
             let seeds: Vec<(u64, u64)> = runs
