@@ -487,12 +487,13 @@ impl ResolvedVariant {
     }
 
     /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`, Acrobot's
-    /// `(−∞, 0]` (−1 per step up to a `max_steps` that may be drawn per episode), the grid's
-    /// `[−0.1, 1] × max_steps`.
+    /// `[−longest episode, 0]` (−1 per step up to a `max_steps` that may be drawn per episode),
+    /// the grid's `[−0.1, 1] × max_steps`.
     pub fn return_range(&self) -> (f64, f64) {
         match self.params {
             EnvParams::CartPole(_) => (0.0, self.max_return()),
-            EnvParams::Pendulum(_) | EnvParams::Acrobot(_) => (f64::NEG_INFINITY, 0.0),
+            EnvParams::Pendulum(_) => (f64::NEG_INFINITY, 0.0),
+            EnvParams::Acrobot(_) => (-self.longest_episode(), 0.0),
             // −0.1 off the goal, +1 on it, every step.
             EnvParams::GridNavi(_) => (-0.1 * self.max_return(), self.max_return()),
         }

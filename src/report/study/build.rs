@@ -116,9 +116,9 @@ impl Study {
 }
 
 /// The half-width under which a difference covering 0 reads "does as well": 2.5% of the span
-/// of returns a training episode can have (CartPole's 200-step cap: 5; the grid's −1.5 to 15:
-/// 0.41); [`EQUIVALENCE_MARGIN`] where returns are unbounded below (Pendulum's and Acrobot's
-/// costs), the CartPole-sized 5, which only makes "does as well" rarer there.
+/// of returns a training episode can have (CartPole's 200-step cap: 5; Acrobot's −500 to 0:
+/// 12.5; the grid's −1.5 to 15: 0.41); [`EQUIVALENCE_MARGIN`] where returns are unbounded
+/// below (Pendulum's costs), the CartPole-sized 5, which only makes "does as well" rarer there.
 fn equivalence_margin(config: &Config) -> f64 {
     config
         .variants(true, false)
@@ -309,8 +309,9 @@ mod tests {
         Config::from_json(json).unwrap()
     }
 
-    /// "Does as well" is sized to the world's returns: CartPole's 200-step cap gives 5, the
-    /// grid's 15 steps of −0.1 to +1 give 16.5 / 40; costs unbounded below keep 5.
+    /// "Does as well" is sized to the world's returns: CartPole's 200-step cap gives 5,
+    /// Acrobot's 500 steps of −1 give 12.5, the grid's 15 steps of −0.1 to +1 give 16.5 / 40;
+    /// Pendulum's costs, unbounded below, keep 5.
     #[test]
     fn the_equivalence_margin_follows_the_worlds_returns() {
         let cartpole = config(r#"{"train_variants": [{"name": "a"}]}"#);
@@ -323,6 +324,11 @@ mod tests {
                 "eval": {"threshold": 5}}"#,
         );
         assert_eq!(equivalence_margin(&grid), 16.5 / 40.0);
+        let acrobot = config(
+            r#"{"env": {"kind": "acrobot"}, "train_variants": [{"name": "a"}],
+                "eval": {"threshold": -100}}"#,
+        );
+        assert_eq!(equivalence_margin(&acrobot), 12.5);
         let pendulum = config(
             r#"{"env": {"kind": "pendulum"}, "train_variants": [{"name": "a"}],
                 "eval": {"threshold": -500}}"#,

@@ -467,6 +467,17 @@ fn quality_section(s: &Study, out: &mut String) {
             ]));
         }
     }
+    let missing = s.modes.iter().flat_map(|m| &m.context_r2);
+    if missing
+        .into_iter()
+        .any(|r| r.train_in_sample.is_none() || r.unseen.is_none())
+    {
+        out.push_str(
+            "\n`n/a`: no seed could fit it — the fit needs more probes of the training variants \
+             than twice the latent dimension (raise `--trials`), and an unseen cell needs unseen \
+             variants.\n",
+        );
+    }
     out.push('\n');
 }
 
