@@ -19,7 +19,10 @@ mod status;
 mod text;
 mod train;
 
-pub use plan::{first_difference, first_value_difference, seed_mismatch, SeedsPlan, PLAN_VERSION};
+pub use plan::{
+    difference_text, first_difference, first_value_difference, seed_mismatch, SeedsPlan,
+    PLAN_VERSION,
+};
 pub use shard::{join_shard, leave_shard, parse_shard, Shard, ShardSession, SHARED_FILES_WAIT};
 pub use status::{
     aggregate, describe_statuses, load_seeds, seed_statuses, Aggregate, SeedRun, SeedState,

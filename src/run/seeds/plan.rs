@@ -183,6 +183,34 @@ pub fn first_value_difference(
     walk(a, b, path)
 }
 
+/// The value at a path [`first_value_difference`] names (`overrides[0]`, `config.train.gamma`).
+pub fn value_at<'v>(v: &'v serde_json::Value, path: &str) -> Option<&'v serde_json::Value> {
+    if path == "." {
+        return Some(v);
+    }
+    path.split('.').try_fold(v, |v, segment| {
+        let mut parts = segment.split('[');
+        let key = parts.next()?;
+        let v = if key.is_empty() { v } else { v.get(key)? };
+        parts.try_fold(v, |v, index| {
+            v.get(index.strip_suffix(']')?.parse::<usize>().ok()?)
+        })
+    })
+}
+
+/// "`field` differs: OLD there, NEW here", the values as JSON when both are short (a whole
+/// config would not be), else "`field` differs".
+pub fn difference_text(old: &serde_json::Value, new: &serde_json::Value, field: &str) -> String {
+    let show = |v: &serde_json::Value| Some(v.to_string()).filter(|s| s.len() <= 80);
+    let (a, b) = (value_at(old, field), value_at(new, field));
+    match (a.and_then(show), b.and_then(show)) {
+        (Some(a), Some(b)) => format!("`{field}` differs: {a} there, {b} here"),
+        (None, Some(b)) if a.is_none() => format!("`{field}` differs: absent there, {b} here"),
+        (Some(a), None) if b.is_none() => format!("`{field}` differs: {a} there, absent here"),
+        _ => format!("`{field}` differs"),
+    }
+}
+
 /// The plan of a first-layout multi-seed run: seeds from `seeds.csv`, config from the first.
 pub(super) fn legacy_plan(dir: &Path) -> Result<SeedsPlan> {
     let path = dir.join(names::SEEDS_CSV);
@@ -217,6 +245,36 @@ mod tests {
     use crate::config::EncoderKind;
     use crate::train::trainer::tests::small_config;
     use crate::train::Trainer;
+
+    /// The differing field is named with both values, found where the walk named it.
+    #[test]
+    fn a_difference_is_told_with_both_values() {
+        let a = serde_json::json!({"overrides": ["train.max_episodes=64"], "config": {"train": {"gamma": 0.99}}, "seeds": [0, 1]});
+        let mut b = a.clone();
+        b["overrides"][0] = "train.max_episodes=65".into();
+        let field = first_value_difference(&a, &b, "").unwrap();
+        assert_eq!(field, "overrides[0]");
+        assert_eq!(
+            difference_text(&a, &b, &field),
+            r#"`overrides[0]` differs: "train.max_episodes=64" there, "train.max_episodes=65" here"#
+        );
+        let mut c = a.clone();
+        c["config"]["train"]["gamma"] = 0.9.into();
+        let field = first_value_difference(&a, &c, "").unwrap();
+        assert_eq!(
+            difference_text(&a, &c, &field),
+            "`config.train.gamma` differs: 0.99 there, 0.9 here"
+        );
+        let mut d = a.clone();
+        d["seeds"] = serde_json::json!([0, 1, 2]);
+        let field = first_value_difference(&a, &d, "").unwrap();
+        assert_eq!(
+            difference_text(&a, &d, &field),
+            "`seeds` differs: [0,1] there, [0,1,2] here"
+        );
+        assert_eq!(value_at(&a, "."), Some(&a));
+        assert_eq!(value_at(&a, "nothing[3]"), None);
+    }
 
     /// A multi-seed GRU run written when only the last width counted reads as its seeds ran:
     /// the plan's config takes the one width its checkpoints were trained with, and a seed

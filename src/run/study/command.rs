@@ -197,10 +197,14 @@ pub(super) fn claim(
         Some(old) => {
             let differs = old.first_difference(plan);
             if let (Some(field), false) = (&differs, force) {
+                let (a, b) = (serde_json::to_value(&old), serde_json::to_value(plan));
+                let what = match (a, b) {
+                    (Ok(a), Ok(b)) => crate::run::seeds::difference_text(&a, &b, field),
+                    _ => format!("`{field}` differs"),
+                };
                 return Err(Error::Usage(format!(
-                    "{} holds a study with another plan (`{field}` differs); rerun it with \
-                     the same arguments to continue it, pass --force to replace it, or use \
-                     another --out",
+                    "{} holds a study with another plan ({what}); rerun it with the same \
+                     arguments to continue it, pass --force to replace it, or use another --out",
                     out.display()
                 )));
             }
