@@ -484,8 +484,16 @@ fn cases() -> Vec<(String, &'static str)> {
             "env.kind: unknown variant `lunar`",
         ),
         (
-            with(r#""env": {"kind": "mountain-car-continuous"}"#),
-            r#"env.kind: "mountain-car-continuous" can be simulated"#,
+            r#"{"env": {"kind": "mountain-car-continuous"}, "train_variants": [{"name": "a"}], "eval": {"threshold": 100}}"#.into(),
+            "eval.threshold: 100 can never be reached: MountainCar's returns are below 100",
+        ),
+        (
+            r#"{"env": {"kind": "mountain-car-continuous"}, "train_variants": [{"name": "a", "params": {"power": -0.001}}], "eval": {"threshold": 90}}"#.into(),
+            "train_variants[0].params.power",
+        ),
+        (
+            r#"{"env": {"kind": "mountain-car-continuous"}, "train_variants": [{"name": "a", "params": {"m": 1.0}}], "eval": {"threshold": 90}}"#.into(),
+            "train_variants[0].params.m: not a parameter of mountain-car-continuous",
         ),
         (
             with(r#""env": {"kind": "acrobot"}"#),
@@ -584,7 +592,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        152,
+        154,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -305,15 +305,15 @@ impl AgentConfig {
                 at_most(&format!("{path}[{i}]"), w, 4096)?;
             }
         }
-        // An upper bound over the trainable environments: the widest transition, observation
-        // and head of any of them.
-        let trainable = || {
+        // An upper bound over the environments: the widest transition, observation and head
+        // of any of them.
+        let widest = |f: &dyn Fn(crate::env::EnvKind) -> usize| {
             crate::env::EnvKind::ALL
                 .into_iter()
-                .filter(|k| k.trainable())
+                .map(f)
+                .max()
+                .unwrap_or(0)
         };
-        let widest =
-            |f: &dyn Fn(crate::env::EnvKind) -> usize| trainable().map(f).max().unwrap_or(0);
         let count = |sizes: Vec<usize>| sizes.windows(2).map(|w| (w[0] + 1) * w[1]).sum::<usize>();
         // (PEARL's per-transition network outputs a mean and a variance per dimension.)
         let enc_out = match a.encoder {

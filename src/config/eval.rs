@@ -53,6 +53,15 @@ impl EvalConfig {
             }
             return Ok(());
         }
+        if let EnvParams::MountainCar(_) = base {
+            if th >= 100.0 {
+                return Err(format!(
+                    "eval.threshold: {th} can never be reached: MountainCar's returns are below \
+                     100 (the goal pays 100, every step's force costs 0.1 a²); Gymnasium's is 90"
+                ));
+            }
+            return Ok(());
+        }
         let shortest = variants
             .iter()
             .map(|v| v.params.max_steps())

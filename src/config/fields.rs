@@ -181,21 +181,20 @@ pub fn fields() -> Vec<Field> {
     }
     out.push(Field {
         path: "env.kind".into(),
-        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\" | \"grid-navi\"".into(),
+        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\" | \"mountain-car-continuous\" | \
+               \"grid-navi\""
+            .into(),
         default: "\"cartpole\"".into(),
-        meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1 or \
-                  Acrobot-v1, or VariBAD's grid navigation); the env parameters below are \
-                  CartPole's, then Pendulum's, then Acrobot's, then the grid's"
+        meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1, \
+                  Acrobot-v1 or MountainCarContinuous-v0, or VariBAD's grid navigation); the \
+                  env parameters below are CartPole's, then Pendulum's, then Acrobot's, then \
+                  the grid's, then MountainCar's"
             .into(),
         omitted_at_default: true,
     });
     let base = CartPoleParams::default();
     for p in PARAMS.iter() {
-        let unit = if p.unit.is_empty() {
-            String::new()
-        } else {
-            format!(" [{}]", p.unit)
-        };
+        let unit = unit_of(p.unit);
         out.push(Field {
             path: format!("env.{}", p.name),
             kind: param_kind(p.kind),
@@ -216,7 +215,7 @@ pub fn fields() -> Vec<Field> {
             path: format!("env.{}", p.name),
             kind: param_kind(p.kind),
             default: format!("{}", (p.get)(&pendulum)),
-            meaning: format!("Pendulum: {} [{}]", p.about, p.unit),
+            meaning: format!("Pendulum: {}{}", p.about, unit_of(p.unit)),
             omitted_at_default: false,
         });
     }
@@ -259,6 +258,23 @@ pub fn fields() -> Vec<Field> {
             },
             default: format!("{}", (p.get)(&grid)),
             meaning: format!("GridNavi: {} [{}]", p.about, p.unit),
+            omitted_at_default: false,
+        });
+    }
+    let car = crate::env::MountainCarParams::default();
+    for p in crate::env::mountain_car::PARAMS.iter() {
+        let default = format!("{}", (p.get)(&car));
+        if let Some(f) = out.iter_mut().find(|f| f.path == format!("env.{}", p.name)) {
+            // `max_speed`, `max_steps`: Pendulum's names, MountainCar's defaults.
+            f.meaning
+                .push_str(&format!("; MountainCar: {default} by default"));
+            continue;
+        }
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: param_kind(p.kind),
+            default,
+            meaning: format!("MountainCar: {}{}", p.about, unit_of(p.unit)),
             omitted_at_default: false,
         });
     }
@@ -326,6 +342,15 @@ fn with_min(kind: String, min: u64) -> String {
     }
     kind.replace("integers ≥ 0", &format!("integers ≥ {min}"))
         .replace("integer ≥ 0", &format!("integer ≥ {min}"))
+}
+
+/// ` [unit]`, or nothing for a number without one.
+fn unit_of(unit: &str) -> String {
+    if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" [{unit}]")
+    }
 }
 
 fn param_kind(kind: ParamKind) -> String {

@@ -2,7 +2,10 @@
 //! warnings (what is accepted but likely a mistake). SAC's checks are in [`super::sac`].
 
 use super::parse::spelling;
-use super::{AlgorithmKind, Config, ContextKind, EncoderKind, Method, ProbePolicy, TrainConfig};
+use super::{
+    AlgorithmKind, Config, ContextKind, EncoderKind, Method, ProbePolicy, ResolvedVariant,
+    TrainConfig,
+};
 use crate::env::{EnvParams, ParamRef};
 
 /// An unseen variant whose every parameter is within this relative distance of a training
@@ -44,14 +47,6 @@ impl Config {
             ));
         }
         let kind = self.kind();
-        if !kind.trainable() {
-            return Err(format!(
-                "env.kind: \"{}\" can be simulated (metarl simulate) but not trained yet; the \
-                 environments training runs are \"cartpole\", \"pendulum\", \"acrobot\" and \
-                 \"grid-navi\"",
-                kind.name()
-            ));
-        }
         self.env
             .check(&EnvParams::default_of(kind))
             .map_err(|e| format!("env.{e}"))?;
@@ -289,10 +284,30 @@ impl Config {
     }
 
     /// What is accepted but likely a mistake, one sentence each: an unseen variant within
-    /// [`NEAR_RELATIVE`] of a training variant in every parameter (it tests nothing unseen).
+    /// [`NEAR_RELATIVE`] of a training variant in every parameter (it tests nothing unseen);
+    /// an early-stopping gate no batch can reach (no evaluation would ever run).
     pub fn warnings(&self) -> Vec<String> {
         let train = self.variants(true, false);
         let mut out = Vec::new();
+        let gate = self.train.eval_gate;
+        // MountainCar's 100 is the goal's pay before any force's cost: out of reach too.
+        let reachable = |v: &ResolvedVariant| match v.params {
+            EnvParams::MountainCar(_) => gate < v.max_return(),
+            _ => gate <= v.max_return(),
+        };
+        if !train.iter().any(reachable) {
+            let best = train
+                .iter()
+                .map(|v| v.max_return())
+                .fold(f64::MIN, f64::max);
+            out.push(format!(
+                "train.eval_gate: {gate} is out of reach ({}'s returns here are at most {best}): \
+                 no early-stopping evaluation will run, so training never stops early and keeps \
+                 its last parameters; set a gate below the threshold ({})",
+                self.kind().title(),
+                self.eval.threshold
+            ));
+        }
         for (i, u) in self.variants(false, true).iter().enumerate() {
             let nearest = train
                 .iter()

@@ -68,12 +68,13 @@ impl std::fmt::Display for Range {
     }
 }
 
-/// Every parameter name of every trainable environment, once: CartPole's table, then the
-/// fields of Pendulum's that CartPole lacks (`max_steps` is both's), then Acrobot's that
-/// neither has (`dt`, `max_steps` and the starting intervals are Pendulum's names too), then
-/// the grid's. The slots of [`ParamOverrides`], which a variant's `params` fill before the
-/// config's `env.kind` says which table they belong to.
-const SLOTS: [&str; 32] = [
+/// Every parameter name of every environment, once: CartPole's table, then the fields of
+/// Pendulum's that CartPole lacks (`max_steps` is both's), then Acrobot's that neither has
+/// (`dt`, `max_steps` and the starting intervals are Pendulum's names too), then the grid's,
+/// then MountainCar's (`max_speed` and `max_steps` are Pendulum's names too). The slots of
+/// [`ParamOverrides`], which a variant's `params` fill before the config's `env.kind` says
+/// which table they belong to.
+const SLOTS: [&str; 40] = [
     "gravity",
     "masscart",
     "masspole",
@@ -94,6 +95,7 @@ const SLOTS: [&str; 32] = [
     "init_theta_high",
     "init_theta_dot_low",
     "init_theta_dot_high",
+    "torque_sign",
     "link_length_1",
     "link_length_2",
     "link_mass_1",
@@ -106,6 +108,13 @@ const SLOTS: [&str; 32] = [
     "num_cells",
     "goal_x",
     "goal_y",
+    "min_position",
+    "max_position",
+    "goal_position",
+    "goal_velocity",
+    "power",
+    "init_position_low",
+    "init_position_high",
 ];
 
 /// Every parameter name a config's `env` and a variant's `params` accept (besides `env.kind`).
@@ -113,17 +122,19 @@ pub fn param_slots() -> &'static [&'static str] {
     &SLOTS
 }
 
-/// The first trainable environment's field named like slot `i` (how a value is read).
+/// The first environment's field named like slot `i` in the order of [`SLOTS`] (how a value
+/// is read).
 fn slot_ref(i: usize) -> ParamRef {
     [
         EnvKind::CartPole,
         EnvKind::Pendulum,
         EnvKind::Acrobot,
         EnvKind::GridNavi,
+        EnvKind::MountainCarContinuous,
     ]
     .into_iter()
     .find_map(|k| k.param(SLOTS[i]))
-    .expect("every slot is a field of a trainable environment")
+    .expect("every slot is a field of an environment")
 }
 
 fn slot_of(name: &str) -> Option<usize> {
@@ -135,7 +146,7 @@ fn slot_of(name: &str) -> Option<usize> {
 /// be a [`Range`] instead, `{"masspole": {"uniform": [0.05, 0.3]}}`. The config's `env` also
 /// names the environment, `{"kind": "pendulum", "m": 0.5}` (CartPole when absent). The names
 /// are every environment's; [`ParamOverrides::check`] refuses one of another environment.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamOverrides {
     /// `env.kind` (only the config's `env` may set it).
     pub kind: Option<EnvKind>,
@@ -144,15 +155,26 @@ pub struct ParamOverrides {
     ranges: [Option<Range>; SLOTS.len()],
 }
 
+// By hand: the standard library derives `Default` for arrays of at most 32.
+impl Default for ParamOverrides {
+    fn default() -> Self {
+        ParamOverrides {
+            kind: None,
+            values: [None; SLOTS.len()],
+            ranges: [None; SLOTS.len()],
+        }
+    }
+}
+
 impl ParamOverrides {
     /// The override of `name`, if set.
     pub fn get(&self, name: &str) -> Option<f64> {
         slot_of(name).and_then(|i| self.values[i])
     }
 
-    /// Set the override of `name` (a parameter name of a trainable environment).
+    /// Set the override of `name` (a parameter name of an environment).
     pub fn set(&mut self, name: &str, value: f64) {
-        let i = slot_of(name).expect("a parameter name of a trainable environment");
+        let i = slot_of(name).expect("a parameter name of an environment");
         self.values[i] = Some(value);
     }
 
@@ -468,12 +490,14 @@ pub struct ResolvedVariant {
 impl ResolvedVariant {
     /// The largest return an episode can have: CartPole's one per step up to `max_steps` (the
     /// top of its range when it is drawn per episode); Pendulum's and Acrobot's 0 (every step
-    /// costs, Acrobot's all but a terminal one).
+    /// costs, Acrobot's all but a terminal one); MountainCar's 100 (the goal's reward, less
+    /// the force's cost).
     pub fn max_return(&self) -> f64 {
-        if let EnvParams::Pendulum(_) | EnvParams::Acrobot(_) = self.params {
-            return 0.0;
+        match self.params {
+            EnvParams::Pendulum(_) | EnvParams::Acrobot(_) => 0.0,
+            EnvParams::MountainCar(_) => 100.0,
+            EnvParams::CartPole(_) | EnvParams::GridNavi(_) => self.longest_episode(),
         }
-        self.longest_episode()
     }
 
     /// The most steps an episode can take: `max_steps`, the top of its range when it is
@@ -488,12 +512,14 @@ impl ResolvedVariant {
 
     /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`, Acrobot's
     /// `[−longest episode, 0]` (−1 per step up to a `max_steps` that may be drawn per episode),
-    /// the grid's `[−0.1, 1] × max_steps`.
+    /// MountainCar's `(−∞, 100]` (its force's cost is on the unclipped action), the grid's
+    /// `[−0.1, 1] × max_steps`.
     pub fn return_range(&self) -> (f64, f64) {
         match self.params {
             EnvParams::CartPole(_) => (0.0, self.max_return()),
             EnvParams::Pendulum(_) => (f64::NEG_INFINITY, 0.0),
             EnvParams::Acrobot(_) => (-self.longest_episode(), 0.0),
+            EnvParams::MountainCar(_) => (f64::NEG_INFINITY, 100.0),
             // −0.1 off the goal, +1 on it, every step.
             EnvParams::GridNavi(_) => (-0.1 * self.max_return(), self.max_return()),
         }

@@ -122,11 +122,21 @@ impl Scales {
             action: 2.0,
             reward: 1.0,
         };
+        // The car's position is within [−1.2, 0.6], its speed at most 0.07 per step; a step
+        // moves the position by the speed and the speed by at most `power` + 0.0025 (0.004
+        // with the defaults); the force is clipped to ±1; a step costs 0.1 a², the goal pays 100.
+        const MOUNTAIN_CAR: Scales = Scales {
+            obs: [1.0, 0.05, 1.0, 1.0, 1.0, 1.0],
+            delta: [0.05, 0.003, 1.0, 1.0, 1.0, 1.0],
+            action: 1.0,
+            reward: 10.0,
+        };
         match kind {
+            EnvKind::CartPole => &CARTPOLE,
             EnvKind::Pendulum => &PENDULUM,
             EnvKind::Acrobot => &ACROBOT,
+            EnvKind::MountainCarContinuous => &MOUNTAIN_CAR,
             EnvKind::GridNavi => &GRID,
-            _ => &CARTPOLE,
         }
     }
 }

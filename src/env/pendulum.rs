@@ -9,7 +9,10 @@
 //!
 //! One step of `dt` seconds under torque `u`, from `(θ, θ̇)`:
 //! - `u` is clipped to `±max_torque`;
-//! - `θ̇′ = clip(θ̇ + (3g/(2l) sin θ + 3/(m l²) u) dt, ±max_speed)` (a uniform rod: `I = m l²/3`);
+//! - `θ̇′ = clip(θ̇ + (3g/(2l) sin θ + s · 3/(m l²) u) dt, ±max_speed)` (a uniform rod:
+//!   `I = m l²/3`), with `s = torque_sign`: 1 is Gymnasium's pendulum, −1 a motor wired the other
+//!   way round (not a Gymnasium attribute; the one thing a feedback policy cannot adapt to
+//!   without a context, as CartPole's negative `force_mag`);
 //! - `θ′ = θ + θ̇′ dt` (semi-implicit Euler; `θ` is never wrapped, only the cost normalises it).
 //!
 //! **Float32 where Gymnasium has it.** The action arrives as a float32 array (the dtype of its
@@ -85,6 +88,8 @@ pub struct PendulumParams {
     /// Starting angular velocity interval, rad/s.
     pub init_theta_dot_low: f64,
     pub init_theta_dot_high: f64,
+    /// The motor's polarity: 1 (Gymnasium's) or −1 (the applied torque reversed).
+    pub torque_sign: f64,
 }
 
 impl Default for PendulumParams {
@@ -101,12 +106,13 @@ impl Default for PendulumParams {
             init_theta_high: std::f64::consts::PI,
             init_theta_dot_low: -1.0,
             init_theta_dot_high: 1.0,
+            torque_sign: 1.0,
         }
     }
 }
 
 /// Every field of [`PendulumParams`], in its declaration order.
-pub const PARAMS: [Param<PendulumParams>; 11] = [
+pub const PARAMS: [Param<PendulumParams>; 12] = [
     Param {
         name: "g",
         unit: "m/s²",
@@ -206,12 +212,29 @@ pub const PARAMS: [Param<PendulumParams>; 11] = [
         set: |p, v| p.init_theta_dot_high = v,
         check: finite,
     },
+    Param {
+        name: "torque_sign",
+        unit: "",
+        about: "the motor's polarity: 1 as in Gymnasium, −1 reverses the applied torque",
+        kind: ParamKind::Real,
+        get: |p| p.torque_sign,
+        set: |p, v| p.torque_sign = v,
+        check: sign,
+    },
 ];
+
+fn sign(v: f64) -> Result<(), &'static str> {
+    if v == 1.0 || v == -1.0 {
+        Ok(())
+    } else {
+        Err("must be 1 or -1")
+    }
+}
 
 impl PendulumParams {
     /// Every field passes its check in [`PARAMS`] (mass, length, `dt` and both limits finite
-    /// and positive, `g` and the starting intervals finite, `max_steps` at least 1), and each
-    /// starting interval has `low <= high`.
+    /// and positive, `g` and the starting intervals finite, `max_steps` at least 1,
+    /// `torque_sign` 1 or −1), and each starting interval has `low <= high`.
     pub fn validate(&self) -> Result<(), ParamError> {
         check_fields(&PARAMS, self)?;
         ordered(
@@ -297,7 +320,8 @@ impl Pendulum {
         let cost = pow2(angle_normalize(theta)) + 0.1 * pow2(theta_dot) + f64::from(torque_cost);
 
         let gravity = 3.0 * p.g / (2.0 * p.l) * theta.sin();
-        let drive = (3.0 / (p.m * pow2(p.l))) as f32 * u; // a float32 product, widened below
+        // A float32 product, widened below; the sign (±1) changes no bit but the sign bit.
+        let drive = (3.0 / (p.m * pow2(p.l))) as f32 * u * p.torque_sign as f32;
         let theta_dot = clip(
             theta_dot + (gravity + f64::from(drive)) * p.dt,
             -p.max_speed,
@@ -367,6 +391,8 @@ mod tests {
             ("g", f64::NAN),
             ("max_steps", 0.0),
             ("init_theta_high", f64::INFINITY),
+            ("torque_sign", 0.0),
+            ("torque_sign", 0.5),
         ] {
             let mut p = PendulumParams::default();
             (super::super::table::find(&PARAMS, field).unwrap().set)(&mut p, value);
@@ -381,6 +407,47 @@ mod tests {
         let err = Pendulum::new(p).unwrap_err();
         assert_eq!(err.field, "init_theta_low");
         assert!(err.to_string().contains("init_theta_high"), "{err}");
+    }
+
+    /// A reversed motor under `u` is Gymnasium's pendulum under `−u`, bit for bit (the clip
+    /// and the cost are symmetric): the sign reaches the dynamics and nothing else.
+    #[test]
+    fn a_reversed_motor_is_the_opposite_torque() {
+        let reversed = PendulumParams {
+            torque_sign: -1.0,
+            m: 0.7,
+            l: 1.3,
+            ..Default::default()
+        };
+        let forward = PendulumParams {
+            torque_sign: 1.0,
+            ..reversed
+        };
+        let (mut a, mut b) = (
+            Pendulum::new(reversed).unwrap(),
+            Pendulum::new(forward).unwrap(),
+        );
+        a.set_state([2.9, 0.4]);
+        b.set_state([2.9, 0.4]);
+        for u in [1.7, -0.3, 2.5, -4.0, 0.123456789] {
+            let (sa, sb) = (a.step(u), b.step(-u));
+            assert_eq!(a.state().map(f64::to_bits), b.state().map(f64::to_bits));
+            assert_eq!(sa.reward.to_bits(), sb.reward.to_bits());
+        }
+        let mut c = Pendulum::new(forward).unwrap();
+        c.set_state([2.9, 0.4]);
+        c.step(1.7);
+        assert_ne!(
+            c.state(),
+            Pendulum::new(reversed)
+                .map(|mut r| {
+                    r.set_state([2.9, 0.4]);
+                    r.step(1.7);
+                    r.state()
+                })
+                .unwrap(),
+            "the sign changes the step"
+        );
     }
 
     /// One step of the equations written out (in float64: a torque exact in float32 and a

@@ -1,8 +1,7 @@
 //! The environments training can run behind one interface: a kind's parameters
 //! ([`EnvParams`], one enum over the parameter structs), a field of them by table row
 //! ([`ParamRef`]), one instance ([`World`]) with `reset` and `step`, and the action space.
-//! CartPole, Pendulum, Acrobot and the grid navigation; MountainCar is simulated only
-//! ([`super::simulate`]).
+//! CartPole, Pendulum, Acrobot, MountainCarContinuous and the grid navigation.
 //!
 //! Observations travel in a fixed-size array of [`MAX_OBS`] numbers (no allocation per step),
 //! of which a kind's first [`EnvKind::obs_dim`] are its observation; the rest are 0.
@@ -12,6 +11,7 @@ use rand::Rng;
 use super::acrobot::{self, Acrobot, AcrobotParams};
 use super::grid_navi::{self, GridNavi, GridNaviParams};
 use super::kind::EnvKind;
+use super::mountain_car::{self, MountainCar, MountainCarParams};
 use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
 use super::pendulum::{self, Pendulum, PendulumParams};
 use super::{Action, CartPole};
@@ -87,14 +87,6 @@ impl ActionSpace {
 }
 
 impl EnvKind {
-    /// Whether training (`env.kind`) can run this kind yet.
-    pub fn trainable(self) -> bool {
-        matches!(
-            self,
-            EnvKind::CartPole | EnvKind::Pendulum | EnvKind::Acrobot | EnvKind::GridNavi
-        )
-    }
-
     /// The policy head's outputs per row: one logit per discrete action, or one Gaussian
     /// mean per action dimension.
     pub fn action_outputs(self) -> usize {
@@ -127,7 +119,7 @@ impl EnvKind {
             EnvKind::CartPole => PARAMS.len(),
             EnvKind::Pendulum => pendulum::PARAMS.len(),
             EnvKind::Acrobot => super::acrobot::PARAMS.len(),
-            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS.len(),
+            EnvKind::MountainCarContinuous => mountain_car::PARAMS.len(),
             EnvKind::GridNavi => grid_navi::PARAMS.len(),
         }
     }
@@ -166,7 +158,7 @@ impl ParamRef {
             EnvKind::CartPole => PARAMS[self.row].name,
             EnvKind::Pendulum => pendulum::PARAMS[self.row].name,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].name,
-            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].name,
+            EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].name,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].name,
         }
     }
@@ -176,7 +168,7 @@ impl ParamRef {
             EnvKind::CartPole => PARAMS[self.row].unit,
             EnvKind::Pendulum => pendulum::PARAMS[self.row].unit,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].unit,
-            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].unit,
+            EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].unit,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].unit,
         }
     }
@@ -186,7 +178,7 @@ impl ParamRef {
             EnvKind::CartPole => PARAMS[self.row].kind,
             EnvKind::Pendulum => pendulum::PARAMS[self.row].kind,
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].kind,
-            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].kind,
+            EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].kind,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].kind,
         }
     }
@@ -197,7 +189,7 @@ impl ParamRef {
             EnvKind::CartPole => (PARAMS[self.row].check)(v),
             EnvKind::Pendulum => (pendulum::PARAMS[self.row].check)(v),
             EnvKind::Acrobot => (super::acrobot::PARAMS[self.row].check)(v),
-            EnvKind::MountainCarContinuous => (super::mountain_car::PARAMS[self.row].check)(v),
+            EnvKind::MountainCarContinuous => (mountain_car::PARAMS[self.row].check)(v),
             EnvKind::GridNavi => (grid_navi::PARAMS[self.row].check)(v),
         }
     }
@@ -208,7 +200,7 @@ impl ParamRef {
             EnvKind::CartPole => PARAMS[self.row].parse(text),
             EnvKind::Pendulum => pendulum::PARAMS[self.row].parse(text),
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].parse(text),
-            EnvKind::MountainCarContinuous => super::mountain_car::PARAMS[self.row].parse(text),
+            EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].parse(text),
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].parse(text),
         }
     }
@@ -219,6 +211,7 @@ impl ParamRef {
             EnvParams::CartPole(c) => (PARAMS[self.row].get)(c),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].get)(q),
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].get)(q),
+            EnvParams::MountainCar(q) => (mountain_car::PARAMS[self.row].get)(q),
             EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].get)(q),
         }
     }
@@ -228,6 +221,7 @@ impl ParamRef {
             EnvParams::CartPole(c) => (PARAMS[self.row].set)(c, v),
             EnvParams::Pendulum(q) => (pendulum::PARAMS[self.row].set)(q, v),
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].set)(q, v),
+            EnvParams::MountainCar(q) => (mountain_car::PARAMS[self.row].set)(q, v),
             EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].set)(q, v),
         }
     }
@@ -250,6 +244,7 @@ pub enum EnvParams {
     CartPole(CartPoleParams),
     Pendulum(PendulumParams),
     Acrobot(AcrobotParams),
+    MountainCar(MountainCarParams),
     GridNavi(GridNaviParams),
 }
 
@@ -271,8 +266,9 @@ impl EnvParams {
         match kind {
             EnvKind::Pendulum => EnvParams::Pendulum(PendulumParams::default()),
             EnvKind::Acrobot => EnvParams::Acrobot(AcrobotParams::default()),
+            EnvKind::MountainCarContinuous => EnvParams::MountainCar(MountainCarParams::default()),
             EnvKind::GridNavi => EnvParams::GridNavi(GridNaviParams::default()),
-            _ => EnvParams::CartPole(CartPoleParams::default()),
+            EnvKind::CartPole => EnvParams::CartPole(CartPoleParams::default()),
         }
     }
 
@@ -281,6 +277,7 @@ impl EnvParams {
             EnvParams::CartPole(_) => EnvKind::CartPole,
             EnvParams::Pendulum(_) => EnvKind::Pendulum,
             EnvParams::Acrobot(_) => EnvKind::Acrobot,
+            EnvParams::MountainCar(_) => EnvKind::MountainCarContinuous,
             EnvParams::GridNavi(_) => EnvKind::GridNavi,
         }
     }
@@ -300,6 +297,7 @@ impl EnvParams {
             EnvParams::CartPole(p) => p.validate(),
             EnvParams::Pendulum(p) => p.validate(),
             EnvParams::Acrobot(p) => p.validate(),
+            EnvParams::MountainCar(p) => p.validate(),
             EnvParams::GridNavi(p) => p.validate(),
         }
     }
@@ -310,6 +308,7 @@ impl EnvParams {
             EnvParams::CartPole(p) => p.max_steps,
             EnvParams::Pendulum(p) => p.max_steps,
             EnvParams::Acrobot(p) => p.max_steps,
+            EnvParams::MountainCar(p) => p.max_steps,
             EnvParams::GridNavi(p) => p.max_steps,
         }
     }
@@ -320,6 +319,8 @@ impl EnvParams {
             EnvParams::CartPole(_) => ActionSpace::Discrete(2),
             EnvParams::Pendulum(p) => ActionSpace::Continuous { high: p.max_torque },
             EnvParams::Acrobot(_) => ActionSpace::Discrete(3),
+            // Gymnasium's Box(-1, 1): the force is clipped to it.
+            EnvParams::MountainCar(_) => ActionSpace::Continuous { high: 1.0 },
             EnvParams::GridNavi(_) => ActionSpace::Discrete(5),
         }
     }
@@ -331,6 +332,7 @@ pub enum World {
     CartPole(CartPole),
     Pendulum(Pendulum),
     Acrobot(Acrobot),
+    MountainCar(MountainCar),
     GridNavi(GridNavi),
 }
 
@@ -344,6 +346,7 @@ impl World {
             EnvParams::CartPole(p) => World::CartPole(CartPole::new(p)?),
             EnvParams::Pendulum(p) => World::Pendulum(Pendulum::new(p)?),
             EnvParams::Acrobot(p) => World::Acrobot(Acrobot::new(p)?),
+            EnvParams::MountainCar(p) => World::MountainCar(MountainCar::new(p)?),
             EnvParams::GridNavi(p) => World::GridNavi(GridNavi::new(p)?),
         })
     }
@@ -353,6 +356,7 @@ impl World {
             World::CartPole(e) => EnvParams::CartPole(*e.params()),
             World::Pendulum(e) => EnvParams::Pendulum(*e.params()),
             World::Acrobot(e) => EnvParams::Acrobot(*e.params()),
+            World::MountainCar(e) => EnvParams::MountainCar(*e.params()),
             World::GridNavi(e) => EnvParams::GridNavi(*e.params()),
         }
     }
@@ -362,6 +366,7 @@ impl World {
             World::CartPole(_) => EnvKind::CartPole,
             World::Pendulum(_) => EnvKind::Pendulum,
             World::Acrobot(_) => EnvKind::Acrobot,
+            World::MountainCar(_) => EnvKind::MountainCarContinuous,
             World::GridNavi(_) => EnvKind::GridNavi,
         }
     }
@@ -372,6 +377,7 @@ impl World {
             World::CartPole(e) => pad(e.reset(rng)),
             World::Pendulum(e) => pad(e.reset(rng)),
             World::Acrobot(e) => e.reset(rng),
+            World::MountainCar(e) => pad(e.reset(rng)),
             World::GridNavi(e) => pad(e.reset()),
         }
     }
@@ -391,6 +397,15 @@ impl World {
                 }
             }
             (World::Pendulum(e), Act::Continuous(u)) => {
+                let s = e.step(u);
+                WorldStep {
+                    obs: pad(s.obs),
+                    reward: s.reward,
+                    terminated: s.terminated,
+                    truncated: s.truncated,
+                }
+            }
+            (World::MountainCar(e), Act::Continuous(u)) => {
                 let s = e.step(u);
                 WorldStep {
                     obs: pad(s.obs),
@@ -479,6 +494,28 @@ mod tests {
             );
         }
         assert_eq!(w.params().action_space(), ActionSpace::Discrete(3));
+        let mp = MountainCarParams {
+            power: 0.004,
+            ..MountainCarParams::default()
+        };
+        let mut w = World::new(EnvParams::MountainCar(mp)).unwrap();
+        let mut e = MountainCar::new(mp).unwrap();
+        let o = w.reset(&mut r1);
+        assert_eq!(&o[..2], &e.reset(&mut r2)[..]);
+        assert_eq!(o[2..], [0.0; MAX_OBS - 2]);
+        for u in [1.0, 0.3, -2.5, 1.0] {
+            let (a, b) = (w.step(Act::Continuous(u)), e.step(u));
+            assert_eq!(&a.obs[..2], &b.obs[..]);
+            assert_eq!(
+                (a.reward, a.terminated, a.truncated),
+                (b.reward, b.terminated, b.truncated)
+            );
+        }
+        assert_eq!(
+            w.params().action_space(),
+            ActionSpace::Continuous { high: 1.0 }
+        );
+        assert_eq!(w.kind(), EnvKind::MountainCarContinuous);
         // Acrobot's action as a number is its torque.
         let torques = [0, 1, 2].map(|i| Act::Discrete(i).value(EnvKind::Acrobot));
         assert_eq!(torques, [-1.0, 0.0, 1.0]);

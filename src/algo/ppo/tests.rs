@@ -275,6 +275,28 @@ fn ppo_loss_gradcheck_three_action_head() {
     check_ppo_loss(config);
 }
 
+/// PPO's whole loss on MountainCar (the Gaussian head on a force bounded by 1, the car's
+/// scales), into the set encoder on signed features, as `configs/mountain-car-power.json`.
+#[test]
+fn ppo_loss_gradcheck_mountain_car() {
+    let mut config = Config::from_json(
+        r#"{"env": {"kind": "mountain-car-continuous", "max_steps": 12},
+            "train_variants": [
+              {"name": "weak", "params": {"power": 0.001}},
+              {"name": "strong", "params": {"power": {"uniform": [0.003, 0.004]}}}],
+            "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                      "policy_hidden": [6, 4], "encoder_head_init": 1.0, "encoder": "set",
+                      "probe_features": "signed"},
+            "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
+                      "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+            "eval": {"threshold": 90}}"#,
+    )
+    .unwrap();
+    config.name = "test".into();
+    config.validate().unwrap();
+    check_ppo_loss(config);
+}
+
 /// PPO's terms are sums over each episode's steps averaged over the minibatch's `B`
 /// episodes (REINFORCE's scale, module docs step 3), not means over its `n` rows. At ratio 1
 /// (the first epoch's first minibatch: nothing clipped) the surrogate's gradient is
