@@ -274,12 +274,46 @@ mod tests {
             .warnings()
             .is_empty());
         // The shipped configs draw none.
-        for f in ["light-medium-heavy", "reversed", "wide", "randomized"] {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("configs")
-                .join(format!("{f}.json"));
-            assert!(Config::load(&path).unwrap().warnings().is_empty(), "{f}");
+        let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        for e in std::fs::read_dir(shipped).unwrap() {
+            let path = e.unwrap().path();
+            let w = Config::load(&path).unwrap().warnings();
+            assert!(w.is_empty(), "{}: {w:?}", path.display());
         }
+    }
+
+    /// A gate above every return the training variants can have is warned about (no
+    /// early-stopping evaluation would run); MountainCar's 100 counts as out of reach.
+    #[test]
+    fn an_unreachable_eval_gate_is_warned_about() {
+        let warned = |json: &str| {
+            let w = Config::from_json(json).unwrap().warnings();
+            w.iter().any(|w| w.starts_with("train.eval_gate: "))
+        };
+        let pendulum = |gate: &str| {
+            format!(
+                r#"{{"env": {{"kind": "pendulum"}}, "train_variants": [{{"name": "a"}}],
+                     "train": {{{gate}}}, "eval": {{"threshold": -150}}}}"#
+            )
+        };
+        assert!(warned(&pendulum("")), "the default gate, 100, on Pendulum");
+        assert!(!warned(&pendulum(r#""eval_gate": -400"#)));
+        assert!(!warned(&pendulum(r#""eval_gate": 0"#)), "0 is reachable");
+        let car = |gate: f64| {
+            format!(
+                r#"{{"env": {{"kind": "mountain-car-continuous"}}, "train_variants": [{{"name": "a"}}],
+                     "train": {{"eval_gate": {gate}}}, "eval": {{"threshold": 90}}}}"#
+            )
+        };
+        assert!(warned(&car(100.0)));
+        assert!(!warned(&car(99.0)));
+        assert!(
+            !warned(MINIMAL),
+            "CartPole's 200 steps reach the default gate"
+        );
+        let short = r#"{"env": {"max_steps": 50}, "train_variants": [{"name": "a"}],
+                        "eval": {"threshold": 45}}"#;
+        assert!(warned(short), "50 steps never reach a gate of 100");
     }
 
     #[test]
