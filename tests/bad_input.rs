@@ -485,7 +485,7 @@ fn cases() -> Vec<(String, &'static str)> {
         ),
         (
             r#"{"env": {"kind": "mountain-car-continuous"}, "train_variants": [{"name": "a"}], "eval": {"threshold": 100}}"#.into(),
-            "eval.threshold: 100 can never be reached: MountainCar's returns are below 100",
+            "eval.threshold: 100 can never be reached: MountainCar's returns are at most 100",
         ),
         (
             r#"{"env": {"kind": "mountain-car-continuous"}, "train_variants": [{"name": "a", "params": {"power": -0.001}}], "eval": {"threshold": 90}}"#.into(),

@@ -570,6 +570,44 @@ fn statistics_are_named_and_withheld_when_unsupported() {
         table.contains("no seed solved") && !table.contains("NaN"),
         "{table}"
     );
+    // An ad-hoc variant of a multi-seed run: each seed's mean is its own run's, on its trials.
+    let json = |args: &[&str]| -> serde_json::Value {
+        serde_json::from_slice(&ok(d, args).stdout).unwrap()
+    };
+    let v = "masspole=0.3,length=0.7";
+    let all = json(&[
+        "eval",
+        "--run",
+        "one",
+        "--variant",
+        v,
+        "--trials",
+        "3",
+        "--json",
+    ]);
+    let row = &all["results"][0];
+    assert_eq!(
+        (row["variant"].as_str(), row["split"].as_str()),
+        (Some(v), Some("custom"))
+    );
+    assert_eq!(
+        all["results"].as_array().unwrap().len(),
+        1,
+        "the ad-hoc variant alone"
+    );
+    for (i, seed) in ["one/seed-0", "one/seed-1"].into_iter().enumerate() {
+        let own = json(&[
+            "eval",
+            "--run",
+            seed,
+            "--variant",
+            v,
+            "--trials",
+            "3",
+            "--json",
+        ]);
+        assert_eq!(row["seed_means"][i], own["results"][0]["mean"], "{seed}");
+    }
     let o = metarl(d, &["ablate", "--run", "one/seed-0", "--trials", "2"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(

@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
     name = "metarl",
     version = crate::run::info::LONG_VERSION,
     about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
-    long_about = "Context-based meta-RL on CartPole, Pendulum and Acrobot with hidden physics, \
+    long_about = "Context-based meta-RL on CartPole, Pendulum, Acrobot and MountainCar with hidden physics, \
         and on VariBAD's grid navigation with a hidden goal.\n\n\
         Each episode starts with a 15-step probe rollout; an encoder turns it into a context \
         vector z, and an MLP policy acts on the state and z (concatenated, or through FiLM). \
@@ -129,12 +129,13 @@ pub struct CompareArgs {
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// The environment: cartpole, pendulum (Gymnasium's Pendulum-v1), acrobot (Acrobot-v1) or
-    /// mountain-car-continuous (MountainCarContinuous-v0).
+    /// The environment: cartpole, pendulum (Gymnasium's Pendulum-v1), acrobot (Acrobot-v1),
+    /// mountain-car-continuous (MountainCarContinuous-v0) or grid-navi (VariBAD's GridNavi).
     #[arg(long, value_name = "KIND")]
     pub env: String,
     /// Set a parameter, named as Gymnasium's attribute in lower case (`m=0.5`,
-    /// `link_mass_2=1.5`, `power=0.001`, `max_steps=50`; repeatable). The others keep their
+    /// `link_mass_2=1.5`, `power=0.001`, `max_steps=50`; repeatable; Pendulum's `torque_sign`
+    /// is metarl's own). The others keep their
     /// defaults: Gymnasium's, and for cartpole metarl's (Gymnasium's physics, 200 steps).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     pub params: Vec<String>,
@@ -303,8 +304,9 @@ pub struct EvalArgs {
     /// Evaluate the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
-    /// An ad-hoc variant of a single-seed run, e.g. `masspole=0.15,length=0.55` or Pendulum's
-    /// `m=0.3,l=0.6` (repeatable; any parameter of the run's env.kind, each at most once).
+    /// An ad-hoc variant, e.g. `masspole=0.15,length=0.55` or Pendulum's `m=0.3,l=0.6`
+    /// (repeatable; any parameter of the run's env.kind, each at most once; on a multi-seed run
+    /// every seed is evaluated on it). Alone unless --train or --unseen is given too.
     #[arg(long = "variant", value_name = "KEY=VALUE,...")]
     pub variants: Vec<String>,
     /// Also evaluate a pole-mass × half-length grid (sweep.csv + sweep.svg).

@@ -56,8 +56,9 @@ impl EvalConfig {
         if let EnvParams::MountainCar(_) = base {
             if th >= 100.0 {
                 return Err(format!(
-                    "eval.threshold: {th} can never be reached: MountainCar's returns are below \
-                     100 (the goal pays 100, every step's force costs 0.1 a²); Gymnasium's is 90"
+                    "eval.threshold: {th} can never be reached: MountainCar's returns are at \
+                     most 100 (the goal pays 100, every step's force costs 0.1 a²) and solving \
+                     needs a mean above the threshold; Gymnasium's is 90"
                 ));
             }
             return Ok(());

@@ -266,8 +266,12 @@ pub fn fields() -> Vec<Field> {
         let default = format!("{}", (p.get)(&car));
         if let Some(f) = out.iter_mut().find(|f| f.path == format!("env.{}", p.name)) {
             // `max_speed`, `max_steps`: Pendulum's names, MountainCar's defaults.
+            let what = match p.name {
+                "max_steps" => String::new(),
+                _ => format!(", {} [{}]", p.about, p.unit),
+            };
             f.meaning
-                .push_str(&format!("; MountainCar: {default} by default"));
+                .push_str(&format!("; MountainCar: {default} by default{what}"));
             continue;
         }
         out.push(Field {

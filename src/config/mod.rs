@@ -314,6 +314,16 @@ mod tests {
         let short = r#"{"env": {"max_steps": 50}, "train_variants": [{"name": "a"}],
                         "eval": {"threshold": 45}}"#;
         assert!(warned(short), "50 steps never reach a gate of 100");
+        // An evaluation needs every variant's batch to reach the gate: one short one is enough.
+        let mixed = r#"{"train_variants": [{"name": "long"},
+                                          {"name": "short", "params": {"max_steps": 50}}],
+                        "eval": {"threshold": 45}}"#;
+        let w = Config::from_json(mixed).unwrap().warnings();
+        assert!(
+            w.iter()
+                .any(|w| w.contains("out of reach for training variant `short`")),
+            "{w:?}"
+        );
     }
 
     #[test]

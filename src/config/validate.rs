@@ -285,26 +285,25 @@ impl Config {
 
     /// What is accepted but likely a mistake, one sentence each: an unseen variant within
     /// [`NEAR_RELATIVE`] of a training variant in every parameter (it tests nothing unseen);
-    /// an early-stopping gate no batch can reach (no evaluation would ever run).
+    /// an early-stopping gate that some training variant's batch mean can never reach (an
+    /// evaluation runs only when every variant's reaches it: none would ever run).
     pub fn warnings(&self) -> Vec<String> {
         let train = self.variants(true, false);
         let mut out = Vec::new();
         let gate = self.train.eval_gate;
-        // MountainCar's 100 is the goal's pay before any force's cost: out of reach too.
-        let reachable = |v: &ResolvedVariant| match v.params {
-            EnvParams::MountainCar(_) => gate < v.max_return(),
-            _ => gate <= v.max_return(),
+        // MountainCar's 100 is paid only to a car that reaches the goal without any force.
+        let out_of_reach = |v: &&ResolvedVariant| match v.params {
+            EnvParams::MountainCar(_) => gate >= v.max_return(),
+            _ => gate > v.max_return(),
         };
-        if !train.iter().any(reachable) {
-            let best = train
-                .iter()
-                .map(|v| v.max_return())
-                .fold(f64::MIN, f64::max);
+        if let Some(v) = train.iter().find(out_of_reach) {
             out.push(format!(
-                "train.eval_gate: {gate} is out of reach ({}'s returns here are at most {best}): \
-                 no early-stopping evaluation will run, so training never stops early and keeps \
-                 its last parameters; set a gate below the threshold ({})",
-                self.kind().title(),
+                "train.eval_gate: {gate} is out of reach for training variant `{}` (its \
+                 returns are at most {}): no early-stopping evaluation will run, so training \
+                 never stops early and keeps its last parameters; set a gate below the \
+                 threshold ({})",
+                v.name,
+                v.max_return(),
                 self.eval.threshold
             ));
         }

@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use super::compare::{compare, Report, Side, NORMALISATION};
-use super::study::{verdict_sentence, CI_PERCENT, EQUIVALENCE_MARGIN};
+use super::study::{verdict_sentence, CI_PERCENT};
 use crate::error::Result;
 use crate::stats::rliable::{Bootstrap, Interval};
 use crate::stats::Difference;
@@ -117,7 +117,8 @@ impl VaryReport {
             contexts: h.contexts,
             trials: h.trials,
             ci_percent: CI_PERCENT,
-            equivalence_margin: EQUIVALENCE_MARGIN,
+            // Every comparison's margin is the study config's world's (the same world).
+            equivalence_margin: comparisons[0].equivalence_margin,
             normalisation: NORMALISATION.into(),
             summary,
             comparisons,

@@ -8,7 +8,7 @@ use super::schema::{
 };
 use super::side::{Arm, Side, VariantScores};
 use crate::error::{Error, Result};
-use crate::report::study::{verdict, verdict_sentence, EQUIVALENCE_MARGIN};
+use crate::report::study::{equivalence_margin, verdict, verdict_sentence};
 use crate::run::seeds::seeds_text;
 use crate::stats::rliable::Bootstrap;
 use crate::stats::{paired_difference, welch_difference, Difference, OverSeeds};
@@ -75,11 +75,16 @@ pub fn compare(a: &Side, b: &Side, bootstrap: Bootstrap) -> Result<Report> {
             run_label(pairs[0].1)
         ),
     };
+    // The study's margin for the worlds compared (the widest, if the two differ).
+    let margin = pairs
+        .iter()
+        .flat_map(|(x, y)| [equivalence_margin(&x.config), equivalence_margin(&y.config)])
+        .fold(0.0, f64::max);
     let mut modes = Vec::new();
     let mut rows = Vec::new();
     let mut aggregates = Vec::new();
     for (x, y) in &pairs {
-        let (info, r, g) = compare_arms(x, y, bootstrap);
+        let (info, r, g) = compare_arms(x, y, bootstrap, margin);
         modes.push(info);
         rows.extend(r);
         aggregates.extend(g);
@@ -91,7 +96,7 @@ pub fn compare(a: &Side, b: &Side, bootstrap: Bootstrap) -> Result<Report> {
         pairing,
         differing_settings: settings_differences(pairs[0].0, pairs[0].1, a, b),
         ci_percent: crate::report::study::CI_PERCENT,
-        equivalence_margin: EQUIVALENCE_MARGIN,
+        equivalence_margin: margin,
         normalisation: NORMALISATION.into(),
         bootstrap: BootstrapInfo {
             resamples: bootstrap.resamples,
@@ -186,7 +191,12 @@ fn aligned(a: &Arm, b: &Arm, values: &[f64], paired: bool) -> Vec<f64> {
         .collect()
 }
 
-fn compare_arms(a: &Arm, b: &Arm, bootstrap: Bootstrap) -> (ModeInfo, Vec<Row>, Vec<AggregateRow>) {
+fn compare_arms(
+    a: &Arm,
+    b: &Arm,
+    bootstrap: Bootstrap,
+    margin: f64,
+) -> (ModeInfo, Vec<Row>, Vec<AggregateRow>) {
     let (paired, why) = pairing(a, b);
     let test = if paired { "paired" } else { "welch" };
     let matched: Vec<(&VariantScores, &VariantScores)> = a
@@ -226,7 +236,7 @@ fn compare_arms(a: &Arm, b: &Arm, bootstrap: Bootstrap) -> (ModeInfo, Vec<Row>, 
             welch_difference(va, &vb)
         }?;
         let (oa, ob) = (OverSeeds::of(va)?, OverSeeds::of(&vb)?);
-        let mut r = row_of(a, b, scope, name, split, test, &oa, &ob, d);
+        let mut r = row_of(a, b, scope, name, split, test, &oa, &ob, d, margin);
         r.a_seed_means = va.to_vec();
         r.b_seed_means = vb;
         Some(r)
@@ -298,6 +308,7 @@ fn row_of(
     oa: &OverSeeds,
     ob: &OverSeeds,
     d: Difference,
+    margin: f64,
 ) -> Row {
     Row {
         mode_a: a.mode.clone(),
@@ -319,7 +330,7 @@ fn row_of(
         df: d.df,
         detectable: d.detectable(),
         verdict: verdict(&d).into(),
-        statement: verdict_sentence(&d, "A", "B", None, EQUIVALENCE_MARGIN),
+        statement: verdict_sentence(&d, "A", "B", None, margin),
         a_seed_means: Vec::new(),
         b_seed_means: Vec::new(),
     }

@@ -118,8 +118,9 @@ impl Study {
 /// The half-width under which a difference covering 0 reads "does as well": 2.5% of the span
 /// of returns a training episode can have (CartPole's 200-step cap: 5; Acrobot's −500 to 0:
 /// 12.5; the grid's −1.5 to 15: 0.41); [`EQUIVALENCE_MARGIN`] where returns are unbounded
-/// below (Pendulum's costs), the CartPole-sized 5, which only makes "does as well" rarer there.
-fn equivalence_margin(config: &Config) -> f64 {
+/// below (Pendulum's costs, MountainCar's force cost on an unclipped action), the CartPole-sized
+/// 5, which only makes "does as well" rarer there.
+pub fn equivalence_margin(config: &Config) -> f64 {
     config
         .variants(true, false)
         .iter()

@@ -13,7 +13,7 @@ mod markdown;
 mod schema;
 mod sweep;
 
-pub use build::{ModeInput, StudyHeader};
+pub use build::{equivalence_margin, ModeInput, StudyHeader};
 pub use files::{finished_study, save_study};
 pub use markdown::{render, verdict, verdict_sentence};
 pub use schema::*;

@@ -284,13 +284,23 @@ fn eval_seeds(
     coverage: Option<seeds::Coverage>,
     obs: &dyn Observer,
 ) -> Result<()> {
-    if args.sweep || !args.variants.is_empty() {
+    if args.sweep {
         return Err(Error::Usage(
-            "--sweep and --variant work on a single-seed run; pass --run DIR/seed-N".into(),
+            "--sweep works on a single-seed run; pass --run DIR/seed-N".into(),
         ));
     }
-    let (t, u) = splits(args.train, args.unseen);
-    let pick = move |c: &crate::config::Config| (c.variants(t, u), Vec::new());
+    // Ad-hoc variants as on a single seed: alone, unless --train or --unseen asks for more.
+    let custom = custom_variants(&parse_variants(&args.variants)?, &config.base_params())?;
+    let (t, u) = if custom.is_empty() {
+        splits(args.train, args.unseen)
+    } else {
+        (args.train, args.unseen)
+    };
+    let pick = move |c: &crate::config::Config| {
+        let mut v = c.variants(t, u);
+        v.extend(custom.iter().cloned());
+        (v, Vec::new())
+    };
     let sel = seeds::Selection {
         kind: "eval",
         contexts: &[ContextMode::Learned],

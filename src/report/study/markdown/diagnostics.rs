@@ -136,8 +136,8 @@ pub(super) fn sweep_section(s: &Study, out: &mut String) {
         out.push_str(&format!(
             "## Sweep\n\n\
              None: the sweep is over CartPole's pole mass and half-length, and this config's \
-             `env.kind` is \"{}\". Evaluate other values of its hidden parameters seed by seed: \
-             `metarl eval --run DIR/<mode>/seed-N --variant NAME=VALUE,…`.\n\n",
+             `env.kind` is \"{}\". Evaluate other values of its hidden parameters over a \
+             mode's seeds: `metarl eval --run DIR/<mode> --variant NAME=VALUE,…`.\n\n",
             s.env_kind
         ));
         return;
