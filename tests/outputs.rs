@@ -570,6 +570,44 @@ fn statistics_are_named_and_withheld_when_unsupported() {
         table.contains("no seed solved") && !table.contains("NaN"),
         "{table}"
     );
+    // No column can be above a threshold of 200 (the cap): no note.
+    let o = ok(
+        d,
+        &[
+            "train",
+            "--config",
+            single.to_str().unwrap(),
+            "--seeds",
+            "0..2",
+            "--out",
+            "top",
+            "--set",
+            "eval.threshold=200",
+        ],
+    );
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(!table.contains("solve_streak"), "{table}");
+    // Unsolved (the default gate, 100, is never reached in 12 episodes) yet above a threshold
+    // of 5: the table says why.
+    let o = ok(
+        d,
+        &[
+            "train",
+            "--config",
+            single.to_str().unwrap(),
+            "--seeds",
+            "0..2",
+            "--out",
+            "low",
+            "--set",
+            "eval.threshold=5",
+        ],
+    );
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("no seed solved") && table.contains("train.solve_streak = 2 times"),
+        "{table}"
+    );
     // An ad-hoc variant of a multi-seed run: each seed's mean is its own run's, on its trials.
     let json = |args: &[&str]| -> serde_json::Value {
         serde_json::from_slice(&ok(d, args).stdout).unwrap()

@@ -142,12 +142,14 @@ pub struct SimulateArgs {
     /// The internal state to start from, a JSON array in the order of Gymnasium's
     /// `env.unwrapped.state`: cartpole [x, x_dot, theta, theta_dot], pendulum [theta,
     /// theta_dot], acrobot [theta1, theta2, theta1_dot, theta2_dot], mountain-car-continuous
-    /// [position, velocity] (rounded to float32, the dtype of Gymnasium's state after a step).
+    /// [position, velocity] (rounded to float32, the dtype of Gymnasium's state after a step),
+    /// grid-navi [x, y] (cells).
     #[arg(long, value_name = "JSON")]
     pub state: String,
     /// One action per step, a JSON array or @FILE holding one: 0 or 1 for cartpole, 0, 1 or 2
-    /// for acrobot (torque −1, 0, +1), a number for pendulum (torque, N·m) and
-    /// mountain-car-continuous (force); numbers out of range are clipped as in Gymnasium.
+    /// for acrobot (torque −1, 0, +1), 0 to 4 for grid-navi (stay, up, right, down, left), a
+    /// number for pendulum (torque, N·m) and mountain-car-continuous (force); numbers out of
+    /// range are clipped as in Gymnasium.
     #[arg(long, value_name = "JSON|@FILE")]
     pub actions: String,
 }

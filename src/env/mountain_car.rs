@@ -74,7 +74,7 @@ pub struct MountainCarParams {
     pub goal_position: f64,
     /// Least velocity at the goal, m per step (Gymnasium's default 0: any forward speed).
     pub goal_velocity: f64,
-    /// Velocity gained per step per unit of force, m per step.
+    /// Velocity gained per step per unit of force, m per step per step.
     pub power: f64,
     /// Steps after which the episode is truncated.
     pub max_steps: u32,
@@ -148,7 +148,7 @@ pub const PARAMS: [Param<MountainCarParams>; 9] = [
     },
     Param {
         name: "power",
-        unit: "m/step",
+        unit: "m/step²",
         about: "velocity gained per step at full force",
         kind: ParamKind::Real,
         get: |p| p.power,

@@ -449,10 +449,15 @@ pub fn seeds_summary_text(summary: &SeedsSummary) -> String {
     }
     if !summary.context_r2.is_empty() {
         out.push_str("context quality over seeds (R² of a linear probe z → parameter):\n");
+        let width = summary
+            .context_r2
+            .iter()
+            .map(|r| r.param.len())
+            .fold(10, usize::max);
         for r in &summary.context_r2 {
             let o = |v: &Option<OverSeeds>| v.as_ref().map_or_else(|| "n/a".into(), |o| show(o, 3));
             out.push_str(&format!(
-                "  {:<10} train (in-sample) {}, unseen {}\n",
+                "  {:<width$} train (in-sample) {}, unseen {}\n",
                 r.param,
                 o(&r.train_in_sample),
                 o(&r.unseen)

@@ -190,6 +190,24 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
         }
         _ => " · no seed solved, so no time to solve".into(),
     };
+    // A column above the threshold beside "no" reads as a bug without the rule.
+    let above_unsolved = rows.iter().any(|r| {
+        !r.summary.solved
+            && config
+                .train_variants
+                .iter()
+                .all(|v| greedy_of(r.summary, &v.name).is_some_and(|m| m > config.eval.threshold))
+    });
+    let rule = if above_unsolved {
+        format!(
+            "(a seed solves when its early-stopping evaluations pass train.solve_streak = {} \
+             times in a row during training; an unsolved seed's columns, its final parameters' \
+             fresh trials, can still be above eval.threshold {})\n",
+            config.train.solve_streak, config.eval.threshold
+        )
+    } else {
+        String::new()
+    };
     let per_episode = match rows.first().map_or(1, |r| r.summary.trial_episodes) {
         1 => String::new(),
         k => format!(
@@ -197,7 +215,7 @@ pub fn seeds_table(config: &Config, rows: &[SeedRow]) -> String {
         ),
     };
     format!(
-        "{}\n{per_episode}solved {}/{} seeds{medians}\n",
+        "{}\n{per_episode}{rule}solved {}/{} seeds{medians}\n",
         table.render(),
         solved.len(),
         rows.len()

@@ -79,9 +79,10 @@ fn quality_text(q: &ContextQuality) -> String {
          training variants):\n",
         q.probes_per_variant
     );
+    let width = q.fits.iter().map(|f| f.param.len()).fold(10, usize::max);
     for f in &q.fits {
         out.push_str(&format!(
-            "  R² {:<10} train (in-sample) {}, unseen {}\n",
+            "  R² {:<width$} train (in-sample) {}, unseen {}\n",
             f.param,
             r2(f.r2_train_in_sample),
             r2(f.r2_unseen)
