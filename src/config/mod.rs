@@ -423,6 +423,10 @@ mod tests {
         let err = Config::from_json(text).unwrap_err();
         assert!(err.contains("train_variants[0].params"), "{err}");
         assert!(err.contains("did you mean `length`"), "{err}");
+        // A field one section too high gets its full path (SAC's settings are in train.sac).
+        let text = r#"{"train_variants": [{"name": "a"}], "train": {"batch_size": 64}}"#;
+        let err = Config::from_json(text).unwrap_err();
+        assert!(err.contains("did you mean `train.sac.batch_size`"), "{err}");
     }
 
     /// A name given as another kind of JSON says which names and what was found (serde_json

@@ -154,6 +154,28 @@ fn remove(
     Ok(())
 }
 
+/// A key one section too high (`train.batch_size` for SAC's `train.sac.batch_size`): the
+/// field of that name inside the section, when exactly one has it.
+fn deeper(path: &str, unknown: &str) -> String {
+    let section = path.strip_suffix(unknown).unwrap_or(path);
+    let section = section.trim_end_matches('.');
+    let found: Vec<String> = super::fields::fields()
+        .into_iter()
+        .map(|f| f.path)
+        .filter(|p| {
+            p.strip_prefix(section).is_some_and(|rest| {
+                rest.starts_with('.')
+                    && rest.ends_with(&format!(".{unknown}"))
+                    && rest.len() > unknown.len() + 1
+            })
+        })
+        .collect();
+    match found.as_slice() {
+        [one] => format!(": did you mean `{one}`?"),
+        _ => String::new(),
+    }
+}
+
 pub(super) fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -> String {
     let path = e.path().to_string();
     let inner = e.inner();
@@ -162,7 +184,10 @@ pub(super) fn describe_parse(e: serde_path_to_error::Error<serde_json::Error>) -
     if let Some(rest) = message.strip_prefix("unknown field `") {
         if let Some((unknown, expected)) = rest.split_once("`, expected ") {
             let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
-            let hint = suggestion(unknown, &keys);
+            let mut hint = suggestion(unknown, &keys);
+            if hint.is_empty() {
+                hint = deeper(&path, unknown);
+            }
             // With a likely key, the list of all ~40 would bury it.
             message = if hint.is_empty() {
                 message
