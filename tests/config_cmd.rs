@@ -199,6 +199,23 @@ fn config_show_refuses_bad_input_and_writes_nothing() {
     }
     assert_eq!(metarl(d, &["config", "show"]).status.code(), Some(2));
     assert_eq!(metarl(d, &["config", "nope"]).status.code(), Some(2));
+    // Accepted but likely a mistake: shown, with train's warning on stderr.
+    let o = metarl(
+        d,
+        &[
+            "config",
+            "show",
+            "pendulum-wide.json",
+            "--set",
+            "train.eval_gate=null",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: config configs/pendulum-wide.json: train.eval_gate: 100"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(ls(d), before, "a refused `config show` wrote something");
 }
 

@@ -3,7 +3,8 @@
 
 use super::print;
 use crate::cli::args::{ConfigArgs, ConfigCommand};
-use crate::config::fields::{effective_config, fields, markdown, text};
+use crate::config::fields::{effective_json, fields, markdown, text};
+use crate::config::Config;
 use crate::error::{Error, Result};
 
 pub fn config(args: ConfigArgs) -> Result<()> {
@@ -33,7 +34,13 @@ pub fn config(args: ConfigArgs) -> Result<()> {
             print(&text(&fields))
         }
         ConfigCommand::Show(a) => {
-            let value = effective_config(&a.file, &a.overrides)?;
+            // Checked as `train` checks it, and warned about as `train` warns.
+            let path = Config::resolve_path(&a.file);
+            let config = Config::load_with(&path, &a.overrides)?;
+            for w in config.warnings() {
+                super::warn(&format!("config {}: {w}", path.display()));
+            }
+            let value = effective_json(&config);
             let json = serde_json::to_string_pretty(&value)
                 .map_err(|e| Error::Internal(format!("config to JSON: {e}")))?;
             print(&format!("{json}\n"))
