@@ -539,71 +539,25 @@ fn statistics_are_named_and_withheld_when_unsupported() {
         v["unseen_variants"] = serde_json::json!([]);
         v["train"] = serde_json::json!({"max_episodes": 12});
     });
-    ok(
-        d,
-        &[
-            "train",
-            "--config",
-            single.to_str().unwrap(),
-            "--seeds",
-            "0..2",
-            "--out",
-            "one",
-            "-q",
-        ],
-    );
-    let o = ok(
-        d,
-        &[
-            "train",
-            "--config",
-            single.to_str().unwrap(),
-            "--seeds",
-            "0..2",
-            "--out",
-            "one",
-            "--force",
-        ],
-    );
-    let table = String::from_utf8_lossy(&o.stdout);
+    // Two seeds of `single` into `out`, with `extra` flags; the table printed.
+    let train = |out: &str, extra: &[&str]| -> String {
+        let cfg = single.to_str().unwrap();
+        let mut args = vec!["train", "--config", cfg, "--seeds", "0..2", "--out", out];
+        args.extend_from_slice(extra);
+        String::from_utf8_lossy(&ok(d, &args).stdout).into_owned()
+    };
+    train("one", &["-q"]);
+    let table = train("one", &["--force"]);
     assert!(
         table.contains("no seed solved") && !table.contains("NaN"),
         "{table}"
     );
     // No column can be above a threshold of 200 (the cap): no note.
-    let o = ok(
-        d,
-        &[
-            "train",
-            "--config",
-            single.to_str().unwrap(),
-            "--seeds",
-            "0..2",
-            "--out",
-            "top",
-            "--set",
-            "eval.threshold=200",
-        ],
-    );
-    let table = String::from_utf8_lossy(&o.stdout);
+    let table = train("top", &["--set", "eval.threshold=200"]);
     assert!(!table.contains("solve_streak"), "{table}");
     // Unsolved (the default gate, 100, is never reached in 12 episodes) yet above a threshold
     // of 5: the table says why.
-    let o = ok(
-        d,
-        &[
-            "train",
-            "--config",
-            single.to_str().unwrap(),
-            "--seeds",
-            "0..2",
-            "--out",
-            "low",
-            "--set",
-            "eval.threshold=5",
-        ],
-    );
-    let table = String::from_utf8_lossy(&o.stdout);
+    let table = train("low", &["--set", "eval.threshold=5"]);
     assert!(
         table.contains("no seed solved") && table.contains("train.solve_streak = 2 times"),
         "{table}"

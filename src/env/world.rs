@@ -396,46 +396,29 @@ impl World {
                     truncated: s.truncated,
                 }
             }
-            (World::Pendulum(e), Act::Continuous(u)) => {
-                let s = e.step(u);
-                WorldStep {
-                    obs: pad(s.obs),
-                    reward: s.reward,
-                    terminated: s.terminated,
-                    truncated: s.truncated,
-                }
-            }
-            (World::MountainCar(e), Act::Continuous(u)) => {
-                let s = e.step(u);
-                WorldStep {
-                    obs: pad(s.obs),
-                    reward: s.reward,
-                    terminated: s.terminated,
-                    truncated: s.truncated,
-                }
-            }
+            (World::Pendulum(e), Act::Continuous(u)) => widened(e.step(u)),
+            (World::MountainCar(e), Act::Continuous(u)) => widened(e.step(u)),
             (World::Acrobot(e), Act::Discrete(i)) => {
                 let a = acrobot::Action::from_index(i).expect("the head has three logits");
-                let s = e.step(a);
-                WorldStep {
-                    obs: s.obs,
-                    reward: s.reward,
-                    terminated: s.terminated,
-                    truncated: s.truncated,
-                }
+                widened(e.step(a))
             }
             (World::GridNavi(e), Act::Discrete(i)) => {
                 let a = grid_navi::Action::from_index(i).expect("the head has five logits");
-                let s = e.step(a);
-                WorldStep {
-                    obs: pad(s.obs),
-                    reward: s.reward,
-                    terminated: s.terminated,
-                    truncated: s.truncated,
-                }
+                widened(e.step(a))
             }
             (w, a) => unreachable!("{a:?} on {}", w.kind().name()),
         }
+    }
+}
+
+/// A simulator's step with its observation in the fixed-size array.
+#[inline]
+fn widened<const N: usize>(s: super::Outcome<N>) -> WorldStep {
+    WorldStep {
+        obs: pad(s.obs),
+        reward: s.reward,
+        terminated: s.terminated,
+        truncated: s.truncated,
     }
 }
 
