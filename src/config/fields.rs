@@ -14,7 +14,6 @@ use serde_json::{json, Value};
 
 use super::method_fields::recorded;
 use super::Config;
-use crate::env::{CartPoleParams, ParamKind, PARAMS};
 
 /// One row of the reference.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -139,8 +138,8 @@ fn rows() -> Vec<Row> {
     ]
 }
 
-/// Every field of a config, in the order of the structs: the sections' settings, the CartPole
-/// parameters of `env` (from [`PARAMS`]) and the variants' fields.
+/// Every field of a config, in the order of the structs: the sections' settings, `env`'s
+/// (every environment's parameters, [`env`]) and the variants' fields.
 pub fn fields() -> Vec<Field> {
     let defaults = recorded(&default_config());
     let mut out = Vec::new();
@@ -179,109 +178,7 @@ pub fn fields() -> Vec<Field> {
         }
         out.push(f);
     }
-    out.push(Field {
-        path: "env.kind".into(),
-        kind: "\"cartpole\" | \"pendulum\" | \"acrobot\" | \"mountain-car-continuous\" | \
-               \"grid-navi\""
-            .into(),
-        default: "\"cartpole\"".into(),
-        meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1, \
-                  Acrobot-v1 or MountainCarContinuous-v0, or VariBAD's grid navigation); the \
-                  env parameters below are CartPole's, then Pendulum's, then Acrobot's, then \
-                  the grid's, then MountainCar's"
-            .into(),
-        omitted_at_default: true,
-    });
-    let base = CartPoleParams::default();
-    for p in PARAMS.iter() {
-        let unit = unit_of(p.unit);
-        out.push(Field {
-            path: format!("env.{}", p.name),
-            kind: param_kind(p.kind),
-            default: match p.kind {
-                ParamKind::Choice(_) => format!("\"{}\"", p.format(&base)),
-                _ => p.format(&base),
-            },
-            meaning: format!("{}{unit}: the base of every variant", p.about),
-            omitted_at_default: false,
-        });
-    }
-    let pendulum = crate::env::PendulumParams::default();
-    for p in crate::env::pendulum::PARAMS.iter() {
-        if PARAMS.iter().any(|q| q.name == p.name) {
-            continue; // `max_steps`: both environments'
-        }
-        out.push(Field {
-            path: format!("env.{}", p.name),
-            kind: param_kind(p.kind),
-            default: format!("{}", (p.get)(&pendulum)),
-            meaning: format!("Pendulum: {}{}", p.about, unit_of(p.unit)),
-            omitted_at_default: false,
-        });
-    }
-    let acrobot = crate::env::AcrobotParams::default();
-    let pendulum_names = crate::env::pendulum::PARAMS.map(|p| p.name);
-    for p in crate::env::acrobot::PARAMS.iter() {
-        let shared = pendulum_names.contains(&p.name) || PARAMS.iter().any(|q| q.name == p.name);
-        let default = format!("{}", (p.get)(&acrobot));
-        if shared {
-            // `dt`, `max_steps`, the starting intervals: Pendulum's names, Acrobot's defaults.
-            if let Some(f) = out.iter_mut().find(|f| f.path == format!("env.{}", p.name)) {
-                f.meaning
-                    .push_str(&format!("; Acrobot: {default} by default"));
-            }
-            continue;
-        }
-        out.push(Field {
-            path: format!("env.{}", p.name),
-            kind: param_kind(p.kind),
-            default,
-            meaning: format!("Acrobot: {} [{}]", p.about, p.unit),
-            omitted_at_default: false,
-        });
-    }
-    let grid = crate::env::GridNaviParams::default();
-    for p in crate::env::grid_navi::PARAMS.iter() {
-        if p.name == "max_steps" {
-            // Every environment's; the grid's default is VariBAD's 15.
-            if let Some(f) = out.iter_mut().find(|f| f.path == "env.max_steps") {
-                f.meaning
-                    .push_str(&format!("; GridNavi: {} by default", (p.get)(&grid)));
-            }
-            continue;
-        }
-        out.push(Field {
-            path: format!("env.{}", p.name),
-            kind: match p.name {
-                "goal_x" | "goal_y" => "integer ≥ 0".into(),
-                _ => "integer ≥ 2".into(),
-            },
-            default: format!("{}", (p.get)(&grid)),
-            meaning: format!("GridNavi: {} [{}]", p.about, p.unit),
-            omitted_at_default: false,
-        });
-    }
-    let car = crate::env::MountainCarParams::default();
-    for p in crate::env::mountain_car::PARAMS.iter() {
-        let default = format!("{}", (p.get)(&car));
-        if let Some(f) = out.iter_mut().find(|f| f.path == format!("env.{}", p.name)) {
-            // `max_speed`, `max_steps`: Pendulum's names, MountainCar's defaults.
-            let what = match p.name {
-                "max_steps" => String::new(),
-                _ => format!(", {} [{}]", p.about, p.unit),
-            };
-            f.meaning
-                .push_str(&format!("; MountainCar: {default} by default{what}"));
-            continue;
-        }
-        out.push(Field {
-            path: format!("env.{}", p.name),
-            kind: param_kind(p.kind),
-            default,
-            meaning: format!("MountainCar: {}{}", p.about, unit_of(p.unit)),
-            omitted_at_default: false,
-        });
-    }
+    out.extend(env::env_fields());
     for (list, what) in [
         (
             "train_variants",
@@ -346,23 +243,6 @@ fn with_min(kind: String, min: u64) -> String {
     }
     kind.replace("integers ≥ 0", &format!("integers ≥ {min}"))
         .replace("integer ≥ 0", &format!("integer ≥ {min}"))
-}
-
-/// ` [unit]`, or nothing for a number without one.
-fn unit_of(unit: &str) -> String {
-    if unit.is_empty() {
-        String::new()
-    } else {
-        format!(" [{unit}]")
-    }
-}
-
-fn param_kind(kind: ParamKind) -> String {
-    match kind {
-        ParamKind::Real => "number".into(),
-        ParamKind::Whole => "integer ≥ 1".into(),
-        ParamKind::Choice(names) => quoted(names),
-    }
 }
 
 fn quoted(names: &[&str]) -> String {
@@ -602,6 +482,7 @@ pub const OMITTED_NOTE: &str =
      keep their bytes); `metarl config show` prints it.";
 
 mod effective;
+mod env;
 pub use effective::{effective_config, effective_json};
 
 #[cfg(test)]

@@ -57,6 +57,23 @@ fn parse_variants(texts: &[String]) -> Result<Vec<(String, ParamOverrides)>> {
         .collect()
 }
 
+/// The config's variants of the splits asked for, then the ad-hoc ones: those alone unless
+/// `--train` or `--unseen` asks for more (with neither and no ad-hoc variant: both splits).
+fn selected(
+    cfg: &crate::config::Config,
+    (train, unseen): (bool, bool),
+    custom: &[ResolvedVariant],
+) -> Vec<ResolvedVariant> {
+    let (t, u) = if custom.is_empty() {
+        splits(train, unseen)
+    } else {
+        (train, unseen)
+    };
+    let mut variants = cfg.variants(t, u);
+    variants.extend(custom.iter().cloned());
+    variants
+}
+
 fn custom_variants(
     parsed: &[(String, ParamOverrides)],
     base: &crate::env::EnvParams,
@@ -148,10 +165,18 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
     if args.aggregate {
         let agg = seeds::load_aggregate(&dir)?;
         let coverage = seeds::Coverage::of(&agg);
-        return eval_seeds(args, &dir, &agg.config, &agg.runs, Some(coverage), obs);
+        return eval_seeds(
+            args,
+            &parsed,
+            &dir,
+            &agg.config,
+            &agg.runs,
+            Some(coverage),
+            obs,
+        );
     }
     if let Some((config, runs)) = load_seeds(&dir)? {
-        return eval_seeds(args, &dir, &config, &runs, None, obs);
+        return eval_seeds(args, &parsed, &dir, &config, &runs, None, obs);
     }
     let sweep_axes = sweep_axes(args)?;
     let run = load_run(&dir, obs)?;
@@ -165,13 +190,7 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
     }
     let cfg = &run.ck.config;
     let custom = custom_variants(&parsed, &cfg.base_params())?;
-    let (want_train, want_unseen) = if custom.is_empty() {
-        splits(args.train, args.unseen)
-    } else {
-        (args.train, args.unseen)
-    };
-    let mut variants = cfg.variants(want_train, want_unseen);
-    variants.extend(custom.iter().cloned());
+    let variants = selected(cfg, (args.train, args.unseen), &custom);
     if variants.is_empty() {
         return Err(Error::Usage(
             "nothing to evaluate: the run's config has no variants of that split".into(),
@@ -279,6 +298,7 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
 /// `eval` of a multi-seed run: the learned context, summarised over seeds.
 fn eval_seeds(
     args: &EvalRequest,
+    parsed: &[(String, ParamOverrides)],
     dir: &Path,
     config: &crate::config::Config,
     runs: &[crate::run::seeds::SeedRun],
@@ -290,18 +310,9 @@ fn eval_seeds(
             "--sweep works on a single-seed run; pass --run DIR/seed-N".into(),
         ));
     }
-    // Ad-hoc variants as on a single seed: alone, unless --train or --unseen asks for more.
-    let custom = custom_variants(&parse_variants(&args.variants)?, &config.base_params())?;
-    let (t, u) = if custom.is_empty() {
-        splits(args.train, args.unseen)
-    } else {
-        (args.train, args.unseen)
-    };
-    let pick = move |c: &crate::config::Config| {
-        let mut v = c.variants(t, u);
-        v.extend(custom.iter().cloned());
-        (v, Vec::new())
-    };
+    let custom = custom_variants(parsed, &config.base_params())?;
+    let asked = (args.train, args.unseen);
+    let pick = move |c: &crate::config::Config| (selected(c, asked, &custom), Vec::new());
     let sel = seeds::Selection {
         kind: "eval",
         contexts: &[ContextMode::Learned],
