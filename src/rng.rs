@@ -33,6 +33,8 @@ pub enum Purpose {
     Adapt = 21,
     /// The resamples of `metarl compare`'s stratified bootstrap (keyed by side: A 0, B 1).
     Bootstrap = 22,
+    /// The posterior samples of a multi-episode evaluation (keyed by variant and trial).
+    Posterior = 23,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mix.

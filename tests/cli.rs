@@ -187,7 +187,7 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert!(o.status.success(), "{}", stderr(&o));
     let curve = std::fs::read_to_string(run.join("adapt-shots-unseen.csv")).unwrap();
     assert!(curve.starts_with(
-        "run,train_seed,eval_seed,trials,actions,axis,value,shots,reencode_every,variant,split,gravity"
+        "run,train_seed,eval_seed,trials,actions,axis,value,shots,reencode_every,posterior,variant,split,gravity"
     ));
     assert_eq!(curve.lines().count(), 1 + 2 * 3);
     assert!(curve
@@ -247,7 +247,11 @@ fn train_eval_ablate_write_parseable_outputs() {
     assert_eq!(v["axis"], "episodes");
     let curve = std::fs::read_to_string(run.join("adapt-episodes-unseen.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 2 * 3);
-    assert!(curve.lines().nth(4).unwrap().contains(",episodes,3,1,0,"));
+    assert!(curve
+        .lines()
+        .nth(4)
+        .unwrap()
+        .contains(",episodes,3,1,0,mean,"));
     assert!(run.join("adapt-episodes-unseen.svg").is_file());
     let first = &v["per_seed"][0]["points"][0]["results"][0];
     let o = metarl(
@@ -273,6 +277,20 @@ fn train_eval_ablate_write_parseable_outputs() {
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--reencode-every 0"), "{}", stderr(&o));
+    // Posterior sampling needs a posterior, and earlier episodes to act on.
+    for args in [
+        &["adapt", "episodes", "--posterior", "sample", "--no-write"][..],
+        &["adapt", "shots", "--posterior", "sample", "--no-write"][..],
+    ] {
+        let o = metarl(tmp.path(), args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let want = if args[1] == "episodes" {
+            "needs a PEARL encoder's posterior"
+        } else {
+            "a shots curve scores one episode"
+        };
+        assert!(stderr(&o).contains(want), "{}", stderr(&o));
+    }
     // A context-free run's ablation is a check, and says so.
     let cfg = config_path();
     // Train a small context-free run with `sets`, ablate it, return ablate's stderr.
@@ -500,4 +518,68 @@ fn a_maml_run_evaluates_and_refuses_what_needs_a_context() {
             "{args:?} wrote"
         );
     }
+}
+
+/// `adapt episodes --posterior sample` on a PEARL run: its own files, every row marked
+/// `sample`, episode 1 other than the mean's (a sample is not the mean), the mean's files
+/// untouched.
+#[test]
+fn adapt_episodes_samples_a_pearl_posterior() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = config_path();
+    let o = metarl(
+        tmp.path(),
+        &[
+            "train",
+            "-c",
+            cfg.to_str().unwrap(),
+            "-q",
+            "--set",
+            "agent.encoder=pearl",
+            "--set",
+            "train.max_episodes=12",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = tmp.path().join("runs/light-medium-heavy");
+    // `adapt episodes` at `posterior`, with `last` as its last argument (`--json` prints
+    // and writes nothing; `-q` writes the files).
+    let curve = |posterior: &str, last: &str| {
+        let args = [
+            "adapt",
+            "episodes",
+            "--values",
+            "1,2",
+            "--unseen",
+            "--trials",
+            "3",
+            "--posterior",
+            posterior,
+            last,
+        ];
+        let o = metarl(tmp.path(), &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    let json = |posterior| {
+        serde_json::from_slice::<serde_json::Value>(&curve(posterior, "--json").stdout).unwrap()
+    };
+    let (mean, sample) = (json("mean"), json("sample"));
+    assert_eq!(
+        (mean["posterior"].as_str(), sample["posterior"].as_str()),
+        (Some("mean"), Some("sample"))
+    );
+    let first = |v: &serde_json::Value| v["per_seed"][0]["points"][0]["results"].clone();
+    assert_ne!(first(&mean), first(&sample), "episode 1 acts with a sample");
+    curve("mean", "-q");
+    curve("sample", "-q");
+    let csv = std::fs::read_to_string(run.join("adapt-episodes-sampled-z-unseen.csv")).unwrap();
+    assert!(csv
+        .lines()
+        .skip(1)
+        .all(|l| l.contains(",episodes,") && l.contains(",sample,")));
+    assert_eq!(csv.lines().count(), 1 + 2 * 3);
+    assert!(run.join("adapt-episodes-sampled-z-unseen.svg").is_file());
+    let csv = std::fs::read_to_string(run.join("adapt-episodes-unseen.csv")).unwrap();
+    assert!(csv.lines().skip(1).all(|l| l.contains(",mean,")));
 }

@@ -1,9 +1,9 @@
 //! `metarl adapt shots|probe-steps|episodes`: the pipeline is [`crate::run::evaluate::adapt`]'s.
 
 use super::{eval_options, Terminal};
-use crate::cli::args::{AdaptArgs, AdaptAxis};
+use crate::cli::args::{AdaptArgs, AdaptAxis, PosteriorArg};
 use crate::error::Result;
-use crate::eval::CurveAxis;
+use crate::eval::{CurveAxis, Posterior};
 use crate::run::evaluate::adapt::{self, AdaptRequest};
 
 pub fn adapt(args: AdaptArgs) -> Result<()> {
@@ -17,6 +17,10 @@ pub fn adapt(args: AdaptArgs) -> Result<()> {
         run: eval_options(&args.run),
         train: args.train,
         unseen: args.unseen,
+        posterior: match args.posterior {
+            PosteriorArg::Mean => Posterior::Mean,
+            PosteriorArg::Sample => Posterior::Sample,
+        },
     };
     adapt::adapt(&request, &Terminal::new(args.run.quiet))
 }

@@ -379,6 +379,20 @@ pub struct AdaptArgs {
     /// On the config's unseen variants (with neither --train nor --unseen: both).
     #[arg(long)]
     pub unseen: bool,
+    /// `episodes` with a PEARL encoder: act with the posterior's mean, or with a sample of it
+    /// drawn before every episode (PEARL's posterior sampling; its files are named
+    /// `adapt-episodes-sampled-z…`).
+    #[arg(long, value_enum, default_value_t = PosteriorArg::Mean)]
+    pub posterior: PosteriorArg,
+}
+
+/// `metarl adapt --posterior`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PosteriorArg {
+    /// The posterior's mean (every encoder's z).
+    Mean,
+    /// A fresh sample before every episode.
+    Sample,
 }
 
 /// What `metarl runs --sort` orders by.

@@ -3,6 +3,7 @@
 //! ([`super::episodes`]) — with no gradient update.
 
 use super::ablation::{evaluate, ContextMode, VariantResult};
+use super::episodes::Posterior;
 use super::trials::EvalSettings;
 use crate::agent::Agent;
 use crate::config::{ContextKind, ResolvedVariant};
@@ -102,17 +103,28 @@ pub struct CurvePoint {
 }
 
 /// The learned context's results on `variants` at each of `values` of `axis`, every point on
-/// the same trials' seeds (`settings.seed`), so points differ only in the axis.
+/// the same trials' seeds (`settings.seed`), so points differ only in the axis. `posterior`
+/// is the episodes axis's (a PEARL posterior's mean or samples; the other axes score one
+/// episode with the mean and refuse samples).
 pub fn curve(
     agent: &Agent,
     variants: &[ResolvedVariant],
     axis: CurveAxis,
     values: &[usize],
     settings: &EvalSettings,
+    posterior: Posterior,
     mut on_point: impl FnMut(),
 ) -> Result<Vec<CurvePoint>> {
     if axis == CurveAxis::Episodes {
-        return episodes_curve(agent, variants, values, settings, on_point);
+        return episodes_curve(agent, variants, values, settings, posterior, on_point);
+    }
+    if posterior != Posterior::Mean {
+        return Err(Error::Usage(format!(
+            "--posterior {}: posterior sampling acts on the evidence of earlier episodes \
+             (`metarl adapt episodes`); a {} curve scores one episode",
+            posterior.as_str(),
+            axis.as_str()
+        )));
     }
     let mut points = Vec::with_capacity(values.len());
     for &value in values {
@@ -148,9 +160,13 @@ fn episodes_curve(
     variants: &[ResolvedVariant],
     values: &[usize],
     settings: &EvalSettings,
+    posterior: Posterior,
     mut on_point: impl FnMut(),
 ) -> Result<Vec<CurvePoint>> {
-    if let Some(why) = CurveAxis::Episodes.unsupported(agent) {
+    if let Some(why) = CurveAxis::Episodes
+        .unsupported(agent)
+        .or_else(|| posterior.unsupported(agent))
+    {
         return Err(Error::Usage(why));
     }
     super::episodes::check_settings(settings)?;
@@ -170,6 +186,7 @@ fn episodes_curve(
             agent,
             &settings.spec(v),
             most,
+            posterior,
             &mut ws,
         )?);
     }
@@ -224,14 +241,32 @@ mod tests {
         let (config, agent) = agent("set");
         let vs = config.variants(true, false);
         let s = settings();
-        let shots = curve(&agent, &vs, CurveAxis::Shots, &[1, 3], &s, || {}).unwrap();
+        let shots = curve(
+            &agent,
+            &vs,
+            CurveAxis::Shots,
+            &[1, 3],
+            &s,
+            Posterior::Mean,
+            || {},
+        )
+        .unwrap();
         let three = EvalSettings { shots: 3, ..s };
         let want = evaluate(&agent, &vs, &[], &[ContextMode::Learned], &three).unwrap();
         assert_eq!(shots[1].value, 3);
         assert_eq!(shots[1].results, want);
         let plain = evaluate(&agent, &vs, &[], &[ContextMode::Learned], &s).unwrap();
         assert_eq!(shots[0].results, plain);
-        let steps = curve(&agent, &vs, CurveAxis::ProbeSteps, &[2, 15], &s, || {}).unwrap();
+        let steps = curve(
+            &agent,
+            &vs,
+            CurveAxis::ProbeSteps,
+            &[2, 15],
+            &s,
+            Posterior::Mean,
+            || {},
+        )
+        .unwrap();
         assert_eq!(steps[1].results, plain);
         assert_ne!(
             steps[0].results, plain,
@@ -243,7 +278,16 @@ mod tests {
     fn a_flat_encoder_has_no_probe_length_curve() {
         let (config, agent) = agent("flat");
         let vs = config.variants(true, false);
-        let err = curve(&agent, &vs, CurveAxis::ProbeSteps, &[3], &settings(), || {}).unwrap_err();
+        let err = curve(
+            &agent,
+            &vs,
+            CurveAxis::ProbeSteps,
+            &[3],
+            &settings(),
+            Posterior::Mean,
+            || {},
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("reads exactly 15"), "{err}");
     }
 }

@@ -15,6 +15,12 @@
 //!   in, its first input holding episode `k`'s last action and reward (and the reset flag),
 //!   as in RL²'s trials of several episodes.
 //!
+//! With [`Posterior::Sample`] (PEARL's evaluation, a PEARL encoder only) every episode, the
+//! first included, acts with a sample `z ~ q(z | everything seen so far)` instead of the
+//! posterior's mean: posterior sampling, which explores while the posterior is wide. The
+//! noise comes from a stream of its own per trial (`Purpose::Posterior`, keyed by variant and
+//! trial), so the trials' tasks and draws are those of the mean's.
+//!
 //! The oracle's and a context-free agent's `z` stay what they are, so their returns per
 //! episode index are the bounds on the same trials. Episode `k + 1` of a trial resets from the
 //! trial's own generator where episode `k` left it: episode 1 is exactly the one-episode
@@ -25,7 +31,37 @@ use crate::agent::Agent;
 use crate::config::ContextKind;
 use crate::error::Error;
 use crate::nn::Mat;
+use crate::rng::{self, Purpose, Rng};
 use crate::rollout::Rl2Sequence;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Which `z` a PEARL posterior gives an episode of a multi-episode trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Posterior {
+    /// Its mean (every other encoder's only `z`).
+    #[default]
+    Mean,
+    /// A sample, drawn afresh before every episode (PEARL's posterior sampling).
+    Sample,
+}
+
+impl Posterior {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Posterior::Mean => "mean",
+            Posterior::Sample => "sample",
+        }
+    }
+
+    /// Why `agent` cannot take this, if it cannot: sampling needs a posterior.
+    pub fn unsupported(self, agent: &Agent) -> Option<String> {
+        (self == Posterior::Sample && !agent.is_probabilistic()).then(|| {
+            "--posterior sample: posterior sampling needs a PEARL encoder's posterior \
+             (agent.encoder \"pearl\" on a learned context); this run's z has none"
+                .to_string()
+        })
+    }
+}
 
 /// Most episodes per trial `adapt episodes` accepts.
 pub const MAX_EPISODES: usize = 32;
@@ -65,12 +101,14 @@ pub fn check_settings(settings: &super::EvalSettings) -> crate::error::Result<()
 
 /// Returns of `episodes` consecutive episodes of each of `spec.trials` trials, indexed
 /// `[episode][trial]`, the learned context rebuilt before each episode from everything seen
-/// (module docs). `spec.reencode_every` must be 0 (re-encoding within an episode is another
-/// protocol); MAML has no such context (see [`super::CurveAxis::unsupported`]).
+/// (module docs), its mean or a sample as `posterior` says. `spec.reencode_every` must be 0
+/// (re-encoding within an episode is another protocol); MAML has no such context (see
+/// [`super::CurveAxis::unsupported`]).
 pub fn run_episodes(
     agent: &Agent,
     spec: &TrialSpec,
     episodes: usize,
+    posterior: Posterior,
     ws: &mut EvalWorkspace,
 ) -> Result<Vec<Vec<f64>>, Error> {
     assert_eq!(
@@ -80,6 +118,10 @@ pub fn run_episodes(
     assert!(
         agent.adaptation().is_none(),
         "MAML adapts by gradient steps"
+    );
+    assert!(
+        posterior.unsupported(agent).is_none(),
+        "a posterior to sample"
     );
     probe_and_encode(
         agent,
@@ -98,14 +140,19 @@ pub fn run_episodes(
     };
     // Only evidence that is read is kept (not an oracle's, a context-free agent's or RL²'s).
     let keep = !matches!(seen, Evidence::Fixed);
+    let mut draws: Option<Vec<Rng>> = (posterior == Posterior::Sample).then(|| {
+        (0..n)
+            .map(|i| rng::derive(spec.seed, Purpose::Posterior, spec.key, i as u64))
+            .collect()
+    });
     // Restored after: a workspace set to joined trials stays so for its owner.
     let sequence = ws.batch.rl2_sequence;
     ws.batch.history = keep.then(|| vec![Vec::new(); n]);
     let mut out = Vec::with_capacity(episodes);
     let result = (|| {
         for e in 0..episodes {
-            if e > 0 {
-                seen.encode(agent, ws);
+            if e > 0 || draws.is_some() {
+                seen.encode(agent, ws, draws.as_deref_mut());
             }
             ws.batch.rl2_sequence = match (rl2, e) {
                 (false, _) => Rl2Sequence::Single,
@@ -218,16 +265,24 @@ impl Evidence {
         }
     }
 
-    /// `ws.batch.z` from the evidence so far.
-    fn encode(&self, agent: &Agent, ws: &mut EvalWorkspace) {
+    /// `ws.batch.z` from the evidence so far: the posterior's mean, or with `draws` (one
+    /// stream per trial) a sample of it.
+    fn encode(&self, agent: &Agent, ws: &mut EvalWorkspace, mut draws: Option<&mut [Rng]>) {
         match self {
             Evidence::Fixed => {}
             Evidence::Joined(rows) => {
                 let mut one = Mat::zeros(1, 0);
+                let mut noise = Mat::zeros(1, agent.latent_dim());
                 for (i, row) in rows.iter().enumerate() {
                     one.set_shape(1, row.len());
                     one.row_mut(0).copy_from_slice(row);
-                    let z = agent.encode(&one, None, &mut ws.cache.encoder);
+                    let eps = draws.as_deref_mut().map(|d| {
+                        for v in noise.as_mut_slice() {
+                            *v = StandardNormal.sample(&mut d[i]);
+                        }
+                        &noise
+                    });
+                    let z = agent.encode(&one, eps, &mut ws.cache.encoder);
                     ws.batch.z.row_mut(i).copy_from_slice(z.row(0));
                 }
             }
@@ -289,7 +344,7 @@ mod tests {
                 let s = settings(shots);
                 let spec = s.spec(&vs[1]);
                 let mut ws = EvalWorkspace::new(&agent);
-                let seq = run_episodes(&agent, &spec, 3, &mut ws).unwrap();
+                let seq = run_episodes(&agent, &spec, 3, Posterior::Mean, &mut ws).unwrap();
                 assert_eq!(seq.len(), 3);
                 let one = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
                 assert_eq!(seq[0], one, "{extra}, {shots} shots");
@@ -359,11 +414,60 @@ mod tests {
             ws.batch.run(&agent, &mut ws.cache, spec.mode, false);
             let by_hand = ws.batch.returns.clone();
             let mut fresh = EvalWorkspace::new(&agent);
-            let seq = run_episodes(&agent, &spec, 2, &mut fresh).unwrap();
+            let seq = run_episodes(&agent, &spec, 2, Posterior::Mean, &mut fresh).unwrap();
             assert_eq!(fresh.contexts(), &want, "{encoder}: episode 2's context");
             assert_eq!(seq[1], by_hand, "{encoder}");
             assert_ne!(want, probe_z, "{encoder}: the evidence moved z");
         }
+    }
+
+    /// Posterior sampling on a PEARL encoder: episode 1 acts with `μ + σ ε` of the probe's
+    /// posterior, `ε` from the trial's own `Purpose::Posterior` stream (its first draw), not
+    /// with the mean; the trials' tasks (probes) are the mean's; a second sampled run gives the
+    /// same bits; an encoder without a posterior is refused.
+    #[test]
+    fn sampling_acts_with_a_draw_of_the_posterior_on_the_means_tasks() {
+        let (set, _) = agent(r#", "encoder": "set""#);
+        let (agent, vs) = agent(r#", "encoder": "pearl""#);
+        let s = settings(1);
+        let spec = s.spec(&vs[1]);
+        let mut ws = EvalWorkspace::new(&agent);
+        start(&agent, &spec, &mut ws);
+        let (mean_z, probes) = (ws.batch.z.clone(), ws.batch.features.clone());
+        let l = agent.latent_dim();
+        let mut noise = Mat::zeros(3, l);
+        for i in 0..3 {
+            let mut r = rng::derive(spec.seed, Purpose::Posterior, spec.key, i as u64);
+            for v in noise.row_mut(i) {
+                *v = StandardNormal.sample(&mut r);
+            }
+        }
+        let mut cache = agent.new_cache();
+        let want = agent
+            .encode(&probes, Some(&noise), &mut cache.encoder)
+            .clone();
+        assert_ne!(want, mean_z, "a sample is not the mean");
+        ws.batch.z.copy_from(&want);
+        ws.batch.run(&agent, &mut ws.cache, spec.mode, false);
+        let by_hand = ws.batch.returns.clone();
+
+        let mut fresh = EvalWorkspace::new(&agent);
+        let seq = run_episodes(&agent, &spec, 1, Posterior::Sample, &mut fresh).unwrap();
+        assert_eq!(fresh.batch.features, probes, "the mean's tasks");
+        assert_eq!(
+            fresh.contexts(),
+            &want,
+            "episode 1's z: the probe's posterior, sampled"
+        );
+        assert_eq!(seq[0], by_hand);
+        let again = run_episodes(&agent, &spec, 3, Posterior::Sample, &mut fresh).unwrap();
+        assert_eq!(again[0], seq[0], "the same draws");
+        let mean = run_episodes(&agent, &spec, 3, Posterior::Mean, &mut fresh).unwrap();
+        assert_ne!(again, mean, "samples act otherwise");
+
+        assert!(Posterior::Sample.unsupported(&set).is_some());
+        assert!(Posterior::Mean.unsupported(&set).is_none());
+        assert!(Posterior::Sample.unsupported(&agent).is_none());
     }
 
     /// A trial set's probes and first contexts in `ws`, as `run_episodes` starts it.
@@ -401,7 +505,7 @@ mod tests {
         let s = settings(1);
         let spec = s.spec(&vs[1]);
         let mut ws = EvalWorkspace::new(&agent);
-        let seq = run_episodes(&agent, &spec, 2, &mut ws).unwrap();
+        let seq = run_episodes(&agent, &spec, 2, Posterior::Mean, &mut ws).unwrap();
         assert_eq!(ws.batch.rl2_sequence, Rl2Sequence::Single, "reset after");
         let ended = ws.contexts().clone();
         let one = run_trials(&agent, &spec, ContextMode::Learned, None, &mut ws).unwrap();
@@ -494,7 +598,7 @@ mod tests {
         .unwrap();
         assert_ne!(means, single, "the second episode counts");
         for (v, &got) in vs.iter().zip(&means) {
-            let seq = run_episodes(&agent, &s.spec(v), 2, &mut one).unwrap();
+            let seq = run_episodes(&agent, &s.spec(v), 2, Posterior::Mean, &mut one).unwrap();
             let per_trial: Vec<f64> = (0..s.trials)
                 .map(|i| (seq[0][i] + seq[1][i]) / 2.0)
                 .collect();
@@ -514,7 +618,7 @@ mod tests {
             ..settings(1)
         };
         let mut ws = EvalWorkspace::new(&agent);
-        let out = run_episodes(&agent, &s.spec(&vs[0]), 3, &mut ws);
+        let out = run_episodes(&agent, &s.spec(&vs[0]), 3, Posterior::Mean, &mut ws);
         assert!(matches!(out, Err(Error::Interrupted { .. })), "{out:?}");
         assert!(ws.batch.history.is_none());
         assert_eq!(ws.batch.rl2_sequence, Rl2Sequence::Single);

@@ -20,5 +20,6 @@ pub use analysis::{
     PosteriorWidth,
 };
 pub use curve::{curve, CurveAxis, CurvePoint};
+pub use episodes::Posterior;
 pub use sweep::{sweep, Sweep};
 pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};

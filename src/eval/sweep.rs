@@ -271,7 +271,16 @@ mod tests {
         assert!(stopped(collect_contexts(&agent, &vs, &s).map(|_| ())));
         assert!(stopped(posterior_widths(&agent, &vs, &s).map(|_| ())));
         assert!(stopped(
-            curve(&agent, &vs, CurveAxis::Shots, &[1, 2], &s, || {}).map(|_| ())
+            curve(
+                &agent,
+                &vs,
+                CurveAxis::Shots,
+                &[1, 2],
+                &s,
+                crate::eval::Posterior::Mean,
+                || {}
+            )
+            .map(|_| ())
         ));
         // Not stopped: each runs.
         let go = EvalSettings { stop: None, ..s };

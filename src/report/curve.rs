@@ -29,6 +29,8 @@ pub struct CurveInfo<'a> {
     pub shots: usize,
     /// Steps between online re-encodings (0: never).
     pub reencode_every: usize,
+    /// A PEARL posterior's mean or samples (the episodes axis).
+    pub posterior: crate::eval::Posterior,
 }
 
 /// One (axis value, variant) cell over seeds; the variant `"worst <split>"` is each seed's
@@ -132,7 +134,7 @@ pub fn curve_table(info: &CurveInfo, seeds: usize, cells: &[CurveCell]) -> Strin
         "one seed".into()
     };
     format!(
-        "run {} · {} trials per cell · {} actions · {spread}{}\n\n{}",
+        "run {} · {} trials per cell · {} actions · {spread}{}{}\n\n{}",
         info.run.display(),
         info.trials,
         actions(info.mode),
@@ -141,6 +143,11 @@ pub fn curve_table(info: &CurveInfo, seeds: usize, cells: &[CurveCell]) -> Strin
                 format!(" · {} shots", info.shots)
             }
             _ => String::new(),
+        },
+        if info.posterior == crate::eval::Posterior::Sample {
+            " · z sampled from the posterior before every episode"
+        } else {
+            ""
         },
         t.render()
     )
@@ -171,6 +178,7 @@ pub fn curve_json(
         "trials": info.trials,
         "shots": info.shots,
         "reencode_every": info.reencode_every,
+        "posterior": info.posterior.as_str(),
         "actions": actions(info.mode),
         "summary": cells,
         "per_seed": per_seed,
@@ -189,6 +197,7 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
         "value",
         "shots",
         "reencode_every",
+        "posterior",
         "variant",
         "split",
     ]);
@@ -218,6 +227,7 @@ pub fn write_curve_csv(path: &Path, info: &CurveInfo, curves: &[SeedCurve]) -> R
                     p.value.to_string(),
                     shots.to_string(),
                     info.reencode_every.to_string(),
+                    info.posterior.as_str().to_string(),
                     r.variant.clone(),
                     r.split.into(),
                 ];

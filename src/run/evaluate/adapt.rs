@@ -7,7 +7,7 @@ use super::{
 };
 use crate::agent::ActionMode;
 use crate::error::{Error, Result};
-use crate::eval::{self, CurveAxis};
+use crate::eval::{self, CurveAxis, Posterior};
 use crate::fsio::names;
 use crate::report::curve::{
     curve_json, curve_table, summarise, worst_name, write_curve_csv, CurveInfo, SeedCurve,
@@ -25,6 +25,8 @@ pub struct AdaptRequest {
     pub run: EvalOptions,
     pub train: bool,
     pub unseen: bool,
+    /// The episodes axis's `z` of a PEARL posterior: its mean or samples.
+    pub posterior: Posterior,
 }
 
 /// An adaptation curve of a run (single or multi-seed): show it, then write it.
@@ -98,6 +100,15 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
         }
         if axis == CurveAxis::Episodes {
             eval::episodes::check_settings(&s)?;
+            if let Some(why) = args.posterior.unsupported(agent) {
+                return Err(Error::Usage(why));
+            }
+        } else if args.posterior != Posterior::Mean {
+            return Err(Error::Usage(format!(
+                "--posterior sample: posterior sampling acts on the evidence of earlier \
+                 episodes (`metarl adapt episodes`); a {} curve scores one episode",
+                axis.as_str()
+            )));
         }
         for &v in &values {
             match axis {
@@ -122,7 +133,9 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     );
     let mut curves = Vec::new();
     for ((train_seed, _, agent), s) in runs.iter().zip(&per_run) {
-        let points = eval::curve(agent, &variants, axis, &values, s, || bar.inc())?;
+        let points = eval::curve(agent, &variants, axis, &values, s, args.posterior, || {
+            bar.inc()
+        })?;
         curves.push(SeedCurve {
             train_seed: *train_seed,
             eval_seed: s.seed,
@@ -139,6 +152,7 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
         mode: s.mode,
         shots: s.shots,
         reencode_every: s.reencode_every,
+        posterior: args.posterior,
     };
     let cells = summarise(&curves);
     if args.run.json {
@@ -149,7 +163,10 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     let Some(dest) = dest else {
         return Ok(());
     };
-    let kind = format!("adapt-{}", axis.as_str());
+    let kind = match args.posterior {
+        Posterior::Mean => format!("adapt-{}", axis.as_str()),
+        Posterior::Sample => format!("adapt-{}-sampled-z", axis.as_str()),
+    };
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
     let tag = names::Tag {
