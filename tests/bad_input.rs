@@ -355,6 +355,24 @@ fn cases() -> Vec<(String, &'static str)> {
             "train.sac.meta_batch: 5 episodes do not divide train.sac.batch_size 128 transitions evenly",
         ),
         (
+            with(r#""train": {"algorithm": "sac", "sac": {"context_size": 20}}"#),
+            "train.sac.context_size: a setting of the contexts drawn from recent transitions, and train.sac.context is \"probe\"",
+        ),
+        (
+            with(r#""train": {"algorithm": "sac", "sac": {"context": "recent"}}"#),
+            "train.sac.context: \"recent\" draws transitions for an encoder that reads a set of transitions",
+        ),
+        (
+            r#"{"train_variants": [{"name": "r", "params": {"masspole": {"uniform": [0.05, 0.2]}}}],
+                "agent": {"encoder": "pearl"}, "train": {"algorithm": "sac", "sac": {"context": "recent"}}}"#
+                .to_string(),
+            "train variant \"r\" draws its parameters afresh every episode",
+        ),
+        (
+            with(r#""agent": {"encoder": "set"}, "train": {"algorithm": "sac", "sac": {"context": "recent", "context_buffer": 0}}"#),
+            "train.sac.context_buffer: must be at least 1",
+        ),
+        (
             with(r#""agent": {"conditioning": "head"}"#),
             "agent.latent_dim: 8 with agent.conditioning \"head\", whose z is the policy's output layer: (64 + 1) × 2 = 130 numbers; set agent.latent_dim = 130",
         ),
@@ -592,7 +610,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        154,
+        158,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

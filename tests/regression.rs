@@ -205,9 +205,10 @@ fn sac_solves_the_reversed_family_from_scratch() {
 }
 
 /// PEARL as published on `configs/reversed-pearl-sac.json`: SAC, the posterior sampled per
-/// episode of a meta-batch of 16 and trained by the critics' loss plus its KL, the probe's
-/// `(s, a, r, s′)` as context; solved from scratch in a few thousand environment steps, every
-/// training and unseen variant above 195 on fresh trials (docs/results.md has seeds 0–9).
+/// episode of a meta-batch of 16 and trained by the critics' loss plus its KL, its contexts
+/// `(s, a, r, s′)` drawn from each task's recent transitions; solved from scratch in a few
+/// thousand environment steps, every training and unseen variant above 195 on fresh trials
+/// (docs/results.md has seeds 0–9).
 #[test]
 fn pearl_sac_solves_the_reversed_family_from_scratch() {
     let config = Config::load(Path::new("configs/reversed-pearl-sac.json")).unwrap();

@@ -127,6 +127,12 @@ impl Algorithm {
         }
     }
 
+    /// Whether training must keep every episode's transitions for the update
+    /// ([`crate::rollout::EpisodeBatch::history`]).
+    pub fn reads_transitions(&self) -> bool {
+        matches!(self, Algorithm::Sac(s) if s.reads_transitions())
+    }
+
     /// Whether [`Algorithm::update`] takes [`Experience::Tasks`] (it collects its own
     /// episodes) rather than the trainer's batch.
     pub fn collects_its_own_episodes(&self) -> bool {
@@ -155,7 +161,7 @@ impl Algorithm {
                 let stats = match algorithm {
                     Algorithm::Reinforce(r) => r.update(learner, batch, episodes, cfg, update)?,
                     Algorithm::Ppo(p) => p.update(learner, batch, episodes, cfg, update, rng)?,
-                    Algorithm::Sac(s) => s.update(learner, batch, update, rng)?,
+                    Algorithm::Sac(s) => s.update(learner, batch, episodes.variant, update, rng)?,
                     Algorithm::Maml(_) => unreachable!("matched above"),
                 };
                 Ok((stats, None))

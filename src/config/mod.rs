@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 pub use agent::{AgentConfig, Conditioning, ContextKind, EncoderKind, Method, ProbePolicy, Squash};
 pub use eval::EvalConfig;
-pub use sac::SacConfig;
+pub use sac::{SacConfig, SacContext};
 pub use train::{AlgorithmKind, Baseline, InnerLoop, TrainConfig};
 pub use variants::{ParamOverrides, ResolvedVariant, Split, Variant};
 // Where the config's "did you mean" comes from (env, run and cli use it too).

@@ -31,6 +31,19 @@ pub struct SacConfig {
     /// Left out of a written config while null: runs from before it keep their bytes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub meta_batch: Option<usize>,
+    /// Where a replayed episode's encoder input comes from: its own probe (`"probe"`), or, as
+    /// PEARL trains, `context_size` transitions drawn from the `context_buffer` most recent of
+    /// its task (`"recent"`; a task is a training variant with fixed parameters). Left out of
+    /// a written config at its default, as the two below.
+    #[serde(skip_serializing_if = "SacContext::is_probe")]
+    pub context: SacContext,
+    /// Transitions per drawn context (null: `agent.probe_steps`, the probe's size, which
+    /// evaluation encodes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub context_size: Option<usize>,
+    /// The most recent transitions (probes' and episodes') kept per task for its contexts.
+    #[serde(skip_serializing_if = "is_default_context_buffer")]
+    pub context_buffer: usize,
     /// The entropy α is tuned towards (null: −1 per action dimension for a continuous action,
     /// 0.98 · ln |A| for a discrete one, Christodoulou's choice).
     pub target_entropy: Option<f64>,
@@ -47,9 +60,36 @@ impl Default for SacConfig {
             tau: 0.005,
             critic_learning_rate: 1e-3,
             meta_batch: None,
+            context: SacContext::Probe,
+            context_size: None,
+            context_buffer: DEFAULT_CONTEXT_BUFFER,
             target_entropy: None,
         }
     }
+}
+
+/// `train.sac.context`: what the encoder reads for a replayed episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SacContext {
+    /// The episode's own probe.
+    #[default]
+    Probe,
+    /// A draw from its task's most recent transitions (PEARL's per-task encoder buffer).
+    Recent,
+}
+
+impl SacContext {
+    fn is_probe(&self) -> bool {
+        *self == SacContext::Probe
+    }
+}
+
+/// `train.sac.context_buffer`'s default: PEARL's prior-collection steps per task and iteration.
+pub const DEFAULT_CONTEXT_BUFFER: usize = 400;
+
+fn is_default_context_buffer(n: &usize) -> bool {
+    *n == DEFAULT_CONTEXT_BUFFER
 }
 
 impl SacConfig {
@@ -90,6 +130,25 @@ impl SacConfig {
                 ));
             }
         }
+        if let Some(n) = s.context_size {
+            at_least_one("train.sac.context_size", n)?;
+            at_most("train.sac.context_size", n, 4096)?;
+        }
+        at_least_one("train.sac.context_buffer", s.context_buffer)?;
+        at_most("train.sac.context_buffer", s.context_buffer, 1_000_000)?;
+        if s.context == SacContext::Probe {
+            let set = [
+                ("context_size", s.context_size.is_some()),
+                ("context_buffer", s.context_buffer != DEFAULT_CONTEXT_BUFFER),
+            ];
+            if let Some((name, _)) = set.iter().find(|(_, on)| *on) {
+                return Err(format!(
+                    "train.sac.{name}: a setting of the contexts drawn from recent \
+                     transitions, and train.sac.context is \"probe\"; set train.sac.context = \
+                     \"recent\" or remove train.sac.{name}"
+                ));
+            }
+        }
         positive("train.sac.updates_per_step", s.updates_per_step)?;
         if s.updates_per_step > 64.0 {
             return Err(format!(
@@ -112,9 +171,42 @@ impl SacConfig {
     }
 }
 
-use super::{AlgorithmKind, Config, Method, ProbePolicy, TrainConfig};
+use super::{AlgorithmKind, Config, ContextKind, EncoderKind, Method, ProbePolicy, TrainConfig};
 
 impl Config {
+    /// `train.sac.context = "recent"` needs contexts of any size, of transitions in any order
+    /// (a set or PEARL encoder on a learned context), and tasks a buffer can describe.
+    fn validate_recent_context(&self) -> std::result::Result<(), String> {
+        let a = &self.agent;
+        let why = if a.method != Method::Context || a.context != ContextKind::Learned {
+            Some("a learned context (agent.context \"learned\", agent.method \"context\")")
+        } else if !matches!(a.encoder, EncoderKind::Set | EncoderKind::Pearl) {
+            Some("an encoder that reads a set of transitions (agent.encoder \"set\" or \"pearl\")")
+        } else {
+            None
+        };
+        if let Some(needs) = why {
+            return Err(format!(
+                "train.sac.context: \"recent\" draws transitions for {needs}; use \
+                 train.sac.context = \"probe\" or change the agent"
+            ));
+        }
+        if let Some(v) = self
+            .variants(true, false)
+            .iter()
+            .find(|v| !v.ranges.is_empty())
+        {
+            return Err(format!(
+                "train.sac.context: \"recent\" keeps each training variant's recent \
+                 transitions as its task's, and train variant \"{}\" draws its parameters \
+                 afresh every episode (a new task each time); give it fixed parameters or use \
+                 train.sac.context = \"probe\"",
+                v.name
+            ));
+        }
+        Ok(())
+    }
+
     /// SAC's section only with SAC; and under SAC, what it does not train yet is refused
     /// (RL², MAML, a learned probe, the context objectives and their warm-up) with the
     /// field named.
@@ -175,6 +267,9 @@ impl Config {
                 "{field}: train.algorithm \"sac\" does not train {what} yet; remove {field} \
                  (or set it to its default)"
             ));
+        }
+        if t.sac.context == SacContext::Recent {
+            self.validate_recent_context()?;
         }
         // The on-policy algorithms' settings mean nothing to SAC: refused, not ignored.
         let d = TrainConfig::default();

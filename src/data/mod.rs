@@ -1,5 +1,5 @@
 //! What experience looks like: the probe and the encoder's input layout ([`probe`]), the
-//! steps of a batch of episodes ([`buffer`]), returns and advantages ([`returns`]), an off-policy replay buffer ([`replay`]), and the
+//! steps of a batch of episodes ([`buffer`]), returns and advantages ([`returns`]), an off-policy replay buffer ([`replay`]), PEARL's per-task contexts ([`task_context`]), and the
 //! run's hidden parameters as normalised targets ([`hidden`]). Knows nothing of networks.
 
 pub mod buffer;
@@ -7,6 +7,7 @@ pub mod hidden;
 pub mod probe;
 pub mod replay;
 pub mod returns;
+pub mod task_context;
 
 pub use buffer::Buffer;
 pub use hidden::HiddenParams;

@@ -1,6 +1,7 @@
 //! A bounded replay buffer of transitions `(s, a, r, s′, terminated)` for off-policy learning,
 //! each tied to the episode it came from, whose encoder input (the probe's features, or an
-//! oracle's parameters) is kept once per episode while any of its transitions remains.
+//! oracle's parameters) and its task (the training variant it ran in) are kept once per
+//! episode while any of its transitions remains.
 //!
 //! When full, a new transition overwrites the oldest; an episode's input is dropped once its
 //! last transition has been. A time-limit truncation is stored as `terminated = false` with the
@@ -41,6 +42,8 @@ pub struct ReplayBatch {
     pub features: Mat,
     /// Transitions per context row (1 from [`Replay::sample`]).
     pub per: usize,
+    /// The task of each context row's episode.
+    pub tasks: Vec<usize>,
 }
 
 /// The buffer: a ring of transitions and a queue of the episodes they belong to.
@@ -61,6 +64,8 @@ pub struct Replay {
     len: usize,
     /// The encoder inputs of the episodes still referenced, oldest (`first_episode`) first.
     episodes: VecDeque<Vec<f64>>,
+    /// Each of those episodes' task.
+    tasks: VecDeque<usize>,
     /// Each of those episodes' first transition and count, as push sequence numbers.
     spans: VecDeque<(u64, u64)>,
     first_episode: u64,
@@ -87,6 +92,7 @@ impl Replay {
             head: 0,
             len: 0,
             episodes: VecDeque::new(),
+            tasks: VecDeque::new(),
             spans: VecDeque::new(),
             first_episode: 0,
             pushed: 0,
@@ -106,15 +112,18 @@ impl Replay {
         self.episodes.len()
     }
 
-    /// Start an episode whose encoder input is `features`; its transitions follow.
-    pub fn start_episode(&mut self, features: &[f64]) {
+    /// Start an episode of task `task` whose encoder input is `features`; its transitions
+    /// follow.
+    pub fn start_episode(&mut self, features: &[f64], task: usize) {
         assert_eq!(features.len(), self.feature_width, "encoder input width");
         // An episode that got no transition is forgotten: only the newest can be empty.
         if self.spans.back().is_some_and(|s| s.1 == 0) {
             self.episodes.pop_back();
+            self.tasks.pop_back();
             self.spans.pop_back();
         }
         self.episodes.push_back(features.to_vec());
+        self.tasks.push_back(task);
         self.spans.push_back((self.pushed, 0));
     }
 
@@ -150,6 +159,7 @@ impl Replay {
             let oldest = self.episode[self.head];
             while self.first_episode < oldest {
                 self.episodes.pop_front();
+                self.tasks.pop_front();
                 self.spans.pop_front();
                 self.first_episode += 1;
             }
@@ -182,6 +192,7 @@ impl Replay {
         out.actions.clear();
         out.rewards.clear();
         out.terminated.clear();
+        out.tasks.clear();
         for j in 0..m {
             let i = rng.random_range(0..self.len);
             out.obs
@@ -195,6 +206,7 @@ impl Replay {
             out.terminated.push(self.terminated[i]);
             let e = (self.episode[i] - self.first_episode) as usize;
             out.features.row_mut(j).copy_from_slice(&self.episodes[e]);
+            out.tasks.push(self.tasks[e]);
         }
     }
 }
@@ -215,6 +227,7 @@ impl Replay {
         out.actions.clear();
         out.rewards.clear();
         out.terminated.clear();
+        out.tasks.clear();
         // Only the newest episode can be empty (started, nothing pushed yet).
         let stored = self.spans.len() - usize::from(self.spans.back().is_some_and(|s| s.1 == 0));
         let oldest_present = self.pushed - self.len as u64;
@@ -223,6 +236,7 @@ impl Replay {
             let (start, count) = self.spans[e];
             let first = start.max(oldest_present);
             out.features.row_mut(j).copy_from_slice(&self.episodes[e]);
+            out.tasks.push(self.tasks[e]);
             for r in j * per..(j + 1) * per {
                 let seq = rng.random_range(first..start + count);
                 let i = (seq % self.capacity as u64) as usize;
@@ -264,10 +278,10 @@ mod tests {
     #[test]
     fn a_full_buffer_overwrites_the_oldest_and_drops_episodes_no_longer_referenced() {
         let mut r = Replay::new(3, 1, 2);
-        r.start_episode(&[0.0, 0.0]);
+        r.start_episode(&[0.0, 0.0], 0);
         push(&mut r, 1.0);
         push(&mut r, 2.0);
-        r.start_episode(&[1.0, 1.0]);
+        r.start_episode(&[1.0, 1.0], 1);
         push(&mut r, 3.0);
         assert_eq!((r.len(), r.episodes()), (3, 2));
         // Overwrites 1.0; episode 0 still owns 2.0.
@@ -288,6 +302,7 @@ mod tests {
             assert_eq!(b.next_obs.row(j), &[x + 0.5]);
             assert_eq!(b.rewards[j], 10.0 * x);
             assert_eq!(b.features.row(j), &[1.0, 1.0], "its episode's input");
+            assert_eq!(b.tasks[j], 1, "its episode's task");
         }
     }
 
@@ -298,14 +313,14 @@ mod tests {
     fn a_meta_batch_groups_each_episodes_transitions_under_its_input() {
         let mut r = Replay::new(7, 1, 1);
         for e in 0..4 {
-            r.start_episode(&[e as f64]);
+            r.start_episode(&[e as f64], e + 10);
             for t in 0..3 {
                 push(&mut r, (10 * e + t) as f64);
             }
         }
         // Two episodes started with nothing pushed: the first is forgotten, the second kept.
-        r.start_episode(&[8.0]);
-        r.start_episode(&[9.0]);
+        r.start_episode(&[8.0], 18);
+        r.start_episode(&[9.0], 19);
         // 12 pushed into 7: episode 1 keeps 12 (one of three), 2 and 3 all theirs.
         assert_eq!(r.episodes(), 4);
         let mut b = ReplayBatch::default();
@@ -317,6 +332,7 @@ mod tests {
         for j in 0..k {
             let e = b.features.row(j)[0];
             episodes.insert(e as i64);
+            assert_eq!(b.tasks[j], e as usize + 10, "its episode's task");
             for row in j * per..(j + 1) * per {
                 let x = b.actions[row];
                 assert_eq!((x / 10.0).floor(), e, "row {row} belongs to episode {e}");
@@ -336,7 +352,7 @@ mod tests {
     fn each_transition_keeps_its_own_episodes_input() {
         let mut r = Replay::new(10, 1, 1);
         for e in 0..4 {
-            r.start_episode(&[e as f64]);
+            r.start_episode(&[e as f64], e + 10);
             for t in 0..2 {
                 push(&mut r, (10 * e + t) as f64);
             }
@@ -346,6 +362,7 @@ mod tests {
         for j in 0..100 {
             let e = (b.actions[j] / 10.0).floor();
             assert_eq!(b.features.row(j), &[e]);
+            assert_eq!(b.tasks[j], e as usize + 10);
         }
     }
 }

@@ -313,6 +313,12 @@ impl Trainer {
             Some(flap) => flap.write_heads(&self.episode_variant, &mut self.batch.z),
             None => self.batch.encode_sampled(&self.agent, &mut self.cache),
         }
+        if self.algorithm.reads_transitions() {
+            // Kept from update to update: cleared, not reallocated.
+            let h = self.batch.history.get_or_insert_with(Vec::new);
+            h.resize_with(b, Vec::new);
+            h.iter_mut().for_each(Vec::clear);
+        }
         let per_task = self.config.train.episodes_per_task;
         self.batch.rl2_sequence = Rl2Sequence::of_trials(per_task);
         let steps = self

@@ -5,6 +5,9 @@
 //! 1. **Contexts.** `z = encoder(input of each transition's episode)` (zero for the
 //!    context-free baseline), kept for the step; a PEARL encoder's `z` is a sample of its
 //!    posterior, `μ + σ ε` with `ε` drawn per transition (reparameterised, as published).
+//!    The input is the episode's probe, or with `train.sac.context = "recent"` (PEARL's
+//!    per-task encoder buffer) `context_size` transitions drawn from the most recent of the
+//!    episode's task, probes' and episodes' alike ([`TaskContexts`]).
 //! 2. **Targets** ([`loss::soft_targets`]): the target critics and the policy at `s′`, no
 //!    gradient; termination masks the future, truncation does not.
 //! 3. **Critics** ([`loss::critic_loss_and_backward`]): both critics' squared Bellman errors;
@@ -36,9 +39,11 @@ use rand_distr::{Distribution, StandardNormal};
 use super::{clip_and_step, Learner, LossStats, UpdateStats};
 use crate::agent::posterior::kl_to_standard_normal;
 use crate::agent::{Agent, Encoder, EncoderCache};
+use crate::config::SacContext;
 use crate::config::{Config, SacConfig};
 use crate::data::probe::Scales;
 use crate::data::replay::{Replay, ReplayBatch, Step};
+use crate::data::task_context::TaskContexts;
 use crate::error::Result;
 use crate::nn::{Adam, Mat, Mlp, Params};
 use crate::rng::{init_stream, Rng};
@@ -75,6 +80,9 @@ pub struct Sac {
     pub targets: [Mlp; 2],
     pub log_alpha: LogAlpha,
     pub replay: Replay,
+    /// With `train.sac.context = "recent"`: every task's recent transitions, and how many a
+    /// context draws.
+    contexts: Option<(TaskContexts, usize)>,
     critic_adam: Adam,
     encoder_adam: Adam,
     actor_adam: Adam,
@@ -107,6 +115,7 @@ struct Workspace {
     encoder: EncoderCache,
     loss: LossWorkspace,
     row: Vec<f64>,
+    chunk: Vec<f64>,
 }
 
 impl Sac {
@@ -153,6 +162,17 @@ impl Sac {
             critics,
             log_alpha: LogAlpha::default(),
             replay: Replay::new(s.replay_size, d, agent.feature_width()),
+            contexts: match (s.context, agent.probe_layout()) {
+                (SacContext::Recent, Some(layout)) => Some((
+                    TaskContexts::new(
+                        config.train_variants.len(),
+                        s.context_buffer,
+                        layout.per_step(kind),
+                    ),
+                    s.context_size.unwrap_or(agent.probe_steps()),
+                )),
+                _ => None,
+            },
             target_entropy: s.target_entropy.unwrap_or(target_entropy),
             gamma: config.train.gamma,
             kl_weight: config.train.kl_weight,
@@ -163,16 +183,24 @@ impl Sac {
         }
     }
 
-    /// Store the batch's episodes, then take the gradient steps they pay for.
+    /// Whether training must keep every episode's transitions ([`EpisodeBatch::history`]):
+    /// the tasks' recent contexts are made of them.
+    pub fn reads_transitions(&self) -> bool {
+        self.contexts.is_some()
+    }
+
+    /// Store the batch's episodes (episode `e` of training variant `variant[e]`), then take
+    /// the gradient steps they pay for.
     pub fn update(
         &mut self,
         learner: &mut Learner,
         batch: &EpisodeBatch,
+        variant: &[usize],
         update: usize,
         rng: &mut Rng,
     ) -> Result<UpdateStats> {
         let agent = &mut *learner.agent;
-        let steps = self.store(agent, batch);
+        let steps = self.store(agent, batch, variant);
         if self.replay.len() < self.settings.learning_starts {
             return Ok(UpdateStats::default());
         }
@@ -200,13 +228,31 @@ impl Sac {
     }
 
     /// Every episode's steps into the replay buffer (the last one's next state is the batch's
-    /// final observation); returns the steps stored.
-    fn store(&mut self, agent: &Agent, batch: &EpisodeBatch) -> usize {
+    /// final observation), and with recent contexts its probe's and its own transitions into
+    /// its task's; returns the steps stored.
+    fn store(&mut self, agent: &Agent, batch: &EpisodeBatch, variant: &[usize]) -> usize {
         let buf = &batch.buffer;
         let d = agent.kind().obs_dim();
         let mut stored = 0;
         for e in 0..batch.len() {
-            self.replay.start_episode(batch.features.row(e));
+            self.replay.start_episode(batch.features.row(e), variant[e]);
+            if let Some((contexts, _)) = &mut self.contexts {
+                // The probe's features are transitions in the layout already.
+                contexts.extend(variant[e], batch.features.row(e));
+                let (kind, layout) = (
+                    agent.kind(),
+                    agent.probe_layout().expect("a learned context"),
+                );
+                let history = batch
+                    .history
+                    .as_ref()
+                    .expect("training kept the transitions");
+                self.ws.chunk.resize(contexts.per(), 0.0);
+                for t in &history[e] {
+                    t.write_features(kind, layout, &mut self.ws.chunk);
+                    contexts.push(variant[e], &self.ws.chunk);
+                }
+            }
             let rows = buf.episode_rows(e);
             self.ws.row.resize(buf.inputs.cols(), 0.0);
             agent
@@ -247,6 +293,13 @@ impl Sac {
         match self.settings.meta_batch {
             None => self.replay.sample(m, rng, &mut ws.batch),
             Some(k) => self.replay.sample_episodes(k, m / k, rng, &mut ws.batch),
+        }
+        if let Some((contexts, size)) = &self.contexts {
+            let f = &mut ws.batch.features;
+            f.set_shape(f.rows(), size * contexts.per());
+            for (j, &task) in ws.batch.tasks.iter().enumerate() {
+                contexts.draw(task, rng, f.row_mut(j));
+            }
         }
         let per = ws.batch.per;
         let latent = agent.latent_dim();

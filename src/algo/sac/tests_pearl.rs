@@ -243,3 +243,137 @@ fn a_pearl_gradient_step_encodes_k_episodes_and_adds_their_kl() {
         "{rest} against the KL {kl}"
     );
 }
+
+/// PEARL's per-task contexts (`train.sac.context = "recent"`) on CartPole's two fixed variants,
+/// contexts of 5 transitions from probes of 3, a meta-batch of 8 episodes × 2 transitions.
+fn recent(edit: impl FnOnce(&mut crate::config::Config)) -> Trainer {
+    let c = config(false, |c| {
+        c.agent.encoder = EncoderKind::Pearl;
+        c.agent.probe_features = crate::data::ProbeLayout::PlainReward;
+        c.train.kl_weight = 0.3;
+        c.train.sac.meta_batch = Some(8);
+        c.train.sac.context = crate::config::SacContext::Recent;
+        c.train.sac.context_size = Some(5);
+        c.train.sac.context_buffer = 1000;
+        edit(c);
+    });
+    let mut t = Trainer::new(c, 3);
+    t.update().unwrap();
+    t
+}
+
+/// Each variant's ring holds, in order, its episode's probe (the encoder input the episode
+/// ran with) and then every transition of the episode proper in the probe's layout.
+#[test]
+fn a_tasks_recent_transitions_are_its_probes_and_its_episodes() {
+    let mut t = recent(|_| {});
+    let (kind, layout) = (t.agent.kind(), t.agent.probe_layout().unwrap());
+    let history = t
+        .batch
+        .history
+        .clone()
+        .expect("training kept the transitions");
+    let features = t.batch.features.clone();
+    let (contexts, size) = sac(&mut t).contexts.as_ref().expect("recent contexts");
+    assert_eq!(*size, 5);
+    let per = contexts.per();
+    assert_eq!(per, layout.per_step(kind));
+    // episodes_per_update 2, variants round-robin: episode e ran in variant e.
+    assert_eq!(history.len(), 2);
+    for (e, episode) in history.iter().enumerate() {
+        let mut want: Vec<Vec<f64>> = features.row(e).chunks(per).map(<[f64]>::to_vec).collect();
+        for tr in episode {
+            let mut chunk = vec![0.0; per];
+            tr.write_features(kind, layout, &mut chunk);
+            want.push(chunk);
+        }
+        assert!(episode.len() > 5, "an episode proper ran");
+        assert_eq!(
+            contexts.len(e),
+            want.len(),
+            "variant {e}: 3 probe + episode"
+        );
+        for (i, w) in want.iter().enumerate() {
+            assert_eq!(contexts.get(e, i), &w[..], "variant {e}, transition {i}");
+        }
+    }
+}
+
+/// A gradient step's contexts are `context_size` transitions of each drawn episode's own
+/// task (every drawn one in that task's ring), and the whole encoder loss through those
+/// wider contexts matches central differences.
+#[test]
+fn a_recent_context_is_drawn_from_its_own_tasks_transitions() {
+    let mut t = recent(|_| {});
+    let mut agent = t.agent.clone();
+    let s = sac(&mut t);
+    s.gradient_step(&mut agent, &mut Rng::seed_from_u64(4), 7)
+        .unwrap();
+    let (contexts, _) = s.contexts.as_ref().unwrap();
+    let b = s.ws.batch.clone();
+    let per = contexts.per();
+    assert_eq!((b.features.rows(), b.features.cols()), (8, 5 * per));
+    let ring = |task: usize| -> Vec<&[f64]> {
+        (0..contexts.len(task))
+            .map(|i| contexts.get(task, i))
+            .collect()
+    };
+    let mut tasks = b.tasks.clone();
+    for (j, &task) in b.tasks.iter().enumerate() {
+        let own = ring(task);
+        let other = ring(1 - task);
+        let chunks: Vec<&[f64]> = b.features.row(j).chunks(per).collect();
+        assert!(
+            chunks.iter().all(|c| own.contains(c)),
+            "row {j}: task {task}'s own"
+        );
+        assert!(
+            chunks.iter().any(|c| !other.contains(c)),
+            "row {j} tells its task from the other"
+        );
+    }
+    tasks.sort_unstable();
+    tasks.dedup();
+    assert_eq!(tasks, vec![0, 1], "both tasks drawn");
+
+    let s = s.clone();
+    let l = t.agent.latent_dim();
+    let noise = Mat::from_rows(8, l, normals(8 * l, 6));
+    let mut loss = PearlLoss {
+        s: &s,
+        b: &b,
+        noise: &noise,
+        per: 2,
+        w: 0.3,
+        y: Vec::new(),
+    };
+    let z = loss.z(&t.agent, &mut EncoderCache::default());
+    loss.y = targets(&t, &s, &b, &z, &[]);
+    loss.gradcheck(&t.agent, "pearl factors, recent contexts of 5");
+}
+
+/// `"recent"` changes what the encoder learns (its contexts are other transitions); the
+/// default keeps no transitions (its runs' bytes are pinned in tests/pinned.rs).
+#[test]
+fn recent_contexts_change_what_the_encoder_learns() {
+    let train = |context| {
+        let c = config(false, |c| {
+            c.agent.encoder = EncoderKind::Pearl;
+            c.train.sac.meta_batch = Some(8);
+            c.train.sac.context = context;
+        });
+        let mut t = Trainer::new(c, 3);
+        for _ in 0..3 {
+            t.update().unwrap();
+        }
+        (
+            t.agent.encoder().unwrap().flat_params(),
+            t.batch.history.is_some(),
+        )
+    };
+    let (base, kept) = train(crate::config::SacContext::Probe);
+    assert!(!kept, "the probe context keeps no transitions");
+    let (recent, kept) = train(crate::config::SacContext::Recent);
+    assert!(kept);
+    assert_ne!(base, recent, "the contexts are other transitions");
+}
