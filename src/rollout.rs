@@ -57,7 +57,9 @@ pub struct EpisodeBatch {
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// When `Some` (one list per episode), every transition of the episode proper is appended
     /// to its episode's list, across runs until the caller takes them: the evidence a
-    /// multi-episode evaluation rebuilds its context from ([`crate::eval::episodes`]).
+    /// multi-episode evaluation rebuilds its context from ([`crate::eval::episodes`]), and in
+    /// SAC training with recent contexts the tasks' transitions (the trainer clears the lists
+    /// before every rollout).
     pub history: Option<Vec<Vec<Transition>>>,
     /// RL² only: whether a run is one episode after its probe or part of a trial of several
     /// episodes ([`Rl2Sequence`]).

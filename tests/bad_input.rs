@@ -369,6 +369,14 @@ fn cases() -> Vec<(String, &'static str)> {
             "train variant \"r\" draws its parameters afresh every episode",
         ),
         (
+            with(r#""agent": {"encoder": "gru"}, "train": {"algorithm": "sac", "sac": {"context": "recent"}}"#),
+            "train.sac.context: \"recent\" draws transitions for an encoder that reads a set of transitions (agent.encoder \"set\" or \"pearl\")",
+        ),
+        (
+            with(r#""agent": {"encoder": "set"}, "train": {"algorithm": "sac", "sac": {"context": "recent", "context_size": 4096, "meta_batch": null, "batch_size": 65536}}"#),
+            "train.sac.context_size: one gradient step's contexts would hold",
+        ),
+        (
             with(r#""agent": {"encoder": "set"}, "train": {"algorithm": "sac", "sac": {"context": "recent", "context_buffer": 0}}"#),
             "train.sac.context_buffer: must be at least 1",
         ),
@@ -610,7 +618,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        158,
+        160,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -573,13 +573,16 @@ fn adapt_episodes_samples_a_pearl_posterior() {
     assert_ne!(first(&mean), first(&sample), "episode 1 acts with a sample");
     curve("mean", "-q");
     curve("sample", "-q");
-    let csv = std::fs::read_to_string(run.join("adapt-episodes-sampled-z-unseen.csv")).unwrap();
+    let csv =
+        std::fs::read_to_string(run.join("adapt-episodes-posterior-sample-unseen.csv")).unwrap();
     assert!(csv
         .lines()
         .skip(1)
         .all(|l| l.contains(",episodes,") && l.contains(",sample,")));
     assert_eq!(csv.lines().count(), 1 + 2 * 3);
-    assert!(run.join("adapt-episodes-sampled-z-unseen.svg").is_file());
+    assert!(run
+        .join("adapt-episodes-posterior-sample-unseen.svg")
+        .is_file());
     let csv = std::fs::read_to_string(run.join("adapt-episodes-unseen.csv")).unwrap();
     assert!(csv.lines().skip(1).all(|l| l.contains(",mean,")));
 }

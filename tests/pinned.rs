@@ -1,5 +1,5 @@
 //! Training numbers pinned bit for bit: seeds 0–2 of both shipped configs (and RL² on the case
-//! study, seed 0), trained from
+//! study, seed 0, and 96 episodes of PEARL-SAC with the probe as context), trained from
 //! scratch, must end with exactly these parameters at every SIMD level this CPU runs (each
 //! level computes the same operations in the same order: a level is a speed, not a result). A
 //! refactor that changes any draw, any summation order or any default shows up here.
@@ -25,6 +25,11 @@ const PINS: [(&str, u64, usize, u64); 6] = [
 /// RL² (`agent = {"method": "rl2"}`) on the case study, seed 0: its GRU, its step inputs and
 /// its head (unchanged to the bit when RL² was opened to every discrete world).
 const RL2_PIN: (u64, usize, u64) = (0, 192, 6241966939511913332);
+
+/// PEARL-SAC (`reversed-pearl-sac.json` with `train.sac.context` left out: each replayed
+/// episode's own probe as context), seed 0, 96 episodes: `(env steps, parameter hash)`, the
+/// same before and after recent contexts were added (commits 13ed7ea and f5e0785).
+const SAC_PIN: (usize, u64) = (3619, 5920881191847370610);
 
 fn fnv(values: &[f64]) -> u64 {
     values.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
@@ -68,10 +73,24 @@ fn pins_at_this_level() {
         summary.episodes,
         fnv(&trainer.agent.flat_params()),
     );
-    eprintln!("level {}; measured: {got:?}, RL² {rl2:?}", simd_level());
+    let text = std::fs::read_to_string("configs/reversed-pearl-sac.json").unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["train"]["sac"]
+        .as_object_mut()
+        .unwrap()
+        .remove("context");
+    json["train"]["max_episodes"] = serde_json::json!(96);
+    let mut trainer = Trainer::new(Config::from_json(&json.to_string()).unwrap(), 0);
+    trainer.run(&mut |_, _| Ok(())).unwrap();
+    let sac = (trainer.env_steps(), fnv(&trainer.agent.flat_params()));
+    eprintln!(
+        "level {}; measured: {got:?}, RL² {rl2:?}, PEARL-SAC {sac:?}",
+        simd_level()
+    );
     for (pin, g) in PINS.iter().zip(&got) {
         assert_eq!(pin, g, "pinned (config, seed, episodes, parameter hash)");
     }
     assert!(summary.solved, "RL² seed {} not solved", RL2_PIN.0);
     assert_eq!(RL2_PIN, rl2, "pinned RL² (seed, episodes, parameter hash)");
+    assert_eq!(SAC_PIN, sac, "pinned PEARL-SAC (env steps, parameter hash)");
 }

@@ -381,7 +381,7 @@ pub struct AdaptArgs {
     pub unseen: bool,
     /// `episodes` with a PEARL encoder: act with the posterior's mean, or with a sample of it
     /// drawn before every episode (PEARL's posterior sampling; its files are named
-    /// `adapt-episodes-sampled-z…`).
+    /// `adapt-episodes-posterior-sample…`).
     #[arg(long, value_enum, default_value_t = PosteriorArg::Mean)]
     pub posterior: PosteriorArg,
 }

@@ -118,14 +118,7 @@ pub fn curve(
     if axis == CurveAxis::Episodes {
         return episodes_curve(agent, variants, values, settings, posterior, on_point);
     }
-    if posterior != Posterior::Mean {
-        return Err(Error::Usage(format!(
-            "--posterior {}: posterior sampling acts on the evidence of earlier episodes \
-             (`metarl adapt episodes`); a {} curve scores one episode",
-            posterior.as_str(),
-            axis.as_str()
-        )));
-    }
+    posterior.check_axis(axis)?;
     let mut points = Vec::with_capacity(values.len());
     for &value in values {
         let results = match axis {

@@ -53,6 +53,18 @@ impl Posterior {
         }
     }
 
+    /// Sampling acts on the evidence of earlier episodes: only an episodes curve takes it.
+    pub fn check_axis(self, axis: super::CurveAxis) -> crate::error::Result<()> {
+        if self == Posterior::Sample && axis != super::CurveAxis::Episodes {
+            return Err(Error::Usage(format!(
+                "--posterior sample: posterior sampling acts on the evidence of earlier \
+                 episodes (`metarl adapt episodes`); a {} curve scores one episode",
+                axis.as_str()
+            )));
+        }
+        Ok(())
+    }
+
     /// Why `agent` cannot take this, if it cannot: sampling needs a posterior.
     pub fn unsupported(self, agent: &Agent) -> Option<String> {
         (self == Posterior::Sample && !agent.is_probabilistic()).then(|| {
@@ -119,10 +131,9 @@ pub fn run_episodes(
         agent.adaptation().is_none(),
         "MAML adapts by gradient steps"
     );
-    assert!(
-        posterior.unsupported(agent).is_none(),
-        "a posterior to sample"
-    );
+    if let Some(why) = posterior.unsupported(agent) {
+        return Err(Error::Usage(why));
+    }
     probe_and_encode(
         agent,
         spec,

@@ -60,13 +60,14 @@ pub fn parse_seed_dir(name: &str) -> Option<u64> {
 }
 
 /// Which evaluation an output belongs to: `eval`, `ablation`, or an adaptation curve
-/// (`metarl adapt shots|probe-steps|episodes`).
-pub const KINDS: [&str; 5] = [
+/// (`metarl adapt shots|probe-steps|episodes`, and episodes with `--posterior sample`).
+pub const KINDS: [&str; 6] = [
     "eval",
     "ablation",
     "adapt-shots",
     "adapt-probe-steps",
     "adapt-episodes",
+    "adapt-episodes-posterior-sample",
 ];
 /// Variant selections, in the order they appear in a name.
 pub const SPLITS: [&str; 3] = ["train", "unseen", "custom"];
@@ -201,7 +202,7 @@ pub fn is_output(name: &str) -> bool {
     {
         return true;
     }
-    // Every evaluation name: 5 kinds × 7 non-empty selections × 2 modes × 2 extensions.
+    // Every evaluation name: 6 kinds × 7 non-empty selections × 2 modes × 2 extensions.
     (1u8..8).any(|mask| {
         let splits: Vec<&str> = (0..3)
             .filter(|b| mask & (1 << b) != 0)

@@ -27,6 +27,7 @@ fn output_names_are_recognised_and_others_are_not() {
         "adapt-shots-unseen.svg",
         "adapt-probe-steps-train-unseen-shots4.csv",
         "adapt-episodes-unseen-shots2.svg",
+        "adapt-episodes-posterior-sample-unseen-sampled-shots2.svg",
         "eval-unseen-reencode10.csv",
         "ablation-train-unseen-shots4-reencode1.svg",
         "sweep-reencode50.svg",

@@ -22,8 +22,9 @@
 //! 6. **Targets' Polyak step** `θ̄ ← τ θ + (1 − τ) θ̄`.
 //!
 //! No step clips gradients (SAC's practice); a NaN or infinity still stops training. Every
-//! random draw (the transitions, the actor's and the target's `ε`) comes from the training
-//! stream. The replay buffer, critics and temperature are not stored in a checkpoint: `--resume`
+//! random draw (the transitions, the recent contexts' transitions, the actor's and the
+//! target's `ε`) comes from the training stream. The replay buffer, the tasks' recent
+//! transitions, critics and temperature are not stored in a checkpoint: `--resume`
 //! of an interrupted SAC run trains the seed again from the beginning, which, training being
 //! deterministic, ends with the bits of an uninterrupted run.
 
@@ -39,6 +40,7 @@ use rand_distr::{Distribution, StandardNormal};
 use super::{clip_and_step, Learner, LossStats, UpdateStats};
 use crate::agent::posterior::kl_to_standard_normal;
 use crate::agent::{Agent, Encoder, EncoderCache};
+use crate::config::sac::DEFAULT_CONTEXT_BUFFER;
 use crate::config::SacContext;
 use crate::config::{Config, SacConfig};
 use crate::data::probe::Scales;
@@ -73,6 +75,13 @@ impl Params for LogAlpha {
     }
 }
 
+/// PEARL's per-task contexts: the tasks' rings and the transitions a context draws.
+#[derive(Debug, Clone)]
+struct RecentContexts {
+    rings: TaskContexts,
+    size: usize,
+}
+
 /// SAC's networks, optimizers, replay buffer and scratch.
 #[derive(Debug, Clone)]
 pub struct Sac {
@@ -80,9 +89,8 @@ pub struct Sac {
     pub targets: [Mlp; 2],
     pub log_alpha: LogAlpha,
     pub replay: Replay,
-    /// With `train.sac.context = "recent"`: every task's recent transitions, and how many a
-    /// context draws.
-    contexts: Option<(TaskContexts, usize)>,
+    /// With `train.sac.context = "recent"`: every task's recent transitions.
+    contexts: Option<RecentContexts>,
     critic_adam: Adam,
     encoder_adam: Adam,
     actor_adam: Adam,
@@ -162,17 +170,19 @@ impl Sac {
             critics,
             log_alpha: LogAlpha::default(),
             replay: Replay::new(s.replay_size, d, agent.feature_width()),
-            contexts: match (s.context, agent.probe_layout()) {
-                (SacContext::Recent, Some(layout)) => Some((
-                    TaskContexts::new(
+            contexts: (s.context == SacContext::Recent).then(|| {
+                let layout = agent
+                    .probe_layout()
+                    .expect("validated: recent contexts are a learned context's");
+                RecentContexts {
+                    rings: TaskContexts::new(
                         config.train_variants.len(),
-                        s.context_buffer,
+                        s.context_buffer.unwrap_or(DEFAULT_CONTEXT_BUFFER),
                         layout.per_step(kind),
                     ),
-                    s.context_size.unwrap_or(agent.probe_steps()),
-                )),
-                _ => None,
-            },
+                    size: s.context_size.unwrap_or(agent.probe_steps()),
+                }
+            }),
             target_entropy: s.target_entropy.unwrap_or(target_entropy),
             gamma: config.train.gamma,
             kl_weight: config.train.kl_weight,
@@ -190,7 +200,8 @@ impl Sac {
     }
 
     /// Store the batch's episodes (episode `e` of training variant `variant[e]`), then take
-    /// the gradient steps they pay for.
+    /// the gradient steps they pay for. When [`Sac::reads_transitions`], the batch must hold
+    /// every episode's transitions ([`EpisodeBatch::history`]; the trainer keeps them).
     pub fn update(
         &mut self,
         learner: &mut Learner,
@@ -232,25 +243,28 @@ impl Sac {
     /// its task's; returns the steps stored.
     fn store(&mut self, agent: &Agent, batch: &EpisodeBatch, variant: &[usize]) -> usize {
         let buf = &batch.buffer;
-        let d = agent.kind().obs_dim();
+        let kind = agent.kind();
+        let d = kind.obs_dim();
+        let mut recent = self.contexts.as_mut().map(|c| {
+            let layout = agent.probe_layout().expect("validated: a learned context");
+            let history = batch
+                .history
+                .as_ref()
+                .expect("the batch keeps its transitions");
+            (&mut c.rings, layout, history)
+        });
+        if let Some((rings, ..)) = &recent {
+            self.ws.chunk.resize(rings.per(), 0.0);
+        }
         let mut stored = 0;
         for e in 0..batch.len() {
             self.replay.start_episode(batch.features.row(e), variant[e]);
-            if let Some((contexts, _)) = &mut self.contexts {
+            if let Some((rings, layout, history)) = &mut recent {
                 // The probe's features are transitions in the layout already.
-                contexts.extend(variant[e], batch.features.row(e));
-                let (kind, layout) = (
-                    agent.kind(),
-                    agent.probe_layout().expect("a learned context"),
-                );
-                let history = batch
-                    .history
-                    .as_ref()
-                    .expect("training kept the transitions");
-                self.ws.chunk.resize(contexts.per(), 0.0);
+                rings.extend(variant[e], batch.features.row(e));
                 for t in &history[e] {
-                    t.write_features(kind, layout, &mut self.ws.chunk);
-                    contexts.push(variant[e], &self.ws.chunk);
+                    t.write_features(kind, *layout, &mut self.ws.chunk);
+                    rings.push(variant[e], &self.ws.chunk);
                 }
             }
             let rows = buf.episode_rows(e);
@@ -294,11 +308,11 @@ impl Sac {
             None => self.replay.sample(m, rng, &mut ws.batch),
             Some(k) => self.replay.sample_episodes(k, m / k, rng, &mut ws.batch),
         }
-        if let Some((contexts, size)) = &self.contexts {
+        if let Some(c) = &self.contexts {
             let f = &mut ws.batch.features;
-            f.set_shape(f.rows(), size * contexts.per());
+            f.set_shape(f.rows(), c.size * c.rings.per());
             for (j, &task) in ws.batch.tasks.iter().enumerate() {
-                contexts.draw(task, rng, f.row_mut(j));
+                c.rings.draw(task, rng, f.row_mut(j));
             }
         }
         let per = ws.batch.per;

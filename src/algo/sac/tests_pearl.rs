@@ -245,7 +245,8 @@ fn a_pearl_gradient_step_encodes_k_episodes_and_adds_their_kl() {
 }
 
 /// PEARL's per-task contexts (`train.sac.context = "recent"`) on CartPole's two fixed variants,
-/// contexts of 5 transitions from probes of 3, a meta-batch of 8 episodes × 2 transitions.
+/// 4 episodes per update (episodes 0 and 2 in variant 0, 1 and 3 in variant 1), contexts of 5
+/// transitions from probes of 3, a meta-batch of 8 episodes × 2 transitions.
 fn recent(edit: impl FnOnce(&mut crate::config::Config)) -> Trainer {
     let c = config(false, |c| {
         c.agent.encoder = EncoderKind::Pearl;
@@ -254,7 +255,8 @@ fn recent(edit: impl FnOnce(&mut crate::config::Config)) -> Trainer {
         c.train.sac.meta_batch = Some(8);
         c.train.sac.context = crate::config::SacContext::Recent;
         c.train.sac.context_size = Some(5);
-        c.train.sac.context_buffer = 1000;
+        c.train.sac.context_buffer = Some(1000);
+        c.train.episodes_per_update = 4;
         edit(c);
     });
     let mut t = Trainer::new(c, 3);
@@ -262,8 +264,9 @@ fn recent(edit: impl FnOnce(&mut crate::config::Config)) -> Trainer {
     t
 }
 
-/// Each variant's ring holds, in order, its episode's probe (the encoder input the episode
-/// ran with) and then every transition of the episode proper in the probe's layout.
+/// Each variant's ring holds, in order, each of its episodes' probe (the encoder input the
+/// episode ran with) followed by every transition of that episode proper, in the probe's
+/// layout — and nothing of the other variant's episodes.
 #[test]
 fn a_tasks_recent_transitions_are_its_probes_and_its_episodes() {
     let mut t = recent(|_| {});
@@ -274,42 +277,47 @@ fn a_tasks_recent_transitions_are_its_probes_and_its_episodes() {
         .clone()
         .expect("training kept the transitions");
     let features = t.batch.features.clone();
-    let (contexts, size) = sac(&mut t).contexts.as_ref().expect("recent contexts");
-    assert_eq!(*size, 5);
-    let per = contexts.per();
+    let c = sac(&mut t).contexts.as_ref().expect("recent contexts");
+    assert_eq!(c.size, 5);
+    let per = c.rings.per();
     assert_eq!(per, layout.per_step(kind));
-    // episodes_per_update 2, variants round-robin: episode e ran in variant e.
-    assert_eq!(history.len(), 2);
-    for (e, episode) in history.iter().enumerate() {
-        let mut want: Vec<Vec<f64>> = features.row(e).chunks(per).map(<[f64]>::to_vec).collect();
-        for tr in episode {
-            let mut chunk = vec![0.0; per];
-            tr.write_features(kind, layout, &mut chunk);
-            want.push(chunk);
+    assert_eq!(history.len(), 4);
+    for v in 0..2 {
+        let mut want: Vec<Vec<f64>> = Vec::new();
+        // Variants round-robin: episodes v and v + 2 ran in variant v.
+        for e in [v, v + 2] {
+            want.extend(features.row(e).chunks(per).map(<[f64]>::to_vec));
+            // A random-ish policy's episode outlasts a few steps (at least one transition).
+            assert!(!history[e].is_empty(), "an episode proper ran");
+            for tr in &history[e] {
+                let mut chunk = vec![0.0; per];
+                tr.write_features(kind, layout, &mut chunk);
+                want.push(chunk);
+            }
         }
-        assert!(episode.len() > 5, "an episode proper ran");
         assert_eq!(
-            contexts.len(e),
+            c.rings.len(v),
             want.len(),
-            "variant {e}: 3 probe + episode"
+            "variant {v}: 2 × (3 probe + episode)"
         );
         for (i, w) in want.iter().enumerate() {
-            assert_eq!(contexts.get(e, i), &w[..], "variant {e}, transition {i}");
+            assert_eq!(c.rings.get(v, i), &w[..], "variant {v}, transition {i}");
         }
     }
 }
 
 /// A gradient step's contexts are `context_size` transitions of each drawn episode's own
-/// task (every drawn one in that task's ring), and the whole encoder loss through those
-/// wider contexts matches central differences.
+/// task (every drawn one in that task's ring, episodes' as well as probes'), and the whole
+/// encoder loss through those wider contexts matches central differences.
 #[test]
 fn a_recent_context_is_drawn_from_its_own_tasks_transitions() {
     let mut t = recent(|_| {});
+    let probes = t.batch.features.clone();
     let mut agent = t.agent.clone();
     let s = sac(&mut t);
     s.gradient_step(&mut agent, &mut Rng::seed_from_u64(4), 7)
         .unwrap();
-    let (contexts, _) = s.contexts.as_ref().unwrap();
+    let contexts = &s.contexts.as_ref().unwrap().rings;
     let b = s.ws.batch.clone();
     let per = contexts.per();
     assert_eq!((b.features.rows(), b.features.cols()), (8, 5 * per));
@@ -335,6 +343,16 @@ fn a_recent_context_is_drawn_from_its_own_tasks_transitions() {
     tasks.sort_unstable();
     tasks.dedup();
     assert_eq!(tasks, vec![0, 1], "both tasks drawn");
+    let probe_chunks: Vec<&[f64]> = (0..probes.rows())
+        .flat_map(|e| probes.row(e).chunks(per))
+        .collect();
+    assert!(
+        b.features
+            .as_slice()
+            .chunks(per)
+            .any(|c| !probe_chunks.contains(&c)),
+        "the contexts hold transitions of the episodes proper, not only probes"
+    );
 
     let s = s.clone();
     let l = t.agent.latent_dim();
@@ -352,8 +370,8 @@ fn a_recent_context_is_drawn_from_its_own_tasks_transitions() {
     loss.gradcheck(&t.agent, "pearl factors, recent contexts of 5");
 }
 
-/// `"recent"` changes what the encoder learns (its contexts are other transitions); the
-/// default keeps no transitions (its runs' bytes are pinned in tests/pinned.rs).
+/// `"recent"` changes what the encoder learns; the default keeps no transitions (its bits are
+/// pinned in tests/pinned.rs: PEARL-SAC with the probe context).
 #[test]
 fn recent_contexts_change_what_the_encoder_learns() {
     let train = |context| {

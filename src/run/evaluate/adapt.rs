@@ -52,6 +52,7 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             "--shots fixes the shots of a probe-steps curve; a shots curve takes --values".into(),
         ));
     }
+    args.posterior.check_axis(axis)?;
     let dir = resolve_run(args.run.run.as_deref(), obs)?;
     // (training seed, checkpoint, agent) of every seed: one for a single run.
     let single;
@@ -103,12 +104,6 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
             if let Some(why) = args.posterior.unsupported(agent) {
                 return Err(Error::Usage(why));
             }
-        } else if args.posterior != Posterior::Mean {
-            return Err(Error::Usage(format!(
-                "--posterior sample: posterior sampling acts on the evidence of earlier \
-                 episodes (`metarl adapt episodes`); a {} curve scores one episode",
-                axis.as_str()
-            )));
         }
         for &v in &values {
             match axis {
@@ -165,7 +160,7 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
     };
     let kind = match args.posterior {
         Posterior::Mean => format!("adapt-{}", axis.as_str()),
-        Posterior::Sample => format!("adapt-{}-sampled-z", axis.as_str()),
+        Posterior::Sample => format!("adapt-{}-posterior-sample", axis.as_str()),
     };
     let sel = splits_of(&variants);
     let sampled = s.mode == ActionMode::Sample;
