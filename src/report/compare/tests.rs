@@ -151,3 +151,44 @@ fn returns_without_a_positive_cap_get_no_normalised_aggregate() {
     assert!(text.contains("Across variants: not computed"), "{text}");
     assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
 }
+
+/// The "does as well" margin is the study's for the worlds compared: 2.5% of the grid's span of
+/// returns (16.5 over 15 steps: 0.4125), not CartPole's 5; the wider of two worlds' when the
+/// sides differ; and it reaches the report's text.
+#[test]
+fn the_equivalence_margin_is_the_worlds() {
+    let boot = Bootstrap {
+        resamples: 50,
+        seed: 0,
+    };
+    let grid = Config::from_json(
+        r#"{"env": {"kind": "grid-navi"},
+            "train_variants": [{"name": "a", "params": {"goal_x": 2, "goal_y": 2}},
+                               {"name": "b", "params": {"goal_x": 3, "goal_y": 1}}],
+            "unseen_variants": [{"name": "u", "params": {"goal_x": 4, "goal_y": 4}}],
+            "eval": {"threshold": 8}}"#,
+    )
+    .unwrap();
+    let on = |config: &Config, m: &[f64]| Arm {
+        config: config.clone(),
+        ..arm(&[0, 1, 2], 8, [m, m, m])
+    };
+    let (a, b) = (on(&grid, &[5.0, 6.0, 7.0]), on(&grid, &[5.1, 5.9, 7.2]));
+    let r = compare(&side(vec![a.clone()]), &side(vec![b]), boot).unwrap();
+    assert!(
+        (r.equivalence_margin - 16.5 / 40.0).abs() < 1e-12,
+        "{}",
+        r.equivalence_margin
+    );
+    assert!(
+        super::text::render(&r).contains("0.41"),
+        "{}",
+        super::text::render(&r)
+    );
+    let cartpole = on(&config(), &[150.0, 160.0, 170.0]);
+    let r = compare(&side(vec![a]), &side(vec![cartpole]), boot).unwrap();
+    assert_eq!(
+        r.equivalence_margin, 5.0,
+        "the wider margin of the two worlds"
+    );
+}
