@@ -326,6 +326,33 @@ mod tests {
         );
     }
 
+    /// Recent contexts larger than the tasks' rings repeat transitions: warned, not refused.
+    #[test]
+    fn recent_contexts_larger_than_the_rings_are_warned_about() {
+        let warned = |sac: &str| {
+            let c = Config::from_json(&format!(
+                r#"{{"train_variants": [{{"name": "a"}}, {{"name": "b", "params": {{"masspole": 0.2}}}}],
+                    "agent": {{"encoder": "pearl"}}, "train": {{"algorithm": "sac", "sac": {{{sac}}}}}}}"#
+            ))
+            .unwrap();
+            c.warnings()
+                .iter()
+                .any(|w| w.starts_with("train.sac.context_size: ") && w.contains("repeats"))
+        };
+        assert!(warned(
+            r#""context": "recent", "context_size": 64, "context_buffer": 10"#
+        ));
+        assert!(
+            warned(r#""context": "recent", "context_buffer": 10"#),
+            "the probe's 15 > 10"
+        );
+        assert!(
+            !warned(r#""context": "recent", "context_size": 64"#),
+            "64 of 400"
+        );
+        assert!(!warned(r#""context": "recent", "context_buffer": 15"#));
+    }
+
     #[test]
     fn wrong_kinds_are_said_without_rust_type_names() {
         for (field, value, want) in [

@@ -307,6 +307,20 @@ impl Config {
                 self.eval.threshold
             ));
         }
+        let sac = &self.train.sac;
+        if sac.context == super::SacContext::Recent {
+            let size = sac.context_size.unwrap_or(self.agent.probe_steps);
+            let kept = sac
+                .context_buffer
+                .unwrap_or(super::sac::DEFAULT_CONTEXT_BUFFER);
+            if size > kept {
+                out.push(format!(
+                    "train.sac.context_size: {size} transitions per context from a task's \
+                     {kept} most recent (train.sac.context_buffer): every context repeats \
+                     transitions"
+                ));
+            }
+        }
         for (i, u) in self.variants(false, true).iter().enumerate() {
             let nearest = train
                 .iter()

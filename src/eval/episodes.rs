@@ -58,7 +58,8 @@ impl Posterior {
         if self == Posterior::Sample && axis != super::CurveAxis::Episodes {
             return Err(Error::Usage(format!(
                 "--posterior sample: posterior sampling acts on the evidence of earlier \
-                 episodes (`metarl adapt episodes`); a {} curve scores one episode",
+                 episodes; a {} curve scores one episode (use `metarl adapt episodes \
+                 --posterior sample`)",
                 axis.as_str()
             )));
         }
@@ -69,7 +70,8 @@ impl Posterior {
     pub fn unsupported(self, agent: &Agent) -> Option<String> {
         (self == Posterior::Sample && !agent.is_probabilistic()).then(|| {
             "--posterior sample: posterior sampling needs a PEARL encoder's posterior \
-             (agent.encoder \"pearl\" on a learned context); this run's z has none"
+             (agent.encoder \"pearl\" on a learned context); this run's z has none: use \
+             --posterior mean"
                 .to_string()
         })
     }

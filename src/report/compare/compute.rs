@@ -346,9 +346,12 @@ fn settings_differences(x: &Arm, y: &Arm, a: &Side, b: &Side) -> Vec<SettingDiff
     }
     ca.seed = 0;
     cb.seed = 0;
-    // Each side's own fields; a field only one side's method has is the method's difference.
-    use crate::config::method_fields::{of_another, recorded};
-    let (mut va, mut vb) = (recorded(&ca), recorded(&cb));
+    // Each side's own fields, every default filled in (a field model.json leaves out at its
+    // default reads as that default, not as null); a field only one side's method has is the
+    // method's difference.
+    use crate::config::fields::effective_json;
+    use crate::config::method_fields::of_another;
+    let (mut va, mut vb) = (effective_json(&ca), effective_json(&cb));
     let (ma, mb) = (ca.agent.method.as_str(), cb.agent.method.as_str());
     for section in ["agent", "train"] {
         for v in [&mut va, &mut vb] {

@@ -192,3 +192,47 @@ fn the_equivalence_margin_is_the_worlds() {
         "the wider margin of the two worlds"
     );
 }
+
+/// A setting model.json leaves out at its default reads as that default on its side, not as
+/// null: `train.sac.context: "recent" → "probe"`.
+#[test]
+fn a_default_left_out_of_model_json_is_shown_as_its_value() {
+    let sac = |context: &str| {
+        Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a", "params": {{"masspole": 0.1}}}},
+                                   {{"name": "b", "params": {{"masspole": 0.2}}}}],
+                "unseen_variants": [{{"name": "u", "params": {{"masspole": 0.15}}}}],
+                "agent": {{"encoder": "pearl"}},
+                "train": {{"algorithm": "sac", "sac": {{"context": "{context}"}}}}}}"#
+        ))
+        .unwrap()
+    };
+    let m: &[f64] = &[190.0, 195.0];
+    let on = |config: Config| Arm {
+        config,
+        ..arm(&[0, 1], 8, [m, m, m])
+    };
+    let boot = Bootstrap {
+        resamples: 20,
+        seed: 0,
+    };
+    let r = compare(
+        &side(vec![on(sac("recent"))]),
+        &side(vec![on(sac("probe"))]),
+        boot,
+    )
+    .unwrap();
+    let d: Vec<_> = r
+        .differing_settings
+        .iter()
+        .map(|d| (d.field.as_str(), d.a.to_string(), d.b.to_string()))
+        .collect();
+    assert_eq!(
+        d,
+        vec![(
+            "train.sac.context",
+            "\"recent\"".to_string(),
+            "\"probe\"".to_string()
+        )]
+    );
+}

@@ -204,6 +204,11 @@ pub fn adapt(args: &AdaptRequest, obs: &dyn Observer) -> Result<()> {
         }
         CurveAxis::Episodes => "episode in the task".to_string(),
     };
+    // The figure says which z the episodes acted with (its title is built from this).
+    let x_desc = match args.posterior {
+        Posterior::Mean => x_desc,
+        Posterior::Sample => format!("{x_desc}, z sampled from the posterior"),
+    };
     (|| {
         write_curve_csv(&csv, &info, &curves)?;
         // Error bars stop at what returns can be (the legend says so).

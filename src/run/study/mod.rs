@@ -99,6 +99,13 @@ impl StudyPlan {
             )));
         }
         config.agent.context = mode;
+        if mode != ContextKind::Learned {
+            // Recent contexts are what a learned encoder reads; the bounds read no transitions
+            // (no encoder, or the parameters), so their replayed episodes keep the default.
+            let sac = &mut config.train.sac;
+            sac.context = crate::config::SacContext::Probe;
+            (sac.context_size, sac.context_buffer) = (None, None);
+        }
         config.validate().map_err(|e| Error::Config {
             path: PathBuf::from(&self.config_path),
             message: format!("{e} (with agent.context={})", mode.as_str()),
@@ -436,6 +443,35 @@ mod tests {
         );
         // One mode's run is a run.
         assert!(mode_of(&study.join("none")).unwrap().is_none());
+    }
+
+    /// PEARL-SAC's recent contexts are the learned mode's: the bounds' configs keep the
+    /// default (they read no transitions) and so validate.
+    #[test]
+    fn the_bounds_of_a_recent_context_study_read_their_probes() {
+        let config = Config::load(std::path::Path::new("configs/reversed-pearl-sac.json")).unwrap();
+        let plan = StudyPlan {
+            format_version: STUDY_VERSION,
+            config_path: "c.json".into(),
+            config,
+            seeds: vec![0],
+            contexts: vec![ContextKind::Learned, ContextKind::None, ContextKind::Oracle],
+            overrides: vec![],
+            trials: 2,
+        };
+        let recent = crate::config::SacContext::Recent;
+        assert_eq!(
+            plan.mode_config(ContextKind::Learned)
+                .unwrap()
+                .train
+                .sac
+                .context,
+            recent
+        );
+        for mode in [ContextKind::None, ContextKind::Oracle] {
+            let c = plan.mode_config(mode).unwrap();
+            assert_eq!(c.train.sac.context, crate::config::SacContext::Probe);
+        }
     }
 
     #[test]
