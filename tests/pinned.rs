@@ -26,9 +26,10 @@ const PINS: [(&str, u64, usize, u64); 6] = [
 /// its head (unchanged to the bit when RL² was opened to every discrete world).
 const RL2_PIN: (u64, usize, u64) = (0, 192, 6241966939511913332);
 
-/// PEARL-SAC (`reversed-pearl-sac.json` with `train.sac.context` left out: each replayed
-/// episode's own probe as context), seed 0, 96 episodes: `(env steps, parameter hash)`, the
-/// same before and after recent contexts were added (commits 13ed7ea and f5e0785).
+/// PEARL-SAC (`reversed-pearl-sac.json` with `train.sac.context` and its sizes left out: each
+/// replayed episode's own probe as context), seed 0, 96 episodes: `(env steps, parameter
+/// hash)`. The same computation with the code of 13ed7ea (before recent contexts existed) gave
+/// the same pair on the AVX2 Zen 3 (`cargo test --release` of this test's body there).
 const SAC_PIN: (usize, u64) = (3619, 5920881191847370610);
 
 fn fnv(values: &[f64]) -> u64 {
@@ -75,10 +76,10 @@ fn pins_at_this_level() {
     );
     let text = std::fs::read_to_string("configs/reversed-pearl-sac.json").unwrap();
     let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    json["train"]["sac"]
-        .as_object_mut()
-        .unwrap()
-        .remove("context");
+    let sac = json["train"]["sac"].as_object_mut().unwrap();
+    for field in ["context", "context_size", "context_buffer"] {
+        sac.remove(field);
+    }
     json["train"]["max_episodes"] = serde_json::json!(96);
     let mut trainer = Trainer::new(Config::from_json(&json.to_string()).unwrap(), 0);
     trainer.run(&mut |_, _| Ok(())).unwrap();

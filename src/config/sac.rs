@@ -41,10 +41,9 @@ pub struct SacConfig {
     /// evaluation encodes).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub context_size: Option<usize>,
-    /// The most recent transitions (probes' and episodes') kept per task for its contexts
-    /// (null: [`DEFAULT_CONTEXT_BUFFER`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub context_buffer: Option<usize>,
+    /// The most recent transitions (probes' and episodes') kept per task for its contexts.
+    #[serde(skip_serializing_if = "is_default_context_buffer")]
+    pub context_buffer: usize,
     /// The entropy α is tuned towards (null: −1 per action dimension for a continuous action,
     /// 0.98 · ln |A| for a discrete one, Christodoulou's choice).
     pub target_entropy: Option<f64>,
@@ -63,7 +62,7 @@ impl Default for SacConfig {
             meta_batch: None,
             context: SacContext::Probe,
             context_size: None,
-            context_buffer: None,
+            context_buffer: DEFAULT_CONTEXT_BUFFER,
             target_entropy: None,
         }
     }
@@ -88,6 +87,10 @@ impl SacContext {
 
 /// `train.sac.context_buffer`'s default: PEARL's prior-collection steps per task and iteration.
 pub const DEFAULT_CONTEXT_BUFFER: usize = 400;
+
+fn is_default_context_buffer(n: &usize) -> bool {
+    *n == DEFAULT_CONTEXT_BUFFER
+}
 
 /// Most numbers the recent contexts may hold, in the rings or in one gradient step's drawn
 /// contexts (8 bytes each): a typo must not exhaust memory.
@@ -135,14 +138,13 @@ impl SacConfig {
             at_least_one("train.sac.context_size", n)?;
             at_most("train.sac.context_size", n, 4096)?;
         }
-        if let Some(n) = s.context_buffer {
-            at_least_one("train.sac.context_buffer", n)?;
-            at_most("train.sac.context_buffer", n, 1_000_000)?;
-        }
+        at_least_one("train.sac.context_buffer", s.context_buffer)?;
+        at_most("train.sac.context_buffer", s.context_buffer, 1_000_000)?;
         if s.context == SacContext::Probe {
             let set = [
                 ("context_size", s.context_size.is_some()),
-                ("context_buffer", s.context_buffer.is_some()),
+                // (Its default written out is accepted: it reads as it is left out.)
+                ("context_buffer", s.context_buffer != DEFAULT_CONTEXT_BUFFER),
             ];
             if let Some((name, _)) = set.iter().find(|(_, on)| *on) {
                 return Err(format!(
@@ -209,7 +211,7 @@ impl Config {
         let per = a.probe_features.per_step(self.kind());
         let size = s.context_size.unwrap_or(a.probe_steps);
         let contexts = s.meta_batch.unwrap_or(s.batch_size);
-        let rings = variants.len() * s.context_buffer.unwrap_or(DEFAULT_CONTEXT_BUFFER) * per;
+        let rings = variants.len() * s.context_buffer * per;
         for (field, what, n) in [
             ("train.sac.context_buffer", "the tasks' rings", rings),
             (

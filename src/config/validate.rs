@@ -310,9 +310,7 @@ impl Config {
         let sac = &self.train.sac;
         if sac.context == super::SacContext::Recent {
             let size = sac.context_size.unwrap_or(self.agent.probe_steps);
-            let kept = sac
-                .context_buffer
-                .unwrap_or(super::sac::DEFAULT_CONTEXT_BUFFER);
+            let kept = sac.context_buffer;
             if size > kept {
                 out.push(format!(
                     "train.sac.context_size: {size} transitions per context from a task's \

@@ -40,7 +40,6 @@ use rand_distr::{Distribution, StandardNormal};
 use super::{clip_and_step, Learner, LossStats, UpdateStats};
 use crate::agent::posterior::kl_to_standard_normal;
 use crate::agent::{Agent, Encoder, EncoderCache};
-use crate::config::sac::DEFAULT_CONTEXT_BUFFER;
 use crate::config::SacContext;
 use crate::config::{Config, SacConfig};
 use crate::data::probe::Scales;
@@ -177,7 +176,7 @@ impl Sac {
                 RecentContexts {
                     rings: TaskContexts::new(
                         config.train_variants.len(),
-                        s.context_buffer.unwrap_or(DEFAULT_CONTEXT_BUFFER),
+                        s.context_buffer,
                         layout.per_step(kind),
                     ),
                     size: s.context_size.unwrap_or(agent.probe_steps()),

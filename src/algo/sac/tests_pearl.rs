@@ -255,7 +255,7 @@ fn recent(edit: impl FnOnce(&mut crate::config::Config)) -> Trainer {
         c.train.sac.meta_batch = Some(8);
         c.train.sac.context = crate::config::SacContext::Recent;
         c.train.sac.context_size = Some(5);
-        c.train.sac.context_buffer = Some(1000);
+        c.train.sac.context_buffer = 1000;
         c.train.episodes_per_update = 4;
         edit(c);
     });
@@ -287,7 +287,6 @@ fn a_tasks_recent_transitions_are_its_probes_and_its_episodes() {
         // Variants round-robin: episodes v and v + 2 ran in variant v.
         for e in [v, v + 2] {
             want.extend(features.row(e).chunks(per).map(<[f64]>::to_vec));
-            // A random-ish policy's episode outlasts a few steps (at least one transition).
             assert!(!history[e].is_empty(), "an episode proper ran");
             for tr in &history[e] {
                 let mut chunk = vec![0.0; per];

@@ -80,6 +80,12 @@ pub fn compare(a: &Side, b: &Side, bootstrap: Bootstrap) -> Result<Report> {
         .iter()
         .flat_map(|(x, y)| [equivalence_margin(&x.config), equivalence_margin(&y.config)])
         .fold(0.0, f64::max);
+    // Settings from the learned pair when there is one: a study's bounds may train on defaults
+    // of settings only a learned context reads (recent contexts).
+    let settings_pair = *pairs
+        .iter()
+        .find(|(x, _)| x.mode == "learned")
+        .unwrap_or(&pairs[0]);
     let mut modes = Vec::new();
     let mut rows = Vec::new();
     let mut aggregates = Vec::new();
@@ -94,7 +100,7 @@ pub fn compare(a: &Side, b: &Side, bootstrap: Bootstrap) -> Result<Report> {
         a: side_info(a),
         b: side_info(b),
         pairing,
-        differing_settings: settings_differences(pairs[0].0, pairs[0].1, a, b),
+        differing_settings: settings_differences(settings_pair.0, settings_pair.1, a, b),
         ci_percent: crate::report::study::CI_PERCENT,
         equivalence_margin: margin,
         normalisation: NORMALISATION.into(),

@@ -81,8 +81,9 @@ impl StudyPlan {
         first_value_difference(&a, &b, "")
     }
 
-    /// The config of context mode `mode`: the study's with `agent.context` set, validated
-    /// like `train --set agent.context=<mode>`.
+    /// The config of context mode `mode`: the study's with `agent.context` set (and for the
+    /// bounds, SAC's recent-context settings at their defaults: they read no transitions),
+    /// validated as `train` validates a config.
     pub fn mode_config(&self, mode: ContextKind) -> Result<Config> {
         let mut config = self.config.clone();
         let method = config.agent.method;
@@ -104,7 +105,8 @@ impl StudyPlan {
             // (no encoder, or the parameters), so their replayed episodes keep the default.
             let sac = &mut config.train.sac;
             sac.context = crate::config::SacContext::Probe;
-            (sac.context_size, sac.context_buffer) = (None, None);
+            sac.context_size = None;
+            sac.context_buffer = crate::config::sac::DEFAULT_CONTEXT_BUFFER;
         }
         config.validate().map_err(|e| Error::Config {
             path: PathBuf::from(&self.config_path),
@@ -468,8 +470,15 @@ mod tests {
                 .context,
             recent
         );
+        // With sizes set too, the bounds are exactly those of the probe-context study.
+        let mut sized = plan.clone();
+        sized.config.train.sac.context_size = Some(64);
+        sized.config.train.sac.context_buffer = 1000;
+        let mut probe = plan.clone();
+        probe.config.train.sac.context = crate::config::SacContext::Probe;
         for mode in [ContextKind::None, ContextKind::Oracle] {
-            let c = plan.mode_config(mode).unwrap();
+            let c = sized.mode_config(mode).unwrap();
+            assert_eq!(c, probe.mode_config(mode).unwrap(), "{mode:?}");
             assert_eq!(c.train.sac.context, crate::config::SacContext::Probe);
         }
     }
