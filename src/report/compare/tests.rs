@@ -236,3 +236,45 @@ fn a_default_left_out_of_model_json_is_shown_as_its_value() {
         )]
     );
 }
+
+/// Two studies whose first mode is `none`: the settings come from the learned pair (a study's
+/// bounds train SAC's recent-context settings at their defaults), so the studies' difference
+/// in `train.sac.context` is listed.
+#[test]
+fn two_studies_differ_by_their_learned_modes_settings() {
+    let boot = Bootstrap {
+        resamples: 20,
+        seed: 0,
+    };
+    let m: &[f64] = &[190.0, 195.0];
+    let arm_of = |mode: &str, context: &str| {
+        let mut config = Config::from_json(&format!(
+            r#"{{"train_variants": [{{"name": "a", "params": {{"masspole": 0.1}}}},
+                                   {{"name": "b", "params": {{"masspole": 0.2}}}}],
+                "unseen_variants": [{{"name": "u", "params": {{"masspole": 0.15}}}}],
+                "agent": {{"encoder": "pearl"}},
+                "train": {{"algorithm": "sac", "sac": {{"context": "{context}"}}}}}}"#
+        ))
+        .unwrap();
+        if mode == "none" {
+            config.agent.context = crate::config::ContextKind::None;
+            config.train.sac.context = crate::config::SacContext::Probe;
+        }
+        Arm {
+            mode: mode.into(),
+            config,
+            ..arm(&[0, 1], 8, [m, m, m])
+        }
+    };
+    let study = |context: &str| Side {
+        kind: Kind::Study,
+        ..side(vec![arm_of("none", context), arm_of("learned", context)])
+    };
+    let r = compare(&study("recent"), &study("probe"), boot).unwrap();
+    let fields: Vec<&str> = r
+        .differing_settings
+        .iter()
+        .map(|d| d.field.as_str())
+        .collect();
+    assert_eq!(fields, vec!["train.sac.context"]);
+}
