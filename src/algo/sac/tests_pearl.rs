@@ -165,22 +165,40 @@ fn a_meta_batch_shares_one_sample_per_episode_and_sums_its_gradient() {
     let mut b = ReplayBatch::default();
     s.replay
         .sample_episodes(4, 4, &mut Rng::seed_from_u64(9), &mut b);
-    let l = t.agent.latent_dim();
-    let noise = Mat::from_rows(4, l, normals(4 * l, 6));
+    let noise = context_noise(&t, &b);
+    let (loss, z) = meta_batch_loss(&t, &s, &b, &noise, w);
+    for r in 0..16 {
+        assert_eq!(z.row(r), z.row(4 * (r / 4)), "one z per episode");
+    }
+    loss.gradcheck(&t.agent, "pearl factors, meta-batch");
+}
+
+/// A fixed `ε` per context row of `b` (seeded).
+fn context_noise(t: &Trainer, b: &ReplayBatch) -> Mat {
+    let (k, l) = (b.features.rows(), t.agent.latent_dim());
+    Mat::from_rows(k, l, normals(k * l, 6))
+}
+
+/// The whole encoder loss of meta-batch `b` (`b.per` transitions per context) at `t`'s agent,
+/// its targets held at the contexts' `z`; returns the loss and that `z`.
+fn meta_batch_loss<'a>(
+    t: &Trainer,
+    s: &'a Sac,
+    b: &'a ReplayBatch,
+    noise: &'a Mat,
+    w: f64,
+) -> (PearlLoss<'a>, Mat) {
     let mut loss = PearlLoss {
-        s: &s,
-        b: &b,
-        noise: &noise,
-        per: 4,
+        s,
+        b,
+        noise,
+        per: b.per,
         w,
         y: Vec::new(),
     };
     let z = loss.z(&t.agent, &mut EncoderCache::default());
-    for r in 0..16 {
-        assert_eq!(z.row(r), z.row(4 * (r / 4)), "one z per episode");
-    }
-    loss.y = targets(&t, &s, &b, &z, &[]);
-    loss.gradcheck(&t.agent, "pearl factors, meta-batch");
+    loss.y = targets(t, s, b, &z, &[]);
+    (loss, z)
 }
 
 /// A PEARL encoder's gradient step uses a sample of each transition's posterior, `μ + σ ε`
@@ -354,18 +372,8 @@ fn a_recent_context_is_drawn_from_its_own_tasks_transitions() {
     );
 
     let s = s.clone();
-    let l = t.agent.latent_dim();
-    let noise = Mat::from_rows(8, l, normals(8 * l, 6));
-    let mut loss = PearlLoss {
-        s: &s,
-        b: &b,
-        noise: &noise,
-        per: 2,
-        w: 0.3,
-        y: Vec::new(),
-    };
-    let z = loss.z(&t.agent, &mut EncoderCache::default());
-    loss.y = targets(&t, &s, &b, &z, &[]);
+    let noise = context_noise(&t, &b);
+    let (loss, _) = meta_batch_loss(&t, &s, &b, &noise, 0.3);
     loss.gradcheck(&t.agent, "pearl factors, recent contexts of 5");
 }
 
