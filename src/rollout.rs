@@ -219,7 +219,8 @@ impl EpisodeBatch {
     /// and the buffer (rows of `cols` numbers): the start of `run_reencoding` and `run_rl2`.
     fn start_episodes(&mut self, cols: usize) {
         let n = self.len();
-        self.buffer.clear(cols);
+        let action_dim = self.envs.first().map_or(1, |e| e.kind().action_dim());
+        self.buffer.clear(cols, action_dim);
         self.returns.clear();
         self.returns.resize(n, 0.0);
         self.lengths.clear();

@@ -15,7 +15,7 @@
 
 use crate::config::Conditioning;
 use crate::data::probe::Scales;
-use crate::env::{Act, EnvKind, Obs};
+use crate::env::{Act, EnvKind, Obs, MAX_ACT};
 use crate::nn::film::{self, generator_width, FilmCache, FilmMode};
 use crate::nn::{head, Activation, Init, Linear, Mat, MatRef, Mlp, MlpCache, Params, SMALL_DIM};
 use crate::rng::Rng;
@@ -26,7 +26,9 @@ pub const OBS_DIM: usize = 4;
 /// CartPole's actions (left, right).
 pub const NUM_ACTIONS: usize = 2;
 
-/// The Gaussian head's starting log-std: σ = 1, half of Pendulum's torque limit.
+/// The Gaussian head's starting log-std: σ = 1, half of Pendulum's torque limit, MountainCar's
+/// whole force and ten times the point robot's step (whose clipped actions then start as
+/// nearly random corners of its box: the exploration its sparse reward needs).
 pub const INITIAL_LOG_STD: f64 = 0.0;
 
 /// The policy network. Its input rows are always `[state / obs scale, z]`
@@ -248,13 +250,19 @@ impl Policy {
     pub fn act(&self, out: &[f64], mode: super::ActionMode, rng: &mut Rng) -> Act {
         match self.log_std() {
             None => Act::Discrete(super::choose(out, mode, rng)),
-            Some(log_std) => Act::Continuous(match mode {
-                super::ActionMode::Greedy => out[0],
-                super::ActionMode::Sample => {
-                    let e: f64 = StandardNormal.sample(rng);
-                    out[0] + log_std[0].exp() * e
+            Some(log_std) => {
+                let mut a = [0.0; MAX_ACT];
+                for (j, u) in a[..log_std.len()].iter_mut().enumerate() {
+                    *u = match mode {
+                        super::ActionMode::Greedy => out[j],
+                        super::ActionMode::Sample => {
+                            let e: f64 = StandardNormal.sample(rng);
+                            out[j] + log_std[j].exp() * e
+                        }
+                    };
                 }
-            }),
+                Act::Continuous(a)
+            }
         }
     }
 
@@ -262,7 +270,15 @@ impl Policy {
     pub fn log_prob(&self, out: &[f64], a: Act) -> f64 {
         match self.log_std() {
             None => super::sampler::log_prob(out, a.index()),
-            Some(log_std) => crate::nn::gaussian_log_prob(out[0], log_std[0], a.value(self.kind)),
+            // A diagonal Gaussian: the dimensions' log-densities add.
+            Some(log_std) => {
+                let Act::Continuous(u) = a else {
+                    unreachable!("{a:?} under a Gaussian head")
+                };
+                (0..log_std.len())
+                    .map(|j| crate::nn::gaussian_log_prob(out[j], log_std[j], u[j]))
+                    .fold(0.0, |sum, lp| sum + lp)
+            }
         }
     }
 

@@ -111,7 +111,7 @@ impl Minibatch {
             self.variant.push(episodes.variant[e]);
         }
         let buf = &batch.buffer;
-        self.buffer.clear(buf.inputs.cols());
+        self.buffer.clear(buf.inputs.cols(), buf.action_dim);
         self.advantages.clear();
         self.targets.clear();
         for r in 0..buf.len() {
@@ -392,7 +392,7 @@ pub fn ppo_loss_and_backward(
         Some(log_std) => {
             let (s, dlog_std) = gaussian_clipped_surrogate_loss(
                 out,
-                log_std[0],
+                log_std,
                 &buffer.values,
                 &buffer.log_probs,
                 &ws.weights,
@@ -405,7 +405,9 @@ pub fn ppo_loss_and_backward(
                 .log_std
                 .as_mut()
                 .expect("a Gaussian head");
-            head.layers[0].db[0] += dlog_std;
+            for (db, g) in head.layers[0].db.iter_mut().zip(dlog_std) {
+                *db += g;
+            }
             s
         }
     };

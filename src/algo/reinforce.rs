@@ -242,7 +242,7 @@ pub fn loss_and_backward(
         Some(log_std) => {
             let (pg, dlog_std) = gaussian_policy_gradient_loss(
                 out,
-                log_std[0],
+                log_std,
                 &buffer.values,
                 batch.weights,
                 beta,
@@ -253,7 +253,9 @@ pub fn loss_and_backward(
                 .log_std
                 .as_mut()
                 .expect("a Gaussian head");
-            head.layers[0].db[0] += dlog_std;
+            for (db, g) in head.layers[0].db.iter_mut().zip(dlog_std) {
+                *db += g;
+            }
             pg
         }
     };

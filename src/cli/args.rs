@@ -130,7 +130,8 @@ pub struct CompareArgs {
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// The environment: cartpole, pendulum (Gymnasium's Pendulum-v1), acrobot (Acrobot-v1),
-    /// mountain-car-continuous (MountainCarContinuous-v0) or grid-navi (VariBAD's GridNavi).
+    /// mountain-car-continuous (MountainCarContinuous-v0), grid-navi (VariBAD's GridNavi) or
+    /// point-robot (PEARL's sparse point robot).
     #[arg(long, value_name = "KIND")]
     pub env: String,
     /// Set a parameter, named as Gymnasium's attribute in lower case (`m=0.5`,
@@ -143,13 +144,13 @@ pub struct SimulateArgs {
     /// `env.unwrapped.state`: cartpole [x, x_dot, theta, theta_dot], pendulum [theta,
     /// theta_dot], acrobot [theta1, theta2, theta1_dot, theta2_dot], mountain-car-continuous
     /// [position, velocity] (rounded to float32, the dtype of Gymnasium's state after a step),
-    /// grid-navi [x, y] (cells).
+    /// grid-navi [x, y] (cells), point-robot [x, y].
     #[arg(long, value_name = "JSON")]
     pub state: String,
     /// One action per step, a JSON array or @FILE holding one: 0 or 1 for cartpole, 0, 1 or 2
     /// for acrobot (torque −1, 0, +1), 0 to 4 for grid-navi (stay, up, right, down, left), a
-    /// number for pendulum (torque, N·m) and mountain-car-continuous (force); numbers out of
-    /// range are clipped as in Gymnasium.
+    /// number for pendulum (torque, N·m) and mountain-car-continuous (force), a pair [dx, dy]
+    /// for point-robot; numbers out of range are clipped as in Gymnasium (and oyster).
     #[arg(long, value_name = "JSON|@FILE")]
     pub actions: String,
 }

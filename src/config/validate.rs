@@ -196,18 +196,28 @@ impl Config {
                 "a dynamics decoder",
             ),
         ];
-        if kind == crate::env::EnvKind::GridNavi
+        let reward_task = matches!(
+            kind,
+            crate::env::EnvKind::GridNavi | crate::env::EnvKind::PointRobot
+        );
+        if reward_task
             && a.context == ContextKind::Learned
             && matches!(a.method, Method::Context | Method::Flap)
             && (!a.probe_features.reward() || a.probe_features.signed())
         {
             // The goal changes nothing but the reward: without it a probe shows nothing.
-            // (A signed layout's a·Δ multiplies a move's number, a category, by the move.)
+            // (A signed layout's a·Δ multiplies a grid move's number, a category, by the move,
+            // and takes one action number: the point robot's are two.)
             return Err(format!(
-                "agent.probe_features: \"{}\" on env.kind \"grid-navi\", where the goal shows \
-                 in the reward only and a move's number is no signed quantity; use \
-                 \"plain-reward\"",
-                spelling(a.probe_features)
+                "agent.probe_features: \"{}\" on env.kind \"{}\", where the goal shows in the \
+                 reward only{}; use \"plain-reward\"",
+                spelling(a.probe_features),
+                kind.name(),
+                if kind == crate::env::EnvKind::GridNavi {
+                    " and a move's number is no signed quantity"
+                } else {
+                    " and a signed layout takes one action number (the robot's are two)"
+                }
             ));
         }
         let Some((field, _, what)) = refused.iter().find(|(_, on, _)| *on) else {

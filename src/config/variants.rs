@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::suggestion;
+use crate::env::point_robot::Reward;
 use crate::env::{EnvKind, EnvParams, ParamKind, ParamRef};
 
 /// Domain randomisation: a real parameter drawn afresh for every episode.
@@ -71,10 +72,11 @@ impl std::fmt::Display for Range {
 /// Every parameter name of every environment, once: CartPole's table, then the fields of
 /// Pendulum's that CartPole lacks (`max_steps` is both's), then Acrobot's that neither has
 /// (`dt`, `max_steps` and the starting intervals are Pendulum's names too), then the grid's,
-/// then MountainCar's (`max_speed` and `max_steps` are Pendulum's names too). The slots of
+/// then MountainCar's (`max_speed` and `max_steps` are Pendulum's names too), then the point
+/// robot's (`max_steps` again). The slots of
 /// [`ParamOverrides`], which a variant's `params` fill before the config's `env.kind` says
 /// which table they belong to.
-const SLOTS: [&str; 40] = [
+const SLOTS: [&str; 44] = [
     "gravity",
     "masscart",
     "masspole",
@@ -115,6 +117,10 @@ const SLOTS: [&str; 40] = [
     "power",
     "init_position_low",
     "init_position_high",
+    "goal_angle",
+    "reward",
+    "goal_radius",
+    "max_action",
 ];
 
 /// Every parameter name a config's `env` and a variant's `params` accept (besides `env.kind`).
@@ -131,6 +137,7 @@ fn slot_ref(i: usize) -> ParamRef {
         EnvKind::Acrobot,
         EnvKind::GridNavi,
         EnvKind::MountainCarContinuous,
+        EnvKind::PointRobot,
     ]
     .into_iter()
     .find_map(|k| k.param(SLOTS[i]))
@@ -491,10 +498,12 @@ impl ResolvedVariant {
     /// The largest return an episode can have: CartPole's one per step up to `max_steps` (the
     /// top of its range when it is drawn per episode); Pendulum's and Acrobot's 0 (every step
     /// costs, Acrobot's all but a terminal one); MountainCar's 100 (the goal's reward, less
-    /// the force's cost).
+    /// the force's cost); the point robot's one per step when sparse, 0 when dense.
     pub fn max_return(&self) -> f64 {
         match self.params {
             EnvParams::Pendulum(_) | EnvParams::Acrobot(_) => 0.0,
+            EnvParams::PointRobot(p) if p.reward == Reward::Dense => 0.0,
+            EnvParams::PointRobot(_) => self.longest_episode(),
             EnvParams::MountainCar(_) => 100.0,
             EnvParams::CartPole(_) | EnvParams::GridNavi(_) => self.longest_episode(),
         }
@@ -513,7 +522,7 @@ impl ResolvedVariant {
     /// What returns can be: CartPole's `[0, max_return]`, Pendulum's `(−∞, 0]`, Acrobot's
     /// `[−longest episode, 0]` (−1 per step up to a `max_steps` that may be drawn per episode),
     /// MountainCar's `(−∞, 100]` (its force's cost is on the unclipped action), the grid's
-    /// `[−0.1, 1] × max_steps`.
+    /// `[−0.1, 1] × max_steps`, the point robot's `[0, max_steps]` sparse and `(−∞, 0]` dense.
     pub fn return_range(&self) -> (f64, f64) {
         match self.params {
             EnvParams::CartPole(_) => (0.0, self.max_return()),
@@ -522,6 +531,8 @@ impl ResolvedVariant {
             EnvParams::MountainCar(_) => (f64::NEG_INFINITY, 100.0),
             // −0.1 off the goal, +1 on it, every step.
             EnvParams::GridNavi(_) => (-0.1 * self.max_return(), self.max_return()),
+            EnvParams::PointRobot(p) if p.reward == Reward::Dense => (f64::NEG_INFINITY, 0.0),
+            EnvParams::PointRobot(_) => (0.0, self.max_return()),
         }
     }
 

@@ -5,7 +5,7 @@
 //! through (one block per time step), and the order every sum over rows takes, so results are
 //! bit-reproducible. [`Buffer::episode_rows`] gives one episode's rows in time order.
 
-use crate::env::Act;
+use crate::env::{Act, MAX_ACT};
 use crate::nn::Mat;
 
 /// One row per environment step of the batch.
@@ -15,9 +15,11 @@ pub struct Buffer {
     pub inputs: Mat,
     /// A discrete action's index (0 for a continuous action).
     pub actions: Vec<usize>,
-    /// A continuous action's sampled number (before the environment clips it); a discrete
-    /// one's index (as in `actions`).
+    /// A continuous action's sampled numbers (before the environment clips them),
+    /// `action_dim` per row; a discrete one's index (as in `actions`).
     pub values: Vec<f64>,
+    /// Numbers per row in `values` (the environment's [`crate::env::EnvKind::action_dim`]).
+    pub action_dim: usize,
     /// Whether the rows' actions are continuous (the last push's kind: a batch is one
     /// environment's).
     pub continuous: bool,
@@ -45,9 +47,11 @@ impl Buffer {
         self.actions.is_empty()
     }
 
-    /// Empty the buffer for rows of `cols` policy inputs (storage is kept).
-    pub fn clear(&mut self, cols: usize) {
+    /// Empty the buffer for rows of `cols` policy inputs and actions of `action_dim` numbers
+    /// (storage is kept).
+    pub fn clear(&mut self, cols: usize, action_dim: usize) {
         self.inputs.set_shape(0, cols);
+        self.action_dim = action_dim;
         self.actions.clear();
         self.values.clear();
         self.log_probs.clear();
@@ -74,10 +78,10 @@ impl Buffer {
         self.timestep.push(timestep);
         self.continuous = matches!(action, Act::Continuous(_));
         self.actions.push(action.index());
-        self.values.push(match action {
-            Act::Continuous(u) => u,
-            Act::Discrete(i) => i as f64,
-        });
+        match action {
+            Act::Continuous(u) => self.values.extend_from_slice(&u[..self.action_dim]),
+            Act::Discrete(i) => self.values.push(i as f64),
+        }
         self.log_probs.push(log_prob);
         self.rewards.push(reward);
         self.terminated.push(terminated);
@@ -87,7 +91,10 @@ impl Buffer {
     /// Row `r`'s action, as it was pushed.
     pub fn act(&self, r: usize) -> Act {
         if self.continuous {
-            Act::Continuous(self.values[r])
+            let mut a = [0.0; MAX_ACT];
+            let m = self.action_dim;
+            a[..m].copy_from_slice(&self.values[r * m..(r + 1) * m]);
+            Act::Continuous(a)
         } else {
             Act::Discrete(self.actions[r])
         }

@@ -3,8 +3,9 @@
 //!
 //! Input layout of the encoder, fixed by [`Probe::write_features`] and used by training and
 //! evaluation alike: for each of the `probe_steps` transitions, in order,
-//! `[state / obs scale (d), action / action scale (1), (next_state − state) / delta scale (d)]`
-//! with `d` the environment's observation width and the scales its [`Scales`]. For CartPole
+//! `[state / obs scale (d), action / action scale (m), (next_state − state) / delta scale (d)]`
+//! with `d` the environment's observation width, `m` its action's numbers (1 but for the point
+//! robot's 2) and the scales its [`Scales`]. For CartPole
 //! (`d = 4`, the action as ±1) that is `FEATURES_PER_STEP = 9` numbers per transition (135 for
 //! 15 steps); the state change carries the accelerations `tau·ẍ` and `tau·θ̈` that depend on
 //! the pole's mass and length. For Pendulum (`d = 3`, the torque over 2 N·m) it is 7, and the
@@ -43,7 +44,7 @@ impl ProbeLayout {
     /// Numbers per transition of an environment of `kind`.
     pub fn per_step(self, kind: EnvKind) -> usize {
         let d = kind.obs_dim();
-        2 * d + 1 + if self.signed() { d } else { 0 } + usize::from(self.reward())
+        2 * d + kind.action_dim() + if self.signed() { d } else { 0 } + usize::from(self.reward())
     }
 
     /// Whether the layout holds `a·Δ`.
@@ -131,7 +132,16 @@ impl Scales {
             action: 1.0,
             reward: 10.0,
         };
+        // The point robot's position is within about ±1 (the goals are on the unit circle), a
+        // step moves it by at most 0.1 per axis; the sparse reward is within [0, 1].
+        const POINT_ROBOT: Scales = Scales {
+            obs: [1.0; MAX_OBS],
+            delta: [0.1, 0.1, 1.0, 1.0, 1.0, 1.0],
+            action: 0.1,
+            reward: 1.0,
+        };
         match kind {
+            EnvKind::PointRobot => &POINT_ROBOT,
             EnvKind::CartPole => &CARTPOLE,
             EnvKind::Pendulum => &PENDULUM,
             EnvKind::Acrobot => &ACROBOT,
@@ -271,14 +281,18 @@ impl Transition {
             layout.per_step(kind),
             "features per transition"
         );
-        let (d, s) = (kind.obs_dim(), Scales::of(kind));
-        let a = self.action.value(kind) / s.action;
+        let (d, m, s) = (kind.obs_dim(), kind.action_dim(), Scales::of(kind));
         for k in 0..d {
             chunk[k] = self.state[k] / s.obs[k];
-            chunk[d + 1 + k] = (self.next_state[k] - self.state[k]) / s.delta[k];
+            chunk[d + m + k] = (self.next_state[k] - self.state[k]) / s.delta[k];
         }
-        chunk[d] = a;
+        self.action.write_values(kind, &mut chunk[d..d + m]);
+        for a in &mut chunk[d..d + m] {
+            *a /= s.action;
+        }
         if layout.signed() {
+            // One action number (config validation refuses the signed layouts otherwise).
+            let a = chunk[d];
             for k in 0..d {
                 chunk[2 * d + 1 + k] = a * chunk[d + 1 + k];
             }
@@ -398,6 +412,36 @@ mod tests {
         probe.collect(&mut env, &mut Rng::seed_from_u64(4), random(&w));
         let r: Vec<f64> = probe.transitions().iter().map(|t| t.reward).collect();
         assert!(r[0] != r[1] && r.iter().all(|&v| v < 0.0), "{r:?}");
+    }
+
+    /// The point robot's transitions with the reward: 7 numbers, `[x, y, dx / 0.1, dy / 0.1,
+    /// Δx / 0.1, Δy / 0.1, r]`, both action numbers in order.
+    #[test]
+    fn point_robot_features_hold_both_action_numbers() {
+        let p = crate::env::PointRobotParams {
+            reward: crate::env::point_robot::Reward::Dense,
+            ..Default::default()
+        };
+        let mut env = World::new(EnvParams::PointRobot(p)).unwrap();
+        let mut probe = Probe::new(3);
+        let moves = [[0.05, -0.02], [0.3, 0.01], [-0.07, 0.09]];
+        let mut k = 0;
+        probe.collect(&mut env, &mut Rng::seed_from_u64(0), |_, _| {
+            k += 1;
+            Act::Continuous(moves[k - 1])
+        });
+        let kind = EnvKind::PointRobot;
+        assert_eq!(ProbeLayout::PlainReward.per_step(kind), 7);
+        let mut row = vec![0.0; Probe::feature_len(3, ProbeLayout::PlainReward, kind)];
+        probe.write_features(ProbeLayout::PlainReward, &mut row);
+        let t = probe.transitions()[1];
+        let chunk = &row[7..14];
+        assert_eq!(&chunk[..2], &t.state[..2]);
+        assert_eq!(&chunk[2..4], &[0.3 / 0.1, 0.01 / 0.1]);
+        // The move was clipped to 0.1 along x.
+        assert!((chunk[4] - 1.0).abs() < 1e-12 && (chunk[5] - 0.1).abs() < 1e-12);
+        assert_eq!(chunk[6], t.reward);
+        assert!(t.reward < 0.0);
     }
 
     /// Pendulum's transitions: 7 numbers, `[cos θ, sin θ, θ̇ / 4, u / 2, Δ / scale]`.

@@ -19,20 +19,25 @@ use crate::rng::Rng;
 pub struct Step<'a> {
     /// The (scaled) observation the action was taken in.
     pub obs: &'a [f64],
-    /// The action as one number: a continuous action as sampled (before any clip), a discrete
-    /// one's index.
-    pub action: f64,
+    /// The action's numbers (the buffer's `action_dim`): a continuous action as sampled (before
+    /// any clip), a discrete one's index.
+    pub action: &'a [f64],
     pub reward: f64,
     pub next_obs: &'a [f64],
     /// The episode ended here by termination (no future), not by the time limit.
     pub terminated: bool,
 }
 
+/// One stored transition and its episode's encoder input, as [`Replay::get`] reads it:
+/// `(obs, action, reward, next_obs, terminated, features)`.
+pub type Stored<'a> = (&'a [f64], &'a [f64], f64, &'a [f64], bool, &'a [f64]);
+
 /// Transitions drawn for one gradient step (row `i` of each field is transition `i`).
 #[derive(Debug, Clone, Default)]
 pub struct ReplayBatch {
     pub obs: Mat,
     pub next_obs: Mat,
+    /// `action_dim` numbers per transition.
     pub actions: Vec<f64>,
     pub rewards: Vec<f64>,
     pub terminated: Vec<bool>,
@@ -51,6 +56,7 @@ pub struct ReplayBatch {
 pub struct Replay {
     capacity: usize,
     obs_dim: usize,
+    action_dim: usize,
     feature_width: usize,
     obs: Vec<f64>,
     next_obs: Vec<f64>,
@@ -74,7 +80,9 @@ pub struct Replay {
 }
 
 impl Replay {
-    pub fn new(capacity: usize, obs_dim: usize, feature_width: usize) -> Replay {
+    /// An empty buffer of `capacity` transitions of `obs_dim` observations and `action_dim`
+    /// action numbers, each episode's encoder input `feature_width` numbers.
+    pub fn new(capacity: usize, obs_dim: usize, action_dim: usize, feature_width: usize) -> Replay {
         assert!(
             capacity > 0,
             "a replay buffer holds at least one transition"
@@ -82,6 +90,7 @@ impl Replay {
         Replay {
             capacity,
             obs_dim,
+            action_dim,
             feature_width,
             obs: Vec::new(),
             next_obs: Vec::new(),
@@ -132,13 +141,15 @@ impl Replay {
         let d = self.obs_dim;
         assert_eq!(step.obs.len(), d, "observation width");
         assert_eq!(step.next_obs.len(), d, "next observation width");
+        let a = self.action_dim;
+        assert_eq!(step.action.len(), a, "action width");
         assert!(!self.episodes.is_empty(), "a transition before any episode");
         let episode = self.first_episode + self.episodes.len() as u64 - 1;
         let i = self.head;
         if self.len < self.capacity {
             self.obs.extend_from_slice(step.obs);
             self.next_obs.extend_from_slice(step.next_obs);
-            self.actions.push(step.action);
+            self.actions.extend_from_slice(step.action);
             self.rewards.push(step.reward);
             self.terminated.push(step.terminated);
             self.episode.push(episode);
@@ -146,7 +157,7 @@ impl Replay {
         } else {
             self.obs[i * d..(i + 1) * d].copy_from_slice(step.obs);
             self.next_obs[i * d..(i + 1) * d].copy_from_slice(step.next_obs);
-            self.actions[i] = step.action;
+            self.actions[i * a..(i + 1) * a].copy_from_slice(step.action);
             self.rewards[i] = step.reward;
             self.terminated[i] = step.terminated;
             self.episode[i] = episode;
@@ -168,12 +179,12 @@ impl Replay {
 
     /// Transition `i` in storage order (oldest first until the ring wraps) and its episode's
     /// input: `(obs, action, reward, next_obs, terminated, features)`.
-    pub fn get(&self, i: usize) -> (&[f64], f64, f64, &[f64], bool, &[f64]) {
-        let d = self.obs_dim;
+    pub fn get(&self, i: usize) -> Stored<'_> {
+        let (d, a) = (self.obs_dim, self.action_dim);
         let e = (self.episode[i] - self.first_episode) as usize;
         (
             &self.obs[i * d..(i + 1) * d],
-            self.actions[i],
+            &self.actions[i * a..(i + 1) * a],
             self.rewards[i],
             &self.next_obs[i * d..(i + 1) * d],
             self.terminated[i],
@@ -201,7 +212,8 @@ impl Replay {
             out.next_obs
                 .row_mut(j)
                 .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
-            out.actions.push(self.actions[i]);
+            out.actions
+                .extend_from_slice(&self.actions[i * self.action_dim..(i + 1) * self.action_dim]);
             out.rewards.push(self.rewards[i]);
             out.terminated.push(self.terminated[i]);
             let e = (self.episode[i] - self.first_episode) as usize;
@@ -247,7 +259,9 @@ impl Replay {
                 out.next_obs
                     .row_mut(r)
                     .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
-                out.actions.push(self.actions[i]);
+                out.actions.extend_from_slice(
+                    &self.actions[i * self.action_dim..(i + 1) * self.action_dim],
+                );
                 out.rewards.push(self.rewards[i]);
                 out.terminated.push(self.terminated[i]);
             }
@@ -268,7 +282,7 @@ mod tests {
         let (o, n, t) = step(x, false);
         r.push(Step {
             obs: &o,
-            action: x,
+            action: &[x],
             reward: 10.0 * x,
             next_obs: &n,
             terminated: t,
@@ -277,7 +291,7 @@ mod tests {
 
     #[test]
     fn a_full_buffer_overwrites_the_oldest_and_drops_episodes_no_longer_referenced() {
-        let mut r = Replay::new(3, 1, 2);
+        let mut r = Replay::new(3, 1, 1, 2);
         r.start_episode(&[0.0, 0.0], 0);
         push(&mut r, 1.0);
         push(&mut r, 2.0);
@@ -311,7 +325,7 @@ mod tests {
     /// what is left of it, a started but empty one never.
     #[test]
     fn a_meta_batch_groups_each_episodes_transitions_under_its_input() {
-        let mut r = Replay::new(7, 1, 1);
+        let mut r = Replay::new(7, 1, 1, 1);
         for e in 0..4 {
             r.start_episode(&[e as f64], e + 10);
             for t in 0..3 {
@@ -350,7 +364,7 @@ mod tests {
 
     #[test]
     fn each_transition_keeps_its_own_episodes_input() {
-        let mut r = Replay::new(10, 1, 1);
+        let mut r = Replay::new(10, 1, 1, 1);
         for e in 0..4 {
             r.start_episode(&[e as f64], e + 10);
             for t in 0..2 {

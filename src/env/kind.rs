@@ -1,7 +1,7 @@
 //! The environments by name: [`EnvKind`], what `env.kind` and `metarl simulate --env` say,
 //! with each kind's parameter and state names. Knows nothing of agents or training.
 
-use super::{acrobot, grid_navi, mountain_car, pendulum};
+use super::{acrobot, grid_navi, mountain_car, pendulum, point_robot};
 
 /// The environments a config (`env.kind`) and `metarl simulate` can name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -11,15 +11,17 @@ pub enum EnvKind {
     Acrobot,
     MountainCarContinuous,
     GridNavi,
+    PointRobot,
 }
 
 impl EnvKind {
-    pub const ALL: [EnvKind; 5] = [
+    pub const ALL: [EnvKind; 6] = [
         EnvKind::CartPole,
         EnvKind::Pendulum,
         EnvKind::Acrobot,
         EnvKind::MountainCarContinuous,
         EnvKind::GridNavi,
+        EnvKind::PointRobot,
     ];
 
     /// The name on the command line.
@@ -30,10 +32,11 @@ impl EnvKind {
             EnvKind::Acrobot => "acrobot",
             EnvKind::MountainCarContinuous => "mountain-car-continuous",
             EnvKind::GridNavi => "grid-navi",
+            EnvKind::PointRobot => "point-robot",
         }
     }
 
-    /// The name in prose: "CartPole", "Pendulum", "Acrobot", "MountainCar".
+    /// The name in prose: "CartPole", "Pendulum", "Acrobot", "MountainCar", ….
     pub fn title(self) -> &'static str {
         match self {
             EnvKind::CartPole => "CartPole",
@@ -41,6 +44,7 @@ impl EnvKind {
             EnvKind::Acrobot => "Acrobot",
             EnvKind::MountainCarContinuous => "MountainCar",
             EnvKind::GridNavi => "GridNavi",
+            EnvKind::PointRobot => "PointRobot",
         }
     }
 
@@ -52,6 +56,7 @@ impl EnvKind {
             EnvKind::Acrobot => acrobot::PARAMS.iter().map(|p| p.name).collect(),
             EnvKind::MountainCarContinuous => mountain_car::PARAMS.iter().map(|p| p.name).collect(),
             EnvKind::GridNavi => grid_navi::PARAMS.iter().map(|p| p.name).collect(),
+            EnvKind::PointRobot => point_robot::PARAMS.iter().map(|p| p.name).collect(),
         }
     }
 
@@ -62,7 +67,7 @@ impl EnvKind {
             EnvKind::Pendulum => &["theta", "theta_dot"],
             EnvKind::Acrobot => &["theta1", "theta2", "theta1_dot", "theta2_dot"],
             EnvKind::MountainCarContinuous => &["position", "velocity"],
-            EnvKind::GridNavi => &["x", "y"],
+            EnvKind::GridNavi | EnvKind::PointRobot => &["x", "y"],
         }
     }
 }

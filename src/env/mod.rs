@@ -1,7 +1,7 @@
 //! The environments: Gymnasium-exact CartPole ([`cartpole`]) and its hidden physical parameters
 //! ([`params`], one table of every field); Gymnasium-exact Pendulum ([`pendulum`]), Acrobot
 //! ([`acrobot`]) and MountainCarContinuous ([`mountain_car`]), and VariBAD's grid navigation
-//! ([`grid_navi`], a task that differs in reward), each with its own parameter table
+//! ([`grid_navi`]) and PEARL's point robot ([`point_robot`]), tasks that differ in reward, each with its own parameter table
 //! ([`table`]); their names ([`kind`]); NumPy's arithmetic where it matters ([`numpy`]); the
 //! layer training sees ([`world`]); and [`simulate`], which steps any of them from a given state. Knows nothing of agents or training.
 
@@ -13,6 +13,7 @@ pub mod mountain_car;
 pub mod numpy;
 pub mod params;
 pub mod pendulum;
+pub mod point_robot;
 pub mod simulate;
 pub mod table;
 pub mod world;
@@ -27,8 +28,9 @@ pub use params::{
     THETA_THRESHOLD_RADIANS, X_THRESHOLD,
 };
 pub use pendulum::{Pendulum, PendulumParams};
+pub use point_robot::{PointRobot, PointRobotParams};
 pub use simulate::{simulate, SimulateError, Simulation};
-pub use world::{Act, ActionSpace, EnvParams, Obs, ParamRef, World, WorldStep, MAX_OBS};
+pub use world::{Act, ActionSpace, EnvParams, Obs, ParamRef, World, WorldStep, MAX_ACT, MAX_OBS};
 
 /// What one step of an environment with `N` observations returns. (CartPole's [`Step`] has the
 /// same fields for `N = 4`; it predates this type and stays as it is.)

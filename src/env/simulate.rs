@@ -8,8 +8,8 @@ use serde::Serialize;
 
 use super::params::{CartPoleParams, ParamError, ParamSpec};
 use super::table::Param;
-use super::{acrobot, cartpole, grid_navi, mountain_car, pendulum};
-use super::{Acrobot, CartPole, GridNavi, MountainCar, Outcome, Pendulum};
+use super::{acrobot, cartpole, grid_navi, mountain_car, pendulum, point_robot};
+use super::{Acrobot, CartPole, GridNavi, MountainCar, Outcome, Pendulum, PointRobot};
 use crate::hint::suggestion;
 
 pub use super::kind::EnvKind;
@@ -37,6 +37,7 @@ impl EnvKind {
             EnvKind::Acrobot => "0, 1 or 2 (torque −1, 0, +1 N·m)",
             EnvKind::MountainCarContinuous => "a number: the force (clipped to ±1)",
             EnvKind::GridNavi => "0 to 4 (stay, up, right, down, left)",
+            EnvKind::PointRobot => "[dx, dy]: the move (each clipped to ±max_action)",
         }
     }
 }
@@ -172,6 +173,16 @@ pub fn simulate(
             }
             env.set_state([x as u32, y as u32]);
             discrete(kind, actions, grid_navi::Action::from_index)?
+                .into_iter()
+                .map(|a| env.step(a).into())
+                .collect()
+        }
+        EnvKind::PointRobot => {
+            let mut p = point_robot::PointRobotParams::default();
+            assign(kind, &point_robot::PARAMS, &mut p, &pairs)?;
+            let mut env = PointRobot::new(p).map_err(invalid)?;
+            env.set_state(parse_state(kind, state)?);
+            pairs_of_numbers(kind, actions)?
                 .into_iter()
                 .map(|a| env.step(a).into())
                 .collect()
@@ -351,6 +362,28 @@ fn continuous(kind: EnvKind, text: &str) -> Result<Vec<f64>, SimulateError> {
         .enumerate()
         .map(|(i, item)| {
             item.as_f64().ok_or_else(|| {
+                SimulateError::Actions(format!(
+                    "[{i}] = {item}: {}'s actions are each {}",
+                    kind.name(),
+                    kind.actions_are()
+                ))
+            })
+        })
+        .collect()
+}
+
+/// Two-number actions: each a JSON array of two numbers (clipped by the environment).
+fn pairs_of_numbers(kind: EnvKind, text: &str) -> Result<Vec<[f64; 2]>, SimulateError> {
+    let items = action_list(kind, text)?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, item)| {
+            let pair = item.as_array().and_then(|a| match a.as_slice() {
+                [x, y] => Some([x.as_f64()?, y.as_f64()?]),
+                _ => None,
+            });
+            pair.ok_or_else(|| {
                 SimulateError::Actions(format!(
                     "[{i}] = {item}: {}'s actions are each {}",
                     kind.name(),

@@ -1,7 +1,7 @@
 //! The environments training can run behind one interface: a kind's parameters
 //! ([`EnvParams`], one enum over the parameter structs), a field of them by table row
 //! ([`ParamRef`]), one instance ([`World`]) with `reset` and `step`, and the action space.
-//! CartPole, Pendulum, Acrobot, MountainCarContinuous and the grid navigation.
+//! CartPole, Pendulum, Acrobot, MountainCarContinuous, the grid navigation and the point robot.
 //!
 //! Observations travel in a fixed-size array of [`MAX_OBS`] numbers (no allocation per step),
 //! of which a kind's first [`EnvKind::obs_dim`] are its observation; the rest are 0.
@@ -14,6 +14,7 @@ use super::kind::EnvKind;
 use super::mountain_car::{self, MountainCar, MountainCarParams};
 use super::params::{CartPoleParams, ParamError, ParamKind, PARAMS};
 use super::pendulum::{self, Pendulum, PendulumParams};
+use super::point_robot::{self, PointRobot, PointRobotParams};
 use super::{Action, CartPole};
 
 /// The widest observation of a trainable kind (Acrobot's 6).
@@ -22,19 +23,40 @@ pub const MAX_OBS: usize = 6;
 /// An observation: the kind's [`EnvKind::obs_dim`] numbers, then zeros.
 pub type Obs = [f64; MAX_OBS];
 
-/// One action: an index for a discrete kind, a number for a continuous one.
+/// The most numbers of a continuous action (the point robot's 2).
+pub const MAX_ACT: usize = 2;
+
+/// One action: an index for a discrete kind; for a continuous one its
+/// [`EnvKind::action_dim`] numbers, then zeros.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Act {
     Discrete(usize),
-    Continuous(f64),
+    Continuous([f64; MAX_ACT]),
 }
 
 impl Act {
+    /// A one-number continuous action (Pendulum's torque, MountainCar's force).
+    pub fn scalar(u: f64) -> Act {
+        let mut a = [0.0; MAX_ACT];
+        a[0] = u;
+        Act::Continuous(a)
+    }
+
     /// The index of a discrete action (0 for a continuous one: only discrete paths ask).
     pub fn index(self) -> usize {
         match self {
             Act::Discrete(i) => i,
             Act::Continuous(_) => 0,
+        }
+    }
+
+    /// The action as its [`EnvKind::action_dim`] numbers (what a probe's features and a
+    /// replay buffer hold), written into `out[..action_dim]`: a discrete action's
+    /// [`Act::value`], a continuous one's numbers as they are.
+    pub fn write_values(self, kind: EnvKind, out: &mut [f64]) {
+        match self {
+            Act::Continuous(u) => out.copy_from_slice(&u[..out.len()]),
+            Act::Discrete(_) => out[0] = self.value(kind),
         }
     }
 
@@ -46,7 +68,7 @@ impl Act {
             (Act::Discrete(i), EnvKind::CartPole) => Action::from_index(i).sign(),
             (Act::Discrete(i), EnvKind::GridNavi) => i as f64,
             (Act::Discrete(i), EnvKind::Acrobot) => i as f64 - 1.0,
-            (Act::Continuous(u), _) => u,
+            (Act::Continuous(u), _) => u[0],
             (a, kind) => unreachable!("{a:?} on {}, whose actions are continuous", kind.name()),
         }
     }
@@ -69,19 +91,25 @@ impl Act {
 pub enum ActionSpace {
     /// `n` actions, by index.
     Discrete(usize),
-    /// One number in `[-high, high]` (values outside are clipped by the environment).
-    Continuous { high: f64 },
+    /// `dim` numbers, each in `[-high, high]` (values outside are clipped by the environment).
+    Continuous { high: f64, dim: usize },
 }
 
 impl ActionSpace {
     /// A uniformly random action (Gymnasium's `action_space.sample()` in distribution): for
     /// two actions a fair coin, as CartPole's random probe has always drawn it; a number
-    /// uniform on `[-high, high]`.
+    /// uniform on `[-high, high]` per dimension, in order.
     pub fn sample<R: Rng + ?Sized>(self, rng: &mut R) -> Act {
         match self {
             ActionSpace::Discrete(2) => Act::Discrete(usize::from(rng.random::<bool>())),
             ActionSpace::Discrete(n) => Act::Discrete(rng.random_range(0..n)),
-            ActionSpace::Continuous { high } => Act::Continuous(rng.random_range(-high..=high)),
+            ActionSpace::Continuous { high, dim } => {
+                let mut a = [0.0; MAX_ACT];
+                for u in &mut a[..dim] {
+                    *u = rng.random_range(-high..=high);
+                }
+                Act::Continuous(a)
+            }
         }
     }
 }
@@ -95,6 +123,17 @@ impl EnvKind {
             EnvKind::Acrobot => 3,
             EnvKind::GridNavi => 5,
             EnvKind::Pendulum | EnvKind::MountainCarContinuous => 1,
+            EnvKind::PointRobot => 2,
+        }
+    }
+
+    /// Numbers per action in a probe's features and a replay buffer: a continuous kind's
+    /// dimensions, 1 for a discrete kind (its [`Act::value`]).
+    pub fn action_dim(self) -> usize {
+        if self.continuous() {
+            self.action_outputs()
+        } else {
+            1
         }
     }
 
@@ -104,13 +143,16 @@ impl EnvKind {
             EnvKind::CartPole => 4,
             EnvKind::Pendulum => 3,
             EnvKind::Acrobot => 6,
-            EnvKind::MountainCarContinuous | EnvKind::GridNavi => 2,
+            EnvKind::MountainCarContinuous | EnvKind::GridNavi | EnvKind::PointRobot => 2,
         }
     }
 
     /// Whether the actions are numbers (a Gaussian policy) rather than indices.
     pub fn continuous(self) -> bool {
-        matches!(self, EnvKind::Pendulum | EnvKind::MountainCarContinuous)
+        matches!(
+            self,
+            EnvKind::Pendulum | EnvKind::MountainCarContinuous | EnvKind::PointRobot
+        )
     }
 
     /// Rows of the kind's parameter table.
@@ -121,6 +163,7 @@ impl EnvKind {
             EnvKind::Acrobot => super::acrobot::PARAMS.len(),
             EnvKind::MountainCarContinuous => mountain_car::PARAMS.len(),
             EnvKind::GridNavi => grid_navi::PARAMS.len(),
+            EnvKind::PointRobot => point_robot::PARAMS.len(),
         }
     }
 
@@ -160,6 +203,7 @@ impl ParamRef {
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].name,
             EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].name,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].name,
+            EnvKind::PointRobot => point_robot::PARAMS[self.row].name,
         }
     }
 
@@ -170,6 +214,7 @@ impl ParamRef {
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].unit,
             EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].unit,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].unit,
+            EnvKind::PointRobot => point_robot::PARAMS[self.row].unit,
         }
     }
 
@@ -180,6 +225,7 @@ impl ParamRef {
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].kind,
             EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].kind,
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].kind,
+            EnvKind::PointRobot => point_robot::PARAMS[self.row].kind,
         }
     }
 
@@ -191,6 +237,7 @@ impl ParamRef {
             EnvKind::Acrobot => (super::acrobot::PARAMS[self.row].check)(v),
             EnvKind::MountainCarContinuous => (mountain_car::PARAMS[self.row].check)(v),
             EnvKind::GridNavi => (grid_navi::PARAMS[self.row].check)(v),
+            EnvKind::PointRobot => (point_robot::PARAMS[self.row].check)(v),
         }
     }
 
@@ -202,6 +249,7 @@ impl ParamRef {
             EnvKind::Acrobot => super::acrobot::PARAMS[self.row].parse(text),
             EnvKind::MountainCarContinuous => mountain_car::PARAMS[self.row].parse(text),
             EnvKind::GridNavi => grid_navi::PARAMS[self.row].parse(text),
+            EnvKind::PointRobot => point_robot::PARAMS[self.row].parse(text),
         }
     }
 
@@ -213,6 +261,7 @@ impl ParamRef {
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].get)(q),
             EnvParams::MountainCar(q) => (mountain_car::PARAMS[self.row].get)(q),
             EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].get)(q),
+            EnvParams::PointRobot(q) => (point_robot::PARAMS[self.row].get)(q),
         }
     }
 
@@ -223,6 +272,7 @@ impl ParamRef {
             EnvParams::Acrobot(q) => (acrobot::PARAMS[self.row].set)(q, v),
             EnvParams::MountainCar(q) => (mountain_car::PARAMS[self.row].set)(q, v),
             EnvParams::GridNavi(q) => (grid_navi::PARAMS[self.row].set)(q, v),
+            EnvParams::PointRobot(q) => (point_robot::PARAMS[self.row].set)(q, v),
         }
     }
 
@@ -246,6 +296,7 @@ pub enum EnvParams {
     Acrobot(AcrobotParams),
     MountainCar(MountainCarParams),
     GridNavi(GridNaviParams),
+    PointRobot(PointRobotParams),
 }
 
 impl Default for EnvParams {
@@ -268,6 +319,7 @@ impl EnvParams {
             EnvKind::Acrobot => EnvParams::Acrobot(AcrobotParams::default()),
             EnvKind::MountainCarContinuous => EnvParams::MountainCar(MountainCarParams::default()),
             EnvKind::GridNavi => EnvParams::GridNavi(GridNaviParams::default()),
+            EnvKind::PointRobot => EnvParams::PointRobot(PointRobotParams::default()),
             EnvKind::CartPole => EnvParams::CartPole(CartPoleParams::default()),
         }
     }
@@ -279,6 +331,7 @@ impl EnvParams {
             EnvParams::Acrobot(_) => EnvKind::Acrobot,
             EnvParams::MountainCar(_) => EnvKind::MountainCarContinuous,
             EnvParams::GridNavi(_) => EnvKind::GridNavi,
+            EnvParams::PointRobot(_) => EnvKind::PointRobot,
         }
     }
 
@@ -299,6 +352,7 @@ impl EnvParams {
             EnvParams::Acrobot(p) => p.validate(),
             EnvParams::MountainCar(p) => p.validate(),
             EnvParams::GridNavi(p) => p.validate(),
+            EnvParams::PointRobot(p) => p.validate(),
         }
     }
 
@@ -310,6 +364,7 @@ impl EnvParams {
             EnvParams::Acrobot(p) => p.max_steps,
             EnvParams::MountainCar(p) => p.max_steps,
             EnvParams::GridNavi(p) => p.max_steps,
+            EnvParams::PointRobot(p) => p.max_steps,
         }
     }
 
@@ -317,11 +372,18 @@ impl EnvParams {
     pub fn action_space(&self) -> ActionSpace {
         match self {
             EnvParams::CartPole(_) => ActionSpace::Discrete(2),
-            EnvParams::Pendulum(p) => ActionSpace::Continuous { high: p.max_torque },
+            EnvParams::Pendulum(p) => ActionSpace::Continuous {
+                high: p.max_torque,
+                dim: 1,
+            },
             EnvParams::Acrobot(_) => ActionSpace::Discrete(3),
             // Gymnasium's Box(-1, 1): the force is clipped to it.
-            EnvParams::MountainCar(_) => ActionSpace::Continuous { high: 1.0 },
+            EnvParams::MountainCar(_) => ActionSpace::Continuous { high: 1.0, dim: 1 },
             EnvParams::GridNavi(_) => ActionSpace::Discrete(5),
+            EnvParams::PointRobot(p) => ActionSpace::Continuous {
+                high: p.max_action,
+                dim: 2,
+            },
         }
     }
 }
@@ -334,6 +396,7 @@ pub enum World {
     Acrobot(Acrobot),
     MountainCar(MountainCar),
     GridNavi(GridNavi),
+    PointRobot(PointRobot),
 }
 
 /// What one step of a [`World`] returns.
@@ -348,6 +411,7 @@ impl World {
             EnvParams::Acrobot(p) => World::Acrobot(Acrobot::new(p)?),
             EnvParams::MountainCar(p) => World::MountainCar(MountainCar::new(p)?),
             EnvParams::GridNavi(p) => World::GridNavi(GridNavi::new(p)?),
+            EnvParams::PointRobot(p) => World::PointRobot(PointRobot::new(p)?),
         })
     }
 
@@ -358,6 +422,7 @@ impl World {
             World::Acrobot(e) => EnvParams::Acrobot(*e.params()),
             World::MountainCar(e) => EnvParams::MountainCar(*e.params()),
             World::GridNavi(e) => EnvParams::GridNavi(*e.params()),
+            World::PointRobot(e) => EnvParams::PointRobot(*e.params()),
         }
     }
 
@@ -368,6 +433,7 @@ impl World {
             World::Acrobot(_) => EnvKind::Acrobot,
             World::MountainCar(_) => EnvKind::MountainCarContinuous,
             World::GridNavi(_) => EnvKind::GridNavi,
+            World::PointRobot(_) => EnvKind::PointRobot,
         }
     }
 
@@ -379,6 +445,7 @@ impl World {
             World::Acrobot(e) => e.reset(rng),
             World::MountainCar(e) => pad(e.reset(rng)),
             World::GridNavi(e) => pad(e.reset()),
+            World::PointRobot(e) => pad(e.reset()),
         }
     }
 
@@ -396,8 +463,9 @@ impl World {
                     truncated: s.truncated,
                 }
             }
-            (World::Pendulum(e), Act::Continuous(u)) => widened(e.step(u)),
-            (World::MountainCar(e), Act::Continuous(u)) => widened(e.step(u)),
+            (World::Pendulum(e), Act::Continuous(u)) => widened(e.step(u[0])),
+            (World::MountainCar(e), Act::Continuous(u)) => widened(e.step(u[0])),
+            (World::PointRobot(e), Act::Continuous(u)) => widened(e.step(u)),
             (World::Acrobot(e), Act::Discrete(i)) => {
                 let a = acrobot::Action::from_index(i).expect("the head has three logits");
                 widened(e.step(a))
@@ -449,7 +517,7 @@ mod tests {
         assert_eq!(&o[..3], &e.reset(&mut r2)[..]);
         assert_eq!(o[3], 0.0);
         for u in [0.5, -3.0, 1.25] {
-            let (a, b) = (w.step(Act::Continuous(u)), e.step(u));
+            let (a, b) = (w.step(Act::scalar(u)), e.step(u));
             assert_eq!(&a.obs[..3], &b.obs[..]);
             assert_eq!(a.reward, b.reward);
         }
@@ -487,7 +555,7 @@ mod tests {
         assert_eq!(&o[..2], &e.reset(&mut r2)[..]);
         assert_eq!(o[2..], [0.0; MAX_OBS - 2]);
         for u in [1.0, 0.3, -2.5, 1.0] {
-            let (a, b) = (w.step(Act::Continuous(u)), e.step(u));
+            let (a, b) = (w.step(Act::scalar(u)), e.step(u));
             assert_eq!(&a.obs[..2], &b.obs[..]);
             assert_eq!(
                 (a.reward, a.terminated, a.truncated),
@@ -496,7 +564,7 @@ mod tests {
         }
         assert_eq!(
             w.params().action_space(),
-            ActionSpace::Continuous { high: 1.0 }
+            ActionSpace::Continuous { high: 1.0, dim: 1 }
         );
         assert_eq!(w.kind(), EnvKind::MountainCarContinuous);
         // Acrobot's action as a number is its torque.
@@ -519,6 +587,60 @@ mod tests {
             .collect();
         assert!(us.iter().all(|u| u.abs() <= 0.5));
         assert!(us.iter().any(|&u| u > 0.45) && us.iter().any(|&u| u < -0.45));
+    }
+
+    /// The point robot through the world: two action numbers reach the robot in order, its
+    /// random actions are two independent numbers within `±max_action`, and a one-number
+    /// space still draws one number per action (Pendulum's stream unchanged).
+    #[test]
+    fn the_point_robot_takes_two_numbers() {
+        let p = PointRobotParams {
+            reward: point_robot::Reward::Dense,
+            goal_angle: 1.0,
+            ..PointRobotParams::default()
+        };
+        let mut w = World::new(EnvParams::PointRobot(p)).unwrap();
+        let mut e = PointRobot::new(p).unwrap();
+        let mut rng = crate::rng::Rng::seed_from_u64(1);
+        assert_eq!(w.reset(&mut rng), [0.0; MAX_OBS]);
+        e.reset();
+        for u in [[0.05, -0.02], [0.3, 0.01], [-0.07, 0.09]] {
+            let (a, b) = (w.step(Act::Continuous(u)), e.step(u));
+            assert_eq!(&a.obs[..2], &b.obs[..]);
+            assert_eq!((a.reward, a.truncated), (b.reward, b.truncated));
+        }
+        assert!((w.step(Act::Continuous([0.0, 0.0])).obs[0] - 0.08).abs() < 1e-15);
+        assert_eq!(
+            (
+                EnvKind::PointRobot.action_dim(),
+                EnvKind::Pendulum.action_dim()
+            ),
+            (2, 1)
+        );
+        let space = w.params().action_space();
+        assert_eq!(space, ActionSpace::Continuous { high: 0.1, dim: 2 });
+        let draws: Vec<[f64; MAX_ACT]> = (0..500)
+            .map(|_| match space.sample(&mut rng) {
+                Act::Continuous(u) => u,
+                a => panic!("{a:?}"),
+            })
+            .collect();
+        assert!(draws.iter().flatten().all(|u| u.abs() <= 0.1));
+        let corr: f64 =
+            draws.iter().map(|u| u[0] * u[1]).sum::<f64>() / 500.0 / (0.1f64.powi(2) / 3.0);
+        assert!(corr.abs() < 0.2, "the two numbers are independent: {corr}");
+        let mut values = [9.0; 2];
+        Act::Continuous([0.25, -0.5]).write_values(EnvKind::PointRobot, &mut values);
+        assert_eq!(values, [0.25, -0.5]);
+        // A one-number space draws one number: the second stays 0 and the stream moves by one.
+        let one = ActionSpace::Continuous { high: 2.0, dim: 1 };
+        let (mut r1, mut r2) = (
+            crate::rng::Rng::seed_from_u64(4),
+            crate::rng::Rng::seed_from_u64(4),
+        );
+        let a = one.sample(&mut r1);
+        assert_eq!(a, Act::scalar(r2.random_range(-2.0..=2.0)));
+        assert_eq!(r1.random::<u64>(), r2.random::<u64>());
     }
 
     /// `index_of` inverts `value` for every action of every discrete kind.

@@ -155,29 +155,68 @@ pub fn gaussian_log_prob(mean: f64, log_std: f64, a: f64) -> f64 {
     -0.5 * u * u - log_std - HALF_LN_TWO_PI
 }
 
-// The policy-gradient loss of a one-dimensional Gaussian head over the rows of `means` (n, 1)
-// with one shared log-std, and its entropy bonus:
-//   loss = −Σ_t w_t log N(a_t; μ_t, σ²) − β Σ_t H,   H = log σ + ½ log(2πe).
-// With u_t = (a_t − μ_t)/σ: d log N/dμ_t = u_t/σ and d log N/d log σ = u_t² − 1, dH/d log σ = 1;
-// so dloss/dμ_t = −w_t u_t/σ into `dmeans`, and dloss/d log σ = −Σ_t w_t (u_t² − 1) − β n
-// is returned beside the loss (the caller adds it to the log-std's gradient).
+/// The most action dimensions of a Gaussian head (the point robot's 2).
+pub const MAX_GAUSSIAN_DIM: usize = 2;
+
+/// The per-dimension log-std gradients a Gaussian loss returns beside the loss.
+pub type LogStdGrad = [f64; MAX_GAUSSIAN_DIM];
+
+/// `log N(a; μ, diag σ²)` of one row (`k` dimensions) and its `u_j = (a_j − μ_j)/σ_j`.
+#[inline]
+fn diagonal_log_prob(
+    mean: &[f64],
+    log_std: &[f64],
+    inv_std: &LogStdGrad,
+    a: &[f64],
+    u: &mut LogStdGrad,
+) -> f64 {
+    let mut lp = 0.0;
+    for j in 0..mean.len() {
+        u[j] = (a[j] - mean[j]) * inv_std[j];
+        lp += -0.5 * u[j] * u[j] - log_std[j] - HALF_LN_TWO_PI;
+    }
+    lp
+}
+
+/// `1/σ_j` and the entropy `Σ_j (log σ_j + ½ log(2πe))` of a diagonal Gaussian.
+fn inverse_std_and_entropy(log_std: &[f64]) -> (LogStdGrad, f64) {
+    assert!(
+        (1..=MAX_GAUSSIAN_DIM).contains(&log_std.len()),
+        "a Gaussian head of 1 to {MAX_GAUSSIAN_DIM} dimensions"
+    );
+    let mut inv_std = [0.0; MAX_GAUSSIAN_DIM];
+    let mut entropy = 0.0;
+    for (j, &ls) in log_std.iter().enumerate() {
+        inv_std[j] = (-ls).exp();
+        entropy += ls + 0.5 + HALF_LN_TWO_PI;
+    }
+    (inv_std, entropy)
+}
+
+// The policy-gradient loss of a diagonal Gaussian head over the rows of `means` (n, k) with
+// one shared log-std per dimension, and its entropy bonus (actions `(n · k)`, row-major):
+//   loss = −Σ_t w_t log N(a_t; μ_t, diag σ²) − β Σ_t H,   H = Σ_j log σ_j + ½ log(2πe).
+// With u_tj = (a_tj − μ_tj)/σ_j: d log N/dμ_tj = u_tj/σ_j and d log N/d log σ_j = u_tj² − 1,
+// dH/d log σ_j = 1; so dloss/dμ_tj = −w_t u_tj/σ_j into `dmeans`, and
+// dloss/d log σ_j = −Σ_t w_t (u_tj² − 1) − β n is returned beside the loss (the caller adds it
+// to the log-std's gradient).
 pub fn gaussian_policy_gradient_loss(
     means: &Mat,
-    log_std: f64,
+    log_std: &[f64],
     actions: &[f64],
     weights: &[f64],
     entropy_coef: f64,
     dmeans: &mut Mat,
-) -> (PolicyLoss, f64) {
-    let n = means.rows();
+) -> (PolicyLoss, LogStdGrad) {
+    let (n, k) = (means.rows(), means.cols());
     assert_eq!(
-        means.cols(),
-        1,
-        "gaussian_policy_gradient_loss: one action dimension"
+        log_std.len(),
+        k,
+        "gaussian_policy_gradient_loss: one log-std per dimension"
     );
     assert_eq!(
         actions.len(),
-        n,
+        n * k,
         "gaussian_policy_gradient_loss: one action per row"
     );
     assert_eq!(
@@ -185,47 +224,50 @@ pub fn gaussian_policy_gradient_loss(
         n,
         "gaussian_policy_gradient_loss: one weight per row"
     );
-    dmeans.set_shape(n, 1);
-    let inv_std = (-log_std).exp();
-    let entropy = log_std + 0.5 + HALF_LN_TWO_PI;
-    let (mut loss, mut dlog_std) = (0.0, 0.0);
+    dmeans.set_shape(n, k);
+    let (inv_std, entropy) = inverse_std_and_entropy(log_std);
+    let (mut loss, mut dlog_std) = (0.0, [0.0; MAX_GAUSSIAN_DIM]);
+    let mut u = [0.0; MAX_GAUSSIAN_DIM];
     for r in 0..n {
-        let u = (actions[r] - means.row(r)[0]) * inv_std;
-        let lp = -0.5 * u * u - log_std - HALF_LN_TWO_PI;
+        let a = &actions[r * k..(r + 1) * k];
+        let lp = diagonal_log_prob(means.row(r), log_std, &inv_std, a, &mut u);
         loss -= weights[r] * lp + entropy_coef * entropy;
-        dmeans.row_mut(r)[0] = -weights[r] * u * inv_std;
-        dlog_std -= weights[r] * (u * u - 1.0) + entropy_coef;
+        for j in 0..k {
+            dmeans.row_mut(r)[j] = -weights[r] * u[j] * inv_std[j];
+            dlog_std[j] -= weights[r] * (u[j] * u[j] - 1.0) + entropy_coef;
+        }
     }
     let entropy_sum = entropy * n as f64;
     (PolicyLoss { loss, entropy_sum }, dlog_std)
 }
 
-// PPO's clipped surrogate for the one-dimensional Gaussian head (`means` (n, 1), one shared
-// log-std), with ρ_t = exp(log N(a_t; μ_t, σ²) − old_log_probs[t]) and H = log σ + ½ log(2πe):
+// PPO's clipped surrogate for the diagonal Gaussian head (`means` (n, k), one shared log-std
+// per dimension), with ρ_t = exp(log N(a_t; μ_t, diag σ²) − old_log_probs[t]) and H as above:
 //   loss = −Σ_t min(ρ_t w_t, clip(ρ_t, 1 − ε, 1 + ε) w_t) − β Σ_t H.
-// On the unclipped side d(ρ w)/d log π = ρ w (`g`), and, with u = (a − μ)/σ, d log π/dμ = u/σ
-// and d log π/d log σ = u² − 1; the clipped side has no gradient. So dloss/dμ_t = −g u/σ into
-// `dmeans`, and dloss/d log σ = −Σ_t g (u² − 1) − β n is returned beside the loss.
+// On the unclipped side d(ρ w)/d log π = ρ w (`g`), and, with u_j = (a_j − μ_j)/σ_j,
+// d log π/dμ_j = u_j/σ_j and d log π/d log σ_j = u_j² − 1; the clipped side has no gradient.
+// So dloss/dμ_tj = −g u_tj/σ_j into `dmeans`, and dloss/d log σ_j = −Σ_t g (u_tj² − 1) − β n
+// is returned beside the loss.
 #[allow(clippy::too_many_arguments)] // the loss's inputs, each a column of the batch
 pub fn gaussian_clipped_surrogate_loss(
     means: &Mat,
-    log_std: f64,
+    log_std: &[f64],
     actions: &[f64],
     old_log_probs: &[f64],
     weights: &[f64],
     clip: f64,
     entropy_coef: f64,
     dmeans: &mut Mat,
-) -> (SurrogateLoss, f64) {
-    let n = means.rows();
+) -> (SurrogateLoss, LogStdGrad) {
+    let (n, k) = (means.rows(), means.cols());
     assert_eq!(
-        means.cols(),
-        1,
-        "gaussian_clipped_surrogate_loss: one action dimension"
+        log_std.len(),
+        k,
+        "gaussian_clipped_surrogate_loss: one log-std per dimension"
     );
     assert_eq!(
         actions.len(),
-        n,
+        n * k,
         "gaussian_clipped_surrogate_loss: one action per row"
     );
     assert_eq!(
@@ -238,13 +280,13 @@ pub fn gaussian_clipped_surrogate_loss(
         n,
         "gaussian_clipped_surrogate_loss: one log-prob per row"
     );
-    dmeans.set_shape(n, 1);
-    let inv_std = (-log_std).exp();
-    let entropy = log_std + 0.5 + HALF_LN_TWO_PI;
-    let (mut loss, mut dlog_std, mut clipped) = (0.0, 0.0, 0);
+    dmeans.set_shape(n, k);
+    let (inv_std, entropy) = inverse_std_and_entropy(log_std);
+    let (mut loss, mut dlog_std, mut clipped) = (0.0, [0.0; MAX_GAUSSIAN_DIM], 0);
+    let mut u = [0.0; MAX_GAUSSIAN_DIM];
     for r in 0..n {
-        let u = (actions[r] - means.row(r)[0]) * inv_std;
-        let lp = -0.5 * u * u - log_std - HALF_LN_TWO_PI;
+        let a = &actions[r * k..(r + 1) * k];
+        let lp = diagonal_log_prob(means.row(r), log_std, &inv_std, a, &mut u);
         let ratio = (lp - old_log_probs[r]).exp();
         let unclipped = ratio * weights[r];
         let clipped_term = ratio.clamp(1.0 - clip, 1.0 + clip) * weights[r];
@@ -255,8 +297,10 @@ pub fn gaussian_clipped_surrogate_loss(
             0.0
         };
         loss -= unclipped.min(clipped_term) + entropy_coef * entropy;
-        dmeans.row_mut(r)[0] = -g * u * inv_std;
-        dlog_std -= g * (u * u - 1.0) + entropy_coef;
+        for j in 0..k {
+            dmeans.row_mut(r)[j] = -g * u[j] * inv_std[j];
+            dlog_std[j] -= g * (u[j] * u[j] - 1.0) + entropy_coef;
+        }
     }
     let entropy_sum = entropy * n as f64;
     let s = SurrogateLoss {
@@ -371,76 +415,111 @@ mod tests {
     /// differences; its log-probability is the normal density's.
     #[test]
     fn gaussian_loss_gradients_match_finite_differences() {
-        let means = Mat::from_rows(4, 1, vec![0.3, -1.2, 2.0, 0.0]);
-        let actions = [0.1, -0.4, 3.5, -2.0];
-        let weights = [0.7, -0.3, 1.1, -0.9];
-        let (beta, log_std) = (0.05, -0.4);
-        let loss = |m: &Mat, ls: f64| {
-            let mut d = Mat::default();
-            gaussian_policy_gradient_loss(m, ls, &actions, &weights, beta, &mut d)
-                .0
-                .loss
-        };
-        let mut dmeans = Mat::default();
-        let (_, dls) =
-            gaussian_policy_gradient_loss(&means, log_std, &actions, &weights, beta, &mut dmeans);
-        let h = 1e-6;
-        for r in 0..4 {
-            let (mut up, mut down) = (means.clone(), means.clone());
-            up.row_mut(r)[0] += h;
-            down.row_mut(r)[0] -= h;
-            let num = (loss(&up, log_std) - loss(&down, log_std)) / (2.0 * h);
-            assert!(
-                (num - dmeans.row(r)[0]).abs() < 1e-7,
-                "row {r}: {num} vs {}",
-                dmeans.row(r)[0]
+        // One dimension (Pendulum's) and two (the point robot's), with log-stds that differ
+        // by dimension so that a gradient sent to the wrong dimension shows.
+        for k in [1, 2] {
+            let n = 4;
+            let means = Mat::from_rows(n, k, (0..n * k).map(|i| 0.3 * i as f64 - 1.2).collect());
+            let actions: Vec<f64> = (0..n * k).map(|i| 0.5 - 0.7 * (i % 3) as f64).collect();
+            let weights = [0.7, -0.3, 1.1, -0.9];
+            let log_std = &[-0.4, 0.3][..k];
+            let beta = 0.05;
+            let loss = |m: &Mat, ls: &[f64]| {
+                let mut d = Mat::default();
+                gaussian_policy_gradient_loss(m, ls, &actions, &weights, beta, &mut d)
+                    .0
+                    .loss
+            };
+            let mut dmeans = Mat::default();
+            let (_, dls) = gaussian_policy_gradient_loss(
+                &means,
+                log_std,
+                &actions,
+                &weights,
+                beta,
+                &mut dmeans,
             );
+            check_gaussian_grads(&means, log_std, &dmeans, &dls, loss, 1e-7);
         }
-        let num = (loss(&means, log_std + h) - loss(&means, log_std - h)) / (2.0 * h);
-        assert!((num - dls).abs() < 1e-7, "log-std: {num} vs {dls}");
         let sigma: f64 = 0.8;
         let want = (-(0.5f64 - 0.2).powi(2) / (2.0 * sigma * sigma)).exp()
             / (sigma * (2.0 * std::f64::consts::PI).sqrt());
         assert!((gaussian_log_prob(0.2, sigma.ln(), 0.5).exp() - want).abs() < 1e-14);
     }
 
+    /// Central differences of `loss` in every mean and every log-std against the analytic
+    /// `dmeans` and `dls`.
+    fn check_gaussian_grads(
+        means: &Mat,
+        log_std: &[f64],
+        dmeans: &Mat,
+        dls: &LogStdGrad,
+        loss: impl Fn(&Mat, &[f64]) -> f64,
+        tol: f64,
+    ) {
+        let h = 1e-6;
+        for r in 0..means.rows() {
+            for j in 0..means.cols() {
+                let (mut up, mut down) = (means.clone(), means.clone());
+                up.row_mut(r)[j] += h;
+                down.row_mut(r)[j] -= h;
+                let num = (loss(&up, log_std) - loss(&down, log_std)) / (2.0 * h);
+                let got = dmeans.row(r)[j];
+                assert!((num - got).abs() < tol, "row {r} dim {j}: {num} vs {got}");
+            }
+        }
+        for j in 0..log_std.len() {
+            let (mut up, mut down) = (log_std.to_vec(), log_std.to_vec());
+            up[j] += h;
+            down[j] -= h;
+            let num = (loss(means, &up) - loss(means, &down)) / (2.0 * h);
+            assert!(
+                (num - dls[j]).abs() < tol,
+                "log-std {j}: {num} vs {}",
+                dls[j]
+            );
+        }
+    }
+
     /// The Gaussian surrogate's gradients against central differences, with rows on both
-    /// sides of the clip.
+    /// sides of the clip, in one and two dimensions.
     #[test]
     fn gaussian_surrogate_gradients_match_finite_differences() {
-        let means = Mat::from_rows(5, 1, vec![0.3, -1.2, 2.0, 0.0, 0.5]);
-        let actions = [0.1, -0.4, 3.5, -2.0, 0.45];
-        let old = [-1.0, -1.5, -2.5, -3.5, -0.6];
-        let weights = [0.7, -0.3, 1.1, -0.9, 0.4];
-        let (beta, log_std, clip) = (0.05, -0.4, 0.2);
-        let loss = |m: &Mat, ls: f64| {
-            let mut d = Mat::default();
-            gaussian_clipped_surrogate_loss(m, ls, &actions, &old, &weights, clip, beta, &mut d)
-                .0
-                .loss
-        };
-        let mut dmeans = Mat::default();
-        let (s, dls) = gaussian_clipped_surrogate_loss(
-            &means,
-            log_std,
-            &actions,
-            &old,
-            &weights,
-            clip,
-            beta,
-            &mut dmeans,
-        );
-        assert!(s.clipped > 0 && s.clipped < 5, "both sides: {}", s.clipped);
-        let h = 1e-6;
-        for r in 0..5 {
-            let (mut up, mut down) = (means.clone(), means.clone());
-            up.row_mut(r)[0] += h;
-            down.row_mut(r)[0] -= h;
-            let num = (loss(&up, log_std) - loss(&down, log_std)) / (2.0 * h);
-            let got = dmeans.row(r)[0];
-            assert!((num - got).abs() < 1e-6, "row {r}: {num} vs {got}");
+        for k in [1, 2] {
+            let n = 5;
+            let means = Mat::from_rows(
+                n,
+                k,
+                [0.3, -1.2, 2.0, 0.0, 0.5, 0.1, -0.2, 0.4, 0.8, -0.6][..n * k].to_vec(),
+            );
+            let actions = [0.1, -0.4, 3.5, -2.0, 0.45, 0.0, -0.3, 0.9, 0.7, -0.1][..n * k].to_vec();
+            let old = [-1.0, -1.5, -2.5, -3.5, -0.6].map(|v| v * k as f64);
+            let weights = [0.7, -0.3, 1.1, -0.9, 0.4];
+            let log_std = &[-0.4, 0.2][..k];
+            let (beta, clip) = (0.05, 0.2);
+            let loss = |m: &Mat, ls: &[f64]| {
+                let mut d = Mat::default();
+                gaussian_clipped_surrogate_loss(m, ls, &actions, &old, &weights, clip, beta, &mut d)
+                    .0
+                    .loss
+            };
+            let mut dmeans = Mat::default();
+            let (s, dls) = gaussian_clipped_surrogate_loss(
+                &means,
+                log_std,
+                &actions,
+                &old,
+                &weights,
+                clip,
+                beta,
+                &mut dmeans,
+            );
+            assert!(
+                s.clipped > 0 && s.clipped < 5,
+                "k {k}, both sides: {}",
+                s.clipped
+            );
+            check_gaussian_grads(&means, log_std, &dmeans, &dls, loss, 1e-6);
         }
-        let num = (loss(&means, log_std + h) - loss(&means, log_std - h)) / (2.0 * h);
-        assert!((num - dls).abs() < 1e-6, "log-std: {num} vs {dls}");
     }
 }

@@ -255,6 +255,28 @@ fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
     }
 }
 
+/// PPO's whole loss with the two-dimensional Gaussian head (the point robot), into the set
+/// encoder on the reward layout.
+#[test]
+fn ppo_loss_gradcheck_two_dimensional_gaussian_head() {
+    let mut config = Config::from_json(
+        r#"{"env": {"kind": "point-robot", "max_steps": 12},
+            "train_variants": [
+              {"name": "east", "params": {"goal_angle": 0.3}},
+              {"name": "north", "params": {"goal_angle": 1.6}}],
+            "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                      "policy_hidden": [6, 4], "encoder_head_init": 1.0, "encoder": "set",
+                      "probe_features": "plain-reward"},
+            "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
+                      "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
+            "eval": {"threshold": 1}}"#,
+    )
+    .unwrap();
+    config.name = "test".into();
+    config.validate().unwrap();
+    check_ppo_loss(config);
+}
+
 /// PPO's whole loss with a three-logit softmax (Acrobot's torques), into the set encoder.
 #[test]
 fn ppo_loss_gradcheck_three_action_head() {

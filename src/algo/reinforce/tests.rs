@@ -258,6 +258,31 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
     });
 }
 
+/// The two-dimensional Gaussian head (the point robot's move) through the whole loss into
+/// the set and PEARL encoders on the reward layout, the log-stds apart.
+#[test]
+fn full_loss_gradcheck_two_dimensional_gaussian_head() {
+    use crate::config::EncoderKind;
+    type Edit = fn(&mut Config);
+    let cases: [(&str, Edit); 3] = [
+        ("flat, regression", |c| c.train.aux_weight = 0.5),
+        ("set", |c| c.agent.encoder = EncoderKind::Set),
+        ("pearl", |c| c.agent.encoder = EncoderKind::Pearl),
+    ];
+    let robot = r#"{"env": {"kind": "point-robot", "reward": "dense", "max_steps": 12},
+                    "train_variants": [
+                      {"name": "east", "params": {"goal_angle": 0.3}},
+                      {"name": "north", "params": {"goal_angle": 1.6}}],
+                    "agent": {"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
+                              "policy_hidden": [6, 4], "encoder_head_init": 1.0,
+                              "probe_features": "plain-reward"},
+                    "train": {"episodes_per_update": 4, "policy_head_init": 1.0},
+                    "eval": {"threshold": -1}}"#;
+    check_full_loss_cases(robot, &cases, |t| {
+        assert_eq!(t.agent.policy().log_std().map(<[f64]>::len), Some(2))
+    });
+}
+
 /// A named edit of a test config.
 type Case = (&'static str, fn(&mut Config));
 

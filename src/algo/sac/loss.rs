@@ -3,9 +3,10 @@
 //! policy), and the temperature's. The targets are computed first and held fixed (no
 //! gradient), as are the contexts the actor sees.
 //!
-//! Continuous actions (one dimension): the actor is the agent's Gaussian policy, mean `μ(s, z)`
-//! and a learned state-independent `log σ`, reparameterised `ã = μ + σ ε`; the critics read the
-//! action as sampled (the environment clips it, as Gymnasium's Pendulum clips any torque).
+//! Continuous actions (`k` dimensions): the actor is the agent's diagonal Gaussian policy, mean
+//! `μ(s, z)` and a learned state-independent `log σ` per dimension, reparameterised
+//! `ã = μ + σ ⊙ ε`; the critics read the action as sampled (the environment clips it, as
+//! Gymnasium's Pendulum clips any torque).
 //! Discrete actions: the critics give `Q(s, z, ·)` for every action and expectations over
 //! `π(·|s, z)` replace samples (Christodoulou 2019).
 
@@ -13,6 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::agent::{Policy, PolicyCache};
+use crate::env::MAX_ACT;
 use crate::nn::{gaussian_log_prob, log_softmax, Mat, Mlp, MlpCache};
 
 /// The transitions of one gradient step and their contexts.
@@ -21,7 +23,7 @@ pub struct Transitions<'a> {
     /// `(M, d)` scaled observations.
     pub obs: &'a Mat,
     pub next_obs: &'a Mat,
-    /// A continuous action as sampled, or a discrete action's index.
+    /// A continuous action as sampled (`k` numbers per row), or a discrete action's index.
     pub actions: &'a [f64],
     pub rewards: &'a [f64],
     pub terminated: &'a [bool],
@@ -32,8 +34,9 @@ pub struct Transitions<'a> {
 /// How the critics read actions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ActionInput {
-    /// One number, divided by `scale` (the action's scale, as the probe's features divide it).
-    Continuous { scale: f64 },
+    /// `dim` numbers, each divided by `scale` (the action's scale, as the probe's features
+    /// divide it).
+    Continuous { scale: f64, dim: usize },
     /// The critics output one value per action.
     Discrete,
 }
@@ -72,22 +75,33 @@ fn write_state_rows(obs: &Mat, z: &Mat, out: &mut Mat) {
 fn write_critic_rows(obs: &Mat, z: &Mat, actions: &[f64], input: ActionInput, out: &mut Mat) {
     match input {
         ActionInput::Discrete => write_state_rows(obs, z, out),
-        ActionInput::Continuous { scale } => {
+        ActionInput::Continuous { scale, dim } => {
             let w = obs.cols() + z.cols();
-            out.set_shape(obs.rows(), w + 1);
+            out.set_shape(obs.rows(), w + dim);
             for r in 0..obs.rows() {
                 let row = out.row_mut(r);
                 row[..obs.cols()].copy_from_slice(obs.row(r));
                 row[obs.cols()..w].copy_from_slice(z.row(r));
-                row[w] = actions[r] / scale;
+                for j in 0..dim {
+                    row[w + j] = actions[r * dim + j] / scale;
+                }
             }
         }
     }
 }
 
+/// `log π(a)` of one row under the diagonal Gaussian: the dimensions' log-densities added.
+fn row_log_prob(mu: &[f64], log_std: &[f64], a: &[f64]) -> f64 {
+    let mut lp = 0.0;
+    for j in 0..mu.len() {
+        lp += gaussian_log_prob(mu[j], log_std[j], a[j]);
+    }
+    lp
+}
+
 /// The soft Bellman targets `y_i = r_i + γ (1 − terminated_i) V̄(s′_i)` (a truncated
 /// transition bootstraps; only termination masks), with
-/// continuous: `V̄ = min_k Q̄_k(s′, z, a′) − α log π(a′|s′, z)`, `a′ = μ′ + σ ε′_i`;
+/// continuous: `V̄ = min_k Q̄_k(s′, z, a′) − α log π(a′|s′, z)`, `a′ = μ′ + σ ⊙ ε′_i`;
 /// discrete: `V̄ = Σ_a π(a|s′, z) (min_k Q̄_k(s′, z)_a − α log π(a|s′, z))`.
 #[allow(clippy::too_many_arguments)] // the target's inputs, each a column of the step
 pub fn soft_targets(
@@ -106,16 +120,18 @@ pub fn soft_targets(
     let out = policy.forward(ws.policy_in.view(), &mut ws.policy);
     y.clear();
     match input {
-        ActionInput::Continuous { .. } => {
-            let log_std = policy.log_std().expect("a Gaussian head")[0];
-            let sigma = log_std.exp();
+        ActionInput::Continuous { dim, .. } => {
+            let log_std = policy.log_std().expect("a Gaussian head");
             ws.actions.clear();
             ws.q_min.clear(); // here: log π(a′|s′) per row
             for i in 0..m {
-                let mu = out.row(i)[0];
-                let a = mu + sigma * eps_next[i];
-                ws.actions.push(a);
-                ws.q_min.push(gaussian_log_prob(mu, log_std, a));
+                let mu = out.row(i);
+                for j in 0..dim {
+                    ws.actions
+                        .push(mu[j] + log_std[j].exp() * eps_next[i * dim + j]);
+                }
+                let a = &ws.actions[i * dim..];
+                ws.q_min.push(row_log_prob(mu, log_std, a));
             }
             write_critic_rows(t.next_obs, t.z, &ws.actions, input, &mut ws.critic_in);
             let [c0, c1] = &mut ws.critic;
@@ -198,9 +214,9 @@ pub struct ActorStats {
     pub mean_log_prob: f64,
 }
 
-// Continuous: ã_i = μ_i + σ ε_i, log π(ã_i) = −½ ε_i² − log σ − ½ log 2π (ε fixed), and
+// Continuous: ã_ij = μ_ij + σ_j ε_ij, log π(ã_i) = Σ_j −½ ε_ij² − log σ_j − ½ log 2π (ε fixed),
 //   J = (1/M) Σ_i α log π(ã_i) − min_k Q_k(s_i, z_i, ã_i);
-//   dJ/dμ_i = dJ/dã_i = −(1/M) ∂Q_min/∂ã_i,  dJ/d log σ = Σ_i dJ/dã_i σ ε_i − α.
+//   dJ/dμ_ij = dJ/dã_ij = −(1/M) ∂Q_min/∂ã_ij,  dJ/d log σ_j = Σ_i dJ/dã_ij σ_j ε_ij − α.
 // Discrete: g_a = α log π_a − min_k Q_k,a, J = (1/M) Σ_i Σ_a π_a g_a;
 //   dJ/dlogit_b = π_b (g_b − Σ_a π_a g_a) / M (the critics are constants: no backward).
 // Accumulates the policy's gradients (the critics' are overwritten scratch); `z` is held fixed.
@@ -220,14 +236,24 @@ pub fn actor_loss_and_backward(
     let out = policy.logits(&ws.policy);
     let (mut loss, mut sum_lp) = (0.0, 0.0);
     match input {
-        ActionInput::Continuous { scale } => {
-            let log_std = policy.log_std().expect("a Gaussian head")[0];
-            let sigma = log_std.exp();
+        ActionInput::Continuous { scale, dim } => {
+            let log_std: [f64; MAX_ACT] = std::array::from_fn(|j| {
+                policy
+                    .log_std()
+                    .expect("a Gaussian head")
+                    .get(j)
+                    .copied()
+                    .unwrap_or(0.0)
+            });
+            let sigma = log_std.map(f64::exp);
             ws.actions.clear();
-            ws.actions
-                .extend((0..m).map(|i| out.row(i)[0] + sigma * eps[i]));
+            for i in 0..m {
+                for j in 0..dim {
+                    ws.actions.push(out.row(i)[j] + sigma[j] * eps[i * dim + j]);
+                }
+            }
             write_critic_rows(t.obs, t.z, &ws.actions, input, &mut ws.critic_in);
-            let w = ws.critic_in.cols() - 1;
+            let w = ws.critic_in.cols() - dim;
             ws.q_min.clear();
             ws.second.clear();
             {
@@ -241,7 +267,7 @@ pub fn actor_loss_and_backward(
                 }
             }
             // dJ/dã_i through whichever critic is the smaller at row i.
-            ws.dmu.set_shape(m, 1);
+            ws.dmu.set_shape(m, dim);
             ws.dmu.fill(0.0);
             for (k, critic) in critics.iter_mut().enumerate() {
                 ws.dout.set_shape(m, 1);
@@ -262,20 +288,28 @@ pub fn actor_loss_and_backward(
                 );
                 for i in 0..m {
                     if ws.second[i] == (k == 1) {
-                        ws.dmu.row_mut(i)[0] += ws.dinputs.get(i, w) / scale;
+                        for j in 0..dim {
+                            ws.dmu.row_mut(i)[j] += ws.dinputs.get(i, w + j) / scale;
+                        }
                     }
                 }
             }
-            let mut dlog_std = -alpha;
+            let mut dlog_std = [-alpha; MAX_ACT];
             for i in 0..m {
-                let lp = -0.5 * eps[i] * eps[i] - log_std - HALF_LN_TWO_PI;
+                let mut lp = 0.0;
+                for j in 0..dim {
+                    let e = eps[i * dim + j];
+                    lp += -0.5 * e * e - log_std[j] - HALF_LN_TWO_PI;
+                    dlog_std[j] += ws.dmu.row(i)[j] * sigma[j] * e;
+                }
                 sum_lp += lp;
                 loss += inv_m * (alpha * lp - ws.q_min[i]);
-                dlog_std += ws.dmu.row(i)[0] * sigma * eps[i];
             }
             policy.backward(&ws.policy_in, &mut ws.policy, &ws.dmu, &mut ws.dinputs);
             let head = policy.log_std.as_mut().expect("a Gaussian head");
-            head.layers[0].db[0] += dlog_std;
+            for (db, g) in head.layers[0].db.iter_mut().zip(dlog_std) {
+                *db += g;
+            }
         }
         ActionInput::Discrete => {
             log_softmax(out, &mut ws.log_probs);

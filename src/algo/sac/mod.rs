@@ -135,8 +135,14 @@ impl Sac {
         let d = kind.obs_dim();
         let latent = agent.latent_dim();
         let (input, extra, outputs, target_entropy) = if kind.continuous() {
-            let scale = Scales::of(kind).action;
-            (ActionInput::Continuous { scale }, 1, 1, -1.0)
+            let (scale, dim) = (Scales::of(kind).action, kind.action_dim());
+            // SAC's heuristic target entropy: minus the action's dimensions.
+            (
+                ActionInput::Continuous { scale, dim },
+                dim,
+                1,
+                -(dim as f64),
+            )
         } else {
             let n = agent.policy().outputs();
             (ActionInput::Discrete, 0, n, 0.98 * (n as f64).ln())
@@ -168,7 +174,7 @@ impl Sac {
             alpha_adam: Adam::new(s.critic_learning_rate, 1),
             critics,
             log_alpha: LogAlpha::default(),
-            replay: Replay::new(s.replay_size, d, agent.feature_width()),
+            replay: Replay::new(s.replay_size, d, kind.action_dim(), agent.feature_width()),
             contexts: (s.context == SacContext::Recent).then(|| {
                 let layout = agent
                     .probe_layout()
@@ -276,10 +282,12 @@ impl Sac {
                     Some(&n) => &buf.inputs.row(n)[..d],
                     None => &self.ws.row[..d],
                 };
+                let k = buf.action_dim;
+                let index = [buf.actions[r] as f64];
                 let action = if buf.continuous {
-                    buf.values[r]
+                    &buf.values[r * k..(r + 1) * k]
                 } else {
-                    buf.actions[r] as f64
+                    &index
                 };
                 self.replay.push(Step {
                     obs: &buf.inputs.row(r)[..d],
@@ -336,11 +344,12 @@ impl Sac {
         }
         ws.eps.clear();
         ws.eps_next.clear();
-        if matches!(self.input, ActionInput::Continuous { .. }) {
-            for _ in 0..m {
+        if let ActionInput::Continuous { dim, .. } = self.input {
+            // Row-major, `dim` per transition: a one-dimensional action draws as it always has.
+            for _ in 0..m * dim {
                 ws.eps_next.push(StandardNormal.sample(rng));
             }
-            for _ in 0..m {
+            for _ in 0..m * dim {
                 ws.eps.push(StandardNormal.sample(rng));
             }
         }

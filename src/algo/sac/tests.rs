@@ -11,6 +11,20 @@ use crate::nn::MlpCache;
 use crate::train::Trainer;
 use rand::SeedableRng;
 
+/// A small SAC run's config on the point robot (two-dimensional continuous actions; its
+/// probe's features hold the reward, as validation asks of a reward task).
+pub(super) fn robot(edit: impl FnOnce(&mut Config)) -> Config {
+    let env = r#""env": {"kind": "point-robot", "reward": "dense", "max_steps": 12},
+           "train_variants": [
+             {"name": "east", "params": {"goal_angle": 0.3}},
+             {"name": "north", "params": {"goal_angle": 1.6}}],
+           "eval": {"threshold": -1},"#;
+    config_with(env, |c| {
+        c.agent.probe_features = crate::data::probe::ProbeLayout::PlainReward;
+        edit(c)
+    })
+}
+
 /// A small SAC run's config: Pendulum (continuous) or CartPole (discrete), the gradient
 /// steps starting with the first batch.
 pub(super) fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config {
@@ -25,6 +39,10 @@ pub(super) fn config(continuous: bool, edit: impl FnOnce(&mut Config)) -> Config
              {"name": "light", "params": {"masspole": 0.05, "length": 0.4}},
              {"name": "heavy", "params": {"masspole": 0.2, "length": 0.6}}],"#
     };
+    config_with(env, edit)
+}
+
+fn config_with(env: &str, edit: impl FnOnce(&mut Config)) -> Config {
     let mut c = Config::from_json(&format!(
         r#"{{{env}
             "agent": {{"probe_steps": 3, "latent_dim": 3, "encoder_hidden": [5],
@@ -76,6 +94,14 @@ pub(super) fn normals(n: usize, seed: u64) -> Vec<f64> {
     (0..n).map(|_| StandardNormal.sample(&mut rng)).collect()
 }
 
+/// Noise numbers per transition: a continuous action's dimensions (none drawn for discrete).
+fn dims(input: ActionInput) -> usize {
+    match input {
+        ActionInput::Continuous { dim, .. } => dim,
+        ActionInput::Discrete => 1,
+    }
+}
+
 pub(super) fn flat(m: &impl Params) -> Vec<f64> {
     m.flat_params()
 }
@@ -88,7 +114,7 @@ fn check_critic_loss(config: Config) {
     let input = s.input;
     let mut ws = LossWorkspace::default();
     let mut y = Vec::new();
-    let eps = normals(16, 1);
+    let eps = normals(16 * dims(input), 1);
     soft_targets(
         t.agent.policy(),
         &s.targets,
@@ -167,14 +193,26 @@ fn the_critics_loss_gradient_matches_central_differences_into_the_encoder() {
     check_critic_loss(config(false, |_| {}));
     check_critic_loss(config(true, |c| c.agent.encoder = EncoderKind::Set));
     check_critic_loss(config(false, |c| c.agent.encoder = EncoderKind::Gru));
+    check_critic_loss(robot(|_| {}));
 }
 
 /// The actor's loss (`ε`, `z` and the critics fixed) against central differences w.r.t.
 /// every policy parameter, the Gaussian head's log-std included.
 fn check_actor_loss(config: Config) {
-    let (mut t, b, z) = step_inputs(config);
+    check_actor_loss_of(step_inputs(config).0);
+}
+
+fn check_actor_loss_of(mut t: Trainer) {
+    let mut b = ReplayBatch::default();
+    sac(&mut t)
+        .replay
+        .sample(16, &mut Rng::seed_from_u64(9), &mut b);
+    let z = t
+        .agent
+        .encode(&b.features, None, &mut EncoderCache::default())
+        .clone();
     let s = sac(&mut t).clone();
-    let eps = normals(16, 2);
+    let eps = normals(16 * dims(s.input), 2);
     let loss_at = |policy: &mut crate::agent::Policy| {
         actor_loss_and_backward(
             policy,
@@ -215,6 +253,10 @@ fn the_actors_loss_gradient_matches_central_differences() {
     check_actor_loss(config(true, |c| {
         c.agent.conditioning = crate::config::Conditioning::Film
     }));
+    // Two action dimensions with log-stds apart, so a gradient sent to the other dimension shows.
+    let (mut t, ..) = step_inputs(robot(|_| {}));
+    t.agent.policy_mut().log_std.as_mut().unwrap().layers[0].b[1] += 0.7;
+    check_actor_loss_of(t);
 }
 
 /// Termination masks the future and nothing else does: a transition cut by the time limit
@@ -359,6 +401,12 @@ fn continuous_critics_read_the_action() {
     let s = sac(&mut t);
     assert!(matches!(s.input, ActionInput::Continuous { .. }));
     assert_eq!(s.critics[0].inputs(), 3 + 3 + 1);
+    assert_eq!(s.target_entropy, -1.0);
+    // The point robot's two numbers, and SAC's target entropy −2.
+    let mut t = Trainer::new(robot(|_| {}), 1);
+    let s = sac(&mut t);
+    assert_eq!(s.input, ActionInput::Continuous { scale: 0.1, dim: 2 });
+    assert_eq!((s.critics[0].inputs(), s.target_entropy), (2 + 3 + 2, -2.0));
     let c = config(false, |_| {});
     let mut t = Trainer::new(c, 1);
     let s = sac(&mut t);
@@ -399,7 +447,7 @@ fn the_replay_buffer_holds_each_episodes_steps_in_order() {
                 } else {
                     buf.actions[r] as f64
                 };
-                assert_eq!(action, a);
+                assert_eq!(action, [a]);
                 assert_eq!(features, batch.features.row(e));
                 i += 1;
             }

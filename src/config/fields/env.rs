@@ -1,6 +1,6 @@
 //! The `env.*` rows of the config reference: `env.kind`, then every environment's parameters
 //! in the order of [`crate::config::variants`]' slots (CartPole's, Pendulum's, Acrobot's, the
-//! grid's, MountainCar's); a name two environments share is one row, its meaning naming the
+//! grid's, MountainCar's, the point robot's); a name two environments share is one row, its meaning naming the
 //! other's default.
 
 use super::{quoted, Field};
@@ -11,13 +11,14 @@ pub(super) fn env_fields() -> Vec<Field> {
     out.push(Field {
         path: "env.kind".into(),
         kind: "\"cartpole\" | \"pendulum\" | \"acrobot\" | \"mountain-car-continuous\" | \
-               \"grid-navi\""
+               \"grid-navi\" | \"point-robot\""
             .into(),
         default: "\"cartpole\"".into(),
         meaning: "the environment of every variant (Gymnasium's CartPole-v1, Pendulum-v1, \
-                  Acrobot-v1 or MountainCarContinuous-v0, or VariBAD's grid navigation); the \
-                  env parameters below are CartPole's, then Pendulum's, then Acrobot's, then \
-                  the grid's, then MountainCar's"
+                  Acrobot-v1 or MountainCarContinuous-v0, VariBAD's grid navigation or \
+                  PEARL's sparse point robot); the env parameters below are CartPole's, then \
+                  Pendulum's, then Acrobot's, then the grid's, then MountainCar's, then the \
+                  point robot's"
             .into(),
         omitted_at_default: true,
     });
@@ -114,6 +115,30 @@ pub(super) fn env_fields() -> Vec<Field> {
             kind: param_kind(p.kind),
             default,
             meaning: format!("MountainCar: {}{}", p.about, unit_of(p.unit)),
+            omitted_at_default: false,
+        });
+    }
+    let robot = crate::env::PointRobotParams::default();
+    for p in crate::env::point_robot::PARAMS.iter() {
+        if p.name == "max_steps" {
+            // Every environment's; the robot's default is PEARL's 20.
+            let default = (p.get)(&robot);
+            append(
+                &mut out,
+                "max_steps",
+                &format!("; PointRobot: {default} by default"),
+            );
+            continue;
+        }
+        let default = match p.kind {
+            ParamKind::Choice(names) => format!("\"{}\"", names[(p.get)(&robot) as usize]),
+            _ => format!("{}", (p.get)(&robot)),
+        };
+        out.push(Field {
+            path: format!("env.{}", p.name),
+            kind: param_kind(p.kind),
+            default,
+            meaning: format!("PointRobot: {}{}", p.about, unit_of(p.unit)),
             omitted_at_default: false,
         });
     }
