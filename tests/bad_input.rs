@@ -546,6 +546,30 @@ fn cases() -> Vec<(String, &'static str)> {
             r#"agent.probe_features: "plain" on env.kind "grid-navi""#,
         ),
         (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a", "params": {"goal_angle": 3.5}}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "train_variants[0].params.goal_angle = 3.5: must be an angle in [0, π]",
+        ),
+        (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a", "params": {"goal_angle": 0.5}}, {"name": "b", "params": {"goal_angle": 2}}], "eval": {"threshold": 5}}"#.into(),
+            r#"agent.probe_features: "plain" on env.kind "point-robot", where the goal shows in the reward only"#,
+        ),
+        (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a", "params": {"goal_angle": 0.5}}], "agent": {"probe_features": "signed-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "a signed layout takes one action number",
+        ),
+        (
+            r#"{"env": {"kind": "point-robot", "reward": "shaped"}, "train_variants": [{"name": "a"}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "env.reward",
+        ),
+        (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a"}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 25}}"#.into(),
+            "eval.threshold: 25 can never be reached",
+        ),
+        (
+            r#"{"env": {"kind": "point-robot", "reward": "dense"}, "train_variants": [{"name": "a"}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "eval.threshold: 5 can never be reached: the point robot's dense returns are at most 0",
+        ),
+        (
             p(r#""masspole": 0.2"#),
             "train_variants[0].params.masspole: not a parameter of pendulum",
         ),
@@ -618,7 +642,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        160,
+        166,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -462,3 +462,43 @@ impl Params for Policy {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The two-dimensional Gaussian head: greedy acts are the means, sampled ones `μ_j + σ_j ε_j`
+    /// in dimension order from one stream, and `log π` adds the dimensions' densities.
+    #[test]
+    fn a_two_dimensional_head_acts_and_scores_each_dimension() {
+        let mut rng = Rng::seed_from_u64(0);
+        let mut p = Policy::new(
+            EnvKind::PointRobot,
+            2,
+            &[4],
+            Activation::Tanh,
+            1.0,
+            Conditioning::Concat,
+            1.0,
+            &mut rng,
+        );
+        assert_eq!(p.outputs(), 2);
+        p.log_std.as_mut().unwrap().layers[0].b = vec![-1.0, 0.5];
+        let out = [0.3, -0.2];
+        let greedy = p.act(&out, super::super::ActionMode::Greedy, &mut rng);
+        assert_eq!(greedy, Act::Continuous([0.3, -0.2]));
+        let (mut r1, mut r2) = (Rng::seed_from_u64(5), Rng::seed_from_u64(5));
+        let a = p.act(&out, super::super::ActionMode::Sample, &mut r1);
+        let (e0, e1): (f64, f64) = (
+            StandardNormal.sample(&mut r2),
+            StandardNormal.sample(&mut r2),
+        );
+        let want = [0.3 + (-1.0f64).exp() * e0, -0.2 + 0.5f64.exp() * e1];
+        assert_eq!(a, Act::Continuous(want));
+        let lp = p.log_prob(&out, a);
+        let by_hand = crate::nn::gaussian_log_prob(0.3, -1.0, want[0])
+            + crate::nn::gaussian_log_prob(-0.2, 0.5, want[1]);
+        assert!((lp - by_hand).abs() < 1e-12, "{lp} vs {by_hand}");
+    }
+}

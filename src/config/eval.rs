@@ -53,6 +53,15 @@ impl EvalConfig {
             }
             return Ok(());
         }
+        if let EnvParams::PointRobot(p) = base {
+            if p.reward == crate::env::point_robot::Reward::Dense && th > 0.0 {
+                return Err(format!(
+                    "eval.threshold: {th} can never be reached: the point robot's dense returns \
+                     are at most 0 (each step's reward is minus the distance to the goal); set \
+                     a negative threshold"
+                ));
+            }
+        }
         if let EnvParams::MountainCar(_) = base {
             if th >= 100.0 {
                 return Err(format!(
@@ -71,7 +80,7 @@ impl EvalConfig {
         if th > shortest as f64 {
             return Err(format!(
                 "eval.threshold: {th} can never be reached: episodes end after {shortest} steps \
-                 (env.max_steps)"
+                 (env.max_steps) and a step pays at most 1"
             ));
         }
         Ok(())

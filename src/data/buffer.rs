@@ -105,3 +105,30 @@ impl Buffer {
         (0..self.len()).filter(|&r| self.episode[r] == e).collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two-number actions keep both numbers per row, in row order; a discrete kind's index
+    /// is one number.
+    #[test]
+    fn rows_give_back_the_actions_pushed() {
+        let mut b = Buffer::default();
+        b.clear(3, 2);
+        let acts = [[0.1, -0.2], [0.3, 0.4], [-0.5, 0.6]];
+        for (t, a) in acts.iter().enumerate() {
+            b.push(0, t, Act::Continuous(*a), -1.0, 0.0, false, false);
+        }
+        assert_eq!(b.values, [0.1, -0.2, 0.3, 0.4, -0.5, 0.6]);
+        for (r, a) in acts.iter().enumerate() {
+            assert_eq!(b.act(r), Act::Continuous(*a), "row {r}");
+        }
+        b.clear(3, 1);
+        b.push(0, 0, Act::Discrete(4), -1.0, 0.0, false, false);
+        assert_eq!(
+            (b.act(0), b.values.as_slice()),
+            (Act::Discrete(4), &[4.0][..])
+        );
+    }
+}

@@ -379,4 +379,34 @@ mod tests {
             assert_eq!(b.tasks[j], e as usize + 10);
         }
     }
+
+    /// Two-number actions stay together through overwriting, `sample` and `sample_episodes`.
+    #[test]
+    fn two_number_actions_travel_with_their_transition() {
+        let mut r = Replay::new(4, 1, 2, 1);
+        r.start_episode(&[0.0], 0);
+        for x in 0..6 {
+            let x = f64::from(x);
+            r.push(Step {
+                obs: &[x],
+                action: &[x, -x],
+                reward: 0.0,
+                next_obs: &[x],
+                terminated: false,
+            });
+        }
+        assert_eq!(r.get(0).1, &[4.0, -4.0]);
+        let mut b = ReplayBatch::default();
+        r.sample(20, &mut Rng::seed_from_u64(1), &mut b);
+        assert_eq!(b.actions.len(), 40);
+        for j in 0..20 {
+            let x = b.obs.row(j)[0];
+            assert_eq!(&b.actions[2 * j..2 * j + 2], &[x, -x], "row {j}");
+        }
+        r.sample_episodes(2, 5, &mut Rng::seed_from_u64(2), &mut b);
+        for j in 0..10 {
+            let x = b.obs.row(j)[0];
+            assert_eq!(&b.actions[2 * j..2 * j + 2], &[x, -x], "row {j}");
+        }
+    }
 }

@@ -403,6 +403,25 @@ mod tests {
         simulate(env, &params, state, actions).map_err(|e| e.to_string())
     }
 
+    /// The point robot takes pairs: clipped per axis, the reward by name; a lone number is
+    /// refused with the action's form.
+    #[test]
+    fn the_point_robot_steps_through_pairs() {
+        let s = run(
+            "point-robot",
+            &["reward=dense", "goal_angle=0"],
+            "[0, 0]",
+            "[[0.05, 0.2], [0, 0]]",
+        )
+        .unwrap();
+        assert_eq!(s.steps[0].obs, [0.05, 0.1]);
+        assert!((s.steps[1].reward + (0.95f64.powi(2) + 0.01).sqrt()).abs() < 1e-12);
+        let e = run("point-robot", &[], "[0, 0]", "[1]").unwrap_err();
+        assert!(e.contains("[dx, dy]"), "{e}");
+        let e = run("point-robot", &["goal_angle=4"], "[0, 0]", "[[0, 0]]").unwrap_err();
+        assert!(e.contains("goal_angle") && e.contains("[0, π]"), "{e}");
+    }
+
     #[test]
     fn every_kind_steps_through_its_actions() {
         let s = run("cartpole", &[], "[0, 0, 0.01, 0]", "[1, 0, 1]").unwrap();

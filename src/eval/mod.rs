@@ -1,5 +1,5 @@
 //! Zero-shot evaluation: [`trials`] (paired, seeded trials of fresh probes), [`ablation`]
-//! (context modes), [`analysis`] (what z carries), [`curve`] (returns as the probes grow), [`episodes`] (several episodes per task) and [`sweep`] (a parameter grid). Nothing
+//! (context modes), [`analysis`] (what z carries), [`curve`] (returns as the probes grow), [`episodes`] (several episodes per task), [`paths`] (where a point robot's trial went) and [`sweep`] (a parameter grid). Nothing
 //! here changes a parameter.
 
 pub mod ablation;
@@ -7,6 +7,7 @@ pub mod adaptation;
 pub mod analysis;
 pub mod curve;
 pub mod episodes;
+pub mod paths;
 pub mod sweep;
 pub mod trials;
 
@@ -21,5 +22,6 @@ pub use analysis::{
 };
 pub use curve::{curve, CurveAxis, CurvePoint};
 pub use episodes::Posterior;
+pub use paths::{trial_paths, TrialPath};
 pub use sweep::{sweep, Sweep};
 pub use trials::{greedy_means, run_trials, EvalSettings, EvalWorkspace, TrialSpec};

@@ -59,10 +59,12 @@ pub fn parse_seed_dir(name: &str) -> Option<u64> {
         .flatten()
 }
 
-/// Which evaluation an output belongs to: `eval`, `ablation`, or an adaptation curve
+/// Which evaluation an output belongs to: `eval`, the point robot's `paths` (written by
+/// `eval`), `ablation`, or an adaptation curve
 /// (`metarl adapt shots|probe-steps|episodes`, and episodes with `--posterior sample`).
-pub const KINDS: [&str; 6] = [
+pub const KINDS: [&str; 7] = [
     "eval",
+    "paths",
     "ablation",
     "adapt-shots",
     "adapt-probe-steps",

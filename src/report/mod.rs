@@ -1,17 +1,19 @@
 //! Reports: [`table`] (aligned text tables, CSV cells), [`training`] (summary, `train.csv`,
-//! `seeds.csv`), [`results`] (evaluation tables, CSV and JSON), [`curve`] (adaptation curves) and [`figures`] (SVG plots).
+//! `seeds.csv`), [`results`] (evaluation tables, CSV and JSON), [`curve`] (adaptation curves), [`paths`] (the point robot's paths) and [`figures`] (SVG plots).
 //! Statistics are named for what they are; parameters come from the one table
 //! [`crate::env::PARAMS`].
 
 pub mod compare;
 pub mod curve;
 pub mod figures;
+pub mod paths;
 pub mod results;
 pub mod study;
 pub mod table;
 pub mod training;
 pub mod vary;
 
+pub use paths::write_paths_csv;
 pub use results::{
     r2_over_seeds, results_json, results_table, seeds_results_json, seeds_results_table,
     seeds_summary_text, worst_over_seeds, write_context_csv, write_results_csv,

@@ -253,6 +253,13 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
         }
         None => None,
     };
+    // The point robot's paths: trial 0 of every evaluated variant (the figure draws 12).
+    let paths = match cfg.kind() {
+        crate::env::EnvKind::PointRobot if dest.is_some() => {
+            Some(eval::trial_paths(&run.agent, &variants, &s)?)
+        }
+        _ => None,
+    };
     check_stop(obs)?;
     let info = EvalInfo {
         run: &dir,
@@ -287,6 +294,7 @@ pub fn eval(args: &EvalRequest, obs: &dyn Observer) -> Result<()> {
         variants: &all_vs,
         contexts: &contexts,
         sweep: sweep.as_ref(),
+        paths: paths.as_deref(),
         base: sweep_base,
         hidden: cfg.hidden_params(),
         threshold: cfg.eval.threshold,
@@ -344,6 +352,8 @@ struct EvalOutputs<'a> {
     variants: &'a [ResolvedVariant],
     contexts: &'a [eval::Context],
     sweep: Option<&'a eval::Sweep>,
+    /// The point robot's trial paths.
+    paths: Option<&'a [eval::TrialPath]>,
     /// The parameters a sweep cell does not set.
     base: crate::env::EnvParams,
     /// The config's hidden parameters (a PCA panel each) and its solved threshold.
@@ -396,6 +406,18 @@ impl EvalOutputs<'_> {
             &hidden,
         )?;
         let mut written = vec![csv, svg, pca_csv, pca];
+        if let Some(paths) = self.paths {
+            let csv = self
+                .dest
+                .join(names::evaluation("paths", self.splits, sampled, tag, "csv"));
+            let svg = self
+                .dest
+                .join(names::evaluation("paths", self.splits, sampled, tag, "svg"));
+            crate::report::write_paths_csv(&csv, self.info, paths)?;
+            figures::point_robot_paths(&svg, run, s.seed, paths)?;
+            written.push(csv);
+            written.push(svg);
+        }
         if let Some(sw) = self.sweep {
             let csv = self.dest.join(names::sweep(sampled, tag, "csv"));
             let path = self.dest.join(names::sweep(sampled, tag, "svg"));
