@@ -558,6 +558,14 @@ fn cases() -> Vec<(String, &'static str)> {
             "a signed layout takes one action number",
         ),
         (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a", "params": {"goal_angle": 0.5}}], "agent": {"context": "none", "probe_features": "signed"}, "eval": {"threshold": 5}}"#.into(),
+            "a signed layout takes one action number",
+        ),
+        (
+            r#"{"env": {"kind": "point-robot"}, "train_variants": [{"name": "a", "params": {"goal_angle": 0.5, "reward": "dense"}}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
+            "eval.threshold: 5 can never be reached: the point robot's dense returns are at most 0",
+        ),
+        (
             r#"{"env": {"kind": "point-robot", "reward": "shaped"}, "train_variants": [{"name": "a"}], "agent": {"probe_features": "plain-reward"}, "eval": {"threshold": 5}}"#.into(),
             "env.reward",
         ),
@@ -642,7 +650,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        166,
+        168,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -1,5 +1,6 @@
 //! Training numbers pinned bit for bit: seeds 0–2 of both shipped configs (and RL² on the case
-//! study, seed 0, and 96 episodes of PEARL-SAC with the probe as context), trained from
+//! study, seed 0, 96 episodes of PEARL-SAC with the probe as context, and Pendulum's Gaussian
+//! head under PPO and SAC), trained from
 //! scratch, must end with exactly these parameters at every SIMD level this CPU runs (each
 //! level computes the same operations in the same order: a level is a speed, not a result). A
 //! refactor that changes any draw, any summation order or any default shows up here.
@@ -31,6 +32,15 @@ const RL2_PIN: (u64, usize, u64) = (0, 192, 6241966939511913332);
 /// hash)`. The same computation with the code of 13ed7ea (before recent contexts existed) gave
 /// the same pair on the AVX2 Zen 3 (`cargo test --release` of this test's body there).
 const SAC_PIN: (usize, u64) = (3619, 5920881191847370610);
+
+/// Continuous actions (the Gaussian head, one torque): `pendulum-wide.json` (PPO) for 160
+/// episodes and `pendulum-wide-sac.json` (SAC) for 8, seed 0: `(env steps, parameter hash)`
+/// each. Computed with the code of 32a5e03 (before actions could have two numbers) and with
+/// this code: the same on the AVX2 Zen 3.
+const CONTINUOUS_PINS: [(&str, usize, usize, u64); 2] = [
+    ("pendulum-wide", 160, 34400, 4328401029827557616),
+    ("pendulum-wide-sac", 8, 1720, 18443197379968453501),
+];
 
 fn fnv(values: &[f64]) -> u64 {
     values.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
@@ -84,8 +94,20 @@ fn pins_at_this_level() {
     let mut trainer = Trainer::new(Config::from_json(&json.to_string()).unwrap(), 0);
     trainer.run(&mut |_, _| Ok(())).unwrap();
     let sac = (trainer.env_steps(), fnv(&trainer.agent.flat_params()));
+    let continuous: Vec<(&str, usize, usize, u64)> = CONTINUOUS_PINS
+        .iter()
+        .map(|&(name, episodes, _, _)| {
+            let text = std::fs::read_to_string(format!("configs/{name}.json")).unwrap();
+            let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+            json["train"]["max_episodes"] = serde_json::json!(episodes);
+            let mut trainer = Trainer::new(Config::from_json(&json.to_string()).unwrap(), 0);
+            trainer.run(&mut |_, _| Ok(())).unwrap();
+            let hash = fnv(&trainer.agent.flat_params());
+            (name, episodes, trainer.env_steps(), hash)
+        })
+        .collect();
     eprintln!(
-        "level {}; measured: {got:?}, RL² {rl2:?}, PEARL-SAC {sac:?}",
+        "level {}; measured: {got:?}, RL² {rl2:?}, PEARL-SAC {sac:?}, continuous {continuous:?}",
         simd_level()
     );
     for (pin, g) in PINS.iter().zip(&got) {
@@ -94,4 +116,10 @@ fn pins_at_this_level() {
     assert!(summary.solved, "RL² seed {} not solved", RL2_PIN.0);
     assert_eq!(RL2_PIN, rl2, "pinned RL² (seed, episodes, parameter hash)");
     assert_eq!(SAC_PIN, sac, "pinned PEARL-SAC (env steps, parameter hash)");
+    for (pin, g) in CONTINUOUS_PINS.iter().zip(&continuous) {
+        assert_eq!(
+            pin, g,
+            "pinned (config, episodes, env steps, parameter hash)"
+        );
+    }
 }

@@ -31,12 +31,16 @@ pub const NUM_ACTIONS: usize = 2;
 /// nearly random corners of its box: the exploration its sparse reward needs).
 pub const INITIAL_LOG_STD: f64 = 0.0;
 
+// The Gaussian losses hold a log-std gradient per action dimension in a fixed array.
+const _: () = assert!(crate::nn::MAX_GAUSSIAN_DIM >= MAX_ACT);
+
 /// The policy network. Its input rows are always `[state / obs scale, z]`
 /// ([`Policy::write_input`]); how `z` is used depends on the conditioning.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
     /// `concat`: `d + latent_dim → policy_hidden… → k`; FiLM: `d → policy_hidden… → k`, with
-    /// `d` the observation width and `k` the logits (2) or the Gaussian's means (1); `head`:
+    /// `d` the observation width and `k` the logits (2) or the Gaussian's means (one per
+    /// action dimension); `head`:
     /// the body `d → policy_hidden…` (its last layer activated here), `z` the layer after it.
     pub net: Mlp,
     /// FiLM's generator `latent_dim → coefficients`, one linear layer (absent for `concat`).
@@ -229,7 +233,8 @@ impl Policy {
         self.kind.obs_dim()
     }
 
-    /// The head's outputs per row: the logits (one per action) or the Gaussian's means (1).
+    /// The head's outputs per row: the logits (one per action) or the Gaussian's means (one
+    /// per action dimension).
     pub fn outputs(&self) -> usize {
         self.kind.action_outputs()
     }

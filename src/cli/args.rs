@@ -11,7 +11,7 @@ use clap::{Args, Parser, Subcommand};
     version = crate::run::info::LONG_VERSION,
     about = "Context-based meta-RL: a policy that adapts zero-shot to CartPole variants with hidden dynamics",
     long_about = "Context-based meta-RL on CartPole, Pendulum, Acrobot and MountainCar with hidden physics, \
-        and on VariBAD's grid navigation with a hidden goal.\n\n\
+        and on VariBAD's grid navigation and PEARL's point robot with a hidden goal.\n\n\
         Each episode starts with a 15-step probe rollout; an encoder turns it into a context \
         vector z, and an MLP policy acts on the state and z (concatenated, or through FiLM). \
         Encoder and policy are trained jointly with REINFORCE (or PPO, or off-policy SAC: \

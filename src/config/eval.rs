@@ -53,14 +53,13 @@ impl EvalConfig {
             }
             return Ok(());
         }
-        if let EnvParams::PointRobot(p) = base {
-            if p.reward == crate::env::point_robot::Reward::Dense && th > 0.0 {
-                return Err(format!(
-                    "eval.threshold: {th} can never be reached: the point robot's dense returns \
-                     are at most 0 (each step's reward is minus the distance to the goal); set \
-                     a negative threshold"
-                ));
-            }
+        let dense = |p: &EnvParams| matches!(p, EnvParams::PointRobot(q) if q.reward == crate::env::point_robot::Reward::Dense);
+        if (dense(base) || variants.iter().any(|v| dense(&v.params))) && th > 0.0 {
+            return Err(format!(
+                "eval.threshold: {th} can never be reached: the point robot's dense returns are \
+                 at most 0 (each step's reward is minus the distance to the goal); set a \
+                 negative threshold"
+            ));
         }
         if let EnvParams::MountainCar(_) = base {
             if th >= 100.0 {

@@ -105,7 +105,7 @@ fn rows() -> Vec<Row> {
         field!(train.sac.context, "SAC: a replayed episode's encoder input: \"probe\" its own probe; \"recent\" PEARL's, context_size transitions drawn (with replacement) from the context_buffer most recent of its task (a training variant with fixed parameters; set or PEARL encoder)"),
         field!(train.sac.context_size, min 1, "SAC, context \"recent\": transitions per drawn context, up to 4096 (null: agent.probe_steps, the probe's size); a step encodes meta_batch contexts (batch_size without one), so its cost grows with both"),
         field!(train.sac.context_buffer, min 1, "SAC, context \"recent\": the most recent transitions (probes' and episodes') each task keeps, up to 1,000,000 (400: PEARL's prior-collection steps per task)"),
-        field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: −1 for a continuous action, 0.98 ln |A| for a discrete one)"),
+        field!(train.sac.target_entropy, "SAC: the entropy the temperature α is tuned towards (null: minus the action's dimensions for a continuous action, in its own units, e.g. −1 for Pendulum's torque, −2 for the point robot's move; 0.98 ln |A| for a discrete one)"),
         field!(train.episodes_per_update, min 1, "episodes per gradient update (RL² with train.episodes_per_task K: trials of K episodes); a multiple of the number of training variants"),
         field!(train.learning_rate, "Adam step size"),
         field!(train.gamma, "discount of the returns-to-go, in (0, 1]"),

@@ -196,6 +196,16 @@ impl Config {
                 "a dynamics decoder",
             ),
         ];
+        if kind.action_dim() > 1 && a.probe_features.signed() {
+            // a·Δ multiplies one action number by the state change; the robot's are two.
+            return Err(format!(
+                "agent.probe_features: \"{}\" on env.kind \"{}\": a signed layout takes one \
+                 action number and the robot's are two; use \"plain-reward\" (or \"plain\" \
+                 for a context-free or oracle run)",
+                spelling(a.probe_features),
+                kind.name()
+            ));
+        }
         let reward_task = matches!(
             kind,
             crate::env::EnvKind::GridNavi | crate::env::EnvKind::PointRobot

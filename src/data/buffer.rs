@@ -78,6 +78,10 @@ impl Buffer {
         self.timestep.push(timestep);
         self.continuous = matches!(action, Act::Continuous(_));
         self.actions.push(action.index());
+        assert!(
+            self.action_dim > 0,
+            "Buffer::clear sets the action width first"
+        );
         match action {
             Act::Continuous(u) => self.values.extend_from_slice(&u[..self.action_dim]),
             Act::Discrete(i) => self.values.push(i as f64),

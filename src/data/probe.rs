@@ -291,7 +291,8 @@ impl Transition {
             *a /= s.action;
         }
         if layout.signed() {
-            // One action number (config validation refuses the signed layouts otherwise).
+            // One action number: config validation refuses the signed layouts otherwise.
+            assert_eq!(m, 1, "a signed layout takes one action number");
             let a = chunk[d];
             for k in 0..d {
                 chunk[2 * d + 1 + k] = a * chunk[d + 1 + k];

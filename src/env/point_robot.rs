@@ -9,7 +9,8 @@
 //!
 //! ## Action space
 //! Two numbers, the displacement `(dx, dy)`, each clipped to `[−max_action, max_action]`
-//! (oyster's `Box(−0.1, 0.1, (2,))` behind rlkit's `NormalizedBoxEnv`, which clips).
+//! (oyster's `Box(−0.1, 0.1, (2,))`). rlkit's `NormalizedBoxEnv` also rescales its tanh
+//! policy's `[−1, 1]` to the box; here the action is in the box's own units, clipped only.
 //!
 //! ## Observation space
 //! `[x, y]`, the position.

@@ -34,6 +34,7 @@ pub use linear::{Init, Linear};
 pub use loss::{
     argmax, clipped_surrogate_loss, gaussian_clipped_surrogate_loss, gaussian_log_prob,
     gaussian_policy_gradient_loss, log_softmax, policy_gradient_loss, PolicyLoss, SurrogateLoss,
+    MAX_GAUSSIAN_DIM,
 };
 pub use mat::{
     gemm, gemm_in_batch, gemm_part, simd_level, Mat, MatRef, View, ViewMut, INNER_BLOCK, SMALL_DIM,

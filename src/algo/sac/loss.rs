@@ -237,14 +237,9 @@ pub fn actor_loss_and_backward(
     let (mut loss, mut sum_lp) = (0.0, 0.0);
     match input {
         ActionInput::Continuous { scale, dim } => {
-            let log_std: [f64; MAX_ACT] = std::array::from_fn(|j| {
-                policy
-                    .log_std()
-                    .expect("a Gaussian head")
-                    .get(j)
-                    .copied()
-                    .unwrap_or(0.0)
-            });
+            // Copied out: the policy is borrowed mutably for its backward below.
+            let mut log_std = [0.0; MAX_ACT];
+            log_std[..dim].copy_from_slice(policy.log_std().expect("a Gaussian head"));
             let sigma = log_std.map(f64::exp);
             ws.actions.clear();
             for i in 0..m {

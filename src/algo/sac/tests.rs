@@ -418,8 +418,9 @@ fn continuous_critics_read_the_action() {
 /// the flag is the environment's termination, the action as sampled, the input its episode's.
 #[test]
 fn the_replay_buffer_holds_each_episodes_steps_in_order() {
-    for continuous in [true, false] {
-        let mut t = Trainer::new(config(continuous, |_| {}), 11);
+    for c in [config(true, |_| {}), config(false, |_| {}), robot(|_| {})] {
+        let (continuous, m) = (c.kind().continuous(), c.kind().action_dim());
+        let mut t = Trainer::new(c, 11);
         t.update().unwrap();
         let batch = t.batch.clone();
         let policy = t.agent.policy().clone();
@@ -443,11 +444,11 @@ fn the_replay_buffer_holds_each_episodes_steps_in_order() {
                 assert_eq!(terminated, buf.terminated[r]);
                 assert_eq!(reward, buf.rewards[r]);
                 let a = if continuous {
-                    buf.values[r]
+                    buf.values[r * m..(r + 1) * m].to_vec()
                 } else {
-                    buf.actions[r] as f64
+                    vec![buf.actions[r] as f64]
                 };
-                assert_eq!(action, [a]);
+                assert_eq!(action, a, "episode {e}, step {k}");
                 assert_eq!(features, batch.features.row(e));
                 i += 1;
             }
@@ -468,10 +469,16 @@ fn the_replay_buffer_holds_each_episodes_steps_in_order() {
 #[test]
 fn the_targets_and_the_entropy_have_the_published_values() {
     use crate::nn::{gaussian_log_prob, log_softmax};
-    for continuous in [true, false] {
-        let (mut t, b, z) = step_inputs(config(continuous, |_| {}));
+    for c in [config(true, |_| {}), config(false, |_| {}), robot(|_| {})] {
+        let continuous = c.kind().continuous();
+        let (mut t, b, z) = step_inputs(c);
+        // The robot's two log-stds apart: a dimension read for the other shows.
+        if let Some(head) = &mut t.agent.policy_mut().log_std {
+            head.layers[0].b[0] -= 0.4;
+        }
         let s = sac(&mut t).clone();
-        let eps = normals(16, 4);
+        let k = dims(s.input);
+        let eps = normals(16 * k, 4);
         let (alpha, gamma) = (0.4, 0.9);
         let mut y = Vec::new();
         let tr = transitions(&b, &z);
@@ -507,13 +514,17 @@ fn the_targets_and_the_entropy_have_the_published_values() {
                     .to_vec()
             };
             let v = if continuous {
-                let log_std = t.agent.policy().log_std().unwrap()[0];
-                let a = out[0] + log_std.exp() * eps[i];
+                let log_std = t.agent.policy().log_std().unwrap();
                 let mut input = row.clone();
-                input.push(a / Scales::of(t.config.kind()).action);
+                let mut log_pi = 0.0;
+                for j in 0..k {
+                    let a = out[j] + log_std[j].exp() * eps[i * k + j];
+                    input.push(a / Scales::of(t.config.kind()).action);
+                    log_pi += gaussian_log_prob(out[j], log_std[j], a);
+                }
                 let q0 = q(&s.targets[0], input.clone())[0];
                 let q1 = q(&s.targets[1], input)[0];
-                q0.min(q1) - alpha * gaussian_log_prob(out[0], log_std, a)
+                q0.min(q1) - alpha * log_pi
             } else {
                 let mut lp = Mat::default();
                 log_softmax(&Mat::from_rows(1, out.len(), out.clone()), &mut lp);

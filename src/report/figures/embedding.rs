@@ -93,7 +93,7 @@ fn pca_chart<'a, 'b>(
 
 /// plotters' own tick label, but a tick that is 0 up to rounding (−2.8e-17, from summing the
 /// tick step) is labelled `0.0`, not `-0.0`.
-fn linear_tick_label(v: f64, span: f64) -> String {
+pub(super) fn linear_tick_label(v: f64, span: f64) -> String {
     let v = if v.abs() <= 1e-9 * span.abs() { 0.0 } else { v };
     RangedCoordf64::format(&v)
 }

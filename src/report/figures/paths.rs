@@ -7,13 +7,14 @@ use plotters::prelude::*;
 
 use super::chart::{render, run_name};
 use super::colour::color;
+use super::embedding::linear_tick_label;
 use crate::error::Result;
 use crate::eval::TrialPath;
 
 /// Points on the circle of `radius` around `c`.
 fn circle(c: [f64; 2], radius: f64, from: f64, to: f64) -> Vec<(f64, f64)> {
-    (0..=64)
-        .map(|k| from + (to - from) * k as f64 / 64.0)
+    (0..=128)
+        .map(|k| from + (to - from) * k as f64 / 128.0)
         .map(|a| (c[0] + radius * a.cos(), c[1] + radius * a.sin()))
         .collect()
 }
@@ -30,16 +31,20 @@ pub fn point_robot_paths(path: &Path, run: &Path, seed: u64, paths: &[TrialPath]
             String::new()
         }
     );
-    render(path, (900, 640), |root| {
+    // Below y = −0.55 nothing is drawn but the legend: no goal or path is hidden by it. The
+    // axes' spans are in the figure's proportions, so the circles stay round.
+    render(path, (900, 800), |root| {
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(44)
-            .build_cartesian_2d(-1.4f64..1.4f64, -0.5f64..1.4f64)
+            .build_cartesian_2d(-1.4f64..1.4f64, -1.15f64..1.35f64)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| linear_tick_label(*v, 2.8))
+            .y_label_formatter(&|v| linear_tick_label(*v, 2.5))
             .x_desc("x")
             .y_desc("y")
             .draw()

@@ -407,12 +407,23 @@ impl EvalOutputs<'_> {
         )?;
         let mut written = vec![csv, svg, pca_csv, pca];
         if let Some(paths) = self.paths {
-            let csv = self
-                .dest
-                .join(names::evaluation("paths", self.splits, sampled, tag, "csv"));
-            let svg = self
-                .dest
-                .join(names::evaluation("paths", self.splits, sampled, tag, "svg"));
+            // One probe, no re-encoding, whatever the evaluation's tag: the paths do not
+            // depend on it.
+            let plain = names::Tag::PLAIN;
+            let csv = self.dest.join(names::evaluation(
+                "paths",
+                self.splits,
+                sampled,
+                plain,
+                "csv",
+            ));
+            let svg = self.dest.join(names::evaluation(
+                "paths",
+                self.splits,
+                sampled,
+                plain,
+                "svg",
+            ));
             crate::report::write_paths_csv(&csv, self.info, paths)?;
             figures::point_robot_paths(&svg, run, s.seed, paths)?;
             written.push(csv);
