@@ -28,7 +28,7 @@ pub fn training_curve(
             threshold,
         );
         // Each panel's plot is ~350 px high; its legend: the variants and the threshold.
-        let (bottom, top) = with_legend_room(axis, names.len() + 1, 350.0);
+        let (bottom, top) = with_legend_room(axis, named(names.len()) + 1, 350.0);
         for (p, panel) in panels.iter().enumerate() {
             let x_of = |r: &UpdateRecord| {
                 if p == 0 {
@@ -63,14 +63,17 @@ pub fn training_curve(
                 .map_err(|e| e.to_string())?;
             for (v, name) in names.iter().enumerate() {
                 let c = color(v);
-                chart
+                let series = chart
                     .draw_series(LineSeries::new(
                         history.iter().map(|r| (x_of(r), r.returns[v])),
                         c.stroke_width(2),
                     ))
-                    .map_err(|e| e.to_string())?
-                    .label(name.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+                    .map_err(|e| e.to_string())?;
+                if let Some(label) = legend_label(names, v, name) {
+                    series
+                        .label(label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+                }
             }
             solved_line(&mut chart, 0.0..xmax, threshold)?;
             chart
@@ -110,7 +113,7 @@ pub fn seeds_training_curve(
             threshold,
         );
         // The plot is ~440 px high; the legend: the variants, the threshold and the band.
-        let (bottom, top) = with_legend_room(axis, names.len() + 2, 440.0);
+        let (bottom, top) = with_legend_room(axis, named(names.len()) + 2, 440.0);
         let title = format!(
             "{}: training return, mean over {} seeds with 95% CI band",
             run_name(run),
@@ -161,7 +164,7 @@ pub fn seeds_training_curve(
                     .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.18).filled())))
                     .map_err(|e| e.to_string())?;
             }
-            chart
+            let series = chart
                 .draw_series(LineSeries::new(
                     curve
                         .points
@@ -169,11 +172,12 @@ pub fn seeds_training_curve(
                         .map(|p| (p.episodes as f64, p.per_variant[v].mean)),
                     c.stroke_width(2),
                 ))
-                .map_err(|e| e.to_string())?
-                .label(name.clone())
-                .legend(move |(x, y)| {
+                .map_err(|e| e.to_string())?;
+            if let Some(label) = legend_label(names, v, name) {
+                series.label(label).legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                 });
+            }
         }
         solved_line(&mut chart, 0.0..xmax, threshold)?;
         chart
@@ -195,4 +199,46 @@ pub fn seeds_training_curve(
             .map_err(|e| e.to_string())?;
         Ok(())
     })
+}
+
+/// Variants named in a training curve's legend: all up to 12; past that the first 11 and one
+/// entry for the rest (80 names would cover the plot; train.csv has every one).
+const LEGEND_MAX: usize = 12;
+
+/// Legend entries for `n` variants.
+fn named(n: usize) -> usize {
+    n.min(LEGEND_MAX)
+}
+
+/// Variant `v`'s legend text: its name, or for the last shown entry of a long list how many
+/// are left unnamed; `None` past it (drawn, not named).
+fn legend_label(names: &[String], v: usize, name: &str) -> Option<String> {
+    match v {
+        _ if names.len() <= LEGEND_MAX || v + 1 < LEGEND_MAX => Some(name.to_string()),
+        _ if v + 1 == LEGEND_MAX => Some(format!(
+            "{name}, and {} more variants (not named; every one in the CSV)",
+            names.len() - v - 1
+        )),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Twelve names or fewer are all named; 80 name the first 11, the 12th with the count of
+    /// the 68 left unnamed, and none after it.
+    #[test]
+    fn a_long_legend_names_twelve_entries() {
+        let few: Vec<String> = (0..12).map(|i| format!("v{i}")).collect();
+        assert!((0..12).all(|v| legend_label(&few, v, &few[v]).as_deref() == Some(&few[v][..])));
+        let many: Vec<String> = (0..80).map(|i| format!("v{i}")).collect();
+        let labels: Vec<Option<String>> =
+            (0..80).map(|v| legend_label(&many, v, &many[v])).collect();
+        assert_eq!(labels.iter().flatten().count(), 12);
+        assert_eq!(labels[10].as_deref(), Some("v10"));
+        assert!(labels[11].as_deref().unwrap().contains("68 more variants"));
+        assert_eq!((named(80), named(5)), (12, 5));
+    }
 }
