@@ -16,9 +16,17 @@ fn ppo_config() -> Config {
     c
 }
 
+/// A named, validated config from `json`.
+fn config_from(json: &str) -> Config {
+    let mut config = Config::from_json(json).unwrap();
+    config.name = "test".into();
+    config.validate().unwrap();
+    config
+}
+
 /// A small Pendulum config under PPO: the Gaussian head.
 fn pendulum_ppo_config() -> Config {
-    let mut config = Config::from_json(
+    config_from(
         r#"{"env": {"kind": "pendulum", "max_steps": 12},
             "train_variants": [
               {"name": "light", "params": {"m": 0.4, "l": 0.5}},
@@ -29,10 +37,6 @@ fn pendulum_ppo_config() -> Config {
                       "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
             "eval": {"threshold": -100}}"#,
     )
-    .unwrap();
-    config.name = "test".into();
-    config.validate().unwrap();
-    config
 }
 
 /// A real batch with old log-probs moved off the current policy's so the ratios
@@ -259,7 +263,7 @@ fn ppo_loss_gradcheck_gaussian_head_into_every_encoder() {
 /// encoder on the reward layout.
 #[test]
 fn ppo_loss_gradcheck_two_dimensional_gaussian_head() {
-    let mut config = Config::from_json(
+    check_ppo_loss(config_from(
         r#"{"env": {"kind": "point-robot", "max_steps": 12},
             "train_variants": [
               {"name": "east", "params": {"goal_angle": 0.3}},
@@ -270,17 +274,13 @@ fn ppo_loss_gradcheck_two_dimensional_gaussian_head() {
             "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
                       "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
             "eval": {"threshold": 1}}"#,
-    )
-    .unwrap();
-    config.name = "test".into();
-    config.validate().unwrap();
-    check_ppo_loss(config);
+    ));
 }
 
 /// PPO's whole loss with a three-logit softmax (Acrobot's torques), into the set encoder.
 #[test]
 fn ppo_loss_gradcheck_three_action_head() {
-    let mut config = Config::from_json(
+    check_ppo_loss(config_from(
         r#"{"env": {"kind": "acrobot", "max_steps": 12},
             "train_variants": [
               {"name": "light", "params": {"link_mass_2": 0.5}},
@@ -290,18 +290,14 @@ fn ppo_loss_gradcheck_three_action_head() {
             "train": {"episodes_per_update": 4, "policy_head_init": 1.0, "entropy_coef": 0.05,
                       "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
             "eval": {"threshold": -10}}"#,
-    )
-    .unwrap();
-    config.name = "test".into();
-    config.validate().unwrap();
-    check_ppo_loss(config);
+    ));
 }
 
 /// PPO's whole loss on MountainCar (the Gaussian head on a force bounded by 1, the car's
 /// scales), into the set encoder on signed features, as `configs/mountain-car-power.json`.
 #[test]
 fn ppo_loss_gradcheck_mountain_car() {
-    let mut config = Config::from_json(
+    check_ppo_loss(config_from(
         r#"{"env": {"kind": "mountain-car-continuous", "max_steps": 12},
             "train_variants": [
               {"name": "weak", "params": {"power": 0.001}},
@@ -312,11 +308,7 @@ fn ppo_loss_gradcheck_mountain_car() {
             "train": {"episodes_per_update": 4, "policy_head_init": 1.0,
                       "algorithm": "ppo", "value_hidden": [5], "minibatches": 2},
             "eval": {"threshold": 90}}"#,
-    )
-    .unwrap();
-    config.name = "test".into();
-    config.validate().unwrap();
-    check_ppo_loss(config);
+    ));
 }
 
 /// PPO's terms are sums over each episode's steps averaged over the minibatch's `B`

@@ -274,29 +274,16 @@ fn joined_greedy_means_are_the_two_episodes_mean() {
         mode: ActionMode::Greedy,
         ..settings(1)
     };
+    let greedy = |ws: &mut EvalWorkspace| {
+        let purpose = s.spec(&vs[0]).purpose;
+        crate::eval::greedy_means(&agent, &vs, s.trials, s.seed, purpose, s.probe_policy, ws)
+            .unwrap()
+    };
     let mut ws = EvalWorkspace::new(&agent);
     ws.join_episodes(2);
-    let means = crate::eval::greedy_means(
-        &agent,
-        &vs,
-        s.trials,
-        s.seed,
-        s.spec(&vs[0]).purpose,
-        s.probe_policy,
-        &mut ws,
-    )
-    .unwrap();
+    let means = greedy(&mut ws);
     let mut one = EvalWorkspace::new(&agent);
-    let single = crate::eval::greedy_means(
-        &agent,
-        &vs,
-        s.trials,
-        s.seed,
-        s.spec(&vs[0]).purpose,
-        s.probe_policy,
-        &mut one,
-    )
-    .unwrap();
+    let single = greedy(&mut one);
     assert_ne!(means, single, "the second episode counts");
     for (v, &got) in vs.iter().zip(&means) {
         let seq = run_episodes(&agent, &s.spec(v), 2, Posterior::Mean, &mut one).unwrap();
