@@ -21,7 +21,7 @@
 use crate::agent::{choose, ActionMode, Agent, AgentCache, PolicyTape, ProbeNet};
 use crate::config::ContextKind;
 use crate::config::ProbePolicy;
-use crate::data::{Buffer, Probe, ProbeLayout, Transition};
+use crate::data::{Buffer, Probe, Transition, RECORD_LAYOUT};
 use crate::env::{Act, EnvParams, ParamError, World};
 use crate::nn::Mat;
 use crate::rng::Rng;
@@ -35,8 +35,8 @@ pub struct EpisodeBatch {
     probes: Vec<Probe>,
     /// `(B, input_width)` encoder inputs: the probes' features (or the oracle's parameters).
     pub features: Mat,
-    /// `(B, probe_steps · per_step)` the probes' transitions in the plain layout (for decoders
-    /// and the learned probe policy).
+    /// `(B, probe_steps · per_step)` the probes' transitions in [`RECORD_LAYOUT`] (the plain
+    /// layout and the reward, for the context objectives and the learned probe policy).
     pub probe_features: Mat,
     /// `(B, latent_dim)` contexts the episodes run with (overwrite to ablate).
     pub z: Mat,
@@ -118,7 +118,7 @@ impl EpisodeBatch {
         let (steps, kind) = (agent.probe_steps(), agent.kind());
         self.features.set_shape(n, agent.feature_width());
         self.probe_features
-            .set_shape(n, Probe::feature_len(steps, ProbeLayout::Plain, kind));
+            .set_shape(n, Probe::feature_len(steps, RECORD_LAYOUT, kind));
         if self.probes.first().is_some_and(|p| p.steps() != steps) {
             self.probes.clear();
         }
@@ -158,7 +158,7 @@ impl EpisodeBatch {
                 }
             }
             agent.write_input(probe, &env.params(), self.features.row_mut(i));
-            probe.write_features(ProbeLayout::Plain, self.probe_features.row_mut(i));
+            probe.write_features(RECORD_LAYOUT, self.probe_features.row_mut(i));
         }
         n * steps
     }

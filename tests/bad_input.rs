@@ -640,6 +640,18 @@ fn cases() -> Vec<(String, &'static str)> {
             pendulum("", r#""m": 0.5"#, r#", "train": {"decoder_weight": 1}"#),
             "train.decoder_weight",
         ),
+        (
+            with(r#""train": {"reward_decoder_weight": -1}"#),
+            "train.reward_decoder_weight",
+        ),
+        (
+            with(r#""agent": {"method": "rl2"}, "train": {"reward_decoder_weight": 1}"#),
+            "train.reward_decoder_weight: unknown field for agent.method \"rl2\"",
+        ),
+        (
+            with(r#""train": {"algorithm": "sac", "reward_decoder_weight": 1}"#),
+            "train.reward_decoder_weight",
+        ),
     ]);
     cases
 }
@@ -650,7 +662,7 @@ fn malformed_configs_exit_2_name_the_field_and_write_nothing() {
     let cases = cases();
     assert_eq!(
         cases.len(),
-        168,
+        171,
         "a case was added or lost: update the count"
     );
     for (i, (text, expect)) in cases.iter().enumerate() {

@@ -4,12 +4,12 @@
 //! with discrete actions: CartPole's two pushes, Acrobot's three torques, the grid's five moves.
 //!
 //! Input row, written by [`ProbeNet::write_input`] in the rollout and rebuilt from the probe's
-//! plain features by [`ProbeNet::inputs_from_probes`] in the loss (the same numbers, bit for
+//! recorded features by [`ProbeNet::inputs_from_probes`] in the loss (the same numbers, bit for
 //! bit): `[state / obs scale (d), t / T (1)]`, the kind's [`Scales`] and observation width `d`
 //! (CartPole's 4), `t` the transition's index in the probe (resets inside the probe do not
 //! restart it) and `T = probe_steps`. Output: one logit per action.
 
-use crate::data::probe::{ProbeLayout, Scales};
+use crate::data::probe::{Scales, RECORD_LAYOUT};
 use crate::env::{Act, EnvKind};
 use crate::nn::{policy_gradient_loss, Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
@@ -74,12 +74,13 @@ impl ProbeNet {
         row[d] = t as f64 / steps as f64;
     }
 
-    /// Rows `e·T + t` of `inputs` `(B·T, d + 1)` and `actions` from the probes' plain features
-    /// `(B, T·(2d + 1))` (per transition `[state / obs scale, action / action scale, Δ]`).
+    /// Rows `e·T + t` of `inputs` `(B·T, d + 1)` and `actions` from the probes' recorded
+    /// features `(B, T·(2d + 2))` (per transition `[state / obs scale, action / action scale,
+    /// Δ, r]`, [`RECORD_LAYOUT`]).
     pub fn inputs_from_probes(&self, probes: &Mat, inputs: &mut Mat, actions: &mut Vec<usize>) {
         let (steps, kind) = (self.steps, self.kind);
-        let (d, per_step) = (kind.obs_dim(), ProbeLayout::Plain.per_step(kind));
-        assert_eq!(probes.cols(), steps * per_step, "plain probe width");
+        let (d, per_step) = (kind.obs_dim(), RECORD_LAYOUT.per_step(kind));
+        assert_eq!(probes.cols(), steps * per_step, "recorded probe width");
         let action_scale = Scales::of(kind).action;
         let b = probes.rows();
         inputs.set_shape(b * steps, d + 1);
@@ -185,17 +186,17 @@ mod tests {
         ]
     }
 
-    /// `B` random probes of `steps` transitions in the plain layout.
+    /// `B` random probes of `steps` transitions in the recorded layout.
     fn probes(params: EnvParams, b: usize, steps: usize) -> Mat {
         let kind = params.kind();
-        let mut out = Mat::zeros(b, Probe::feature_len(steps, ProbeLayout::Plain, kind));
+        let mut out = Mat::zeros(b, Probe::feature_len(steps, RECORD_LAYOUT, kind));
         let mut env = World::new(params).unwrap();
         let mut rng = Rng::seed_from_u64(3);
         let mut probe = Probe::new(steps);
         let space = env.params().action_space();
         for e in 0..b {
             probe.collect(&mut env, &mut rng, |_, rng| space.sample(rng));
-            probe.write_features(ProbeLayout::Plain, out.row_mut(e));
+            probe.write_features(RECORD_LAYOUT, out.row_mut(e));
         }
         out
     }
@@ -260,8 +261,8 @@ mod tests {
                 rows.push(row);
                 space.sample(rng)
             });
-            let mut feats = Mat::zeros(1, Probe::feature_len(steps, ProbeLayout::Plain, kind));
-            probe.write_features(ProbeLayout::Plain, feats.row_mut(0));
+            let mut feats = Mat::zeros(1, Probe::feature_len(steps, RECORD_LAYOUT, kind));
+            probe.write_features(RECORD_LAYOUT, feats.row_mut(0));
             let (mut inputs, mut actions) = (Mat::default(), Vec::new());
             net(kind, steps).inputs_from_probes(&feats, &mut inputs, &mut actions);
             let taken: Vec<usize> = probe

@@ -39,6 +39,7 @@ const TRAIN_CONTEXT: &[&str] = &[
     "aux_weight",
     "decoder_weight",
     "decoder_hidden",
+    "reward_decoder_weight",
     "kl_weight",
     "context_warmup_updates",
     "context_warmup_steps",
@@ -224,6 +225,7 @@ mod tests {
             value_trains_encoder: true,
             probe_weight: 0.5,
             probe_entropy: 0.5,
+            reward_decoder_weight: 0.5,
             ..Default::default()
         })
         .unwrap();

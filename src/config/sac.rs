@@ -275,6 +275,11 @@ impl Config {
                 "a context objective",
             ),
             (
+                "train.reward_decoder_weight",
+                t.reward_decoder_weight != 0.0,
+                "a context objective",
+            ),
+            (
                 "train.context_warmup_updates",
                 t.context_warmup_updates != 0,
                 "a context warm-up",

@@ -113,8 +113,12 @@ pub struct TrainConfig {
     /// Weight of the dynamics decoder, which predicts each probe transition's state change
     /// from the state, the action and `z` (0 = off).
     pub decoder_weight: f64,
-    /// Hidden widths of the dynamics decoder.
+    /// Hidden widths of the dynamics decoder and the reward decoder.
     pub decoder_hidden: Vec<usize>,
+    /// Weight of the reward decoder, which predicts each probe transition's reward from the
+    /// transition and `z` (0 = off; not written at 0, so older runs read the same).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub reward_decoder_weight: f64,
     /// Weight of the KL of a PEARL encoder's posterior from `N(0, I)`, per episode, averaged
     /// over the batch (0 = off; ignored by the other encoders).
     pub kl_weight: f64,
@@ -242,6 +246,7 @@ impl Default for TrainConfig {
             aux_weight: 0.0,
             decoder_weight: 0.0,
             decoder_hidden: vec![64],
+            reward_decoder_weight: 0.0,
             kl_weight: 0.1,
             context_warmup_updates: 0,
             context_warmup_steps: 0,
@@ -302,6 +307,7 @@ impl TrainConfig {
         positive("train.grad_clip", t.grad_clip)?;
         non_negative("train.aux_weight", t.aux_weight)?;
         non_negative("train.decoder_weight", t.decoder_weight)?;
+        non_negative("train.reward_decoder_weight", t.reward_decoder_weight)?;
         non_negative("train.kl_weight", t.kl_weight)?;
         at_most(
             "train.decoder_hidden (number of layers)",
@@ -314,10 +320,14 @@ impl TrainConfig {
         }
         at_most("train.context_warmup_steps", t.context_warmup_steps, 1000)?;
         let warmup = t.context_warmup_updates > 0 && t.context_warmup_steps > 0;
-        if warmup && t.aux_weight == 0.0 && t.decoder_weight == 0.0 {
+        if warmup
+            && t.aux_weight == 0.0
+            && t.decoder_weight == 0.0
+            && t.reward_decoder_weight == 0.0
+        {
             return Err(
                 "train.context_warmup_steps: the warm-up trains the context objectives, \
-                        but aux_weight and decoder_weight are both 0"
+                        but aux_weight, decoder_weight and reward_decoder_weight are all 0"
                     .into(),
             );
         }

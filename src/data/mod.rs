@@ -11,4 +11,6 @@ pub mod task_context;
 
 pub use buffer::Buffer;
 pub use hidden::HiddenParams;
-pub use probe::{Probe, ProbeLayout, Transition, DELTA_SCALE, FEATURES_PER_STEP, OBS_SCALE};
+pub use probe::{
+    Probe, ProbeLayout, Transition, DELTA_SCALE, FEATURES_PER_STEP, OBS_SCALE, RECORD_LAYOUT,
+};

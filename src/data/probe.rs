@@ -22,8 +22,13 @@
 use crate::env::{Act, EnvKind, Obs, World, MAX_OBS};
 use crate::rng::Rng;
 
-/// Numbers per transition in the plain layout (the first 9 of every layout).
+/// Numbers per CartPole transition in the plain layout (the first 9 of every layout).
 pub const FEATURES_PER_STEP: usize = 9;
+
+/// The layout of the probes kept beside the encoder's input for the context objectives and
+/// the learned probe policy, whatever the encoder reads: the plain layout and the reward (a
+/// reward decoder needs the reward; the others read the plain part).
+pub const RECORD_LAYOUT: ProbeLayout = ProbeLayout::PlainReward;
 
 /// How a probe's transitions become encoder inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

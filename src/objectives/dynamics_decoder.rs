@@ -8,11 +8,17 @@
 //! decoder need not learn a product of its inputs.
 
 use super::{ContextBatch, ContextGrad, ContextObjective};
-use crate::data::FEATURES_PER_STEP;
+use crate::data::RECORD_LAYOUT;
+use crate::env::EnvKind;
 use crate::nn::{Activation, Mat, Mlp, MlpCache, Params};
 use crate::rng::Rng;
 
 const STATE: usize = 4;
+
+/// Numbers per recorded CartPole transition: `[s (4), a, Δ (4), r]`.
+fn per_step() -> usize {
+    RECORD_LAYOUT.per_step(EnvKind::CartPole)
+}
 
 #[derive(Debug, Clone)]
 pub struct DynamicsDecoder {
@@ -58,14 +64,15 @@ impl ContextObjective for DynamicsDecoder {
     fn loss_and_backward(&mut self, batch: &ContextBatch, grad: &mut ContextGrad) -> f64 {
         let dz = &mut grad.dz;
         let (b, latent) = (batch.z.rows(), batch.z.cols());
-        let steps = batch.probes.cols() / FEATURES_PER_STEP;
+        let per = per_step();
+        let steps = batch.probes.cols() / per;
         let rows = b * steps;
         self.input.set_shape(rows, STATE + latent);
         for e in 0..b {
             let probe = batch.probes.row(e);
             for t in 0..steps {
                 let row = self.input.row_mut(e * steps + t);
-                let at = t * FEATURES_PER_STEP;
+                let at = t * per;
                 row[..STATE].copy_from_slice(&probe[at..at + STATE]);
                 row[STATE..].copy_from_slice(batch.z.row(e));
             }
@@ -78,7 +85,7 @@ impl ContextObjective for DynamicsDecoder {
             let probe = batch.probes.row(e);
             for t in 0..steps {
                 let r = e * steps + t;
-                let at = t * FEATURES_PER_STEP;
+                let at = t * per;
                 let a = probe[at + STATE];
                 for j in 0..STATE {
                     let pred = out.get(r, j) + a * out.get(r, STATE + j);
@@ -149,10 +156,10 @@ mod tests {
             [-1.0, 0.25, 0.0, 0.0, 0.0],
             [1.0, 1.0, 1.0, 1.0, 1.0],
         ];
-        let mut probes = Mat::zeros(2, 2 * FEATURES_PER_STEP);
+        let mut probes = Mat::zeros(2, 2 * per_step());
         for (i, s) in steps.iter().enumerate() {
-            let at = (i % 2) * FEATURES_PER_STEP;
-            probes.row_mut(i / 2)[at + STATE..at + FEATURES_PER_STEP].copy_from_slice(s);
+            let at = (i % 2) * per_step();
+            probes.row_mut(i / 2)[at + STATE..at + 2 * STATE + 1].copy_from_slice(s);
         }
         let (z, hidden) = (Mat::zeros(2, 1), Mat::zeros(2, 0));
         let batch = ContextBatch {

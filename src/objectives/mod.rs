@@ -7,6 +7,7 @@
 pub mod dynamics_decoder;
 pub mod param_regression;
 pub mod posterior_kl;
+pub mod reward_decoder;
 
 use crate::config::{Config, ContextKind, EncoderKind};
 use crate::nn::{Mat, Mlp, Params};
@@ -21,8 +22,9 @@ pub struct ContextBatch<'a> {
     pub variant: &'a [usize],
     /// The standardised hidden parameters of each episode, `(B, k)`.
     pub hidden: &'a Mat,
-    /// The probes in the plain layout, `(B, probe_steps · 9)`: per transition
-    /// `[state / OBS_SCALE, action ±1, (next − state) / DELTA_SCALE]`.
+    /// The probes in [`crate::data::RECORD_LAYOUT`], `(B, probe_steps · (2d + m + 1))`: per
+    /// transition `[state, action, next − state, reward]` over the kind's scales (CartPole's
+    /// 10 numbers: `[state / OBS_SCALE, action ±1, (next − state) / DELTA_SCALE, 1]`).
     pub probes: &'a Mat,
     /// A probabilistic encoder's posterior (`None` for a deterministic one).
     pub posterior: Option<Posterior<'a>>,
@@ -108,6 +110,16 @@ pub fn build(config: &Config, hidden_params: usize, seed: u64) -> Vec<Box<dyn Co
             &mut init_stream(seed, "dynamics-decoder"),
         )));
     }
+    if t.reward_decoder_weight > 0.0 {
+        out.push(Box::new(reward_decoder::RewardDecoder::new(
+            config.kind(),
+            config.agent.latent_dim,
+            &t.decoder_hidden,
+            config.agent.activation,
+            t.reward_decoder_weight,
+            &mut init_stream(seed, "reward-decoder"),
+        )));
+    }
     // The KL to the prior: only a learned PEARL encoder has a posterior (the oracle's encoder is
     // flat, the context-free baseline's z is 0).
     let pearl = config.agent.encoder == EncoderKind::Pearl;
@@ -131,6 +143,56 @@ impl Params for Box<dyn ContextObjective> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The reward decoder is built when its weight is above 0, with that weight and its own
+    /// stream: its loss on a batch is the weight times that of the weight-1 decoder (the
+    /// weight read from another field → a case fails).
+    #[test]
+    fn the_reward_decoder_is_built_with_its_own_weight() {
+        let config = |w: f64| {
+            let mut c = Config::from_json(
+                r#"{"env": {"kind": "grid-navi"},
+                    "train_variants": [{"name": "a", "params": {"goal_x": 2, "goal_y": 1}}],
+                    "agent": {"probe_features": "plain-reward", "probe_steps": 2,
+                              "latent_dim": 2},
+                    "train": {"decoder_weight": 0.0, "aux_weight": 0.3},
+                    "eval": {"threshold": 1}}"#,
+            )
+            .unwrap();
+            c.train.reward_decoder_weight = w;
+            c.validate().unwrap();
+            c
+        };
+        let decoder = |w: f64| {
+            build(&config(w), 2, 5)
+                .into_iter()
+                .find(|o| o.name() == "reward-decoder")
+        };
+        assert!(decoder(0.0).is_none());
+        let probes = Mat::from_rows(
+            1,
+            12,
+            vec![0.5, 0.0, 1.0, 0.5, 0.0, -0.1, 1.0, 0.5, 2.0, 0.0, 0.5, 1.0],
+        );
+        let (z, hidden) = (Mat::from_rows(1, 2, vec![0.3, -0.7]), Mat::zeros(1, 2));
+        let batch = ContextBatch {
+            z: &z,
+            variant: &[0],
+            hidden: &hidden,
+            probes: &probes,
+            posterior: None,
+        };
+        let loss = |w: f64| {
+            let mut grad = ContextGrad {
+                dz: Mat::zeros(1, 2),
+                ..Default::default()
+            };
+            decoder(w).unwrap().loss_and_backward(&batch, &mut grad)
+        };
+        let one = loss(1.0);
+        assert!(one > 0.0);
+        assert!((loss(0.7) - 0.7 * one).abs() < 1e-12 * one);
+    }
 
     /// The KL to the prior is built for a learned PEARL encoder only: not for another encoder
     /// (whose `z` has no posterior), not for PEARL's oracle or context-free bounds, not at

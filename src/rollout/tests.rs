@@ -79,7 +79,8 @@ fn learned_probe_acts_with_its_network_and_own_generator() {
     let last = net.layers.len() - 1;
     net.layers[last].b = vec![-50.0, 50.0]; // always push right
     let pushed = probes(&agent, &mut cache);
-    assert!((0..3).all(|e| pushed.row(e).chunks(9).all(|c| c[4] == 1.0)));
+    // The recorded layout `[s (4), a, Δ (4), r]`: the push is number 4 of 10.
+    assert!((0..3).all(|e| pushed.row(e).chunks(10).all(|c| c[4] == 1.0)));
 }
 
 fn agent_with(encoder: &str, layout: &str) -> Agent {

@@ -172,8 +172,9 @@ fn full_loss_gradcheck_every_encoder_conditioning_and_objective() {
             c.agent.conditioning = Conditioning::FilmOutput;
             c.train.decoder_weight = 0.5;
         }),
-        ("decoder and regression", |c| {
+        ("decoders and regression", |c| {
             c.train.decoder_weight = 0.8;
+            c.train.reward_decoder_weight = 0.6;
             c.train.aux_weight = 0.3;
             c.train.decoder_hidden = vec![5];
         }),
@@ -264,10 +265,15 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
 fn full_loss_gradcheck_two_dimensional_gaussian_head() {
     use crate::config::EncoderKind;
     type Edit = fn(&mut Config);
-    let cases: [(&str, Edit); 3] = [
+    let cases: [(&str, Edit); 4] = [
         ("flat, regression", |c| c.train.aux_weight = 0.5),
         ("set", |c| c.agent.encoder = EncoderKind::Set),
         ("pearl", |c| c.agent.encoder = EncoderKind::Pearl),
+        ("set, reward decoder", |c| {
+            c.agent.encoder = EncoderKind::Set;
+            c.train.reward_decoder_weight = 0.7;
+            c.train.decoder_hidden = vec![5];
+        }),
     ];
     let robot = r#"{"env": {"kind": "point-robot", "reward": "dense", "max_steps": 12},
                     "train_variants": [
