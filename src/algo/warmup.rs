@@ -87,7 +87,8 @@ impl Warmup {
         Ok(())
     }
 
-    /// The warm-up optimizer for `agent` and `objectives` (their parameter count).
+    /// The warm-up optimizer for `agent` and `objectives` (their parameter count); none when
+    /// the warm-up is off or has nothing to train (a context-free run builds no objectives).
     pub fn adam(
         cfg: &TrainConfig,
         agent: &Agent,
@@ -95,7 +96,7 @@ impl Warmup {
     ) -> Option<Adam> {
         let n = agent.encoder().map_or(0, |e| e.num_params())
             + objectives.iter().map(|o| o.num_params()).sum::<usize>();
-        (cfg.context_warmup_steps > 0 && cfg.context_warmup_updates > 0)
+        (cfg.context_warmup_steps > 0 && cfg.context_warmup_updates > 0 && !objectives.is_empty())
             .then(|| Adam::new(cfg.learning_rate, n))
     }
 }

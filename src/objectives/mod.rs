@@ -89,9 +89,14 @@ impl Clone for Box<dyn ContextObjective> {
 }
 
 /// The objectives a config asks for, in a fixed order, each head from its own initialisation
-/// stream of `seed` (keyed by the objective's name).
+/// stream of `seed` (keyed by the objective's name); none for a context-free run.
 pub fn build(config: &Config, hidden_params: usize, seed: u64) -> Vec<Box<dyn ContextObjective>> {
     let mut out: Vec<Box<dyn ContextObjective>> = Vec::new();
+    // A context-free run's z is 0: an objective would train a head on nothing, and its
+    // gradient would share the agent's clip, moving the baseline with a setting it does not use.
+    if config.agent.context == ContextKind::None {
+        return out;
+    }
     let t = &config.train;
     if t.aux_weight > 0.0 {
         out.push(Box::new(param_regression::ParamRegression::new(

@@ -536,3 +536,33 @@ fn resumed_moments_must_fit_the_parameters() {
         "state.v: present, but the config has no PPO value head"
     );
 }
+
+/// A context-free run trains the same bytes whatever its context objectives' settings: its
+/// `z` is 0, so they are not built (built, their gradients shared the agent's clip and moved
+/// the baseline). Under REINFORCE and PPO, every objective and the warm-up on.
+#[test]
+fn a_context_free_run_does_not_move_with_the_context_objectives() {
+    for algorithm in [AlgorithmKind::Reinforce, AlgorithmKind::Ppo] {
+        let run = |objectives: bool| {
+            let mut c = small_config();
+            c.agent.context = crate::config::ContextKind::None;
+            c.train.algorithm = algorithm;
+            c.train.grad_clip = 0.05; // every update clipped: a shared norm would show
+            if objectives {
+                c.train.aux_weight = 2.0;
+                c.train.decoder_weight = 3.0;
+                c.train.reward_decoder_weight = 4.0;
+                c.train.context_warmup_updates = 2;
+                c.train.context_warmup_steps = 3;
+            }
+            c.validate().unwrap();
+            let mut t = Trainer::new(c, 7);
+            for _ in 0..3 {
+                t.update().unwrap();
+            }
+            assert!(t.state().warmup_adam.is_none(), "no warm-up state to store");
+            t.agent.flat_params()
+        };
+        assert_eq!(run(false), run(true), "{algorithm:?}");
+    }
+}

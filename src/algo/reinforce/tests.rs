@@ -260,7 +260,7 @@ fn full_loss_gradcheck_gaussian_head_into_every_encoder() {
 }
 
 /// The two-dimensional Gaussian head (the point robot's move) through the whole loss into
-/// the set and PEARL encoders on the reward layout, the log-stds apart.
+/// the set and PEARL encoders on the reward layout, the log-stds apart, and the reward decoder.
 #[test]
 fn full_loss_gradcheck_two_dimensional_gaussian_head() {
     use crate::config::EncoderKind;
