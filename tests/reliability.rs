@@ -216,7 +216,10 @@ fn first_layout_checkpoints_load_and_resume_bit_identically() {
 /// 40 and the summary cleared) load, evaluate, and resume to exactly the bytes of a fresh run
 /// of today's code, which has no encoder: their policies never depended on it. `none_rich` has
 /// what the migration trims besides the networks: best parameters (early-stopping evaluations
-/// ran), a context warm-up's optimizer, a regression head and a learned probe network.
+/// ran), a context warm-up's optimizer, a regression head (no longer built for a context-free
+/// run: its moments and the warm-up's optimizer go too) and a learned probe network; it loads,
+/// evaluates and resumes, to other bytes than a fresh run (its head's gradient shared the
+/// policy's clip in its first 20 episodes).
 #[test]
 fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
     let tmp = tempfile::tempdir().unwrap();
@@ -245,16 +248,29 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
             let all = v.as_array().unwrap();
             all[n..].iter().map(|x| x.as_f64().unwrap()).collect()
         };
+        // The context objectives' heads, which a context-free run no longer builds, follow the
+        // agent in the optimizer: their moments are the last entries, trimmed too.
+        let heads: usize = stored_json["networks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|net| metarl::objectives::HEAD_NAMES.contains(&net["name"].as_str().unwrap()))
+            .map(|net| net["params"].as_array().unwrap().len())
+            .sum();
+        let moments = |v: &serde_json::Value| -> Vec<f64> {
+            let t = tail(v);
+            t[..t.len() - heads].to_vec()
+        };
         let ck = metarl::run::Checkpoint::load(&file).unwrap();
         let state = ck.state.as_ref().unwrap();
         assert_eq!(
             state.adam.m,
-            tail(&stored_json["state"]["adam"]["m"]),
+            moments(&stored_json["state"]["adam"]["m"]),
             "{kind}: adam.m"
         );
         assert_eq!(
             state.adam.v,
-            tail(&stored_json["state"]["adam"]["v"]),
+            moments(&stored_json["state"]["adam"]["v"]),
             "{kind}: adam.v"
         );
         if let Some(best) = &state.best {
@@ -264,16 +280,19 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
                 "{kind}: best"
             );
         }
-        if let Some(w) = &state.warmup_adam {
-            assert_eq!(
-                w.m,
-                tail(&stored_json["state"]["warmup_adam"]["m"]),
-                "{kind}: warm-up m"
-            );
-        }
+        // The warm-up trained nothing but the heads: its optimizer goes with them.
+        assert!(state.warmup_adam.is_none(), "{kind}: a warm-up optimizer");
+        assert!(
+            !ck.networks
+                .iter()
+                .any(|n| metarl::objectives::HEAD_NAMES.contains(&n.name.as_str())),
+            "{kind}: a context objective's head"
+        );
         if kind == "none_rich" {
             assert!(
-                state.best.is_some() && state.warmup_adam.is_some(),
+                state.best.is_some()
+                    && heads > 0
+                    && stored_json["state"]["warmup_adam"].is_object(),
                 "the rich fixture"
             );
         }
@@ -298,9 +317,12 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
         let o = metarl(d, &args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let resumed = model_bytes(&d.join(&old).join("model.json"));
-        assert!(
+        // `none_rich`'s first 20 episodes ran with a regression head whose gradient shared
+        // the policy's clip (what moved such baselines): its continuation is its own.
+        assert_eq!(
             resumed == model_bytes(&d.join(&fresh).join("model.json")),
-            "{kind}: the resumed old-layout run differs from a fresh one"
+            kind != "none_rich",
+            "{kind}: the resumed old-layout run against a fresh one"
         );
         let resumed = String::from_utf8(resumed).unwrap();
         assert!(

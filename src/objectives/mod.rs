@@ -13,6 +13,9 @@ use crate::config::{Config, ContextKind, EncoderKind};
 use crate::nn::{Mat, Mlp, Params};
 use crate::rng::init_stream;
 
+/// The names of the objectives' heads in a checkpoint (the KL has none).
+pub const HEAD_NAMES: [&str; 3] = ["param-regression", "dynamics-decoder", "reward-decoder"];
+
 /// What an objective sees of a batch.
 #[derive(Debug, Clone, Copy)]
 pub struct ContextBatch<'a> {

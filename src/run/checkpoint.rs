@@ -167,6 +167,7 @@ impl Checkpoint {
         };
         ck.read_unembedded_gru();
         ck.forget_unused_encoder();
+        ck.forget_unused_objectives();
         ck.config
             .validate()
             .map_err(|e| format!("stored config: {e}"))?;
@@ -222,6 +223,32 @@ impl Checkpoint {
             if let Some(best) = &mut state.best {
                 best.agent.drain(..n.min(best.agent.len()));
             }
+        }
+    }
+
+    /// A context-free run once built and stored the context objectives' heads (and a warm-up
+    /// optimizer for them) though its `z` was 0; it builds none now. Its networks lose those
+    /// heads, its optimizer their moments (the last entries: the heads follow the agent), and
+    /// the warm-up optimizer goes: the run loads and evaluates as it ran (tested with files of
+    /// that layout).
+    fn forget_unused_objectives(&mut self) {
+        let a = &self.config.agent;
+        if !(a.method == Method::Context && a.context == ContextKind::None) {
+            return;
+        }
+        let unused = |n: &NetworkParams| crate::objectives::HEAD_NAMES.contains(&n.name.as_str());
+        let n: usize = self
+            .networks
+            .iter()
+            .filter(|n| unused(n))
+            .map(|n| n.params.len())
+            .sum();
+        self.networks.retain(|net| !unused(net));
+        if let Some(state) = &mut self.state {
+            for moments in [&mut state.adam.m, &mut state.adam.v] {
+                moments.truncate(moments.len().saturating_sub(n));
+            }
+            state.warmup_adam = None;
         }
     }
 
