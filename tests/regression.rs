@@ -17,7 +17,8 @@ use metarl::train::Trainer;
 const SEED: u64 = 8;
 const EVAL_SEED: u64 = 2026;
 
-/// The reversed family's seed for the learned context's tests.
+/// The reversed family's seed for the learned context's other tests (the comparison with a
+/// context-free run trains both on [`REVERSED_NONE_SEED`]).
 const REVERSED_SEED: u64 = 1;
 
 /// The reversed family's seed for the context-free comparison. Without a context, 2 of 10

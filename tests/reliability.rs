@@ -298,8 +298,19 @@ fn context_free_checkpoints_with_an_unused_encoder_resume_bit_identically() {
         }
         let o = metarl(d, &["eval", "--run", &old, "--trials", "2"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = metarl(d, &["train", "--resume", &old, "-q"]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // A second copy resumed too: the migrated run continues to the same bytes each time.
+        let twin = format!("twin-{kind}");
+        std::fs::create_dir(d.join(&twin)).unwrap();
+        std::fs::copy(&file, d.join(&twin).join("model.json")).unwrap();
+        for dir in [&old, &twin] {
+            let o = metarl(d, &["train", "--resume", dir, "-q"]);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        }
+        assert!(
+            model_bytes(&d.join(&old).join("model.json"))
+                == model_bytes(&d.join(&twin).join("model.json")),
+            "{kind}: two resumes of one file differ"
+        );
         let config = data.join(format!("v2_{kind}_config.json"));
         let fresh = format!("fresh-{kind}");
         let mut args = vec![

@@ -323,7 +323,8 @@ pub struct PpoWorkspace {
 pub struct PpoBatch<'a> {
     /// `(B, input_width)` encoder inputs of the minibatch's episodes.
     pub features: &'a Mat,
-    /// `(B, probe_steps · 9)` their probes in the plain layout (for context objectives).
+    /// `(B, probe_steps · per_step)` their probes in [`crate::data::RECORD_LAYOUT`] (for the
+    /// context objectives).
     pub probes: &'a Mat,
     /// `(B, latent_dim)` a probabilistic encoder's ε, the rollout's (`None`: deterministic).
     pub noise: Option<&'a Mat>,

@@ -134,7 +134,8 @@ pub struct LossWorkspace {
 pub struct PgBatch<'a> {
     /// `(B, input_width)` encoder inputs.
     pub features: &'a Mat,
-    /// `(B, probe_steps · 9)` the probes in the plain layout (for context objectives).
+    /// `(B, probe_steps · per_step)` the probes in [`crate::data::RECORD_LAYOUT`] (for the
+    /// context objectives and the learned probe policy).
     pub probes: &'a Mat,
     /// `(B, latent_dim)` a probabilistic encoder's ε, the rollout's (`None`: deterministic).
     pub noise: Option<&'a Mat>,

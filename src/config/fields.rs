@@ -78,7 +78,7 @@ fn rows() -> Vec<Row> {
         field!(agent.probe_policy, "how probe actions are chosen: uniformly at random, by the policy with z = 0, or by a probe network of its own trained by REINFORCE"),
         field!(agent.probe_hidden, min 1, "hidden widths of the learned probe network (null: [16]); only with probe_policy \"learned\""),
         field!(agent.encoder_head_init, "scale of the encoder's last-layer initial weights (z starts near 0)"),
-        field!(agent.context, "where z comes from: the encoder; \"none\": z ≡ 0 (a context-free lower bound); \"oracle\": an MLP of the true hidden parameters (upper bound)"),
+        field!(agent.context, "where z comes from: the encoder; \"none\": z ≡ 0 (a context-free lower bound; it builds no context objective); \"oracle\": an MLP of the true hidden parameters (upper bound)"),
         field!(agent.probe_features, "encoder input per transition: [s, a, Δ] (9 numbers for CartPole), \"signed\": [s, a, Δ, a·Δ] (13); \"plain-reward\", \"signed-reward\": the same and the reward r (PEARL's context)"),
         field!(agent.encoder, "one MLP over the concatenated probe; \"set\": mean of a per-transition MLP (deep sets); \"pearl\": a product of per-transition Gaussians; \"gru\": a GRU over the transitions; an oracle context always uses a flat MLP on the true parameters"),
         field!(agent.encoder_activation, "the encoder's nonlinearity (null: agent.activation); not used by \"gru\""),

@@ -152,6 +152,30 @@ impl Params for Box<dyn ContextObjective> {
 mod tests {
     use super::*;
 
+    /// `HEAD_NAMES` (what a context-free checkpoint's migration drops) are exactly the heads'
+    /// network names, every objective built.
+    #[test]
+    fn the_head_names_are_every_objectives_networks() {
+        let mut c = Config::from_json(
+            r#"{"train_variants": [{"name": "a", "params": {"masspole": 0.1}},
+                                   {"name": "b", "params": {"masspole": 0.2}}],
+                "train": {"aux_weight": 1, "decoder_weight": 1, "reward_decoder_weight": 1}}"#,
+        )
+        .unwrap();
+        c.agent.encoder = EncoderKind::Pearl;
+        c.validate().unwrap();
+        let objectives = build(&c, 1, 0);
+        assert_eq!(objectives.len(), 4, "every objective, the KL included");
+        let mut names: Vec<&str> = objectives
+            .iter()
+            .flat_map(|o| o.networks().into_iter().map(|(n, _)| n))
+            .collect();
+        names.sort_unstable();
+        let mut heads = HEAD_NAMES.to_vec();
+        heads.sort_unstable();
+        assert_eq!(names, heads);
+    }
+
     /// The reward decoder is built when its weight is above 0, with that weight and its own
     /// stream: its loss on a batch is the weight times that of the weight-1 decoder (the
     /// weight read from another field → a case fails).
