@@ -203,17 +203,13 @@ impl Checkpoint {
             Method::Context => a.context == ContextKind::None,
             Method::Rl2 | Method::Flap => false,
         };
-        let unused = |n: &NetworkParams| n.name.starts_with("encoder");
-        let n: usize = self
-            .networks
-            .iter()
-            .filter(|n| unused(n))
-            .map(|n| n.params.len())
-            .sum();
-        if !free || n == 0 {
+        if !free {
             return;
         }
-        self.networks.retain(|net| !unused(net));
+        let n = self.drop_networks(|net| net.name.starts_with("encoder"));
+        if n == 0 {
+            return;
+        }
         if let Some(state) = &mut self.state {
             for adam in std::iter::once(&mut state.adam).chain(state.warmup_adam.as_mut()) {
                 for moments in [&mut adam.m, &mut adam.v] {
@@ -236,20 +232,26 @@ impl Checkpoint {
         if !(a.method == Method::Context && a.context == ContextKind::None) {
             return;
         }
-        let unused = |n: &NetworkParams| crate::objectives::HEAD_NAMES.contains(&n.name.as_str());
-        let n: usize = self
-            .networks
-            .iter()
-            .filter(|n| unused(n))
-            .map(|n| n.params.len())
-            .sum();
-        self.networks.retain(|net| !unused(net));
+        let n =
+            self.drop_networks(|net| crate::objectives::HEAD_NAMES.contains(&net.name.as_str()));
         if let Some(state) = &mut self.state {
             for moments in [&mut state.adam.m, &mut state.adam.v] {
                 moments.truncate(moments.len().saturating_sub(n));
             }
             state.warmup_adam = None;
         }
+    }
+
+    /// Remove the stored networks `unused` picks; returns how many parameters they held.
+    fn drop_networks(&mut self, unused: impl Fn(&NetworkParams) -> bool) -> usize {
+        let n = self
+            .networks
+            .iter()
+            .filter(|net| unused(net))
+            .map(|net| net.params.len())
+            .sum();
+        self.networks.retain(|net| !unused(net));
+        n
     }
 
     /// Parse with errors that name the field's path. The version is checked before the layout,
