@@ -371,6 +371,9 @@ pub struct WorstOverSeeds {
     pub split: &'static str,
     /// Over seeds of each seed's lowest mean return among the split's variants.
     pub worst_variant_mean: OverSeeds,
+    /// Over seeds of each seed's mean return over the split's variants (the number a family
+    /// of many goals is read by).
+    pub variants_mean: OverSeeds,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -397,10 +400,14 @@ pub fn worst_over_seeds(cells: &[SeedsCell], context: &str) -> Vec<WorstOverSeed
                     .fold(f64::INFINITY, f64::min)
             })
             .collect();
-        if let Some(o) = OverSeeds::of(&worst) {
+        let means: Vec<f64> = (0..first.per_seed.len())
+            .map(|i| mine.iter().map(|c| c.per_seed[i].2).sum::<f64>() / mine.len() as f64)
+            .collect();
+        if let (Some(o), Some(m)) = (OverSeeds::of(&worst), OverSeeds::of(&means)) {
             out.push(WorstOverSeeds {
                 split,
                 worst_variant_mean: o,
+                variants_mean: m,
             });
         }
     }
@@ -441,6 +448,11 @@ pub fn seeds_summary_text(summary: &SeedsSummary) -> String {
     };
     let mut out = String::new();
     for w in &summary.worst {
+        out.push_str(&format!(
+            "mean over the {} variants per seed, mean ± 95% CI: {}\n",
+            w.split,
+            show(&w.variants_mean, 2)
+        ));
         out.push_str(&format!(
             "worst {} variant per seed, mean ± 95% CI: {}\n",
             w.split,
@@ -541,6 +553,29 @@ mod tests {
             ("unseen", 100.0)
         );
         assert!(worst_over_seeds(&cells, "zero").is_empty());
+    }
+
+    /// The mean over a split's variants is taken within each seed, then over the seeds: seed
+    /// means 100 and 200 on the unseen split (its variants' own means over seeds are 100, 250
+    /// and 100: another spread), 150 over the seeds.
+    #[test]
+    fn the_variants_mean_is_taken_per_seed_then_over_seeds() {
+        let cells = [
+            cell("a", "unseen", &[100.0, 100.0]),
+            cell("b", "unseen", &[200.0, 300.0]),
+            cell("c", "unseen", &[0.0, 200.0]),
+            cell("d", "train", &[10.0, 20.0]),
+        ];
+        let w = worst_over_seeds(&cells, "learned");
+        let unseen = &w[1].variants_mean;
+        assert_eq!(
+            (w[1].split, unseen.mean, unseen.min, unseen.max),
+            ("unseen", 150.0, 100.0, 200.0)
+        );
+        assert_eq!(
+            (w[0].variants_mean.min, w[0].variants_mean.max),
+            (10.0, 20.0)
+        );
     }
 
     /// R² pairs seeds by parameter and summarises only the seeds where a value exists.
