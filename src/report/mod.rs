@@ -16,7 +16,7 @@ pub mod vary;
 pub use paths::write_paths_csv;
 pub use results::{
     r2_over_seeds, results_json, results_table, seeds_results_json, seeds_results_table,
-    seeds_summary_text, worst_over_seeds, write_context_csv, write_results_csv,
+    seeds_summary_text, splits_over_seeds, write_context_csv, write_results_csv,
     write_seeds_results_csv, write_sweep_csv, EvalInfo, R2OverSeeds, SeedsCell, SeedsInfo,
     SeedsSummary,
 };

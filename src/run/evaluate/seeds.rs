@@ -16,7 +16,7 @@ use crate::fsio::names;
 use crate::report::figures::{self, Bar};
 use crate::report::results::write_seeds_results_csv_with;
 use crate::report::{
-    r2_over_seeds, seeds_results_json, seeds_results_table, seeds_summary_text, worst_over_seeds,
+    r2_over_seeds, seeds_results_json, seeds_results_table, seeds_summary_text, splits_over_seeds,
     SeedsCell, SeedsInfo, SeedsSummary,
 };
 use crate::run::observe::Observer;
@@ -245,7 +245,7 @@ pub fn compute(
     }
     let cells = summarise(&per_seed, &variants, sel.contexts)?;
     let summary = SeedsSummary {
-        worst: worst_over_seeds(&cells, cells.first().map_or("learned", |c| c.context)),
+        worst: splits_over_seeds(&cells, cells.first().map_or("learned", |c| c.context)),
         context_r2: r2_over_seeds(&qualities),
     };
     Ok(SeedsEvaluation {
